@@ -1,0 +1,200 @@
+"""The ``exsce-gen`` command line.
+
+Every user mistake (missing file, bad JSON, invalid model, bad option) ends with a
+short message on standard error and exit status 2, never a traceback, and no output
+file is left half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from exsce import __version__
+from exsce.errors import ExsceError, Severity, UsageError
+from exsce.model import LoadResult, load_model
+from exsce.model.api import load_documents
+from exsce.model.describe import model_summary, model_to_dot, model_to_json
+
+EXIT_USAGE = 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with status 2 and a one-paragraph message (its default)."""
+
+
+def _add_model_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "model",
+        nargs="*",
+        type=Path,
+        metavar="MODEL_FILE",
+        help="JSON-LD files composing one model (default: the embedded Kinova Gen3 7-DoF)",
+    )
+    p.add_argument("--urdf", type=Path, metavar="FILE", help="read the model from a URDF file instead")
+    p.add_argument("--root", metavar="BODY_OR_FRAME", help="root body or frame (default: the one root of the tree)")
+    p.add_argument("--strict", action="store_true", help="treat warnings (e.g. terms used without their context) as errors")
+    p.add_argument(
+        "--allow-reflections",
+        action="store_true",
+        help="accept direction cosines with determinant -1 (as in the comp-rob2b tutorial) with a warning",
+    )
+    p.add_argument(
+        "--snap-angles",
+        type=float,
+        metavar="RAD",
+        help="URDF only: replace origin angles within RAD of a multiple of pi/2 by that multiple",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+
+
+def _load(args: argparse.Namespace) -> LoadResult:
+    if args.snap_angles is not None and args.urdf is None:
+        raise UsageError("--snap-angles applies to --urdf input only")
+    result = load_model(
+        files=args.model,
+        urdf=args.urdf,
+        root=args.root,
+        strict=args.strict,
+        snap=args.snap_angles,
+        allow_reflections=args.allow_reflections,
+    )
+    if not args.quiet:
+        for w in result.warnings:
+            print(w.render(), file=sys.stderr)
+    return result
+
+
+def write_atomically(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file, so no partial file remains."""
+    path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"{path}: is a directory")
+    if not path.parent.exists():
+        raise UsageError(f"{path}: the folder {path.parent} does not exist")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Load and validate; print a one-line verdict."""
+    result = _load(args)
+    m = result.model
+    warnings = sum(1 for w in result.warnings if w.severity is Severity.WARNING)
+    print(
+        f"valid: {m.name}: {m.dof} DoF, {len(m.bodies)} bodies, {len(m.joints)} joints"
+        + (f" ({warnings} warnings)" if warnings else "")
+    )
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    """Summarize the model as text or JSON; optionally draw the tree."""
+    result = _load(args)
+    if args.dot:
+        write_atomically(args.dot, model_to_dot(result.model))
+    if args.svg:
+        _write_svg(args.svg, model_to_dot(result.model))
+    if args.json:
+        print(json.dumps(model_to_json(result.model), indent=2))
+    else:
+        print(model_summary(result.model))
+    return 0
+
+
+def _write_svg(path: Path, dot: str) -> None:
+    exe = shutil.which("dot")
+    if exe is None:
+        raise UsageError("--svg needs Graphviz's 'dot' program (e.g. apt-get install graphviz); use --dot FILE instead")
+    proc = subprocess.run([exe, "-Tsvg"], input=dot, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise UsageError(f"dot failed: {proc.stderr.strip()}")
+    write_atomically(path, proc.stdout)
+
+
+def cmd_import_urdf(args: argparse.Namespace) -> int:
+    """Convert a URDF file to a JSON-LD model in the comp-rob2b vocabulary."""
+    from exsce.model.jsonld_export import dumps, model_to_jsonld
+    from exsce.model.urdf import read_urdf
+
+    imported = read_urdf(args.urdf_file, namespace=args.namespace, snap=args.snap_angles)
+    document = model_to_jsonld(imported.model, imported.namespace, label=args.label or imported.label)
+    # What is written must load back: validate it through the normal JSON-LD path first.
+    load_documents([(str(args.output), document)])
+    if not args.quiet:
+        for w in imported.warnings:
+            print(w.render(), file=sys.stderr)
+    write_atomically(args.output, dumps(document))
+    m = imported.model
+    print(f"wrote {args.output}: {m.name}: {m.dof} DoF, {len(m.bodies)} bodies, {len(m.joints)} joints")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``exsce-gen``."""
+    parser = _Parser(
+        prog="exsce-gen",
+        description=(
+            "exsce-gen: composable robot models (JSON-LD, comp-rob2b vocabulary) or URDF in; "
+            "validated kinematic trees and fast dependency-free C99 solvers out. "
+            "Without model files every command uses the embedded Kinova Gen3 7-DoF."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"exsce-gen {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    p = sub.add_parser("validate", help="check a model; exit 0 when valid, 2 with the problems when not")
+    _add_model_arguments(p)
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("inspect", help="summarize a model (root, bodies, joints, DoF, mass)")
+    _add_model_arguments(p)
+    p.add_argument("--json", action="store_true", help="print a JSON object instead of text")
+    p.add_argument("--dot", type=Path, metavar="FILE", help="also draw the kinematic tree as Graphviz DOT")
+    p.add_argument("--svg", type=Path, metavar="FILE", help="also draw the kinematic tree as SVG (needs Graphviz)")
+    p.set_defaults(func=cmd_inspect)
+
+    p = sub.add_parser("import-urdf", help="convert a URDF file to a JSON-LD model (comp-rob2b vocabulary)")
+    p.add_argument("urdf_file", type=Path, metavar="URDF_FILE")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="FILE", help="JSON-LD file to write")
+    p.add_argument("--namespace", metavar="IRI", help="namespace of the robot's IRIs (default: urn:exsce:robot:NAME:)")
+    p.add_argument("--snap-angles", type=float, metavar="RAD", help="snap origin angles near multiples of pi/2")
+    p.add_argument("--label", help="robot name recorded in the model (default: the URDF robot name)")
+    p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
+    p.set_defaults(func=cmd_import_urdf)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``exsce-gen``; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return func(args)
+    except ExsceError as exc:
+        print(f"exsce-gen: error: {exc.render()}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("exsce-gen: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,59 @@
+"""The one exception family of exsce and the problem records it carries."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+
+class Severity(str, Enum):
+    """How bad a problem is: errors stop the pipeline, warnings are reported."""
+
+    ERROR = "error"
+    WARNING = "warning"
+
+
+@dataclass(frozen=True, order=True)
+class Problem:
+    """One finding about user input: where it is (file, node) and what is wrong."""
+
+    file: str
+    node: str
+    message: str
+    severity: Severity = Severity.ERROR
+
+    def render(self) -> str:
+        """A one-line, human-readable form: ``file: node: message``."""
+        where = self.file or "<model>"
+        if self.node:
+            where = f"{where}: {self.node}"
+        tag = "" if self.severity is Severity.ERROR else "warning: "
+        return f"{where}: {tag}{self.message}"
+
+
+class ExsceError(Exception):
+    """Base class of every error exsce raises for bad user input.
+
+    The command line catches it, prints :meth:`render` and exits with status 2.
+    """
+
+    def __init__(self, problems: list[Problem] | str) -> None:
+        if isinstance(problems, str):
+            problems = [Problem("", "", problems)]
+        self.problems = list(problems)
+        super().__init__(self.render())
+
+    def render(self, limit: int = 25) -> str:
+        """The problems, one per line (at most ``limit``, then a count of the rest)."""
+        lines = [p.render() for p in self.problems[:limit]]
+        if len(self.problems) > limit:
+            lines.append(f"... and {len(self.problems) - limit} more problems")
+        return "\n".join(lines)
+
+
+class ModelError(ExsceError):
+    """The robot model cannot be loaded, is invalid or is ambiguous."""
+
+
+class UsageError(ExsceError):
+    """The command line or a configuration value is wrong."""

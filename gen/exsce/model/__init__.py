@@ -1,0 +1,19 @@
+"""The model stage: load JSON-LD or URDF, validate, and close the world into a tree index."""
+
+from exsce.model.api import LoadResult, default_model_path, load_default_model, load_model
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel
+
+__all__ = [
+    "Body",
+    "Frame",
+    "Inertia",
+    "Joint",
+    "JointType",
+    "Limits",
+    "LoadResult",
+    "Pose",
+    "RobotModel",
+    "default_model_path",
+    "load_default_model",
+    "load_model",
+]

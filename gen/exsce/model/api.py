@@ -1,0 +1,100 @@
+"""The model stage's public entry points: files in, validated :class:`RobotModel` out."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from exsce.errors import ModelError, Problem, Severity
+from exsce.model.graph_index import build_index
+from exsce.model.index import RobotModel
+from exsce.model.jsonld_export import model_to_jsonld
+from exsce.model.jsonld_loader import LoadedGraph, load_jsonld_documents, load_jsonld_files
+from exsce.model.urdf import read_urdf
+
+#: The embedded default robot: Kinova Gen3 7-DoF (no vision module), see docs/models.md.
+DEFAULT_MODEL_NAME = "kinova-gen3-7dof.json"
+
+
+@dataclass
+class LoadResult:
+    """A validated model, the graph it came from and the warnings met on the way."""
+
+    model: RobotModel
+    graph: LoadedGraph
+    warnings: list[Problem] = field(default_factory=list)
+
+
+def default_model_path() -> Path:
+    """Path of the embedded default robot's JSON-LD file (inside the installed package)."""
+    return Path(str(resources.files("exsce.model").joinpath("default", DEFAULT_MODEL_NAME)))
+
+
+def _validate(
+    loaded: LoadedGraph, root: str | None, name: str | None, strict: bool, allow_reflections: bool = False
+) -> LoadResult:
+    problems: list[Problem] = []
+    try:
+        from exsce.model.shacl import shacl_problems
+    except ImportError:  # pragma: no cover - shapes ship with the package
+        shacl_problems = None
+    if shacl_problems is not None:
+        problems = shacl_problems(loaded.graph, loaded.files_of)
+    errors = [p for p in problems if p.severity is Severity.ERROR]
+    if errors:
+        raise ModelError(errors)
+    model, warnings = build_index(loaded, root=root, name=name, allow_reflections=allow_reflections)
+    warnings = loaded.warnings + problems + warnings
+    if strict and warnings:
+        raise ModelError([Problem(p.file, p.node, p.message) for p in warnings])
+    return LoadResult(model, loaded, warnings)
+
+
+def load_model(
+    files: Sequence[Path] = (),
+    urdf: Path | None = None,
+    root: str | None = None,
+    name: str | None = None,
+    strict: bool = False,
+    snap: float | None = None,
+    allow_reflections: bool = False,
+) -> LoadResult:
+    """Load, validate and index a robot model.
+
+    ``files``: JSON-LD files composing one model; ``urdf``: a URDF file instead (read
+    into the same comp-rob2b graph); neither: the embedded default robot. ``root`` picks
+    the root body or frame; ``strict`` turns warnings into errors; ``snap`` rounds URDF
+    angles near multiples of π/2 (see :func:`exsce.model.urdf.read_urdf`);
+    ``allow_reflections`` accepts improper direction cosines (det −1) with a warning.
+    """
+    if urdf is not None and files:
+        raise ModelError("give either JSON-LD model files or one URDF file, not both")
+    if urdf is not None:
+        imported = read_urdf(urdf, snap=snap)
+        document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
+        result = load_documents([(str(urdf), document)], root=root, name=name or imported.model.name, strict=strict)
+        result.warnings[:0] = imported.warnings
+        return result
+    paths = list(files) or [default_model_path()]
+    loaded = load_jsonld_files(paths, strict=strict)
+    return _validate(loaded, root, name, strict, allow_reflections)
+
+
+def load_documents(
+    docs: Sequence[tuple[str, Any]],
+    root: str | None = None,
+    name: str | None = None,
+    strict: bool = False,
+    allow_reflections: bool = False,
+) -> LoadResult:
+    """Like :func:`load_model` for JSON-LD documents already in memory (``(name, object)`` pairs)."""
+    loaded = load_jsonld_documents(docs, strict=strict)
+    return _validate(loaded, root, name, strict, allow_reflections)
+
+
+def load_default_model() -> RobotModel:
+    """The embedded Kinova Gen3 7-DoF model."""
+    return load_model().model

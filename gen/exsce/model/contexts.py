@@ -1,0 +1,128 @@
+"""Offline resolution of JSON-LD ``@context`` URLs to the context documents exsce ships.
+
+exsce never fetches a context over the network. Every known remote URL maps to a
+document in ``exsce/model/contexts/`` that the project wrote: for the comp-rob2b
+metamodels it defines the union of the 2022 and 2023 term sets with the same IRIs.
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from importlib import resources
+from typing import Any
+
+#: URL prefix -> folder (inside ``exsce/model/contexts``) holding the documents.
+CONTEXT_ROOTS: dict[str, str] = {
+    "https://comp-rob2b.github.io/metamodels/": "comp-rob2b/",
+    "http://comp-rob2b.github.io/metamodels/": "comp-rob2b/",
+    "https://w3id.org/exsce/metamodels/": "exsce/",
+}
+
+#: The context documents every exported exsce model lists, in order.
+EXSCE_MODEL_CONTEXTS: tuple[str, ...] = (
+    "https://comp-rob2b.github.io/metamodels/geometry/structural-entities.json",
+    "https://comp-rob2b.github.io/metamodels/geometry/spatial-relations.json",
+    "https://comp-rob2b.github.io/metamodels/geometry/coordinates.json",
+    "https://comp-rob2b.github.io/metamodels/kinematic-chain/structural-entities.json",
+    "https://comp-rob2b.github.io/metamodels/newtonian-rigid-body-dynamics/structural-entities.json",
+    "https://comp-rob2b.github.io/metamodels/newtonian-rigid-body-dynamics/coordinates.json",
+    "https://comp-rob2b.github.io/metamodels/qudt.json",
+    "https://w3id.org/exsce/metamodels/kinematic-chain-extension.json",
+)
+
+#: Contexts whose terms are known but that published models use without listing them.
+LEGACY_CONTEXT = "https://w3id.org/exsce/metamodels/legacy-terms.json"
+
+
+def _resource_path(url: str) -> str | None:
+    for prefix, folder in CONTEXT_ROOTS.items():
+        if url.startswith(prefix):
+            return folder + url[len(prefix) :]
+    return None
+
+
+def is_known_context(url: str) -> bool:
+    """True when ``url`` resolves to a context document that exsce ships."""
+    return _context_text(url) is not None
+
+
+@cache
+def _context_text(url: str) -> str | None:
+    rel = _resource_path(url)
+    if rel is None:
+        return None
+    node = resources.files("exsce.model").joinpath("contexts", *rel.split("/"))
+    if not node.is_file():
+        return None
+    return node.read_text(encoding="utf-8")
+
+
+def context_document(url: str) -> dict[str, Any]:
+    """The ``@context`` object of the shipped document for ``url``.
+
+    Raises ``KeyError`` when exsce ships no document for that URL.
+    """
+    text = _context_text(url)
+    if text is None:
+        raise KeyError(url)
+    ctx = json.loads(text)["@context"]
+    assert isinstance(ctx, dict)
+    return ctx
+
+
+@cache
+def shipped_context_urls() -> tuple[str, ...]:
+    """Every context URL exsce can resolve (one canonical URL per document)."""
+    urls: list[str] = []
+    root = resources.files("exsce.model").joinpath("contexts")
+    seen_folders: set[str] = set()
+    for prefix, folder in CONTEXT_ROOTS.items():
+        if folder in seen_folders:
+            continue
+        seen_folders.add(folder)
+        base = root.joinpath(*folder.strip("/").split("/"))
+        stack = [(base, "")]
+        while stack:
+            node, rel = stack.pop()
+            for child in node.iterdir():
+                name = rel + child.name
+                if child.is_dir():
+                    stack.append((child, name + "/"))
+                elif child.name.endswith(".json"):
+                    urls.append(prefix + name)
+    return tuple(sorted(urls))
+
+
+@cache
+def known_terms() -> dict[str, list[tuple[str, Any]]]:
+    """Term name -> [(context URL, absolute definition)] over all shipped documents.
+
+    Definitions are made absolute (compact IRIs expanded) so that they can be injected
+    into any other context. Used to resolve a term that a file uses without listing the
+    context that defines it.
+    """
+    table: dict[str, list[tuple[str, Any]]] = {}
+    for url in shipped_context_urls():
+        ctx = context_document(url)
+        prefixes = {k: v for k, v in ctx.items() if isinstance(v, str) and "://" in v}
+
+        def absolute(value: str, prefixes: dict[str, str] = prefixes) -> str:
+            if ":" in value and not value.startswith("@"):
+                pfx, local = value.split(":", 1)
+                if pfx in prefixes:
+                    return prefixes[pfx] + local
+            return value
+
+        for term, definition in ctx.items():
+            if term in prefixes or term.startswith("@"):
+                continue
+            if isinstance(definition, str):
+                resolved: Any = absolute(definition)
+            else:
+                resolved = dict(definition)
+                resolved["@id"] = absolute(resolved["@id"])
+                if isinstance(resolved.get("@type"), str) and not resolved["@type"].startswith("@"):
+                    resolved["@type"] = absolute(resolved["@type"])
+            table.setdefault(term, []).append((url, resolved))
+    return table

@@ -1,0 +1,307 @@
+"""Read a URDF file into the exsce index (revolute, continuous, prismatic, fixed; trees).
+
+Only kinematics, inertias and limits are read; visual and collision geometry (meshes)
+are ignored, so a URDF whose mesh files are missing still imports. Names become IRIs
+``<namespace><name>`` (percent-encoded) and C identifiers (sanitized).
+
+Frame naming, identical to what :mod:`exsce.model.jsonld_export` writes: the frame of
+link ``L`` is ``L-root`` (the body's reference frame); the frame where joint ``J`` sits
+on its parent link ``P`` is ``P-J``.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import quote
+
+import numpy as np
+
+from exsce.errors import ModelError, Problem, Severity
+from exsce.model.geometry import c_identifier, rpy_to_matrix, snap_angle
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
+from exsce.model.tree import assemble_tree, unique_names
+
+_TYPES = {
+    "revolute": JointType.REVOLUTE,
+    "continuous": JointType.REVOLUTE,
+    "prismatic": JointType.PRISMATIC,
+    "fixed": JointType.FIXED,
+}
+
+
+def default_namespace(robot_name: str) -> str:
+    """Namespace IRI given to an imported robot that has none."""
+    return f"urn:exsce:robot:{quote(robot_name, safe='')}:"
+
+
+def body_iri(ns: str, link: str) -> str:
+    """IRI of the body of URDF link ``link``."""
+    return ns + quote(link, safe="")
+
+
+def link_frame_iri(ns: str, link: str) -> str:
+    """IRI of the reference frame of URDF link ``link``."""
+    return ns + quote(f"{link}-root", safe="")
+
+
+def joint_frame_iri(ns: str, parent_link: str, joint: str) -> str:
+    """IRI of the frame where ``joint`` sits on its parent link."""
+    return ns + quote(f"{parent_link}-{joint}", safe="")
+
+
+def joint_iri(ns: str, joint: str) -> str:
+    """IRI of URDF joint ``joint``."""
+    return ns + quote(joint, safe="")
+
+
+@dataclass
+class UrdfImport:
+    """The index read from a URDF, with the IRIs the JSON-LD export must reuse."""
+
+    model: RobotModel
+    namespace: str
+    label: str
+    iris: dict[str, str] = field(default_factory=dict)  # index name -> IRI
+    warnings: list[Problem] = field(default_factory=list)
+
+
+class _Reader:
+    def __init__(self, path: str, snap: float | None) -> None:
+        self.path = path
+        self.snap = snap
+        self.problems: list[Problem] = []
+        self.warnings: list[Problem] = []
+
+    def error(self, node: str, message: str) -> None:
+        self.problems.append(Problem(self.path, node, message))
+
+    def numbers(self, node: str, element: ET.Element | None, attr: str, count: int, default: str) -> np.ndarray:
+        text = default if element is None else element.get(attr, default)
+        parts = text.split()
+        try:
+            values = [float(p) for p in parts]
+        except ValueError:
+            self.error(node, f"'{attr}=\"{text}\"' must be {count} numbers")
+            return np.zeros(count)
+        if len(values) != count or not all(math.isfinite(v) for v in values):
+            self.error(node, f"'{attr}=\"{text}\"' must be {count} finite numbers")
+            return np.zeros(count)
+        return np.array(values)
+
+    def scalar(self, node: str, element: ET.Element | None, attr: str) -> float | None:
+        if element is None or element.get(attr) is None:
+            return None
+        text = element.get(attr, "")
+        try:
+            value = float(text)
+        except ValueError:
+            self.error(node, f"'{attr}=\"{text}\"' is not a number")
+            return None
+        if not math.isfinite(value):
+            self.error(node, f"'{attr}=\"{text}\"' is not finite")
+            return None
+        return value
+
+    def origin(self, node: str, element: ET.Element | None) -> Pose:
+        origin = None if element is None else element.find("origin")
+        xyz = self.numbers(node, origin, "xyz", 3, "0 0 0")
+        rpy = self.numbers(node, origin, "rpy", 3, "0 0 0")
+        if self.snap is not None:
+            rpy = np.array([snap_angle(a, self.snap) for a in rpy])
+        return Pose(as_mat3(rpy_to_matrix(*rpy)), as_vec3(xyz))
+
+
+def read_urdf(path: Path, namespace: str | None = None, snap: float | None = None) -> UrdfImport:
+    """Parse ``path`` into an index.
+
+    ``snap``: when given, origin angles within this many radians of a multiple of π/2
+    are replaced by that multiple (URDFs often write 1.5708 for π/2). Off by default,
+    so that the import is faithful to the file.
+    """
+    name = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError([Problem(name, "", "no such file")]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError([Problem(name, "", f"cannot be read: {exc}")]) from None
+    return read_urdf_text(text, name, namespace, snap)
+
+
+def read_urdf_text(text: str, name: str, namespace: str | None = None, snap: float | None = None) -> UrdfImport:
+    """Parse URDF ``text`` (``name`` is used in messages); see :func:`read_urdf`."""
+    try:
+        root_el = ET.fromstring(text)
+    except ET.ParseError as exc:
+        raise ModelError([Problem(name, "", f"is not valid XML: {exc}")]) from None
+    if root_el.tag != "robot":
+        raise ModelError([Problem(name, "", f"the root element is <{root_el.tag}>, not <robot>: not a URDF")])
+    label = root_el.get("name") or Path(name).stem
+    ns = namespace or default_namespace(label)
+    r = _Reader(name, snap)
+
+    links: dict[str, ET.Element] = {}
+    for el in root_el.findall("link"):
+        link = el.get("name")
+        if not link:
+            r.error("<link>", "a link has no name")
+            continue
+        if link in links:
+            r.error(f"link '{link}'", "two links have this name")
+        links[link] = el
+    joints: dict[str, ET.Element] = {}
+    for el in root_el.findall("joint"):
+        joint = el.get("name")
+        if not joint:
+            r.error("<joint>", "a joint has no name")
+            continue
+        if joint in joints:
+            r.error(f"joint '{joint}'", "two joints have this name")
+        joints[joint] = el
+    if not links:
+        r.error("<robot>", "the robot has no links")
+    if r.problems:
+        raise ModelError(r.problems)
+
+    body_names = unique_names(body_iri(ns, link) for link in links)
+    frame_iris = [link_frame_iri(ns, link) for link in links]
+    for joint, el in joints.items():
+        parent_el = el.find("parent")
+        parent = parent_el.get("link", "") if parent_el is not None else ""
+        frame_iris.append(joint_frame_iri(ns, parent, joint))
+    frame_names = unique_names(frame_iris)
+    joint_names = unique_names(joint_iri(ns, j) for j in joints)
+    iris = {v: k for k, v in {**body_names, **frame_names, **joint_names}.items()}
+    by_body_name = {body_names[body_iri(ns, link)]: link for link in links}
+
+    bodies = [_read_body(r, link, el, ns, body_names, frame_names) for link, el in links.items()]
+    frames = [
+        Frame(frame_names[link_frame_iri(ns, link)], link_frame_iri(ns, link), body_names[body_iri(ns, link)])
+        for link in links
+    ]
+    index_joints: list[Joint] = []
+    for joint, el in joints.items():
+        j = _read_joint(r, joint, el, ns, links, body_names, frame_names, joint_names)
+        if j is not None:
+            index_joints.append(j)
+            frames.append(Frame(j.parent_frame, joint_frame_iri(ns, by_body_name[j.parent], joint), j.parent, j.placement))
+    if r.problems:
+        raise ModelError(r.problems)
+
+    def where(item: str) -> tuple[str, str]:
+        if item in by_body_name:
+            return name, f"link '{by_body_name[item]}'"
+        for joint in joints:
+            if joint_names[joint_iri(ns, joint)] == item:
+                return name, f"joint '{joint}'"
+        return name, item
+
+    model = assemble_tree(label_to_model_name(label), bodies, index_joints, frames, where, sources=(name,))
+    return UrdfImport(model, ns, label, iris, r.warnings)
+
+
+def label_to_model_name(label: str) -> str:
+    """The model name (a C identifier) for a robot label such as 'GEN3-7DOF_V12'."""
+    return c_identifier(label)
+
+
+def _read_body(
+    r: _Reader, link: str, el: ET.Element, ns: str, body_names: dict[str, str], frame_names: dict[str, str]
+) -> Body:
+    node = f"link '{link}'"
+    inertia = None
+    inertial = el.find("inertial")
+    if inertial is not None:
+        mass = r.scalar(node, inertial.find("mass"), "value")
+        tensor_el = inertial.find("inertia")
+        comps = {k: r.scalar(node, tensor_el, k) or 0.0 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+        local = np.array(
+            [
+                [comps["ixx"], comps["ixy"], comps["ixz"]],
+                [comps["ixy"], comps["iyy"], comps["iyz"]],
+                [comps["ixz"], comps["iyz"], comps["izz"]],
+            ]
+        )
+        origin = r.origin(node, inertial)
+        rot = np.asarray(origin.rotation)
+        tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
+        if mass is None:
+            r.error(node, "<inertial> has no <mass value=...>")
+        elif mass == 0.0 and not np.any(tensor):
+            inertia = None
+        else:
+            inertia = Inertia(mass, origin.translation, as_mat3(tensor))
+    iri = body_iri(ns, link)
+    return Body(body_names[iri], iri, frame_names[link_frame_iri(ns, link)], inertia)
+
+
+def _read_joint(
+    r: _Reader,
+    joint: str,
+    el: ET.Element,
+    ns: str,
+    links: dict[str, ET.Element],
+    body_names: dict[str, str],
+    frame_names: dict[str, str],
+    joint_names: dict[str, str],
+) -> Joint | None:
+    node = f"joint '{joint}'"
+    kind = el.get("type", "")
+    if kind not in _TYPES:
+        supported = ", ".join(sorted(_TYPES))
+        r.error(node, f"joint type '{kind}' is not supported (supported: {supported})")
+        return None
+    ends = []
+    for tag in ("parent", "child"):
+        end_el = el.find(tag)
+        link = end_el.get("link") if end_el is not None else None
+        if not link:
+            r.error(node, f"has no <{tag} link=...>")
+            return None
+        if link not in links:
+            r.error(node, f"its {tag} link '{link}' is not defined")
+            return None
+        ends.append(link)
+    parent, child = ends
+    if parent == child:
+        r.error(node, f"connects link '{parent}' to itself")
+        return None
+    jtype = _TYPES[kind]
+    axis = (1.0, 0.0, 0.0)
+    if jtype is not JointType.FIXED:
+        raw = r.numbers(node, el.find("axis"), "xyz", 3, "1 0 0")
+        norm = float(np.linalg.norm(raw))
+        if norm < 1e-9:
+            r.error(node, "its axis is the zero vector")
+            return None
+        if abs(norm - 1.0) > 1e-6:
+            r.warnings.append(Problem(r.path, node, f"axis length {norm:g} normalized to 1", Severity.WARNING))
+        axis = as_vec3(raw / norm) if norm != 1.0 else as_vec3(raw)
+    limit_el = el.find("limit")
+    limits = Limits(
+        lower=r.scalar(node, limit_el, "lower") if kind in ("revolute", "prismatic") else None,
+        upper=r.scalar(node, limit_el, "upper") if kind in ("revolute", "prismatic") else None,
+        velocity=r.scalar(node, limit_el, "velocity") if jtype is not JointType.FIXED else None,
+        effort=r.scalar(node, limit_el, "effort") if jtype is not JointType.FIXED else None,
+    )
+    if el.find("mimic") is not None:
+        r.warnings.append(
+            Problem(r.path, node, "<mimic> is not supported: the joint gets its own coordinate", Severity.WARNING)
+        )
+    if jtype is JointType.FIXED:
+        axis = (0.0, 0.0, 1.0)
+    return Joint(
+        name=joint_names[joint_iri(ns, joint)],
+        iri=joint_iri(ns, joint),
+        type=jtype,
+        parent=body_names[body_iri(ns, parent)],
+        child=body_names[body_iri(ns, child)],
+        parent_frame=frame_names[joint_frame_iri(ns, parent, joint)],
+        child_frame=frame_names[link_frame_iri(ns, child)],
+        placement=r.origin(node, el),
+        axis=axis,
+        limits=limits,
+    )

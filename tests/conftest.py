@@ -1,0 +1,46 @@
+"""Shared test helpers: paths to the reference data and model comparison."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from exsce.model.index import RobotModel
+
+REPO = Path(__file__).resolve().parents[1]
+REFERENCE = REPO.parent / "shared" / "reference"
+
+
+def reference(*parts: str) -> Path:
+    """A path under ../shared/reference; skips the test when that folder is absent."""
+    path = REFERENCE.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"reference data not available: {path}")
+    return path
+
+
+def assert_models_close(a: RobotModel, b: RobotModel, atol: float = 1e-12, names: bool = True) -> None:
+    """Same tree, same types and axes; numbers equal within ``atol``."""
+    assert a.dof == b.dof
+    assert len(a.joints) == len(b.joints)
+    assert len(a.bodies) == len(b.bodies)
+    if names:
+        assert [j.name for j in a.joints] == [j.name for j in b.joints]
+        assert [x.name for x in a.bodies] == [x.name for x in b.bodies]
+        assert a.root == b.root
+    for ja, jb in zip(a.joints, b.joints, strict=True):
+        assert ja.type == jb.type, ja.name
+        if names:
+            assert (ja.parent, ja.child) == (jb.parent, jb.child)
+        np.testing.assert_allclose(ja.placement.matrix(), jb.placement.matrix(), atol=atol, rtol=0, err_msg=ja.name)
+        if ja.dof:
+            np.testing.assert_allclose(ja.axis, jb.axis, atol=atol, rtol=0, err_msg=ja.name)
+        assert ja.limits == jb.limits, ja.name
+    for ba, bb in zip(a.bodies, b.bodies, strict=True):
+        assert (ba.inertia is None) == (bb.inertia is None), ba.name
+        if ba.inertia and bb.inertia:
+            assert ba.inertia.mass == pytest.approx(bb.inertia.mass, abs=atol)
+            np.testing.assert_allclose(ba.inertia.com, bb.inertia.com, atol=atol, rtol=0)
+            np.testing.assert_allclose(ba.inertia.rotational, bb.inertia.rotational, atol=atol, rtol=0)

@@ -1,0 +1,111 @@
+"""Hypothesis strategies: random valid kinematic trees as exsce indexes.
+
+Names follow the URDF front end's conventions (link ``linkK``, frames ``linkK_root``
+and ``<parent>_<joint>``, IRIs in :func:`exsce.model.urdf.default_namespace`), so a
+model written as URDF and read back compares equal up to rounding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import strategies as st
+
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
+from exsce.model.tree import assemble_tree
+from exsce.model.urdf import body_iri, default_namespace, joint_frame_iri, joint_iri, link_frame_iri
+
+finite = st.floats(min_value=-1.0, max_value=1.0, allow_nan=False, allow_infinity=False)
+
+
+@st.composite
+def rotations(draw: st.DrawFn) -> np.ndarray:
+    """A random proper rotation (uniform-ish via a normalized quaternion), or a basis permutation."""
+    if draw(st.booleans()):
+        w, x, y, z = (draw(finite) for _ in range(4))
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        if n < 1e-3:
+            return np.eye(3)
+        w, x, y, z = w / n, x / n, y / n, z / n
+        return np.array(
+            [
+                [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+            ]
+        )
+    quarter_turns = [draw(st.integers(0, 3)) for _ in range(3)]
+    r = np.eye(3)
+    for axis, k in enumerate(quarter_turns):
+        c, s = ((1, 0), (0, 1), (-1, 0), (0, -1))[k]
+        m = np.eye(3)
+        i, j = [a for a in range(3) if a != axis]
+        m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+        r = r @ m
+    return r
+
+
+@st.composite
+def axes(draw: st.DrawFn) -> tuple[float, float, float]:
+    """A unit joint axis: often ±x/±y/±z, sometimes arbitrary."""
+    if draw(st.booleans()):
+        v = np.zeros(3)
+        v[draw(st.integers(0, 2))] = draw(st.sampled_from([1.0, -1.0]))
+        return as_vec3(v)
+    v = np.array([draw(finite) for _ in range(3)])
+    n = float(np.linalg.norm(v))
+    if n < 1e-2:
+        return (0.0, 0.0, 1.0)
+    return as_vec3(v / n)
+
+
+@st.composite
+def inertias(draw: st.DrawFn) -> Inertia:
+    """A physical rigid-body inertia (positive mass, triangle inequality holds)."""
+    mass = draw(st.floats(min_value=0.05, max_value=5.0))
+    second = [draw(st.floats(min_value=1e-4, max_value=0.05)) for _ in range(3)]
+    principal = np.diag([second[1] + second[2], second[0] + second[2], second[0] + second[1]]) * mass
+    r = draw(rotations())
+    com = as_vec3([draw(finite) * 0.3 for _ in range(3)])
+    return Inertia(mass, com, as_mat3(r @ principal @ r.T))
+
+
+@st.composite
+def robot_models(draw: st.DrawFn, min_joints: int = 1, max_joints: int = 12, fixed: bool = True) -> RobotModel:
+    """A random tree of ``min_joints``..``max_joints`` joints (revolute, prismatic, fixed)."""
+    n = draw(st.integers(min_joints, max_joints))
+    name = "random_tree"
+    ns = default_namespace(name)
+    links = [f"link{k}" for k in range(n + 1)]
+    bodies, frames, joints = [], [], []
+    for k, link in enumerate(links):
+        inertia = draw(inertias()) if (k > 0 or draw(st.booleans())) else None
+        bodies.append(Body(link, body_iri(ns, link), f"{link}_root", inertia))
+        frames.append(Frame(f"{link}_root", link_frame_iri(ns, link), link))
+    kinds = [JointType.REVOLUTE, JointType.REVOLUTE, JointType.PRISMATIC] + ([JointType.FIXED] if fixed else [])
+    for k in range(1, n + 1):
+        parent = links[draw(st.integers(0, k - 1))]
+        jname = f"joint{k}"
+        jtype = draw(st.sampled_from(kinds))
+        rot = draw(rotations())
+        pos = as_vec3([draw(finite) * 0.5 for _ in range(3)])
+        placement = Pose(as_mat3(rot), pos)
+        limits = Limits()
+        if jtype is JointType.PRISMATIC or (jtype is JointType.REVOLUTE and draw(st.booleans())):
+            limits = Limits(-2.0, 2.0, 3.0, 40.0)
+        joint = Joint(
+            name=jname,
+            iri=joint_iri(ns, jname),
+            type=jtype,
+            parent=parent,
+            child=links[k],
+            parent_frame=f"{parent}_{jname}",
+            child_frame=f"{links[k]}_root",
+            placement=placement,
+            axis=draw(axes()) if jtype is not JointType.FIXED else (0.0, 0.0, 1.0),
+            limits=limits,
+        )
+        joints.append(joint)
+        frames.append(Frame(joint.parent_frame, joint_frame_iri(ns, parent, jname), parent, placement))
+    return assemble_tree(name, bodies, joints, frames, where=lambda item: ("<random>", item))
