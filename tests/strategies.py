@@ -68,7 +68,8 @@ def inertias(draw: st.DrawFn) -> Inertia:
     principal = np.diag([second[1] + second[2], second[0] + second[2], second[0] + second[1]]) * mass
     r = draw(rotations())
     com = as_vec3([draw(finite) * 0.3 for _ in range(3)])
-    return Inertia(mass, com, as_mat3(r @ principal @ r.T))
+    tensor = r @ principal @ r.T
+    return Inertia(mass, com, as_mat3(0.5 * (tensor + tensor.T)))
 
 
 @st.composite

@@ -40,7 +40,9 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--urdf", type=Path, metavar="FILE", help="read the model from a URDF file instead")
     p.add_argument("--root", metavar="BODY_OR_FRAME", help="root body or frame (default: the one root of the tree)")
-    p.add_argument("--strict", action="store_true", help="treat warnings (e.g. terms used without their context) as errors")
+    p.add_argument(
+        "--strict", action="store_true", help="treat warnings (e.g. terms used without their context) as errors"
+    )
     p.add_argument(
         "--allow-reflections",
         action="store_true",
@@ -133,7 +135,7 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     imported = read_urdf(args.urdf_file, namespace=args.namespace, snap=args.snap_angles)
     document = model_to_jsonld(imported.model, imported.namespace, label=args.label or imported.label)
     # What is written must load back: validate it through the normal JSON-LD path first.
-    load_documents([(str(args.output), document)])
+    load_documents([(str(args.urdf_file), document)])
     if not args.quiet:
         for w in imported.warnings:
             print(w.render(), file=sys.stderr)

@@ -83,7 +83,9 @@ def model_summary(model: RobotModel) -> str:
         if lim.effort is not None:
             parts.append(f"effort<={lim.effort:g}")
         axis = _axis_text(j.axis) if j.dof else ""
-        lines.append(f"  {q:6} {j.name:24} {j.type.value:9} {j.parent} -> {j.child}  {axis}  {' '.join(p for p in parts if p)}")
+        lines.append(
+            f"  {q:6} {j.name:24} {j.type.value:9} {j.parent} -> {j.child}  {axis}  {' '.join(p for p in parts if p)}"
+        )
     lines += ["", "bodies (name, mass, centre of mass in the body frame):"]
     for b in model.bodies:
         if b.inertia:
@@ -101,7 +103,7 @@ def model_to_dot(model: RobotModel) -> str:
         mass = f"\\n{b.inertia.mass:.4g} kg" if b.inertia else "\\nmassless"
         out.append(f'  "{b.name}" [label="{b.name}{mass}"];')
     for j in model.joints:
-        style = ', style=dashed' if j.type is JointType.FIXED else ""
+        style = ", style=dashed" if j.type is JointType.FIXED else ""
         axis = f"\\n{_axis_text(j.axis)}" if j.dof else ""
         out.append(f'  "{j.parent}" -> "{j.child}" [label="{j.name}\\n{j.type.value}{axis}"{style}];')
     out.append("}")

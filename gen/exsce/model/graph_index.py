@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import rdflib
@@ -28,7 +28,7 @@ from rdflib import RDF, RDFS
 from rdflib.term import Literal, Node, URIRef
 
 from exsce.errors import ModelError, Problem, Severity
-from exsce.model.geometry import ROTATION_TOLERANCE, c_identifier, rotation_defect
+from exsce.model.geometry import ROTATION_TOLERANCE, c_identifier, inertia_problem, rotation_defect
 from exsce.model.index import (
     Body,
     Frame,
@@ -42,7 +42,7 @@ from exsce.model.index import (
     as_vec3,
 )
 from exsce.model.jsonld_loader import LoadedGraph
-from exsce.model.tree import assemble_tree, local_name, unique_names
+from exsce.model.tree import assemble_tree, unique_names
 from exsce.model.vocab import DYN, DYN_COORD, GEOM, GEOM_COORD, GEOM_REL, KC, KC_EXT, KC_OP, KC_STAT, QUDT, UNIT
 
 _LENGTH_UNITS = {"M": 1.0, "MilliM": 1e-3, "CentiM": 1e-2}
@@ -70,7 +70,7 @@ class _Edge:
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     pose: Pose | None = None  # set for rigid connections given as a pose between bodies
-    limits: Limits = Limits()
+    limits: Limits = field(default_factory=Limits)
     default_position: float | None = None
 
 
@@ -111,8 +111,10 @@ class _Reader:
         val = self.one(node, prop, what, required)
         if val is None:
             return None
-        if not isinstance(val, Literal) or not isinstance(val.toPython(), int | float) or isinstance(
-            val.toPython(), bool
+        if (
+            not isinstance(val, Literal)
+            or not isinstance(val.toPython(), int | float)
+            or isinstance(val.toPython(), bool)
         ):
             try:
                 return float(str(val)) if isinstance(val, Literal) else self._not_number(node, what, val)
@@ -224,7 +226,7 @@ def build_index(
         for e in edges
     ]
     sketch_bodies = [Body(body_names[str(b)], str(b), "") for b in body_iris]
-    assemble_tree("sketch", sketch_bodies, sketch, [], where, root=root_body)
+    assemble_tree("sketch", sketch_bodies, sketch, [], where, root=root_body, sources=tuple(loaded.files))
 
     reference: dict[URIRef, URIRef] = {e_child: e.distal for e in edges for e_child in [body_of[e.distal]]}
     root_iri = next(b for b in body_iris if body_names[str(b)] == (root_body or _root_of(sketch, sketch_bodies)))
@@ -615,9 +617,7 @@ def _point_position(
     return None
 
 
-def _inertia(
-    r: _Reader, body: URIRef, body_of: dict[URIRef, URIRef], placements: dict[URIRef, Pose]
-) -> Inertia | None:
+def _inertia(r: _Reader, body: URIRef, body_of: dict[URIRef, URIRef], placements: dict[URIRef, Pose]) -> Inertia | None:
     nodes = sorted(set(r.g.subjects(DYN.of, body)) | set(r.g.subjects(DYN["of-body"], body)), key=str)
     nodes = [n for n in nodes if r.is_a(n, DYN.RigidBodyInertia)]
     if not nodes:
@@ -706,7 +706,9 @@ def _checked_inertia(
         r.error(node, f"is expressed in frame {seen_by}, which is not a placed frame of body {body}")
         return None
     rot = np.array(placements[seen_by].rotation)  # type: ignore[index]
-    tensor = tensor if np.array_equal(rot, np.eye(3)) else rot @ tensor @ rot.T
+    if not np.array_equal(rot, np.eye(3)):
+        tensor = rot @ tensor @ rot.T
+        tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
     problem = inertia_problem(mass, tensor)
     if problem:
         r.error(node, problem)
@@ -714,31 +716,6 @@ def _checked_inertia(
     if mass == 0.0:
         return None
     return Inertia(mass, as_vec3(com), as_mat3(tensor))
-
-
-def inertia_problem(mass: float, tensor: np.ndarray) -> str | None:
-    """Why ``(mass, tensor about the COM)`` is not physical, or ``None`` when it is.
-
-    Accepted: mass > 0 with a symmetric rotational inertia whose principal moments are
-    non-negative and satisfy the triangle inequality (each ≤ the sum of the other two),
-    within 1e-9 of the trace; or mass 0 with a zero tensor (a massless body).
-    """
-    if mass < 0:
-        return f"the mass is negative ({mass:g} kg)"
-    if mass == 0.0:
-        return None if not np.any(tensor) else "a body of mass 0 cannot have a rotational inertia"
-    if not np.allclose(tensor, tensor.T, rtol=0, atol=1e-12):
-        return "the rotational inertia is not symmetric"
-    moments = np.linalg.eigvalsh(tensor)
-    tol = 1e-9 * max(float(np.trace(tensor)), 1e-12)
-    if moments[0] < -tol:
-        return f"the rotational inertia is not positive semi-definite (principal moment {moments[0]:.6g} kg·m²)"
-    if moments[2] > moments[0] + moments[1] + tol:
-        return (
-            f"the principal moments {moments[0]:.6g}, {moments[1]:.6g}, {moments[2]:.6g} kg·m² violate the "
-            "triangle inequality: no rigid body has this inertia"
-        )
-    return None
 
 
 def _model_name(r: _Reader, items: Iterable[object]) -> str:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from enum import Enum
+from enum import StrEnum
 
 import numpy as np
 
@@ -79,7 +79,7 @@ class Pose:
         return self.rotation == IDENTITY3 and self.translation == ZERO3
 
 
-class JointType(str, Enum):
+class JointType(StrEnum):
     """Motion a joint allows. URDF ``continuous`` is a revolute joint without position limits."""
 
     REVOLUTE = "revolute"

@@ -17,6 +17,7 @@ because the RDF set it becomes is unordered.
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +29,10 @@ from rdflib.plugins.shared.jsonld.context import Context
 from exsce.errors import ModelError, Problem, Severity
 from exsce.model import contexts
 from exsce.model.vocab import KC
+
+# rdflib logs a traceback for every malformed typed literal ("abc"^^xsd:double); the
+# validators report those values clearly, so keep rdflib quiet.
+logging.getLogger("rdflib.term").setLevel(logging.CRITICAL)
 
 #: URI schemes accepted in absolute IRIs; anything else before a colon is a prefix.
 IRI_SCHEMES = frozenset({"http", "https", "urn", "file", "tag", "mailto", "_"})
@@ -265,7 +270,9 @@ def _check_term(check: _FileCheck, label: str, key: str, what: str) -> str | Non
         if pterm is not None and pterm.id:
             return key
         check.problems.append(
-            Problem(check.name, label, f"{what} '{key}' uses the prefix '{prefix}', which no context of this file defines")
+            Problem(
+                check.name, label, f"{what} '{key}' uses the prefix '{prefix}', which no context of this file defines"
+            )
         )
         return None
     candidates = contexts.known_terms().get(key, [])

@@ -109,6 +109,8 @@ def _message(report: Graph, result: Node) -> str:
     value = report.value(result, SH.value)
     if isinstance(value, Literal):
         message = f"{message} Found: {value!s}."
+    elif isinstance(value, URIRef):
+        message = f"{message} Found: {_compact(value).strip('<>')}."
     return message
 
 

@@ -58,6 +58,8 @@ def assemble_tree(
     """
     body_map = {b.name: b for b in bodies}
     joint_list = list(joints)
+    if not body_map:
+        raise ModelError([Problem(", ".join(sources), "", "the model has no rigid bodies")])
     problems: list[Problem] = []
     parents: dict[str, list[Joint]] = {}
     for j in joint_list:
@@ -80,7 +82,14 @@ def assemble_tree(
     roots = sorted((b for b in body_map if b not in parents), key=natural_key)
     if root is None:
         if not roots:
-            raise ModelError([Problem(*where(joint_list[0].name), "the joints form a closed loop: no body is a root")])
+            loop = ", ".join(sorted((j.name for j in joint_list), key=natural_key)[:8])
+            raise ModelError(
+                [
+                    Problem(
+                        *where(joint_list[0].name), f"the joints form a closed loop: no body is a root (joints: {loop})"
+                    )
+                ]
+            )
         if len(roots) > 1:
             listed = ", ".join(f"'{r}'" for r in roots[:6])
             raise ModelError(

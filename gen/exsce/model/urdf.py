@@ -20,7 +20,7 @@ from urllib.parse import quote
 import numpy as np
 
 from exsce.errors import ModelError, Problem, Severity
-from exsce.model.geometry import c_identifier, rpy_to_matrix, snap_angle
+from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
 from exsce.model.tree import assemble_tree, unique_names
 
@@ -187,7 +187,9 @@ def read_urdf_text(text: str, name: str, namespace: str | None = None, snap: flo
         j = _read_joint(r, joint, el, ns, links, body_names, frame_names, joint_names)
         if j is not None:
             index_joints.append(j)
-            frames.append(Frame(j.parent_frame, joint_frame_iri(ns, by_body_name[j.parent], joint), j.parent, j.placement))
+            frames.append(
+                Frame(j.parent_frame, joint_frame_iri(ns, by_body_name[j.parent], joint), j.parent, j.placement)
+            )
     if r.problems:
         raise ModelError(r.problems)
 
@@ -228,11 +230,11 @@ def _read_body(
         origin = r.origin(node, inertial)
         rot = np.asarray(origin.rotation)
         tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
-        if mass is None:
-            r.error(node, "<inertial> has no <mass value=...>")
-        elif mass == 0.0 and not np.any(tensor):
-            inertia = None
-        else:
+        tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
+        problem = inertia_problem(mass, tensor) if mass is not None else "<inertial> has no <mass value=...>"
+        if problem:
+            r.error(node, problem)
+        elif mass:
             inertia = Inertia(mass, origin.translation, as_mat3(tensor))
     iri = body_iri(ns, link)
     return Body(body_names[iri], iri, frame_names[link_frame_iri(ns, link)], inertia)

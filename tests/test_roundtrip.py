@@ -1,0 +1,46 @@
+"""Random trees written as URDF and as JSON-LD load back to the same index."""
+
+from __future__ import annotations
+
+from hypothesis import HealthCheck, given, settings
+
+from conftest import assert_models_close
+from exsce.model.api import load_documents
+from exsce.model.jsonld_export import dumps, model_to_jsonld
+from exsce.model.urdf import default_namespace, read_urdf, read_urdf_text
+from exsce.model.urdf_writer import model_to_urdf
+from strategies import robot_models
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(robot_models())
+def test_random_tree_via_urdf_and_jsonld_gives_the_same_index(model):
+    via_urdf = read_urdf_text(model_to_urdf(model), "random.urdf").model
+    document = model_to_jsonld(model, default_namespace(model.name))
+    via_jsonld = load_documents([("random.json", document)], name=model.name).model
+    assert via_jsonld == model  # JSON-LD keeps every number exactly
+    # URDF goes through roll-pitch-yaw angles: near pitch = ±pi/2 that costs ~1e-10.
+    assert_models_close(via_urdf, model, atol=1e-9)
+    assert_models_close(via_urdf, via_jsonld, atol=1e-9)
+
+
+@settings(max_examples=10, deadline=None)
+@given(robot_models(max_joints=6))
+def test_export_is_deterministic(model):
+    ns = default_namespace(model.name)
+    assert dumps(model_to_jsonld(model, ns)) == dumps(model_to_jsonld(model, ns))
+
+
+def test_urdf_import_loads_back_to_the_same_index(tmp_path):
+    from conftest import reference
+    from exsce.cli import main
+
+    urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_FOR_URDF_ARM_V12.urdf")
+    out = tmp_path / "gen3.json"
+    assert main(["import-urdf", str(urdf), "-o", str(out), "-q"]) == 0
+    from exsce.model import load_model
+
+    assert load_model([out]).model == read_urdf(urdf).model
+    first = out.read_bytes()
+    assert main(["import-urdf", str(urdf), "-o", str(out), "-q"]) == 0
+    assert out.read_bytes() == first
