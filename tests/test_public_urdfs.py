@@ -1,0 +1,75 @@
+"""URDFs of common public robots (from example-robot-data, not shipped) against Pinocchio."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from exsce.errors import ModelError
+from exsce.model import JointType, load_model
+
+pin = pytest.importorskip("pinocchio")
+robots_root = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
+
+#: serial arms, a hand-with-fingers arm, and branched trees (baxter: two arms; solo: four legs)
+ROBOTS = [
+    "ur_description/urdf/ur5_robot.urdf",
+    "panda_description/urdf/panda.urdf",
+    "z1_description/urdf/z1.urdf",
+    "so_arm_description/urdf/so100.urdf",
+    "kinova_description/robots/kinova.urdf",
+    "talos_data/robots/talos_left_arm.urdf",
+    "double_pendulum_description/urdf/double_pendulum.urdf",
+    "finger_edu_description/robots/finger_edu.urdf",
+    "baxter_description/urdf/baxter.urdf",
+    "solo_description/robots/solo.urdf",
+]
+
+
+def robot(path: str) -> Path:
+    full = robots_root / path
+    if not full.exists():
+        pytest.skip(f"example-robot-data does not provide {path}")
+    return full
+
+
+def pinocchio_joint_types(model) -> dict[JointType, int]:
+    counts = {JointType.REVOLUTE: 0, JointType.PRISMATIC: 0}
+    for joint in list(model.joints)[1:]:
+        name = joint.shortname()
+        if "Revolute" in name or name.startswith("JointModelR"):
+            counts[JointType.REVOLUTE] += 1
+        elif "Prismatic" in name or name.startswith("JointModelP"):
+            counts[JointType.PRISMATIC] += 1
+        else:
+            raise AssertionError(f"unexpected Pinocchio joint {name}")
+    fixed = sum(1 for f in model.frames if f.type == pin.FrameType.FIXED_JOINT)
+    counts[JointType.FIXED] = fixed - 1  # Pinocchio also lists the root link's own frame
+    return counts
+
+
+@pytest.mark.parametrize("path", ROBOTS)
+def test_import_matches_pinocchio(path: str) -> None:
+    urdf = robot(path)
+    ours = load_model(urdf=urdf).model
+    theirs = pin.buildModelFromUrdf(str(urdf))
+    assert ours.dof == theirs.nv
+    types = pinocchio_joint_types(theirs)
+    for jtype, count in types.items():
+        assert sum(1 for j in ours.joints if j.type is jtype) == count, jtype
+    assert ours.total_mass == pytest.approx(pin.computeTotalMass(theirs), rel=1e-12)
+
+
+def test_branched_tree_is_a_tree() -> None:
+    ours = load_model(urdf=robot("baxter_description/urdf/baxter.urdf")).model
+    branching = [b.name for b in ours.bodies if len(ours.children(b.name)) > 1]
+    assert branching, "baxter has branches"
+
+
+def test_nonphysical_public_inertia_is_reported() -> None:
+    """allegro_right_hand writes an inertia that violates the triangle inequality."""
+    with pytest.raises(ModelError) as err:
+        load_model(urdf=robot("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+    assert "link 'link_3.0'" in err.value.render()
+    assert "triangle inequality" in err.value.render()
