@@ -6,9 +6,8 @@ import json
 import subprocess
 import sys
 
-from exsce.cli import main
-
 from conftest import reference
+from exsce.cli import main
 
 
 def test_validate_default_robot(capsys):
