@@ -87,6 +87,12 @@ def test_kinova_jsonld_agrees_with_its_urdf():
         np.testing.assert_allclose(ia.rotational, ib.rotational, atol=1e-6)
 
 
+def test_embedded_model_passes_the_shapes():
+    """The embedded model skips SHACL when loaded by default; prove it would pass."""
+    result = load_model(shapes=True)
+    assert result.warnings == []
+
+
 def test_embedded_model_is_the_novision_urdf_with_exact_right_angles():
     path = reference("kinova_gen3", "GEN3-7DOF-NOVISION_FOR_URDF_ARM_V12.urdf")
     embedded = load_default_model()

@@ -13,6 +13,7 @@ from exsce.model.graph_index import build_index
 from exsce.model.index import RobotModel
 from exsce.model.jsonld_export import model_to_jsonld
 from exsce.model.jsonld_loader import LoadedGraph, load_jsonld_documents, load_jsonld_files
+from exsce.model.shacl import shacl_problems
 from exsce.model.urdf import read_urdf
 
 #: The embedded default robot: Kinova Gen3 7-DoF (no vision module), see docs/models.md.
@@ -34,15 +35,14 @@ def default_model_path() -> Path:
 
 
 def _validate(
-    loaded: LoadedGraph, root: str | None, name: str | None, strict: bool, allow_reflections: bool = False
+    loaded: LoadedGraph,
+    root: str | None,
+    name: str | None,
+    strict: bool,
+    allow_reflections: bool = False,
+    shapes: bool = True,
 ) -> LoadResult:
-    problems: list[Problem] = []
-    try:
-        from exsce.model.shacl import shacl_problems
-    except ImportError:  # pragma: no cover - shapes ship with the package
-        shacl_problems = None
-    if shacl_problems is not None:
-        problems = shacl_problems(loaded.graph, loaded.files_of)
+    problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
     errors = [p for p in problems if p.severity is Severity.ERROR]
     if errors:
         raise ModelError(errors)
@@ -61,6 +61,7 @@ def load_model(
     strict: bool = False,
     snap: float | None = None,
     allow_reflections: bool = False,
+    shapes: bool | None = None,
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -69,6 +70,8 @@ def load_model(
     the root body or frame; ``strict`` turns warnings into errors; ``snap`` rounds URDF
     angles near multiples of π/2 (see :func:`exsce.model.urdf.read_urdf`);
     ``allow_reflections`` accepts improper direction cosines (det −1) with a warning.
+    ``shapes`` runs the SHACL shapes; by default it does for every input but the
+    embedded robot, which ships validated (the test suite checks it against the shapes).
     """
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
@@ -80,7 +83,8 @@ def load_model(
         return result
     paths = list(files) or [default_model_path()]
     loaded = load_jsonld_files(paths, strict=strict)
-    return _validate(loaded, root, name, strict, allow_reflections)
+    run_shapes = bool(files) if shapes is None else shapes
+    return _validate(loaded, root, name, strict, allow_reflections, run_shapes)
 
 
 def load_documents(

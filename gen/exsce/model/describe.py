@@ -10,7 +10,7 @@ from exsce.model.index import JointType, RobotModel
 def _axis_text(axis: tuple[float, float, float]) -> str:
     names = {(1.0, 0.0, 0.0): "+x", (0.0, 1.0, 0.0): "+y", (0.0, 0.0, 1.0): "+z"}
     names |= {(-1.0, 0.0, 0.0): "-x", (0.0, -1.0, 0.0): "-y", (0.0, 0.0, -1.0): "-z"}
-    return names.get(tuple(axis), "(" + ", ".join(f"{v:.6g}" for v in axis) + ")")
+    return names.get(axis, "(" + ", ".join(f"{v:.6g}" for v in axis) + ")")
 
 
 def model_to_json(model: RobotModel) -> dict[str, Any]:

@@ -53,9 +53,9 @@ _INERTIA_UNITS = {"KiloGM-M2": 1.0}
 
 @dataclass
 class _StaticPose:
-    node: URIRef
-    of: URIRef
-    wrt: URIRef
+    node: Node
+    of: Node
+    wrt: Node
     pose: Pose
 
 
@@ -63,10 +63,10 @@ class _StaticPose:
 class _Edge:
     """A parent→child connection before placements are known."""
 
-    iri: URIRef
+    iri: Node
     type: JointType
-    proximal: URIRef
-    distal: URIRef
+    proximal: Node
+    distal: Node
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     pose: Pose | None = None  # set for rigid connections given as a pose between bodies
@@ -125,7 +125,7 @@ class _Reader:
             return self._not_number(node, what, val)
         return number
 
-    def _not_number(self, node: Node, what: str, val: Node) -> None:
+    def _not_number(self, node: Node, what: str, val: Node) -> float | None:
         self.error(node, f"{what} must be a number, not '{val}'")
         return None
 
@@ -228,7 +228,7 @@ def build_index(
     sketch_bodies = [Body(body_names[str(b)], str(b), "") for b in body_iris]
     assemble_tree("sketch", sketch_bodies, sketch, [], where, root=root_body, sources=tuple(loaded.files))
 
-    reference: dict[URIRef, URIRef] = {e_child: e.distal for e in edges for e_child in [body_of[e.distal]]}
+    reference: dict[Node, Node] = {e_child: e.distal for e in edges for e_child in [body_of[e.distal]]}
     root_iri = next(b for b in body_iris if body_names[str(b)] == (root_body or _root_of(sketch, sketch_bodies)))
     reference[root_iri] = root_frame or _root_frame(r, root_iri, body_of, intra)
     _raise(r)
@@ -236,7 +236,7 @@ def build_index(
     _raise(r)
 
     index_frames = [
-        Frame(frame_names[str(f)], str(f), body_names[str(body_of[f])], placements[f]) for f in sorted(placements)
+        Frame(frame_names[str(f)], str(f), body_names[str(body_of[f])], placements[f]) for f in sorted(placements, key=str)
     ]
     index_joints = [
         Joint(
@@ -287,15 +287,15 @@ def _root_of(joints: list[Joint], bodies: list[Body]) -> str:
     return next(b.name for b in bodies if b.name not in children)
 
 
-def _bodies_of_frames(r: _Reader, frames: set[Node]) -> dict[URIRef, URIRef]:
-    body_of: dict[URIRef, URIRef] = {}
+def _bodies_of_frames(r: _Reader, frames: set[Node]) -> dict[Node, Node]:
+    body_of: dict[Node, Node] = {}
     for body in sorted(set(r.g.subjects(RDF.type, GEOM.RigidBody)), key=str):
         for simplex in r.values(body, GEOM.simplices):
             if simplex not in frames:
                 continue
             if simplex in body_of and body_of[simplex] != body:
                 r.error(simplex, f"belongs to two rigid bodies ({body_of[simplex]} and {body})")
-            body_of[simplex] = body  # type: ignore[assignment]
+            body_of[simplex] = body
     return body_of
 
 
@@ -317,7 +317,7 @@ def _static_poses(r: _Reader) -> list[_StaticPose]:
         if of == wrt:
             r.error(pose_node, "is the pose of a frame with respect to itself")
             continue
-        result.append(_StaticPose(pose_node, of, wrt, pose))  # type: ignore[arg-type]
+        result.append(_StaticPose(pose_node, of, wrt, pose))
     return result
 
 
@@ -352,7 +352,7 @@ def _pose_coordinate(r: _Reader, coord: Node, wrt: Node | None) -> Pose | None:
     return Pose(as_mat3(rot), as_vec3(np.array(xyz, dtype=float) * scale))
 
 
-def _joint_edges(r: _Reader, body_of: dict[URIRef, URIRef]) -> list[_Edge]:
+def _joint_edges(r: _Reader, body_of: dict[Node, Node]) -> list[_Edge]:
     joints = set(r.g.subjects(RDF.type, KC.Joint))
     joints |= set(r.g.subjects(RDF.type, KC.RevoluteJoint)) | set(r.g.subjects(RDF.type, KC_EXT.PrismaticJoint))
     joints |= set(r.g.subjects(RDF.type, KC_EXT.FixedJoint))
@@ -377,7 +377,7 @@ def _joint_edges(r: _Reader, body_of: dict[URIRef, URIRef]) -> list[_Edge]:
         if missing:
             r.error(joint, f"attaches to {missing[0]}, which is not a frame of any rigid body")
             continue
-        order = fpk_direction.get(joint) or r.loaded.attachment_order.get(joint)  # type: ignore[arg-type]
+        order = fpk_direction.get(joint) or r.loaded.attachment_order.get(URIRef(str(joint)))
         if order is None or set(order) != set(attachments):
             r.error(joint, "the order of its attachments (proximal first) is unknown")
             continue
@@ -385,7 +385,7 @@ def _joint_edges(r: _Reader, body_of: dict[URIRef, URIRef]) -> list[_Edge]:
         if body_of[proximal] == body_of[distal]:
             r.error(joint, f"attaches two frames of the same body {body_of[proximal]}")
             continue
-        edge = _Edge(joint, jtype, proximal, distal)  # type: ignore[arg-type]
+        edge = _Edge(joint, jtype, proximal, distal)
         if jtype is not JointType.FIXED:
             axis = _axis(r, joint, proximal, distal)
             if axis is None:
@@ -398,9 +398,9 @@ def _joint_edges(r: _Reader, body_of: dict[URIRef, URIRef]) -> list[_Edge]:
     return edges
 
 
-def _fpk_directions(r: _Reader) -> dict[Node, tuple[URIRef, URIRef]]:
+def _fpk_directions(r: _Reader) -> dict[Node, tuple[Node, Node]]:
     """Joint -> (proximal, distal) from ForwardPositionKinematics operators."""
-    result: dict[Node, tuple[URIRef, URIRef]] = {}
+    result: dict[Node, tuple[Node, Node]] = {}
     for op in r.g.subjects(RDF.type, KC_OP.ForwardPositionKinematics):
         joint = r.one(op, KC_OP.joint, "joint", required=False)
         pose = r.one(op, KC_OP["cartesian-space-motion"], "cartesian-space-motion", required=False)
@@ -409,7 +409,7 @@ def _fpk_directions(r: _Reader) -> dict[Node, tuple[URIRef, URIRef]]:
         of = r.one(pose, GEOM_REL.of, "'of' frame", required=False)
         wrt = r.one(pose, GEOM_REL["with-respect-to"], "'with-respect-to' frame", required=False)
         if of is not None and wrt is not None:
-            result[joint] = (wrt, of)  # type: ignore[assignment]
+            result[joint] = (wrt, of)
     return result
 
 
@@ -494,8 +494,9 @@ def _limits(r: _Reader) -> dict[Node, Limits]:
         if lim.lower is not None and lim.upper is not None and lim.lower > lim.upper:
             r.error(node, f"its lower position limit {lim.lower:g} exceeds the upper one {lim.upper:g}")
         for key in ("maximum-velocity", "maximum-effort"):
-            if values[key] is not None and values[key] < 0:  # type: ignore[operator]
-                r.error(node, f"{key} must not be negative ({values[key]:g})")
+            value = values[key]
+            if value is not None and value < 0:
+                r.error(node, f"{key} must not be negative ({value:g})")
         result[joint] = lim
     return result
 
@@ -525,10 +526,10 @@ def _default_positions(r: _Reader) -> dict[Node, float]:
 def _resolve_root(
     r: _Reader,
     root: str | None,
-    body_of: dict[URIRef, URIRef],
+    body_of: dict[Node, Node],
     body_names: dict[str, str],
     frame_names: dict[str, str],
-) -> tuple[str | None, URIRef | None]:
+) -> tuple[str | None, Node | None]:
     """(root body name, root frame IRI) for an explicit ``--root`` (a body or a frame)."""
     if root is None:
         return None, None
@@ -543,7 +544,7 @@ def _resolve_root(
     return None, None
 
 
-def _root_frame(r: _Reader, body: URIRef, body_of: dict[URIRef, URIRef], intra: list[_StaticPose]) -> URIRef:
+def _root_frame(r: _Reader, body: Node, body_of: dict[Node, Node], intra: list[_StaticPose]) -> Node:
     frames = sorted((f for f, b in body_of.items() if b == body), key=str)
     placed = {sp.of for sp in intra if body_of[sp.of] == body}
     candidates = [f for f in frames if f not in placed]
@@ -556,16 +557,16 @@ def _root_frame(r: _Reader, body: URIRef, body_of: dict[URIRef, URIRef], intra: 
 
 def _frame_placements(
     r: _Reader,
-    body_of: dict[URIRef, URIRef],
-    reference: dict[URIRef, URIRef],
+    body_of: dict[Node, Node],
+    reference: dict[Node, Node],
     intra: list[_StaticPose],
     edges: list[_Edge],
-) -> dict[URIRef, Pose]:
-    adjacency: dict[URIRef, list[tuple[URIRef, Pose]]] = {}
+) -> dict[Node, Pose]:
+    adjacency: dict[Node, list[tuple[Node, Pose]]] = {}
     for sp in intra:
         adjacency.setdefault(sp.wrt, []).append((sp.of, sp.pose))
         adjacency.setdefault(sp.of, []).append((sp.wrt, sp.pose.inverse()))
-    placements: dict[URIRef, Pose] = {}
+    placements: dict[Node, Pose] = {}
     for ref in reference.values():
         placements[ref] = Pose()
         queue = deque([ref])
@@ -579,7 +580,7 @@ def _frame_placements(
     for frame in sorted(body_of, key=str):
         if frame in placements:
             continue
-        ref = reference.get(body_of[frame])
+        ref = reference[body_of[frame]]
         if frame in needed:
             r.error(frame, f"no pose coordinate places this frame with respect to {ref}, the frame of its body")
         else:
@@ -588,12 +589,12 @@ def _frame_placements(
 
 
 def _point_position(
-    r: _Reader, point: Node, body: URIRef, body_of: dict[URIRef, URIRef], placements: dict[URIRef, Pose], depth: int = 0
+    r: _Reader, point: Node, body: Node, body_of: dict[Node, Node], placements: dict[Node, Pose], depth: int = 0
 ) -> np.ndarray | None:
     """Position of ``point`` in ``body``'s reference frame."""
     for frame in r.g.subjects(GEOM.origin, point):
-        if frame in placements and body_of.get(frame) == body:  # type: ignore[arg-type]
-            return np.array(placements[frame].translation)  # type: ignore[index]
+        if frame in placements and body_of.get(frame) == body:
+            return np.array(placements[frame].translation)
     if depth > 8:
         return None
     for position in sorted(r.g.subjects(GEOM_REL.of, point), key=str):
@@ -607,17 +608,17 @@ def _point_position(
         xyz = [r.number(coords[0], GEOM_COORD[a], f"coordinate {a}") for a in "xyz"]
         scale = r.factor(coords[0], _LENGTH_UNITS, "length")
         start = _point_position(r, base, body, body_of, placements, depth + 1)
-        if seen_by not in placements or body_of.get(seen_by) != body:  # type: ignore[arg-type]
+        if seen_by not in placements or body_of.get(seen_by) != body:
             r.error(coords[0], f"is expressed in frame {seen_by}, which is not a placed frame of body {body}")
             return None
         if start is None or any(v is None for v in xyz):
             return None
-        rot = np.array(placements[seen_by].rotation)  # type: ignore[index]
+        rot = np.array(placements[seen_by].rotation)
         return start + rot @ (np.array(xyz, dtype=float) * scale)
     return None
 
 
-def _inertia(r: _Reader, body: URIRef, body_of: dict[URIRef, URIRef], placements: dict[URIRef, Pose]) -> Inertia | None:
+def _inertia(r: _Reader, body: Node, body_of: dict[Node, Node], placements: dict[Node, Pose]) -> Inertia | None:
     nodes = sorted(set(r.g.subjects(DYN.of, body)) | set(r.g.subjects(DYN["of-body"], body)), key=str)
     nodes = [n for n in nodes if r.is_a(n, DYN.RigidBodyInertia)]
     if not nodes:
@@ -639,9 +640,9 @@ def _inertia_2023(
     r: _Reader,
     node: Node,
     coord: Node,
-    body: URIRef,
-    body_of: dict[URIRef, URIRef],
-    placements: dict[URIRef, Pose],
+    body: Node,
+    body_of: dict[Node, Node],
+    placements: dict[Node, Pose],
 ) -> Inertia | None:
     about = r.one(node, DYN.about, "reference point ('about')")
     seen_by = r.one(coord, GEOM_COORD["as-seen-by"], "'as-seen-by' frame")
@@ -671,14 +672,14 @@ def _inertia_2023(
 
 
 def _inertia_principal(
-    r: _Reader, node: Node, body: URIRef, body_of: dict[URIRef, URIRef], placements: dict[URIRef, Pose]
+    r: _Reader, node: Node, body: Node, body_of: dict[Node, Node], placements: dict[Node, Pose]
 ) -> Inertia | None:
     """The 2022 tutorial style: mass and principal moments on the inertia node itself."""
     mass = r.number(node, DYN.mass, "mass")
     moments = [r.number(node, DYN[k], k) for k in ("xx", "yy", "zz")]
     point_node = r.one(node, GEOM_REL["reference-point"], "reference point")
     seen_by = r.one(node, GEOM_COORD["as-seen-by"], "'as-seen-by' frame")
-    r.factor(node, _MASS_UNITS, "mass")
+    mass_scale = r.factor(node, _MASS_UNITS, "mass")
     r.factor(node, _INERTIA_UNITS, "moment-of-inertia")
     if mass is None or any(m is None for m in moments) or point_node is None or seen_by is None:
         return None
@@ -687,8 +688,7 @@ def _inertia_principal(
         r.error(node, f"its reference point {point_node} cannot be located in body {body}")
         return None
     tensor = np.diag(np.array(moments, dtype=float))
-    mass *= r.factor(node, _MASS_UNITS, "mass")
-    return _checked_inertia(r, node, mass, point, tensor, seen_by, body, body_of, placements)
+    return _checked_inertia(r, node, mass * mass_scale, point, tensor, seen_by, body, body_of, placements)
 
 
 def _checked_inertia(
@@ -698,14 +698,14 @@ def _checked_inertia(
     com: np.ndarray,
     tensor: np.ndarray,
     seen_by: Node,
-    body: URIRef,
-    body_of: dict[URIRef, URIRef],
-    placements: dict[URIRef, Pose],
+    body: Node,
+    body_of: dict[Node, Node],
+    placements: dict[Node, Pose],
 ) -> Inertia | None:
-    if seen_by not in placements or body_of.get(seen_by) != body:  # type: ignore[arg-type]
+    if seen_by not in placements or body_of.get(seen_by) != body:
         r.error(node, f"is expressed in frame {seen_by}, which is not a placed frame of body {body}")
         return None
-    rot = np.array(placements[seen_by].rotation)  # type: ignore[index]
+    rot = np.array(placements[seen_by].rotation)
     if not np.array_equal(rot, np.eye(3)):
         tensor = rot @ tensor @ rot.T
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding

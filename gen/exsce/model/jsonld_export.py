@@ -191,7 +191,7 @@ class _Writer:
             "between-attachments": [self.ref(parent_frame.iri), self.ref(child_frame.iri)],
         }
         if joint.type is not JointType.FIXED:
-            basis = _BASIS.get(tuple(joint.axis))
+            basis = _BASIS.get(joint.axis)
             if basis:
                 axis = joint.iri + "-common-axis"
                 node["common-axis"] = self.ref(axis)

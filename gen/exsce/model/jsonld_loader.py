@@ -196,7 +196,7 @@ def _check_document(name: str, doc: Any) -> _FileCheck:
     return check
 
 
-def _node_label(check: _FileCheck, node: dict[str, Any]) -> str:
+def _node_label(node: dict[str, Any]) -> str:
     ident = node.get("@id")
     if isinstance(ident, str):
         return ident
@@ -210,7 +210,7 @@ def _check_node(check: _FileCheck, node: Any) -> None:
         return
     if not isinstance(node, dict):
         return
-    label = _node_label(check, node)
+    label = _node_label(node)
     if "@value" in node:
         return
     if "@id" in node:

@@ -70,6 +70,6 @@ def model_to_urdf(model: RobotModel, continuous_as_revolute: bool = False) -> st
             if kind != "continuous":
                 attrs["lower"] = repr(float(lim.lower if lim.lower is not None else -1e6))
                 attrs["upper"] = repr(float(lim.upper if lim.upper is not None else 1e6))
-            ET.SubElement(el, "limit", **attrs)
+            ET.SubElement(el, "limit", attrs)
     ET.indent(robot)
     return '<?xml version="1.0"?>\n' + ET.tostring(robot, encoding="unicode") + "\n"
