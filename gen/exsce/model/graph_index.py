@@ -236,7 +236,8 @@ def build_index(
     _raise(r)
 
     index_frames = [
-        Frame(frame_names[str(f)], str(f), body_names[str(body_of[f])], placements[f]) for f in sorted(placements, key=str)
+        Frame(frame_names[str(f)], str(f), body_names[str(body_of[f])], placements[f])
+        for f in sorted(placements, key=str)
     ]
     index_joints = [
         Joint(
