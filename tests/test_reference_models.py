@@ -32,7 +32,7 @@ def test_tutorial_reflection_is_a_clear_error():
         load_model(tutorial_files())
     problems = err.value.problems
     assert len(problems) == 1
-    assert problems[0].node.endswith("#pose-link1-joint1-wrt-link1-root-coord")
+    assert problems[0].node == "rob:pose-link1-joint1-wrt-link1-root-coord"  # as the file writes it
     assert problems[0].file.endswith("cartesian-coordinates.json")
     assert "reflection" in problems[0].message and "determinant -1" in problems[0].message
 

@@ -45,12 +45,20 @@ def _validate(
     problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
     errors = [p for p in problems if p.severity is Severity.ERROR]
     if errors:
-        raise ModelError(errors)
-    model, warnings = build_index(loaded, root=root, name=name, allow_reflections=allow_reflections)
-    warnings = loaded.warnings + problems + warnings
+        raise ModelError(_compacted(loaded, errors))
+    try:
+        model, warnings = build_index(loaded, root=root, name=name, allow_reflections=allow_reflections)
+    except ModelError as exc:
+        raise ModelError(_compacted(loaded, exc.problems)) from None
+    warnings = loaded.warnings + _compacted(loaded, problems + warnings)
     if strict and warnings:
         raise ModelError([Problem(p.file, p.node, p.message) for p in warnings])
     return LoadResult(model, loaded, warnings)
+
+
+def _compacted(loaded: LoadedGraph, problems: list[Problem]) -> list[Problem]:
+    """Problems with node IRIs written as in the model files (``rob:link1``)."""
+    return [Problem(p.file, loaded.compact(p.node), loaded.compact_text(p.message), p.severity) for p in problems]
 
 
 def load_model(

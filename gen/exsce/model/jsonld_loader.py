@@ -72,6 +72,22 @@ class LoadedGraph:
     files: dict[str, rdflib.Graph]
     attachment_order: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = field(default_factory=dict)
     warnings: list[Problem] = field(default_factory=list)
+    #: namespace IRI -> prefix, from the prefixes the model files define themselves
+    prefixes: dict[str, str] = field(default_factory=dict)
+
+    def compact(self, iri: str) -> str:
+        """``iri`` as the files would write it (``rob:link1``), or unchanged."""
+        best = ""
+        for namespace in self.prefixes:
+            if iri.startswith(namespace) and len(namespace) > len(best) and len(iri) > len(namespace):
+                best = namespace
+        return f"{self.prefixes[best]}:{iri[len(best) :]}" if best else iri
+
+    def compact_text(self, text: str) -> str:
+        """``text`` with every IRI under a known namespace written compactly."""
+        for namespace in sorted(self.prefixes, key=len, reverse=True):
+            text = text.replace(namespace, self.prefixes[namespace] + ":")
+        return text
 
     def files_of(self, node: rdflib.term.Node) -> str:
         """The file(s) that describe ``node`` (as subject), comma-separated."""
@@ -125,8 +141,10 @@ def load_jsonld_documents(docs: Iterable[tuple[str, Any]], strict: bool = False)
     per_file: dict[str, rdflib.Graph] = {}
     problems: list[Problem] = []
     attachments: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = {}
+    prefixes: dict[str, str] = {}
     for name, doc in docs:
         check = _check_document(name, doc)
+        prefixes.update(_own_prefixes(doc))
         problems.extend(check.problems)
         if any(p.severity is Severity.ERROR for p in check.problems):
             continue
@@ -140,9 +158,21 @@ def load_jsonld_documents(docs: Iterable[tuple[str, Any]], strict: bool = False)
     errors = [p for p in problems if p.severity is Severity.ERROR]
     if errors:
         raise ModelError(errors)
-    loaded = LoadedGraph(union, per_file, attachments, problems)
+    loaded = LoadedGraph(union, per_file, attachments, problems, prefixes)
     _check_relative_iris(loaded)
     return loaded
+
+
+def _own_prefixes(doc: Any) -> dict[str, str]:
+    """namespace -> prefix for the prefixes a document defines in its inline contexts."""
+    raw = doc.get("@context", []) if isinstance(doc, dict) else []
+    found: dict[str, str] = {}
+    for entry in raw if isinstance(raw, list) else [raw]:
+        if isinstance(entry, dict):
+            for prefix, value in entry.items():
+                if isinstance(value, str) and not prefix.startswith("@") and value.endswith(("/", "#", ":")):
+                    found.setdefault(value, prefix)
+    return found
 
 
 def _inline_contexts(name: str, raw: Any, problems: list[Problem]) -> list[Any]:
