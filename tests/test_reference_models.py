@@ -87,6 +87,11 @@ def test_kinova_jsonld_agrees_with_its_urdf():
         np.testing.assert_allclose(ia.rotational, ib.rotational, atol=1e-6)
 
 
+def test_urdf_import_graph_passes_the_shapes():
+    path = reference("kinova_gen3", "GEN3-7DOF-NOVISION_FOR_URDF_ARM_V12.urdf")
+    assert load_model(urdf=path, shapes=True).warnings == []
+
+
 def test_embedded_model_passes_the_shapes():
     """The embedded model skips SHACL when loaded by default; prove it would pass."""
     result = load_model(shapes=True)

@@ -145,6 +145,33 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_generate(args: argparse.Namespace) -> int:
+    """Synthesize solvers and write a CMake project for a target."""
+    from exsce.codegen import generate_project
+
+    result = _load(args)
+    out = args.output
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a directory")
+    paths = generate_project(
+        result.model,
+        args.solver,
+        args.target,
+        out,
+        gravity=tuple(args.gravity),
+        end_frame=args.end_frame,
+        trig=args.trig,
+    )
+    m = result.model
+    print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, solver {args.solver}, target {args.target}) in {out}")
+    print("next:")
+    print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
+    return 0
+
+
+COMMANDS = ("validate", "inspect", "import-urdf", "generate")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``exsce-gen``."""
     parser = _Parser(
@@ -177,13 +204,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--label", help="robot name recorded in the model (default: the URDF robot name)")
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     p.set_defaults(func=cmd_import_urdf)
+
+    from exsce.codegen import TARGETS
+    from exsce.synth import DEFAULT_GRAVITY
+
+    p = sub.add_parser(
+        "generate",
+        help="synthesize solvers and write a C99 CMake project for a target (short form: exsce-gen --target T ...)",
+    )
+    _add_model_arguments(p)
+    p.add_argument("--target", required=True, choices=TARGETS, help="robot interface the program runs against")
+    p.add_argument(
+        "--solver",
+        default="rne",
+        choices=("rne", "fpk", "gravity"),
+        help="solver the program runs (default rne); the library holds every built-in solver",
+    )
+    p.add_argument("-o", "--output", type=Path, default=Path("exsce-out"), metavar="DIR", help="default: exsce-out")
+    p.add_argument(
+        "--gravity",
+        type=float,
+        nargs=3,
+        default=DEFAULT_GRAVITY,
+        metavar=("GX", "GY", "GZ"),
+        help="gravity in the root frame, m/s^2 (default 0 0 -9.81)",
+    )
+    p.add_argument("--end-frame", metavar="FRAME", help="frame whose pose fpk reports (default: the last body's frame)")
+    p.add_argument(
+        "--trig",
+        choices=("batch", "libm"),
+        default="batch",
+        help="sin/cos of the joint angles: one vectorizable batch (default) or libm calls",
+    )
+    p.set_defaults(func=cmd_generate)
     return parser
+
+
+def _with_command(argv: list[str]) -> list[str]:
+    """``exsce-gen --target T ...`` is short for ``exsce-gen generate --target T ...``."""
+    has_command = any(a in COMMANDS for a in argv if not a.startswith("-"))
+    wants_target = any(a == "--target" or a.startswith("--target=") for a in argv)
+    return ["generate", *argv] if wants_target and not has_command else argv
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``exsce-gen``; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_with_command(list(sys.argv[1:] if argv is None else argv)))
     func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
     if func is None:
         parser.print_help(sys.stderr)

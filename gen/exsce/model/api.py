@@ -78,15 +78,20 @@ def load_model(
     the root body or frame; ``strict`` turns warnings into errors; ``snap`` rounds URDF
     angles near multiples of π/2 (see :func:`exsce.model.urdf.read_urdf`);
     ``allow_reflections`` accepts improper direction cosines (det −1) with a warning.
-    ``shapes`` runs the SHACL shapes; by default it does for every input but the
-    embedded robot, which ships validated (the test suite checks it against the shapes).
+    ``shapes`` runs the SHACL shapes; by default it does for JSON-LD files, not for the
+    embedded robot (it ships validated) nor for URDF input (exsce writes that graph
+    itself); the test suite checks both against the shapes.
     """
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:
         imported = read_urdf(urdf, snap=snap)
         document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
-        result = load_documents([(str(urdf), document)], root=root, name=name or imported.model.name, strict=strict)
+        # The graph is exsce's own export of values the URDF reader checked; the test
+        # suite proves such exports pass the shapes, so they are not run again here.
+        result = load_documents(
+            [(str(urdf), document)], root=root, name=name or imported.model.name, strict=strict, shapes=bool(shapes)
+        )
         result.warnings[:0] = imported.warnings
         return result
     paths = list(files) or [default_model_path()]
@@ -101,10 +106,11 @@ def load_documents(
     name: str | None = None,
     strict: bool = False,
     allow_reflections: bool = False,
+    shapes: bool = True,
 ) -> LoadResult:
     """Like :func:`load_model` for JSON-LD documents already in memory (``(name, object)`` pairs)."""
     loaded = load_jsonld_documents(docs, strict=strict)
-    return _validate(loaded, root, name, strict, allow_reflections)
+    return _validate(loaded, root, name, strict, allow_reflections, shapes)
 
 
 def load_default_model() -> RobotModel:

@@ -1,0 +1,174 @@
+"""Emission: a lowered :class:`~exsce.codegen.lower.Program` as straight-line C99.
+
+Live nodes of the expression DAG are emitted in creation order (a valid schedule):
+a node gets a named ``const double`` when it is used more than once, is a sine or
+cosine, or carries a name hint from its data block (``v_link2_wz``); other nodes are
+inlined into their single user. A comment names the operator (joint/body) whose
+lowering first created each group of lines. The sines and cosines of all joint angles
+are computed first, by one call of a vectorizable helper emitted into the same file.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from exsce.codegen.expr import ADD, CONST, COS, INPUT, MUL, NEG, SIN, SUB, ExprGraph
+from exsce.codegen.lower import Program
+from exsce.ir import Algorithm, Port
+
+
+def c_double(v: float) -> str:
+    """A C literal that reads back as exactly ``v``."""
+    s = repr(float(v))
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s
+
+
+def port_declaration(port: Port) -> str:
+    dims = [max(1, d) for d in port.shape]
+    first = f"[restrict static {dims[0]}]"
+    rest = "".join(f"[{d}]" for d in dims[1:])
+    const = "const " if port.direction == "in" else ""
+    return f"{const}double {port.name}{first}{rest}"
+
+
+def signature(algorithm: Algorithm) -> str:
+    params = ", ".join(port_declaration(p) for p in algorithm.ports)
+    return f"void {algorithm.name}({params})"
+
+
+@dataclass
+class Body:
+    """Emitted function body: lines of C (without the enclosing braces)."""
+
+    lines: list[str]
+    statements: int
+    sincos: int
+    batched_trig: bool = False
+
+
+_PREC = {ADD: 1, SUB: 1, MUL: 2, NEG: 3}
+
+
+def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
+    """The statements of the function.
+
+    ``trig="batch"``: the sines and cosines of all input angles are computed by one call
+    of ``exsce_sincos_n`` (``templates/sincos.c.j2``, vectorizable, ~2x faster than libm);
+    ``"libm"``: ``sin``/``cos`` calls (gcc merges each pair into one ``sincos``).
+    """
+    g: ExprGraph = program.graph
+    nodes = g.nodes
+    roots = [h for _, _, h in program.outputs]
+    live = g.live(roots)
+    uses = [0] * len(nodes)
+    for h in range(len(nodes)):
+        if live[h]:
+            for o in g.operands(h):
+                uses[o] += 1
+    for h in roots:
+        uses[h] += 1
+
+    taken: set[str] = {p.name for p in ports}
+    var: dict[int, str] = {}
+    text: dict[int, str] = {}  # inlined expression text
+    prec: dict[int, int] = {}
+    counter = 0
+
+    def ref(h: int) -> tuple[str, int]:
+        if h in var:
+            return var[h], 9
+        if h in text:
+            return text[h], prec[h]
+        return expression(h)
+
+    def expression(h: int) -> tuple[str, int]:
+        n = nodes[h]
+        kind = n[0]
+        if kind == CONST:
+            v = n[1]
+            return (c_double(v), 9) if v >= 0 else (f"({c_double(v)})", 9)
+        if kind == INPUT:
+            return n[1] + "".join(f"[{i}]" for i in n[2]), 9
+        if kind in (SIN, COS):
+            a, _ = ref(n[1])
+            return f"{kind}({a})", 9
+        if kind == NEG:
+            a, pa = ref(n[1])
+            return (f"-{a}" if pa >= 2 else f"-({a})"), 3
+        a, pa = ref(n[1])
+        b, pb = ref(n[2])
+        p = _PREC[kind]
+        if pa < p:
+            a = f"({a})"
+        if pb < p or (kind == SUB and pb == p) or pb == 3:
+            b = f"({b})"
+        if pa == 3 and kind == MUL:
+            a = f"({a})"
+        return f"{a} {kind} {b}", p
+
+    lines: list[str] = []
+    last_tag = None
+    statements = 0
+    sincos = 0
+    batched = False
+    if trig == "batch":
+        angles: dict[int, int] = {}
+        for h, n in enumerate(nodes):
+            if live[h] and n[0] in (SIN, COS) and nodes[n[1]][0] in (INPUT, CONST):
+                angles.setdefault(n[1], len(angles))
+        if angles:
+            batched = True
+            k = len(angles)
+            lines.append("/* sines and cosines of the joint angles, all at once */")
+            lines.append(f"const double trig_angle[{k}] = {{{', '.join(expression(a)[0] for a in angles)}}};")
+            lines.append(f"double trig_sin[{k}], trig_cos[{k}];")
+            lines.append(f"exsce_sincos_n({k}, trig_angle, trig_sin, trig_cos);")
+            statements += 1
+            sincos += 1
+            for h, n in enumerate(nodes):
+                if live[h] and n[0] in (SIN, COS) and n[1] in angles:
+                    base = program.names.get(h) or f"{n[0]}_{angles[n[1]]}"
+                    name, j = base, 2
+                    while name in taken:
+                        name, j = f"{base}_{j}", j + 1
+                    taken.add(name)
+                    var[h] = name
+                    lines.append(f"const double {name} = trig_{n[0]}[{angles[n[1]]}];")
+    for h, n in enumerate(nodes):
+        if not live[h] or n[0] in (CONST, INPUT) or h in var:
+            continue
+        e, p = expression(h)
+        hinted = h in program.names
+        if uses[h] > 1 or n[0] in (SIN, COS) or hinted:
+            base = program.names.get(h)
+            if base is None:
+                counter += 1
+                base = f"t{counter}"
+            name, k = base, 2
+            while name in taken:
+                name, k = f"{base}_{k}", k + 1
+            taken.add(name)
+            var[h] = name
+            tag = g.tags[h]
+            if tag != last_tag:
+                if lines:
+                    lines.append("")
+                lines.append(f"/* {tag} */")
+                last_tag = tag
+            lines.append(f"const double {name} = {e};")
+            statements += 1
+            sincos += n[0] in (SIN, COS)
+        else:
+            text[h], prec[h] = e, p
+    lines.append("")
+    lines.append("/* outputs */")
+    order = {p.name: k for k, p in enumerate(ports)}
+    for port, index, h in sorted(program.outputs, key=lambda o: (order.get(o[0], len(order)), o[1])):
+        if nodes[h][0] in (CONST, INPUT):
+            e, _ = expression(h)
+        else:
+            e, _ = ref(h)
+        lines.append(f"{port}{''.join(f'[{i}]' for i in index)} = {e};")
+    return Body(lines, statements, sincos, batched)

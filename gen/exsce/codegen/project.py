@@ -1,0 +1,261 @@
+"""From a model to C sources and to a complete CMake project for a target."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+from exsce import __version__
+from exsce.codegen.emit import emit_body, port_declaration, signature
+from exsce.codegen.lower import lower
+from exsce.errors import UsageError
+from exsce.ir import Algorithm
+from exsce.model.index import RobotModel
+from exsce.synth.framework import c_identifier
+from exsce.synth.jsonld import algorithm_to_jsonld
+from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame, synthesize_solver
+
+TARGETS = ("print",)
+
+DESCRIPTIONS = {
+    "fpk": "forward position kinematics (pose of every body and of the end frame wrt the root)",
+    "fvk": "forward velocity kinematics (twist of every body in its own frame)",
+    "fak": "forward acceleration kinematics (spatial acceleration of every body, without gravity)",
+    "rne": "inverse dynamics by the recursive Newton-Euler algorithm, with gravity",
+    "rne_fext": "inverse dynamics (RNE, with gravity) with an external wrench on every body",
+    "gravity": "gravity compensation torques",
+}
+
+_env = jinja2.Environment(
+    loader=jinja2.PackageLoader("exsce.codegen", "templates"),
+    trim_blocks=True,
+    lstrip_blocks=True,
+    keep_trailing_newline=True,
+    undefined=jinja2.StrictUndefined,
+    autoescape=False,
+)
+
+
+@dataclass
+class CFunction:
+    """One generated solver function."""
+
+    algorithm: Algorithm
+    signature: str
+    source: str
+    statements: int
+    sincos: int
+    port_docs: list[str] = field(default_factory=list)
+
+    @property
+    def name(self) -> str:
+        return self.algorithm.name
+
+
+def model_prefix(model: RobotModel) -> str:
+    """The C prefix of a model's solvers (its name as a lower-case C identifier)."""
+    return c_identifier(model.name).lower()
+
+
+def header_name(prefix: str) -> str:
+    return f"{prefix}_solvers.h"
+
+
+TRIG = ("batch", "libm")
+
+
+def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch") -> CFunction:
+    """Lower and emit one algorithm as a C source file text (``trig``: see :func:`emit_body`)."""
+    if trig not in TRIG:
+        raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
+    program = lower(algorithm)
+    body = emit_body(program, algorithm.ports, trig)
+    sig = signature(algorithm)
+    docs = []
+    for p in algorithm.ports:
+        what = ", ".join(p.elements) if len(p.elements) <= 12 else f"{', '.join(p.elements[:12])}, ..."
+        docs.append(
+            f"{'in ' if p.direction == 'in' else 'out'} {port_declaration(p)}: {p.quantity}"
+            f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
+        )
+    notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
+    if "end-frame" in algorithm.parameters:
+        notes.append(f"end frame: {algorithm.parameters['end-frame']}")
+    notes.append(f"{body.statements} statements, {body.sincos} sin/cos calls")
+    source = _env.get_template("solver.c.j2").render(
+        function=algorithm.name,
+        description=DESCRIPTIONS.get(algorithm.solver, algorithm.solver),
+        version=__version__,
+        model=algorithm.model,
+        solver=algorithm.solver,
+        notes=notes,
+        header=header,
+        signature=sig,
+        inputs=[p.name for p in algorithm.ports if p.direction == "in"],
+        sincos=body.batched_trig,
+        body=body.lines,
+    )
+    return CFunction(algorithm, sig, source, body.statements, body.sincos, docs)
+
+
+@dataclass
+class GeneratedSources:
+    """The header and sources of a model's solvers (text, not yet written)."""
+
+    prefix: str
+    header_name: str
+    header: str
+    functions: dict[str, CFunction]  # by solver kind
+
+    def files(self) -> dict[str, str]:
+        out = {f"include/{self.header_name}": self.header}
+        for fn in self.functions.values():
+            out[f"src/{fn.name}.c"] = fn.source
+            out[f"ir/{fn.name}.ir.json"] = fn.algorithm.dumps()
+            out[f"ir/{fn.name}.algorithm.jsonld"] = json.dumps(algorithm_to_jsonld(fn.algorithm), indent=1) + "\n"
+        return out
+
+
+def generate_sources(
+    model: RobotModel,
+    solvers: Sequence[str] = SOLVERS,
+    *,
+    prefix: str | None = None,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
+    end_frame: str | None = None,
+    trig: str = "batch",
+) -> GeneratedSources:
+    """Synthesize, lower and emit the given solvers of ``model`` plus their common header."""
+    prefix = prefix or model_prefix(model)
+    hname = header_name(prefix)
+    functions = {}
+    for s in solvers:
+        algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
+        functions[s] = generate_function(algorithm, header=hname, trig=trig)
+    header = _env.get_template("solvers.h.j2").render(
+        guard=f"{prefix.upper()}_SOLVERS_H",
+        macro=prefix.upper(),
+        version=__version__,
+        model=model.name,
+        root=model.root,
+        gravity=list(float(v) + 0.0 for v in gravity),
+        joints=[j.name for j in model.movable_joints()],
+        bodies=[b.name for b in model.bodies[1:]],
+        dof=model.dof,
+        nbodies=len(model.bodies) - 1,
+        functions=[
+            {"description": DESCRIPTIONS.get(s, s), "ports": f.port_docs, "signature": f.signature}
+            for s, f in functions.items()
+        ],
+    )
+    return GeneratedSources(prefix, hname, header, functions)
+
+
+def _print_main(model: RobotModel, gen: GeneratedSources, solver: str) -> str:
+    fn = gen.functions[solver]
+    n = model.dof
+    dims = max(1, n)
+    q_default = [float(j.default_position or 0.0) for j in model.movable_joints()]
+    if solver == "fpk":
+        n_in, n_out = n, 12
+        call = f"    {fn.name}(&in[0], body_pose, out);"
+        call = f"    double body_pose[{max(1, len(model.bodies) - 1)}][12];\n{call}"
+        input_doc, output_doc = "q1..qn", "the end-frame pose as 12 numbers (rotation column-major, then position)"
+        accept, expected_doc = f"n != {n}", f"{n} numbers (q)"
+        state = q_default
+    elif solver == "gravity":
+        n_in, n_out = n, n
+        call = f"    {fn.name}(&in[0], out);"
+        input_doc, output_doc = "q1..qn (or q, qd, qdd: only q is used)", "the n joint torques"
+        accept, expected_doc = f"n != {n} && n != {3 * n}", f"{n} numbers (q) or {3 * n} (q qd qdd)"
+        state = q_default
+    elif solver == "rne":
+        n_in, n_out = 3 * n, n
+        call = f"    {fn.name}(&in[0], &in[{n}], &in[{2 * n}], out);"
+        input_doc, output_doc = "q1..qn qd1..qdn qdd1..qddn", "the n joint torques"
+        accept, expected_doc = f"n != {3 * n}", f"{3 * n} numbers (q qd qdd)"
+        state = q_default + [0.0] * (2 * n)
+    else:
+        raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
+    if n == 0:
+        raise UsageError("the model has no movable joint: nothing to solve")
+    n_parse = max(n_in, 3 * n)
+    return _env.get_template("print/main.c.j2").render(
+        function=fn.name,
+        version=__version__,
+        model=model.name,
+        header=gen.header_name,
+        dof=dims,
+        n_in=n_in,
+        n_out=n_out,
+        n_parse=n_parse,
+        default_state=", ".join(repr(v) for v in state),
+        default_doc="model default positions" + (", zero velocities and accelerations" if solver == "rne" else "")
+        if any(q_default)
+        else ("all zeros"),
+        call=call,
+        input_doc=input_doc,
+        output_doc=output_doc,
+        accept=accept,
+        expected_doc=expected_doc,
+    )
+
+
+def generate_project(
+    model: RobotModel,
+    solver: str = "rne",
+    target: str = "print",
+    out_dir: Path | str = "exsce-out",
+    *,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
+    end_frame: str | None = None,
+    prefix: str | None = None,
+    solvers: Sequence[str] | None = None,
+    trig: str = "batch",
+) -> list[Path]:
+    """Write a self-contained CMake project for ``target`` into ``out_dir``.
+
+    The project has a static library ``<prefix>_solvers`` (alias
+    ``exsce::<prefix>_solvers``) with ``solvers`` (default: all built-in solvers; the
+    selected ``solver`` is always included), the header ``include/<prefix>_solvers.h``,
+    the IR and JSON-LD of each algorithm under ``ir/``, and for the print target a
+    ``main.c`` that runs ``solver`` on joint states read from stdin. Everything is
+    generated in memory first, so a failure leaves ``out_dir`` untouched. Returns the
+    written paths (sorted). ``trig``: ``"batch"`` (default, one vectorizable
+    ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
+    """
+    if target not in TARGETS:
+        raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
+    if solver not in ("fpk", "rne", "gravity"):
+        raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
+    chosen = list(solvers) if solvers is not None else list(SOLVERS)
+    if solver not in chosen:
+        chosen.append(solver)
+    if model.dof == 0:
+        raise UsageError("the model has no movable joint: nothing to solve")
+    if end_frame is None and solver == "fpk":
+        end_frame = default_end_frame(model)
+    gen = generate_sources(model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig)
+    files = gen.files()
+    files["main.c"] = _print_main(model, gen, solver)
+    library = f"{gen.prefix}_solvers"
+    files["CMakeLists.txt"] = _env.get_template("print/CMakeLists.txt.j2").render(
+        version=__version__,
+        model=model.name,
+        library=library,
+        macro=gen.prefix.upper(),
+        header=gen.header_name,
+        sources=sorted(f"{fn.name}.c" for fn in gen.functions.values()),
+    )
+    out = Path(out_dir)
+    written = []
+    for rel in sorted(files):
+        path = out / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(files[rel], encoding="utf-8")
+        written.append(path)
+    return written

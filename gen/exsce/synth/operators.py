@@ -1,0 +1,98 @@
+"""The operator vocabulary of synthesized algorithms.
+
+Every operator a step emits must be registered here with the names of the arguments
+it reads and the ones it writes; synthesis uses this to prune operators whose
+results no output needs, and code generation (:mod:`exsce.codegen.lower`) has one
+lowering per operator. Users who add operators register them with
+:func:`register_operator` (and :func:`exsce.codegen.lower.register_lowering`).
+
+Conventions (the one place they are defined):
+
+* A **pose** ``X`` of frame/body ``C`` with respect to ``P`` holds the rotation whose
+  columns are C's axes seen in P and C's origin seen in P (see :mod:`exsce.model.index`).
+* **Spatial vectors are angular first, then linear**, each expressed in the reference
+  frame of the body they belong to, with the linear part taken at that frame's origin:
+  twist ``[ω; v]``, acceleration twist ``[ω̇; a]`` (spatial acceleration, as in
+  Featherstone and Pinocchio), wrench ``[n; f]`` (moment about the origin, force).
+* **Gravity**: the vector ``g`` is given in the root frame (default ``(0, 0, -9.81)``);
+  RNE starts from the base acceleration ``[0; -g]`` (as Pinocchio does), so the
+  torques include gravity compensation.
+* An **external wrench** on a body is the wrench the environment applies to it,
+  expressed in the body's reference frame about its origin (like Pinocchio's ``fext``
+  in the joint frame); RNE subtracts it: ``f = I·a + v ×* I·v − f_ext``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class OperatorSignature:
+    """Which arguments an operator reads and which it writes (in-place: both)."""
+
+    name: str
+    reads: tuple[str, ...]
+    writes: tuple[str, ...]
+    doc: str
+
+
+OPERATORS: dict[str, OperatorSignature] = {}
+
+
+def register_operator(name: str, reads: tuple[str, ...], writes: tuple[str, ...], doc: str) -> None:
+    """Declare an operator (idempotent for an identical declaration)."""
+    sig = OperatorSignature(name, tuple(reads), tuple(writes), doc)
+    old = OPERATORS.get(name)
+    if old is not None and old != sig:
+        raise ValueError(f"operator {name!r} already registered with another signature")
+    OPERATORS[name] = sig
+
+
+for _name, _reads, _writes, _doc in [
+    (
+        "joint-pose",
+        ("placement", "q"),
+        ("pose",),
+        "pose of the child body wrt the parent body: placement · Trans(offset) · Rot(axis, q) "
+        "(revolute), placement · Trans(offset + axis q) (prismatic), placement · Trans(offset) (fixed)",
+    ),
+    ("compose-pose", ("in1", "in2"), ("out",), "out = in1 · in2"),
+    ("joint-twist", ("qd",), ("twist",), "S qd: the joint's relative twist in the child frame"),
+    ("joint-acceleration-twist", ("qdd",), ("acc",), "S qdd in the child frame"),
+    ("bias-acceleration", ("twist", "qd"), ("acc",), "v × (S qd): velocity-product acceleration"),
+    (
+        "transform-twist-to-distal",
+        ("pose", "from"),
+        ("to",),
+        "motion vector from the parent frame to the child frame (pose = child wrt parent)",
+    ),
+    (
+        "transform-acceleration-twist-to-distal",
+        ("pose", "from"),
+        ("to",),
+        "acceleration twist from the parent frame to the child frame",
+    ),
+    ("add-twist", ("in1", "in2"), ("out",), "out = in1 + in2"),
+    ("add-acceleration-twist", ("in1", "in2"), ("out",), "out = in1 + in2"),
+    ("rbi-times-acceleration", ("inertia", "acc"), ("wrench",), "I · a"),
+    (
+        "rigid-body-wrench",
+        ("inertia", "twist", "acc"),
+        ("wrench",),
+        "I a + v ×* (I v): the wrench that moves the body (Newton-Euler form about the COM)",
+    ),
+    ("inertial-bias-wrench", ("inertia", "twist"), ("wrench",), "v ×* (I · v)"),
+    ("add-wrench", ("in1", "in2"), ("out",), "out = in1 + in2"),
+    ("subtract-wrench", ("in1", "in2"), ("out",), "out = in1 − in2"),
+    ("accumulate-wrench", ("aggregate", "element"), ("aggregate",), "aggregate += element (in place)"),
+    (
+        "transform-wrench-to-proximal",
+        ("pose", "from"),
+        ("to",),
+        "wrench from the child frame to the parent frame (pose = child wrt parent)",
+    ),
+    ("joint-force-from-wrench", ("wrench",), ("force",), "τ = Sᵀ f"),
+    ("output", ("from",), (), "write a block to an element of an output port (params: port, index)"),
+]:
+    register_operator(_name, _reads, _writes, _doc)

@@ -1,0 +1,121 @@
+"""The built-in solvers, each a :class:`~exsce.synth.framework.SolverSpec` of sweeps.
+
+========  ==================================================================  ==========================
+solver    computes                                                            ports
+========  ==================================================================  ==========================
+fpk       pose of every non-root body and of one frame wrt the root            q → body_pose, frame_pose
+fvk       twist of every non-root body (body frame)                            q, qd → body_twist
+fak       spatial acceleration of every non-root body (body frame, no g)       q, qd, qdd → body_acc
+rne       inverse dynamics (RNE) with gravity                                  q, qd, qdd → tau
+rne_fext  RNE with an external wrench on every non-root body                   q, qd, qdd, f_ext → tau
+gravity   gravity compensation torques (RNE with qd = qdd = 0)                 q → tau
+========  ==================================================================  ==========================
+
+``body_pose[k]`` is 12 numbers (rotation column-major, then position) for body
+``model.bodies[k + 1]``; twists, accelerations and wrenches are ``[angular; linear]``
+(see :mod:`exsce.synth.operators`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from exsce.errors import UsageError
+from exsce.ir import Algorithm
+from exsce.model.index import RobotModel
+from exsce.synth.framework import Direction, SolverSpec, Sweep, synthesize
+from exsce.synth.steps import (
+    AccelerationStep,
+    BodyOutputStep,
+    FramePoseStep,
+    InertialWrenchStep,
+    JointForceOutputStep,
+    JointStateStep,
+    PoseStep,
+    RootPoseStep,
+    VelocityStep,
+    WrenchPropagationStep,
+)
+
+SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity")
+DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
+
+
+def default_end_frame(model: RobotModel) -> str:
+    """The frame FPK reports by default: the reference frame of the last body in model order."""
+    return model.bodies[-1].reference_frame
+
+
+def solver_spec(
+    model: RobotModel, solver: str, *, gravity: Sequence[float] = DEFAULT_GRAVITY, end_frame: str | None = None
+) -> SolverSpec:
+    """The sweeps of a built-in solver."""
+    params = {"gravity": [float(v) + 0.0 for v in gravity]}
+    if solver == "fpk":
+        frame = end_frame or default_end_frame(model)
+        try:
+            model.frame(frame)
+        except KeyError:
+            raise UsageError(f"fpk: the model has no frame {frame!r}") from None
+        params = {"end-frame": frame}
+        steps = [
+            JointStateStep(("q",)),
+            PoseStep(),
+            RootPoseStep(),
+            BodyOutputStep(
+                "pose_root", "body_pose", "pose", 12, "pose wrt the root: rotation column-major, then position"
+            ),
+            FramePoseStep(frame),
+        ]
+        return SolverSpec("fpk", [Sweep(Direction.OUTWARD, steps)], params)
+    if solver == "fvk":
+        steps = [
+            JointStateStep(("q", "qd")),
+            PoseStep(),
+            VelocityStep(),
+            BodyOutputStep("twist", "body_twist", "twist", 6, "twist [angular; linear] in the body frame"),
+        ]
+        return SolverSpec("fvk", [Sweep(Direction.OUTWARD, steps)], {})
+    if solver == "fak":
+        steps = [
+            JointStateStep(),
+            PoseStep(),
+            VelocityStep(),
+            AccelerationStep(gravity=False),
+            BodyOutputStep(
+                "acc", "body_acc", "acceleration-twist", 6, "spatial acceleration [angular; linear] in the body frame"
+            ),
+        ]
+        return SolverSpec("fak", [Sweep(Direction.OUTWARD, steps)], {})
+    if solver in ("rne", "rne_fext"):
+        out = [
+            JointStateStep(),
+            PoseStep(),
+            VelocityStep(),
+            AccelerationStep(),
+            InertialWrenchStep(external=solver == "rne_fext"),
+        ]
+        inward = [WrenchPropagationStep(), JointForceOutputStep()]
+        return SolverSpec(solver, [Sweep(Direction.OUTWARD, out), Sweep(Direction.INWARD, inward)], params)
+    if solver == "gravity":
+        out = [
+            JointStateStep(("q",)),
+            PoseStep(),
+            AccelerationStep(velocity=False, joint_acceleration=False),
+            InertialWrenchStep(velocity=False),
+        ]
+        inward = [WrenchPropagationStep(), JointForceOutputStep()]
+        return SolverSpec("gravity", [Sweep(Direction.OUTWARD, out), Sweep(Direction.INWARD, inward)], params)
+    raise UsageError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
+
+
+def synthesize_solver(
+    model: RobotModel,
+    solver: str,
+    *,
+    prefix: str | None = None,
+    gravity: Sequence[float] = DEFAULT_GRAVITY,
+    end_frame: str | None = None,
+) -> Algorithm:
+    """Synthesize a built-in solver for ``model`` (see the table above)."""
+    return synthesize(model, solver_spec(model, solver, gravity=gravity, end_frame=end_frame), prefix=prefix)

@@ -1,0 +1,280 @@
+"""Helpers for the synthesis/codegen tests: compile generated C, call it, and Pinocchio oracles."""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from exsce.codegen import generate_sources
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, RobotModel
+
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O1"]
+
+
+def compilers() -> list[str]:
+    return [c for c in ("gcc", "clang") if shutil.which(c)]
+
+
+def chain_model(joints: list[dict], name: str = "testbot") -> RobotModel:
+    """A model from short joint specs: {"type", "axis", "R", "p", "offset", "parent" (index), "mass", ...}."""
+    rng = np.random.default_rng(len(joints))
+    bodies = [
+        Body(
+            "base", "urn:test:base", "base_root", Inertia(1.0, (0.1, 0.0, 0.0), ((0.1, 0, 0), (0, 0.1, 0), (0, 0, 0.1)))
+        )
+    ]
+    frames = [Frame("base_root", "urn:test:base_root", "base")]
+    js = []
+    for k, spec in enumerate(joints, start=1):
+        parent = bodies[spec.get("parent", k - 1)].name
+        link = f"link{k}"
+        m = spec.get("mass", 1.0 + 0.1 * k)
+        sq = rng.uniform(0.001, 0.02, size=3)
+        principal = np.diag([sq[1] + sq[2], sq[0] + sq[2], sq[0] + sq[1]]) * m
+        basis, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rot = basis @ principal @ basis.T
+        com = tuple(spec.get("com", rng.normal(size=3) * 0.1))
+        bodies.append(Body(link, f"urn:test:{link}", f"{link}_root", Inertia(m, com, tuple(map(tuple, rot)))))
+        frames.append(Frame(f"{link}_root", f"urn:test:{link}_root", link))
+        placement = Pose(tuple(map(tuple, spec.get("R", np.eye(3)))), tuple(spec.get("p", (0.0, 0.0, 0.1))))
+        frames.append(Frame(f"{parent}_j{k}", f"urn:test:{parent}_j{k}", parent, placement))
+        js.append(
+            Joint(
+                f"j{k}",
+                f"urn:test:j{k}",
+                JointType(spec.get("type", "revolute")),
+                parent,
+                link,
+                f"{parent}_j{k}",
+                f"{link}_root",
+                placement,
+                tuple(spec.get("axis", (0.0, 0.0, 1.0))),
+                tuple(spec.get("offset", (0.0, 0.0, 0.0))),
+            )
+        )
+    return RobotModel(name, "base", tuple(bodies), tuple(js), tuple(frames))
+
+
+# -- compiling and calling -------------------------------------------------------------------
+@dataclass
+class CompiledSolvers:
+    lib: ctypes.CDLL
+    prefix: str
+    dof: int
+    nbodies: int
+
+    def _fn(self, solver: str):
+        return getattr(self.lib, f"{self.prefix}_{solver}")
+
+    @staticmethod
+    def _ptr(a: np.ndarray):
+        return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+    def _vec(self, x, n) -> np.ndarray:
+        a = np.ascontiguousarray(np.asarray(x, dtype=float).reshape(-1))
+        assert a.size == n
+        return a if n else np.zeros(1)
+
+    def fpk(self, q):
+        body = np.zeros((max(1, self.nbodies), 12))
+        frame = np.zeros(12)
+        self._fn("fpk")(self._ptr(self._vec(q, self.dof)), self._ptr(body), self._ptr(frame))
+        return body[: self.nbodies], frame
+
+    def fvk(self, q, qd):
+        out = np.zeros((max(1, self.nbodies), 6))
+        self._fn("fvk")(self._ptr(self._vec(q, self.dof)), self._ptr(self._vec(qd, self.dof)), self._ptr(out))
+        return out[: self.nbodies]
+
+    def fak(self, q, qd, qdd):
+        out = np.zeros((max(1, self.nbodies), 6))
+        args = [self._ptr(self._vec(x, self.dof)) for x in (q, qd, qdd)]
+        self._fn("fak")(*args, self._ptr(out))
+        return out[: self.nbodies]
+
+    def rne(self, q, qd, qdd, f_ext=None):
+        tau = np.zeros(max(1, self.dof))
+        keep = [self._vec(x, self.dof) for x in (q, qd, qdd)]
+        args = [self._ptr(x) for x in keep]
+        if f_ext is None:
+            self._fn("rne")(*args, self._ptr(tau))
+        else:
+            fe = np.ascontiguousarray(np.asarray(f_ext, dtype=float).reshape(self.nbodies, 6))
+            self._fn("rne_fext")(*args, self._ptr(fe), self._ptr(tau))
+        return tau[: self.dof]
+
+    def gravity(self, q):
+        tau = np.zeros(max(1, self.dof))
+        self._fn("gravity")(self._ptr(self._vec(q, self.dof)), self._ptr(tau))
+        return tau[: self.dof]
+
+
+def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path], str]:
+    gen = generate_sources(model, **kw)
+    paths = []
+    for rel, text in gen.files().items():
+        p = directory / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+        if rel.endswith(".c"):
+            paths.append(p)
+    return paths, gen.prefix
+
+
+def compile_model(
+    model: RobotModel, directory: Path, compiler: str = "gcc", extra: list[str] | None = None, **kw
+) -> CompiledSolvers:
+    """Generate all solvers of ``model``, build them as one shared library and load it."""
+    directory.mkdir(parents=True, exist_ok=True)
+    sources, prefix = write_sources(model, directory, **kw)
+    lib = directory / f"lib{prefix}.so"
+    cmd = [
+        compiler,
+        *CFLAGS,
+        *(extra or []),
+        "-shared",
+        "-fPIC",
+        "-I",
+        str(directory / "include"),
+        *map(str, sources),
+        "-o",
+        str(lib),
+        "-lm",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1)
+
+
+# -- Pinocchio oracle ------------------------------------------------------------------------
+def _se3(pose: Pose):
+    import pinocchio as pin
+
+    return pin.SE3(np.asarray(pose.rotation, dtype=float), np.asarray(pose.translation, dtype=float))
+
+
+@dataclass
+class PinOracle:
+    model: object
+    data: object
+    attach: dict  # body name -> (joint id, SE3 of the body frame in the joint frame)
+    bodies: list[str]
+
+    def body_poses(self, q) -> list[np.ndarray]:
+        import pinocchio as pin
+
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        out = []
+        for b in self.bodies:
+            jid, x = self.attach[b]
+            out.append((self.data.oMi[jid] * x).homogeneous)
+        return out
+
+    def rne(self, q, qd, qdd, f_ext=None):
+        import pinocchio as pin
+
+        args = [np.asarray(v, dtype=float) for v in (q, qd, qdd)]
+        if f_ext is None:
+            return pin.rnea(self.model, self.data, *args).copy()
+        fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
+        for b, w in zip(self.bodies, np.asarray(f_ext, dtype=float).reshape(-1, 6), strict=True):
+            jid, x = self.attach[b]
+            fext[jid] = fext[jid] + x.act(pin.Force(w[3:], w[:3]))
+        return pin.rnea(self.model, self.data, *args, fext).copy()
+
+    def twists(self, q, qd, qdd=None):
+        """Body twists and spatial accelerations [angular; linear] in the body frames."""
+        import pinocchio as pin
+
+        qdd = np.zeros(len(q)) if qdd is None else qdd
+        pin.forwardKinematics(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, qdd)))
+        tw, ac = [], []
+        for b in self.bodies:
+            jid, x = self.attach[b]
+            v = x.actInv(self.data.v[jid])
+            a = x.actInv(self.data.a[jid])
+            tw.append(np.r_[v.angular, v.linear])
+            ac.append(np.r_[a.angular, a.linear])
+        return np.array(tw), np.array(ac)
+
+
+def pin_oracle(model: RobotModel, gravity=(0.0, 0.0, -9.81)) -> PinOracle:
+    """The same tree built through Pinocchio's Python API (no URDF round trip)."""
+    import pinocchio as pin
+
+    pm = pin.Model()
+    pm.gravity = pin.Motion(np.r_[np.asarray(gravity, dtype=float), 0.0, 0.0, 0.0])
+    attach = {model.root: (0, pin.SE3.Identity())}
+    for j in model.joints:
+        pj, xp = attach[j.parent]
+        x = xp * _se3(j.placement) * pin.SE3(np.eye(3), np.asarray(j.offset, dtype=float))
+        if j.type is JointType.FIXED:
+            attach[j.child] = (pj, x)
+        else:
+            axis = np.asarray(j.axis, dtype=float)
+            jm = (
+                pin.JointModelRevoluteUnaligned(axis)
+                if j.type is JointType.REVOLUTE
+                else pin.JointModelPrismaticUnaligned(axis)
+            )
+            jid = pm.addJoint(pj, jm, x, j.name)
+            attach[j.child] = (jid, pin.SE3.Identity())
+        b = model.body(j.child)
+        jid, xb = attach[j.child]
+        if b.inertia is not None and b.inertia.mass > 0 and jid > 0:
+            inertia = pin.Inertia(b.inertia.mass, np.asarray(b.inertia.com), np.asarray(b.inertia.rotational))
+            pm.appendBodyToJoint(jid, inertia, xb)
+    return PinOracle(pm, pm.createData(), attach, [b.name for b in model.bodies[1:]])
+
+
+def assert_close(actual, expected, rtol=1e-9, what=""):
+    actual, expected = np.asarray(actual, dtype=float), np.asarray(expected, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(expected))) if expected.size else 1.0)
+    err = float(np.max(np.abs(actual - expected))) if expected.size else 0.0
+    assert err <= rtol * scale, f"{what}: max error {err:.3g} (scale {scale:.3g})\nactual={actual}\nexpected={expected}"
+
+
+def pose12_to_matrix(p) -> np.ndarray:
+    p = np.asarray(p)
+    m = np.eye(4)
+    m[:3, :3] = p[:9].reshape(3, 3).T  # column-major
+    m[:3, 3] = p[9:]
+    return m
+
+
+REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
+
+
+def reference_path(*parts: str) -> Path:
+    """A path under ../shared/reference; skips the test when it is absent."""
+    import pytest
+
+    path = REFERENCE.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"reference data not available: {path}")
+    return path
+
+
+def build_project(directory: Path) -> Path:
+    """Run the documented commands: cmake -S DIR -B DIR/build && cmake --build DIR/build; returns DIR/build/main."""
+    build = directory / "build"
+    subprocess.run(
+        ["cmake", "-S", str(directory), "-B", str(build), "-DEXSCE_WERROR=ON"],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    r = subprocess.run(["cmake", "--build", str(build)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return build / "main"
+
+
+def run_main(exe: Path, states: np.ndarray | None) -> tuple[np.ndarray, str]:
+    text = "" if states is None else "\n".join(" ".join(repr(float(v)) for v in row) for row in states) + "\n"
+    r = subprocess.run([str(exe)], input=text, capture_output=True, text=True, check=True)
+    rows = [[float(x) for x in line.split()] for line in r.stdout.splitlines()]
+    return np.array(rows), r.stderr

@@ -1,0 +1,187 @@
+"""Properties of the generated C: standard, warning-free, parseable, no heap/recursion/VLA, sanitizer-clean."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from pycparser import c_ast, c_parser
+
+from codegen_support import CFLAGS, chain_model, compilers, write_sources
+from exsce.codegen import generate_project, generate_sources
+from exsce.model import load_default_model
+
+
+@pytest.fixture(scope="module")
+def gen3():
+    return load_default_model()
+
+
+@pytest.mark.parametrize("compiler", compilers())
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+def test_compiles_warning_free(compiler, opt, gen3, tmp_path):
+    sources, _ = write_sources(gen3, tmp_path)
+    for src in sources:
+        cmd = [compiler, *CFLAGS, opt, "-I", str(tmp_path / "include"), "-c", str(src), "-o", str(src) + ".o"]
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        assert r.returncode == 0 and not r.stderr, r.stderr
+
+
+def _preprocessed(path, include):
+    text = path.read_text()
+    text = re.sub(r"^#include <[^>]+>\n", "", text, flags=re.M)
+    r = subprocess.run(
+        ["gcc", "-E", "-P", "-nostdinc", "-I", str(include), "-"],
+        input=text,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return r.stdout
+
+
+class _Checks(c_ast.NodeVisitor):
+    def __init__(self):
+        self.calls: list[tuple[str, str]] = []
+        self.function = None
+        self.array_dims: list[c_ast.Node] = []
+
+    def visit_FuncDef(self, node):
+        self.function = node.decl.name
+        self.generic_visit(node)
+        self.function = None
+
+    def visit_FuncCall(self, node):
+        if isinstance(node.name, c_ast.ID):
+            self.calls.append((self.function, node.name.name))
+        self.generic_visit(node)
+
+    def visit_ArrayDecl(self, node):
+        self.array_dims.append(node.dim)
+        self.generic_visit(node)
+
+
+def test_pycparser_parses_and_no_heap_recursion_vla(gen3, tmp_path):
+    sources, _ = write_sources(gen3, tmp_path)
+    parser = c_parser.CParser()
+    for src in sources:
+        ast = parser.parse(_preprocessed(src, tmp_path / "include"), filename=str(src))
+        checks = _Checks()
+        checks.visit(ast)
+        called = {name for _, name in checks.calls}
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n"}, called
+        assert not any(fn == name for fn, name in checks.calls), "recursion"
+        assert all(isinstance(d, c_ast.Constant) for d in checks.array_dims), "VLA or unsized array"
+        text = src.read_text()
+        for word in ("malloc", "calloc", "realloc", "free(", "alloca"):
+            assert word not in text
+
+
+def test_structural_zeros_exploited(gen3):
+    gen = generate_sources(gen3, ["rne", "fpk"])
+    rne = gen.functions["rne"]
+    # one sine and one cosine per revolute joint at most, and no multiplications by 0 or 1
+    assert rne.sincos <= 2 * gen3.dof
+    for fn in gen.functions.values():
+        assert not re.search(r"[^.\w]0\.0 \*|\* 0\.0[^\d]|[^.\w]1\.0 \*|\* 1\.0[^\d]", fn.source)
+    assert rne.statements < 400
+
+
+def test_deterministic_output(gen3, tmp_path):
+    a = generate_project(gen3, "rne", "print", tmp_path / "a")
+    b = generate_project(gen3, "rne", "print", tmp_path / "b")
+    assert [p.relative_to(tmp_path / "a") for p in a] == [p.relative_to(tmp_path / "b") for p in b]
+    for pa, pb in zip(a, b, strict=True):
+        assert pa.read_bytes() == pb.read_bytes(), pa.name
+    text = (tmp_path / "a" / "src" / "gen3_rne.c").read_text()
+    assert "uuid" not in text and "joint_4" in text  # names come from the model
+
+
+def test_sanitizers_clean(gen3, tmp_path):
+    paths = generate_project(gen3, "rne", "print", tmp_path)
+    sources = [str(p) for p in paths if p.suffix == ".c"]
+    exe = tmp_path / "main_asan"
+    cmd = [
+        "gcc",
+        *CFLAGS,
+        "-g",
+        "-fsanitize=address,undefined",
+        "-fno-sanitize-recover=all",
+        "-I",
+        str(tmp_path / "include"),
+        *sources,
+        "-o",
+        str(exe),
+        "-lm",
+    ]
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    rng = np.random.default_rng(5)
+    lines = "\n".join(" ".join(repr(float(v)) for v in rng.uniform(-3, 3, 21)) for _ in range(50)) + "\n"
+    r = subprocess.run([str(exe)], input=lines, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
+    assert len(r.stdout.splitlines()) == 50
+
+
+def test_generation_time_is_linear_and_fast(gen3):
+    t = time.perf_counter()
+    generate_sources(gen3, ["rne", "fpk"])
+    assert time.perf_counter() - t < 0.5
+    timings = {}
+    for n in (25, 100):
+        model = chain_model([{"axis": (0.0, 1.0, 0.0) if k % 2 else (0.0, 0.0, 1.0)} for k in range(n)])
+        t = time.perf_counter()
+        generate_sources(model, ["rne", "fpk"])
+        timings[n] = time.perf_counter() - t
+    assert timings[100] < 5.0
+    assert timings[100] < 4 * timings[25] * 2.5  # roughly linear
+
+
+@pytest.mark.parametrize("compiler", compilers())
+@pytest.mark.parametrize("solver", ["rne", "fpk", "gravity"])
+def test_print_main_compiles_warning_free(compiler, solver, tmp_path):
+    model = chain_model([{"axis": (0, 0, 1)}, {"type": "prismatic", "axis": (1, 0, 0)}])
+    paths = generate_project(model, solver, "print", tmp_path)
+    sources = [str(p) for p in paths if p.suffix == ".c"]
+    cmd = [compiler, *CFLAGS, "-O2", "-I", str(tmp_path / "include"), *sources, "-o", str(tmp_path / "main"), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0 and not r.stderr, r.stderr
+    r = subprocess.run([str(tmp_path / "main")], input="", capture_output=True, text=True, check=True)
+    assert len(r.stdout.split()) == (12 if solver == "fpk" else 2)
+
+
+def test_batched_sincos_accuracy(tmp_path):
+    from codegen_support import compile_model
+
+    model = chain_model([{"axis": (0, 0, 1), "p": (0.0, 0.0, 0.0)}])
+    cs = compile_model(model, tmp_path)
+    rng = np.random.default_rng(7)
+    angles = np.concatenate(
+        [
+            rng.uniform(-4.0, 4.0, 2000),
+            rng.uniform(-1e5, 1e5, 500),
+            [0.0, -0.0, np.pi / 4, np.pi / 2, -np.pi, 3 * np.pi / 2, 1e5, 1e5 + 1, -3e7, 1e300],
+            np.arange(-40, 41) * (np.pi / 4),
+        ]
+    )
+    for a in angles:
+        body, _ = cs.fpk([a])
+        c, s = body[0][0], body[0][1]  # first column of Rz: (cos, sin, 0)
+        assert abs(c - np.cos(a)) <= 4e-16 and abs(s - np.sin(a)) <= 4e-16, a
+    body, _ = cs.fpk([np.nan])
+    assert np.isnan(body[0][0]) and np.isnan(body[0][1])
+
+
+def test_libm_trig_variant(tmp_path):
+    from codegen_support import compile_model, pin_oracle
+
+    model = chain_model([{"axis": (0, 0, 1)}, {"axis": (0.6, 0.0, 0.8), "p": (0.1, 0.2, 0.3)}])
+    gen = generate_sources(model, ["rne"], trig="libm")
+    assert "exsce_sincos_n" not in gen.functions["rne"].source
+    cs = compile_model(model, tmp_path, trig="libm")
+    po = pin_oracle(model)
+    q, qd, qdd = np.array([[0.3, -1.2], [0.5, 0.1], [-0.2, 0.9]])
+    np.testing.assert_allclose(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), rtol=1e-12, atol=1e-12)

@@ -1,0 +1,80 @@
+"""Generated solvers (compiled with the real compiler) against Pinocchio."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from codegen_support import assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
+from exsce.model import load_default_model
+from strategies import robot_models
+
+STATES = 12
+
+
+def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
+    po = pin_oracle(model, gravity)
+    n = model.dof
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
+        body, _frame = cs.fpk(q)
+        for name, got, ref in zip(po.bodies, body, po.body_poses(q), strict=True):
+            assert_close(pose12_to_matrix(got), ref, what=f"fpk {name}")
+        assert_close(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), what="rne")
+        assert_close(cs.gravity(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
+        fe = rng.normal(size=(len(model.bodies) - 1, 6))
+        assert_close(cs.rne(q, qd, qdd, fe), po.rne(q, qd, qdd, fe), what="rne_fext")
+        tw, ac = po.twists(q, qd, qdd)
+        assert_close(cs.fvk(q, qd), tw, what="fvk")
+        assert_close(cs.fak(q, qd, qdd), ac, what="fak")
+
+
+HAND_MODELS = {
+    "revolute-z": [{"axis": (0, 0, 1)}],
+    "rrp": [{"axis": (0, 0, 1)}, {"axis": (0, 1, 0), "p": (0.1, 0.2, 0.3)}, {"type": "prismatic", "axis": (1, 0, 0)}],
+    "offsets-and-fixed": [
+        {"axis": (0, 0, -1), "offset": (0.0, 0.05, 0.0)},
+        {"type": "fixed", "R": [[0, -1, 0], [1, 0, 0], [0, 0, 1]], "p": (0.0, 0.0, 0.2)},
+        {"axis": (0.6, 0.0, 0.8), "p": (0.1, 0.0, 0.0)},
+        {"type": "prismatic", "axis": (0, 0.6, 0.8), "offset": (0.01, 0.02, 0.03)},
+    ],
+    "branched": [
+        {"axis": (1, 0, 0)},
+        {"axis": (0, 1, 0), "parent": 1},
+        {"axis": (0, 0, 1), "parent": 1, "p": (0.3, 0.0, 0.0)},
+        {"type": "fixed", "parent": 0, "p": (1.0, 0.0, 0.0)},
+        {"axis": (0, 0, 1), "parent": 4},
+    ],
+}
+
+
+@pytest.mark.parametrize("name", sorted(HAND_MODELS))
+def test_hand_models_match_pinocchio(name, tmp_path):
+    model = chain_model(HAND_MODELS[name])
+    check_all(model, compile_model(model, tmp_path), np.random.default_rng(1))
+
+
+def test_gen3_matches_pinocchio(tmp_path):
+    model = load_default_model()
+    check_all(model, compile_model(model, tmp_path), np.random.default_rng(2), states=25)
+
+
+def test_other_gravity(tmp_path):
+    model = chain_model(HAND_MODELS["rrp"])
+    g = (1.0, -2.0, -9.0)
+    check_all(model, compile_model(model, tmp_path, gravity=g), np.random.default_rng(3), gravity=g)
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=robot_models(min_joints=1, max_joints=12), seed=st.integers(0, 2**32 - 1))
+def test_random_trees_match_pinocchio(model, seed):
+    if model.dof == 0:
+        return
+    with tempfile.TemporaryDirectory() as d:
+        cs = compile_model(model, Path(d))
+        check_all(model, cs, np.random.default_rng(seed), states=8)
