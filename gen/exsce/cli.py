@@ -163,7 +163,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         trig=args.trig,
     )
     m = result.model
-    print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, solver {args.solver}, target {args.target}) in {out}")
+    what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
+    print(f"generated {len(paths)} files for {what} in {out}")
     print("next:")
     print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
     return 0
