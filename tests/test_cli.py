@@ -6,8 +6,9 @@ import json
 import subprocess
 import sys
 
-from conftest import reference
 from exsce.cli import main
+
+from conftest import reference
 
 
 def test_validate_default_robot(capsys):

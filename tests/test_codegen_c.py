@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from pycparser import c_ast, c_parser
 
-from codegen_support import CFLAGS, chain_model, compilers, write_sources
 from exsce.codegen import generate_project, generate_sources
 from exsce.model import load_default_model
+
+from codegen_support import CFLAGS, chain_model, compilers, write_sources
 
 
 @pytest.fixture(scope="module")

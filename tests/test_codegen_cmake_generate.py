@@ -6,31 +6,17 @@ import subprocess
 import sys
 from pathlib import Path
 
-from codegen_support import chain_model
 from exsce.model.urdf_writer import model_to_urdf
 
-REPO = Path(__file__).resolve().parents[1]
+from codegen_support import chain_model
 
-# stands in for the exsce-gen command line (same options)
-GENERATOR = """
-import argparse, sys
-sys.path.insert(0, {gen!r})
-from pathlib import Path
-from exsce.codegen import generate_project
-from exsce.model.api import load_model
-ap = argparse.ArgumentParser()
-ap.add_argument("--target"); ap.add_argument("--solver"); ap.add_argument("-o"); ap.add_argument("--urdf")
-ap.add_argument("models", nargs="*")
-a = ap.parse_args()
-model = load_model([Path(m) for m in a.models], urdf=Path(a.urdf) if a.urdf else None).model
-generate_project(model, a.solver, a.target, Path(a.o))
-"""
+REPO = Path(__file__).resolve().parents[1]
 
 CMAKELISTS = """
 cmake_minimum_required(VERSION 3.16)
 project(user_firmware C)
 include({cmake}/ExsceGenerate.cmake)
-exsce_generate(robot URDF robot.urdf SOLVER gravity GENERATOR {python} {generator})
+exsce_generate(robot URDF robot.urdf SOLVER gravity GENERATOR {python} -m exsce.cli)
 add_executable(app app.c)
 set_target_properties(app PROPERTIES C_STANDARD 99)
 target_link_libraries(app PRIVATE robot)
@@ -57,9 +43,8 @@ def _urdf(mass: float) -> str:
 def test_exsce_generate_regenerates_on_model_change(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
-    (src / "gen.py").write_text(GENERATOR.format(gen=str(REPO / "gen")))
     (src / "CMakeLists.txt").write_text(
-        CMAKELISTS.format(cmake=REPO / "cmake", python=sys.executable, generator=src / "gen.py")
+        CMAKELISTS.format(cmake=REPO / "cmake", python=sys.executable)
     )
     (src / "app.c").write_text(APP)
     (src / "robot.urdf").write_text(_urdf(1.0))

@@ -10,8 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from codegen_support import assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
 from exsce.model import load_default_model
+
+from codegen_support import assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
 from strategies import robot_models
 
 STATES = 12

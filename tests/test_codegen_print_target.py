@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codegen_support import assert_close, build_project, chain_model, pin_oracle, reference_path, run_main
 from exsce.codegen import generate_project
 from exsce.errors import UsageError
 from exsce.model import load_default_model
+
+from codegen_support import assert_close, build_project, chain_model, pin_oracle, reference_path, run_main
 
 GEN3_URDF = ("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")
 

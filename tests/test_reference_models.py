@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import assert_models_close, reference
 from exsce.errors import ModelError, Severity
 from exsce.model import JointType, load_default_model, load_model
 from exsce.model.urdf import read_urdf
+
+from conftest import assert_models_close, reference
 
 TUTORIAL = ("modelling-tutorial", "models")
 KINOVA = ("kindyngen-models", "robot-models", "kinova", "gen3", "7dof")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 from hypothesis import HealthCheck, given, settings
 
-from conftest import assert_models_close
 from exsce.model.api import load_documents
 from exsce.model.jsonld_export import dumps, model_to_jsonld
 from exsce.model.urdf import default_namespace, read_urdf, read_urdf_text
 from exsce.model.urdf_writer import model_to_urdf
+
+from conftest import assert_models_close
 from strategies import robot_models
 
 
@@ -32,8 +33,9 @@ def test_export_is_deterministic(model):
 
 
 def test_urdf_import_loads_back_to_the_same_index(tmp_path):
-    from conftest import reference
     from exsce.cli import main
+
+    from conftest import reference
 
     urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_FOR_URDF_ARM_V12.urdf")
     out = tmp_path / "gen3.json"

@@ -7,7 +7,6 @@ import json
 import numpy as np
 import pytest
 
-from codegen_support import chain_model, compile_model
 from exsce.codegen import generate_function
 from exsce.codegen.lower import Spatial, register_lowering
 from exsce.ir import IR_VERSION, Algorithm, Port
@@ -26,6 +25,8 @@ from exsce.synth import (
 )
 from exsce.synth.jsonld import ALGO, algorithm_to_jsonld
 from exsce.synth.steps import JointStateStep, PoseStep, VelocityStep
+
+from codegen_support import chain_model, compile_model
 
 
 @pytest.fixture(scope="module")
