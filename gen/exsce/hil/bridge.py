@@ -1,0 +1,326 @@
+"""The HIL bridge: CAN FD frames (python-can) on one side, zenoh on the other.
+
+Controller → robot: the two command frames of a cycle (0x110, 0x111) are checked (CRC),
+paired by frame id and published as one zenoh sample on ``…/command``. Configuration
+requests (0x120) become zenoh queries on ``…/config``; the reply (or a ``NO_ROBOT`` reply
+when nobody answers in time) goes back as 0x220.
+Robot → controller: each ``…/feedback`` sample is split into its three frames (0x210,
+0x211, 0x212) and written to the bus in one go.
+
+For tests the bridge can inject faults into the traffic it relays (drop, corrupt or
+duplicate feedback, replay an older cycle's feedback; drop commands), every Nth cycle.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass
+
+import can
+
+from exsce.errors import UsageError
+from exsce.hil import wire
+from exsce.hil.wire import FrameError
+
+
+@dataclass
+class Faults:
+    """Fault injection: every Nth feedback sample / command pair (0 = never)."""
+
+    drop_feedback_every: int = 0
+    corrupt_feedback_every: int = 0
+    duplicate_feedback_every: int = 0
+    drop_command_every: int = 0
+    stale_feedback_every: int = 0  # replay an older cycle's feedback before the current one
+
+
+@dataclass
+class BridgeCounters:
+    commands_in: int = 0
+    commands_out: int = 0
+    incomplete_commands: int = 0
+    corrupted_in: int = 0
+    foreign_in: int = 0
+    bad_lines: int = 0
+    config_requests: int = 0
+    config_no_robot: int = 0
+    feedback_in: int = 0
+    feedback_out: int = 0
+    feedback_bad_size: int = 0
+    injected_drop_feedback: int = 0
+    injected_corrupt_feedback: int = 0
+    injected_duplicate_feedback: int = 0
+    injected_drop_command: int = 0
+    injected_stale_feedback: int = 0
+    last_command_frame_id: int | None = None
+    last_command_torque: list[float] | None = None
+
+
+def open_bus(kind: str, device: str | None, pty_link: str | None) -> can.BusABC:
+    """The CAN side: ``slcan`` (a device path, or a pty the bridge creates) or ``socketcan``."""
+    try:
+        if kind == "slcan":
+            from exsce.hil.slcan import SlcanFdBus
+
+            if not device and not pty_link:
+                raise UsageError("slcan: give --device PATH (serial device / pty slave) or --pty-link PATH")
+            return SlcanFdBus(channel=device, pty_link=pty_link)
+        if kind == "socketcan":
+            if not device:
+                raise UsageError("socketcan: give --device IFNAME")
+            return can.Bus(interface="socketcan", channel=device, fd=True)
+    except (can.CanError, OSError) as exc:
+        raise UsageError(f"CAN {kind} {device or pty_link}: {exc}") from exc
+    raise UsageError(f"unknown CAN interface {kind!r} (slcan or socketcan)")
+
+
+class Bridge:
+    """Relay between a python-can bus and a zenoh session (see the module docstring)."""
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        session: object,
+        robot_id: str,
+        faults: Faults | None = None,
+        config_timeout: float = 0.5,
+        device: str | None = None,
+    ) -> None:
+        from exsce.hil.zconf import keys
+
+        self.bus = bus
+        self.session = session
+        self.keys = keys(robot_id)
+        self.faults = faults or Faults()
+        self.config_timeout = config_timeout
+        self.device = device
+        self.counters = BridgeCounters()
+        self.stop = threading.Event()
+        self._tx_lock = threading.Lock()
+        self._pending: dict[int, tuple[int, bytes]] = {}
+        self._last_command: tuple[bytes, bytes] | None = None
+        self._history: list[list[tuple[int, bytes]]] = []
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cfg")
+        self._raw = hasattr(bus, "send_frames")
+        self._pub = session.declare_publisher(self.keys["command"], express=True)
+        self._sub = session.declare_subscriber(self.keys["feedback"], self._on_feedback)
+        self._stats_q = session.declare_queryable(self.keys["bridge_stats"], self._on_stats)
+
+    # -- robot → controller ----------------------------------------------------------------
+    def _send(self, frames: list[tuple[int, bytes]]) -> None:
+        with self._tx_lock:
+            if self._raw:
+                self.bus.send_frames(frames)
+            else:
+                for can_id, data in frames:
+                    self.bus.send(
+                        can.Message(
+                            arbitration_id=can_id, data=data, is_fd=True, bitrate_switch=True, is_extended_id=False
+                        )
+                    )
+
+    def _on_feedback(self, sample) -> None:
+        c = self.counters
+        payload = sample.payload.to_bytes()
+        if len(payload) != wire.FEEDBACK_PAYLOAD:
+            c.feedback_bad_size += 1
+            return
+        c.feedback_in += 1
+        n = c.feedback_in
+        f = self.faults
+        frames = [
+            (wire.ID_FB_POS, payload[0:64]),
+            (wire.ID_FB_VT, payload[64:128]),
+            (wire.ID_FB_STATUS, payload[128:192]),
+        ]
+        history = self._history
+        history.append(list(frames))
+        if len(history) > 3:
+            del history[0]
+        if f.stale_feedback_every and n % f.stale_feedback_every == 0 and len(history) == 3:
+            c.injected_stale_feedback += 1
+            frames = history[0] + frames
+        if f.drop_feedback_every and n % f.drop_feedback_every == 0:
+            c.injected_drop_feedback += 1
+            return
+        if f.corrupt_feedback_every and n % f.corrupt_feedback_every == 0:
+            c.injected_corrupt_feedback += 1
+            bad = bytearray(frames[0][1])
+            bad[10] ^= 0x5A
+            frames[0] = (wire.ID_FB_POS, bytes(bad))
+        if f.duplicate_feedback_every and n % f.duplicate_feedback_every == 0:
+            c.injected_duplicate_feedback += 1
+            frames = frames + frames
+        try:
+            self._send(frames)
+            c.feedback_out += 1
+        except can.CanError:
+            pass  # the controller side is gone; the main loop notices
+
+    def snapshot(self) -> dict[str, object]:
+        """The counters, with the last command's torques decoded."""
+        last = self._last_command
+        if last is not None:
+            self.counters.last_command_torque = list(wire.Command.decode(*last).torque)
+        self.counters.bad_lines = getattr(self.bus, "bad_lines", 0)
+        return asdict(self.counters)
+
+    def _on_stats(self, query) -> None:
+        query.reply(query.key_expr, json.dumps(self.snapshot()).encode())
+
+    # -- controller → robot ----------------------------------------------------------------
+    def _on_command_frame(self, can_id: int, data: bytes) -> None:
+        c = self.counters
+        try:
+            wire.check(can_id, data, wire.CYCLIC_LEN)
+        except FrameError:
+            c.corrupted_in += 1
+            return
+        fid = wire.frame_id_of(data)
+        other_id = wire.ID_CMD_AUX if can_id == wire.ID_CMD_TORQUE else wire.ID_CMD_TORQUE
+        other = self._pending.get(other_id)
+        if other is None or other[0] != fid:
+            if other is not None:
+                c.incomplete_commands += 1
+                del self._pending[other_id]
+            self._pending[can_id] = (fid, data)
+            return
+        del self._pending[other_id]
+        torque = data if can_id == wire.ID_CMD_TORQUE else other[1]
+        aux = other[1] if can_id == wire.ID_CMD_TORQUE else data
+        c.commands_in += 1
+        if self.faults.drop_command_every and c.commands_in % self.faults.drop_command_every == 0:
+            c.injected_drop_command += 1
+            return
+        c.last_command_frame_id = fid
+        self._last_command = (torque, aux)
+        self._pub.put(torque + aux)
+        c.commands_out += 1
+
+    def _config(self, data: bytes) -> None:
+        try:
+            req = wire.ConfigFrame.decode(wire.ID_CFG_REQ, data)
+        except FrameError:
+            self.counters.corrupted_in += 1
+            return
+        self.counters.config_requests += 1
+        reply = None
+        try:
+            for r in self.session.get(self.keys["config"], payload=data, timeout=self.config_timeout):
+                if r.ok is not None:
+                    reply = r.ok.payload.to_bytes()
+                    break
+        except Exception:  # zenoh errors: treat as no robot
+            reply = None
+        if reply is None:
+            self.counters.config_no_robot += 1
+            reply = wire.ConfigFrame(req.seq, req.op, req.device, req.value, wire.RES_NO_ROBOT).encode(wire.ID_CFG_REP)
+        with contextlib.suppress(can.CanError):
+            self._send([(wire.ID_CFG_REP, reply)])
+
+    def run(self) -> int:
+        """Relay until stopped (signal) or the controller closes the device; returns the exit status."""
+        recv = self.bus.recv_frame if self._raw else None
+        hangup_since = None
+        while not self.stop.is_set():
+            if recv is not None:
+                f = recv(0.2)
+                if f is None:
+                    if getattr(self.bus, "hangup", False):
+                        hangup_since = hangup_since or time.monotonic()
+                        if self.device and not os.path.lexists(self.device):
+                            print("exsce-hil bridge: the controller closed the device", flush=True)
+                            return 0
+                    continue
+                can_id, data = f[0], f[1]
+            else:
+                m = self.bus.recv(0.2)
+                if m is None:
+                    continue
+                can_id, data = m.arbitration_id, bytes(m.data)
+            hangup_since = None
+            if can_id in (wire.ID_CMD_TORQUE, wire.ID_CMD_AUX):
+                self._on_command_frame(can_id, data)
+            elif can_id == wire.ID_CFG_REQ:
+                self._pool.submit(self._config, data)
+            else:
+                self.counters.foreign_in += 1
+        return 0
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for entity in (self._sub, self._stats_q, self._pub):
+            with contextlib.suppress(Exception):
+                entity.undeclare()
+
+
+def wait_for_robot(session: object, robot_id: str, timeout: float) -> dict | None:
+    """The robot's state once it answers ``…/state``, or None after ``timeout`` seconds."""
+    from exsce.hil.zconf import keys
+
+    key = keys(robot_id)["state"]
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            for r in session.get(key, timeout=min(0.5, max(0.05, timeout))):
+                if r.ok is not None:
+                    return json.loads(r.ok.payload.to_bytes())
+        except Exception:
+            pass
+        if time.monotonic() >= deadline:
+            return None
+        time.sleep(0.05)
+
+
+def serve(
+    can_kind: str,
+    device: str | None,
+    pty_link: str | None,
+    robot_id: str,
+    mode: str,
+    listen: Sequence[str],
+    connect: Sequence[str],
+    faults: Faults,
+    wait_robot: float = 5.0,
+    config_timeout: float = 0.5,
+    out=sys.stdout,
+) -> int:
+    """Open both sides, wait for the robot, relay until SIGINT/SIGTERM."""
+    from exsce.hil.zconf import open_session
+
+    bus = open_bus(can_kind, device, pty_link)
+    try:
+        session = open_session(mode, listen, connect)
+    except UsageError:
+        bus.shutdown()
+        raise
+    try:
+        where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
+        if wait_robot > 0 and wait_for_robot(session, robot_id, wait_robot) is None:
+            raise UsageError(f"no robot {robot_id!r} answers over zenoh ({mode}; {where}) within {wait_robot:g} s")
+        bridge = Bridge(bus, session, robot_id, faults, config_timeout, device=device)
+        signal.signal(signal.SIGTERM, lambda *_: bridge.stop.set())
+        signal.signal(signal.SIGINT, lambda *_: bridge.stop.set())
+        print(
+            f"exsce-hil bridge: ready can={can_kind}:{getattr(bus, 'slave_path', device)} robot={robot_id} {where}",
+            file=out,
+            flush=True,
+        )
+        try:
+            status = bridge.run()
+        finally:
+            bridge.close()
+        print("exsce-hil bridge: stopped " + json.dumps(bridge.snapshot()), file=out, flush=True)
+        return status
+    finally:
+        session.close()
+        with contextlib.suppress(can.CanError):
+            bus.shutdown()

@@ -1,0 +1,285 @@
+"""A mock Kinova Gen3 in lock-step with the command frames it receives.
+
+:class:`MockGen3` is the robot logic, free of any transport: one dynamics step of ``dt``
+per new command frame id (a repeated frame id is answered from the cache without stepping,
+so retransmissions keep the run deterministic and independent of wall-clock time), actuator
+torque limits, Kortex servoing and control modes, status and fault flags, positions wrapped
+to [0, 360) degrees on the wire. :func:`serve` puts it behind zenoh.
+
+Actuators not in torque mode (or faulted, or told to ignore the command) are held: their
+joints are locked and the others move with the constrained dynamics. With
+``gravity_compensated`` the actuators add the model's gravity torques to the command (a
+stand-in for a controller's gravity compensation until the generated one is linked); the
+torque feedback then reports the commanded share only.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from exsce.hil import wire
+from exsce.hil.dynamics import Dynamics
+from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
+from exsce.model.index import RobotModel
+
+#: A pose away from singularities and from the position wrap of most joints (rad); joint 1
+#: sits just below 360° on the wire to exercise the wrap.
+DEFAULT_Q0 = (-0.1, 0.26, 3.0, -2.27, 0.1, 0.96, 1.57)
+#: Actuator hard speed limits of the Gen3 user guide (150 °/s large, 250 °/s small), rad/s.
+DEFAULT_HARD_SPEED = (2.618, 2.618, 2.618, 2.618, 4.363, 4.363, 4.363)
+_BASE_STATUS = wire.ST_MOTOR_INDEXED | wire.ST_CALIBRATED_TORQUE | wire.ST_CALIBRATED_ZERO | wire.ST_STABILIZED
+
+
+@dataclass
+class MockCounters:
+    steps: int = 0
+    duplicates: int = 0
+    gaps: int = 0
+    corrupted: int = 0
+    clamped: int = 0
+    wrong_mode: int = 0
+    config_requests: int = 0
+    first_frame_id: int | None = None
+    last_frame_id: int | None = None
+    frame_ids_stepped: set[int] = field(default_factory=set)
+    repeated_steps: int = 0  # a frame id stepped again after other frames (should stay 0)
+
+
+class MockGen3:
+    """The lock-step robot logic (see the module docstring)."""
+
+    def __init__(
+        self,
+        model: RobotModel,
+        dt: float = 1e-3,
+        q0: Sequence[float] | None = None,
+        gravity_compensated: bool = False,
+        following_error_deg: float = 5.0,
+        hard_speed: Sequence[float] = DEFAULT_HARD_SPEED,
+        torque_limits: Sequence[float] | None = None,
+    ) -> None:
+        if model.dof != wire.NJ:
+            raise ValueError(f"the mock Gen3 needs a 7-joint model, {model.name} has {model.dof}")
+        self.dyn = Dynamics(model)
+        self.dt = float(dt)
+        self.q = np.array(q0 if q0 is not None else DEFAULT_Q0, dtype=float)
+        self.qd = np.zeros(wire.NJ)
+        self.tau = np.zeros(wire.NJ)
+        self.gravity_compensated = gravity_compensated
+        self.following_error_deg = following_error_deg
+        self.hard_speed = np.asarray(hard_speed, dtype=float)
+        if torque_limits is None:
+            torque_limits = [
+                j.limits.effort if j.limits.effort is not None else (39.0 if i < 4 else 9.0)
+                for i, j in enumerate(model.movable_joints())
+            ]
+        self.torque_limits = np.asarray(torque_limits, dtype=float)
+        self.servoing = wire.SERVOING_SINGLE_LEVEL
+        self.control = [wire.CONTROL_POSITION] * wire.NJ
+        self.faults = [0] * wire.NJ
+        self.counters = MockCounters()
+        self._cache: tuple[int, bytes] | None = None
+        self.lock = threading.Lock()
+
+    # -- cyclic --------------------------------------------------------------------------
+    def handle_command(self, payload: bytes) -> bytes | None:
+        """The feedback payload (192 bytes) for a command payload (128 bytes), or None if corrupt."""
+        c = self.counters
+        try:
+            if len(payload) != wire.COMMAND_PAYLOAD:
+                raise FrameError("command payload of wrong size")
+            cmd = Command.decode(payload[:64], payload[64:])
+        except FrameError:
+            c.corrupted += 1
+            return None
+        if self._cache is not None and self._cache[0] == cmd.frame_id:
+            c.duplicates += 1
+            return self._cache[1]
+        if c.last_frame_id is not None and cmd.frame_id != (c.last_frame_id + 1) & 0xFFFF:
+            c.gaps += 1
+        if cmd.frame_id in c.frame_ids_stepped:
+            c.repeated_steps += 1
+        c.frame_ids_stepped.add(cmd.frame_id)
+        if c.first_frame_id is None:
+            c.first_frame_id = cmd.frame_id
+        c.last_frame_id = cmd.frame_id
+        fb = self._step(cmd)
+        out = b"".join(fb.encode())
+        self._cache = (cmd.frame_id, out)
+        c.steps += 1
+        return out
+
+    def _active(self, j: int, flags: int) -> bool:
+        return (
+            self.servoing == wire.SERVOING_LOW_LEVEL
+            and self.control[j] == wire.CONTROL_TORQUE
+            and not self.faults[j]
+            and not flags & wire.CMD_IGNORE
+        )
+
+    def _step(self, cmd: Command) -> Feedback:
+        n = wire.NJ
+        locked = np.ones(n, dtype=bool)
+        tau = np.zeros(n)
+        if self.servoing != wire.SERVOING_LOW_LEVEL:
+            self.counters.wrong_mode += 1
+        for j in range(n):
+            if not self._active(j, cmd.flags[j]):
+                continue
+            if self.following_error_deg > 0:
+                diff = abs((cmd.position[j] - wire.wrap_deg(self.q[j]) + 180.0) % 360.0 - 180.0)
+                if not math.isfinite(cmd.position[j]) or diff > self.following_error_deg:
+                    self.faults[j] |= wire.FAULT_FOLLOWING_ERROR
+                    continue
+            t = cmd.torque[j]
+            if not math.isfinite(t):
+                self.faults[j] |= wire.FAULT_FOLLOWING_ERROR
+                continue
+            if abs(t) > self.torque_limits[j]:
+                t = math.copysign(self.torque_limits[j], t)
+                self.counters.clamped += 1
+            tau[j] = t
+            locked[j] = False
+        if locked.all():
+            self.qd[:] = 0.0
+        else:
+            # gravity-compensated actuators add exactly the model's gravity torques: the same
+            # as integrating without gravity (one RNEA pass less per step)
+            self.q, self.qd = self.dyn.step(self.q, self.qd, tau, self.dt, locked, gravity=not self.gravity_compensated)
+        for j in range(n):
+            if abs(self.qd[j]) > self.hard_speed[j]:
+                self.faults[j] |= wire.FAULT_OVER_SPEED
+        self.tau = tau
+        base = _BASE_STATUS | (wire.ST_SERVOING if self.servoing == wire.SERVOING_LOW_LEVEL else 0)
+        status = [base | (wire.ST_MAJOR_FAULT | wire.ST_BRAKING if f else 0) for f in self.faults]
+        mask = sum(1 << j for j in range(n) if self.control[j] == wire.CONTROL_TORQUE)
+        return Feedback(
+            frame_id=cmd.frame_id,
+            position=[wire.wrap_deg(x) for x in self.q.tolist()],
+            velocity=[math.degrees(x) for x in self.qd.tolist()],
+            torque=tau.tolist(),
+            command_id=list(cmd.command_id),
+            status_flags=status,
+            fault_bank_a=list(self.faults),
+            servoing_mode=self.servoing,
+            torque_mode_mask=mask,
+        )
+
+    # -- configuration ---------------------------------------------------------------------
+    def handle_config(self, payload: bytes) -> bytes | None:
+        """The reply frame (16 bytes) to a configuration request frame, or None if corrupt."""
+        try:
+            req = ConfigFrame.decode(wire.ID_CFG_REQ, payload)
+        except FrameError:
+            self.counters.corrupted += 1
+            return None
+        self.counters.config_requests += 1
+        res = wire.RES_OK
+        if req.op == wire.OP_PING:
+            pass
+        elif req.op == wire.OP_SET_SERVOING_MODE:
+            if req.value not in (wire.SERVOING_SINGLE_LEVEL, wire.SERVOING_LOW_LEVEL):
+                res = wire.RES_REJECTED
+            else:
+                if req.value != wire.SERVOING_LOW_LEVEL:
+                    self.control = [wire.CONTROL_POSITION] * wire.NJ
+                self.servoing = req.value
+        elif req.op == wire.OP_SET_CONTROL_MODE:
+            valid = 1 <= req.device <= wire.NJ and req.value in (wire.CONTROL_POSITION, wire.CONTROL_TORQUE)
+            if not valid or (req.value == wire.CONTROL_TORQUE and self.servoing != wire.SERVOING_LOW_LEVEL):
+                res = wire.RES_REJECTED
+            else:
+                self.control[req.device - 1] = req.value
+        elif req.op == wire.OP_CLEAR_FAULTS:
+            self.faults = [0] * wire.NJ
+        else:
+            res = wire.RES_REJECTED
+        return ConfigFrame(req.seq, req.op, req.device, req.value, res).encode(wire.ID_CFG_REP)
+
+    def state(self) -> dict[str, object]:
+        """The robot state for ``…/state`` queries (SI units; q unwrapped)."""
+        c = self.counters
+        return {
+            "q": [float(x) for x in self.q],
+            "qd": [float(x) for x in self.qd],
+            "tau": [float(x) for x in self.tau],
+            "servoing_mode": self.servoing,
+            "control_modes": list(self.control),
+            "faults": list(self.faults),
+            "gravity_compensated": self.gravity_compensated,
+            "dt": self.dt,
+            "steps": c.steps,
+            "duplicates": c.duplicates,
+            "gaps": c.gaps,
+            "corrupted": c.corrupted,
+            "clamped": c.clamped,
+            "wrong_mode": c.wrong_mode,
+            "config_requests": c.config_requests,
+            "first_frame_id": c.first_frame_id,
+            "last_frame_id": c.last_frame_id,
+            "distinct_frame_ids": len(c.frame_ids_stepped),
+            "repeated_steps": c.repeated_steps,
+        }
+
+
+def serve(
+    mock: MockGen3,
+    robot_id: str,
+    mode: str,
+    listen: Sequence[str],
+    connect: Sequence[str],
+    out=sys.stdout,
+) -> int:
+    """Run the mock behind zenoh until SIGINT/SIGTERM; returns the exit status."""
+    from exsce.hil.zconf import keys, open_session
+
+    k = keys(robot_id)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    session = open_session(mode, listen, connect)
+    try:
+        pub = session.declare_publisher(k["feedback"], express=True)
+
+        def on_command(sample) -> None:
+            with mock.lock:
+                fb = mock.handle_command(sample.payload.to_bytes())
+                if fb is not None:
+                    pub.put(fb)
+
+        def on_config(query) -> None:
+            body = query.payload.to_bytes() if query.payload is not None else b""
+            with mock.lock:
+                rep = mock.handle_config(body)
+            if rep is not None:
+                query.reply(query.key_expr, rep)
+
+        def on_state(query) -> None:
+            with mock.lock:
+                text = json.dumps(mock.state())
+            query.reply(query.key_expr, text.encode())
+
+        sub = session.declare_subscriber(k["command"], on_command)
+        q_cfg = session.declare_queryable(k["config"], on_config)
+        q_state = session.declare_queryable(k["state"], on_state)
+        where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
+        print(
+            f"exsce-hil mock: ready robot={robot_id} key={k['command'].rsplit('/', 1)[0]} {where}", file=out, flush=True
+        )
+        while not stop.wait(0.2):
+            pass
+        for entity in (sub, q_cfg, q_state, pub):
+            entity.undeclare()
+    finally:
+        session.close()
+    with mock.lock:
+        print("exsce-hil mock: stopped " + json.dumps(mock.state()), file=out, flush=True)
+    return 0

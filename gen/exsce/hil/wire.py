@@ -1,0 +1,223 @@
+"""The kinova_gen3 HIL frame layout (mirror of ``targets/kinova_gen3/exsce_gen3_wire.[ch]``).
+
+CAN FD frames, 11-bit identifiers, little-endian fields. Each payload: byte 0 magic 0xE3,
+byte 1 version 1, bytes 2–3 frame id (cyclic frames) or sequence number (configuration
+frames), …, last two bytes CRC-16/CCITT-FALSE over the identifier (2 bytes LE) followed by
+the payload bytes before the CRC. Kortex units on the wire: degrees in [0, 360), deg/s, N·m.
+"""
+
+from __future__ import annotations
+
+import binascii
+import math
+import struct
+from dataclasses import dataclass, field
+
+NJ = 7
+MAGIC = 0xE3
+VERSION = 0x01
+
+ID_CMD_TORQUE = 0x110
+ID_CMD_AUX = 0x111
+ID_CFG_REQ = 0x120
+ID_FB_POS = 0x210
+ID_FB_VT = 0x211
+ID_FB_STATUS = 0x212
+ID_CFG_REP = 0x220
+
+CYCLIC_LEN = 64
+CFG_LEN = 16
+
+# Kortex ActuatorCyclic.CommandFlags
+CMD_SERVO_ENABLE = 0x1
+CMD_CLEAR_MAJOR_FAULT = 0x4
+CMD_PROTECTIVE_STOP = 0x10
+CMD_IGNORE = 0x40
+# Kortex ActuatorCyclic.StatusFlags
+ST_STABILIZED = 0x10
+ST_MOTOR_INDEXED = 0x20
+ST_BRAKING = 0x400
+ST_SERVOING = 0x800
+ST_MAJOR_FAULT = 0x1000
+ST_MINOR_FAULT = 0x2000
+ST_CALIBRATED_TORQUE = 0x4000
+ST_CALIBRATED_ZERO = 0x10000
+# Base.ServoingMode, ActuatorConfig.ControlMode
+SERVOING_SINGLE_LEVEL = 2
+SERVOING_LOW_LEVEL = 3
+CONTROL_POSITION = 1
+CONTROL_TORQUE = 3
+# configuration operations and results
+OP_PING = 1
+OP_SET_SERVOING_MODE = 2
+OP_SET_CONTROL_MODE = 3
+OP_CLEAR_FAULTS = 4
+RES_OK = 0
+RES_REJECTED = 1
+RES_NO_ROBOT = 2
+# fault_bank_a bits the mock reports
+FAULT_FOLLOWING_ERROR = 0x1
+FAULT_OVER_SPEED = 0x2
+
+_HDR = struct.Struct("<BBH")
+_CMD_T = struct.Struct("<BBH7d2x")
+_CMD_A = struct.Struct("<BBH7f7H7H2x")
+_FB_P = struct.Struct("<BBH7d2x")
+_FB_V = struct.Struct("<BBH7f7f2x")
+_FB_S = struct.Struct("<BBH7H7I7HBB")
+_CFG = struct.Struct("<BBHBBBB6x")
+_CRC = struct.Struct("<H")
+assert _CMD_T.size == _CMD_A.size == _FB_P.size == _FB_V.size == _FB_S.size == CYCLIC_LEN - 2
+assert _CFG.size == CFG_LEN - 2
+
+
+class FrameError(ValueError):
+    """A frame with a wrong length, magic, version or CRC."""
+
+
+def crc16(can_id: int, body: bytes) -> int:
+    """CRC-16/CCITT-FALSE over the identifier (2 bytes LE) and ``body``."""
+    return binascii.crc_hqx(body, binascii.crc_hqx(can_id.to_bytes(2, "little"), 0xFFFF))
+
+
+def seal(can_id: int, body: bytes) -> bytes:
+    """``body`` followed by its CRC."""
+    return body + _CRC.pack(crc16(can_id, body))
+
+
+def check(can_id: int, data: bytes, length: int) -> None:
+    """Raise :class:`FrameError` unless ``data`` is a well-formed frame of ``length`` bytes."""
+    if len(data) != length:
+        raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {length}")
+    if data[0] != MAGIC or data[1] != VERSION:
+        raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
+    if _CRC.unpack_from(data, length - 2)[0] != crc16(can_id, data[: length - 2]):
+        raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+
+
+def frame_id_of(data: bytes) -> int:
+    """The frame id (or sequence) in a frame's header."""
+    return _HDR.unpack_from(data)[2]
+
+
+def wrap_deg(rad: float) -> float:
+    """Radians to Kortex degrees in [0, 360)."""
+    d = math.fmod(math.degrees(rad), 360.0)
+    if d < 0.0:
+        d += 360.0
+    if d >= 360.0:
+        d -= 360.0
+    return d
+
+
+@dataclass
+class Command:
+    """One cycle's command (frames 0x110 + 0x111)."""
+
+    frame_id: int
+    torque: list[float] = field(default_factory=lambda: [0.0] * NJ)  # N·m
+    position: list[float] = field(default_factory=lambda: [0.0] * NJ)  # deg [0, 360)
+    command_id: list[int] = field(default_factory=lambda: [0] * NJ)
+    flags: list[int] = field(default_factory=lambda: [0] * NJ)
+
+    def encode(self) -> tuple[bytes, bytes]:
+        """The torque frame and the auxiliary frame."""
+        t = seal(ID_CMD_TORQUE, _CMD_T.pack(MAGIC, VERSION, self.frame_id, *self.torque))
+        a = seal(ID_CMD_AUX, _CMD_A.pack(MAGIC, VERSION, self.frame_id, *self.position, *self.command_id, *self.flags))
+        return t, a
+
+    @staticmethod
+    def decode(torque_frame: bytes, aux_frame: bytes) -> Command:
+        """From the two frames; :class:`FrameError` if either is bad or the frame ids differ."""
+        check(ID_CMD_TORQUE, torque_frame, CYCLIC_LEN)
+        check(ID_CMD_AUX, aux_frame, CYCLIC_LEN)
+        t = _CMD_T.unpack_from(torque_frame)
+        a = _CMD_A.unpack_from(aux_frame)
+        if t[2] != a[2]:
+            raise FrameError(f"command frames of different frame ids {t[2]} and {a[2]}")
+        return Command(t[2], list(t[3:10]), list(a[3:10]), list(a[10:17]), list(a[17:24]))
+
+
+@dataclass
+class Feedback:
+    """One cycle's feedback (frames 0x210, 0x211, 0x212)."""
+
+    frame_id: int
+    position: list[float] = field(default_factory=lambda: [0.0] * NJ)  # deg [0, 360)
+    velocity: list[float] = field(default_factory=lambda: [0.0] * NJ)  # deg/s
+    torque: list[float] = field(default_factory=lambda: [0.0] * NJ)  # N·m
+    command_id: list[int] = field(default_factory=lambda: [0] * NJ)
+    status_flags: list[int] = field(default_factory=lambda: [0] * NJ)
+    fault_bank_a: list[int] = field(default_factory=lambda: [0] * NJ)
+    servoing_mode: int = SERVOING_SINGLE_LEVEL
+    torque_mode_mask: int = 0
+
+    def encode(self) -> tuple[bytes, bytes, bytes]:
+        """The position, velocity/torque and status frames."""
+        f = self.frame_id
+        p = seal(ID_FB_POS, _FB_P.pack(MAGIC, VERSION, f, *self.position))
+        v = seal(ID_FB_VT, _FB_V.pack(MAGIC, VERSION, f, *self.velocity, *self.torque))
+        s = seal(
+            ID_FB_STATUS,
+            _FB_S.pack(
+                MAGIC,
+                VERSION,
+                f,
+                *self.command_id,
+                *self.status_flags,
+                *self.fault_bank_a,
+                self.servoing_mode,
+                self.torque_mode_mask,
+            ),
+        )
+        return p, v, s
+
+    @staticmethod
+    def decode(pos: bytes, vt: bytes, status: bytes) -> Feedback:
+        """From the three frames; :class:`FrameError` if any is bad or the frame ids differ."""
+        check(ID_FB_POS, pos, CYCLIC_LEN)
+        check(ID_FB_VT, vt, CYCLIC_LEN)
+        check(ID_FB_STATUS, status, CYCLIC_LEN)
+        p = _FB_P.unpack_from(pos)
+        v = _FB_V.unpack_from(vt)
+        s = _FB_S.unpack_from(status)
+        if not p[2] == v[2] == s[2]:
+            raise FrameError("feedback frames of different frame ids")
+        return Feedback(
+            p[2],
+            list(p[3:10]),
+            list(v[3:10]),
+            list(v[10:17]),
+            list(s[3:10]),
+            list(s[10:17]),
+            list(s[17:24]),
+            s[24],
+            s[25],
+        )
+
+
+@dataclass
+class ConfigFrame:
+    """A configuration request (0x120) or reply (0x220)."""
+
+    seq: int
+    op: int
+    device: int = 0
+    value: int = 0
+    result: int = 0
+
+    def encode(self, can_id: int) -> bytes:
+        """The 16-byte frame for identifier ``can_id``."""
+        return seal(can_id, _CFG.pack(MAGIC, VERSION, self.seq, self.op, self.device, self.value, self.result))
+
+    @staticmethod
+    def decode(can_id: int, data: bytes) -> ConfigFrame:
+        """From a 16-byte frame; :class:`FrameError` if it is bad."""
+        check(can_id, data, CFG_LEN)
+        _, _, seq, op, dev, val, res = _CFG.unpack_from(data)
+        return ConfigFrame(seq, op, dev, val, res)
+
+
+#: zenoh payload sizes: the concatenated CAN payloads of one cycle
+COMMAND_PAYLOAD = 2 * CYCLIC_LEN
+FEEDBACK_PAYLOAD = 3 * CYCLIC_LEN

@@ -1,0 +1,204 @@
+/* exsce_gen3_wire.c - encode and decode the kinova_gen3 HIL frames (layout in README.md). */
+#include "exsce_gen3_wire.h"
+
+#include <string.h>
+
+uint16_t exsce_gen3_crc16(uint32_t can_id, const uint8_t *data, size_t len)
+{
+    uint16_t crc = 0xFFFFu;
+    uint8_t idb[2];
+    size_t i;
+    int k;
+    idb[0] = (uint8_t)(can_id & 0xFFu);
+    idb[1] = (uint8_t)((can_id >> 8) & 0xFFu);
+    for (i = 0; i < len + 2u; ++i) {
+        uint8_t b = i < 2u ? idb[i] : data[i - 2u];
+        crc ^= (uint16_t)((uint16_t)b << 8);
+        for (k = 0; k < 8; ++k)
+            crc = (crc & 0x8000u) ? (uint16_t)((crc << 1) ^ 0x1021u) : (uint16_t)(crc << 1);
+    }
+    return crc;
+}
+
+void exsce_gen3_put_u16(uint8_t *p, uint16_t v)
+{
+    p[0] = (uint8_t)(v & 0xFFu);
+    p[1] = (uint8_t)(v >> 8);
+}
+
+void exsce_gen3_put_u32(uint8_t *p, uint32_t v)
+{
+    int i;
+    for (i = 0; i < 4; ++i) p[i] = (uint8_t)((v >> (8 * i)) & 0xFFu);
+}
+
+static void put_u64(uint8_t *p, uint64_t v)
+{
+    int i;
+    for (i = 0; i < 8; ++i) p[i] = (uint8_t)((v >> (8 * i)) & 0xFFu);
+}
+
+void exsce_gen3_put_f32(uint8_t *p, float v)
+{
+    uint32_t u;
+    memcpy(&u, &v, sizeof u);
+    exsce_gen3_put_u32(p, u);
+}
+
+void exsce_gen3_put_f64(uint8_t *p, double v)
+{
+    uint64_t u;
+    memcpy(&u, &v, sizeof u);
+    put_u64(p, u);
+}
+
+uint16_t exsce_gen3_get_u16(const uint8_t *p) { return (uint16_t)(p[0] | (p[1] << 8)); }
+
+uint32_t exsce_gen3_get_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | ((uint32_t)p[1] << 8) | ((uint32_t)p[2] << 16) | ((uint32_t)p[3] << 24);
+}
+
+float exsce_gen3_get_f32(const uint8_t *p)
+{
+    uint32_t u = exsce_gen3_get_u32(p);
+    float v;
+    memcpy(&v, &u, sizeof v);
+    return v;
+}
+
+double exsce_gen3_get_f64(const uint8_t *p)
+{
+    uint64_t u = 0;
+    double v;
+    int i;
+    for (i = 7; i >= 0; --i) u = (u << 8) | p[i];
+    memcpy(&v, &u, sizeof v);
+    return v;
+}
+
+static void put_header(uint8_t *f, uint16_t id16)
+{
+    f[0] = (uint8_t)EXSCE_GEN3_MAGIC;
+    f[1] = (uint8_t)EXSCE_GEN3_VERSION;
+    exsce_gen3_put_u16(f + 2, id16);
+}
+
+static void seal(uint32_t can_id, uint8_t *f, size_t len)
+{
+    exsce_gen3_put_u16(f + len - 2u, exsce_gen3_crc16(can_id, f, len - 2u));
+}
+
+void exsce_gen3_encode_cmd(const struct exsce_gen3_wire_cmd *c, uint8_t t[64], uint8_t a[64])
+{
+    int j;
+    memset(t, 0, 64);
+    memset(a, 0, 64);
+    put_header(t, c->frame_id);
+    put_header(a, c->frame_id);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        exsce_gen3_put_f64(t + 4 + 8 * j, c->torque[j]);
+        exsce_gen3_put_f32(a + 4 + 4 * j, c->position[j]);
+        exsce_gen3_put_u16(a + 32 + 2 * j, c->command_id[j]);
+        exsce_gen3_put_u16(a + 46 + 2 * j, c->flags[j]);
+    }
+    seal(EXSCE_GEN3_ID_CMD_TORQUE, t, 64);
+    seal(EXSCE_GEN3_ID_CMD_AUX, a, 64);
+}
+
+void exsce_gen3_encode_fb(const struct exsce_gen3_wire_fb *f, uint8_t p[64], uint8_t v[64], uint8_t s[64])
+{
+    int j;
+    memset(p, 0, 64);
+    memset(v, 0, 64);
+    memset(s, 0, 64);
+    put_header(p, f->frame_id);
+    put_header(v, f->frame_id);
+    put_header(s, f->frame_id);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        exsce_gen3_put_f64(p + 4 + 8 * j, f->position[j]);
+        exsce_gen3_put_f32(v + 4 + 4 * j, f->velocity[j]);
+        exsce_gen3_put_f32(v + 32 + 4 * j, f->torque[j]);
+        exsce_gen3_put_u16(s + 4 + 2 * j, f->command_id[j]);
+        exsce_gen3_put_u32(s + 18 + 4 * j, f->status_flags[j]);
+        exsce_gen3_put_u16(s + 46 + 2 * j, f->fault_bank_a[j]);
+    }
+    s[60] = f->servoing_mode;
+    s[61] = f->torque_mode_mask;
+    seal(EXSCE_GEN3_ID_FB_POS, p, 64);
+    seal(EXSCE_GEN3_ID_FB_VT, v, 64);
+    seal(EXSCE_GEN3_ID_FB_STATUS, s, 64);
+}
+
+void exsce_gen3_encode_cfg(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, uint8_t out[16])
+{
+    memset(out, 0, 16);
+    put_header(out, c->seq);
+    out[4] = c->op;
+    out[5] = c->device;
+    out[6] = c->value;
+    out[7] = c->result;
+    seal(can_id, out, 16);
+}
+
+static int check(uint32_t can_id, const uint8_t *d, size_t len, size_t want)
+{
+    if (len != want) return EXSCE_GEN3_DEC_CORRUPT;
+    if (d[0] != EXSCE_GEN3_MAGIC || d[1] != EXSCE_GEN3_VERSION) return EXSCE_GEN3_DEC_CORRUPT;
+    if (exsce_gen3_get_u16(d + want - 2u) != exsce_gen3_crc16(can_id, d, want - 2u)) return EXSCE_GEN3_DEC_CORRUPT;
+    return EXSCE_GEN3_DEC_OK;
+}
+
+int exsce_gen3_decode_cfg(uint32_t can_id, const uint8_t *d, size_t len, struct exsce_gen3_wire_cfg *c)
+{
+    int r;
+    if (can_id != EXSCE_GEN3_ID_CFG_REQ && can_id != EXSCE_GEN3_ID_CFG_REP) return EXSCE_GEN3_DEC_FOREIGN;
+    r = check(can_id, d, len, EXSCE_GEN3_CFG_LEN);
+    if (r != EXSCE_GEN3_DEC_OK) return r;
+    c->seq = exsce_gen3_get_u16(d + 2);
+    c->op = d[4];
+    c->device = d[5];
+    c->value = d[6];
+    c->result = d[7];
+    return EXSCE_GEN3_DEC_OK;
+}
+
+int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *d, size_t len, uint16_t *frame_id)
+{
+    int r;
+    switch (can_id) {
+    case EXSCE_GEN3_ID_CMD_TORQUE:
+    case EXSCE_GEN3_ID_CMD_AUX:
+    case EXSCE_GEN3_ID_FB_POS:
+    case EXSCE_GEN3_ID_FB_VT:
+    case EXSCE_GEN3_ID_FB_STATUS:
+        break;
+    default:
+        return EXSCE_GEN3_DEC_FOREIGN;
+    }
+    r = check(can_id, d, len, EXSCE_GEN3_CYCLIC_LEN);
+    if (r == EXSCE_GEN3_DEC_OK) *frame_id = exsce_gen3_get_u16(d + 2);
+    return r;
+}
+
+void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *d, struct exsce_gen3_wire_fb *f)
+{
+    int j;
+    f->frame_id = exsce_gen3_get_u16(d + 2);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        if (can_id == EXSCE_GEN3_ID_FB_POS) {
+            f->position[j] = exsce_gen3_get_f64(d + 4 + 8 * j);
+        } else if (can_id == EXSCE_GEN3_ID_FB_VT) {
+            f->velocity[j] = exsce_gen3_get_f32(d + 4 + 4 * j);
+            f->torque[j] = exsce_gen3_get_f32(d + 32 + 4 * j);
+        } else if (can_id == EXSCE_GEN3_ID_FB_STATUS) {
+            f->command_id[j] = exsce_gen3_get_u16(d + 4 + 2 * j);
+            f->status_flags[j] = exsce_gen3_get_u32(d + 18 + 4 * j);
+            f->fault_bank_a[j] = exsce_gen3_get_u16(d + 46 + 2 * j);
+        }
+    }
+    if (can_id == EXSCE_GEN3_ID_FB_STATUS) {
+        f->servoing_mode = d[60];
+        f->torque_mode_mask = d[61];
+    }
+}

@@ -1,0 +1,122 @@
+/*
+ * exsce_gen3_wire.h - the HIL frame layout of the kinova_gen3 target (see README.md).
+ *
+ * Every frame is a CAN FD frame with an 11-bit identifier and bit-rate switch. All
+ * multi-byte fields are little-endian; floats are IEEE 754 (binary32 or binary64).
+ * Each payload starts with a 4-byte header (magic, version, frame id or sequence) and
+ * ends with a CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final
+ * xor) computed over the identifier (2 bytes, little-endian) followed by the payload
+ * bytes before the CRC. Units are the Kortex BaseCyclic units: degrees in [0, 360),
+ * degrees per second, newton metres.
+ */
+#ifndef EXSCE_GEN3_WIRE_H
+#define EXSCE_GEN3_WIRE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#define EXSCE_GEN3_NJ 7
+
+#define EXSCE_GEN3_MAGIC 0xE3u
+#define EXSCE_GEN3_VERSION 0x01u
+
+/* CAN identifiers */
+#define EXSCE_GEN3_ID_CMD_TORQUE 0x110u /* controller -> robot, 64 B */
+#define EXSCE_GEN3_ID_CMD_AUX 0x111u    /* controller -> robot, 64 B */
+#define EXSCE_GEN3_ID_CFG_REQ 0x120u    /* controller -> robot, 16 B */
+#define EXSCE_GEN3_ID_FB_POS 0x210u     /* robot -> controller, 64 B */
+#define EXSCE_GEN3_ID_FB_VT 0x211u      /* robot -> controller, 64 B */
+#define EXSCE_GEN3_ID_FB_STATUS 0x212u  /* robot -> controller, 64 B */
+#define EXSCE_GEN3_ID_CFG_REP 0x220u    /* robot -> controller, 16 B */
+
+#define EXSCE_GEN3_CYCLIC_LEN 64u
+#define EXSCE_GEN3_CFG_LEN 16u
+
+/* Kortex ActuatorCyclic.CommandFlags (low 16 bits) */
+#define EXSCE_GEN3_CMD_SERVO_ENABLE 0x1u
+#define EXSCE_GEN3_CMD_CLEAR_MAJOR_FAULT 0x4u
+#define EXSCE_GEN3_CMD_PROTECTIVE_STOP 0x10u
+#define EXSCE_GEN3_CMD_IGNORE 0x40u
+
+/* Kortex ActuatorCyclic.StatusFlags */
+#define EXSCE_GEN3_ST_STABILIZED 0x10u
+#define EXSCE_GEN3_ST_MOTOR_INDEXED 0x20u
+#define EXSCE_GEN3_ST_BRAKING 0x400u
+#define EXSCE_GEN3_ST_SERVOING 0x800u
+#define EXSCE_GEN3_ST_MAJOR_FAULT 0x1000u
+#define EXSCE_GEN3_ST_MINOR_FAULT 0x2000u
+
+/* Kortex Base.ServoingMode and ActuatorConfig.ControlMode */
+#define EXSCE_GEN3_SERVOING_SINGLE_LEVEL 2u
+#define EXSCE_GEN3_SERVOING_LOW_LEVEL 3u
+#define EXSCE_GEN3_CONTROL_POSITION 1u
+#define EXSCE_GEN3_CONTROL_TORQUE 3u
+
+/* configuration requests (frame 0x120) and replies (0x220) */
+#define EXSCE_GEN3_OP_PING 1u
+#define EXSCE_GEN3_OP_SET_SERVOING_MODE 2u
+#define EXSCE_GEN3_OP_SET_CONTROL_MODE 3u
+#define EXSCE_GEN3_OP_CLEAR_FAULTS 4u
+#define EXSCE_GEN3_RES_OK 0u
+#define EXSCE_GEN3_RES_REJECTED 1u
+#define EXSCE_GEN3_RES_NO_ROBOT 2u
+
+/* one cycle's command in wire units */
+struct exsce_gen3_wire_cmd {
+    uint16_t frame_id;
+    double torque[EXSCE_GEN3_NJ];   /* N.m */
+    float position[EXSCE_GEN3_NJ];  /* deg, [0, 360) */
+    uint16_t command_id[EXSCE_GEN3_NJ];
+    uint16_t flags[EXSCE_GEN3_NJ];
+};
+
+/* one cycle's feedback in wire units */
+struct exsce_gen3_wire_fb {
+    uint16_t frame_id;
+    double position[EXSCE_GEN3_NJ]; /* deg, [0, 360) */
+    float velocity[EXSCE_GEN3_NJ];  /* deg/s */
+    float torque[EXSCE_GEN3_NJ];    /* N.m */
+    uint16_t command_id[EXSCE_GEN3_NJ];
+    uint32_t status_flags[EXSCE_GEN3_NJ];
+    uint16_t fault_bank_a[EXSCE_GEN3_NJ];
+    uint8_t servoing_mode;
+    uint8_t torque_mode_mask; /* bit j: actuator j+1 is in torque mode */
+};
+
+struct exsce_gen3_wire_cfg {
+    uint16_t seq;
+    uint8_t op, device, value, result;
+};
+
+/* result of decoding one frame */
+enum exsce_gen3_decode {
+    EXSCE_GEN3_DEC_OK = 0,
+    EXSCE_GEN3_DEC_FOREIGN = 1, /* an identifier this protocol does not use: ignore */
+    EXSCE_GEN3_DEC_CORRUPT = 2  /* wrong length, magic, version or CRC */
+};
+
+uint16_t exsce_gen3_crc16(uint32_t can_id, const uint8_t *data, size_t len);
+
+void exsce_gen3_put_u16(uint8_t *p, uint16_t v);
+void exsce_gen3_put_u32(uint8_t *p, uint32_t v);
+void exsce_gen3_put_f32(uint8_t *p, float v);
+void exsce_gen3_put_f64(uint8_t *p, double v);
+uint16_t exsce_gen3_get_u16(const uint8_t *p);
+uint32_t exsce_gen3_get_u32(const uint8_t *p);
+float exsce_gen3_get_f32(const uint8_t *p);
+double exsce_gen3_get_f64(const uint8_t *p);
+
+/* encode the two command frames (64 bytes each) */
+void exsce_gen3_encode_cmd(const struct exsce_gen3_wire_cmd *c, uint8_t torque_frame[64], uint8_t aux_frame[64]);
+/* encode / decode a configuration frame (16 bytes) with the given identifier */
+void exsce_gen3_encode_cfg(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, uint8_t out[16]);
+int exsce_gen3_decode_cfg(uint32_t can_id, const uint8_t *data, size_t len, struct exsce_gen3_wire_cfg *c);
+/* encode the three feedback frames (the robot side; used by tests and stand-ins) */
+void exsce_gen3_encode_fb(const struct exsce_gen3_wire_fb *f, uint8_t pos_frame[64], uint8_t vt_frame[64],
+                          uint8_t status_frame[64]);
+/* check one cyclic frame (length, magic, version, CRC); on success store its frame id */
+int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *data, size_t len, uint16_t *frame_id);
+/* decode the fields of a checked feedback frame into fb (only the fields that frame carries) */
+void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *data, struct exsce_gen3_wire_fb *fb);
+
+#endif

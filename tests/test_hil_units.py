@@ -1,0 +1,264 @@
+"""Unit tests of the Gen3 HIL pieces: frames, SLCAN, dynamics (against Pinocchio), mock logic, zenoh config."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import numpy as np
+import pytest
+
+from exsce.errors import UsageError
+from exsce.hil import wire
+from exsce.hil.dynamics import Dynamics
+from exsce.hil.mock import MockGen3
+from exsce.hil.slcan import SlcanFdBus, encode_line, parse_line
+from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
+from exsce.model import load_default_model
+
+
+@pytest.fixture(scope="module")
+def model():
+    return load_default_model()
+
+
+# -- frames ------------------------------------------------------------------------------
+
+
+def test_crc_check_value():
+    # CRC-16/CCITT-FALSE("123456789") = 0x29B1; the id bytes are the first two message bytes
+    assert wire.crc16(0x3231, b"3456789") == 0x29B1
+
+
+def test_command_and_feedback_round_trip():
+    c = Command(65535, [1.5, -2.0, 0, 0, 0, 0, 9.0], [359.5] * 7, [65535] * 7, [wire.CMD_SERVO_ENABLE] * 7)
+    t, a = c.encode()
+    assert len(t) == len(a) == 64
+    assert Command.decode(t, a) == c
+    f = Feedback(3, [0.0, 359.99] + [10.0] * 5, [1.0] * 7, [2.0] * 7, [3] * 7, [wire.ST_SERVOING] * 7, [0] * 7, 3, 0x7F)
+    assert Feedback.decode(*f.encode()) == f
+    cfg = ConfigFrame(9, wire.OP_SET_CONTROL_MODE, 4, wire.CONTROL_TORQUE)
+    assert ConfigFrame.decode(wire.ID_CFG_REQ, cfg.encode(wire.ID_CFG_REQ)) == cfg
+
+
+@pytest.mark.parametrize("mutate", ["flip", "short", "magic", "wrong_id"])
+def test_corrupted_frames_are_rejected(mutate):
+    t, a = Command(7).encode()
+    if mutate == "flip":
+        t = t[:20] + bytes([t[20] ^ 0x01]) + t[21:]
+    elif mutate == "short":
+        t = t[:63]
+    elif mutate == "magic":
+        t = b"\x00" + t[1:]
+    else:
+        t, a = a, t  # each frame's CRC covers its identifier
+    with pytest.raises(FrameError):
+        Command.decode(t, a)
+
+
+def test_wrap_deg():
+    assert wire.wrap_deg(-0.1) == pytest.approx(360 - math.degrees(0.1))
+    assert 0.0 <= wire.wrap_deg(-1e-18) < 360.0
+    assert wire.wrap_deg(2 * math.pi) == pytest.approx(0.0, abs=1e-9)
+
+
+# -- SLCAN -------------------------------------------------------------------------------
+
+
+def test_slcan_lines():
+    line = encode_line(0x211, bytes(range(30)))
+    assert line.startswith(b"b211D") and line.endswith(b"\r")  # 30 bytes -> DLC code D (32 bytes)
+    can_id, data, is_fd, ext = parse_line(line[:-1])
+    assert (can_id, is_fd, ext) == (0x211, True, False)
+    assert data == bytes(range(30)) + bytes(2)
+    assert parse_line(b"t10080000803F000000BF")[1] == bytes.fromhex("0000803F000000BF")
+    assert parse_line(b"T1FFFFFFF2ABCD")[:2] == (0x1FFFFFFF, b"\xab\xcd")
+    for junk in (b"", b"O", b"S8", b"C", b"z", b"b11", b"bXYZ0", b"t1009"):
+        assert parse_line(junk) is None
+
+
+def test_slcan_bus_over_a_pty(tmp_path):
+    import can
+
+    link = str(tmp_path / "tty")
+    a = SlcanFdBus(pty_link=link)
+    b = SlcanFdBus(channel=link)
+    try:
+        assert os.path.islink(link)
+        frames = [(0x110 + i, bytes([i]) * 64) for i in range(3)]
+        b.send_frames(frames)
+        b.send(can.Message(arbitration_id=0x123, data=b"\x01\x02", is_extended_id=False))
+        got = [a.recv_frame(1.0) for _ in range(4)]
+        assert [(g[0], g[1]) for g in got[:3]] == frames
+        assert got[3][:3] == (0x123, b"\x01\x02", False)
+        a.send(can.Message(arbitration_id=0x220, data=bytes(16), is_fd=True, is_extended_id=False))
+        m = b.recv(1.0)
+        assert m is not None and m.arbitration_id == 0x220 and m.is_fd and bytes(m.data) == bytes(16)
+        assert a.recv_frame(0.05) is None
+    finally:
+        b.shutdown()
+        a.shutdown()
+    assert not os.path.lexists(link)
+
+
+def test_slcan_bus_bad_device(tmp_path):
+    import can
+
+    with pytest.raises(can.CanInitializationError):
+        SlcanFdBus(channel=str(tmp_path / "missing"))
+    regular = tmp_path / "file"
+    regular.write_text("x")
+    with pytest.raises(can.CanInitializationError):
+        SlcanFdBus(channel=str(regular))
+    with pytest.raises(can.CanInitializationError):
+        SlcanFdBus(pty_link=str(regular))  # never replaces a file that is not a link
+
+
+# -- dynamics against Pinocchio ------------------------------------------------------------
+
+
+def test_forward_dynamics_matches_pinocchio(model):
+    pin = pytest.importorskip("pinocchio")
+    from exsce.model.urdf_writer import model_to_urdf
+
+    pm = pin.buildModelFromXML(model_to_urdf(model, continuous_as_revolute=True))
+    pd = pm.createData()
+    dyn = Dynamics(model)
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(-math.pi, math.pi, 7)
+        qd = rng.uniform(-2, 2, 7)
+        qdd = rng.uniform(-5, 5, 7)
+        tau = rng.uniform(-20, 20, 7)
+        np.testing.assert_allclose(dyn.forward(q, qd, tau), pin.aba(pm, pd, q, qd, tau), rtol=0, atol=1e-8)
+        np.testing.assert_allclose(dyn.rnea(q, qd, qdd), pin.rnea(pm, pd, q, qd, qdd), rtol=0, atol=1e-9)
+        m = pin.crba(pm, pd, q)
+        m = np.triu(m) + np.triu(m, 1).T
+        np.testing.assert_allclose(dyn.mass_matrix(q), m, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(dyn.gravity_torques(q), pin.computeGeneralizedGravity(pm, pd, q), rtol=0, atol=1e-9)
+
+
+def test_locked_joints_do_not_move(model):
+    dyn = Dynamics(model)
+    q = np.array([0.1, 0.5, 0.2, -1.0, 0.3, 0.4, 0.0])
+    locked = [True, False, True, False, True, True, True]
+    qdd = dyn.forward(q, np.zeros(7), np.zeros(7), locked)
+    assert all(qdd[i] == 0.0 for i in range(7) if locked[i])
+    assert abs(qdd[1]) > 0.1  # joint 2 falls under gravity
+
+
+# -- mock logic ----------------------------------------------------------------------------
+
+
+def _start(mock: MockGen3) -> None:
+    for frame in (
+        ConfigFrame(1, wire.OP_SET_SERVOING_MODE, 0, wire.SERVOING_LOW_LEVEL),
+        *(ConfigFrame(2 + j, wire.OP_SET_CONTROL_MODE, j + 1, wire.CONTROL_TORQUE) for j in range(7)),
+    ):
+        rep = ConfigFrame.decode(wire.ID_CFG_REP, mock.handle_config(frame.encode(wire.ID_CFG_REQ)))
+        assert rep.result == wire.RES_OK and rep.seq == frame.seq
+
+
+def _cmd(mock: MockGen3, fid: int, tau, flags=wire.CMD_SERVO_ENABLE) -> Feedback:
+    pos = [wire.wrap_deg(x) for x in mock.q]
+    t, a = Command(fid, list(tau), pos, [fid] * 7, [flags] * 7).encode()
+    out = mock.handle_command(t + a)
+    return Feedback.decode(out[:64], out[64:128], out[128:])
+
+
+def test_mock_rejects_torque_mode_without_low_level_servoing(model):
+    mock = MockGen3(model)
+    rep = mock.handle_config(ConfigFrame(1, wire.OP_SET_CONTROL_MODE, 1, wire.CONTROL_TORQUE).encode(wire.ID_CFG_REQ))
+    assert ConfigFrame.decode(wire.ID_CFG_REP, rep).result == wire.RES_REJECTED
+    # position mode holds the arm: commands do not move it
+    q0 = mock.q.copy()
+    fb = _cmd(mock, 0, [5.0] * 7)
+    assert np.array_equal(mock.q, q0) and fb.status_flags[0] & wire.ST_SERVOING == 0
+
+
+def test_mock_lock_step_and_duplicates(model):
+    mock = MockGen3(model)
+    _start(mock)
+    fb1 = _cmd(mock, 65535, [0.0] * 7)  # falls under gravity: no compensation
+    q1 = mock.q.copy()
+    pos = [wire.wrap_deg(x) for x in mock.q]
+    t, a = Command(65535, [0.0] * 7, pos, [65535] * 7, [1] * 7).encode()
+    again = mock.handle_command(t + a)  # same frame id: answered from the cache, no step
+    assert Feedback.decode(again[:64], again[64:128], again[128:]) == fb1
+    assert np.array_equal(mock.q, q1)
+    fb2 = _cmd(mock, 0, [0.0] * 7)  # wraps to 0: the next frame
+    assert fb2.frame_id == 0 and fb2.command_id == [0] * 7
+    assert not np.array_equal(mock.q, q1)
+    s = mock.state()
+    assert (s["steps"], s["duplicates"], s["gaps"], s["repeated_steps"]) == (2, 1, 0, 0)
+    assert all(0.0 <= p < 360.0 for p in fb2.position)
+    assert fb2.position[0] > 350.0  # joint 1 at -0.1 rad shows as ~354°
+    assert all(f & wire.ST_SERVOING for f in fb2.status_flags)
+    assert fb2.torque_mode_mask == 0x7F
+    assert mock.handle_command(b"\x00" * 128) is None and mock.state()["corrupted"] == 1
+
+
+def test_mock_clamps_and_compensates_gravity(model):
+    mock = MockGen3(model, gravity_compensated=True)
+    _start(mock)
+    q0 = mock.q.copy()
+    for fid in range(50):
+        _cmd(mock, fid, [0.0] * 7)
+    assert np.max(np.abs(mock.q - q0)) < 1e-12
+    fb = _cmd(mock, 50, [100.0, 0, 0, 0, 0, 0, -100.0])
+    assert fb.torque[0] == 39.0 and fb.torque[6] == -9.0 and mock.state()["clamped"] == 2
+
+
+def test_mock_is_deterministic(model):
+    outs = []
+    for _ in range(2):
+        mock = MockGen3(model)
+        _start(mock)
+        outs.append([Feedback.decode(*_split(_raw(mock, f))) for f in range(100)])
+    assert outs[0] == outs[1]
+
+
+def _raw(mock, fid):
+    pos = [wire.wrap_deg(x) for x in mock.q]
+    t, a = Command(fid, [1.0, 0, 0, 0, 0.5, 0, 0], pos, [fid] * 7, [1] * 7).encode()
+    return mock.handle_command(t + a)
+
+
+def _split(b):
+    return b[:64], b[64:128], b[128:]
+
+
+def test_mock_following_error_fault(model):
+    mock = MockGen3(model)
+    _start(mock)
+    pos = [wire.wrap_deg(x) for x in mock.q]
+    pos[2] = (pos[2] + 10.0) % 360.0
+    t, a = Command(1, [0.0] * 7, pos, [1] * 7, [1] * 7).encode()
+    out = mock.handle_command(t + a)
+    fb = Feedback.decode(*_split(out))
+    assert fb.status_flags[2] & wire.ST_MAJOR_FAULT and fb.fault_bank_a[2] & wire.FAULT_FOLLOWING_ERROR
+    assert not fb.status_flags[1] & wire.ST_MAJOR_FAULT
+    assert json.loads(json.dumps(mock.state()))["faults"][2]
+
+
+# -- zenoh configuration -----------------------------------------------------------------
+
+
+def test_zenoh_config_is_loopback_without_multicast():
+    pytest.importorskip("zenoh")
+    from exsce.hil.zconf import keys, make_config
+
+    conf = make_config("client", connect=["tcp/127.0.0.1:7447"])
+    assert json.loads(conf.get_json("scouting/multicast/enabled")) is False
+    assert json.loads(conf.get_json("scouting/gossip/enabled")) is False
+    assert json.loads(conf.get_json("listen/endpoints")) == []
+    assert json.loads(conf.get_json("connect/endpoints")) == ["tcp/127.0.0.1:7447"]
+    for bad in ("tcp/0.0.0.0:7447", "udp/127.0.0.1:7447", "tcp/192.168.1.10:7447", "tcp/127.0.0.1:0"):
+        with pytest.raises(UsageError):
+            make_config("peer", listen=[bad])
+    with pytest.raises(UsageError):
+        make_config("client")
+    assert keys("arm1")["command"] == "exsce/gen3/arm1/command"
+    with pytest.raises(UsageError):
+        keys("a/*")
