@@ -40,26 +40,40 @@ def gen3_bin(tmp_path_factory) -> dict[str, Path]:
     subprocess.run(["cmake", "-S", str(GEN3_SRC), "-B", str(build)], check=True, capture_output=True)
     r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
-    # gen3_hold with a (test-only, hand-written) gravity compensation linked in: --law gravity
-    grav = tmp_path_factory.mktemp("gen3-build-gravity")
-    src = REPO / "tests" / "hil_c" / "gravity_gen3_test.c"
-    subprocess.run(
-        ["cmake", "-S", str(GEN3_SRC), "-B", str(grav), f"-DEXSCE_GEN3_GRAVITY_SOURCES={src}"],
-        check=True,
+    # The main job: `exsce-gen --target kinova_gen3` links the generated gravity compensation
+    # into the robot interface's control loop (--law gravity).
+    project = tmp_path_factory.mktemp("gen3-project")
+    gen = subprocess.run(
+        [sys.executable, "-m", "exsce.cli", "--target", "kinova_gen3", "-o", str(project), "-q"],
         capture_output=True,
+        text=True,
     )
-    r = subprocess.run(["cmake", "--build", str(grav), "--target", "gen3_hold"], capture_output=True, text=True)
+    assert gen.returncode == 0, gen.stderr
+    grav = project / "build"
+    subprocess.run(["cmake", "-S", str(project), "-B", str(grav)], check=True, capture_output=True)
+    r = subprocess.run(["cmake", "--build", str(grav), "-j2"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     check = grav / "gravity_check"
     cc = shutil.which("gcc") or shutil.which("cc")
+    solvers = project / "solvers"
     subprocess.run(
-        [cc, "-std=c99", "-O2", "-o", str(check), str(REPO / "tests" / "hil_c" / "gravity_check.c"), str(src), "-lm"],
+        [
+            cc,
+            "-std=c99",
+            "-O2",
+            f"-I{solvers / 'include'}",
+            "-o",
+            str(check),
+            str(REPO / "tests" / "hil_c" / "gravity_check.c"),
+            str(solvers / "src" / "gen3_gravity.c"),
+            "-lm",
+        ],
         check=True,
     )
     return {
         "hold": build / "gen3_hold",
         "unit": build / "test_gen3_unit",
-        "hold_gravity": grav / "gen3_hold",
+        "hold_gravity": grav / "main",
         "gravity_check": check,
     }
 
@@ -234,7 +248,7 @@ def test_c_and_python_frames_agree(gen3_bin):
     assert c["cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()
 
 
-def test_test_gravity_matches_the_model(gen3_bin):
+def test_generated_gravity_matches_the_mock_dynamics(gen3_bin):
     import numpy as np
 
     from exsce.hil.dynamics import Dynamics

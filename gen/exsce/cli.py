@@ -153,8 +153,19 @@ def cmd_generate(args: argparse.Namespace) -> int:
     out = args.output
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a directory")
+    m = result.model
+    if args.target == "kinova_gen3":
+        from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
+
+        paths = generate_kinova_gen3_project(m, out, gravity=tuple(args.gravity), trig=args.trig)
+        print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, target kinova_gen3) in {out}")
+        print("next:")
+        print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build")
+        print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
+        print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law gravity --cycles 5000")
+        return 0
     paths = generate_project(
-        result.model,
+        m,
         args.solver,
         args.target,
         out,
@@ -162,7 +173,6 @@ def cmd_generate(args: argparse.Namespace) -> int:
         end_frame=args.end_frame,
         trig=args.trig,
     )
-    m = result.model
     what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
     print(f"generated {len(paths)} files for {what} in {out}")
     print("next:")
@@ -214,7 +224,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="synthesize solvers and write a C99 CMake project for a target (short form: exsce-gen --target T ...)",
     )
     _add_model_arguments(p)
-    p.add_argument("--target", required=True, choices=TARGETS, help="robot interface the program runs against")
+    p.add_argument(
+        "--target", required=True, choices=(*TARGETS, "kinova_gen3"), help="robot interface the program runs against"
+    )
     p.add_argument(
         "--solver",
         default="rne",
