@@ -572,6 +572,23 @@ def test_up_demo(procs, gen3_bin):
     assert not os.path.lexists(procs.tmp / "demo-tty")
 
 
+def test_up_runs_the_generated_program_and_stops(procs, gen3_bin):
+    """The README's main job: `exsce-hil up -- main --law gravity …` (generated program,
+    mock without compensation) holds the arm, and up exits with the program's status."""
+    port = free_port()
+    conf = gen3_bin["hold_gravity"].parent.parent / "robot.conf"
+    controller = [gen3_bin["hold_gravity"], "--config", conf, "--device", "job-tty", "--law", "gravity"]
+    up = procs.start(
+        "up", [*HIL, "up", "--port", str(port), "--pty-link", "job-tty", "--", *controller, "--cycles", "1000"]
+    )
+    assert up.wait(90) == 0, procs.text("up", "err")
+    res = result_of(procs, "up")
+    assert res["result"] == "ok" and res["cycles_run"] == 1000 and res["max_abs_dq"] < 1e-4
+    assert not os.path.lexists(procs.tmp / "job-tty")
+    failing = procs.start("up2", [*HIL, "up", "--port", str(free_port()), "--", *controller, "--cycles", "x"])
+    assert failing.wait(60) == 2, procs.text("up2", "err")
+
+
 # -- SocketCAN (needs a CAN interface; skipped elsewhere) --------------------------------------
 
 

@@ -88,6 +88,12 @@ def _parser() -> argparse.ArgumentParser:
     u.add_argument("--gravity-compensated", action="store_true")
     u.add_argument("--q0", default=None, help="initial joint positions, 7 comma-separated values in rad")
     u.add_argument("--ready-timeout", type=float, default=30.0)
+    u.add_argument(
+        "controller",
+        nargs=argparse.REMAINDER,
+        metavar="-- COMMAND ...",
+        help="run this controller command once mock and bridge are ready, then stop them and exit with its status",
+    )
     return p
 
 
@@ -193,6 +199,13 @@ def _cmd_up(args: argparse.Namespace) -> int:
             f"exsce-hil up: ready; run the controller with: --transport slcan --device {args.pty_link}",
             flush=True,
         )
+        controller = [a for a in args.controller if a != "--"] if args.controller else []
+        if controller:
+            try:
+                return subprocess.run(controller, check=False).returncode
+            except OSError as exc:
+                print(f"exsce-hil up: error: cannot run {controller[0]}: {exc.strerror}", file=sys.stderr)
+                return 2
         while not stop.wait(0.2):
             for c in children:
                 if c.poll() is not None:
