@@ -35,6 +35,7 @@ sys.path.insert(0, str(REPO / "gen"))
 from exsce.codegen import generate_sources  # noqa: E402
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, RobotModel  # noqa: E402
 
+SOLVERS = ("rne", "fpk", "aba", "crba")
 GEN3_URDF = REPO.parent / "shared" / "reference" / "kinova_gen3" / "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf"
 
 LCG = """
@@ -81,6 +82,24 @@ int main(int argc, char **argv)
         t[r] = (now() - t0) / calls;
     }
     qsort(t, rounds, sizeof t[0], cmp); printf("fpk %.2f\n", t[rounds / 2]);
+    {
+        static double qdd[DOF], M[DOF][DOF];
+        for (r = 0; r < rounds; r++) {
+            double t0 = now(); long n;
+            for (n = 0; n < calls; n++) { int j = (int)(n & (NIN - 1)); @PREFIX@_aba(Q[j], QD[j], QDD[j], qdd); sink += qdd[0]; }
+            t[r] = (now() - t0) / calls;
+        }
+        qsort(t, rounds, sizeof t[0], cmp); printf("aba %.2f\n", t[rounds / 2]);
+        for (r = 0; r < rounds; r++) {
+            double t0 = now(); long n;
+            for (n = 0; n < calls; n++) { int j = (int)(n & (NIN - 1)); @PREFIX@_crba(Q[j], M); sink += M[0][DOF - 1]; }
+            t[r] = (now() - t0) / calls;
+        }
+        qsort(t, rounds, sizeof t[0], cmp); printf("crba %.2f\n", t[rounds / 2]);
+        @PREFIX@_aba(Q[0], QD[0], QDD[0], qdd);
+        for (k = 0; k < DOF; k++) printf("%s%.17g", k ? " " : "checkaba ", qdd[k]);
+        printf("\n");
+    }
     @PREFIX@_rne(Q[0], QD[0], QDD[0], tau);
     for (k = 0; k < DOF; k++) printf("%s%.17g", k ? " " : "check ", tau[k]);
     printf("\n");
@@ -92,6 +111,8 @@ CPP_HARNESS = r"""
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/algorithm/kinematics.hpp>
+#include <pinocchio/algorithm/aba.hpp>
+#include <pinocchio/algorithm/crba.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -127,6 +148,21 @@ int main(int argc, char **argv)
         t[r] = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / calls;
     }
     std::sort(t.begin(), t.end()); printf("fpk %.2f\n", t[rounds / 2]);
+    for (int r = 0; r < rounds; r++) {
+        auto t0 = std::chrono::steady_clock::now();
+        for (long n = 0; n < calls; n++) { int j = (int)(n & (NIN - 1)); aba(model, data, Q[j], QD[j], QDD[j]); sink += data.ddq[0]; }
+        t[r] = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / calls;
+    }
+    std::sort(t.begin(), t.end()); printf("aba %.2f\n", t[rounds / 2]);
+    for (int r = 0; r < rounds; r++) {
+        auto t0 = std::chrono::steady_clock::now();
+        for (long n = 0; n < calls; n++) { int j = (int)(n & (NIN - 1)); crba(model, data, Q[j]); sink += data.M(0, DOF - 1); }
+        t[r] = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count() / calls;
+    }
+    std::sort(t.begin(), t.end()); printf("crba %.2f\n", t[rounds / 2]);
+    aba(model, data, Q[0], QD[0], QDD[0]);
+    for (int k = 0; k < DOF; k++) printf("%s%.17g", k ? " " : "checkaba ", data.ddq[k]);
+    printf("\n");
     /* check: torques of input 0 */
     rnea(model, data, Q[0], QD[0], QDD[0]);
     for (int k = 0; k < DOF; k++) printf("%s%.17g", k ? " " : "check ", data.tau[k]);
@@ -246,6 +282,21 @@ def generation_times() -> list[tuple[str, float, float]]:
     return out
 
 
+def sim_cycles_per_second(model: RobotModel, work: Path, duration: float = 60.0) -> dict[str, float]:
+    """Cycles per second of the sim target's closed loop (controller + clamping + ABA step), no log."""
+    from exsce.codegen import generate_project
+
+    out = {}
+    for controller in ("gravity", "cartesian-damping"):
+        d = work / f"sim-{controller}"
+        generate_project(model, target="sim", out_dir=d, controller=controller)
+        run(["cmake", "-S", str(d), "-B", str(d / "build"), "-DCMAKE_BUILD_TYPE=Release"])
+        run(["cmake", "--build", str(d / "build")])
+        text = run([str(d / "build" / "main"), "--no-log", "--duration", str(duration)]).stdout
+        out[controller] = float(text.split(" cycles/s")[0].split(",")[-1].split()[-1])
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
@@ -260,7 +311,7 @@ def main() -> int:
     model = load_model(urdf=GEN3_URDF).model if args.model == "urdf" and GEN3_URDF.exists() else load_model().model
     work = Path(tempfile.mkdtemp(prefix="exsce-bench-")) if args.keep is None else args.keep
     work.mkdir(parents=True, exist_ok=True)
-    gen = generate_sources(model, ["rne", "fpk"])
+    gen = generate_sources(model, ["rne", "fpk", "aba", "crba"])
     for rel, text in gen.files().items():
         (work / rel).parent.mkdir(parents=True, exist_ok=True)
         (work / rel).write_text(text)
@@ -288,6 +339,8 @@ def main() -> int:
             str(work / "bench_exsce.c"),
             str(work / "src" / f"{gen.prefix}_rne.c"),
             str(work / "src" / f"{gen.prefix}_fpk.c"),
+            str(work / "src" / f"{gen.prefix}_aba.c"),
+            str(work / "src" / f"{gen.prefix}_crba.c"),
             "-o",
             str(work / "bench_exsce"),
             "-lm",
@@ -344,18 +397,24 @@ def main() -> int:
                 continue
             out = run([str(exe), str(args.calls), str(args.rounds)]).stdout
             reps[who].append(
-                {ln.split()[0]: float(ln.split()[1]) for ln in out.splitlines() if ln[:3] in ("rne", "fpk")}
+                {ln.split()[0]: float(ln.split()[1]) for ln in out.splitlines() if ln.split()[0] in SOLVERS}
             )
-            checks[who] = [float(x) for ln in out.splitlines() if ln.startswith("check") for x in ln.split()[1:]]
-    results = {k: statistics.median(r[k] for r in reps["exsce"]) for k in ("rne", "fpk")}
-    pin_results = (
-        {k: statistics.median(r[k] for r in reps["pinocchio"]) for k in ("rne", "fpk")} if reps["pinocchio"] else {}
-    )
+            checks[who] = [float(x) for ln in out.splitlines() if ln.startswith("check ") for x in ln.split()[1:]]
+            checks[who + "-aba"] = [
+                float(x) for ln in out.splitlines() if ln.startswith("checkaba ") for x in ln.split()[1:]
+            ]
+    results = {k: statistics.median(r[k] for r in reps["exsce"]) for k in SOLVERS}
+    pin_results = {k: statistics.median(r[k] for r in reps["pinocchio"]) for k in SOLVERS} if reps["pinocchio"] else {}
     if "pinocchio" in checks:
         err = max(abs(a - b) for a, b in zip(checks["exsce"], checks["pinocchio"], strict=True))
         scale = max(1.0, *map(abs, checks["pinocchio"]))
         print(
             f"check: generated rne vs Pinocchio rnea on input 0: max difference {err:.2e} (relative {err / scale:.1e})"
+        )
+        err = max(abs(a - b) for a, b in zip(checks["exsce-aba"], checks["pinocchio-aba"], strict=True))
+        scale = max(1.0, *map(abs, checks["pinocchio-aba"]))
+        print(
+            f"check: generated aba vs Pinocchio aba on input 0: max difference {err:.2e} (relative {err / scale:.1e})"
         )
     print(
         f"machine: {platform.processor() or platform.machine()}, {platform.system()} {platform.release()}, "
@@ -364,13 +423,19 @@ def main() -> int:
     print(
         f"model: {model.name} ({model.dof} dof), median of {args.rounds} rounds x {args.calls} calls, 1024 cycled inputs"
     )
-    for solver in ("rne", "fpk"):
-        line = f"  {solver}: exsce {results[solver]:8.1f} ns/call"
+    targets = {"rne": 0.25, "fpk": 0.40, "aba": 0.30, "crba": 0.50}
+    for solver in SOLVERS:
+        line = f"  {solver:4s}: exsce {results[solver]:8.1f} ns/call"
         if solver in pin_results:
             line += (
                 f"   pinocchio {pin_results[solver]:8.1f} ns/call   ratio {results[solver] / pin_results[solver]:.3f}"
+                f" (target <= {targets[solver]:.2f})"
             )
         print(line)
+    sims = sim_cycles_per_second(model, work)
+    print("sim target (no log, Release, 60 s simulated at 1 ms):")
+    for controller, cps in sims.items():
+        print(f"  controller {controller:18s} {cps:12.0f} cycles/s ({1e9 / cps:.0f} ns per cycle)")
     print("generation time (load + validate + synthesize + emit rne, fpk, gravity; synthesize + emit only):")
     for case, total, synth in generation_times():
         print(f"  {case:28s} {total:7.3f} s   ({synth:.3f} s synth+emit)")

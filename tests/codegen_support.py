@@ -113,6 +113,23 @@ class CompiledSolvers:
         self._fn("gravity")(self._ptr(self._vec(q, self.dof)), self._ptr(tau))
         return tau[: self.dof]
 
+    def aba(self, q, qd, tau):
+        qdd = np.zeros(max(1, self.dof))
+        keep = [self._vec(x, self.dof) for x in (q, qd, tau)]
+        self._fn("aba")(*(self._ptr(x) for x in keep), self._ptr(qdd))
+        return qdd[: self.dof]
+
+    def crba(self, q):
+        m = np.zeros((max(1, self.dof), max(1, self.dof)))
+        self._fn("crba")(self._ptr(self._vec(q, self.dof)), self._ptr(m))
+        return m[: self.dof, : self.dof]
+
+    def jacobian(self, q):
+        """The end-frame Jacobian, 6×n, rows [angular; linear] (LOCAL_WORLD_ALIGNED)."""
+        j = np.zeros((6, max(1, self.dof)))
+        self._fn("jacobian")(self._ptr(self._vec(q, self.dof)), self._ptr(j))
+        return j[:, : self.dof]
+
 
 def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path], str]:
     gen = generate_sources(model, **kw)
@@ -185,6 +202,30 @@ class PinOracle:
             jid, x = self.attach[b]
             fext[jid] = fext[jid] + x.act(pin.Force(w[3:], w[:3]))
         return pin.rnea(self.model, self.data, *args, fext).copy()
+
+    def aba(self, q, qd, tau):
+        import pinocchio as pin
+
+        return pin.aba(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, tau))).copy()
+
+    def crba(self, q):
+        """The full symmetric mass matrix (Pinocchio fills the upper triangle)."""
+        import pinocchio as pin
+
+        m = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
+        return np.triu(m) + np.triu(m, 1).T
+
+    def frame_jacobian(self, q, body: str, placement: Pose):
+        """computeFrameJacobian(LOCAL_WORLD_ALIGNED) of a frame on ``body``, rows reordered [angular; linear]."""
+        import pinocchio as pin
+
+        jid, x = self.attach[body]
+        pm = pin.Model(self.model)
+        fid = pm.addFrame(pin.Frame("exsce_end", jid, x * _se3(placement), pin.FrameType.OP_FRAME))
+        data = pm.createData()
+        j = pin.computeFrameJacobian(pm, data, np.asarray(q, dtype=float), fid, pin.LOCAL_WORLD_ALIGNED)
+        j = np.asarray(j).reshape(6, -1)
+        return np.vstack([j[3:], j[:3]])
 
     def twists(self, q, qd, qdd=None):
         """Body twists and spatial accelerations [angular; linear] in the body frames."""

@@ -145,10 +145,36 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
+SIM_ONLY = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity", "duration", "step", "q0", "qd0", "log")
+
+
+def _controller_options(args: argparse.Namespace) -> dict:
+    options: dict = {}
+    for key, name in (("kp", "kp"), ("kd", "kd"), ("q_target", "target")):
+        v = getattr(args, key)
+        if v is not None:
+            options[name] = v[0] if len(v) == 1 and name != "target" else v
+    if args.max_force is not None:
+        options["max-force"] = args.max_force
+    if args.max_velocity is not None:
+        options["max-velocity"] = args.max_velocity
+    return options
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     """Synthesize solvers and write a CMake project for a target."""
     from exsce.codegen import generate_project
+    from exsce.codegen.plugins import load_plugins
+    from exsce.codegen.project import SimOptions
+    from exsce.synth.controllers import CONTROLLERS
 
+    if args.target != "sim":
+        given = [f"--{k.replace('_', '-')}" for k in SIM_ONLY if getattr(args, k) is not None]
+        if args.plugin:
+            given.append("--plugin")
+        if given:
+            raise UsageError(f"{', '.join(given)}: only for --target sim")
+    plugins = load_plugins(args.plugin or [])
     result = _load(args)
     out = args.output
     if out.exists() and not out.is_dir():
@@ -164,6 +190,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
         print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law gravity --cycles 5000")
         return 0
+    controller = args.controller or "gravity"
+    if controller not in CONTROLLERS:
+        raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
+    sim = SimOptions()
+    for key in ("duration", "step", "q0", "qd0", "log"):
+        if getattr(args, key) is not None:
+            setattr(sim, key, getattr(args, key))
     paths = generate_project(
         m,
         args.solver,
@@ -172,15 +205,31 @@ def cmd_generate(args: argparse.Namespace) -> int:
         gravity=tuple(args.gravity),
         end_frame=args.end_frame,
         trig=args.trig,
+        controller=controller,
+        controller_options=_controller_options(args),
+        sim=sim,
+        plugins=plugins,
     )
-    what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
+    if args.target == "sim":
+        what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
+    else:
+        what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
     print(f"generated {len(paths)} files for {what} in {out}")
     print("next:")
     print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
     return 0
 
 
-COMMANDS = ("validate", "inspect", "import-urdf", "generate")
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Draw the joint trajectories and torques of a sim log (CSV) into an image."""
+    from exsce.plot import plot_log
+
+    rows = plot_log(args.log, args.output)
+    print(f"wrote {args.output}: {rows} samples")
+    return 0
+
+
+COMMANDS = ("validate", "inspect", "import-urdf", "generate", "plot")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -249,7 +298,39 @@ def build_parser() -> argparse.ArgumentParser:
         default="batch",
         help="sin/cos of the joint angles: one vectorizable batch (default) or libm calls",
     )
+    p.add_argument(
+        "--plugin",
+        action="append",
+        type=Path,
+        metavar="PATH",
+        help="sim target: Python file whose register(api) adds steps, operators, controllers, loop code "
+        "(repeatable; see exsce.codegen.plugins)",
+    )
+    s = p.add_argument_group("sim target: controller (folded into the generated code)")
+    s.add_argument(
+        "--controller",
+        metavar="NAME",
+        help="gravity (default), pd, cartesian-damping, zero, or one a plugin adds",
+    )
+    s.add_argument("--kp", type=float, nargs="+", metavar="KP", help="pd: stiffness, one value or one per joint")
+    s.add_argument("--kd", type=float, nargs="+", metavar="KD", help="pd: damping, one value or one per joint")
+    s.add_argument(
+        "--q-target", type=float, nargs="+", metavar="Q", help="pd: target positions (default: model defaults)"
+    )
+    s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
+    s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")
+    s = p.add_argument_group("sim target: defaults of ./main (which can override them)")
+    s.add_argument("--duration", type=float, metavar="S", help="simulated time, s (default 5)")
+    s.add_argument("--step", type=float, metavar="S", help="integration step, s (default 0.001)")
+    s.add_argument("--q0", type=float, nargs="+", metavar="Q", help="initial positions (default: model defaults)")
+    s.add_argument("--qd0", type=float, nargs="+", metavar="QD", help="initial velocities (default 0)")
+    s.add_argument("--log", metavar="PATH", help="CSV log path written by main (default sim_log.csv)")
     p.set_defaults(func=cmd_generate)
+
+    p = sub.add_parser("plot", help="draw joint trajectories and torques of a sim log (CSV) as an image")
+    p.add_argument("log", type=Path, metavar="LOG_CSV")
+    p.add_argument("-o", "--output", type=Path, required=True, metavar="IMAGE", help="e.g. plot.png (or .svg, .pdf)")
+    p.set_defaults(func=cmd_plot)
     return parser
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from exsce.codegen.expr import ADD, CONST, COS, INPUT, MUL, NEG, SIN, SUB, ExprGraph
+from exsce.codegen.expr import ADD, CONST, COS, DIV, INPUT, MUL, NEG, SIN, SUB, ExprGraph
 from exsce.codegen.lower import Program
 from exsce.ir import Algorithm, Port
 
@@ -48,7 +48,7 @@ class Body:
     batched_trig: bool = False
 
 
-_PREC = {ADD: 1, SUB: 1, MUL: 2, NEG: 3}
+_PREC = {ADD: 1, SUB: 1, MUL: 2, DIV: 2, NEG: 3}
 
 
 def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
@@ -102,9 +102,9 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
         p = _PREC[kind]
         if pa < p:
             a = f"({a})"
-        if pb < p or (kind == SUB and pb == p) or pb == 3:
+        if pb < p or (kind in (SUB, DIV) and pb == p) or pb == 3:
             b = f"({b})"
-        if pa == 3 and kind == MUL:
+        if pa == 3 and kind in (MUL, DIV):
             a = f"({a})"
         return f"{a} {kind} {b}", p
 

@@ -24,6 +24,7 @@ INPUT = "input"
 ADD = "+"
 SUB = "-"
 MUL = "*"
+DIV = "/"
 NEG = "neg"
 SIN = "sin"
 COS = "cos"
@@ -158,6 +159,26 @@ class ExprGraph:
         if a > b:
             a, b = b, a
         return self._make((MUL, a, b))
+
+    def div(self, a: int, b: int) -> int:
+        """``a / b`` (``b`` must not be a constant zero)."""
+        na, nb = self.nodes[a], self.nodes[b]
+        if nb[0] == CONST:
+            if nb[1] == 0.0:
+                raise ZeroDivisionError("division by a constant zero")
+            if na[0] == CONST:
+                return self.const(na[1] / nb[1])
+            if nb[1] == 1.0:
+                return a
+            if nb[1] == -1.0:
+                return self.neg(a)
+        if na[0] == CONST and na[1] == 0.0:
+            return self.zero
+        if na[0] == NEG:
+            return self.neg(self.div(na[1], b))
+        if nb[0] == NEG:
+            return self.neg(self.div(a, nb[1]))
+        return self._make((DIV, a, b))
 
     def sin(self, a: int) -> int:
         v = self.value(a)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from exsce.codegen.expr import COS, INPUT, SIN, ExprGraph
+from exsce.errors import ExsceError
 from exsce.ir import Algorithm, DataBlock, Operator
 
 Vec = list[int]
@@ -68,7 +69,7 @@ class Program:
     names: dict[int, str] = field(default_factory=dict)  # handle -> preferred C name
 
 
-class LoweringError(Exception):
+class LoweringError(ExsceError):
     """The algorithm uses an operator or a data shape code generation does not know."""
 
 
@@ -121,8 +122,14 @@ class Lowerer:
                 "h": g.consts(v["first-moment"]),
                 "I": [g.consts(row) for row in v["rotational"]],
             }
-        if block.quantity == "joint-force":
+        if block.quantity in ("joint-force", "scalar"):
             return g.const(v)
+        if block.quantity == "articulated-inertia":
+            m = [g.consts(row) for row in v["matrix"]]
+            for i in range(6):
+                for j in range(i):
+                    m[i][j] = m[j][i]
+            return m
         raise LoweringError(f"data block {block.name}: unsupported quantity {block.quantity}")
 
     def get(self, name: str) -> Any:
@@ -164,7 +171,14 @@ class Lowerer:
             if fn is None:
                 raise LoweringError(f"no lowering for operator {op.operator!r} ({name})")
             self.g.tag = op.comment or name
-            fn(self, op)
+            try:
+                fn(self, op)
+            except LoweringError:
+                raise
+            except Exception as exc:  # e.g. a user's lowering: report it at generation time
+                raise LoweringError(
+                    f"lowering of operator {name!r} ({op.operator}) failed: {type(exc).__name__}: {exc}"
+                ) from exc
         return self.program
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,6 +13,7 @@ import jinja2
 from exsce import __version__
 from exsce.codegen.emit import emit_body, port_declaration, signature
 from exsce.codegen.lower import lower
+from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import RobotModel
@@ -19,7 +21,7 @@ from exsce.synth.framework import c_identifier
 from exsce.synth.jsonld import algorithm_to_jsonld
 from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame, synthesize_solver
 
-TARGETS = ("print",)
+TARGETS = ("print", "sim")
 
 DESCRIPTIONS = {
     "fpk": "forward position kinematics (pose of every body and of the end frame wrt the root)",
@@ -28,6 +30,11 @@ DESCRIPTIONS = {
     "rne": "inverse dynamics by the recursive Newton-Euler algorithm, with gravity",
     "rne_fext": "inverse dynamics (RNE, with gravity) with an external wrench on every body",
     "gravity": "gravity compensation torques",
+    "aba": "forward dynamics by the articulated-body algorithm, with gravity (qdd from q, qd, tau)",
+    "crba": "joint-space mass matrix M(q) by the composite-rigid-body algorithm (full symmetric n x n)",
+    "controller": "the controller of the control loop: tau from the measured q, qd (see exsce.synth.controllers)",
+    "jacobian": "geometric Jacobian of the end frame, LOCAL_WORLD_ALIGNED: J[r][k], rows [wx wy wz vx vy vz] "
+    "(angular first, root-frame axes, v = velocity of the end frame's origin), column k = joint k",
 }
 
 _env = jinja2.Environment(
@@ -85,10 +92,18 @@ def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch")
     notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
     if "end-frame" in algorithm.parameters:
         notes.append(f"end frame: {algorithm.parameters['end-frame']}")
+    if algorithm.solver == "jacobian":
+        notes.append(
+            "reference frame: LOCAL_WORLD_ALIGNED (as Pinocchio's); J[r][k], rows [wx wy wz vx vy vz] "
+            "(angular first; Pinocchio puts linear first)"
+        )
+    if algorithm.solver == "controller":
+        shown = {k: v for k, v in algorithm.parameters.items() if k != "gravity"}
+        notes.append(f"controller: {json.dumps(shown, sort_keys=True)}")
     notes.append(f"{body.statements} statements, {body.sincos} sin/cos calls")
     source = _env.get_template("solver.c.j2").render(
         function=algorithm.name,
-        description=DESCRIPTIONS.get(algorithm.solver, algorithm.solver),
+        description=DESCRIPTIONS.get(algorithm.solver, algorithm.parameters.get("description", algorithm.solver)),
         version=__version__,
         model=algorithm.model,
         solver=algorithm.solver,
@@ -128,14 +143,23 @@ def generate_sources(
     gravity: Sequence[float] = DEFAULT_GRAVITY,
     end_frame: str | None = None,
     trig: str = "batch",
+    algorithms: Sequence[Algorithm] = (),
 ) -> GeneratedSources:
-    """Synthesize, lower and emit the given solvers of ``model`` plus their common header."""
+    """Synthesize, lower and emit the given solvers of ``model`` plus their common header.
+
+    ``algorithms``: further synthesized algorithms (e.g. a controller, a user's solver) to
+    emit into the same library, keyed by their ``solver`` kind.
+    """
     prefix = prefix or model_prefix(model)
     hname = header_name(prefix)
     functions = {}
     for s in solvers:
         algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
         functions[s] = generate_function(algorithm, header=hname, trig=trig)
+    for algorithm in algorithms:
+        if algorithm.solver in functions:
+            raise UsageError(f"two algorithms of kind {algorithm.solver!r}")
+        functions[algorithm.solver] = generate_function(algorithm, header=hname, trig=trig)
     header = _env.get_template("solvers.h.j2").render(
         guard=f"{prefix.upper()}_SOLVERS_H",
         macro=prefix.upper(),
@@ -205,6 +229,70 @@ def _print_main(model: RobotModel, gen: GeneratedSources, solver: str) -> str:
     )
 
 
+@dataclass
+class SimOptions:
+    """Defaults baked into the sim target's main (all can be overridden on its command line)."""
+
+    duration: float = 5.0
+    step: float = 0.001
+    q0: Sequence[float] | None = None  # default: the model's default positions (else 0)
+    qd0: Sequence[float] | None = None  # default: 0
+    log: str = "sim_log.csv"
+
+
+def _c_list(values: Sequence[float]) -> str:
+    return ", ".join(repr(float(v) + 0.0) for v in values)
+
+
+def _sim_files(
+    model: RobotModel, gen: GeneratedSources, controller: str, sim: SimOptions, hooks: Sequence[str] = ()
+) -> dict[str, str]:
+    n = model.dof
+    joints = model.movable_joints()
+    q0 = [float(j.default_position or 0.0) for j in joints] if sim.q0 is None else [float(v) for v in sim.q0]
+    qd0 = [0.0] * n if sim.qd0 is None else [float(v) for v in sim.qd0]
+    for name, v in (("q0", q0), ("qd0", qd0)):
+        if len(v) != n:
+            raise UsageError(f"sim: {name} has {len(v)} values for {n} joints")
+    if not sim.step > 0.0 or not sim.duration >= 0.0 or not math.isfinite(sim.step + sim.duration):
+        raise UsageError("sim: the step must be > 0 and the duration >= 0")
+    if not all(math.isfinite(v) for v in q0 + qd0):
+        raise UsageError("sim: q0 and qd0 must be finite")
+    if not sim.log or any(c in sim.log for c in '"\\\n'):
+        raise UsageError(f"sim: bad log path {sim.log!r}")
+    limits = [j.limits.effort if j.limits.effort is not None else -1.0 for j in joints]
+    aba = gen.functions["aba"].name
+    common = {
+        "version": __version__,
+        "model": model.name,
+        "header": gen.header_name,
+        "dof": n,
+        "aba": aba,
+        "gravity": gen.functions["aba"].algorithm.parameters.get("gravity"),
+    }
+    fn = gen.functions["controller"]
+    files = {
+        "robif_sim.h": _env.get_template("sim/robif_sim.h.j2").render(**common),
+        "robif_sim.c": _env.get_template("sim/robif_sim.c.j2").render(**common, effort_limits=_c_list(limits)),
+        "main.c": _env.get_template("sim/main.c.j2").render(
+            **common,
+            controller=controller,
+            controller_fn=fn.name,
+            joint_names=", ".join(f'"{j.name}"' for j in joints),
+            duration=repr(float(sim.duration)),
+            step=repr(float(sim.step)),
+            q0=_c_list(q0),
+            qd0=_c_list(qd0),
+            q0_doc=(_c_list(q0) if sim.q0 is not None else "the model's default positions, else 0"),
+            qd0_doc=(_c_list(qd0) if sim.qd0 is not None else "0"),
+            log=sim.log,
+            includes=[],
+            cycle_hooks=list(hooks),
+        ),
+    }
+    return files
+
+
 def generate_project(
     model: RobotModel,
     solver: str = "rne",
@@ -216,21 +304,33 @@ def generate_project(
     prefix: str | None = None,
     solvers: Sequence[str] | None = None,
     trig: str = "batch",
+    controller: str = "gravity",
+    controller_options: dict | None = None,
+    sim: SimOptions | None = None,
+    plugins: PluginSet | None = None,
 ) -> list[Path]:
     """Write a self-contained CMake project for ``target`` into ``out_dir``.
 
     The project has a static library ``<prefix>_solvers`` (alias
     ``exsce::<prefix>_solvers``) with ``solvers`` (default: all built-in solvers; the
     selected ``solver`` is always included), the header ``include/<prefix>_solvers.h``,
-    the IR and JSON-LD of each algorithm under ``ir/``, and for the print target a
-    ``main.c`` that runs ``solver`` on joint states read from stdin. Everything is
-    generated in memory first, so a failure leaves ``out_dir`` untouched. Returns the
-    written paths (sorted). ``trig``: ``"batch"`` (default, one vectorizable
+    the IR and JSON-LD of each algorithm under ``ir/``, and
+
+    * for the print target a ``main.c`` that runs ``solver`` on joint states read from stdin;
+    * for the sim target the controller ``controller`` (see
+      :mod:`exsce.synth.controllers`; ``controller_options`` e.g. ``{"kp": 50}``) as
+      ``<prefix>_controller``, the simulated robot ``robif_sim.[ch]`` and a ``main.c``
+      running the closed loop (``sim``: its defaults, :class:`SimOptions`);
+      ``plugins`` (:func:`exsce.codegen.plugins.load_plugins`) add steps to the controller
+      and code to the loop.
+
+    Everything is generated in memory first, so a failure leaves ``out_dir`` untouched.
+    Returns the written paths (sorted). ``trig``: ``"batch"`` (default, one vectorizable
     ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
     """
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
-    if solver not in ("fpk", "rne", "gravity"):
+    if target == "print" and solver not in ("fpk", "rne", "gravity"):
         raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
     chosen = list(solvers) if solvers is not None else list(SOLVERS)
     if solver not in chosen:
@@ -239,9 +339,41 @@ def generate_project(
         raise UsageError("the model has no movable joint: nothing to solve")
     if end_frame is None and solver == "fpk":
         end_frame = default_end_frame(model)
-    gen = generate_sources(model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig)
+    extra = []
+    if target == "sim":
+        from exsce.synth.controllers import synthesize_controller
+
+        if "aba" not in chosen:
+            chosen.append("aba")
+        options = {"gravity": list(gravity), **(controller_options or {})}
+        if end_frame is not None:
+            options.setdefault("end-frame", end_frame)
+        extra.append(
+            synthesize_controller(
+                model,
+                controller,
+                options,
+                prefix=prefix or model_prefix(model),
+                transform=plugins.apply if plugins is not None else None,
+            )
+        )
+    elif plugins is not None and (plugins.steps or plugins.hooks):
+        raise UsageError("plugins add steps to the controller and code to the control loop: use --target sim")
+    gen = generate_sources(
+        model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig, algorithms=extra
+    )
     files = gen.files()
-    files["main.c"] = _print_main(model, gen, solver)
+    if target == "print":
+        files["main.c"] = _print_main(model, gen, solver)
+        main_sources, run_hint = "main.c", "./build/main < states.txt"
+    else:
+        hooks: list[str] = []
+        if plugins is not None:
+            hooks = plugins.render_hooks(
+                dof=model.dof, joints=[j.name for j in model.movable_joints()], prefix=gen.prefix
+            )
+        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks))
+        main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
     files["CMakeLists.txt"] = _env.get_template("print/CMakeLists.txt.j2").render(
         version=__version__,
@@ -250,6 +382,9 @@ def generate_project(
         macro=gen.prefix.upper(),
         header=gen.header_name,
         sources=sorted(f"{fn.name}.c" for fn in gen.functions.values()),
+        target=target,
+        main_sources=main_sources,
+        run_hint=run_hint,
     )
     out = Path(out_dir)
     written = []

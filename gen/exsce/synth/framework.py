@@ -230,7 +230,11 @@ def _run(spec: SolverSpec, ctx: SynthContext) -> None:
 
 
 def prune(algorithm: Algorithm) -> Algorithm:
-    """Drop operators whose results no ``output`` operator needs, and unused data blocks."""
+    """Drop operators whose results no sink needs, and unused data blocks.
+
+    A sink is an operator that writes no data block (``output``, ``output-column``, a
+    user's logger): sinks are always kept.
+    """
     live: set[str] = set()
     keep: list[str] = []
     for name in reversed(algorithm.schedule):
@@ -238,7 +242,7 @@ def prune(algorithm: Algorithm) -> Algorithm:
         sig = OPERATORS[op.operator]
         outs = [op.args[a] for a in sig.writes if a in op.args]
         ins = [op.args[a] for a in sig.reads if a in op.args]
-        if op.operator == "output" or any(o in live for o in outs):
+        if not sig.writes or any(o in live for o in outs):
             keep.append(name)
             for o in outs:
                 if o not in ins:

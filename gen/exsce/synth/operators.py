@@ -96,3 +96,73 @@ for _name, _reads, _writes, _doc in [
     ("output", ("from",), (), "write a block to an element of an output port (params: port, index)"),
 ]:
     register_operator(_name, _reads, _writes, _doc)
+
+
+# -- dynamics: articulated-body algorithm, composite inertias, Jacobians, controllers --------
+#
+# * An **articulated (or composite) inertia** is a symmetric 6×6 matrix acting on
+#   [angular; linear] motion vectors and giving [moment; force] wrenches, in the body's
+#   reference frame about its origin (``quantity "articulated-inertia"``, value
+#   ``{"matrix": rows}``).
+# * The **end-frame Jacobian** (solver ``jacobian``) is Pinocchio's
+#   ``LOCAL_WORLD_ALIGNED`` Jacobian of the end frame: columns per joint coordinate, rows
+#   **angular first** ``[ω; v]`` (Pinocchio orders them linear first), both expressed in
+#   the root frame's axes, v the velocity of the end frame's origin.
+for _name, _reads, _writes, _doc in [
+    (
+        "transform-articulated-inertia-to-proximal",
+        ("pose", "from"),
+        ("to",),
+        "Xᵀ I X: a 6×6 inertia from the child frame to the parent frame (pose = child wrt parent)",
+    ),
+    ("accumulate-articulated-inertia", ("aggregate", "element"), ("aggregate",), "aggregate += element (in place)"),
+    (
+        "transform-rigid-body-inertia-to-proximal",
+        ("pose", "from"),
+        ("to",),
+        "a rigid-body inertia (mass, first moment, rotational inertia about the origin) from the child frame "
+        "to the parent frame: h' = R h + m p, I' = R I Rᵀ − [p]×[R h]× − [R h]×[p]× − m [p]×²",
+    ),
+    ("accumulate-rigid-body-inertia", ("aggregate", "element"), ("aggregate",), "aggregate += element (in place)"),
+    (
+        "articulated-joint-projection",
+        ("inertia", "bias", "acc", "tau"),
+        ("U", "d_inv", "u", "inertia_out", "bias_out"),
+        "ABA inward step of a 1-DoF joint: U = I S, D = Sᵀ U, u = τ − Sᵀ p, "
+        "Iᵃ = I − U Uᵀ / D, pᵃ = p + Iᵃ c + U u / D (acc = c, the bias acceleration)",
+    ),
+    (
+        "articulated-joint-acceleration",
+        ("U", "d_inv", "u", "acc"),
+        ("qdd",),
+        "ABA outward step of a 1-DoF joint: qdd = (u − Uᵀ a') / D",
+    ),
+    (
+        "inertia-times-motion-subspace",
+        ("inertia",),
+        ("wrench",),
+        "F = I S (S from the joint's axis; I a rigid-body or a 6×6 inertia)",
+    ),
+    (
+        "jacobian-column",
+        ("pose", "end"),
+        ("column",),
+        "LOCAL_WORLD_ALIGNED Jacobian column [ω; v] of a joint (pose: its child body wrt the root; "
+        "end: the end frame wrt the root)",
+    ),
+    ("output-column", ("from",), (), "write a 6-vector to column params.column of a (6, n) output port"),
+    (
+        "joint-pd",
+        ("q", "qd", "tau"),
+        ("out",),
+        "out = tau + kp (target − q) − kd qd (params: kp, kd, target)",
+    ),
+    (
+        "cartesian-damping-wrench",
+        ("twist",),
+        ("wrench",),
+        "damping wrench at a point p of a body (body frame): f = −(max_force / max_velocity) (v + ω × p), "
+        "moment p × f (params: point, max-force, max-velocity)",
+    ),
+]:
+    register_operator(_name, _reads, _writes, _doc)

@@ -9,6 +9,9 @@ fak       spatial acceleration of every non-root body (body frame, no g)       q
 rne       inverse dynamics (RNE) with gravity                                  q, qd, qdd → tau
 rne_fext  RNE with an external wrench on every non-root body                   q, qd, qdd, f_ext → tau
 gravity   gravity compensation torques (RNE with qd = qdd = 0)                 q → tau
+aba       forward dynamics, articulated-body algorithm, with gravity           q, qd, tau → qdd
+crba      joint-space mass matrix (composite rigid bodies), full symmetric     q → M (n×n)
+jacobian  LOCAL_WORLD_ALIGNED Jacobian of the end frame, rows [ω; v]           q → J (6×n)
 ========  ==================================================================  ==========================
 
 ``body_pose[k]`` is 12 numbers (rotation column-major, then position) for body
@@ -23,6 +26,14 @@ from collections.abc import Sequence
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import RobotModel
+from exsce.synth.dynamics import (
+    ArticulatedInitStep,
+    ArticulatedInwardStep,
+    ArticulatedOutwardStep,
+    CompositeInertiaStep,
+    JacobianStep,
+    TorqueInputStep,
+)
 from exsce.synth.framework import Direction, SolverSpec, Sweep, synthesize
 from exsce.synth.steps import (
     AccelerationStep,
@@ -37,7 +48,7 @@ from exsce.synth.steps import (
     WrenchPropagationStep,
 )
 
-SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity")
+SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
 DEFAULT_GRAVITY = (0.0, 0.0, -9.81)
 
 
@@ -106,6 +117,30 @@ def solver_spec(
         ]
         inward = [WrenchPropagationStep(), JointForceOutputStep()]
         return SolverSpec("gravity", [Sweep(Direction.OUTWARD, out), Sweep(Direction.INWARD, inward)], params)
+    if solver == "aba":
+        out = [JointStateStep(("q", "qd")), TorqueInputStep(), PoseStep(), VelocityStep(), ArticulatedInitStep()]
+        sweeps = [
+            Sweep(Direction.OUTWARD, out),
+            Sweep(Direction.INWARD, [ArticulatedInwardStep()]),
+            Sweep(Direction.OUTWARD, [ArticulatedOutwardStep()]),
+        ]
+        return SolverSpec("aba", sweeps, params)
+    if solver == "crba":
+        sweeps = [
+            Sweep(Direction.OUTWARD, [JointStateStep(("q",)), PoseStep()]),
+            Sweep(Direction.INWARD, [CompositeInertiaStep()]),
+        ]
+        return SolverSpec("crba", sweeps, {})
+    if solver == "jacobian":
+        frame = end_frame or default_end_frame(model)
+        try:
+            model.frame(frame)
+        except KeyError:
+            raise UsageError(f"jacobian: the model has no frame {frame!r}") from None
+        steps = [JointStateStep(("q",)), PoseStep(), RootPoseStep(), JacobianStep(frame)]
+        return SolverSpec(
+            "jacobian", [Sweep(Direction.OUTWARD, steps)], {"end-frame": frame, "reference": "LOCAL_WORLD_ALIGNED"}
+        )
     raise UsageError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
 
 
