@@ -43,9 +43,7 @@ def _urdf(mass: float) -> str:
 def test_exsce_generate_regenerates_on_model_change(tmp_path):
     src = tmp_path / "src"
     src.mkdir()
-    (src / "CMakeLists.txt").write_text(
-        CMAKELISTS.format(cmake=REPO / "cmake", python=sys.executable)
-    )
+    (src / "CMakeLists.txt").write_text(CMAKELISTS.format(cmake=REPO / "cmake", python=sys.executable))
     (src / "app.c").write_text(APP)
     (src / "robot.urdf").write_text(_urdf(1.0))
     build = tmp_path / "build"

@@ -41,7 +41,7 @@ def plot_log(path: Path | str, output: Path | str) -> int:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise UsageError("plot needs matplotlib: pip install \"exsce[plot]\" (or pip install matplotlib)") from None
+        raise UsageError('plot needs matplotlib: pip install "exsce[plot]" (or pip install matplotlib)') from None
     t = [r[0] for r in data]
     groups = [("q_", "position (rad or m)"), ("qd_", "velocity (rad/s or m/s)"), ("tau_", "torque (N·m or N)")]
     fig, axes = plt.subplots(len(groups), 1, sharex=True, figsize=(9, 8))

@@ -142,10 +142,12 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
         e, p = expression(h)
         hinted = h in program.names
         if uses[h] > 1 or n[0] in (SIN, COS) or hinted:
-            base = program.names.get(h)
-            if base is None:
+            hint = program.names.get(h)
+            if hint is None:
                 counter += 1
                 base = f"t{counter}"
+            else:
+                base = hint
             name, k = base, 2
             while name in taken:
                 name, k = f"{base}_{k}", k + 1

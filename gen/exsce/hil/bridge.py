@@ -23,12 +23,24 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Protocol, cast
 
 import can
 
 from exsce.errors import UsageError
 from exsce.hil import wire
 from exsce.hil.wire import FrameError
+
+if TYPE_CHECKING:
+    import zenoh
+
+
+class _RawFrameBus(Protocol):
+    """The raw frame API of :class:`exsce.hil.slcan.SlcanFdBus` (no Message objects)."""
+
+    def send_frames(self, frames: list[tuple[int, bytes]]) -> None: ...
+
+    def recv_frame(self, timeout: float | None = None) -> tuple[int, bytes, bool, bool] | None: ...
 
 
 @dataclass
@@ -88,7 +100,7 @@ class Bridge:
     def __init__(
         self,
         bus: can.BusABC,
-        session: object,
+        session: zenoh.Session,
         robot_id: str,
         faults: Faults | None = None,
         config_timeout: float = 0.5,
@@ -110,6 +122,7 @@ class Bridge:
         self._history: list[list[tuple[int, bytes]]] = []
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cfg")
         self._raw = hasattr(bus, "send_frames")
+        self._raw_bus = cast(_RawFrameBus, bus) if self._raw else None
         self._pub = session.declare_publisher(self.keys["command"], express=True)
         self._sub = session.declare_subscriber(self.keys["feedback"], self._on_feedback)
         self._stats_q = session.declare_queryable(self.keys["bridge_stats"], self._on_stats)
@@ -117,8 +130,8 @@ class Bridge:
     # -- robot → controller ----------------------------------------------------------------
     def _send(self, frames: list[tuple[int, bytes]]) -> None:
         with self._tx_lock:
-            if self._raw:
-                self.bus.send_frames(frames)
+            if self._raw_bus is not None:
+                self._raw_bus.send_frames(frames)
             else:
                 for can_id, data in frames:
                     self.bus.send(
@@ -228,7 +241,7 @@ class Bridge:
 
     def run(self) -> int:
         """Relay until stopped (signal) or the controller closes the device; returns the exit status."""
-        recv = self.bus.recv_frame if self._raw else None
+        recv = self._raw_bus.recv_frame if self._raw_bus is not None else None
         hangup_since = None
         while not self.stop.is_set():
             if recv is not None:
@@ -262,7 +275,7 @@ class Bridge:
                 entity.undeclare()
 
 
-def wait_for_robot(session: object, robot_id: str, timeout: float) -> dict | None:
+def wait_for_robot(session: zenoh.Session, robot_id: str, timeout: float) -> dict | None:
     """The robot's state once it answers ``…/state``, or None after ``timeout`` seconds."""
     from exsce.hil.zconf import keys
 

@@ -18,6 +18,7 @@ import subprocess
 import sys
 import threading
 from collections.abc import Sequence
+from typing import cast
 
 from exsce.errors import ExsceError, UsageError
 
@@ -142,6 +143,11 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
     )
 
 
+def _child_args(proc: subprocess.Popen) -> list[str]:
+    """The command line of a child started by ``_cmd_up`` (always a list of str)."""
+    return cast(list[str], proc.args)
+
+
 def _wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> str:
     """Forward the child's stdout to ours; return the first line containing needle."""
     found: list[str] = []
@@ -160,7 +166,8 @@ def _wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> str:
     threading.Thread(target=pump, daemon=True).start()
     ready.wait(timeout)
     if not found:
-        raise UsageError(f"child {proc.args[3] if len(proc.args) > 3 else proc.args} did not get ready")
+        cmd = _child_args(proc)
+        raise UsageError(f"child {cmd[3] if len(cmd) > 3 else cmd} did not get ready")
     return found[0]
 
 
@@ -209,7 +216,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
         while not stop.wait(0.2):
             for c in children:
                 if c.poll() is not None:
-                    print(f"exsce-hil up: child {c.args[3]} exited with status {c.returncode}", file=sys.stderr)
+                    print(f"exsce-hil up: child {_child_args(c)[3]} exited with status {c.returncode}", file=sys.stderr)
                     return 1
         return 0
     finally:

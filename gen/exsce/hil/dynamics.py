@@ -19,6 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from exsce.errors import ModelError
 from exsce.model.index import JointType, RobotModel
@@ -133,13 +134,13 @@ class Dynamics:
         return self._p0 + s[:, None, None] * self._p1 + c[:, None, None] * self._p2
 
     # -- dynamics --------------------------------------------------------------------------
-    def rnea(self, q: Sequence[float], qd: Sequence[float], qdd: Sequence[float], gravity: bool = True) -> np.ndarray:
+    def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity: bool = True) -> np.ndarray:
         """Joint forces for motion (q, qd, qdd), gravity included unless ``gravity=False``."""
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float)
-        qdd = np.asarray(qdd, dtype=float)
-        xs = self._transforms(q)
-        return self._rnea(xs, qd, qdd, gravity)
+        q_a = np.asarray(q, dtype=float)
+        qd_a = np.asarray(qd, dtype=float)
+        qdd_a = np.asarray(qdd, dtype=float)
+        xs = self._transforms(q_a)
+        return self._rnea(xs, qd_a, qdd_a, gravity)
 
     def _rnea(self, xs: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool) -> np.ndarray:
         n = self.n
@@ -168,12 +169,12 @@ class Dynamics:
                 f[p] = f[p] + xs[k].T @ f[k]
         return tau
 
-    def gravity_torques(self, q: Sequence[float]) -> np.ndarray:
+    def gravity_torques(self, q: ArrayLike) -> np.ndarray:
         """Torques that hold the robot still at ``q``."""
         z = np.zeros(self.n)
         return self.rnea(q, z, z)
 
-    def mass_matrix(self, q: Sequence[float]) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix by the composite-rigid-body algorithm."""
         return self._crba(self._transforms(np.asarray(q, dtype=float)))
 
@@ -194,36 +195,36 @@ class Dynamics:
 
     def forward(
         self,
-        q: Sequence[float],
-        qd: Sequence[float],
-        tau: Sequence[float],
-        locked: Sequence[bool] | None = None,
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
+        locked: ArrayLike | None = None,
         gravity: bool = True,
     ) -> np.ndarray:
         """Joint accelerations for torques ``tau``; ``locked`` joints get zero acceleration.
 
         ``gravity=False`` leaves gravity out, as if the actuators compensated it exactly.
         """
-        q = np.asarray(q, dtype=float)
-        qd = np.asarray(qd, dtype=float).copy()
-        tau = np.asarray(tau, dtype=float)
+        q_a = np.asarray(q, dtype=float)
+        qd_a = np.asarray(qd, dtype=float).copy()
+        tau_a = np.asarray(tau, dtype=float)
         free = np.ones(self.n, dtype=bool) if locked is None else ~np.asarray(locked, dtype=bool)
-        qd[~free] = 0.0
-        xs = self._transforms(q)
-        bias = self._rnea(xs, qd, np.zeros(self.n), gravity)
+        qd_a[~free] = 0.0
+        xs = self._transforms(q_a)
+        bias = self._rnea(xs, qd_a, np.zeros(self.n), gravity)
         qdd = np.zeros(self.n)
         if free.any():
             m = self._crba(xs)
-            qdd[free] = np.linalg.solve(m[np.ix_(free, free)], (tau - bias)[free])
+            qdd[free] = np.linalg.solve(m[np.ix_(free, free)], (tau_a - bias)[free])
         return qdd
 
     def step(
         self,
-        q: np.ndarray,
-        qd: np.ndarray,
-        tau: Sequence[float],
+        q: ArrayLike,
+        qd: ArrayLike,
+        tau: ArrayLike,
         dt: float,
-        locked: Sequence[bool] | None = None,
+        locked: ArrayLike | None = None,
         gravity: bool = True,
     ) -> tuple[np.ndarray, np.ndarray]:
         """One semi-implicit Euler step: ``qd += dt·qdd; q += dt·qd`` (locked joints stay put)."""

@@ -22,6 +22,7 @@ import termios
 import time
 import tty
 from collections import deque
+from typing import Any
 
 import can
 
@@ -97,7 +98,7 @@ class SlcanFdBus(can.BusABC):
     link to create to a new pseudo-terminal's slave (then ``channel`` may be None).
     """
 
-    def __init__(self, channel: str | None = None, pty_link: str | None = None, **kwargs: object) -> None:
+    def __init__(self, channel: str | None = None, pty_link: str | None = None, **kwargs: Any) -> None:
         self._fd = -1
         self._slave_fd = -1
         self._link: str | None = None
@@ -118,6 +119,7 @@ class SlcanFdBus(can.BusABC):
             os.symlink(self.slave_path, pty_link)
             self._link = pty_link
             self.channel_info = f"slcan pty {pty_link} -> {self.slave_path}"
+            bus_channel = channel or pty_link
         else:
             if not channel:
                 raise can.CanInitializationError("slcan: no device given")
@@ -136,7 +138,8 @@ class SlcanFdBus(can.BusABC):
             self.channel_info = f"slcan {channel}"
             # what a host sends to a USB-CAN adapter: close, 1 Mbit/s, 5 Mbit/s data, open
             self._write(b"C\rS8\rY5\rO\r")
-        super().__init__(channel=channel or pty_link, **kwargs)
+            bus_channel = channel
+        super().__init__(channel=bus_channel, **kwargs)
         self._can_protocol = can.CanProtocol.CAN_FD
 
     # -- raw frame API (used by the bridge; no Message objects) ----------------------------

@@ -23,8 +23,12 @@ from __future__ import annotations
 import json
 import re
 from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 from exsce.errors import UsageError
+
+if TYPE_CHECKING:
+    import zenoh
 
 DEFAULT_ROBOT_ID = "mock"
 _ENDPOINT = re.compile(r"^tcp/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):(\d{1,5})$")
@@ -62,7 +66,7 @@ def check_endpoint(endpoint: str, allow_non_loopback: bool = False) -> str:
 
 def make_config(
     mode: str, listen: Sequence[str] = (), connect: Sequence[str] = (), allow_non_loopback: bool = False
-) -> object:
+) -> zenoh.Config:
     """A ``zenoh.Config``: explicit endpoints, no multicast scouting, no gossip, TCP only."""
     import zenoh
 
@@ -88,7 +92,7 @@ def make_config(
 
 def open_session(
     mode: str, listen: Sequence[str] = (), connect: Sequence[str] = (), allow_non_loopback: bool = False
-) -> object:
+) -> zenoh.Session:
     """Open a zenoh session; an unreachable endpoint (client mode) or a busy port raises UsageError."""
     import zenoh
 

@@ -407,6 +407,7 @@ class JacobianStep(Step):
         for j in movable:
             k = ctx.coordinate[j.name]
             if j.name in ancestors:
+                assert end is not None  # set above whenever ``ancestors`` is non-empty
                 col = ctx.data(f"J_{ctx.ident(j.name)}", "twist", about=j.name)
                 ctx.op(
                     "jacobian-column",

@@ -22,6 +22,7 @@ jacobian  LOCAL_WORLD_ALIGNED Jacobian of the end frame, rows [ω; v]           
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
@@ -61,7 +62,7 @@ def solver_spec(
     model: RobotModel, solver: str, *, gravity: Sequence[float] = DEFAULT_GRAVITY, end_frame: str | None = None
 ) -> SolverSpec:
     """The sweeps of a built-in solver."""
-    params = {"gravity": [float(v) + 0.0 for v in gravity]}
+    params: dict[str, Any] = {"gravity": [float(v) + 0.0 for v in gravity]}
     if solver == "fpk":
         frame = end_frame or default_end_frame(model)
         try:

@@ -326,12 +326,14 @@ class AccelerationStep(Step):
 
 
 def _inertia_value(body: Body) -> dict:
-    m = float(body.inertia.mass)
-    c = np.asarray(body.inertia.com, dtype=float)
+    inertia = body.inertia
+    assert inertia is not None  # every caller checks ``body.inertia is not None`` first
+    m = float(inertia.mass)
+    c = np.asarray(inertia.com, dtype=float)
     return {
         "mass": m,
         "first-moment": [float(v) for v in m * c],
-        "rotational": [[float(v) for v in row] for row in body.inertia.about_origin()],
+        "rotational": [[float(v) for v in row] for row in inertia.about_origin()],
     }
 
 
