@@ -352,10 +352,9 @@ def main() -> int:
         prefix = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix"
         eigen = args.eigen
         if eigen is None:
-            for cand in [prefix / "include" / "eigen3", Path("/tmp/bench-eigen/cmeel.prefix/include/eigen3")]:
-                if (cand / "Eigen").exists():
-                    eigen = cand
-                    break
+            cand = prefix / "include" / "eigen3"
+            if (cand / "Eigen").exists():
+                eigen = cand
         if eigen is None or not (prefix / "include" / "pinocchio").exists():
             print("Pinocchio C++ headers or Eigen not found: skipping Pinocchio (pip install cmeel-eigen)")
         else:
