@@ -26,10 +26,6 @@ from exsce.model.describe import model_summary, model_to_dot, model_to_json
 EXIT_USAGE = 2
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse that exits with status 2 and a one-paragraph message (its default)."""
-
-
 def _add_model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "model",
@@ -234,7 +230,7 @@ COMMANDS = ("validate", "inspect", "import-urdf", "generate", "plot")
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``exsce-gen``."""
-    parser = _Parser(
+    parser = argparse.ArgumentParser(  # exits 2 with a one-paragraph usage error
         prog="exsce-gen",
         description=(
             "exsce-gen: composable robot models (JSON-LD, comp-rob2b vocabulary) or URDF in; "
@@ -243,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument("--version", action="version", version=f"exsce-gen {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
     p = sub.add_parser("validate", help="check a model; exit 0 when valid, 2 with the problems when not")
     _add_model_arguments(p)

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from decimal import Decimal
 
 import numpy as np
 import rdflib
@@ -111,23 +112,11 @@ class _Reader:
         val = self.one(node, prop, what, required)
         if val is None:
             return None
-        if (
-            not isinstance(val, Literal)
-            or not isinstance(val.toPython(), int | float)
-            or isinstance(val.toPython(), bool)
-        ):
-            try:
-                return float(str(val)) if isinstance(val, Literal) else self._not_number(node, what, val)
-            except ValueError:
-                return self._not_number(node, what, val)
-        number = float(val.toPython())
-        if not np.isfinite(number):
-            return self._not_number(node, what, val)
-        return number
-
-    def _not_number(self, node: Node, what: str, val: Node) -> float | None:
-        self.error(node, f"{what} must be a number, not '{val}'")
-        return None
+        value = val.toPython() if isinstance(val, Literal) else None
+        if isinstance(value, bool) or not isinstance(value, int | float | Decimal) or not np.isfinite(float(value)):
+            self.error(node, f"{what} must be a finite number, not '{val}'")
+            return None
+        return float(value)
 
     def number_list(self, node: Node, prop: URIRef, what: str, length: int = 3) -> list[float] | None:
         head = self.one(node, prop, what)
