@@ -69,7 +69,15 @@ def test_branched_tree_is_a_tree() -> None:
 
 def test_nonphysical_public_inertia_is_reported() -> None:
     """allegro_right_hand writes an inertia that violates the triangle inequality."""
+    urdf = robot("allegro_hand_description/urdf/allegro_right_hand.urdf")
     with pytest.raises(ModelError) as err:
-        load_model(urdf=robot("allegro_hand_description/urdf/allegro_right_hand.urdf"))
+        load_model(urdf=urdf)
     assert "link 'link_3.0'" in err.value.render()
     assert "triangle inequality" in err.value.render()
+    assert "--allow-nonphysical-inertia" in err.value.render()
+    # on request it loads, with the problem reported as a warning, and matches Pinocchio
+    result = load_model(urdf=urdf, allow_nonphysical_inertia=True)
+    assert any("link 'link_3.0'" in w.node and "triangle" in w.message for w in result.warnings)
+    theirs = pin.buildModelFromUrdf(str(urdf))
+    assert result.model.dof == theirs.nv
+    assert result.model.total_mass == pytest.approx(pin.computeTotalMass(theirs), rel=1e-12)

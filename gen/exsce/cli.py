@@ -45,6 +45,11 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
         help="accept direction cosines with determinant -1 (as in the comp-rob2b tutorial) with a warning",
     )
     p.add_argument(
+        "--allow-nonphysical-inertia",
+        action="store_true",
+        help="accept inertias whose principal moments break the triangle inequality (as in some public URDFs)",
+    )
+    p.add_argument(
         "--snap-angles",
         type=float,
         metavar="RAD",
@@ -63,6 +68,7 @@ def _load(args: argparse.Namespace) -> LoadResult:
         strict=args.strict,
         snap=args.snap_angles,
         allow_reflections=args.allow_reflections,
+        allow_nonphysical_inertia=args.allow_nonphysical_inertia,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -128,10 +134,15 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     from exsce.model.jsonld_export import dumps, model_to_jsonld
     from exsce.model.urdf import read_urdf
 
-    imported = read_urdf(args.urdf_file, namespace=args.namespace, snap=args.snap_angles)
+    imported = read_urdf(
+        args.urdf_file,
+        namespace=args.namespace,
+        snap=args.snap_angles,
+        allow_nonphysical_inertia=args.allow_nonphysical_inertia,
+    )
     document = model_to_jsonld(imported.model, imported.namespace, label=args.label or imported.label)
     # What is written must load back: validate it through the normal JSON-LD path first.
-    load_documents([(str(args.urdf_file), document)])
+    load_documents([(str(args.urdf_file), document)], allow_nonphysical_inertia=args.allow_nonphysical_inertia)
     if not args.quiet:
         for w in imported.warnings:
             print(w.render(), file=sys.stderr)
@@ -258,6 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--namespace", metavar="IRI", help="namespace of the robot's IRIs (default: urn:exsce:robot:NAME:)")
     p.add_argument("--snap-angles", type=float, metavar="RAD", help="snap origin angles near multiples of pi/2")
     p.add_argument("--label", help="robot name recorded in the model (default: the URDF robot name)")
+    p.add_argument(
+        "--allow-nonphysical-inertia", action="store_true", help="accept inertias that break the triangle inequality"
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     p.set_defaults(func=cmd_import_urdf)
 

@@ -41,13 +41,20 @@ def _validate(
     strict: bool,
     allow_reflections: bool = False,
     shapes: bool = True,
+    allow_nonphysical_inertia: bool = False,
 ) -> LoadResult:
     problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
     errors = [p for p in problems if p.severity is Severity.ERROR]
     if errors:
         raise ModelError(_compacted(loaded, errors))
     try:
-        model, warnings = build_index(loaded, root=root, name=name, allow_reflections=allow_reflections)
+        model, warnings = build_index(
+            loaded,
+            root=root,
+            name=name,
+            allow_reflections=allow_reflections,
+            allow_nonphysical_inertia=allow_nonphysical_inertia,
+        )
     except ModelError as exc:
         raise ModelError(_compacted(loaded, exc.problems)) from None
     warnings = loaded.warnings + _compacted(loaded, problems + warnings)
@@ -70,6 +77,7 @@ def load_model(
     snap: float | None = None,
     allow_reflections: bool = False,
     shapes: bool | None = None,
+    allow_nonphysical_inertia: bool = False,
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -78,26 +86,32 @@ def load_model(
     the root body or frame; ``strict`` turns warnings into errors; ``snap`` rounds URDF
     angles near multiples of π/2 (see :func:`exsce.model.urdf.read_urdf`);
     ``allow_reflections`` accepts improper direction cosines (det −1) with a warning.
-    ``shapes`` runs the SHACL shapes; by default it does for JSON-LD files, not for the
-    embedded robot (it ships validated) nor for URDF input (exsce writes that graph
-    itself); the test suite checks both against the shapes.
+    ``allow_nonphysical_inertia`` accepts inertias whose principal moments break the
+    triangle inequality, with a warning. ``shapes`` runs the SHACL shapes; by default
+    it does for JSON-LD files, not for the embedded robot (it ships validated) nor for
+    URDF input (exsce writes that graph itself); the test suite checks both.
     """
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:
-        imported = read_urdf(urdf, snap=snap)
+        imported = read_urdf(urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia)
         document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
         # The graph is exsce's own export of values the URDF reader checked; the test
         # suite proves such exports pass the shapes, so they are not run again here.
         result = load_documents(
-            [(str(urdf), document)], root=root, name=name or imported.model.name, strict=strict, shapes=bool(shapes)
+            [(str(urdf), document)],
+            root=root,
+            name=name or imported.model.name,
+            strict=strict,
+            shapes=bool(shapes),
+            allow_nonphysical_inertia=allow_nonphysical_inertia,
         )
         result.warnings[:0] = imported.warnings
         return result
     paths = list(files) or [default_model_path()]
     loaded = load_jsonld_files(paths, strict=strict)
     run_shapes = bool(files) if shapes is None else shapes
-    return _validate(loaded, root, name, strict, allow_reflections, run_shapes)
+    return _validate(loaded, root, name, strict, allow_reflections, run_shapes, allow_nonphysical_inertia)
 
 
 def load_documents(
@@ -107,10 +121,11 @@ def load_documents(
     strict: bool = False,
     allow_reflections: bool = False,
     shapes: bool = True,
+    allow_nonphysical_inertia: bool = False,
 ) -> LoadResult:
     """Like :func:`load_model` for JSON-LD documents already in memory (``(name, object)`` pairs)."""
     loaded = load_jsonld_documents(docs, strict=strict)
-    return _validate(loaded, root, name, strict, allow_reflections, shapes)
+    return _validate(loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia)
 
 
 def load_default_model() -> RobotModel:

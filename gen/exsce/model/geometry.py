@@ -72,27 +72,30 @@ def axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
     )
 
 
-def inertia_problem(mass: float, tensor: np.ndarray) -> str | None:
+def inertia_problem(mass: float, tensor: np.ndarray) -> tuple[str, bool] | None:
     """Why ``(mass, tensor about the COM)`` is not physical, or ``None`` when it is.
 
     Accepted: mass > 0 with a symmetric rotational inertia whose principal moments are
     non-negative and satisfy the triangle inequality (each ≤ the sum of the other two),
     within 1e-9 of the trace; or mass 0 with a zero tensor (a massless body).
+    Returns ``(message, usable)``: ``usable`` is true when the numbers can still be
+    computed with (only the principal moments are non-physical, as in some public URDFs).
     """
     if mass < 0:
-        return f"the mass is negative ({mass:g} kg)"
+        return f"the mass is negative ({mass:g} kg)", False
     if mass == 0.0:
-        return None if not np.any(tensor) else "a body of mass 0 cannot have a rotational inertia"
+        return None if not np.any(tensor) else ("a body of mass 0 cannot have a rotational inertia", False)
     if not np.allclose(tensor, tensor.T, rtol=0, atol=1e-12):
-        return "the rotational inertia is not symmetric"
+        return "the rotational inertia is not symmetric", False
     moments = np.linalg.eigvalsh(tensor)
     tol = 1e-9 * max(float(np.trace(tensor)), 1e-12)
     if moments[0] < -tol:
-        return f"the rotational inertia is not positive semi-definite (principal moment {moments[0]:.6g} kg·m²)"
+        return f"the rotational inertia is not positive semi-definite (principal moment {moments[0]:.6g} kg·m²)", True
     if moments[2] > moments[0] + moments[1] + tol:
         return (
             f"the principal moments {moments[0]:.6g}, {moments[1]:.6g}, {moments[2]:.6g} kg·m² violate the "
-            "triangle inequality: no rigid body has this inertia"
+            "triangle inequality: no rigid body has this inertia",
+            True,
         )
     return None
 

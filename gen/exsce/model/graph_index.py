@@ -76,9 +76,10 @@ class _Edge:
 
 
 class _Reader:
-    def __init__(self, loaded: LoadedGraph, allow_reflections: bool = False) -> None:
+    def __init__(self, loaded: LoadedGraph, allow_reflections: bool = False, allow_nonphysical: bool = False) -> None:
         self.loaded = loaded
         self.allow_reflections = allow_reflections
+        self.allow_nonphysical = allow_nonphysical
         self.g = loaded.graph
         self.problems: list[Problem] = []
         self.warnings: list[Problem] = []
@@ -161,16 +162,22 @@ class _Reader:
 
 
 def build_index(
-    loaded: LoadedGraph, root: str | None = None, name: str | None = None, allow_reflections: bool = False
+    loaded: LoadedGraph,
+    root: str | None = None,
+    name: str | None = None,
+    allow_reflections: bool = False,
+    allow_nonphysical_inertia: bool = False,
 ) -> tuple[RobotModel, list[Problem]]:
     """The closed-world index of ``loaded``, and the warnings met on the way.
 
     ``root`` names the root body or frame (IRI or index name). ``allow_reflections``
     accepts direction cosines with determinant −1 (as in the comp-rob2b tutorial) with
     a warning instead of an error; kinematics then reproduce the model literally.
+    ``allow_nonphysical_inertia`` likewise accepts principal moments that break the
+    triangle inequality or are slightly negative (found in some public URDFs).
     Raises :class:`ModelError` listing every problem found.
     """
-    r = _Reader(loaded, allow_reflections)
+    r = _Reader(loaded, allow_reflections, allow_nonphysical_inertia)
     frames = set(r.g.subjects(RDF.type, GEOM.Frame))
     body_of = _bodies_of_frames(r, frames)
     static = _static_poses(r)
@@ -701,8 +708,11 @@ def _checked_inertia(
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
     problem = inertia_problem(mass, tensor)
     if problem:
-        r.error(node, problem)
-        return None
+        message, usable = problem
+        if not (usable and r.allow_nonphysical):
+            r.error(node, message + (" (--allow-nonphysical-inertia accepts it)" if usable else ""))
+            return None
+        r.warn(node, message + "; accepted because non-physical inertias are allowed")
     if mass == 0.0:
         return None
     return Inertia(mass, as_vec3(com), as_mat3(tensor))

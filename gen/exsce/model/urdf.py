@@ -69,9 +69,10 @@ class UrdfImport:
 
 
 class _Reader:
-    def __init__(self, path: str, snap: float | None) -> None:
+    def __init__(self, path: str, snap: float | None, allow_nonphysical: bool = False) -> None:
         self.path = path
         self.snap = snap
+        self.allow_nonphysical = allow_nonphysical
         self.problems: list[Problem] = []
         self.warnings: list[Problem] = []
 
@@ -114,12 +115,15 @@ class _Reader:
         return Pose(as_mat3(rpy_to_matrix(*rpy)), as_vec3(xyz))
 
 
-def read_urdf(path: Path, namespace: str | None = None, snap: float | None = None) -> UrdfImport:
+def read_urdf(
+    path: Path, namespace: str | None = None, snap: float | None = None, allow_nonphysical_inertia: bool = False
+) -> UrdfImport:
     """Parse ``path`` into an index.
 
     ``snap``: when given, origin angles within this many radians of a multiple of π/2
     are replaced by that multiple (URDFs often write 1.5708 for π/2). Off by default,
-    so that the import is faithful to the file.
+    so that the import is faithful to the file. ``allow_nonphysical_inertia`` turns
+    principal moments that break the triangle inequality into warnings.
     """
     name = str(path)
     try:
@@ -128,10 +132,16 @@ def read_urdf(path: Path, namespace: str | None = None, snap: float | None = Non
         raise ModelError([Problem(name, "", "no such file")]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError([Problem(name, "", f"cannot be read: {exc}")]) from None
-    return read_urdf_text(text, name, namespace, snap)
+    return read_urdf_text(text, name, namespace, snap, allow_nonphysical_inertia)
 
 
-def read_urdf_text(text: str, name: str, namespace: str | None = None, snap: float | None = None) -> UrdfImport:
+def read_urdf_text(
+    text: str,
+    name: str,
+    namespace: str | None = None,
+    snap: float | None = None,
+    allow_nonphysical_inertia: bool = False,
+) -> UrdfImport:
     """Parse URDF ``text`` (``name`` is used in messages); see :func:`read_urdf`."""
     try:
         root_el = ET.fromstring(text)
@@ -141,7 +151,7 @@ def read_urdf_text(text: str, name: str, namespace: str | None = None, snap: flo
         raise ModelError([Problem(name, "", f"the root element is <{root_el.tag}>, not <robot>: not a URDF")])
     label = root_el.get("name") or Path(name).stem
     ns = namespace or default_namespace(label)
-    r = _Reader(name, snap)
+    r = _Reader(name, snap, allow_nonphysical_inertia)
 
     links: dict[str, ET.Element] = {}
     for el in root_el.findall("link"):
@@ -231,10 +241,12 @@ def _read_body(
         rot = np.asarray(origin.rotation)
         tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
-        problem = inertia_problem(mass, tensor) if mass is not None else "<inertial> has no <mass value=...>"
-        if problem:
-            r.error(node, problem)
+        problem = inertia_problem(mass, tensor) if mass is not None else ("<inertial> has no <mass value=...>", False)
+        if problem and not (problem[1] and r.allow_nonphysical):
+            r.error(node, problem[0] + (" (--allow-nonphysical-inertia accepts it)" if problem[1] else ""))
         elif mass:
+            if problem:
+                r.warnings.append(Problem(r.path, node, problem[0] + "; accepted", Severity.WARNING))
             inertia = Inertia(mass, origin.translation, as_mat3(tensor))
     iri = body_iri(ns, link)
     return Body(body_names[iri], iri, frame_names[link_frame_iri(ns, link)], inertia)
