@@ -589,6 +589,65 @@ def test_up_runs_the_generated_program_and_stops(procs, gen3_bin):
     assert failing.wait(60) == 2, procs.text("up2", "err")
 
 
+def test_generated_pd_controller_reaches_its_target_on_the_mock(procs, tmp_path):
+    """exsce-gen --target kinova_gen3 --controller pd: the synthesized joint PD (with gravity
+    compensation) runs in the Gen3 control loop (--law controller) and brings the mock arm
+    to the target configuration."""
+    q0 = [0.0, 0.3, 0.0, 1.0, 0.0, 0.5, 0.0]
+    target = [0.05, 0.35, 0.05, 1.05, 0.05, 0.55, 0.05]
+    project = tmp_path / "pd-project"
+    gen = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "exsce.cli",
+            "--target",
+            "kinova_gen3",
+            "--controller",
+            "pd",
+            "--kp",
+            *["20", "20", "20", "20", "2", "2", "2"],
+            "--kd",
+            *["4", "4", "4", "4", "0.1", "0.1", "0.1"],
+            "--q-target",
+            *map(str, target),
+            "-o",
+            str(project),
+            "-q",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert gen.returncode == 0, gen.stderr
+    build = project / "build"
+    subprocess.run(["cmake", "-S", str(project), "-B", str(build)], check=True, capture_output=True)
+    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    controller = [build / "main", "--config", project / "robot.conf", "--device", "pd-tty", "--law", "controller"]
+    up = procs.start(
+        "up",
+        [
+            *HIL,
+            "up",
+            "--port",
+            str(free_port()),
+            "--pty-link",
+            "pd-tty",
+            "--q0",
+            ",".join(map(str, q0)),
+            "--",
+            *controller,
+            "--cycles",
+            "3000",
+        ],
+    )
+    assert up.wait(90) == 0, procs.text("up", "err")
+    res = result_of(procs, "up")
+    assert res["result"] == "ok" and res["cycles_run"] == 3000
+    assert max(abs(a - b) for a, b in zip(res["q_first"], q0, strict=True)) < 1e-9
+    assert max(abs(a - b) for a, b in zip(res["q_last"], target, strict=True)) < 1e-3
+
+
 # -- SocketCAN (needs a CAN interface; skipped elsewhere) --------------------------------------
 
 

@@ -152,7 +152,8 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
-SIM_ONLY = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity", "duration", "step", "q0", "qd0", "log")
+CONTROLLER_OPTIONS = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity")
+SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
 
 
 def _controller_options(args: argparse.Namespace) -> dict:
@@ -177,29 +178,41 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     if args.target != "sim":
         given = [f"--{k.replace('_', '-')}" for k in SIM_ONLY if getattr(args, k) is not None]
+        if args.target == "print":
+            given += [f"--{k.replace('_', '-')}" for k in CONTROLLER_OPTIONS if getattr(args, k) is not None]
         if args.plugin:
             given.append("--plugin")
         if given:
-            raise UsageError(f"{', '.join(given)}: only for --target sim")
+            where = "--target sim" if args.target == "kinova_gen3" else "--target sim or kinova_gen3"
+            raise UsageError(f"{', '.join(given)}: only for {where}")
     plugins = load_plugins(args.plugin or [])
     result = _load(args)
     out = args.output
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a directory")
     m = result.model
-    if args.target == "kinova_gen3":
-        from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
-
-        paths = generate_kinova_gen3_project(m, out, gravity=tuple(args.gravity), trig=args.trig)
-        print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, target kinova_gen3) in {out}")
-        print("next:")
-        print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build")
-        print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
-        print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law gravity --cycles 5000")
-        return 0
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
+    if args.target == "kinova_gen3":
+        from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
+
+        paths = generate_kinova_gen3_project(
+            m,
+            out,
+            gravity=tuple(args.gravity),
+            trig=args.trig,
+            controller=controller,
+            controller_options=_controller_options(args),
+        )
+        law = "controller" if args.controller else "gravity"
+        what = f"{m.name} ({m.dof} DoF, controller {controller}, target kinova_gen3)"
+        print(f"generated {len(paths)} files for {what} in {out}")
+        print("next:")
+        print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build")
+        print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
+        print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law {law} --cycles 5000")
+        return 0
     sim = SimOptions()
     for key in ("duration", "step", "q0", "qd0", "log"):
         if getattr(args, key) is not None:
@@ -316,7 +329,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="sim target: Python file whose register(api) adds steps, operators, controllers, loop code "
         "(repeatable; see exsce.codegen.plugins)",
     )
-    s = p.add_argument_group("sim target: controller (folded into the generated code)")
+    s = p.add_argument_group("sim and kinova_gen3 targets: controller (folded into the generated code)")
     s.add_argument(
         "--controller",
         metavar="NAME",
