@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import re
 import subprocess
-import time
 
 import numpy as np
 import pytest
@@ -101,10 +100,46 @@ def test_deterministic_output(gen3, tmp_path):
     assert "uuid" not in text and "joint_4" in text  # names come from the model
 
 
-def test_sanitizers_clean(gen3, tmp_path):
-    paths = generate_project(gen3, "rne", "print", tmp_path)
-    sources = [str(p) for p in paths if p.suffix == ".c"]
-    exe = tmp_path / "main_asan"
+ALL_SOLVERS_DRIVER = r"""
+#include <stdio.h>
+#include <stdlib.h>
+#include "gen3_solvers.h"
+#define N GEN3_DOF
+#define B GEN3_NUM_BODIES
+static double rnd(void) { return 6.0 * rand() / (double)RAND_MAX - 3.0; }
+int main(void)
+{
+    double q[N], qd[N], qdd[N], tau[N], out[N], pose[B][12], frame[12], tw[B][6], acc[B][6];
+    double fext[B][6], M[N][N], J[6][N], sum = 0.0;
+    int k, i, j;
+    srand(5);
+    for (k = 0; k < 50; ++k) {
+        for (i = 0; i < N; ++i) { q[i] = rnd(); qd[i] = rnd(); qdd[i] = rnd(); }
+        for (i = 0; i < B; ++i) for (j = 0; j < 6; ++j) fext[i][j] = rnd();
+        gen3_fpk(q, pose, frame);
+        gen3_fvk(q, qd, tw);
+        gen3_fak(q, qd, qdd, acc);
+        gen3_rne(q, qd, qdd, tau);
+        gen3_rne_fext(q, qd, qdd, (const double (*)[6])fext, out);
+        gen3_gravity(q, out);
+        gen3_aba(q, qd, tau, out);
+        gen3_crba(q, M);
+        gen3_jacobian(q, J);
+        gen3_controller(q, qd, out);
+        for (i = 0; i < N; ++i) sum += out[i] + M[i][i] + J[0][i] + frame[i % 12] + tw[B - 1][i % 6] + acc[0][i % 6];
+    }
+    printf("%.17g\n", sum);
+    return 0;
+}
+"""
+
+
+def test_sanitizers_clean_on_every_solver(gen3, tmp_path):
+    """All generated solvers of the Gen3 under AddressSanitizer and UBSan, on random states."""
+    paths = generate_project(gen3, "rne", "sim", tmp_path, controller="cartesian-damping")
+    sources = [str(p) for p in paths if p.suffix == ".c" and p.parent.name == "src"]
+    (tmp_path / "driver.c").write_text(ALL_SOLVERS_DRIVER)
+    exe = tmp_path / "all_asan"
     cmd = [
         "gcc",
         *CFLAGS,
@@ -113,32 +148,28 @@ def test_sanitizers_clean(gen3, tmp_path):
         "-fno-sanitize-recover=all",
         "-I",
         str(tmp_path / "include"),
+        str(tmp_path / "driver.c"),
         *sources,
         "-o",
         str(exe),
         "-lm",
     ]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    rng = np.random.default_rng(5)
-    lines = "\n".join(" ".join(repr(float(v)) for v in rng.uniform(-3, 3, 21)) for _ in range(50)) + "\n"
-    r = subprocess.run([str(exe)], input=lines, capture_output=True, text=True)
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "runtime error" not in r.stderr and "AddressSanitizer" not in r.stderr
-    assert len(r.stdout.splitlines()) == 50
+    assert np.isfinite(float(r.stdout))
 
 
-def test_generation_time_is_linear_and_fast(gen3):
-    t = time.perf_counter()
-    generate_sources(gen3, ["rne", "fpk"])
-    assert time.perf_counter() - t < 0.5
-    timings = {}
+def test_generated_code_grows_linearly_with_the_joints():
+    """Straight-line size, not time (timing belongs to benchmarks/): 4x the joints, about 4x the code."""
+    sizes = {}
     for n in (25, 100):
         model = chain_model([{"axis": (0.0, 1.0, 0.0) if k % 2 else (0.0, 0.0, 1.0)} for k in range(n)])
-        t = time.perf_counter()
-        generate_sources(model, ["rne", "fpk"])
-        timings[n] = time.perf_counter() - t
-    assert timings[100] < 5.0
-    assert timings[100] < 4 * timings[25] * 2.5  # roughly linear
+        gen = generate_sources(model, ["rne", "fpk"])
+        sizes[n] = sum(f.statements for f in gen.functions.values())
+    assert 3.5 * sizes[25] < sizes[100] < 4.5 * sizes[25]
 
 
 @pytest.mark.parametrize("compiler", compilers())

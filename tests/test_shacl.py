@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 from typing import Any
 
@@ -424,10 +423,7 @@ def test_kinova_gen3_has_no_violations() -> None:
     paths = sorted(KINOVA.glob("*.json"))
     assert len(paths) == 4
     dataset, origin = _load_reference(paths)
-    shacl_problems(dataset, lambda node: origin.get(node, ""))  # warm up
-    start = time.perf_counter()
     problems = shacl_problems(dataset, lambda node: origin.get(node, ""))
-    elapsed = time.perf_counter() - start
     assert _errors(problems) == [], [p.render() for p in problems]
     # Known data bug: link5-root and link6-root have no vector-z; instead their
     # z vectors carry a stray vector-z pointing to themselves.
@@ -435,7 +431,6 @@ def test_kinova_gen3_has_no_violations() -> None:
         ("robot.geom.json", "link5-root-vector-z"),
         ("robot.geom.json", "link6-root-vector-z"),
     ]
-    assert elapsed < 1.0, f"validation of the Kinova model took {elapsed:.3f} s"
 
 
 def test_tutorial_has_no_violations() -> None:
