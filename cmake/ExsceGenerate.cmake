@@ -1,6 +1,9 @@
 # exsce_generate(): generate exsce solvers from robot model files inside your own CMake project.
 #
 #   include(path/to/exsce/cmake/ExsceGenerate.cmake)
+#   # or, with exsce installed by pip (no checkout):
+#   execute_process(COMMAND exsce-gen cmake-module OUTPUT_VARIABLE exsce_module OUTPUT_STRIP_TRAILING_WHITESPACE)
+#   include(${exsce_module})
 #   exsce_generate(<name>
 #     [MODELS <file>...]            # JSON-LD model files (none and no URDF: the embedded Gen3)
 #     [URDF <file>]                 # or one URDF file

@@ -54,3 +54,13 @@ def test_installed_command_runs_without_model_files():
 def test_no_command_prints_help_and_exits_2(capsys):
     assert main([]) == 2
     assert "usage: exsce-gen" in capsys.readouterr().err
+
+
+def test_cmake_module_is_shipped(capsys):
+    from conftest import REPO
+
+    assert main(["cmake-module"]) == 0
+    path = capsys.readouterr().out.strip()
+    assert path.endswith("ExsceGenerate.cmake")
+    with open(path, encoding="utf-8") as shipped:
+        assert shipped.read() == (REPO / "cmake" / "ExsceGenerate.cmake").read_text(encoding="utf-8")

@@ -249,7 +249,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS = ("validate", "inspect", "import-urdf", "generate", "plot")
+def cmd_cmake_module(args: argparse.Namespace) -> int:
+    """Print the path of the shipped ExsceGenerate.cmake (for include() in your project)."""
+    from exsce.cmake import module_path
+
+    print(module_path())
+    return 0
+
+
+COMMANDS = ("validate", "inspect", "import-urdf", "generate", "plot", "cmake-module")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -287,6 +295,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     p.set_defaults(func=cmd_import_urdf)
+
+    p = sub.add_parser(
+        "cmake-module",
+        help="print the path of ExsceGenerate.cmake: include() it to call exsce_generate() in your CMake project",
+    )
+    p.set_defaults(func=cmd_cmake_module)
 
     from exsce.codegen import TARGETS
     from exsce.synth import DEFAULT_GRAVITY
