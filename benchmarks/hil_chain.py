@@ -18,7 +18,6 @@ import argparse
 import json
 import platform
 import shutil
-import signal
 import socket
 import statistics
 import subprocess
@@ -26,6 +25,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from exsce.hil.cli import stop_process
 
 REPO = Path(__file__).resolve().parents[1]
 HIL = [sys.executable, "-m", "exsce.hil.cli"]
@@ -57,16 +58,6 @@ def wait_for(path: Path, needle: str, proc: subprocess.Popen, timeout: float = 3
             raise RuntimeError(f"{proc.args} exited: {path.read_text() if path.exists() else ''}")
         time.sleep(0.05)
     raise RuntimeError(f"{proc.args} not ready")
-
-
-def stop(p: subprocess.Popen) -> None:
-    if p.poll() is None:
-        p.send_signal(signal.SIGTERM)
-        try:
-            p.wait(5)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait()
 
 
 def run_once(hold: Path, tmp: Path, cycles: int, rate: float, zmode: str) -> dict:
@@ -109,7 +100,7 @@ def run_once(hold: Path, tmp: Path, cycles: int, rate: float, zmode: str) -> dic
         return json.loads(hold_out.read_text().strip().splitlines()[-1])
     finally:
         for p in reversed(procs):
-            stop(p)
+            stop_process(p)
 
 
 def main() -> int:

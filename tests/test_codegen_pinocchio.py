@@ -1,4 +1,8 @@
-"""Generated solvers (compiled with the real compiler) against Pinocchio."""
+"""Generated solvers (compiled with the real compiler) against Pinocchio.
+
+Every generated library holds all solvers; each model is compiled once and all of them
+(kinematics, RNE, gravity, ABA, CRBA, Jacobian) are checked on the same states.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from exsce.model import load_default_model
+from exsce.synth import default_end_frame
 
 from codegen_support import assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
 from strategies import robot_models
@@ -20,6 +25,7 @@ STATES = 12
 
 def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
     po = pin_oracle(model, gravity)
+    frame = model.frame(default_end_frame(model))
     n = model.dof
     for _ in range(states):
         q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
@@ -33,6 +39,12 @@ def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
         tw, ac = po.twists(q, qd, qdd)
         assert_close(cs.fvk(q, qd), tw, what="fvk")
         assert_close(cs.fak(q, qd, qdd), ac, what="fak")
+        tau = 5.0 * rng.uniform(-2.0, 2.0, size=n)
+        assert_close(cs.aba(q, qd, tau), po.aba(q, qd, tau), what="aba")
+        m = cs.crba(q)
+        assert_close(m, po.crba(q), what="crba")
+        assert np.array_equal(m, m.T)
+        assert_close(cs.jacobian(q), po.frame_jacobian(q, frame.body, frame.placement), what="jacobian")
 
 
 HAND_MODELS = {
@@ -74,8 +86,7 @@ def test_other_gravity(tmp_path):
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(model=robot_models(min_joints=1, max_joints=12), seed=st.integers(0, 2**32 - 1))
 def test_random_trees_match_pinocchio(model, seed):
-    if model.dof == 0:
-        return
+    assume(model.dof > 0)
     with tempfile.TemporaryDirectory() as d:
         cs = compile_model(model, Path(d))
         check_all(model, cs, np.random.default_rng(seed), states=8)

@@ -171,7 +171,8 @@ def _wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> str:
     return found[0]
 
 
-def _stop(proc: subprocess.Popen) -> None:
+def stop_process(proc: subprocess.Popen) -> None:
+    """SIGTERM, then SIGKILL after 5 s: a child started by exsce-hil (or a benchmark) is gone."""
     if proc.poll() is None:
         proc.send_signal(signal.SIGTERM)
         try:
@@ -221,7 +222,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
         return 0
     finally:
         for c in reversed(children):
-            _stop(c)
+            stop_process(c)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
