@@ -13,7 +13,6 @@ import math
 import os
 import shutil
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -22,116 +21,15 @@ from pathlib import Path
 import pytest
 
 from exsce.hil import wire
-
-REPO = Path(__file__).resolve().parents[1]
-GEN3_SRC = REPO / "targets" / "kinova_gen3"
-PY = sys.executable
-HIL = [PY, "-m", "exsce.hil.cli"]
+from hil_support import GEN3_SRC, HIL, REPO, Procs, final_json, free_port, gen3_build, result_of
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
 
 @pytest.fixture(scope="module")
 def gen3_bin(tmp_path_factory) -> dict[str, Path]:
-    """Build targets/kinova_gen3 (library, gen3_hold, test_gen3_unit) with CMake."""
-    if not shutil.which("cmake") or not (shutil.which("gcc") or shutil.which("cc")):
-        pytest.skip("cmake and a C compiler are needed")
-    build = tmp_path_factory.mktemp("gen3-build")
-    subprocess.run(["cmake", "-S", str(GEN3_SRC), "-B", str(build)], check=True, capture_output=True)
-    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    # The main job: `exsce-gen --target kinova_gen3` links the generated gravity compensation
-    # into the robot interface's control loop (--law gravity).
-    project = tmp_path_factory.mktemp("gen3-project")
-    gen = subprocess.run(
-        [sys.executable, "-m", "exsce.cli", "--target", "kinova_gen3", "-o", str(project), "-q"],
-        capture_output=True,
-        text=True,
-    )
-    assert gen.returncode == 0, gen.stderr
-    grav = project / "build"
-    subprocess.run(["cmake", "-S", str(project), "-B", str(grav)], check=True, capture_output=True)
-    r = subprocess.run(["cmake", "--build", str(grav), "-j2"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    check = grav / "gravity_check"
-    cc = shutil.which("gcc") or shutil.which("cc")
-    solvers = project / "solvers"
-    subprocess.run(
-        [
-            cc,
-            "-std=c99",
-            "-O2",
-            f"-I{solvers / 'include'}",
-            "-o",
-            str(check),
-            str(REPO / "tests" / "hil_c" / "gravity_check.c"),
-            str(solvers / "src" / "gen3_gravity.c"),
-            "-lm",
-        ],
-        check=True,
-    )
-    return {
-        "hold": build / "gen3_hold",
-        "unit": build / "test_gen3_unit",
-        "hold_gravity": grav / "main",
-        "gravity_check": check,
-    }
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Procs:
-    """Processes started by a test; all stopped at the end (SIGTERM, then SIGKILL)."""
-
-    def __init__(self, tmp: Path) -> None:
-        self.tmp = tmp
-        self.items: list[tuple[subprocess.Popen, object, object]] = []
-
-    def start(self, name: str, argv: list[str], env: dict | None = None) -> subprocess.Popen:
-        out = open(self.tmp / f"{name}.out", "w")  # noqa: SIM115 - closed in stop_all
-        err = open(self.tmp / f"{name}.err", "w")  # noqa: SIM115
-        p = subprocess.Popen(
-            [str(a) for a in argv], stdout=out, stderr=err, cwd=self.tmp, env=env, start_new_session=True
-        )
-        p.name = name  # type: ignore[attr-defined]
-        self.items.append((p, out, err))
-        return p
-
-    def text(self, name: str, stream: str = "out") -> str:
-        return (self.tmp / f"{name}.{stream}").read_text()
-
-    def wait_for(self, proc: subprocess.Popen, needle: str, timeout: float = 30.0) -> None:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if needle in self.text(proc.name):  # type: ignore[attr-defined]
-                return
-            if proc.poll() is not None:
-                break
-            time.sleep(0.05)
-        raise AssertionError(
-            f"{proc.name} not ready (status {proc.poll()}):\n{self.text(proc.name)}\n{self.text(proc.name, 'err')}"  # type: ignore[attr-defined]
-        )
-
-    def stop(self, proc: subprocess.Popen, sig: int = signal.SIGTERM, timeout: float = 10.0) -> int:
-        if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                proc.send_signal(sig)
-            try:
-                proc.wait(timeout)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
-        return proc.returncode
-
-    def stop_all(self) -> None:
-        for p, out, err in reversed(self.items):
-            self.stop(p, timeout=5.0)
-            out.close()
-            err.close()
+    """targets/kinova_gen3 and the generated gen3 project, built once per session (hil_support)."""
+    return gen3_build(tmp_path_factory)
 
 
 @pytest.fixture
@@ -144,7 +42,8 @@ def procs(tmp_path):
 
 
 def start_mock(procs: Procs, port: int, *extra: str, name: str = "mock") -> subprocess.Popen:
-    p = procs.start(name, [*HIL, "mock", "--listen", f"tcp/127.0.0.1:{port}", *extra])
+    # a generous robot-side watchdog: a loaded CI machine may stall a process for >100 ms
+    p = procs.start(name, [*HIL, "mock", "--listen", f"tcp/127.0.0.1:{port}", "--watchdog-ms", "3000", *extra])
     procs.wait_for(p, "ready")
     return p
 
@@ -167,19 +66,6 @@ def start_hold(procs: Procs, gen3_bin, *args: str, name: str = "hold", exe: str 
         assert time.monotonic() < deadline, "gen3_hold did not publish its pty"
         time.sleep(0.02)
     return p
-
-
-def result_of(procs: Procs, name: str = "hold") -> dict:
-    lines = [line for line in procs.text(name).splitlines() if line.startswith("{")]
-    assert lines, procs.text(name) + procs.text(name, "err")
-    return json.loads(lines[-1])
-
-
-def final_json(procs: Procs, name: str, marker: str) -> dict:
-    for line in procs.text(name).splitlines():
-        if marker in line:
-            return json.loads(line.split(marker, 1)[1])
-    raise AssertionError(f"{name}: no '{marker}' line in\n{procs.text(name)}\n{procs.text(name, 'err')}")
 
 
 def chain(
@@ -565,7 +451,12 @@ def test_up_demo(procs, gen3_bin):
     # a second controller run against the same demo
     hold2 = procs.start("hold2", [gen3_bin["hold"], "--device", "demo-tty", "--cycles", "200"])
     assert hold2.wait(60) == 0, procs.text("hold2", "err")
-    assert procs.stop(up, signal.SIGINT) == 0
+    # per-run credentials: a random 0600 file in a private 0700 directory, removed at exit
+    creds = Path(text.split("zenoh credentials in ")[1].split()[0])
+    assert oct(creds.stat().st_mode & 0o777) == "0o600" and oct(creds.parent.stat().st_mode & 0o777) == "0o700"
+    assert sorted(line.split(":")[0] for line in creds.read_text().splitlines()) == ["bridge", "monitor"]
+    assert procs.stop(up, signal.SIGINT) == 130  # stopped by SIGINT: 128 + 2
+    assert not creds.parent.exists()
     for pid in pids:  # the children are gone
         with pytest.raises(ProcessLookupError):
             os.kill(pid, 0)

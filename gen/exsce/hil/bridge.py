@@ -7,6 +7,12 @@ when nobody answers in time) goes back as 0x220.
 Robot → controller: each ``…/feedback`` sample is split into its three frames (0x210,
 0x211, 0x212) and written to the bus in one go.
 
+Sequence check: the bridge relays the cyclic commands of one controller in lock-step. After a
+command of frame id F it accepts only F again (a retransmission) or F+1 (mod 65536); any other command frame id is rejected and counted
+(``rejected_sequence``), so frames another process writes into the pty with a wrong id never
+reach the robot. The expectation is (re)set by the first command after start and after every
+configuration request (a controller configures the robot before its first command).
+
 For tests the bridge can inject faults into the traffic it relays (drop, corrupt or
 duplicate feedback, replay an older cycle's feedback; drop commands), every Nth cycle.
 """
@@ -16,7 +22,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import sys
 import threading
 import time
@@ -33,6 +38,8 @@ from exsce.hil.wire import FrameError
 
 if TYPE_CHECKING:
     import zenoh
+
+    from exsce.hil.zconf import Auth
 
 
 class _RawFrameBus(Protocol):
@@ -72,6 +79,8 @@ class BridgeCounters:
     injected_duplicate_feedback: int = 0
     injected_drop_command: int = 0
     injected_stale_feedback: int = 0
+    rejected_sequence: int = 0
+    tx_dropped: int = 0
     last_command_frame_id: int | None = None
     last_command_torque: list[float] | None = None
 
@@ -120,6 +129,7 @@ class Bridge:
         self._pending: dict[int, tuple[int, bytes]] = {}
         self._last_command: tuple[bytes, bytes] | None = None
         self._history: list[list[tuple[int, bytes]]] = []
+        self._expect: int | None = None  # frame id of the last accepted command; None: any
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cfg")
         self._raw = hasattr(bus, "send_frames")
         self._raw_bus = cast(_RawFrameBus, bus) if self._raw else None
@@ -184,12 +194,20 @@ class Bridge:
         if last is not None:
             self.counters.last_command_torque = list(wire.Command.decode(*last).torque)
         self.counters.bad_lines = getattr(self.bus, "bad_lines", 0)
+        self.counters.tx_dropped = getattr(self.bus, "tx_dropped", 0)
         return asdict(self.counters)
 
     def _on_stats(self, query) -> None:
         query.reply(query.key_expr, json.dumps(self.snapshot()).encode())
 
     # -- controller → robot ----------------------------------------------------------------
+    def _in_sequence(self, fid: int) -> bool:
+        """Lock-step: the last accepted id again (a retransmission) or the next one. The next one is
+        not held back until the robot's feedback came: the controller's zero-torque stop frame after
+        a lost feedback must get through."""
+        last = self._expect
+        return last is None or fid in (last, (last + 1) & 0xFFFF)
+
     def _on_command_frame(self, can_id: int, data: bytes) -> None:
         c = self.counters
         try:
@@ -209,6 +227,10 @@ class Bridge:
         del self._pending[other_id]
         torque = data if can_id == wire.ID_CMD_TORQUE else other[1]
         aux = other[1] if can_id == wire.ID_CMD_TORQUE else data
+        if not self._in_sequence(fid):
+            c.rejected_sequence += 1
+            return
+        self._expect = fid
         c.commands_in += 1
         if self.faults.drop_command_every and c.commands_in % self.faults.drop_command_every == 0:
             c.injected_drop_command += 1
@@ -225,6 +247,7 @@ class Bridge:
             self.counters.corrupted_in += 1
             return
         self.counters.config_requests += 1
+        self._expect = None  # a controller (re)starting: its first command sets the sequence
         reply = None
         try:
             for r in self.session.get(self.keys["config"], payload=data, timeout=self.config_timeout):
@@ -275,8 +298,10 @@ class Bridge:
                 entity.undeclare()
 
 
-def wait_for_robot(session: zenoh.Session, robot_id: str, timeout: float) -> dict | None:
-    """The robot's state once it answers ``…/state``, or None after ``timeout`` seconds."""
+def wait_for_robot(
+    session: zenoh.Session, robot_id: str, timeout: float, stop: threading.Event | None = None
+) -> dict | None:
+    """The robot's state once it answers ``…/state``, or None after ``timeout`` seconds (or on ``stop``)."""
     from exsce.hil.zconf import keys
 
     key = keys(robot_id)["state"]
@@ -288,7 +313,7 @@ def wait_for_robot(session: zenoh.Session, robot_id: str, timeout: float) -> dic
                     return json.loads(r.ok.payload.to_bytes())
         except Exception:
             pass
-        if time.monotonic() >= deadline:
+        if time.monotonic() >= deadline or (stop is not None and stop.is_set()):
             return None
         time.sleep(0.05)
 
@@ -305,23 +330,33 @@ def serve(
     wait_robot: float = 5.0,
     config_timeout: float = 0.5,
     out=sys.stdout,
+    auth: Auth | None = None,
+    stop_on_eof: bool = False,
 ) -> int:
-    """Open both sides, wait for the robot, relay until SIGINT/SIGTERM."""
+    """Open both sides, wait for the robot, relay until SIGINT/SIGTERM (or end-of-file on stdin
+    with ``stop_on_eof``). The pty link is removed on every way out but SIGKILL (a dangling
+    link of a killed bridge is replaced at the next start)."""
+    from exsce.hil.lifetime import stop_on_signals, stop_on_stdin_eof
     from exsce.hil.zconf import open_session
 
+    stop = threading.Event()
+    stop_on_signals(stop)
+    if stop_on_eof:
+        stop_on_stdin_eof(stop)
     bus = open_bus(can_kind, device, pty_link)
     try:
-        session = open_session(mode, listen, connect)
+        session = open_session(mode, listen, connect, auth=auth)
     except UsageError:
         bus.shutdown()
         raise
     try:
         where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
-        if wait_robot > 0 and wait_for_robot(session, robot_id, wait_robot) is None:
+        if wait_robot > 0 and wait_for_robot(session, robot_id, wait_robot, stop) is None:
+            if stop.is_set():
+                return 0
             raise UsageError(f"no robot {robot_id!r} answers over zenoh ({mode}; {where}) within {wait_robot:g} s")
         bridge = Bridge(bus, session, robot_id, faults, config_timeout, device=device)
-        signal.signal(signal.SIGTERM, lambda *_: bridge.stop.set())
-        signal.signal(signal.SIGINT, lambda *_: bridge.stop.set())
+        bridge.stop = stop
         print(
             f"exsce-hil bridge: ready can={can_kind}:{getattr(bus, 'slave_path', device)} robot={robot_id} {where}",
             file=out,
@@ -334,6 +369,7 @@ def serve(
         print("exsce-hil bridge: stopped " + json.dumps(bridge.snapshot()), file=out, flush=True)
         return status
     finally:
-        session.close()
-        with contextlib.suppress(can.CanError):
+        with contextlib.suppress(Exception):
+            session.close()
+        with contextlib.suppress(can.CanError, OSError):
             bus.shutdown()

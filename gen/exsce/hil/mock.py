@@ -11,17 +11,27 @@ joints are locked and the others move with the constrained dynamics. With
 ``gravity_compensated`` the actuators add the model's gravity torques to the command (a
 stand-in for a controller's gravity compensation until the generated one is linked); the
 torque feedback then reports the commanded share only.
+
+Robot-side watchdog: like a real arm, the mock stops when cyclic commands stop. While it is
+in low-level servoing with actuators in torque mode, a gap of more than ``watchdog_s``
+(wall-clock) without a cyclic command or configuration request trips it: the torques drop
+to zero, the joints brake (velocity zero, held), and every actuator in torque mode reports
+a major fault (``FAULT_CYCLIC_TIMEOUT`` in fault bank A) until the faults are cleared.
+
+Fault injection (:data:`FAULTS`, ``exsce-hil mock --fault NAME=N``): scripted robot-side
+events after N stepped command frames, for tests of the controller's reactions.
 """
 
 from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import threading
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,12 +40,58 @@ from exsce.hil.dynamics import Dynamics
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model.index import RobotModel
 
+if TYPE_CHECKING:
+    from exsce.hil.zconf import Auth
+
 #: A pose away from singularities and from the position wrap of most joints (rad); joint 1
 #: sits just below 360° on the wire to exercise the wrap.
 DEFAULT_Q0 = (-0.1, 0.26, 3.0, -2.27, 0.1, 0.96, 1.57)
 #: Actuator hard speed limits of the Gen3 user guide (150 °/s large, 250 °/s small), rad/s.
 DEFAULT_HARD_SPEED = (2.618, 2.618, 2.618, 2.618, 4.363, 4.363, 4.363)
 _BASE_STATUS = wire.ST_MOTOR_INDEXED | wire.ST_CALIBRATED_TORQUE | wire.ST_CALIBRATED_ZERO | wire.ST_STABILIZED
+#: fault bank A bit of an actuator stopped by the robot-side watchdog (no cyclic command)
+FAULT_CYCLIC_TIMEOUT = 0x4
+#: fault bank A bit of an injected major fault (``--fault major-fault-after=N``)
+FAULT_INJECTED = 0x8
+DEFAULT_WATCHDOG_S = 0.1
+
+
+def _leave_torque_mode(mock: MockGen3) -> None:
+    mock.servoing = wire.SERVOING_SINGLE_LEVEL
+    mock.control = [wire.CONTROL_POSITION] * wire.NJ
+
+
+def _major_fault(mock: MockGen3) -> None:
+    mock.faults = [f | FAULT_INJECTED for f in mock.faults]
+
+
+def _go_silent(mock: MockGen3) -> None:
+    mock.silent = True
+
+
+#: name → (help text, action on the mock); each is applied once, after N stepped frames
+FAULTS: dict[str, tuple[str, Callable[[MockGen3], None]]] = {
+    "leave-torque-mode-after": (
+        "switch to single-level servoing, actuators back to position mode",
+        _leave_torque_mode,
+    ),
+    "major-fault-after": ("every actuator reports a major fault", _major_fault),
+    "silent-after": ("stop answering command frames (no feedback)", _go_silent),
+}
+
+
+def parse_fault(text: str) -> tuple[str, int]:
+    """``NAME=N`` → (name, N); ValueError with the known names otherwise."""
+    name, sep, value = text.partition("=")
+    if not sep or name not in FAULTS:
+        raise ValueError(f"expected NAME=N with NAME one of {', '.join(FAULTS)}, got {text!r}")
+    try:
+        n = int(value)
+    except ValueError:
+        raise ValueError(f"{name}: N must be a whole number of cycles, got {value!r}") from None
+    if n < 0:
+        raise ValueError(f"{name}: N must be >= 0, got {n}")
+    return name, n
 
 
 @dataclass
@@ -51,6 +107,8 @@ class MockCounters:
     last_frame_id: int | None = None
     frame_ids_stepped: set[int] = field(default_factory=set)
     repeated_steps: int = 0  # a frame id stepped again after other frames (should stay 0)
+    watchdog_trips: int = 0
+    ignored_silent: int = 0
 
 
 class MockGen3:
@@ -65,6 +123,9 @@ class MockGen3:
         following_error_deg: float = 5.0,
         hard_speed: Sequence[float] = DEFAULT_HARD_SPEED,
         torque_limits: Sequence[float] | None = None,
+        watchdog_s: float = DEFAULT_WATCHDOG_S,
+        faults: Sequence[tuple[str, int]] = (),
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         if model.dof != wire.NJ:
             raise ValueError(f"the mock Gen3 needs a 7-joint model, {model.name} has {model.dof}")
@@ -88,17 +149,70 @@ class MockGen3:
         self.counters = MockCounters()
         self._cache: tuple[int, bytes] | None = None
         self.lock = threading.Lock()
+        self.watchdog_s = float(watchdog_s)
+        self.clock = clock
+        self.last_activity = clock()
+        self.watchdog_tripped = False
+        self.watchdog_gap_s: float | None = None
+        self.silent = False
+        for name, _ in faults:
+            if name not in FAULTS:
+                raise ValueError(f"unknown mock fault {name!r}")
+        self.pending_faults = sorted(faults, key=lambda f: f[1])
+        self.applied_faults: list[str] = []
+
+    # -- robot-side watchdog -------------------------------------------------------------
+    def watchdog_armed(self) -> bool:
+        """Armed while in low-level servoing with at least one actuator in torque mode."""
+        return (
+            self.watchdog_s > 0
+            and self.servoing == wire.SERVOING_LOW_LEVEL
+            and any(m == wire.CONTROL_TORQUE for m in self.control)
+        )
+
+    def check_watchdog(self) -> bool:
+        """Trip the watchdog if cyclic commands stopped for longer than ``watchdog_s``; True on a trip."""
+        gap = self.clock() - self.last_activity
+        if not self.watchdog_armed() or gap <= self.watchdog_s:
+            return False
+        tripped = False
+        for j in range(wire.NJ):
+            if self.control[j] == wire.CONTROL_TORQUE and not self.faults[j] & FAULT_CYCLIC_TIMEOUT:
+                self.faults[j] |= FAULT_CYCLIC_TIMEOUT
+                tripped = True
+        if tripped:
+            self.tau = np.zeros(wire.NJ)
+            self.qd = np.zeros(wire.NJ)
+            self.watchdog_tripped = True
+            self.watchdog_gap_s = gap
+            self.counters.watchdog_trips += 1
+        return tripped
+
+    def _apply_faults(self) -> None:
+        steps = self.counters.steps
+        while self.pending_faults and self.pending_faults[0][1] <= steps:
+            name, _ = self.pending_faults.pop(0)
+            FAULTS[name][1](self)
+            self.applied_faults.append(name)
 
     # -- cyclic --------------------------------------------------------------------------
     def handle_command(self, payload: bytes) -> bytes | None:
         """The feedback payload (192 bytes) for a command payload (128 bytes), or None if corrupt."""
         c = self.counters
+        if self.silent:
+            c.ignored_silent += 1
+            return None
         try:
             if len(payload) != wire.COMMAND_PAYLOAD:
                 raise FrameError("command payload of wrong size")
             cmd = Command.decode(payload[:64], payload[64:])
         except FrameError:
             c.corrupted += 1
+            return None
+        self.last_activity = self.clock()
+        self._apply_faults()
+        if self.silent:
+            c.ignored_silent += 1
             return None
         if self._cache is not None and self._cache[0] == cmd.frame_id:
             c.duplicates += 1
@@ -181,6 +295,7 @@ class MockGen3:
         except FrameError:
             self.counters.corrupted += 1
             return None
+        self.last_activity = self.clock()
         self.counters.config_requests += 1
         res = wire.RES_OK
         if req.op == wire.OP_PING:
@@ -200,6 +315,7 @@ class MockGen3:
                 self.control[req.device - 1] = req.value
         elif req.op == wire.OP_CLEAR_FAULTS:
             self.faults = [0] * wire.NJ
+            self.watchdog_tripped = False
         else:
             res = wire.RES_REJECTED
         return ConfigFrame(req.seq, req.op, req.device, req.value, res).encode(wire.ID_CFG_REP)
@@ -227,6 +343,13 @@ class MockGen3:
             "last_frame_id": c.last_frame_id,
             "distinct_frame_ids": len(c.frame_ids_stepped),
             "repeated_steps": c.repeated_steps,
+            "watchdog_ms": self.watchdog_s * 1000.0,
+            "watchdog_tripped": self.watchdog_tripped,
+            "watchdog_trips": c.watchdog_trips,
+            "watchdog_gap_ms": None if self.watchdog_gap_s is None else self.watchdog_gap_s * 1000.0,
+            "applying_torque": bool(np.any(self.tau != 0.0)),
+            "applied_faults": list(self.applied_faults),
+            "ignored_silent": c.ignored_silent,
         }
 
 
@@ -237,15 +360,20 @@ def serve(
     listen: Sequence[str],
     connect: Sequence[str],
     out=sys.stdout,
+    auth: Auth | None = None,
+    stop_on_eof: bool = False,
 ) -> int:
-    """Run the mock behind zenoh until SIGINT/SIGTERM; returns the exit status."""
+    """Run the mock behind zenoh until SIGINT/SIGTERM (or end-of-file on stdin with
+    ``stop_on_eof``); returns the exit status."""
+    from exsce.hil.lifetime import stop_on_signals, stop_on_stdin_eof
     from exsce.hil.zconf import keys, open_session
 
     k = keys(robot_id)
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
-    session = open_session(mode, listen, connect)
+    stop_on_signals(stop)
+    if stop_on_eof:
+        stop_on_stdin_eof(stop)
+    session = open_session(mode, listen, connect, auth=auth)
     try:
         pub = session.declare_publisher(k["feedback"], express=True)
 
@@ -274,8 +402,16 @@ def serve(
         print(
             f"exsce-hil mock: ready robot={robot_id} key={k['command'].rsplit('/', 1)[0]} {where}", file=out, flush=True
         )
-        while not stop.wait(0.2):
-            pass
+        tick = min(0.2, mock.watchdog_s / 10) if mock.watchdog_s > 0 else 0.2
+        while not stop.wait(tick):
+            with mock.lock:
+                if mock.check_watchdog():
+                    print(
+                        f"exsce-hil mock: watchdog: no cyclic command for {(mock.watchdog_gap_s or 0.0) * 1000:.0f} ms;"
+                        " torque off, brakes on, actuators faulted",
+                        file=out,
+                        flush=True,
+                    )
         for entity in (sub, q_cfg, q_state, pub):
             entity.undeclare()
     finally:

@@ -10,6 +10,12 @@ Lines understood: ``tIIIL…`` / ``TIIIIIIIIL…`` (classical), ``bIIIL…`` / `
 with bit-rate switch), ``dIIIL…`` / ``DIIIIIIIIL…`` (FD without), each ended by ``\\r``; for FD
 frames L is the DLC code 0–F. Everything else (adapter commands like ``O``/``C``/``S8``,
 acknowledgements, empty lines) is ignored.
+
+Writes never block for long: the descriptor is non-blocking and a write that cannot complete
+within ``write_timeout`` (the peer stopped reading and the pty buffer is full) drops the rest
+and counts it in ``tx_dropped``; the next write starts with a line end so the peer resyncs.
+A pty the bus creates is mode 0600 (no ``write(1)``/group ``tty`` access); an existing link at
+``pty_link`` is replaced only when it dangles (left by a killed bridge).
 """
 
 from __future__ import annotations
@@ -98,22 +104,34 @@ class SlcanFdBus(can.BusABC):
     link to create to a new pseudo-terminal's slave (then ``channel`` may be None).
     """
 
-    def __init__(self, channel: str | None = None, pty_link: str | None = None, **kwargs: Any) -> None:
+    def __init__(
+        self, channel: str | None = None, pty_link: str | None = None, write_timeout: float = 0.05, **kwargs: Any
+    ) -> None:
         self._fd = -1
         self._slave_fd = -1
         self._link: str | None = None
         self._buf = bytearray()
         self._frames: deque[tuple[int, bytes, bool, bool]] = deque()
+        self._resync = False
+        self.write_timeout = write_timeout
         self.hangup = False
         self.bad_lines = 0
+        self.tx_dropped = 0
         if pty_link:
             if os.path.lexists(pty_link):
                 if not os.path.islink(pty_link):
                     raise can.CanInitializationError(f"{pty_link} exists and is not a symbolic link")
-                os.unlink(pty_link)
+                if os.path.exists(pty_link):
+                    raise can.CanInitializationError(
+                        f"{pty_link} links to {os.readlink(pty_link)}, which exists (another bridge running?);"
+                        " remove the link or choose another path"
+                    )
+                os.unlink(pty_link)  # dangling: left by a bridge that was killed
             master, slave = os.openpty()
+            os.fchmod(slave, 0o600)
             make_raw(slave)
             make_raw(master)
+            os.set_blocking(master, False)
             self._fd, self._slave_fd = master, slave
             self.slave_path = os.ttyname(slave)
             os.symlink(self.slave_path, pty_link)
@@ -147,12 +165,22 @@ class SlcanFdBus(can.BusABC):
         return self._fd
 
     def _write(self, data: bytes) -> None:
+        if self._resync:
+            data = b"\r" + data
+            self._resync = False
         view = memoryview(data)
+        deadline = time.monotonic() + self.write_timeout
         while view:
             try:
                 n = os.write(self._fd, view)
             except BlockingIOError:
-                select.select([], [self._fd], [], 0.1)
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self.tx_dropped += 1
+                    self._resync = True
+                    return
+                with contextlib.suppress(InterruptedError):
+                    select.select([], [self._fd], [], min(left, 0.01))
                 continue
             except OSError as exc:
                 raise can.CanOperationError(f"slcan write failed: {exc.strerror}") from exc
