@@ -8,10 +8,11 @@ Robot → controller: each ``…/feedback`` sample is split into its three frame
 0x211, 0x212) and written to the bus in one go.
 
 Sequence check: the bridge relays the cyclic commands of one controller in lock-step. After a
-command of frame id F it accepts only F again (a retransmission) or F+1 (mod 65536); any other command frame id is rejected and counted
-(``rejected_sequence``), so frames another process writes into the pty with a wrong id never
-reach the robot. The expectation is (re)set by the first command after start and after every
-configuration request (a controller configures the robot before its first command).
+command of frame id F it accepts only F again (a retransmission) or F+1 (mod 65536); any
+other command frame id is rejected and counted (``rejected_sequence``), so frames another
+process writes into the pty with a wrong id never reach the robot. The expectation is (re)set
+by the first command after start and after every configuration request (a controller
+configures the robot before its first command).
 
 For tests the bridge can inject faults into the traffic it relays (drop, corrupt or
 duplicate feedback, replay an older cycle's feedback; drop commands), every Nth cycle.
@@ -34,6 +35,7 @@ import can
 
 from exsce.errors import UsageError
 from exsce.hil import wire
+from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
 from exsce.hil.wire import FrameError
 
 if TYPE_CHECKING:
@@ -273,7 +275,7 @@ class Bridge:
                     if getattr(self.bus, "hangup", False):
                         hangup_since = hangup_since or time.monotonic()
                         if self.device and not os.path.lexists(self.device):
-                            print("exsce-hil bridge: the controller closed the device", flush=True)
+                            say(sys.stdout, "exsce-hil bridge: the controller closed the device")
                             return 0
                     continue
                 can_id, data = f[0], f[1]
@@ -336,7 +338,6 @@ def serve(
     """Open both sides, wait for the robot, relay until SIGINT/SIGTERM (or end-of-file on stdin
     with ``stop_on_eof``). The pty link is removed on every way out but SIGKILL (a dangling
     link of a killed bridge is replaced at the next start)."""
-    from exsce.hil.lifetime import stop_on_signals, stop_on_stdin_eof
     from exsce.hil.zconf import open_session
 
     stop = threading.Event()
@@ -357,16 +358,14 @@ def serve(
             raise UsageError(f"no robot {robot_id!r} answers over zenoh ({mode}; {where}) within {wait_robot:g} s")
         bridge = Bridge(bus, session, robot_id, faults, config_timeout, device=device)
         bridge.stop = stop
-        print(
-            f"exsce-hil bridge: ready can={can_kind}:{getattr(bus, 'slave_path', device)} robot={robot_id} {where}",
-            file=out,
-            flush=True,
+        say(
+            out, f"exsce-hil bridge: ready can={can_kind}:{getattr(bus, 'slave_path', device)} robot={robot_id} {where}"
         )
         try:
             status = bridge.run()
         finally:
             bridge.close()
-        print("exsce-hil bridge: stopped " + json.dumps(bridge.snapshot()), file=out, flush=True)
+        say(out, "exsce-hil bridge: stopped " + json.dumps(bridge.snapshot()))
         return status
     finally:
         with contextlib.suppress(Exception):

@@ -379,6 +379,7 @@ def stop_process(proc: subprocess.Popen, timeout: float = 5.0, sig: int = signal
     if proc.poll() is None:
         try:
             proc.send_signal(sig)
+            proc.send_signal(signal.SIGCONT)  # a stopped child handles the signal only once continued
             proc.wait(timeout)
         except subprocess.TimeoutExpired:
             proc.kill()
@@ -470,6 +471,10 @@ def _cmd_up(args: argparse.Namespace) -> int:
     finally:
         for c in reversed(children):
             stop_process(c)
+        # a bridge that was SIGKILLed could not remove its link: remove it if it dangles
+        if os.path.islink(args.pty_link) and not os.path.exists(args.pty_link):
+            with contextlib.suppress(OSError):
+                os.unlink(args.pty_link)
         if private:
             shutil.rmtree(private, ignore_errors=True)
 

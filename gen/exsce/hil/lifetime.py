@@ -7,10 +7,12 @@ end, the child reads end-of-file and stops cleanly (the bridge removes its pty l
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
 import threading
+from typing import TextIO
 
 
 def stop_on_signals(stop: threading.Event) -> None:
@@ -34,3 +36,14 @@ def stop_on_stdin_eof(stop: threading.Event) -> threading.Thread:
     t = threading.Thread(target=watch, name="stdin-eof", daemon=True)
     t.start()
     return t
+
+
+def say(out: TextIO, text: str) -> None:
+    """Print a status line; if the reader is gone (``up`` killed), drop this and later output."""
+    try:
+        print(text, file=out, flush=True)
+    except (OSError, ValueError):
+        with contextlib.suppress(OSError, ValueError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, out.fileno())
+            os.close(devnull)

@@ -37,6 +37,7 @@ import numpy as np
 
 from exsce.hil import wire
 from exsce.hil.dynamics import Dynamics
+from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model.index import RobotModel
 
@@ -365,7 +366,6 @@ def serve(
 ) -> int:
     """Run the mock behind zenoh until SIGINT/SIGTERM (or end-of-file on stdin with
     ``stop_on_eof``); returns the exit status."""
-    from exsce.hil.lifetime import stop_on_signals, stop_on_stdin_eof
     from exsce.hil.zconf import keys, open_session
 
     k = keys(robot_id)
@@ -399,23 +399,20 @@ def serve(
         q_cfg = session.declare_queryable(k["config"], on_config)
         q_state = session.declare_queryable(k["state"], on_state)
         where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
-        print(
-            f"exsce-hil mock: ready robot={robot_id} key={k['command'].rsplit('/', 1)[0]} {where}", file=out, flush=True
-        )
+        say(out, f"exsce-hil mock: ready robot={robot_id} key={k['command'].rsplit('/', 1)[0]} {where}")
         tick = min(0.2, mock.watchdog_s / 10) if mock.watchdog_s > 0 else 0.2
         while not stop.wait(tick):
             with mock.lock:
                 if mock.check_watchdog():
-                    print(
+                    say(
+                        out,
                         f"exsce-hil mock: watchdog: no cyclic command for {(mock.watchdog_gap_s or 0.0) * 1000:.0f} ms;"
                         " torque off, brakes on, actuators faulted",
-                        file=out,
-                        flush=True,
                     )
         for entity in (sub, q_cfg, q_state, pub):
             entity.undeclare()
     finally:
         session.close()
     with mock.lock:
-        print("exsce-hil mock: stopped " + json.dumps(mock.state()), file=out, flush=True)
+        say(out, "exsce-hil mock: stopped " + json.dumps(mock.state()))
     return 0
