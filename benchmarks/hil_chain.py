@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from exsce.hil.cli import stop_process
+from exsce.hil.zconf import write_credentials
 
 REPO = Path(__file__).resolve().parents[1]
 HIL = [sys.executable, "-m", "exsce.hil.cli"]
@@ -63,11 +64,23 @@ def wait_for(path: Path, needle: str, proc: subprocess.Popen, timeout: float = 3
 def run_once(hold: Path, tmp: Path, cycles: int, rate: float, zmode: str) -> dict:
     port = free_port()
     procs: list[subprocess.Popen] = []
+    creds_dir = tmp / f"creds-{port}"
+    creds_dir.mkdir(mode=0o700)
+    auth = ["--auth-file", str(write_credentials(creds_dir))]  # authenticated, as `exsce-hil up` runs
     try:
         mock_log = tmp / "mock.log"
         with open(mock_log, "w") as out:
             mock = subprocess.Popen(
-                [*HIL, "mock", "--listen", f"tcp/127.0.0.1:{port}", "--gravity-compensated"],
+                [
+                    *HIL,
+                    "mock",
+                    "--listen",
+                    f"tcp/127.0.0.1:{port}",
+                    "--gravity-compensated",
+                    "--watchdog-ms",
+                    "5000",
+                    *auth,
+                ],
                 stdout=out,
                 stderr=subprocess.STDOUT,
             )
@@ -90,7 +103,17 @@ def run_once(hold: Path, tmp: Path, cycles: int, rate: float, zmode: str) -> dic
         bridge_log = tmp / "bridge.log"
         with open(bridge_log, "w") as out:
             bridge = subprocess.Popen(
-                [*HIL, "bridge", "--device", str(link), "--connect", f"tcp/127.0.0.1:{port}", "--zenoh-mode", zmode],
+                [
+                    *HIL,
+                    "bridge",
+                    "--device",
+                    str(link),
+                    "--connect",
+                    f"tcp/127.0.0.1:{port}",
+                    "--zenoh-mode",
+                    zmode,
+                    *auth,
+                ],
                 stdout=out,
                 stderr=subprocess.STDOUT,
             )

@@ -262,3 +262,211 @@ def test_zenoh_config_is_loopback_without_multicast():
     assert keys("arm1")["command"] == "exsce/gen3/arm1/command"
     with pytest.raises(UsageError):
         keys("a/*")
+
+
+# -- robot-side watchdog and fault injection (issue 8, item 12) ------------------------------
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def test_mock_watchdog_stops_torque_when_commands_stop(model):
+    clock = _Clock()
+    mock = MockGen3(model, clock=clock)  # the default watchdog: 100 ms
+    _start(mock)
+    for fid in range(5):
+        _cmd(mock, fid, [2.0, 0, 0, 0, 0, 0, 0])
+    assert mock.state()["applying_torque"] and mock.state()["tau"][0] == 2.0
+    clock.t += 0.099
+    assert not mock.check_watchdog()
+    clock.t += 0.002  # 101 ms without a cyclic command
+    assert mock.check_watchdog()
+    s = mock.state()
+    assert s["watchdog_tripped"] and s["watchdog_trips"] == 1 and s["watchdog_gap_ms"] == pytest.approx(101.0)
+    assert s["tau"] == [0.0] * 7 and s["qd"] == [0.0] * 7 and not s["applying_torque"]
+    assert not mock.check_watchdog()  # once
+    # a late command finds the arm faulted and braked: no joint moves
+    q = mock.q.copy()
+    fb = _cmd(mock, 5, [2.0, 0, 0, 0, 0, 0, 0])
+    assert all(f & wire.ST_MAJOR_FAULT and f & wire.ST_BRAKING for f in fb.status_flags)
+    assert all(f & 0x4 for f in fb.fault_bank_a) and np.array_equal(mock.q, q) and fb.torque == [0.0] * 7
+    # clearing the faults re-arms it
+    mock.handle_config(ConfigFrame(9, wire.OP_CLEAR_FAULTS).encode(wire.ID_CFG_REQ))
+    assert not mock.state()["watchdog_tripped"] and mock.faults == [0] * 7
+
+
+def test_mock_watchdog_only_in_torque_mode_and_configurable(model):
+    clock = _Clock()
+    idle = MockGen3(model, clock=clock)
+    clock.t += 10.0
+    assert not idle.check_watchdog()  # position mode: nothing to stop
+    off = MockGen3(model, clock=clock, watchdog_s=0.0)
+    _start(off)
+    clock.t += 10.0
+    assert not off.check_watchdog()
+    slow = MockGen3(model, clock=clock, watchdog_s=1.0)
+    _start(slow)
+    clock.t += 0.5
+    assert not slow.check_watchdog()
+    slow.handle_config(ConfigFrame(3, wire.OP_PING).encode(wire.ID_CFG_REQ))  # config traffic counts
+    clock.t += 0.9
+    assert not slow.check_watchdog()
+    clock.t += 0.2
+    assert slow.check_watchdog()
+
+
+def test_mock_fault_injection(model):
+    from exsce.hil.mock import FAULTS, parse_fault
+
+    assert parse_fault("major-fault-after=3") == ("major-fault-after", 3)
+    for bad in ("major-fault-after", "nope=1", "major-fault-after=x", "silent-after=-1"):
+        with pytest.raises(ValueError):
+            parse_fault(bad)
+    assert set(FAULTS) >= {"leave-torque-mode-after", "major-fault-after", "silent-after"}
+    mock = MockGen3(model, faults=[("major-fault-after", 3), ("leave-torque-mode-after", 5), ("silent-after", 7)])
+    _start(mock)
+    flags = [_cmd(mock, fid, [0.0] * 7) for fid in range(7)]
+    assert not flags[2].status_flags[0] & wire.ST_MAJOR_FAULT and flags[3].status_flags[0] & wire.ST_MAJOR_FAULT
+    assert flags[4].servoing_mode == wire.SERVOING_LOW_LEVEL and flags[4].torque_mode_mask == 0x7F
+    assert flags[5].servoing_mode == wire.SERVOING_SINGLE_LEVEL and flags[5].torque_mode_mask == 0
+    t, a = Command(7).encode()
+    assert mock.handle_command(t + a) is None  # silent
+    assert mock.state()["applied_faults"] == ["major-fault-after", "leave-torque-mode-after", "silent-after"]
+
+
+# -- credentials, ACL, bounded writes, sequence check (issue 8, items 11 and 13) --------------
+
+
+def test_credentials_files(tmp_path):
+    from exsce.hil.zconf import client_auth, read_credentials, robot_acl, robot_auth, write_credentials
+
+    path = write_credentials(tmp_path)
+    assert oct(path.stat().st_mode & 0o777) == "0o600"
+    users = read_credentials(path)
+    assert sorted(users) == ["bridge", "monitor"] and len(set(users.values())) == 2
+    assert all(len(p) >= 32 for p in users.values())
+    other = tmp_path / "again"
+    other.mkdir()
+    assert read_credentials(write_credentials(other)) != users  # random per run
+    assert client_auth(path, "bridge").password == users["bridge"]
+    with pytest.raises(UsageError, match="no user 'root'"):
+        client_auth(path, "root")
+    os.chmod(path, 0o644)
+    with pytest.raises(UsageError, match="readable by others"):
+        read_credentials(path)
+    cases = (("bridge\n", "line 1"), ("a:1\na:2\n", "twice"), ("# only\n", "no user"), ("b c:x\n", "line 1"))
+    for text, needle in cases:
+        bad = tmp_path / "bad"
+        bad.write_text(text)
+        os.chmod(bad, 0o600)
+        with pytest.raises(UsageError, match=needle):
+            read_credentials(bad)
+    with pytest.raises(UsageError, match="cannot read"):
+        read_credentials(tmp_path / "missing")
+    os.chmod(path, 0o600)
+    auth = robot_auth(path, "arm1")
+    assert auth.dictionary_file == str(path) and auth.acl == robot_acl("arm1", ["bridge"], ["monitor"])
+    acl = auth.acl
+    assert acl["enabled"] and acl["default_permission"] == "deny"
+    rules = {r["id"]: r for r in acl["rules"]}
+    monitor = next(p for p in acl["policies"] if p["subjects"] == ["monitor"])
+    for rid in monitor["rules"]:  # the monitor role never publishes or reconfigures
+        assert "put" not in rules[rid]["messages"]
+        assert not {"exsce/gen3/arm1/command", "exsce/gen3/arm1/config"} & set(rules[rid]["key_exprs"])
+
+
+def test_slcan_write_to_a_full_pty_is_bounded(tmp_path):
+    """Nobody reads the pty: writes give up after the write timeout (counted) instead of blocking."""
+    import time
+
+    bus = SlcanFdBus(pty_link=str(tmp_path / "tty"), write_timeout=0.02)
+    try:
+        assert oct(os.stat(bus.slave_path).st_mode & 0o777) == "0o600"
+        frames = [(0x210, bytes(64))] * 3
+        t0 = time.monotonic()
+        for _ in range(400):  # ~160 kB, far more than a pty buffers
+            bus.send_frames(frames)
+        assert time.monotonic() - t0 < 5.0
+        assert bus.tx_dropped > 0
+    finally:
+        bus.shutdown()
+
+
+def test_slcan_pty_link_replaced_only_when_dangling(tmp_path):
+    import can
+
+    link = tmp_path / "tty"
+    os.symlink("/dev/pts/no-such-pty-9999", link)  # left by a killed bridge
+    a = SlcanFdBus(pty_link=str(link))
+    try:
+        assert os.readlink(link) == a.slave_path
+        with pytest.raises(can.CanInitializationError, match="another bridge"):
+            SlcanFdBus(pty_link=str(link))  # a live link is never stolen
+    finally:
+        a.shutdown()
+    assert not os.path.lexists(link)
+
+
+class _FakeBus:
+    """Just enough of a raw-frame bus for the Bridge constructor (no I/O)."""
+
+    def send_frames(self, frames):
+        pass
+
+    def recv_frame(self, timeout=None):
+        return None
+
+
+class _Pub:
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    def put(self, payload: bytes) -> None:
+        self.sent.append(payload)
+
+
+class _Session:
+    def __init__(self) -> None:
+        self.pub = _Pub()
+
+    def declare_publisher(self, key, express=False):
+        return self.pub
+
+    def declare_subscriber(self, key, cb):
+        return None
+
+    def declare_queryable(self, key, cb):
+        return None
+
+
+def test_bridge_rejects_commands_out_of_sequence():
+    from exsce.hil.bridge import Bridge
+
+    session = _Session()
+    bridge = Bridge(_FakeBus(), session, "mock")  # type: ignore[arg-type]
+
+    def send(fid: int) -> None:
+        t, a = Command(fid).encode()
+        bridge._on_command_frame(wire.ID_CMD_TORQUE, t)
+        bridge._on_command_frame(wire.ID_CMD_AUX, a)
+
+    for fid in (65534, 65535, 65535, 0, 1):  # the first sets the sequence; a retransmission; the wrap
+        send(fid)
+    assert len(session.pub.sent) == 5 and bridge.counters.rejected_sequence == 0
+    for fid in (7, 1000, 0, 3):  # injected: neither the last id nor the next one
+        send(fid)
+    assert len(session.pub.sent) == 5 and bridge.counters.rejected_sequence == 4
+    send(2)
+    assert len(session.pub.sent) == 6
+    # a configuration request (a controller starting) resets the expectation
+    bridge.session = type("S", (), {"get": lambda self, *a, **k: []})()  # no robot answers
+    bridge.config_timeout = 0.0
+    bridge._config(ConfigFrame(1, wire.OP_PING).encode(wire.ID_CFG_REQ))
+    send(500)
+    assert len(session.pub.sent) == 7 and bridge.counters.rejected_sequence == 4
+    bridge.close()

@@ -13,7 +13,8 @@ acknowledgements, empty lines) is ignored.
 
 Writes never block for long: the descriptor is non-blocking and a write that cannot complete
 within ``write_timeout`` (the peer stopped reading and the pty buffer is full) drops the rest
-and counts it in ``tx_dropped``; the next write starts with a line end so the peer resyncs.
+and counts it in ``tx_dropped``; the next write starts with a line end so the peer resyncs,
+and does not wait while the peer stays stalled.
 A pty the bus creates is mode 0600 (no ``write(1)``/group ``tty`` access); an existing link at
 ``pty_link`` is replaced only when it dangles (left by a killed bridge).
 """
@@ -165,11 +166,12 @@ class SlcanFdBus(can.BusABC):
         return self._fd
 
     def _write(self, data: bytes) -> None:
+        stalled = self._resync  # the last write was dropped: do not wait again until one gets through
         if self._resync:
             data = b"\r" + data
             self._resync = False
         view = memoryview(data)
-        deadline = time.monotonic() + self.write_timeout
+        deadline = time.monotonic() + (0.0 if stalled else self.write_timeout)
         while view:
             try:
                 n = os.write(self._fd, view)
