@@ -470,3 +470,67 @@ def test_bridge_rejects_commands_out_of_sequence():
     send(500)
     assert len(session.pub.sent) == 7 and bridge.counters.rejected_sequence == 4
     bridge.close()
+
+
+# -- exsce-hil command line (issue 8, items 6 and 7) -----------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["up", "--q0", "1,2"], "argument --q0: expected 7 comma-separated numbers, got 2"),
+        (["up", "--port", "70000"], "argument --port: expected a TCP port 1..65535"),
+        (["up", "--robot-id", "a/b"], "argument --robot-id: robot id 'a/b'"),
+        (["up", "--ready-timeout", "0"], "argument --ready-timeout: expected a positive number"),
+        (["up", "--watchdog-ms", "soon"], "argument --watchdog-ms: expected milliseconds"),
+        (["up", "--auth-file", "x", "--no-auth"], "not allowed with argument"),
+        (["mock", "--fault", "explode=1"], "argument --fault: expected NAME=N with NAME one of"),
+        (["mock", "--watchdog-ms", "-5"], "argument --watchdog-ms: expected 0..600000 ms"),
+        (["bridge", "--config-timeout", "-1"], "argument --config-timeout: expected a positive number"),
+    ],
+)
+def test_hil_cli_errors_name_their_own_command(argv, needle, capsys):
+    from exsce.hil.cli import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert needle in err
+    assert f"usage: exsce-hil {argv[0]}" in err and err.count("usage:") == 1
+    assert "Traceback" not in err
+
+
+def test_hil_cli_help_for_every_option_and_version(capsys):
+    import argparse
+
+    from exsce.hil.cli import _parser, main
+
+    parser = _parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in [("", parser), *sub.choices.items()]:
+        for action in p._actions:
+            assert action.help and action.help != argparse.SUPPRESS, f"exsce-hil {name} {action.option_strings}"
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    from importlib.metadata import version
+
+    assert capsys.readouterr().out.strip() == f"exsce-hil {version('exsce')}"
+    with pytest.raises(SystemExit):
+        main(["mock", "--help"])
+    out = capsys.readouterr().out
+    assert "robot-side watchdog" in out and "--watchdog-ms" in out and "major-fault-after=N" in out
+
+
+def test_up_refuses_a_bad_credentials_file(tmp_path, capsys):
+    from exsce.hil.cli import main
+
+    creds = tmp_path / "users"
+    creds.write_text("bridge:x\n")
+    os.chmod(creds, 0o600)
+    assert main(["up", "--auth-file", str(creds), "--port", "1"]) == 2
+    assert "no user 'monitor'" in capsys.readouterr().err
+    os.chmod(creds, 0o640)
+    assert main(["up", "--auth-file", str(creds), "--port", "1"]) == 2
+    assert "readable by others" in capsys.readouterr().err

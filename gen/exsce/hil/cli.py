@@ -153,8 +153,8 @@ file; users of --bridge-user may command the robot, users of --monitor-user may 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="exsce-hil", description="Kinova Gen3 hardware-in-the-loop: mock, bridge, demo")
-    p.add_argument("--version", action="version", version=f"exsce-hil {_version()}")
-    sub = p.add_subparsers(dest="command", required=True, metavar="{mock,bridge,up}")
+    p.add_argument("--version", action="version", version=f"exsce-hil {_version()}", help="print the version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{mock,bridge,up}", help="the command to run")
 
     m = sub.add_parser(
         "mock",
@@ -420,10 +420,10 @@ def _cmd_up(args: argparse.Namespace) -> int:
         received.append(signum)
         stop.set()
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
     controller = [a for a in args.controller if a != "--"] if args.controller else []
     auth_file, private = _up_auth(args)
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
     py = [sys.executable, "-m", "exsce.hil.cli"]
     auth_args = ["--auth-file", auth_file] if auth_file else []
     env = {k: v for k, v in os.environ.items() if k != "EXSCE_HIL_AUTH_FILE"}
