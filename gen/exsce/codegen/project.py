@@ -37,8 +37,12 @@ DESCRIPTIONS = {
     "(angular first, root-frame axes, v = velocity of the end frame's origin), column k = joint k",
 }
 
+#: Templates: the shared solver/library ones (``exsce/codegen/templates/``) and each target's own,
+#: named ``<target>/<file>.j2`` (``targets/<target>/`` in the checkout, package ``exsce.targets``).
 _env = jinja2.Environment(
-    loader=jinja2.PackageLoader("exsce.codegen", "templates"),
+    loader=jinja2.ChoiceLoader(
+        [jinja2.PackageLoader("exsce.codegen", "templates"), jinja2.PackageLoader("exsce.targets", ".")]
+    ),
     trim_blocks=True,
     lstrip_blocks=True,
     keep_trailing_newline=True,
@@ -375,7 +379,7 @@ def generate_project(
         files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks))
         main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
-    files["CMakeLists.txt"] = _env.get_template("print/CMakeLists.txt.j2").render(
+    files["CMakeLists.txt"] = _env.get_template("CMakeLists.txt.j2").render(
         version=__version__,
         model=model.name,
         library=library,
