@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 from pathlib import Path
 
@@ -24,9 +25,10 @@ def generate(out: Path, *args: str) -> None:
     assert cli(["--target", "sim", "-o", str(out), "-q", *args]) == 0
 
 
-def run(exe: Path, *args: str) -> tuple[str, np.ndarray, list[str]]:
+def run(exe: Path, *args: str, status: int = 0) -> tuple[str, np.ndarray, list[str]]:
     log = exe.parent / "log.csv"
-    r = subprocess.run([str(exe), "--log", str(log), *args], capture_output=True, text=True, check=True)
+    r = subprocess.run([str(exe), "--log", str(log), *args], capture_output=True, text=True, timeout=120)
+    assert r.returncode == status, r.stdout + r.stderr
     with log.open() as f:
         rows = list(csv.reader(f))
     return r.stdout, np.array([[float(v) for v in row] for row in rows[1:]]), rows[0]
@@ -169,8 +171,10 @@ def test_gen3_joint_pd_converges(tmp_path):
 
 
 def test_effort_limits_are_clamped_and_reported(tmp_path):
+    # kd 1 on the wrist (effective inertia ~2e-4 kg m², h = 1 ms) is far too stiff: flagged unstable (exit 4)
     generate(tmp_path, "--controller", "pd", "--kp", "400", "--kd", "1", "--q-target", *["1.0"] * 7)
-    out, data, _ = run(build_project(tmp_path), "--duration", "0.05")
+    out, data, _ = run(build_project(tmp_path), "--duration", "0.05", status=4)
+    assert '"result": "unstable"' in out.splitlines()[-1]
     _, _, _, tau = split(data, 7)
     limits = np.array([39.0] * 4 + [9.0] * 3)
     assert np.all(np.abs(tau) <= limits)
@@ -225,6 +229,19 @@ def test_main_options_and_errors(tmp_path):
     assert r.returncode == 1 and "--q0" in r.stderr
     r = subprocess.run([str(exe), "--no-log", "--step", "0.002", "--duration", "0.1"], capture_output=True, text=True)
     assert r.returncode == 0 and "50 steps" in r.stdout
+    assert json.loads(r.stdout.splitlines()[-1])["result"] == "ok"
+    for flag in ("--help", "-h"):  # was "unknown option"
+        r = subprocess.run([str(exe), flag], capture_output=True, text=True, cwd=tmp_path, timeout=30)
+        assert r.returncode == 0 and r.stderr == "", r.stderr
+        assert "usage: main" in r.stdout and "--quiet" in r.stdout and "unstable" in r.stdout
+    for flag in ("-q", "--quiet"):  # -q was rejected; quiet prints the JSON result line only
+        r = subprocess.run([str(exe), flag, "--no-log"], capture_output=True, text=True, cwd=tmp_path, timeout=30)
+        assert r.returncode == 0, r.stderr
+        (line,) = r.stdout.splitlines()
+        res = json.loads(line)
+        assert res["result"] == "ok" and res["cycles"] == 10 and len(res["q_final"]) == 7
+    r = subprocess.run([str(exe), "--bogus"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and "usage: main" in r.stderr
 
 
 @pytest.mark.parametrize(

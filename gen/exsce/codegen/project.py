@@ -349,7 +349,7 @@ def generate_project(
 
         if "aba" not in chosen:
             chosen.append("aba")
-        options = {"gravity": list(gravity), **(controller_options or {})}
+        options = {"gravity": list(gravity), "step": (sim or SimOptions()).step, **(controller_options or {})}
         if end_frame is not None:
             options.setdefault("end-frame", end_frame)
         extra.append(

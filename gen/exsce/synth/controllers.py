@@ -6,7 +6,9 @@ controller             tau (the command, before the target clamps it to the effo
 ``gravity`` (default)  ``g(q)``: gravity compensation (RNE with qd = qdd = 0)
 ``pd``                 ``g(q) + kp (q_target − q) − kd qd`` per joint (gains and target are
                        folded into the code; ``kp``, ``kd``: one number or one per joint,
-                       ``target``: one per joint, default the model's default positions or 0)
+                       default derived from the mass matrix and the control step, see
+                       :func:`default_pd_gains`; ``target``: one per joint, default the
+                       model's default positions or 0)
 ``cartesian-damping``  ``g(q) + Jᵀ f`` with the damping wrench ``f = −(F_max / v_max) v_p`` at
                        the end frame's origin ``p`` (``v_p`` its linear velocity): the force is
                        ``F_max`` when the point moves at ``v_max`` (options ``max-force``,
@@ -22,9 +24,12 @@ Add your own with :func:`register_controller` (see :mod:`exsce.plugins`).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
@@ -60,7 +65,7 @@ def register_controller(name: str, factory: ControllerFactory, doc: str = "") ->
     The spec must declare the input ports ``q`` and ``qd`` (in this order) and the output
     port ``tau`` (one joint force per movable joint); ``options`` holds the controller
     options (``kp``, ``kd``, ``target``, ``max-force``, ``max-velocity``, ``end-frame``,
-    ``gravity`` …).
+    ``gravity``, ``step`` (the control period, s) …).
     """
     CONTROLLERS[name] = ControllerInfo(name, factory, doc)
 
@@ -190,12 +195,177 @@ def default_target(model: RobotModel) -> list[float]:
     return [float(j.default_position or 0.0) for j in model.movable_joints()]
 
 
+#: Default PD gains (:func:`default_pd_gains`): damping ratio, step fraction c, cap on the natural
+#: frequency (rad/s), and the error (rad or m) whose step response may use PD_LIMIT_SHARE of a
+#: joint's effort and velocity limits.
+PD_DAMPING = 1.0
+PD_STEP_FRACTION = 0.2
+PD_DAMPING_FRACTION = 0.5
+PD_MAX_FREQUENCY = 100.0
+PD_ERROR_REF = 0.1
+PD_LIMIT_SHARE = 0.5
+#: Configurations (besides the target, within PD_REGION rad or m of it) at which the fastest
+#: closed-loop mode is bounded.
+PD_SAMPLES = 64
+PD_REGION = 0.5
+#: The control step assumed when none is given (the 1 kHz loop of the sim and kinova_gen3 targets).
+DEFAULT_STEP = 0.001
+
+
+def _sig(v: float, digits: int = 4) -> float:
+    """``v`` rounded to ``digits`` significant digits (deterministic, readable gains)."""
+    return float(f"{v:.{digits - 1}e}") + 0.0
+
+
+def _mass_matrix(model: RobotModel, q: Sequence[float]) -> np.ndarray:
+    from exsce.hil.dynamics import Dynamics  # the numpy CRBA of the mock arm, reused
+
+    return Dynamics(model).mass_matrix(q)
+
+
+def _primes(n: int) -> list[int]:
+    out: list[int] = []
+    k = 2
+    while len(out) < n:
+        if all(k % p for p in out):
+            out.append(k)
+        k += 1
+    return out
+
+
+def sample_configurations(model: RobotModel, center: Sequence[float], radius: float, count: int) -> np.ndarray:
+    """``count`` deterministic configurations (Halton sequence) in the box ``center ± radius``,
+    clipped to the joint limits."""
+    joints = model.movable_joints()
+    c = np.asarray(center, dtype=float)
+    lows, highs = c - radius, c + radius
+    for i, j in enumerate(joints):
+        lo, hi = j.limits.lower, j.limits.upper
+        if lo is not None and hi is not None and lo < hi:
+            lows[i], highs[i] = max(lows[i], lo), min(highs[i], hi)
+            if lows[i] > highs[i]:  # the center is outside the limits: keep the given value
+                lows[i] = highs[i] = c[i]
+    out = np.zeros((count, len(joints)))
+    for d, base in enumerate(_primes(len(joints))):
+        for k in range(count):
+            f, r, i = 1.0, 0.0, k + 1
+            while i:
+                f /= base
+                r += f * (i % base)
+                i //= base
+            out[k, d] = lows[d] + r * (highs[d] - lows[d])
+    return out
+
+
+def _cholesky(m: np.ndarray) -> np.ndarray:
+    try:
+        return np.linalg.cholesky(m)
+    except np.linalg.LinAlgError:
+        raise UsageError(
+            "pd: no default gains: the mass matrix is singular (massless bodies); give --kp and --kd"
+        ) from None
+
+
+def effective_inertia(m: np.ndarray) -> np.ndarray:
+    """``mᵢ = 1 / (M⁻¹)ᵢᵢ``: the inertia joint i feels when the other joints are free (≤ ``Mᵢᵢ``)."""
+    inv_chol = np.linalg.inv(_cholesky(m))
+    return 1.0 / np.einsum("ij,ij->j", inv_chol, inv_chol)
+
+
+def _largest_eigenvalue(chol: np.ndarray, gains: np.ndarray) -> float:
+    """The largest eigenvalue of ``M⁻¹ diag(gains)`` (= that of ``G½ M⁻¹ G½``), ``M = chol cholᵀ``."""
+    x = np.linalg.solve(chol, np.diag(np.sqrt(gains)))
+    return float(np.linalg.eigvalsh(x.T @ x)[-1])
+
+
+def default_pd_gains(
+    model: RobotModel, q: Sequence[float], step: float = DEFAULT_STEP
+) -> tuple[list[float], list[float], list[float]]:
+    """Per-joint PD gains stable for ``model`` at the control/integration ``step``, around ``q``.
+
+    With ``mᵢ = 1 / (M(q)⁻¹)ᵢᵢ`` the effective inertia of joint i at ``q`` (mass matrix by the
+    composite-rigid-body algorithm; on the Gen3 joints 1 and 3 feel 10× less than ``Mᵢᵢ``),
+    the effort and velocity limits ``τᵢ``, ``vᵢ`` (when the model gives them), ``s`` =
+    PD_LIMIT_SHARE and ``e_ref`` = PD_ERROR_REF::
+
+        uᵢ  = min(PD_MAX_FREQUENCY, √(s τᵢ / (mᵢ e_ref)), s e vᵢ / e_ref)      (e = 2.718…)
+        wᵢ  = σ uᵢ,  σ = min(1, PD_STEP_FRACTION / (step ω), PD_DAMPING_FRACTION / (step β)),
+        ω², β = the largest eigenvalues of M(q')⁻¹ diag(mᵢ uᵢ²) and M(q')⁻¹ diag(2 ζ mᵢ uᵢ),
+              maximised over q' = q and PD_SAMPLES configurations within PD_REGION of q
+        kpᵢ = mᵢ wᵢ²,   kdᵢ = 2 ζ mᵢ wᵢ   (ζ = PD_DAMPING)
+
+    So at every sampled configuration near ``q`` the discrete closed loop (semi-implicit Euler, or a
+    sampled 1/step control loop) has ``h² eig(M⁻¹K) ≤ 0.04`` and ``h eig(M⁻¹C) ≤ 0.5``, far
+    inside its stability region (``a + 2b < 4`` for a mode with ``a = h² k/m``, ``b = h c/m``);
+    and each joint's critically damped response to an error of ``e_ref`` (peak torque
+    ``kp e_ref``, peak speed ``w e_ref / e``) uses at most half its effort and velocity limits.
+    Far from ``q`` (where the inertia seen by a joint can be 100 times smaller, e.g. the
+    Gen3's first joint with the arm upright) these gains may be too stiff for the step: give
+    ``kp``/``kd``. Returns ``(kp, kd, w)`` (4 significant digits).
+    """
+    if not step > 0.0:
+        raise UsageError("pd: the control step must be > 0")
+    m = _mass_matrix(model, q)
+    names = [j.name for j in model.movable_joints()]
+    light = [n for n, d in zip(names, np.diag(m), strict=True) if not d > 0.0]
+    if light:
+        raise UsageError(
+            f"pd: no default gains: the joint(s) {', '.join(light)} move no mass or inertia; give --kp and --kd"
+        )
+    diag = effective_inertia(m)
+    u = []
+    for joint, mii in zip(model.movable_joints(), diag, strict=True):
+        w = PD_MAX_FREQUENCY
+        effort, velocity = joint.limits.effort, joint.limits.velocity
+        if effort is not None and effort > 0.0:
+            w = min(w, math.sqrt(PD_LIMIT_SHARE * effort / (mii * PD_ERROR_REF)))
+        if velocity is not None and velocity > 0.0:
+            w = min(w, PD_LIMIT_SHARE * math.e * velocity / PD_ERROR_REF)
+        u.append(w)
+    stiffness, damping = diag * np.square(u), 2.0 * PD_DAMPING * diag * np.asarray(u)
+    chols = [_cholesky(_mass_matrix(model, x)) for x in (q, *sample_configurations(model, q, PD_REGION, PD_SAMPLES))]
+    fastest = max(_largest_eigenvalue(c, stiffness) for c in chols)
+    fastest_damping = max(_largest_eigenvalue(c, damping) for c in chols)
+    sigma = min(1.0, PD_STEP_FRACTION / (step * math.sqrt(fastest)), PD_DAMPING_FRACTION / (step * fastest_damping))
+    ws = [sigma * w for w in u]
+    kp = [_sig(mii * w * w) for mii, w in zip(diag, ws, strict=True)]
+    kd = [_sig(2.0 * PD_DAMPING * mii * w) for mii, w in zip(diag, ws, strict=True)]
+    return kp, kd, [_sig(w) for w in ws]
+
+
 def _pd(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
-    kp = _per_joint(model, options.get("kp", 50.0), "kp")
-    kd = _per_joint(model, options.get("kd", 10.0), "kd")
     target = options.get("target")
     target = default_target(model) if target is None else _per_joint(model, target, "target")
-    params = {**_params(options), "controller": "pd", "kp": kp, "kd": kd, "target": target}
+    params: dict[str, Any] = {**_params(options), "controller": "pd"}
+    given_kp, given_kd = options.get("kp"), options.get("kd")
+    if given_kp is None:
+        step = float(options.get("step", DEFAULT_STEP))
+        kp, kd, w = default_pd_gains(model, target, step)
+        params["default-gains"] = {
+            "rule": "kp_i = m_i w_i^2, kd_i = 2 zeta m_i w_i, m_i = 1 / (M(target)^-1)_ii, w_i = sigma u_i, "
+            "u_i = min(w_max, sqrt(share effort_i / (m_i e_ref)), share e velocity_i / e_ref), "
+            "sigma = min(1, c / (step omega), c_d / (step beta)), omega^2 = max eig M(q)^-1 diag(m_i u_i^2), "
+            "beta = max eig M(q)^-1 diag(2 zeta m_i u_i), over the target and sample configurations within region "
+            "(exsce.synth.controllers.default_pd_gains)",
+            "step": step,
+            "w_max": PD_MAX_FREQUENCY,
+            "c": PD_STEP_FRACTION,
+            "c_d": PD_DAMPING_FRACTION,
+            "share": PD_LIMIT_SHARE,
+            "e_ref": PD_ERROR_REF,
+            "zeta": PD_DAMPING,
+            "samples": PD_SAMPLES,
+            "region": PD_REGION,
+            "natural-frequency": w,
+        }
+    else:
+        kp = _per_joint(model, given_kp, "kp")
+        if given_kd is None:  # critical damping of each joint's own inertia
+            mii = effective_inertia(_mass_matrix(model, target))
+            kd = [_sig(2.0 * PD_DAMPING * math.sqrt(max(k, 0.0) * float(d))) for k, d in zip(kp, mii, strict=True)]
+    if given_kd is not None:
+        kd = _per_joint(model, given_kd, "kd")
+    params.update({"kp": kp, "kd": kd, "target": target})
     return SolverSpec("controller", gravity_sweeps(model, extra_inward=[JointPDStep(kp, kd, target)]), params)
 
 
