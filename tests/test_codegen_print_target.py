@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+
 import numpy as np
 import pytest
 
@@ -95,15 +97,61 @@ def test_branched_urdf_tree(tmp_path):
         assert_close(row, pin.rnea(pm, data, s[:n], s[n : 2 * n], s[2 * n :]), what="branched tau")
 
 
-def test_bad_input_line_is_reported(tmp_path):
-    import subprocess
+@pytest.fixture(scope="module")
+def one_joint_rne(tmp_path_factory):
+    """The print target of a 1-joint chain (rne: 3 numbers per line), built once."""
+    directory = tmp_path_factory.mktemp("print-1j")
+    generate_project(chain_model([{"axis": (0, 0, 1)}]), "rne", "print", directory)
+    return build_project(directory)
 
-    generate_project(chain_model([{"axis": (0, 0, 1)}]), "rne", "print", tmp_path)
-    exe = build_project(tmp_path)
-    r = subprocess.run([str(exe)], input="1 2\n", capture_output=True, text=True)
-    assert r.returncode == 1 and "expected 3 numbers" in r.stderr
-    r = subprocess.run([str(exe)], input="# comment\n\n1 x 3\n", capture_output=True, text=True)
-    assert r.returncode == 1 and "malformed" in r.stderr
+
+def _run(exe, text: str, *args: str):
+    return subprocess.run([str(exe), *args], input=text, capture_output=True, text=True, timeout=30)
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "problem"),
+    [
+        ("1 2\n", 1, "expected 3 numbers (q qd qdd), got 2 numbers"),
+        ("0 0 0\n1 2 3 4\n", 2, "expected 3 numbers (q qd qdd), got 4"),
+        ("# comment\n\n1 x 3\n", 3, "'x' is not a finite decimal number"),
+        ("nan 0 0\n", 1, "'nan' is not a finite decimal number"),
+        ("0 inf 0\n", 1, "'inf' is not a finite decimal number"),
+        ("0 0 -Infinity\n", 1, "'-Infinity' is not a finite decimal number"),
+        ("1e999 0 0\n", 1, "'1e999' is not a finite decimal number"),
+        ("1,2,3\n", 1, "'1,2,3' is not a finite decimal number"),
+        ("1, 2, 3\n", 1, "'1,' is not a finite decimal number"),
+        ("0x10 0 0\n", 1, "'0x10' is not a finite decimal number"),
+        ("1e 0 0\n", 1, "'1e' is not a finite decimal number"),
+    ],
+)
+def test_bad_input_line_is_reported(one_joint_rne, text, line, problem):
+    r = _run(one_joint_rne, text)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    assert r.stderr.startswith(f"main: line {line}: {problem}") and r.stderr.count("\n") == 1
+    assert r.stdout.count("\n") == (1 if text.startswith("0 0 0\n") else 0)  # the good lines before it
+
+
+def test_input_conventions(one_joint_rne):
+    po = pin_oracle(chain_model([{"axis": (0, 0, 1)}]))
+    # blank lines, comment lines, tabs, CRLF, signs, exponents and leading/trailing dots are fine
+    r = _run(one_joint_rne, "# q qd qdd\n\n  \t\n+0.5\t-1.\t.25e1\r\n#\n1E-1 2 3\n")
+    assert r.returncode == 0 and r.stderr == ""
+    out = np.array([[float(x) for x in line.split()] for line in r.stdout.splitlines()])
+    assert_close(out, [po.rne([0.5], [-1.0], [2.5]), po.rne([0.1], [2.0], [3.0])], what="tau")
+    # only blank/comment lines: no state is invented
+    for text in ("\n", "# nothing\n\n"):
+        r = _run(one_joint_rne, text)
+        assert r.returncode == 2 and r.stdout == "" and "no joint state" in r.stderr
+    # completely empty input: the documented default state
+    r = _run(one_joint_rne, "")
+    assert r.returncode == 0 and r.stdout.count("\n") == 1 and "default state" in r.stderr
+    for flag in ("--help", "-h"):
+        r = _run(one_joint_rne, "1 2 3\n", flag)
+        assert r.returncode == 0 and r.stderr == "" and r.stdout.startswith("usage: main")
+        assert "3 numbers (q qd qdd)" in r.stdout
+    r = _run(one_joint_rne, "1 2 3\n", "--bogus")
+    assert r.returncode == 2 and r.stdout == "" and "unknown option '--bogus'" in r.stderr
 
 
 def test_unknown_solver_or_target(tmp_path):
