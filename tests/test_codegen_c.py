@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import shutil
 import subprocess
 
 import numpy as np
@@ -12,7 +13,7 @@ from pycparser import c_ast, c_parser
 from exsce.codegen import generate_project, generate_sources
 from exsce.model import load_default_model
 
-from codegen_support import CFLAGS, chain_model, compilers, write_sources
+from codegen_support import CFLAGS, assert_close, chain_model, compile_model, compilers, pin_oracle, write_sources
 
 
 @pytest.fixture(scope="module")
@@ -217,3 +218,52 @@ def test_libm_trig_variant(tmp_path):
     po = pin_oracle(model)
     q, qd, qdd = np.array([[0.3, -1.2], [0.5, 0.1], [-0.2, 0.9]])
     np.testing.assert_allclose(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), rtol=1e-12, atol=1e-12)
+
+
+CXX_MAIN = r"""
+#include <cstdio>
+#include "gen3_solvers.h"
+
+int main()
+{
+    const double q[GEN3_DOF] = {0.1, -0.4, 0.3, 1.2, -0.2, 0.5, 0.7};
+    const double qd[GEN3_DOF] = {0.2, 0.1, -0.3, 0.4, 0.0, -0.1, 0.2};
+    const double qdd[GEN3_DOF] = {1.0, -0.5, 0.3, 0.0, 0.2, 0.1, -0.4};
+    double tau[GEN3_DOF], g[GEN3_DOF], m[GEN3_DOF][GEN3_DOF], body[GEN3_NUM_BODIES][12], end[12];
+    gen3_rne(q, qd, qdd, tau);
+    gen3_gravity(q, g);
+    gen3_crba(q, m);
+    gen3_fpk(q, body, end);
+    for (int i = 0; i < GEN3_DOF; i++) std::printf("%.17g %.17g %.17g\n", tau[i], g[i], m[i][i]);
+    std::printf("%.17g %.17g %.17g\n", end[9], end[10], end[11]);
+    return 0;
+}
+"""
+
+
+@pytest.mark.skipif(not shutil.which("g++"), reason="needs g++")
+def test_header_is_usable_from_cxx(gen3, tmp_path):
+    """A C++11 translation unit includes the header (strict flags) and calls the C library."""
+    compiled = compile_model(gen3, tmp_path)  # the C library, gcc -std=c99 (restrict static kept)
+    header = (tmp_path / "include" / "gen3_solvers.h").read_text()
+    prototypes = [line for line in header.splitlines() if line.startswith("void ")]
+    assert len(prototypes) == 9 and not any("restrict" in p for p in prototypes)  # they use the macros
+    src = tmp_path / "use.cpp"
+    src.write_text(CXX_MAIN)
+    exe = tmp_path / "use"
+    for std in ("-std=c++11", "-std=c++17"):
+        cmd = ["g++", std, "-Wall", "-Wextra", "-Werror", "-pedantic", "-I", str(tmp_path / "include"), str(src)]
+        cmd += ["-o", str(exe), f"-L{tmp_path}", "-lgen3", f"-Wl,-rpath,{tmp_path}"]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0 and not r.stderr, r.stderr
+    assert compiled.prefix == "gen3"
+    out = subprocess.run([str(exe)], capture_output=True, text=True, check=True, timeout=30).stdout
+    rows = np.array([[float(x) for x in line.split()] for line in out.splitlines()])
+    q = np.array([0.1, -0.4, 0.3, 1.2, -0.2, 0.5, 0.7])
+    qd = np.array([0.2, 0.1, -0.3, 0.4, 0.0, -0.1, 0.2])
+    qdd = np.array([1.0, -0.5, 0.3, 0.0, 0.2, 0.1, -0.4])
+    po = pin_oracle(gen3)
+    assert_close(rows[:7, 0], po.rne(q, qd, qdd), what="rne from C++")
+    assert_close(rows[:7, 1], po.rne(q, np.zeros(7), np.zeros(7)), what="gravity from C++")
+    assert_close(rows[:7, 2], np.diag(po.crba(q)), what="crba diagonal from C++")
+    assert_close(rows[7], po.body_poses(q)[-1][:3, 3], what="end body position from C++")

@@ -10,6 +10,7 @@ are computed first, by one call of a vectorizable helper emitted into the same f
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 from exsce.codegen.expr import ADD, CONST, COS, DIV, INPUT, MUL, NEG, SIN, SUB, ExprGraph
@@ -36,6 +37,15 @@ def port_declaration(port: Port) -> str:
 def signature(algorithm: Algorithm) -> str:
     params = ", ".join(port_declaration(p) for p in algorithm.ports)
     return f"void {algorithm.name}({params})"
+
+
+_ARRAY_PARAMETER = re.compile(r"\[restrict static (\d+)\]")
+
+
+def portable_prototype(sig: str, macro: str) -> str:
+    """``sig`` (a :func:`signature`) for the header: ``[restrict static n]`` becomes
+    ``[<macro>_RESTRICT <macro>_STATIC(n)]`` (``restrict static n`` in C, ``n`` in C++)."""
+    return _ARRAY_PARAMETER.sub(lambda m: f"[{macro}_RESTRICT {macro}_STATIC({m.group(1)})]", sig)
 
 
 @dataclass

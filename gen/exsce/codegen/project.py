@@ -11,7 +11,7 @@ from pathlib import Path
 import jinja2
 
 from exsce import __version__
-from exsce.codegen.emit import emit_body, port_declaration, signature
+from exsce.codegen.emit import emit_body, port_declaration, portable_prototype, signature
 from exsce.codegen.lower import lower
 from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
@@ -49,6 +49,7 @@ _env = jinja2.Environment(
     undefined=jinja2.StrictUndefined,
     autoescape=False,
 )
+_env.filters["portable_prototype"] = portable_prototype
 
 
 @dataclass
