@@ -11,7 +11,7 @@ from pathlib import Path
 import jinja2
 
 from exsce import __version__
-from exsce.codegen.emit import emit_body, port_declaration, signature
+from exsce.codegen.emit import emit_body, port_declaration, portable_prototype, signature
 from exsce.codegen.lower import lower
 from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
@@ -37,14 +37,19 @@ DESCRIPTIONS = {
     "(angular first, root-frame axes, v = velocity of the end frame's origin), column k = joint k",
 }
 
+#: Templates: the shared solver/library ones (``exsce/codegen/templates/``) and each target's own,
+#: named ``<target>/<file>.j2`` (``targets/<target>/`` in the checkout, package ``exsce.targets``).
 _env = jinja2.Environment(
-    loader=jinja2.PackageLoader("exsce.codegen", "templates"),
+    loader=jinja2.ChoiceLoader(
+        [jinja2.PackageLoader("exsce.codegen", "templates"), jinja2.PackageLoader("exsce.targets", ".")]
+    ),
     trim_blocks=True,
     lstrip_blocks=True,
     keep_trailing_newline=True,
     undefined=jinja2.StrictUndefined,
     autoescape=False,
 )
+_env.filters["portable_prototype"] = portable_prototype
 
 
 @dataclass
@@ -345,7 +350,7 @@ def generate_project(
 
         if "aba" not in chosen:
             chosen.append("aba")
-        options = {"gravity": list(gravity), **(controller_options or {})}
+        options = {"gravity": list(gravity), "step": (sim or SimOptions()).step, **(controller_options or {})}
         if end_frame is not None:
             options.setdefault("end-frame", end_frame)
         extra.append(
@@ -375,7 +380,7 @@ def generate_project(
         files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks))
         main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
-    files["CMakeLists.txt"] = _env.get_template("print/CMakeLists.txt.j2").render(
+    files["CMakeLists.txt"] = _env.get_template("CMakeLists.txt.j2").render(
         version=__version__,
         model=model.name,
         library=library,
