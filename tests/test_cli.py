@@ -64,3 +64,15 @@ def test_cmake_module_is_shipped(capsys):
     assert path.endswith("ExsceGenerate.cmake")
     with open(path, encoding="utf-8") as shipped:
         assert shipped.read() == (REPO / "cmake" / "ExsceGenerate.cmake").read_text(encoding="utf-8")
+
+
+def test_usage_errors_are_not_placed_in_the_model(capsys):
+    assert main(["--target", "print", "--solver", "fpk", "--q0", "1"]) == 2
+    assert capsys.readouterr().err == "exsce-gen: error: --q0: only for --target sim or kinova_gen3\n"
+    assert main(["validate", "--snap-angles", "0.1"]) == 2
+    assert capsys.readouterr().err == "exsce-gen: error: --snap-angles applies to --urdf input only\n"
+
+
+def test_problems_of_the_embedded_model_name_the_node(capsys):
+    assert main(["validate", "--root", "nope"]) == 2
+    assert capsys.readouterr().err.startswith("exsce-gen: error: <model>: nope: ")

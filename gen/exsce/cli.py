@@ -13,7 +13,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -76,21 +75,11 @@ def _load(args: argparse.Namespace) -> LoadResult:
     return result
 
 
-def write_atomically(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file, so no partial file remains."""
-    path = Path(path)
-    if path.is_dir():
-        raise UsageError(f"{path}: is a directory")
-    if not path.parent.exists():
-        raise UsageError(f"{path}: the folder {path.parent} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+def _write_file(path: Path, data: str | bytes) -> None:
+    """Write a user-named output file atomically (see :func:`exsce.codegen.output.write_file`)."""
+    from exsce.codegen.output import write_file  # imported here: validate/inspect stay quick to start
+
+    write_file(path, data)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -109,7 +98,7 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     """Summarize the model as text or JSON; optionally draw the tree."""
     result = _load(args)
     if args.dot:
-        write_atomically(args.dot, model_to_dot(result.model))
+        _write_file(args.dot, model_to_dot(result.model))
     if args.svg:
         _write_svg(args.svg, model_to_dot(result.model))
     if args.json:
@@ -126,7 +115,7 @@ def _write_svg(path: Path, dot: str) -> None:
     proc = subprocess.run([exe, "-Tsvg"], input=dot, capture_output=True, text=True, check=False)
     if proc.returncode != 0:
         raise UsageError(f"dot failed: {proc.stderr.strip()}")
-    write_atomically(path, proc.stdout)
+    _write_file(path, proc.stdout)
 
 
 def cmd_import_urdf(args: argparse.Namespace) -> int:
@@ -146,7 +135,7 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     if not args.quiet:
         for w in imported.warnings:
             print(w.render(), file=sys.stderr)
-    write_atomically(args.output, dumps(document))
+    _write_file(args.output, dumps(document))
     m = imported.model
     print(f"wrote {args.output}: {m.name}: {m.dof} DoF, {len(m.bodies)} bodies, {len(m.joints)} joints")
     return 0
@@ -397,6 +386,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except OSError as exc:  # last resort, e.g. Path.exists() on a folder we may not search
+        where = _user_path_of(exc, args)
+        if where is None:
+            raise  # not about a path the user gave: a bug, keep its traceback
+        print(f"exsce-gen: error: {where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _user_path_of(exc: OSError, args: argparse.Namespace) -> str | None:
+    """The path of ``exc`` when it is, lies in, or leads to a path given on the command line."""
+    if exc.filename is None:
+        return None
+    failed = os.path.abspath(os.fsdecode(exc.filename))
+    for value in vars(args).values():
+        for given in value if isinstance(value, list) else [value]:
+            if isinstance(given, Path):
+                mine = os.path.abspath(given)
+                if os.path.commonpath([failed, mine]) in (failed, mine):
+                    return os.fsdecode(exc.filename)
+    return None
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,11 +23,18 @@ class Problem:
     severity: Severity = Severity.ERROR
 
     def render(self) -> str:
-        """A one-line, human-readable form: ``file: node: message``."""
+        """A one-line, human-readable form: ``file: node: message``.
+
+        A problem about a node of a model with no named source (the embedded model, one
+        built in code) is placed at ``<model>``; one with neither file nor node (a bad
+        option, an output path that cannot be written) is just its message.
+        """
+        tag = "" if self.severity is Severity.ERROR else "warning: "
+        if not self.file and not self.node:
+            return f"{tag}{self.message}"
         where = self.file or "<model>"
         if self.node:
             where = f"{where}: {self.node}"
-        tag = "" if self.severity is Severity.ERROR else "warning: "
         return f"{where}: {tag}{self.message}"
 
 

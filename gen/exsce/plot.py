@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path
 
+from exsce.codegen.output import write_file
 from exsce.errors import UsageError
 
 
@@ -56,8 +58,13 @@ def plot_log(path: Path | str, output: Path | str) -> int:
     fig.suptitle(Path(path).name)
     fig.tight_layout()
     output = Path(output)
-    if not output.parent.exists():
-        raise UsageError(f"{output}: the folder {output.parent} does not exist")
-    fig.savefig(output, dpi=100)
+    fmt = output.suffix[1:].lower() or "png"
+    supported = fig.canvas.get_supported_filetypes()
+    if fmt not in supported:
+        plt.close(fig)
+        raise UsageError(f"{output}: unknown image type '.{fmt}' (use one of {', '.join(sorted(supported))})")
+    image = io.BytesIO()
+    fig.savefig(image, format=fmt, dpi=100)
     plt.close(fig)
+    write_file(output, image.getvalue())
     return len(data)

@@ -25,7 +25,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from exsce import __version__
-from exsce.codegen.project import _env, generate_project, model_prefix
+from exsce.codegen.output import write_tree
+from exsce.codegen.project import _env, model_prefix, project_files
 from exsce.errors import UsageError
 from exsce.model.index import RobotModel
 from exsce.synth.solvers import DEFAULT_GRAVITY
@@ -68,7 +69,6 @@ def generate_kinova_gen3_project(
             f"the kinova_gen3 target drives {GEN3_JOINTS} actuators, but the model '{model.name}' has {model.dof} "
             "joint coordinates"
         )
-    out = Path(out_dir)
     prefix = model_prefix(model)
     files = {f"robif/kinova_gen3/{rel}": text for rel, text in target_files("kinova_gen3").items()}
     adapter = ""
@@ -92,20 +92,15 @@ def generate_kinova_gen3_project(
         adapter=adapter,
         controller=controller,
     )
-    # The solvers and the controller, generated (in memory, then written) as the sim target.
-    written = generate_project(
+    # The solvers and the controller, generated as the sim target; one tree, written once.
+    solvers = project_files(
         model,
         "gravity",
         "sim",
-        out / "solvers",
         gravity=gravity,
         trig=trig,
         controller=controller,
         controller_options=controller_options,
     )
-    for rel, text in sorted(files.items()):
-        path = out / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
-        written.append(path)
-    return sorted(written)
+    files.update({f"solvers/{rel}": text for rel, text in solvers.items()})
+    return write_tree(out_dir, files)

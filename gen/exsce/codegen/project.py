@@ -7,12 +7,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import jinja2
 
 from exsce import __version__
 from exsce.codegen.emit import emit_body, port_declaration, signature
 from exsce.codegen.lower import lower
+from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
@@ -298,6 +300,22 @@ def generate_project(
     solver: str = "rne",
     target: str = "print",
     out_dir: Path | str = "exsce-out",
+    **options: Any,
+) -> list[Path]:
+    """Write a self-contained CMake project for ``target`` into ``out_dir``.
+
+    The files are those of :func:`project_files` (same options), generated in memory
+    first and then written by :func:`exsce.codegen.output.write_tree`: a failure leaves
+    ``out_dir`` as it was, and a regeneration removes the files an earlier generation
+    wrote there that are not generated now. Returns the written paths (sorted).
+    """
+    return write_tree(out_dir, project_files(model, solver, target, **options))
+
+
+def project_files(
+    model: RobotModel,
+    solver: str = "rne",
+    target: str = "print",
     *,
     gravity: Sequence[float] = DEFAULT_GRAVITY,
     end_frame: str | None = None,
@@ -308,8 +326,8 @@ def generate_project(
     controller_options: dict | None = None,
     sim: SimOptions | None = None,
     plugins: PluginSet | None = None,
-) -> list[Path]:
-    """Write a self-contained CMake project for ``target`` into ``out_dir``.
+) -> dict[str, str]:
+    """The files of a self-contained CMake project for ``target`` (relative path -> text).
 
     The project has a static library ``<prefix>_solvers`` (alias
     ``exsce::<prefix>_solvers``) with ``solvers`` (default: all built-in solvers; the
@@ -324,8 +342,7 @@ def generate_project(
       ``plugins`` (:func:`exsce.codegen.plugins.load_plugins`) add steps to the controller
       and code to the loop.
 
-    Everything is generated in memory first, so a failure leaves ``out_dir`` untouched.
-    Returns the written paths (sorted). ``trig``: ``"batch"`` (default, one vectorizable
+    ``trig``: ``"batch"`` (default, one vectorizable
     ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
     """
     if target not in TARGETS:
@@ -386,11 +403,4 @@ def generate_project(
         main_sources=main_sources,
         run_hint=run_hint,
     )
-    out = Path(out_dir)
-    written = []
-    for rel in sorted(files):
-        path = out / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(files[rel], encoding="utf-8")
-        written.append(path)
-    return written
+    return files

@@ -1,0 +1,209 @@
+"""Writing what exsce generates: atomic files, umask-respecting modes, a manifest per output folder.
+
+Every file is written to a temporary file in its own folder and renamed over the target, so a
+reader never sees a half-written file. :func:`write_tree` writes a whole generated project:
+all temporary files first (a failure removes them and leaves the folder as it was), then the
+renames; it records what it wrote in ``DIR/.exsce-manifest`` and, on regeneration, removes
+the files an earlier generation recorded there that are not generated now. Files exsce did
+not record (a user's ``build/`` folder, notes, ...) are never touched.
+
+Failures on the user's paths (no such folder, permission denied, a file where a folder is
+needed, ...) become a :class:`~exsce.errors.UsageError` that names the path and the reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path, PurePosixPath
+
+from exsce.errors import UsageError
+
+#: Name of the manifest that :func:`write_tree` keeps in the output folder.
+MANIFEST = ".exsce-manifest"
+_MANIFEST_HEADER = (
+    "# Files exsce-gen generated into this folder; the next generation into it removes those it no longer\n"
+    "# generates. Other files (e.g. build/) are never touched.\n"
+)
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def _file_mode() -> int:
+    """The mode a new file gets from ``open()`` under the current umask (0o666 & ~umask)."""
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _check_writable_target(path: Path) -> None:
+    if path.is_dir() and not path.is_symlink():
+        raise UsageError(f"{path}: is a directory")
+    parent = path.parent
+    if not parent.exists():
+        raise UsageError(f"{path}: the folder {parent} does not exist")
+    if not parent.is_dir():
+        raise UsageError(f"{path}: {parent} is not a folder")
+
+
+def _write_temp(path: Path, data: str | bytes, mode: int) -> Path:
+    """Write ``data`` into a new temporary file beside ``path``; returns its name."""
+    try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write into {path.parent}: {_reason(exc)}") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+            os.fchmod(f.fileno(), mode)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise UsageError(f"{path}: cannot write: {_reason(exc)}") from None
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return Path(tmp)
+
+
+def _rename(tmp: Path, path: Path) -> None:
+    try:
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise UsageError(f"{path}: cannot write: {_reason(exc)}") from None
+
+
+def write_file(path: Path | str, data: str | bytes) -> Path:
+    """Write one file atomically (temporary file + rename) with the umask's mode; returns ``path``."""
+    path = Path(path)
+    _check_writable_target(path)
+    _rename(_write_temp(path, data, _file_mode()), path)
+    return path
+
+
+def _make_folder(folder: Path, created: list[Path]) -> None:
+    """``mkdir -p`` that records the folders it creates and reports failures on the user's path."""
+    missing = []
+    p = folder
+    while not p.is_dir():
+        if p.exists() or p.is_symlink():
+            raise UsageError(f"{folder}: cannot create the folder: {p} exists and is not a folder")
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    for p in reversed(missing):
+        try:
+            p.mkdir()
+        except OSError as exc:
+            raise UsageError(f"{folder}: cannot create the folder: {_reason(exc)}") from None
+        created.append(p)
+
+
+def _manifest_text(rels: list[str]) -> str:
+    return _MANIFEST_HEADER + "".join(f"{r}\n" for r in sorted(set(rels)))
+
+
+def read_manifest(out_dir: Path | str) -> list[str]:
+    """The relative paths recorded in ``out_dir``'s manifest (none when it has none).
+
+    Only plain relative paths inside ``out_dir`` are returned, so that a damaged or edited
+    manifest can never make exsce remove a file outside the folder.
+    """
+    path = Path(out_dir) / MANIFEST
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except FileNotFoundError:
+        return []
+    except (OSError, UnicodeDecodeError) as exc:
+        reason = _reason(exc) if isinstance(exc, OSError) else "not UTF-8 text"
+        raise UsageError(f"{path}: cannot be read: {reason}") from None
+    rels = []
+    for line in lines:
+        if not line or line.startswith("#"):
+            continue
+        p = PurePosixPath(line)
+        if p.is_absolute() or ".." in p.parts or str(p) != line or line == MANIFEST:
+            continue
+        rels.append(line)
+    return rels
+
+
+def _check_relative(rel: str) -> None:
+    p = PurePosixPath(rel)
+    if p.is_absolute() or ".." in p.parts or str(p) != rel or rel in (".", MANIFEST):
+        raise ValueError(f"not a plain relative path: {rel!r}")
+
+
+def _remove_stale(out: Path, stale: list[str]) -> None:
+    """Remove files of an earlier generation, and the folders that this leaves empty."""
+    root = out.resolve()
+    for rel in sorted(stale, reverse=True):
+        path = out / rel
+        try:
+            if not path.parent.resolve().is_relative_to(root):
+                continue  # a folder replaced by a link out of the output folder: not ours to clean
+            if path.is_symlink() or path.is_file():
+                path.unlink()
+            parent = path.parent
+            while parent != out and parent.is_dir() and not any(parent.iterdir()):
+                parent.rmdir()
+                parent = parent.parent
+        except FileNotFoundError:
+            continue
+        except OSError as exc:
+            raise UsageError(f"{path}: cannot remove this file of an earlier generation: {_reason(exc)}") from None
+
+
+def write_tree(out_dir: Path | str, files: Mapping[str, str | bytes]) -> list[Path]:
+    """Write a generated project into ``out_dir``; returns the written paths, sorted.
+
+    ``files`` maps relative POSIX paths to contents. All files are first written to
+    temporary files (a failure removes them and any folder this call created), then
+    renamed into place; the manifest ``out_dir/.exsce-manifest`` then lists exactly
+    ``files``, and the files an earlier generation listed there but ``files`` lacks are
+    removed. Nothing else in ``out_dir`` is touched.
+    """
+    out = Path(out_dir)
+    rels = sorted(files)
+    for rel in rels:
+        _check_relative(rel)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a directory")
+    created: list[Path] = []
+    temps: list[tuple[Path, Path]] = []
+    mode = _file_mode()
+    try:
+        _make_folder(out, created)
+        previous = read_manifest(out)
+        for rel in rels:
+            path = out / rel
+            _make_folder(path.parent, created)
+            if path.is_dir() and not path.is_symlink():
+                raise UsageError(f"{path}: is a directory, exsce-gen needs to write a file there")
+            temps.append((_write_temp(path, files[rel], mode), path))
+        manifest = out / MANIFEST
+        # Until the renames are done, the manifest lists old and new files, so an interruption
+        # leaves nothing generated that the next generation would not know about.
+        _rename(_write_temp(manifest, _manifest_text(previous + rels), mode), manifest)
+    except BaseException:
+        for tmp, _ in temps:
+            tmp.unlink(missing_ok=True)
+        for folder in reversed(created):
+            with contextlib.suppress(OSError):  # not empty: someone else wrote there meanwhile
+                folder.rmdir()
+        raise
+    for k, (tmp, path) in enumerate(temps):
+        try:
+            _rename(tmp, path)
+        except BaseException:
+            for later, _ in temps[k + 1 :]:
+                later.unlink(missing_ok=True)
+            raise
+    _remove_stale(out, sorted(set(previous) - set(rels)))
+    _rename(_write_temp(manifest, _manifest_text(rels), mode), manifest)
+    return [out / rel for rel in rels]
