@@ -206,3 +206,26 @@ def test_permission_denied_paths_exit_2_without_traceback(shared_tmp):
         assert len(proc.stderr.splitlines()) == 1, proc.stderr
     locked.chmod(0o755)
     assert list(locked.iterdir()) == []
+
+
+def test_a_pipe_as_output_is_written_into_not_replaced(capsys, tmp_path):
+    fifo = tmp_path / "tree.fifo"
+    os.mkfifo(fifo)
+    reader = os.open(fifo, os.O_RDONLY | os.O_NONBLOCK)  # so that the writer's open() does not block
+    try:
+        assert main(["inspect", "--dot", str(fifo)]) == 0
+        received = os.read(reader, 1 << 16)
+    finally:
+        os.close(reader)
+    capsys.readouterr()
+    assert received.startswith(b"digraph") and stat.S_ISFIFO(fifo.lstat().st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tree.fifo"]
+
+
+def test_a_link_as_output_writes_its_target(capsys, tmp_path):
+    (tmp_path / "real.dot").write_text("old\n", encoding="utf-8")
+    (tmp_path / "link.dot").symlink_to("real.dot")
+    assert main(["inspect", "--dot", str(tmp_path / "link.dot")]) == 0
+    capsys.readouterr()
+    assert (tmp_path / "link.dot").is_symlink()
+    assert (tmp_path / "real.dot").read_text(encoding="utf-8").startswith("digraph")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path, PurePosixPath
@@ -77,11 +78,33 @@ def _rename(tmp: Path, path: Path) -> None:
         raise UsageError(f"{path}: cannot write: {_reason(exc)}") from None
 
 
+def _write_in_place(path: Path, data: str | bytes) -> None:
+    """Write into an existing non-regular file (``/dev/stdout``, a pipe): it cannot be replaced."""
+    try:
+        with open(path, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+    except OSError as exc:
+        raise UsageError(f"{path}: cannot write: {_reason(exc)}") from None
+
+
 def write_file(path: Path | str, data: str | bytes) -> Path:
-    """Write one file atomically (temporary file + rename) with the umask's mode; returns ``path``."""
+    """Write one user-named file; returns ``path``.
+
+    A regular file (new or existing; a symbolic link is followed) is written atomically
+    (temporary file + rename) with the umask's mode; an existing device or pipe such as
+    ``/dev/stdout`` is written in place, never replaced.
+    """
     path = Path(path)
-    _check_writable_target(path)
-    _rename(_write_temp(path, data, _file_mode()), path)
+    try:
+        info = path.stat() if path.exists() else None
+    except OSError as exc:
+        raise UsageError(f"{path}: {_reason(exc)}") from None
+    if info is not None and not stat.S_ISREG(info.st_mode) and not stat.S_ISDIR(info.st_mode):
+        _write_in_place(path, data)
+        return path
+    target = Path(os.path.realpath(path)) if path.is_symlink() else path
+    _check_writable_target(target)
+    _rename(_write_temp(target, data, _file_mode()), target)
     return path
 
 
