@@ -287,17 +287,11 @@ def pose12_to_matrix(p) -> np.ndarray:
     return m
 
 
-REFERENCE = Path(__file__).resolve().parents[1].parent / "shared" / "reference"
-
-
 def reference_path(*parts: str) -> Path:
-    """A path under ../shared/reference; skips the test when it is absent."""
-    import pytest
+    """A path under ../shared/reference; skips the test when it is absent (see conftest.reference)."""
+    from conftest import reference
 
-    path = REFERENCE.joinpath(*parts)
-    if not path.exists():
-        pytest.skip(f"reference data not available: {path}")
-    return path
+    return reference(*parts)
 
 
 def build_project(directory: Path) -> Path:

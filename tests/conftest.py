@@ -14,10 +14,15 @@ REFERENCE = REPO.parent / "shared" / "reference"
 
 
 def reference(*parts: str) -> Path:
-    """A path under ../shared/reference; skips the test when that folder is absent."""
+    """A path under ../shared/reference; skips the test when it is absent.
+
+    The skip reason names the path relative to the repository (as the README does), never
+    this machine's absolute path.
+    """
     path = REFERENCE.joinpath(*parts)
     if not path.exists():
-        pytest.skip(f"reference data not available: {path}")
+        shown = "/".join(("../shared/reference", *parts))
+        pytest.skip(f"reference data not available: {shown} (the research material beside the repository)")
     return path
 
 

@@ -229,3 +229,14 @@ def test_a_link_as_output_writes_its_target(capsys, tmp_path):
     capsys.readouterr()
     assert (tmp_path / "link.dot").is_symlink()
     assert (tmp_path / "real.dot").read_text(encoding="utf-8").startswith("digraph")
+
+
+def test_skip_reasons_name_reference_data_relative_to_the_repository():
+    from codegen_support import reference_path
+    from conftest import REPO, reference
+
+    for helper in (reference, reference_path):
+        with pytest.raises(pytest.skip.Exception) as skipped:
+            helper("no-such-model", "robot.urdf")
+        assert "../shared/reference/no-such-model/robot.urdf" in skipped.value.msg
+        assert str(REPO.parent) not in skipped.value.msg

@@ -47,8 +47,9 @@ EX = "http://example.org/robot#"
 
 
 def _need_reference() -> None:
-    if not REFERENCE.is_dir():
-        pytest.skip(f"reference data not available at {REFERENCE}")
+    from conftest import reference
+
+    reference()  # skips, naming ../shared/reference, when it is absent
 
 
 def _inline(ctx: Any) -> Any:
