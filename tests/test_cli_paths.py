@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shutil
 import stat
@@ -117,8 +118,9 @@ def test_regenerating_removes_the_files_of_the_earlier_model_only(capsys, tmp_pa
     assert not (out / "robif").exists() and not (out / "robot.conf").exists()
     left = sorted(p.relative_to(out / "solvers").as_posix() for p in (out / "solvers").rglob("*"))
     assert left == ["src", "src/my_law.c"]  # emptied generated folders are removed, the user's file kept
-    manifest = (out / MANIFEST).read_text(encoding="utf-8").splitlines()
-    assert [ln for ln in manifest if not ln.startswith("#")] == sorted(generated - {MANIFEST})
+    manifest = [ln.split("  ", 1) for ln in (out / MANIFEST).read_text(encoding="utf-8").splitlines() if ln[0] != "#"]
+    assert [rel for _, rel in manifest] == sorted(generated - {MANIFEST})
+    assert all(digest == hashlib.sha256((out / rel).read_bytes()).hexdigest() for digest, rel in manifest)
     for rel in user:
         assert (out / rel).read_text(encoding="utf-8") == "the user's\n"
 
@@ -128,10 +130,23 @@ def test_a_damaged_manifest_never_removes_files_outside_the_folder(capsys, tmp_p
     outside = tmp_path / "precious.txt"
     outside.write_text("keep\n", encoding="utf-8")
     out.mkdir()
-    (out / MANIFEST).write_text(f"../precious.txt\n{outside}\nsub/../../precious.txt\n", encoding="utf-8")
+    digest = hashlib.sha256(b"keep\n").hexdigest()
+    entries = ["../precious.txt", str(outside), "sub/../../precious.txt", "./../precious.txt"]
+    (out / MANIFEST).write_text("".join(f"{digest}  {e}\n" for e in entries), encoding="utf-8")
     assert main(["--target", "print", "-o", str(out), "-q"]) == 0
     capsys.readouterr()
     assert outside.read_text(encoding="utf-8") == "keep\n"
+
+
+def test_a_generated_file_the_user_edited_is_kept(capsys, tmp_path):
+    out = tmp_path / "out"
+    assert main(["--target", "sim", "-o", str(out), "-q"]) == 0
+    (out / "robif_sim.c").write_text("/* my changes */\n", encoding="utf-8")
+    assert main(["--target", "print", "-o", str(out), "-q"]) == 0
+    capsys.readouterr()
+    assert (out / "robif_sim.c").read_text(encoding="utf-8") == "/* my changes */\n"
+    assert not (out / "robif_sim.h").exists() and not (out / "src" / "gen3_controller.c").exists()
+    assert "robif_sim.c" not in (out / MANIFEST).read_text(encoding="utf-8")
 
 
 def test_a_failed_generation_leaves_the_folder_as_it_was(capsys, tmp_path):

@@ -3,9 +3,10 @@
 Every file is written to a temporary file in its own folder and renamed over the target, so a
 reader never sees a half-written file. :func:`write_tree` writes a whole generated project:
 all temporary files first (a failure removes them and leaves the folder as it was), then the
-renames; it records what it wrote in ``DIR/.exsce-manifest`` and, on regeneration, removes
-the files an earlier generation recorded there that are not generated now. Files exsce did
-not record (a user's ``build/`` folder, notes, ...) are never touched.
+renames; it records what it wrote (path and SHA-256) in ``DIR/.exsce-manifest`` and, on
+regeneration, removes the files an earlier generation recorded there that are not generated
+now and are unchanged since. Files exsce did not record (a user's ``build/`` folder, notes,
+...) and recorded files the user has edited are never removed.
 
 Failures on the user's paths (no such folder, permission denied, a file where a folder is
 needed, ...) become a :class:`~exsce.errors.UsageError` that names the path and the reason.
@@ -14,6 +15,7 @@ needed, ...) become a :class:`~exsce.errors.UsageError` that names the path and 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import stat
 import tempfile
@@ -25,8 +27,8 @@ from exsce.errors import UsageError
 #: Name of the manifest that :func:`write_tree` keeps in the output folder.
 MANIFEST = ".exsce-manifest"
 _MANIFEST_HEADER = (
-    "# Files exsce-gen generated into this folder; the next generation into it removes those it no longer\n"
-    "# generates. Other files (e.g. build/) are never touched.\n"
+    "# Files exsce-gen generated into this folder (SHA-256, path); the next generation into it removes\n"
+    "# those it no longer generates, unless they were changed since. Other files (e.g. build/) are never touched.\n"
 )
 
 
@@ -127,12 +129,16 @@ def _make_folder(folder: Path, created: list[Path]) -> None:
         created.append(p)
 
 
-def _manifest_text(rels: list[str]) -> str:
-    return _MANIFEST_HEADER + "".join(f"{r}\n" for r in sorted(set(rels)))
+def _digest(data: str | bytes) -> str:
+    return hashlib.sha256(data.encode("utf-8") if isinstance(data, str) else data).hexdigest()
 
 
-def read_manifest(out_dir: Path | str) -> list[str]:
-    """The relative paths recorded in ``out_dir``'s manifest (none when it has none).
+def _manifest_text(entries: Mapping[str, str]) -> str:
+    return _MANIFEST_HEADER + "".join(f"{entries[r]}  {r}\n" for r in sorted(entries))
+
+
+def read_manifest(out_dir: Path | str) -> dict[str, str]:
+    """The files recorded in ``out_dir``'s manifest: relative path -> SHA-256 (empty when none).
 
     Only plain relative paths inside ``out_dir`` are returned, so that a damaged or edited
     manifest can never make exsce remove a file outside the folder.
@@ -141,19 +147,20 @@ def read_manifest(out_dir: Path | str) -> list[str]:
     try:
         lines = path.read_text(encoding="utf-8").splitlines()
     except FileNotFoundError:
-        return []
+        return {}
     except (OSError, UnicodeDecodeError) as exc:
         reason = _reason(exc) if isinstance(exc, OSError) else "not UTF-8 text"
         raise UsageError(f"{path}: cannot be read: {reason}") from None
-    rels = []
+    entries = {}
     for line in lines:
-        if not line or line.startswith("#"):
+        digest, _, rel = line.partition("  ")
+        if line.startswith("#") or len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
             continue
-        p = PurePosixPath(line)
-        if p.is_absolute() or ".." in p.parts or str(p) != line or line == MANIFEST:
+        p = PurePosixPath(rel)
+        if not rel or p.is_absolute() or ".." in p.parts or str(p) != rel or rel == MANIFEST:
             continue
-        rels.append(line)
-    return rels
+        entries[rel] = digest
+    return entries
 
 
 def _check_relative(rel: str) -> None:
@@ -162,16 +169,17 @@ def _check_relative(rel: str) -> None:
         raise ValueError(f"not a plain relative path: {rel!r}")
 
 
-def _remove_stale(out: Path, stale: list[str]) -> None:
-    """Remove files of an earlier generation, and the folders that this leaves empty."""
+def _remove_stale(out: Path, stale: Mapping[str, str]) -> None:
+    """Remove unchanged files of an earlier generation, and the folders that this leaves empty."""
     root = out.resolve()
     for rel in sorted(stale, reverse=True):
         path = out / rel
         try:
             if not path.parent.resolve().is_relative_to(root):
                 continue  # a folder replaced by a link out of the output folder: not ours to clean
-            if path.is_symlink() or path.is_file():
-                path.unlink()
+            if path.is_symlink() or not path.is_file() or _digest(path.read_bytes()) != stale[rel]:
+                continue  # changed since exsce wrote it: the user's now
+            path.unlink()
             parent = path.parent
             while parent != out and parent.is_dir() and not any(parent.iterdir()):
                 parent.rmdir()
@@ -189,7 +197,7 @@ def write_tree(out_dir: Path | str, files: Mapping[str, str | bytes]) -> list[Pa
     temporary files (a failure removes them and any folder this call created), then
     renamed into place; the manifest ``out_dir/.exsce-manifest`` then lists exactly
     ``files``, and the files an earlier generation listed there but ``files`` lacks are
-    removed. Nothing else in ``out_dir`` is touched.
+    removed unless they changed since. Nothing else in ``out_dir`` is touched.
     """
     out = Path(out_dir)
     rels = sorted(files)
@@ -209,10 +217,11 @@ def write_tree(out_dir: Path | str, files: Mapping[str, str | bytes]) -> list[Pa
             if path.is_dir() and not path.is_symlink():
                 raise UsageError(f"{path}: is a directory, exsce-gen needs to write a file there")
             temps.append((_write_temp(path, files[rel], mode), path))
+        written = {rel: _digest(files[rel]) for rel in rels}
         manifest = out / MANIFEST
         # Until the renames are done, the manifest lists old and new files, so an interruption
         # leaves nothing generated that the next generation would not know about.
-        _rename(_write_temp(manifest, _manifest_text(previous + rels), mode), manifest)
+        _rename(_write_temp(manifest, _manifest_text({**previous, **written}), mode), manifest)
     except BaseException:
         for tmp, _ in temps:
             tmp.unlink(missing_ok=True)
@@ -227,6 +236,6 @@ def write_tree(out_dir: Path | str, files: Mapping[str, str | bytes]) -> list[Pa
             for later, _ in temps[k + 1 :]:
                 later.unlink(missing_ok=True)
             raise
-    _remove_stale(out, sorted(set(previous) - set(rels)))
-    _rename(_write_temp(manifest, _manifest_text(rels), mode), manifest)
+    _remove_stale(out, {rel: d for rel, d in previous.items() if rel not in written})
+    _rename(_write_temp(manifest, _manifest_text(written), mode), manifest)
     return [out / rel for rel in rels]
