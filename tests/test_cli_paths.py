@@ -201,6 +201,9 @@ def test_permission_denied_paths_exit_2_without_traceback(shared_tmp):
     unreadable = shared_tmp / "model.json"
     unreadable.write_text("{}", encoding="utf-8")
     unreadable.chmod(0o000)
+    unreadable_urdf = shared_tmp / "arm.urdf"
+    shutil.copy(URDF, unreadable_urdf)
+    unreadable_urdf.chmod(0o000)
     private = shared_tmp / "private"
     private.mkdir()
     locked.chmod(0o555)  # nobody else may write here
@@ -212,6 +215,8 @@ def test_permission_denied_paths_exit_2_without_traceback(shared_tmp):
         (("inspect", "--dot", private / "tree.dot"), private / "tree.dot"),
         (("import-urdf", URDF, "-o", locked / "arm.json"), locked / "arm.json"),
         (("validate", unreadable), unreadable),
+        (("inspect", "--urdf", unreadable_urdf), unreadable_urdf),
+        (("import-urdf", unreadable_urdf, "-o", shared_tmp / "arm.json"), unreadable_urdf),
     ]
     for args, path in cases:
         proc = exsce_gen(*args, user=user)
