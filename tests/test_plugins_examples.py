@@ -23,7 +23,9 @@ def generate(out: Path, *args: str) -> int:
 
 def files(d: Path) -> dict[str, bytes]:
     return {
-        str(p.relative_to(d)): p.read_bytes() for p in sorted(d.rglob("*")) if p.is_file() and "build" not in p.parts
+        str(p.relative_to(d)): p.read_bytes()
+        for p in sorted(d.rglob("*"))
+        if p.is_file() and "build" not in p.parts and p.name != ".exsce-manifest"  # it hashes every file
     }
 
 

@@ -89,6 +89,11 @@ def _write_in_place(path: Path, data: str | bytes) -> None:
         raise UsageError(f"{path}: cannot write: {_reason(exc)}") from None
 
 
+def _path_error(exc: OSError, path: Path) -> UsageError:
+    """A failure on a user's path that no step named more precisely (e.g. stat() in a locked folder)."""
+    return UsageError(f"{os.fsdecode(exc.filename) if exc.filename else path}: {_reason(exc)}")
+
+
 def write_file(path: Path | str, data: str | bytes) -> Path:
     """Write one user-named file; returns ``path``.
 
@@ -98,9 +103,13 @@ def write_file(path: Path | str, data: str | bytes) -> Path:
     """
     path = Path(path)
     try:
-        info = path.stat() if path.exists() else None
+        return _write_file(path, data)
     except OSError as exc:
-        raise UsageError(f"{path}: {_reason(exc)}") from None
+        raise _path_error(exc, path) from None
+
+
+def _write_file(path: Path, data: str | bytes) -> Path:
+    info = path.stat() if path.exists() else None
     if info is not None and not stat.S_ISREG(info.st_mode) and not stat.S_ISDIR(info.st_mode):
         _write_in_place(path, data)
         return path
@@ -203,6 +212,13 @@ def write_tree(out_dir: Path | str, files: Mapping[str, str | bytes]) -> list[Pa
     rels = sorted(files)
     for rel in rels:
         _check_relative(rel)
+    try:
+        return _write_tree(out, rels, files)
+    except OSError as exc:
+        raise _path_error(exc, out) from None
+
+
+def _write_tree(out: Path, rels: list[str], files: Mapping[str, str | bytes]) -> list[Path]:
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a directory")
     created: list[Path] = []
