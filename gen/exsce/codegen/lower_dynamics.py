@@ -83,6 +83,12 @@ def _aba_projection(lw: Lowerer, op: Operator) -> None:
     s = _subspace(g, op)
     u_vec = mat6_vec(g, m, s)
     d = g.dot(s, u_vec)
+    if g.value(d) == 0.0:
+        where = "about" if op.params["type"] == "revolute" else "along"
+        raise LoweringError(
+            f"joint {op.params.get('joint', op.name)}: the bodies it moves have no inertia {where} its axis, "
+            "so forward dynamics (ABA) is undefined (the mass matrix is singular)"
+        )
     dinv = g.div(g.one, d)
     u = g.sub(tau, g.dot(s, p))
     ud = [g.mul(x, dinv) for x in u_vec]

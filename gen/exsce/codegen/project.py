@@ -339,6 +339,15 @@ def generate_project(
         raise UsageError("the model has no movable joint: nothing to solve")
     if end_frame is None and solver == "fpk":
         end_frame = default_end_frame(model)
+    # ABA is undefined when the mass matrix is singular: left out of the default library
+    # (the load warning says so), an error when the target or the caller needs it.
+    from exsce.synth.solvers import NEEDS_REGULAR_MASS_MATRIX, solvers_defined_for
+
+    needs = [s for s in (solvers or ()) if s in NEEDS_REGULAR_MASS_MATRIX]
+    required_by = "the sim and kinova_gen3 targets need it (they simulate with ABA)" if target == "sim" else None
+    if needs:
+        required_by = f"the solver {needs[0]} was requested"
+    chosen = solvers_defined_for(model, chosen, required_by)
     extra = []
     if target == "sim":
         from exsce.synth.controllers import synthesize_controller

@@ -7,8 +7,12 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote
+
+from rdflib.term import URIRef
 
 from exsce.errors import ModelError, Problem, Severity
+from exsce.model.dynamics_check import forward_dynamics_problems
 from exsce.model.graph_index import build_index
 from exsce.model.index import RobotModel
 from exsce.model.jsonld_export import model_to_jsonld
@@ -42,6 +46,7 @@ def _validate(
     allow_reflections: bool = False,
     shapes: bool = True,
     allow_nonphysical_inertia: bool = False,
+    urdf_namespace: str | None = None,
 ) -> LoadResult:
     problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
     errors = [p for p in problems if p.severity is Severity.ERROR]
@@ -57,10 +62,32 @@ def _validate(
         )
     except ModelError as exc:
         raise ModelError(_compacted(loaded, exc.problems)) from None
+    warnings += _forward_dynamics_warnings(loaded, model, urdf_namespace)
     warnings = loaded.warnings + _compacted(loaded, problems + warnings)
     if strict and warnings:
         raise ModelError([Problem(p.file, p.node, p.message) for p in warnings])
     return LoadResult(model, loaded, warnings)
+
+
+def _forward_dynamics_warnings(loaded: LoadedGraph, model: RobotModel, urdf_ns: str | None) -> list[Problem]:
+    """A warning per joint about whose axis the moved bodies have no inertia (ABA undefined).
+
+    ``urdf_ns``: the graph was imported from a URDF with this namespace; name its joints
+    and links as the URDF does (``joint 'j2'``, ``l2``).
+    """
+    iri_of = {b.name: b.iri for b in model.bodies}
+    if urdf_ns is not None:
+        ns = urdf_ns
+        return forward_dynamics_problems(
+            model,
+            lambda j: (", ".join(loaded.files), f"joint '{unquote(j.iri[len(ns) :])}'"),
+            lambda b: unquote(iri_of[b][len(ns) :]),
+        )
+    return forward_dynamics_problems(
+        model,
+        lambda j: (loaded.files_of(URIRef(j.iri)), j.iri),
+        lambda b: loaded.compact(iri_of[b]),
+    )
 
 
 def _compacted(loaded: LoadedGraph, problems: list[Problem]) -> list[Problem]:
@@ -105,6 +132,7 @@ def load_model(
             strict=strict,
             shapes=bool(shapes),
             allow_nonphysical_inertia=allow_nonphysical_inertia,
+            _urdf_namespace=imported.namespace,
         )
         result.warnings[:0] = imported.warnings
         return result
@@ -122,10 +150,11 @@ def load_documents(
     allow_reflections: bool = False,
     shapes: bool = True,
     allow_nonphysical_inertia: bool = False,
+    _urdf_namespace: str | None = None,
 ) -> LoadResult:
     """Like :func:`load_model` for JSON-LD documents already in memory (``(name, object)`` pairs)."""
     loaded = load_jsonld_documents(docs, strict=strict)
-    return _validate(loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia)
+    return _validate(loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia, _urdf_namespace)
 
 
 def load_default_model() -> RobotModel:

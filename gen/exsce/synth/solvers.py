@@ -24,8 +24,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from exsce.errors import UsageError
+from exsce.errors import ModelError, Severity, UsageError
 from exsce.ir import Algorithm
+from exsce.model.dynamics_check import forward_dynamics_problems, singular_joints
 from exsce.model.index import RobotModel
 from exsce.synth.dynamics import (
     ArticulatedInitStep,
@@ -143,6 +144,31 @@ def solver_spec(
             "jacobian", [Sweep(Direction.OUTWARD, steps)], {"end-frame": frame, "reference": "LOCAL_WORLD_ALIGNED"}
         )
     raise UsageError(f"unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
+
+
+#: Solvers that divide by the joints' articulated inertias (need a regular mass matrix).
+NEEDS_REGULAR_MASS_MATRIX = ("aba",)
+
+
+def solvers_defined_for(model: RobotModel, solvers: Sequence[str], required_by: str | None = None) -> list[str]:
+    """``solvers`` without those undefined for ``model`` (ABA when its mass matrix is singular).
+
+    ``required_by``: why they are needed (a clause such as "the solver aba was requested");
+    then their absence is an error naming the joints and the cause (:class:`ModelError`). The
+    warning at load time (:mod:`exsce.model.dynamics_check`) already told the user.
+    """
+    wanted = [s for s in solvers if s in NEEDS_REGULAR_MASS_MATRIX]
+    if not wanted and required_by is None:
+        return list(solvers)
+    if not singular_joints(model):
+        return list(solvers)
+    if required_by is not None:
+        note = f"; {required_by}"
+        file = ", ".join(model.sources)
+        raise ModelError(
+            forward_dynamics_problems(model, lambda j: (file, f"joint '{j.name}'"), severity=Severity.ERROR, note=note)
+        )
+    return [s for s in solvers if s not in NEEDS_REGULAR_MASS_MATRIX]
 
 
 def synthesize_solver(
