@@ -122,6 +122,8 @@ def load_model(
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:
         imported = read_urdf(urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia)
+        if strict and imported.warnings:
+            raise ModelError([Problem(p.file, p.node, p.message) for p in imported.warnings])
         document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
         # The graph is exsce's own export of values the URDF reader checked; the test
         # suite proves such exports pass the shapes, so they are not run again here.

@@ -83,6 +83,7 @@ class _Reader:
         self.g = loaded.graph
         self.problems: list[Problem] = []
         self.warnings: list[Problem] = []
+        self.static_bodies: set[Node] = set()  # the root and the bodies fixed to it (they never move)
 
     # -- reporting ------------------------------------------------------------
     def error(self, node: Node, message: str) -> None:
@@ -222,7 +223,11 @@ def build_index(
         for e in edges
     ]
     sketch_bodies = [Body(body_names[str(b)], str(b), "") for b in body_iris]
-    assemble_tree("sketch", sketch_bodies, sketch, [], where, root=root_body, sources=tuple(loaded.files))
+    sketch_model = assemble_tree(
+        "sketch", sketch_bodies, sketch, [], where, root=root_body, sources=tuple(loaded.files)
+    )
+    never_moving = sketch_model.fixed_to_root()
+    r.static_bodies = {b for b in body_iris if body_names[str(b)] in never_moving}
 
     reference: dict[Node, Node] = {e_child: e.distal for e in edges for e_child in [body_of[e.distal]]}
     root_iri = next(b for b in body_iris if body_names[str(b)] == (root_body or _root_of(sketch, sketch_bodies)))
@@ -706,6 +711,18 @@ def _checked_inertia(
     if not np.array_equal(rot, np.eye(3)):
         tensor = rot @ tensor @ rot.T
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
+    if mass == 0.0 and np.any(tensor):
+        if body in r.static_bodies:
+            r.warn(node, "mass 0 with a rotational inertia: the inertia is ignored (its body never moves)")
+        elif r.allow_nonphysical:
+            r.warn(node, "a body of mass 0 cannot have a rotational inertia; it is ignored (the body is massless)")
+        else:
+            r.error(
+                node,
+                "a body of mass 0 cannot have a rotational inertia, and this body moves: give its mass "
+                "(--allow-nonphysical-inertia ignores the inertia)",
+            )
+        return None
     problem = inertia_problem(mass, tensor)
     if problem:
         message, usable = problem

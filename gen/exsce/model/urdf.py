@@ -23,6 +23,7 @@ from exsce.errors import ModelError, Problem, Severity
 from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
 from exsce.model.tree import assemble_tree, unique_names
+from exsce.model.urdf_spec import check_vocabulary
 
 _TYPES = {
     "revolute": JointType.REVOLUTE,
@@ -75,6 +76,11 @@ class _Reader:
         self.allow_nonphysical = allow_nonphysical
         self.problems: list[Problem] = []
         self.warnings: list[Problem] = []
+        self.with_inertial: set[str] = set()  # links that have an <inertial> element
+        self.massless_tensor: list[str] = []  # links of mass 0 with a non-zero rotational inertia
+
+    def warn(self, node: str, message: str) -> None:
+        self.warnings.append(Problem(self.path, node, message, Severity.WARNING))
 
     def error(self, node: str, message: str) -> None:
         self.problems.append(Problem(self.path, node, message))
@@ -152,6 +158,7 @@ def read_urdf_text(
     label = root_el.get("name") or Path(name).stem
     ns = namespace or default_namespace(label)
     r = _Reader(name, snap, allow_nonphysical_inertia)
+    check_vocabulary(root_el, lambda node, message: r.warnings.append(Problem(name, node, message, Severity.WARNING)))
 
     links: dict[str, ET.Element] = {}
     for el in root_el.findall("link"):
@@ -212,7 +219,64 @@ def read_urdf_text(
         return name, item
 
     model = assemble_tree(label_to_model_name(label), bodies, index_joints, frames, where, sources=(name,))
+    urdf_joint = {joint_names[joint_iri(ns, j)]: j for j in joints}
+    _check_masses(r, model, by_body_name, urdf_joint)
+    if r.problems:
+        raise ModelError(r.problems)
     return UrdfImport(model, ns, label, iris, r.warnings)
+
+
+def _check_masses(r: _Reader, model: RobotModel, link_of: dict[str, str], urdf_joint: dict[str, str]) -> None:
+    """Massless moving links (a missing or misspelt <inertial>) and mass-0 links with a rotational inertia.
+
+    A link of mass 0 with a rotational inertia is accepted (the inertia ignored, with a
+    warning) when it never moves, being the root or fixed to it: it cannot affect any
+    output. When it moves it is an error (no rigid body has a rotational inertia without
+    mass, and the inertia would matter), unless non-physical inertias are allowed: then
+    the inertia is ignored with a warning.
+    """
+    fixed = model.fixed_to_root()
+    for link in r.massless_tensor:
+        body = next(b for b, lk in link_of.items() if lk == link)
+        node = f"link '{link}'"
+        if body in fixed:
+            r.warn(node, "mass 0 with a rotational inertia: the inertia is ignored (this link never moves)")
+        else:
+            joint = _moving_joint(model, body)
+            message = (
+                f"a body of mass 0 cannot have a rotational inertia, and this one moves with joint "
+                f"'{urdf_joint.get(joint, joint)}'"
+            )
+            if r.allow_nonphysical:
+                r.warn(node, message + "; the inertia is ignored (the link is massless)")
+            else:
+                r.error(node, message + ": give its mass (--allow-nonphysical-inertia ignores the inertia)")
+    for moving in model.movable_joints():
+        group = _welded_group(model, moving.child)
+        if not any(link_of[b] in r.with_inertial for b in group):
+            welded = " (nor have the links fixed to it)" if len(group) > 1 else ""
+            r.warn(
+                f"link '{link_of[moving.child]}'",
+                f"moved by joint '{urdf_joint[moving.name]}' but has no <inertial>{welded}: it is massless",
+            )
+
+
+def _welded_group(model: RobotModel, body: str) -> list[str]:
+    """``body`` and the bodies fixed to it further out (they move as one rigid body)."""
+    group = [body]
+    for j in model.joints:
+        if j.type is JointType.FIXED and j.parent in group:
+            group.append(j.child)
+    return group
+
+
+def _moving_joint(model: RobotModel, body: str) -> str:
+    """The nearest movable joint between ``body`` and the root."""
+    parent_joint = {j.child: j for j in model.joints}
+    j = parent_joint[body]
+    while not j.dof:
+        j = parent_joint[j.parent]
+    return j.name
 
 
 def label_to_model_name(label: str) -> str:
@@ -227,6 +291,7 @@ def _read_body(
     inertia = None
     inertial = el.find("inertial")
     if inertial is not None:
+        r.with_inertial.add(link)
         mass = r.scalar(node, inertial.find("mass"), "value")
         tensor_el = inertial.find("inertia")
         comps = {k: r.scalar(node, tensor_el, k) or 0.0 for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
@@ -242,7 +307,9 @@ def _read_body(
         tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
         problem = inertia_problem(mass, tensor) if mass is not None else ("<inertial> has no <mass value=...>", False)
-        if problem and not (problem[1] and r.allow_nonphysical):
+        if mass == 0.0 and np.any(tensor):
+            r.massless_tensor.append(link)  # decided once the tree is known (_check_masses)
+        elif problem and not (problem[1] and r.allow_nonphysical):
             r.error(node, problem[0] + (" (--allow-nonphysical-inertia accepts it)" if problem[1] else ""))
         elif mass:
             if problem:
@@ -301,6 +368,13 @@ def _read_joint(
         velocity=r.scalar(node, limit_el, "velocity") if jtype is not JointType.FIXED else None,
         effort=r.scalar(node, limit_el, "effort") if jtype is not JointType.FIXED else None,
     )
+    if limits.lower is not None and limits.upper is not None and limits.lower > limits.upper:
+        r.warn(
+            node,
+            f'<limit lower="{limits.lower:g}" upper="{limits.upper:g}">: lower exceeds upper, read as no '
+            "position limits (a common way to write 'unlimited')",
+        )
+        limits = Limits(None, None, limits.velocity, limits.effort)
     if el.find("mimic") is not None:
         r.warnings.append(
             Problem(r.path, node, "<mimic> is not supported: the joint gets its own coordinate", Severity.WARNING)
