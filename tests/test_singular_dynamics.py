@@ -14,13 +14,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from codegen_support import assert_close, compile_model, pose12_to_matrix
 from exsce.cli import main
 from exsce.codegen import generate_project, generate_sources
 from exsce.errors import ExsceError, ModelError
 from exsce.model import load_model
 from exsce.model.dynamics_check import singular_joints
 from exsce.synth.solvers import SOLVERS
+
+from codegen_support import assert_close, compile_model, pose12_to_matrix
 
 pin = pytest.importorskip("pinocchio")
 
