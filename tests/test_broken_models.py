@@ -393,6 +393,30 @@ def test_directory_as_model(capsys: pytest.CaptureFixture[str], tmp_path: Path) 
     assert_clean_failure(code, out, err, None, str(tmp_path), "directory")
 
 
+@pytest.mark.parametrize("command", [["validate"], ["validate", "--urdf"], ["import-urdf"]], ids=" ".join)
+def test_a_directory_gives_one_message_for_every_input_kind(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, command: list[str]
+) -> None:
+    code, out, err = run_cli(
+        capsys, *command, tmp_path, *(["-o", tmp_path / "x.json"] if "import-urdf" in command else [])
+    )
+    assert_clean_failure(code, out, err, None, str(tmp_path))
+    assert err.strip().endswith(f"{tmp_path}: is a directory, not a model file"), err
+
+
+def test_a_urdf_given_as_json_ld_hints_at_urdf(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    renamed = tmp_path / "robot.txt"  # the hint comes from the content, not only from the suffix
+    renamed.write_text((DATA / "urdf_valid.urdf").read_text(encoding="utf-8"), encoding="utf-8")
+    for path in (DATA / "urdf_valid.urdf", renamed):
+        code, out, err = run_cli(capsys, "validate", path)
+        assert_clean_failure(code, out, err, None, path.name, "not valid JSON", "--urdf FILE")
+
+
+def test_a_json_ld_file_given_as_urdf_hints_at_dropping_urdf(capsys: pytest.CaptureFixture[str]) -> None:
+    code, out, err = run_cli(capsys, "validate", "--urdf", BASE)
+    assert_clean_failure(code, out, err, None, "base_valid.json", "not valid XML", "without --urdf")
+
+
 def test_unknown_option(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = run_cli(capsys, "validate", "--colour", BASE)
     assert_clean_failure(code, out, err, None, "--colour", "unrecognized")

@@ -108,6 +108,10 @@ class _FileCheck:
     attachments: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = field(default_factory=dict)
 
 
+#: The one message for a directory given where a model file is expected (JSON-LD or URDF).
+DIRECTORY_MESSAGE = "is a directory, not a model file"
+
+
 def read_json_file(path: Path) -> Any:
     """Parse a JSON file, turning syntax errors into a :class:`ModelError`."""
     try:
@@ -115,14 +119,17 @@ def read_json_file(path: Path) -> Any:
     except FileNotFoundError:
         raise ModelError([Problem(str(path), "", "no such file")]) from None
     except IsADirectoryError:
-        raise ModelError([Problem(str(path), "", "is a directory, not a model file")]) from None
+        raise ModelError([Problem(str(path), "", DIRECTORY_MESSAGE)]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError([Problem(str(path), "", f"cannot be read: {exc}")]) from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
+        hint = ""
+        if text.lstrip().startswith("<") or path.suffix.lower() in (".urdf", ".xml", ".xacro"):
+            hint = "; it looks like a URDF (XML) file: give it with --urdf FILE"
         raise ModelError(
-            [Problem(str(path), "", f"is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}")]
+            [Problem(str(path), "", f"is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}{hint}")]
         ) from None
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from exsce.errors import ModelError, Problem, Severity
 from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
+from exsce.model.jsonld_loader import DIRECTORY_MESSAGE
 from exsce.model.tree import assemble_tree, unique_names
 from exsce.model.urdf_spec import check_vocabulary
 
@@ -136,6 +137,8 @@ def read_urdf(
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ModelError([Problem(name, "", "no such file")]) from None
+    except IsADirectoryError:
+        raise ModelError([Problem(name, "", DIRECTORY_MESSAGE)]) from None
     except (OSError, UnicodeDecodeError) as exc:
         raise ModelError([Problem(name, "", f"cannot be read: {exc}")]) from None
     return read_urdf_text(text, name, namespace, snap, allow_nonphysical_inertia)
@@ -152,7 +155,8 @@ def read_urdf_text(
     try:
         root_el = ET.fromstring(text)
     except ET.ParseError as exc:
-        raise ModelError([Problem(name, "", f"is not valid XML: {exc}")]) from None
+        hint = "; it looks like a JSON-LD file: give it without --urdf" if text.lstrip()[:1] in ("{", "[") else ""
+        raise ModelError([Problem(name, "", f"is not valid XML: {exc}{hint}")]) from None
     if root_el.tag != "robot":
         raise ModelError([Problem(name, "", f"the root element is <{root_el.tag}>, not <robot>: not a URDF")])
     label = root_el.get("name") or Path(name).stem
