@@ -277,7 +277,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_arguments(p)
     p.set_defaults(func=cmd_validate)
 
-    p = sub.add_parser("inspect", help="summarize a model (root, bodies, joints, DoF, mass)")
+    p = sub.add_parser(
+        "inspect",
+        help="summarize a model: root, bodies, joints with limits (rad, rad/s, N·m; m, m/s, N for prismatic), DoF, "
+        "the mass the joints move (JSON total_mass = moving_mass) and the mass fixed to the root (base_mass)",
+    )
     _add_model_arguments(p)
     p.add_argument("--json", action="store_true", help="print a JSON object instead of text")
     p.add_argument("--dot", type=Path, metavar="FILE", help="also draw the kinematic tree as Graphviz DOT")

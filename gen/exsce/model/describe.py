@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from exsce.model.index import JointType, RobotModel
+from exsce.model.index import Joint, JointType, RobotModel
 
 
 def _axis_text(axis: tuple[float, float, float]) -> str:
@@ -13,8 +13,45 @@ def _axis_text(axis: tuple[float, float, float]) -> str:
     return names.get(axis, "(" + ", ".join(f"{v:.6g}" for v in axis) + ")")
 
 
+#: Units of the numbers in :func:`model_to_json` (SI; limits depend on the joint type).
+UNITS = {
+    "mass": "kg",
+    "com": "m",
+    "revolute limits": {"lower": "rad", "upper": "rad", "velocity": "rad/s", "effort": "N·m"},
+    "prismatic limits": {"lower": "m", "upper": "m", "velocity": "m/s", "effort": "N"},
+}
+
+
+def limits_text(joint: Joint) -> str:
+    """A joint's limits with units: ``[-2, 2] rad  v <= 1.5 rad/s  effort <= 30 N·m``."""
+    lim = joint.limits
+    if not joint.dof:
+        return ""
+    units = UNITS[f"{joint.type.value} limits"]
+    assert isinstance(units, dict)
+    parts = []
+    if lim.lower is not None and lim.upper is not None:
+        parts.append(f"[{lim.lower:g}, {lim.upper:g}] {units['lower']}")
+    elif lim.lower is not None:
+        parts.append(f"q >= {lim.lower:g} {units['lower']}")
+    elif lim.upper is not None:
+        parts.append(f"q <= {lim.upper:g} {units['upper']}")
+    else:
+        parts.append("q unlimited")
+    if lim.velocity is not None:
+        parts.append(f"v <= {lim.velocity:g} {units['velocity']}")
+    if lim.effort is not None:
+        parts.append(f"effort <= {lim.effort:g} {units['effort']}")
+    return "  ".join(parts)
+
+
 def model_to_json(model: RobotModel) -> dict[str, Any]:
-    """A JSON-ready summary: name, root, dof, total_mass, joints, bodies, frames."""
+    """A JSON-ready summary: name, root, dof, masses, joints, bodies, frames (SI units, see ``units``).
+
+    ``total_mass`` is the mass of the bodies the joints move (as Pinocchio's
+    ``computeTotalMass``), also given as ``moving_mass``; ``base_mass`` is that of the
+    root and the bodies fixed to it, which no solver output depends on.
+    """
     index = {j.name: i for i, j in enumerate(model.movable_joints())}
     return {
         "name": model.name,
@@ -22,7 +59,9 @@ def model_to_json(model: RobotModel) -> dict[str, Any]:
         "root_frame": model.body(model.root).reference_frame,
         "dof": model.dof,
         "total_mass": model.total_mass,
+        "moving_mass": model.total_mass,
         "base_mass": model.base_mass,
+        "units": UNITS,
         "joints": [
             {
                 "name": j.name,
@@ -67,25 +106,17 @@ def model_summary(model: RobotModel) -> str:
         f"DoF:        {model.dof}",
         f"bodies:     {len(model.bodies)}",
         f"joints:     {len(model.joints)} ({kind_text or 'none'})",
-        f"total mass: {model.total_mass:.6g} kg moving, {model.base_mass:.6g} kg fixed to the root",
+        f"mass:       {model.total_mass:.6g} kg moved by the joints (JSON total_mass and moving_mass)",
+        f"            {model.base_mass:.6g} kg in the root and the bodies fixed to it (JSON base_mass; "
+        "no solver output depends on it)",
         "",
-        "joints (q index, name, type, parent -> child, axis, limits):",
+        "joints (q index, name, type, parent -> child, axis, limits: position, velocity, effort):",
     ]
     index = {j.name: i for i, j in enumerate(model.movable_joints())}
     for j in model.joints:
         q = f"q[{index[j.name]}]" if j.name in index else "  -  "
-        lim = j.limits
-        parts = []
-        if lim.lower is not None or lim.upper is not None:
-            parts.append(f"[{lim.lower:g}, {lim.upper:g}]" if lim.lower is not None and lim.upper is not None else "")
-        if lim.velocity is not None:
-            parts.append(f"v<={lim.velocity:g}")
-        if lim.effort is not None:
-            parts.append(f"effort<={lim.effort:g}")
         axis = _axis_text(j.axis) if j.dof else ""
-        lines.append(
-            f"  {q:6} {j.name:24} {j.type.value:9} {j.parent} -> {j.child}  {axis}  {' '.join(p for p in parts if p)}"
-        )
+        lines.append(f"  {q:6} {j.name:24} {j.type.value:9} {j.parent} -> {j.child}  {axis}  {limits_text(j)}".rstrip())
     lines += ["", "bodies (name, mass, centre of mass in the body frame):"]
     for b in model.bodies:
         if b.inertia:
