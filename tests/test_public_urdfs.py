@@ -4,10 +4,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from exsce.errors import ModelError
 from exsce.model import JointType, load_model
+from exsce.model.dynamics_check import singular_joints
 
 pin = pytest.importorskip("pinocchio")
 robots_root = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
@@ -81,3 +83,28 @@ def test_nonphysical_public_inertia_is_reported() -> None:
     theirs = pin.buildModelFromUrdf(str(urdf))
     assert result.model.dof == theirs.nv
     assert result.model.total_mass == pytest.approx(pin.computeTotalMass(theirs), rel=1e-12)
+
+
+@pytest.mark.parametrize("path", [*ROBOTS, "romeo_description/urdf/romeo.urdf"])
+def test_singular_joints_match_the_rank_of_pinocchios_mass_matrix(path: str) -> None:
+    """The joints exsce reports as having no inertia about their axis are the rank deficit of M(q)."""
+    urdf = robot(path)
+    ours = load_model(urdf=urdf, allow_nonphysical_inertia=True).model
+    theirs = pin.buildModelFromUrdf(str(urdf))
+    data = theirs.createData()
+    q = np.random.default_rng(5).uniform(-1.0, 1.0, size=theirs.nq)
+    m = pin.crba(theirs, data, q)
+    m = np.triu(m) + np.triu(m, 1).T
+    rank = np.linalg.matrix_rank(m, tol=1e-12 * float(np.abs(m).max()))
+    assert theirs.nv - rank == len(singular_joints(ours))
+
+
+def test_public_urdfs_use_only_known_elements() -> None:
+    """The URDF vocabulary check does not flag what these files legitimately use."""
+    for path in (
+        "ur_description/urdf/ur5_robot.urdf",
+        "z1_description/urdf/z1.urdf",
+        "baxter_description/urdf/baxter.urdf",
+    ):
+        warnings = load_model(urdf=robot(path)).warnings
+        assert not [w for w in warnings if "unknown" in w.message or "no <inertial>" in w.message], path
