@@ -205,3 +205,14 @@ def test_urdf_lower_above_upper_reads_as_unlimited(tmp_path) -> None:
     with pytest.raises(ModelError) as err:
         load_model(urdf=path, strict=True)
     assert "joint 'j1'" in err.value.render()
+
+
+def test_an_error_caused_by_a_typo_shows_the_typo_too(tmp_path) -> None:
+    """A misspelt <joint> leaves two roots: the error lists the unknown element as well."""
+    text = VALID.replace('<joint name="j2" type="continuous">', '<jiont name="j2" type="continuous">')
+    path = tmp_path / "robot.urdf"
+    path.write_text(text[: text.rfind("</joint>")] + "</jiont>" + text[text.rfind("</joint>") + 8 :])
+    with pytest.raises(ModelError) as err:
+        load_model(urdf=path)
+    text = err.value.render()
+    assert "2 roots" in text and "unknown element <jiont> in <robot> (did you mean 'joint'?)" in text

@@ -159,10 +159,18 @@ def read_urdf_text(
         raise ModelError([Problem(name, "", f"is not valid XML: {exc}{hint}")]) from None
     if root_el.tag != "robot":
         raise ModelError([Problem(name, "", f"the root element is <{root_el.tag}>, not <robot>: not a URDF")])
-    label = root_el.get("name") or Path(name).stem
-    ns = namespace or default_namespace(label)
     r = _Reader(name, snap, allow_nonphysical_inertia)
     check_vocabulary(root_el, lambda node, message: r.warnings.append(Problem(name, node, message, Severity.WARNING)))
+    try:
+        return _read_robot(r, root_el, name, namespace)
+    except ModelError as exc:
+        # a typo often causes the error (a misspelt <joint> leaves two roots): show both
+        raise ModelError(exc.problems + r.warnings) from None
+
+
+def _read_robot(r: _Reader, root_el: ET.Element, name: str, namespace: str | None) -> UrdfImport:
+    label = root_el.get("name") or Path(name).stem
+    ns = namespace or default_namespace(label)
 
     links: dict[str, ET.Element] = {}
     for el in root_el.findall("link"):
