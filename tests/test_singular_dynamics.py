@@ -7,6 +7,7 @@ kinematics, RNE, gravity, Jacobian and CRBA, compiled once per model, agree with
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -166,3 +167,15 @@ def test_generate_from_the_command_line(tmp_path: Path) -> None:
     assert bad.returncode == 2
     assert "Traceback" not in bad.stderr and "sim and kinova_gen3 targets need it" in bad.stderr
     assert not (tmp_path / "s").exists()
+
+
+def test_jsonld_model_without_inertias_warns_naming_the_joints(tmp_path: Path) -> None:
+
+    doc = json.loads((DATA.parent / "broken" / "base_valid.json").read_text(encoding="utf-8"))
+    doc["@graph"] = [n for n in doc["@graph"] if "inertia" not in n.get("@id", "")]
+    path = tmp_path / "massless.json"
+    path.write_text(json.dumps(doc), encoding="utf-8")
+    result = load_model([path])
+    found = [w.render() for w in result.warnings if "forward dynamics (ABA) is undefined" in w.message]
+    assert [w.split(": ")[1] for w in found] == ["rob:j1", "rob:j2"]
+    assert all(w.startswith(f"{path}: ") and "rob:link2)" in w for w in found)
