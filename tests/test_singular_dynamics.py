@@ -179,3 +179,27 @@ def test_jsonld_model_without_inertias_warns_naming_the_joints(tmp_path: Path) -
     found = [w.render() for w in result.warnings if "forward dynamics (ABA) is undefined" in w.message]
     assert [w.split(": ")[1] for w in found] == ["rob:j1", "rob:j2"]
     assert all(w.startswith(f"{path}: ") and "rob:link2)" in w for w in found)
+
+
+def test_a_matrix_singular_only_at_special_configurations_is_not_reported(tmp_path: Path) -> None:
+    """Planar 2R arm, massless first link, point mass at the end: M(q) is singular only when q2 = 0."""
+    urdf = tmp_path / "planar.urdf"
+    urdf.write_text(
+        """<robot name="planar">
+  <link name="base"/><link name="l1"/>
+  <link name="l2"><inertial><origin xyz="0.3 0 0"/><mass value="1"/>
+    <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+  <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.2 0 0"/>
+    <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+</robot>""",
+        encoding="utf-8",
+    )
+    model = load_model(urdf=urdf).model
+    assert singular_joints(model) == []
+    stretched = _pinocchio_mass_matrix(urdf, np.array([0.4, 0.0]))
+    assert abs(np.linalg.det(stretched)) < 1e-15
+    for q2 in (0.5, 1.0, -2.0):  # det M = (m l1 l2 sin q2)² for this arm
+        det = np.linalg.det(_pinocchio_mass_matrix(urdf, np.array([0.4, q2])))
+        assert det == pytest.approx((0.2 * 0.3 * np.sin(q2)) ** 2, rel=1e-9)
