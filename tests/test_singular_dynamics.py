@@ -22,7 +22,7 @@ from exsce.model import load_model
 from exsce.model.dynamics_check import singular_joints
 from exsce.synth.solvers import SOLVERS
 
-from codegen_support import assert_close, compile_model, pose12_to_matrix
+from codegen_support import assert_close, build_project, compile_model, pose12_to_matrix, run_main
 
 pin = pytest.importorskip("pinocchio")
 
@@ -158,6 +158,13 @@ def test_generate_from_the_command_line(tmp_path: Path) -> None:
     )
     assert ok.returncode == 0, ok.stderr
     assert "joint 'j1': warning:" in ok.stderr and "ZeroDivisionError" not in ok.stderr
+    # the documented build works and main's end-frame pose is Pinocchio's
+    q = np.array([0.3, 0.2, -0.4])
+    rows, _ = run_main(build_project(tmp_path / "p"), q.reshape(1, -1))
+    pm = pin.buildModelFromUrdf(str(KIN_ONLY))
+    data = pm.createData()
+    pin.framesForwardKinematics(pm, data, q)
+    assert_close(pose12_to_matrix(rows[0]), data.oMf[pm.getFrameId("tool")].homogeneous, what="print main fpk")
     bad = subprocess.run(
         [*exe, "generate", "--urdf", str(KIN_ONLY), "--target", "sim", "-o", str(tmp_path / "s")],
         capture_output=True,
