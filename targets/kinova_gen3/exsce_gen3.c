@@ -4,6 +4,7 @@
  */
 #define _POSIX_C_SOURCE 200809L
 #include "exsce_gen3.h"
+#include "exsce_gen3_model_limits.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -20,6 +21,10 @@
 
 static volatile sig_atomic_t g_stop_signal = 0;
 
+const double exsce_gen3_model_torque_limit[EXSCE_GEN3_NJ] = EXSCE_GEN3_MODEL_TORQUE_LIMITS;
+const double exsce_gen3_model_velocity_limit[EXSCE_GEN3_NJ] = EXSCE_GEN3_MODEL_VELOCITY_LIMITS;
+const char exsce_gen3_model_name[] = EXSCE_GEN3_MODEL_NAME;
+
 static void on_signal(int sig) { g_stop_signal = sig; }
 
 void exsce_gen3_install_signal_handlers(void)
@@ -31,6 +36,7 @@ void exsce_gen3_install_signal_handlers(void)
     sa.sa_flags = 0; /* no SA_RESTART: a blocking poll() returns EINTR */
     sigaction(SIGINT, &sa, NULL);
     sigaction(SIGTERM, &sa, NULL);
+    sigaction(SIGHUP, &sa, NULL);
 }
 
 int exsce_gen3_stop_requested(void) { return (int)g_stop_signal; }
@@ -99,17 +105,14 @@ int exsce_gen3_clamp(double *v, double limit)
 
 void exsce_gen3_config_defaults(struct exsce_gen3_config *c)
 {
-    int j;
     memset(c, 0, sizeof *c);
     c->transport = EXSCE_GEN3_SLCAN;
     c->watchdog_s = 0.5;
     c->retransmit_s = 0.02;
     c->connect_timeout_s = 5.0;
     c->request_timeout_s = 1.0;
-    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
-        c->torque_limit[j] = j < 4 ? 39.0 : 9.0;
-        c->velocity_limit[j] = j < 4 ? 1.3963 : 1.2218;
-    }
+    memcpy(c->torque_limit, exsce_gen3_model_torque_limit, sizeof c->torque_limit);
+    memcpy(c->velocity_limit, exsce_gen3_model_velocity_limit, sizeof c->velocity_limit);
 }
 
 static int parse_double(const char *s, double lo, double hi, double *out)
@@ -189,10 +192,24 @@ int exsce_gen3_config_option(struct exsce_gen3_config *c, const char *key, const
         c->field = v / 1000.0;                                                                \
         return 1;                                                                             \
     }
-    MS_OPTION("watchdog-ms", watchdog_s, 1, 600000)
+    if (key_is(key, "watchdog-ms")) {
+        double hi = c->allow_loosening_limits ? EXSCE_GEN3_WATCHDOG_LOOSE_MAX_MS : EXSCE_GEN3_WATCHDOG_MAX_MS;
+        if (parse_double(value, 1, hi, &v) != 0) {
+            if (parse_double(value, 1, EXSCE_GEN3_WATCHDOG_LOOSE_MAX_MS, &v) == 0)
+                snprintf(err, errlen,
+                         "watchdog-ms: %s ms is above the maximum of %g ms (a longer watchdog needs "
+                         "--allow-loosening-limits, up to %g ms)",
+                         value, EXSCE_GEN3_WATCHDOG_MAX_MS, EXSCE_GEN3_WATCHDOG_LOOSE_MAX_MS);
+            else
+                snprintf(err, errlen, "watchdog-ms: expected milliseconds in [1, %g], got '%s'", hi, value);
+            return -1;
+        }
+        c->watchdog_s = v / 1000.0;
+        return 1;
+    }
     MS_OPTION("retransmit-ms", retransmit_s, 1, 600000)
     MS_OPTION("connect-timeout-ms", connect_timeout_s, 1, 600000)
-    MS_OPTION("request-timeout-ms", request_timeout_s, 1, 600000)
+    MS_OPTION("request-timeout-ms", request_timeout_s, 1, EXSCE_GEN3_REQUEST_TIMEOUT_MAX_MS)
 #undef MS_OPTION
     if (key_is(key, "initial-frame-id")) {
         if (parse_double(value, 0, 65535, &v) != 0 || v != floor(v)) {
@@ -210,21 +227,52 @@ int exsce_gen3_config_option(struct exsce_gen3_config *c, const char *key, const
         c->verbose = (int)v;
         return 1;
     }
-    if (key_is(key, "torque-limits")) {
-        if (parse_list7(value, 0.0, 1000.0, c->torque_limit) != 0) {
-            snprintf(err, errlen, "torque-limits: expected 7 comma-separated values in N.m, got '%s'", value);
+    if (key_is(key, "torque-limits") || key_is(key, "velocity-limits")) {
+        int torque = key_is(key, "torque-limits"), j;
+        const char *name = torque ? "torque-limits" : "velocity-limits", *unit = torque ? "N.m" : "rad/s";
+        const double *model = torque ? exsce_gen3_model_torque_limit : exsce_gen3_model_velocity_limit;
+        double tmp[EXSCE_GEN3_NJ];
+        if (parse_list7(value, 0.0, torque ? 1000.0 : 100.0, tmp) != 0) {
+            snprintf(err, errlen, "%s: expected 7 comma-separated values in %s, got '%s'", name, unit, value);
             return -1;
         }
+        for (j = 0; j < EXSCE_GEN3_NJ && !c->allow_loosening_limits; ++j)
+            if (tmp[j] > model[j]) {
+                snprintf(err, errlen,
+                         "%s: joint %d: %g %s is above the model's limit %g %s (%s); configuration may only "
+                         "tighten the model's limits (--allow-loosening-limits overrides)",
+                         name, j + 1, tmp[j], unit, model[j], unit, exsce_gen3_model_name);
+                return -1;
+            }
+        memcpy(torque ? c->torque_limit : c->velocity_limit, tmp, sizeof tmp);
         return 1;
     }
-    if (key_is(key, "velocity-limits")) {
-        if (parse_list7(value, 0.0, 100.0, c->velocity_limit) != 0) {
-            snprintf(err, errlen, "velocity-limits: expected 7 comma-separated values in rad/s, got '%s'", value);
-            return -1;
-        }
-        return 1;
+    if (key_is(key, "allow-loosening-limits")) {
+        snprintf(err, errlen, "allow-loosening-limits: only as the command-line flag --allow-loosening-limits");
+        return -1;
     }
     return 0;
+}
+
+/* the loud part of --allow-loosening-limits: say on every start what is above the model */
+static void warn_loosened(const struct exsce_gen3_config *c)
+{
+    int j, n = 0;
+    fprintf(stderr, "exsce-gen3: WARNING: --allow-loosening-limits: limits above the model's (%s) are accepted",
+            exsce_gen3_model_name);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        if (c->torque_limit[j] > exsce_gen3_model_torque_limit[j])
+            fprintf(stderr, "%s joint %d torque %g > %g N.m", n++ ? "," : ":", j + 1, c->torque_limit[j],
+                    exsce_gen3_model_torque_limit[j]);
+        if (c->velocity_limit[j] > exsce_gen3_model_velocity_limit[j])
+            fprintf(stderr, "%s joint %d velocity %g > %g rad/s", n++ ? "," : ":", j + 1, c->velocity_limit[j],
+                    exsce_gen3_model_velocity_limit[j]);
+    }
+    if (c->watchdog_s * 1000.0 > EXSCE_GEN3_WATCHDOG_MAX_MS)
+        fprintf(stderr, "%s watchdog %g > %g ms", n++ ? "," : ":", c->watchdog_s * 1000.0,
+                EXSCE_GEN3_WATCHDOG_MAX_MS);
+    fprintf(stderr, "%s\n", n ? "" : " (none is loosened now)");
+    fflush(stderr);
 }
 
 static int apply(struct exsce_gen3 *r, const char *where, const char *key, const char *value,
@@ -240,41 +288,78 @@ static int apply(struct exsce_gen3 *r, const char *where, const char *key, const
     return EXSCE_GEN3_OK;
 }
 
+/* apply one "key = value" line (in place); blank lines and '#' comments are skipped */
+static int file_line(struct exsce_gen3 *r, const char *path, int lineno, char *p, exsce_gen3_option_fn app,
+                     void *user)
+{
+    char *eq, *k, *v, *e;
+    char where[EXSCE_GEN3_PATH_MAX + 24];
+    while (isspace((unsigned char)*p)) ++p;
+    if (*p == '#' || *p == '\0') return EXSCE_GEN3_OK;
+    eq = strchr(p, '=');
+    if (!eq) return fail(r, EXSCE_GEN3_E_CONFIG, "%s:%d: expected 'key = value'", path, lineno);
+    *eq = '\0';
+    k = p;
+    v = eq + 1;
+    e = eq;
+    while (e > k && isspace((unsigned char)e[-1])) *--e = '\0';
+    while (isspace((unsigned char)*v)) ++v;
+    e = v + strlen(v);
+    while (e > v && isspace((unsigned char)e[-1])) *--e = '\0';
+    snprintf(where, sizeof where, "%s:%d", path, lineno);
+    return apply(r, where, k, v, app, user);
+}
+
+/* Read a config file: whole lines (at most EXSCE_GEN3_CONFIG_LINE_MAX characters), text only
+   (no NUL or other control bytes but tab and CR), at most EXSCE_GEN3_CONFIG_FILE_MAX bytes. */
 static int load_file(struct exsce_gen3 *r, const char *path, exsce_gen3_option_fn app, void *user)
 {
-    char line[512];
-    int lineno = 0;
+    char line[EXSCE_GEN3_CONFIG_LINE_MAX + 1];
+    size_t n = 0;
+    long total = 0;
+    int lineno = 1, ch, rc = EXSCE_GEN3_OK;
     FILE *f = fopen(path, "r");
     if (!f) return fail(r, EXSCE_GEN3_E_CONFIG, "cannot read config file %s: %s", path, strerror(errno));
-    while (fgets(line, sizeof line, f)) {
-        char *p = line, *eq, *k, *v, *e;
-        char where[300];
-        int rc;
-        ++lineno;
-        while (isspace((unsigned char)*p)) ++p;
-        if (*p == '#' || *p == '\0') continue;
-        eq = strchr(p, '=');
-        if (!eq) {
-            fclose(f);
-            return fail(r, EXSCE_GEN3_E_CONFIG, "%s:%d: expected 'key = value'", path, lineno);
+    for (;;) {
+        errno = 0;
+        ch = getc(f);
+        if (ch == EOF) {
+            if (ferror(f)) {
+                rc = fail(r, EXSCE_GEN3_E_CONFIG, "cannot read config file %s: %s", path,
+                          errno ? strerror(errno) : "read error");
+                break;
+            }
+            line[n] = '\0';
+            rc = file_line(r, path, lineno, line, app, user);
+            break;
         }
-        *eq = '\0';
-        k = p;
-        v = eq + 1;
-        e = eq;
-        while (e > k && isspace((unsigned char)e[-1])) *--e = '\0';
-        while (isspace((unsigned char)*v)) ++v;
-        e = v + strlen(v);
-        while (e > v && isspace((unsigned char)e[-1])) *--e = '\0';
-        snprintf(where, sizeof where, "%s:%d", path, lineno);
-        rc = apply(r, where, k, v, app, user);
-        if (rc != EXSCE_GEN3_OK) {
-            fclose(f);
-            return rc;
+        if (++total > EXSCE_GEN3_CONFIG_FILE_MAX) {
+            rc = fail(r, EXSCE_GEN3_E_CONFIG, "%s: larger than %ld bytes; not a robot configuration file", path,
+                      EXSCE_GEN3_CONFIG_FILE_MAX);
+            break;
         }
+        if (ch == '\n') {
+            line[n] = '\0';
+            rc = file_line(r, path, lineno, line, app, user);
+            if (rc != EXSCE_GEN3_OK) break;
+            n = 0;
+            ++lineno;
+            continue;
+        }
+        if (ch == '\0' || (ch < 0x20 && ch != '\t' && ch != '\r') || ch == 0x7f) {
+            rc = fail(r, EXSCE_GEN3_E_CONFIG, "%s:%d: %s byte 0x%02x; not a text file", path, lineno,
+                      ch == 0 ? "NUL" : "control", (unsigned)ch);
+            break;
+        }
+        if (n >= EXSCE_GEN3_CONFIG_LINE_MAX) {
+            rc = fail(r, EXSCE_GEN3_E_CONFIG, "%s:%d: line longer than %d characters", path, lineno,
+                      EXSCE_GEN3_CONFIG_LINE_MAX);
+            break;
+        }
+        line[n++] = (char)ch;
     }
     fclose(f);
-    return EXSCE_GEN3_OK;
+    return rc;
 }
 
 int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3_option_fn app, void *user)
@@ -297,8 +382,9 @@ int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3
     r->tstore.slcan.fd = -1;
     /* find --config first: the file sits below the environment and the other options */
     for (a = 1; a < argc; ++a) {
-        if (strcmp(argv[a], "--config") == 0 && a + 1 < argc) file = argv[a + 1];
+        if (strcmp(argv[a], "--config") == 0 && a + 1 < argc) file = argv[++a];
         else if (strncmp(argv[a], "--config=", 9) == 0) file = argv[a] + 9;
+        else if (strcmp(argv[a], "--allow-loosening-limits") == 0) r->cfg.allow_loosening_limits = 1;
     }
     if (file && *file) {
         rc = load_file(r, file, app, user);
@@ -316,6 +402,7 @@ int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3
         const char *val, *arg = argv[a], *eq;
         if (strncmp(arg, "--", 2) != 0) return fail(r, EXSCE_GEN3_E_CONFIG, "unexpected argument '%s'", arg);
         arg += 2;
+        if (strcmp(arg, "allow-loosening-limits") == 0) continue; /* a flag, taken above */
         eq = strchr(arg, '=');
         if (eq) {
             size_t n = (size_t)(eq - arg);
@@ -338,17 +425,25 @@ int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3
                     "no device configured: give --device (a serial device or pty path for slcan, the link "
                     "path to create for slcan-pty, an interface name for socketcan) or EXSCE_GEN3_DEVICE");
     if (r->cfg.retransmit_s > r->cfg.watchdog_s) r->cfg.retransmit_s = r->cfg.watchdog_s;
+    if (r->cfg.allow_loosening_limits) warn_loosened(&r->cfg);
     r->state = 0;
     return EXSCE_GEN3_OK;
 }
 
 /* ---- frame exchange ------------------------------------------------------------------- */
 
+/* the transport's own words for its last failure (errno is not reliable after it returns) */
+static const char *tp_error(const struct exsce_gen3 *r)
+{
+    const char *e = r->tp.error ? r->tp.error(r->tp.ctx) : NULL;
+    return e && *e ? e : "transport error";
+}
+
 static int send_cmd(struct exsce_gen3 *r)
 {
     if (r->tp.send(r->tp.ctx, EXSCE_GEN3_ID_CMD_TORQUE, r->cmd_torque, 64) != EXSCE_GEN3_TP_OK ||
         r->tp.send(r->tp.ctx, EXSCE_GEN3_ID_CMD_AUX, r->cmd_aux, 64) != EXSCE_GEN3_TP_OK)
-        return fail(r, EXSCE_GEN3_E_IO, "transport %s: send failed: %s", r->tp.name, strerror(errno));
+        return fail(r, EXSCE_GEN3_E_IO, "transport %s: send failed: %s", r->tp.name, tp_error(r));
     r->stats.frames_sent++;
     return EXSCE_GEN3_OK;
 }
@@ -405,6 +500,19 @@ static int accept_fb(struct exsce_gen3 *r, const struct exsce_gen3_wire_fb *f)
         if (f->status_flags[j] & EXSCE_GEN3_ST_MAJOR_FAULT)
             return fail(r, EXSCE_GEN3_E_FAULT, "actuator %d reports a major fault (status 0x%lx, fault 0x%x)", j + 1,
                         (unsigned long)f->status_flags[j], (unsigned)f->fault_bank_a[j]);
+    if (r->watch_modes) {
+        /* torque control is only what it claims while every actuator is in torque mode under
+           low-level servoing; anyone (another client, the robot's own safety) may change that */
+        if (f->servoing_mode != EXSCE_GEN3_SERVOING_LOW_LEVEL)
+            return fail(r, EXSCE_GEN3_E_MODE, "robot left torque mode: servoing mode changed to %s (%u)",
+                        f->servoing_mode == EXSCE_GEN3_SERVOING_SINGLE_LEVEL ? "single-level" : "an unknown mode",
+                        (unsigned)f->servoing_mode);
+        for (j = 0; j < EXSCE_GEN3_NJ; ++j)
+            if (!(f->torque_mode_mask & (1u << j)))
+                return fail(r, EXSCE_GEN3_E_MODE,
+                            "robot left torque mode: actuator %d no longer in torque mode (torque-mode mask 0x%02x)",
+                            j + 1, (unsigned)f->torque_mode_mask);
+    }
     for (j = 0; j < EXSCE_GEN3_NJ; ++j)
         if (fabs(r->qd[j]) > r->cfg.velocity_limit[j])
             return fail(r, EXSCE_GEN3_E_VELOCITY, "protective stop: joint %d speed %.4f rad/s over its limit %.4f",
@@ -443,7 +551,7 @@ static int await_fb(struct exsce_gen3 *r, double watchdog_s)
             continue;
         }
         if (rc == EXSCE_GEN3_TP_ERROR)
-            return fail(r, EXSCE_GEN3_E_IO, "transport %s: receive failed: %s", r->tp.name, strerror(errno));
+            return fail(r, EXSCE_GEN3_E_IO, "transport %s: receive failed: %s", r->tp.name, tp_error(r));
         if (g_stop_signal) return fail(r, EXSCE_GEN3_E_SIGNAL, "stopped by signal %d", (int)g_stop_signal);
         if (rc == EXSCE_GEN3_TP_TIMEOUT) continue;
         if (id != EXSCE_GEN3_ID_FB_POS && id != EXSCE_GEN3_ID_FB_VT && id != EXSCE_GEN3_ID_FB_STATUS) {
@@ -537,7 +645,7 @@ static const char *result_text(int res)
     case EXSCE_GEN3_RES_REJECTED: return "rejected by the robot";
     case EXSCE_GEN3_RES_NO_ROBOT: return "the bridge reaches no robot";
     case -1: return "no answer";
-    case -2: return "transport failure";
+    case -2: return "transport failure (see above)";
     case -3: return "interrupted";
     default: return "unknown result";
     }
@@ -545,13 +653,20 @@ static const char *result_text(int res)
 
 /* ---- lifecycle ------------------------------------------------------------------------ */
 
+void exsce_gen3_set_transport(struct exsce_gen3 *r, const struct exsce_gen3_transport *tp)
+{
+    r->tp = *tp;
+    r->cfg.transport = EXSCE_GEN3_CUSTOM;
+}
+
 int exsce_gen3_connect(struct exsce_gen3 *r)
 {
     char err[300];
     int res;
     if (r->state != 0) return fail(r, EXSCE_GEN3_E_STATE, "connect: not in the configured state");
     if (r->cfg.transport == EXSCE_GEN3_SOCKETCAN) exsce_gen3_socketcan_transport(&r->tp, &r->tstore.socketcan);
-    else exsce_gen3_slcan_transport(&r->tp, &r->tstore.slcan, r->cfg.transport == EXSCE_GEN3_SLCAN_PTY);
+    else if (r->cfg.transport != EXSCE_GEN3_CUSTOM)
+        exsce_gen3_slcan_transport(&r->tp, &r->tstore.slcan, r->cfg.transport == EXSCE_GEN3_SLCAN_PTY);
     err[0] = '\0';
     if (r->tp.open(r->tp.ctx, r->cfg.device, err, sizeof err) != EXSCE_GEN3_TP_OK) {
         r->tp.close(r->tp.ctx);
@@ -564,6 +679,9 @@ int exsce_gen3_connect(struct exsce_gen3 *r)
     }
     say(r, "connecting over %s %s", r->tp.name, r->cfg.device);
     res = cfg_request(r, EXSCE_GEN3_OP_PING, 0, 0, r->cfg.connect_timeout_s, 0.25);
+    if (res == -2)
+        return fail(r, EXSCE_GEN3_E_CONFIG, "no robot answers over %s %s: %s", r->tp.name, r->cfg.device,
+                    tp_error(r));
     if (res != EXSCE_GEN3_RES_OK) {
         int code = res == -3 ? EXSCE_GEN3_E_SIGNAL : EXSCE_GEN3_E_CONFIG;
         return fail(r, code, "no robot answers over %s %s within %.0f ms (%s)", r->tp.name, r->cfg.device,
@@ -572,6 +690,8 @@ int exsce_gen3_connect(struct exsce_gen3 *r)
     say(r, "robot answers");
     return EXSCE_GEN3_OK;
 }
+
+static int safety_stop(struct exsce_gen3 *r, int code);
 
 static int exchange(struct exsce_gen3 *r, uint16_t frame_id, const double tau[EXSCE_GEN3_NJ], uint16_t flags)
 {
@@ -587,6 +707,8 @@ int exsce_gen3_start(struct exsce_gen3 *r)
     if (r->state != 1) return fail(r, EXSCE_GEN3_E_STATE, "start: not connected");
     res = cfg_request(r, EXSCE_GEN3_OP_SET_SERVOING_MODE, 0, EXSCE_GEN3_SERVOING_LOW_LEVEL,
                       r->cfg.request_timeout_s, r->cfg.retransmit_s * 5);
+    if (res == -2) return fail(r, EXSCE_GEN3_E_IO, "low-level servoing: transport %s: %s", r->tp.name, tp_error(r));
+    if (res == -3) return fail(r, EXSCE_GEN3_E_SIGNAL, "stopped by signal %d", (int)g_stop_signal);
     if (res != EXSCE_GEN3_RES_OK)
         return fail(r, res == -1 ? EXSCE_GEN3_E_WATCHDOG : EXSCE_GEN3_E_FAULT, "low-level servoing: %s",
                     result_text(res));
@@ -601,12 +723,18 @@ int exsce_gen3_start(struct exsce_gen3 *r)
         res = cfg_request(r, EXSCE_GEN3_OP_SET_CONTROL_MODE, (uint8_t)j, EXSCE_GEN3_CONTROL_TORQUE,
                           r->cfg.request_timeout_s, r->cfg.retransmit_s * 5);
         if (res != EXSCE_GEN3_RES_OK) {
-            (void)exsce_gen3_stop(r);
-            return fail(r, res == -1 ? EXSCE_GEN3_E_WATCHDOG : EXSCE_GEN3_E_FAULT,
-                        "torque mode on actuator %d: %s", j, result_text(res));
+            int code = res == -1   ? EXSCE_GEN3_E_WATCHDOG
+                       : res == -2 ? EXSCE_GEN3_E_IO
+                       : res == -3 ? EXSCE_GEN3_E_SIGNAL
+                                   : EXSCE_GEN3_E_FAULT;
+            if (res == -2) fail(r, code, "torque mode on actuator %d: transport %s: %s", j, r->tp.name, tp_error(r));
+            else fail(r, code, "torque mode on actuator %d: %s", j, result_text(res));
+            r->state = 2; /* some actuators may be in torque mode: the safety stop path */
+            return safety_stop(r, code);
         }
     }
     r->state = 2;
+    r->watch_modes = 1;
     r->t_valid = now_s();
     say(r, "torque mode on all actuators; first frame id %u", (unsigned)r->frame_id);
     return EXSCE_GEN3_OK;
@@ -694,6 +822,7 @@ int exsce_gen3_stop(struct exsce_gen3 *r)
     int j, res = 0, orderly = r->error == 0 || r->error == EXSCE_GEN3_E_SIGNAL;
     double budget;
     if (r->state != 1 && r->state != 2) return EXSCE_GEN3_OK;
+    r->watch_modes = 0; /* the stop itself changes the modes */
     budget = r->error == EXSCE_GEN3_E_WATCHDOG ? 0.1 : r->cfg.request_timeout_s;
     if (r->state == 2 && !orderly) zero_torque_frame(r);
     for (j = 1; j <= EXSCE_GEN3_NJ && r->state == 2; ++j) {

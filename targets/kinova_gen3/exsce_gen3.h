@@ -29,12 +29,16 @@
  * (stale), the frame id already answered (duplicate) or non-finite values are rejected
  * and counted.
  *
- * Safety, all inside this library: the watchdog; clamping of commands to the effort
- * limits (39 N.m joints 1-4, 9 N.m joints 5-7) with a count; a protective stop when a
- * measured joint speed exceeds its limit (1.3963 rad/s joints 1-4, 1.2218 rad/s joints
- * 5-7); a stop when the robot reports a major fault; NaN/Inf guards on measurements and
- * commands; a clean stop on SIGINT/SIGTERM (exsce_gen3_install_signal_handlers). Every
- * safety stop first commands zero torque, then leaves torque mode.
+ * Safety, all inside this library: the watchdog (at most 1000 ms); clamping of commands to
+ * the effort limits (default: the model's, exsce_gen3_model_limits.h; Gen3: 39 N.m joints
+ * 1-4, 9 N.m joints 5-7) with a count; a protective stop when a measured joint speed exceeds
+ * its limit (Gen3: 1.3963 rad/s joints 1-4, 1.2218 rad/s joints 5-7); configuration may only
+ * tighten those limits (--allow-loosening-limits overrides, loudly); a stop when the robot
+ * reports a major fault; a stop when, after start, a feedback frame shows the robot out of
+ * low-level servoing or an actuator out of torque mode; a stop when the transport fails or
+ * the peer closes it; NaN/Inf guards on measurements and commands; a clean stop on SIGINT,
+ * SIGTERM and SIGHUP (exsce_gen3_install_signal_handlers). Every safety stop first commands
+ * zero torque, then leaves torque mode.
  */
 #ifndef EXSCE_GEN3_H
 #define EXSCE_GEN3_H
@@ -54,12 +58,21 @@
 #define EXSCE_GEN3_E_NONFINITE 6  /* the controller commanded NaN or Inf (6) */
 #define EXSCE_GEN3_E_IO 7         /* the transport failed (7) */
 #define EXSCE_GEN3_E_STATE 8      /* API misuse: wrong lifecycle state (8) */
-#define EXSCE_GEN3_E_SIGNAL 130   /* stopped by SIGINT or SIGTERM (130 / 143) */
+#define EXSCE_GEN3_E_MODE 9       /* the robot left low-level servoing or torque mode (9) */
+#define EXSCE_GEN3_E_SIGNAL 130   /* stopped by SIGINT, SIGTERM or SIGHUP (130 / 143 / 129) */
+
+/* bounds of the configuration */
+#define EXSCE_GEN3_WATCHDOG_MAX_MS 1000.0        /* watchdog-ms above this is refused ... */
+#define EXSCE_GEN3_WATCHDOG_LOOSE_MAX_MS 10000.0 /* ... up to this with --allow-loosening-limits */
+#define EXSCE_GEN3_REQUEST_TIMEOUT_MAX_MS 5000.0 /* a stop waits at most this per mode request */
+#define EXSCE_GEN3_CONFIG_LINE_MAX 1024          /* characters per config file line, newline excluded */
+#define EXSCE_GEN3_CONFIG_FILE_MAX 65536L        /* bytes per config file */
 
 enum exsce_gen3_transport_kind {
     EXSCE_GEN3_SLCAN = 0,     /* open an existing serial device / pty slave (device = its path) */
     EXSCE_GEN3_SLCAN_PTY = 1, /* create a pty, publish its slave at device (a symlink path) */
-    EXSCE_GEN3_SOCKETCAN = 2  /* raw CAN FD socket, device = interface name */
+    EXSCE_GEN3_SOCKETCAN = 2, /* raw CAN FD socket, device = interface name */
+    EXSCE_GEN3_CUSTOM = 3     /* a transport given with exsce_gen3_set_transport (tests, adapters) */
 };
 
 struct exsce_gen3_config {
@@ -69,8 +82,9 @@ struct exsce_gen3_config {
     double retransmit_s;                 /* default 0.02 */
     double connect_timeout_s;            /* default 5.0: wait this long for the robot at connect */
     double request_timeout_s;            /* default 1.0: per configuration request */
-    double torque_limit[EXSCE_GEN3_NJ];  /* N.m; defaults 39 x4, 9 x3 */
-    double velocity_limit[EXSCE_GEN3_NJ]; /* rad/s; defaults 1.3963 x4, 1.2218 x3 */
+    double torque_limit[EXSCE_GEN3_NJ];  /* N.m; default and maximum: the model's (Gen3: 39 x4, 9 x3) */
+    double velocity_limit[EXSCE_GEN3_NJ]; /* rad/s; default and maximum: the model's (Gen3: 1.3963 x4, 1.2218 x3) */
+    int allow_loosening_limits;          /* 1: accept limits above the model's (command line only; warns) */
     unsigned initial_frame_id;           /* default 0 */
     int verbose;                         /* 0: errors only; 1: lifecycle messages on stderr */
 };
@@ -101,6 +115,7 @@ struct exsce_gen3 {
         struct exsce_gen3_socketcan socketcan;
     } tstore;
     int state; /* 0 configured, 1 connected, 2 started (torque mode), 3 stopped */
+    int watch_modes; /* 1 from the end of start() to stop(): every feedback must show torque mode */
     int error; /* first safety error met (EXSCE_GEN3_E_*), 0 while all is well */
     uint16_t frame_id;  /* frame id of the last command written */
     uint16_t cfg_seq;
@@ -130,7 +145,12 @@ typedef int (*exsce_gen3_option_fn)(void *user, const char *key, const char *val
  *   command-line options "--key value" or "--key=value": transport (slcan | slcan-pty |
  *   socketcan), device, watchdog-ms, retransmit-ms, connect-timeout-ms, request-timeout-ms,
  *   initial-frame-id, torque-limits (7 comma-separated N.m), velocity-limits (7 rad/s),
- *   verbose. In files '_' and '-' are the same in keys.
+ *   verbose; the flag --allow-loosening-limits (no value; command line only). In files '_'
+ *   and '-' are the same in keys; a file is text of at most EXSCE_GEN3_CONFIG_FILE_MAX bytes
+ *   and lines of at most EXSCE_GEN3_CONFIG_LINE_MAX characters (else an error naming the line).
+ * Torque and velocity limits may only be at or below the model's (exsce_gen3_model_limits.h),
+ * the watchdog at most EXSCE_GEN3_WATCHDOG_MAX_MS, unless --allow-loosening-limits is given
+ * (then a warning on stderr lists what is loosened).
  * Returns EXSCE_GEN3_OK or EXSCE_GEN3_E_CONFIG (message in r->message). */
 int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3_option_fn app_option,
                          void *app_user);
@@ -138,6 +158,14 @@ void exsce_gen3_config_defaults(struct exsce_gen3_config *c);
 /* apply one option (as on the command line, key without "--"); 1 done, 0 unknown key, -1 bad value */
 int exsce_gen3_config_option(struct exsce_gen3_config *c, const char *key, const char *value, char *err,
                              size_t errlen);
+
+/* use this transport instead of the configured kind (call after configure, before connect;
+   the transport's open() still receives cfg.device) */
+void exsce_gen3_set_transport(struct exsce_gen3 *r, const struct exsce_gen3_transport *tp);
+/* the model's limits compiled into the library (exsce_gen3_model_limits.h) */
+extern const double exsce_gen3_model_torque_limit[EXSCE_GEN3_NJ];
+extern const double exsce_gen3_model_velocity_limit[EXSCE_GEN3_NJ];
+extern const char exsce_gen3_model_name[];
 
 /* open the transport and ping the robot (EXSCE_GEN3_E_CONFIG if it does not answer within
    connect_timeout_s or the device cannot be opened) */
@@ -154,7 +182,7 @@ int exsce_gen3_write(struct exsce_gen3 *r, const double tau_cmd[EXSCE_GEN3_NJ]);
 int exsce_gen3_stop(struct exsce_gen3 *r);
 void exsce_gen3_shutdown(struct exsce_gen3 *r);
 
-/* SIGINT/SIGTERM set a flag that read() and write() turn into a clean stop */
+/* SIGINT/SIGTERM/SIGHUP set a flag that read() and write() turn into a clean stop */
 void exsce_gen3_install_signal_handlers(void);
 int exsce_gen3_stop_requested(void); /* 0 or the signal number */
 

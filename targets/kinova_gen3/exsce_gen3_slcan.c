@@ -139,6 +139,17 @@ static int sl_open(void *vctx, const char *device, char *err, size_t errlen)
     return EXSCE_GEN3_TP_OK;
 }
 
+/* record why the link failed; returns EXSCE_GEN3_TP_ERROR */
+static int sl_fail(struct exsce_gen3_slcan *s, const char *what, int err)
+{
+    if (s->is_device && (err == EIO || err == 0))
+        snprintf(s->error, sizeof s->error, "%s: device closed by its peer (bridge gone?)", what);
+    else snprintf(s->error, sizeof s->error, "%s: %s", what, err ? strerror(err) : "failed");
+    return EXSCE_GEN3_TP_ERROR;
+}
+
+static const char *sl_error(void *vctx) { return ((struct exsce_gen3_slcan *)vctx)->error; }
+
 static int sl_send(void *vctx, uint32_t id, const uint8_t *data, size_t len)
 {
     struct exsce_gen3_slcan *s = (struct exsce_gen3_slcan *)vctx;
@@ -146,7 +157,11 @@ static int sl_send(void *vctx, uint32_t id, const uint8_t *data, size_t len)
     size_t n = 0, i;
     int code = 0;
     while (code < 15 && (size_t)FD_LEN[code] < len) ++code;
-    if (len > 64 || id > 0x7FFu) return EXSCE_GEN3_TP_ERROR;
+    if (len > 64 || id > 0x7FFu) {
+        snprintf(s->error, sizeof s->error, "write: frame id 0x%lx or length %lu out of range", (unsigned long)id,
+                 (unsigned long)len);
+        return EXSCE_GEN3_TP_ERROR;
+    }
     out[n++] = 'b';
     out[n++] = HEX[(id >> 8) & 0xFu];
     out[n++] = HEX[(id >> 4) & 0xFu];
@@ -158,7 +173,7 @@ static int sl_send(void *vctx, uint32_t id, const uint8_t *data, size_t len)
         out[n++] = HEX[b & 0xFu];
     }
     out[n++] = '\r';
-    return write_all(s->fd, out, n) == 0 ? EXSCE_GEN3_TP_OK : EXSCE_GEN3_TP_ERROR;
+    return write_all(s->fd, out, n) == 0 ? EXSCE_GEN3_TP_OK : sl_fail(s, "write", errno);
 }
 
 static int hexval(char c)
@@ -247,23 +262,33 @@ static int sl_recv(void *vctx, uint32_t *id, uint8_t data[64], size_t *len, doub
             r = poll(&p, 1, ms);
             if (r < 0) {
                 if (errno == EINTR) return EXSCE_GEN3_TP_INTR;
-                return EXSCE_GEN3_TP_ERROR;
+                return sl_fail(s, "poll", errno);
             }
             if (r == 0) continue;
-            if (p.revents & (POLLERR | POLLNVAL)) return EXSCE_GEN3_TP_ERROR;
+            if (p.revents & POLLNVAL) return sl_fail(s, "poll", EBADF);
             if (!(p.revents & POLLIN)) {
-                /* POLLHUP alone: device mode and the peer is away; wait a little */
-                struct timespec ts;
-                ts.tv_sec = 0;
-                ts.tv_nsec = 1000000L;
-                nanosleep(&ts, NULL);
+                /* POLLHUP/POLLERR without data: in device mode the other end of the serial line
+                   (the bridge's pty master, a USB adapter) is gone for good */
+                if (s->is_device) return sl_fail(s, "read", 0);
+                if (p.revents & POLLERR) return sl_fail(s, "poll", EIO);
+                {
+                    struct timespec ts;
+                    ts.tv_sec = 0;
+                    ts.tv_nsec = 1000000L;
+                    nanosleep(&ts, NULL);
+                }
                 continue;
             }
             got = read(s->fd, s->rbuf, sizeof s->rbuf);
             if (got < 0) {
                 if (errno == EINTR) return EXSCE_GEN3_TP_INTR;
-                if (errno == EAGAIN || errno == EIO) continue;
-                return EXSCE_GEN3_TP_ERROR;
+                if (errno == EAGAIN) continue;
+                if (errno == EIO && !s->is_device) continue; /* our pty: nobody holds the slave */
+                return sl_fail(s, "read", errno);
+            }
+            if (got == 0) {
+                if (s->is_device) return sl_fail(s, "read", 0); /* end of file: the peer closed */
+                continue;
             }
             s->rlen = (size_t)got;
             s->rpos = 0;
@@ -293,4 +318,5 @@ void exsce_gen3_slcan_transport(struct exsce_gen3_transport *t, struct exsce_gen
     t->send = sl_send;
     t->recv = sl_recv;
     t->close = sl_close;
+    t->error = sl_error;
 }

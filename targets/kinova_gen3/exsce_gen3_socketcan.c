@@ -60,12 +60,18 @@ static int sc_open(void *vctx, const char *device, char *err, size_t errlen)
     return EXSCE_GEN3_TP_OK;
 }
 
+static int sc_fail(struct exsce_gen3_socketcan *s, const char *what, int err)
+{
+    snprintf(s->error, sizeof s->error, "%s on %s: %s", what, s->ifname, err ? strerror(err) : "failed");
+    return EXSCE_GEN3_TP_ERROR;
+}
+
 static int sc_send(void *vctx, uint32_t id, const uint8_t *data, size_t len)
 {
     struct exsce_gen3_socketcan *s = (struct exsce_gen3_socketcan *)vctx;
     struct canfd_frame f;
     ssize_t w;
-    if (len > CANFD_MAX_DLEN) return EXSCE_GEN3_TP_ERROR;
+    if (len > CANFD_MAX_DLEN) return sc_fail(s, "send (frame too long)", 0);
     memset(&f, 0, sizeof f);
     f.can_id = id & CAN_SFF_MASK;
     f.len = (uint8_t)len;
@@ -74,7 +80,8 @@ static int sc_send(void *vctx, uint32_t id, const uint8_t *data, size_t len)
     do {
         w = write(s->fd, &f, sizeof f);
     } while (w < 0 && errno == EINTR);
-    return w == (ssize_t)sizeof f ? EXSCE_GEN3_TP_OK : EXSCE_GEN3_TP_ERROR;
+    if (w == (ssize_t)sizeof f) return EXSCE_GEN3_TP_OK;
+    return sc_fail(s, w < 0 ? "send" : "send (short write)", w < 0 ? errno : 0);
 }
 
 static int sc_recv(void *vctx, uint32_t *id, uint8_t data[64], size_t *len, double timeout_s)
@@ -88,10 +95,11 @@ static int sc_recv(void *vctx, uint32_t *id, uint8_t data[64], size_t *len, doub
     p.events = POLLIN;
     p.revents = 0;
     n = poll(&p, 1, timeout_s > 0 ? (int)(timeout_s * 1000.0) + 1 : 0);
-    if (n < 0) return errno == EINTR ? EXSCE_GEN3_TP_INTR : EXSCE_GEN3_TP_ERROR;
+    if (n < 0) return errno == EINTR ? EXSCE_GEN3_TP_INTR : sc_fail(s, "poll", errno);
     if (n == 0) return EXSCE_GEN3_TP_TIMEOUT;
+    if (p.revents & (POLLERR | POLLNVAL) && !(p.revents & POLLIN)) return sc_fail(s, "poll", ENETDOWN);
     r = read(s->fd, &f, sizeof f);
-    if (r < 0) return errno == EINTR ? EXSCE_GEN3_TP_INTR : EXSCE_GEN3_TP_ERROR;
+    if (r < 0) return errno == EINTR ? EXSCE_GEN3_TP_INTR : sc_fail(s, "receive", errno);
     if (r != (ssize_t)CANFD_MTU && r != (ssize_t)CAN_MTU) return EXSCE_GEN3_TP_TIMEOUT;
     if (f.can_id & (CAN_ERR_FLAG | CAN_RTR_FLAG)) return EXSCE_GEN3_TP_TIMEOUT;
     *id = f.can_id & ((f.can_id & CAN_EFF_FLAG) ? CAN_EFF_MASK : CAN_SFF_MASK);
@@ -127,6 +135,8 @@ static int sc_recv(void *vctx, uint32_t *id, uint8_t data[64], size_t *len, doub
 static void sc_close(void *vctx) { (void)vctx; }
 #endif
 
+static const char *sc_error(void *vctx) { return ((struct exsce_gen3_socketcan *)vctx)->error; }
+
 void exsce_gen3_socketcan_transport(struct exsce_gen3_transport *t, struct exsce_gen3_socketcan *s)
 {
     memset(s, 0, sizeof *s);
@@ -137,4 +147,5 @@ void exsce_gen3_socketcan_transport(struct exsce_gen3_transport *t, struct exsce
     t->send = sc_send;
     t->recv = sc_recv;
     t->close = sc_close;
+    t->error = sc_error;
 }

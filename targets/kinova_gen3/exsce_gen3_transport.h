@@ -31,6 +31,8 @@ struct exsce_gen3_transport {
     /* receive one frame within timeout_s; OK, TIMEOUT, ERROR or INTR */
     int (*recv)(void *ctx, uint32_t *id, uint8_t data[64], size_t *len, double timeout_s);
     void (*close)(void *ctx);
+    /* what the last EXSCE_GEN3_TP_ERROR of send/recv was, in words (may be NULL) */
+    const char *(*error)(void *ctx);
 };
 
 /* SLCAN (Lawicel ASCII, CANable-2.0 CAN FD dialect) over a serial device or a pty */
@@ -47,12 +49,14 @@ struct exsce_gen3_slcan {
     size_t llen;
     int overflow;
     unsigned long bad_lines; /* lines that looked like frames but did not parse */
+    char error[160];         /* the last send/recv error in words */
 };
 
 /* SocketCAN raw CAN FD socket */
 struct exsce_gen3_socketcan {
     int fd;
     char ifname[32];
+    char error[160];
 };
 
 /* set up a transport object over caller storage */

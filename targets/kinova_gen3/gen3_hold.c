@@ -12,7 +12,8 @@
  * Other options: --rate-hz R (0 = free running, the default; else paced with an absolute
  * clock), plus every option of exsce_gen3_configure (see exsce_gen3.h).
  * Exit status: 0 done; 2 configuration / robot unreachable; 3 watchdog; 4 protective stop
- * (velocity); 5 robot fault; 6 non-finite command; 7 transport failure; 128+signal when stopped.
+ * (velocity); 5 robot fault; 6 non-finite command; 7 transport failure (or closed by the
+ * peer); 9 the robot left low-level servoing or torque mode; 128+signal when stopped.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <math.h>
@@ -199,6 +200,7 @@ static const char *result_name(int rc)
     case EXSCE_GEN3_E_FAULT: return "fault";
     case EXSCE_GEN3_E_NONFINITE: return "nonfinite";
     case EXSCE_GEN3_E_IO: return "io";
+    case EXSCE_GEN3_E_MODE: return "mode";
     case EXSCE_GEN3_E_SIGNAL: return "signal";
     default: return "state";
     }
@@ -225,7 +227,9 @@ int main(int argc, char **argv)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             printf("usage: %s --device PATH [--transport slcan|slcan-pty|socketcan] [--cycles N] "
                    "[--law zero|const|gravity|controller] [--tau t1,...,t7] [--rate-hz R] [--watchdog-ms MS] "
-                   "[--retransmit-ms MS] [--connect-timeout-ms MS] [--config FILE]\n",
+                   "[--retransmit-ms MS] [--connect-timeout-ms MS] [--request-timeout-ms MS] [--torque-limits t1,...,t7] "
+                   "[--velocity-limits v1,...,v7] [--allow-loosening-limits] [--initial-frame-id N] [--verbose 0|1] "
+                   "[--config FILE]\n",
                    argv[0]);
             return 0;
         }

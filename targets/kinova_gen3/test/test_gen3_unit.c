@@ -1,11 +1,17 @@
-/* test_gen3_unit.c - unit tests of the kinova_gen3 robif: CRC, frames, units, clamping, config.
+/* test_gen3_unit.c - unit tests of the kinova_gen3 robif: CRC, frames, units, clamping, config,
+ * config files, and the lifecycle against a scripted robot behind the transport vtable (mode
+ * changes, a transport closed by its peer), plus the SLCAN transport on a pty whose peer closes.
  *   test_gen3_unit          run the checks (exit 0 when all pass)
  *   test_gen3_unit --dump   print reference frames as hex (compared with Python by the tests) */
-#define _POSIX_C_SOURCE 200809L
+#define _XOPEN_SOURCE 700
+#include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
 
 #include "exsce_gen3.h"
 
@@ -54,6 +60,369 @@ static void hex(const char *name, const uint8_t *d, size_t n)
     printf("%s ", name);
     for (i = 0; i < n; ++i) printf("%02x", d[i]);
     printf("\n");
+}
+
+/* ---- a scripted robot behind the transport vtable ------------------------------------ */
+
+struct fake_robot {
+    uint8_t servoing, mask;          /* the robot's modes, as reported in every feedback */
+    unsigned long steps;             /* distinct command frames stepped */
+    unsigned long change_at;         /* at this step, before answering: apply the change below */
+    int change_servoing;             /* 1: switch to single-level servoing (all actuators to position) */
+    int change_actuator;             /* 1..7: this actuator to position mode */
+    unsigned long changed_step;      /* the step the change happened at (0: not yet) */
+    unsigned long nonzero_after;     /* non-zero torque commands stepped after the change */
+    unsigned long zero_after;        /* zero-torque commands stepped after the change */
+    int position_requests, single_level_requests;
+    int closed;                      /* 1: the peer is gone: send and recv fail */
+    double torque[EXSCE_GEN3_NJ];    /* of the last CMD_TORQUE frame */
+    uint16_t stepped_fid;
+    int have_step;
+    struct { uint32_t id; uint8_t d[64]; size_t len; } q[32];
+    unsigned qh, qt;
+};
+
+static void fake_push(struct fake_robot *f, uint32_t id, const uint8_t *d, size_t len)
+{
+    f->q[f->qt % 32].id = id;
+    memcpy(f->q[f->qt % 32].d, d, len);
+    f->q[f->qt % 32].len = len;
+    f->qt++;
+}
+
+static int fake_open(void *ctx, const char *device, char *err, size_t errlen)
+{
+    (void)ctx; (void)device; (void)err; (void)errlen;
+    return EXSCE_GEN3_TP_OK;
+}
+
+static void fake_step(struct fake_robot *f, uint16_t fid)
+{
+    struct exsce_gen3_wire_fb fb;
+    uint8_t p[64], v[64], st[64];
+    int j, zero = 1;
+    if (!f->have_step || fid != f->stepped_fid) {
+        f->steps++;
+        f->have_step = 1;
+        f->stepped_fid = fid;
+        if (f->change_at && f->steps == f->change_at) {
+            if (f->change_servoing) {
+                f->servoing = EXSCE_GEN3_SERVOING_SINGLE_LEVEL;
+                f->mask = 0;
+            }
+            if (f->change_actuator) f->mask &= (uint8_t)~(1u << (f->change_actuator - 1));
+            f->changed_step = f->steps;
+        }
+        for (j = 0; j < EXSCE_GEN3_NJ; ++j)
+            if (f->torque[j] != 0.0) zero = 0;
+        if (f->changed_step && f->steps > f->changed_step) {
+            if (zero) f->zero_after++;
+            else f->nonzero_after++;
+        }
+    }
+    memset(&fb, 0, sizeof fb);
+    fb.frame_id = fid;
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        fb.position[j] = 10.0 * j + 5.0;
+        fb.torque[j] = (float)f->torque[j];
+        fb.command_id[j] = fid;
+        fb.status_flags[j] = EXSCE_GEN3_ST_SERVOING | EXSCE_GEN3_ST_MOTOR_INDEXED;
+    }
+    fb.servoing_mode = f->servoing;
+    fb.torque_mode_mask = f->mask;
+    exsce_gen3_encode_fb(&fb, p, v, st);
+    fake_push(f, EXSCE_GEN3_ID_FB_POS, p, 64);
+    fake_push(f, EXSCE_GEN3_ID_FB_VT, v, 64);
+    fake_push(f, EXSCE_GEN3_ID_FB_STATUS, st, 64);
+}
+
+static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
+{
+    struct fake_robot *f = (struct fake_robot *)ctx;
+    uint16_t fid;
+    int j;
+    if (f->closed) {
+        errno = 0; /* like a pty write after the peer is gone: nothing useful in errno */
+        return EXSCE_GEN3_TP_ERROR;
+    }
+    if (id == EXSCE_GEN3_ID_CFG_REQ) {
+        struct exsce_gen3_wire_cfg c;
+        uint8_t out[16];
+        if (exsce_gen3_decode_cfg(id, data, len, &c) != EXSCE_GEN3_DEC_OK) return EXSCE_GEN3_TP_OK;
+        if (c.op == EXSCE_GEN3_OP_SET_SERVOING_MODE) {
+            f->servoing = c.value;
+            if (c.value != EXSCE_GEN3_SERVOING_LOW_LEVEL) {
+                f->mask = 0;
+                f->single_level_requests++;
+            }
+        } else if (c.op == EXSCE_GEN3_OP_SET_CONTROL_MODE && c.device >= 1 && c.device <= EXSCE_GEN3_NJ) {
+            if (c.value == EXSCE_GEN3_CONTROL_TORQUE) f->mask |= (uint8_t)(1u << (c.device - 1));
+            else {
+                f->mask &= (uint8_t)~(1u << (c.device - 1));
+                f->position_requests++;
+            }
+        }
+        c.result = EXSCE_GEN3_RES_OK;
+        exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REP, &c, out);
+        fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
+    } else if (id == EXSCE_GEN3_ID_CMD_TORQUE) {
+        for (j = 0; j < EXSCE_GEN3_NJ; ++j) f->torque[j] = exsce_gen3_get_f64(data + 4 + 8 * j);
+    } else if (id == EXSCE_GEN3_ID_CMD_AUX && exsce_gen3_check_cyclic(id, data, len, &fid) == EXSCE_GEN3_DEC_OK) {
+        fake_step(f, fid);
+    }
+    return EXSCE_GEN3_TP_OK;
+}
+
+static int fake_recv(void *ctx, uint32_t *id, uint8_t data[64], size_t *len, double timeout_s)
+{
+    struct fake_robot *f = (struct fake_robot *)ctx;
+    (void)timeout_s;
+    if (f->closed) {
+        errno = 0;
+        return EXSCE_GEN3_TP_ERROR;
+    }
+    if (f->qh == f->qt) return EXSCE_GEN3_TP_TIMEOUT;
+    *id = f->q[f->qh % 32].id;
+    *len = f->q[f->qh % 32].len;
+    memcpy(data, f->q[f->qh % 32].d, *len);
+    f->qh++;
+    return EXSCE_GEN3_TP_OK;
+}
+
+static void fake_close(void *ctx) { (void)ctx; }
+
+static const char *fake_error(void *ctx)
+{
+    return ((struct fake_robot *)ctx)->closed ? "device closed by its peer (bridge gone?)" : "";
+}
+
+/* configure, connect and start against the fake; then up to `cycles` read/write cycles of a
+   constant 1 N.m; returns the first non-OK code (or OK) and the number of cycles read */
+static int run_fake(struct exsce_gen3 *r, struct fake_robot *f, int cycles, int *done)
+{
+    static char *args[] = {"x", "--device", "fake", "--watchdog-ms", "200"};
+    struct exsce_gen3_transport tp;
+    double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ], cmd[EXSCE_GEN3_NJ];
+    int rc, c, j;
+    *done = 0;
+    f->servoing = EXSCE_GEN3_SERVOING_SINGLE_LEVEL;
+    tp.name = "fake";
+    tp.ctx = f;
+    tp.open = fake_open;
+    tp.send = fake_send;
+    tp.recv = fake_recv;
+    tp.close = fake_close;
+    tp.error = fake_error;
+    if ((rc = exsce_gen3_configure(r, 5, args, NULL, NULL)) != EXSCE_GEN3_OK) return rc;
+    exsce_gen3_set_transport(r, &tp);
+    if ((rc = exsce_gen3_connect(r)) != EXSCE_GEN3_OK) return rc;
+    if ((rc = exsce_gen3_start(r)) != EXSCE_GEN3_OK) return rc;
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) cmd[j] = 1.0;
+    for (c = 0; c < cycles; ++c) {
+        if ((rc = exsce_gen3_read(r, q, qd, tau)) != EXSCE_GEN3_OK) return rc;
+        ++*done;
+        if ((rc = exsce_gen3_write(r, cmd)) != EXSCE_GEN3_OK) return rc;
+    }
+    return exsce_gen3_read(r, q, qd, tau);
+}
+
+static void test_lifecycle_against_a_scripted_robot(void)
+{
+    static struct exsce_gen3 r;
+    static struct fake_robot f;
+    int rc, done;
+
+    /* all well: 50 cycles, an orderly stop (which changes the modes itself) without an error */
+    memset(&f, 0, sizeof f);
+    rc = run_fake(&r, &f, 50, &done);
+    CHECK(rc == EXSCE_GEN3_OK && done == 50 && f.mask == 0x7F && f.servoing == EXSCE_GEN3_SERVOING_LOW_LEVEL);
+    CHECK(exsce_gen3_stop(&r) == EXSCE_GEN3_OK && r.error == 0);
+    CHECK(f.mask == 0 && f.position_requests == 7 && f.single_level_requests == 1);
+    exsce_gen3_shutdown(&r);
+
+    /* another client switches the robot to single-level servoing at step 10 (the two start
+       exchanges are steps 1 and 2, the first read returns their state, so cycle 9 reads step
+       10): read() of that very frame stops, and the robot gets a zero-torque frame next */
+    memset(&f, 0, sizeof f);
+    f.change_at = 10;
+    f.change_servoing = 1;
+    rc = run_fake(&r, &f, 1000, &done);
+    CHECK(rc == EXSCE_GEN3_E_MODE && r.error == EXSCE_GEN3_E_MODE && done == 8);
+    CHECK(strstr(r.message, "robot left torque mode: servoing mode changed to single-level") != NULL);
+    CHECK(r.state == 3 && f.nonzero_after == 0 && f.zero_after == 1);
+    CHECK(r.tau_cmd[0] == 0.0 && r.tau_cmd[6] == 0.0);
+    fprintf(stderr, "(expected above: the servoing-mode stop)\n");
+    exsce_gen3_shutdown(&r);
+
+    /* actuator 3 alone drops to position mode */
+    memset(&f, 0, sizeof f);
+    f.change_at = 20;
+    f.change_actuator = 3;
+    rc = run_fake(&r, &f, 1000, &done);
+    CHECK(rc == EXSCE_GEN3_E_MODE && done == 18);
+    CHECK(strstr(r.message, "robot left torque mode: actuator 3 no longer in torque mode") != NULL);
+    CHECK(f.nonzero_after == 0 && f.zero_after == 1 && f.position_requests == 7 && f.single_level_requests == 1);
+    fprintf(stderr, "(expected above: the actuator-3 stop)\n");
+    exsce_gen3_shutdown(&r);
+
+    /* the peer closes the transport mid-run (errno tells nothing): a message in words, the
+       transport-failure code, and the stop path ran (state stopped) */
+    memset(&f, 0, sizeof f);
+    f.change_at = 0;
+    {
+        double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ];
+        static const double zero[EXSCE_GEN3_NJ] = {0, 0, 0, 0, 0, 0, 0};
+        rc = run_fake(&r, &f, 5, &done);
+        CHECK(rc == EXSCE_GEN3_OK);
+        CHECK(exsce_gen3_write(&r, zero) == EXSCE_GEN3_OK);
+        f.closed = 1;
+        errno = 0;
+        rc = exsce_gen3_read(&r, q, qd, tau);
+        CHECK(rc == EXSCE_GEN3_E_IO && r.state == 3);
+        CHECK(strstr(r.message, "receive failed: device closed by its peer (bridge gone?)") != NULL);
+        CHECK(strstr(r.message, "Success") == NULL);
+        fprintf(stderr, "(expected above: the closed-transport stop)\n");
+    }
+    exsce_gen3_shutdown(&r);
+}
+
+/* the SLCAN transport on a pty slave (device mode, as with `exsce-hil up`) whose master closes */
+static void test_slcan_peer_closed(void)
+{
+    struct exsce_gen3_transport tp;
+    static struct exsce_gen3_slcan sl;
+    char err[300];
+    uint32_t id;
+    uint8_t d[64];
+    size_t len;
+    int m = posix_openpt(O_RDWR | O_NOCTTY), rc;
+    const char *slave;
+    CHECK(m >= 0 && grantpt(m) == 0 && unlockpt(m) == 0 && (slave = ptsname(m)) != NULL);
+    if (m < 0 || !slave) return;
+    exsce_gen3_slcan_transport(&tp, &sl, 0);
+    CHECK(tp.open(tp.ctx, slave, err, sizeof err) == EXSCE_GEN3_TP_OK);
+    CHECK(write(m, "b2100\r", 6) == 6); /* one frame first: it is still delivered */
+    rc = tp.recv(tp.ctx, &id, d, &len, 1.0);
+    CHECK(rc == EXSCE_GEN3_TP_OK && id == 0x210 && len == 0);
+    close(m);
+    errno = 0;
+    rc = tp.recv(tp.ctx, &id, d, &len, 1.0);
+    CHECK(rc == EXSCE_GEN3_TP_ERROR);
+    CHECK(tp.error && strstr(tp.error(tp.ctx), "closed by its peer") != NULL);
+    CHECK(tp.send(tp.ctx, 0x110, d, 8) == EXSCE_GEN3_TP_ERROR && strstr(tp.error(tp.ctx), "closed by its peer"));
+    tp.close(tp.ctx);
+}
+
+/* ---- configuration files ------------------------------------------------------------- */
+
+static void write_file(const char *path, const char *text)
+{
+    FILE *f = fopen(path, "w");
+    CHECK(f != NULL);
+    if (!f) return;
+    fputs(text, f);
+    fclose(f);
+}
+
+static int configure_with(struct exsce_gen3 *r, const char *file, const char *a1, const char *a2, const char *a3)
+{
+    char *args[8];
+    int n = 0;
+    args[n++] = "x";
+    args[n++] = "--device";
+    args[n++] = "d";
+    if (file) {
+        args[n++] = "--config";
+        args[n++] = (char *)file;
+    }
+    if (a1) args[n++] = (char *)a1;
+    if (a2) args[n++] = (char *)a2;
+    if (a3) args[n++] = (char *)a3;
+    return exsce_gen3_configure(r, n, args, NULL, NULL);
+}
+
+static void test_config_files_and_limits(void)
+{
+    static struct exsce_gen3 r;
+    static char text[80000];
+    char dir[] = "/tmp/gen3-unit-XXXXXX", path[64];
+    size_t n;
+    int i;
+    if (!mkdtemp(dir)) {
+        CHECK(0);
+        return;
+    }
+    snprintf(path, sizeof path, "%s/robot.conf", dir);
+
+    /* a long comment is one comment, whatever text sits at its end (it used to be split at
+       511 characters and its tail read as an option) */
+    text[0] = '#';
+    for (n = 1; n < 510; ++n) text[n] = 'x';
+    snprintf(text + n, sizeof text - n, "watchdog-ms = 5\nretransmit-ms = 7\n");
+    write_file(path, text);
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_OK);
+    CHECK(r.cfg.watchdog_s == 0.5 && r.cfg.retransmit_s == 0.007);
+    /* a line of 1024 characters is read whole; 1025 is an error naming the line */
+    memset(text, ' ', 1100);
+    memcpy(text, "# ok\nwatchdog-ms = 250", 22);
+    text[1024 + 5] = '\n';
+    text[1024 + 6] = '\0';
+    write_file(path, text);
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_OK && r.cfg.watchdog_s == 0.25);
+    text[1024 + 5] = ' ';
+    text[1024 + 6] = '\n';
+    text[1024 + 7] = '\0';
+    write_file(path, text);
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "robot.conf:2: line longer than 1024 characters") != NULL);
+    /* not text: NUL bytes (/dev/zero used to loop forever), other control bytes */
+    CHECK(configure_with(&r, "/dev/zero", NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "/dev/zero:1: NUL byte 0x00; not a text file") != NULL);
+    write_file(path, "# fine\nwatchdog-ms = 100\x01\n");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, ":2: control"));
+    /* too large */
+    for (n = 0, i = 0; n + 10 < sizeof text && i < 7000; ++i, n += 10) memcpy(text + n, "#23456789\n", 10);
+    text[n] = '\0';
+    write_file(path, text);
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "larger than 65536"));
+    /* a directory */
+    CHECK(configure_with(&r, dir, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "cannot read config"));
+    /* CRLF line ends and no final newline are fine */
+    write_file(path, "watchdog-ms = 300\r\nretransmit-ms = 3");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_OK && r.cfg.watchdog_s == 0.3 &&
+          r.cfg.retransmit_s == 0.003);
+
+    /* limits: the shipped model header holds the Gen3 hardware limits; config may only tighten */
+    CHECK(exsce_gen3_model_torque_limit[0] == 39.0 && exsce_gen3_model_torque_limit[6] == 9.0);
+    CHECK(exsce_gen3_model_velocity_limit[0] == 1.3963 && exsce_gen3_model_velocity_limit[6] == 1.2218);
+    write_file(path, "torque-limits = 1000,39,39,39,9,9,9\n");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "robot.conf:1: torque-limits: joint 1: 1000 N.m is above the model's limit 39 N.m"));
+    CHECK(configure_with(&r, NULL, "--velocity-limits", "1,1,1,1,1,1,100", NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "command line: velocity-limits: joint 7: 100 rad/s is above the model's limit 1.2218"));
+    CHECK(configure_with(&r, NULL, "--velocity-limits", "1,1,1,1,1,1,1.2218", NULL) == EXSCE_GEN3_OK);
+    CHECK(r.cfg.velocity_limit[0] == 1.0 && r.cfg.velocity_limit[6] == 1.2218);
+    /* the loud override, before or after the file */
+    fprintf(stderr, "(expected below: three loosening warnings)\n");
+    CHECK(configure_with(&r, path, "--allow-loosening-limits", NULL, NULL) == EXSCE_GEN3_OK);
+    CHECK(r.cfg.torque_limit[0] == 1000.0 && r.cfg.allow_loosening_limits == 1);
+    CHECK(configure_with(&r, NULL, "--velocity-limits", "1,1,1,1,1,1,100", "--allow-loosening-limits") ==
+          EXSCE_GEN3_OK && r.cfg.velocity_limit[6] == 100.0);
+    write_file(path, "allow-loosening-limits = 1\ntorque-limits = 1000,39,39,39,9,9,9\n");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "only as the"));
+
+    /* the watchdog: at most 1000 ms; up to 10 s with the override; a 10-minute one never */
+    CHECK(configure_with(&r, NULL, "--watchdog-ms", "1000", NULL) == EXSCE_GEN3_OK && r.cfg.watchdog_s == 1.0);
+    CHECK(configure_with(&r, NULL, "--watchdog-ms", "600000", NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "watchdog-ms") != NULL);
+    CHECK(configure_with(&r, NULL, "--watchdog-ms", "1001", NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "above the maximum of 1000 ms") != NULL);
+    CHECK(configure_with(&r, NULL, "--watchdog-ms", "8000", "--allow-loosening-limits") == EXSCE_GEN3_OK);
+    CHECK(configure_with(&r, NULL, "--watchdog-ms", "600000", "--allow-loosening-limits") == EXSCE_GEN3_E_CONFIG);
+    CHECK(configure_with(&r, NULL, "--request-timeout-ms", "600000", NULL) == EXSCE_GEN3_E_CONFIG);
+
+    unlink(path);
+    rmdir(dir);
 }
 
 int main(int argc, char **argv)
@@ -160,6 +529,10 @@ int main(int argc, char **argv)
         CHECK(exsce_gen3_configure(&r, 2, args6, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
         CHECK(exsce_gen3_configure(&r, 1, args6, NULL, NULL) == EXSCE_GEN3_E_CONFIG); /* no device */
     }
+
+    test_lifecycle_against_a_scripted_robot();
+    test_slcan_peer_closed();
+    test_config_files_and_limits();
 
     if (failures) {
         fprintf(stderr, "%d check(s) failed\n", failures);
