@@ -12,6 +12,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import shutil
 import signal
@@ -303,18 +304,22 @@ def test_foreign_servoing_switch_stops_main_within_a_few_cycles(project, up_fact
     up.wait_ready()
     with foreign_zenoh(up.port) as query:
         before = wait_torque_mode(query)
+        t_state = time.monotonic()
         request = wire.ConfigFrame(4242, wire.OP_SET_SERVOING_MODE, 0, wire.SERVOING_SINGLE_LEVEL, 0)
         reply = wire.ConfigFrame.decode(wire.ID_CFG_REP, query("config", request.encode(wire.ID_CFG_REQ)))
-        assert reply.result == wire.RES_OK  # today the mock obeys anyone
         t0 = time.monotonic()
+        assert reply.result == wire.RES_OK  # today the mock obeys anyone
     assert up.proc.wait(30) == 9, up.text() + up.text("err")
     elapsed = time.monotonic() - t0
     res = up.result()
     assert res["result"] == "mode" and res["exit"] == 9
     assert res["message"] == "robot left torque mode: servoing mode changed to single-level (2)"
-    # frames main sent after the mock's state was read: the one that showed the change, the
-    # zero-torque frame of the stop, and at most one cycle in flight during the query
-    assert 0 < res["stats"]["last_frame_id"] - before["last_frame_id"] <= 3, (res["stats"], before)
+    # frames main sent after the mock's state was read: those paced out while the test sent
+    # the request (one at 200 Hz unless this process was slow), the one whose feedback showed
+    # the change, and the zero-torque frame of the stop
+    in_flight = 1 + math.ceil((t0 - t_state) * 200)
+    sent_after = res["stats"]["last_frame_id"] - before["last_frame_id"]
+    assert 2 <= sent_after <= in_flight + 2, (sent_after, in_flight, res["stats"], before)
     assert res["tau_cmd_last"] == [0.0] * 7
     assert "robot left torque mode" in up.text("err")
     assert elapsed < 5, elapsed
@@ -331,6 +336,10 @@ def test_bridge_killed_is_a_transport_failure_in_words(project, up_factory):
     assert up.proc.wait(30) == 7, up.text() + up.text("err")
     res = up.result()
     assert res["result"] == "io"
-    assert res["message"] == "transport slcan: receive failed: read: device closed by its peer (bridge gone?)"
+    # whichever of main's next write or read meets the closed pty first
+    assert res["message"] in (
+        "transport slcan: receive failed: read: device closed by its peer (bridge gone?)",
+        "transport slcan: send failed: write: device closed by its peer (bridge gone?)",
+    )
     assert "Success" not in up.text("err")
     assert res["tau_cmd_last"] == [0.0] * 7
