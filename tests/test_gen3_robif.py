@@ -3,8 +3,8 @@
 through ``exsce-hil up`` (real mock, bridge and zenoh on 127.0.0.1), the stop when a foreign
 zenoh client takes the robot out of torque mode and the stop when the bridge dies.
 
-The zenoh side of a foreign process is :func:`foreign_zenoh` alone: when ``exsce-hil up`` gets
-credentials and ACLs, that is the one place to adapt.
+The zenoh side of a foreign process is :func:`foreign_zenoh` alone; it holds the run's bridge
+credentials (what a process without them can do is the fault trial's, tests/test_hil_faults.py).
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from pathlib import Path
 import pytest
 
 from exsce.hil import wire
+from exsce.hil.zconf import write_credentials
 
 PY = sys.executable
 HIL = [PY, "-m", "exsce.hil.cli"]
@@ -185,17 +186,15 @@ def test_the_model_limits_are_compiled_into_the_generated_project(tmp_path):
 
 
 @contextlib.contextmanager
-def foreign_zenoh(port: int, robot_id: str = "mock") -> Iterator[Callable[[str, bytes | None], bytes]]:
-    """A foreign process's zenoh session to the HIL of `exsce-hil up --port PORT`: a plain client
-    on 127.0.0.1 without credentials (today's interface). Yields ``query(name, payload)`` for the
-    robot's queryables (``state``, ``config``), returning the reply payload.
-
-    Once ``exsce-hil up`` generates credentials per run, this function must log in with them
-    (a foreign process with no credentials should then be refused)."""
-    from exsce.hil.zconf import keys, open_session
+def foreign_zenoh(port: int, auth_file: Path, robot_id: str = "mock") -> Iterator[Callable[[str, bytes | None], bytes]]:
+    """A foreign process's zenoh session to the HIL of `exsce-hil up --port PORT --auth-file F`:
+    a client on 127.0.0.1 that holds the lab's bridge credentials (a process without them is
+    refused, see test_hil_faults.py). Yields ``query(name, payload)`` for the robot's
+    queryables (``state``, ``config``), returning the reply payload."""
+    from exsce.hil.zconf import BRIDGE_USER, client_auth, keys, open_session
 
     k = keys(robot_id)
-    session = open_session("client", connect=[f"tcp/127.0.0.1:{port}"])
+    session = open_session("client", connect=[f"tcp/127.0.0.1:{port}"], auth=client_auth(auth_file, BRIDGE_USER))
 
     def query(name: str, payload: bytes | None = None) -> bytes:
         for reply in session.get(k[name], payload=payload, timeout=2.0):
@@ -220,10 +219,12 @@ class Up:
     def __init__(self, tmp: Path, project: dict[str, Path], *main_args: str) -> None:
         self.tmp = tmp
         self.port = free_port()
+        self.auth_file = write_credentials(tmp)
         self.out = open(tmp / "up.out", "w")  # noqa: SIM115 - closed in close()
         self.err = open(tmp / "up.err", "w")  # noqa: SIM115
         controller = [str(project["main"]), "--config", str(project["dir"] / "robot.conf"), "--device", "tty"]
-        argv = [*HIL, "up", "--port", str(self.port), "--pty-link", "tty", "--", *controller, *main_args]
+        argv = [*HIL, "up", "--port", str(self.port), "--auth-file", str(self.auth_file), "--pty-link", "tty"]
+        argv += ["--", *controller, *main_args]
         self.proc = subprocess.Popen(argv, stdout=self.out, stderr=self.err, cwd=tmp, start_new_session=True)
 
     def text(self, stream: str = "out") -> str:
@@ -302,13 +303,13 @@ PACED = ("--law", "gravity", "--rate-hz", "200", "--cycles", "4000")
 def test_foreign_servoing_switch_stops_main_within_a_few_cycles(project, up_factory):
     up = up_factory(project, *PACED)
     up.wait_ready()
-    with foreign_zenoh(up.port) as query:
+    with foreign_zenoh(up.port, up.auth_file) as query:
         before = wait_torque_mode(query)
         t_state = time.monotonic()
         request = wire.ConfigFrame(4242, wire.OP_SET_SERVOING_MODE, 0, wire.SERVOING_SINGLE_LEVEL, 0)
         reply = wire.ConfigFrame.decode(wire.ID_CFG_REP, query("config", request.encode(wire.ID_CFG_REQ)))
         t0 = time.monotonic()
-        assert reply.result == wire.RES_OK  # today the mock obeys anyone
+        assert reply.result == wire.RES_OK  # the mock obeys whoever holds the bridge credentials
     assert up.proc.wait(30) == 9, up.text() + up.text("err")
     elapsed = time.monotonic() - t0
     res = up.result()
@@ -328,7 +329,7 @@ def test_foreign_servoing_switch_stops_main_within_a_few_cycles(project, up_fact
 def test_bridge_killed_is_a_transport_failure_in_words(project, up_factory):
     up = up_factory(project, *PACED)
     up.wait_ready()
-    with foreign_zenoh(up.port) as query:
+    with foreign_zenoh(up.port, up.auth_file) as query:
         wait_torque_mode(query)
     pids = up.children()
     assert len(pids) == 2, up.text()

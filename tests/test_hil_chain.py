@@ -161,7 +161,7 @@ def test_hold_still_lock_step(procs, gen3_bin):
     mock, hold, bridge = chain(
         procs,
         gen3_bin,
-        ["--cycles", str(HOLD_CYCLES), "--initial-frame-id", str(first), "--watchdog-ms", "3000", "--law", "gravity"],
+        ["--cycles", str(HOLD_CYCLES), "--initial-frame-id", str(first), "--watchdog-ms", "1000", "--law", "gravity"],
         mock_args=(),
         exe="hold_gravity",
     )
@@ -263,7 +263,7 @@ def test_corrupted_dropped_duplicated_stale_frames_are_counted(procs, gen3_bin):
     mock, hold, bridge = chain(
         procs,
         gen3_bin,
-        ["--cycles", str(cycles), "--watchdog-ms", "3000", "--retransmit-ms", "20"],
+        ["--cycles", str(cycles), "--watchdog-ms", "1000", "--retransmit-ms", "20"],
         bridge_args=(
             "--drop-feedback-every",
             "97",
@@ -302,7 +302,17 @@ def test_corrupted_dropped_duplicated_stale_frames_are_counted(procs, gen3_bin):
 def test_bridge_restart_is_survived(procs, gen3_bin):
     port = free_port()
     mock = start_mock(procs, port, "--gravity-compensated")
-    hold = start_hold(procs, gen3_bin, "--cycles", "3000", "--watchdog-ms", "8000", "--retransmit-ms", "50")
+    hold = start_hold(
+        procs,
+        gen3_bin,
+        "--cycles",
+        "3000",
+        "--watchdog-ms",
+        "8000",
+        "--allow-loosening-limits",
+        "--retransmit-ms",
+        "50",
+    )
     bridge = start_bridge(procs, port, "tty")
     time.sleep(0.8)
     assert hold.poll() is None

@@ -351,10 +351,10 @@ def test_major_fault_stops_main(procs, gen3_bin):
     run.assert_all_gone()
 
 
-@pytest.mark.xfail(reason="needs the kinova_gen3 C change of issue 8 item 10 (main checks the modes)", strict=False)
 def test_leaving_torque_mode_stops_main(procs, gen3_bin):
     run = Run(procs, gen3_bin, "--fault", "leave-torque-mode-after=1000", main_args=("--cycles", "2500"))
     rc = run.up.wait(10)
     res = result_of(procs, "up")
-    assert rc not in (0, None) and res["result"] != "ok" and res["tau_cmd_last"] == [0.0] * 7
+    assert rc == 9 and res["result"] == "mode" and res["tau_cmd_last"] == [0.0] * 7
+    assert res["message"].startswith("robot left torque mode"), res
     run.assert_all_gone()
