@@ -49,3 +49,23 @@ def assert_models_close(a: RobotModel, b: RobotModel, atol: float = 1e-12, names
             assert ba.inertia.mass == pytest.approx(bb.inertia.mass, abs=atol)
             np.testing.assert_allclose(ba.inertia.com, bb.inertia.com, atol=atol, rtol=0)
             np.testing.assert_allclose(ba.inertia.rotational, bb.inertia.rotational, atol=atol, rtol=0)
+
+
+@pytest.fixture(scope="module")
+def gen3_bin(tmp_path_factory) -> dict[str, Path]:
+    """targets/kinova_gen3 and the generated gen3 project, built once per session (hil_support)."""
+    from hil_support import gen3_build
+
+    return gen3_build(tmp_path_factory)
+
+
+@pytest.fixture
+def procs(tmp_path):
+    """The HIL processes a test starts (hil_support.Procs), all stopped at its end."""
+    from hil_support import Procs
+
+    p = Procs(tmp_path)
+    try:
+        yield p
+    finally:
+        p.stop_all()

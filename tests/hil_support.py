@@ -73,6 +73,8 @@ def gen3_build(tmp_path_factory) -> dict[str, Path]:
         "hold": build / "gen3_hold",
         "unit": build / "test_gen3_unit",
         "hold_gravity": grav / "main",
+        "project_dir": project,
+        "project_unit": grav / "robif" / "kinova_gen3" / "test_gen3_unit",
         "robot_conf": project / "robot.conf",
         "gravity_check": check,
     }

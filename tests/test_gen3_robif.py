@@ -27,6 +27,7 @@ import pytest
 
 from exsce.hil import wire
 from exsce.hil.zconf import write_credentials
+from hil_support import gen3_build
 
 PY = sys.executable
 HIL = [PY, "-m", "exsce.hil.cli"]
@@ -36,19 +37,10 @@ pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ne
 
 @pytest.fixture(scope="module")
 def project(tmp_path_factory) -> dict[str, Path]:
-    """`exsce-gen --target kinova_gen3` for the default Gen3 model, built with CMake."""
-    if not shutil.which("cmake") or not (shutil.which("gcc") or shutil.which("cc")):
-        pytest.skip("cmake and a C compiler are needed")
-    out = tmp_path_factory.mktemp("robif-project")
-    gen = subprocess.run(
-        [PY, "-m", "exsce.cli", "--target", "kinova_gen3", "-o", str(out), "-q"], capture_output=True, text=True
-    )
-    assert gen.returncode == 0, gen.stderr
-    build = out / "build"
-    subprocess.run(["cmake", "-S", str(out), "-B", str(build)], check=True, capture_output=True, timeout=120)
-    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return {"dir": out, "main": build / "main", "unit": build / "robif" / "kinova_gen3" / "test_gen3_unit"}
+    """`exsce-gen --target kinova_gen3` for the default Gen3 model, built with CMake (once per
+    session, shared with the other HIL tests through hil_support)."""
+    build = gen3_build(tmp_path_factory)
+    return {"dir": build["project_dir"], "main": build["hold_gravity"], "unit": build["project_unit"]}
 
 
 def run_main(project: dict[str, Path], *args: str, timeout: float = 20) -> subprocess.CompletedProcess:

@@ -21,24 +21,9 @@ from pathlib import Path
 import pytest
 
 from exsce.hil import wire
-from hil_support import GEN3_SRC, HIL, REPO, Procs, final_json, free_port, gen3_build, result_of
+from hil_support import GEN3_SRC, HIL, REPO, Procs, final_json, free_port, result_of
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
-
-
-@pytest.fixture(scope="module")
-def gen3_bin(tmp_path_factory) -> dict[str, Path]:
-    """targets/kinova_gen3 and the generated gen3 project, built once per session (hil_support)."""
-    return gen3_build(tmp_path_factory)
-
-
-@pytest.fixture
-def procs(tmp_path):
-    p = Procs(tmp_path)
-    try:
-        yield p
-    finally:
-        p.stop_all()
 
 
 def start_mock(procs: Procs, port: int, *extra: str, name: str = "mock") -> subprocess.Popen:

@@ -24,27 +24,13 @@ from exsce.errors import UsageError
 from exsce.hil import wire
 from exsce.hil.slcan import encode_line
 from exsce.hil.zconf import Auth, client_auth, keys, open_session, write_credentials
-from hil_support import HIL, Procs, alive, free_port, gen3_build, result_of, wait_gone
+from hil_support import HIL, Procs, alive, free_port, result_of, wait_gone
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc")
 
 ROBOT_WATCHDOG_S = 0.1  # the mock's default
 MAIN_WATCHDOG_MS = 400
 SLACK_S = 0.6  # scheduling slack on a loaded 2-core machine
-
-
-@pytest.fixture(scope="module")
-def gen3_bin(tmp_path_factory) -> dict[str, Path]:
-    return gen3_build(tmp_path_factory)
-
-
-@pytest.fixture
-def procs(tmp_path):
-    p = Procs(tmp_path)
-    try:
-        yield p
-    finally:
-        p.stop_all()
 
 
 def children_of(pid: int) -> list[int]:

@@ -376,9 +376,12 @@ def serve(
     session = open_session(mode, listen, connect, auth=auth)
     try:
         pub = session.declare_publisher(k["feedback"], express=True)
+        closing = False  # set under mock.lock: no callback publishes once undeclaring began
 
         def on_command(sample) -> None:
             with mock.lock:
+                if closing:
+                    return
                 fb = mock.handle_command(sample.payload.to_bytes())
                 if fb is not None:
                     pub.put(fb)
@@ -409,6 +412,8 @@ def serve(
                         f"exsce-hil mock: watchdog: no cyclic command for {(mock.watchdog_gap_s or 0.0) * 1000:.0f} ms;"
                         " torque off, brakes on, actuators faulted",
                     )
+        with mock.lock:
+            closing = True
         for entity in (sub, q_cfg, q_state, pub):
             entity.undeclare()
     finally:
