@@ -1,0 +1,96 @@
+"""3D mesh of a plan: one named, watertight part per wall, feature and the floor; STL and glTF.
+
+Walls are built without Booleans: the wall face (x–z plane of the wall frame) minus its rectangular cuts is
+a 2D polygon, extruded through the thickness; the two end faces are then sheared onto the mitre planes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import shapely
+import trimesh
+from shapely.geometry import Polygon as SPolygon
+from shapely.geometry import box
+
+from exsce.env.geometry import Geometry, Wall
+
+
+def _extrude(poly: shapely.Geometry, height: float) -> trimesh.Trimesh:
+    polys = list(poly.geoms) if hasattr(poly, "geoms") else [poly]
+    meshes = [trimesh.creation.extrude_polygon(p, height) for p in polys if p.area > 0]
+    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+
+
+def wall_mesh(wall: Wall) -> trimesh.Trimesh:
+    """The wall solid in world coordinates (watertight)."""
+    (i0, i1), (o0, o1), t = wall.x_in, wall.x_out, wall.thickness
+    u0, u1 = min(i0, o0), max(i1, o1)
+    face = box(u0, 0.0, u1, wall.height)
+    for c in wall.cuts:
+        face = face.difference(box(c.x0, c.z0, c.x1, c.z1))
+    face = shapely.set_precision(face, 0) if not face.is_valid else face
+    m = _extrude(face, t)
+    u, v, w = m.vertices[:, 0].copy(), m.vertices[:, 1], m.vertices[:, 2]
+    s = w / t
+    at0, at1 = np.isclose(u, u0, rtol=0, atol=1e-12), np.isclose(u, u1, rtol=0, atol=1e-12)
+    u[at0] = i0 + (o0 - i0) * s[at0]
+    u[at1] = i1 + (o1 - i1) * s[at1]
+    local = np.column_stack([u, w, v, np.ones(len(u))])  # (x, y, z) = (u, w, v): a reflection
+    verts = (local @ wall.world.T)[:, :3]
+    return trimesh.Trimesh(verts, m.faces[:, ::-1], process=False)
+
+
+def prism(points: np.ndarray, z0: float, z1: float) -> trimesh.Trimesh:
+    """A vertical prism over a 2D polygon (world x, y) from z0 to z1."""
+    m = _extrude(SPolygon(points).buffer(0), z1 - z0)
+    m.apply_translation([0.0, 0.0, z0])
+    return m
+
+
+def parts(geom: Geometry) -> dict[str, trimesh.Trimesh]:
+    """Every named part: ``<space>-wall-<i>``, ``<space>-<feature>``, ``<space>-floor`` (under the space and its walls)."""
+    out: dict[str, trimesh.Trimesh] = {w.name: wall_mesh(w) for w in geom.walls}
+    for f in geom.features:
+        out[f.name] = prism(f.polygon_world(), f.z0, f.z1)
+    for s in geom.spaces:
+        outer = np.array([w.outer_corner() for w in s.walls])
+        out[f"{s.name}-floor"] = prism(outer, -geom.floor_thickness, 0.0)
+    return out
+
+
+def stl_text(meshes: dict[str, trimesh.Trimesh]) -> str:
+    """ASCII STL with one ``solid <name>`` per part (binary STL cannot name parts)."""
+    lines = []
+    for name, m in meshes.items():
+        lines.append(f"solid {name}")
+        tri = m.triangles
+        for n, (a, b, c) in zip(m.face_normals, tri, strict=True):
+            lines.append(f"  facet normal {n[0]:.9g} {n[1]:.9g} {n[2]:.9g}")
+            lines.append("    outer loop")
+            lines.extend(f"      vertex {p[0]:.12g} {p[1]:.12g} {p[2]:.12g}" for p in (a, b, c))
+            lines.append("    endloop")
+            lines.append("  endfacet")
+        lines.append(f"endsolid {name}")
+    return "\n".join(lines) + "\n"
+
+
+def glb_bytes(meshes: dict[str, trimesh.Trimesh]) -> bytes:
+    """Binary glTF with one named node and mesh per part."""
+    scene = trimesh.Scene()
+    for name, m in meshes.items():
+        scene.add_geometry(m, geom_name=name, node_name=name)
+    data = scene.export(file_type="glb")
+    assert isinstance(data, bytes)
+    return data
+
+
+def write(geom: Geometry, out: Path) -> list[Path]:
+    """``mesh/<name>.stl`` and ``mesh/<name>.glb`` under ``out``."""
+    meshes = parts(geom)
+    (out / "mesh").mkdir(parents=True, exist_ok=True)
+    stl, glb = out / "mesh" / f"{geom.name}.stl", out / "mesh" / f"{geom.name}.glb"
+    stl.write_text(stl_text(meshes), encoding="utf-8")
+    glb.write_bytes(glb_bytes(meshes))
+    return [stl, glb]
