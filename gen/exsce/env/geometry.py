@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import shapely
@@ -187,6 +188,7 @@ class Geometry:
     features: list[FeatureGeom]
     openings: list[OpeningGeom]
     floor_thickness: float = FLOOR_THICKNESS
+    cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     @property
     def walls(self) -> list[Wall]:
@@ -358,7 +360,7 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
 
 
 def _fits(wall: Wall, c: Cut, clip: bool) -> bool:
-    lo, hi = wall.extent()
+    lo, hi = wall.full_depth() if not clip else wall.extent()
     inside = c.x0 >= lo - FIT_TOL and c.x1 <= hi + FIT_TOL
     overlaps = c.x0 < hi and c.x1 > lo
     return (overlaps if clip else inside) and c.z0 >= -EPS and c.z1 <= wall.height + EPS
@@ -376,7 +378,7 @@ def _clip(wall: Wall, c: Cut, plan: P.Plan, where: str) -> Cut:
 
 
 def _describe(wall: Wall) -> str:
-    lo, hi = wall.extent()
+    lo, hi = wall.full_depth()
     return f"wall '{wall.name}' (x {lo:g}..{hi:g} m, height {wall.height:g} m)"
 
 

@@ -1,0 +1,57 @@
+"""Artefacts of a plan, one module each; :func:`write_all` writes a selection all-or-nothing."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+
+from exsce.env.geometry import Geometry
+from exsce.env.outputs import jsonld, mesh, occupancy, picture, worlds
+from exsce.errors import UsageError
+
+Writer = Callable[[Geometry, Path], list[Path]]
+OUTPUTS: dict[str, Writer] = {
+    "mesh": mesh.write,
+    "map": occupancy.write,
+    "jsonld": jsonld.write,
+    "sdf": worlds.write_sdf,
+    "mjcf": worlds.write_mjcf,
+    "picture": picture.write,
+}
+
+
+def write_all(geom: Geometry, out: Path, which: list[str] | None = None) -> list[Path]:
+    """Write the selected outputs (all by default) under ``out``.
+
+    Everything is written into a temporary folder beside ``out`` first; only when every writer succeeded
+    are the files moved into place (each move atomic), so a failure leaves nothing half-written.
+    (A private helper; exsce.codegen may grow a shared one.)
+    """
+    which = list(OUTPUTS) if not which else which
+    unknown = [w for w in which if w not in OUTPUTS]
+    if unknown:
+        raise UsageError(f"unknown output(s) {', '.join(unknown)}; choose from {', '.join(OUTPUTS)}")
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a folder")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{out}: the folder {parent} does not exist")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        written = [p for name in which for p in OUTPUTS[name](geom, tmp)]
+        if not out.exists():
+            os.replace(tmp, out)
+            return [out / p.relative_to(tmp) for p in written]
+        final = []
+        for p in written:
+            dest = out / p.relative_to(tmp)
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(p, dest)
+            final.append(dest)
+        return final
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -50,7 +50,17 @@ def prism(points: np.ndarray, z0: float, z1: float) -> trimesh.Trimesh:
 
 
 def parts(geom: Geometry) -> dict[str, trimesh.Trimesh]:
-    """Every named part: ``<space>-wall-<i>``, ``<space>-<feature>``, ``<space>-floor`` (under the space and its walls)."""
+    """Every named part: ``<space>-wall-<i>``, ``<space>-<feature>``, ``<space>-floor`` (under the space and its walls).
+
+    Computed once per geometry (every output uses the same meshes).
+    """
+    cached: dict[str, trimesh.Trimesh] | None = geom.cache.get("mesh.parts")
+    if cached is None:
+        cached = geom.cache["mesh.parts"] = _parts(geom)
+    return cached
+
+
+def _parts(geom: Geometry) -> dict[str, trimesh.Trimesh]:
     out: dict[str, trimesh.Trimesh] = {w.name: wall_mesh(w) for w in geom.walls}
     for f in geom.features:
         out[f.name] = prism(f.polygon_world(), f.z0, f.z1)

@@ -1,0 +1,116 @@
+"""``exsce-env``: validate, build, vary and render floor plans (FloorPlan DSL v1 ``.floorplan`` / v2 ``.fpm``)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from exsce.env.geometry import Geometry, build
+from exsce.env.language import load_plan
+from exsce.env.outputs import OUTPUTS, write_all
+from exsce.env.outputs.occupancy import MapConfig
+from exsce.errors import ExsceError
+
+EXIT_USAGE = 2
+
+
+def _geometry(args: argparse.Namespace) -> Geometry:
+    plan = load_plan(args.plan)
+    geom = build(plan, clip_openings=args.clip_openings)
+    for w in plan.warnings:
+        print(f"exsce-env: warning: {w}", file=sys.stderr)
+    return geom
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    geom = _geometry(args)
+    print(f"{args.plan}: ok: {len(geom.spaces)} spaces, {len(geom.walls)} walls, {len(geom.openings)} openings, {len(geom.features)} features")
+    return 0
+
+
+def cmd_build(args: argparse.Namespace) -> int:
+    geom = _geometry(args)
+    if args.laser_height is not None or args.resolution is not None:
+        cfg = MapConfig(
+            resolution=args.resolution or MapConfig.resolution,
+            laser_height=MapConfig.laser_height if args.laser_height is None else args.laser_height,
+        )
+        from exsce.env.outputs import occupancy
+
+        OUTPUTS["map"] = lambda g, out: occupancy.write(g, out, cfg)
+    for p in write_all(geom, Path(args.output), args.only):
+        print(p)
+    return 0
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    geom = _geometry(args)
+    for p in write_all(geom, Path(args.output), ["picture"]):
+        print(p)
+    return 0
+
+
+def cmd_vary(args: argparse.Namespace) -> int:
+    from exsce.env.variation import vary
+
+    for p in vary(Path(args.plan), Path(args.variation), args.seed, args.n, Path(args.output), args.jobs, args.build, args.clip_openings):
+        print(p)
+    return 0
+
+
+def _plan_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("plan", help="floor plan file (.floorplan = v1 syntax, .fpm = v2 syntax)")
+    p.add_argument("--clip-openings", action="store_true", help="cut openings that overhang their wall to the wall (warning) instead of failing")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="exsce-env", description=__doc__)
+    sub = parser.add_subparsers(dest="command")
+    p = sub.add_parser("validate", help="parse and check a floor plan", description="Parse a floor plan and check its geometry.")
+    _plan_args(p)
+    p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("build", help="write the artefacts of a floor plan", description="Write mesh, map, JSON-LD, SDF, MJCF and pictures.")
+    _plan_args(p)
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("--only", action="append", choices=sorted(OUTPUTS), help="write only this output (repeatable)")
+    p.add_argument("--laser-height", type=float, help="height (m) of the map's scan plane (default 0.7)")
+    p.add_argument("--resolution", type=float, help="map resolution in m/pixel (default 0.05)")
+    p.set_defaults(func=cmd_build)
+    p = sub.add_parser("render", help="write the top-view picture (PNG + SVG)", description="Write picture/<name>.png and .svg.")
+    _plan_args(p)
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.set_defaults(func=cmd_render)
+    p = sub.add_parser("vary", help="sample variants of a floor plan", description="Sample seeded variants from a .variation file.")
+    _plan_args(p)
+    p.add_argument("variation", help=".variation file")
+    p.add_argument("--seed", type=int, default=0, help="seed of the first variant (variant i uses seed + i)")
+    p.add_argument("-n", type=int, default=1, help="number of variants")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
+    p.add_argument("--build", action="store_true", help="also build every variant's artefacts into <output>/<variant>/")
+    p.set_defaults(func=cmd_vary)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``exsce-env``; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return func(args)
+    except ExsceError as exc:
+        print(f"exsce-env: error: {exc.render()}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("exsce-env: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,94 @@
+"""Top view of a plan: SVG and PNG with spaces (named), walls, openings, columns/dividers and a scale bar."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from xml.sax.saxutils import escape
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from exsce.env.geometry import Geometry, apply
+
+PX_PER_M = 40.0
+MARGIN = 1.0  # m
+
+
+class _View:
+    def __init__(self, geom: Geometry, scale: float) -> None:
+        xmin, ymin, _, xmax, ymax, _ = geom.bounds()
+        self.x0, self.y1, self.s = xmin - MARGIN, ymax + MARGIN, scale
+        self.w = math.ceil((xmax - xmin + 2 * MARGIN) * scale)
+        self.h = math.ceil((ymax - ymin + 2 * MARGIN + 1.0) * scale)  # + room for the scale bar
+
+    def px(self, pts: np.ndarray) -> list[tuple[float, float]]:
+        return [(float((x - self.x0) * self.s), float((self.y1 - y) * self.s)) for x, y in pts]
+
+
+def _layers(geom: Geometry) -> list[tuple[str, str, list[np.ndarray]]]:
+    frames = {w.name: w for w in geom.walls}
+    openings = []
+    for o in geom.openings:
+        wa = frames[o.walls[0]]
+        c = next(c for c in wa.cuts if c.opening == o.name)
+        rect = np.array([[c.x0, o.depth[0]], [c.x1, o.depth[0]], [c.x1, o.depth[1]], [c.x0, o.depth[1]]])
+        openings.append(("#4a90d9" if o.kind == "window" else "#ffffff", o.name, [apply(wa.world, rect)]))
+    return [
+        *[("#ffffff", s.name, [s.polygon_world()]) for s in geom.spaces],
+        *[("#303030", w.name, [w.footprint()]) for w in geom.walls],
+        *openings,
+        *[("#8b5a2b" if f.kind == "column" else "#b0b0b0", f.name, [f.polygon_world()]) for f in geom.features],
+    ]
+
+
+def _scale_bar(geom: Geometry) -> float:
+    span = geom.bounds()[3] - geom.bounds()[0]
+    return max(1.0, 10 ** math.floor(math.log10(max(span / 4, 1e-9))))
+
+
+def svg_text(geom: Geometry, scale: float = PX_PER_M) -> str:
+    """The top view as SVG (1 m = ``scale`` px)."""
+    v = _View(geom, scale)
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{v.w}" height="{v.h}" viewBox="0 0 {v.w} {v.h}">']
+    out.append(f'<rect width="{v.w}" height="{v.h}" fill="#d8d8d8"/>')
+    for color, name, polys in _layers(geom):
+        for p in polys:
+            pts = " ".join(f"{x:.2f},{y:.2f}" for x, y in v.px(p))
+            out.append(f'<polygon points="{pts}" fill="{color}"><title>{escape(name)}</title></polygon>')
+    for s in geom.spaces:
+        (cx, cy) = v.px(np.array([s.polygon_world().mean(axis=0)]))[0]
+        out.append(f'<text x="{cx:.2f}" y="{cy:.2f}" font-size="12" text-anchor="middle">{escape(s.name)}</text>')
+    bar = _scale_bar(geom)
+    y = v.h - 0.5 * scale
+    out.append(f'<line x1="{scale:.2f}" y1="{y:.2f}" x2="{scale * (1 + bar):.2f}" y2="{y:.2f}" stroke="#000" stroke-width="3"/>')
+    out.append(f'<text x="{scale:.2f}" y="{y - 5:.2f}" font-size="12">{bar:g} m</text>')
+    out.append("</svg>")
+    return "\n".join(out) + "\n"
+
+
+def png_image(geom: Geometry, scale: float = PX_PER_M) -> Image.Image:
+    """The top view as a Pillow image (same layout as the SVG)."""
+    v = _View(geom, scale)
+    img = Image.new("RGB", (v.w, v.h), "#d8d8d8")
+    draw = ImageDraw.Draw(img)
+    for color, _, polys in _layers(geom):
+        for p in polys:
+            draw.polygon(v.px(p), fill=color)
+    for s in geom.spaces:
+        (cx, cy) = v.px(np.array([s.polygon_world().mean(axis=0)]))[0]
+        draw.text((cx, cy), s.name, fill="#000000", anchor="mm")
+    bar = _scale_bar(geom)
+    y = v.h - 0.5 * scale
+    draw.line([(scale, y), (scale * (1 + bar), y)], fill="#000000", width=3)
+    draw.text((scale, y - 14), f"{bar:g} m", fill="#000000")
+    return img
+
+
+def write(geom: Geometry, out: Path) -> list[Path]:
+    """``picture/<name>.svg`` and ``picture/<name>.png``."""
+    (out / "picture").mkdir(parents=True, exist_ok=True)
+    svg, png = out / "picture" / f"{geom.name}.svg", out / "picture" / f"{geom.name}.png"
+    svg.write_text(svg_text(geom), encoding="utf-8")
+    png_image(geom).save(png, format="PNG", optimize=False)
+    return [svg, png]
