@@ -26,7 +26,10 @@ def _geometry(args: argparse.Namespace) -> Geometry:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     geom = _geometry(args)
-    print(f"{args.plan}: ok: {len(geom.spaces)} spaces, {len(geom.walls)} walls, {len(geom.openings)} openings, {len(geom.features)} features")
+    print(
+        f"{args.plan}: ok: {len(geom.spaces)} spaces, {len(geom.walls)} walls, "
+        f"{len(geom.openings)} openings, {len(geom.features)} features"
+    )
     return 0
 
 
@@ -55,34 +58,57 @@ def cmd_render(args: argparse.Namespace) -> int:
 def cmd_vary(args: argparse.Namespace) -> int:
     from exsce.env.variation import vary
 
-    for p in vary(Path(args.plan), Path(args.variation), args.seed, args.n, Path(args.output), args.jobs, args.build, args.clip_openings):
+    for p in vary(
+        Path(args.plan),
+        Path(args.variation),
+        args.seed,
+        args.n,
+        Path(args.output),
+        args.jobs,
+        args.build,
+        args.clip_openings,
+    ):
         print(p)
     return 0
 
 
 def _plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", help="floor plan file (.floorplan = v1 syntax, .fpm = v2 syntax)")
-    p.add_argument("--clip-openings", action="store_true", help="cut openings that overhang their wall to the wall (warning) instead of failing")
+    p.add_argument(
+        "--clip-openings",
+        action="store_true",
+        help="cut openings that overhang their wall to the wall (warning) instead of failing",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="exsce-env", description=__doc__)
     sub = parser.add_subparsers(dest="command")
-    p = sub.add_parser("validate", help="parse and check a floor plan", description="Parse a floor plan and check its geometry.")
+    p = sub.add_parser(
+        "validate", help="parse and check a floor plan", description="Parse a floor plan and check its geometry."
+    )
     _plan_args(p)
     p.set_defaults(func=cmd_validate)
-    p = sub.add_parser("build", help="write the artefacts of a floor plan", description="Write mesh, map, JSON-LD, SDF, MJCF and pictures.")
+    p = sub.add_parser(
+        "build",
+        help="write the artefacts of a floor plan",
+        description="Write mesh, map, JSON-LD, SDF, MJCF and pictures.",
+    )
     _plan_args(p)
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--only", action="append", choices=sorted(OUTPUTS), help="write only this output (repeatable)")
     p.add_argument("--laser-height", type=float, help="height (m) of the map's scan plane (default 0.7)")
     p.add_argument("--resolution", type=float, help="map resolution in m/pixel (default 0.05)")
     p.set_defaults(func=cmd_build)
-    p = sub.add_parser("render", help="write the top-view picture (PNG + SVG)", description="Write picture/<name>.png and .svg.")
+    p = sub.add_parser(
+        "render", help="write the top-view picture (PNG + SVG)", description="Write picture/<name>.png and .svg."
+    )
     _plan_args(p)
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.set_defaults(func=cmd_render)
-    p = sub.add_parser("vary", help="sample variants of a floor plan", description="Sample seeded variants from a .variation file.")
+    p = sub.add_parser(
+        "vary", help="sample variants of a floor plan", description="Sample seeded variants from a .variation file."
+    )
     _plan_args(p)
     p.add_argument("variation", help=".variation file")
     p.add_argument("--seed", type=int, default=0, help="seed of the first variant (variant i uses seed + i)")

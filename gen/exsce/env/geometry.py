@@ -275,12 +275,16 @@ def _walls(space: str, pts: np.ndarray, t: float, h: float, where: str, problems
         wall = Wall(f"{space}-wall-{i}", space, i, local, length, t, h, xo)
         fp = SPolygon(wall.footprint_local())
         if xo[1] - xo[0] < EPS or not fp.is_valid:
-            problems.append(Problem(where, f"{space}.walls[{i}]", f"wall too short ({length:g} m) for its mitred corners"))
+            problems.append(
+                Problem(where, f"{space}.walls[{i}]", f"wall too short ({length:g} m) for its mitred corners")
+            )
         walls.append(wall)
     return walls
 
 
-def _positive(plan: P.Plan, num: P.Num | None, default: P.Num | None, where: str, node: str, what: str, problems: list[Problem]) -> float:
+def _positive(
+    plan: P.Plan, num: P.Num | None, default: P.Num | None, where: str, node: str, what: str, problems: list[Problem]
+) -> float:
     if num is None:
         num = default
     if num is None:
@@ -372,7 +376,8 @@ def _clip(wall: Wall, c: Cut, plan: P.Plan, where: str) -> Cut:
     if c.x0 >= lo - EPS and c.x1 <= hi + EPS:
         return c
     plan.warnings.append(
-        f"{where}: {c.opening}: reaches into the mitred corner of '{wall.name}'; cut to x {max(c.x0, lo):g}..{min(c.x1, hi):g} m"
+        f"{where}: {c.opening}: reaches into the mitred corner of '{wall.name}'; "
+        f"cut to x {max(c.x0, lo):g}..{min(c.x1, hi):g} m"
     )
     return Cut(c.opening, max(c.x0, lo), min(c.x1, hi), c.z0, c.z1)
 
@@ -406,7 +411,12 @@ def _opening(
     cut = Cut(o.name, x - w / 2, x + w / 2, zb, zb + h)
     if not _fits(wa, cut, clip):
         problems.append(
-            Problem(where, o.name, f"opening (x {cut.x0:g}..{cut.x1:g} m, z {cut.z0:g}..{cut.z1:g} m) does not fit in {_describe(wa)}{HINT}")
+            Problem(
+                where,
+                o.name,
+                f"opening (x {cut.x0:g}..{cut.x1:g} m, z {cut.z0:g}..{cut.z1:g} m) "
+                f"does not fit in {_describe(wa)}{HINT}",
+            )
         )
         return None
     depth = (0.0, wa.thickness)
@@ -428,14 +438,20 @@ def _opening(
         slab = sorted([yb, yb + wb.thickness * float(nb @ na)])
         gap = max(slab[0] - wa.thickness, -slab[1])
         if gap > PARALLEL_TOL:
-            problems.append(Problem(where, o.name, f"walls '{wa.name}' and '{wb.name}' are not adjacent ({gap:g} m apart)"))
+            problems.append(
+                Problem(where, o.name, f"walls '{wa.name}' and '{wb.name}' are not adjacent ({gap:g} m apart)")
+            )
             return None
         ends = [wa.world @ np.array([xe, 0.0, 0.0, 1.0]) for xe in (cut.x0, cut.x1)]
         xb = sorted(float((np.linalg.inv(wb.world) @ e)[0]) for e in ends)
         cut_b = Cut(o.name, xb[0], xb[1], cut.z0, cut.z1)
         if not _fits(wb, cut_b, clip):
             problems.append(
-                Problem(where, o.name, f"opening (x {xb[0]:g}..{xb[1]:g} m in '{wb.name}') does not fit in {_describe(wb)}{HINT}")
+                Problem(
+                    where,
+                    o.name,
+                    f"opening (x {xb[0]:g}..{xb[1]:g} m in '{wb.name}') does not fit in {_describe(wb)}{HINT}",
+                )
             )
             return None
         cuts.append((wb, cut_b))

@@ -104,7 +104,7 @@ def resolve(plan: P.Plan, target: str, path: list[str]) -> tuple[Any, str, P.Kin
     feature = None
     if space and len(names) == 2:
         feature = next((f for f in space.features if f.name == names[1]), None)
-        space = None if feature else None
+        space = None  # '<space>.<feature>' names the feature
     if len(names) == 1 and not space:
         feature = next((f for s in plan.spaces for f in s.features if f.name == target), None)
     opening = next((o for o in plan.openings if o.name == target), None) if len(names) == 1 else None
@@ -145,7 +145,11 @@ def draws(plan: P.Plan, model: Any, file: str) -> list[Draw]:
     """The attributes a variation model samples, resolved against ``plan``."""
     out, problems = [], []
     for e in model.entries:
-        entries = [(e.target, a.path, a.distribution, a) for a in e.attributes] if hasattr(e, "attributes") else [(e.target, "", e.distribution, e)]
+        entries = (
+            [(e.target, a.path, a.distribution, a) for a in e.attributes]
+            if hasattr(e, "attributes")
+            else [(e.target, "", e.distribution, e)]
+        )
         for target, path, dist, obj in entries:
             node = f"{target}.{path}" if path else target
             w = str(where(obj, file))
@@ -187,7 +191,9 @@ def variant_text(plan_path: Path, var_path: Path, seed: int, clip: bool = False)
             continue
         return plan.name + SUFFIX[plan.syntax], text
     assert last is not None
-    raise ModelError([Problem(str(var_path), f"seed {seed}", f"no valid variant in {ATTEMPTS} draws; last: {last.render(3)}")])
+    raise ModelError(
+        [Problem(str(var_path), f"seed {seed}", f"no valid variant in {ATTEMPTS} draws; last: {last.render(3)}")]
+    )
 
 
 def _job(args: tuple[Path, Path, int, Path, bool, bool]) -> list[str]:
@@ -206,7 +212,16 @@ def _job(args: tuple[Path, Path, int, Path, bool, bool]) -> list[str]:
     return paths
 
 
-def vary(plan_path: Path, var_path: Path, seed: int, n: int, out: Path, jobs: int = 0, do_build: bool = False, clip: bool = False) -> list[str]:
+def vary(
+    plan_path: Path,
+    var_path: Path,
+    seed: int,
+    n: int,
+    out: Path,
+    jobs: int = 0,
+    do_build: bool = False,
+    clip: bool = False,
+) -> list[str]:
     """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel."""
     imported, model = load_variation(var_path)
     if imported != plan_path.resolve():

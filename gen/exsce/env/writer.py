@@ -40,7 +40,11 @@ def _this(wall: int | None) -> str:
 
 def _v1_pose(p: P.Pose, ind: str) -> list[str]:
     z = f", z: {_n(p.z)}" if p.has_z else ""
-    return [f"{ind}pose:", f"{ind}    translation: x: {_n(p.x)}, y: {_n(p.y)}{z}", f"{ind}    rotation: {_n(p.angle, 'angle')}"]
+    return [
+        f"{ind}pose:",
+        f"{ind}    translation: x: {_n(p.x)}, y: {_n(p.y)}{z}",
+        f"{ind}    rotation: {_n(p.angle, 'angle')}",
+    ]
 
 
 def write_v1(plan: P.Plan, header: str = "") -> str:
@@ -96,7 +100,10 @@ def write_v2(plan: P.Plan, header: str = "") -> str:
         pl, p = s.placement, s.placement.pose
         out += [f"    Space {s.name}:", f"        shape: {_shape(s.shape)}", "        location:"]
         out += [f"            wrt: {_wall(pl.wrt, s.name)}", f"            of: {_this(pl.of_wall)}"]
-        out += [f"            translation: {_vec([('x', p.x), ('y', p.y)])}", f"            rotation: z: {_n(p.angle, 'angle')}"]
+        out += [
+            f"            translation: {_vec([('x', p.x), ('y', p.y)])}",
+            f"            rotation: z: {_n(p.angle, 'angle')}",
+        ]
         out += ["            not aligned"] if pl.not_aligned else []
         out += ["            spaced"] if pl.spaced else []
         if s.thickness is not None or s.height is not None:
@@ -110,14 +117,24 @@ def write_v2(plan: P.Plan, header: str = "") -> str:
         for f in s.features:
             fp = f.pose
             out += [f"            {f.kind.capitalize()} {f.name}:", f"                shape: {_shape(f.shape)}"]
-            out += [f"                height: {_n(f.height)}", "                location:", f"                    wrt: {_this(f.wrt_wall)}"]
+            out += [
+                f"                height: {_n(f.height)}",
+                "                location:",
+                f"                    wrt: {_this(f.wrt_wall)}",
+            ]
             out += [f"                    translation: {_vec([('x', fp.x), ('y', fp.y), ('z', fp.z)])}"]
             out += [f"                    rotation: z: {_n(fp.angle, 'angle')}"]
     for o in plan.openings:
         op = o.pose
-        out += [f"    {o.kind.capitalize()} {o.name}:", f"        shape: Rectangle width={_n(o.width)}, height={_n(o.height)}"]
+        out += [
+            f"    {o.kind.capitalize()} {o.name}:",
+            f"        shape: Rectangle width={_n(o.width)}, height={_n(o.height)}",
+        ]
         out += ["        location:", f"            in: {' and '.join(w.label() for w in o.walls)}"]
-        out += [f"            translation: {_vec([('x', op.x), ('y', op.y), ('z', op.z)])}", f"            rotation: y: {_n(op.angle, 'angle')}"]
+        out += [
+            f"            translation: {_vec([('x', op.x), ('y', op.y), ('z', op.z)])}",
+            f"            rotation: y: {_n(op.angle, 'angle')}",
+        ]
     return "\n".join(out) + "\n"
 
 

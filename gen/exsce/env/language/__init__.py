@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from functools import cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from textx import TextXError, get_location, metamodel_from_file
 from textx.metamodel import TextXMetaModel
@@ -149,7 +149,13 @@ def _read_v1(r: _Reader, m: Any) -> P.Plan:
         wrt = P.FrameRef(None, None, where(loc.wrt, r.file))
         if not loc.wrt.world:
             wrt = P.FrameRef(loc.wrt.space, loc.wrt.wall if loc.wrt.walled else None, where(loc.wrt, r.file))
-        placement = P.Placement(wrt, loc.of.wall if loc.of.walled else None, _v1_pose(r, loc.pose, s.name), bool(loc.spaced), bool(loc.not_aligned))
+        placement = P.Placement(
+            wrt,
+            loc.of.wall if loc.of.walled else None,
+            _v1_pose(r, loc.pose, s.name),
+            bool(loc.spaced),
+            bool(loc.not_aligned),
+        )
         feats = [
             P.Feature(
                 f.name,
@@ -173,7 +179,10 @@ def _read_v1(r: _Reader, m: Any) -> P.Plan:
                 where(s, r.file),
             )
         )
-    openings = [_opening(r, o, _v1_pose(r, o.pose, o.name), [(w.space, w.wall, w) for w in o.walls], "bottom") for o in m.openings]
+    openings = [
+        _opening(r, o, _v1_pose(r, o.pose, o.name), [(w.space, w.wall, w) for w in o.walls], "bottom")
+        for o in m.openings
+    ]
     return P.Plan(
         m.name,
         "v1",
@@ -186,7 +195,9 @@ def _read_v1(r: _Reader, m: Any) -> P.Plan:
     )
 
 
-def _opening(r: _Reader, o: Any, pose: P.Pose, walls: list[tuple[str | None, int | None, Any]], anchor: str) -> P.Opening:
+def _opening(
+    r: _Reader, o: Any, pose: P.Pose, walls: list[tuple[str | None, int | None, Any]], anchor: str
+) -> P.Opening:
     s = o.shape
     width: P.Num = 0.0
     height: P.Num = 0.0
@@ -220,8 +231,10 @@ def _read_v2(r: _Reader, m: Any) -> P.Plan:
         if ref.space is None or (owner and ref.space != owner):
             r.error(f.location.wrt, node, "a feature is placed w.r.t. its own space ('this' or 'this.walls[i]')")
         pose = _v2_pose(r, f.location, "xyz", "z", node)
-        kind = "column" if f.kind == "Column" else "divider"
-        feat = P.Feature(f.name, kind, r.shape(f.shape, node), r.num(f.height, "length", node), ref.wall, pose, where(f, r.file))
+        kind: Literal["column", "divider"] = "column" if f.kind == "Column" else "divider"
+        feat = P.Feature(
+            f.name, kind, r.shape(f.shape, node), r.num(f.height, "length", node), ref.wall, pose, where(f, r.file)
+        )
         return ref.space, feat  # type: ignore[return-value]
 
     for s in m.spaces:
@@ -332,9 +345,9 @@ def check_references(plan: P.Plan) -> list[Problem]:
             problems.append(Problem(str(o.where), o.name, "an opening cuts one wall or two adjacent walls"))
         for w in o.walls:
             check_wall(w.where, o.name, w.space, w.index)
-    for name, w in names:
+    for name, at in names:
         if name in seen:
-            problems.append(Problem(str(w), name, "name used twice"))
+            problems.append(Problem(str(at), name, "name used twice"))
         seen[name] = 1
     return problems
 

@@ -30,7 +30,7 @@ def write_all(geom: Geometry, out: Path, which: list[str] | None = None) -> list
     are the files moved into place (each move atomic), so a failure leaves nothing half-written.
     (A private helper; exsce.codegen may grow a shared one.)
     """
-    which = list(OUTPUTS) if not which else which
+    which = which if which else list(OUTPUTS)
     unknown = [w for w in which if w not in OUTPUTS]
     if unknown:
         raise UsageError(f"unknown output(s) {', '.join(unknown)}; choose from {', '.join(OUTPUTS)}")

@@ -40,19 +40,19 @@ def document(geom: Geometry) -> dict[str, Any]:
     def i(name: str) -> str:
         return f"plan:{name}"
 
-    for f in geom.frames.values():
-        graph.append({"@id": i(f.name), "@type": "Frame"})
-        if f.parent is None:
+    for fr in geom.frames.values():
+        graph.append({"@id": i(fr.name), "@type": "Frame"})
+        if fr.parent is None:
             continue
-        pose = f"pose-{f.name}-wrt-{f.parent}"
-        t = f.local
-        graph.append({"@id": i(pose), "@type": "Pose", "of": i(f.name), "with-respect-to": i(f.parent)})
+        pose = f"pose-{fr.name}-wrt-{fr.parent}"
+        t = fr.local
+        graph.append({"@id": i(pose), "@type": "Pose", "of": i(fr.name), "with-respect-to": i(fr.parent)})
         graph.append(
             {
                 "@id": i(f"coord-{pose}"),
                 "@type": ["PoseCoordinate", "VectorXYZ", "EulerAnglesZ"],
                 "of-pose": i(pose),
-                "as-seen-by": i(f.parent),
+                "as-seen-by": i(fr.parent),
                 "x": _num(t[0, 3]),
                 "y": _num(t[1, 3]),
                 "z": _num(t[2, 3]),

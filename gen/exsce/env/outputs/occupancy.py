@@ -2,7 +2,8 @@
 
 World→pixel: ``col = floor((x − origin_x) / res)``, ``row = height − 1 − floor((y − origin_y) / res)``;
 the map covers the plan's bounds (outer wall faces included) plus ``margin``.  A cell is classified by its
-centre: occupied where there is material at ``laser_height`` (walls minus openings spanning that height,
+centre: occupied where there is material (obstacles grown by half a cell, so a cell an obstacle touches is
+occupied and thin walls never vanish) at ``laser_height`` (walls minus openings spanning that height,
 columns and dividers reaching it), free inside spaces and openings, unknown elsewhere.
 """
 
@@ -17,7 +18,7 @@ import shapely
 import shapely.affinity
 from shapely.geometry import Polygon as SPolygon
 
-from exsce.env.geometry import Geometry, apply
+from exsce.env.geometry import Geometry
 
 FREE, OCCUPIED, UNKNOWN = 255, 0, 205
 
@@ -110,8 +111,8 @@ def rasterise(geom: Geometry, cfg: MapConfig = MapConfig()) -> Grid:
     grid = Grid(np.full((h, w), UNKNOWN, dtype=np.uint8), (ox, oy), r)
     for part in free_parts(geom, cfg.laser_height):
         _fill(grid, part, FREE)
-    for part in occupied_parts(geom, cfg.laser_height):
-        _fill(grid, part, OCCUPIED)
+    for part in occupied_parts(geom, cfg.laser_height):  # a cell an obstacle touches is occupied
+        _fill(grid, part.buffer(r / 2, join_style="mitre"), OCCUPIED)
     return grid
 
 
@@ -123,7 +124,7 @@ def pgm_bytes(grid: Grid) -> bytes:
 
 def yaml_text(image: str, grid: Grid, cfg: MapConfig) -> str:
     """The map_server YAML (``mode: trinary``; origin = lower-left corner of the image)."""
-    ox, oy = grid.origin
+    ox, oy = float(grid.origin[0]), float(grid.origin[1])
     return (
         f"image: {image}\n"
         "mode: trinary\n"

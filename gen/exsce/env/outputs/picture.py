@@ -61,7 +61,10 @@ def svg_text(geom: Geometry, scale: float = PX_PER_M) -> str:
         out.append(f'<text x="{cx:.2f}" y="{cy:.2f}" font-size="12" text-anchor="middle">{escape(s.name)}</text>')
     bar = _scale_bar(geom)
     y = v.h - 0.5 * scale
-    out.append(f'<line x1="{scale:.2f}" y1="{y:.2f}" x2="{scale * (1 + bar):.2f}" y2="{y:.2f}" stroke="#000" stroke-width="3"/>')
+    out.append(
+        f'<line x1="{scale:.2f}" y1="{y:.2f}" x2="{scale * (1 + bar):.2f}" y2="{y:.2f}" '
+        'stroke="#000" stroke-width="3"/>'
+    )
     out.append(f'<text x="{scale:.2f}" y="{y - 5:.2f}" font-size="12">{bar:g} m</text>')
     out.append("</svg>")
     return "\n".join(out) + "\n"

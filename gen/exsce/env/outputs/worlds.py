@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from itertools import pairwise
 from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
@@ -22,13 +23,18 @@ def wall_pieces(wall: Wall) -> list[np.ndarray]:
     u0, u1 = min(i0, o0), max(i1, o1)
     xs = sorted({u0, u1, *[c.x0 for c in wall.cuts], *[c.x1 for c in wall.cuts]})
     pieces = []
-    for a, b in zip(xs, xs[1:], strict=False):
+    for a, b in pairwise(xs):
         if b - a <= 1e-12:
             continue
         zs = [(0.0, wall.height)]
         for c in wall.cuts:
             if c.x0 <= a + 1e-12 and c.x1 >= b - 1e-12:
-                zs = [piece for z0, z1 in zs for piece in ((z0, min(z1, c.z0)), (max(z0, c.z1), z1)) if piece[1] - piece[0] > 1e-12]
+                zs = [
+                    piece
+                    for z0, z1 in zs
+                    for piece in ((z0, min(z1, c.z0)), (max(z0, c.z1), z1))
+                    if piece[1] - piece[0] > 1e-12
+                ]
         for z0, z1 in zs:
             pts = []
             for y in (0.0, t):
@@ -60,7 +66,7 @@ def mjcf_text(geom: Geometry) -> str:
         geoms.append(f'    <geom name={quoteattr(name)} type="mesh" mesh={quoteattr(name)} class="solid"/>')
     return "\n".join(
         [
-            f'<mujoco model={quoteattr(geom.name)}>',
+            f"<mujoco model={quoteattr(geom.name)}>",
             '  <compiler angle="radian"/>',
             "  <default>",
             '    <default class="wall"><geom rgba="0.8 0.8 0.8 1"/></default>',
@@ -84,7 +90,7 @@ def model_sdf(name: str, mesh_uri: str) -> str:
     geometry = f"<geometry><mesh><uri>{mesh_uri}</uri></mesh></geometry>"
     return (
         f'<?xml version="1.0"?>\n<sdf version="{SDF_VERSION}">\n'
-        f'  <model name={quoteattr(name)}>\n    <static>true</static>\n'
+        f"  <model name={quoteattr(name)}>\n    <static>true</static>\n"
         f'    <link name="{name}_link">\n'
         f'      <collision name="collision">{geometry}</collision>\n'
         f'      <visual name="visual">{geometry}</visual>\n'
@@ -97,7 +103,7 @@ def world_sdf(name: str) -> str:
     plane = "<geometry><plane><normal>0 0 1</normal><size>200 200</size></plane></geometry>"
     return (
         f'<?xml version="1.0"?>\n<sdf version="{SDF_VERSION}">\n'
-        f'  <world name={quoteattr(name)}>\n'
+        f"  <world name={quoteattr(name)}>\n"
         '    <light name="sun" type="directional"><direction>-0.5 0.1 -0.9</direction></light>\n'
         '    <model name="ground_plane">\n      <static>true</static>\n      <link name="link">\n'
         f'        <collision name="collision">{plane}</collision>\n'
@@ -113,7 +119,8 @@ def model_config(name: str) -> str:
     """Gazebo's model.config for ``model://<name>``."""
     return (
         f'<?xml version="1.0"?>\n<model>\n  <name>{name}</name>\n  <version>1.0</version>\n'
-        f'  <sdf version="{SDF_VERSION}">model.sdf</sdf>\n  <description>Floor plan {name} (exsce-env)</description>\n</model>\n'
+        f'  <sdf version="{SDF_VERSION}">model.sdf</sdf>\n'
+        f"  <description>Floor plan {name} (exsce-env)</description>\n</model>\n"
     )
 
 

@@ -1,0 +1,81 @@
+"""Variations: published .variation files sample; seeded, byte-identical, round-tripping variants that build."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from exsce.env.cli import main
+from exsce.env.geometry import build
+from exsce.env.language import load_plan
+
+from conftest import REFERENCE, reference
+
+DATA = Path(__file__).parent / "data" / "floorplan"
+FP = REFERENCE / "floorplan"
+PUBLISHED = [
+    *sorted(FP.glob("v1-sesame-project-FloorPlan-DSL/models/examples/*.variation")),
+    *sorted(FP.glob("v2-secorolab-FloorPlan-DSL/models/*.variation")),
+]
+
+
+def _imported(var: Path) -> Path:
+    return var.parent / var.read_text().split('"')[1]
+
+
+@pytest.mark.parametrize(
+    "var", [v for v in PUBLISHED if not v.stem.startswith("hbrs")], ids=lambda p: p.parent.name + "/" + p.name
+)
+def test_published_variation_samples_and_builds(var: Path, tmp_path: Path) -> None:
+    reference("floorplan")
+    assert main(["vary", str(_imported(var)), str(var), "--seed", "11", "-n", "2", "-o", str(tmp_path), "-j", "1"]) == 0
+    files = sorted(tmp_path.iterdir())
+    assert [f.stem.rsplit("_", 1)[1] for f in files] == ["11", "12"]
+    for f in files:
+        assert "seed " + f.stem.rsplit("_", 1)[1] in f.read_text().splitlines()[0]
+        build(load_plan(f))
+
+
+@pytest.mark.parametrize(
+    "var", [v for v in PUBLISHED if v.stem.startswith("hbrs")], ids=lambda p: p.parent.name + "/" + p.name
+)
+def test_published_hbrs_variation_has_negative_thickness(var: Path, tmp_path: Path, capsys) -> None:
+    """The published hbrs.variation samples wall thickness from negative values: every variant is invalid."""
+    reference("floorplan")
+    assert main(["vary", str(_imported(var)), str(var), "-n", "1", "-o", str(tmp_path / "o")]) == 2
+    assert "room_c022: wall thickness must be positive" in capsys.readouterr().err
+
+
+def test_same_seed_byte_identical_in_parallel(tmp_path: Path) -> None:
+    args = [str(DATA / "hbrs.floorplan"), str(DATA / "hbrs_positive.variation"), "--seed", "5", "-n", "4"]
+    assert main(["vary", *args, "-o", str(tmp_path / "a"), "-j", "2"]) == 0
+    assert main(["vary", *args, "-o", str(tmp_path / "b"), "-j", "1"]) == 0
+    a = sorted((tmp_path / "a").iterdir())
+    assert len(a) == 4
+    for f in a:
+        assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes()
+    texts = {f.read_text().split("\n", 1)[1] for f in a}
+    assert len(texts) > 1  # different seeds, different variants
+
+
+def test_variant_keeps_flags_and_indices(tmp_path: Path) -> None:
+    assert (
+        main(
+            [
+                "vary",
+                str(DATA / "hbrs.floorplan"),
+                str(DATA / "hbrs_positive.variation"),
+                "-n",
+                "1",
+                "-o",
+                str(tmp_path),
+                "--build",
+            ]
+        )
+        == 0
+    )
+    text = (tmp_path / "hbrs_0.floorplan").read_text()
+    assert "from: corridor_1.walls[3]" in text and "to: this.walls[0]" in text and "spaced" in text
+    assert "column_height" in text  # variables kept
+    assert (tmp_path / "hbrs_0" / "mesh" / "hbrs_0.stl").exists()
