@@ -30,7 +30,15 @@ def main() -> None:
             print(f"{LARGEST.name}: parse+geometry {t1 - t0:.2f} s, all outputs {t2 - t1:.2f} s, total {t2 - t0:.2f} s")
         for build_too in (False, True):
             t0 = time.perf_counter()
-            vary(DATA / "hbrs.floorplan", DATA / "hbrs_positive.variation", 1, 100, Path(tmp) / f"v{build_too}", 2, build_too)
+            vary(
+                DATA / "hbrs.floorplan",
+                DATA / "hbrs_positive.variation",
+                1,
+                100,
+                Path(tmp) / f"v{build_too}",
+                2,
+                build_too,
+            )
             what = "written + built (all outputs)" if build_too else "written + validated"
             print(f"100 hbrs variants, 2 workers, {what}: {time.perf_counter() - t0:.2f} s")
 
