@@ -8,19 +8,40 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import mapbox_earcut as earcut
 import numpy as np
 import shapely
 import trimesh
 from shapely.geometry import Polygon as SPolygon
 from shapely.geometry import box
+from shapely.geometry.polygon import orient
 
 from exsce.env.geometry import Geometry, Wall
 
 
 def _extrude(poly: shapely.Geometry, height: float) -> trimesh.Trimesh:
-    polys = list(poly.geoms) if hasattr(poly, "geoms") else [poly]
-    meshes = [trimesh.creation.extrude_polygon(p, height) for p in polys if p.area > 0]
-    return trimesh.util.concatenate(meshes) if len(meshes) > 1 else meshes[0]
+    """A (multi)polygon extruded from z = 0 to ``height``: earcut caps and one quad per ring edge, shared vertices."""
+    verts, faces, base = [], [], 0
+    for p in shapely.get_parts(poly):
+        if p.area <= 0:
+            continue
+        p = orient(p)  # exterior counter-clockwise, holes clockwise: side faces then point outwards
+        rings = [np.asarray(r.coords)[:-1, :2] for r in (p.exterior, *p.interiors)]
+        xy = np.vstack(rings)
+        n = len(xy)
+        ends = np.cumsum([len(r) for r in rings])
+        tri = np.asarray(earcut.triangulate_float64(xy, ends.astype(np.uint32)), dtype=np.int64).reshape(-1, 3)
+        a, b, c = xy[tri[:, 0]], xy[tri[:, 1]], xy[tri[:, 2]]
+        cw = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]) < 0
+        tri[cw] = tri[cw][:, ::-1]
+        i = np.arange(n)
+        j = i + 1
+        j[ends - 1] = ends - np.array([len(r) for r in rings])  # each ring closes on its first vertex
+        sides = np.vstack([np.column_stack([i, j, j + n]), np.column_stack([i, j + n, i + n])])
+        verts.append(np.vstack([np.column_stack([xy, np.zeros(n)]), np.column_stack([xy, np.full(n, height)])]))
+        faces.append(np.vstack([tri[:, ::-1], tri + n, sides]) + base)
+        base += 2 * n
+    return trimesh.Trimesh(np.vstack(verts), np.vstack(faces), process=False)
 
 
 def wall_mesh(wall: Wall) -> trimesh.Trimesh:
@@ -70,18 +91,24 @@ def _parts(geom: Geometry) -> dict[str, trimesh.Trimesh]:
     return out
 
 
+FACET = (
+    "  facet normal %.9g %.9g %.9g\n    outer loop\n"
+    + "      vertex %.12g %.12g %.12g\n" * 3
+    + "    endloop\n  endfacet"
+)
+
+
 def stl_text(meshes: dict[str, trimesh.Trimesh]) -> str:
     """ASCII STL with one ``solid <name>`` per part (binary STL cannot name parts)."""
     lines = []
     for name, m in meshes.items():
         lines.append(f"solid {name}")
-        tri = m.triangles
-        for n, (a, b, c) in zip(m.face_normals, tri, strict=True):
-            lines.append(f"  facet normal {n[0]:.9g} {n[1]:.9g} {n[2]:.9g}")
-            lines.append("    outer loop")
-            lines.extend(f"      vertex {p[0]:.12g} {p[1]:.12g} {p[2]:.12g}" for p in (a, b, c))
-            lines.append("    endloop")
-            lines.append("  endfacet")
+        tri = m.vertices[m.faces]
+        nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        length = np.linalg.norm(nrm, axis=1, keepdims=True)
+        nrm = np.divide(nrm, length, out=np.zeros_like(nrm), where=length > 0)
+        data = np.hstack([nrm, tri.reshape(-1, 9)]).tolist()
+        lines.extend(FACET % tuple(row) for row in data)
         lines.append(f"endsolid {name}")
     return "\n".join(lines) + "\n"
 

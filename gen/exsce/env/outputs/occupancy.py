@@ -2,8 +2,9 @@
 
 World→pixel: ``col = floor((x − origin_x) / res)``, ``row = height − 1 − floor((y − origin_y) / res)``;
 the map covers the plan's bounds (outer wall faces included) plus ``margin``.  A cell is classified by its
-centre: occupied where there is material (obstacles grown by half a cell, so a cell an obstacle touches is
-occupied and thin walls never vanish) at ``laser_height`` (walls minus openings spanning that height,
+centre: occupied where there is material (obstacles grown by just under half a cell with mitred corners,
+so a cell an axis-aligned obstacle overlaps is occupied and a wall thinner than a cell never vanishes) at
+``laser_height`` (walls minus openings spanning that height,
 columns and dividers reaching it), free inside spaces and openings, unknown elsewhere.
 """
 
@@ -17,10 +18,13 @@ import numpy as np
 import shapely
 import shapely.affinity
 from shapely.geometry import Polygon as SPolygon
+from shapely.geometry.polygon import orient
 
 from exsce.env.geometry import Geometry
 
 FREE, OCCUPIED, UNKNOWN = 255, 0, 205
+SPAN_TOL = 1e-9  # cells
+GROWTH_SLACK = 1e-9  # m: keeps cell centres at exactly half a cell from an obstacle out of it
 
 
 @dataclass(frozen=True)
@@ -49,23 +53,36 @@ class Grid:
         return row, col
 
 
-def _fill(grid: Grid, geom: shapely.Geometry, value: int) -> None:
-    if geom.is_empty:
-        return
-    xmin, ymin, xmax, ymax = geom.bounds
-    r, ox, oy = grid.resolution, grid.origin[0], grid.origin[1]
+def coverage(grid: Grid, parts: list[shapely.Geometry]) -> np.ndarray:
+    """Boolean mask (grid layout, row 0 = north) of the cells whose centre lies inside the union of ``parts``.
+
+    A scanline over the cell-centre rows, vectorised over every edge of every ring at once: each edge crossing
+    a row adds its direction (±1) at the first cell centre right of the crossing; the cumulative sum along the
+    row is the winding number at each centre, non-zero inside the union (rings oriented consistently).  Edges
+    are half-open in y and crossings in x, so a centre exactly on a boundary counts on the lower/left side only.
+    """
     h, w = grid.cells.shape
-    c0, c1 = max(0, math.floor((xmin - ox) / r)), min(w - 1, math.floor((xmax - ox) / r))
-    b0, b1 = max(0, math.floor((ymin - oy) / r)), min(h - 1, math.floor((ymax - oy) / r))
-    if c1 < c0 or b1 < b0:
-        return
-    cols = np.arange(c0, c1 + 1)
-    rows_from_bottom = np.arange(b0, b1 + 1)
-    xs, ys = np.meshgrid(ox + (cols + 0.5) * r, oy + (rows_from_bottom + 0.5) * r)
-    shapely.prepare(geom)
-    inside = shapely.contains_xy(geom, xs, ys)
-    rr, cc = np.nonzero(inside)
-    grid.cells[h - 1 - rows_from_bottom[rr], cols[cc]] = value
+    r, ox, oy = grid.resolution, grid.origin[0], grid.origin[1]
+    polys = [orient(p) for p in shapely.get_parts(np.asarray(parts, dtype=object)) if not p.is_empty]
+    rings = shapely.get_rings(np.asarray(polys, dtype=object))
+    xy, ring = shapely.get_coordinates(rings, return_index=True)
+    same = ring[:-1] == ring[1:]  # consecutive vertices of one (closed) ring form an edge
+    x1, y1, x2, y2 = xy[:-1, 0][same], xy[:-1, 1][same], xy[1:, 0][same], xy[1:, 1][same]
+    keep = y1 != y2
+    x1, y1, x2, y2 = x1[keep], y1[keep], x2[keep], y2[keep]
+    # rows k (from the bottom) whose centre oy + (k + 0.5) r lies in [min(y1, y2), max(y1, y2))
+    k0 = np.clip(np.ceil((np.minimum(y1, y2) - oy) / r - 0.5), 0, h).astype(np.int64)
+    k1 = np.clip(np.ceil((np.maximum(y1, y2) - oy) / r - 0.5), 0, h).astype(np.int64)
+    counts = k1 - k0
+    edge = np.repeat(np.arange(len(counts)), counts)
+    k = k0[edge] + np.arange(len(edge)) - np.repeat(np.cumsum(counts) - counts, counts)
+    yc = oy + (k + 0.5) * r
+    xc = x1[edge] + (yc - y1[edge]) * (x2[edge] - x1[edge]) / (y2[edge] - y1[edge])
+    col = np.clip(np.ceil((xc - ox) / r - 0.5), 0, w).astype(np.int64)
+    sign = np.where(y2[edge] > y1[edge], 1, -1)
+    winding = np.bincount(k * (w + 1) + col, weights=sign, minlength=h * (w + 1)).reshape(h, w + 1)
+    inside = np.cumsum(winding[:, :w], axis=1) != 0
+    return inside[::-1]
 
 
 def occupied_parts(geom: Geometry, laser_height: float) -> list[shapely.Geometry]:
@@ -106,13 +123,18 @@ def rasterise(geom: Geometry, cfg: MapConfig = MapConfig()) -> Grid:
     xmin, ymin, _, xmax, ymax, _ = geom.bounds()
     r = cfg.resolution
     ox, oy = xmin - cfg.margin, ymin - cfg.margin
-    w = math.ceil((xmax + cfg.margin - ox) / r)
-    h = math.ceil((ymax + cfg.margin - oy) / r)
+    # whole cells over bounds + margin; a span that is a whole number of cells up to rounding gets no extra cell
+    w = math.ceil((xmax + cfg.margin - ox) / r - SPAN_TOL)
+    h = math.ceil((ymax + cfg.margin - oy) / r - SPAN_TOL)
     grid = Grid(np.full((h, w), UNKNOWN, dtype=np.uint8), (ox, oy), r)
-    for part in free_parts(geom, cfg.laser_height):
-        _fill(grid, part, FREE)
-    for part in occupied_parts(geom, cfg.laser_height):  # a cell an obstacle touches is occupied
-        _fill(grid, part.buffer(r / 2, join_style="mitre"), OCCUPIED)
+    free = free_parts(geom, cfg.laser_height)
+    if free:
+        grid.cells[coverage(grid, free)] = FREE
+    # a cell an obstacle overlaps is occupied: obstacles grown by (just under) half a cell, so a cell that only
+    # touches one along its border stays as it is, and a wall thinner than a cell still covers a centre per row
+    grown = [p.buffer(r / 2 - GROWTH_SLACK, join_style="mitre") for p in occupied_parts(geom, cfg.laser_height)]
+    if grown:
+        grid.cells[coverage(grid, grown)] = OCCUPIED
     return grid
 
 

@@ -13,6 +13,8 @@ from exsce.env.geometry import Geometry, apply
 
 PX_PER_M = 40.0
 MARGIN = 1.0  # m
+BACKGROUND = "#d8d8d8"
+PALETTE = [BACKGROUND, "#000000", "#ffffff", "#303030", "#4a90d9", "#8b5a2b", "#b0b0b0"]
 
 
 class _View:
@@ -51,7 +53,7 @@ def svg_text(geom: Geometry, scale: float = PX_PER_M) -> str:
     """The top view as SVG (1 m = ``scale`` px)."""
     v = _View(geom, scale)
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{v.w}" height="{v.h}" viewBox="0 0 {v.w} {v.h}">']
-    out.append(f'<rect width="{v.w}" height="{v.h}" fill="#d8d8d8"/>')
+    out.append(f'<rect width="{v.w}" height="{v.h}" fill="{BACKGROUND}"/>')
     for color, name, polys in _layers(geom):
         for p in polys:
             pts = " ".join(f"{x:.2f},{y:.2f}" for x, y in v.px(p))
@@ -73,18 +75,20 @@ def svg_text(geom: Geometry, scale: float = PX_PER_M) -> str:
 def png_image(geom: Geometry, scale: float = PX_PER_M) -> Image.Image:
     """The top view as a Pillow image (same layout as the SVG)."""
     v = _View(geom, scale)
-    img = Image.new("RGB", (v.w, v.h), "#d8d8d8")
+    img = Image.new("P", (v.w, v.h), PALETTE.index(BACKGROUND))  # a palette image: a third of RGB's bytes to encode
+    img.putpalette([c for hexc in PALETTE for c in bytes.fromhex(hexc[1:])])
     draw = ImageDraw.Draw(img)
     for color, _, polys in _layers(geom):
         for p in polys:
-            draw.polygon(v.px(p), fill=color)
+            draw.polygon(v.px(p), fill=PALETTE.index(color))
+    black = PALETTE.index("#000000")
     for s in geom.spaces:
         (cx, cy) = v.px(np.array([s.polygon_world().mean(axis=0)]))[0]
-        draw.text((cx, cy), s.name, fill="#000000", anchor="mm")
+        draw.text((cx, cy), s.name, fill=black, anchor="mm")
     bar = _scale_bar(geom)
     y = v.h - 0.5 * scale
-    draw.line([(scale, y), (scale * (1 + bar), y)], fill="#000000", width=3)
-    draw.text((scale, y - 14), f"{bar:g} m", fill="#000000")
+    draw.line([(scale, y), (scale * (1 + bar), y)], fill=black, width=3)
+    draw.text((scale, y - 14), f"{bar:g} m", fill=black)
     return img
 
 
@@ -93,5 +97,5 @@ def write(geom: Geometry, out: Path) -> list[Path]:
     (out / "picture").mkdir(parents=True, exist_ok=True)
     svg, png = out / "picture" / f"{geom.name}.svg", out / "picture" / f"{geom.name}.png"
     svg.write_text(svg_text(geom), encoding="utf-8")
-    png_image(geom).save(png, format="PNG", optimize=False)
+    png_image(geom).save(png, format="PNG", compress_level=3)
     return [svg, png]
