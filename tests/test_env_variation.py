@@ -79,3 +79,47 @@ def test_variant_keeps_flags_and_indices(tmp_path: Path) -> None:
     assert "from: corridor_1.walls[3]" in text and "to: this.walls[0]" in text and "spaced" in text
     assert "column_height" in text  # variables kept
     assert (tmp_path / "hbrs_0" / "mesh" / "hbrs_0.stl").exists()
+
+
+def _failing_later(folder: Path) -> tuple[Path, Path, int]:
+    """A variation whose wall thickness is 0.2 m or -0.1 m; with one draw per variant some seeds fail.
+    Returns a seed whose variant is valid while the next one's is not."""
+    from exsce.env.variation import variant_text
+    from exsce.errors import ModelError
+
+    folder.mkdir()
+    var = folder / "t.variation"
+    var.write_text('import "ok.floorplan"\n\na: {\n    wall_thickness : uniform([0.2, -0.1])\n}\n')
+    plan = folder / "ok.floorplan"
+    plan.write_text((DATA / "bad" / "ok.floorplan").read_text())
+
+    def valid(seed: int) -> bool:
+        try:
+            variant_text(plan, var, seed, attempts=1)
+        except ModelError:
+            return False
+        return True
+
+    seed = next(s for s in range(100) if valid(s) and not valid(s + 1))
+    return plan, var, seed
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_vary_is_all_or_nothing(tmp_path: Path, capsys, jobs: str) -> None:
+    """A variant that fails after its retries leaves no earlier variant behind (nor a temporary folder)."""
+    plan, var, seed = _failing_later(tmp_path / "in")
+    args = ["vary", str(plan), str(var), "--seed", str(seed), "-n", "2", "-j", jobs, "--attempts", "1"]
+    out = tmp_path / "out"
+    assert main([*args, "-o", str(out)]) == 2
+    assert f"seed {seed + 1}: no valid variant in 1 draws" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in"]
+    # into an existing folder: its content stays exactly as it was
+    out.mkdir()
+    (out / "keep.txt").write_text("x")
+    assert main([*args, "-o", str(out), "--build"]) == 2
+    assert [p.name for p in out.iterdir()] == ["keep.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in", "out"]
+    # the valid seed alone is written, its build folder moved in beside the old content
+    one = ["vary", str(plan), str(var), "--seed", str(seed), "-n", "1", "--attempts", "1", "--build"]
+    assert main([*one, "-o", str(out)]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt", f"t_{seed}", f"t_{seed}.floorplan"]

@@ -67,6 +67,7 @@ def cmd_vary(args: argparse.Namespace) -> int:
         args.jobs,
         args.build,
         args.clip_openings,
+        args.attempts,
     ):
         print(p)
     return 0
@@ -116,6 +117,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("-j", "--jobs", type=int, default=0, help="worker processes (default: all cores)")
     p.add_argument("--build", action="store_true", help="also build every variant's artefacts into <output>/<variant>/")
+    p.add_argument(
+        "--attempts",
+        type=int,
+        default=100,
+        help="draws per variant before giving up when a variant's geometry is invalid (default 100)",
+    )
     p.set_defaults(func=cmd_vary)
     return parser
 

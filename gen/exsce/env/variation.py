@@ -4,13 +4,15 @@ Values are in m for lengths and deg for angles unless a unit is written.  ``unif
 listed value (as in the published tools), ``uniform(low=a, high=b)`` samples the interval,
 ``normal(mean=, std=[, min=, max=])`` is bounded by rejection, ``discrete([(p, v), ...])`` needs
 probabilities summing to 1 (within 1e-9).  Variant i uses ``numpy.random.default_rng(seed + i)``; a variant
-whose geometry is invalid is re-drawn from the same stream (up to :data:`ATTEMPTS` times).
+whose geometry is invalid is re-drawn from the same stream (up to ``attempts`` = :data:`ATTEMPTS` times).
 """
 
 from __future__ import annotations
 
 import math
 import os
+import shutil
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,12 +174,14 @@ def load_variation(path: Path) -> tuple[Path, Any]:
     return plan_path, model
 
 
-def variant_text(plan_path: Path, var_path: Path, seed: int, clip: bool = False) -> tuple[str, str]:
+def variant_text(
+    plan_path: Path, var_path: Path, seed: int, clip: bool = False, attempts: int = ATTEMPTS
+) -> tuple[str, str]:
     """(file name, text) of the variant for ``seed``; raises if no valid variant is found."""
     _, model = load_variation(var_path)
     rng = np.random.default_rng(seed)
     last: ExsceError | None = None
-    for attempt in range(ATTEMPTS):
+    for attempt in range(attempts):
         plan = load_plan(plan_path)
         for d in draws(plan, model, str(var_path)):
             d.setter(sample(d, rng))
@@ -192,24 +196,35 @@ def variant_text(plan_path: Path, var_path: Path, seed: int, clip: bool = False)
         return plan.name + SUFFIX[plan.syntax], text
     assert last is not None
     raise ModelError(
-        [Problem(str(var_path), f"seed {seed}", f"no valid variant in {ATTEMPTS} draws; last: {last.render(3)}")]
+        [Problem(str(var_path), f"seed {seed}", f"no valid variant in {attempts} draws; last: {last.render(3)}")]
     )
 
 
-def _job(args: tuple[Path, Path, int, Path, bool, bool]) -> list[str]:
-    plan_path, var_path, seed, out, do_build, clip = args
-    name, text = variant_text(plan_path, var_path, seed, clip)
+Task = tuple[Path, Path, int, Path, bool, bool, int]
+
+
+def _job(args: Task) -> list[Path]:
+    plan_path, var_path, seed, out, do_build, clip, attempts = args
+    name, text = variant_text(plan_path, var_path, seed, clip, attempts)
     path = out / name
-    tmp = out / f".{name}.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    paths = [str(path)]
+    path.write_text(text, encoding="utf-8")
+    paths = [path]
     if do_build:
         from exsce.env.outputs import write_all
 
         plan = load_plan(path)
-        paths += [str(p) for p in write_all(build(plan, clip_openings=clip), out / path.stem)]
+        paths += write_all(build(plan, clip_openings=clip), out / path.stem)
     return paths
+
+
+def _run(tasks: list[Task], workers: int) -> list[Path]:
+    if workers == 1 or len(tasks) == 1:
+        return [p for t in tasks for p in _job(t)]
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)))
+    try:
+        return [p for r in pool.map(_job, tasks) for p in r]
+    finally:  # on a failure, drop the variants not started yet and wait for the running ones
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def vary(
@@ -221,20 +236,35 @@ def vary(
     jobs: int = 0,
     do_build: bool = False,
     clip: bool = False,
+    attempts: int = ATTEMPTS,
 ) -> list[str]:
-    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel."""
+    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel; all of them or none."""
     imported, model = load_variation(var_path)
     if imported != plan_path.resolve():
         raise UsageError(f"{var_path}: imports {imported.name}, not {plan_path.name}")
     draws(load_plan(plan_path), model, str(var_path))  # report bad attributes once, before any work
     if n < 1:
         raise UsageError("-n must be at least 1")
-    out.mkdir(parents=True, exist_ok=True)
-    tasks = [(plan_path, var_path, seed + i, out, do_build, clip) for i in range(n)]
-    workers = jobs or os.cpu_count() or 1
-    if workers == 1 or n == 1:
-        results = [_job(t) for t in tasks]
-    else:
-        with ProcessPoolExecutor(max_workers=min(workers, n)) as pool:
-            results = list(pool.map(_job, tasks))
-    return [p for r in results for p in r]
+    if attempts < 1:
+        raise UsageError("--attempts must be at least 1")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out}: exists and is not a folder")
+    parent = out.resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{out}: the folder {parent} does not exist")
+    # all or nothing: every variant goes into a temporary folder beside ``out``, moved into place at the end
+    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
+    try:
+        tasks = [(plan_path, var_path, seed + i, tmp, do_build, clip, attempts) for i in range(n)]
+        written = _run(tasks, jobs or os.cpu_count() or 1)
+        if not out.exists():
+            os.replace(tmp, out)
+            return [str(out / p.relative_to(tmp)) for p in written]
+        for entry in sorted(tmp.iterdir()):  # variant files and their build folders
+            dest = out / entry.name
+            if dest.is_dir() and entry.is_dir():
+                shutil.rmtree(dest)  # a variant rebuilt: its old artefacts go
+            os.replace(entry, dest)
+        return [str(out / p.relative_to(tmp)) for p in written]
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
