@@ -311,3 +311,27 @@ def test_random_plans_build_with_map_and_mesh_properties(w, length, t, yaw, door
         mid = wall.world @ np.array([wall.x_in[0] * 0.1, wall.thickness / 2, 0, 1])  # wall centre line
         if not wall.cuts:
             assert grid.cells[grid.pixel(mid[0], mid[1])] == 0
+
+
+def test_build_map_options_are_per_call(tmp_path: Path, capsys) -> None:
+    """--laser-height/--resolution apply to that build only (they used to swap a module-level writer)."""
+    plan = tmp_path / "two.floorplan"
+    plan.write_text(TWO_ROOMS)
+    o1, o2 = tmp_path / "o1", tmp_path / "o2"
+    assert (
+        main(["build", str(plan), "-o", str(o1), "--only", "map", "--resolution", "0.1", "--laser-height", "1.5"]) == 0
+    )
+    assert main(["build", str(plan), "-o", str(o2), "--only", "map"]) == 0
+    m1, m2 = (yaml.safe_load((o / "map" / "two.yaml").read_text()) for o in (o1, o2))
+    assert (m1["resolution"], m2["resolution"]) == (0.1, 0.05)
+    a1, a2 = (np.array(Image.open(o / "map" / "two.pgm")) for o in (o1, o2))
+    assert a1.shape == (99, 88) and a2.shape == (198, 176)  # y 2.3..11.2, x 2.8..10.6, + 2 × 0.5 m margin
+
+    def at(img: np.ndarray, meta: dict, x: float, y: float) -> int:
+        res, (ox, oy, _) = meta["resolution"], meta["origin"]
+        return int(img[img.shape[0] - 1 - math.floor((y - oy) / res), math.floor((x - ox) / res)])
+
+    # window win (z 1..2 m in a's wall 0, centre (5, 5.6)): an obstacle at 0.7 m, a gap at 1.5 m
+    assert at(a1, m1, 5.0, 5.6) == 255 and at(a2, m2, 5.0, 5.6) == 0
+    assert main(["build", str(plan), "-o", str(tmp_path / "o3"), "--resolution", "0"]) == 2
+    assert "--resolution must be positive" in capsys.readouterr().err and not (tmp_path / "o3").exists()

@@ -9,9 +9,9 @@ from pathlib import Path
 
 from exsce.env.geometry import Geometry, build
 from exsce.env.language import load_plan
-from exsce.env.outputs import OUTPUTS, write_all
+from exsce.env.outputs import OUTPUTS, Options, write_all
 from exsce.env.outputs.occupancy import MapConfig
-from exsce.errors import ExsceError
+from exsce.errors import ExsceError, UsageError
 
 EXIT_USAGE = 2
 
@@ -34,16 +34,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
+    if not args.resolution > 0:
+        raise UsageError(f"--resolution must be positive, not {args.resolution:g}")
     geom = _geometry(args)
-    if args.laser_height is not None or args.resolution is not None:
-        cfg = MapConfig(
-            resolution=args.resolution or MapConfig.resolution,
-            laser_height=MapConfig.laser_height if args.laser_height is None else args.laser_height,
-        )
-        from exsce.env.outputs import occupancy
-
-        OUTPUTS["map"] = lambda g, out: occupancy.write(g, out, cfg)
-    for p in write_all(geom, Path(args.output), args.only):
+    options = Options(map=MapConfig(resolution=args.resolution, laser_height=args.laser_height))
+    for p in write_all(geom, Path(args.output), args.only, options):
         print(p)
     return 0
 
@@ -98,8 +93,18 @@ def build_parser() -> argparse.ArgumentParser:
     _plan_args(p)
     p.add_argument("-o", "--output", required=True, help="output folder")
     p.add_argument("--only", action="append", choices=sorted(OUTPUTS), help="write only this output (repeatable)")
-    p.add_argument("--laser-height", type=float, help="height (m) of the map's scan plane (default 0.7)")
-    p.add_argument("--resolution", type=float, help="map resolution in m/pixel (default 0.05)")
+    p.add_argument(
+        "--laser-height",
+        type=float,
+        default=MapConfig.laser_height,
+        help=f"height (m) of the map's scan plane (default {MapConfig.laser_height:g})",
+    )
+    p.add_argument(
+        "--resolution",
+        type=float,
+        default=MapConfig.resolution,
+        help=f"map resolution in m/pixel (default {MapConfig.resolution:g})",
+    )
     p.set_defaults(func=cmd_build)
     p = sub.add_parser(
         "render", help="write the top-view picture (PNG + SVG)", description="Write picture/<name>.png and .svg."

@@ -6,25 +6,34 @@ import os
 import shutil
 import tempfile
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from exsce.env.geometry import Geometry
 from exsce.env.outputs import jsonld, mesh, occupancy, picture, worlds
 from exsce.errors import UsageError
 
-Writer = Callable[[Geometry, Path], list[Path]]
+
+@dataclass(frozen=True)
+class Options:
+    """Parameters of the outputs (only the map has any)."""
+
+    map: occupancy.MapConfig = field(default_factory=occupancy.MapConfig)
+
+
+Writer = Callable[[Geometry, Path, Options], list[Path]]
 OUTPUTS: dict[str, Writer] = {
-    "mesh": mesh.write,
-    "map": occupancy.write,
-    "jsonld": jsonld.write,
-    "sdf": worlds.write_sdf,
-    "mjcf": worlds.write_mjcf,
-    "picture": picture.write,
+    "mesh": lambda geom, out, opts: mesh.write(geom, out),
+    "map": lambda geom, out, opts: occupancy.write(geom, out, opts.map),
+    "jsonld": lambda geom, out, opts: jsonld.write(geom, out),
+    "sdf": lambda geom, out, opts: worlds.write_sdf(geom, out),
+    "mjcf": lambda geom, out, opts: worlds.write_mjcf(geom, out),
+    "picture": lambda geom, out, opts: picture.write(geom, out),
 }
 
 
-def write_all(geom: Geometry, out: Path, which: list[str] | None = None) -> list[Path]:
-    """Write the selected outputs (all by default) under ``out``.
+def write_all(geom: Geometry, out: Path, which: list[str] | None = None, options: Options | None = None) -> list[Path]:
+    """Write the selected outputs (all by default) under ``out``, with ``options``.
 
     Everything is written into a temporary folder beside ``out`` first; only when every writer succeeded
     are the files moved into place (each move atomic), so a failure leaves nothing half-written.
@@ -42,7 +51,8 @@ def write_all(geom: Geometry, out: Path, which: list[str] | None = None) -> list
         raise UsageError(f"{out}: the folder {parent} does not exist")
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
     try:
-        written = [p for name in which for p in OUTPUTS[name](geom, tmp)]
+        opts = options or Options()
+        written = [p for name in which for p in OUTPUTS[name](geom, tmp, opts)]
         if not out.exists():
             os.replace(tmp, out)
             return [out / p.relative_to(tmp) for p in written]
