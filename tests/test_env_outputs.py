@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -15,11 +16,12 @@ import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from PIL import Image
+from rdflib import RDF
 from shapely.geometry import Polygon
 
 from exsce.env.cli import main
 from exsce.env.geometry import build
-from exsce.env.language import read_plan
+from exsce.env.language import load_plan, read_plan
 from exsce.env.outputs import jsonld, mesh, occupancy, worlds
 
 DATA = Path(__file__).parent / "data" / "floorplan"
@@ -162,21 +164,66 @@ def test_sdf_required_elements(two, tmp_path: Path) -> None:
     assert (tmp_path / "gazebo" / "models" / "two" / "meshes" / "two.stl").exists()
 
 
-def test_jsonld_shacl_valid_and_reloads(two) -> None:
-    text = jsonld.text(two)
-    jsonld.validate(text)
+def _reload(text: str) -> tuple[rdflib.Graph, Callable[[rdflib.term.Node], str]]:
     g = rdflib.Graph().parse(data=text, format="json-ld")
+    return g, lambda node: str(node).rsplit(":", 1)[-1]
+
+
+@pytest.mark.parametrize("which", ["two", "hbrs"])
+def test_jsonld_shacl_valid_and_reloads(two, which: str) -> None:
+    """Reloaded by rdflib, the document gives the same walls, every opening and every pose (composing the poses
+    from the graph alone gives every frame's world pose)."""
+    geom = two if which == "two" else build(load_plan(DATA / "hbrs.floorplan"))
+    text = jsonld.text(geom)
+    jsonld.validate(text)
+    g, name = _reload(text)
     fp = rdflib.Namespace("https://secorolab.github.io/metamodels/floorplan/floorplan#")
+    geor = rdflib.Namespace("https://comp-rob2b.github.io/metamodels/geometry/spatial-relations#")
     coord = rdflib.Namespace("https://comp-rob2b.github.io/metamodels/geometry/coordinates#")
-    walls = {str(s).rsplit(":", 1)[-1] for s in g.subjects(rdflib.RDF.type, fp.Wall)}
-    assert walls == {w.name for w in two.walls}
-    door = rdflib.URIRef("urn:exsce:floorplan:two:door")
-    assert {str(o).rsplit(":", 1)[-1] for o in g.objects(door, fp.voids)} == {"a-wall-1", "b-wall-3"}
-    pose = rdflib.URIRef("urn:exsce:floorplan:two:coord-pose-b-frame-wrt-a-wall-1-frame")
-    assert float(g.value(pose, coord.y)) == pytest.approx(0.4 + 1.5)
-    assert float(g.value(pose, coord.alpha)) == pytest.approx(math.pi / 2) or float(
-        g.value(pose, coord.alpha)
-    ) == pytest.approx(-math.pi / 2)
+    walls = {
+        name(s): (float(g.value(s, fp.thickness)), float(g.value(s, fp.height))) for s in g.subjects(RDF.type, fp.Wall)
+    }
+    assert walls == {w.name: (w.thickness, w.height) for w in geom.walls}
+    openings = {
+        name(s): (
+            "window" if (s, RDF.type, fp.Window) in g else "entryway",
+            {name(o) for o in g.objects(s, fp.voids)},
+            float(g.value(s, fp.width)),
+            float(g.value(s, fp.height)),
+            float(g.value(s, fp.thickness)),
+            name(g.value(s, fp.frame)),
+        )
+        for s in g.subjects(RDF.type, fp.Opening)
+    }
+    assert openings.keys() == {o.name for o in geom.openings} and len(openings) == len(geom.openings) > 0
+    for o in geom.openings:
+        kind, voids, w, h, t, frame = openings[o.name]
+        assert (kind, voids, frame) == (o.kind, set(o.walls), o.frame)
+        assert (w, h, t) == pytest.approx((o.width, o.height, o.depth[1] - o.depth[0]), abs=1e-12)
+    local: dict[str, tuple[str, np.ndarray]] = {}
+    for pose in g.subjects(RDF.type, geor.Pose):
+        c = next(g.subjects(coord["of-pose"], pose))
+        x, y, z, a = (float(g.value(c, coord[k])) for k in ("x", "y", "z", "alpha"))
+        assert name(g.value(c, coord["as-seen-by"])) == name(g.value(pose, geor["with-respect-to"]))
+        t = np.array([[math.cos(a), -math.sin(a), 0, x], [math.sin(a), math.cos(a), 0, y], [0, 0, 1, z], [0, 0, 0, 1]])
+        local[name(g.value(pose, geor.of))] = (name(g.value(pose, geor["with-respect-to"])), t)
+    assert local.keys() == {f.name for f in geom.frames.values() if f.parent is not None}
+
+    def world(frame: str) -> np.ndarray:
+        if frame == "world":
+            return np.eye(4)
+        parent, t = local[frame]
+        return world(parent) @ t
+
+    for f in geom.frames.values():
+        if f.parent is not None:
+            assert local[f.name][0] == f.parent
+            np.testing.assert_allclose(local[f.name][1], f.local, atol=1e-11)
+            np.testing.assert_allclose(world(f.name), f.world, atol=1e-9)
+    if which == "two":  # one pose by hand: b's frame 0.4 + 1.5 m out of a's right wall, turned by a quarter
+        pose = rdflib.URIRef("urn:exsce:floorplan:two:coord-pose-b-frame-wrt-a-wall-1-frame")
+        assert float(g.value(pose, coord.y)) == pytest.approx(0.4 + 1.5)
+        assert abs(float(g.value(pose, coord.alpha))) == pytest.approx(math.pi / 2)
 
 
 def test_jsonld_shacl_rejects_bad_wall(two) -> None:
