@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
 from pathlib import Path
@@ -146,21 +147,106 @@ def test_mjcf_compiles_with_wall_pieces(two) -> None:
     assert len(worlds.wall_pieces(two.wall("a-wall-1"))) == 3  # left, above the door, right
 
 
-def test_sdf_required_elements(two, tmp_path: Path) -> None:
+SDF_SPECS = sorted(Path("/usr/share").glob("sdformat*/1.7/root.sdf"))  # Debian sdformat-sdf (.ci/run installs it)
+NUMBERS = {"double", "float", "int", "unsigned int", "time"}
+VECTORS = {"vector3": 3, "vector2d": 2, "pose": 6, "color": 4}
+
+
+def _spec(file: str) -> ET.Element:
+    return ET.parse(SDF_SPECS[-1].parent / file).getroot()
+
+
+def _children(spec: ET.Element) -> dict[str, tuple[str, ET.Element]]:
+    """Declared child elements of a spec element: name -> (required, spec), includes and refs resolved."""
+    out = {}
+    for c in spec:
+        if c.tag == "include":
+            inc = _spec(c.get("filename", ""))
+            out[inc.get("name", "")] = (c.get("required", inc.get("required", "0")), inc)
+        elif c.tag == "element" and c.get("ref"):
+            out[c.get("name", "")] = (c.get("required", "0"), _spec(f"{c.get('ref')}.sdf"))
+        elif c.tag == "element":
+            out[c.get("name", "")] = (c.get("required", "0"), c)
+    return out
+
+
+def _value_ok(kind: str | None, text: str) -> bool:
+    words = text.split()
+    try:
+        if kind in NUMBERS:
+            return len(words) == 1 and (
+                float(words[0]) >= 0 if kind == "unsigned int" else math.isfinite(float(words[0]))
+            )
+        if kind in VECTORS:
+            return len(words) == VECTORS[kind] and all(math.isfinite(float(w)) for w in words)
+    except ValueError:
+        return False
+    return kind != "bool" or text.strip() in ("true", "false", "0", "1")
+
+
+def sdf_errors(el: ET.Element, spec: ET.Element, path: str = "") -> list[str]:
+    """Check an SDF element against the SDFormat 1.7 spec files, as libsdformat reads them: every element and
+    attribute declared, required attributes given, at most one of a ``required="0"/"1"`` element, values of the
+    declared type, required elements without a usable default (``__default__``) given."""
+    path = f"{path}/{el.tag}" + (f"[{el.get('name')}]" if el.get("name") else "")
+    if spec.get("copy_data") == "true":  # e.g. plugin bodies: anything goes
+        return []
+    errors = []
+    attrs = {a.get("name"): a for a in spec.findall("attribute")}
+    errors += [f"{path}: undeclared attribute '{a}'" for a in el.attrib if a not in attrs]
+    errors += [
+        f"{path}: missing attribute '{n}'" for n, a in attrs.items() if a.get("required") == "1" and n not in el.attrib
+    ]
+    if spec.get("type") and not _value_ok(spec.get("type"), el.text or ""):
+        errors.append(f"{path}: '{el.text}' is not a {spec.get('type')}")
+    declared = _children(spec)
+    for name, (required, child) in declared.items():
+        n = len(el.findall(name))
+        if required in ("0", "1") and n > 1:
+            errors.append(f"{path}: {n} <{name}> (at most one)")
+        if required in ("1", "+") and n == 0 and child.get("default") == "__default__":
+            errors.append(f"{path}: missing <{name}>")
+    for c in el:
+        if c.tag not in declared:
+            errors.append(f"{path}: undeclared element <{c.tag}>")
+        else:
+            errors += sdf_errors(c, declared[c.tag][1], path)
+    return errors
+
+
+def test_sdf_valid_against_the_sdformat_1_7_spec(two, tmp_path: Path) -> None:
+    if not SDF_SPECS:
+        if os.environ.get("CI"):
+            pytest.fail("the SDFormat spec files (Debian package sdformat-sdf) are missing")
+        pytest.skip("SDFormat spec files not installed (apt-get install sdformat-sdf)")
     worlds.write_sdf(two, tmp_path)
     world = ET.parse(tmp_path / "gazebo" / "worlds" / "two.world").getroot()
     model = ET.parse(tmp_path / "gazebo" / "models" / "two" / "model.sdf").getroot()
-    for root in (world, model):
-        assert root.tag == "sdf" and root.get("version") == "1.7"
+    root = _spec("root.sdf")
+    for doc in (world, model):
+        assert doc.tag == "sdf" and doc.get("version") == "1.7"
+        assert sdf_errors(doc, root) == []
+    # the validator finds what it should: an undeclared element, a bad value, a missing name, a missing uri
+    bad = ET.fromstring(
+        '<sdf version="1.7"><world name="w"><wind><linear_velocity>1 2</linear_velocity></wind>'
+        "<include><name>x</name></include><model><static>yes</static><oops/></model></world></sdf>"
+    )
+    assert sdf_errors(bad, root) == [
+        "/sdf/world[w]/wind/linear_velocity: '1 2' is not a vector3",
+        "/sdf/world[w]/include: missing <uri>",
+        "/sdf/world[w]/model: missing attribute 'name'",
+        "/sdf/world[w]/model/static: 'yes' is not a bool",
+        "/sdf/world[w]/model: undeclared element <oops>",
+    ]
+    # and the names the issue asks for: the world, the included plan model, every link/visual/collision
     assert world.find("world").get("name") == "two"
     assert [m.get("name") for m in world.iter("model")] == ["ground_plane"]
     assert world.find("world/include/uri").text == "model://two" and world.find("world/include/name").text == "two"
-    for m in model.iter("model"):
-        assert m.get("name") == "two"
-        for link in m.iter("link"):
-            assert link.get("name")
-            for el in [*link.iter("visual"), *link.iter("collision")]:
-                assert el.get("name") and el.find("geometry/mesh/uri").text.startswith("model://two/")
+    assert [m.get("name") for m in model.iter("model")] == ["two"]
+    for link in model.iter("link"):
+        assert link.get("name")
+        for el in [*link.iter("visual"), *link.iter("collision")]:
+            assert el.get("name") and el.find("geometry/mesh/uri").text.startswith("model://two/")
     assert (tmp_path / "gazebo" / "models" / "two" / "meshes" / "two.stl").exists()
 
 
