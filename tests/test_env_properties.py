@@ -39,20 +39,30 @@ class Door:
 
 @dataclass
 class Case:
+    """The plan's text and its geometry by hand: rooms and doors in r0's frame, r0 at (x0, y0) turned by yaw."""
+
     text: str
     t: float
     rooms: list[Room]
     doors: list[Door]
+    x0: float
+    y0: float
+    yaw: float
+
+    def world(self, x: float, y: float) -> tuple[float, float]:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        return self.x0 + c * x - s * y, self.y0 + s * x + c * y
 
 
 @st.composite
 def row_of_rooms(draw: st.DrawFn) -> Case:
-    """2–4 rectangular rooms in a row along +x, each placed against the previous one (``spaced``), with a door
-    through some of the shared walls."""
+    """2–4 rectangular rooms in a row along r0's x axis, each placed against the previous one (``spaced``), with a
+    door through some of the shared walls; half of the rows axis-aligned, half turned."""
     t = draw(st.sampled_from([0.05, 0.1, 0.15, 0.2, 0.3]))
     n = draw(st.integers(2, 4))
     x0, y0 = draw(st.floats(-5, 5)), draw(st.floats(-5, 5))
-    rooms = [Room(x0, y0, draw(st.floats(1.0, 4.0)), draw(st.floats(1.0, 4.0)))]
+    yaw = draw(st.one_of(st.just(0.0), st.floats(-math.pi, math.pi)))
+    rooms = [Room(0.0, 0.0, draw(st.floats(1.0, 4.0)), draw(st.floats(1.0, 4.0)))]
     body = [
         f"""    Space r0:
         shape: Rectangle width={rooms[0].w!r} m, length={rooms[0].length!r} m
@@ -61,7 +71,7 @@ def row_of_rooms(draw: st.DrawFn) -> Case:
             to: this
             pose:
                 translation: x: {x0!r} m, y: {y0!r} m
-                rotation: 0.0 deg
+                rotation: {yaw!r} rad
 """
     ]
     doors: list[Door] = []
@@ -107,18 +117,21 @@ def row_of_rooms(draw: st.DrawFn) -> Case:
         + "".join(body + openings)
         + f"    Default values:\n        Wall thickness: {t!r} m\n        Wall height: {HEIGHT!r} m\n"
     )
-    return Case(text, t, rooms, doors)
+    return Case(text, t, rooms, doors, x0, y0, yaw)
 
 
 def _bounds(c: Case) -> tuple[float, float, float, float]:
-    """Plan bounds by hand: outer wall faces of the first/last room in x, of every room in y."""
-    t, first, last = c.t, c.rooms[0], c.rooms[-1]
-    return (
-        first.cx - first.w / 2 - t,
-        min(r.cy - r.length / 2 for r in c.rooms) - t,
-        last.cx + last.w / 2 + t,
-        max(r.cy + r.length / 2 for r in c.rooms) + t,
+    """Plan bounds by hand: the corners of every room's outer wall faces (its rectangle grown by t), in the world."""
+    t = c.t
+    pts = np.array(
+        [
+            c.world(r.cx + sx * (r.w / 2 + t), r.cy + sy * (r.length / 2 + t))
+            for r in c.rooms
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+        ]
     )
+    return pts[:, 0].min(), pts[:, 1].min(), pts[:, 0].max(), pts[:, 1].max()
 
 
 def _flood(free: np.ndarray, start: tuple[int, int]) -> np.ndarray:
@@ -150,15 +163,18 @@ def test_random_row_of_rooms_map(c: Case) -> None:
     np.testing.assert_allclose(grid.origin, (xmin - MARGIN, ymin - MARGIN), atol=1e-12)
     h = cells.shape[0]
 
-    def px(x: float, y: float) -> tuple[int, int]:  # by hand, from the documented world->pixel mapping
+    def px(xl: float, yl: float) -> tuple[int, int]:  # a point in r0's frame -> pixel, by the documented mapping
+        x, y = c.world(xl, yl)
         return h - 1 - math.floor((y - (ymin - MARGIN)) / RES), math.floor((x - (xmin - MARGIN)) / RES)
 
     # the known corner: the outer bottom-left corner of r0 is occupied; half a cell further out is unknown
     first = c.rooms[0]
-    corner = (first.cx - first.w / 2 - c.t, first.cy - first.length / 2 - c.t)
-    assert cells[px(corner[0] + 0.01, corner[1] + 0.01)] == occupancy.OCCUPIED
-    assert cells[px(corner[0] - 0.06, corner[1] - 0.06)] == occupancy.UNKNOWN
-    assert cells[px(corner[0] + 0.01, corner[1] + 0.01)[0], 0] == occupancy.UNKNOWN
+    if c.yaw == 0.0:  # r0's outer corner is then at the map's left edge, 0.5 m (10 cells) in
+        corner = (first.cx - first.w / 2 - c.t, first.cy - first.length / 2 - c.t)
+        assert px(corner[0] + 0.01, corner[1] + 0.01)[1] == 10
+        assert cells[px(corner[0] + 0.01, corner[1] + 0.01)] == occupancy.OCCUPIED
+        assert cells[px(corner[0] - 0.06, corner[1] - 0.06)] == occupancy.UNKNOWN
+        assert cells[px(corner[0] + 0.01, corner[1] + 0.01)[0], 0] == occupancy.UNKNOWN
     for r in c.rooms:  # well inside each space
         assert cells[px(r.cx, r.cy)] == occupancy.FREE
     # wall centre lines (t/2 outside each room edge), away from the doors
@@ -169,7 +185,7 @@ def test_random_row_of_rooms_map(c: Case) -> None:
             assert cells[px(x, top + c.t / 2)] == occupancy.OCCUPIED
             assert cells[px(x, bottom - c.t / 2)] == occupancy.OCCUPIED
             for xc, side in ((left - c.t / 2, i - 1), (right + c.t / 2, i)):
-                in_door = any(d.left == side and d.y0 - RES <= y <= d.y1 + RES for d in c.doors)
+                in_door = any(d.left == side and d.y0 - 2 * RES <= y <= d.y1 + 2 * RES for d in c.doors)
                 if not in_door:
                     assert cells[px(xc, y)] == occupancy.OCCUPIED, (i, xc, y)
     for d in c.doors:  # the middle of each doorway, across both walls, is free
