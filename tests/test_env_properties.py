@@ -263,3 +263,31 @@ def test_random_variation_seeds_reproduce(seed: int) -> None:
     b = variant_text(data / "hbrs.floorplan", data / "hbrs_positive.variation", seed)
     assert a == b and a[0] == f"hbrs_{seed}.floorplan" and f"seed {seed} " in a[1].splitlines()[0]
     build(read_plan(a[1], a[0], "v1"))
+
+
+@settings(max_examples=10, deadline=None)
+@given(
+    t=st.floats(0.005, 0.05),
+    yaw=st.floats(-math.pi, math.pi),
+    w=st.floats(0.5, 3.0),
+    length=st.floats(0.5, 3.0),
+)
+def test_walls_thinner_than_a_cell_never_vanish(t: float, yaw: float, w: float, length: float) -> None:
+    """A closed room with walls down to a tenth of a cell, at any angle: no 4-connected path of unoccupied cells
+    leads from inside it to the map's border."""
+    text = f"""Floor plan: thin
+    Space s:
+        shape: Rectangle width={w!r} m, length={length!r} m
+        location:
+            from: world
+            to: this
+            pose:
+                translation: x: 0.3 m, y: -0.2 m
+                rotation: {yaw!r} rad
+    Default values:
+        Wall thickness: {t!r} m
+        Wall height: 2.5 m
+"""
+    grid = occupancy.rasterise(build(read_plan(text, "thin", "v1")))
+    inside = _flood(grid.cells != occupancy.OCCUPIED, grid.pixel(0.3, -0.2))
+    assert inside.any() and not (inside[0].any() or inside[-1].any() or inside[:, 0].any() or inside[:, -1].any())
