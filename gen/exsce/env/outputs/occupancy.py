@@ -2,11 +2,10 @@
 
 World→pixel: ``col = floor((x − origin_x) / res)``, ``row = height − 1 − floor((y − origin_y) / res)``;
 the map covers the plan's bounds (outer wall faces included) plus ``margin``.  A cell is classified by its
-centre: occupied where there is material (obstacles grown by just under half a cell with mitred corners,
-so a cell an axis-aligned obstacle overlaps is occupied and no 4-connected path of unoccupied cells crosses
-a wall, however thin) at
-``laser_height`` (walls minus openings spanning that height,
-columns and dividers reaching it), free inside spaces and openings, unknown elsewhere.
+centre: occupied where there is material at ``laser_height`` (walls minus openings spanning that height,
+columns and dividers reaching it), grown by just under half a cell with mitred corners, so a cell an
+axis-aligned obstacle overlaps is occupied and no 4-connected path of unoccupied cells crosses a wall,
+however thin; free inside spaces and openings; unknown elsewhere.
 """
 
 from __future__ import annotations
