@@ -17,7 +17,7 @@ TEMPLATES_DIR = REPO / "gen" / "exsce" / "codegen" / "templates"
 
 def test_every_target_folder_has_a_readme_and_its_c_or_templates():
     folders = sorted(p.name for p in TARGETS_DIR.iterdir() if p.is_dir() and p.name != "__pycache__")
-    assert folders == target_names() == ["kinova_gen3", "print", "sim"]
+    assert folders == target_names() == ["kinova_gen3", "mujoco", "print", "sim"]
     for name in folders:
         folder = TARGETS_DIR / name
         assert (folder / "README.md").is_file(), name

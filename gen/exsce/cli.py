@@ -15,12 +15,17 @@ import subprocess
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from exsce import __version__
 from exsce.errors import ExsceError, Severity, UsageError
 from exsce.model import LoadResult, load_model
 from exsce.model.api import load_documents
 from exsce.model.describe import model_summary, model_to_dot, model_to_json
+
+if TYPE_CHECKING:
+    from exsce.codegen.plugins import PluginSet
+    from exsce.model.index import RobotModel
 
 EXIT_USAGE = 2
 
@@ -165,16 +170,20 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from exsce.codegen.project import SimOptions
     from exsce.synth.controllers import CONTROLLERS
 
-    if args.target != "sim":
+    if args.target != "mujoco" and (args.world is not None or args.mjcf is not None):
+        raise UsageError("--world, --mjcf: only for --target mujoco")
+    if args.target not in ("sim", "mujoco"):
         given = [f"--{k.replace('_', '-')}" for k in SIM_ONLY if getattr(args, k) is not None]
         if args.target == "print":
             given += [f"--{k.replace('_', '-')}" for k in CONTROLLER_OPTIONS if getattr(args, k) is not None]
         if args.plugin:
             given.append("--plugin")
         if given:
-            where = "--target sim" if args.target == "kinova_gen3" else "--target sim or kinova_gen3"
+            where = "--target sim or mujoco" if args.target == "kinova_gen3" else "--target sim, mujoco or kinova_gen3"
             raise UsageError(f"{', '.join(given)}: only for {where}")
     plugins = load_plugins(args.plugin or [])
+    if args.world is not None and (args.model or args.urdf is not None):
+        raise UsageError("--world names the robot: give no model files or --urdf with it")
     result = _load(args)
     out = args.output
     if out.exists() and not out.is_dir():
@@ -202,6 +211,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
         print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law {law} --cycles 5000")
         return 0
+    if args.target == "mujoco":
+        return _generate_mujoco(args, m, out, controller, plugins)
     sim = SimOptions()
     for key in ("duration", "step", "q0", "qd0", "log"):
         if getattr(args, key) is not None:
@@ -224,6 +235,34 @@ def cmd_generate(args: argparse.Namespace) -> int:
     else:
         what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
     print(f"generated {len(paths)} files for {what} in {out}")
+    print("next:")
+    print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
+    return 0
+
+
+def _generate_mujoco(args: argparse.Namespace, model: RobotModel, out: Path, controller: str, plugins: PluginSet) -> int:
+    """``--target mujoco``: the world's MJCF (or the robot alone), checked with MuJoCo, then the project."""
+    from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
+    from exsce.codegen.output import write_tree
+
+    opts = MujocoOptions()
+    for key in SIM_ONLY:
+        if getattr(args, key) is not None:
+            setattr(opts, key, getattr(args, key))
+    files, world = mujoco_project_files(
+        model,
+        world=args.world,
+        mjcf=args.mjcf,
+        trig=args.trig,
+        controller=controller,
+        controller_options=_controller_options(args),
+        options=opts,
+        plugins=plugins,
+    )
+    paths = write_tree(out, files)
+    m = world.model
+    print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, controller {controller}, target mujoco, "
+          f"world: {world.source}) in {out}")
     print("next:")
     print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
     return 0
@@ -304,7 +343,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _add_model_arguments(p)
     p.add_argument(
-        "--target", required=True, choices=(*TARGETS, "kinova_gen3"), help="robot interface the program runs against"
+        "--target",
+        required=True,
+        choices=(*TARGETS, "kinova_gen3", "mujoco"),
+        help="robot interface the program runs against",
     )
     p.add_argument(
         "--solver",
@@ -349,7 +391,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")
-    s = p.add_argument_group("sim target: defaults of ./main (which can override them)")
+    s = p.add_argument_group("mujoco target: the world (default: the robot alone on a ground plane)")
+    s.add_argument("--world", type=Path, metavar="WORLD_FILE", help="world file (exsce-env world): plan, objects, robot")
+    s.add_argument("--mjcf", type=Path, metavar="FILE", help="a self-contained MJCF world holding the robot's joints")
+    s = p.add_argument_group("sim and mujoco targets: defaults of ./main (which can override them)")
     s.add_argument("--duration", type=float, metavar="S", help="simulated time, s (default 5)")
     s.add_argument("--step", type=float, metavar="S", help="integration step, s (default 0.001)")
     s.add_argument("--q0", type=float, nargs="+", metavar="Q", help="initial positions (default: model defaults)")
