@@ -17,6 +17,7 @@ CONTEXT_ROOTS: dict[str, str] = {
     "https://comp-rob2b.github.io/metamodels/": "comp-rob2b/",
     "http://comp-rob2b.github.io/metamodels/": "comp-rob2b/",
     "https://w3id.org/exsce/metamodels/": "exsce/",
+    "https://hbrs-sesame.github.io/metamodels/": "hbrs-sesame/",
 }
 
 #: The context documents every exported exsce model lists, in order.
