@@ -155,8 +155,8 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
     def label(iri: str) -> str:
         return result.graph.compact(iri).split(":", 1)[-1]
 
-    for s in sorted(g.subjects(RDF.type, ST.State), key=str):
-        states[label(str(s))] = {}
+    for st in sorted(g.subjects(RDF.type, ST.State), key=str):
+        states[label(str(st))] = {}
     for js in sorted(g.subjects(RDF.type, ST.JointState), key=str):
         s, j = g.value(js, ST.state), g.value(js, ST.joint)
         if s is None or label(str(s)) not in states or str(j) not in joint_of:
@@ -317,11 +317,19 @@ def object_document(
 
 def examples() -> dict[str, dict[str, Any]]:
     """The shipped example objects' documents (written to package data by ``python -m exsce.env.world.objects``)."""
-    door_states = {"door-fully-closed": {"hinge": 0.0}, "door-partially-opened": {"hinge": 0.7},
-                   "door-fully-opened": {"hinge": 1.6}}  # fmt: skip
-    ring = [("door-fully-closed", "door-fully-opened"), ("door-fully-opened", "door-fully-closed"),
-            ("door-fully-closed", "door-partially-opened"), ("door-partially-opened", "door-fully-closed"),
-            ("door-partially-opened", "door-fully-opened"), ("door-fully-opened", "door-partially-opened")]  # fmt: skip
+    door_states = {
+        "door-fully-closed": {"hinge": 0.0},
+        "door-partially-opened": {"hinge": 0.7},
+        "door-fully-opened": {"hinge": 1.6},
+    }
+    ring = [
+        ("door-fully-closed", "door-fully-opened"),
+        ("door-fully-opened", "door-fully-closed"),
+        ("door-fully-closed", "door-partially-opened"),
+        ("door-partially-opened", "door-fully-closed"),
+        ("door-partially-opened", "door-fully-opened"),
+        ("door-fully-opened", "door-partially-opened"),
+    ]
     door = object_document(
         "door",
         [
@@ -332,7 +340,7 @@ def examples() -> dict[str, dict[str, Any]]:
                 box_inertia(100, 0.05, 0.05, 1.99),
                 [("box", (0.05, 0.05, 1.99), (0, 0, 0.995))],
                 "Yellow",
-            ),  # fmt: skip
+            ),
             LinkSpec(
                 "leaf",
                 10.0,
@@ -340,7 +348,7 @@ def examples() -> dict[str, dict[str, Any]]:
                 box_inertia(10, 0.05, 0.93, 1.98),
                 [("box", (0.05, 0.93, 1.98), (0.025, 0.465, 0.995)), ("cylinder", (0.012, 0.12), (0.06, 0.85, 0.995))],
                 "DarkYellow",
-            ),  # fmt: skip
+            ),
         ],
         [JointSpec("hinge", JointType.REVOLUTE, "frame", "leaf", (-0.025, 0.025, 0.0), lower=0.0, upper=2.0)],
         door_states,
@@ -371,7 +379,7 @@ def examples() -> dict[str, dict[str, Any]]:
                 [("box", (0.46, 0.54, 0.15), (0.0, 0, 0.6)), ("cylinder", (0.01, 0.1), (0.26, 0, 0.6))],
                 "Grey",
             ),
-        ],  # fmt: skip
+        ],
         [
             JointSpec(
                 "slide",
@@ -383,7 +391,7 @@ def examples() -> dict[str, dict[str, Any]]:
                 lower=0.0,
                 upper=0.4,
             )
-        ],  # fmt: skip
+        ],
         {"drawer-closed": {"slide": 0.0}, "drawer-open": {"slide": 0.35}},
         "drawer-closed",
         [("drawer-closed", "drawer-open"), ("drawer-open", "drawer-closed")],
@@ -415,7 +423,7 @@ def examples() -> dict[str, dict[str, Any]]:
                 [("box", (0.02, 0.4, 1.0), (0.01, -0.2, 0.5))],
                 "Grey",
             ),
-        ],  # fmt: skip
+        ],
         [
             JointSpec(
                 "left-hinge",
@@ -437,12 +445,12 @@ def examples() -> dict[str, dict[str, Any]]:
                 lower=0.0,
                 upper=1.9,
             ),
-        ],  # fmt: skip
+        ],
         {
             "closed": {"left-hinge": 0.0, "right-hinge": 0.0},
             "left-open": {"left-hinge": 1.5, "right-hinge": 0.0},
             "both-open": {"left-hinge": 1.5, "right-hinge": 1.5},
-        },  # fmt: skip
+        },
         "closed",
         [("closed", "left-open"), ("left-open", "both-open"), ("both-open", "closed")],
     )
@@ -488,8 +496,15 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
                 deg = "degrees" in (coord.get("unit") or [])
                 theta = float(coord.get("theta", 0.0)) * (math.pi / 180 if deg else 1.0)
                 c, s = math.cos(theta), math.sin(theta)
-                m = np.array([[c, -s, 0, coord.get("x", 0)], [s, c, 0, coord.get("y", 0)], [0, 0, 1, coord.get("z", 0)],
-                              [0, 0, 0, 1]], dtype=float)  # fmt: skip
+                m = np.array(
+                    [
+                        [c, -s, 0, coord.get("x", 0)],
+                        [s, c, 0, coord.get("y", 0)],
+                        [0, 0, 1, coord.get("z", 0)],
+                        [0, 0, 0, 1],
+                    ],
+                    dtype=float,
+                )
                 return n["with-respect-to"], m
         return None
 
@@ -528,8 +543,11 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
     child_ref = next(f for f in nodes if pose_of(f) and pose_of(f)[0] == joint_frame["@id"])  # type: ignore[index]
     links = []
     for body in (parent, child):
-        rep = next(n for n in nodes.values() if "GazeboLinkRepresentation" in _types(n) and
-                   local(nodes[n["gz-link"]]["link"]) == body)  # fmt: skip
+        rep = next(
+            n
+            for n in nodes.values()
+            if "GazeboLinkRepresentation" in _types(n) and local(nodes[n["gz-link"]]["link"]) == body
+        )
         inertia = nodes[rep["inertia"]]
         poly = nodes[nodes[rep["collision"]]["polytope"]]
         if body == parent:
@@ -553,9 +571,17 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
     del child_ref
     jname = local(joint["@id"])
     yaw = math.atan2(jf[1, 0], jf[0, 0])
-    spec = JointSpec(jname, JointType.REVOLUTE if "RevoluteJoint" in _types(joint) else JointType.PRISMATIC,
-                     parent, child, tuple(jf[:3, 3]), yaw, tuple(axis),  # type: ignore[arg-type]
-                     lim.get("JointLowerLimit"), lim.get("JointUpperLimit"))  # fmt: skip
+    spec = JointSpec(
+        jname,
+        JointType.REVOLUTE if "RevoluteJoint" in _types(joint) else JointType.PRISMATIC,
+        parent,
+        child,
+        tuple(jf[:3, 3]),
+        yaw,
+        tuple(axis),  # type: ignore[arg-type]
+        lim.get("JointLowerLimit"),
+        lim.get("JointUpperLimit"),
+    )
     states: dict[str, dict[str, float]] = {}
     for js in (n for n in states_nodes.values() if "JointState" in _types(n)):
         states.setdefault(local(js["state"]), {})[local(js["joint"])] = float(states_nodes[js["pose"]]["value"])
