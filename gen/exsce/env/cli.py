@@ -68,6 +68,14 @@ def cmd_vary(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_world(args: argparse.Namespace) -> int:
+    from exsce.env.world import load_world, write_world
+
+    for p in write_world(load_world(args.world), Path(args.output)):
+        print(p)
+    return 0
+
+
 def _plan_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("plan", help="floor plan file (.floorplan = v1 syntax, .fpm = v2 syntax)")
     p.add_argument(
@@ -129,6 +137,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="draws per variant before giving up when a variant's geometry is invalid (default 100)",
     )
     p.set_defaults(func=cmd_vary)
+    p = sub.add_parser(
+        "world",
+        help="assemble a world (plan, objects, robot) and write its MJCF and SDF",
+        description="Read a world file (docs/worlds.md) and write mujoco/<world>.xml and gazebo/ (SDF 1.7).",
+    )
+    p.add_argument("world", help="world file (JSON)")
+    p.add_argument("-o", "--output", required=True, help="output folder")
+    p.set_defaults(func=cmd_world)
     return parser
 
 

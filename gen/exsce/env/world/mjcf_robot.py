@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -169,8 +169,12 @@ def robot_mjcf_body(
     mount: np.ndarray | None = None,
     q0: Sequence[float] | None = None,
     prefix: str = "",
+    geoms: Callable[[Body, str], list[ET.Element]] | None = None,
 ) -> ET.Element:
-    """The robot's root ``<body>`` subtree, placed at ``mount`` (4×4 pose in the parent), see the module doc."""
+    """The robot's root ``<body>`` subtree, placed at ``mount`` (4×4 pose in the parent), see the module doc.
+
+    ``geoms(body, name)``: the geoms of a body instead of the capsules (objects bring their own shapes).
+    """
     q = check_q0(model, q0)
     index = {j.name: k for k, j in enumerate(model.movable_joints())}
 
@@ -180,7 +184,7 @@ def robot_mjcf_body(
         inertial = _inertial(body)
         if inertial is not None:
             el.append(inertial)
-        for g in _geoms(model, body, prefix + body.name):
+        for g in (geoms or (lambda b, n: _geoms(model, b, n)))(body, prefix + body.name):
             el.append(g)
         for j in model.children(body.name):
             qj = q[index[j.name]] if j.name in index else 0.0

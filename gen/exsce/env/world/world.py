@@ -1,0 +1,262 @@
+"""World files: a floor plan, object instances with poses and states, and the mounted robot.
+
+Format (JSON; every path relative to the world file), see ``docs/worlds.md``::
+
+    {"world": "hbrs-door",
+     "floorplan": "hbrs.floorplan",
+     "objects": [{"name": "door-1", "object": "door", "frame": "corridor.walls[1]",
+                  "pose": {"xyz": [2.0, 0.1, 0.0], "rpy": [0, 0, -1.5708]}, "state": "door-fully-closed"}],
+     "robot": {"model": [], "frame": "room", "pose": {"xyz": [0, 0, 0.8]}, "q0": [0, 0.3, 0, 1.2, 0, 0.8, 0]}}
+
+``object``: a shipped example (``door``, ``drawer``, ``cabinet``), an object file, or
+``{"published": [model.json, states.json]}`` (the original tool's door). ``robot.model``: JSON-LD files
+(``[]`` = the embedded Gen3) or ``{"urdf": file}``. ``frame``: any frame of the plan's frame tree — ``world``,
+a space (``room``), a wall (``room.walls[2]``), an opening, or a tree name (``room-wall-2-frame``).
+``clip-openings``: as ``exsce-env build --clip-openings``. ``pose``: translation ``xyz`` (m) and ``rpy``
+(rad, roll-pitch-yaw = Rz·Ry·Rx) of the instance w.r.t. that frame.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import Polygon as SPolygon
+
+from exsce.env.geometry import Geometry, build
+from exsce.env.language import load_plan
+from exsce.env.outputs.worlds import wall_pieces
+from exsce.env.world.mjcf_robot import check_q0, joint_motion
+from exsce.env.world.objects import ObjectModel, load_object, object_from_document, published_door_document
+from exsce.errors import ExsceError, ModelError, Problem
+from exsce.model.api import load_model
+from exsce.model.index import RobotModel
+
+#: Overlap (m² in plan, m in height) below which two solids only touch.
+TOUCH = 1e-4
+#: Plan overlap allowed between a wall and an object's static bodies (a door frame's post set into its jamb).
+MOUNT_OVERLAP = 0.0025
+
+
+@dataclass
+class Instance:
+    """An object placed in the world: its model, world pose (4×4), state and joint vector."""
+
+    name: str
+    object: ObjectModel
+    frame: str
+    local: np.ndarray
+    pose: np.ndarray
+    state: str
+    q0: list[float]
+
+
+@dataclass
+class World:
+    """An assembled world; ``robot_q0`` follows the robot model's coordinate order."""
+
+    name: str
+    file: str
+    geometry: Geometry
+    instances: list[Instance]
+    robot: RobotModel
+    robot_mount: np.ndarray
+    robot_q0: list[float]
+    robot_frame: str = "world"
+    robot_files: list[str] = field(default_factory=list)
+
+
+def rpy_matrix(xyz: Any, rpy: Any) -> np.ndarray:
+    """``Trans(xyz)·Rz(yaw)·Ry(pitch)·Rx(roll)`` as a 4×4 matrix."""
+    r, p, y = (float(v) for v in rpy)
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    m = np.eye(4)
+    m[:3, :3] = np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
+    m[:3, 3] = [float(v) for v in xyz]
+    return m
+
+
+def matrix_rpy(m: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw of a rotation (inverse of :func:`rpy_matrix`)."""
+    return (
+        math.atan2(m[2, 1], m[2, 2]),
+        math.atan2(-m[2, 0], math.hypot(m[2, 1], m[2, 2])),
+        math.atan2(m[1, 0], m[0, 0]),
+    )
+
+
+_WALL = re.compile(r"^(?P<space>[^.\[\]]+)\.walls\[(?P<i>\d+)\]$")
+
+
+def frame_pose(geom: Geometry, frame: str) -> np.ndarray | None:
+    """World pose of a plan frame named as in the DSL (``room``, ``room.walls[1]``) or in the tree."""
+    m = _WALL.match(frame)
+    for name in (frame, f"{frame}-frame", f"{m['space']}-wall-{m['i']}-frame" if m else ""):
+        if name in geom.frames:
+            return geom.frames[name].world
+    return None
+
+
+class _Reader:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.file = str(path)
+        self.problems: list[Problem] = []
+
+    def error(self, node: str, message: str) -> None:
+        self.problems.append(Problem(self.file, node, message))
+
+    def rel(self, value: str) -> Path:
+        return (self.path.parent / value).resolve()
+
+    def pose(self, node: str, spec: Any) -> np.ndarray:
+        spec = spec or {}
+        try:
+            xyz, rpy = spec.get("xyz", [0, 0, 0]), spec.get("rpy", [0, 0, 0])
+            if len(xyz) != 3 or len(rpy) != 3:
+                raise ValueError
+            m = rpy_matrix(xyz, rpy)
+            if not np.all(np.isfinite(m)):
+                raise ValueError
+            return m
+        except (AttributeError, TypeError, ValueError):
+            self.error(node, 'pose must be {"xyz": [x, y, z], "rpy": [roll, pitch, yaw]} (m, rad)')
+            return np.eye(4)
+
+
+def _object(r: _Reader, name: str, spec: Any) -> ObjectModel | None:
+    try:
+        if isinstance(spec, dict) and "published" in spec:
+            model_file, states_file = (r.rel(p) for p in spec["published"])
+            return object_from_document(str(model_file), published_door_document(model_file, states_file))
+        if isinstance(spec, str):
+            return load_object(spec if "/" not in spec and not spec.endswith(".json") else r.rel(spec))
+    except ExsceError as exc:
+        for p in exc.problems if isinstance(exc, ModelError) else [Problem(r.file, name, str(exc))]:
+            r.problems.append(p)
+        return None
+    r.error(name, 'object must be an example name, an object file or {"published": [model, states]}')
+    return None
+
+
+def load_world(path: Path | str) -> World:
+    """Read, assemble and check a world file; raises :class:`ModelError` naming every bad element."""
+    r = _Reader(Path(path))
+    try:
+        spec = json.loads(r.path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ModelError([Problem(r.file, "", f"cannot read world file: {exc}")]) from None
+    if not isinstance(spec, dict) or "floorplan" not in spec:
+        raise ModelError([Problem(r.file, "", "a world file is a JSON object naming a 'floorplan'")])
+    for key in sorted(
+        set(spec) - {"world", "floorplan", "clip-openings", "objects", "robot", "@context", "@id", "@type"}
+    ):
+        r.error(key, "unknown key")
+    plan = load_plan(r.rel(spec["floorplan"]))
+    geom = build(plan, clip_openings=bool(spec.get("clip-openings", False)))
+    name = str(spec.get("world") or r.path.stem)
+    instances = []
+    for k, o in enumerate(spec.get("objects", [])):
+        iname = str(o.get("name", f"object-{k}"))
+        obj = _object(r, iname, o.get("object"))
+        frame = str(o.get("frame", "world"))
+        base = frame_pose(geom, frame)
+        if base is None:
+            r.error(iname, f"unknown frame '{frame}' (frames: world, <space>, <space>.walls[i], <opening>)")
+        local = r.pose(iname, o.get("pose"))
+        if obj is None or base is None:
+            continue
+        state = o.get("state") or obj.initial_state
+        if state is None or state not in obj.states:
+            known = ", ".join(sorted(obj.states)) or "none"
+            r.error(iname, f"missing or unknown state {state!r} of object {obj.name} (states: {known})")
+            continue
+        q0 = obj.state_q(state)
+        for j, v in zip(obj.model.movable_joints(), q0, strict=True):
+            lo, hi = j.limits.lower, j.limits.upper
+            if (lo is not None and v < lo - 1e-12) or (hi is not None and v > hi + 1e-12):
+                r.error(iname, f"state {state!r} puts joint {j.name} at {v:g}, outside its limits [{lo}, {hi}]")
+        instances.append(Instance(iname, obj, frame, local, base @ local, state, q0))
+    robot_spec = spec.get("robot") or {}
+    files = robot_spec.get("model", [])
+    if isinstance(files, dict):
+        robot = load_model(urdf=r.rel(files["urdf"])).model
+        robot_files = [str(files["urdf"])]
+    else:
+        robot = load_model([r.rel(f) for f in files]).model
+        robot_files = [str(f) for f in files]
+    rframe = str(robot_spec.get("frame", "world"))
+    rbase = frame_pose(geom, rframe)
+    if rbase is None:
+        r.error("robot", f"unknown frame '{rframe}'")
+        rbase = np.eye(4)
+    mount = rbase @ r.pose("robot", robot_spec.get("pose"))
+    try:
+        q0r = check_q0(robot, robot_spec.get("q0"))
+    except ExsceError as exc:
+        r.error("robot", str(exc))
+        q0r = [0.0] * robot.dof
+    point = shapely.Point(mount[0, 3], mount[1, 3])
+    if not any(SPolygon(s.polygon_world()).buffer(1e-9).contains(point) for s in geom.spaces):
+        r.error("robot", f"mounted at ({mount[0, 3]:g}, {mount[1, 3]:g}), outside every space of the plan")
+    for inst in instances:
+        _check_walls(r, geom, inst)
+    if r.problems:
+        raise ModelError(r.problems)
+    return World(name, r.file, geom, instances, robot, mount, q0r, rframe, robot_files)
+
+
+def body_poses(model: RobotModel, root: np.ndarray, q: list[float]) -> dict[str, np.ndarray]:
+    """World pose of every body of ``model`` at ``q``, its root at ``root``."""
+    index = {j.name: k for k, j in enumerate(model.movable_joints())}
+    pose = {model.root: root}
+    for j in model.joints:
+        pose[j.child] = pose[j.parent] @ joint_motion(j, q[index[j.name]] if j.name in index else 0.0)
+    return pose
+
+
+def shape_corners(shape_size: tuple[float, ...], kind: str) -> np.ndarray:
+    """Corners (8×3) of a shape's bounding box in its own frame."""
+    if kind == "box":
+        h = np.asarray(shape_size) / 2
+    elif kind == "cylinder":
+        h = np.array([shape_size[0], shape_size[0], shape_size[1] / 2])
+    else:
+        h = np.full(3, shape_size[0] if kind == "sphere" else 0.0)
+    return np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+
+
+def _check_walls(r: _Reader, geom: Geometry, inst: Instance) -> None:
+    poses = body_poses(inst.object.model, inst.pose, inst.q0)
+    static = inst.object.model.fixed_to_root()
+    for shape in inst.object.shapes:
+        allowed = MOUNT_OVERLAP if shape.body in static else TOUCH
+        if shape.kind == "mesh":
+            continue
+        m = poses[shape.body] @ shape.pose
+        pts = shape_corners(shape.size, shape.kind) @ m[:3, :3].T + m[:3, 3]
+        hull = shapely.MultiPoint([tuple(p[:2]) for p in pts]).convex_hull
+        for w in geom.walls:
+            for piece in wall_pieces(w):
+                z0, z1 = float(piece[:, 2].min()), float(piece[:, 2].max())
+                dz = min(z1, float(pts[:, 2].max())) - max(z0, float(pts[:, 2].min()))
+                if dz <= TOUCH:
+                    continue
+                area = hull.intersection(shapely.MultiPoint([tuple(p[:2]) for p in piece]).convex_hull).area
+                if area > allowed:
+                    r.error(
+                        inst.name, f"its {shape.kind} on {shape.body} intersects wall {w.name} ({area:.3g} m² in plan)"
+                    )
+                    return
