@@ -5,7 +5,8 @@ Run: python benchmarks/mujoco_bench.py [--world WORLD_FILE] [--seconds 20] [--re
 Loops (each: the generated gravity-compensation controller, effort clamping, one step, no CSV log):
 
 * ``sim``: the sim target (semi-implicit Euler on the generated ABA);
-* ``mujoco``: the mujoco target (one ``mj_step``, Euler, 1 ms) in free space — or in ``--world``;
+* ``mujoco``: the mujoco target (one ``mj_step``, Euler, 1 ms) in free space, and in ``--world`` if given
+  (e.g. ``tests/data/world/published-door.world.json``: the hbrs building C with its door, the Gen3 upright);
 * ``mujoco, wall``: the same with a joint PD pressing the wrist against a box wall (contacts every step,
   counted, not logged);
 * ``python``: the design the target did not choose — a Python loop calling ``mujoco.mj_step`` and the
@@ -91,8 +92,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         sim = build(root / "sim", "--target", "sim", "--q0", *Q0)
-        world = ["--world", str(args.world)] if args.world else ["--q0", *Q0]
-        mj = build(root / "mj", "--target", "mujoco", *world)
+        mj = build(root / "mj", "--target", "mujoco", "--q0", *Q0)
+        mjh = build(root / "mjh", "--target", "mujoco", "--world", str(args.world)) if args.world else None
         from exsce.env.world.mjcf_robot import WORLD_CONAFFINITY, WORLD_CONTYPE, robot_mjcf_document
         from exsce.model import load_default_model
 
@@ -106,14 +107,15 @@ def main() -> None:
         s = args.seconds
         figures = {
             "sim target": rate(sim, s, args.repeats),
-            f"mujoco target ({'world ' + args.world.name if args.world else 'free space'})": rate(
-                mj, s, args.repeats, "--no-contacts"
-            ),
+            "mujoco target (free space)": rate(mj, s, args.repeats, "--no-contacts"),
             "mujoco target, PD against a wall (contacts every step)": rate(mjw, s, args.repeats, "--no-contacts"),
             "Python loop: mujoco.mj_step + controller via ctypes (free space)": python_rate(
                 root / "mj", min(s, 5.0), args.repeats
             ),
         }
+        if mjh is not None:
+            assert args.world is not None
+            figures[f"mujoco target (world {args.world.name})"] = rate(mjh, s, args.repeats, "--no-contacts")
     for what, r in figures.items():
         print(f"{what}: {r / 1e3:.0f} k cycles/s ({1e6 / r:.2f} µs/cycle)")
 

@@ -18,18 +18,28 @@ import numpy as np
 import pytest
 
 from exsce.cli import main as cli
-from exsce.env.world.mjcf_robot import WORLD_CONAFFINITY, WORLD_CONTYPE, robot_mjcf_document
+from exsce.env.world.mjcf_robot import robot_mjcf_document
 from exsce.model import load_default_model
 
 from codegen_support import build_project
 
+REPO = Path(__file__).resolve().parents[1]
 Q0_GEN3 = [0.0, 0.3, 0.0, 1.0, 0.0, 0.5, 0.0]
-#: The wall of the contact test: its face at x = 0.6 m, in front of the upright Gen3 (joint_2 > 0 swings +x).
-WALL_FACE_X = 0.6
-WALL = (
-    '<body name="plan_walls"><geom name="wall_east" type="box" pos="0.65 0 1" size="0.05 1 1" '
-    f'solref="0.005 1" contype="{WORLD_CONTYPE}" conaffinity="{WORLD_CONAFFINITY}"/></body>'
-)
+#: The contact test's world: the two-room plan, the Gen3 in room "a" (centre (5, 4)) 0.6 m from the inner
+#: face x = 3 of its west wall a-wall-3, turned to face it (joint_2 > 0 swings the arm towards the wall).
+WALL_FACE_X = 3.0
+WALL_GEOM = "a-wall-3/0"
+WALL_WORLD = {
+    "world": "two-rooms-wall",
+    "floorplan": "two.floorplan",
+    "objects": [],
+    "robot": {
+        "model": [],
+        "frame": "a",
+        "pose": {"xyz": [-1.4, 0.0, 0.0], "rpy": [0, 0, math.pi]},
+        "q0": [0.0, 0.65, 0.0, 0.0, 0.0, 0.0, 0.0],
+    },
+}
 
 
 def gen3():
@@ -77,14 +87,14 @@ def builds(tmp_path_factory) -> dict[str, Path]:
     model = gen3()
     mounted = root / "mounted.xml"
     mounted.write_text(robot_mjcf_document(model, mount=mount_pose(), q0=Q0_GEN3))
-    walled = root / "wall.xml"
-    walled.write_text(robot_mjcf_document(model).replace("</worldbody>", WALL + "\n  </worldbody>", 1))
+    (root / "two.floorplan").write_text((REPO / "tests/data/world/two.floorplan").read_text())
+    walled = root / "wall.world.json"
+    walled.write_text(json.dumps(WALL_WORLD))
     exes = {}
     for name, args in (
         ("free", ["--q0", *map(str, Q0_GEN3)]),
         ("mounted", ["--mjcf", str(mounted)]),
-        ("wall", ["--mjcf", str(walled), "--controller", "pd", "--q0", "0", "0.6", *["0"] * 5]
-         + ["--q-target", "0", "1.0", *["0"] * 5]),
+        ("wall", ["--world", str(walled), "--controller", "pd", "--q-target", "0", "1.0", *["0"] * 5]),
     ):
         generate(root / name, *args)
         exes[name] = build_project(root / name)
@@ -107,6 +117,7 @@ def test_gravity_compensation_holds_the_gen3_still_in_free_space(builds):
 def test_gravity_compensation_holds_the_mounted_gen3(builds):
     """Gravity reaches the controller in the base frame: the mount's rotation applied."""
     result, data, _ = run(builds["mounted"], "--duration", "2")
+    assert result["result"] == "ok"
     q = data[:, 1:8]
     np.testing.assert_allclose(q[0], Q0_GEN3, rtol=0, atol=0)
     assert np.abs(q - q[0]).max() < 1e-6
@@ -120,10 +131,11 @@ def _min_signed_distance(world: Path, q: np.ndarray, wall: str) -> tuple[float, 
     d = mujoco.MjData(m)
     wall_id = m.geom(wall).id
     robot = [g for g in range(m.ngeom) if m.geom_contype[g] == 2]
+    adr = [m.joint(f"joint_{k}").qposadr[0] for k in range(1, 8)]
     worst, touching = math.inf, set()
     fromto = np.zeros(6)
     for row in q:
-        d.qpos[:7] = row
+        d.qpos[adr] = row
         mujoco.mj_kinematics(m, d)
         for g in robot:
             dist = mujoco.mj_geomDistance(m, d, g, wall_id, 0.05, fromto)
@@ -133,14 +145,15 @@ def _min_signed_distance(world: Path, q: np.ndarray, wall: str) -> tuple[float, 
     return worst, touching
 
 
-def test_a_joint_pd_into_a_wall_reports_contacts_and_stays_outside(builds):
+def test_a_joint_pd_into_a_wall_of_the_plan_reports_contacts_and_stays_outside(builds):
     exe = builds["wall"]
     result, data, contacts = run(exe, "--duration", "3")
     assert result["result"] == "ok"
     header, rows = contacts[0], contacts[1:]
-    assert header == "t robot_body robot_geom world_body world_geom normal_force penetration x y z".split()
+    columns = "t,robot_body,robot_geom,world_body,world_geom,normal_force,penetration,x,y,z"
+    assert header == columns.split(",")
     assert rows, "no contact logged"
-    assert {r[4] for r in rows} == {"wall_east"} and {r[3] for r in rows} == {"plan_walls"}
+    assert {r[4] for r in rows} == {WALL_GEOM} and {r[3] for r in rows} == {"world"}
     assert result["contacts"] == len(rows)
     forces = np.array([float(r[5]) for r in rows])
     assert forces.max() > 1.0 and (forces >= 0).all()
@@ -153,7 +166,7 @@ def test_a_joint_pd_into_a_wall_reports_contacts_and_stays_outside(builds):
     q = data[:, 1:8]
     # Referee: penetration from the logged states, by MuJoCo's own geometry, < 5 mm; the bodies it finds
     # touching the wall are the ones the contact log names.
-    worst, touching = _min_signed_distance(exe.parent.parent / "world.xml", q[::5], "wall_east")
+    worst, touching = _min_signed_distance(exe.parent.parent / "world.xml", q[::5], WALL_GEOM)
     assert -0.005 < worst < 0.0, worst
     assert touching <= {r[1] for r in rows}
     assert result["max_penetration"] < 0.005
@@ -164,7 +177,7 @@ def test_a_joint_pd_into_a_wall_reports_contacts_and_stays_outside(builds):
 def test_the_project_holds_its_world_and_is_deterministic(builds, tmp_path):
     root = builds["free"].parent.parent
     xml = (root / "world.xml").read_text()
-    assert "<joint name=\"joint_1\"" in xml
+    assert '<joint name="joint_1"' in xml
     generate(tmp_path / "again", "--q0", *map(str, Q0_GEN3))
     for rel in ("world.xml", "main.c", "robif_mujoco.c", "robif_mujoco.h", "CMakeLists.txt"):
         assert (tmp_path / "again" / rel).read_text() == (root / rel).read_text(), rel
