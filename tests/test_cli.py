@@ -68,7 +68,7 @@ def test_cmake_module_is_shipped(capsys):
 
 def test_usage_errors_are_not_placed_in_the_model(capsys):
     assert main(["--target", "print", "--solver", "fpk", "--q0", "1"]) == 2
-    assert capsys.readouterr().err == "exsce-gen: error: --q0: only for --target sim or kinova_gen3\n"
+    assert capsys.readouterr().err == "exsce-gen: error: --q0: only for --target sim, mujoco or kinova_gen3\n"
     assert main(["validate", "--snap-angles", "0.1"]) == 2
     assert capsys.readouterr().err == "exsce-gen: error: --snap-angles applies to --urdf input only\n"
 

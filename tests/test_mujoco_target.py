@@ -172,6 +172,10 @@ def test_a_joint_pd_into_a_wall_of_the_plan_reports_contacts_and_stays_outside(b
     assert result["max_penetration"] < 0.005
     times = sorted({float(r[0]) for r in rows})
     assert times[0] > 0.0 and result["contact_cycles"] == len(times)
+    # The log is the sim target's: exsce-gen plot draws it.
+    png = exe.parent / "plot.png"
+    assert cli(["plot", str(exe.parent / "log.csv"), "-o", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_the_project_holds_its_world_and_is_deterministic(builds, tmp_path):
@@ -200,13 +204,16 @@ def test_main_rejects_a_world_without_the_robot(builds, tmp_path):
 
 @pytest.mark.parametrize(
     "case",
-    ["missing-world", "missing-mjcf", "no-robot", "bad-xml", "renamed-joint", "world-and-model"],
+    ["missing-world", "broken-world", "missing-mjcf", "no-robot", "bad-xml", "renamed-joint", "world-and-model"],
 )
 def test_bad_input_exits_2_and_writes_nothing(case, tmp_path, capsys):
     out = tmp_path / "out"
     xml = tmp_path / "w.xml"
     if case == "missing-world":
         args, expect = ["--world", str(tmp_path / "nope.world")], "no such world file"
+    elif case == "broken-world":
+        xml.write_text('{"world": "x"\n')
+        args, expect = ["--world", str(xml)], "cannot read world file"
     elif case == "missing-mjcf":
         args, expect = ["--mjcf", str(tmp_path / "nope.xml")], "no such MJCF file"
     elif case == "no-robot":

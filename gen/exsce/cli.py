@@ -240,7 +240,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _generate_mujoco(args: argparse.Namespace, model: RobotModel, out: Path, controller: str, plugins: PluginSet) -> int:
+def _generate_mujoco(
+    args: argparse.Namespace, model: RobotModel, out: Path, controller: str, plugins: PluginSet
+) -> int:
     """``--target mujoco``: the world's MJCF (or the robot alone), checked with MuJoCo, then the project."""
     from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
     from exsce.codegen.output import write_tree
@@ -261,8 +263,10 @@ def _generate_mujoco(args: argparse.Namespace, model: RobotModel, out: Path, con
     )
     paths = write_tree(out, files)
     m = world.model
-    print(f"generated {len(paths)} files for {m.name} ({m.dof} DoF, controller {controller}, target mujoco, "
-          f"world: {world.source}) in {out}")
+    print(
+        f"generated {len(paths)} files for {m.name} ({m.dof} DoF, controller {controller}, target mujoco, "
+        f"world: {world.source}) in {out}"
+    )
     print("next:")
     print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build && {out}/build/main")
     return 0
@@ -392,7 +396,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")
     s = p.add_argument_group("mujoco target: the world (default: the robot alone on a ground plane)")
-    s.add_argument("--world", type=Path, metavar="WORLD_FILE", help="world file (exsce-env world): plan, objects, robot")
+    s.add_argument(
+        "--world", type=Path, metavar="WORLD_FILE", help="world file (exsce-env world): plan, objects, robot"
+    )
     s.add_argument("--mjcf", type=Path, metavar="FILE", help="a self-contained MJCF world holding the robot's joints")
     s = p.add_argument_group("sim and mujoco targets: defaults of ./main (which can override them)")
     s.add_argument("--duration", type=float, metavar="S", help="simulated time, s (default 5)")

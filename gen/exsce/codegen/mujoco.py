@@ -86,7 +86,7 @@ def load_world_mjcf(model: RobotModel, *, world: Path | None = None, mjcf: Path 
     if world is not None:
         if not world.is_file():
             raise UsageError(f"{world}: no such world file")
-        from exsce.env.world import load_world, world_mjcf  # type: ignore[attr-defined]
+        from exsce.env.world import load_world, world_mjcf
 
         w = load_world(world)
         return MujocoWorld(str(world), world_mjcf(w), w.robot, [float(v) for v in w.robot_q0])
