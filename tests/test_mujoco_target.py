@@ -204,7 +204,16 @@ def test_main_rejects_a_world_without_the_robot(builds, tmp_path):
 
 @pytest.mark.parametrize(
     "case",
-    ["missing-world", "broken-world", "missing-mjcf", "no-robot", "bad-xml", "renamed-joint", "world-and-model"],
+    [
+        "missing-world",
+        "broken-world",
+        "missing-mjcf",
+        "no-robot",
+        "bad-xml",
+        "renamed-joint",
+        "world-and-model",
+        "gravity",
+    ],
 )
 def test_bad_input_exits_2_and_writes_nothing(case, tmp_path, capsys):
     out = tmp_path / "out"
@@ -225,6 +234,8 @@ def test_bad_input_exits_2_and_writes_nothing(case, tmp_path, capsys):
     elif case == "renamed-joint":
         xml.write_text(robot_mjcf_document(gen3()).replace('name="joint_4"', 'name="elbow"'))
         args, expect = ["--mjcf", str(xml)], "no joint 'joint_4' of the robot"
+    elif case == "gravity":
+        args, expect = ["--gravity", "0", "0", "-9.8"], "takes gravity from the MJCF"
     else:
         args, expect = ["--world", str(xml), "--urdf", str(xml)], "--world names the robot"
     assert cli(["--target", "mujoco", "-o", str(out), *args]) == 2

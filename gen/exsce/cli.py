@@ -246,7 +246,10 @@ def _generate_mujoco(
     """``--target mujoco``: the world's MJCF (or the robot alone), checked with MuJoCo, then the project."""
     from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
     from exsce.codegen.output import write_tree
+    from exsce.synth import DEFAULT_GRAVITY
 
+    if tuple(args.gravity) != tuple(DEFAULT_GRAVITY):
+        raise UsageError("--gravity: the mujoco target takes gravity from the MJCF (<option gravity>)")
     opts = MujocoOptions()
     for key in SIM_ONLY:
         if getattr(args, key) is not None:
