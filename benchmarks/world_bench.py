@@ -42,7 +42,8 @@ def main() -> None:
         t_sdf, _ = timed(lambda world=world: world_sdf(world), args.n)
         t_mj, _ = timed(lambda text=text: mujoco.MjModel.from_xml_string(text), args.n)
         walls, objs = len(world.geometry.walls), len(world.instances)
-        print(f"| {world.name} | {walls} | {objs} | {t_load:.0f} ms | {t_mjcf:.0f} ms | {t_sdf:.1f} ms | {t_mj:.0f} ms |")
+        cells = f"{t_load:.0f} ms | {t_mjcf:.0f} ms | {t_sdf:.1f} ms | {t_mj:.0f} ms"
+        print(f"| {world.name} | {walls} | {objs} | {cells} |")
 
 
 if __name__ == "__main__":

@@ -49,7 +49,7 @@ def write_pictures(world: World, out: Path) -> list[Path]:
     ax.add_patch(plt.Circle(tuple(c), reach(world.robot), fill=False, ls="--", color="tab:blue", label="reach"))
     ax.plot(xy[:, 0], xy[:, 1], "o-", color="tab:blue", ms=3, label=world.robot.name)
     for inst in world.instances:
-        ax.annotate(inst.name, inst.pose[:2, 3], fontsize=7)
+        ax.annotate(inst.name, (float(inst.pose[0, 3]), float(inst.pose[1, 3])), fontsize=7)
     ax.set_aspect("equal")
     ax.legend(loc="upper right", fontsize=7)
     ax.set_title(f"{world.name}: top view")
@@ -69,7 +69,7 @@ def write_pictures(world: World, out: Path) -> list[Path]:
         ax3.add_collection3d(Poly3DCollection([[b[i] for i in f] for f in faces], color="tab:orange", alpha=0.9))
     pts = np.array([m[:3, 3] for m in robot.values()])
     ax3.plot(pts[:, 0], pts[:, 1], pts[:, 2], "o-", color="tab:blue", lw=3, ms=3)
-    x0, y0, _, x1, y1, z1 = world.geometry.bounds()
+    x0, y0, _, x1, y1, _ = world.geometry.bounds()
     span = max(x1 - x0, y1 - y0)
     ax3.set_xlim(x0, x0 + span)
     ax3.set_ylim(y0, y0 + span)
