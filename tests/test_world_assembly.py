@@ -254,3 +254,15 @@ def test_published_door_files_in_a_world(tmp_path):
         d.qpos[m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "door-instance-1/joint_door_hinge")]]
         == 0.7
     )
+
+
+def test_pictures(two, tmp_path):
+    from PIL import Image
+
+    from exsce.env.world.picture import reach, write_pictures
+
+    top, view = write_pictures(two, tmp_path)
+    assert Image.open(top).size[0] > 300 and Image.open(view).size[0] > 300
+    # by hand, the Gen3's joint-to-joint distances: 0.15643 + 0.128492 + 0.210477 + 0.210477 + 0.208527
+    # + 0.105930 + 0.105930 + 0.061525 (end effector) = 1.187788
+    assert reach(two.robot) == pytest.approx(1.18779, abs=1e-4)
