@@ -4,7 +4,8 @@ The shapes live in ``exsce/model/shapes/*.ttl`` (package data). They check what 
 comp-rob2b tutorial prose requires of each type (a bound vector has a start, a joint
 has two attachment frames, a coordinate names its frame, direction cosines are lists
 of three numbers, ...) plus the exsce kinematic-chain extension (prismatic and
-fixed joints, axis directions, joint limits). They apply by class, so every node
+fixed joints, axis directions, joint limits) and the articulated-object vocabularies
+(objects, object links, typed geometry, joint states; ``object.ttl``). They apply by class, so every node
 typed with a class is checked, whichever file it came from.
 
 Semantic checks (rotations orthonormal, one tree, inertia positive definite, ...)
@@ -44,6 +45,10 @@ _PREFIXES: tuple[tuple[str, str], ...] = (
     ("dyn-coord", str(vocab.DYN_COORD)),
     ("algo", str(vocab.ALGO)),
     ("qudt", str(vocab.QUDT)),
+    ("obj", "https://hbrs-sesame.github.io/metamodels/object#"),
+    ("poly", "https://hbrs-sesame.github.io/metamodels/polytope#"),
+    ("st", "https://hbrs-sesame.github.io/metamodels/state#"),
+    ("obj-ext", "https://w3id.org/exsce/metamodels/object-extension#"),
     ("rdf", str(RDF)),
 )
 

@@ -108,13 +108,15 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
     joint_of = {j.iri: j.name for j in model.joints}
     problems: list[Problem] = []
 
-    def num(node: Node, prop: URIRef) -> float:
-        v = g.value(node, prop)
-        if not isinstance(v, Literal) or not isinstance(v.toPython(), int | float):
-            problems.append(Problem(name, str(node), f"needs a number {prop.split('#')[-1]}"))
-            return 0.0
-        return float(v.toPython())
+    def cut(node: Node | None) -> str:
+        return result.graph.compact(str(node))
 
+    def num(node: Node | None, prop: URIRef, default: float = 0.0) -> float:
+        v = g.value(node, prop)  # the shapes (object.ttl) made it a number, or it is optional
+        return float(v.toPython()) if isinstance(v, Literal) else default
+
+    # Structure (required properties, types, numbers, positive sizes) is checked by the SHACL shapes in
+    # exsce/model/shapes/object.ttl when load_documents runs; what they cannot see is checked here.
     objects = sorted(g.subjects(RDF.type, OBJ.Object), key=str)
     if len(objects) != 1:
         raise ModelError([Problem(name, "", f"an object file describes exactly one Object, not {len(objects)}")])
@@ -122,33 +124,26 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
     shapes = []
     for link in sorted(g.objects(obj, OBJ["object-links"]), key=str):
         body, frame, geom = (g.value(link, OBJ[p]) for p in ("link", "link-frame", "polytope"))
-        if str(body) not in body_of or str(frame) not in frame_of or geom is None:
-            problems.append(Problem(name, str(link), "an ObjectLink needs a link (body), a link-frame and a polytope"))
+        if str(body) not in body_of or str(frame) not in frame_of:
+            problems.append(Problem(name, cut(link), "its link and link-frame must be a body and frame of the chain"))
             continue
         f = frame_of[str(frame)]
         if f.body != body_of[str(body)]:
-            problems.append(Problem(name, str(link), f"its link-frame belongs to {f.body}, not {body_of[str(body)]}"))
+            problems.append(Problem(name, cut(link), f"its link-frame belongs to {f.body}, not {body_of[str(body)]}"))
             continue
         material = str(g.value(link, OBJX.material) or g.value(geom, OBJX.material) or "")
         pose = f.placement.matrix()
+        mesh = ""
         if (geom, RDF.type, POLY.CuboidWithSize) in g:
             size: tuple[float, ...] = tuple(num(geom, POLY[f"{a}-size"]) for a in "xyz")
-            kind, mesh = "box", ""
+            kind = "box"
         elif (geom, RDF.type, OBJX.CylinderWithSize) in g:
-            size, kind, mesh = (num(geom, OBJX.radius), num(geom, OBJX.length)), "cylinder", ""
+            size, kind = (num(geom, OBJX.radius), num(geom, OBJX.length)), "cylinder"
         elif (geom, RDF.type, OBJX.SphereWithSize) in g:
-            size, kind, mesh = (num(geom, OBJX.radius),), "sphere", ""
-        elif (geom, RDF.type, OBJX.MeshGeometry) in g:
-            scale = g.value(geom, OBJX.scale)
-            size, kind = (float(scale.toPython()) if isinstance(scale, Literal) else 1.0,), "mesh"
-            mesh = str(g.value(geom, OBJX["mesh-uri"]) or "")
-        else:
-            problems.append(
-                Problem(name, str(geom), "geometry of unknown type (CuboidWithSize, CylinderWithSize, ...)")
-            )
-            continue
-        if any(not s > 0 for s in size):
-            problems.append(Problem(name, str(geom), "geometry sizes must be positive"))
+            size, kind = (num(geom, OBJX.radius),), "sphere"
+        else:  # MeshGeometry (xsh:AnyGeometry)
+            size, kind = (num(geom, OBJX.scale, 1.0),), "mesh"
+            mesh = str(g.value(geom, OBJX["mesh-uri"]))
         shapes.append(Shape(kind, size, f.body, pose, mesh, material))
     states: dict[str, dict[str, float]] = {}
 
@@ -159,8 +154,8 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
         states[label(str(st))] = {}
     for js in sorted(g.subjects(RDF.type, ST.JointState), key=str):
         s, j = g.value(js, ST.state), g.value(js, ST.joint)
-        if s is None or label(str(s)) not in states or str(j) not in joint_of:
-            problems.append(Problem(name, str(js), "a JointState needs a state (a State) and a joint of the chain"))
+        if str(j) not in joint_of:
+            problems.append(Problem(name, cut(js), f"its joint {cut(j)} is not a joint of the object's chain"))
             continue
         states[label(str(s))][joint_of[str(j)]] = num(js, OBJX["joint-position"])
     transitions = sorted(
