@@ -66,3 +66,15 @@ def test_bad_object_nodes_exit_2_naming_file_and_node(tmp_path, capsys, node, ke
     lines = [line for line in err.splitlines() if f"{bad}: {at}:" in line]
     assert len(lines) == 1 and message in lines[0], err
     assert "Traceback" not in err and not out.exists()
+
+
+def test_shipped_examples_parse_once_per_process_and_load_as_copies():
+    """Shipped examples ship validated (test_examples_are_the_shipped_files_and_validate_with_exsce_gen runs the
+    shapes on them), so a world with several doors parses the door once; each instance gets its own copy."""
+    from exsce.env.world import objects
+
+    objects._example.cache_clear()
+    first, second = objects.load_object("door"), objects.load_object("door")
+    assert objects._example.cache_info().misses == 1 and objects._example.cache_info().hits == 1
+    assert first is not second and first.model is not second.model
+    assert first.states == second.states and [s.size for s in first.shapes] == [s.size for s in second.shapes]

@@ -19,9 +19,11 @@ bodies, planar ``x y z theta`` poses, limits and states both typed ``JointLowerL
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -87,20 +89,33 @@ def example_path(name: str) -> Path:
 
 
 def load_object(path: Path | str) -> ObjectModel:
-    """Load an object file (or a shipped example by name, e.g. ``door``) through exsce's model layer."""
-    p = Path(path)
-    if not p.suffix and str(path) in EXAMPLES:
-        p = example_path(str(path))
+    """Load an object file (or a shipped example by name, e.g. ``door``) through exsce's model layer.
+
+    Object files are checked by the SHACL shapes; shipped examples are not (they ship validated, as the
+    embedded robot does for :func:`exsce.model.api.load_model`; the test suite checks them) and are parsed
+    once per process.
+    """
+    if not Path(path).suffix and str(path) in EXAMPLES:
+        return copy.deepcopy(_example(str(path)))
+    return _load_object_file(Path(path), run_shapes=True)
+
+
+@cache
+def _example(name: str) -> ObjectModel:
+    return _load_object_file(example_path(name), run_shapes=False)
+
+
+def _load_object_file(p: Path, run_shapes: bool) -> ObjectModel:
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise ModelError([Problem(str(p), "", f"cannot read object file: {exc}")]) from None
-    return object_from_document(str(p), doc)
+    return object_from_document(str(p), doc, run_shapes)
 
 
-def object_from_document(name: str, doc: Any) -> ObjectModel:
-    """The object in one JSON-LD document (already parsed)."""
-    result = load_documents([(name, doc)])
+def object_from_document(name: str, doc: Any, run_shapes: bool = True) -> ObjectModel:
+    """The object in one JSON-LD document (already parsed); ``run_shapes``: run the SHACL shapes."""
+    result = load_documents([(name, doc)], shapes=run_shapes)
     g = result.graph.graph
     model = result.model
     frame_of = {f.iri: f for f in model.frames}

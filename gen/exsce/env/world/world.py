@@ -18,10 +18,12 @@ a space (``room``), a wall (``room.walls[2]``), an opening, or a tree name (``ro
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 import re
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -195,7 +197,7 @@ def load_world(path: Path | str) -> World:
         robot = load_model(urdf=r.rel(files["urdf"])).model
         robot_files = [str(files["urdf"])]
     else:
-        robot = load_model([r.rel(f) for f in files]).model
+        robot = load_model([r.rel(f) for f in files]).model if files else copy.deepcopy(_default_robot())
         robot_files = [str(f) for f in files]
     rframe = str(robot_spec.get("frame", "world"))
     rbase = frame_pose(geom, rframe)
@@ -211,8 +213,9 @@ def load_world(path: Path | str) -> World:
     point = shapely.Point(mount[0, 3], mount[1, 3])
     if not any(SPolygon(s.polygon_world()).buffer(1e-9).contains(point) for s in geom.spaces):
         r.error("robot", f"mounted at ({mount[0, 3]:g}, {mount[1, 3]:g}), outside every space of the plan")
+    walls = _wall_solids(geom) if instances else []
     for inst in instances:
-        _check_walls(r, geom, inst)
+        _check_walls(r, walls, inst)
     if r.problems:
         raise ModelError(r.problems)
     return World(name, r.file, geom, instances, robot, mount, q0r, rframe, robot_files)
@@ -238,7 +241,22 @@ def shape_corners(shape_size: tuple[float, ...], kind: str) -> np.ndarray:
     return np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
 
 
-def _check_walls(r: _Reader, geom: Geometry, inst: Instance) -> None:
+@cache
+def _default_robot() -> RobotModel:
+    """The embedded robot, parsed once per process (it ships validated; copy before use)."""
+    return load_model().model
+
+
+def _wall_solids(geom: Geometry) -> list[tuple[str, float, float, shapely.Geometry]]:
+    """Every convex wall piece as (wall name, z0, z1, plan hull)."""
+    return [
+        (w.name, float(piece[:, 2].min()), float(piece[:, 2].max()), shapely.MultiPoint(piece[:, :2]).convex_hull)
+        for w in geom.walls
+        for piece in wall_pieces(w)
+    ]
+
+
+def _check_walls(r: _Reader, walls: list[tuple[str, float, float, shapely.Geometry]], inst: Instance) -> None:
     poses = body_poses(inst.object.model, inst.pose, inst.q0)
     static = inst.object.model.fixed_to_root()
     for shape in inst.object.shapes:
@@ -247,16 +265,12 @@ def _check_walls(r: _Reader, geom: Geometry, inst: Instance) -> None:
             continue
         m = poses[shape.body] @ shape.pose
         pts = shape_corners(shape.size, shape.kind) @ m[:3, :3].T + m[:3, 3]
-        hull = shapely.MultiPoint([tuple(p[:2]) for p in pts]).convex_hull
-        for w in geom.walls:
-            for piece in wall_pieces(w):
-                z0, z1 = float(piece[:, 2].min()), float(piece[:, 2].max())
-                dz = min(z1, float(pts[:, 2].max())) - max(z0, float(pts[:, 2].min()))
-                if dz <= TOUCH:
-                    continue
-                area = hull.intersection(shapely.MultiPoint([tuple(p[:2]) for p in piece]).convex_hull).area
-                if area > allowed:
-                    r.error(
-                        inst.name, f"its {shape.kind} on {shape.body} intersects wall {w.name} ({area:.3g} m² in plan)"
-                    )
-                    return
+        hull = shapely.MultiPoint(pts[:, :2]).convex_hull
+        zmin, zmax = float(pts[:, 2].min()), float(pts[:, 2].max())
+        for wall, z0, z1, piece in walls:
+            if min(z1, zmax) - max(z0, zmin) <= TOUCH:
+                continue
+            area = hull.intersection(piece).area
+            if area > allowed:
+                r.error(inst.name, f"its {shape.kind} on {shape.body} intersects wall {wall} ({area:.3g} m² in plan)")
+                return
