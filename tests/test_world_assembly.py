@@ -61,13 +61,34 @@ def test_objects_are_typed_chains():
     assert door.states["door-fully-opened"] == {"hinge": 1.6} and door.initial_state == "door-fully-closed"
 
 
-def test_published_door_loads_with_limits_not_confused_with_states():
+def _published_door(tmp_path: Path, reverse_states: bool, lower: float | None):
+    """The published door pair, optionally with its states file's nodes reversed or its lower limit edited."""
     ref = reference_path("floorplan", "object-placement", "input")
-    door = object_from_document(
-        "door", published_door_document(ref / "object-door.json", ref / "object-door-states.json")
-    )
+    model, states = (json.loads((ref / f).read_text()) for f in ("object-door.json", "object-door-states.json"))
+    if reverse_states:
+        states["@graph"].reverse()
+    if lower is not None:
+        (limit,) = [n for n in model["@graph"] if "JointLowerLimit" in n["@type"]]
+        limit["value"] = lower
+    paths = tmp_path / "object-door.json", tmp_path / "object-door-states.json"
+    for path, doc in zip(paths, (model, states), strict=True):
+        path.write_text(json.dumps(doc))
+    return object_from_document(str(paths[0]), published_door_document(*paths))
+
+
+@pytest.mark.parametrize(
+    ("reverse_states", "lower"),
+    [(False, None), (True, None), (False, -0.25)],
+    ids=["published", "states-reversed", "lower-limit-edited"],
+)
+def test_published_door_loads_with_limits_not_confused_with_states(tmp_path, reverse_states, lower):
+    """The states file types its state positions (1.6, 0.7, 0.0 rad) JointLowerLimit, like the model file's
+    limit (0.0; upper 2.0). Read as one model, as the original does, the last one read would be the lower
+    limit: 0.0 for the published order (by luck), 1.6 with the states file reversed, 0.0 instead of an edited
+    −0.25. The limits are the model file's values in every case, the states are the states."""
+    door = _published_door(tmp_path, reverse_states, lower)
     (joint,) = door.model.movable_joints()
-    assert (joint.limits.lower, joint.limits.upper) == (0.0, 2.0)  # the states' 'JointLowerLimit's ignored
+    assert (joint.limits.lower, joint.limits.upper) == (0.0 if lower is None else lower, 2.0)
     assert door.states == {
         "door-fully-closed": {joint.name: 0.0},
         "door-fully-opened": {joint.name: 1.6},

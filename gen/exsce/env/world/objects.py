@@ -486,8 +486,8 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
 
     Reading rules (the original's bugs fixed): a joint's parent/child bodies come from its ``JointWithTree``;
     the axis is the basis vector of the joint frame that its ``common-axis`` names; ``JointLowerLimit`` /
-    ``JointUpperLimit`` positions are limits only when no ``JointState`` uses them (the states file types
-    its state positions ``JointLowerLimit`` too); a link's inertia is taken about its ``ObjectLink``
+    ``JointUpperLimit`` positions of the joint, in either file, are limits only when no ``JointState`` uses
+    them (the states file types its state positions ``JointLowerLimit`` too); a link's inertia is taken about its ``ObjectLink``
     link-frame (as the original's SDF does); geometry types are tested one by one. The un-prefixed id
     ``door-body`` is read as ``door:door-body``.
     """
@@ -539,12 +539,14 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
     joint_frame = next(n for n in nodes.values() if set(axis_lines) & {n.get(f"vector-{a}") for a in "xyz"})
     axis = [0.0, 0.0, 0.0]
     axis["xyz".index(next(a for a in "xyz" if joint_frame.get(f"vector-{a}") in axis_lines))] = 1.0
+    # The two files are one model (the original reads them into one graph), so limits are looked for in
+    # both, in file order; the joint positions that JointStates use are states, whatever they are typed.
     used = {n.get("pose") for n in states_nodes.values() if "JointState" in _types(n)}
     lim = {
         t: float(n["value"])
-        for n in nodes.values()
+        for n in (*nodes.values(), *states_nodes.values())
         for t in ("JointLowerLimit", "JointUpperLimit")
-        if t in _types(n) and n["@id"] not in used
+        if t in _types(n) and n.get("of-joint") == joint["@id"] and n["@id"] not in used
     }
     body_frames = {}
     for ol in (n for n in nodes.values() if "ObjectLink" in _types(n)):
