@@ -487,9 +487,9 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
     Reading rules (the original's bugs fixed): a joint's parent/child bodies come from its ``JointWithTree``;
     the axis is the basis vector of the joint frame that its ``common-axis`` names; ``JointLowerLimit`` /
     ``JointUpperLimit`` positions of the joint, in either file, are limits only when no ``JointState`` uses
-    them (the states file types its state positions ``JointLowerLimit`` too); a link's inertia is taken about its ``ObjectLink``
-    link-frame (as the original's SDF does); geometry types are tested one by one. The un-prefixed id
-    ``door-body`` is read as ``door:door-body``.
+    them (the states file types its state positions ``JointLowerLimit`` too); a link's inertia is taken
+    about its ``ObjectLink`` link-frame (as the original's SDF does); geometry types are tested one by one.
+    The un-prefixed id ``door-body`` is read as ``door:door-body``.
     """
     nodes = _nodes(model_file)
     states_nodes = _nodes(states_file)
