@@ -163,6 +163,8 @@ def _children(spec: ET.Element) -> dict[str, tuple[str, ET.Element]]:
         if c.tag == "include":
             inc = _spec(c.get("filename", ""))
             out[inc.get("name", "")] = (c.get("required", inc.get("required", "0")), inc)
+        elif c.tag == "element" and c.get("copy_data") == "true":
+            continue  # see sdf_errors
         elif c.tag == "element" and c.get("ref"):
             out[c.get("name", "")] = (c.get("required", "0"), _spec(f"{c.get('ref')}.sdf"))
         elif c.tag == "element":
@@ -187,10 +189,11 @@ def _value_ok(kind: str | None, text: str) -> bool:
 def sdf_errors(el: ET.Element, spec: ET.Element, path: str = "") -> list[str]:
     """Check an SDF element against the SDFormat 1.7 spec files, as libsdformat reads them: every element and
     attribute declared, required attributes given, at most one of a ``required="0"/"1"`` element, values of the
-    declared type, required elements without a usable default (``__default__``) given."""
+    declared type, required elements without a usable default (``__default__``) given. A spec element with a
+    ``<element copy_data="true">`` child (``<plugin>``) takes any other child elements as they are: libsdformat
+    copies them to the plugin unread."""
     path = f"{path}/{el.tag}" + (f"[{el.get('name')}]" if el.get("name") else "")
-    if spec.get("copy_data") == "true":  # e.g. plugin bodies: anything goes
-        return []
+    copies = any(c.tag == "element" and c.get("copy_data") == "true" for c in spec)
     errors = []
     attrs = {a.get("name"): a for a in spec.findall("attribute")}
     errors += [f"{path}: undeclared attribute '{a}'" for a in el.attrib if a not in attrs]
@@ -208,7 +211,8 @@ def sdf_errors(el: ET.Element, spec: ET.Element, path: str = "") -> list[str]:
             errors.append(f"{path}: missing <{name}>")
     for c in el:
         if c.tag not in declared:
-            errors.append(f"{path}: undeclared element <{c.tag}>")
+            if not copies:
+                errors.append(f"{path}: undeclared element <{c.tag}>")
         else:
             errors += sdf_errors(c, declared[c.tag][1], path)
     return errors

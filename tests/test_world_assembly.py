@@ -169,13 +169,16 @@ def test_door_forward_dynamics_equals_generated_aba(two, tmp_path):
 def test_sdf_world(two):
     text = world_sdf(two)
     sdf = ET.fromstring(text)
-    if SDF_SPECS:
-        # plugin.sdf declares a copy_data child (any content is the plugin's); the shared checker does not
-        # model it, so plugin bodies are emptied for the check (their content is asserted below)
-        checked = ET.fromstring(text)
-        for p in checked.iter("plugin"):
-            p[:] = []
-        assert sdf_errors(checked, _spec("root.sdf")) == []
+    if SDF_SPECS:  # plugin bodies (<joint>, <position>) are copy_data children: taken as they are
+        assert sdf_errors(sdf, _spec("root.sdf")) == []
+        broken = ET.fromstring(text)
+        plugin = next(broken.iter("plugin"))
+        del plugin.attrib["filename"]
+        ET.SubElement(next(broken.iter("joint")), "knob")
+        assert sdf_errors(broken, _spec("root.sdf")) == [
+            "/sdf/world[two-rooms]/model[door-1]/joint[hinge]: undeclared element <knob>",
+            f"/sdf/world[two-rooms]/model[door-1]/plugin[{plugin.get('name')}]: missing attribute 'filename'",
+        ]
     models = {mdl.get("name"): mdl for mdl in sdf.iter("model")}
     door = models["door-1"]
     (joint,) = door.findall("joint")
