@@ -19,9 +19,11 @@ bodies, planar ``x y z theta`` poses, limits and states both typed ``JointLowerL
 
 from __future__ import annotations
 
+import copy
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -87,20 +89,33 @@ def example_path(name: str) -> Path:
 
 
 def load_object(path: Path | str) -> ObjectModel:
-    """Load an object file (or a shipped example by name, e.g. ``door``) through exsce's model layer."""
-    p = Path(path)
-    if not p.suffix and str(path) in EXAMPLES:
-        p = example_path(str(path))
+    """Load an object file (or a shipped example by name, e.g. ``door``) through exsce's model layer.
+
+    Object files are checked by the SHACL shapes; shipped examples are not (they ship validated, as the
+    embedded robot does for :func:`exsce.model.api.load_model`; the test suite checks them) and are parsed
+    once per process.
+    """
+    if not Path(path).suffix and str(path) in EXAMPLES:
+        return copy.deepcopy(_example(str(path)))
+    return _load_object_file(Path(path), run_shapes=True)
+
+
+@cache
+def _example(name: str) -> ObjectModel:
+    return _load_object_file(example_path(name), run_shapes=False)
+
+
+def _load_object_file(p: Path, run_shapes: bool) -> ObjectModel:
     try:
         doc = json.loads(p.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise ModelError([Problem(str(p), "", f"cannot read object file: {exc}")]) from None
-    return object_from_document(str(p), doc)
+    return object_from_document(str(p), doc, run_shapes)
 
 
-def object_from_document(name: str, doc: Any) -> ObjectModel:
-    """The object in one JSON-LD document (already parsed)."""
-    result = load_documents([(name, doc)])
+def object_from_document(name: str, doc: Any, run_shapes: bool = True) -> ObjectModel:
+    """The object in one JSON-LD document (already parsed); ``run_shapes``: run the SHACL shapes."""
+    result = load_documents([(name, doc)], shapes=run_shapes)
     g = result.graph.graph
     model = result.model
     frame_of = {f.iri: f for f in model.frames}
@@ -108,13 +123,15 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
     joint_of = {j.iri: j.name for j in model.joints}
     problems: list[Problem] = []
 
-    def num(node: Node, prop: URIRef) -> float:
-        v = g.value(node, prop)
-        if not isinstance(v, Literal) or not isinstance(v.toPython(), int | float):
-            problems.append(Problem(name, str(node), f"needs a number {prop.split('#')[-1]}"))
-            return 0.0
-        return float(v.toPython())
+    def cut(node: Node | None) -> str:
+        return result.graph.compact(str(node))
 
+    def num(node: Node | None, prop: URIRef, default: float = 0.0) -> float:
+        v = g.value(node, prop)  # the shapes (object.ttl) made it a number, or it is optional
+        return float(v.toPython()) if isinstance(v, Literal) else default
+
+    # Structure (required properties, types, numbers, positive sizes) is checked by the SHACL shapes in
+    # exsce/model/shapes/object.ttl when load_documents runs; what they cannot see is checked here.
     objects = sorted(g.subjects(RDF.type, OBJ.Object), key=str)
     if len(objects) != 1:
         raise ModelError([Problem(name, "", f"an object file describes exactly one Object, not {len(objects)}")])
@@ -122,33 +139,26 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
     shapes = []
     for link in sorted(g.objects(obj, OBJ["object-links"]), key=str):
         body, frame, geom = (g.value(link, OBJ[p]) for p in ("link", "link-frame", "polytope"))
-        if str(body) not in body_of or str(frame) not in frame_of or geom is None:
-            problems.append(Problem(name, str(link), "an ObjectLink needs a link (body), a link-frame and a polytope"))
+        if str(body) not in body_of or str(frame) not in frame_of:
+            problems.append(Problem(name, cut(link), "its link and link-frame must be a body and frame of the chain"))
             continue
         f = frame_of[str(frame)]
         if f.body != body_of[str(body)]:
-            problems.append(Problem(name, str(link), f"its link-frame belongs to {f.body}, not {body_of[str(body)]}"))
+            problems.append(Problem(name, cut(link), f"its link-frame belongs to {f.body}, not {body_of[str(body)]}"))
             continue
         material = str(g.value(link, OBJX.material) or g.value(geom, OBJX.material) or "")
         pose = f.placement.matrix()
+        mesh = ""
         if (geom, RDF.type, POLY.CuboidWithSize) in g:
             size: tuple[float, ...] = tuple(num(geom, POLY[f"{a}-size"]) for a in "xyz")
-            kind, mesh = "box", ""
+            kind = "box"
         elif (geom, RDF.type, OBJX.CylinderWithSize) in g:
-            size, kind, mesh = (num(geom, OBJX.radius), num(geom, OBJX.length)), "cylinder", ""
+            size, kind = (num(geom, OBJX.radius), num(geom, OBJX.length)), "cylinder"
         elif (geom, RDF.type, OBJX.SphereWithSize) in g:
-            size, kind, mesh = (num(geom, OBJX.radius),), "sphere", ""
-        elif (geom, RDF.type, OBJX.MeshGeometry) in g:
-            scale = g.value(geom, OBJX.scale)
-            size, kind = (float(scale.toPython()) if isinstance(scale, Literal) else 1.0,), "mesh"
-            mesh = str(g.value(geom, OBJX["mesh-uri"]) or "")
-        else:
-            problems.append(
-                Problem(name, str(geom), "geometry of unknown type (CuboidWithSize, CylinderWithSize, ...)")
-            )
-            continue
-        if any(not s > 0 for s in size):
-            problems.append(Problem(name, str(geom), "geometry sizes must be positive"))
+            size, kind = (num(geom, OBJX.radius),), "sphere"
+        else:  # MeshGeometry (xsh:AnyGeometry)
+            size, kind = (num(geom, OBJX.scale, 1.0),), "mesh"
+            mesh = str(g.value(geom, OBJX["mesh-uri"]))
         shapes.append(Shape(kind, size, f.body, pose, mesh, material))
     states: dict[str, dict[str, float]] = {}
 
@@ -159,8 +169,8 @@ def object_from_document(name: str, doc: Any) -> ObjectModel:
         states[label(str(st))] = {}
     for js in sorted(g.subjects(RDF.type, ST.JointState), key=str):
         s, j = g.value(js, ST.state), g.value(js, ST.joint)
-        if s is None or label(str(s)) not in states or str(j) not in joint_of:
-            problems.append(Problem(name, str(js), "a JointState needs a state (a State) and a joint of the chain"))
+        if str(j) not in joint_of:
+            problems.append(Problem(name, cut(js), f"its joint {cut(j)} is not a joint of the object's chain"))
             continue
         states[label(str(s))][joint_of[str(j)]] = num(js, OBJX["joint-position"])
     transitions = sorted(
@@ -476,10 +486,10 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
 
     Reading rules (the original's bugs fixed): a joint's parent/child bodies come from its ``JointWithTree``;
     the axis is the basis vector of the joint frame that its ``common-axis`` names; ``JointLowerLimit`` /
-    ``JointUpperLimit`` positions are limits only when no ``JointState`` uses them (the states file types
-    its state positions ``JointLowerLimit`` too); a link's inertia is taken about its ``ObjectLink``
-    link-frame (as the original's SDF does); geometry types are tested one by one. The un-prefixed id
-    ``door-body`` is read as ``door:door-body``.
+    ``JointUpperLimit`` positions of the joint, in either file, are limits only when no ``JointState`` uses
+    them (the states file types its state positions ``JointLowerLimit`` too); a link's inertia is taken
+    about its ``ObjectLink`` link-frame (as the original's SDF does); geometry types are tested one by one.
+    The un-prefixed id ``door-body`` is read as ``door:door-body``.
     """
     nodes = _nodes(model_file)
     states_nodes = _nodes(states_file)
@@ -529,12 +539,14 @@ def published_door_document(model_file: Path, states_file: Path) -> dict[str, An
     joint_frame = next(n for n in nodes.values() if set(axis_lines) & {n.get(f"vector-{a}") for a in "xyz"})
     axis = [0.0, 0.0, 0.0]
     axis["xyz".index(next(a for a in "xyz" if joint_frame.get(f"vector-{a}") in axis_lines))] = 1.0
+    # The two files are one model (the original reads them into one graph), so limits are looked for in
+    # both, in file order; the joint positions that JointStates use are states, whatever they are typed.
     used = {n.get("pose") for n in states_nodes.values() if "JointState" in _types(n)}
     lim = {
         t: float(n["value"])
-        for n in nodes.values()
+        for n in (*nodes.values(), *states_nodes.values())
         for t in ("JointLowerLimit", "JointUpperLimit")
-        if t in _types(n) and n["@id"] not in used
+        if t in _types(n) and n.get("of-joint") == joint["@id"] and n["@id"] not in used
     }
     body_frames = {}
     for ol in (n for n in nodes.values() if "ObjectLink" in _types(n)):
