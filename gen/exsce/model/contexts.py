@@ -8,6 +8,7 @@ metamodels it defines the union of the 2022 and 2023 term sets with the same IRI
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from typing import Any
@@ -35,49 +36,65 @@ EXSCE_MODEL_CONTEXTS: tuple[str, ...] = (
 LEGACY_CONTEXT = "https://w3id.org/exsce/metamodels/legacy-terms.json"
 
 
-def _resource_path(url: str) -> str | None:
-    for prefix, folder in CONTEXT_ROOTS.items():
-        if url.startswith(prefix):
-            return folder + url[len(prefix) :]
-    return None
+@dataclass(frozen=True)
+class ContextLibrary:
+    """A set of context documents shipped in one package, by the URL prefixes they answer.
 
+    ``roots`` maps a URL prefix to a folder inside ``package``/``folder``; ``about`` names the
+    vocabularies in messages. The robot-model library is :data:`ROBOT_CONTEXTS`; other stages
+    (e.g. :mod:`exsce.bdd`) pass their own to :func:`exsce.model.jsonld_loader.load_jsonld_documents`.
+    """
 
-def is_known_context(url: str) -> bool:
-    """True when ``url`` resolves to a context document that exsce ships."""
-    return _context_text(url) is not None
+    package: str
+    roots: tuple[tuple[str, str], ...]
+    about: str
+    folder: str = "contexts"
+
+    def _resource_path(self, url: str) -> str | None:
+        for prefix, folder in self.roots:
+            if url.startswith(prefix):
+                return folder + url[len(prefix) :]
+        return None
+
+    def text(self, url: str) -> str | None:
+        """The shipped document for ``url`` as text, or None."""
+        return _library_text(self, url)
+
+    def context_document(self, url: str) -> dict[str, Any]:
+        """The ``@context`` object of the shipped document for ``url`` (``KeyError`` if none)."""
+        text = self.text(url)
+        if text is None:
+            raise KeyError(url)
+        ctx = json.loads(text)["@context"]
+        assert isinstance(ctx, dict)
+        return ctx
+
+    def urls(self) -> tuple[str, ...]:
+        """Every context URL of the library (one canonical URL per document)."""
+        return _library_urls(self)
+
+    def known_terms(self) -> dict[str, list[tuple[str, Any]]]:
+        """Term name -> [(context URL, absolute definition)] over the library's documents."""
+        return _library_terms(self)
 
 
 @cache
-def _context_text(url: str) -> str | None:
-    rel = _resource_path(url)
+def _library_text(lib: ContextLibrary, url: str) -> str | None:
+    rel = lib._resource_path(url)
     if rel is None:
         return None
-    node = resources.files("exsce.model").joinpath("contexts", *rel.split("/"))
+    node = resources.files(lib.package).joinpath(lib.folder, *rel.split("/"))
     if not node.is_file():
         return None
     return node.read_text(encoding="utf-8")
 
 
-def context_document(url: str) -> dict[str, Any]:
-    """The ``@context`` object of the shipped document for ``url``.
-
-    Raises ``KeyError`` when exsce ships no document for that URL.
-    """
-    text = _context_text(url)
-    if text is None:
-        raise KeyError(url)
-    ctx = json.loads(text)["@context"]
-    assert isinstance(ctx, dict)
-    return ctx
-
-
 @cache
-def shipped_context_urls() -> tuple[str, ...]:
-    """Every context URL exsce can resolve (one canonical URL per document)."""
+def _library_urls(lib: ContextLibrary) -> tuple[str, ...]:
     urls: list[str] = []
-    root = resources.files("exsce.model").joinpath("contexts")
+    root = resources.files(lib.package).joinpath(lib.folder)
     seen_folders: set[str] = set()
-    for prefix, folder in CONTEXT_ROOTS.items():
+    for prefix, folder in lib.roots:
         if folder in seen_folders:
             continue
         seen_folders.add(folder)
@@ -95,16 +112,10 @@ def shipped_context_urls() -> tuple[str, ...]:
 
 
 @cache
-def known_terms() -> dict[str, list[tuple[str, Any]]]:
-    """Term name -> [(context URL, absolute definition)] over all shipped documents.
-
-    Definitions are made absolute (compact IRIs expanded) so that they can be injected
-    into any other context. Used to resolve a term that a file uses without listing the
-    context that defines it.
-    """
+def _library_terms(lib: ContextLibrary) -> dict[str, list[tuple[str, Any]]]:
     table: dict[str, list[tuple[str, Any]]] = {}
-    for url in shipped_context_urls():
-        ctx = context_document(url)
+    for url in lib.urls():
+        ctx = lib.context_document(url)
         prefixes = {k: v for k, v in ctx.items() if isinstance(v, str) and "://" in v}
 
         def absolute(value: str, prefixes: dict[str, str] = prefixes) -> str:
@@ -126,3 +137,39 @@ def known_terms() -> dict[str, list[tuple[str, Any]]]:
                     resolved["@type"] = absolute(resolved["@type"])
             table.setdefault(term, []).append((url, resolved))
     return table
+
+
+#: The robot-model contexts (comp-rob2b metamodels and the exsce extension).
+ROBOT_CONTEXTS = ContextLibrary(
+    "exsce.model",
+    tuple(CONTEXT_ROOTS.items()),
+    "the comp-rob2b metamodels and its own extension (see 'exsce-gen validate --help')",
+)
+
+
+def is_known_context(url: str) -> bool:
+    """True when ``url`` resolves to a context document that exsce ships."""
+    return ROBOT_CONTEXTS.text(url) is not None
+
+
+def context_document(url: str) -> dict[str, Any]:
+    """The ``@context`` object of the shipped document for ``url``.
+
+    Raises ``KeyError`` when exsce ships no document for that URL.
+    """
+    return ROBOT_CONTEXTS.context_document(url)
+
+
+def shipped_context_urls() -> tuple[str, ...]:
+    """Every context URL exsce can resolve (one canonical URL per document)."""
+    return ROBOT_CONTEXTS.urls()
+
+
+def known_terms() -> dict[str, list[tuple[str, Any]]]:
+    """Term name -> [(context URL, absolute definition)] over all shipped documents.
+
+    Definitions are made absolute (compact IRIs expanded) so that they can be injected
+    into any other context. Used to resolve a term that a file uses without listing the
+    context that defines it.
+    """
+    return ROBOT_CONTEXTS.known_terms()

@@ -103,6 +103,7 @@ class _FileCheck:
 
     name: str
     ctx: Context
+    library: contexts.ContextLibrary = contexts.ROBOT_CONTEXTS
     problems: list[Problem] = field(default_factory=list)
     patch: dict[str, Any] = field(default_factory=dict)
     attachments: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = field(default_factory=dict)
@@ -133,16 +134,22 @@ def read_json_file(path: Path) -> Any:
         ) from None
 
 
-def load_jsonld_files(paths: Sequence[Path], strict: bool = False) -> LoadedGraph:
+def load_jsonld_files(
+    paths: Sequence[Path], strict: bool = False, library: contexts.ContextLibrary = contexts.ROBOT_CONTEXTS
+) -> LoadedGraph:
     """Load and merge JSON-LD model files (see the module docstring for the checks)."""
     docs = [(str(p), read_json_file(Path(p))) for p in paths]
-    return load_jsonld_documents(docs, strict=strict)
+    return load_jsonld_documents(docs, strict=strict, library=library)
 
 
-def load_jsonld_documents(docs: Iterable[tuple[str, Any]], strict: bool = False) -> LoadedGraph:
+def load_jsonld_documents(
+    docs: Iterable[tuple[str, Any]], strict: bool = False, library: contexts.ContextLibrary = contexts.ROBOT_CONTEXTS
+) -> LoadedGraph:
     """Load and merge already-parsed JSON-LD documents given as ``(name, object)``.
 
-    With ``strict``, warnings (terms used without their context) become errors.
+    With ``strict``, warnings (terms used without their context) become errors. ``library``
+    holds the context documents that remote ``@context`` URLs resolve to (default: the
+    robot-model vocabularies). A relative IRI is accepted only where the file sets ``@base``.
     """
     union = rdflib.Graph()
     per_file: dict[str, rdflib.Graph] = {}
@@ -150,7 +157,7 @@ def load_jsonld_documents(docs: Iterable[tuple[str, Any]], strict: bool = False)
     attachments: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = {}
     prefixes: dict[str, str] = {}
     for name, doc in docs:
-        check = _check_document(name, doc)
+        check = _check_document(name, doc, library)
         prefixes.update(_own_prefixes(doc))
         problems.extend(check.problems)
         if any(p.severity is Severity.ERROR for p in check.problems):
@@ -182,21 +189,21 @@ def _own_prefixes(doc: Any) -> dict[str, str]:
     return found
 
 
-def _inline_contexts(name: str, raw: Any, problems: list[Problem]) -> list[Any]:
+def _inline_contexts(
+    name: str, raw: Any, problems: list[Problem], library: contexts.ContextLibrary = contexts.ROBOT_CONTEXTS
+) -> list[Any]:
     entries = raw if isinstance(raw, list) else [raw]
     inlined: list[Any] = []
     for entry in entries:
         if isinstance(entry, str):
             try:
-                inlined.append(contexts.context_document(entry))
+                inlined.append(library.context_document(entry))
             except KeyError:
                 problems.append(
                     Problem(
                         name,
                         "@context",
-                        f"unknown context '{entry}': exsce resolves contexts offline and ships "
-                        "only the comp-rob2b metamodels and its own extension "
-                        "(see 'exsce-gen validate --help')",
+                        f"unknown context '{entry}': exsce resolves contexts offline and ships only {library.about}",
                     )
                 )
         elif isinstance(entry, dict) or entry is None:
@@ -206,8 +213,8 @@ def _inline_contexts(name: str, raw: Any, problems: list[Problem]) -> list[Any]:
     return inlined
 
 
-def _check_document(name: str, doc: Any) -> _FileCheck:
-    empty = _FileCheck(name, Context())
+def _check_document(name: str, doc: Any, library: contexts.ContextLibrary = contexts.ROBOT_CONTEXTS) -> _FileCheck:
+    empty = _FileCheck(name, Context(), library)
     if not isinstance(doc, dict):
         empty.problems.append(Problem(name, "", "a model file must hold one JSON object with '@context'"))
         return empty
@@ -215,7 +222,7 @@ def _check_document(name: str, doc: Any) -> _FileCheck:
         empty.problems.append(Problem(name, "", "has no '@context': exsce cannot tell what its keys mean"))
         return empty
     problems: list[Problem] = []
-    inlined = _inline_contexts(name, doc["@context"], problems)
+    inlined = _inline_contexts(name, doc["@context"], problems, library)
     if problems:
         empty.problems.extend(problems)
         return empty
@@ -224,7 +231,7 @@ def _check_document(name: str, doc: Any) -> _FileCheck:
     except Exception as exc:  # rdflib raises assorted errors for malformed contexts
         empty.problems.append(Problem(name, "@context", f"invalid context: {exc}"))
         return empty
-    check = _FileCheck(name, ctx)
+    check = _FileCheck(name, ctx, library)
     nodes = doc.get("@graph", [doc])
     if not isinstance(nodes, list):
         nodes = [nodes]
@@ -312,7 +319,7 @@ def _check_term(check: _FileCheck, label: str, key: str, what: str) -> str | Non
             )
         )
         return None
-    candidates = contexts.known_terms().get(key, [])
+    candidates = check.library.known_terms().get(key, [])
     distinct = {json.dumps(d, sort_keys=True) for _, d in candidates}
     if len(distinct) == 1:
         url, definition = candidates[0]
@@ -354,6 +361,8 @@ def _check_iri(check: _FileCheck, label: str, value: Any, key: str) -> None:
     if not isinstance(value, str) or value.startswith("_:"):
         return
     if ":" not in value:
+        if check.ctx.base and not check.ctx.base.startswith(_BASE):
+            return  # relative to the file's own @base
         check.problems.append(
             Problem(check.name, label, f"'{key}' value '{value}' is a relative IRI; use a prefix (e.g. 'rob:{value}')")
         )
@@ -378,7 +387,7 @@ def _record_attachments(check: _FileCheck, node: dict[str, Any], value: Any) -> 
 
 
 def _parse(name: str, doc: dict[str, Any], check: _FileCheck) -> rdflib.Graph:
-    inlined = _inline_contexts(name, doc["@context"], [])
+    inlined = _inline_contexts(name, doc["@context"], [], check.library)
     if check.patch:
         inlined.append(check.patch)
     data = dict(doc)

@@ -132,19 +132,20 @@ def _as_plain_graph(data: Graph) -> Graph:
     return union
 
 
-def shacl_problems(data: rdflib.Graph, files_of: Callable[[Node], str]) -> list[Problem]:
+def shacl_problems(data: rdflib.Graph, files_of: Callable[[Node], str], shapes: Graph | None = None) -> list[Problem]:
     """Validate ``data`` with exsce's SHACL shapes and return every finding.
 
     ``data`` may be a plain Graph or a Dataset (its graphs are validated as one
     union). ``files_of(node)`` names the file(s) a node comes from; it is used for
     :attr:`Problem.file`. Violations become errors, sh:Warning and sh:Info results
-    become warnings. The list is sorted and free of duplicates.
+    become warnings. The list is sorted and free of duplicates. ``shapes`` replaces the
+    robot-model shapes (another stage's own shapes graph).
     """
     import pyshacl  # slow to import: only when validation is actually requested
 
     _conforms, report, _text = pyshacl.validate(
         _as_plain_graph(data),
-        shacl_graph=shapes_graph(),
+        shacl_graph=shapes if shapes is not None else shapes_graph(),
         inference="none",
         abort_on_first=False,
         allow_infos=True,

@@ -1,0 +1,149 @@
+"""``exsce-bdd``: validate acceptance criteria, generate Gherkin + steps, export the graph, list the registry.
+
+Every user mistake ends with one line per problem on standard error and exit status 2,
+never a traceback, and nothing half-written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from exsce.errors import ExsceError, UsageError
+
+EXIT_USAGE = 2
+
+
+def _warn(loaded: object) -> None:
+    for w in getattr(loaded, "warnings", []):
+        print(f"exsce-bdd: {w.render()}", file=sys.stderr)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from exsce.bdd.api import load_criteria
+    from exsce.bdd.gherkin import Names, scenario_count
+
+    loaded = load_criteria(args.models, args.plugin or [])
+    _warn(loaded)
+    names = Names(dict(loaded.criteria.prefixes))
+    for s in loaded.criteria.stories:
+        print(f"{names.curie(str(s.node))}: ok: {len(s.variants)} variants, {scenario_count(s)} scenarios")
+    return 0
+
+
+def cmd_gherkin(args: argparse.Namespace) -> int:
+    from exsce.bdd.api import feature_tree, load_criteria
+    from exsce.codegen.output import write_tree
+
+    loaded = load_criteria(args.models, args.plugin or [])
+    _warn(loaded)
+    for p in write_tree(Path(args.output), feature_tree(loaded, outline=args.outline)):
+        print(p)
+    return 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    from exsce.bdd.api import load_graph
+    from exsce.bdd.export import export_text
+    from exsce.codegen.output import write_file
+
+    graph = load_graph(args.models)
+    text = export_text(graph, args.format)
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        print(write_file(Path(args.output), text))
+    return 0
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    from exsce.bdd.registry import registry_with
+    from exsce.bdd.steps import step_patterns
+
+    reg = registry_with(args.plugin or [])
+    if args.steps:
+        for p in step_patterns(reg):
+            print(f"{p.hook:18s} {p.pattern}")
+        return 0
+    for e in reg.entries.values():
+        types = ", ".join(str(t) for t in e.types) or "-"
+        print(f"{e.kind:10s} {e.key:16s} {e.template or '(from the model)'}")
+        print(f"{'':10s} {'':16s} types: {types}; hook: {e.hook}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="exsce-bdd", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command")
+
+    def models(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "models",
+            nargs="+",
+            type=Path,
+            help="BDD model files: JSON-LD (.json) or text syntax (.bdd, with its imports); a folder = its files",
+        )
+
+    def plugin(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--plugin",
+            action="append",
+            type=Path,
+            metavar="FILE",
+            help="Python file with register(api) adding predicates/behaviours (repeatable)",
+        )
+
+    p = sub.add_parser("validate", help="check models (SHACL + semantic checks); exit 0 when valid, 2 when not")
+    models(p)
+    plugin(p)
+    p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("gherkin", help="write one .feature per user story and steps/exsce_steps.py")
+    models(p)
+    plugin(p)
+    p.add_argument("-o", "--output", required=True, type=Path, help="output folder")
+    p.add_argument(
+        "--outline",
+        action="store_true",
+        help="one Scenario Outline + Examples per variant instead of one Scenario per variation row",
+    )
+    p.set_defaults(func=cmd_gherkin)
+    p = sub.add_parser("export", help="write the models' graph as JSON-LD or Turtle")
+    models(p)
+    p.add_argument("--format", choices=("jsonld", "ttl"), default="jsonld")
+    p.add_argument("-o", "--output", type=Path, help="output file (default: standard output)")
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("list", help="list the registry's predicates and behaviours (or --steps: the step patterns)")
+    plugin(p)
+    p.add_argument("--steps", action="store_true", help="list the step patterns instead")
+    p.set_defaults(func=cmd_list)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``exsce-bdd``; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
+    if func is None:
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    try:
+        return func(args)
+    except ExsceError as exc:
+        print(f"exsce-bdd: error: {exc.render()}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("exsce-bdd: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        if exc.filename is None:
+            raise
+        raise SystemExit(f"exsce-bdd: error: {exc.filename}: {exc.strerror or exc}") from None
+
+
+_ = UsageError
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
