@@ -1,0 +1,58 @@
+"""Shared helpers of the exsce-bdd tests: reference model sets, running the CLI, behave dry runs."""
+
+from __future__ import annotations
+
+import ast
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+REF = ROOT.parent / "shared" / "reference" / "bdd"
+DATA = Path(__file__).resolve().parent / "data" / "bdd"
+SECO = REF / "models-secorolab-bdd"
+SUPPORT = [SECO / "scenes", SECO / "environments", SECO / "agents"]
+
+
+def pickplace_files() -> list[Path]:
+    return [
+        SECO / "templates" / "pickplace.tmpl.json",
+        SECO / "variations" / "pickplace-secorolab-isaac.var.json",
+        *SUPPORT,
+    ]
+
+
+def sorting_fixed(tmp: Path) -> Path:
+    """The reference sorting template with its one relative IRI given the prefix the others use."""
+    doc = json.loads((SECO / "templates" / "sorting.tmpl.json").read_text())
+    for node in doc["@graph"]:
+        if node.get("variable") == "var-forall-obj":
+            node["variable"] = "tmpl:var-forall-obj"
+    out = tmp / "sorting.tmpl.json"
+    out.write_text(json.dumps(doc))
+    return out
+
+
+def run_cli(*args: object) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "exsce.bdd.cli", *map(str, args)], capture_output=True, text=True, timeout=120, cwd=ROOT
+    )
+
+
+def dry_run(folder: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "behave", "--dry-run", "--no-color", "-f", "plain", str(folder)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=folder,
+    )
+
+
+def step_prefixes(folder: Path) -> dict[str, str]:
+    text = (folder / "steps" / "exsce_steps.py").read_text()
+    m = re.search(r"^PREFIXES = (.*)$", text, re.M)
+    assert m
+    return ast.literal_eval(m.group(1))
