@@ -140,7 +140,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         if exc.filename is None:
             raise
-        raise SystemExit(f"exsce-bdd: error: {exc.filename}: {exc.strerror or exc}") from None
+        print(f"exsce-bdd: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 _ = UsageError

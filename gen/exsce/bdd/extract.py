@@ -27,7 +27,7 @@ from exsce.bdd.model import (
     Variation,
 )
 from exsce.bdd.registry import STRING_TEMPLATE, Entry, Registry
-from exsce.bdd.vocab import AGN, BDD, BDD23, BHV, ENV, EVT23, TASK23, TIME, XBDD
+from exsce.bdd.vocab import AGN, BDD, BDD23, BHV, ENV, EVT23, PREFIXES, TASK23, TIME, XBDD
 from exsce.errors import Problem
 from exsce.model.jsonld_loader import LoadedGraph
 
@@ -39,6 +39,17 @@ _SECTIONS: dict[URIRef, Section] = {
     BDD23.WhenClause: "when",
     BDD23.ThenClause: "then",
 }
+
+
+def compact(loaded: LoadedGraph, iri: Node) -> str:
+    """``iri`` with the models' own prefixes, else the metamodels' (``bdd:FluentClause``)."""
+    text = loaded.compact(str(iri))
+    if text != str(iri):
+        return text
+    for prefix, ns in PREFIXES.items():
+        if text.startswith(ns) and len(text) > len(ns):
+            return f"{prefix}:{text[len(ns) :]}"
+    return text
 
 
 def _key(node: Node) -> str:
@@ -62,7 +73,7 @@ class Extractor:
         self.problems.append(Problem(self.loaded.files_of(node), self.name(node), message))
 
     def name(self, node: Node) -> str:
-        return self.loaded.compact(str(node)) if isinstance(node, URIRef) else f"_:{node}"
+        return compact(self.loaded, node) if isinstance(node, URIRef) else f"_:{node}"
 
     # --- generic graph helpers -------------------------------------------------------
     def types(self, node: Node) -> set[URIRef]:

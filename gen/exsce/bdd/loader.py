@@ -16,7 +16,7 @@ BDD_CONTEXTS = ContextLibrary(
     (
         ("https://secorolab.github.io/metamodels/acceptance-criteria/bdd/", "secorolab/acceptance-criteria/bdd/"),
         ("https://hbrs-sesame.github.io/metamodels/", "hbrs-sesame/"),
-        ("https://w3id.org/exsce/metamodels/bdd-extension.json", "exsce/bdd-extension.json"),
+        ("https://w3id.org/exsce/metamodels/", "exsce/"),
     ),
     "the BDD metamodels of secorolab (2024+) and hbrs-sesame (2023) and the exsce extension",
 )
