@@ -39,7 +39,8 @@ CASES = {
     "unknown predicate": (
         "template.json",
         lambda d, n: n["k:flc-near"].update({"@type": ["bdd:FluentClause", "k:IsFarPredicate"]}),
-        "template.json: k:flc-near: unknown predicate: no registry entry for the clause types bdd:FluentClause, k:IsFarPredicate",
+        "template.json: k:flc-near: unknown predicate: no registry entry for the clause types "
+        "bdd:FluentClause, k:IsFarPredicate",
     ),
     "missing scene element": (
         "variant.json",

@@ -7,7 +7,6 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from rdflib import RDF, Graph
-from rdflib.collection import Collection
 from rdflib.term import BNode, Literal, Node, URIRef
 
 from exsce.bdd.model import (
@@ -97,8 +96,25 @@ class Extractor:
         if node is None:
             return []
         if self.is_list(node):
-            return list(Collection(self.g, node))
+            return self.walk(node)
         return [node]
+
+    def walk(self, head: Node) -> list[Node]:
+        """The members of an RDF list (direct store lookups: lists of 10 000 rows are common)."""
+        out: list[Node] = []
+        triples = self.g.store.triples
+        while head != RDF.nil:
+            first = rest = None
+            for (_s, p, o), _c in triples((head, None, None), None):
+                if p == RDF.first:
+                    first = o
+                elif p == RDF.rest:
+                    rest = o
+            if first is None or rest is None:
+                break
+            out.append(first)
+            head = rest
+        return out
 
     def list_of(self, node: Node, prop: URIRef) -> list[Node]:
         """Items of an ``@list`` property (values of a plain multi-valued property, sorted)."""
@@ -109,7 +125,7 @@ class Extractor:
 
     def value(self, node: Node) -> Value:
         if self.is_list(node):
-            return tuple(self.value(n) for n in Collection(self.g, node))
+            return tuple(self.value(n) for n in self.walk(node))
         if isinstance(node, URIRef | Literal):
             return node
         return Literal(str(node))
@@ -365,7 +381,7 @@ class Extractor:
 
     def set_values(self, node: Node, owner: Node) -> list[Value]:
         if self.is_list(node):
-            return [self.value(n) for n in Collection(self.g, node)]
+            return [self.value(n) for n in self.walk(node)]
         t = self.types(node)
         if t & {BDD.Combination, BDD.Permutation}:
             source = self.one(node, BDD["from"])
