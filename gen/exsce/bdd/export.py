@@ -6,12 +6,14 @@ import json
 
 from rdflib import Graph
 
+from exsce.bdd.gherkin import unique_prefixes
 from exsce.bdd.loader import BDD_CONTEXTS
 from exsce.bdd.vocab import EXPORT_CONTEXTS, PREFIXES
 from exsce.model.jsonld_loader import LoadedGraph
 
 
 def _graph(loaded: LoadedGraph) -> Graph:
+    loaded.prefixes = unique_prefixes(loaded.prefixes)
     g = Graph()
     for t in loaded.graph:
         g.add(t)
@@ -37,8 +39,44 @@ def export_text(loaded: LoadedGraph, fmt: str) -> str:
     for n in nodes:
         n.pop("@context", None)
     nodes.sort(key=lambda n: str(n.get("@id", "")))
+    nodes = [_inline_lists(n, g, loaded) for n in nodes]
     out = {
         "@context": [*EXPORT_CONTEXTS, {p: ns for ns, p in sorted(loaded.prefixes.items(), key=lambda kv: kv[1])}],
         "@graph": nodes,
     }
     return json.dumps(out, indent=2, sort_keys=False) + "\n"
+
+
+def _list_items(g: Graph, head: object) -> list[object] | None:
+    from rdflib import RDF, BNode
+
+    if not isinstance(head, BNode) or (head, RDF.first, None) not in g:
+        return None
+    items: list[object] = []
+    while head is not None and head != RDF.nil:
+        items.append(g.value(head, RDF.first))
+        head = g.value(head, RDF.rest)
+    return items
+
+
+def _inline_lists(value: object, g: Graph, loaded: LoadedGraph) -> object:
+    """rdflib writes a list nested in a list as a reference to a blank node it then omits: write the list."""
+    from rdflib import BNode, Literal, URIRef
+
+    if isinstance(value, dict):
+        return {k: _inline_lists(v, g, loaded) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_inline_lists(v, g, loaded) for v in value]
+    if isinstance(value, str) and value.startswith("_:"):
+        items = _list_items(g, BNode(value[2:]))
+        if items is not None:
+            out: list[object] = []
+            for item in items:
+                if isinstance(item, URIRef):
+                    out.append(loaded.compact(str(item)))
+                elif isinstance(item, Literal):
+                    out.append(item.toPython())
+                else:
+                    out.append(_inline_lists(f"_:{item}", g, loaded))
+            return out
+    return value

@@ -22,11 +22,26 @@ from exsce.errors import ModelError, Problem
 _KEYWORD = {"given": "Given", "when": "When", "then": "Then"}
 
 
+def unique_prefixes(prefixes: dict[str, str]) -> dict[str, str]:
+    """namespace -> prefix with no prefix used twice (files may give one prefix different namespaces)."""
+    out: dict[str, str] = {}
+    for ns in sorted(prefixes, key=lambda n: (prefixes[n], n)):
+        stem = prefixes[ns]
+        prefix, k = stem, 2
+        while prefix in out.values():
+            prefix, k = f"{stem}{k}", k + 1
+        out[ns] = prefix
+    return out
+
+
 @dataclass
 class Names:
     """Compact names for IRIs: the models' prefixes, plus one derived prefix per other namespace."""
 
     prefixes: dict[str, str] = field(default_factory=dict)  # namespace -> prefix
+
+    def __post_init__(self) -> None:
+        self.prefixes = unique_prefixes(self.prefixes)
 
     def curie(self, iri: str) -> str:
         best = ""
