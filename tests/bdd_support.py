@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from rdflib import XSD, Graph, Literal
+
 ROOT = Path(__file__).resolve().parents[1]
 REF = ROOT.parent / "shared" / "reference" / "bdd"
 DATA = Path(__file__).resolve().parent / "data" / "bdd"
@@ -56,3 +58,11 @@ def step_prefixes(folder: Path) -> dict[str, str]:
     m = re.search(r"^PREFIXES = (.*)$", text, re.M)
     assert m
     return ast.literal_eval(m.group(1))
+
+
+def plain(g: Graph) -> Graph:
+    """``"x"^^xsd:string`` as ``"x"`` (the same RDF 1.1 literal, two rdflib terms)."""
+    out = Graph()
+    for s, p, o in g:
+        out.add((s, p, Literal(str(o)) if isinstance(o, Literal) and o.datatype == XSD.string else o))
+    return out

@@ -20,7 +20,7 @@ from typing import Literal
 
 from rdflib import URIRef
 
-from exsce.bdd.vocab import BDD, BDD23, BHV
+from exsce.bdd.vocab import BDD, BDD23, BHV, XBDD
 from exsce.errors import ExsceError, UsageError
 
 Kind = Literal["entity", "number", "text", "event"]
@@ -157,6 +157,15 @@ def builtin_entries() -> list[Entry]:
             ),
             "has_config",
             "a configuration value of an agent or object",
+        ),
+        Entry(
+            "can-reach",
+            "predicate",
+            (XBDD.CanReachPredicate,),
+            '"{agn}" can reach "{obj}"',
+            (_a("agn", "agent", *_AGN), _a("obj", "object", *_OBJ)),
+            "can_reach",
+            "the object is in the agent's reachable workspace (exsce extension, RobBDD 'can reach')",
         ),
         Entry(
             STRING_TEMPLATE,

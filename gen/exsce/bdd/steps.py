@@ -51,12 +51,16 @@ def step_patterns(registry: Registry, criteria: Iterable[Criteria] = ()) -> list
     found: dict[str, StepPattern] = {}
 
     def add(p: StepPattern) -> None:
-        old = found.get(p.pattern)
+        # behave matches on the text around the placeholders: their names do not tell steps apart
+        shape = re.sub(r"\{[A-Za-z_][A-Za-z0-9_]*:", "{:", p.pattern)
+        old = found.get(shape)
+        if old is not None and p.text_template is not None:
+            return  # a model's string template whose text a registered step (or another template) already matches
         if old is not None and (old.hook, old.text_template) != (p.hook, p.text_template):
             from exsce.errors import UsageError
 
             raise UsageError(f"registry: the step text '{p.pattern}' would call both {old.hook} and {p.hook}")
-        found[p.pattern] = p
+        found[shape] = p
 
     for e in registry.entries.values():
         if e.kind == "scene":
