@@ -5,15 +5,21 @@ from __future__ import annotations
 import json
 import math
 import re
+import sys
+from pathlib import Path
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rdflib.compare import isomorphic
 
 from exsce.bdd.extract import extract
 from exsce.bdd.gherkin import render_features
 from exsce.bdd.loader import load_bdd_documents
 from exsce.bdd.registry import default_registry
 from exsce.bdd.validate import semantic_problems
+
+from bdd_support import SECO
 
 CTX = [
     "https://secorolab.github.io/metamodels/acceptance-criteria/bdd/bdd.json",
@@ -131,3 +137,22 @@ def test_scenarios_equal_variation_size_and_placeholders_are_bound(story) -> Non
     columns = {c.strip() for c in header.group(1).split("|")}
     assert set(re.findall(r"<(\w+)>", outline)) <= columns
     assert len(re.findall(r"^      \| ", outline, re.M)) == size + 1
+
+
+def test_large_tables_read_directly_give_the_json_ld_graph(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The fast path for big ``rows`` tables builds the triples the JSON-LD processor builds."""
+    import exsce.bdd.loader as loader
+    from exsce.bdd.api import load_graph
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    from bdd_bench import synthetic
+
+    files = synthetic(tmp_path, side=3)  # 27 rows
+    grc = [SECO / "templates" / "pickplace.tmpl.json", SECO / "variations" / "pickplace-grc-demo-pass.var.json"]
+    for case in (files, grc):  # grc: sets and numbers in rows (not taken by the fast path)
+        monkeypatch.setattr(loader, "FAST_ROWS_CELLS", 10**9)
+        slow = load_graph(case).graph
+        monkeypatch.setattr(loader, "FAST_ROWS_CELLS", 1)
+        fast = load_graph(case).graph
+        assert len(slow) == len(fast) and isomorphic(slow, fast)
+    assert loader._split_rows(json.loads(files[1].read_text()))[1]  # the synthetic table did take the fast path
