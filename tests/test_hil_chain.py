@@ -11,6 +11,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -353,11 +354,32 @@ def test_clamping_over_many_cycles(procs, gen3_bin):
     assert res["q_last"][6] < res["q_first"][6]  # joint 7 turns slowly under -0.1 mN·m
 
 
-def test_nonfinite_command_stops(procs, gen3_bin):
-    _mock, hold, _bridge = chain(procs, gen3_bin, ["--cycles", "100", "--law", "const", "--tau", "0,0,nan,0,0,0,0"])
+@pytest.mark.parametrize(("tau", "joint"), [("0,0,nan,0,0,0,0", 3), ("0,0,0,0,0,0,-inf", 7)])
+def test_nonfinite_command_stops(procs, gen3_bin, tau, joint):
+    mock, hold, bridge = chain(procs, gen3_bin, ["--cycles", "100", "--law", "const", "--tau", tau])
     assert hold.wait(30) == 6
     res = result_of(procs)
     assert res["result"] == "nonfinite" and res["tau_cmd_last"] == [0.0] * 7
+    assert res["message"] == f"the controller commanded a non-finite torque on joint {joint}"
+    state, b = stop_and_collect(procs, mock, bridge)
+    assert b["last_command_torque"] == [0.0] * 7 and state["clamped"] == 0 and state["corrupted"] == 0
+    assert state["control_modes"] == [wire.CONTROL_POSITION] * 7
+
+
+def test_velocity_limits_option_stops_the_arm(procs, gen3_bin):
+    """--velocity-limits tightens the model's: joint 7 (little inertia) under a constant 5 mN.m
+    speeds up by about 0.02 rad/s a cycle; it is stopped (exit 4) on the first feedback over
+    0.05 rad/s, far below the model's 1.2218 rad/s."""
+    limits = "1.3963,1.3963,1.3963,1.3963,1.2218,1.2218,0.05"
+    argv = ["--cycles", "5000", "--law", "const", "--tau", "0,0,0,0,0,0,0.005", "--velocity-limits", limits]
+    mock, hold, bridge = chain(procs, gen3_bin, argv)
+    assert hold.wait(30) == 4, procs.text("hold", "err")
+    res = result_of(procs)
+    state, _ = stop_and_collect(procs, mock, bridge)
+    assert res["result"] == "velocity" and res["tau_cmd_last"] == [0.0] * 7
+    m = re.fullmatch(r"protective stop: joint 7 speed (\S+) rad/s over its limit 0\.0500", res["message"])
+    assert m and 0.05 < float(m[1]) < 0.08 and 2 <= res["cycles_run"] < 10, res
+    assert state["control_modes"] == [wire.CONTROL_POSITION] * 7 and state["servoing_mode"] == wire.SERVOING_SINGLE_LEVEL
 
 
 # -- bad configuration -------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 import sys
@@ -24,7 +25,7 @@ from exsce.errors import UsageError
 from exsce.hil import wire
 from exsce.hil.slcan import encode_line
 from exsce.hil.zconf import Auth, client_auth, keys, open_session, write_credentials
-from hil_support import HIL, Procs, alive, free_port, result_of, wait_gone
+from hil_support import HIL, Procs, alive, final_json, free_port, result_of, wait_gone
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc")
 
@@ -343,4 +344,67 @@ def test_leaving_torque_mode_stops_main(procs, gen3_bin):
     res = result_of(procs, "up")
     assert rc == 9 and res["result"] == "mode" and res["tau_cmd_last"] == [0.0] * 7
     assert res["message"].startswith("robot left torque mode"), res
+    run.assert_all_gone()
+
+
+def test_nonfinite_feedback_is_never_used(procs, gen3_bin):
+    """The mock reports NaN/Inf feedback from frame 1500 on: main rejects every such frame
+    (counted), never feeds it to the control law, and its watchdog stops the arm."""
+    run = Run(procs, gen3_bin, "--fault", "nonfinite-feedback-after=1500")
+    rc = run.up.wait(10)
+    res = result_of(procs, "up")
+    assert (rc, res["result"]) == (3, "watchdog"), res
+    assert res["message"].startswith("watchdog: no valid feedback for frame"), res
+    s = res["stats"]
+    assert s["nonfinite_feedback"] >= 2 and s["bad_command_id"] == 0 and s["corrupted"] == 0, s
+    assert all(math.isfinite(x) for x in res["q_last"]) and res["tau_cmd_last"] == [0.0] * 7
+    run.assert_all_gone()
+
+
+def test_feedback_echoing_a_wrong_command_id_is_rejected(procs, gen3_bin):
+    run = Run(procs, gen3_bin, "--fault", "wrong-command-id-after=1500")
+    rc = run.up.wait(10)
+    res = result_of(procs, "up")
+    assert (rc, res["result"]) == (3, "watchdog"), res
+    s = res["stats"]
+    assert s["bad_command_id"] >= 2 and s["nonfinite_feedback"] == 0 and s["corrupted"] == 0, s
+    assert res["tau_cmd_last"] == [0.0] * 7
+    run.assert_all_gone()
+
+
+def test_robot_refusing_torque_mode_at_start(procs, gen3_bin):
+    """Actuator 7 refuses torque mode: main stops before its first cycle (exit 5), and the
+    actuators that had switched are back in position mode, servoing single-level."""
+    env = {**os.environ, "TMPDIR": str(procs.tmp)}
+    controller = main_command(gen3_bin)
+    up = procs.start(
+        "up",
+        [*HIL, "up", "--port", str(free_port()), "--pty-link", "tty", "--fault", "refuse-torque-mode-after=0"]
+        + ["--", *controller],
+        env=env,
+    )
+    rc = up.wait(30)
+    res = result_of(procs, "up")
+    assert (rc, res["result"]) == (5, "fault"), (res, procs.text("up", "err"))
+    assert res["message"] == "torque mode on actuator 7: rejected by the robot" and res["cycles_run"] == 0
+    assert res["tau_cmd_last"] == [0.0] * 7
+    state = final_json(procs, "up", "exsce-hil mock: stopped ")
+    assert state["applied_faults"] == ["refuse-torque-mode-after"]
+    assert state["control_modes"] == [wire.CONTROL_POSITION] * 7
+    assert state["servoing_mode"] == wire.SERVOING_SINGLE_LEVEL and not state["applying_torque"]
+    assert not os.path.lexists(procs.tmp / "tty")
+
+
+def test_stalled_controller_trips_both_watchdogs(procs, gen3_bin):
+    """The control law stalls 600 ms after cycle 1000: the robot stops on its own watchdog
+    (100 ms), and main, resuming, stops on its own (400 ms) without using the faulted feedback
+    (cycles_run 1001: the read after the stalled cycle 1000 is the one that stops)."""
+    run = Run(procs, gen3_bin, main_args=("--stall-after", "1000", "--stall-ms", "600"))
+    state = run.wait_state(lambda s: s["watchdog_tripped"], 10.0)
+    assert_robot_stopped(state)
+    rc = run.up.wait(10)
+    res = result_of(procs, "up")
+    assert (rc, res["result"]) == (3, "watchdog"), res
+    assert res["message"].endswith(f"within {MAIN_WATCHDOG_MS} ms"), res
+    assert res["cycles_run"] == 1001 and res["tau_cmd_last"] == [0.0] * 7
     run.assert_all_gone()

@@ -339,6 +339,32 @@ def test_mock_fault_injection(model):
     assert mock.state()["applied_faults"] == ["major-fault-after", "leave-torque-mode-after", "silent-after"]
 
 
+def test_mock_feedback_and_configuration_faults(model):
+    """The faults that provoke the controller's rejection paths (issue 15): non-finite feedback,
+    a wrong command-id echo, and torque mode refused for actuator 7 (N=0: before the start)."""
+    mock = MockGen3(model, faults=[("nonfinite-feedback-after", 2)])
+    _start(mock)
+    fbs = [_cmd(mock, fid, [0.0] * 7) for fid in range(4)]
+    assert all(math.isfinite(x) for fb in fbs[:2] for x in [*fb.position, *fb.velocity])
+    for fb in fbs[2:]:
+        assert fb.position[1] == math.inf and math.isnan(fb.velocity[3])
+        assert sum(not math.isfinite(x) for x in [*fb.position, *fb.velocity, *fb.torque]) == 2
+    mock = MockGen3(model, faults=[("wrong-command-id-after", 1)])
+    _start(mock)
+    fbs = [_cmd(mock, fid, [0.0] * 7) for fid in (100, 101, 102)]
+    assert fbs[0].command_id == [100] * 7
+    assert fbs[1].command_id == [101, 101, 101, 101, 102, 101, 101] and fbs[2].command_id[4] == 103
+    mock = MockGen3(model, faults=[("refuse-torque-mode-after", 0)])
+    mock.handle_config(ConfigFrame(1, wire.OP_SET_SERVOING_MODE, 0, wire.SERVOING_LOW_LEVEL).encode(wire.ID_CFG_REQ))
+    results = []
+    for dev in range(1, 8):
+        frame = ConfigFrame(1 + dev, wire.OP_SET_CONTROL_MODE, dev, wire.CONTROL_TORQUE).encode(wire.ID_CFG_REQ)
+        results.append(ConfigFrame.decode(wire.ID_CFG_REP, mock.handle_config(frame)).result)
+    assert results == [wire.RES_OK] * 6 + [wire.RES_REJECTED]
+    assert mock.control == [wire.CONTROL_TORQUE] * 6 + [wire.CONTROL_POSITION]
+    assert mock.state()["applied_faults"] == ["refuse-torque-mode-after"]
+
+
 # -- credentials, ACL, bounded writes, sequence check (issue 8, items 11 and 13) --------------
 
 
@@ -521,6 +547,9 @@ def test_hil_cli_help_for_every_option_and_version(capsys):
         main(["mock", "--help"])
     out = capsys.readouterr().out
     assert "robot-side watchdog" in out and "--watchdog-ms" in out and "major-fault-after=N" in out
+    flat = " ".join(out.replace("-\n", "-").split()).replace("- ", "-")  # argparse wraps at hyphens
+    for name in ("nonfinite-feedback-after=N", "wrong-command-id-after=N", "refuse-torque-mode-after=N"):
+        assert name in flat
 
 
 def test_up_refuses_a_bad_credentials_file(tmp_path, capsys):

@@ -10,7 +10,9 @@
  * EXSCE_GEN3_WITH_CONTROLLER and linked with gen3_controller(q, qd, tau) (the controller
  * exsce-gen synthesized, e.g. --controller pd) "controller".
  * Other options: --rate-hz R (0 = free running, the default; else paced with an absolute
- * clock), plus every option of exsce_gen3_configure (see exsce_gen3.h).
+ * clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N cycles, the
+ * controller stalls for MS milliseconds between read and write), plus every option of
+ * exsce_gen3_configure (see exsce_gen3.h).
  * Exit status: 0 done; 2 configuration / robot unreachable; 3 watchdog; 4 protective stop
  * (velocity); 5 robot fault; 6 non-finite command; 7 transport failure (or closed by the
  * peer); 9 the robot left low-level servoing or torque mode; 128+signal when stopped.
@@ -44,6 +46,8 @@ typedef int (*gen3_law_fn)(void *user, const double q[NJ], const double qd[NJ], 
 struct app {
     long cycles;
     double rate_hz;
+    double stall_ms;
+    long stall_after;
     const char *law_name;
     double tau_const[NJ];
 };
@@ -102,6 +106,22 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         a->rate_hz = strtod(value, &end);
         if (*end || !(a->rate_hz >= 0.0 && a->rate_hz <= 100000.0)) {
             snprintf(err, errlen, "rate-hz: expected a rate in [0, 100000], got '%s'", value);
+            return -1;
+        }
+        return 1;
+    }
+    if (strcmp(key, "stall-ms") == 0) {
+        a->stall_ms = strtod(value, &end);
+        if (*end || !(a->stall_ms >= 0.0 && a->stall_ms <= 60000.0)) {
+            snprintf(err, errlen, "stall-ms: expected milliseconds in [0, 60000], got '%s'", value);
+            return -1;
+        }
+        return 1;
+    }
+    if (strcmp(key, "stall-after") == 0) {
+        a->stall_after = strtol(value, &end, 10);
+        if (*end || a->stall_after < 0) {
+            snprintf(err, errlen, "stall-after: expected a non-negative integer, got '%s'", value);
             return -1;
         }
         return 1;
@@ -263,6 +283,13 @@ int main(int argc, char **argv)
             for (j = 0; j < NJ; ++j)
                 if (fabs(q[j] - q0[j]) > max_dq) max_dq = fabs(q[j] - q0[j]);
             if (law(&a, q, qd, tau, tau_cmd) != 0) break;
+            if (a.stall_ms > 0.0 && c == a.stall_after) {
+                struct timespec st;
+                st.tv_sec = (time_t)(a.stall_ms / 1000.0);
+                st.tv_nsec = (long)((a.stall_ms - 1000.0 * (double)st.tv_sec) * 1e6);
+                while (nanosleep(&st, &st) != 0 && !exsce_gen3_stop_requested()) {
+                }
+            }
             if (a.rate_hz > 0.0) {
                 /* paced: the command goes out on the tick; its feedback is read right after */
                 next.tv_nsec += (long)(1e9 / a.rate_hz);

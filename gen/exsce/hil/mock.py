@@ -70,6 +70,18 @@ def _go_silent(mock: MockGen3) -> None:
     mock.silent = True
 
 
+def _nonfinite_feedback(mock: MockGen3) -> None:
+    mock.feedback_fault = "nonfinite"
+
+
+def _wrong_command_id(mock: MockGen3) -> None:
+    mock.feedback_fault = "command-id"
+
+
+def _refuse_torque_mode(mock: MockGen3) -> None:
+    mock.refuse_torque_mode = True
+
+
 #: name → (help text, action on the mock); each is applied once, after N stepped frames
 FAULTS: dict[str, tuple[str, Callable[[MockGen3], None]]] = {
     "leave-torque-mode-after": (
@@ -78,6 +90,18 @@ FAULTS: dict[str, tuple[str, Callable[[MockGen3], None]]] = {
     ),
     "major-fault-after": ("every actuator reports a major fault", _major_fault),
     "silent-after": ("stop answering command frames (no feedback)", _go_silent),
+    "nonfinite-feedback-after": (
+        "report NaN for joint 4's velocity and +Inf for joint 2's position in every feedback",
+        _nonfinite_feedback,
+    ),
+    "wrong-command-id-after": (
+        "echo command id F+1 instead of F for actuator 5 in every feedback",
+        _wrong_command_id,
+    ),
+    "refuse-torque-mode-after": (
+        "reject SetControlMode(TORQUE) for actuator 7 (actuators 1-6 still switch); N=0: already at start",
+        _refuse_torque_mode,
+    ),
 }
 
 
@@ -156,6 +180,8 @@ class MockGen3:
         self.watchdog_tripped = False
         self.watchdog_gap_s: float | None = None
         self.silent = False
+        self.feedback_fault: str | None = None  # "nonfinite" or "command-id" (fault injection)
+        self.refuse_torque_mode = False
         for name, _ in faults:
             if name not in FAULTS:
                 raise ValueError(f"unknown mock fault {name!r}")
@@ -276,12 +302,19 @@ class MockGen3:
         base = _BASE_STATUS | (wire.ST_SERVOING if self.servoing == wire.SERVOING_LOW_LEVEL else 0)
         status = [base | (wire.ST_MAJOR_FAULT | wire.ST_BRAKING if f else 0) for f in self.faults]
         mask = sum(1 << j for j in range(n) if self.control[j] == wire.CONTROL_TORQUE)
+        position = [wire.wrap_deg(x) for x in self.q.tolist()]
+        velocity = [math.degrees(x) for x in self.qd.tolist()]
+        command_id = list(cmd.command_id)
+        if self.feedback_fault == "nonfinite":
+            position[1], velocity[3] = math.inf, math.nan
+        elif self.feedback_fault == "command-id":
+            command_id[4] = (command_id[4] + 1) & 0xFFFF
         return Feedback(
             frame_id=cmd.frame_id,
-            position=[wire.wrap_deg(x) for x in self.q.tolist()],
-            velocity=[math.degrees(x) for x in self.qd.tolist()],
+            position=position,
+            velocity=velocity,
             torque=tau.tolist(),
-            command_id=list(cmd.command_id),
+            command_id=command_id,
             status_flags=status,
             fault_bank_a=list(self.faults),
             servoing_mode=self.servoing,
@@ -297,6 +330,7 @@ class MockGen3:
             self.counters.corrupted += 1
             return None
         self.last_activity = self.clock()
+        self._apply_faults()
         self.counters.config_requests += 1
         res = wire.RES_OK
         if req.op == wire.OP_PING:
@@ -310,7 +344,9 @@ class MockGen3:
                 self.servoing = req.value
         elif req.op == wire.OP_SET_CONTROL_MODE:
             valid = 1 <= req.device <= wire.NJ and req.value in (wire.CONTROL_POSITION, wire.CONTROL_TORQUE)
-            if not valid or (req.value == wire.CONTROL_TORQUE and self.servoing != wire.SERVOING_LOW_LEVEL):
+            torque = req.value == wire.CONTROL_TORQUE
+            refused = torque and self.refuse_torque_mode and req.device == wire.NJ
+            if not valid or refused or (torque and self.servoing != wire.SERVOING_LOW_LEVEL):
                 res = wire.RES_REJECTED
             else:
                 self.control[req.device - 1] = req.value

@@ -75,6 +75,14 @@ struct fake_robot {
     unsigned long zero_after;        /* zero-torque commands stepped after the change */
     int position_requests, single_level_requests;
     int closed;                      /* 1: the peer is gone: send and recv fail */
+    unsigned long nonfinite_from;    /* from this step on: joint 4's velocity NaN, joint 2's position +Inf */
+    unsigned long nonfinite_once;    /* only the first answer to this step is non-finite */
+    unsigned long badid_from;        /* from this step on: actuator 5 echoes command id F+1 */
+    unsigned long fault_from;        /* from this step on: actuator 2 reports a major fault */
+    unsigned long fast_from;         /* from this step on: joint 5 turns at fast_deg_s */
+    double fast_deg_s;
+    int refuse_actuator;             /* 1..7: SetControlMode(TORQUE) of this actuator is rejected */
+    unsigned long answers;           /* feedback sets sent (with retransmissions) */
     double torque[EXSCE_GEN3_NJ];    /* of the last CMD_TORQUE frame */
     uint16_t stepped_fid;
     int have_step;
@@ -128,6 +136,15 @@ static void fake_step(struct fake_robot *f, uint16_t fid)
         fb.command_id[j] = fid;
         fb.status_flags[j] = EXSCE_GEN3_ST_SERVOING | EXSCE_GEN3_ST_MOTOR_INDEXED;
     }
+    f->answers++;
+    if ((f->nonfinite_from && f->steps >= f->nonfinite_from) || (f->nonfinite_once && f->steps == f->nonfinite_once)) {
+        fb.velocity[3] = (float)NAN;
+        fb.position[1] = INFINITY;
+        if (f->nonfinite_once) f->nonfinite_once = 0;
+    }
+    if (f->badid_from && f->steps >= f->badid_from) fb.command_id[4] = (uint16_t)(fid + 1u);
+    if (f->fault_from && f->steps >= f->fault_from) fb.status_flags[1] |= EXSCE_GEN3_ST_MAJOR_FAULT;
+    if (f->fast_from && f->steps >= f->fast_from) fb.velocity[4] = (float)f->fast_deg_s;
     fb.servoing_mode = f->servoing;
     fb.torque_mode_mask = f->mask;
     exsce_gen3_encode_fb(&fb, p, v, st);
@@ -156,6 +173,12 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
                 f->single_level_requests++;
             }
         } else if (c.op == EXSCE_GEN3_OP_SET_CONTROL_MODE && c.device >= 1 && c.device <= EXSCE_GEN3_NJ) {
+            if (c.value == EXSCE_GEN3_CONTROL_TORQUE && c.device == f->refuse_actuator) {
+                c.result = EXSCE_GEN3_RES_REJECTED;
+                exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REP, &c, out);
+                fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
+                return EXSCE_GEN3_TP_OK;
+            }
             if (c.value == EXSCE_GEN3_CONTROL_TORQUE) f->mask |= (uint8_t)(1u << (c.device - 1));
             else {
                 f->mask &= (uint8_t)~(1u << (c.device - 1));
@@ -196,24 +219,25 @@ static const char *fake_error(void *ctx)
     return ((struct fake_robot *)ctx)->closed ? "device closed by its peer (bridge gone?)" : "";
 }
 
+static void fake_transport(struct exsce_gen3_transport *tp, struct fake_robot *f);
+
 /* configure, connect and start against the fake; then up to `cycles` read/write cycles of a
    constant 1 N.m; returns the first non-OK code (or OK) and the number of cycles read */
-static int run_fake(struct exsce_gen3 *r, struct fake_robot *f, int cycles, int *done)
+static int run_fake_with(struct exsce_gen3 *r, struct fake_robot *f, int cycles, int *done, const char *extra_key,
+                         const char *extra_value)
 {
-    static char *args[] = {"x", "--device", "fake", "--watchdog-ms", "200"};
+    char *args[] = {"x", "--device", "fake", "--watchdog-ms", "200", NULL, NULL};
     struct exsce_gen3_transport tp;
     double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ], cmd[EXSCE_GEN3_NJ];
-    int rc, c, j;
+    int rc, c, j, argc = 5;
+    if (extra_key) {
+        args[argc++] = (char *)extra_key;
+        args[argc++] = (char *)extra_value;
+    }
     *done = 0;
     f->servoing = EXSCE_GEN3_SERVOING_SINGLE_LEVEL;
-    tp.name = "fake";
-    tp.ctx = f;
-    tp.open = fake_open;
-    tp.send = fake_send;
-    tp.recv = fake_recv;
-    tp.close = fake_close;
-    tp.error = fake_error;
-    if ((rc = exsce_gen3_configure(r, 5, args, NULL, NULL)) != EXSCE_GEN3_OK) return rc;
+    fake_transport(&tp, f);
+    if ((rc = exsce_gen3_configure(r, argc, args, NULL, NULL)) != EXSCE_GEN3_OK) return rc;
     exsce_gen3_set_transport(r, &tp);
     if ((rc = exsce_gen3_connect(r)) != EXSCE_GEN3_OK) return rc;
     if ((rc = exsce_gen3_start(r)) != EXSCE_GEN3_OK) return rc;
@@ -224,6 +248,157 @@ static int run_fake(struct exsce_gen3 *r, struct fake_robot *f, int cycles, int 
         if ((rc = exsce_gen3_write(r, cmd)) != EXSCE_GEN3_OK) return rc;
     }
     return exsce_gen3_read(r, q, qd, tau);
+}
+
+static int run_fake(struct exsce_gen3 *r, struct fake_robot *f, int cycles, int *done)
+{
+    return run_fake_with(r, f, cycles, done, NULL, NULL);
+}
+
+static void fake_transport(struct exsce_gen3_transport *tp, struct fake_robot *f)
+{
+    tp->name = "fake";
+    tp->ctx = f;
+    tp->open = fake_open;
+    tp->send = fake_send;
+    tp->recv = fake_recv;
+    tp->close = fake_close;
+    tp->error = fake_error;
+}
+
+static int all_zero(const double *v)
+{
+    int j;
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j)
+        if (v[j] != 0.0) return 0;
+    return 1;
+}
+
+/* every safety stop of the robif against the scripted robot: the code, the message, the
+   zero-torque frame last on the robot, and the actuators back in position mode */
+static void test_safety_stops_against_a_scripted_robot(void)
+{
+    static struct exsce_gen3 r;
+    static struct fake_robot f;
+    int rc, done;
+
+    /* non-finite feedback is rejected (counted), never used: persistent, the watchdog stops */
+    memset(&f, 0, sizeof f);
+    f.nonfinite_from = 10;
+    rc = run_fake(&r, &f, 1000, &done);
+    CHECK(rc == EXSCE_GEN3_E_WATCHDOG && done == 8 && r.stats.nonfinite_fb >= 2 && r.stats.bad_command_id == 0);
+    CHECK(strstr(r.message, "watchdog: no valid feedback for frame") != NULL);
+    CHECK(r.state == 3 && all_zero(f.torque) && all_zero(r.tau_cmd) && f.mask == 0 && f.position_requests == 7);
+    CHECK(isfinite(r.q[1]) && isfinite(r.qd[3]));
+    exsce_gen3_shutdown(&r);
+    /* once: rejected, the retransmission's good answer is taken, the run goes on */
+    memset(&f, 0, sizeof f);
+    f.nonfinite_once = 10;
+    rc = run_fake(&r, &f, 50, &done);
+    CHECK(rc == EXSCE_GEN3_OK && done == 50 && r.stats.nonfinite_fb == 1 && r.stats.retransmits >= 1);
+    CHECK(exsce_gen3_stop(&r) == EXSCE_GEN3_OK && r.error == 0);
+    exsce_gen3_shutdown(&r);
+
+    /* feedback echoing a wrong command id: rejected, counted, the watchdog stops */
+    memset(&f, 0, sizeof f);
+    f.badid_from = 10;
+    rc = run_fake(&r, &f, 1000, &done);
+    CHECK(rc == EXSCE_GEN3_E_WATCHDOG && done == 8 && r.stats.bad_command_id >= 2 && r.stats.nonfinite_fb == 0);
+    CHECK(r.state == 3 && all_zero(f.torque) && f.mask == 0);
+    exsce_gen3_shutdown(&r);
+
+    /* a major fault of actuator 2: stop on that very feedback */
+    memset(&f, 0, sizeof f);
+    f.fault_from = 10;
+    rc = run_fake(&r, &f, 1000, &done);
+    CHECK(rc == EXSCE_GEN3_E_FAULT && done == 8 && r.error == EXSCE_GEN3_E_FAULT);
+    CHECK(strstr(r.message, "actuator 2 reports a major fault") != NULL);
+    CHECK(f.nonzero_after == 0 && all_zero(f.torque) && f.mask == 0 && f.single_level_requests == 1);
+    exsce_gen3_shutdown(&r);
+
+    /* the velocity limit: joint 5 at 11.5 deg/s (0.2 rad/s) is within the model's 1.2218 rad/s,
+       over a configured 0.1 rad/s */
+    memset(&f, 0, sizeof f);
+    f.fast_from = 10;
+    f.fast_deg_s = 11.459155902616464;
+    rc = run_fake(&r, &f, 50, &done);
+    CHECK(rc == EXSCE_GEN3_OK && done == 50);
+    CHECK(exsce_gen3_stop(&r) == EXSCE_GEN3_OK);
+    exsce_gen3_shutdown(&r);
+    memset(&f, 0, sizeof f);
+    f.fast_from = 10;
+    f.fast_deg_s = 11.459155902616464;
+    rc = run_fake_with(&r, &f, 1000, &done, "--velocity-limits", "1,1,1,1,0.1,1,1");
+    CHECK(rc == EXSCE_GEN3_E_VELOCITY && done == 8);
+    CHECK(strstr(r.message, "protective stop: joint 5 speed 0.2000 rad/s over its limit 0.1000") != NULL);
+    CHECK(all_zero(f.torque) && f.mask == 0);
+    exsce_gen3_shutdown(&r);
+
+    /* the robot refuses torque mode for actuator 7 at start: fault, and 1-6 are put back */
+    memset(&f, 0, sizeof f);
+    f.refuse_actuator = 7;
+    rc = run_fake(&r, &f, 10, &done);
+    CHECK(rc == EXSCE_GEN3_E_FAULT && done == 0 && r.error == EXSCE_GEN3_E_FAULT);
+    CHECK(strstr(r.message, "torque mode on actuator 7: rejected by the robot") != NULL);
+    CHECK(r.state == 3 && f.mask == 0 && f.position_requests == 7 && f.single_level_requests == 1);
+    CHECK(all_zero(f.torque));
+    exsce_gen3_shutdown(&r);
+
+    /* infinite commands stop like NaN: +Inf and -Inf */
+    {
+        double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ], cmd[EXSCE_GEN3_NJ] = {0, 0, 0, 0, 0, 0, 0};
+        int k;
+        for (k = 0; k < 2; ++k) {
+            unsigned long steps;
+            memset(&f, 0, sizeof f);
+            rc = run_fake(&r, &f, 5, &done);
+            CHECK(rc == EXSCE_GEN3_OK);
+            steps = f.steps;
+            cmd[k ? 6 : 2] = k ? -INFINITY : INFINITY;
+            rc = exsce_gen3_write(&r, cmd);
+            CHECK(rc == EXSCE_GEN3_E_NONFINITE && r.error == EXSCE_GEN3_E_NONFINITE);
+            CHECK(strstr(r.message, k ? "non-finite torque on joint 7" : "non-finite torque on joint 3") != NULL);
+            CHECK(f.steps == steps + 1 && all_zero(f.torque) && f.mask == 0); /* only the zero frame went out */
+            CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_E_NONFINITE); /* the error sticks */
+            cmd[k ? 6 : 2] = 0.0;
+            exsce_gen3_shutdown(&r);
+        }
+    }
+}
+
+/* API misuse: each wrong call returns E_STATE, names the call, and sends nothing */
+static void test_api_misuse_is_e_state(void)
+{
+    static struct exsce_gen3 r;
+    static struct fake_robot f;
+    static char *args[] = {"x", "--device", "fake"};
+    struct exsce_gen3_transport tp;
+    double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ], cmd[EXSCE_GEN3_NJ] = {0, 0, 0, 0, 0, 0, 0};
+    unsigned long steps;
+    memset(&f, 0, sizeof f);
+    f.servoing = EXSCE_GEN3_SERVOING_SINGLE_LEVEL;
+    fake_transport(&tp, &f);
+    CHECK(exsce_gen3_configure(&r, 3, args, NULL, NULL) == EXSCE_GEN3_OK);
+    exsce_gen3_set_transport(&r, &tp);
+    CHECK(exsce_gen3_start(&r) == EXSCE_GEN3_E_STATE && strstr(r.message, "start: not connected"));
+    CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_E_STATE && strstr(r.message, "read: not started"));
+    CHECK(exsce_gen3_write(&r, cmd) == EXSCE_GEN3_E_STATE && strstr(r.message, "write: not started"));
+    CHECK(f.steps == 0 && r.stats.cfg_requests == 0);
+    CHECK(exsce_gen3_connect(&r) == EXSCE_GEN3_OK);
+    CHECK(exsce_gen3_connect(&r) == EXSCE_GEN3_E_STATE && strstr(r.message, "connect: not in the configured state"));
+    CHECK(exsce_gen3_write(&r, cmd) == EXSCE_GEN3_E_STATE && f.steps == 0);
+    CHECK(exsce_gen3_start(&r) == EXSCE_GEN3_OK && f.mask == 0x7F);
+    CHECK(exsce_gen3_start(&r) == EXSCE_GEN3_E_STATE);
+    CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_OK);
+    CHECK(exsce_gen3_write(&r, cmd) == EXSCE_GEN3_OK);
+    steps = f.steps;
+    CHECK(exsce_gen3_write(&r, cmd) == EXSCE_GEN3_E_STATE);
+    CHECK(strstr(r.message, "write: the previous command was not read yet") != NULL);
+    CHECK(f.steps == steps && r.error == 0); /* nothing sent; no safety stop latched */
+    CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_OK);
+    CHECK(exsce_gen3_stop(&r) == EXSCE_GEN3_OK && f.mask == 0 && f.single_level_requests == 1);
+    CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_E_STATE && exsce_gen3_write(&r, cmd) == EXSCE_GEN3_E_STATE);
+    exsce_gen3_shutdown(&r);
 }
 
 static void test_lifecycle_against_a_scripted_robot(void)
@@ -531,6 +706,8 @@ int main(int argc, char **argv)
     }
 
     test_lifecycle_against_a_scripted_robot();
+    test_safety_stops_against_a_scripted_robot();
+    test_api_misuse_is_e_state();
     test_slcan_peer_closed();
     test_config_files_and_limits();
 
