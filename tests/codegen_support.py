@@ -16,8 +16,34 @@ from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, Robo
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O1"]
 
 
-def compilers() -> list[str]:
-    return [c for c in ("gcc", "clang") if shutil.which(c)]
+def compilers() -> list:
+    """gcc and clang as parameters; one that is not installed is a visible skip, never dropped."""
+    import pytest
+
+    return [
+        pytest.param(c, marks=pytest.mark.skipif(not shutil.which(c), reason=f"{c} not installed"))
+        for c in ("gcc", "clang")
+    ]
+
+
+#: small hand-written trees (chain_model specs): prismatic joints, offsets, fixed joints, branches
+HAND_MODELS = {
+    "revolute-z": [{"axis": (0, 0, 1)}],
+    "rrp": [{"axis": (0, 0, 1)}, {"axis": (0, 1, 0), "p": (0.1, 0.2, 0.3)}, {"type": "prismatic", "axis": (1, 0, 0)}],
+    "offsets-and-fixed": [
+        {"axis": (0, 0, -1), "offset": (0.0, 0.05, 0.0)},
+        {"type": "fixed", "R": [[0, -1, 0], [1, 0, 0], [0, 0, 1]], "p": (0.0, 0.0, 0.2)},
+        {"axis": (0.6, 0.0, 0.8), "p": (0.1, 0.0, 0.0)},
+        {"type": "prismatic", "axis": (0, 0.6, 0.8), "offset": (0.01, 0.02, 0.03)},
+    ],
+    "branched": [
+        {"axis": (1, 0, 0)},
+        {"axis": (0, 1, 0), "parent": 1},
+        {"axis": (0, 0, 1), "parent": 1, "p": (0.3, 0.0, 0.0)},
+        {"type": "fixed", "parent": 0, "p": (1.0, 0.0, 0.0)},
+        {"axis": (0, 0, 1), "parent": 4},
+    ],
+}
 
 
 def chain_model(joints: list[dict], name: str = "testbot") -> RobotModel:
@@ -153,6 +179,7 @@ def compile_model(
     cmd = [
         compiler,
         *CFLAGS,
+        "-O0",  # oracle comparisons: -O0 compiles fastest; the optimized builds are test_codegen_c's
         *(extra or []),
         "-shared",
         "-fPIC",
@@ -191,6 +218,14 @@ class PinOracle:
             out.append((self.data.oMi[jid] * x).homogeneous)
         return out
 
+    def frame_pose(self, q, body: str, placement: Pose) -> np.ndarray:
+        """World pose (4x4) of a frame fixed on ``body`` at ``placement``."""
+        import pinocchio as pin
+
+        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        jid, x = self.attach[body]
+        return (self.data.oMi[jid] * x * _se3(placement)).homogeneous
+
     def rne(self, q, qd, qdd, f_ext=None):
         import pinocchio as pin
 
@@ -207,6 +242,25 @@ class PinOracle:
         import pinocchio as pin
 
         return pin.aba(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, tau))).copy()
+
+    def aba_locked(self, q, qd, tau, locked) -> np.ndarray:
+        """Accelerations with the ``locked`` joints held at ``q`` (Pinocchio's reduced model):
+        zero for the locked ones, the reduced model's ABA for the others."""
+        import pinocchio as pin
+
+        locked = np.asarray(locked, dtype=bool)
+        q, qd, tau = (np.asarray(v, dtype=float) for v in (q, qd, tau))
+        out = np.zeros(len(q))
+        if locked.all():
+            return out
+        ids = [int(i) + 1 for i in np.flatnonzero(locked)]  # joint ids: universe is 0, then q order
+        full = pin.Model(self.model)
+        for jid in range(1, full.njoints):
+            full.addJointFrame(jid)  # buildReducedModel walks the joints' frames (it crashes without)
+        reduced = pin.buildReducedModel(full, ids, q) if ids else full
+        free = ~locked
+        out[free] = pin.aba(reduced, reduced.createData(), q[free], qd[free], tau[free])
+        return out
 
     def crba(self, q):
         """The full symmetric mass matrix (Pinocchio fills the upper triangle)."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,43 @@ from exsce.model.index import RobotModel
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "reference"
+
+#: environment variables of the developer's shell that the robif, the HIL tools or the CLI read:
+#: removed for the whole session, so that they cannot change a test's outcome
+SCRUBBED_PREFIXES = ("EXSCE_GEN3_", "EXSCE_HIL_")
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _no_developer_environment() -> Iterator[None]:
+    """Remove EXSCE_GEN3_* / EXSCE_HIL_* for the session (children inherit the clean environment);
+    tests that need one set it on their own subprocess's environment."""
+    with pytest.MonkeyPatch.context() as mp:
+        for key in [k for k in os.environ if k.startswith(SCRUBBED_PREFIXES)]:
+            mp.delenv(key)
+        yield
+
+
+def example_robot_data_robots() -> Path:
+    """The ``robots`` folder of example-robot-data, located through the package itself: its Python
+    module when it has one, else its installed distribution's file list; skips (naming the reason)
+    when it is not installed."""
+    try:
+        import example_robot_data  # type: ignore[import-not-found]
+
+        return Path(example_robot_data.getModelPath("ur_description/urdf/ur5_robot.urdf")) / "robots"
+    except (ImportError, AttributeError, OSError, ValueError):
+        pass
+    from importlib.metadata import PackageNotFoundError, distribution
+
+    try:
+        dist = distribution("example-robot-data")
+    except PackageNotFoundError:
+        pytest.skip("example-robot-data is not installed (pip install example-robot-data)")
+    for f in dist.files or ():
+        parts = f.parts
+        if "robots" in parts and parts[parts.index("robots") - 1] == "example-robot-data":
+            return Path(str(dist.locate_file(Path(*parts[: parts.index("robots") + 1]))))
+    pytest.skip("example-robot-data is installed without its robots folder")
 
 
 def reference(*parts: str) -> Path:
@@ -57,6 +96,14 @@ def gen3_bin(tmp_path_factory) -> dict[str, Path]:
     from hil_support import gen3_build
 
     return gen3_build(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
+def gen3_asan(tmp_path_factory) -> dict[str, Path]:
+    """targets/kinova_gen3 built with ASan and UBSan, once per session (hil_support)."""
+    from hil_support import gen3_sanitized_build
+
+    return gen3_sanitized_build(tmp_path_factory)
 
 
 @pytest.fixture

@@ -81,6 +81,42 @@ def gen3_build(tmp_path_factory) -> dict[str, Path]:
     return _BUILD
 
 
+_SANITIZED: dict[str, Path] | None = None
+SANITIZE = "-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1"
+#: sanitizer reports fail the run: ASan aborts on its first error, UBSan (no recovery) too
+SANITIZER_ENV = {"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"}
+
+
+def gen3_sanitized_build(tmp_path_factory) -> dict[str, Path]:
+    """targets/kinova_gen3 (robif, wire codec, SLCAN, gen3_hold, test_gen3_unit) built with
+    AddressSanitizer and UBSan, once per session; a skip naming the reason without them."""
+    global _SANITIZED
+    if _SANITIZED is not None:
+        return _SANITIZED
+    cc = shutil.which("gcc") or shutil.which("clang")
+    if not shutil.which("cmake") or not cc:
+        pytest.skip("cmake and gcc or clang are needed")
+    probe = tmp_path_factory.mktemp("asan-probe")
+    (probe / "p.c").write_text("int main(void) { return 0; }\n")
+    r = subprocess.run(
+        [cc, *SANITIZE.split(), str(probe / "p.c"), "-o", str(probe / "p")], capture_output=True, text=True
+    )
+    if r.returncode != 0:
+        pytest.skip(f"{cc} cannot build with ASan/UBSan here: {r.stderr.strip().splitlines()[-1:]}")
+    build = tmp_path_factory.mktemp("gen3-asan")
+    cfg = ["cmake", "-S", str(GEN3_SRC), "-B", str(build), f"-DCMAKE_C_COMPILER={cc}", "-DCMAKE_BUILD_TYPE=Debug"]
+    subprocess.run([*cfg, f"-DCMAKE_C_FLAGS={SANITIZE}"], check=True, capture_output=True, timeout=120)
+    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    _SANITIZED = {"hold": build / "gen3_hold", "unit": build / "test_gen3_unit"}
+    return _SANITIZED
+
+
+def assert_no_sanitizer_report(text: str) -> None:
+    for marker in ("runtime error:", "AddressSanitizer", "LeakSanitizer"):
+        assert marker not in text, text[-4000:]
+
+
 def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         s.bind(("127.0.0.1", 0))

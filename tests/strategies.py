@@ -73,8 +73,20 @@ def inertias(draw: st.DrawFn) -> Inertia:
 
 
 @st.composite
-def robot_models(draw: st.DrawFn, min_joints: int = 1, max_joints: int = 12, fixed: bool = True) -> RobotModel:
-    """A random tree of ``min_joints``..``max_joints`` joints (revolute, prismatic, fixed)."""
+def robot_models(
+    draw: st.DrawFn,
+    min_joints: int = 1,
+    max_joints: int = 12,
+    fixed: bool = True,
+    offsets: bool = False,
+    random_limits: bool = False,
+) -> RobotModel:
+    """A random tree of ``min_joints``..``max_joints`` joints (revolute, prismatic, fixed).
+
+    ``offsets``: joints may carry a translation offset of their child frame (the JSON-LD
+    ``offset``, which a URDF folds into the origin). ``random_limits``: position, velocity and
+    effort limits drawn per joint (tenths, so that every writer keeps them exactly) instead of
+    the fixed (-2, 2, 3, 40)."""
     n = draw(st.integers(min_joints, max_joints))
     name = "random_tree"
     ns = default_namespace(name)
@@ -95,6 +107,13 @@ def robot_models(draw: st.DrawFn, min_joints: int = 1, max_joints: int = 12, fix
         limits = Limits()
         if jtype is JointType.PRISMATIC or (jtype is JointType.REVOLUTE and draw(st.booleans())):
             limits = Limits(-2.0, 2.0, 3.0, 40.0)
+            if random_limits:
+                lower = draw(st.integers(-40, 39)) / 10
+                upper = draw(st.integers(int(lower * 10) + 1, 40)) / 10
+                limits = Limits(lower, upper, draw(st.integers(1, 100)) / 10, draw(st.integers(1, 500)) / 10)
+        offset = (0.0, 0.0, 0.0)
+        if offsets and jtype is not JointType.FIXED and draw(st.booleans()):
+            offset = as_vec3([draw(finite) * 0.2 for _ in range(3)])
         joint = Joint(
             name=jname,
             iri=joint_iri(ns, jname),
@@ -106,6 +125,7 @@ def robot_models(draw: st.DrawFn, min_joints: int = 1, max_joints: int = 12, fix
             placement=placement,
             axis=draw(axes()) if jtype is not JointType.FIXED else (0.0, 0.0, 1.0),
             limits=limits,
+            offset=offset,
         )
         joints.append(joint)
         frames.append(Frame(joint.parent_frame, joint_frame_iri(ns, parent, jname), parent, placement))

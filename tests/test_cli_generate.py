@@ -16,10 +16,9 @@ import pytest
 from exsce.model import load_model
 from exsce.model.geometry import c_identifier
 
-from conftest import reference
+from conftest import example_robot_data_robots, reference
 
 pin = pytest.importorskip("pinocchio")
-ROBOTS = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
 
 
 def exsce_gen(*args: str) -> subprocess.CompletedProcess[str]:
@@ -107,7 +106,7 @@ def test_gen3_urdf_against_pinocchio(tmp_path: Path) -> None:
     ],
 )
 def test_public_urdf_against_pinocchio(tmp_path: Path, path: str) -> None:
-    urdf = ROBOTS / path
+    urdf = example_robot_data_robots() / path
     if not urdf.exists():
         pytest.skip(f"example-robot-data does not provide {path}")
     check_against_pinocchio(tmp_path, urdf, ["--urdf", str(urdf)])

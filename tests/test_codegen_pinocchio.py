@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from exsce.model import load_default_model
 from exsce.synth import default_end_frame
 
-from codegen_support import assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
+from codegen_support import HAND_MODELS, assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
 from strategies import robot_models
 
 STATES = 12
@@ -29,9 +29,10 @@ def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
     n = model.dof
     for _ in range(states):
         q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
-        body, _frame = cs.fpk(q)
+        body, end = cs.fpk(q)
         for name, got, ref in zip(po.bodies, body, po.body_poses(q), strict=True):
             assert_close(pose12_to_matrix(got), ref, what=f"fpk {name}")
+        assert_close(pose12_to_matrix(end), po.frame_pose(q, frame.body, frame.placement), what="fpk end frame")
         assert_close(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), what="rne")
         assert_close(cs.gravity(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
         fe = rng.normal(size=(len(model.bodies) - 1, 6))
@@ -45,25 +46,6 @@ def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
         assert_close(m, po.crba(q), what="crba")
         assert np.array_equal(m, m.T)
         assert_close(cs.jacobian(q), po.frame_jacobian(q, frame.body, frame.placement), what="jacobian")
-
-
-HAND_MODELS = {
-    "revolute-z": [{"axis": (0, 0, 1)}],
-    "rrp": [{"axis": (0, 0, 1)}, {"axis": (0, 1, 0), "p": (0.1, 0.2, 0.3)}, {"type": "prismatic", "axis": (1, 0, 0)}],
-    "offsets-and-fixed": [
-        {"axis": (0, 0, -1), "offset": (0.0, 0.05, 0.0)},
-        {"type": "fixed", "R": [[0, -1, 0], [1, 0, 0], [0, 0, 1]], "p": (0.0, 0.0, 0.2)},
-        {"axis": (0.6, 0.0, 0.8), "p": (0.1, 0.0, 0.0)},
-        {"type": "prismatic", "axis": (0, 0.6, 0.8), "offset": (0.01, 0.02, 0.03)},
-    ],
-    "branched": [
-        {"axis": (1, 0, 0)},
-        {"axis": (0, 1, 0), "parent": 1},
-        {"axis": (0, 0, 1), "parent": 1, "p": (0.3, 0.0, 0.0)},
-        {"type": "fixed", "parent": 0, "p": (1.0, 0.0, 0.0)},
-        {"axis": (0, 0, 1), "parent": 4},
-    ],
-}
 
 
 @pytest.mark.parametrize("name", sorted(HAND_MODELS))
@@ -84,7 +66,7 @@ def test_other_gravity(tmp_path):
 
 
 @settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-@given(model=robot_models(min_joints=1, max_joints=12), seed=st.integers(0, 2**32 - 1))
+@given(model=robot_models(min_joints=1, max_joints=12, offsets=True), seed=st.integers(0, 2**32 - 1))
 def test_random_trees_match_pinocchio(model, seed):
     assume(model.dof > 0)
     with tempfile.TemporaryDirectory() as d:

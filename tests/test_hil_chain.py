@@ -22,7 +22,17 @@ from pathlib import Path
 import pytest
 
 from exsce.hil import wire
-from hil_support import GEN3_SRC, HIL, REPO, Procs, final_json, free_port, result_of
+from hil_support import (
+    GEN3_SRC,
+    HIL,
+    REPO,
+    SANITIZER_ENV,
+    Procs,
+    assert_no_sanitizer_report,
+    final_json,
+    free_port,
+    result_of,
+)
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
@@ -91,9 +101,68 @@ def test_c_sources_are_strict_c99(cc, tmp_path):
             assert word not in text, f"{src.name} uses {word}"
 
 
-def test_c_unit_tests(gen3_bin):
-    r = subprocess.run([gen3_bin["unit"]], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+def test_c_unit_tests(gen3_asan):
+    """The C unit tests of targets/kinova_gen3, once, under ASan and UBSan (the generated
+    project's build runs them with its own limits: test_gen3_robif.py)."""
+    r = subprocess.run(
+        [gen3_asan["unit"]], capture_output=True, text=True, timeout=120, env={**os.environ, **SANITIZER_ENV}
+    )
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert "all checks passed" in r.stdout
+    assert_no_sanitizer_report(r.stderr)
+
+
+def test_sanitized_robot_interface_in_a_hil_run(procs, gen3_asan):
+    """gen3_hold built with ASan/UBSan against the real bridge and mock, with corrupted,
+    duplicated, stale and dropped feedback (every rejection path of the SLCAN reader and the
+    wire decoder), then a safety stop (NaN) : no sanitizer report, exit as documented."""
+    env = {**os.environ, **SANITIZER_ENV}
+    port = free_port()
+    mock = start_mock(procs, port, "--gravity-compensated")
+    hold = procs.start(
+        "hold",
+        [gen3_asan["hold"], "--transport", "slcan-pty", "--device", "tty", "--cycles", "1500", "--watchdog-ms", "1000"],
+        env=env,
+    )
+    deadline = time.monotonic() + 20
+    while not os.path.islink(procs.tmp / "tty"):
+        assert hold.poll() is None and time.monotonic() < deadline, procs.text("hold", "err")
+        time.sleep(0.02)
+    faults = ["--corrupt-feedback-every", "7", "--duplicate-feedback-every", "11", "--stale-feedback-every", "13"]
+    bridge = start_bridge(procs, port, "tty", *faults, "--drop-feedback-every", "17")
+    assert hold.wait(120) == 0, procs.text("hold", "err")[-4000:]
+    res = result_of(procs)
+    assert res["result"] == "ok" and res["cycles_run"] == 1500 and res["max_abs_dq"] < 1e-4
+    assert res["stats"]["corrupted"] >= 100 and res["stats"]["stale"] >= 1 and res["stats"]["duplicates"] >= 100
+    assert_no_sanitizer_report(procs.text("hold", "err"))
+    procs.stop(bridge)
+    os.unlink(procs.tmp / "tty") if os.path.lexists(procs.tmp / "tty") else None
+    hold2 = procs.start(
+        "hold2",
+        [
+            gen3_asan["hold"],
+            "--transport",
+            "slcan-pty",
+            "--device",
+            "tty",
+            "--cycles",
+            "100",
+            "--law",
+            "const",
+            "--tau",
+            "0,0,0,inf,0,0,0",
+        ],
+        env=env,
+    )
+    deadline = time.monotonic() + 20
+    while not os.path.islink(procs.tmp / "tty"):
+        assert hold2.poll() is None and time.monotonic() < deadline, procs.text("hold2", "err")
+        time.sleep(0.02)
+    start_bridge(procs, port, "tty", name="bridge2")
+    assert hold2.wait(60) == 6, procs.text("hold2", "err")[-4000:]
+    assert result_of(procs, "hold2")["result"] == "nonfinite"
+    assert_no_sanitizer_report(procs.text("hold2", "err"))
+    assert mock.poll() is None
 
 
 def test_c_and_python_frames_agree(gen3_bin):
@@ -379,7 +448,9 @@ def test_velocity_limits_option_stops_the_arm(procs, gen3_bin):
     assert res["result"] == "velocity" and res["tau_cmd_last"] == [0.0] * 7
     m = re.fullmatch(r"protective stop: joint 7 speed (\S+) rad/s over its limit 0\.0500", res["message"])
     assert m and 0.05 < float(m[1]) < 0.08 and 2 <= res["cycles_run"] < 10, res
-    assert state["control_modes"] == [wire.CONTROL_POSITION] * 7 and state["servoing_mode"] == wire.SERVOING_SINGLE_LEVEL
+    assert (
+        state["control_modes"] == [wire.CONTROL_POSITION] * 7 and state["servoing_mode"] == wire.SERVOING_SINGLE_LEVEL
+    )
 
 
 # -- bad configuration -------------------------------------------------------------------------

@@ -379,8 +379,18 @@ def test_robot_refusing_torque_mode_at_start(procs, gen3_bin):
     controller = main_command(gen3_bin)
     up = procs.start(
         "up",
-        [*HIL, "up", "--port", str(free_port()), "--pty-link", "tty", "--fault", "refuse-torque-mode-after=0"]
-        + ["--", *controller],
+        [
+            *HIL,
+            "up",
+            "--port",
+            str(free_port()),
+            "--pty-link",
+            "tty",
+            "--fault",
+            "refuse-torque-mode-after=0",
+            "--",
+            *controller,
+        ],
         env=env,
     )
     rc = up.wait(30)

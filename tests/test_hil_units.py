@@ -8,6 +8,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from exsce.errors import UsageError
 from exsce.hil import wire
@@ -16,6 +18,9 @@ from exsce.hil.mock import MockGen3
 from exsce.hil.slcan import SlcanFdBus, encode_line, parse_line
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model import load_default_model
+
+from codegen_support import HAND_MODELS, assert_close, chain_model, pin_oracle
+from strategies import robot_models
 
 
 @pytest.fixture(scope="module")
@@ -137,6 +142,51 @@ def test_forward_dynamics_matches_pinocchio(model):
         m = np.triu(m) + np.triu(m, 1).T
         np.testing.assert_allclose(dyn.mass_matrix(q), m, rtol=0, atol=1e-12)
         np.testing.assert_allclose(dyn.gravity_torques(q), pin.computeGeneralizedGravity(pm, pd, q), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(HAND_MODELS))
+def test_mock_dynamics_match_pinocchio_on_other_trees(name):
+    """The mock's own dynamics (until it runs the generated code) against Pinocchio, built through
+    Pinocchio's API (no shared code): prismatic joints, offsets, fixed joints, branches; with and
+    without gravity; with locked joints (Pinocchio's reduced model)."""
+    pytest.importorskip("pinocchio")
+    tree = chain_model(HAND_MODELS[name])
+    check_mock_dynamics(tree, np.random.default_rng(len(name)))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(tree=robot_models(min_joints=1, max_joints=8, offsets=True), seed=st.integers(0, 2**32 - 1))
+def test_mock_dynamics_match_pinocchio_on_random_trees(tree, seed):
+    pytest.importorskip("pinocchio")
+    assume(tree.dof > 0)
+    check_mock_dynamics(tree, np.random.default_rng(seed), states=4)
+
+
+def check_mock_dynamics(tree, rng, states: int = 6) -> None:
+    po, po0 = pin_oracle(tree), pin_oracle(tree, gravity=(0.0, 0.0, 0.0))
+    dyn = Dynamics(tree)
+    n = tree.dof
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
+        tau = rng.uniform(-10.0, 10.0, n)
+        m = po.crba(q)
+        # Pinocchio's ABA loses digits on an ill-conditioned mass matrix; scale the tolerance
+        tol = 1e-9 * max(1.0, float(np.linalg.cond(m)))
+        assert_close(dyn.mass_matrix(q), m, what="mass matrix")
+        assert_close(dyn.rnea(q, qd, qdd), po.rne(q, qd, qdd), what="rnea")
+        assert_close(dyn.rnea(q, qd, qdd, gravity=False), po0.rne(q, qd, qdd), what="rnea without gravity")
+        assert_close(dyn.gravity_torques(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
+        assert_close(dyn.forward(q, qd, tau), po.aba(q, qd, tau), rtol=tol, what="forward")
+        assert_close(dyn.forward(q, qd, tau, gravity=False), po0.aba(q, qd, tau), rtol=tol, what="forward, no gravity")
+        locked = rng.random(n) < 0.4
+        qd_held = np.where(locked, 0.0, qd)  # a held joint does not move
+        assert_close(dyn.forward(q, qd, tau, locked), po.aba_locked(q, qd_held, tau, locked), rtol=tol, what="locked")
+        assert_close(
+            dyn.forward(q, qd, tau, locked, gravity=False),
+            po0.aba_locked(q, qd_held, tau, locked),
+            rtol=tol,
+            what="locked, no gravity",
+        )
 
 
 def test_locked_joints_do_not_move(model):

@@ -11,8 +11,9 @@ from exsce.errors import ModelError
 from exsce.model import JointType, load_model
 from exsce.model.dynamics_check import singular_joints
 
+from conftest import example_robot_data_robots
+
 pin = pytest.importorskip("pinocchio")
-robots_root = Path(pin.__file__).resolve().parents[4] / "share" / "example-robot-data" / "robots"
 
 #: serial arms, a hand-with-fingers arm, and branched trees (baxter: two arms; solo: four legs)
 ROBOTS = [
@@ -30,7 +31,7 @@ ROBOTS = [
 
 
 def robot(path: str) -> Path:
-    full = robots_root / path
+    full = example_robot_data_robots() / path
     if not full.exists():
         pytest.skip(f"example-robot-data does not provide {path}")
     return full

@@ -59,6 +59,9 @@ def encode_line(can_id: int, data: bytes, fd: bool = True, extended: bool = Fals
     return head.encode() + data.hex().upper().encode() + b"\r"
 
 
+_HEX_DIGITS = frozenset(b"0123456789abcdefABCDEF")
+
+
 def parse_line(line: bytes) -> tuple[int, bytes, bool, bool] | None:
     """``(id, data, is_fd, is_extended)`` for a frame line (without the ``\\r``), else None."""
     if not line:
@@ -81,8 +84,8 @@ def parse_line(line: bytes) -> tuple[int, bytes, bool, bool] | None:
         else:
             n = code
         start = 2 + idlen
-        if len(line) < start + 2 * n:
-            return None
+        if len(line) < start + 2 * n or not all(c in _HEX_DIGITS for c in line[1 : start + 2 * n]):
+            return None  # int() and fromhex() would take signs, spaces and underscores
         data = bytes.fromhex(line[start : start + 2 * n].decode("ascii"))
     except (ValueError, IndexError, UnicodeDecodeError):
         return None

@@ -1,0 +1,57 @@
+"""The suite itself: the developer's shell cannot change outcomes, and nothing is dropped silently."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from codegen_support import compilers
+from conftest import REPO, SCRUBBED_PREFIXES
+
+
+def test_developer_environment_is_scrubbed():
+    assert [k for k in os.environ if k.startswith(SCRUBBED_PREFIXES)] == []
+
+
+def test_a_developer_shell_with_gen3_and_hil_variables_changes_nothing():
+    """The check above, run by pytest in a shell that sets variables the robif and the HIL read
+    (so it passes because of the fixture, not because this shell happens to be clean)."""
+    env = {
+        **os.environ,
+        "EXSCE_GEN3_WATCHDOG_MS": "1",
+        "EXSCE_GEN3_DEVICE": "/dev/developer-tty",
+        "EXSCE_HIL_ROBOT_ID": "somebody-else",
+    }
+    node = "tests/test_suite_hygiene.py::test_developer_environment_is_scrubbed"
+    r = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", node],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0 and "1 passed" in r.stdout, r.stdout + r.stderr
+
+
+def test_both_compilers_are_parameters_even_when_one_is_missing(monkeypatch):
+    """A missing compiler shows up as a skip with its reason, not as a vanished parametrization."""
+    import shutil
+
+    real = shutil.which
+    monkeypatch.setattr(shutil, "which", lambda name, *a, **k: None if name == "clang" else real(name, *a, **k))
+    params = compilers()
+    assert [p.values[0] for p in params] == ["gcc", "clang"]
+    clang = params[1].marks[0]
+    assert clang.name == "skipif" and clang.args[0] is True and clang.kwargs["reason"] == "clang not installed"
+
+
+def test_example_robot_data_is_found_through_the_package():
+    pytest.importorskip("pinocchio")
+    from conftest import example_robot_data_robots
+
+    robots = example_robot_data_robots()
+    assert (robots / "ur_description" / "urdf" / "ur5_robot.urdf").is_file()
