@@ -13,6 +13,7 @@ from exsce.model.index import RobotModel
 
 REPO = Path(__file__).resolve().parents[1]
 REFERENCE = REPO.parent / "shared" / "reference"
+SHIPPED_REFERENCE = REPO / "tests" / "data" / "reference"
 
 #: environment variables of the developer's shell that the robif, the HIL tools or the CLI read:
 #: removed for the whole session, so that they cannot change a test's outcome
@@ -53,11 +54,16 @@ def example_robot_data_robots() -> Path:
 
 
 def reference(*parts: str) -> Path:
-    """A path under ../shared/reference; skips the test when it is absent.
+    """A path of the reference data: the copy in tests/data/reference (see its PROVENANCE.md) when it
+    holds it, else ../shared/reference; skips the test when neither has it.
 
     The skip reason names the path relative to the repository (as the README does), never
     this machine's absolute path.
     """
+    if parts:
+        shipped = SHIPPED_REFERENCE.joinpath(*parts)
+        if shipped.exists():
+            return shipped
     path = REFERENCE.joinpath(*parts)
     if not path.exists():
         shown = "/".join(("../shared/reference", *parts))

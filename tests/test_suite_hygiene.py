@@ -9,7 +9,7 @@ import sys
 import pytest
 
 from codegen_support import compilers
-from conftest import REPO, SCRUBBED_PREFIXES
+from conftest import REFERENCE, REPO, SCRUBBED_PREFIXES, SHIPPED_REFERENCE
 
 
 def test_developer_environment_is_scrubbed():
@@ -55,3 +55,19 @@ def test_example_robot_data_is_found_through_the_package():
 
     robots = example_robot_data_robots()
     assert (robots / "ur_description" / "urdf" / "ur5_robot.urdf").is_file()
+
+
+def test_shipped_reference_data_is_a_verbatim_copy():
+    """tests/data/reference holds copies, byte for byte, of ../shared/reference (when present),
+    and every file there is listed in its PROVENANCE.md."""
+    files = sorted(p for p in SHIPPED_REFERENCE.rglob("*") if p.is_file() and p.name != "PROVENANCE.md")
+    assert len(files) >= 15
+    provenance = (SHIPPED_REFERENCE / "PROVENANCE.md").read_text()
+    for f in files:
+        rel = f.relative_to(SHIPPED_REFERENCE)
+        assert rel.parts[0] in provenance and (f.name in provenance or f.suffix == ".json" or f.name == "LICENSE")
+    if not REFERENCE.exists():
+        pytest.skip("../shared/reference is not beside the repository: nothing to compare the copy with")
+    for f in files:
+        original = REFERENCE / f.relative_to(SHIPPED_REFERENCE)
+        assert original.read_bytes() == f.read_bytes(), f
