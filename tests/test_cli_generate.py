@@ -112,12 +112,33 @@ def test_public_urdf_against_pinocchio(tmp_path: Path, path: str) -> None:
     check_against_pinocchio(tmp_path, urdf, ["--urdf", str(urdf)])
 
 
-def test_two_generations_are_byte_identical(tmp_path: Path) -> None:
-    a, b = tmp_path / "a", tmp_path / "b"
-    assert exsce_gen("--target", "print", "-o", str(a), "-q").returncode == 0
-    assert exsce_gen("--target", "print", "-o", str(b), "-q").returncode == 0
+@pytest.mark.parametrize(
+    "args",
+    [("--target", "print"), ("--target", "kinova_gen3", "--controller", "pd"), ("import-urdf",)],
+    ids=["print", "kinova_gen3-pd", "import-urdf"],
+)
+def test_two_processes_with_different_hash_seeds_write_the_same_bytes(tmp_path: Path, args) -> None:
+    """Output depends on nothing but the input: two processes with different PYTHONHASHSEED
+    (set and dict iteration orders differ) write byte-identical trees."""
+    import os
+
+    outs = []
+    for seed in ("1", "2"):
+        out = tmp_path / f"seed{seed}"
+        env = {**os.environ, "PYTHONHASHSEED": seed}
+        if args[0] == "import-urdf":
+            urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_FOR_URDF_ARM_V12.urdf")
+            out.mkdir()
+            argv = ["import-urdf", str(urdf), "-o", str(out / "gen3.json"), "-q"]
+        else:
+            argv = [*args, "-o", str(out), "-q"]
+        cmd = [sys.executable, "-m", "exsce.cli", *argv]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
+        assert r.returncode == 0, r.stderr
+        outs.append(out)
+    a, b = outs
     files_a = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
-    assert files_a == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
+    assert files_a and files_a == sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
     for rel in files_a:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 

@@ -563,6 +563,19 @@ def test_bridge_rejects_commands_out_of_sequence():
         (["mock", "--fault", "explode=1"], "argument --fault: expected NAME=N with NAME one of"),
         (["mock", "--watchdog-ms", "-5"], "argument --watchdog-ms: expected 0..600000 ms"),
         (["bridge", "--config-timeout", "-1"], "argument --config-timeout: expected a positive number"),
+        (["bridge", "--drop-feedback-every", "-3"], "argument --drop-feedback-every: expected a whole number >= 0"),
+        (["bridge", "--stale-feedback-every", "x"], "argument --stale-feedback-every: expected a whole number >= 0"),
+        (["bridge", "--wait-robot", "-1"], "argument --wait-robot: expected seconds >= 0, got '-1'"),
+        (["bridge", "--wait-robot", "nan"], "argument --wait-robot: expected seconds >= 0, got 'nan'"),
+        (["bridge", "--can", "usb"], "argument --can: invalid choice: 'usb'"),
+        (["mock", "--dt", "0"], "argument --dt: expected a positive number"),
+        (["mock", "--q0", "1,2,3,4,5,6,x"], "argument --q0: expected 7 comma-separated numbers"),
+        (["mock", "--fault", "silent-after=-2"], "argument --fault: silent-after: N must be >= 0, got -2"),
+        (["mock", "--fault", "refuse-torque-mode-after"], "argument --fault: expected NAME=N"),
+        (
+            ["up", "--fault", "wrong-command-id-after=soon"],
+            "argument --fault: wrong-command-id-after: N must be a whole",
+        ),
     ],
 )
 def test_hil_cli_errors_name_their_own_command(argv, needle, capsys):

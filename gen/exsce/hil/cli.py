@@ -62,6 +62,28 @@ def _positive(text: str) -> float:
     return value
 
 
+def _count(text: str) -> int:
+    """A whole number >= 0 (fault injection periods: 0 = never)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return value
+
+
+def _seconds(text: str) -> float:
+    """A finite number of seconds >= 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}") from None
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected seconds >= 0, got {text!r}")
+    return value
+
+
 def _nonnegative_ms(text: str) -> float:
     try:
         value = float(text)
@@ -207,14 +229,17 @@ def _parser() -> argparse.ArgumentParser:
     _zenoh_args(b, "client", listen=False)
     b.add_argument("--user", default="bridge", help="with --auth-file: the user to authenticate as (default bridge)")
     b.add_argument(
-        "--wait-robot", type=float, default=5.0, help="seconds to wait for the robot at start (default 5, 0 = no wait)"
+        "--wait-robot",
+        type=_seconds,
+        default=5.0,
+        help="seconds to wait for the robot at start (default 5, 0 = no wait)",
     )
     b.add_argument(
         "--config-timeout", type=_positive, default=0.5, help="zenoh query timeout for config requests, s (default 0.5)"
     )
     for name in ("drop-feedback", "corrupt-feedback", "duplicate-feedback", "stale-feedback", "drop-command"):
         b.add_argument(
-            f"--{name}-every", type=int, default=0, metavar="N", help=f"fault injection: {name} every Nth cycle"
+            f"--{name}-every", type=_count, default=0, metavar="N", help=f"fault injection: {name} every Nth cycle"
         )
     b.add_argument(
         "--exit-on-stdin-eof", action="store_true", help="stop when standard input closes (exsce-hil up uses it)"
