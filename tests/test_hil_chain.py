@@ -189,18 +189,32 @@ def test_c_and_python_frames_agree(gen3_bin):
     assert c["cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()
 
 
-def test_generated_gravity_matches_the_mock_dynamics(gen3_bin):
+def test_generated_gravity_matches_pinocchio(gen3_bin):
+    """The gravity compensation the hold tests run (generated C, as linked into main) against
+    Pinocchio, not against the mock: on the embedded model (Pinocchio's own tree) to 1e-9, and on
+    Kinova's URDF (Pinocchio's URDF parser) to the embedded model's snapped angles. The mock's
+    side is checked against Pinocchio in test_hil_units.py; so a hold that stays still is two
+    independently verified halves meeting."""
+    pin = pytest.importorskip("pinocchio")
     import numpy as np
 
-    from exsce.hil.dynamics import Dynamics
     from exsce.model import load_default_model
 
-    dyn = Dynamics(load_default_model())
+    from codegen_support import pin_oracle
+    from conftest import reference
+
+    po = pin_oracle(load_default_model())
+    vendor = pin.buildModelFromUrdf(str(reference("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")))
+    vdata = vendor.createData()
     rng = np.random.default_rng(3)
     for _ in range(5):
         q = rng.uniform(-3, 3, 7)
-        out = subprocess.run([gen3_bin["gravity_check"], *map(repr, q.tolist())], capture_output=True, text=True)
-        np.testing.assert_allclose([float(x) for x in out.stdout.split()], dyn.gravity_torques(q), atol=1e-12)
+        out = subprocess.run(
+            [gen3_bin["gravity_check"], *map(repr, q.tolist())], capture_output=True, text=True, timeout=30
+        )
+        tau = np.array([float(x) for x in out.stdout.split()])
+        np.testing.assert_allclose(tau, po.rne(q, np.zeros(7), np.zeros(7)), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tau, pin.computeGeneralizedGravity(vendor, vdata, q), rtol=0, atol=2e-4)
 
 
 # -- the main job: lock-step hold -------------------------------------------------------------
