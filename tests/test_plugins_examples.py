@@ -48,7 +48,17 @@ def test_accumulation_plugin_changes_c_and_motion_and_removal_restores(tmp_path)
     run_b = subprocess.run([str(build_project(tmp_path / "b")), "--no-log"], capture_output=True, text=True, check=True)
     qa, qb = final_q(run_a.stdout), final_q(run_b.stdout)
     assert np.max(np.abs(qa - np.array(Q0, dtype=float))) < 1e-5  # holds
-    assert qb[0] > 0.3  # 0.5 N·m on joint 1 (inertia ≈ 0.43 kg m²) for 1 s: ≈ 0.58 rad
+    # the motion itself, not just "it moved": Pinocchio's ABA integrated the way the sim target
+    # does (semi-implicit Euler, 1 ms, 1 s) under gravity compensation plus 0.5 N·m on joint 1
+    po = pin_oracle(load_default_model())
+    q, qd, h = np.array(Q0, dtype=float), np.zeros(7), 1e-3
+    extra = np.array([0.5, 0, 0, 0, 0, 0, 0])
+    for _ in range(1000):
+        tau = po.rne(q, np.zeros(7), np.zeros(7)) + extra
+        qd = qd + h * po.aba(q, qd, tau)
+        q = q + h * qd
+    assert q[0] > 1.0  # joint 1 turns (≈ 1.53 rad; the other joints follow through the coupling)
+    np.testing.assert_allclose(qb, q, rtol=2e-6, atol=2e-6)  # printed with 6 digits
 
 
 def test_custom_controller_and_logger(tmp_path):
