@@ -11,6 +11,7 @@ import contextlib
 import json
 import math
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -21,7 +22,17 @@ from pathlib import Path
 import pytest
 
 from exsce.hil import wire
-from hil_support import GEN3_SRC, HIL, REPO, Procs, final_json, free_port, result_of
+from hil_support import (
+    GEN3_SRC,
+    HIL,
+    REPO,
+    SANITIZER_ENV,
+    Procs,
+    assert_no_sanitizer_report,
+    final_json,
+    free_port,
+    result_of,
+)
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
@@ -90,9 +101,68 @@ def test_c_sources_are_strict_c99(cc, tmp_path):
             assert word not in text, f"{src.name} uses {word}"
 
 
-def test_c_unit_tests(gen3_bin):
-    r = subprocess.run([gen3_bin["unit"]], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
+def test_c_unit_tests(gen3_asan):
+    """The C unit tests of targets/kinova_gen3, once, under ASan and UBSan (the generated
+    project's build runs them with its own limits: test_gen3_robif.py)."""
+    r = subprocess.run(
+        [gen3_asan["unit"]], capture_output=True, text=True, timeout=120, env={**os.environ, **SANITIZER_ENV}
+    )
+    assert r.returncode == 0, r.stderr[-4000:]
+    assert "all checks passed" in r.stdout
+    assert_no_sanitizer_report(r.stderr)
+
+
+def test_sanitized_robot_interface_in_a_hil_run(procs, gen3_asan):
+    """gen3_hold built with ASan/UBSan against the real bridge and mock, with corrupted,
+    duplicated, stale and dropped feedback (every rejection path of the SLCAN reader and the
+    wire decoder), then a safety stop (NaN) : no sanitizer report, exit as documented."""
+    env = {**os.environ, **SANITIZER_ENV}
+    port = free_port()
+    mock = start_mock(procs, port, "--gravity-compensated")
+    hold = procs.start(
+        "hold",
+        [gen3_asan["hold"], "--transport", "slcan-pty", "--device", "tty", "--cycles", "1500", "--watchdog-ms", "1000"],
+        env=env,
+    )
+    deadline = time.monotonic() + 20
+    while not os.path.islink(procs.tmp / "tty"):
+        assert hold.poll() is None and time.monotonic() < deadline, procs.text("hold", "err")
+        time.sleep(0.02)
+    faults = ["--corrupt-feedback-every", "7", "--duplicate-feedback-every", "11", "--stale-feedback-every", "13"]
+    bridge = start_bridge(procs, port, "tty", *faults, "--drop-feedback-every", "17")
+    assert hold.wait(120) == 0, procs.text("hold", "err")[-4000:]
+    res = result_of(procs)
+    assert res["result"] == "ok" and res["cycles_run"] == 1500 and res["max_abs_dq"] < 1e-4
+    assert res["stats"]["corrupted"] >= 100 and res["stats"]["stale"] >= 1 and res["stats"]["duplicates"] >= 100
+    assert_no_sanitizer_report(procs.text("hold", "err"))
+    procs.stop(bridge)
+    os.unlink(procs.tmp / "tty") if os.path.lexists(procs.tmp / "tty") else None
+    hold2 = procs.start(
+        "hold2",
+        [
+            gen3_asan["hold"],
+            "--transport",
+            "slcan-pty",
+            "--device",
+            "tty",
+            "--cycles",
+            "100",
+            "--law",
+            "const",
+            "--tau",
+            "0,0,0,inf,0,0,0",
+        ],
+        env=env,
+    )
+    deadline = time.monotonic() + 20
+    while not os.path.islink(procs.tmp / "tty"):
+        assert hold2.poll() is None and time.monotonic() < deadline, procs.text("hold2", "err")
+        time.sleep(0.02)
+    start_bridge(procs, port, "tty", name="bridge2")
+    assert hold2.wait(60) == 6, procs.text("hold2", "err")[-4000:]
+    assert result_of(procs, "hold2")["result"] == "nonfinite"
+    assert_no_sanitizer_report(procs.text("hold2", "err"))
+    assert mock.poll() is None
 
 
 def test_c_and_python_frames_agree(gen3_bin):
@@ -119,18 +189,32 @@ def test_c_and_python_frames_agree(gen3_bin):
     assert c["cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()
 
 
-def test_generated_gravity_matches_the_mock_dynamics(gen3_bin):
+def test_generated_gravity_matches_pinocchio(gen3_bin):
+    """The gravity compensation the hold tests run (generated C, as linked into main) against
+    Pinocchio, not against the mock: on the embedded model (Pinocchio's own tree) to 1e-9, and on
+    Kinova's URDF (Pinocchio's URDF parser) to the embedded model's snapped angles. The mock's
+    side is checked against Pinocchio in test_hil_units.py; so a hold that stays still is two
+    independently verified halves meeting."""
+    pin = pytest.importorskip("pinocchio")
     import numpy as np
 
-    from exsce.hil.dynamics import Dynamics
     from exsce.model import load_default_model
 
-    dyn = Dynamics(load_default_model())
+    from codegen_support import pin_oracle
+    from conftest import reference
+
+    po = pin_oracle(load_default_model())
+    vendor = pin.buildModelFromUrdf(str(reference("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")))
+    vdata = vendor.createData()
     rng = np.random.default_rng(3)
     for _ in range(5):
         q = rng.uniform(-3, 3, 7)
-        out = subprocess.run([gen3_bin["gravity_check"], *map(repr, q.tolist())], capture_output=True, text=True)
-        np.testing.assert_allclose([float(x) for x in out.stdout.split()], dyn.gravity_torques(q), atol=1e-12)
+        out = subprocess.run(
+            [gen3_bin["gravity_check"], *map(repr, q.tolist())], capture_output=True, text=True, timeout=30
+        )
+        tau = np.array([float(x) for x in out.stdout.split()])
+        np.testing.assert_allclose(tau, po.rne(q, np.zeros(7), np.zeros(7)), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(tau, pin.computeGeneralizedGravity(vendor, vdata, q), rtol=0, atol=2e-4)
 
 
 # -- the main job: lock-step hold -------------------------------------------------------------
@@ -353,11 +437,34 @@ def test_clamping_over_many_cycles(procs, gen3_bin):
     assert res["q_last"][6] < res["q_first"][6]  # joint 7 turns slowly under -0.1 mN·m
 
 
-def test_nonfinite_command_stops(procs, gen3_bin):
-    _mock, hold, _bridge = chain(procs, gen3_bin, ["--cycles", "100", "--law", "const", "--tau", "0,0,nan,0,0,0,0"])
+@pytest.mark.parametrize(("tau", "joint"), [("0,0,nan,0,0,0,0", 3), ("0,0,0,0,0,0,-inf", 7)])
+def test_nonfinite_command_stops(procs, gen3_bin, tau, joint):
+    mock, hold, bridge = chain(procs, gen3_bin, ["--cycles", "100", "--law", "const", "--tau", tau])
     assert hold.wait(30) == 6
     res = result_of(procs)
     assert res["result"] == "nonfinite" and res["tau_cmd_last"] == [0.0] * 7
+    assert res["message"] == f"the controller commanded a non-finite torque on joint {joint}"
+    state, b = stop_and_collect(procs, mock, bridge)
+    assert b["last_command_torque"] == [0.0] * 7 and state["clamped"] == 0 and state["corrupted"] == 0
+    assert state["control_modes"] == [wire.CONTROL_POSITION] * 7
+
+
+def test_velocity_limits_option_stops_the_arm(procs, gen3_bin):
+    """--velocity-limits tightens the model's: joint 7 (little inertia) under a constant 5 mN.m
+    speeds up by about 0.02 rad/s a cycle; it is stopped (exit 4) on the first feedback over
+    0.05 rad/s, far below the model's 1.2218 rad/s."""
+    limits = "1.3963,1.3963,1.3963,1.3963,1.2218,1.2218,0.05"
+    argv = ["--cycles", "5000", "--law", "const", "--tau", "0,0,0,0,0,0,0.005", "--velocity-limits", limits]
+    mock, hold, bridge = chain(procs, gen3_bin, argv)
+    assert hold.wait(30) == 4, procs.text("hold", "err")
+    res = result_of(procs)
+    state, _ = stop_and_collect(procs, mock, bridge)
+    assert res["result"] == "velocity" and res["tau_cmd_last"] == [0.0] * 7
+    m = re.fullmatch(r"protective stop: joint 7 speed (\S+) rad/s over its limit 0\.0500", res["message"])
+    assert m and 0.05 < float(m[1]) < 0.08 and 2 <= res["cycles_run"] < 10, res
+    assert (
+        state["control_modes"] == [wire.CONTROL_POSITION] * 7 and state["servoing_mode"] == wire.SERVOING_SINGLE_LEVEL
+    )
 
 
 # -- bad configuration -------------------------------------------------------------------------

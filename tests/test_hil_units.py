@@ -8,6 +8,8 @@ import os
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
 
 from exsce.errors import UsageError
 from exsce.hil import wire
@@ -16,6 +18,9 @@ from exsce.hil.mock import MockGen3
 from exsce.hil.slcan import SlcanFdBus, encode_line, parse_line
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model import load_default_model
+
+from codegen_support import HAND_MODELS, assert_close, chain_model, pin_oracle
+from strategies import robot_models
 
 
 @pytest.fixture(scope="module")
@@ -137,6 +142,51 @@ def test_forward_dynamics_matches_pinocchio(model):
         m = np.triu(m) + np.triu(m, 1).T
         np.testing.assert_allclose(dyn.mass_matrix(q), m, rtol=0, atol=1e-12)
         np.testing.assert_allclose(dyn.gravity_torques(q), pin.computeGeneralizedGravity(pm, pd, q), rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", sorted(HAND_MODELS))
+def test_mock_dynamics_match_pinocchio_on_other_trees(name):
+    """The mock's own dynamics (until it runs the generated code) against Pinocchio, built through
+    Pinocchio's API (no shared code): prismatic joints, offsets, fixed joints, branches; with and
+    without gravity; with locked joints (Pinocchio's reduced model)."""
+    pytest.importorskip("pinocchio")
+    tree = chain_model(HAND_MODELS[name])
+    check_mock_dynamics(tree, np.random.default_rng(len(name)))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(tree=robot_models(min_joints=1, max_joints=8, offsets=True), seed=st.integers(0, 2**32 - 1))
+def test_mock_dynamics_match_pinocchio_on_random_trees(tree, seed):
+    pytest.importorskip("pinocchio")
+    assume(tree.dof > 0)
+    check_mock_dynamics(tree, np.random.default_rng(seed), states=4)
+
+
+def check_mock_dynamics(tree, rng, states: int = 6) -> None:
+    po, po0 = pin_oracle(tree), pin_oracle(tree, gravity=(0.0, 0.0, 0.0))
+    dyn = Dynamics(tree)
+    n = tree.dof
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
+        tau = rng.uniform(-10.0, 10.0, n)
+        m = po.crba(q)
+        # Pinocchio's ABA loses digits on an ill-conditioned mass matrix; scale the tolerance
+        tol = 1e-9 * max(1.0, float(np.linalg.cond(m)))
+        assert_close(dyn.mass_matrix(q), m, what="mass matrix")
+        assert_close(dyn.rnea(q, qd, qdd), po.rne(q, qd, qdd), what="rnea")
+        assert_close(dyn.rnea(q, qd, qdd, gravity=False), po0.rne(q, qd, qdd), what="rnea without gravity")
+        assert_close(dyn.gravity_torques(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
+        assert_close(dyn.forward(q, qd, tau), po.aba(q, qd, tau), rtol=tol, what="forward")
+        assert_close(dyn.forward(q, qd, tau, gravity=False), po0.aba(q, qd, tau), rtol=tol, what="forward, no gravity")
+        locked = rng.random(n) < 0.4
+        qd_held = np.where(locked, 0.0, qd)  # a held joint does not move
+        assert_close(dyn.forward(q, qd, tau, locked), po.aba_locked(q, qd_held, tau, locked), rtol=tol, what="locked")
+        assert_close(
+            dyn.forward(q, qd, tau, locked, gravity=False),
+            po0.aba_locked(q, qd_held, tau, locked),
+            rtol=tol,
+            what="locked, no gravity",
+        )
 
 
 def test_locked_joints_do_not_move(model):
@@ -339,6 +389,32 @@ def test_mock_fault_injection(model):
     assert mock.state()["applied_faults"] == ["major-fault-after", "leave-torque-mode-after", "silent-after"]
 
 
+def test_mock_feedback_and_configuration_faults(model):
+    """The faults that provoke the controller's rejection paths (issue 15): non-finite feedback,
+    a wrong command-id echo, and torque mode refused for actuator 7 (N=0: before the start)."""
+    mock = MockGen3(model, faults=[("nonfinite-feedback-after", 2)])
+    _start(mock)
+    fbs = [_cmd(mock, fid, [0.0] * 7) for fid in range(4)]
+    assert all(math.isfinite(x) for fb in fbs[:2] for x in [*fb.position, *fb.velocity])
+    for fb in fbs[2:]:
+        assert fb.position[1] == math.inf and math.isnan(fb.velocity[3])
+        assert sum(not math.isfinite(x) for x in [*fb.position, *fb.velocity, *fb.torque]) == 2
+    mock = MockGen3(model, faults=[("wrong-command-id-after", 1)])
+    _start(mock)
+    fbs = [_cmd(mock, fid, [0.0] * 7) for fid in (100, 101, 102)]
+    assert fbs[0].command_id == [100] * 7
+    assert fbs[1].command_id == [101, 101, 101, 101, 102, 101, 101] and fbs[2].command_id[4] == 103
+    mock = MockGen3(model, faults=[("refuse-torque-mode-after", 0)])
+    mock.handle_config(ConfigFrame(1, wire.OP_SET_SERVOING_MODE, 0, wire.SERVOING_LOW_LEVEL).encode(wire.ID_CFG_REQ))
+    results = []
+    for dev in range(1, 8):
+        frame = ConfigFrame(1 + dev, wire.OP_SET_CONTROL_MODE, dev, wire.CONTROL_TORQUE).encode(wire.ID_CFG_REQ)
+        results.append(ConfigFrame.decode(wire.ID_CFG_REP, mock.handle_config(frame)).result)
+    assert results == [wire.RES_OK] * 6 + [wire.RES_REJECTED]
+    assert mock.control == [wire.CONTROL_TORQUE] * 6 + [wire.CONTROL_POSITION]
+    assert mock.state()["applied_faults"] == ["refuse-torque-mode-after"]
+
+
 # -- credentials, ACL, bounded writes, sequence check (issue 8, items 11 and 13) --------------
 
 
@@ -487,6 +563,19 @@ def test_bridge_rejects_commands_out_of_sequence():
         (["mock", "--fault", "explode=1"], "argument --fault: expected NAME=N with NAME one of"),
         (["mock", "--watchdog-ms", "-5"], "argument --watchdog-ms: expected 0..600000 ms"),
         (["bridge", "--config-timeout", "-1"], "argument --config-timeout: expected a positive number"),
+        (["bridge", "--drop-feedback-every", "-3"], "argument --drop-feedback-every: expected a whole number >= 0"),
+        (["bridge", "--stale-feedback-every", "x"], "argument --stale-feedback-every: expected a whole number >= 0"),
+        (["bridge", "--wait-robot", "-1"], "argument --wait-robot: expected seconds >= 0, got '-1'"),
+        (["bridge", "--wait-robot", "nan"], "argument --wait-robot: expected seconds >= 0, got 'nan'"),
+        (["bridge", "--can", "usb"], "argument --can: invalid choice: 'usb'"),
+        (["mock", "--dt", "0"], "argument --dt: expected a positive number"),
+        (["mock", "--q0", "1,2,3,4,5,6,x"], "argument --q0: expected 7 comma-separated numbers"),
+        (["mock", "--fault", "silent-after=-2"], "argument --fault: silent-after: N must be >= 0, got -2"),
+        (["mock", "--fault", "refuse-torque-mode-after"], "argument --fault: expected NAME=N"),
+        (
+            ["up", "--fault", "wrong-command-id-after=soon"],
+            "argument --fault: wrong-command-id-after: N must be a whole",
+        ),
     ],
 )
 def test_hil_cli_errors_name_their_own_command(argv, needle, capsys):
@@ -521,6 +610,9 @@ def test_hil_cli_help_for_every_option_and_version(capsys):
         main(["mock", "--help"])
     out = capsys.readouterr().out
     assert "robot-side watchdog" in out and "--watchdog-ms" in out and "major-fault-after=N" in out
+    flat = " ".join(out.replace("-\n", "-").split()).replace("- ", "-")  # argparse wraps at hyphens
+    for name in ("nonfinite-feedback-after=N", "wrong-command-id-after=N", "refuse-torque-mode-after=N"):
+        assert name in flat
 
 
 def test_up_refuses_a_bad_credentials_file(tmp_path, capsys):
