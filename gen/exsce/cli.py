@@ -9,16 +9,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shutil
 import subprocess
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from exsce import __version__
-from exsce.errors import ExsceError, Severity, UsageError
+from exsce.cli_support import run_command
+from exsce.errors import Severity, UsageError
 from exsce.model import LoadResult, load_model
 from exsce.model.api import load_documents
 from exsce.model.describe import model_summary, model_to_dot, model_to_json
@@ -26,8 +26,6 @@ from exsce.model.describe import model_summary, model_to_dot, model_to_json
 if TYPE_CHECKING:
     from exsce.codegen.plugins import PluginSet
     from exsce.model.index import RobotModel
-
-EXIT_USAGE = 2
 
 
 def _add_model_arguments(p: argparse.ArgumentParser) -> None:
@@ -427,43 +425,7 @@ def _with_command(argv: list[str]) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``exsce-gen``; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(_with_command(list(sys.argv[1:] if argv is None else argv)))
-    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
-    if func is None:
-        parser.print_help(sys.stderr)
-        return EXIT_USAGE
-    try:
-        return func(args)
-    except ExsceError as exc:
-        print(f"exsce-gen: error: {exc.render()}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("exsce-gen: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:  # the reader of our output went away (e.g. `| head`)
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 0
-    except OSError as exc:  # last resort, e.g. Path.exists() on a folder we may not search
-        where = _user_path_of(exc, args)
-        if where is None:
-            raise  # not about a path the user gave: a bug, keep its traceback
-        print(f"exsce-gen: error: {where}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USAGE
-
-
-def _user_path_of(exc: OSError, args: argparse.Namespace) -> str | None:
-    """The path of ``exc`` when it is, lies in, or leads to a path given on the command line."""
-    if exc.filename is None:
-        return None
-    failed = os.path.abspath(os.fsdecode(exc.filename))
-    for value in vars(args).values():
-        for given in value if isinstance(value, list) else [value]:
-            if isinstance(given, Path):
-                mine = os.path.abspath(given)
-                if os.path.commonpath([failed, mine]) in (failed, mine):
-                    return os.fsdecode(exc.filename)
-    return None
+    return run_command("exsce-gen", build_parser(), _with_command(list(sys.argv[1:] if argv is None else argv)))
 
 
 if __name__ == "__main__":  # pragma: no cover

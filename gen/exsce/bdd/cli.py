@@ -8,12 +8,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
-from exsce.errors import ExsceError, UsageError
-
-EXIT_USAGE = 2
+from exsce.cli_support import run_command
 
 
 def _warn(loaded: object) -> None:
@@ -123,28 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``exsce-bdd``; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
-    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
-    if func is None:
-        parser.print_help(sys.stderr)
-        return EXIT_USAGE
-    try:
-        return func(args)
-    except ExsceError as exc:
-        print(f"exsce-bdd: error: {exc.render()}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("exsce-bdd: interrupted", file=sys.stderr)
-        return 130
-    except OSError as exc:
-        if exc.filename is None:
-            raise
-        print(f"exsce-bdd: error: {exc.filename}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USAGE
+    return run_command("exsce-bdd", build_parser(), argv)
 
-
-_ = UsageError
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

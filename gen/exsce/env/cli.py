@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
+from exsce.cli_support import run_command
 from exsce.env.geometry import Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs import OUTPUTS, Options, write_all
 from exsce.env.outputs.occupancy import MapConfig
-from exsce.errors import ExsceError, UsageError
-
-EXIT_USAGE = 2
+from exsce.errors import UsageError
 
 
 def _geometry(args: argparse.Namespace) -> Geometry:
@@ -150,20 +149,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``exsce-env``; returns the exit status."""
-    parser = build_parser()
-    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
-    func: Callable[[argparse.Namespace], int] | None = getattr(args, "func", None)
-    if func is None:
-        parser.print_help(sys.stderr)
-        return EXIT_USAGE
-    try:
-        return func(args)
-    except ExsceError as exc:
-        print(f"exsce-env: error: {exc.render()}", file=sys.stderr)
-        return EXIT_USAGE
-    except KeyboardInterrupt:
-        print("exsce-env: interrupted", file=sys.stderr)
-        return 130
+    return run_command("exsce-env", build_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
