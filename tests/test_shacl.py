@@ -12,16 +12,19 @@ import rdflib
 from exsce.errors import Problem, Severity
 from exsce.model.shacl import shacl_problems, shapes_graph
 
+from conftest import reference
+
 # rdflib's JSON-LD parser uses its own deprecated ConjunctiveGraph internally.
 pytestmark = [
     pytest.mark.filterwarnings("ignore:ConjunctiveGraph is deprecated:DeprecationWarning"),
     pytest.mark.filterwarnings("ignore:Dataset.default_context is deprecated:DeprecationWarning"),
 ]
 
-REFERENCE = Path(__file__).resolve().parents[2] / "shared" / "reference"
-CONTEXTS_2023 = REFERENCE / "comp-rob2b-models" / "metamodels-2023-6d34a4f"
-KINOVA = REFERENCE / "kindyngen-models" / "robot-models" / "kinova" / "gen3" / "7dof"
-TUTORIAL = REFERENCE / "comp-rob2b-models" / "modelling-tutorial" / "models"
+#: the reference models and the 2023 comp-rob2b contexts they are read with: shipped in
+#: tests/data/reference (see its PROVENANCE.md), else ../shared/reference (conftest.reference)
+CONTEXTS_2023 = ("comp-rob2b-models", "metamodels-2023-6d34a4f")
+KINOVA = ("kindyngen-models", "robot-models", "kinova", "gen3", "7dof")
+TUTORIAL = ("comp-rob2b-models", "modelling-tutorial", "models")
 REMOTE = "https://comp-rob2b.github.io/metamodels/"
 
 PREFIXES = """
@@ -46,18 +49,13 @@ EX = "http://example.org/robot#"
 # ---------------------------------------------------------------- helpers
 
 
-def _need_reference() -> None:
-    from conftest import reference
-
-    reference()  # skips, naming ../shared/reference, when it is absent
-
 
 def _inline(ctx: Any) -> Any:
     """Replace remote comp-rob2b context URLs by the 2023 snapshot's context objects."""
     if isinstance(ctx, list):
         return [_inline(c) for c in ctx]
     if isinstance(ctx, str) and ctx.startswith(REMOTE):
-        doc = json.loads((CONTEXTS_2023 / ctx[len(REMOTE) :]).read_text(encoding="utf-8"))
+        doc = json.loads(reference(*CONTEXTS_2023, *ctx[len(REMOTE) :].split("/")).read_text(encoding="utf-8"))
         return doc["@context"]
     return ctx
 
@@ -420,8 +418,7 @@ def test_simplicial_complex_and_line_collinearity_need_members() -> None:
 
 
 def test_kinova_gen3_has_no_violations() -> None:
-    _need_reference()
-    paths = sorted(KINOVA.glob("*.json"))
+    paths = sorted(reference(*KINOVA).glob("*.json"))
     assert len(paths) == 4
     dataset, origin = _load_reference(paths)
     problems = shacl_problems(dataset, lambda node: origin.get(node, ""))
@@ -435,8 +432,7 @@ def test_kinova_gen3_has_no_violations() -> None:
 
 
 def test_tutorial_has_no_violations() -> None:
-    _need_reference()
-    paths = sorted(TUTORIAL.glob("*.json"))
+    paths = sorted(reference(*TUTORIAL).glob("*.json"))
     assert len(paths) == 7
     dataset, origin = _load_reference(paths)
     problems = shacl_problems(dataset, lambda node: origin.get(node, ""))
