@@ -49,7 +49,6 @@ EX = "http://example.org/robot#"
 # ---------------------------------------------------------------- helpers
 
 
-
 def _inline(ctx: Any) -> Any:
     """Replace remote comp-rob2b context URLs by the 2023 snapshot's context objects."""
     if isinstance(ctx, list):
