@@ -349,10 +349,14 @@ def reference_path(*parts: str) -> Path:
 
 
 def build_project(directory: Path) -> Path:
-    """Run the documented commands: cmake -S DIR -B DIR/build && cmake --build DIR/build; returns DIR/build/main."""
+    """Run the documented commands: cmake -S DIR -B DIR/build && cmake --build DIR/build; returns DIR/build/main.
+
+    Built as Debug (-O0): these builds are oracle comparisons, and the generated solvers of a
+    big tree take ten times the CPU at the default -O3 (Release, the documented default, is
+    built by test_cli_generate and test_top_level_cmake)."""
     build = directory / "build"
     subprocess.run(
-        ["cmake", "-S", str(directory), "-B", str(build), "-DEXSCE_WERROR=ON"],
+        ["cmake", "-S", str(directory), "-B", str(build), "-DEXSCE_WERROR=ON", "-DCMAKE_BUILD_TYPE=Debug"],
         check=True,
         capture_output=True,
         text=True,

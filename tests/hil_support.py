@@ -49,7 +49,9 @@ def gen3_build(tmp_path_factory) -> dict[str, Path]:
     )
     assert gen.returncode == 0, gen.stderr
     grav = project / "build"
-    subprocess.run(["cmake", "-S", str(project), "-B", str(grav)], check=True, capture_output=True)
+    # Debug (-O0): a third of the CPU of the default -O3; the 1 kHz loop has time to spare
+    cfg = ["cmake", "-S", str(project), "-B", str(grav), "-DCMAKE_BUILD_TYPE=Debug"]
+    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
     r = subprocess.run(["cmake", "--build", str(grav), "-j2"], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     check = grav / "gravity_check"

@@ -26,9 +26,9 @@ def exsce_gen(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=120)
 
 
-def build(directory: Path) -> Path:
+def build(directory: Path, *cmake_args: str) -> Path:
     for cmd in (
-        ["cmake", "-S", str(directory), "-B", str(directory / "build")],
+        ["cmake", "-S", str(directory), "-B", str(directory / "build"), *cmake_args],
         ["cmake", "--build", str(directory / "build")],
     ):
         proc = subprocess.run(cmd, capture_output=True, text=True, check=False, timeout=300)
@@ -66,12 +66,14 @@ def pinocchio_rnea(urdf: Path, names: list[str], states: np.ndarray) -> np.ndarr
     return np.array(out)
 
 
-def check_against_pinocchio(tmp_path: Path, urdf: Path, model_args: list[str]) -> None:
+def check_against_pinocchio(tmp_path: Path, urdf: Path, model_args: list[str], documented: bool = False) -> None:
+    """The print project of ``urdf`` against Pinocchio; built with the README's commands as they
+    are (Release, -O3) when ``documented``, else as Debug (-O0: a tenth of the CPU for a big tree)."""
     out = tmp_path / "project"
     proc = exsce_gen("--target", "print", *model_args, "-o", str(out), "-q")
     assert proc.returncode == 0, proc.stderr
     assert "cmake -S" in proc.stdout
-    exe = build(out)
+    exe = build(out) if documented else build(out, "-DCMAKE_BUILD_TYPE=Debug")
     model = load_model(urdf=urdf).model
     names = [j.name for j in model.movable_joints()]
     rng = np.random.default_rng(7)
@@ -90,7 +92,7 @@ def test_embedded_gen3_against_pinocchio_on_the_snapped_urdf(tmp_path: Path) -> 
 
     urdf = tmp_path / "gen3.urdf"
     urdf.write_text(model_to_urdf(load_default_model()))
-    check_against_pinocchio(tmp_path, urdf, [])
+    check_against_pinocchio(tmp_path, urdf, [], documented=True)
 
 
 def test_gen3_urdf_against_pinocchio(tmp_path: Path) -> None:

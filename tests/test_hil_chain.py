@@ -613,8 +613,10 @@ def test_generated_pd_controller_reaches_its_target_on_the_mock(procs, tmp_path)
     )
     assert gen.returncode == 0, gen.stderr
     build = project / "build"
-    subprocess.run(["cmake", "-S", str(project), "-B", str(build)], check=True, capture_output=True)
-    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True)
+    # Debug (-O0): a third of the CPU of the default -O3, and the 1 kHz loop has time to spare
+    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]
+    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
+    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     controller = [build / "main", "--config", project / "robot.conf", "--device", "pd-tty", "--law", "controller"]
     up = procs.start(

@@ -129,7 +129,8 @@ def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path):
     args = ["--target", "kinova_gen3", "--controller", "pd", "--q-target", *map(str, target), "-o", str(project), "-q"]
     assert cli(args) == 0
     build = project / "build"
-    subprocess.run(["cmake", "-S", str(project), "-B", str(build)], check=True, capture_output=True, timeout=120)
+    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]  # -O0: a third of the CPU
+    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
     r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     main = [str(build / "main"), "--config", str(project / "robot.conf"), "--device", "pd-tty", "--law", "controller"]
