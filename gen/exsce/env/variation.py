@@ -12,7 +12,6 @@ from __future__ import annotations
 import math
 import os
 import shutil
-import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,6 +22,7 @@ import numpy as np
 from exsce.env import plan as P
 from exsce.env.geometry import build
 from exsce.env.language import ANGLE_UNITS, LENGTH_UNITS, load_plan, parse, read_plan, where
+from exsce.env.outputs.staging import staging_folder
 from exsce.env.writer import write
 from exsce.errors import ExsceError, ModelError, Problem, UsageError
 
@@ -247,14 +247,8 @@ def vary(
         raise UsageError("-n must be at least 1")
     if attempts < 1:
         raise UsageError("--attempts must be at least 1")
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{out}: exists and is not a folder")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{out}: the folder {parent} does not exist")
     # all or nothing: every variant goes into a temporary folder beside ``out``, moved into place at the end
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+    with staging_folder(out) as tmp:
         tasks = [(plan_path, var_path, seed + i, tmp, do_build, clip, attempts) for i in range(n)]
         written = _run(tasks, jobs or os.cpu_count() or 1)
         if not out.exists():
@@ -266,5 +260,3 @@ def vary(
                 shutil.rmtree(dest)  # a variant rebuilt: its old artefacts go
             os.replace(entry, dest)
         return [str(out / p.relative_to(tmp)) for p in written]
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)

@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from exsce.env.geometry import Geometry
 from exsce.env.outputs import jsonld, mesh, occupancy, picture, worlds
+from exsce.env.outputs.staging import move_files, staging_folder
 from exsce.errors import UsageError
 
 
@@ -37,31 +35,13 @@ def write_all(geom: Geometry, out: Path, which: list[str] | None = None, options
 
     Everything is written into a temporary folder beside ``out`` first; only when every writer succeeded
     are the files moved into place (each move atomic), so a failure leaves nothing half-written.
-    (A private helper; exsce.codegen may grow a shared one.)
     """
     which = which if which else list(OUTPUTS)
     unknown = [w for w in which if w not in OUTPUTS]
     if unknown:
         raise UsageError(f"unknown output(s) {', '.join(unknown)}; choose from {', '.join(OUTPUTS)}")
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise UsageError(f"{out}: exists and is not a folder")
-    parent = out.resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{out}: the folder {parent} does not exist")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=parent))
-    try:
+    with staging_folder(out) as tmp:
         opts = options or Options()
         written = [p for name in which for p in OUTPUTS[name](geom, tmp, opts)]
-        if not out.exists():
-            os.replace(tmp, out)
-            return [out / p.relative_to(tmp) for p in written]
-        final = []
-        for p in written:
-            dest = out / p.relative_to(tmp)
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(p, dest)
-            final.append(dest)
-        return final
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        return move_files(tmp, out, written)

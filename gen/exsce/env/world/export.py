@@ -204,16 +204,19 @@ def world_sdf(world: World) -> str:
 
 
 def write_world(world: World, out: Path) -> list[Path]:
-    """``mujoco/<world>.xml``, ``gazebo/worlds/<world>.world`` and the plan's Gazebo model; texts built first."""
+    """``mujoco/<world>.xml``, ``gazebo/worlds/<world>.world`` and the plan's Gazebo model, all or nothing."""
+    from exsce.env.outputs.staging import move_files, staging_folder
     from exsce.env.outputs.worlds import write_sdf
 
     texts = {
-        out / "mujoco" / f"{world.name}.xml": world_mjcf(world),
-        out / "gazebo" / "worlds" / f"{world.name}.world": world_sdf(world),
+        Path("mujoco") / f"{world.name}.xml": world_mjcf(world),
+        Path("gazebo") / "worlds" / f"{world.name}.world": world_sdf(world),
     }
-    written = [p for p in write_sdf(world.geometry, out) if "models" in p.parts]
-    for path, text in texts.items():
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(text, encoding="utf-8")
-        written.append(path)
-    return written
+    with staging_folder(out) as tmp:
+        written = [p for p in write_sdf(world.geometry, tmp) if "models" in p.relative_to(tmp).parts]
+        for rel, text in texts.items():
+            path = tmp / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+            written.append(path)
+        return move_files(tmp, out, written)
