@@ -13,11 +13,11 @@ from hypothesis import strategies as st
 
 from exsce.errors import UsageError
 from exsce.hil import wire
-from exsce.hil.dynamics import Dynamics
 from exsce.hil.mock import MockGen3
 from exsce.hil.slcan import SlcanFdBus, encode_line, parse_line
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model import load_default_model
+from exsce.model.rigid_body import Dynamics
 
 from codegen_support import HAND_MODELS, assert_close, chain_model, pin_oracle
 from strategies import robot_models

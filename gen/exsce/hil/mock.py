@@ -36,10 +36,10 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from exsce.hil import wire
-from exsce.hil.dynamics import Dynamics
 from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model.index import RobotModel
+from exsce.model.rigid_body import Dynamics
 
 if TYPE_CHECKING:
     from exsce.hil.zconf import Auth

@@ -25,6 +25,7 @@ import numpy as np
 from exsce.errors import Problem, Severity
 from exsce.model.geometry import axis_rotation
 from exsce.model.index import Joint, JointType, RobotModel
+from exsce.model.rigid_body import plucker, spatial_inertia
 
 #: ``D`` below this fraction of the moved subtree's own inertia scale counts as zero.
 RELATIVE_TOLERANCE = 1e-12
@@ -53,23 +54,14 @@ class SingularJoint:
         return f"{what}, so forward dynamics (ABA) is undefined (the mass matrix is singular)"
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def _spatial_inertia(model: RobotModel, body: str) -> np.ndarray:
     """6×6 inertia [angular; linear] of ``body`` about its reference frame's origin."""
-    m6 = np.zeros((6, 6))
     inertia = model.body(body).inertia
     if inertia is None or inertia.mass <= 0.0:
-        return m6
-    c = np.asarray(inertia.com, dtype=float)
-    cx = _skew(c)
-    m6[:3, :3] = np.asarray(inertia.rotational, dtype=float) + inertia.mass * cx @ cx.T
-    m6[:3, 3:] = inertia.mass * cx
-    m6[3:, :3] = inertia.mass * cx.T
-    m6[3:, 3:] = inertia.mass * np.eye(3)
-    return m6
+        return np.zeros((6, 6))
+    return spatial_inertia(
+        inertia.mass, np.asarray(inertia.com, dtype=float), np.asarray(inertia.rotational, dtype=float)
+    )
 
 
 def _to_parent(joint: Joint, q: float) -> np.ndarray:
@@ -84,12 +76,7 @@ def _to_parent(joint: Joint, q: float) -> np.ndarray:
     elif joint.type is JointType.PRISMATIC:
         motion[:3, 3] = axis * q
     t = pose @ step @ motion
-    rt, p = t[:3, :3].T, t[:3, 3]
-    x = np.zeros((6, 6))
-    x[:3, :3] = rt
-    x[3:, 3:] = rt
-    x[3:, :3] = -rt @ _skew(p)
-    return x
+    return plucker(t[:3, :3], t[:3, 3])
 
 
 def _subspace(joint: Joint) -> np.ndarray:

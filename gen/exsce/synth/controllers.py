@@ -218,7 +218,7 @@ def _sig(v: float, digits: int = 4) -> float:
 
 
 def _mass_matrix(model: RobotModel, q: Sequence[float]) -> np.ndarray:
-    from exsce.hil.dynamics import Dynamics  # the numpy CRBA of the mock arm, reused
+    from exsce.model.rigid_body import Dynamics  # the numpy reference dynamics (also the mock arm's)
 
     return Dynamics(model).mass_matrix(q)
 

@@ -1,4 +1,5 @@
-"""Forward dynamics of a :class:`~exsce.model.RobotModel` in numpy, for the mock Gen3.
+"""Reference rigid-body dynamics of a :class:`~exsce.model.RobotModel` in numpy (the mock Gen3's
+physics, the default PD gains, the singular-joint check), not the generated solvers.
 
 Spatial vectors are ``[angular; linear]`` (Featherstone's convention), expressed in each
 body's reference frame (see :mod:`exsce.model.index`). Gravity ``g`` is a vector in the
@@ -25,22 +26,25 @@ from exsce.errors import ModelError
 from exsce.model.index import JointType, RobotModel
 
 
-def _skew(v: np.ndarray) -> np.ndarray:
+def skew(v: np.ndarray) -> np.ndarray:
+    """The cross-product matrix of a 3-vector."""
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
-def _xform(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
+def plucker(rot: np.ndarray, pos: np.ndarray) -> np.ndarray:
     """Plücker transform from parent to child coordinates for a child pose (rot, pos) in the parent."""
     e = rot.T
     x = np.zeros((6, 6))
     x[:3, :3] = e
     x[3:, 3:] = e
-    x[3:, :3] = -e @ _skew(pos)
+    x[3:, :3] = -e @ skew(pos)
     return x
 
 
-def _spatial_inertia(mass: float, com: np.ndarray, rot_com: np.ndarray) -> np.ndarray:
-    c = _skew(com)
+def spatial_inertia(mass: float, com: np.ndarray, rot_com: np.ndarray) -> np.ndarray:
+    """6×6 inertia [angular; linear] about a frame's origin, from the mass, centre of mass and
+    rotational inertia about the centre of mass (all in that frame)."""
+    c = skew(com)
     i = np.zeros((6, 6))
     i[:3, :3] = rot_com + mass * c @ c.T
     i[:3, 3:] = mass * c
@@ -92,10 +96,10 @@ class Dynamics:
             carrier, pose = body_carrier[body.name]
             if carrier < 0:
                 continue
-            inertia = _spatial_inertia(
+            inertia = spatial_inertia(
                 body.inertia.mass, np.asarray(body.inertia.com), np.asarray(body.inertia.rotational)
             )
-            x = _xform(pose[:3, :3], pose[:3, 3])  # carrier -> body coordinates
+            x = plucker(pose[:3, :3], pose[:3, 3])  # carrier -> body coordinates
             self.inertia[carrier] += x.T @ inertia @ x
         if self.n != len(self.parent):
             raise ModelError("dynamics: joint bookkeeping mismatch")
@@ -112,8 +116,8 @@ class Dynamics:
         self._cs = []
         for k in range(n):
             t = self.x_tree[k]
-            x_tree = _xform(t[:3, :3], t[:3, 3])
-            a = _skew(self.axis[k])
+            x_tree = plucker(t[:3, :3], t[:3, 3])
+            a = skew(self.axis[k])
             self._p0[k] = x_tree
             if self.prismatic[k]:
                 m1 = np.zeros((6, 6))
@@ -237,11 +241,11 @@ class Dynamics:
 
 def _crm(v: np.ndarray) -> np.ndarray:
     """Spatial cross product for motion vectors, ``v×``."""
-    w = _skew(v[:3])
+    w = skew(v[:3])
     out = np.zeros((6, 6))
     out[:3, :3] = w
     out[3:, 3:] = w
-    out[3:, :3] = _skew(v[3:])
+    out[3:, :3] = skew(v[3:])
     return out
 
 
