@@ -230,7 +230,7 @@ def test_stop_bridge(procs, gen3_bin):
     rc = run.up.wait(10)
     assert time.monotonic() - t0 < MAIN_WATCHDOG_MS / 1000 + SLACK_S + 6.0
     res = result_of(procs, "up")
-    assert (rc, res["result"]) in ((3, "watchdog"), (7, "transport")), (rc, res)
+    assert (rc, res["result"]) in ((3, "watchdog"), (7, "io")), (rc, res)
     run.assert_all_gone()
 
 
