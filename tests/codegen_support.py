@@ -157,6 +157,33 @@ class CompiledSolvers:
         return j[:, : self.dof]
 
 
+def controller_structs(algorithm) -> dict:
+    """ctypes Structure classes of a generated function's struct parameters (``setpoint``,
+    ``params``), members in port order as in the generated header: group -> class."""
+    from exsce.codegen.emit import groups
+
+    out = {}
+    for g in groups(algorithm):
+        members = [p for p in algorithm.ports if p.group == g]
+        fields = []
+        for p in members:
+            t = ctypes.c_double
+            for d in reversed(p.shape):
+                t = t * max(1, d)
+            fields.append((p.member, t))
+        out[g] = type(g, (ctypes.Structure,), {"_fields_": fields or [("unused", ctypes.c_char)]})
+    return out
+
+
+def fill_struct(cls, values: dict):
+    """An instance of ``cls`` with members set from ``values`` (name -> array), the rest 0."""
+    obj = cls()
+    for name, v in values.items():
+        flat = np.ascontiguousarray(v, dtype=float).ravel()
+        ctypes.memmove(ctypes.addressof(obj) + getattr(cls, name).offset, flat.ctypes.data, flat.nbytes)
+    return obj
+
+
 def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path], str]:
     gen = generate_sources(model, **kw)
     paths = []

@@ -126,7 +126,7 @@ int main(void)
         gen3_aba(q, qd, tau, out);
         gen3_crba(q, M);
         gen3_jacobian(q, J);
-        gen3_controller(q, qd, out);
+        gen3_controller(q, qd, &gen3_controller_setpoint_default, &gen3_controller_params_default, out);
         for (i = 0; i < N; ++i) sum += out[i] + M[i][i] + J[0][i] + frame[i % 12] + tw[B - 1][i % 6] + acc[0][i % 6];
     }
     printf("%.17g\n", sum);

@@ -46,7 +46,12 @@ IR_VERSION = "exsce-ir/1"
 
 @dataclass(frozen=True)
 class Port:
-    """A parameter of the generated function: a fixed-size ``double`` array."""
+    """A parameter of the generated function: a fixed-size ``double`` array.
+
+    A name ``group.member`` (e.g. ``setpoint.q``, ``params.kp``) makes the array a member of a
+    struct parameter ``group`` (C type ``<function>_<group>``, see :func:`exsce.codegen.emit.signature`);
+    ``default`` (row-major, flattened) is the value of that member in ``<function>_<group>_default``.
+    """
 
     name: str
     direction: str  # "in" or "out"
@@ -54,9 +59,19 @@ class Port:
     quantity: str
     elements: tuple[str, ...] = ()  # what each first-index element is about (joint/body names)
     comment: str = ""
+    default: tuple[float, ...] | None = None
+
+    @property
+    def group(self) -> str:
+        """The struct parameter the port is a member of ("" for a plain array parameter)."""
+        return self.name.split(".", 1)[0] if "." in self.name else ""
+
+    @property
+    def member(self) -> str:
+        return self.name.split(".", 1)[1] if "." in self.name else self.name
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        out = {
             "name": self.name,
             "direction": self.direction,
             "shape": list(self.shape),
@@ -64,10 +79,22 @@ class Port:
             "elements": list(self.elements),
             "comment": self.comment,
         }
+        if self.default is not None:
+            out["default"] = list(self.default)
+        return out
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> Port:
-        return Port(d["name"], d["direction"], tuple(d["shape"]), d["quantity"], tuple(d["elements"]), d["comment"])
+        default = d.get("default")
+        return Port(
+            d["name"],
+            d["direction"],
+            tuple(d["shape"]),
+            d["quantity"],
+            tuple(d["elements"]),
+            d["comment"],
+            None if default is None else tuple(float(v) for v in default),
+        )
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,7 @@
 #   EXSCE_GEN3_GRAVITY_HEADER   optional header declaring gen3_gravity (#include'd by gen3_hold)
 #   EXSCE_GEN3_GRAVITY_LIBRARY  or: a target/library providing gen3_gravity
 #   EXSCE_GEN3_WITH_CONTROLLER  ON when those sources/library also provide
-#                               void gen3_controller(const double *q, const double *qd, double *tau);
+#                               void gen3_law_controller(const double *q, const double *qd, double *tau);
 #                               enables "--law controller"
 cmake_minimum_required(VERSION 3.16)
 project(exsce_kinova_gen3 LANGUAGES C)
@@ -27,7 +27,7 @@ endif()
 set(EXSCE_GEN3_GRAVITY_SOURCES "" CACHE STRING "sources providing gen3_gravity(q, tau)")
 set(EXSCE_GEN3_GRAVITY_HEADER "" CACHE STRING "header declaring gen3_gravity")
 set(EXSCE_GEN3_GRAVITY_LIBRARY "" CACHE STRING "library or target providing gen3_gravity")
-option(EXSCE_GEN3_WITH_CONTROLLER "the gravity sources/library also provide gen3_controller" OFF)
+option(EXSCE_GEN3_WITH_CONTROLLER "the gravity sources/library also provide gen3_law_controller" OFF)
 
 set(_exsce_gen3_warn -Wall -Wextra -Werror -pedantic)
 

@@ -28,24 +28,88 @@ def c_double(v: float) -> str:
 
 def port_declaration(port: Port) -> str:
     dims = [max(1, d) for d in port.shape]
+    if port.group:  # a struct member: a plain array
+        return f"double {port.member}{''.join(f'[{d}]' for d in dims)}"
     first = f"[restrict static {dims[0]}]"
     rest = "".join(f"[{d}]" for d in dims[1:])
     const = "const " if port.direction == "in" else ""
     return f"{const}double {port.name}{first}{rest}"
 
 
+def groups(algorithm: Algorithm) -> list[str]:
+    """The struct parameters of ``algorithm``: ``parameters["groups"]`` (declared even when
+    no port is a member, e.g. a controller that reads no set-point) and the ports' groups."""
+    out = list(algorithm.parameters.get("groups", ()))
+    for p in algorithm.ports:
+        if p.group and p.group not in out:
+            out.append(p.group)
+    return out
+
+
+def group_type(algorithm: Algorithm, group: str) -> str:
+    """The C type of the struct parameter ``group``: ``<function>_<group>``."""
+    return f"{algorithm.name}_{group}"
+
+
 def signature(algorithm: Algorithm) -> str:
-    params = ", ".join(port_declaration(p) for p in algorithm.ports)
-    return f"void {algorithm.name}({params})"
+    """``void name(inputs..., const <name>_<group> *restrict group..., outputs...)``."""
+    plain = [p for p in algorithm.ports if not p.group]
+    params = [port_declaration(p) for p in plain if p.direction == "in"]
+    params += [f"const {group_type(algorithm, g)} *restrict {g}" for g in groups(algorithm)]
+    params += [port_declaration(p) for p in plain if p.direction != "in"]
+    return f"void {algorithm.name}({', '.join(params)})"
+
+
+def struct_definitions(algorithm: Algorithm) -> list[str]:
+    """C typedefs of the struct parameters (one member per port; an empty group gets a
+    placeholder member, as C has no empty structs)."""
+    out = []
+    for g in groups(algorithm):
+        members = [p for p in algorithm.ports if p.group == g]
+        lines = [f"typedef struct {group_type(algorithm, g)} {{"]
+        for p in members:
+            what = f"{p.quantity}{' (' + p.comment + ')' if p.comment else ''}"
+            lines.append(f"    {port_declaration(p)}; /* {what} */")
+        if not members:
+            lines.append("    char unused; /* this function reads nothing from it */")
+        lines.append(f"}} {group_type(algorithm, g)};")
+        out.append("\n".join(lines))
+    return out
+
+
+def struct_defaults(algorithm: Algorithm) -> list[str]:
+    """Definitions of ``const <type> <type>_default`` (the generation-time values)."""
+    out = []
+    for g in groups(algorithm):
+        t = group_type(algorithm, g)
+        members = [p for p in algorithm.ports if p.group == g]
+        if not members:
+            out.append(f"const {t} {t}_default = {{0}};")
+            continue
+        lines = [f"const {t} {t}_default = {{"]
+        for p in members:
+            size = 1
+            for d in p.shape:
+                size *= max(1, d)
+            values = list(p.default) if p.default is not None else [0.0] * size
+            if len(values) != size:
+                raise ValueError(f"port {p.name}: {len(values)} default values for {size} elements")
+            lines.append(f"    .{p.member} = {{{', '.join(c_double(v) for v in values)}}},")
+        lines.append("};")
+        out.append("\n".join(lines))
+    return out
 
 
 _ARRAY_PARAMETER = re.compile(r"\[restrict static (\d+)\]")
+_POINTER_PARAMETER = re.compile(r"\*restrict ")
 
 
 def portable_prototype(sig: str, macro: str) -> str:
     """``sig`` (a :func:`signature`) for the header: ``[restrict static n]`` becomes
-    ``[<macro>_RESTRICT <macro>_STATIC(n)]`` (``restrict static n`` in C, ``n`` in C++)."""
-    return _ARRAY_PARAMETER.sub(lambda m: f"[{macro}_RESTRICT {macro}_STATIC({m.group(1)})]", sig)
+    ``[<macro>_RESTRICT <macro>_STATIC(n)]`` (``restrict static n`` in C, ``n`` in C++), and
+    ``*restrict`` ``*<macro>_RESTRICT``."""
+    sig = _ARRAY_PARAMETER.sub(lambda m: f"[{macro}_RESTRICT {macro}_STATIC({m.group(1)})]", sig)
+    return _POINTER_PARAMETER.sub(f"*{macro}_RESTRICT ", sig)
 
 
 @dataclass
@@ -80,7 +144,7 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
     for h in roots:
         uses[h] += 1
 
-    taken: set[str] = {p.name for p in ports}
+    taken: set[str] = {p.group or p.name for p in ports}
     var: dict[int, str] = {}
     text: dict[int, str] = {}  # inlined expression text
     prec: dict[int, int] = {}
@@ -99,8 +163,8 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
         if kind == CONST:
             v = n[1]
             return (c_double(v), 9) if v >= 0 else (f"({c_double(v)})", 9)
-        if kind == INPUT:
-            return n[1] + "".join(f"[{i}]" for i in n[2]), 9
+        if kind == INPUT:  # "setpoint.q" is the member q of the struct parameter setpoint
+            return n[1].replace(".", "->") + "".join(f"[{i}]" for i in n[2]), 9
         if kind in (SIN, COS):
             a, _ = ref(n[1])
             return f"{kind}({a})", 9

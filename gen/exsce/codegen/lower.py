@@ -90,8 +90,9 @@ def register_lowering(operator: str) -> Callable[[Lowering], Lowering]:
 class Lowerer:
     """Holds the symbolic environment while the schedule is evaluated."""
 
-    def __init__(self, algorithm: Algorithm) -> None:
+    def __init__(self, algorithm: Algorithm, fold_params: bool = False) -> None:
         self.algorithm = algorithm
+        self.fold_params = fold_params
         self.g = ExprGraph()
         self.env: dict[str, Any] = {}
         self.program = Program(self.g)
@@ -103,11 +104,15 @@ class Lowerer:
         if block.role == "input":
             port = block.port or {}
             name, index = port["name"], list(port["index"])
+            if self.fold_params and name.startswith("params."):
+                return self._folded(name, index, block)
             if block.quantity in ("joint-position", "joint-velocity", "joint-acceleration", "joint-force"):
                 return g.input(name, (index[0],))
             if block.quantity == "wrench":
                 k = index[0]
                 return Spatial([g.input(name, (k, i)) for i in range(3)], [g.input(name, (k, 3 + i)) for i in range(3)])
+            if block.quantity == "scalar" or name.startswith(("setpoint.", "params.")):
+                return g.input(name, tuple(index)) if index else g.input(name, (0,))
             raise LoweringError(f"input block {block.name}: unsupported quantity {block.quantity}")
         v = block.value
         if v is None:
@@ -131,6 +136,16 @@ class Lowerer:
                     m[i][j] = m[j][i]
             return m
         raise LoweringError(f"data block {block.name}: unsupported quantity {block.quantity}")
+
+    def _folded(self, name: str, index: list[int], block: DataBlock) -> Any:
+        """A parameter input folded to its default value (``fold_params``)."""
+        port = self.algorithm.port(name)
+        if port.default is None:
+            raise LoweringError(f"input block {block.name}: the parameter {name} has no default to fold")
+        flat = 0
+        for d, i in zip(port.shape, index, strict=False):
+            flat = flat * max(1, d) + i
+        return self.g.const(port.default[flat])
 
     def get(self, name: str) -> Any:
         if name not in self.env:
@@ -182,9 +197,12 @@ class Lowerer:
         return self.program
 
 
-def lower(algorithm: Algorithm) -> Program:
-    """Evaluate ``algorithm`` symbolically into a :class:`Program`."""
-    return Lowerer(algorithm).run()
+def lower(algorithm: Algorithm, fold_params: bool = False) -> Program:
+    """Evaluate ``algorithm`` symbolically into a :class:`Program`.
+
+    ``fold_params``: the members of the ``params`` struct parameter are compiled in as
+    their default values (faster; the struct is then read by nothing)."""
+    return Lowerer(algorithm, fold_params).run()
 
 
 # -- joint helpers ---------------------------------------------------------------------------

@@ -192,9 +192,8 @@ def _output_column(lw: Lowerer, op: Operator) -> None:
 @register_lowering("joint-pd")
 def _joint_pd(lw: Lowerer, op: Operator) -> None:
     g = lw.g
-    q, qd, tau = (lw.get(op.args[k]) for k in ("q", "qd", "tau"))
-    kp, kd, target = (g.const(float(op.params[k])) for k in ("kp", "kd", "target"))
-    lw.set(op.args["out"], g.sub(g.add(tau, g.mul(kp, g.sub(target, q))), g.mul(kd, qd)))
+    q, qd, tau, q_ref, qd_ref, kp, kd = (lw.get(op.args[k]) for k in ("q", "qd", "tau", "q_ref", "qd_ref", "kp", "kd"))
+    lw.set(op.args["out"], g.add(g.add(tau, g.mul(kp, g.sub(q_ref, q))), g.mul(kd, g.sub(qd_ref, qd))))
 
 
 @register_lowering("cartesian-damping-wrench")

@@ -12,12 +12,21 @@ from typing import Any
 import jinja2
 
 from exsce import __version__
-from exsce.codegen.emit import emit_body, port_declaration, portable_prototype, signature
+from exsce.codegen.emit import (
+    emit_body,
+    group_type,
+    groups,
+    port_declaration,
+    portable_prototype,
+    signature,
+    struct_defaults,
+    struct_definitions,
+)
 from exsce.codegen.lower import lower
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
-from exsce.ir import Algorithm
+from exsce.ir import Algorithm, Port
 from exsce.model.index import RobotModel
 from exsce.synth.framework import c_identifier
 from exsce.synth.jsonld import algorithm_to_jsonld
@@ -64,6 +73,7 @@ class CFunction:
     statements: int
     sincos: int
     port_docs: list[str] = field(default_factory=list)
+    structs: list[str] = field(default_factory=list)  # typedefs of its struct parameters (for the header)
 
     @property
     def name(self) -> str:
@@ -82,18 +92,28 @@ def header_name(prefix: str) -> str:
 TRIG = ("batch", "libm")
 
 
-def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch") -> CFunction:
-    """Lower and emit one algorithm as a C source file text (``trig``: see :func:`emit_body`)."""
+def _port_doc(port: Port) -> str:
+    """``const double q[restrict static 7]``, or ``setpoint->q[7]`` for a struct member."""
+    if port.group:
+        return f"{port.group}->{port_declaration(port).split(' ', 1)[1]}"
+    return port_declaration(port)
+
+
+def generate_function(
+    algorithm: Algorithm, *, header: str, trig: str = "batch", fold_params: bool = False
+) -> CFunction:
+    """Lower and emit one algorithm as a C source file text (``trig``: see :func:`emit_body`;
+    ``fold_params``: see :func:`exsce.codegen.lower.lower`)."""
     if trig not in TRIG:
         raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
-    program = lower(algorithm)
+    program = lower(algorithm, fold_params)
     body = emit_body(program, algorithm.ports, trig)
     sig = signature(algorithm)
     docs = []
     for p in algorithm.ports:
         what = ", ".join(p.elements) if len(p.elements) <= 12 else f"{', '.join(p.elements[:12])}, ..."
         docs.append(
-            f"{'in ' if p.direction == 'in' else 'out'} {port_declaration(p)}: {p.quantity}"
+            f"{'in ' if p.direction == 'in' else 'out'} {_port_doc(p)}: {p.quantity}"
             f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
         )
     notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
@@ -107,6 +127,8 @@ def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch")
     if algorithm.solver == "controller":
         shown = {k: v for k, v in algorithm.parameters.items() if k != "gravity"}
         notes.append(f"controller: {json.dumps(shown, sort_keys=True)}")
+    if fold_params and any(p.group == "params" for p in algorithm.ports):
+        notes.append("params: folded at generation time (the params argument is not read)")
     notes.append(f"{body.statements} statements, {body.sincos} sin/cos calls")
     source = _env.get_template("solver.c.j2").render(
         function=algorithm.name,
@@ -117,11 +139,12 @@ def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch")
         notes=notes,
         header=header,
         signature=sig,
-        inputs=[p.name for p in algorithm.ports if p.direction == "in"],
+        inputs=[p.name for p in algorithm.ports if p.direction == "in" and not p.group] + groups(algorithm),
         sincos=body.batched_trig,
+        definitions=struct_defaults(algorithm),
         body=body.lines,
     )
-    return CFunction(algorithm, sig, source, body.statements, body.sincos, docs)
+    return CFunction(algorithm, sig, source, body.statements, body.sincos, docs, struct_definitions(algorithm))
 
 
 @dataclass
@@ -151,6 +174,7 @@ def generate_sources(
     end_frame: str | None = None,
     trig: str = "batch",
     algorithms: Sequence[Algorithm] = (),
+    fold_params: bool = False,
 ) -> GeneratedSources:
     """Synthesize, lower and emit the given solvers of ``model`` plus their common header.
 
@@ -166,7 +190,7 @@ def generate_sources(
     for algorithm in algorithms:
         if algorithm.solver in functions:
             raise UsageError(f"two algorithms of kind {algorithm.solver!r}")
-        functions[algorithm.solver] = generate_function(algorithm, header=hname, trig=trig)
+        functions[algorithm.solver] = generate_function(algorithm, header=hname, trig=trig, fold_params=fold_params)
     header = _env.get_template("solvers.h.j2").render(
         guard=f"{prefix.upper()}_SOLVERS_H",
         macro=prefix.upper(),
@@ -179,7 +203,13 @@ def generate_sources(
         dof=model.dof,
         nbodies=len(model.bodies) - 1,
         functions=[
-            {"description": DESCRIPTIONS.get(s, s), "ports": f.port_docs, "signature": f.signature}
+            {
+                "description": DESCRIPTIONS.get(s, s),
+                "ports": f.port_docs,
+                "signature": f.signature,
+                "structs": f.structs,
+                "defaults": [group_type(f.algorithm, g) for g in groups(f.algorithm)],
+            }
             for s, f in functions.items()
         ],
     )

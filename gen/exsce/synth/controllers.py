@@ -80,10 +80,101 @@ def _per_joint(model: RobotModel, value: Any, what: str) -> list[float]:
     return values
 
 
-def gravity_sweeps(model: RobotModel, extra_outward: Sequence[Step] = (), extra_inward: Sequence[Step] = ()):
-    """Gravity-compensation sweeps (inputs q, qd) with extra steps appended to each sweep."""
+#: The members of every controller's set-point struct ``<prefix>_controller_setpoint``
+#: (name, quantity, size: "n" = one per movable joint, comment).
+SETPOINT_MEMBERS: tuple[tuple[str, str, int | str, str], ...] = (
+    ("q", "joint-position", "n", "desired joint positions q*"),
+    ("qd", "joint-velocity", "n", "desired joint velocities qd*"),
+    ("qdd", "joint-acceleration", "n", "desired joint accelerations qdd* (feed-forward)"),
+    ("pose", "pose", 12, "desired end-frame pose wrt the root: rotation column-major, then position"),
+    ("twist", "twist", 6, "desired end-frame twist [w; v] in the root frame, v at the frame's origin"),
+)
+#: The struct parameters of every controller, in signature order.
+CONTROLLER_GROUPS = ("setpoint", "params")
+IDENTITY_POSE = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+
+
+def setpoint_ports(model: RobotModel, defaults: dict[str, Sequence[float]] | None = None) -> list[Port]:
+    """The ``setpoint.*`` ports (defaults: ``defaults[member]``, else q* = the model's default
+    positions, pose = identity, the rest 0)."""
+    names = tuple(j.name for j in model.movable_joints())
+    given = dict(defaults or {})
+    given.setdefault("q", default_target(model))
+    given.setdefault("pose", IDENTITY_POSE)
+    out = []
+    for member, quantity, size, comment in SETPOINT_MEMBERS:
+        n = len(names) if size == "n" else int(size)
+        value = tuple(float(v) + 0.0 for v in given.get(member, [0.0] * n))
+        out.append(Port(f"setpoint.{member}", "in", (n,), quantity, names if size == "n" else (), comment, value))
+    return out
+
+
+class SetpointStep(Step):
+    """Declares the set-point and parameter struct members (ports ``setpoint.*``, ``params.*``)
+    and puts the joint-space set-point on the blackboard (``q_ref``, ``qd_ref``, ``qdd``) and
+    each per-joint parameter (``param:<name>``).
+
+    ``params``: name -> (quantity, per-joint default values, comment).
+    """
+
+    name = "setpoint"
+
+    def __init__(
+        self,
+        defaults: dict[str, Sequence[float]] | None = None,
+        params: dict[str, tuple[str, Sequence[float], str]] | None = None,
+    ) -> None:
+        self.defaults = dict(defaults or {})
+        self.params = dict(params or {})
+
+    def node(self, ctx: SynthContext, body: Body) -> None:
+        if body.name != ctx.model.root:
+            return
+        for port in setpoint_ports(ctx.model, self.defaults):
+            ctx.port(port)
+        names = tuple(j.name for j in ctx.model.movable_joints())
+        for pname, (quantity, values, comment) in self.params.items():
+            ctx.port(Port(f"params.{pname}", "in", (len(names),), quantity, names, comment, tuple(values)))
+
+    def edge(self, ctx: SynthContext, joint: Joint) -> None:
+        if not joint.dof:
+            return
+        i, jn = ctx.coordinate[joint.name], ctx.ident(joint.name)
+        for member, slot, quantity in (
+            ("q", "q_ref", "joint-position"),
+            ("qd", "qd_ref", "joint-velocity"),
+            ("qdd", "qdd", "joint-acceleration"),
+        ):
+            block = ctx.data(
+                f"{slot}_{jn}" if slot != "qdd" else f"qdd_ref_{jn}",
+                quantity,
+                about=joint.name,
+                role="input",
+                port={"name": f"setpoint.{member}", "index": [i]},
+                comment=f"set-point {member}*",
+            )
+            ctx.board.put(slot, joint.name, block)
+        for pname, (quantity, _values, _comment) in self.params.items():
+            block = ctx.data(
+                f"{ctx.ident(pname)}_{jn}",
+                quantity,
+                about=joint.name,
+                role="input",
+                port={"name": f"params.{pname}", "index": [i]},
+            )
+            ctx.board.put(f"param:{pname}", joint.name, block)
+
+
+def gravity_sweeps(
+    model: RobotModel,
+    extra_outward: Sequence[Step] = (),
+    extra_inward: Sequence[Step] = (),
+    setpoint: SetpointStep | None = None,
+):
+    """Gravity-compensation sweeps (inputs q, qd and the set-point) with extra steps appended to each sweep."""
     out = [
         JointStateStep(("q", "qd")),
+        setpoint or SetpointStep(),
         PoseStep(),
         AccelerationStep(velocity=False, joint_acceleration=False),
         InertialWrenchStep(velocity=False),
@@ -94,18 +185,16 @@ def gravity_sweeps(model: RobotModel, extra_outward: Sequence[Step] = (), extra_
 
 
 class JointPDStep(Step):
-    """Inward edge: ``tau ← tau + kp (target − q) − kd qd`` on the blackboard slot ``tau``."""
+    """Inward edge: ``tau ← tau + kp (q* − q) + kd (qd* − qd)`` on the blackboard slot ``tau``
+    (``q*``, ``qd*`` from the set-point, ``kp``, ``kd`` from the parameters: run-time inputs
+    put on the blackboard by :class:`SetpointStep`)."""
 
     name = "joint-pd"
     visits = ("edges",)
 
-    def __init__(self, kp: Sequence[float], kd: Sequence[float], target: Sequence[float]) -> None:
-        self.kp, self.kd, self.target = list(kp), list(kd), list(target)
-
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
         if not joint.dof:
             return
-        i = ctx.coordinate[joint.name]
         out = ctx.data(f"tau_pd_{ctx.ident(joint.name)}", "joint-force", about=joint.name)
         ctx.op(
             "joint-pd",
@@ -113,11 +202,14 @@ class JointPDStep(Step):
                 "q": ctx.board.get("q", joint.name),
                 "qd": ctx.board.get("qd", joint.name),
                 "tau": ctx.board.get("tau", joint.name),
+                "q_ref": ctx.board.get("q_ref", joint.name),
+                "qd_ref": ctx.board.get("qd_ref", joint.name),
+                "kp": ctx.board.get("param:kp", joint.name),
+                "kd": ctx.board.get("param:kd", joint.name),
                 "out": out,
             },
-            {"kp": self.kp[i], "kd": self.kd[i], "target": self.target[i]},
             name=f"op_{out}",
-            comment=f"{joint.name}: PD around {self.target[i]!r}",
+            comment=f"{joint.name}: PD around the set-point",
         )
         ctx.board.put("tau", joint.name, out)
 
@@ -365,8 +457,38 @@ def _pd(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
             kd = [_sig(2.0 * PD_DAMPING * math.sqrt(max(k, 0.0) * float(d))) for k, d in zip(kp, mii, strict=True)]
     if given_kd is not None:
         kd = _per_joint(model, given_kd, "kd")
-    params.update({"kp": kp, "kd": kd, "target": target})
-    return SolverSpec("controller", gravity_sweeps(model, extra_inward=[JointPDStep(kp, kd, target)]), params)
+    feedforward = options.get("feedforward", "rne")
+    if feedforward not in ("rne", "gravity"):
+        raise UsageError(f"pd: feedforward must be rne or gravity, not {feedforward!r}")
+    params.update({"kp": kp, "kd": kd, "target": target, "feedforward": feedforward})
+    setpoint = SetpointStep(
+        {"q": target},
+        {
+            "kp": ("stiffness", kp, "proportional gains, N·m/rad or N/m"),
+            "kd": ("damping", kd, "derivative gains, N·m·s/rad or N·s/m"),
+        },
+    )
+    if feedforward == "gravity":
+        sweeps = gravity_sweeps(model, extra_inward=[JointPDStep()], setpoint=setpoint)
+    else:
+        sweeps = rne_sweeps(model, extra_inward=[JointPDStep()], setpoint=setpoint)
+    return SolverSpec("controller", sweeps, params)
+
+
+def rne_sweeps(
+    model: RobotModel, extra_inward: Sequence[Step] = (), setpoint: SetpointStep | None = None
+) -> list[Sweep]:
+    """Computed-torque feed-forward sweeps: RNE at (q, qd, qdd*) (qdd* from the set-point)."""
+    out = [
+        JointStateStep(("q", "qd")),
+        setpoint or SetpointStep(),
+        PoseStep(),
+        VelocityStep(),
+        AccelerationStep(velocity=True, joint_acceleration=True),
+        InertialWrenchStep(velocity=True),
+    ]
+    inward = [WrenchPropagationStep(), *extra_inward, JointForceOutputStep()]
+    return [Sweep(Direction.OUTWARD, out), Sweep(Direction.INWARD, inward)]
 
 
 def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
@@ -377,7 +499,8 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
         raise UsageError(f"cartesian-damping: the model has no frame {frame!r}") from None
     fmax, vmax = float(options.get("max-force", 2.0)), float(options.get("max-velocity", 0.1))
     sweeps = gravity_sweeps(model)
-    sweeps[0].steps.insert(2, VelocityStep())
+    pose_at = next(k for k, st in enumerate(sweeps[0].steps) if isinstance(st, PoseStep))
+    sweeps[0].steps.insert(pose_at + 1, VelocityStep())
     sweeps[0].steps.append(CartesianDampingStep(frame, fmax, vmax))
     params = {
         **_params(options),
@@ -423,7 +546,11 @@ def synthesize_controller(
     if transform is not None:
         spec = transform(name, spec)
     algorithm = synthesize(model, spec, prefix=prefix)
-    names = [p.name for p in algorithm.ports]
+    names = [p.name for p in algorithm.ports if not p.group]
     if names != ["q", "qd", "tau"]:
         raise UsageError(f"controller {name!r}: ports {names}, expected q, qd (inputs) and tau (output)")
+    # every controller has the same set-point struct, so that every target's loop can fill it
+    declared = {p.name for p in algorithm.ports}
+    algorithm.ports.extend(p for p in setpoint_ports(model) if p.name not in declared)
+    algorithm.parameters["groups"] = list(CONTROLLER_GROUPS)
     return algorithm

@@ -153,9 +153,9 @@ for _name, _reads, _writes, _doc in [
     ("output-column", ("from",), (), "write a 6-vector to column params.column of a (6, n) output port"),
     (
         "joint-pd",
-        ("q", "qd", "tau"),
+        ("q", "qd", "tau", "q_ref", "qd_ref", "kp", "kd"),
         ("out",),
-        "out = tau + kp (target − q) − kd qd (params: kp, kd, target)",
+        "out = tau + kp (q_ref − q) + kd (qd_ref − qd) (kp, kd: run-time parameters)",
     ),
     (
         "cartesian-damping-wrench",
