@@ -179,6 +179,9 @@ def cmd_generate(args: argparse.Namespace) -> int:
         if given:
             where = "--target sim or mujoco" if args.target == "kinova_gen3" else "--target sim, mujoco or kinova_gen3"
             raise UsageError(f"{', '.join(given)}: only for {where}")
+    from exsce.codegen.project import check_precision
+
+    check_precision(args.target, args.precision)
     plugins = load_plugins(args.plugin or [])
     if args.world is not None and (args.model or args.urdf is not None):
         raise UsageError("--world names the robot: give no model files or --urdf with it")
@@ -227,6 +230,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         controller_options=_controller_options(args),
         sim=sim,
         plugins=plugins,
+        precision=args.precision,
     )
     if args.target == "sim":
         what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
@@ -374,6 +378,13 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("batch", "libm"),
         default="batch",
         help="sin/cos of the joint angles: one vectorizable batch (default) or libm calls",
+    )
+    p.add_argument(
+        "--precision",
+        choices=("double", "float"),
+        default="double",
+        help="scalar type of the generated solvers (default double); float: for MCUs with a single-precision "
+        "FPU, print target only (see docs/precision.md)",
     )
     p.add_argument(
         "--plugin",

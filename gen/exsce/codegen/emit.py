@@ -11,6 +11,7 @@ are computed first, by one call of a vectorizable helper emitted into the same f
 from __future__ import annotations
 
 import re
+import struct
 from dataclasses import dataclass
 
 from exsce.codegen.expr import ADD, CONST, COS, DIV, INPUT, MUL, NEG, SIN, SUB, ExprGraph
@@ -26,16 +27,52 @@ def c_double(v: float) -> str:
     return s
 
 
-def port_declaration(port: Port) -> str:
+def c_float(v: float) -> str:
+    """The shortest ``float`` literal (``1.5f``) that reads back as ``v`` rounded to the nearest float."""
+    try:
+        target = struct.pack("<f", float(v))
+    except OverflowError:
+        raise ValueError(f"constant {v!r} does not fit a float") from None
+    for digits in range(1, 10):
+        s = f"{struct.unpack('<f', target)[0]:.{digits}g}"
+        if struct.pack("<f", float(s)) == target:
+            break
+    if "e" not in s and "." not in s:
+        s += ".0"
+    return s + "f"
+
+
+@dataclass(frozen=True)
+class Precision:
+    """The scalar type of generated code: the one place that decides types, literals and libm names."""
+
+    name: str  # "double" or "float" (the --precision option)
+    c_type: str
+
+    def literal(self, v: float) -> str:
+        """A C literal of this type that reads back as ``v`` (rounded to nearest for float)."""
+        return c_float(v) if self.c_type == "float" else c_double(v)
+
+    def fn(self, name: str) -> str:
+        """The libm function ``name`` (``sin``) of this type (``sinf`` for float)."""
+        return name + "f" if self.c_type == "float" else name
+
+
+DOUBLE = Precision("double", "double")
+FLOAT = Precision("float", "float")
+PRECISIONS = {p.name: p for p in (DOUBLE, FLOAT)}
+
+
+def port_declaration(port: Port, precision: Precision = DOUBLE) -> str:
     dims = [max(1, d) for d in port.shape]
     first = f"[restrict static {dims[0]}]"
     rest = "".join(f"[{d}]" for d in dims[1:])
     const = "const " if port.direction == "in" else ""
-    return f"{const}double {port.name}{first}{rest}"
+    return f"{const}{precision.c_type} {port.name}{first}{rest}"
 
 
-def signature(algorithm: Algorithm) -> str:
-    params = ", ".join(port_declaration(p) for p in algorithm.ports)
+def signature(algorithm: Algorithm, precision: Precision = DOUBLE) -> str:
+    params = ", ".join(port_declaration(p, precision) for p in algorithm.ports)
     return f"void {algorithm.name}({params})"
 
 
@@ -61,13 +98,14 @@ class Body:
 _PREC = {ADD: 1, SUB: 1, MUL: 2, DIV: 2, NEG: 3}
 
 
-def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
-    """The statements of the function.
+def emit_body(program: Program, ports: list[Port], trig: str = "batch", precision: Precision = DOUBLE) -> Body:
+    """The statements of the function, in the scalar type of ``precision``.
 
     ``trig="batch"``: the sines and cosines of all input angles are computed by one call
     of ``exsce_sincos_n`` (``templates/sincos.c.j2``, vectorizable, ~2x faster than libm);
     ``"libm"``: ``sin``/``cos`` calls (gcc merges each pair into one ``sincos``).
     """
+    real = precision.c_type
     g: ExprGraph = program.graph
     nodes = g.nodes
     roots = [h for _, _, h in program.outputs]
@@ -98,12 +136,13 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
         kind = n[0]
         if kind == CONST:
             v = n[1]
-            return (c_double(v), 9) if v >= 0 else (f"({c_double(v)})", 9)
+            lit = precision.literal(v)
+            return (lit, 9) if v >= 0 else (f"({lit})", 9)
         if kind == INPUT:
             return n[1] + "".join(f"[{i}]" for i in n[2]), 9
         if kind in (SIN, COS):
             a, _ = ref(n[1])
-            return f"{kind}({a})", 9
+            return f"{precision.fn(kind)}({a})", 9
         if kind == NEG:
             a, pa = ref(n[1])
             return (f"-{a}" if pa >= 2 else f"-({a})"), 3
@@ -132,8 +171,8 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
             batched = True
             k = len(angles)
             lines.append("/* sines and cosines of the joint angles, all at once */")
-            lines.append(f"const double trig_angle[{k}] = {{{', '.join(expression(a)[0] for a in angles)}}};")
-            lines.append(f"double trig_sin[{k}], trig_cos[{k}];")
+            lines.append(f"const {real} trig_angle[{k}] = {{{', '.join(expression(a)[0] for a in angles)}}};")
+            lines.append(f"{real} trig_sin[{k}], trig_cos[{k}];")
             lines.append(f"exsce_sincos_n({k}, trig_angle, trig_sin, trig_cos);")
             statements += 1
             sincos += 1
@@ -145,7 +184,7 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
                         name, j = f"{base}_{j}", j + 1
                     taken.add(name)
                     var[h] = name
-                    lines.append(f"const double {name} = trig_{n[0]}[{angles[n[1]]}];")
+                    lines.append(f"const {real} {name} = trig_{n[0]}[{angles[n[1]]}];")
     for h, n in enumerate(nodes):
         if not live[h] or n[0] in (CONST, INPUT) or h in var:
             continue
@@ -169,7 +208,7 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
                     lines.append("")
                 lines.append(f"/* {tag} */")
                 last_tag = tag
-            lines.append(f"const double {name} = {e};")
+            lines.append(f"const {real} {name} = {e};")
             statements += 1
             sincos += n[0] in (SIN, COS)
         else:

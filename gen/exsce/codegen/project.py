@@ -12,7 +12,7 @@ from typing import Any
 import jinja2
 
 from exsce import __version__
-from exsce.codegen.emit import emit_body, port_declaration, portable_prototype, signature
+from exsce.codegen.emit import PRECISIONS, Precision, emit_body, port_declaration, portable_prototype, signature
 from exsce.codegen.lower import lower
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
@@ -81,19 +81,39 @@ def header_name(prefix: str) -> str:
 
 TRIG = ("batch", "libm")
 
+#: The scalar types of the generated code (``--precision``); the IR does not depend on it.
+PRECISION_NAMES = tuple(PRECISIONS)
+#: Measured by tests/test_precision.py (which recomputes it and fails when it no longer holds):
+#: the float solvers against the double ones on the embedded Gen3, 10 000 random states.
+FLOAT_ERROR_NOTE = (
+    "float vs double, embedded Gen3, 10 000 random states (tests/test_precision.py): max error "
+    "RNE {rne} of max|tau|, ABA {aba} of max|qdd|"
+)
+FLOAT_ERROR = {"rne": "3e-6", "aba": "3e-5"}
 
-def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch") -> CFunction:
-    """Lower and emit one algorithm as a C source file text (``trig``: see :func:`emit_body`)."""
+
+def precision_of(name: str) -> Precision:
+    """The :class:`~exsce.codegen.emit.Precision` named ``name`` (``"double"`` or ``"float"``)."""
+    if name not in PRECISIONS:
+        raise UsageError(f"unknown precision {name!r} (choose from {', '.join(PRECISION_NAMES)})")
+    return PRECISIONS[name]
+
+
+def generate_function(
+    algorithm: Algorithm, *, header: str, trig: str = "batch", precision: str = "double"
+) -> CFunction:
+    """Lower and emit one algorithm as a C source file text (``trig``, ``precision``: see :func:`emit_body`)."""
     if trig not in TRIG:
         raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
+    real = precision_of(precision)
     program = lower(algorithm)
-    body = emit_body(program, algorithm.ports, trig)
-    sig = signature(algorithm)
+    body = emit_body(program, algorithm.ports, trig, real)
+    sig = signature(algorithm, real)
     docs = []
     for p in algorithm.ports:
         what = ", ".join(p.elements) if len(p.elements) <= 12 else f"{', '.join(p.elements[:12])}, ..."
         docs.append(
-            f"{'in ' if p.direction == 'in' else 'out'} {port_declaration(p)}: {p.quantity}"
+            f"{'in ' if p.direction == 'in' else 'out'} {port_declaration(p, real)}: {p.quantity}"
             f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
         )
     notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
@@ -107,6 +127,8 @@ def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch")
     if algorithm.solver == "controller":
         shown = {k: v for k, v in algorithm.parameters.items() if k != "gravity"}
         notes.append(f"controller: {json.dumps(shown, sort_keys=True)}")
+    if real.name != "double":
+        notes.append(f"precision: {real.name} (exsce-gen --precision {real.name})")
     notes.append(f"{body.statements} statements, {body.sincos} sin/cos calls")
     source = _env.get_template("solver.c.j2").render(
         function=algorithm.name,
@@ -119,6 +141,7 @@ def generate_function(algorithm: Algorithm, *, header: str, trig: str = "batch")
         signature=sig,
         inputs=[p.name for p in algorithm.ports if p.direction == "in"],
         sincos=body.batched_trig,
+        precision=real.name,
         body=body.lines,
     )
     return CFunction(algorithm, sig, source, body.statements, body.sincos, docs)
@@ -151,22 +174,25 @@ def generate_sources(
     end_frame: str | None = None,
     trig: str = "batch",
     algorithms: Sequence[Algorithm] = (),
+    precision: str = "double",
 ) -> GeneratedSources:
     """Synthesize, lower and emit the given solvers of ``model`` plus their common header.
 
     ``algorithms``: further synthesized algorithms (e.g. a controller, a user's solver) to
-    emit into the same library, keyed by their ``solver`` kind.
+    emit into the same library, keyed by their ``solver`` kind. ``precision``: the scalar
+    type of the code, ``"double"`` or ``"float"`` (the header's ``<prefix>_real``).
     """
+    real = precision_of(precision)
     prefix = prefix or model_prefix(model)
     hname = header_name(prefix)
     functions = {}
     for s in solvers:
         algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
-        functions[s] = generate_function(algorithm, header=hname, trig=trig)
+        functions[s] = generate_function(algorithm, header=hname, trig=trig, precision=precision)
     for algorithm in algorithms:
         if algorithm.solver in functions:
             raise UsageError(f"two algorithms of kind {algorithm.solver!r}")
-        functions[algorithm.solver] = generate_function(algorithm, header=hname, trig=trig)
+        functions[algorithm.solver] = generate_function(algorithm, header=hname, trig=trig, precision=precision)
     header = _env.get_template("solvers.h.j2").render(
         guard=f"{prefix.upper()}_SOLVERS_H",
         macro=prefix.upper(),
@@ -178,6 +204,8 @@ def generate_sources(
         bodies=[b.name for b in model.bodies[1:]],
         dof=model.dof,
         nbodies=len(model.bodies) - 1,
+        real=real.c_type,
+        precision_note=FLOAT_ERROR_NOTE.format(**FLOAT_ERROR) if real.name == "float" else "",
         functions=[
             {"description": DESCRIPTIONS.get(s, s), "ports": f.port_docs, "signature": f.signature}
             for s, f in functions.items()
@@ -186,7 +214,19 @@ def generate_sources(
     return GeneratedSources(prefix, hname, header, functions)
 
 
-def _print_main(model: RobotModel, gen: GeneratedSources, solver: str) -> str:
+def _real_call(call: str, real: str, n_in: int, n_out: int) -> str:
+    """The print main's solver ``call`` on ``double in[]``/``out[]`` for a library of scalar type ``real``:
+    the state is rounded to ``real`` before the call and the result widened after it."""
+    call = call.replace("&in[", "&in_r[").replace(", out)", ", out_r)").replace("double body_pose", f"{real} body_pose")
+    return (
+        f"    {real} in_r[{n_in}], out_r[{n_out}];\n"
+        f"    for (i = 0; i < {n_in}; i++) in_r[i] = ({real})in[i];\n"
+        f"{call}\n"
+        f"    for (i = 0; i < {n_out}; i++) out[i] = (double)out_r[i];"
+    )
+
+
+def _print_main(model: RobotModel, gen: GeneratedSources, solver: str, precision: str = "double") -> str:
     fn = gen.functions[solver]
     n = model.dof
     dims = max(1, n)
@@ -215,6 +255,8 @@ def _print_main(model: RobotModel, gen: GeneratedSources, solver: str) -> str:
     if n == 0:
         raise UsageError("the model has no movable joint: nothing to solve")
     n_parse = max(n_in, 3 * n)
+    if precision != "double":
+        call = _real_call(call, f"{gen.prefix}_real", n_in, n_out)
     return _env.get_template("print/main.c.j2").render(
         function=fn.name,
         version=__version__,
@@ -300,6 +342,21 @@ def _sim_files(
     return files
 
 
+#: The targets whose code can use a float library: the print main converts at the solver call; the
+#: others' robot interfaces and loops exchange double arrays with the solvers.
+FLOAT_TARGETS = ("print",)
+
+
+def check_precision(target: str, precision: str) -> None:
+    """A :class:`UsageError` unless ``target`` supports the scalar type ``precision``."""
+    precision_of(precision)
+    if precision != "double" and target not in FLOAT_TARGETS:
+        raise UsageError(
+            f"--precision {precision}: the {target} target runs on double precision only "
+            f"(use --target {' or '.join(FLOAT_TARGETS)} for a {precision} solvers library)"
+        )
+
+
 def generate_project(
     model: RobotModel,
     solver: str = "rne",
@@ -331,6 +388,7 @@ def project_files(
     controller_options: dict | None = None,
     sim: SimOptions | None = None,
     plugins: PluginSet | None = None,
+    precision: str = "double",
 ) -> dict[str, str]:
     """The files of a self-contained CMake project for ``target`` (relative path -> text).
 
@@ -349,9 +407,12 @@ def project_files(
 
     ``trig``: ``"batch"`` (default, one vectorizable
     ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
+    ``precision``: ``"double"`` (default) or ``"float"``, the scalar type of the library (the
+    print target's main converts its double input and output at the call; only it supports float).
     """
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
+    check_precision(target, precision)
     if target == "print" and solver not in ("fpk", "rne", "gravity"):
         raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
     chosen = list(solvers) if solvers is not None else list(SOLVERS)
@@ -391,11 +452,18 @@ def project_files(
     elif plugins is not None and (plugins.steps or plugins.hooks):
         raise UsageError("plugins add steps to the controller and code to the control loop: use --target sim")
     gen = generate_sources(
-        model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig, algorithms=extra
+        model,
+        chosen,
+        prefix=prefix,
+        gravity=gravity,
+        end_frame=end_frame,
+        trig=trig,
+        algorithms=extra,
+        precision=precision,
     )
     files = gen.files()
     if target == "print":
-        files["main.c"] = _print_main(model, gen, solver)
+        files["main.c"] = _print_main(model, gen, solver, precision)
         main_sources, run_hint = "main.c", "./build/main < states.txt"
     else:
         hooks: list[str] = []
