@@ -86,10 +86,10 @@ PRECISION_NAMES = tuple(PRECISIONS)
 #: Measured by tests/test_precision.py (which recomputes it and fails when it no longer holds):
 #: the float solvers against the double ones on the embedded Gen3, 10 000 random states.
 FLOAT_ERROR_NOTE = (
-    "float vs double, embedded Gen3, 10 000 random states (tests/test_precision.py): max error "
-    "RNE {rne} of max|tau|, ABA {aba} of max|qdd|"
+    "Measured error of float vs double (embedded Gen3, 10 000 random states, tests/test_precision.py):\n"
+    " * RNE <= {rne} of max|tau| ({rne_abs} N.m), ABA <= {aba} of max|qdd|"
 )
-FLOAT_ERROR = {"rne": "3e-6", "aba": "3e-5"}
+FLOAT_ERROR = {"rne": "4e-7", "rne_abs": "2e-5", "aba": "5e-5"}
 
 
 def precision_of(name: str) -> Precision:
