@@ -111,6 +111,7 @@ void exsce_gen3_config_defaults(struct exsce_gen3_config *c)
     c->retransmit_s = 0.02;
     c->connect_timeout_s = 5.0;
     c->request_timeout_s = 1.0;
+    c->wire = EXSCE_GEN3_VERSION;
     memcpy(c->torque_limit, exsce_gen3_model_torque_limit, sizeof c->torque_limit);
     memcpy(c->velocity_limit, exsce_gen3_model_velocity_limit, sizeof c->velocity_limit);
 }
@@ -170,6 +171,15 @@ int exsce_gen3_config_option(struct exsce_gen3_config *c, const char *key, const
         else if (strcmp(value, "socketcan") == 0) c->transport = EXSCE_GEN3_SOCKETCAN;
         else {
             snprintf(err, errlen, "unknown transport '%s' (slcan, slcan-pty or socketcan)", value);
+            return -1;
+        }
+        return 1;
+    }
+    if (key_is(key, "wire")) {
+        if (strcmp(value, "float64") == 0) c->wire = EXSCE_GEN3_VERSION;
+        else if (strcmp(value, "float32") == 0) c->wire = EXSCE_GEN3_VERSION_F32;
+        else {
+            snprintf(err, errlen, "unknown wire format '%s' (float64 or float32)", value);
             return -1;
         }
         return 1;
@@ -373,6 +383,7 @@ int exsce_gen3_configure(struct exsce_gen3 *r, int argc, char **argv, exsce_gen3
         {"EXSCE_GEN3_REQUEST_TIMEOUT_MS", "request-timeout-ms"},
         {"EXSCE_GEN3_INITIAL_FRAME_ID", "initial-frame-id"},
         {"EXSCE_GEN3_VERBOSE", "verbose"},
+        {"EXSCE_GEN3_WIRE", "wire"},
     };
     const char *file = getenv("EXSCE_GEN3_CONFIG");
     size_t i;
@@ -462,7 +473,7 @@ static int issue(struct exsce_gen3 *r, uint16_t frame_id, const double tau[EXSCE
         c.command_id[j] = frame_id;
         c.flags[j] = flags;
     }
-    exsce_gen3_encode_cmd(&c, r->cmd_torque, r->cmd_aux);
+    exsce_gen3_encode_cmd_v(&c, r->cfg.wire, r->cmd_torque, r->cmd_aux);
     r->frame_id = frame_id;
     r->awaiting = 1;
     r->t_sent = now_s();
@@ -558,7 +569,7 @@ static int await_fb(struct exsce_gen3 *r, double watchdog_s)
             if (id != EXSCE_GEN3_ID_CFG_REP) r->stats.foreign++;
             continue;
         }
-        if (exsce_gen3_check_cyclic(id, d, len, &fid) != EXSCE_GEN3_DEC_OK) {
+        if (exsce_gen3_check_cyclic_v(id, d, len, r->cfg.wire, &fid) != EXSCE_GEN3_DEC_OK) {
             r->stats.corrupted++;
             continue;
         }
@@ -611,7 +622,7 @@ static int cfg_request(struct exsce_gen3 *r, uint8_t op, uint8_t device, uint8_t
     c.device = device;
     c.value = value;
     c.result = 0;
-    exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REQ, &c, frame);
+    exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REQ, &c, r->cfg.wire, frame);
     r->stats.cfg_requests++;
     for (;;) {
         uint32_t id;
@@ -644,6 +655,7 @@ static const char *result_text(int res)
     case EXSCE_GEN3_RES_OK: return "ok";
     case EXSCE_GEN3_RES_REJECTED: return "rejected by the robot";
     case EXSCE_GEN3_RES_NO_ROBOT: return "the bridge reaches no robot";
+    case EXSCE_GEN3_RES_WIRE_MISMATCH: return "the robot side uses the other wire format";
     case -1: return "no answer";
     case -2: return "transport failure (see above)";
     case -3: return "interrupted";
@@ -682,6 +694,11 @@ int exsce_gen3_connect(struct exsce_gen3 *r)
     if (res == -2)
         return fail(r, EXSCE_GEN3_E_CONFIG, "no robot answers over %s %s: %s", r->tp.name, r->cfg.device,
                     tp_error(r));
+    if (res == EXSCE_GEN3_RES_WIRE_MISMATCH)
+        return fail(r, EXSCE_GEN3_E_CONFIG,
+                    "wire format mismatch: this main speaks %s (wire version %u), the robot side does not; "
+                    "configure the same on both (main --wire / 'wire =' in the config file, exsce-hil up --wire)",
+                    exsce_gen3_wire_name(r->cfg.wire), r->cfg.wire);
     if (res != EXSCE_GEN3_RES_OK) {
         int code = res == -3 ? EXSCE_GEN3_E_SIGNAL : EXSCE_GEN3_E_CONFIG;
         return fail(r, code, "no robot answers over %s %s within %.0f ms (%s)", r->tp.name, r->cfg.device,

@@ -87,6 +87,7 @@ struct exsce_gen3_config {
     int allow_loosening_limits;          /* 1: accept limits above the model's (command line only; warns) */
     unsigned initial_frame_id;           /* default 0 */
     int verbose;                         /* 0: errors only; 1: lifecycle messages on stderr */
+    unsigned wire;                       /* wire version: EXSCE_GEN3_VERSION (float64, default) or _VERSION_F32 */
 };
 
 struct exsce_gen3_stats {
@@ -141,11 +142,12 @@ typedef int (*exsce_gen3_option_fn)(void *user, const char *key, const char *val
  *   built-in defaults;
  *   a file named by --config FILE or EXSCE_GEN3_CONFIG (lines "key = value", '#' comments);
  *   environment EXSCE_GEN3_TRANSPORT, _DEVICE, _WATCHDOG_MS, _RETRANSMIT_MS,
- *   _CONNECT_TIMEOUT_MS, _REQUEST_TIMEOUT_MS, _INITIAL_FRAME_ID, _VERBOSE;
+ *   _CONNECT_TIMEOUT_MS, _REQUEST_TIMEOUT_MS, _INITIAL_FRAME_ID, _VERBOSE, _WIRE;
  *   command-line options "--key value" or "--key=value": transport (slcan | slcan-pty |
  *   socketcan), device, watchdog-ms, retransmit-ms, connect-timeout-ms, request-timeout-ms,
  *   initial-frame-id, torque-limits (7 comma-separated N.m), velocity-limits (7 rad/s),
- *   verbose; the flag --allow-loosening-limits (no value; command line only). In files '_'
+ *   verbose, wire (float64 | float32: the wire format, exsce_gen3_wire.h); the flag
+ *   --allow-loosening-limits (no value; command line only). In files '_'
  *   and '-' are the same in keys; a file is text of at most EXSCE_GEN3_CONFIG_FILE_MAX bytes
  *   and lines of at most EXSCE_GEN3_CONFIG_LINE_MAX characters (else an error naming the line).
  * Torque and velocity limits may only be at or below the model's (exsce_gen3_model_limits.h),

@@ -77,10 +77,15 @@ double exsce_gen3_get_f64(const uint8_t *p)
     return v;
 }
 
-static void put_header(uint8_t *f, uint16_t id16)
+const char *exsce_gen3_wire_name(unsigned version)
+{
+    return version == EXSCE_GEN3_VERSION ? "float64" : version == EXSCE_GEN3_VERSION_F32 ? "float32" : NULL;
+}
+
+static void put_header(uint8_t *f, uint16_t id16, unsigned version)
 {
     f[0] = (uint8_t)EXSCE_GEN3_MAGIC;
-    f[1] = (uint8_t)EXSCE_GEN3_VERSION;
+    f[1] = (uint8_t)version;
     exsce_gen3_put_u16(f + 2, id16);
 }
 
@@ -91,13 +96,19 @@ static void seal(uint32_t can_id, uint8_t *f, size_t len)
 
 void exsce_gen3_encode_cmd(const struct exsce_gen3_wire_cmd *c, uint8_t t[64], uint8_t a[64])
 {
+    exsce_gen3_encode_cmd_v(c, EXSCE_GEN3_VERSION, t, a);
+}
+
+void exsce_gen3_encode_cmd_v(const struct exsce_gen3_wire_cmd *c, unsigned version, uint8_t t[64], uint8_t a[64])
+{
     int j;
     memset(t, 0, 64);
     memset(a, 0, 64);
-    put_header(t, c->frame_id);
-    put_header(a, c->frame_id);
+    put_header(t, c->frame_id, version);
+    put_header(a, c->frame_id, version);
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
-        exsce_gen3_put_f64(t + 4 + 8 * j, c->torque[j]);
+        if (version == EXSCE_GEN3_VERSION_F32) exsce_gen3_put_f32(t + 4 + 4 * j, (float)c->torque[j]);
+        else exsce_gen3_put_f64(t + 4 + 8 * j, c->torque[j]);
         exsce_gen3_put_f32(a + 4 + 4 * j, c->position[j]);
         exsce_gen3_put_u16(a + 32 + 2 * j, c->command_id[j]);
         exsce_gen3_put_u16(a + 46 + 2 * j, c->flags[j]);
@@ -108,15 +119,26 @@ void exsce_gen3_encode_cmd(const struct exsce_gen3_wire_cmd *c, uint8_t t[64], u
 
 void exsce_gen3_encode_fb(const struct exsce_gen3_wire_fb *f, uint8_t p[64], uint8_t v[64], uint8_t s[64])
 {
+    exsce_gen3_encode_fb_v(f, EXSCE_GEN3_VERSION, p, v, s);
+}
+
+void exsce_gen3_encode_fb_v(const struct exsce_gen3_wire_fb *f, unsigned version, uint8_t p[64], uint8_t v[64],
+                            uint8_t s[64])
+{
     int j;
     memset(p, 0, 64);
     memset(v, 0, 64);
     memset(s, 0, 64);
-    put_header(p, f->frame_id);
-    put_header(v, f->frame_id);
-    put_header(s, f->frame_id);
+    put_header(p, f->frame_id, version);
+    put_header(v, f->frame_id, version);
+    put_header(s, f->frame_id, version);
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
-        exsce_gen3_put_f64(p + 4 + 8 * j, f->position[j]);
+        if (version == EXSCE_GEN3_VERSION_F32) {
+            float deg = (float)f->position[j];
+            exsce_gen3_put_f32(p + 4 + 4 * j, deg >= 360.0f ? 0.0f : deg); /* rounding may reach 360 */
+        } else {
+            exsce_gen3_put_f64(p + 4 + 8 * j, f->position[j]);
+        }
         exsce_gen3_put_f32(v + 4 + 4 * j, f->velocity[j]);
         exsce_gen3_put_f32(v + 32 + 4 * j, f->torque[j]);
         exsce_gen3_put_u16(s + 4 + 2 * j, f->command_id[j]);
@@ -132,8 +154,13 @@ void exsce_gen3_encode_fb(const struct exsce_gen3_wire_fb *f, uint8_t p[64], uin
 
 void exsce_gen3_encode_cfg(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, uint8_t out[16])
 {
+    exsce_gen3_encode_cfg_v(can_id, c, EXSCE_GEN3_VERSION, out);
+}
+
+void exsce_gen3_encode_cfg_v(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, unsigned version, uint8_t out[16])
+{
     memset(out, 0, 16);
-    put_header(out, c->seq);
+    put_header(out, c->seq, version);
     out[4] = c->op;
     out[5] = c->device;
     out[6] = c->value;
@@ -141,11 +168,13 @@ void exsce_gen3_encode_cfg(uint32_t can_id, const struct exsce_gen3_wire_cfg *c,
     seal(can_id, out, 16);
 }
 
-static int check(uint32_t can_id, const uint8_t *d, size_t len, size_t want)
+/* version 0: either known version */
+static int check(uint32_t can_id, const uint8_t *d, size_t len, size_t want, unsigned version)
 {
     if (len != want) return EXSCE_GEN3_DEC_CORRUPT;
-    if (d[0] != EXSCE_GEN3_MAGIC || d[1] != EXSCE_GEN3_VERSION) return EXSCE_GEN3_DEC_CORRUPT;
+    if (d[0] != EXSCE_GEN3_MAGIC || !exsce_gen3_wire_name(d[1])) return EXSCE_GEN3_DEC_CORRUPT;
     if (exsce_gen3_get_u16(d + want - 2u) != exsce_gen3_crc16(can_id, d, want - 2u)) return EXSCE_GEN3_DEC_CORRUPT;
+    if (version != 0u && d[1] != version) return EXSCE_GEN3_DEC_MISMATCH;
     return EXSCE_GEN3_DEC_OK;
 }
 
@@ -153,8 +182,9 @@ int exsce_gen3_decode_cfg(uint32_t can_id, const uint8_t *d, size_t len, struct 
 {
     int r;
     if (can_id != EXSCE_GEN3_ID_CFG_REQ && can_id != EXSCE_GEN3_ID_CFG_REP) return EXSCE_GEN3_DEC_FOREIGN;
-    r = check(can_id, d, len, EXSCE_GEN3_CFG_LEN);
+    r = check(can_id, d, len, EXSCE_GEN3_CFG_LEN, 0u);
     if (r != EXSCE_GEN3_DEC_OK) return r;
+    c->version = d[1];
     c->seq = exsce_gen3_get_u16(d + 2);
     c->op = d[4];
     c->device = d[5];
@@ -164,6 +194,11 @@ int exsce_gen3_decode_cfg(uint32_t can_id, const uint8_t *d, size_t len, struct 
 }
 
 int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *d, size_t len, uint16_t *frame_id)
+{
+    return exsce_gen3_check_cyclic_v(can_id, d, len, EXSCE_GEN3_VERSION, frame_id);
+}
+
+int exsce_gen3_check_cyclic_v(uint32_t can_id, const uint8_t *d, size_t len, unsigned version, uint16_t *frame_id)
 {
     int r;
     switch (can_id) {
@@ -176,7 +211,7 @@ int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *d, size_t len, uint1
     default:
         return EXSCE_GEN3_DEC_FOREIGN;
     }
-    r = check(can_id, d, len, EXSCE_GEN3_CYCLIC_LEN);
+    r = check(can_id, d, len, EXSCE_GEN3_CYCLIC_LEN, version);
     if (r == EXSCE_GEN3_DEC_OK) *frame_id = exsce_gen3_get_u16(d + 2);
     return r;
 }
@@ -187,7 +222,8 @@ void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *d, struct exsce_g
     f->frame_id = exsce_gen3_get_u16(d + 2);
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
         if (can_id == EXSCE_GEN3_ID_FB_POS) {
-            f->position[j] = exsce_gen3_get_f64(d + 4 + 8 * j);
+            f->position[j] = d[1] == EXSCE_GEN3_VERSION_F32 ? (double)exsce_gen3_get_f32(d + 4 + 4 * j)
+                                                            : exsce_gen3_get_f64(d + 4 + 8 * j);
         } else if (can_id == EXSCE_GEN3_ID_FB_VT) {
             f->velocity[j] = exsce_gen3_get_f32(d + 4 + 4 * j);
             f->torque[j] = exsce_gen3_get_f32(d + 32 + 4 * j);
@@ -201,4 +237,12 @@ void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *d, struct exsce_g
         f->servoing_mode = d[60];
         f->torque_mode_mask = d[61];
     }
+}
+
+void exsce_gen3_decode_cmd_torque(const uint8_t *d, double torque[EXSCE_GEN3_NJ])
+{
+    int j;
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j)
+        torque[j] = d[1] == EXSCE_GEN3_VERSION_F32 ? (double)exsce_gen3_get_f32(d + 4 + 4 * j)
+                                                   : exsce_gen3_get_f64(d + 4 + 8 * j);
 }

@@ -8,6 +8,15 @@
  * xor) computed over the identifier (2 bytes, little-endian) followed by the payload
  * bytes before the CRC. Units are the Kortex BaseCyclic units: degrees in [0, 360),
  * degrees per second, newton metres.
+ *
+ * Two wire formats, told apart by the version byte of every frame (README.md, "Wire format"):
+ * version 1 (float64, the default) carries the commanded torques (0x110) and the measured
+ * positions (0x210) as binary64; version 2 (float32) carries them as binary32, as Kortex's
+ * ActuatorCommand/ActuatorFeedback, the rest of those frames zero. All other fields, lengths,
+ * the CRC and the sequence rules are the same. The functions without a version argument
+ * speak version 1. A well-formed cyclic frame of the other version is EXSCE_GEN3_DEC_MISMATCH,
+ * never decoded; configuration frames decode in either version (their layout is the same) and
+ * report the sender's; a robot side answers a request of another version RES_WIRE_MISMATCH.
  */
 #ifndef EXSCE_GEN3_WIRE_H
 #define EXSCE_GEN3_WIRE_H
@@ -18,7 +27,8 @@
 #define EXSCE_GEN3_NJ 7
 
 #define EXSCE_GEN3_MAGIC 0xE3u
-#define EXSCE_GEN3_VERSION 0x01u
+#define EXSCE_GEN3_VERSION 0x01u     /* wire format float64 (default) */
+#define EXSCE_GEN3_VERSION_F32 0x02u /* wire format float32 (Kortex) */
 
 /* CAN identifiers */
 #define EXSCE_GEN3_ID_CMD_TORQUE 0x110u /* controller -> robot, 64 B */
@@ -60,6 +70,7 @@
 #define EXSCE_GEN3_RES_OK 0u
 #define EXSCE_GEN3_RES_REJECTED 1u
 #define EXSCE_GEN3_RES_NO_ROBOT 2u
+#define EXSCE_GEN3_RES_WIRE_MISMATCH 3u /* the request's wire version is not the robot side's */
 
 /* one cycle's command in wire units */
 struct exsce_gen3_wire_cmd {
@@ -86,13 +97,15 @@ struct exsce_gen3_wire_fb {
 struct exsce_gen3_wire_cfg {
     uint16_t seq;
     uint8_t op, device, value, result;
+    uint8_t version; /* set by exsce_gen3_decode_cfg: the sender's wire version */
 };
 
 /* result of decoding one frame */
 enum exsce_gen3_decode {
     EXSCE_GEN3_DEC_OK = 0,
     EXSCE_GEN3_DEC_FOREIGN = 1, /* an identifier this protocol does not use: ignore */
-    EXSCE_GEN3_DEC_CORRUPT = 2  /* wrong length, magic, version or CRC */
+    EXSCE_GEN3_DEC_CORRUPT = 2, /* wrong length, magic, version or CRC */
+    EXSCE_GEN3_DEC_MISMATCH = 3 /* a well-formed frame of the other wire version: not decoded */
 };
 
 uint16_t exsce_gen3_crc16(uint32_t can_id, const uint8_t *data, size_t len);
@@ -106,17 +119,30 @@ uint32_t exsce_gen3_get_u32(const uint8_t *p);
 float exsce_gen3_get_f32(const uint8_t *p);
 double exsce_gen3_get_f64(const uint8_t *p);
 
-/* encode the two command frames (64 bytes each) */
+/* encode the two command frames (64 bytes each); _v: in wire version (EXSCE_GEN3_VERSION or _VERSION_F32) */
 void exsce_gen3_encode_cmd(const struct exsce_gen3_wire_cmd *c, uint8_t torque_frame[64], uint8_t aux_frame[64]);
-/* encode / decode a configuration frame (16 bytes) with the given identifier */
+void exsce_gen3_encode_cmd_v(const struct exsce_gen3_wire_cmd *c, unsigned version, uint8_t torque_frame[64],
+                             uint8_t aux_frame[64]);
+/* encode / decode a configuration frame (16 bytes) with the given identifier; decode accepts
+   both wire versions and stores the frame's in c->version (encode ignores c->version) */
 void exsce_gen3_encode_cfg(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, uint8_t out[16]);
+void exsce_gen3_encode_cfg_v(uint32_t can_id, const struct exsce_gen3_wire_cfg *c, unsigned version, uint8_t out[16]);
 int exsce_gen3_decode_cfg(uint32_t can_id, const uint8_t *data, size_t len, struct exsce_gen3_wire_cfg *c);
 /* encode the three feedback frames (the robot side; used by tests and stand-ins) */
 void exsce_gen3_encode_fb(const struct exsce_gen3_wire_fb *f, uint8_t pos_frame[64], uint8_t vt_frame[64],
                           uint8_t status_frame[64]);
-/* check one cyclic frame (length, magic, version, CRC); on success store its frame id */
+void exsce_gen3_encode_fb_v(const struct exsce_gen3_wire_fb *f, unsigned version, uint8_t pos_frame[64],
+                            uint8_t vt_frame[64], uint8_t status_frame[64]);
+/* check one cyclic frame (length, magic, version, CRC); on success store its frame id. _v: of
+   wire `version`; a well-formed frame of the other version is EXSCE_GEN3_DEC_MISMATCH */
 int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *data, size_t len, uint16_t *frame_id);
-/* decode the fields of a checked feedback frame into fb (only the fields that frame carries) */
+int exsce_gen3_check_cyclic_v(uint32_t can_id, const uint8_t *data, size_t len, unsigned version, uint16_t *frame_id);
+/* decode the fields of a checked feedback frame into fb (only the fields that frame carries;
+   the layout of the frame's own version) */
 void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *data, struct exsce_gen3_wire_fb *fb);
+/* the torques of a checked command torque frame (the layout of the frame's own version) */
+void exsce_gen3_decode_cmd_torque(const uint8_t *data, double torque[EXSCE_GEN3_NJ]);
+/* "float64", "float32" or NULL for another version byte */
+const char *exsce_gen3_wire_name(unsigned version);
 
 #endif

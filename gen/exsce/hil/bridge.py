@@ -194,7 +194,7 @@ class Bridge:
         """The counters, with the last command's torques decoded."""
         last = self._last_command
         if last is not None:
-            self.counters.last_command_torque = list(wire.Command.decode(*last).torque)
+            self.counters.last_command_torque = list(wire.Command.decode(*last, version=None).torque)
         self.counters.bad_lines = getattr(self.bus, "bad_lines", 0)
         self.counters.tx_dropped = getattr(self.bus, "tx_dropped", 0)
         return asdict(self.counters)
@@ -213,7 +213,7 @@ class Bridge:
     def _on_command_frame(self, can_id: int, data: bytes) -> None:
         c = self.counters
         try:
-            wire.check(can_id, data, wire.CYCLIC_LEN)
+            wire.check(can_id, data, wire.CYCLIC_LEN, None)  # either wire format: the robot side checks which
         except FrameError:
             c.corrupted_in += 1
             return
@@ -260,7 +260,8 @@ class Bridge:
             reply = None
         if reply is None:
             self.counters.config_no_robot += 1
-            reply = wire.ConfigFrame(req.seq, req.op, req.device, req.value, wire.RES_NO_ROBOT).encode(wire.ID_CFG_REP)
+            no_robot = wire.ConfigFrame(req.seq, req.op, req.device, req.value, wire.RES_NO_ROBOT, req.version)
+            reply = no_robot.encode(wire.ID_CFG_REP)
         with contextlib.suppress(can.CanError):
             self._send([(wire.ID_CFG_REP, reply)])
 

@@ -173,6 +173,12 @@ file; users of --bridge-user may command the robot, users of --monitor-user may 
 """
 
 
+_WIRE_HELP = (
+    "wire format of the Gen3 frames: float64 (wire version 1, default) or float32 (version 2, Kortex's float32 "
+    "position/torque); the controller must use the same (main --wire), a mismatch fails its connect"
+)
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="exsce-hil", description="Kinova Gen3 hardware-in-the-loop: mock, bridge, demo")
     p.add_argument("--version", action="version", version=f"exsce-hil {_version()}", help="print the version and exit")
@@ -199,6 +205,7 @@ def _parser() -> argparse.ArgumentParser:
         " (default 100, 0 = off)",
     )
     m.add_argument("--fault", type=_fault, action="append", default=[], metavar="NAME=N", help=_fault_help())
+    m.add_argument("--wire", choices=("float64", "float32"), default="float64", help=_WIRE_HELP)
     m.add_argument(
         "--bridge-user",
         action="append",
@@ -270,6 +277,7 @@ def _parser() -> argparse.ArgumentParser:
         help="the mock's robot-side watchdog, ms (default 100, 0 = off)",
     )
     u.add_argument("--fault", type=_fault, action="append", default=[], metavar="NAME=N", help="mock " + _fault_help())
+    u.add_argument("--wire", choices=("float64", "float32"), default="float64", help="the mock's " + _WIRE_HELP)
     auth = u.add_mutually_exclusive_group()
     auth.add_argument(
         "--auth-file",
@@ -323,6 +331,7 @@ def _cmd_mock(args: argparse.Namespace) -> int:
         following_error_deg=args.following_error_deg,
         watchdog_s=args.watchdog_ms / 1000.0,
         faults=args.fault,
+        wire_format=args.wire,
     )
     listen, connect = _endpoints(args)
     if auth is None:
@@ -453,7 +462,7 @@ def _cmd_up(args: argparse.Namespace) -> int:
     auth_args = ["--auth-file", auth_file] if auth_file else []
     env = {k: v for k, v in os.environ.items() if k != "EXSCE_HIL_AUTH_FILE"}
     mock_cmd = [*py, "mock", "--listen", endpoint, "--robot-id", args.robot_id, *auth_args, "--exit-on-stdin-eof"]
-    mock_cmd += ["--watchdog-ms", repr(args.watchdog_ms)]
+    mock_cmd += ["--watchdog-ms", repr(args.watchdog_ms), "--wire", args.wire]
     for name, n in args.fault:
         mock_cmd += ["--fault", f"{name}={n}"]
     if args.gravity_compensated:

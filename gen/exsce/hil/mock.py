@@ -37,7 +37,7 @@ import numpy as np
 
 from exsce.hil import wire
 from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
-from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
+from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError, WireMismatch
 from exsce.model.index import RobotModel
 from exsce.model.rigid_body import Dynamics
 
@@ -134,6 +134,7 @@ class MockCounters:
     repeated_steps: int = 0  # a frame id stepped again after other frames (should stay 0)
     watchdog_trips: int = 0
     ignored_silent: int = 0
+    wire_mismatch: int = 0  # frames of the other wire format (exsce.hil.wire.WIRE_FORMATS)
 
 
 class MockGen3:
@@ -151,9 +152,11 @@ class MockGen3:
         watchdog_s: float = DEFAULT_WATCHDOG_S,
         faults: Sequence[tuple[str, int]] = (),
         clock: Callable[[], float] = time.monotonic,
+        wire_format: str = "float64",
     ) -> None:
         if model.dof != wire.NJ:
             raise ValueError(f"the mock Gen3 needs a 7-joint model, {model.name} has {model.dof}")
+        self.wire_version = wire.wire_version(wire_format)  # see exsce.hil.wire: float64 or float32 fields
         self.dyn = Dynamics(model)
         self.dt = float(dt)
         self.q = np.array(q0 if q0 is not None else DEFAULT_Q0, dtype=float)
@@ -232,7 +235,10 @@ class MockGen3:
         try:
             if len(payload) != wire.COMMAND_PAYLOAD:
                 raise FrameError("command payload of wrong size")
-            cmd = Command.decode(payload[:64], payload[64:])
+            cmd = Command.decode(payload[:64], payload[64:], self.wire_version)
+        except WireMismatch:
+            c.wire_mismatch += 1
+            return None
         except FrameError:
             c.corrupted += 1
             return None
@@ -253,7 +259,7 @@ class MockGen3:
             c.first_frame_id = cmd.frame_id
         c.last_frame_id = cmd.frame_id
         fb = self._step(cmd)
-        out = b"".join(fb.encode())
+        out = b"".join(fb.encode(self.wire_version))
         self._cache = (cmd.frame_id, out)
         c.steps += 1
         return out
@@ -333,7 +339,10 @@ class MockGen3:
         self._apply_faults()
         self.counters.config_requests += 1
         res = wire.RES_OK
-        if req.op == wire.OP_PING:
+        if req.version != self.wire_version:
+            self.counters.wire_mismatch += 1
+            res = wire.RES_WIRE_MISMATCH
+        elif req.op == wire.OP_PING:
             pass
         elif req.op == wire.OP_SET_SERVOING_MODE:
             if req.value not in (wire.SERVOING_SINGLE_LEVEL, wire.SERVOING_LOW_LEVEL):
@@ -355,7 +364,7 @@ class MockGen3:
             self.watchdog_tripped = False
         else:
             res = wire.RES_REJECTED
-        return ConfigFrame(req.seq, req.op, req.device, req.value, res).encode(wire.ID_CFG_REP)
+        return ConfigFrame(req.seq, req.op, req.device, req.value, res, self.wire_version).encode(wire.ID_CFG_REP)
 
     def state(self) -> dict[str, object]:
         """The robot state for ``…/state`` queries (SI units; q unwrapped)."""
@@ -387,6 +396,8 @@ class MockGen3:
             "applying_torque": bool(np.any(self.tau != 0.0)),
             "applied_faults": list(self.applied_faults),
             "ignored_silent": c.ignored_silent,
+            "wire": wire.WIRE_NAMES[self.wire_version],
+            "wire_mismatch": c.wire_mismatch,
         }
 
 

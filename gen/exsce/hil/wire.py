@@ -1,9 +1,21 @@
 """The kinova_gen3 HIL frame layout (mirror of ``targets/kinova_gen3/exsce_gen3_wire.[ch]``).
 
 CAN FD frames, 11-bit identifiers, little-endian fields. Each payload: byte 0 magic 0xE3,
-byte 1 version 1, bytes 2–3 frame id (cyclic frames) or sequence number (configuration
+byte 1 wire version, bytes 2–3 frame id (cyclic frames) or sequence number (configuration
 frames), …, last two bytes CRC-16/CCITT-FALSE over the identifier (2 bytes LE) followed by
 the payload bytes before the CRC. Kortex units on the wire: degrees in [0, 360), deg/s, N·m.
+
+Two wire formats (:data:`WIRE_FORMATS`), told apart by the version byte of every frame:
+
+* version 1, ``float64`` (default): the commanded torques (0x110) and the measured positions
+  (0x210) are binary64;
+* version 2, ``float32``: those fields are binary32, as Kortex's ActuatorCommand and
+  ActuatorFeedback position, velocity and torque (the rest of the 64-byte frame is zero).
+
+Every other field, the frame lengths, the CRC and the sequence rules are the same. Configuration
+frames carry the sender's version and are decoded in either; a robot side that receives a
+request of the other version answers :data:`RES_WIRE_MISMATCH`. A cyclic frame of the other
+version raises :class:`WireMismatch` (it is never decoded as the configured one).
 """
 
 from __future__ import annotations
@@ -15,7 +27,11 @@ from dataclasses import dataclass, field
 
 NJ = 7
 MAGIC = 0xE3
-VERSION = 0x01
+VERSION = 0x01  # float64 fields (the default wire format)
+VERSION_F32 = 0x02  # float32 fields, as Kortex
+#: wire format name -> version byte
+WIRE_FORMATS = {"float64": VERSION, "float32": VERSION_F32}
+WIRE_NAMES = {v: k for k, v in WIRE_FORMATS.items()}
 
 ID_CMD_TORQUE = 0x110
 ID_CMD_AUX = 0x111
@@ -55,24 +71,40 @@ OP_CLEAR_FAULTS = 4
 RES_OK = 0
 RES_REJECTED = 1
 RES_NO_ROBOT = 2
+RES_WIRE_MISMATCH = 3  # the request's wire version is not the robot side's
 # fault_bank_a bits the mock reports
 FAULT_FOLLOWING_ERROR = 0x1
 FAULT_OVER_SPEED = 0x2
 
 _HDR = struct.Struct("<BBH")
 _CMD_T = struct.Struct("<BBH7d2x")
+_CMD_T32 = struct.Struct("<BBH7f30x")
 _CMD_A = struct.Struct("<BBH7f7H7H2x")
 _FB_P = struct.Struct("<BBH7d2x")
+_FB_P32 = struct.Struct("<BBH7f30x")
 _FB_V = struct.Struct("<BBH7f7f2x")
 _FB_S = struct.Struct("<BBH7H7I7HBB")
 _CFG = struct.Struct("<BBHBBBB6x")
 _CRC = struct.Struct("<H")
-assert _CMD_T.size == _CMD_A.size == _FB_P.size == _FB_V.size == _FB_S.size == CYCLIC_LEN - 2
+_F32 = struct.Struct("<f")
+assert _CMD_T.size == _CMD_T32.size == _CMD_A.size == _FB_P.size == _FB_P32.size == CYCLIC_LEN - 2
+assert _FB_V.size == _FB_S.size == CYCLIC_LEN - 2
 assert _CFG.size == CFG_LEN - 2
 
 
 class FrameError(ValueError):
     """A frame with a wrong length, magic, version or CRC."""
+
+
+class WireMismatch(FrameError):
+    """A well-formed frame of the other wire format (version) than the one configured."""
+
+
+def wire_version(name: str) -> int:
+    """The version byte of the wire format ``name`` (``float64`` or ``float32``)."""
+    if name not in WIRE_FORMATS:
+        raise ValueError(f"unknown wire format {name!r} (choose from {', '.join(WIRE_FORMATS)})")
+    return WIRE_FORMATS[name]
 
 
 def crc16(can_id: int, body: bytes) -> int:
@@ -85,14 +117,22 @@ def seal(can_id: int, body: bytes) -> bytes:
     return body + _CRC.pack(crc16(can_id, body))
 
 
-def check(can_id: int, data: bytes, length: int) -> None:
-    """Raise :class:`FrameError` unless ``data`` is a well-formed frame of ``length`` bytes."""
+def check(can_id: int, data: bytes, length: int, version: int | None = VERSION) -> int:
+    """Raise :class:`FrameError` unless ``data`` is a well-formed frame of ``length`` bytes in wire
+    ``version`` (``None``: either known version); returns the frame's version. A frame of the other
+    known version raises :class:`WireMismatch`."""
     if len(data) != length:
         raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {length}")
-    if data[0] != MAGIC or data[1] != VERSION:
+    if data[0] != MAGIC or data[1] not in WIRE_NAMES:
         raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
     if _CRC.unpack_from(data, length - 2)[0] != crc16(can_id, data[: length - 2]):
         raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+    if version is not None and data[1] != version:
+        raise WireMismatch(
+            f"frame 0x{can_id:03X}: wire format {WIRE_NAMES[data[1]]} (version {data[1]}), "
+            f"expected {WIRE_NAMES.get(version, '?')} (version {version})"
+        )
+    return data[1]
 
 
 def frame_id_of(data: bytes) -> int:
@@ -120,18 +160,20 @@ class Command:
     command_id: list[int] = field(default_factory=lambda: [0] * NJ)
     flags: list[int] = field(default_factory=lambda: [0] * NJ)
 
-    def encode(self) -> tuple[bytes, bytes]:
-        """The torque frame and the auxiliary frame."""
-        t = seal(ID_CMD_TORQUE, _CMD_T.pack(MAGIC, VERSION, self.frame_id, *self.torque))
-        a = seal(ID_CMD_AUX, _CMD_A.pack(MAGIC, VERSION, self.frame_id, *self.position, *self.command_id, *self.flags))
+    def encode(self, version: int = VERSION) -> tuple[bytes, bytes]:
+        """The torque frame and the auxiliary frame in wire ``version``."""
+        layout = _CMD_T32 if version == VERSION_F32 else _CMD_T
+        t = seal(ID_CMD_TORQUE, layout.pack(MAGIC, version, self.frame_id, *self.torque))
+        a = seal(ID_CMD_AUX, _CMD_A.pack(MAGIC, version, self.frame_id, *self.position, *self.command_id, *self.flags))
         return t, a
 
     @staticmethod
-    def decode(torque_frame: bytes, aux_frame: bytes) -> Command:
-        """From the two frames; :class:`FrameError` if either is bad or the frame ids differ."""
-        check(ID_CMD_TORQUE, torque_frame, CYCLIC_LEN)
-        check(ID_CMD_AUX, aux_frame, CYCLIC_LEN)
-        t = _CMD_T.unpack_from(torque_frame)
+    def decode(torque_frame: bytes, aux_frame: bytes, version: int | None = VERSION) -> Command:
+        """From the two frames; :class:`FrameError` if either is bad or the frame ids differ,
+        :class:`WireMismatch` if they are not of wire ``version`` (``None``: the torque frame's)."""
+        version = check(ID_CMD_TORQUE, torque_frame, CYCLIC_LEN, version)
+        check(ID_CMD_AUX, aux_frame, CYCLIC_LEN, version)
+        t = (_CMD_T32 if version == VERSION_F32 else _CMD_T).unpack_from(torque_frame)
         a = _CMD_A.unpack_from(aux_frame)
         if t[2] != a[2]:
             raise FrameError(f"command frames of different frame ids {t[2]} and {a[2]}")
@@ -152,16 +194,20 @@ class Feedback:
     servoing_mode: int = SERVOING_SINGLE_LEVEL
     torque_mode_mask: int = 0
 
-    def encode(self) -> tuple[bytes, bytes, bytes]:
-        """The position, velocity/torque and status frames."""
+    def encode(self, version: int = VERSION) -> tuple[bytes, bytes, bytes]:
+        """The position, velocity/torque and status frames in wire ``version``."""
         f = self.frame_id
-        p = seal(ID_FB_POS, _FB_P.pack(MAGIC, VERSION, f, *self.position))
-        v = seal(ID_FB_VT, _FB_V.pack(MAGIC, VERSION, f, *self.velocity, *self.torque))
+        if version == VERSION_F32:  # a position just below 360 may round up to it in binary32
+            position = [0.0 if _F32.unpack(_F32.pack(x))[0] >= 360.0 else x for x in self.position]
+            p = seal(ID_FB_POS, _FB_P32.pack(MAGIC, version, f, *position))
+        else:
+            p = seal(ID_FB_POS, _FB_P.pack(MAGIC, version, f, *self.position))
+        v = seal(ID_FB_VT, _FB_V.pack(MAGIC, version, f, *self.velocity, *self.torque))
         s = seal(
             ID_FB_STATUS,
             _FB_S.pack(
                 MAGIC,
-                VERSION,
+                version,
                 f,
                 *self.command_id,
                 *self.status_flags,
@@ -173,12 +219,13 @@ class Feedback:
         return p, v, s
 
     @staticmethod
-    def decode(pos: bytes, vt: bytes, status: bytes) -> Feedback:
-        """From the three frames; :class:`FrameError` if any is bad or the frame ids differ."""
-        check(ID_FB_POS, pos, CYCLIC_LEN)
-        check(ID_FB_VT, vt, CYCLIC_LEN)
-        check(ID_FB_STATUS, status, CYCLIC_LEN)
-        p = _FB_P.unpack_from(pos)
+    def decode(pos: bytes, vt: bytes, status: bytes, version: int | None = VERSION) -> Feedback:
+        """From the three frames; :class:`FrameError` if any is bad or the frame ids differ,
+        :class:`WireMismatch` if they are not of wire ``version`` (``None``: the position frame's)."""
+        version = check(ID_FB_POS, pos, CYCLIC_LEN, version)
+        check(ID_FB_VT, vt, CYCLIC_LEN, version)
+        check(ID_FB_STATUS, status, CYCLIC_LEN, version)
+        p = (_FB_P32 if version == VERSION_F32 else _FB_P).unpack_from(pos)
         v = _FB_V.unpack_from(vt)
         s = _FB_S.unpack_from(status)
         if not p[2] == v[2] == s[2]:
@@ -198,24 +245,25 @@ class Feedback:
 
 @dataclass
 class ConfigFrame:
-    """A configuration request (0x120) or reply (0x220)."""
+    """A configuration request (0x120) or reply (0x220); ``version``: the sender's wire format."""
 
     seq: int
     op: int
     device: int = 0
     value: int = 0
     result: int = 0
+    version: int = VERSION
 
     def encode(self, can_id: int) -> bytes:
         """The 16-byte frame for identifier ``can_id``."""
-        return seal(can_id, _CFG.pack(MAGIC, VERSION, self.seq, self.op, self.device, self.value, self.result))
+        return seal(can_id, _CFG.pack(MAGIC, self.version, self.seq, self.op, self.device, self.value, self.result))
 
     @staticmethod
     def decode(can_id: int, data: bytes) -> ConfigFrame:
-        """From a 16-byte frame; :class:`FrameError` if it is bad."""
-        check(can_id, data, CFG_LEN)
+        """From a 16-byte frame of either wire version; :class:`FrameError` if it is bad."""
+        version = check(can_id, data, CFG_LEN, None)
         _, _, seq, op, dev, val, res = _CFG.unpack_from(data)
-        return ConfigFrame(seq, op, dev, val, res)
+        return ConfigFrame(seq, op, dev, val, res, version)
 
 
 #: zenoh payload sizes: the concatenated CAN payloads of one cycle

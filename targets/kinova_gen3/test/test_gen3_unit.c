@@ -82,6 +82,8 @@ struct fake_robot {
     unsigned long fast_from;         /* from this step on: joint 5 turns at fast_deg_s */
     double fast_deg_s;
     int refuse_actuator;             /* 1..7: SetControlMode(TORQUE) of this actuator is rejected */
+    unsigned wire;                   /* its wire version (0: EXSCE_GEN3_VERSION, float64) */
+    unsigned long wire_mismatch;     /* frames of another wire version it was sent */
     unsigned long answers;           /* feedback sets sent (with retransmissions) */
     double torque[EXSCE_GEN3_NJ];    /* of the last CMD_TORQUE frame */
     uint16_t stepped_fid;
@@ -103,6 +105,8 @@ static int fake_open(void *ctx, const char *device, char *err, size_t errlen)
     (void)ctx; (void)device; (void)err; (void)errlen;
     return EXSCE_GEN3_TP_OK;
 }
+
+static unsigned fake_wire(const struct fake_robot *f) { return f->wire ? f->wire : EXSCE_GEN3_VERSION; }
 
 static void fake_step(struct fake_robot *f, uint16_t fid)
 {
@@ -147,7 +151,7 @@ static void fake_step(struct fake_robot *f, uint16_t fid)
     if (f->fast_from && f->steps >= f->fast_from) fb.velocity[4] = (float)f->fast_deg_s;
     fb.servoing_mode = f->servoing;
     fb.torque_mode_mask = f->mask;
-    exsce_gen3_encode_fb(&fb, p, v, st);
+    exsce_gen3_encode_fb_v(&fb, fake_wire(f), p, v, st);
     fake_push(f, EXSCE_GEN3_ID_FB_POS, p, 64);
     fake_push(f, EXSCE_GEN3_ID_FB_VT, v, 64);
     fake_push(f, EXSCE_GEN3_ID_FB_STATUS, st, 64);
@@ -157,7 +161,6 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
 {
     struct fake_robot *f = (struct fake_robot *)ctx;
     uint16_t fid;
-    int j;
     if (f->closed) {
         errno = 0; /* like a pty write after the peer is gone: nothing useful in errno */
         return EXSCE_GEN3_TP_ERROR;
@@ -166,6 +169,13 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
         struct exsce_gen3_wire_cfg c;
         uint8_t out[16];
         if (exsce_gen3_decode_cfg(id, data, len, &c) != EXSCE_GEN3_DEC_OK) return EXSCE_GEN3_TP_OK;
+        if (c.version != fake_wire(f)) {
+            f->wire_mismatch++;
+            c.result = EXSCE_GEN3_RES_WIRE_MISMATCH;
+            exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REP, &c, fake_wire(f), out);
+            fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
+            return EXSCE_GEN3_TP_OK;
+        }
         if (c.op == EXSCE_GEN3_OP_SET_SERVOING_MODE) {
             f->servoing = c.value;
             if (c.value != EXSCE_GEN3_SERVOING_LOW_LEVEL) {
@@ -175,7 +185,7 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
         } else if (c.op == EXSCE_GEN3_OP_SET_CONTROL_MODE && c.device >= 1 && c.device <= EXSCE_GEN3_NJ) {
             if (c.value == EXSCE_GEN3_CONTROL_TORQUE && c.device == f->refuse_actuator) {
                 c.result = EXSCE_GEN3_RES_REJECTED;
-                exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REP, &c, out);
+                exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REP, &c, fake_wire(f), out);
                 fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
                 return EXSCE_GEN3_TP_OK;
             }
@@ -186,12 +196,14 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
             }
         }
         c.result = EXSCE_GEN3_RES_OK;
-        exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REP, &c, out);
+        exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REP, &c, fake_wire(f), out);
         fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
-    } else if (id == EXSCE_GEN3_ID_CMD_TORQUE) {
-        for (j = 0; j < EXSCE_GEN3_NJ; ++j) f->torque[j] = exsce_gen3_get_f64(data + 4 + 8 * j);
-    } else if (id == EXSCE_GEN3_ID_CMD_AUX && exsce_gen3_check_cyclic(id, data, len, &fid) == EXSCE_GEN3_DEC_OK) {
-        fake_step(f, fid);
+    } else if (id == EXSCE_GEN3_ID_CMD_TORQUE || id == EXSCE_GEN3_ID_CMD_AUX) {
+        int rc = exsce_gen3_check_cyclic_v(id, data, len, fake_wire(f), &fid);
+        if (rc == EXSCE_GEN3_DEC_MISMATCH) f->wire_mismatch++;
+        if (rc != EXSCE_GEN3_DEC_OK) return EXSCE_GEN3_TP_OK;
+        if (id == EXSCE_GEN3_ID_CMD_TORQUE) exsce_gen3_decode_cmd_torque(data, f->torque);
+        else fake_step(f, fid);
     }
     return EXSCE_GEN3_TP_OK;
 }
@@ -600,6 +612,106 @@ static void test_config_files_and_limits(void)
     rmdir(dir);
 }
 
+/* the float32 wire format (version 2): frames, round trips, and a lifecycle against a robot
+   speaking it; a mismatch of the two sides fails connect with a message naming it */
+static void test_wire_float32(void)
+{
+    static struct exsce_gen3 r;
+    static struct fake_robot f;
+    struct exsce_gen3_wire_cmd c;
+    struct exsce_gen3_wire_fb fb, g;
+    struct exsce_gen3_wire_cfg cfg, back;
+    uint8_t t[64], a[64], p[64], v[64], s[64], k[16];
+    double torque[EXSCE_GEN3_NJ];
+    uint16_t fid = 0;
+    int j, rc, done, zeros = 1;
+
+    reference_cmd(&c);
+    c.torque[2] = 0.1; /* not a binary32 number: rounded on the wire */
+    exsce_gen3_encode_cmd_v(&c, EXSCE_GEN3_VERSION_F32, t, a);
+    CHECK(t[1] == EXSCE_GEN3_VERSION_F32 && a[1] == EXSCE_GEN3_VERSION_F32);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_CMD_TORQUE, t, 64, EXSCE_GEN3_VERSION_F32, &fid) ==
+              EXSCE_GEN3_DEC_OK && fid == 65535);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_CMD_AUX, a, 64, EXSCE_GEN3_VERSION_F32, &fid) == EXSCE_GEN3_DEC_OK);
+    /* the other side's version: a mismatch, never decoded as its own layout */
+    CHECK(exsce_gen3_check_cyclic(EXSCE_GEN3_ID_CMD_TORQUE, t, 64, &fid) == EXSCE_GEN3_DEC_MISMATCH);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_CMD_TORQUE, t, 64, EXSCE_GEN3_VERSION, &fid) ==
+              EXSCE_GEN3_DEC_MISMATCH);
+    t[9] ^= 1; /* a corrupted frame stays corrupt, whatever its version byte says */
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_CMD_TORQUE, t, 64, EXSCE_GEN3_VERSION_F32, &fid) ==
+              EXSCE_GEN3_DEC_CORRUPT);
+    CHECK(exsce_gen3_check_cyclic(EXSCE_GEN3_ID_CMD_TORQUE, t, 64, &fid) == EXSCE_GEN3_DEC_CORRUPT);
+    t[9] ^= 1;
+    exsce_gen3_decode_cmd_torque(t, torque);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
+        CHECK(torque[j] == (double)(float)c.torque[j]);
+        CHECK(exsce_gen3_get_f32(t + 4 + 4 * j) == (float)c.torque[j]); /* binary32 at 4 + 4j */
+    }
+    CHECK(torque[2] != 0.1 && fabs(torque[2] - 0.1) < 1e-8);
+    for (j = 4 + 4 * EXSCE_GEN3_NJ; j < 62; ++j) zeros &= t[j] == 0;
+    CHECK(zeros);
+    /* version 1 keeps binary64 torques */
+    exsce_gen3_encode_cmd(&c, t, a);
+    exsce_gen3_decode_cmd_torque(t, torque);
+    CHECK(torque[2] == 0.1 && t[1] == EXSCE_GEN3_VERSION);
+
+    reference_fb(&fb);
+    fb.position[6] = 359.999999999; /* rounds to 360 in binary32: sent as 0 */
+    exsce_gen3_encode_fb_v(&fb, EXSCE_GEN3_VERSION_F32, p, v, s);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_FB_POS, p, 64, EXSCE_GEN3_VERSION_F32, &fid) == EXSCE_GEN3_DEC_OK);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_FB_VT, v, 64, EXSCE_GEN3_VERSION_F32, &fid) == EXSCE_GEN3_DEC_OK);
+    CHECK(exsce_gen3_check_cyclic_v(EXSCE_GEN3_ID_FB_STATUS, s, 64, EXSCE_GEN3_VERSION_F32, &fid) ==
+              EXSCE_GEN3_DEC_OK && fid == 42);
+    CHECK(exsce_gen3_check_cyclic(EXSCE_GEN3_ID_FB_POS, p, 64, &fid) == EXSCE_GEN3_DEC_MISMATCH);
+    memset(&g, 0, sizeof g);
+    exsce_gen3_decode_fb_part(EXSCE_GEN3_ID_FB_POS, p, &g);
+    exsce_gen3_decode_fb_part(EXSCE_GEN3_ID_FB_VT, v, &g);
+    exsce_gen3_decode_fb_part(EXSCE_GEN3_ID_FB_STATUS, s, &g);
+    for (j = 0; j < 6; ++j) CHECK(g.position[j] == (double)(float)fb.position[j]);
+    CHECK(g.position[6] == 0.0);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) CHECK(g.velocity[j] == fb.velocity[j] && g.status_flags[j] == fb.status_flags[j]);
+    CHECK(g.servoing_mode == fb.servoing_mode && g.torque_mode_mask == fb.torque_mode_mask);
+
+    memset(&cfg, 0, sizeof cfg);
+    cfg.seq = 9;
+    cfg.op = EXSCE_GEN3_OP_PING;
+    exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REQ, &cfg, EXSCE_GEN3_VERSION_F32, k);
+    CHECK(exsce_gen3_decode_cfg(EXSCE_GEN3_ID_CFG_REQ, k, 16, &back) == EXSCE_GEN3_DEC_OK);
+    CHECK(back.version == EXSCE_GEN3_VERSION_F32 && back.seq == 9 && back.op == EXSCE_GEN3_OP_PING);
+    exsce_gen3_encode_cfg(EXSCE_GEN3_ID_CFG_REQ, &cfg, k);
+    CHECK(exsce_gen3_decode_cfg(EXSCE_GEN3_ID_CFG_REQ, k, 16, &back) == EXSCE_GEN3_DEC_OK);
+    CHECK(back.version == EXSCE_GEN3_VERSION);
+    k[1] = 7; /* an unknown version: corrupt (the CRC does not cover a changed byte either) */
+    CHECK(exsce_gen3_decode_cfg(EXSCE_GEN3_ID_CFG_REQ, k, 16, &back) == EXSCE_GEN3_DEC_CORRUPT);
+    CHECK(strcmp(exsce_gen3_wire_name(EXSCE_GEN3_VERSION_F32), "float32") == 0 && exsce_gen3_wire_name(7) == NULL);
+
+    /* a whole run in float32 against a robot speaking it */
+    memset(&f, 0, sizeof f);
+    f.wire = EXSCE_GEN3_VERSION_F32;
+    rc = run_fake_with(&r, &f, 30, &done, "--wire", "float32");
+    CHECK(rc == EXSCE_GEN3_OK && done == 30 && r.cfg.wire == EXSCE_GEN3_VERSION_F32);
+    CHECK(f.wire_mismatch == 0 && r.stats.corrupted == 0 && f.torque[0] == 1.0 && f.steps >= 30);
+    CHECK(fabs(r.q[1] - 15.0 * 3.14159265358979323846 / 180.0) < 1e-6); /* fake's position 10j + 5 deg */
+    CHECK(exsce_gen3_stop(&r) == EXSCE_GEN3_OK);
+    exsce_gen3_shutdown(&r);
+    /* mismatches: either way round, connect fails with a message naming the wire format */
+    memset(&f, 0, sizeof f);
+    f.wire = EXSCE_GEN3_VERSION_F32;
+    rc = run_fake(&r, &f, 5, &done);
+    CHECK(rc == EXSCE_GEN3_E_CONFIG && done == 0 && f.wire_mismatch >= 1 && f.steps == 0);
+    CHECK(strstr(r.message, "wire format mismatch: this main speaks float64 (wire version 1)") != NULL);
+    exsce_gen3_shutdown(&r);
+    memset(&f, 0, sizeof f);
+    rc = run_fake_with(&r, &f, 5, &done, "--wire", "float32");
+    CHECK(rc == EXSCE_GEN3_E_CONFIG && done == 0 && f.wire_mismatch >= 1 && f.steps == 0);
+    CHECK(strstr(r.message, "wire format mismatch: this main speaks float32 (wire version 2)") != NULL);
+    exsce_gen3_shutdown(&r);
+    /* a bad value is a configuration error */
+    memset(&f, 0, sizeof f);
+    rc = run_fake_with(&r, &f, 5, &done, "--wire", "float16");
+    CHECK(rc == EXSCE_GEN3_E_CONFIG && strstr(r.message, "unknown wire format 'float16' (float64 or float32)") != NULL);
+}
+
 int main(int argc, char **argv)
 {
     struct exsce_gen3_wire_cmd c;
@@ -623,6 +735,16 @@ int main(int argc, char **argv)
         hex("fb_vt", v, 64);
         hex("fb_status", s, 64);
         hex("cfg_req", k, 16);
+        /* the same in the float32 wire format (version 2) */
+        exsce_gen3_encode_cmd_v(&c, EXSCE_GEN3_VERSION_F32, t, a);
+        exsce_gen3_encode_fb_v(&f, EXSCE_GEN3_VERSION_F32, p, v, s);
+        exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REQ, &cfg, EXSCE_GEN3_VERSION_F32, k);
+        hex("f32_cmd_torque", t, 64);
+        hex("f32_cmd_aux", a, 64);
+        hex("f32_fb_pos", p, 64);
+        hex("f32_fb_vt", v, 64);
+        hex("f32_fb_status", s, 64);
+        hex("f32_cfg_req", k, 16);
         return 0;
     }
 
@@ -710,6 +832,7 @@ int main(int argc, char **argv)
     test_api_misuse_is_e_state();
     test_slcan_peer_closed();
     test_config_files_and_limits();
+    test_wire_float32();
 
     if (failures) {
         fprintf(stderr, "%d check(s) failed\n", failures);
