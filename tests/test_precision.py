@@ -325,3 +325,36 @@ def test_print_target_in_float_builds_and_runs(tmp_path) -> None:
     scale = np.max(np.abs(tau_d))
     assert np.max(np.abs(tau_f - tau_d)) < 1e-5 * scale
     assert np.max(np.abs(tau_f - tau_d)) > 0.0  # really computed in float
+
+
+def test_float_sources_have_no_double_constant_type_or_call(float_sources) -> None:
+    """pycparser over every float solver: each floating constant has type float (suffix f), no
+    declaration uses double, and the calls are float libm functions (a test independent of gcc's
+    warnings)."""
+    from pycparser import c_ast, c_parser
+
+    from test_codegen_c import _preprocessed
+
+    class Visitor(c_ast.NodeVisitor):
+        def __init__(self) -> None:
+            self.constants: set[str] = set()
+            self.types: set[str] = set()
+            self.calls: set[str] = set()
+
+        def visit_Constant(self, node) -> None:
+            self.constants.add(node.type)
+
+        def visit_IdentifierType(self, node) -> None:
+            self.types.update(node.names)
+
+        def visit_FuncCall(self, node) -> None:
+            self.calls.add(node.name.name)
+            self.generic_visit(node)
+
+    base, sources = float_sources
+    for src in sources:
+        v = Visitor()
+        v.visit(c_parser.CParser().parse(_preprocessed(src, base / "include"), filename=str(src)))
+        assert "double" not in v.constants and "double" not in v.types, src.name
+        assert "float" in v.types and "float" in v.constants, src.name
+        assert v.calls <= {"sinf", "cosf", "fabsf", "exsce_sincos_n"}, (src.name, v.calls)

@@ -5,7 +5,8 @@ paired by frame id and published as one zenoh sample on ``…/command``. Configu
 requests (0x120) become zenoh queries on ``…/config``; the reply (or a ``NO_ROBOT`` reply
 when nobody answers in time) goes back as 0x220.
 Robot → controller: each ``…/feedback`` sample is split into its three frames (0x210,
-0x211, 0x212) and written to the bus in one go.
+0x211, 0x212) and written to the bus in one go. Frames of either wire format (float64 or
+float32, :mod:`exsce.hil.wire`) are relayed as they are: the robot side checks the format.
 
 Sequence check: the bridge relays the cyclic commands of one controller in lock-step. After a
 command of frame id F it accepts only F again (a retransmission) or F+1 (mod 65536); any
