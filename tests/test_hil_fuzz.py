@@ -192,8 +192,8 @@ def test_wire_decoders_survive_any_frame(harness, can_id, data):
     # a random frame passes the CRC only by chance (2**-16) and with the magic and version
     if cyc == 0:
         assert len(data) == 64 and data[:2] == bytes([wire.MAGIC, wire.VERSION])
-    if cfg == 0:
-        assert len(data) == 16 and data[:2] == bytes([wire.MAGIC, wire.VERSION])
+    if cfg == 0:  # configuration frames decode in either wire version
+        assert len(data) == 16 and data[0] == wire.MAGIC and data[1] in (wire.VERSION, wire.VERSION_F32)
 
 
 def f32(text: str) -> float:
