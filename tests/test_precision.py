@@ -358,3 +358,15 @@ def test_float_sources_have_no_double_constant_type_or_call(float_sources) -> No
         assert "double" not in v.constants and "double" not in v.types, src.name
         assert "float" in v.types and "float" in v.constants, src.name
         assert v.calls <= {"sinf", "cosf", "fabsf", "exsce_sincos_n"}, (src.name, v.calls)
+
+
+def test_float_output_is_deterministic_and_the_ir_is_precision_independent() -> None:
+    model = load_default_model()
+    a = generate_sources(model, ["rne", "aba"], precision="float").files()
+    b = generate_sources(model, ["rne", "aba"], precision="float").files()
+    d = generate_sources(model, ["rne", "aba"]).files()
+    assert a == b
+    irs = [k for k in a if k.startswith("ir/")]
+    assert irs and all(a[k] == d[k] for k in irs)  # precision is a code-generation option only
+    assert a["src/gen3_rne.c"] != d["src/gen3_rne.c"] and "9.81f" in a["src/gen3_rne.c"]
+    assert "precision: float" in a["src/gen3_rne.c"] and "precision:" not in d["src/gen3_rne.c"]

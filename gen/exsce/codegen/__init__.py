@@ -3,7 +3,7 @@
 Public API:
 
 * :func:`generate_project` ``(model, solver="rne", target="print", out_dir, *, gravity,
-  end_frame, prefix, solvers, trig, controller, controller_options, sim, plugins) ->
+  end_frame, prefix, solvers, trig, controller, controller_options, sim, plugins, precision) ->
   list[Path]`` — a self-contained CMake project (targets ``print`` and ``sim``);
 * :func:`load_plugins` — the extension API (:mod:`exsce.codegen.plugins`);
 * :func:`generate_sources` — header + sources of several solvers, in memory;

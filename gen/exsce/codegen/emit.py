@@ -1,7 +1,8 @@
 """Emission: a lowered :class:`~exsce.codegen.lower.Program` as straight-line C99.
 
 Live nodes of the expression DAG are emitted in creation order (a valid schedule):
-a node gets a named ``const double`` when it is used more than once, is a sine or
+a node gets a named ``const double`` (``const float`` with :data:`FLOAT`, see
+:class:`Precision`) when it is used more than once, is a sine or
 cosine, or carries a name hint from its data block (``v_link2_wz``); other nodes are
 inlined into their single user. A comment names the operator (joint/body) whose
 lowering first created each group of lines. The sines and cosines of all joint angles
