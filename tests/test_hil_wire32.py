@@ -3,10 +3,12 @@ Python round trips, C/Python agreement, the mock's mismatch handling, and one en
 
 from __future__ import annotations
 
+import math
 import struct
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from exsce.hil import wire
@@ -46,11 +48,13 @@ def test_float32_frames_round_trip() -> None:
     cmd.torque[2] = 0.1  # not a binary32 number
     t, a = cmd.encode(F32)
     assert len(t) == len(a) == wire.CYCLIC_LEN and t[1] == a[1] == F32
-    # binary32 torques at 4 + 4j, the rest of the frame zero up to the CRC
-    assert list(struct.unpack_from("<7f", t, 4)) == [f32(x) for x in cmd.torque]
+    # binary32 torques at 4 + 4j (rounded toward zero), the rest of the frame zero up to the CRC
+    sent = list(struct.unpack_from("<7f", t, 4))
+    assert [x for k, x in enumerate(sent) if k != 2] == [x for k, x in enumerate(cmd.torque) if k != 2]
+    assert f32(0.1) > 0.1 and sent[2] == np.nextafter(np.float32(0.1), np.float32(0.0)) and sent[2] < 0.1
     assert t[32:62] == bytes(30)
     back = wire.Command.decode(t, a, F32)
-    assert back.torque == [f32(x) for x in cmd.torque] and back.torque[2] != 0.1
+    assert back.torque == sent
     assert back.position == [f32(x) for x in cmd.position] and back.frame_id == 65535
     assert wire.Command.decode(t, a, None).torque == back.torque  # the frame's own version
     assert wire.Command.decode(*cmd.encode()).torque[2] == 0.1  # float64 keeps the double
@@ -68,6 +72,19 @@ def test_float32_frames_round_trip() -> None:
     assert (
         wire.ConfigFrame.decode(wire.ID_CFG_REQ, wire.ConfigFrame(9, wire.OP_PING).encode(wire.ID_CFG_REQ)).version == 1
     )
+
+
+def test_float32_torques_round_toward_zero() -> None:
+    """numpy (round to nearest, then one step toward zero when that grew the magnitude) is the oracle."""
+    rng = np.random.default_rng(5)
+    values = [0.0, -0.0, 39.0, -9.0, 0.1, -0.1, 1e-45, 1e-50, *rng.normal(scale=20.0, size=2000)]
+    for v in values:
+        near = np.float32(v)
+        expected = np.nextafter(near, np.float32(0.0)) if abs(float(near)) > abs(v) else near
+        got = wire.f32_toward_zero(v)
+        assert got == float(expected) and abs(got) <= abs(v), v
+    assert math.isnan(wire.f32_toward_zero(math.nan)) and wire.f32_toward_zero(-math.inf) == -math.inf
+    assert wire.f32_toward_zero(1e39) == float(np.finfo(np.float32).max)
 
 
 def test_wire_mismatch_is_detected_not_decoded() -> None:
@@ -94,7 +111,9 @@ def test_wire_mismatch_is_detected_not_decoded() -> None:
 def test_c_and_python_float32_frames_agree(gen3_bin) -> None:
     out = subprocess.run([gen3_bin["unit"], "--dump"], capture_output=True, text=True, check=True, timeout=60).stdout
     c = dict(line.split() for line in out.splitlines())
-    assert (c["f32_cmd_torque"], c["f32_cmd_aux"]) == tuple(x.hex() for x in _command().encode(F32))
+    cmd = _command()
+    cmd.torque[2] = 0.1  # rounded toward zero on both sides
+    assert (c["f32_cmd_torque"], c["f32_cmd_aux"]) == tuple(x.hex() for x in cmd.encode(F32))
     assert [c["f32_fb_pos"], c["f32_fb_vt"], c["f32_fb_status"]] == [x.hex() for x in _feedback().encode(F32)]
     cfg = wire.ConfigFrame(7, wire.OP_SET_CONTROL_MODE, 3, wire.CONTROL_TORQUE, version=F32)
     assert c["f32_cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()

@@ -1,6 +1,8 @@
 /* exsce_gen3_wire.c - encode and decode the kinova_gen3 HIL frames (layout in README.md). */
 #include "exsce_gen3_wire.h"
 
+#include <float.h>
+#include <math.h>
 #include <string.h>
 
 uint16_t exsce_gen3_crc16(uint32_t can_id, const uint8_t *data, size_t len)
@@ -77,6 +79,17 @@ double exsce_gen3_get_f64(const uint8_t *p)
     return v;
 }
 
+float exsce_gen3_f32_toward_zero(double v)
+{
+    float f;
+    if (isnan(v)) return (float)v;
+    if (v > FLT_MAX) return isinf(v) ? HUGE_VALF : FLT_MAX;
+    if (v < -FLT_MAX) return isinf(v) ? -HUGE_VALF : -FLT_MAX;
+    f = (float)v;
+    if (fabs((double)f) > fabs(v)) f = nextafterf(f, 0.0f);
+    return f;
+}
+
 const char *exsce_gen3_wire_name(unsigned version)
 {
     return version == EXSCE_GEN3_VERSION ? "float64" : version == EXSCE_GEN3_VERSION_F32 ? "float32" : NULL;
@@ -107,7 +120,7 @@ void exsce_gen3_encode_cmd_v(const struct exsce_gen3_wire_cmd *c, unsigned versi
     put_header(t, c->frame_id, version);
     put_header(a, c->frame_id, version);
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
-        if (version == EXSCE_GEN3_VERSION_F32) exsce_gen3_put_f32(t + 4 + 4 * j, (float)c->torque[j]);
+        if (version == EXSCE_GEN3_VERSION_F32) exsce_gen3_put_f32(t + 4 + 4 * j, exsce_gen3_f32_toward_zero(c->torque[j]));
         else exsce_gen3_put_f64(t + 4 + 8 * j, c->torque[j]);
         exsce_gen3_put_f32(a + 4 + 4 * j, c->position[j]);
         exsce_gen3_put_u16(a + 32 + 2 * j, c->command_id[j]);

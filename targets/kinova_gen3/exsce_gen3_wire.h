@@ -11,7 +11,8 @@
  *
  * Two wire formats, told apart by the version byte of every frame (README.md, "Wire format"):
  * version 1 (float64, the default) carries the commanded torques (0x110) and the measured
- * positions (0x210) as binary64; version 2 (float32) carries them as binary32, as Kortex's
+ * positions (0x210) as binary64; version 2 (float32) carries them as binary32 (torques rounded
+ * toward zero, so that a clamped torque stays within its limit), as Kortex's
  * ActuatorCommand/ActuatorFeedback, the rest of those frames zero. All other fields, lengths,
  * the CRC and the sequence rules are the same. The functions without a version argument
  * speak version 1. A well-formed cyclic frame of the other version is EXSCE_GEN3_DEC_MISMATCH,
@@ -142,6 +143,9 @@ int exsce_gen3_check_cyclic_v(uint32_t can_id, const uint8_t *data, size_t len, 
 void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *data, struct exsce_gen3_wire_fb *fb);
 /* the torques of a checked command torque frame (the layout of the frame's own version) */
 void exsce_gen3_decode_cmd_torque(const uint8_t *data, double torque[EXSCE_GEN3_NJ]);
+/* v as a binary32, rounded toward zero: a float32 torque command is never larger than the
+   (clamped) binary64 one; NaN stays NaN, an infinity stays infinite */
+float exsce_gen3_f32_toward_zero(double v);
 /* "float64", "float32" or NULL for another version byte */
 const char *exsce_gen3_wire_name(unsigned version);
 

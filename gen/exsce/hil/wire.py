@@ -10,7 +10,9 @@ Two wire formats (:data:`WIRE_FORMATS`), told apart by the version byte of every
 * version 1, ``float64`` (default): the commanded torques (0x110) and the measured positions
   (0x210) are binary64;
 * version 2, ``float32``: those fields are binary32, as Kortex's ActuatorCommand and
-  ActuatorFeedback position, velocity and torque (the rest of the 64-byte frame is zero).
+  ActuatorFeedback position, velocity and torque (the rest of the 64-byte frame is zero); the
+  torques are rounded toward zero (:func:`f32_toward_zero`), so a clamped command stays within
+  its limit.
 
 Every other field, the frame lengths, the CRC and the sequence rules are the same. Configuration
 frames carry the sender's version and are decoded in either; a robot side that receives a
@@ -100,6 +102,23 @@ class WireMismatch(FrameError):
     """A well-formed frame of the other wire format (version) than the one configured."""
 
 
+_FLT_MAX = 3.4028234663852886e38
+_U32 = struct.Struct("<I")
+
+
+def f32_toward_zero(v: float) -> float:
+    """``v`` as a binary32, rounded toward zero (so that a clamped torque stays within its limit on the
+    float32 wire); NaN stays NaN, infinities stay, finite values beyond the range become +-FLT_MAX."""
+    if math.isnan(v) or math.isinf(v):
+        return v
+    if abs(v) > _FLT_MAX:
+        return math.copysign(_FLT_MAX, v)
+    f = _F32.unpack(_F32.pack(v))[0]
+    if abs(f) > abs(v):  # f != 0: one binary32 step toward zero (sign-magnitude: bits - 1)
+        f = _F32.unpack(_U32.pack(_U32.unpack(_F32.pack(f))[0] - 1))[0]
+    return f
+
+
 def wire_version(name: str) -> int:
     """The version byte of the wire format ``name`` (``float64`` or ``float32``)."""
     if name not in WIRE_FORMATS:
@@ -162,8 +181,11 @@ class Command:
 
     def encode(self, version: int = VERSION) -> tuple[bytes, bytes]:
         """The torque frame and the auxiliary frame in wire ``version``."""
-        layout = _CMD_T32 if version == VERSION_F32 else _CMD_T
-        t = seal(ID_CMD_TORQUE, layout.pack(MAGIC, version, self.frame_id, *self.torque))
+        if version == VERSION_F32:
+            torque = [f32_toward_zero(x) for x in self.torque]
+            t = seal(ID_CMD_TORQUE, _CMD_T32.pack(MAGIC, version, self.frame_id, *torque))
+        else:
+            t = seal(ID_CMD_TORQUE, _CMD_T.pack(MAGIC, version, self.frame_id, *self.torque))
         a = seal(ID_CMD_AUX, _CMD_A.pack(MAGIC, version, self.frame_id, *self.position, *self.command_id, *self.flags))
         return t, a
 

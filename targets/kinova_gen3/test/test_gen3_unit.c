@@ -6,6 +6,7 @@
 #define _XOPEN_SOURCE 700
 #include <errno.h>
 #include <fcntl.h>
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -644,10 +645,15 @@ static void test_wire_float32(void)
     t[9] ^= 1;
     exsce_gen3_decode_cmd_torque(t, torque);
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
-        CHECK(torque[j] == (double)(float)c.torque[j]);
-        CHECK(exsce_gen3_get_f32(t + 4 + 4 * j) == (float)c.torque[j]); /* binary32 at 4 + 4j */
+        CHECK(torque[j] == (double)exsce_gen3_f32_toward_zero(c.torque[j]));
+        CHECK(exsce_gen3_get_f32(t + 4 + 4 * j) == (float)torque[j]); /* binary32 at 4 + 4j */
+        if (j != 2) CHECK(torque[j] == c.torque[j]);                   /* binary32 numbers pass exactly */
     }
-    CHECK(torque[2] != 0.1 && fabs(torque[2] - 0.1) < 1e-8);
+    /* 0.1 is not a binary32 number: the nearest is 0.100000001, above it; toward zero 0.0999999940 */
+    CHECK(torque[2] < 0.1 && 0.1 - torque[2] < 1e-8 && (float)0.1 > 0.1);
+    CHECK(exsce_gen3_f32_toward_zero(-0.1) == -(float)torque[2] && exsce_gen3_f32_toward_zero(39.0) == 39.0f);
+    CHECK(isnan(exsce_gen3_f32_toward_zero(NAN)) && isinf(exsce_gen3_f32_toward_zero(INFINITY)));
+    CHECK(exsce_gen3_f32_toward_zero(1e39) == FLT_MAX && exsce_gen3_f32_toward_zero(-1e300) == -FLT_MAX);
     for (j = 4 + 4 * EXSCE_GEN3_NJ; j < 62; ++j) zeros &= t[j] == 0;
     CHECK(zeros);
     /* version 1 keeps binary64 torques */
@@ -735,7 +741,8 @@ int main(int argc, char **argv)
         hex("fb_vt", v, 64);
         hex("fb_status", s, 64);
         hex("cfg_req", k, 16);
-        /* the same in the float32 wire format (version 2) */
+        /* the same in the float32 wire format (version 2), with a torque that is no binary32 number */
+        c.torque[2] = 0.1;
         exsce_gen3_encode_cmd_v(&c, EXSCE_GEN3_VERSION_F32, t, a);
         exsce_gen3_encode_fb_v(&f, EXSCE_GEN3_VERSION_F32, p, v, s);
         exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REQ, &cfg, EXSCE_GEN3_VERSION_F32, k);
