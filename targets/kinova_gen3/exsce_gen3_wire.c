@@ -86,7 +86,12 @@ float exsce_gen3_f32_toward_zero(double v)
     if (v > FLT_MAX) return isinf(v) ? HUGE_VALF : FLT_MAX;
     if (v < -FLT_MAX) return isinf(v) ? -HUGE_VALF : -FLT_MAX;
     f = (float)v;
-    if (fabs((double)f) > fabs(v)) f = nextafterf(f, 0.0f);
+    if (v > 0.0 ? (double)f > v : (double)f < v) { /* rounding grew |v|: one binary32 step toward zero */
+        uint32_t u;
+        memcpy(&u, &f, sizeof u);
+        u -= 1u; /* sign-magnitude: the next smaller magnitude, same sign (f != 0 here) */
+        memcpy(&f, &u, sizeof f);
+    }
     return f;
 }
 
