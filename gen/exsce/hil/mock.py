@@ -6,11 +6,14 @@ so retransmissions keep the run deterministic and independent of wall-clock time
 torque limits, Kortex servoing and control modes, status and fault flags, positions wrapped
 to [0, 360) degrees on the wire. :func:`serve` puts it behind zenoh.
 
-Actuators not in torque mode (or faulted, or told to ignore the command) are held: their
-joints are locked and the others move with the constrained dynamics. With
-``gravity_compensated`` the actuators add the model's gravity torques to the command (a
-stand-in for a controller's gravity compensation until the generated one is linked); the
-torque feedback then reports the commanded share only.
+The physics is the generated forward dynamics (ABA) of the model, called through the
+Python bindings (:func:`exsce.compile`, built once per model and cached): see
+:class:`ArmDynamics`. Actuators not in torque mode (or faulted, or told to ignore the
+command) are held: their joints are locked and the others move with the constrained
+dynamics. With ``gravity_compensated`` the actuators add the model's gravity torques (the
+generated gravity solver) to the command (a stand-in for a controller's gravity
+compensation until the generated one is linked); the torque feedback then reports the
+commanded share only.
 
 Robot-side watchdog: like a real arm, the mock stops when cyclic commands stop. While it is
 in low-level servoing with actuators in torque mode, a gap of more than ``watchdog_s``
@@ -39,9 +42,9 @@ from exsce.hil import wire
 from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model.index import RobotModel
-from exsce.model.rigid_body import Dynamics
 
 if TYPE_CHECKING:
+    from exsce.bindings import SolverLibrary
     from exsce.hil.zconf import Auth
 
 #: A pose away from singularities and from the position wrap of most joints (rad); joint 1
@@ -119,6 +122,76 @@ def parse_fault(text: str) -> tuple[str, int]:
     return name, n
 
 
+class ArmDynamics:
+    """The arm's physics from the generated solvers: ABA (forward dynamics) and gravity torques.
+
+    Locked joints are held by constraint torques: with the probes ``a_j = ABA(tau + e_j) −
+    ABA(tau)`` (the columns ``M⁻¹ e_j`` of the inverse mass matrix, one batch call of
+    ``1 + #locked`` states), the torques ``λ`` that zero the locked joints' accelerations solve
+    ``(M⁻¹)_LL λ = −ABA(tau)_L``, and ``qdd = ABA(tau) + M⁻¹_{·L} λ`` is the motion of the
+    free joints under that constraint (what the reduced model's forward dynamics gives).
+    """
+
+    SOLVERS = ("aba", "gravity")
+
+    def __init__(self, model: RobotModel, library: SolverLibrary | None = None) -> None:
+        if library is None:
+            from exsce.bindings import compile
+
+            library = compile(model, self.SOLVERS)
+        self.lib = library
+        self.n = model.dof
+
+    def forward(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        tau: np.ndarray,
+        locked: np.ndarray | None = None,
+        gravity: bool = True,
+    ) -> np.ndarray:
+        """Joint accelerations for ``tau``; ``locked`` joints (velocity taken as zero) do not move.
+
+        ``gravity=False``: as if the actuators added the gravity torques exactly.
+        """
+        q = np.asarray(q, dtype=float)
+        qd = np.array(qd, dtype=float)
+        tau = np.array(tau, dtype=float)
+        held = np.zeros(self.n, dtype=bool) if locked is None else np.asarray(locked, dtype=bool)
+        if held.all():
+            return np.zeros(self.n)
+        qd[held] = 0.0
+        if not gravity:
+            tau += self.lib.gravity(q)
+        idx = np.flatnonzero(held)
+        if idx.size == 0:
+            return self.lib.aba(q, qd, tau)
+        probes = np.tile(tau, (idx.size + 1, 1))
+        probes[np.arange(1, idx.size + 1), idx] += 1.0
+        acc = self.lib.aba(q, qd, probes)
+        free_acc, cols = acc[0], acc[1:] - acc[0]  # cols[k] = M⁻¹ e_idx[k] (M⁻¹ is symmetric)
+        lam = np.linalg.solve(cols[:, idx], -free_acc[idx])
+        qdd = free_acc + lam @ cols
+        qdd[held] = 0.0
+        return qdd
+
+    def step(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        tau: np.ndarray,
+        dt: float,
+        locked: np.ndarray | None = None,
+        gravity: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """One semi-implicit Euler step: ``qd += dt·qdd; q += dt·qd`` (locked joints stay put)."""
+        qdd = self.forward(q, qd, tau, locked, gravity)
+        qd_new = np.asarray(qd, dtype=float) + dt * qdd
+        if locked is not None:
+            qd_new[np.asarray(locked, dtype=bool)] = 0.0
+        return np.asarray(q, dtype=float) + dt * qd_new, qd_new
+
+
 @dataclass
 class MockCounters:
     steps: int = 0
@@ -151,10 +224,11 @@ class MockGen3:
         watchdog_s: float = DEFAULT_WATCHDOG_S,
         faults: Sequence[tuple[str, int]] = (),
         clock: Callable[[], float] = time.monotonic,
+        dynamics: ArmDynamics | None = None,
     ) -> None:
         if model.dof != wire.NJ:
             raise ValueError(f"the mock Gen3 needs a 7-joint model, {model.name} has {model.dof}")
-        self.dyn = Dynamics(model)
+        self.dyn = dynamics if dynamics is not None else ArmDynamics(model)
         self.dt = float(dt)
         self.q = np.array(q0 if q0 is not None else DEFAULT_Q0, dtype=float)
         self.qd = np.zeros(wire.NJ)

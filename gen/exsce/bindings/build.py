@@ -1,0 +1,160 @@
+"""Build the generated solvers as a shared library, cached by content hash.
+
+The cache key is the SHA-256 of the generated sources (header, solvers, batch wrappers),
+the compiler (its resolved path and ``--version`` text) and the flags: the same model,
+solvers and compiler give the same library, in any process. A library lives in
+``<cache>/<prefix>-<key[:20]>/lib<prefix>.so``; it is built in a temporary folder of the
+cache and renamed into place in one step, so a folder that exists is complete, and two
+processes building the same library at once both end up loading one of the two builds.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from exsce.errors import ExsceError
+
+#: flags of every build (the optimisation level comes from ``cflags``)
+BASE_FLAGS = ("-std=c99", "-fPIC", "-shared")
+DEFAULT_CFLAGS = ("-O2",)
+#: bump when the layout of the cache or of the wrappers changes
+CACHE_FORMAT = "exsce-bindings-1"
+_COMPILERS = ("cc", "gcc", "clang")
+
+
+class BuildError(ExsceError):
+    """No C compiler, or the generated library could not be compiled or cached."""
+
+
+@dataclass(frozen=True)
+class Compiler:
+    """A resolved C compiler: the command given, its absolute path and its ``--version`` text."""
+
+    command: str
+    path: str
+    version: str
+
+
+@functools.lru_cache(maxsize=8)
+def _identify(path: str) -> str:
+    try:
+        r = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError) as e:
+        raise BuildError(f"the C compiler {path} does not run: {e}") from None
+    if r.returncode != 0:
+        raise BuildError(f"the C compiler {path} does not run: '{path} --version' exited {r.returncode}")
+    return r.stdout.strip()
+
+
+def find_compiler(compiler: str | None = None) -> Compiler:
+    """``compiler`` (a name on PATH or a path), else ``$CC``, else the first of cc, gcc, clang on PATH."""
+    tried = [compiler] if compiler else ([os.environ["CC"]] if os.environ.get("CC") else list(_COMPILERS))
+    for name in tried:
+        path = shutil.which(name)
+        if path is not None:
+            real = os.path.realpath(path)
+            return Compiler(name, real, _identify(real))
+    what = f"the C compiler {tried[0]!r}" if len(tried) == 1 else f"a C compiler ({', '.join(tried)})"
+    raise BuildError(
+        f"exsce.compile needs {what} to build the generated solvers, and none was found on PATH; "
+        "install gcc or clang, or name one with compiler=... or the CC environment variable"
+    )
+
+
+def default_cache_dir() -> Path:
+    """``$XDG_CACHE_HOME/exsce/bindings``, else ``~/.cache/exsce/bindings``."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "exsce" / "bindings"
+
+
+def cache_key(files: Mapping[str, str], compiler: Compiler, flags: Sequence[str]) -> str:
+    """SHA-256 over the format tag, the sources (by relative path), the compiler and the flags."""
+    h = hashlib.sha256()
+    meta = {"format": CACHE_FORMAT, "compiler": [compiler.path, compiler.version], "flags": list(flags)}
+    h.update(json.dumps(meta, sort_keys=True).encode())
+    for rel in sorted(files):
+        h.update(b"\0file\0" + rel.encode() + b"\0" + files[rel].encode())
+    return h.hexdigest()
+
+
+def _link_flags() -> list[str]:
+    # resolve the library's own calls to its own solvers, whatever else the process has loaded
+    return ["-Wl,-Bsymbolic"] if sys.platform.startswith("linux") else []
+
+
+@dataclass(frozen=True)
+class Built:
+    """A library in the cache: its path, its key and whether this call compiled it."""
+
+    path: Path
+    key: str
+    compiled: bool
+
+
+def build_library(
+    files: Mapping[str, str],
+    prefix: str,
+    compiler: Compiler,
+    cflags: Sequence[str],
+    cache_dir: Path,
+) -> Built:
+    """The cached library of ``files`` (relative path -> text; ``src/*.c`` are compiled, ``include/``
+    is the include path), building it when absent."""
+    flags = [*BASE_FLAGS, *cflags]
+    key = cache_key(files, compiler, flags)
+    final = cache_dir / f"{prefix}-{key[:20]}"
+    lib = final / f"lib{prefix}.so"
+    if lib.is_file():
+        return Built(lib, key, False)
+    try:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{prefix}-", dir=cache_dir))
+    except OSError as e:
+        raise BuildError(f"{cache_dir}: cannot create the bindings cache folder: {e.strerror or e}") from None
+    try:
+        sources = []
+        for rel, text in sorted(files.items()):
+            p = tmp / rel
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(text)
+            if rel.endswith(".c"):
+                sources.append(rel)
+        cmd = [compiler.path, *flags, "-I", "include", *sources, "-o", lib.name, "-lm", *_link_flags()]
+        try:
+            r = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=600)
+        except subprocess.TimeoutExpired:
+            raise BuildError(f"{compiler.command}: compiling the {prefix} solvers took more than 600 s") from None
+        if r.returncode != 0:
+            detail = (r.stderr or r.stdout).strip().splitlines()[:20]
+            raise BuildError(
+                [*_problems(f"{compiler.command} failed (exit {r.returncode}) on the {prefix} solvers", detail)]
+            )
+        meta = {"key": key, "compiler": [compiler.path, compiler.version], "flags": flags, "command": cmd}
+        (tmp / "build.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+        try:
+            os.rename(tmp, final)  # atomic; fails when another process got there first
+        except OSError:
+            if not lib.is_file():
+                raise BuildError(f"{final}: cannot move the built library into the cache") from None
+            return Built(lib, key, False)
+        return Built(lib, key, True)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _problems(head: str, detail: list[str]):
+    from exsce.errors import Problem
+
+    yield Problem("", "", head)
+    for line in detail:
+        yield Problem("", "", "  " + line)

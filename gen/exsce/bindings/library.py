@@ -1,0 +1,199 @@
+"""The Python face of a compiled solver library: numpy arrays in, numpy arrays out.
+
+Each solver method takes its input arrays either for one state (the solver's own shape,
+e.g. ``(n,)`` for ``q``) or for a batch of N states (``(N, n)``), and returns arrays of the
+same kind (``(n, n)`` or ``(N, n, n)`` for ``crba``). Inputs of one call may mix the two:
+a single state is repeated for every state of the batch. Inputs are converted to
+C-contiguous float64 (a copy only when needed); a wrong shape is a ValueError naming the
+argument and the expected shape. The C calls go through :class:`ctypes.CDLL`, which
+releases the GIL for the duration of each call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from exsce.bindings.wrappers import batch_name, port_shape
+from exsce.ir import Port
+
+
+@dataclass(frozen=True)
+class SolverInfo:
+    """One solver of the library: its C function and its input and output ports."""
+
+    kind: str
+    function: str
+    inputs: tuple[Port, ...]
+    outputs: tuple[Port, ...]
+
+    @property
+    def input_shapes(self) -> tuple[tuple[int, ...], ...]:
+        return tuple(port_shape(p) for p in self.inputs)
+
+    @property
+    def output_shapes(self) -> tuple[tuple[int, ...], ...]:
+        return tuple(port_shape(p) for p in self.outputs)
+
+
+def _shape_text(shape: tuple[object, ...]) -> str:
+    return "(" + ", ".join(map(str, shape)) + ("," if len(shape) == 1 else "") + ")"
+
+
+class SolverLibrary:
+    """A loaded library of generated solvers (returned by :func:`exsce.compile`).
+
+    Attributes: ``prefix`` (of the C functions), ``dof``, ``joints`` (names in q order),
+    ``bodies`` (names in body order), ``end_frame``, ``gravity_vector`` (root frame), ``solvers`` (the kinds
+    compiled in), ``path`` (the shared library), ``key`` (its SHA-256 cache key) and
+    ``compiled`` (whether this :func:`exsce.compile` call built it, False on a cache hit).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        key: str,
+        compiled: bool,
+        prefix: str,
+        infos: dict[str, SolverInfo],
+        joints: tuple[str, ...],
+        bodies: tuple[str, ...],
+        end_frame: str | None,
+        gravity_vector: tuple[float, ...],
+    ) -> None:
+        self.path = path
+        self.key = key
+        self.compiled = compiled
+        self.prefix = prefix
+        self.joints = joints
+        self.bodies = bodies
+        self.dof = len(joints)
+        self.end_frame = end_frame
+        self.gravity_vector = gravity_vector
+        self._infos = infos
+        self._cdll = ctypes.CDLL(str(path))  # CDLL (not PyDLL): the GIL is released during calls
+        self._fns = {}
+        self._shapes = {k: (i.input_shapes, i.output_shapes) for k, i in infos.items()}
+        for kind, info in infos.items():
+            fn = getattr(self._cdll, batch_name(info.function))
+            fn.argtypes = [ctypes.c_size_t] + [ctypes.c_void_p] * (len(info.inputs) + len(info.outputs))
+            fn.restype = None
+            self._fns[kind] = fn
+
+    @property
+    def solvers(self) -> tuple[str, ...]:
+        return tuple(self._infos)
+
+    def info(self, solver: str) -> SolverInfo:
+        """The ports of ``solver`` (AttributeError if it was not compiled in)."""
+        try:
+            return self._infos[solver]
+        except KeyError:
+            raise AttributeError(
+                f"the solver {solver!r} is not in this library (it has {', '.join(self._infos) or 'none'}); "
+                f"pass it in exsce.compile(..., solvers=...)"
+            ) from None
+
+    def __repr__(self) -> str:
+        return f"<SolverLibrary {self.prefix} dof={self.dof} solvers={','.join(self._infos)} at {self.path}>"
+
+    # -- calling -----------------------------------------------------------------------------
+    def call(self, solver: str, *inputs: ArrayLike) -> tuple[np.ndarray, ...]:
+        """Run ``solver`` on its inputs (in port order); returns its outputs (in port order)."""
+        info = self.info(solver)
+        if len(inputs) != len(info.inputs):
+            names = ", ".join(p.name for p in info.inputs)
+            raise TypeError(f"{solver} takes {len(info.inputs)} arrays ({names}), got {len(inputs)}")
+        in_shapes, out_shapes = self._shapes[solver]
+        arrays: list[np.ndarray] = []
+        batch: int | None = None
+        batched: list[bool] = []
+        for port, shape, x in zip(info.inputs, in_shapes, inputs, strict=True):
+            try:
+                a = np.asarray(x, dtype=np.float64)
+            except (TypeError, ValueError) as e:
+                raise ValueError(f"{solver}: {port.name} must be an array of numbers: {e}") from None
+            if a.shape == shape:
+                batched.append(False)
+            elif a.ndim == len(shape) + 1 and a.shape[1:] == shape:
+                if batch is not None and a.shape[0] != batch:
+                    raise ValueError(
+                        f"{solver}: {port.name} has {a.shape[0]} states, the arguments before it {batch}"
+                    )
+                batch = a.shape[0]
+                batched.append(True)
+            else:
+                raise ValueError(
+                    f"{solver}: {port.name} must have shape {_shape_text(shape)} (one state) or "
+                    f"{_shape_text(('N', *shape))} (N states), got {_shape_text(a.shape)}"
+                )
+            arrays.append(a)
+        n = 1 if batch is None else batch
+        args: list[np.ndarray] = []
+        for shape, a, b in zip(in_shapes, arrays, batched, strict=True):
+            if not b:
+                a = np.broadcast_to(a, (n, *shape)) if n != 1 else a[None]
+            args.append(np.ascontiguousarray(a))
+        outs = [np.empty((n, *shape)) for shape in out_shapes]
+        if n > 0:
+            ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
+            self._fns[solver](n, *ptrs)
+        if batch is None:
+            outs = [o[0] for o in outs]
+        return tuple(outs)
+
+    def _one(self, solver: str, *inputs: ArrayLike) -> np.ndarray:
+        (out,) = self.call(solver, *inputs)
+        return out
+
+    # -- the built-in solvers ------------------------------------------------------------------
+    def rne(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
+        """Inverse dynamics with gravity: ``tau`` (n,) or (N, n)."""
+        return self._one("rne", q, qd, qdd)
+
+    def rne_fext(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, f_ext: ArrayLike) -> np.ndarray:
+        """Inverse dynamics with a wrench ``f_ext`` (nb, 6) [torque; force] on every body, in its frame."""
+        return self._one("rne_fext", q, qd, qdd, f_ext)
+
+    def gravity(self, q: ArrayLike) -> np.ndarray:
+        """The torques that hold the robot still at ``q``: (n,) or (N, n)."""
+        return self._one("gravity", q)
+
+    def aba(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
+        """Forward dynamics with gravity: ``qdd`` (n,) or (N, n)."""
+        return self._one("aba", q, qd, tau)
+
+    def crba(self, q: ArrayLike) -> np.ndarray:
+        """The joint-space mass matrix (full, symmetric): (n, n) or (N, n, n)."""
+        return self._one("crba", q)
+
+    def jacobian(self, q: ArrayLike) -> np.ndarray:
+        """The end frame's geometric Jacobian, LOCAL_WORLD_ALIGNED, rows [angular; linear]: (6, n) or (N, 6, n)."""
+        return self._one("jacobian", q)
+
+    def fpk(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+        """Poses wrt the root as 4×4 homogeneous matrices: of every body ((nb, 4, 4) or (N, nb, 4, 4))
+        and of the end frame ((4, 4) or (N, 4, 4))."""
+        body, frame = self.call("fpk", q)
+        return pose12_to_homogeneous(body), pose12_to_homogeneous(frame)
+
+    def fvk(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
+        """Twist [angular; linear] of every body in its own frame: (nb, 6) or (N, nb, 6)."""
+        return self._one("fvk", q, qd)
+
+    def fak(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
+        """Spatial acceleration (without gravity) of every body in its own frame: (nb, 6) or (N, nb, 6)."""
+        return self._one("fak", q, qd, qdd)
+
+
+def pose12_to_homogeneous(p: np.ndarray) -> np.ndarray:
+    """Poses of 12 numbers (rotation column-major, then position), shape (..., 12) -> (..., 4, 4)."""
+    out = np.zeros((*p.shape[:-1], 4, 4))
+    out[..., :3, :3] = np.swapaxes(p[..., :9].reshape(*p.shape[:-1], 3, 3), -1, -2)
+    out[..., :3, 3] = p[..., 9:]
+    out[..., 3, 3] = 1.0
+    return out
