@@ -138,7 +138,8 @@ class SolverLibrary:
             if not b:
                 a = np.broadcast_to(a, (n, *shape)) if n != 1 else a[None]
             args.append(np.ascontiguousarray(a))
-        outs = [np.empty((n, *shape)) for shape in out_shapes]
+        # zeroed: the generated CRBA writes only the entries that are not structurally zero
+        outs = [np.zeros((n, *shape)) for shape in out_shapes]
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
             self._fns[solver](n, *ptrs)
