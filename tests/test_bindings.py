@@ -314,7 +314,7 @@ def test_batch_calls_release_the_gil(gen3_lib):
 
 # -- compiler problems -------------------------------------------------------------------------
 def test_missing_compiler_is_named(gen3, cache, monkeypatch, tmp_path):
-    with pytest.raises(BuildError, match="needs the C compiler 'no-such-cc'.*none was found on PATH"):
+    with pytest.raises(BuildError, match=r"needs the C compiler 'no-such-cc'.*none was found on PATH"):
         exsce.compile(gen3, ["rne"], cache_dir=cache, compiler="no-such-cc")
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))
@@ -323,7 +323,7 @@ def test_missing_compiler_is_named(gen3, cache, monkeypatch, tmp_path):
 
 
 def test_a_failed_build_is_a_build_error_and_leaves_nothing(gen3, tmp_path):
-    with pytest.raises(BuildError, match="failed .* on the gen3 solvers"):
+    with pytest.raises(BuildError, match=r"failed .* on the gen3 solvers"):
         exsce.compile(gen3, ["rne"], cache_dir=tmp_path, cflags=["-fno-such-flag-exsce"])
     assert list(tmp_path.iterdir()) == []
 

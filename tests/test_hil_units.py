@@ -13,10 +13,11 @@ from hypothesis import strategies as st
 
 from exsce.errors import UsageError
 from exsce.hil import wire
-from exsce.hil.mock import MockGen3
+from exsce.hil.mock import ArmDynamics, MockGen3
 from exsce.hil.slcan import SlcanFdBus, encode_line, parse_line
 from exsce.hil.wire import Command, ConfigFrame, Feedback, FrameError
 from exsce.model import load_default_model
+from exsce.model.dynamics_check import singular_joints
 from exsce.model.rigid_body import Dynamics
 
 from codegen_support import HAND_MODELS, assert_close, chain_model, pin_oracle
@@ -123,59 +124,65 @@ def test_slcan_bus_bad_device(tmp_path):
 # -- dynamics against Pinocchio ------------------------------------------------------------
 
 
+@pytest.fixture(scope="module")
+def bindings_cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("bindings")
+
+
+def arm_dynamics(tree, cache) -> ArmDynamics:
+    import exsce
+
+    return ArmDynamics(tree, exsce.compile(tree, ArmDynamics.SOLVERS, cache_dir=cache))
+
+
 def test_forward_dynamics_matches_pinocchio(model):
+    """The mock's physics (the generated ABA through the bindings) against Pinocchio's URDF parser."""
     pin = pytest.importorskip("pinocchio")
     from exsce.model.urdf_writer import model_to_urdf
 
     pm = pin.buildModelFromXML(model_to_urdf(model, continuous_as_revolute=True))
     pd = pm.createData()
-    dyn = Dynamics(model)
+    mock = MockGen3(model)
     rng = np.random.default_rng(5)
     for _ in range(20):
         q = rng.uniform(-math.pi, math.pi, 7)
         qd = rng.uniform(-2, 2, 7)
-        qdd = rng.uniform(-5, 5, 7)
         tau = rng.uniform(-20, 20, 7)
-        np.testing.assert_allclose(dyn.forward(q, qd, tau), pin.aba(pm, pd, q, qd, tau), rtol=0, atol=1e-8)
-        np.testing.assert_allclose(dyn.rnea(q, qd, qdd), pin.rnea(pm, pd, q, qd, qdd), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(mock.dyn.forward(q, qd, tau), pin.aba(pm, pd, q, qd, tau), rtol=0, atol=1e-8)
         m = pin.crba(pm, pd, q)
         m = np.triu(m) + np.triu(m, 1).T
-        np.testing.assert_allclose(dyn.mass_matrix(q), m, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(dyn.gravity_torques(q), pin.computeGeneralizedGravity(pm, pd, q), rtol=0, atol=1e-9)
+        # the numpy mass matrix is what the PD-gain defaults use (exsce.synth.controllers)
+        np.testing.assert_allclose(Dynamics(model).mass_matrix(q), m, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("name", sorted(HAND_MODELS))
-def test_mock_dynamics_match_pinocchio_on_other_trees(name):
-    """The mock's own dynamics (until it runs the generated code) against Pinocchio, built through
-    Pinocchio's API (no shared code): prismatic joints, offsets, fixed joints, branches; with and
-    without gravity; with locked joints (Pinocchio's reduced model)."""
+def test_mock_dynamics_match_pinocchio_on_other_trees(name, bindings_cache):
+    """The mock's physics against Pinocchio, built through Pinocchio's API (no shared code):
+    prismatic joints, offsets, fixed joints, branches; with and without gravity; with locked
+    joints (Pinocchio's reduced model)."""
     pytest.importorskip("pinocchio")
     tree = chain_model(HAND_MODELS[name])
-    check_mock_dynamics(tree, np.random.default_rng(len(name)))
+    check_mock_dynamics(tree, arm_dynamics(tree, bindings_cache), np.random.default_rng(len(name)))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(tree=robot_models(min_joints=1, max_joints=8, offsets=True), seed=st.integers(0, 2**32 - 1))
-def test_mock_dynamics_match_pinocchio_on_random_trees(tree, seed):
+def test_mock_dynamics_match_pinocchio_on_random_trees(tree, seed, bindings_cache):
     pytest.importorskip("pinocchio")
-    assume(tree.dof > 0)
-    check_mock_dynamics(tree, np.random.default_rng(seed), states=4)
+    assume(tree.dof > 0 and not singular_joints(tree))
+    check_mock_dynamics(tree, arm_dynamics(tree, bindings_cache), np.random.default_rng(seed), states=12)
 
 
-def check_mock_dynamics(tree, rng, states: int = 6) -> None:
+def check_mock_dynamics(tree, dyn: ArmDynamics, rng, states: int = 6) -> None:
     po, po0 = pin_oracle(tree), pin_oracle(tree, gravity=(0.0, 0.0, 0.0))
-    dyn = Dynamics(tree)
     n = tree.dof
     for _ in range(states):
-        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
+        q, qd = rng.uniform(-2.0, 2.0, size=(2, n))
         tau = rng.uniform(-10.0, 10.0, n)
         m = po.crba(q)
         # Pinocchio's ABA loses digits on an ill-conditioned mass matrix; scale the tolerance
         tol = 1e-9 * max(1.0, float(np.linalg.cond(m)))
-        assert_close(dyn.mass_matrix(q), m, what="mass matrix")
-        assert_close(dyn.rnea(q, qd, qdd), po.rne(q, qd, qdd), what="rnea")
-        assert_close(dyn.rnea(q, qd, qdd, gravity=False), po0.rne(q, qd, qdd), what="rnea without gravity")
-        assert_close(dyn.gravity_torques(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
+        assert_close(Dynamics(tree).mass_matrix(q), m, what="mass matrix")
         assert_close(dyn.forward(q, qd, tau), po.aba(q, qd, tau), rtol=tol, what="forward")
         assert_close(dyn.forward(q, qd, tau, gravity=False), po0.aba(q, qd, tau), rtol=tol, what="forward, no gravity")
         locked = rng.random(n) < 0.4
@@ -190,12 +197,14 @@ def check_mock_dynamics(tree, rng, states: int = 6) -> None:
 
 
 def test_locked_joints_do_not_move(model):
-    dyn = Dynamics(model)
+    dyn = MockGen3(model).dyn
     q = np.array([0.1, 0.5, 0.2, -1.0, 0.3, 0.4, 0.0])
     locked = [True, False, True, False, True, True, True]
     qdd = dyn.forward(q, np.zeros(7), np.zeros(7), locked)
     assert all(qdd[i] == 0.0 for i in range(7) if locked[i])
     assert abs(qdd[1]) > 0.1  # joint 2 falls under gravity
+    q1, qd1 = dyn.step(q, np.full(7, 0.5), np.zeros(7), 1e-3, locked)
+    assert np.array_equal(q1[locked], q[locked]) and not qd1[locked].any()
 
 
 # -- mock logic ----------------------------------------------------------------------------

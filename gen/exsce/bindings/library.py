@@ -121,9 +121,7 @@ class SolverLibrary:
                 batched.append(False)
             elif a.ndim == len(shape) + 1 and a.shape[1:] == shape:
                 if batch is not None and a.shape[0] != batch:
-                    raise ValueError(
-                        f"{solver}: {port.name} has {a.shape[0]} states, the arguments before it {batch}"
-                    )
+                    raise ValueError(f"{solver}: {port.name} has {a.shape[0]} states, the arguments before it {batch}")
                 batch = a.shape[0]
                 batched.append(True)
             else:

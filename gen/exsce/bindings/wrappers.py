@@ -44,9 +44,7 @@ def batch_source(gen: GeneratedSources) -> str:
     ]
     for fn in gen.functions.values():
         ports = fn.algorithm.ports
-        params = ", ".join(
-            f"{'const ' if p.direction == 'in' else ''}double *restrict {p.name}" for p in ports
-        )
+        params = ", ".join(f"{'const ' if p.direction == 'in' else ''}double *restrict {p.name}" for p in ports)
         args = ", ".join(_argument(p, "i") for p in ports)
         lines += [
             f"void {batch_name(fn.name)}(size_t n, {params});",

@@ -1,23 +1,16 @@
-"""Reference rigid-body dynamics of a :class:`~exsce.model.RobotModel` in numpy (the mock Gen3's
-physics, the default PD gains, the singular-joint check), not the generated solvers.
+"""Spatial-algebra primitives and the joint-space mass matrix of a :class:`~exsce.model.RobotModel`
+in numpy, for the synthesis stage (the default PD gains, the singular-joint check), which must
+not need a C compiler. Everything else that computes dynamics at run time (the mock Gen3, the
+targets, users' Python) calls the generated solvers (:func:`exsce.compile`).
 
 Spatial vectors are ``[angular; linear]`` (Featherstone's convention), expressed in each
-body's reference frame (see :mod:`exsce.model.index`). Gravity ``g`` is a vector in the
-root frame (default ``(0, 0, -9.81)``); it enters as a fictitious base acceleration ``-g``.
-
-* inverse dynamics: recursive Newton–Euler (:meth:`Dynamics.rnea`);
-* mass matrix: composite-rigid-body algorithm (:meth:`Dynamics.mass_matrix`);
-* forward dynamics: ``qdd = M(q)⁻¹ (tau − h(q, qd))`` (:meth:`Dynamics.forward`), with
-  optional locked joints (their ``qdd`` and ``qd`` are zero, the others are solved for);
-* integration: semi-implicit Euler (:meth:`Dynamics.step`).
-
-Bodies attached by fixed joints are lumped into the moving body that carries them; bodies
-welded to the root carry no dynamics.
+body's reference frame (see :mod:`exsce.model.index`). The mass matrix is computed by the
+composite-rigid-body algorithm (:meth:`Dynamics.mass_matrix`). Bodies attached by fixed
+joints are lumped into the moving body that carries them; bodies welded to the root carry no
+dynamics.
 """
 
 from __future__ import annotations
-
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -54,12 +47,11 @@ def spatial_inertia(mass: float, com: np.ndarray, rot_com: np.ndarray) -> np.nda
 
 
 class Dynamics:
-    """Rigid-body dynamics of a model's movable joints (in :meth:`RobotModel.movable_joints` order)."""
+    """The mass matrix of a model's movable joints (in :meth:`RobotModel.movable_joints` order)."""
 
-    def __init__(self, model: RobotModel, gravity: Sequence[float] = (0.0, 0.0, -9.81)) -> None:
+    def __init__(self, model: RobotModel) -> None:
         self.model = model
         self.n = model.dof
-        self.gravity = np.asarray(gravity, dtype=float)
         body_carrier: dict[str, tuple[int, np.ndarray]] = {model.root: (-1, np.eye(4))}
         self.parent: list[int] = []
         self.x_tree: list[np.ndarray] = []  # joint frame at q=0 w.r.t. parent carrier frame (4x4)
@@ -103,7 +95,6 @@ class Dynamics:
             self.inertia[carrier] += x.T @ inertia @ x
         if self.n != len(self.parent):
             raise ModelError("dynamics: joint bookkeeping mismatch")
-        self._a0 = np.concatenate([np.zeros(3), -self.gravity])
         self._prepare()
 
     # -- kinematics ------------------------------------------------------------------------
@@ -113,7 +104,6 @@ class Dynamics:
         self._p0 = np.zeros((n, 6, 6))
         self._p1 = np.zeros((n, 6, 6))
         self._p2 = np.zeros((n, 6, 6))
-        self._cs = []
         for k in range(n):
             t = self.x_tree[k]
             x_tree = plucker(t[:3, :3], t[:3, 3])
@@ -129,7 +119,6 @@ class Dynamics:
                 k6[3:, 3:] = a
                 self._p1[k] = -k6 @ x_tree
                 self._p2[k] = k6 @ k6 @ x_tree
-            self._cs.append(_crm(self.s[k]))
         self._rev = np.array([not p for p in self.prismatic])
 
     def _transforms(self, q: np.ndarray) -> np.ndarray:
@@ -138,46 +127,6 @@ class Dynamics:
         return self._p0 + s[:, None, None] * self._p1 + c[:, None, None] * self._p2
 
     # -- dynamics --------------------------------------------------------------------------
-    def rnea(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, gravity: bool = True) -> np.ndarray:
-        """Joint forces for motion (q, qd, qdd), gravity included unless ``gravity=False``."""
-        q_a = np.asarray(q, dtype=float)
-        qd_a = np.asarray(qd, dtype=float)
-        qdd_a = np.asarray(qdd, dtype=float)
-        xs = self._transforms(q_a)
-        return self._rnea(xs, qd_a, qdd_a, gravity)
-
-    def _rnea(self, xs: np.ndarray, qd: np.ndarray, qdd: np.ndarray, gravity: bool) -> np.ndarray:
-        n = self.n
-        a0 = self._a0 if gravity else np.zeros(6)
-        v = [np.zeros(6)] * n
-        a = [np.zeros(6)] * n
-        f = [np.zeros(6)] * n
-        zero6 = np.zeros(6)
-        for k in range(n):
-            p = self.parent[k]
-            sk = self.s[k]
-            vp = v[p] if p >= 0 else zero6
-            ap = a[p] if p >= 0 else a0
-            x = xs[k]
-            vk = x @ vp + sk * qd[k]
-            ak = x @ ap + sk * qdd[k] - qd[k] * (self._cs[k] @ vk)
-            v[k] = vk
-            a[k] = ak
-            ik = self.inertia[k]
-            f[k] = ik @ ak + _cross_force(vk, ik @ vk)
-        tau = np.zeros(n)
-        for k in range(n - 1, -1, -1):
-            tau[k] = self.s[k] @ f[k]
-            p = self.parent[k]
-            if p >= 0:
-                f[p] = f[p] + xs[k].T @ f[k]
-        return tau
-
-    def gravity_torques(self, q: ArrayLike) -> np.ndarray:
-        """Torques that hold the robot still at ``q``."""
-        z = np.zeros(self.n)
-        return self.rnea(q, z, z)
-
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia matrix by the composite-rigid-body algorithm."""
         return self._crba(self._transforms(np.asarray(q, dtype=float)))
@@ -196,75 +145,3 @@ class Dynamics:
                 ic[p] += xt @ ic[k] @ xs[k]
                 cols[p] += xt @ cols[k]
         return np.triu(h) + np.triu(h, 1).T
-
-    def forward(
-        self,
-        q: ArrayLike,
-        qd: ArrayLike,
-        tau: ArrayLike,
-        locked: ArrayLike | None = None,
-        gravity: bool = True,
-    ) -> np.ndarray:
-        """Joint accelerations for torques ``tau``; ``locked`` joints get zero acceleration.
-
-        ``gravity=False`` leaves gravity out, as if the actuators compensated it exactly.
-        """
-        q_a = np.asarray(q, dtype=float)
-        qd_a = np.asarray(qd, dtype=float).copy()
-        tau_a = np.asarray(tau, dtype=float)
-        free = np.ones(self.n, dtype=bool) if locked is None else ~np.asarray(locked, dtype=bool)
-        qd_a[~free] = 0.0
-        xs = self._transforms(q_a)
-        bias = self._rnea(xs, qd_a, np.zeros(self.n), gravity)
-        qdd = np.zeros(self.n)
-        if free.any():
-            m = self._crba(xs)
-            qdd[free] = np.linalg.solve(m[np.ix_(free, free)], (tau_a - bias)[free])
-        return qdd
-
-    def step(
-        self,
-        q: ArrayLike,
-        qd: ArrayLike,
-        tau: ArrayLike,
-        dt: float,
-        locked: ArrayLike | None = None,
-        gravity: bool = True,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """One semi-implicit Euler step: ``qd += dt·qdd; q += dt·qd`` (locked joints stay put)."""
-        qdd = self.forward(q, qd, tau, locked, gravity)
-        qd_new = np.asarray(qd, dtype=float) + dt * qdd
-        if locked is not None:
-            qd_new[np.asarray(locked, dtype=bool)] = 0.0
-        return np.asarray(q, dtype=float) + dt * qd_new, qd_new
-
-
-def _crm(v: np.ndarray) -> np.ndarray:
-    """Spatial cross product for motion vectors, ``v×``."""
-    w = skew(v[:3])
-    out = np.zeros((6, 6))
-    out[:3, :3] = w
-    out[3:, 3:] = w
-    out[3:, :3] = skew(v[3:])
-    return out
-
-
-def _crf(v: np.ndarray) -> np.ndarray:
-    """Spatial cross product for force vectors, ``v×* = −(v×)ᵀ``."""
-    return -_crm(v).T
-
-
-def _cross_force(v: np.ndarray, h: np.ndarray) -> np.ndarray:
-    """``v ×* h`` for a motion vector v = [w; u] and a force vector h = [n; f]: [w×n + u×f; w×f]."""
-    w0, w1, w2, u0, u1, u2 = v.tolist()
-    n0, n1, n2, f0, f1, f2 = h.tolist()
-    return np.array(
-        (
-            w1 * n2 - w2 * n1 + u1 * f2 - u2 * f1,
-            w2 * n0 - w0 * n2 + u2 * f0 - u0 * f2,
-            w0 * n1 - w1 * n0 + u0 * f1 - u1 * f0,
-            w1 * f2 - w2 * f1,
-            w2 * f0 - w0 * f2,
-            w0 * f1 - w1 * f0,
-        )
-    )
