@@ -98,7 +98,9 @@ def compile(
         if hit is not None and hit.path.is_file():
             return hit
         gen = generate_sources(robot, chosen, prefix=prefix, gravity=g, end_frame=end_frame)
-        files = {rel: text for rel, text in gen.files().items() if rel.startswith(("include/", "src/"))}
+        # what is compiled (gen.files() would also serialise the IR, which the library does not need)
+        files = {f"include/{gen.header_name}": gen.header}
+        files.update({f"src/{fn.name}.c": fn.source for fn in gen.functions.values()})
         files["src/exsce_batch.c"] = batch_source(gen)
         try:
             built = build_library(files, gen.prefix, cc, cflags, where)
