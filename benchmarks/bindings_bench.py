@@ -6,7 +6,8 @@ Usage (from the repository root)::
     python benchmarks/bindings_bench.py [--states 10000] [--rounds 15] [--no-pinocchio-cpp] [--eigen DIR] [--keep DIR]
 
 The model is the embedded Gen3 (JSON-LD). The bindings are built with their default flags
-(``-O2``) into a fresh cache (the build time and a cache hit are reported too). The Pinocchio
+(``-O2``) into a fresh cache (the build time and a cache hit are reported too), and once
+more with ``cflags=["-O3"]``. The Pinocchio
 C++ figure comes from the harness of ``bench.py`` (same model construction, ``-O3``), run with
 ``--states`` calls per round: it cycles 1024 inputs, so its inputs stay in cache while the
 batch reads 10 000 distinct states. Compiling it takes about two minutes; ``--keep DIR``
@@ -138,6 +139,8 @@ def main() -> int:
     q = rng.uniform(-np.pi, np.pi, size=(states, n))
     qd, qdd = rng.uniform(-1.0, 1.0, size=(2, states, n))
     t_batch = median_time(lambda: lib.rne(q, qd, qdd), args.rounds)
+    lib_o3 = exsce.compile(model, ["rne"], cache_dir=cache, cflags=["-O3"])
+    t_batch_o3 = median_time(lambda: lib_o3.rne(q, qd, qdd), args.rounds)
     t_single = median_time(lambda: [lib.rne(q[k], qd[k], qdd[k]) for k in range(states)], max(3, args.rounds // 5))
 
     import pinocchio as pin
@@ -163,6 +166,7 @@ def main() -> int:
     print(f"bindings build (rne, -O2): {t_build:.2f} s; cache hit: {t_hit * 1e3:.0f} ms")
     print(f"check: bindings vs pin.rnea over all states: max difference {err:.2e}")
     print(f"  bindings, one batch call      {t_batch * 1e3:9.3f} ms  {t_batch * per:8.1f} ns/state")
+    print(f"  bindings -O3, one batch call  {t_batch_o3 * 1e3:9.3f} ms  {t_batch_o3 * per:8.1f} ns/state")
     print(f"  bindings, a call per state    {t_single * 1e3:9.3f} ms  {t_single * per:8.1f} ns/state")
     print(f"  Python loop over pin.rnea     {t_pin_py * 1e3:9.3f} ms  {t_pin_py * per:8.1f} ns/state")
     if ns_cpp is not None:
@@ -171,7 +175,9 @@ def main() -> int:
     print(f"  vs Python loop over pin.rnea: {t_batch / t_pin_py:.4f} ({t_pin_py / t_batch:.0f}x faster)")
     print(f"  vs bindings call per state:   {t_batch / t_single:.4f}")
     if ns_cpp is not None:
-        print(f"  vs Pinocchio C++:             {t_batch * per / ns_cpp:.3f}")
+        print(
+            f"  vs Pinocchio C++:             {t_batch * per / ns_cpp:.3f} (-O3 build: {t_batch_o3 * per / ns_cpp:.3f})"
+        )
     print(f"build folder: {work}")
     return 0
 

@@ -312,6 +312,18 @@ def test_batch_calls_release_the_gil(gen3_lib):
     assert pauses.max() < 0.5 * duration, (pauses.max(), duration)
 
 
+def test_threads_share_a_library(gen3_lib):
+    """The solvers keep no state: batches run at once in several threads give the serial results."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    rng = np.random.default_rng(5)
+    batches = [rng.uniform(-2, 2, size=(3, 20_000, gen3_lib.dof)) for _ in range(4)]
+    serial = [gen3_lib.aba(*b) for b in batches]
+    with ThreadPoolExecutor(4) as pool:
+        parallel = list(pool.map(lambda b: gen3_lib.aba(*b), batches))
+    assert all(np.array_equal(a, b) for a, b in zip(serial, parallel, strict=True))
+
+
 # -- compiler problems -------------------------------------------------------------------------
 def test_missing_compiler_is_named(gen3, cache, monkeypatch, tmp_path):
     with pytest.raises(BuildError, match=r"needs the C compiler 'no-such-cc'.*none was found on PATH"):
