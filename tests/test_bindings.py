@@ -370,3 +370,14 @@ def test_the_mock_compiles_once_per_model(tmp_path):
     assert [r["compiled"] for r in runs] == [True, False]
     assert runs[0]["path"] == runs[1]["path"]
     assert Path(runs[0]["path"]).is_relative_to(tmp_path / "exsce" / "bindings")
+
+
+def test_the_mock_without_a_compiler_says_so(tmp_path):
+    """exsce-hil mock on a machine without a C compiler: exit 2, one clear message, no traceback."""
+    env = _child_env(XDG_CACHE_HOME=str(tmp_path), PATH=str(tmp_path))
+    env.pop("CC", None)
+    cmd = [sys.executable, "-m", "exsce.hil.cli", "mock", "--listen", "tcp/127.0.0.1:1"]
+    r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "needs a C compiler (cc, gcc, clang)" in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "exsce").exists()
