@@ -12,6 +12,7 @@ releases the GIL for the duration of each call.
 from __future__ import annotations
 
 import ctypes
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -130,7 +131,9 @@ class SolverLibrary:
                     f"{_shape_text(('N', *shape))} (N states), got {_shape_text(a.shape)}"
                 )
             arrays.append(a)
-        n = 1 if batch is None else batch
+        if batch is None:
+            return self._call_one(solver, arrays, out_shapes)
+        n = batch
         args: list[np.ndarray] = []
         for shape, a, b in zip(in_shapes, arrays, batched, strict=True):
             if not b:
@@ -141,8 +144,24 @@ class SolverLibrary:
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
             self._fns[solver](n, *ptrs)
-        if batch is None:
-            outs = [o[0] for o in outs]
+        return tuple(outs)
+
+    def _call_one(self, solver: str, arrays: list[np.ndarray], out_shapes: tuple[tuple[int, ...], ...]) -> tuple:
+        """One state: inputs and (zeroed) outputs packed in one buffer, so that a single data
+        pointer is taken from numpy (that lookup costs more than the C call)."""
+        sizes = [math.prod(s) for s in out_shapes]
+        buf = np.concatenate([*(a.reshape(-1) for a in arrays), np.zeros(sum(sizes))])
+        base = buf.ctypes.data
+        ptrs, offset = [], 0
+        for a in arrays:
+            ptrs.append(base + 8 * offset)
+            offset += a.size
+        outs = []
+        for shape, size in zip(out_shapes, sizes, strict=True):
+            ptrs.append(base + 8 * offset)
+            outs.append(buf[offset : offset + size].reshape(shape))
+            offset += size
+        self._fns[solver](1, *ptrs)
         return tuple(outs)
 
     def _one(self, solver: str, *inputs: ArrayLike) -> np.ndarray:
