@@ -381,3 +381,24 @@ def test_the_mock_without_a_compiler_says_so(tmp_path):
     assert r.returncode == 2, r.stderr
     assert "needs a C compiler (cc, gcc, clang)" in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "exsce").exists()
+
+
+def test_cache_folders_that_cannot_be_used(gen3, tmp_path, monkeypatch):
+    """An explicit cache folder that cannot be created is an error naming it; the default one
+    falls back to a private folder of the temporary directory, never to someone else's."""
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    model = chain_model(HAND_MODELS["revolute-z"])
+    with pytest.raises(BuildError, match=r"file/cache: cannot create the bindings cache folder"):
+        exsce.compile(model, ["rne"], cache_dir=blocker / "cache")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(blocker / "xdg"))
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(tmp))
+    lib = exsce.compile(model, ["rne"])
+    assert lib.path.parent.parent == tmp / f"exsce-bindings-{os.getuid()}"
+    assert (lib.path.parent.parent.stat().st_mode & 0o777) == 0o700
+    _forget_loaded()
+    lib.path.parent.parent.chmod(0o777)  # now anyone could plant a library there
+    with pytest.raises(BuildError, match="not used as the bindings cache"):
+        exsce.compile(model, ["rne"])

@@ -8,13 +8,21 @@ Public API: :func:`compile`, :class:`SolverLibrary`, :class:`BuildError`,
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 import threading
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from exsce.bindings.build import DEFAULT_CFLAGS, BuildError, build_library, default_cache_dir, find_compiler
+from exsce.bindings.build import (
+    DEFAULT_CFLAGS,
+    BuildError,
+    CacheFolderError,
+    build_library,
+    default_cache_dir,
+    find_compiler,
+)
 from exsce.bindings.library import SolverInfo, SolverLibrary
 from exsce.bindings.wrappers import batch_source
 
@@ -42,6 +50,22 @@ def _as_model(model: Any):
     if isinstance(model, Sequence) and model and all(isinstance(p, (str, os.PathLike)) for p in model):
         return load_model([Path(p) for p in model]).model
     raise TypeError(f"model must be a RobotModel, a JSON-LD or URDF path, or a list of JSON-LD paths, not {model!r}")
+
+
+def _private_temp_cache() -> Path:
+    """``<tmp>/exsce-bindings-<uid>``, created 0700; refused unless it is this user's own
+    folder that no one else can write (a library found there is loaded into the process)."""
+    path = Path(tempfile.gettempdir()) / f"exsce-bindings-{os.getuid()}"
+    try:
+        path.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(path)
+    except OSError as e:
+        raise CacheFolderError(f"{path}: cannot create the bindings cache folder: {e.strerror or e}") from None
+    if not stat.S_ISDIR(st.st_mode) or st.st_uid != os.getuid() or st.st_mode & 0o022:
+        raise CacheFolderError(
+            f"{path}: not used as the bindings cache: it is not a folder of this user that only this user can write"
+        )
+    return path
 
 
 def compile(
@@ -104,12 +128,11 @@ def compile(
         files["src/exsce_batch.c"] = batch_source(gen)
         try:
             built = build_library(files, gen.prefix, cc, cflags, where)
-        except BuildError:
+        except CacheFolderError:
             if explicit or os.name != "posix":
                 raise
             # the default cache cannot be written (read-only home): a private temporary one
-            where = Path(tempfile.gettempdir()) / f"exsce-bindings-{os.getuid()}"
-            built = build_library(files, gen.prefix, cc, cflags, where)
+            built = build_library(files, gen.prefix, cc, cflags, _private_temp_cache())
         infos = {
             kind: SolverInfo(
                 kind,

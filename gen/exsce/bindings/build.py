@@ -36,6 +36,10 @@ class BuildError(ExsceError):
     """No C compiler, or the generated library could not be compiled or cached."""
 
 
+class CacheFolderError(BuildError):
+    """The cache folder cannot be created or written."""
+
+
 @dataclass(frozen=True)
 class Compiler:
     """A resolved C compiler: the command given, its absolute path and its ``--version`` text."""
@@ -120,7 +124,7 @@ def build_library(
         cache_dir.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{prefix}-", dir=cache_dir))
     except OSError as e:
-        raise BuildError(f"{cache_dir}: cannot create the bindings cache folder: {e.strerror or e}") from None
+        raise CacheFolderError(f"{cache_dir}: cannot create the bindings cache folder: {e.strerror or e}") from None
     try:
         sources = []
         for rel, text in sorted(files.items()):
