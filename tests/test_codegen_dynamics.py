@@ -57,3 +57,19 @@ def test_generated_code_is_straight_line(gen3_lib):
     aba = (tmp_path / "src" / "gen3_aba.c").read_text()
     aba = aba[aba.index("void gen3_aba(") :]
     assert 1 <= aba.count("= 1.0 / ") <= model.dof  # at most one division per joint (leaf: folded)
+
+
+def test_every_output_element_is_written_on_a_branched_tree(tmp_path):
+    """The mass matrix of a tree has structural zeros (joints on different branches): the
+    generated CRBA writes them too, so an uninitialised output array is fully defined."""
+    from codegen_support import HAND_MODELS, chain_model
+
+    model = chain_model(HAND_MODELS["branched"], name="branchy")
+    cs = compile_model(model, tmp_path)
+    q = np.random.default_rng(11).uniform(-2.0, 2.0, model.dof)
+    n = model.dof
+    m = np.full((n, n), np.nan)
+    cs._fn("crba")(cs._ptr(np.ascontiguousarray(q)), cs._ptr(m))
+    assert np.isfinite(m).all()
+    assert_close(m, pin_oracle(model).crba(q), what="crba")
+    assert (m == 0.0).sum() >= 2  # the structural zeros are there, written as 0

@@ -11,6 +11,7 @@ are computed first, by one call of a vectorizable helper emitted into the same f
 
 from __future__ import annotations
 
+import itertools
 import re
 import struct
 from dataclasses import dataclass
@@ -281,8 +282,20 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
     lines.append("")
     lines.append("/* outputs */")
     order = {p.name: k for k, p in enumerate(ports)}
-    for port, index, h in sorted(program.outputs, key=lambda o: (order.get(o[0], len(order)), o[1])):
-        if nodes[h][0] in (CONST, INPUT):
+    written = {(port, tuple(index)) for port, index, _ in program.outputs}
+    # every element of an output is written: those no operator writes are structural zeros
+    # (e.g. the mass-matrix entries of two joints on different branches of a tree)
+    zeros = [
+        (p.name, index, None)
+        for p in ports
+        if p.direction == "out" and not p.group
+        for index in itertools.product(*(range(max(1, d)) for d in p.shape))
+        if (p.name, index) not in written
+    ]
+    for port, index, h in sorted([*program.outputs, *zeros], key=lambda o: (order.get(o[0], len(order)), tuple(o[1]))):
+        if h is None:
+            e = precision.literal(0.0)
+        elif nodes[h][0] in (CONST, INPUT):
             e, _ = expression(h)
         else:
             e, _ = ref(h)
