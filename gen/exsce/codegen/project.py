@@ -406,6 +406,8 @@ def project_files(
 
         if "aba" not in chosen:
             chosen.append("aba")
+        if "rne" not in chosen:  # the trajectory module's effort check
+            chosen.append("rne")
         options = {"gravity": list(gravity), "step": (sim or SimOptions()).step, **(controller_options or {})}
         if end_frame is not None:
             options.setdefault("end-frame", end_frame)
@@ -424,6 +426,10 @@ def project_files(
         model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig, algorithms=extra
     )
     files = gen.files()
+    if target == "sim":
+        from exsce.codegen.trajectory import trajectory_files
+
+        files.update(trajectory_files(model, gen.prefix, gen.header_name))
     if target == "print":
         files["main.c"] = _print_main(model, gen, solver)
         main_sources, run_hint = "main.c", "./build/main < states.txt"
@@ -442,7 +448,7 @@ def project_files(
         library=library,
         macro=gen.prefix.upper(),
         header=gen.header_name,
-        sources=sorted(f"{fn.name}.c" for fn in gen.functions.values()),
+        sources=sorted(k.removeprefix("src/") for k in files if k.startswith("src/") and k.endswith(".c")),
         target=target,
         main_sources=main_sources,
         run_hint=run_hint,
