@@ -105,7 +105,8 @@ def test_gen3_gravity_compensation_holds(tmp_path):
     generate(tmp_path, "--q0", *map(str, Q0_GEN3))
     out, data, header = run(build_project(tmp_path), "--duration", "5")
     n = 7
-    assert header[:2] == ["t", "q_joint_1"] and len(header) == 1 + 3 * n
+    assert header[:2] == ["t", "q_joint_1"] and len(header) == 1 + 6 * n
+    assert header[1 + 3 * n] == "qref_joint_1" and header[-1] == "qddref_joint_7"
     t, q, _, tau = split(data, n)
     assert len(t) == 5001 and t[-1] == pytest.approx(5.0)
     assert np.max(np.abs(q - np.array(Q0_GEN3))) < 1e-6

@@ -34,8 +34,9 @@ import numpy as np
 from exsce import __version__
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
-from exsce.codegen.project import SimOptions, _c_list, _env, model_prefix, project_files
+from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
 from exsce.errors import UsageError
+from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
 
 #: The MJCF file of a generated project.
@@ -236,6 +237,7 @@ def mujoco_project_files(
         mjcf_name=WORLD_FILE,
         includes=[],
         cycle_hooks=hooks,
+        **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix),
     )
     files[WORLD_FILE] = w.mjcf if w.mjcf.endswith("\n") else w.mjcf + "\n"
     include, library = mujoco_paths()

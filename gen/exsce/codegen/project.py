@@ -281,8 +281,42 @@ def _c_list(values: Sequence[float]) -> str:
     return ", ".join(repr(float(v) + 0.0) for v in values)
 
 
+def _struct_members(algorithm: Algorithm, group: str, variable: str) -> list[dict[str, Any]]:
+    """The members of ``algorithm``'s struct parameter ``group`` as the loop's name tables see them:
+    name, C pointer to the first element of ``variable``'s member, element count."""
+    out = []
+    for p in algorithm.ports:
+        if p.group != group:
+            continue
+        size = 1
+        for d in p.shape:
+            size *= max(1, d)
+        first = "".join("[0]" for _ in p.shape)
+        out.append({"name": p.member, "ref": f"&{variable}.{p.member}{first}", "size": size})
+    return out
+
+
+def loop_context(controller: Algorithm, prefix: str, fold_params: bool = False) -> dict[str, Any]:
+    """Template variables of the sim (and mujoco) loop's run-time inputs: the set-point and
+    parameter member tables (``--setpoint``, ``--param``), the trajectory module's prefix."""
+    setpoint = _struct_members(controller, "setpoint", "setpoint")
+    params = _struct_members(controller, "params", "params")
+    return {
+        "traj": prefix,
+        "setpoint_members": setpoint,
+        "param_members": params,
+        "params_folded": bool(fold_params and params),
+        "max_member_size": max([1, *(m["size"] for m in setpoint + params)]),
+    }
+
+
 def _sim_files(
-    model: RobotModel, gen: GeneratedSources, controller: str, sim: SimOptions, hooks: Sequence[str] = ()
+    model: RobotModel,
+    gen: GeneratedSources,
+    controller: str,
+    sim: SimOptions,
+    hooks: Sequence[str] = (),
+    fold_params: bool = False,
 ) -> dict[str, str]:
     n = model.dof
     joints = model.movable_joints()
@@ -325,6 +359,7 @@ def _sim_files(
             log=sim.log,
             includes=[],
             cycle_hooks=list(hooks),
+            **loop_context(fn.algorithm, gen.prefix, fold_params),
         ),
     }
     return files
@@ -361,6 +396,7 @@ def project_files(
     controller_options: dict | None = None,
     sim: SimOptions | None = None,
     plugins: PluginSet | None = None,
+    fold_params: bool = False,
 ) -> dict[str, str]:
     """The files of a self-contained CMake project for ``target`` (relative path -> text).
 
@@ -379,6 +415,11 @@ def project_files(
 
     ``trig``: ``"batch"`` (default, one vectorizable
     ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
+    ``fold_params``: the controller's parameters become constants (faster; ``main --param``
+    then refuses).
+
+    Projects with a controller also get the trajectory module ``<prefix>_trajectory.[ch]``
+    (:mod:`exsce.codegen.trajectory`) in the library.
     """
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
@@ -423,7 +464,14 @@ def project_files(
     elif plugins is not None and (plugins.steps or plugins.hooks):
         raise UsageError("plugins add steps to the controller and code to the control loop: use --target sim")
     gen = generate_sources(
-        model, chosen, prefix=prefix, gravity=gravity, end_frame=end_frame, trig=trig, algorithms=extra
+        model,
+        chosen,
+        prefix=prefix,
+        gravity=gravity,
+        end_frame=end_frame,
+        trig=trig,
+        algorithms=extra,
+        fold_params=fold_params,
     )
     files = gen.files()
     if target == "sim":
@@ -439,7 +487,7 @@ def project_files(
             hooks = plugins.render_hooks(
                 dof=model.dof, joints=[j.name for j in model.movable_joints()], prefix=gen.prefix
             )
-        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks))
+        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks, fold_params))
         main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
     files["CMakeLists.txt"] = _env.get_template("CMakeLists.txt.j2").render(

@@ -5,7 +5,9 @@ every project with a controller (sim, mujoco, the kinova_gen3 ``solvers/`` subpr
 Limits compiled in as the defaults (the C struct holds run-time copies that a program may lower):
 
 * position: the model's lower/upper limits (none: unbounded);
-* velocity: the model's limit, else :data:`DEFAULT_VELOCITY`;
+* velocity: VELOCITY_SHARE (0.9) of the model's limit, else :data:`DEFAULT_VELOCITY`: the margin keeps
+  the *measured* velocity within the model's limit, which tracking lags and overshoots (at 1 kHz a
+  switch of the set-point's acceleration alone overshoots by step · acceleration, 0.005 rad/s);
 * acceleration (no model gives one): ``min(ACCELERATION_CAP, EFFORT_SHARE · effort_i / M_ii(q_default))``
   with ``M(q_default)`` the mass matrix (CRBA) at the model's default positions — the acceleration
   that half the joint's effort limit gives to its own diagonal inertia there — else (no effort
@@ -23,6 +25,8 @@ from exsce.model.index import JointType, RobotModel
 
 #: rad/s (m/s) for a joint whose model gives no velocity limit.
 DEFAULT_VELOCITY = 1.0
+#: The share of the model's velocity limit the set-point may use.
+VELOCITY_SHARE = 0.9
 #: rad/s² (m/s²): the most any default acceleration limit is (a conservative constant: a 1 rad
 #: move at rest-to-rest optimum takes ≥ 0.9 s).
 ACCELERATION_CAP = 5.0
@@ -51,7 +55,8 @@ def trajectory_limits(model: RobotModel) -> dict[str, list[float]]:
         bounded = lim.lower is not None and lim.upper is not None and lim.lower <= lim.upper
         out["lower"].append(float(lim.lower) if bounded else -math.inf)  # type: ignore[arg-type]
         out["upper"].append(float(lim.upper) if bounded else math.inf)  # type: ignore[arg-type]
-        out["velocity"].append(float(lim.velocity) if _positive(lim.velocity) else DEFAULT_VELOCITY)  # type: ignore[arg-type]
+        vel = VELOCITY_SHARE * float(lim.velocity) if _positive(lim.velocity) else DEFAULT_VELOCITY  # type: ignore[arg-type]
+        out["velocity"].append(float(f"{vel:.6g}"))
         effort = float(lim.effort) if _positive(lim.effort) else 0.0  # type: ignore[arg-type]
         acc = ACCELERATION_CAP
         if effort > 0.0 and m > 0.0:
@@ -81,7 +86,9 @@ def trajectory_files(model: RobotModel, prefix: str, header: str) -> dict[str, s
         p, v, a, e = unit.get(j.type, ("rad", "rad/s", "rad/s^2", "N.m"))
         lo, hi = limits["lower"][i], limits["upper"][i]
         pos = f"[{lo:g}, {hi:g}] {p}" if math.isfinite(lo) else "unbounded"
-        vel = f"{limits['velocity'][i]:g} {v}" + ("" if _positive(j.limits.velocity) else " (default)")
+        vel = f"{limits['velocity'][i]:g} {v}" + (
+            f" ({VELOCITY_SHARE:g} x the model's)" if _positive(j.limits.velocity) else " (default)"
+        )
         acc = f"{limits['acceleration'][i]:g} {a}" + (
             " (cap)" if limits["acceleration"][i] == ACCELERATION_CAP else " (share x effort / M_ii(q_default))"
         )
