@@ -190,6 +190,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
+    if args.fold_params and args.target not in ("sim", "mujoco"):
+        raise UsageError("--fold-params: only for --target sim or mujoco")
     if args.target == "kinova_gen3":
         from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
 
@@ -227,6 +229,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         controller_options=_controller_options(args),
         sim=sim,
         plugins=plugins,
+        fold_params=args.fold_params,
     )
     if args.target == "sim":
         what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
@@ -261,6 +264,7 @@ def _generate_mujoco(
         controller_options=_controller_options(args),
         options=opts,
         plugins=plugins,
+        fold_params=args.fold_params,
     )
     paths = write_tree(out, files)
     m = world.model
@@ -393,6 +397,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--kd", type=float, nargs="+", metavar="KD", help="pd: damping, one value or one per joint")
     s.add_argument(
         "--q-target", type=float, nargs="+", metavar="Q", help="pd: target positions (default: model defaults)"
+    )
+    s.add_argument(
+        "--fold-params",
+        action="store_true",
+        help="sim and mujoco: fold the controller's parameters (gains) into its code as constants (faster; "
+        "main --param then refuses)",
     )
     s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")

@@ -172,8 +172,10 @@ def mujoco_project_files(
     controller_options: dict | None = None,
     options: MujocoOptions | None = None,
     plugins: PluginSet | None = None,
+    fold_params: bool = False,
 ) -> tuple[dict[str, str], MujocoWorld]:
-    """The files of the mujoco project (relative path -> text) and the world they hold."""
+    """The files of the mujoco project (relative path -> text) and the world they hold
+    (``fold_params``: see :func:`exsce.codegen.project.project_files`)."""
     opts = options or MujocoOptions()
     w = load_world_mjcf(model, world=world, mjcf=mjcf)
     model = w.model
@@ -197,6 +199,7 @@ def mujoco_project_files(
         controller_options=controller_options,
         sim=sim,
         plugins=plugins,
+        fold_params=fold_params,
     )
     files = {k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))}
     prefix = model_prefix(model)
@@ -237,7 +240,7 @@ def mujoco_project_files(
         mjcf_name=WORLD_FILE,
         includes=[],
         cycle_hooks=hooks,
-        **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix),
+        **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params),
     )
     files[WORLD_FILE] = w.mjcf if w.mjcf.endswith("\n") else w.mjcf + "\n"
     include, library = mujoco_paths()
