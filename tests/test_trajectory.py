@@ -136,14 +136,26 @@ def test_a_too_fast_file_is_stretched_with_a_warning(pd_main, tmp_path):
 HEADER = "t," + ",".join(f"q_{j}" for j in JOINTS)
 ROW0 = "0," + ",".join(map(str, Q0))
 BAD = {
-    "non-monotonic": (f"{HEADER}\n{ROW0}\n1,{','.join(map(str, Q0))}\n0.5,{','.join(map(str, Q0))}\n", ":4:", "does not increase"),
-    "missing-column": ("t," + ",".join(f"q_{j}" for j in JOINTS[:-1]) + "\n0,0,0,0,0,0,0\n", ":1:", "no column q_joint_7"),
+    "non-monotonic": (
+        f"{HEADER}\n{ROW0}\n1,{','.join(map(str, Q0))}\n0.5,{','.join(map(str, Q0))}\n",
+        ":4:",
+        "does not increase",
+    ),
+    "missing-column": (
+        "t," + ",".join(f"q_{j}" for j in JOINTS[:-1]) + "\n0,0,0,0,0,0,0\n",
+        ":1:",
+        "no column q_joint_7",
+    ),
     "unknown-column": (HEADER.replace("q_joint_3", "q_elbow") + f"\n{ROW0}\n", ":1:", 'unknown column "q_elbow"'),
     "time-not-first": (",".join(f"q_{j}" for j in JOINTS) + ",t\n" + ROW0 + "\n", ":1:", "first column"),
     "field-count": (f"{HEADER}\n{ROW0}\n1,0,0,0,0,0,0\n", ":3:", "7 fields, expected 8"),
     "nan": (f"{HEADER}\n{ROW0}\n1,0,nan,0,0,0,0,0\n", ":3:", "not a finite number"),
     "not-a-number": (f"{HEADER}\n{ROW0}\n1,0,0.3x,0,0,0,0,0\n", ":3:", "is not a number"),
-    "out-of-limits": (f"{HEADER}\n{ROW0}\n1,0,2.5,0,1,0,0.5,0\n", ":3:", "joint_2 = 2.5 is outside its limits [-2.24, 2.24]"),
+    "out-of-limits": (
+        f"{HEADER}\n{ROW0}\n1,0,2.5,0,1,0,0.5,0\n",
+        ":3:",
+        "joint_2 = 2.5 is outside its limits [-2.24, 2.24]",
+    ),
     "fast-last-velocity": (
         HEADER + "," + ",".join(f"qd_{j}" for j in JOINTS) + f"\n{ROW0},{','.join(['0.1'] * N)}\n",
         ":2:",
@@ -160,14 +172,18 @@ def test_bad_trajectory_files_are_rejected(pd_main, tmp_path, case):
     path.write_text(text)
     log = pd_main.parent / "log.csv"
     log.unlink(missing_ok=True)
-    r = subprocess.run([str(pd_main), "--trajectory", str(path), "--log", str(log)], capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [str(pd_main), "--trajectory", str(path), "--log", str(log)], capture_output=True, text=True, timeout=30
+    )
     assert r.returncode == 2 and r.stdout == "" and not log.exists(), r.stdout + r.stderr
     (line,) = r.stderr.splitlines()
     assert line.startswith(f"main: {path}{where}") and what in line, line
 
 
 def test_a_missing_file_and_a_bad_target_are_rejected(pd_main, tmp_path):
-    r = subprocess.run([str(pd_main), "--trajectory", str(tmp_path / "nope.csv")], capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [str(pd_main), "--trajectory", str(tmp_path / "nope.csv")], capture_output=True, text=True, timeout=30
+    )
     assert r.returncode == 2 and r.stderr == f"main: {tmp_path / 'nope.csv'}: cannot open the trajectory file\n"
     r = subprocess.run([str(pd_main), "--target", "0,3,0,0,0,0,0"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "--target: target of joint joint_2 = 3 is outside its limits" in r.stderr
@@ -178,7 +194,7 @@ def test_a_missing_file_and_a_bad_target_are_rejected(pd_main, tmp_path):
 def test_param_changes_the_gains_without_regenerating(pd_main):
     """Joint 7 starts 0.05 rad off its set-point: the default gains (kp 0.059 N·m/rad) pull it in
     within 0.5 s, gains given at run time 60 times softer do not."""
-    q0 = ",".join(map(str, Q0[:-1] + [0.05]))
+    q0 = ",".join(map(str, [*Q0[:-1], 0.05]))
     _, a, _ = run(pd_main, "--q0", q0, "--duration", "0.5")
     soft, b, _ = run(pd_main, "--q0", q0, "--duration", "0.5", "--param", "kp=0.001", "--param", "kd=0.001")
     err_stiff = np.max(np.abs(a["q"][-1] - np.array(Q0)))

@@ -47,7 +47,7 @@ def trajectory_limits(model: RobotModel) -> dict[str, list[float]]:
         from exsce.model.rigid_body import Dynamics
 
         diag = [float(v) for v in Dynamics(model).mass_matrix(q).diagonal()]
-    except Exception:  # noqa: BLE001 - a model the reference dynamics cannot handle: no derived limit
+    except Exception:  # a model the reference dynamics cannot handle: no derived limit
         diag = [0.0] * len(joints)
     out: dict[str, list[float]] = {"lower": [], "upper": [], "velocity": [], "acceleration": [], "effort": []}
     for j, m in zip(joints, diag, strict=True):
