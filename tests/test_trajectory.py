@@ -210,6 +210,23 @@ def test_param_changes_the_gains_without_regenerating(pd_main):
     assert "unknown parameter (the controller has kp, kd)" in err
 
 
+def test_the_mujoco_target_follows_the_same_trajectory(tmp_path):
+    """The mujoco main extends the sim main: the same options, log columns and result (the robot
+    alone on a ground plane, MuJoCo's physics)."""
+    pytest.importorskip("mujoco")
+    q = [str(v) for v in Q0]
+    args = ["--target", "mujoco", "-o", str(tmp_path), "-q", "--controller", "pd", "--q-target", *q, "--q0", *q]
+    assert cli(args) == 0
+    exe = build_project(tmp_path)
+    path = write_csv(tmp_path / "five.csv", FIVE)
+    res, cols, err = run(exe, "--trajectory", str(path), "--duration", "7.5", "--no-contacts")
+    assert res["result"] == "ok" and res["clamped"] == 0 and res["goal_reached"] is True and err == "", res
+    assert res["contacts"] == 0 and float(np.max(np.abs(cols["q"] - cols["qref"]))) <= TRACKING
+    check_limits(cols)
+    _, _, err = run(exe, "--trajectory", str(tmp_path / "nope.csv"), status=2)
+    assert "cannot open the trajectory file" in err
+
+
 def test_fold_params_folds_the_gains_and_main_refuses_param(tmp_path):
     assert cli(["--target", "sim", "-o", str(tmp_path), "-q", "--controller", "pd", "--fold-params"]) == 0
     controller = (tmp_path / "src" / "gen3_controller.c").read_text()
@@ -250,10 +267,20 @@ def _arr(values) -> ctypes.Array:
     return (ctypes.c_double * len(flat))(*flat)
 
 
-def check(lib, q_start, times, wq, rt, rq, dt=1e-3) -> np.ndarray:
+def check(lib, q_start, times, wq, rt, rq, wqd=None, dt=1e-3) -> np.ndarray:
     out = (ctypes.c_double * 12)()
+    velocities = None if wqd is None else _arr(wqd)
     rc = lib.traj_check(
-        _arr(q_start), len(times), _arr(times), _arr(wq), len(rt), _arr(rt), _arr(rq), ctypes.c_double(dt), out
+        _arr(q_start),
+        len(times),
+        _arr(times),
+        _arr(wq),
+        velocities,
+        len(rt),
+        _arr(rt),
+        _arr(rq),
+        ctypes.c_double(dt),
+        out,
     )
     assert rc == 0
     return np.array(out[:])
@@ -275,20 +302,30 @@ def _joint_position(i: int) -> st.SearchStrategy[float]:
 configuration = st.tuples(*(_joint_position(i) for i in range(N)))
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     start=configuration,
-    waypoints=st.lists(st.tuples(st.floats(0.02, 1.5), configuration), min_size=1, max_size=5),
+    waypoints=st.lists(
+        st.tuples(st.floats(0.02, 1.5), configuration, st.tuples(*(st.floats(-1.0, 1.0) for _ in range(N)))),
+        min_size=1,
+        max_size=5,
+    ),
+    with_velocities=st.booleans(),
     retargets=st.lists(st.tuples(st.floats(0.0, 4.0), configuration), max_size=3),
 )
-def test_set_points_stay_within_the_limits_and_continuous(traj_lib, start, waypoints, retargets):
-    """Random waypoints (many faster than the limits allow) interrupted at random times by new
-    targets: every 1 ms sample of q*, qd*, qdd* within the velocity and acceleration limits, q* and
-    qd* continuous (their change per sample bounded by the limits), also across a set_target,
-    and the last goal reached at rest."""
+def test_set_points_stay_within_the_limits_and_continuous(traj_lib, start, waypoints, with_velocities, retargets):
+    """Random waypoints (many faster than the limits allow; some passed with a velocity) interrupted
+    at random times by new targets: every 1 ms sample of q*, qd*, qdd* within the velocity and
+    acceleration limits, q* and qd* continuous (their change per sample bounded by the limits),
+    also across a set_target, and the last goal reached at rest."""
     times = np.cumsum([w[0] for w in waypoints])
     retargets = sorted(retargets)
-    out = check(traj_lib, start, times, [w[1] for w in waypoints], [r[0] for r in retargets], [r[1] for r in retargets])
+    wqd = None
+    if with_velocities:  # within the module's velocity limits (0.9 x the model's), the last at rest
+        wqd = [[f * 0.89 * v for f, v in zip(w[2], VELOCITY, strict=True)] for w in waypoints[:-1]] + [[0.0] * N]
+    out = check(
+        traj_lib, start, times, [w[1] for w in waypoints], [r[0] for r in retargets], [r[1] for r in retargets], wqd
+    )
     assert out[0] <= 1.0 + 1e-12 and out[1] <= 1.0 + 1e-12, out  # |qd*| <= v, |qdd*| <= a
     assert out[2] <= 1.0 + 1e-6 and out[3] <= 1.0 + 1e-6, out  # continuous q*, qd* (no jump > ~1e-9)
     assert out[4] <= 1e-12 and out[5] <= 1e-12, out  # set_target keeps the state of the instant

@@ -1,7 +1,7 @@
 /* Test driver of the generated trajectory module (tests/test_trajectory.py builds it with
  * <prefix>_trajectory.c and <prefix>_rne.c into a shared library and calls it with ctypes).
  *
- * traj_check: hold at q_start, load nw waypoints, start at t = 0, and every dt sample the
+ * traj_check: hold at q_start, load nw waypoints (velocities wqd, NULL: at rest), start at t = 0, and every dt sample the
  * set-point; at the times rt[k] set a new target rq[k] (during the motion or after it). Until
  * the set-point has rested at its goal for a while, it records (out[]):
  *   0 max |qd*_i| / velocity_limit_i        1 max |qdd*_i| / acceleration_limit_i
@@ -29,8 +29,8 @@ static double ratio_max(double r, double v)
     return v > r ? v : r;
 }
 
-int traj_check(const double *q_start, int nw, const double *times, const double *wq, int nr, const double *rt,
-               const double *rq, double dt, double *out)
+int traj_check(const double *q_start, int nw, const double *times, const double *wq, const double *wqd, int nr,
+               const double *rt, const double *rq, double dt, double *out)
 {
     static TRAJ_T t;
     double q[NJ], qd[NJ], qdd[NJ], pq[NJ], pqd[NJ], end_time = 0.0;
@@ -39,7 +39,7 @@ int traj_check(const double *q_start, int nw, const double *times, const double 
     memset(out, 0, 12 * sizeof out[0]);
     if ((rc = TRAJ_FN(init)(&t, q_start)) != 0) return rc;
     for (k = 0; k < nw; k++) {
-        if ((rc = TRAJ_FN(add_waypoint)(&t, times[k], &wq[k * NJ], NULL, NULL, 0)) != 0) return rc;
+        if ((rc = TRAJ_FN(add_waypoint)(&t, times[k], &wq[k * NJ], wqd != NULL ? &wqd[k * NJ] : NULL, NULL, 0)) != 0) return rc;
     }
     if (nw > 0 && (rc = TRAJ_FN(start)(&t, 0.0, NULL, 0)) != 0) return rc;
     out[10] = t.stretched;
