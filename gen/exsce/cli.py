@@ -387,7 +387,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="sim target: Python file whose register(api) adds steps, operators, controllers, loop code "
         "(repeatable; see exsce.codegen.plugins)",
     )
-    s = p.add_argument_group("sim and kinova_gen3 targets: controller (folded into the generated code)")
+    s = p.add_argument_group("sim and kinova_gen3 targets: controller (its generation-time defaults)")
     s.add_argument(
         "--controller",
         metavar="NAME",
