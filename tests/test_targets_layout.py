@@ -34,6 +34,8 @@ def test_the_shared_templates_hold_no_target():
         "sincos.c.j2",
         "solver.c.j2",
         "solvers.h.j2",
+        "trajectory.c.j2",  # the solvers library's trajectory module (every project with a controller)
+        "trajectory.h.j2",
     ]
 
 
