@@ -252,6 +252,7 @@ def traj_lib(pd_main) -> ctypes.CDLL:
         "-DTRAJ_DOF=GEN3_TRAJECTORY_DOF",
         "-DTRAJ_LOWER=gen3_trajectory_position_lower",
         "-DTRAJ_UPPER=gen3_trajectory_position_upper",
+        "-DTRAJ_RNE=gen3_rne",
     ]
     cmd = ["gcc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic", "-shared", "-fPIC", *defines]
     cmd += ["-I", str(project / "include"), str(driver), str(project / "src" / "gen3_trajectory.c")]
@@ -340,3 +341,18 @@ def test_rest_to_rest_move_is_time_optimal(traj_lib):
     v = 0.9 * VELOCITY[0]
     assert out[8] == pytest.approx(1.0 / v + v / ACCELERATION, rel=1e-9)
     assert math.isclose(out[0], 1.0, rel_tol=1e-9) and math.isclose(out[1], 1.0, rel_tol=1e-12)
+
+
+def test_the_effort_check_slows_a_move_that_needs_too_much_torque(traj_lib):
+    """Joint 2 from upright, 1 rad at the velocity and acceleration limits needs more than half of
+    its 39 N·m (gravity grows, the arm's inertia is large); with the check, the move is slower and
+    the feed-forward stays within the bound (checked at 1 ms samples, the module only at 38 points
+    per segment: a 2 % margin)."""
+    start, goal = [0.0] * N, [0.0, 1.0] + [0.0] * (N - 2)
+    out = (ctypes.c_double * 3)()
+    assert traj_lib.traj_effort(_arr(start), _arr(goal), 0, out) == 0
+    unchecked, fast = out[0], out[1]
+    assert traj_lib.traj_effort(_arr(start), _arr(goal), 1, out) == 0
+    checked, slow, unmet = out[0], out[1], out[2]
+    assert unchecked > 1.05 and checked <= 1.02 and unmet == 0, (unchecked, checked)
+    assert slow > 1.2 * fast

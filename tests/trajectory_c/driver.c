@@ -94,3 +94,35 @@ void traj_limits(double *velocity, double *acceleration, double *lower, double *
     memcpy(lower, TRAJ_LOWER, NJ * sizeof lower[0]);
     memcpy(upper, TRAJ_UPPER, NJ * sizeof upper[0]);
 }
+
+/* A move from q_start to q_target, with the effort check (check = 1) or without it (the effort
+ * limits zeroed); out: 0 the largest |RNE_i(q*, qd*, qdd*)| / bound_i over 1 ms samples (bound_i =
+ * max(share limit_i, |g_i(q*)| + 0.1 limit_i), the module's documented rule), 1 t_end, 2 effort_unmet */
+int traj_effort(const double *q_start, const double *q_target, int check, double *out)
+{
+    static TRAJ_T t;
+    static const double zero[NJ] = {0.0};
+    double q[NJ], qd[NJ], qdd[NJ], tau[NJ], g[NJ], limit[NJ], share;
+    int i, rc;
+    long n;
+    if ((rc = TRAJ_FN(init)(&t, q_start)) != 0) return rc;
+    memcpy(limit, t.effort_limit, sizeof limit);
+    share = t.effort_share;
+    if (!check) memset(t.effort_limit, 0, sizeof t.effort_limit);
+    if ((rc = TRAJ_FN(set_target)(&t, 0.0, q_target, NULL, 0)) != 0) return rc;
+    out[0] = 0.0;
+    for (n = 0; (double)n * 1e-3 <= t.t_end + 1e-3; n++) {
+        state(&t, (double)n * 1e-3, q, qd, qdd);
+        TRAJ_RNE(q, qd, qdd, tau);
+        TRAJ_RNE(q, zero, zero, g);
+        for (i = 0; i < NJ; i++) {
+            double bound = share * limit[i];
+            if (!(limit[i] > 0.0)) continue;
+            if (fabs(g[i]) + 0.1 * limit[i] > bound) bound = fabs(g[i]) + 0.1 * limit[i];
+            out[0] = ratio_max(out[0], fabs(tau[i]) / bound);
+        }
+    }
+    out[1] = t.t_end;
+    out[2] = t.effort_unmet;
+    return 0;
+}
