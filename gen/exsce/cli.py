@@ -193,6 +193,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
+    if args.fold_params and args.target not in ("sim", "mujoco"):
+        raise UsageError("--fold-params: only for --target sim or mujoco")
     if args.target == "kinova_gen3":
         from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
 
@@ -231,6 +233,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         sim=sim,
         plugins=plugins,
         precision=args.precision,
+        fold_params=args.fold_params,
     )
     if args.target == "sim":
         what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
@@ -265,6 +268,7 @@ def _generate_mujoco(
         controller_options=_controller_options(args),
         options=opts,
         plugins=plugins,
+        fold_params=args.fold_params,
     )
     paths = write_tree(out, files)
     m = world.model
@@ -394,7 +398,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="sim target: Python file whose register(api) adds steps, operators, controllers, loop code "
         "(repeatable; see exsce.codegen.plugins)",
     )
-    s = p.add_argument_group("sim and kinova_gen3 targets: controller (folded into the generated code)")
+    s = p.add_argument_group("sim and kinova_gen3 targets: controller (its generation-time defaults)")
     s.add_argument(
         "--controller",
         metavar="NAME",
@@ -404,6 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--kd", type=float, nargs="+", metavar="KD", help="pd: damping, one value or one per joint")
     s.add_argument(
         "--q-target", type=float, nargs="+", metavar="Q", help="pd: target positions (default: model defaults)"
+    )
+    s.add_argument(
+        "--fold-params",
+        action="store_true",
+        help="sim and mujoco: fold the controller's parameters (gains) into its code as constants (faster; "
+        "main --param then refuses)",
     )
     s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")

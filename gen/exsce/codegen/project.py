@@ -325,8 +325,42 @@ def _c_list(values: Sequence[float]) -> str:
     return ", ".join(repr(float(v) + 0.0) for v in values)
 
 
+def _struct_members(algorithm: Algorithm, group: str, variable: str) -> list[dict[str, Any]]:
+    """The members of ``algorithm``'s struct parameter ``group`` as the loop's name tables see them:
+    name, C pointer to the first element of ``variable``'s member, element count."""
+    out = []
+    for p in algorithm.ports:
+        if p.group != group:
+            continue
+        size = 1
+        for d in p.shape:
+            size *= max(1, d)
+        first = "".join("[0]" for _ in p.shape)
+        out.append({"name": p.member, "ref": f"&{variable}.{p.member}{first}", "size": size})
+    return out
+
+
+def loop_context(controller: Algorithm, prefix: str, fold_params: bool = False) -> dict[str, Any]:
+    """Template variables of the sim (and mujoco) loop's run-time inputs: the set-point and
+    parameter member tables (``--setpoint``, ``--param``), the trajectory module's prefix."""
+    setpoint = _struct_members(controller, "setpoint", "setpoint")
+    params = _struct_members(controller, "params", "params")
+    return {
+        "traj": prefix,
+        "setpoint_members": setpoint,
+        "param_members": params,
+        "params_folded": bool(fold_params and params),
+        "max_member_size": max([1, *(m["size"] for m in setpoint + params)]),
+    }
+
+
 def _sim_files(
-    model: RobotModel, gen: GeneratedSources, controller: str, sim: SimOptions, hooks: Sequence[str] = ()
+    model: RobotModel,
+    gen: GeneratedSources,
+    controller: str,
+    sim: SimOptions,
+    hooks: Sequence[str] = (),
+    fold_params: bool = False,
 ) -> dict[str, str]:
     n = model.dof
     joints = model.movable_joints()
@@ -369,6 +403,7 @@ def _sim_files(
             log=sim.log,
             includes=[],
             cycle_hooks=list(hooks),
+            **loop_context(fn.algorithm, gen.prefix, fold_params),
         ),
     }
     return files
@@ -421,6 +456,7 @@ def project_files(
     sim: SimOptions | None = None,
     plugins: PluginSet | None = None,
     precision: str = "double",
+    fold_params: bool = False,
 ) -> dict[str, str]:
     """The files of a self-contained CMake project for ``target`` (relative path -> text).
 
@@ -441,6 +477,11 @@ def project_files(
     ``exsce_sincos_n`` for all joint angles) or ``"libm"`` (``sin``/``cos``).
     ``precision``: ``"double"`` (default) or ``"float"``, the scalar type of the library (the
     print target's main converts its double input and output at the call; only it supports float).
+    ``fold_params``: the controller's parameters become constants (faster; ``main --param``
+    then refuses).
+
+    Projects with a controller also get the trajectory module ``<prefix>_trajectory.[ch]``
+    (:mod:`exsce.codegen.trajectory`) in the library.
     """
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
@@ -469,6 +510,8 @@ def project_files(
 
         if "aba" not in chosen:
             chosen.append("aba")
+        if "rne" not in chosen:  # the trajectory module's effort check
+            chosen.append("rne")
         options = {"gravity": list(gravity), "step": (sim or SimOptions()).step, **(controller_options or {})}
         if end_frame is not None:
             options.setdefault("end-frame", end_frame)
@@ -492,8 +535,13 @@ def project_files(
         trig=trig,
         algorithms=extra,
         precision=precision,
+        fold_params=fold_params,
     )
     files = gen.files()
+    if target == "sim":
+        from exsce.codegen.trajectory import trajectory_files
+
+        files.update(trajectory_files(model, gen.prefix, gen.header_name))
     if target == "print":
         files["main.c"] = _print_main(model, gen, solver, precision)
         main_sources, run_hint = "main.c", "./build/main < states.txt"
@@ -503,7 +551,7 @@ def project_files(
             hooks = plugins.render_hooks(
                 dof=model.dof, joints=[j.name for j in model.movable_joints()], prefix=gen.prefix
             )
-        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks))
+        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks, fold_params))
         main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
     files["CMakeLists.txt"] = _env.get_template("CMakeLists.txt.j2").render(
@@ -512,7 +560,7 @@ def project_files(
         library=library,
         macro=gen.prefix.upper(),
         header=gen.header_name,
-        sources=sorted(f"{fn.name}.c" for fn in gen.functions.values()),
+        sources=sorted(k.removeprefix("src/") for k in files if k.startswith("src/") and k.endswith(".c")),
         target=target,
         main_sources=main_sources,
         run_hint=run_hint,
