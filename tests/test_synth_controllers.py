@@ -64,7 +64,7 @@ def gen3():
 
 
 def test_builtin_controllers_registered():
-    assert {"gravity", "pd", "cartesian-damping", "zero"} <= set(CONTROLLERS)
+    assert {"gravity", "pd", "cartesian-damping", "cartesian-impedance", "zero"} <= set(CONTROLLERS)
 
 
 @pytest.mark.parametrize("fold", [False, True], ids=["params", "folded"])
@@ -106,17 +106,44 @@ def test_pd_gravity_feedforward(gen3, tmp_path):
     assert_close(tau, po.rne(q, np.zeros(7), np.zeros(7)) + 2.0 * (q_ref - q) - 3.0 * qd, what="pd")
 
 
-def test_cartesian_damping_is_gravity_plus_jt_f(gen3, tmp_path):
+def damping_force(v_p, fmax, vmax):
+    """The saturated damper: −F v_p / max(|v_p| (1 + 2⁻²⁰), v_max) (exsce.codegen.lower_cartesian)."""
+    return -fmax * v_p / max(np.linalg.norm(v_p) * (1.0 + 2.0**-20), vmax)
+
+
+@pytest.mark.parametrize("scale", [0.01, 1.0], ids=["slow", "fast"])
+def test_cartesian_damping_is_gravity_plus_jt_f(gen3, tmp_path, scale):
+    """Below v_max the tutorial's damper −(F/v_max) v_p, above it a force of norm F (saturated)."""
     ctrl = compile_controller(gen3, tmp_path, "cartesian-damping", {"max-force": 3.0, "max-velocity": 0.2})
     po = pin_oracle(gen3)
     f = gen3.frame(gen3.bodies[-1].reference_frame)
     rng = np.random.default_rng(1)
     for _ in range(5):
         q, qd = rng.uniform(-2, 2, size=(2, 7))
+        qd *= scale
         j = po.frame_jacobian(q, f.body, f.placement)  # rows [angular; linear], world axes
-        force = -(3.0 / 0.2) * (j[3:] @ qd)
+        v_p = j[3:] @ qd
+        force = damping_force(v_p, 3.0, 0.2)
+        if scale < 0.1:
+            assert np.linalg.norm(v_p) < 0.2
+            assert_close(force, -(3.0 / 0.2) * v_p, what="the tutorial's damper below v_max")
+        else:
+            assert np.linalg.norm(v_p) > 0.2
         ref = po.rne(q, np.zeros(7), np.zeros(7)) + j[3:].T @ force
         assert_close(ctrl(q, qd), ref, what="cartesian-damping")
+
+
+def test_cartesian_damping_run_time_limits(gen3, tmp_path):
+    """max_force and max_velocity are read from the params struct at run time."""
+    ctrl = compile_controller(gen3, tmp_path, "cartesian-damping")
+    po = pin_oracle(gen3)
+    f = gen3.frame(gen3.bodies[-1].reference_frame)
+    q, qd = np.random.default_rng(2).uniform(-1, 1, size=(2, 7))
+    j = po.frame_jacobian(q, f.body, f.placement)
+    g = po.rne(q, np.zeros(7), np.zeros(7))
+    for fmax, vmax in ((2.0, 0.1), (7.0, 5.0), (0.0, 1.0)):
+        tau = ctrl(q, qd, params={"max_force": fmax, "max_velocity": vmax})
+        assert_close(tau, g + j[3:].T @ damping_force(j[3:] @ qd, fmax, vmax), what=f"F={fmax}, v={vmax}")
 
 
 def test_bad_options(gen3):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from exsce.codegen.expr import ADD, CONST, COS, DIV, INPUT, MUL, NEG, SIN, SUB, ExprGraph
+from exsce.codegen.expr import ADD, CONST, COS, DIV, FMAX, FMIN, INPUT, MUL, NEG, SIN, SQRT, SUB, ExprGraph
 from exsce.codegen.lower import Program
 from exsce.ir import Algorithm, Port
 
@@ -94,6 +94,9 @@ def struct_defaults(algorithm: Algorithm) -> list[str]:
             values = list(p.default) if p.default is not None else [0.0] * size
             if len(values) != size:
                 raise ValueError(f"port {p.name}: {len(values)} default values for {size} elements")
+            if not p.shape:  # a scalar member (C forbids braces around a scalar initializer)
+                lines.append(f"    .{p.member} = {c_double(values[0])},")
+                continue
             lines.append(f"    .{p.member} = {{{', '.join(c_double(v) for v in values)}}},")
         lines.append("};")
         out.append("\n".join(lines))
@@ -168,6 +171,10 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch") -> Body:
         if kind in (SIN, COS):
             a, _ = ref(n[1])
             return f"{kind}({a})", 9
+        if kind == SQRT:  # C99 sqrt, fmax, fmin (libm)
+            return f"{kind}({ref(n[1])[0]})", 9
+        if kind in (FMAX, FMIN):
+            return f"{kind}({ref(n[1])[0]}, {ref(n[2])[0]})", 9
         if kind == NEG:
             a, pa = ref(n[1])
             return (f"-{a}" if pa >= 2 else f"-({a})"), 3

@@ -28,6 +28,9 @@ DIV = "/"
 NEG = "neg"
 SIN = "sin"
 COS = "cos"
+SQRT = "sqrt"
+FMAX = "fmax"
+FMIN = "fmin"
 
 Node = tuple  # (kind, *operands)
 
@@ -192,6 +195,33 @@ class ExprGraph:
             return self.const(math.cos(v))
         return self._make((COS, a))
 
+    def sqrt(self, a: int) -> int:
+        """``sqrt(a)`` (C99 ``sqrt``); a constant operand must be >= 0."""
+        v = self.value(a)
+        if v is not None:
+            if v < 0.0:
+                raise ValueError(f"sqrt of the negative constant {v!r}")
+            return self.const(math.sqrt(v))
+        return self._make((SQRT, a))
+
+    def fmax(self, a: int, b: int) -> int:
+        """``fmax(a, b)`` (C99: the larger; the other operand when one is a NaN)."""
+        return self._minmax(FMAX, a, b)
+
+    def fmin(self, a: int, b: int) -> int:
+        """``fmin(a, b)`` (C99: the smaller; the other operand when one is a NaN)."""
+        return self._minmax(FMIN, a, b)
+
+    def _minmax(self, kind: str, a: int, b: int) -> int:
+        va, vb = self.value(a), self.value(b)
+        if va is not None and vb is not None:
+            return self.const(max(va, vb) if kind == FMAX else min(va, vb))
+        if a == b:
+            return a
+        if a > b:  # commutative: one node for fmax(a, b) and fmax(b, a)
+            a, b = b, a
+        return self._make((kind, a, b))
+
     # -- small vector helpers (lists of handles) -----------------------------------------
     def dot(self, u: list[int], v: list[int]) -> int:
         acc = self.zero
@@ -228,6 +258,10 @@ class ExprGraph:
 
     def matmul(self, a: list[list[int]], b: list[list[int]]) -> list[list[int]]:
         return [[self.dot(a[i], [b[0][j], b[1][j], b[2][j]]) for j in range(3)] for i in range(3)]
+
+    def norm(self, u: list[int]) -> int:
+        """The Euclidean norm ``sqrt(u · u)``."""
+        return self.sqrt(self.dot(u, u))
 
     def consts(self, values) -> list[int]:
         return [self.const(v) for v in values]

@@ -1,4 +1,5 @@
-"""Lowerings of the dynamics operators (ABA, CRBA, Jacobian, controllers).
+"""Lowerings of the dynamics operators (ABA, CRBA, Jacobian, joint PD; the Cartesian
+controllers' in :mod:`exsce.codegen.lower_cartesian`).
 
 A 6×6 (articulated or composite) inertia is a list of 6 rows of handles; it is
 symmetric and only its upper triangle is computed (the lower one shares the handles).
@@ -196,12 +197,5 @@ def _joint_pd(lw: Lowerer, op: Operator) -> None:
     lw.set(op.args["out"], g.add(g.add(tau, g.mul(kp, g.sub(q_ref, q))), g.mul(kd, g.sub(qd_ref, qd))))
 
 
-@register_lowering("cartesian-damping-wrench")
-def _damping(lw: Lowerer, op: Operator) -> None:
-    g = lw.g
-    v: Spatial = lw.get(op.args["twist"])
-    point = g.consts(op.params["point"])
-    d = g.const(float(op.params["max-force"]) / float(op.params["max-velocity"]))
-    vp = g.vadd(v.lin, g.cross(v.ang, point))
-    f = g.vneg(g.scale(d, vp))
-    lw.set(op.args["wrench"], Spatial(g.cross(point, f), f))
+# the Cartesian controllers' lowerings (registered on import)
+from exsce.codegen import lower_cartesian as _lower_cartesian  # noqa: E402, F401

@@ -1,23 +1,37 @@
-"""Controllers as composable steps: each is a solver ``<prefix>_controller(q, qd, tau)``.
+"""Controllers as composable steps: each is a solver ``<prefix>_controller(q, qd, setpoint, params, tau)``.
 
-=====================  =====================================================================
-controller             tau (the command, before the target clamps it to the effort limits)
-=====================  =====================================================================
-``gravity`` (default)  ``g(q)``: gravity compensation (RNE with qd = qdd = 0)
-``pd``                 ``g(q) + kp (q_target − q) − kd qd`` per joint (gains and target are
-                       folded into the code; ``kp``, ``kd``: one number or one per joint,
-                       default derived from the mass matrix and the control step, see
-                       :func:`default_pd_gains`; ``target``: one per joint, default the
-                       model's default positions or 0)
-``cartesian-damping``  ``g(q) + Jᵀ f`` with the damping wrench ``f = −(F_max / v_max) v_p`` at
-                       the end frame's origin ``p`` (``v_p`` its linear velocity): the force is
-                       ``F_max`` when the point moves at ``v_max`` (options ``max-force``,
-                       default 2 N, and ``max-velocity``, default 0.1 m/s, as in the original
-                       tutorial). ``Jᵀ f`` is not formed: the wrench is added to the end body's
-                       wrench and propagated inward with the gravity wrenches (RNE's
-                       external-force path, see :class:`CartesianDampingStep`).
-``zero``               ``0`` (the robot falls; for tests)
-=====================  =====================================================================
+=======================  ===================================================================
+controller               tau (the command, before the target clamps it to the effort limits)
+=======================  ===================================================================
+``gravity`` (default)    ``g(q)``: gravity compensation (RNE with qd = qdd = 0)
+``pd``                   ``RNE(q, qd, qdd*) + kp (q* − q) + kd (qd* − qd)`` per joint (option
+                         ``feedforward=gravity``: ``g(q)`` instead of RNE; ``kp``, ``kd``: run-time
+                         parameters, one number or one per joint,
+                         default derived from the mass matrix and the control step, see
+                         :func:`default_pd_gains`; ``target``: one per joint, default the
+                         model's default positions or 0)
+``cartesian-damping``    ``g(q) + Jᵀ f`` with the damping force at the end frame's origin ``p``
+                         (``v_p`` its linear velocity) ``f = −F v_p / max(|v_p| (1 + 2⁻²⁰), v_max)``:
+                         ``−(F / v_max) v_p`` below ``v_max`` (the original tutorial's damper), and
+                         ``|f| < F`` on every call, by construction (rounding included, see
+                         :mod:`exsce.codegen.lower_cartesian`). ``F``, ``v_max``: the run-time
+                         parameters ``max_force``, ``max_velocity`` (options ``max-force``, default
+                         2 N, ``max-velocity``, default 0.1 m/s). ``Jᵀ f`` is not formed: the wrench
+                         is added to the end body's wrench and propagated inward with the gravity
+                         wrenches (RNE's external-force path, see :class:`CartesianDampingStep`).
+``cartesian-impedance``  ``g(q) + Jᵀ w + N τ_ns`` (option ``feedforward=rne``: ``RNE(q, qd, qdd*)``
+                         instead of ``g(q)``), ``w = [m; f]`` the impedance wrench of the end frame
+                         (root axes, about its origin) towards the set-point ``pose``/``twist``:
+                         ``f = K_lin (p* − p) + D_lin (v* − v)``, ``m = K_ang e_o + D_ang (ω* − ω)``
+                         (diagonal gains in the end frame's axes, ``e_o`` the quaternion error of
+                         ``R* Rᵀ``), each saturated by uniform scaling (``|f| < max_force``,
+                         ``|m| < max_moment``, guaranteed); ``τ_ns = k_ns (q_ns − q) − d_ns qd``
+                         projected by ``N = I − Jᵀ (J Jᵀ + λ² I)⁻¹ J``. Gains, limits, ``q_ns`` and
+                         ``λ`` are parameters (defaults: :func:`default_cartesian_gains`, 15 N, 3 N·m,
+                         the model's default positions, 1e-3); the default set-point pose is the
+                         end frame's pose at ``q_ns``. See :class:`CartesianImpedanceStep`.
+``zero``                 ``0`` (the robot falls; for tests)
+=======================  ===================================================================
 
 Add your own with :func:`register_controller` (see :mod:`exsce.plugins`).
 """
@@ -33,17 +47,21 @@ import numpy as np
 
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
-from exsce.model.index import Body, Joint, RobotModel
+from exsce.model.index import Body, Joint, JointType, RobotModel
 from exsce.synth.framework import Direction, SolverSpec, Step, Sweep, SynthContext, synthesize
 from exsce.synth.solvers import DEFAULT_GRAVITY, default_end_frame
 from exsce.synth.steps import (
+    ZERO_SPATIAL,
     AccelerationStep,
     InertialWrenchStep,
     JointForceOutputStep,
     JointStateStep,
     PoseStep,
+    RootPoseStep,
     VelocityStep,
     WrenchPropagationStep,
+    joint_params,
+    pose_value,
 )
 
 ControllerFactory = Callable[[RobotModel, dict[str, Any]], SolverSpec]
@@ -109,12 +127,19 @@ def setpoint_ports(model: RobotModel, defaults: dict[str, Sequence[float]] | Non
     return out
 
 
+#: A parameter of :class:`SetpointStep`: ``(quantity, per-joint defaults, comment)``, or
+#: ``(quantity, defaults, comment, shape)`` for a member that is not per joint: shape ``()`` a
+#: scalar (C ``double name``), ``(k,)`` a k-vector.
+ParamSpec = tuple[str, Sequence[float], str] | tuple[str, Sequence[float], str, tuple[int, ...]]
+
+
 class SetpointStep(Step):
     """Declares the set-point and parameter struct members (ports ``setpoint.*``, ``params.*``)
     and puts the joint-space set-point on the blackboard (``q_ref``, ``qd_ref``, ``qdd``) and
-    each per-joint parameter (``param:<name>``).
+    each parameter (``param:<name>``): per joint for a per-joint parameter, else one block
+    for the whole member on the root (read it with :func:`exsce.codegen.lower_cartesian.member`).
 
-    ``params``: name -> (quantity, per-joint default values, comment).
+    ``params``: name -> :data:`ParamSpec`.
     """
 
     name = "setpoint"
@@ -122,10 +147,18 @@ class SetpointStep(Step):
     def __init__(
         self,
         defaults: dict[str, Sequence[float]] | None = None,
-        params: dict[str, tuple[str, Sequence[float], str]] | None = None,
+        params: dict[str, ParamSpec] | None = None,
     ) -> None:
         self.defaults = dict(defaults or {})
         self.params = dict(params or {})
+        for pname, spec in self.params.items():
+            shape = spec[3] if len(spec) > 3 else None
+            size = None if shape is None else math.prod(shape)
+            if size is not None and len(spec[1]) != size:
+                raise UsageError(f"parameter {pname}: {len(spec[1])} default values for shape {list(shape or ())}")
+
+    def _joint_params(self) -> dict[str, ParamSpec]:
+        return {k: v for k, v in self.params.items() if len(v) == 3}
 
     def node(self, ctx: SynthContext, body: Body) -> None:
         if body.name != ctx.model.root:
@@ -133,8 +166,23 @@ class SetpointStep(Step):
         for port in setpoint_ports(ctx.model, self.defaults):
             ctx.port(port)
         names = tuple(j.name for j in ctx.model.movable_joints())
-        for pname, (quantity, values, comment) in self.params.items():
-            ctx.port(Port(f"params.{pname}", "in", (len(names),), quantity, names, comment, tuple(values)))
+        for pname, spec in self.params.items():
+            quantity, values, comment = spec[0], spec[1], spec[2]
+            default = tuple(float(v) + 0.0 for v in values)
+            if len(spec) == 3:
+                ctx.port(Port(f"params.{pname}", "in", (len(names),), quantity, names, comment, default))
+                continue
+            shape = tuple(spec[3])  # type: ignore[misc]
+            ctx.port(Port(f"params.{pname}", "in", shape, quantity, (), comment, default))
+            block = ctx.data(
+                f"param_{ctx.ident(pname)}",
+                quantity,
+                about=ctx.model.root,
+                role="input",
+                port={"name": f"params.{pname}", "index": []},
+                comment=comment,
+            )
+            ctx.board.put(f"param:{pname}", ctx.model.root, block)
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
         if not joint.dof:
@@ -154,7 +202,8 @@ class SetpointStep(Step):
                 comment=f"set-point {member}*",
             )
             ctx.board.put(slot, joint.name, block)
-        for pname, (quantity, _values, _comment) in self.params.items():
+        for pname, spec in self._joint_params().items():
+            quantity = spec[0]
             block = ctx.data(
                 f"{ctx.ident(pname)}_{jn}",
                 quantity,
@@ -215,20 +264,22 @@ class JointPDStep(Step):
 
 
 class CartesianDampingStep(Step):
-    """Node (end frame's body, after :class:`InertialWrenchStep`): add the damping wrench.
+    """Node (end frame's body, after :class:`InertialWrenchStep`): add the saturated damping wrench.
 
-    The wrench ``f_d`` the controller wants the end frame to feel is *added* to the body's
-    wrench aggregate; RNE's inward propagation then yields ``τ += Jᵀ f_d`` (it subtracts
-    external wrenches, ``f = I a − f_ext``, so adding ``f_d`` commands it).
+    ``f = −F v_p / max(|v_p| (1 + 2⁻²⁰), v_max)`` at the frame's origin ``p`` (``v_p`` its
+    linear velocity; ``F``, ``v_max`` the run-time parameters ``max_force``, ``max_velocity``):
+    the original tutorial's ``−(F / v_max) v_p`` below ``v_max``, and a force of norm below
+    ``F`` on every call whatever the velocity (by construction, rounding included, see
+    :mod:`exsce.codegen.lower_cartesian`). The wrench is *added* to the body's wrench
+    aggregate; RNE's inward propagation then yields ``τ += Jᵀ f`` (it subtracts external
+    wrenches, ``f = I a − f_ext``, so adding ``f_d`` commands it).
     """
 
     name = "cartesian-damping"
     visits = ("nodes",)
 
-    def __init__(self, frame: str, max_force: float, max_velocity: float) -> None:
-        if max_velocity <= 0.0 or max_force < 0.0:
-            raise UsageError("cartesian-damping: max-velocity must be > 0 and max-force >= 0")
-        self.frame, self.max_force, self.max_velocity = frame, float(max_force), float(max_velocity)
+    def __init__(self, frame: str, max_force: float | None = None, max_velocity: float | None = None) -> None:
+        self.frame = frame  # max_force, max_velocity: accepted for compatibility; the values are parameters
 
     def node(self, ctx: SynthContext, body: Body) -> None:
         f = ctx.model.frame(self.frame)
@@ -238,12 +289,18 @@ class CartesianDampingStep(Step):
             raise UsageError(f"cartesian-damping: the frame {f.name!r} is on the root body")
         b = ctx.ident(body.name)
         fd = ctx.data(f"fd_{b}", "wrench", about=f.name)
+        root = ctx.model.root
         ctx.op(
             "cartesian-damping-wrench",
-            {"twist": ctx.board.get("twist", body.name), "wrench": fd},
-            {"point": list(f.placement.translation), "max-force": self.max_force, "max-velocity": self.max_velocity},
+            {
+                "twist": ctx.board.get("twist", body.name),
+                "max_force": ctx.board.get("param:max_force", root),
+                "max_velocity": ctx.board.get("param:max_velocity", root),
+                "wrench": fd,
+            },
+            {"point": list(f.placement.translation)},
             name=f"op_{fd}",
-            comment=f"{f.name}: damping wrench, F_max {self.max_force} N at v_max {self.max_velocity} m/s",
+            comment=f"{f.name}: damping wrench, saturated at max_force",
         )
         aggregate = ctx.board.get("wrench", body.name)
         ctx.op(
@@ -309,7 +366,7 @@ def _sig(v: float, digits: int = 4) -> float:
     return float(f"{v:.{digits - 1}e}") + 0.0
 
 
-def _mass_matrix(model: RobotModel, q: Sequence[float]) -> np.ndarray:
+def _mass_matrix(model: RobotModel, q: Sequence[float] | np.ndarray) -> np.ndarray:
     from exsce.model.rigid_body import Dynamics  # the numpy reference dynamics (also the mock arm's)
 
     return Dynamics(model).mass_matrix(q)
@@ -498,10 +555,18 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     except KeyError:
         raise UsageError(f"cartesian-damping: the model has no frame {frame!r}") from None
     fmax, vmax = float(options.get("max-force", 2.0)), float(options.get("max-velocity", 0.1))
-    sweeps = gravity_sweeps(model)
+    if not (vmax > 0.0 and fmax >= 0.0):
+        raise UsageError("cartesian-damping: max-velocity must be > 0 and max-force >= 0")
+    setpoint = SetpointStep(
+        params={
+            "max_force": ("force", [fmax], "F_max: the damping force's bound (reached at max_velocity), N", ()),
+            "max_velocity": ("velocity", [vmax], "v_max: the end frame's speed at which the force is F_max, m/s", ()),
+        }
+    )
+    sweeps = gravity_sweeps(model, setpoint=setpoint)
     pose_at = next(k for k, st in enumerate(sweeps[0].steps) if isinstance(st, PoseStep))
     sweeps[0].steps.insert(pose_at + 1, VelocityStep())
-    sweeps[0].steps.append(CartesianDampingStep(frame, fmax, vmax))
+    sweeps[0].steps.append(CartesianDampingStep(frame))
     params = {
         **_params(options),
         "controller": "cartesian-damping",
@@ -512,6 +577,434 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     return SolverSpec("controller", sweeps, params)
 
 
+# -- Cartesian impedance ---------------------------------------------------------------------
+
+
+def _axis_rotation(axis: Sequence[float], angle: float) -> np.ndarray:
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def frame_kinematics(model: RobotModel, q: Sequence[float] | np.ndarray, frame: str) -> tuple[np.ndarray, np.ndarray]:
+    """The pose (4×4, wrt the root) and the LOCAL_WORLD_ALIGNED Jacobian (6×n, rows [ω; v]) of
+    ``frame`` at ``q``, in numpy (generation-time defaults; the same conventions as the
+    generated ``fpk`` and ``jacobian``: joint pose = placement · Trans(offset) · motion(q))."""
+    f = model.frame(frame)
+    coordinate = {j.name: i for i, j in enumerate(model.movable_joints())}
+    poses = {model.root: np.eye(4)}
+    origins: dict[str, tuple[Joint, np.ndarray]] = {}  # joint -> (joint, its frame after the offset)
+    parent_joint = {j.child: j for j in model.joints}
+    for j in model.joints:
+        a = poses[j.parent] @ j.placement.matrix()
+        a[:3, 3] += a[:3, :3] @ np.asarray(j.offset, dtype=float)
+        motion = np.eye(4)
+        if j.type is JointType.REVOLUTE:
+            motion[:3, :3] = _axis_rotation(j.axis, float(q[coordinate[j.name]]))
+        elif j.type is JointType.PRISMATIC:
+            motion[:3, 3] = np.asarray(j.axis, dtype=float) * float(q[coordinate[j.name]])
+        origins[j.name] = (j, a)
+        poses[j.child] = a @ motion
+    pose = poses[f.body] @ f.placement.matrix()
+    jac = np.zeros((6, model.dof))
+    b = f.body
+    while b != model.root:
+        j = parent_joint[b]
+        if j.dof:
+            _, a = origins[j.name]
+            axis = a[:3, :3] @ np.asarray(j.axis, dtype=float)
+            k = coordinate[j.name]
+            if j.type is JointType.REVOLUTE:
+                jac[:3, k] = axis
+                jac[3:, k] = np.cross(axis, pose[:3, 3] - a[:3, 3])
+            else:
+                jac[3:, k] = axis
+        b = j.parent
+    return pose, jac
+
+
+def pose12(pose: np.ndarray) -> list[float]:
+    """A 4×4 pose as the 12 numbers of ``setpoint.pose``: rotation column-major, then position."""
+    return [float(v) + 0.0 for v in (*pose[:3, :3].T.ravel(), *pose[:3, 3])]
+
+
+#: Default Cartesian impedance (:func:`default_cartesian_gains`): the task-space natural frequency
+#: (rad/s), that of the null-space posture (rad/s), the damping ratio, and the wrench limits.
+CART_FREQUENCY = 20.0
+CART_POSTURE_FREQUENCY = 5.0
+CART_DAMPING = 1.0
+CART_MAX_FORCE = 15.0
+CART_MAX_MOMENT = 3.0
+#: The damping λ of the null-space projector N = I − Jᵀ (J Jᵀ + λ² I)⁻¹ J.
+CART_LAMBDA = 1e-3
+#: The bound on h·eig(M⁻¹ D) of the joint-space damping the defaults keep (semi-implicit Euler is
+#: stable for a mode iff a + 2b < 4, a = h² k / m, b = h c / m; the stiffness keeps a ≤ 0.04).
+CART_DAMPING_FRACTION = 1.0
+#: Candidate configurations for the gains: the posture and CART_SAMPLES within CART_REGION rad.
+CART_SAMPLES = 64
+CART_REGION = 1.0
+
+
+def _largest_eig_general(chol: np.ndarray, k: np.ndarray) -> float:
+    """The largest eigenvalue of ``M⁻¹ K`` (K symmetric), ``M = chol cholᵀ``."""
+    x = np.linalg.solve(chol, np.linalg.solve(chol, k).T)
+    return float(np.linalg.eigvalsh(0.5 * (x + x.T))[-1])
+
+
+def gain_configuration(model: RobotModel, posture: Sequence[float], frame: str) -> np.ndarray:
+    """The configuration the default Cartesian gains are derived at: of the posture and
+    CART_SAMPLES Halton samples within CART_REGION of it (clipped to the limits), the one whose
+    Jacobian has the largest smallest singular value (farthest from a singularity; the Gen3's
+    all-zero posture is a singular, stretched arm)."""
+    candidates = [np.asarray(posture, dtype=float), *sample_configurations(model, posture, CART_REGION, CART_SAMPLES)]
+    best, best_s = candidates[0], -1.0
+    for c in candidates:
+        s = float(np.linalg.svd(frame_kinematics(model, c, frame)[1], compute_uv=False)[-1])
+        if s > best_s + 1e-12:
+            best, best_s = c, s
+    return best
+
+
+def _local_jacobian(model: RobotModel, q: Sequence[float] | np.ndarray, frame: str) -> np.ndarray:
+    """The frame's Jacobian with rows in the frame's own axes (``blockdiag(Rᵀ, Rᵀ) J``)."""
+    pose, jac = frame_kinematics(model, q, frame)
+    rt = pose[:3, :3].T
+    return np.vstack([rt @ jac[:3], rt @ jac[3:]])
+
+
+def default_cartesian_gains(
+    model: RobotModel, posture: Sequence[float], frame: str, step: float = DEFAULT_STEP
+) -> dict[str, list[float]]:
+    """Default impedance gains, derived like :func:`default_pd_gains` from the inertia felt.
+
+    The gains are diagonal in the end frame's axes (a spring-damper attached to the tool: the
+    inertia felt along/about each of them changes far less with the configuration than along
+    the root axes; on the Gen3 the rotation about the frame's z axis is 100 times lighter than
+    about x and y). At ``q_g`` = :func:`gain_configuration`: ``Λ = (J M⁻¹ Jᵀ)⁻¹`` (the
+    task-space inertia, J's rows [ω; v] in the frame's axes; pseudo-inverse over the rows of J
+    that are not zero), ``mᵢ = Λᵢᵢ`` (the inertia felt along/about axis i with the other task
+    directions held), ``m_j`` the joints' effective inertias (:func:`effective_inertia`); with
+    ``w`` = CART_FREQUENCY, ``w_ns`` = CART_POSTURE_FREQUENCY, ζ = CART_DAMPING::
+
+        k⁰ = mᵢ w²,  d⁰ = 2 ζ mᵢ w  (rotation, translation),  k⁰_ns = m_j w_ns²,  d⁰_ns = 2 ζ m_j w_ns
+
+    then each of the three blocks (rotation, translation, posture) is scaled separately,
+    ``k = k⁰ min(1, (PD_STEP_FRACTION / step)² / (3 ω²))`` and
+    ``d = d⁰ min(1, CART_DAMPING_FRACTION / (3 step β))``, with ``ω²``, ``β`` the largest
+    eigenvalues of the block's joint-space stiffness ``M⁻¹ Jᵦᵀ K⁰ Jᵦ`` and damping
+    ``M⁻¹ Jᵦᵀ D⁰ Jᵦ`` (``Jᵦ``: the rotational or translational rows of the frame-axes J, the
+    identity for the posture) over ``q_g``, the posture and the candidate configurations: at
+    each of them the whole loop has ``h² eig(M⁻¹ K_q) ≤ 0.04`` and ``h eig(M⁻¹ D_q) ≤ 1``
+    (semi-implicit Euler is stable iff ``a + 2b < 4``). 4 significant digits."""
+    if not step > 0.0:
+        raise UsageError("cartesian-impedance: the control step must be > 0")
+    qg = gain_configuration(model, posture, frame)
+    m = _mass_matrix(model, qg)
+    chol = _cholesky(m)
+    jac = _local_jacobian(model, qg, frame)
+    x = np.linalg.solve(chol, jac.T)
+    lam_inv = x.T @ x  # J M⁻¹ Jᵀ
+    moving = np.flatnonzero(np.diag(lam_inv) > 1e-12)  # rows of J that are not zero (e.g. a planar arm)
+    task = np.zeros(6)
+    sub = lam_inv[np.ix_(moving, moving)]
+    task[moving] = np.diag(np.linalg.pinv(sub, hermitian=True))
+    joint = effective_inertia(m)
+    w, wns, zeta = CART_FREQUENCY, CART_POSTURE_FREQUENCY, CART_DAMPING
+    k = {"ang": task[:3] * w * w, "lin": task[3:] * w * w, "ns": joint * wns * wns}
+    d = {"ang": 2.0 * zeta * task[:3] * w, "lin": 2.0 * zeta * task[3:] * w, "ns": 2.0 * zeta * joint * wns}
+    omega2 = dict.fromkeys(k, 0.0)
+    beta = dict.fromkeys(k, 0.0)
+    configs = [qg, np.asarray(posture, dtype=float), *sample_configurations(model, posture, CART_REGION, CART_SAMPLES)]
+    for c in configs:
+        ch = _cholesky(_mass_matrix(model, c))
+        jc = _local_jacobian(model, c, frame)
+        rows = {"ang": jc[:3], "lin": jc[3:], "ns": np.eye(model.dof)}
+        for b, r in rows.items():
+            omega2[b] = max(omega2[b], _largest_eig_general(ch, r.T @ np.diag(k[b]) @ r))
+            beta[b] = max(beta[b], _largest_eig_general(ch, r.T @ np.diag(d[b]) @ r))
+    out: dict[str, np.ndarray] = {}
+    for b in k:  # a third of the budgets each: eig(M⁻¹ (A + B + C)) <= the sum of theirs
+        sk = 1.0 if omega2[b] <= 0.0 else min(1.0, (PD_STEP_FRACTION / step) ** 2 / (3.0 * omega2[b]))
+        sd = 1.0 if beta[b] <= 0.0 else min(1.0, CART_DAMPING_FRACTION / (3.0 * step * beta[b]))
+        out[f"k_{b}"], out[f"d_{b}"] = k[b] * sk, d[b] * sd
+    return {name: [_sig(float(v)) for v in values] for name, values in out.items()}
+
+
+def _vector(value: Any, size: int, what: str) -> list[float]:
+    if isinstance(value, int | float):
+        return [float(value)] * size
+    values = [float(v) for v in value]
+    if len(values) != size:
+        raise UsageError(f"cartesian-impedance: {what}: {len(values)} values, expected 1 or {size}")
+    return values
+
+
+class CartesianImpedanceStep(Step):
+    """The steps of the Cartesian impedance controller, one instance per sweep (``phase``):
+
+    1. ``"wrench"``, outward (after poses, root poses and twists), at the end frame's body: the
+       frame's pose wrt the root and the saturated impedance wrench ``w``
+       (``cartesian-impedance-wrench``);
+    2. ``"jacobian"``, inward (after :class:`WrenchPropagationStep`), at every joint: the posture
+       torque ``τ_ns = k_ns (q_ns − q) − d_ns qd`` (``joint-pd``) and, for a joint moving the
+       frame, its Jacobian column ``c`` (``jacobian-column``), ``G += c cᵀ`` and ``b += c τ_ns``;
+    3. ``"torque"``, outward, at the root: ``u = w − (G + λ² I)⁻¹ b`` (``null-space-wrench``),
+       and at every joint ``τ ← τ + cᵀ u + τ_ns`` (``cartesian-joint-torque``), which is
+       ``g + Jᵀ w + N τ_ns``.
+    """
+
+    name = "cartesian-impedance"
+    PHASES = ("wrench", "jacobian", "torque")
+
+    def __init__(self, frame: str, phase: str) -> None:
+        if phase not in self.PHASES:
+            raise ValueError(f"phase must be one of {self.PHASES}")
+        self.frame, self.phase = frame, phase
+
+    def _p(self, ctx: SynthContext, pname: str, joint: Joint | None = None) -> str:
+        return ctx.board.get(f"param:{pname}", joint.name if joint is not None else ctx.model.root)
+
+    def node(self, ctx: SynthContext, body: Body) -> None:
+        model = ctx.model
+        if body.name == model.root:
+            if self.phase == "torque":
+                self._solve(ctx)
+            return
+        f = model.frame(self.frame)
+        if self.phase != "wrench" or body.name != f.body:
+            return
+        root = ctx.ident(model.root)
+        body_pose = ctx.board.get("pose_root", body.name)
+        end = body_pose
+        if not f.placement.is_identity():
+            placement = ctx.constant(f"X_{ctx.ident(f.name)}_{ctx.ident(body.name)}", "pose", pose_value(f.placement))
+            end = ctx.data(f"X_{ctx.ident(f.name)}_{root}", "pose", about=f.name)
+            ctx.op(
+                "compose-pose",
+                {"in1": body_pose, "in2": placement, "out": end},
+                name=f"op_{end}",
+                comment=f"frame {f.name}: pose wrt {model.root}",
+            )
+        ctx.board.put("end_pose", model.root, end)
+        refs = {}
+        for member, what in (("pose", "pose"), ("twist", "twist")):
+            refs[member] = ctx.data(
+                f"{member}_ref",
+                what,
+                about=f.name,
+                role="input",
+                port={"name": f"setpoint.{member}", "index": []},
+                comment=f"set-point {member} of {f.name}",
+            )
+        w = ctx.data("w_task", "wrench", about=f.name, comment="saturated impedance wrench, root axes, at the frame")
+        args = {
+            "pose": end,
+            "body_pose": body_pose,
+            "twist": ctx.board.get("twist", body.name),
+            "pose_ref": refs["pose"],
+            "twist_ref": refs["twist"],
+            **{k: self._p(ctx, k) for k in ("k_lin", "d_lin", "k_ang", "d_ang", "max_force", "max_moment")},
+            "wrench": w,
+        }
+        ctx.op(
+            "cartesian-impedance-wrench",
+            args,
+            {"point": list(f.placement.translation)},
+            name=f"op_{w}",
+            comment=f"{f.name}: impedance wrench, saturated",
+        )
+        ctx.board.put("task_wrench", model.root, w)
+
+    def _moves_frame(self, ctx: SynthContext, joint: Joint) -> bool:
+        b = ctx.model.frame(self.frame).body
+        while b != ctx.model.root:
+            pj = ctx.parent_joint[b]
+            if pj.name == joint.name:
+                return True
+            b = pj.parent
+        return False
+
+    def edge(self, ctx: SynthContext, joint: Joint) -> None:
+        if not joint.dof:
+            return
+        jn = ctx.ident(joint.name)
+        root = ctx.model.root
+        if self.phase == "jacobian":  # inward: Jacobian column, posture torque, G and b
+            if not ctx.board.find("zero_force", root):
+                ctx.board.put("zero_force", root, ctx.constant("zero_force", "joint-force", 0.0))
+                ctx.board.put("zero_rate", root, ctx.constant("zero_rate", "scalar", 0.0))
+            posture = ctx.data(f"tau_ns_{jn}", "joint-force", about=joint.name)
+            ctx.op(
+                "joint-pd",
+                {
+                    "q": ctx.board.get("q", joint.name),
+                    "qd": ctx.board.get("qd", joint.name),
+                    "tau": ctx.board.get("zero_force", root),
+                    "q_ref": self._p(ctx, "q_ns", joint),
+                    "qd_ref": ctx.board.get("zero_rate", root),
+                    "kp": self._p(ctx, "k_ns", joint),
+                    "kd": self._p(ctx, "d_ns", joint),
+                    "out": posture,
+                },
+                name=f"op_{posture}",
+                comment=f"{joint.name}: posture torque k_ns (q_ns - q) - d_ns qd",
+            )
+            ctx.board.put("posture", joint.name, posture)
+            if not self._moves_frame(ctx, joint):
+                return
+            col = ctx.data(f"J_{jn}", "twist", about=joint.name)
+            ctx.op(
+                "jacobian-column",
+                {
+                    "pose": ctx.board.get("pose_root", joint.child),
+                    "end": ctx.board.get("end_pose", root),
+                    "column": col,
+                },
+                joint_params(joint),
+                name=f"op_{col}",
+                comment=f"{joint.name}: Jacobian column",
+            )
+            ctx.board.put("jacobian", joint.name, col)
+            if not ctx.board.find("dls_gram", root):
+                zero6 = [[0.0] * 6 for _ in range(6)]
+                ctx.board.put("dls_gram", root, ctx.data("G_dls", "matrix", value={"matrix": zero6}, comment="J J^T"))
+                ctx.board.put("dls_rhs", root, ctx.data("b_dls", "vector", value=[0.0] * 6, comment="J tau_ns"))
+            gram, rhs = ctx.board.get("dls_gram", root), ctx.board.get("dls_rhs", root)
+            ctx.op(
+                "jacobian-gram-accumulate",
+                {"aggregate": gram, "column": col},
+                name=f"op_{gram}_{col}",
+                comment=f"{joint.name}: J J^T += c c^T",
+            )
+            ctx.op(
+                "jacobian-torque-accumulate",
+                {"aggregate": rhs, "column": col, "torque": posture},
+                name=f"op_{rhs}_{col}",
+                comment=f"{joint.name}: J tau_ns += c tau_ns",
+            )
+        elif self.phase == "torque":  # outward: tau = g + c^T u + tau_ns
+            found = ctx.board.find("jacobian", joint.name)
+            if found is None:
+                if not ctx.board.find("zero_column", root):
+                    ctx.board.put("zero_column", root, ctx.constant("J_zero", "twist", ZERO_SPATIAL))
+                found = ctx.board.get("zero_column", root)
+            col = found
+            out = ctx.data(f"tau_ci_{jn}", "joint-force", about=joint.name)
+            ctx.op(
+                "cartesian-joint-torque",
+                {
+                    "tau": ctx.board.get("tau", joint.name),
+                    "column": col,
+                    "wrench": ctx.board.find("null_space_wrench", root) or ctx.board.get("task_wrench", root),
+                    "posture": ctx.board.get("posture", joint.name),
+                    "out": out,
+                },
+                name=f"op_{out}",
+                comment=f"{joint.name}: tau += J^T w + N tau_ns",
+            )
+            ctx.board.put("tau", joint.name, out)
+
+    def _solve(self, ctx: SynthContext) -> None:
+        root = ctx.model.root
+        gram = ctx.board.find("dls_gram", root)
+        if gram is None:
+            raise UsageError(f"cartesian-impedance: no joint moves the frame {self.frame!r}")
+        u = ctx.data("u_task", "wrench", comment="w - (J J^T + lambda^2 I)^-1 J tau_ns")
+        ctx.op(
+            "null-space-wrench",
+            {
+                "wrench": ctx.board.get("task_wrench", root),
+                "gram": gram,
+                "rhs": ctx.board.get("dls_rhs", root),
+                "lambda": self._p(ctx, "lambda"),
+                "out": u,
+            },
+            name=f"op_{u}",
+            comment="wrench minus the damped least-squares wrench of the posture torques",
+        )
+        ctx.board.put("null_space_wrench", root, u)
+
+
+def _cartesian_impedance(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
+    frame = options.get("end-frame") or default_end_frame(model)
+    try:
+        f = model.frame(frame)
+    except KeyError:
+        raise UsageError(f"cartesian-impedance: the model has no frame {frame!r}") from None
+    if f.body == model.root:
+        raise UsageError(f"cartesian-impedance: the frame {frame!r} is on the root body")
+    posture = options.get("posture", options.get("target"))
+    posture = default_target(model) if posture is None else _per_joint(model, posture, "posture")
+    step = float(options.get("step", DEFAULT_STEP))
+    gains = default_cartesian_gains(model, posture, frame, step)
+    n = model.dof
+    for key, size in (("k_lin", 3), ("d_lin", 3), ("k_ang", 3), ("d_ang", 3), ("k_ns", n), ("d_ns", n)):
+        given = options.get(key.replace("_", "-"))
+        if given is not None:
+            gains[key] = _vector(given, size, key.replace("_", "-"))
+    fmax = float(options.get("max-force", CART_MAX_FORCE))
+    mmax = float(options.get("max-moment", CART_MAX_MOMENT))
+    lam = float(options.get("lambda", CART_LAMBDA))
+    if not (fmax >= 0.0 and mmax >= 0.0 and lam >= 0.0):
+        raise UsageError("cartesian-impedance: max-force, max-moment and lambda must be >= 0")
+    feedforward = options.get("feedforward", "gravity")
+    if feedforward not in ("rne", "gravity"):
+        raise UsageError(f"cartesian-impedance: feedforward must be gravity or rne, not {feedforward!r}")
+    pose0 = pose12(frame_kinematics(model, posture, frame)[0])
+    params: dict[str, ParamSpec] = {
+        "k_lin": ("stiffness", gains["k_lin"], "translational stiffness along the end frame's axes, N/m", (3,)),
+        "d_lin": ("damping", gains["d_lin"], "translational damping along the end frame's axes, N·s/m", (3,)),
+        "k_ang": ("stiffness", gains["k_ang"], "rotational stiffness about the end frame's axes, N·m/rad", (3,)),
+        "d_ang": ("damping", gains["d_ang"], "rotational damping about the end frame's axes, N·m·s/rad", (3,)),
+        "max_force": ("force", [fmax], "F_max: |f| < F_max on every call, N", ()),
+        "max_moment": ("torque", [mmax], "M_max: |m| < M_max on every call, N·m", ()),
+        "q_ns": ("joint-position", posture, "null-space posture q_ns"),
+        "k_ns": ("stiffness", gains["k_ns"], "null-space posture stiffness, N·m/rad or N/m"),
+        "d_ns": ("damping", gains["d_ns"], "null-space posture damping, N·m·s/rad or N·s/m"),
+        "lambda": ("scalar", [lam], "damping λ of N = I - J^T (J J^T + λ² I)^-1 J", ()),
+    }
+    setpoint = SetpointStep({"pose": pose0}, params)
+    rne = feedforward == "rne"
+    out = [
+        JointStateStep(("q", "qd")),
+        setpoint,
+        PoseStep(),
+        RootPoseStep(),
+        VelocityStep(),
+        AccelerationStep(velocity=rne, joint_acceleration=rne),
+        InertialWrenchStep(velocity=rne),
+        CartesianImpedanceStep(frame, "wrench"),
+    ]
+    sweeps = [
+        Sweep(Direction.OUTWARD, out),
+        Sweep(Direction.INWARD, [WrenchPropagationStep(), CartesianImpedanceStep(frame, "jacobian")]),
+        Sweep(Direction.OUTWARD, [CartesianImpedanceStep(frame, "torque"), JointForceOutputStep()]),
+    ]
+    info = {
+        **_params(options),
+        "controller": "cartesian-impedance",
+        "end-frame": frame,
+        "feedforward": feedforward,
+        "gains": gains,
+        "max-force": fmax,
+        "max-moment": mmax,
+        "lambda": lam,
+        "posture": posture,
+        "default-gains": {
+            "rule": "k_i = m_i w^2 s_k, d_i = 2 zeta m_i w s_d, m_i = ((J M^-1 J^T)^-1)_ii at the gain "
+            "configuration; k_ns, d_ns likewise from the joints' effective inertias and w_ns; s_k, s_d per block "
+            "(rotation, translation, posture) from the step (exsce.synth.controllers.default_cartesian_gains)",
+            "w": CART_FREQUENCY,
+            "w_ns": CART_POSTURE_FREQUENCY,
+            "zeta": CART_DAMPING,
+            "step": step,
+            "gain-configuration": [_sig(float(v)) for v in gain_configuration(model, posture, frame)],
+        },
+    }
+    return SolverSpec("controller", sweeps, info)
+
+
 def _zero(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     steps = [JointStateStep(("q", "qd")), ZeroTorqueStep()]
     return SolverSpec("controller", [Sweep(Direction.OUTWARD, steps)], {"controller": "zero"})
@@ -520,6 +1013,11 @@ def _zero(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
 register_controller("gravity", _gravity, "gravity compensation (default)")
 register_controller("pd", _pd, "joint-space PD around a target with gravity compensation")
 register_controller("cartesian-damping", _cartesian, "Cartesian damping of the end frame with gravity compensation")
+register_controller(
+    "cartesian-impedance",
+    _cartesian_impedance,
+    "Cartesian impedance of the end frame (saturated wrench, null-space posture) with gravity compensation",
+)
 register_controller("zero", _zero, "zero torque")
 
 

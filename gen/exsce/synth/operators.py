@@ -159,10 +159,59 @@ for _name, _reads, _writes, _doc in [
     ),
     (
         "cartesian-damping-wrench",
-        ("twist",),
+        ("twist", "max_force", "max_velocity"),
         ("wrench",),
-        "damping wrench at a point p of a body (body frame): f = −(max_force / max_velocity) (v + ω × p), "
-        "moment p × f (params: point, max-force, max-velocity)",
+        "damping wrench at a point p of a body (body frame), saturated: with v_p = v + ω × p, "
+        "f = −F v_p / max(|v_p| (1 + 2⁻²⁰), v_max) (= −(F / v_max) v_p below v_max, |f| < F always), "
+        "moment p × f (params: point; max_force F, max_velocity v_max: run-time scalars)",
+    ),
+    (
+        "cartesian-impedance-wrench",
+        (
+            "pose",
+            "body_pose",
+            "twist",
+            "pose_ref",
+            "twist_ref",
+            "k_lin",
+            "d_lin",
+            "k_ang",
+            "d_ang",
+            "max_force",
+            "max_moment",
+        ),
+        ("wrench",),
+        "saturated impedance wrench [m; f] of a frame, root axes, about the frame's origin "
+        "(pose: frame wrt root; body_pose, twist: its body's pose wrt root and twist; pose_ref: 12 numbers, "
+        "rotation column-major then position; twist_ref [ω*; v*]): with K x = R (k ∘ (Rᵀ x)) (diagonal "
+        "gains in the frame's axes), f = K_lin (p* − p) + D_lin (v* − v), m = K_ang e_o + D_ang (ω* − ω), "
+        "e_o = Σ rᵢ × r*ᵢ / √max(1 + Σ rᵢ·r*ᵢ, δ) (rᵢ, r*ᵢ the columns of R, R*), each of f, m scaled by "
+        "min(1, limit / ((1 + 2⁻²⁰) |·|)) (params: point, the frame's position in the body)",
+    ),
+    (
+        "jacobian-gram-accumulate",
+        ("aggregate", "column"),
+        ("aggregate",),
+        "aggregate += c cᵀ (a symmetric 6×6 matrix, J Jᵀ summed over the columns c of J; in place)",
+    ),
+    (
+        "jacobian-torque-accumulate",
+        ("aggregate", "column", "torque"),
+        ("aggregate",),
+        "aggregate += c τ (a 6-vector, J τ summed over the joints; in place)",
+    ),
+    (
+        "null-space-wrench",
+        ("wrench", "gram", "rhs", "lambda"),
+        ("out",),
+        "out = w − (G + λ² I)⁻¹ b (G = J Jᵀ, b = J τ_ns; so Jᵀ out + τ_ns = Jᵀ w + N τ_ns with the damped "
+        "projector N = I − Jᵀ (J Jᵀ + λ² I)⁻¹ J; LDLᵀ unrolled, pivots clamped at 1e-30)",
+    ),
+    (
+        "cartesian-joint-torque",
+        ("tau", "column", "wrench", "posture"),
+        ("out",),
+        "out = tau + cᵀ w + posture (c: the joint's Jacobian column)",
     ),
 ]:
     register_operator(_name, _reads, _writes, _doc)
