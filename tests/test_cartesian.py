@@ -1,0 +1,439 @@
+"""Cartesian control (issue 12, item 3): the cartesian-impedance controller against an independent
+numpy/Pinocchio evaluation of its law, its orientation error, the force/moment saturation of it
+and of cartesian-damping on every cycle (exactly, rounding included), and the closed loop on the
+simulated Gen3 reaching five random reachable poses.
+
+The wrench a controller applies is exposed by a probe: the same synthesized spec with one more
+step writing the wrench block to an output port ``w`` (``gen3_probe``); every cycle checks that
+the probe's torques equal the controller's, so ``w`` is the wrench the controller applies.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import subprocess
+import time
+from dataclasses import dataclass
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from exsce.codegen import generate_sources
+from exsce.ir import Port
+from exsce.model import load_default_model
+from exsce.synth.controllers import controller_spec, frame_kinematics, pose12, synthesize_controller
+from exsce.synth.framework import Step, synthesize
+
+from codegen_support import CFLAGS, CompiledSolvers, assert_close, controller_structs, fill_struct, pin_oracle
+
+MARGIN = 1.0 + 2.0**-20  # the saturation margin of exsce.codegen.lower_cartesian
+P = ctypes.POINTER(ctypes.c_double)
+
+
+class WrenchProbe(Step):
+    """Writes the wrench block ``template.format(body=<ident>)`` of the frame's body to a port ``w``."""
+
+    name = "wrench-probe"
+
+    def __init__(self, body: str, template: str) -> None:
+        self.body, self.template = body, template
+
+    def node(self, ctx, body) -> None:
+        if body.name == ctx.model.root:
+            ctx.port(Port("w", "out", (6,), "wrench", (), "the controller's wrench [m; f]"))
+        if body.name == self.body:
+            block = self.template.format(body=ctx.ident(body.name))
+            ctx.op("output", {"from": block}, {"port": "w", "index": []}, name="out_w_probe")
+
+
+def _ptr(a: np.ndarray):
+    return a.ctypes.data_as(P)
+
+
+@dataclass(repr=False)
+class Lib:
+    """The compiled controller (``gen3_controller``), its wrench probe and the Gen3's ABA and FPK."""
+
+    model: object
+    algorithm: object
+    dll: ctypes.CDLL
+    solvers: CompiledSolvers
+    structs: dict
+    defaults: dict
+
+    def __repr__(self) -> str:
+        return f"Lib({self.algorithm.parameters['controller']})"
+
+    def structs_for(self, setpoint=None, params=None):
+        sp = self.defaults["setpoint"] if setpoint is None else fill_struct(self.structs["setpoint"], setpoint)
+        pa = self.defaults["params"] if params is None else fill_struct(self.structs["params"], params)
+        return sp, pa
+
+    def controller(self, q, qd, sp, pa) -> np.ndarray:
+        q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
+        tau = np.zeros(7)
+        self.dll.gen3_controller(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(tau))
+        return tau
+
+    def probe(self, q, qd, sp, pa) -> tuple[np.ndarray, np.ndarray]:
+        q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
+        tau, w = np.zeros(7), np.zeros(6)
+        # the probe's ports: q, qd, (setpoint, params), w (declared first, at the root), tau
+        self.dll.gen3_probe(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(w), _ptr(tau))
+        return tau, w
+
+
+def build(tmp_path, name: str, options: dict | None, probe_block: str) -> Lib:
+    model = load_default_model()
+    algorithm = synthesize_controller(model, name, options)
+    spec = controller_spec(model, name, options)
+    spec.solver = "probe"
+    frame = model.frame(algorithm.parameters["end-frame"])
+    spec.sweeps[0].steps.append(WrenchProbe(frame.body, probe_block))
+    probe = synthesize(model, spec, prefix="gen3")
+    gen = generate_sources(model, ["aba", "fpk"], algorithms=[algorithm, probe])
+    sources = []
+    for rel, text in gen.files().items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+        if rel.endswith(".c"):
+            sources.append(str(tmp_path / rel))
+    lib = tmp_path / "libcart.so"
+    cmd = ["gcc", *CFLAGS, "-fPIC", "-shared", "-I", str(tmp_path / "include"), *sources, "-o", str(lib), "-lm"]
+    subprocess.run(cmd, check=True, timeout=120)
+    dll = ctypes.CDLL(str(lib))
+    structs = controller_structs(algorithm)
+    defaults = {g: cls.in_dll(dll, f"gen3_controller_{g}_default") for g, cls in structs.items()}
+    solvers = CompiledSolvers(dll, "gen3", model.dof, len(model.bodies) - 1)
+    return Lib(model, algorithm, dll, solvers, structs, defaults)
+
+
+@pytest.fixture(scope="module")
+def imp(tmp_path_factory) -> Lib:
+    return build(tmp_path_factory.mktemp("impedance"), "cartesian-impedance", None, "w_task")
+
+
+@pytest.fixture(scope="module")
+def damp(tmp_path_factory) -> Lib:
+    return build(tmp_path_factory.mktemp("damping"), "cartesian-damping", None, "fd_{body}")
+
+
+@pytest.fixture(scope="module")
+def oracle(imp):
+    return pin_oracle(imp.model)
+
+
+def _limits(model):
+    lo = np.array([j.limits.lower if j.limits.lower is not None else -math.pi for j in model.movable_joints()])
+    hi = np.array([j.limits.upper if j.limits.upper is not None else math.pi for j in model.movable_joints()])
+    return lo, hi
+
+
+def _end(lib: Lib):
+    return lib.model.frame(lib.algorithm.parameters["end-frame"])
+
+
+def rotation(axis, angle) -> np.ndarray:
+    a = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+def reference_law(oracle, lib: Lib, q, qd, setpoint: dict, params: dict):
+    """The documented law evaluated with Pinocchio's frame pose, Jacobian and RNE, in numpy."""
+    f = _end(lib)
+    t = oracle.frame_pose(q, f.body, f.placement)
+    jac = oracle.frame_jacobian(q, f.body, f.placement)  # [ω; v], root axes
+    r, p = t[:3, :3], t[:3, 3]
+    twist = jac @ qd
+    pose = np.asarray(setpoint["pose"], dtype=float)
+    r_ref, p_ref = pose[:9].reshape(3, 3).T, pose[9:]
+    tw_ref = np.asarray(setpoint["twist"], dtype=float)
+
+    def local(k, x):  # diagonal gains in the end frame's axes
+        return r @ (np.asarray(k) * (r.T @ x))
+
+    force = local(params["k_lin"], p_ref - p) + local(params["d_lin"], tw_ref[3:] - twist[3:])
+    s = sum(np.cross(r[:, i], r_ref[:, i]) for i in range(3))
+    c = 1.0 + sum(r[:, i] @ r_ref[:, i] for i in range(3))
+    e_o = s / math.sqrt(max(c, 0.01))
+    moment = local(params["k_ang"], e_o) + local(params["d_ang"], tw_ref[:3] - twist[:3])
+
+    def sat(x, limit):
+        limit = max(limit, 0.0)
+        return x * limit / max(np.linalg.norm(x) * MARGIN, limit, 1e-30)
+
+    w = np.r_[sat(moment, params["max_moment"]), sat(force, params["max_force"])]
+    tau_ns = np.asarray(params["k_ns"]) * (np.asarray(params["q_ns"]) - q) - np.asarray(params["d_ns"]) * qd
+    lam = params["lambda"]
+    n = np.eye(7) - jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(6), jac)
+    g = oracle.rne(q, np.zeros(7), np.zeros(7))
+    return g + jac.T @ w + n @ tau_ns, w
+
+
+def _default_params(lib: Lib) -> dict:
+    ports = {p.member: p for p in lib.algorithm.ports if p.group == "params"}
+    return {k: (list(p.default) if p.shape else p.default[0]) for k, p in ports.items()}
+
+
+def _random_pose(lib: Lib, rng) -> list[float]:
+    lo, hi = _limits(lib.model)
+    return pose12(frame_kinematics(lib.model, rng.uniform(lo, hi), _end(lib).name)[0])
+
+
+def test_default_setpoint_is_the_pose_of_the_posture(imp, oracle):
+    """Started at q_ns (the model's default positions) at rest, the controller only compensates gravity."""
+    params = _default_params(imp)
+    q_ns = np.asarray(params["q_ns"])
+    f = _end(imp)
+    default_pose = np.asarray(imp.defaults["setpoint"].pose)
+    t = oracle.frame_pose(q_ns, f.body, f.placement)
+    assert_close(default_pose, pose12(t), rtol=1e-12, what="default setpoint.pose = FPK(q_ns)")
+    sp, pa = imp.structs_for()
+    assert_close(imp.controller(q_ns, np.zeros(7), sp, pa), oracle.rne(q_ns, np.zeros(7), np.zeros(7)), what="hold")
+
+
+@pytest.mark.parametrize("case", ["defaults", "random-gains", "saturated"])
+def test_impedance_matches_the_law(imp, oracle, case):
+    rng = np.random.default_rng({"defaults": 0, "random-gains": 1, "saturated": 2}[case])
+    lo, hi = _limits(imp.model)
+    base = _default_params(imp)
+    saturated = 0
+    for _ in range(6):
+        q = rng.uniform(lo, hi)
+        qd = rng.normal(size=7) * (3.0 if case == "saturated" else 0.3)
+        setpoint = {"pose": _random_pose(imp, rng), "twist": rng.normal(size=6) * 0.2}
+        params = dict(base)
+        if case != "defaults":
+            params.update(
+                {
+                    k: list(np.exp(rng.uniform(-3, 3, size=3)) * s)
+                    for k, s in (("k_lin", 300), ("d_lin", 30), ("k_ang", 5), ("d_ang", 0.5))
+                }
+            )
+            params.update(
+                {
+                    "k_ns": list(rng.uniform(0, 5, size=7)),
+                    "d_ns": list(rng.uniform(0, 1, size=7)),
+                    "q_ns": list(rng.uniform(lo, hi)),
+                    "lambda": float(rng.uniform(1e-3, 0.3)),
+                    "max_force": float(rng.uniform(1, 30)) if case == "random-gains" else 1.0,
+                    "max_moment": float(rng.uniform(0.5, 5)) if case == "random-gains" else 0.2,
+                }
+            )
+        sp, pa = imp.structs_for(setpoint, params)
+        tau = imp.controller(q, qd, sp, pa)
+        ref, w = reference_law(oracle, imp, q, qd, setpoint, params)
+        assert_close(tau, ref, rtol=1e-9, what=f"cartesian-impedance ({case})")
+        saturated += np.linalg.norm(w[3:]) > 0.999 * params["max_force"]
+    if case == "saturated":
+        assert saturated == 6  # the saturated branch was exercised
+
+
+def test_folded_params_equal_the_defaults(tmp_path):
+    """fold_params compiles the params in: the same torques as the struct defaults."""
+    from test_synth_controllers import compile_controller
+
+    model = load_default_model()
+    folded = compile_controller(model, tmp_path / "f", "cartesian-impedance", fold_params=True)
+    (tmp_path / "f").mkdir(exist_ok=True)
+    rng = np.random.default_rng(5)
+    lo, hi = _limits(model)
+    (tmp_path / "r").mkdir()
+    read = compile_controller(model, tmp_path / "r", "cartesian-impedance")
+    for _ in range(3):
+        q, qd = rng.uniform(lo, hi), rng.normal(size=7)
+        assert_close(folded(q, qd), read(q, qd), rtol=1e-12, what="folded")
+
+
+@pytest.mark.parametrize("degrees", [1.0, 30.0, 90.0, 150.0, 174.0])
+def test_orientation_error_is_twice_the_quaternion_vector(imp, oracle, degrees):
+    """With unit rotational stiffness only, tau − g = J_ωᵀ e_o; e_o recovered from the torques equals
+    2 sin(θ/2) a for a target rotated by θ about a from the current orientation (the shortest way)."""
+    rng = np.random.default_rng(int(degrees))
+    lo, hi = _limits(imp.model)
+    f = _end(imp)
+    q = rng.uniform(lo, hi) * 0.5
+    t = oracle.frame_pose(q, f.body, f.placement)
+    jac = oracle.frame_jacobian(q, f.body, f.placement)
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    theta = math.radians(degrees)
+    target = t.copy()
+    target[:3, :3] = rotation(axis, theta) @ t[:3, :3]
+    params = _default_params(imp)
+    params.update(
+        {"k_ang": [1.0] * 3, "d_ang": [0.0] * 3, "k_lin": [0.0] * 3, "d_lin": [0.0] * 3, "max_moment": 1e9}
+    )
+    params.update({"k_ns": [0.0] * 7, "d_ns": [0.0] * 7})
+    sp, pa = imp.structs_for({"pose": pose12(target)}, params)
+    tau = imp.controller(q, np.zeros(7), sp, pa) - oracle.rne(q, np.zeros(7), np.zeros(7))
+    e_o = np.linalg.lstsq(jac[:3].T, tau, rcond=None)[0]
+    assert_close(e_o, 2.0 * math.sin(theta / 2.0) * axis, rtol=1e-9, what=f"e_o at {degrees}°")
+
+
+def test_orientation_error_near_a_half_turn_is_finite_and_continuous(imp, oracle):
+    """Beyond 174.3° the error's magnitude falls continuously to 0 at 180° (no division by ~0)."""
+    f = _end(imp)
+    q = np.full(7, 0.3)
+    t = oracle.frame_pose(q, f.body, f.placement)
+    jac = oracle.frame_jacobian(q, f.body, f.placement)
+    params = _default_params(imp)
+    params.update({"k_ang": [1.0] * 3, "d_ang": [0.0] * 3, "k_lin": [0.0] * 3, "d_lin": [0.0] * 3})
+    params.update({"max_moment": 1e9, "k_ns": [0.0] * 7, "d_ns": [0.0] * 7})
+    axis = np.array([0.48, -0.6, 0.64])
+    norms = []
+    for degrees in (174.0, 176.0, 178.0, 179.9, 180.0):
+        target = t.copy()
+        target[:3, :3] = rotation(axis, math.radians(degrees)) @ t[:3, :3]
+        sp, pa = imp.structs_for({"pose": pose12(target)}, params)
+        tau = imp.controller(q, np.zeros(7), sp, pa) - oracle.rne(q, np.zeros(7), np.zeros(7))
+        e_o = np.linalg.lstsq(jac[:3].T, tau, rcond=None)[0]
+        assert np.all(np.isfinite(e_o))
+        norms.append(float(np.linalg.norm(e_o)))
+        if degrees < 180.0:
+            assert float(e_o @ axis) > 0.0  # still the shortest way round
+    assert norms[0] == pytest.approx(2.0 * math.sin(math.radians(87.0)), rel=1e-6)
+    assert norms == sorted(norms, reverse=True) and norms[-1] < 1e-6
+
+
+def _norm_below(x, limit) -> bool:
+    """|x| ≤ limit exactly (rational arithmetic on the doubles)."""
+    return sum(Fraction(float(v)) ** 2 for v in x) <= Fraction(float(max(limit, 0.0))) ** 2
+
+
+def _run_saturation_cycles(lib: Lib, q, qd, setpoint, params, limits, cycles=60) -> int:
+    """Closed loop (clamped, semi-implicit Euler at 1 ms on the generated ABA) from (q, qd): on every
+    cycle the probe's torques equal the controller's and the wrench respects the limits exactly."""
+    eff = np.array([j.limits.effort for j in lib.model.movable_joints()])
+    sp, pa = lib.structs_for(setpoint, params)
+    done = 0
+    for _ in range(cycles):
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            break  # the state of a run from absurd velocities may overflow; the law's inputs must be finite
+        tau_p, w = lib.probe(q, qd, sp, pa)
+        tau = lib.controller(q, qd, sp, pa)
+        if not np.all(np.isfinite(w)):
+            break
+        assert np.array_equal(tau, tau_p, equal_nan=True), "the probe is not the controller"
+        for part, limit in limits:
+            assert _norm_below(w[part], limit), f"|w[{part}]| = {np.linalg.norm(w[part])!r} > {limit!r}"
+        done += 1
+        qdd = lib.solvers.aba(q, qd, np.clip(tau, -eff, eff))
+        qd = qd + 1e-3 * qdd
+        q = q + 1e-3 * qd
+    return done
+
+
+speeds = st.sampled_from([0.0, 1.0, 30.0, 1e3, 1e6])
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), speed=speeds, gains=st.sampled_from([1.0, 100.0, 1e6]))
+def test_impedance_saturation_holds_on_every_cycle(imp, seed, speed, gains):
+    rng = np.random.default_rng(seed)
+    lo, hi = _limits(imp.model)
+    params = _default_params(imp)
+    for k in ("k_lin", "d_lin", "k_ang", "d_ang"):
+        params[k] = list(np.asarray(params[k]) * gains * rng.uniform(0.1, 1.0, size=3))
+    params["max_force"] = float(rng.choice([0.0, 1e-3, 2.0, 15.0, 50.0]))
+    params["max_moment"] = float(rng.choice([0.0, 1e-3, 0.5, 3.0]))
+    setpoint = {"pose": _random_pose(imp, rng), "twist": rng.normal(size=6) * speed}
+    q, qd = rng.uniform(lo, hi), rng.normal(size=7) * speed
+    limits = [(slice(0, 3), params["max_moment"]), (slice(3, 6), params["max_force"])]
+    assert _run_saturation_cycles(imp, q, qd, setpoint, params, limits) >= 1
+
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(seed=st.integers(0, 2**32 - 1), speed=speeds)
+def test_damping_saturation_holds_on_every_cycle(damp, seed, speed):
+    rng = np.random.default_rng(seed)
+    lo, hi = _limits(damp.model)
+    fmax = float(rng.choice([0.0, 1e-3, 2.0, 20.0]))
+    params = {"max_force": fmax, "max_velocity": float(rng.choice([1e-6, 0.1, 1.0]))}
+    q, qd = rng.uniform(lo, hi), rng.normal(size=7) * speed
+    assert _run_saturation_cycles(damp, q, qd, {}, params, [(slice(3, 6), fmax)]) >= 1
+
+
+def test_saturation_margin_is_tight(imp, damp):
+    """Saturated, the force is within 2⁻²⁰ (relative) of the limit: the margin costs ~1e-6."""
+    q, qd = np.full(7, 0.4), np.full(7, 5.0)
+    sp, pa = damp.structs_for(None, {"max_force": 2.0, "max_velocity": 0.1})
+    _, w = damp.probe(q, qd, sp, pa)
+    assert 2.0 * (1.0 - 2.0**-19) < np.linalg.norm(w[3:]) < 2.0
+    sp, pa = imp.structs_for({"pose": pose12(np.eye(4)), "twist": np.zeros(6)}, None)
+    _, w = imp.probe(q, qd, sp, pa)
+    params = _default_params(imp)
+    assert params["max_force"] * (1.0 - 2.0**-19) < np.linalg.norm(w[3:]) < params["max_force"]
+    assert params["max_moment"] * (1.0 - 2.0**-19) < np.linalg.norm(w[:3]) < params["max_moment"]
+
+
+def _pose_errors(t: np.ndarray, target: np.ndarray) -> tuple[float, float]:
+    r = target[:3, :3] @ t[:3, :3].T
+    angle = math.acos(max(-1.0, min(1.0, (np.trace(r) - 1.0) / 2.0)))
+    return float(np.linalg.norm(t[:3, 3] - target[:3, 3])), angle
+
+
+def _matrix(pose: np.ndarray) -> np.ndarray:
+    m = np.eye(4)
+    m[:3, :3] = pose[:9].reshape(3, 3).T
+    m[:3, 3] = pose[9:]
+    return m
+
+
+def test_closed_loop_reaches_five_random_poses(imp):
+    """The simulated Gen3 (generated ABA, semi-implicit Euler at 1 ms, commands clamped to the effort
+    limits like the sim target) under the generated controller with its default gains reaches five
+    random reachable poses in turn (FPK of random configurations within the limits, σ_min(J) > 0.1):
+    within 1 mm and 1e-2 rad, and stays there."""
+    model = imp.model
+    rng = np.random.default_rng(12)
+    lo, hi = _limits(model)
+    eff = np.array([j.limits.effort for j in model.movable_joints()])
+    frame = _end(imp).name
+    params = _default_params(imp)
+    _, pa = imp.structs_for()
+    h, window, hold = 1e-3, 10.0, 1.0
+    q = np.array(params["q_ns"], dtype=float) + rng.uniform(-0.5, 0.5, size=7)
+    qd = np.zeros(7)
+    report = []
+    t0 = time.perf_counter()
+    for _ in range(5):
+        while True:
+            qt = rng.uniform(0.9 * lo, 0.9 * hi)
+            if np.linalg.svd(frame_kinematics(model, qt, frame)[1], compute_uv=False)[-1] > 0.1:
+                break
+        target = np.asarray(pose12(frame_kinematics(model, qt, frame)[0]))
+        sp, _ = imp.structs_for({"pose": target}, None)
+        tm = _matrix(target)
+        start = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
+        settled, clamped, peak_f, peak_m = 0.0, 0, 0.0, 0.0
+        for k in range(int(window / h)):
+            tau, w = imp.probe(q, qd, sp, pa)
+            peak_f, peak_m = max(peak_f, float(np.linalg.norm(w[3:]))), max(peak_m, float(np.linalg.norm(w[:3])))
+            clamped += int(np.sum(np.abs(tau) > eff))
+            qdd = imp.solvers.aba(q, qd, np.clip(tau, -eff, eff))
+            qd = qd + h * qdd
+            q = q + h * qd
+            if k % 10 == 0:
+                ep, eo = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
+                if ep >= 1e-3 or eo >= 1e-2:
+                    settled = (k + 1) * h
+                elif (k + 1) * h - settled >= hold:
+                    break  # within tolerance for `hold` seconds: the next pose
+        ep, eo = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
+        report.append((start, (ep, eo), settled, clamped, peak_f, peak_m))
+    print(f"\ncartesian-impedance closed loop ({time.perf_counter() - t0:.1f} s wall):")
+    for (s_p, s_o), (ep, eo), settled, clamped, peak_f, peak_m in report:
+        print(
+            f"  start {s_p * 1e3:7.1f} mm {s_o:5.2f} rad -> {ep * 1e3:.4f} mm {eo:.2e} rad, settled after "
+            f"{settled:.2f} s, clamped {clamped}, peak |f| {peak_f:.6f} N, |m| {peak_m:.6f} N·m"
+        )
+    for (_, (ep, eo), settled, _, peak_f, peak_m) in report:
+        assert ep < 1e-3 and eo < 1e-2
+        assert settled <= window - hold  # within tolerance for (at least) the last second
+        assert peak_f < params["max_force"] and peak_m < params["max_moment"]
