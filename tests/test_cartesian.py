@@ -1,7 +1,7 @@
 """Cartesian control (issue 12, item 3): the cartesian-impedance controller against an independent
 numpy/Pinocchio evaluation of its law, its orientation error, the force/moment saturation of it
-and of cartesian-damping on every cycle (exactly, rounding included), and the closed loop on the
-simulated Gen3 reaching five random reachable poses.
+and of cartesian-damping on every cycle (exactly, rounding included), and the closed loop on the sim
+target (exsce-gen --target sim, ./main --setpoint pose=...) reaching five random reachable poses.
 
 The wrench a controller applies is exposed by a probe: the same synthesized spec with one more
 step writing the wrench block to an output port ``w`` (``gen3_probe``); every cycle checks that
@@ -11,11 +11,12 @@ the probe's torques equal the controller's, so ``w`` is the wrench the controlle
 from __future__ import annotations
 
 import ctypes
+import json
 import math
 import subprocess
-import time
 from dataclasses import dataclass
 from fractions import Fraction
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,7 +29,15 @@ from exsce.model import load_default_model
 from exsce.synth.controllers import controller_spec, frame_kinematics, pose12, synthesize_controller
 from exsce.synth.framework import Step, synthesize
 
-from codegen_support import CFLAGS, CompiledSolvers, assert_close, controller_structs, fill_struct, pin_oracle
+from codegen_support import (
+    CFLAGS,
+    CompiledSolvers,
+    assert_close,
+    build_project,
+    controller_structs,
+    fill_struct,
+    pin_oracle,
+)
 
 MARGIN = 1.0 + 2.0**-20  # the saturation margin of exsce.codegen.lower_cartesian
 P = ctypes.POINTER(ctypes.c_double)
@@ -235,19 +244,21 @@ def test_impedance_matches_the_law(imp, oracle, case):
 
 
 def test_folded_params_equal_the_defaults(tmp_path):
-    """fold_params compiles the params in: the same torques as the struct defaults."""
+    """fold_params compiles the params in (scalars and vectors too): the torques of the struct
+    defaults, whatever params struct is passed."""
     from test_synth_controllers import compile_controller
 
     model = load_default_model()
     folded = compile_controller(model, tmp_path / "f", "cartesian-impedance", fold_params=True)
-    (tmp_path / "f").mkdir(exist_ok=True)
+    read = compile_controller(model, tmp_path / "r", "cartesian-impedance")
     rng = np.random.default_rng(5)
     lo, hi = _limits(model)
-    (tmp_path / "r").mkdir()
-    read = compile_controller(model, tmp_path / "r", "cartesian-impedance")
+    other = {"k_lin": [1.0] * 3, "max_force": 0.5, "max_moment": 0.1, "lambda": 0.5, "k_ns": [9.0] * 7}
     for _ in range(3):
         q, qd = rng.uniform(lo, hi), rng.normal(size=7)
         assert_close(folded(q, qd), read(q, qd), rtol=1e-12, what="folded")
+        assert_close(folded(q, qd, params=other), folded(q, qd), rtol=0.0, what="folded ignores params")
+        assert np.max(np.abs(read(q, qd, params=other) - read(q, qd))) > 1e-3  # the struct is read otherwise
 
 
 @pytest.mark.parametrize("degrees", [1.0, 30.0, 90.0, 150.0, 174.0])
@@ -266,9 +277,7 @@ def test_orientation_error_is_twice_the_quaternion_vector(imp, oracle, degrees):
     target = t.copy()
     target[:3, :3] = rotation(axis, theta) @ t[:3, :3]
     params = _default_params(imp)
-    params.update(
-        {"k_ang": [1.0] * 3, "d_ang": [0.0] * 3, "k_lin": [0.0] * 3, "d_lin": [0.0] * 3, "max_moment": 1e9}
-    )
+    params.update({"k_ang": [1.0] * 3, "d_ang": [0.0] * 3, "k_lin": [0.0] * 3, "d_lin": [0.0] * 3, "max_moment": 1e9})
     params.update({"k_ns": [0.0] * 7, "d_ns": [0.0] * 7})
     sp, pa = imp.structs_for({"pose": pose12(target)}, params)
     tau = imp.controller(q, np.zeros(7), sp, pa) - oracle.rne(q, np.zeros(7), np.zeros(7))
@@ -385,55 +394,58 @@ def _matrix(pose: np.ndarray) -> np.ndarray:
     return m
 
 
-def test_closed_loop_reaches_five_random_poses(imp):
-    """The simulated Gen3 (generated ABA, semi-implicit Euler at 1 ms, commands clamped to the effort
-    limits like the sim target) under the generated controller with its default gains reaches five
-    random reachable poses in turn (FPK of random configurations within the limits, σ_min(J) > 0.1):
-    within 1 mm and 1e-2 rad, and stays there."""
-    model = imp.model
-    rng = np.random.default_rng(12)
+def _random_targets(model, frame: str, rng, count: int = 5) -> list[np.ndarray]:
+    """FPK of random configurations within 90 % of the limits, σ_min(J) > 0.1 (away from singularities)."""
     lo, hi = _limits(model)
-    eff = np.array([j.limits.effort for j in model.movable_joints()])
+    out = []
+    while len(out) < count:
+        qt = rng.uniform(0.9 * lo, 0.9 * hi)
+        t, jac = frame_kinematics(model, qt, frame)
+        if np.linalg.svd(jac, compute_uv=False)[-1] > 0.1:
+            out.append(t)
+    return out
+
+
+@pytest.fixture(scope="module")
+def impedance_main(tmp_path_factory) -> Path:
+    from exsce.cli import main as cli
+
+    out = tmp_path_factory.mktemp("sim")
+    assert cli(["--target", "sim", "-o", str(out), "-q", "--controller", "cartesian-impedance"]) == 0
+    return build_project(out)
+
+
+def test_sim_target_reaches_five_random_poses(imp, impedance_main):
+    """exsce-gen --target sim --controller cartesian-impedance, one build: ./main driven to five random
+    reachable poses in turn by ``--setpoint pose=...`` (each run starts from the last state of the
+    previous one, --q0/--qd0), default gains: within 1 mm and 1e-2 rad at the end and from some time
+    on (the convergence time), with no clamping and no oscillation."""
+    model = imp.model
+    rng = np.random.default_rng(7)
     frame = _end(imp).name
-    params = _default_params(imp)
-    _, pa = imp.structs_for()
-    h, window, hold = 1e-3, 10.0, 1.0
-    q = np.array(params["q_ns"], dtype=float) + rng.uniform(-0.5, 0.5, size=7)
+    q = np.array(_default_params(imp)["q_ns"], dtype=float) + rng.uniform(-0.5, 0.5, size=7)
     qd = np.zeros(7)
-    report = []
-    t0 = time.perf_counter()
-    for _ in range(5):
-        while True:
-            qt = rng.uniform(0.9 * lo, 0.9 * hi)
-            if np.linalg.svd(frame_kinematics(model, qt, frame)[1], compute_uv=False)[-1] > 0.1:
-                break
-        target = np.asarray(pose12(frame_kinematics(model, qt, frame)[0]))
-        sp, _ = imp.structs_for({"pose": target}, None)
-        tm = _matrix(target)
-        start = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
-        settled, clamped, peak_f, peak_m = 0.0, 0, 0.0, 0.0
-        for k in range(int(window / h)):
-            tau, w = imp.probe(q, qd, sp, pa)
-            peak_f, peak_m = max(peak_f, float(np.linalg.norm(w[3:]))), max(peak_m, float(np.linalg.norm(w[:3])))
-            clamped += int(np.sum(np.abs(tau) > eff))
-            qdd = imp.solvers.aba(q, qd, np.clip(tau, -eff, eff))
-            qd = qd + h * qdd
-            q = q + h * qd
-            if k % 10 == 0:
-                ep, eo = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
-                if ep >= 1e-3 or eo >= 1e-2:
-                    settled = (k + 1) * h
-                elif (k + 1) * h - settled >= hold:
-                    break  # within tolerance for `hold` seconds: the next pose
-        ep, eo = _pose_errors(_matrix(imp.solvers.fpk(q)[1]), tm)
-        report.append((start, (ep, eo), settled, clamped, peak_f, peak_m))
-    print(f"\ncartesian-impedance closed loop ({time.perf_counter() - t0:.1f} s wall):")
-    for (s_p, s_o), (ep, eo), settled, clamped, peak_f, peak_m in report:
-        print(
-            f"  start {s_p * 1e3:7.1f} mm {s_o:5.2f} rad -> {ep * 1e3:.4f} mm {eo:.2e} rad, settled after "
-            f"{settled:.2f} s, clamped {clamped}, peak |f| {peak_f:.6f} N, |m| {peak_m:.6f} N·m"
+    log = impedance_main.parent / "pose.csv"
+    lines = []
+    for k, target in enumerate(_random_targets(model, frame, rng)):
+        pose = ",".join(repr(float(v)) for v in pose12(target))
+        args = ["--duration", "8", "--log", str(log), "--setpoint", f"pose={pose}"]
+        args += ["--q0", ",".join(repr(float(v)) for v in q), "--qd0", ",".join(repr(float(v)) for v in qd), "-q"]
+        r = subprocess.run([str(impedance_main), *args], capture_output=True, text=True, timeout=60)
+        assert r.returncode == 0, r.stdout + r.stderr
+        result = json.loads(r.stdout.splitlines()[-1])
+        data = np.loadtxt(log, delimiter=",", skiprows=1)
+        t, qs, qds = data[:, 0], data[:, 1:8], data[:, 8:15]
+        errors = np.array([_pose_errors(_matrix(imp.solvers.fpk(x)[1]), target) for x in qs[::10]])
+        outside = np.flatnonzero((errors[:, 0] >= 1e-3) | (errors[:, 1] >= 1e-2))
+        settled = float(t[::10][outside[-1] + 1]) if outside.size else 0.0
+        lines.append(
+            f"  pose {k}: start {errors[0, 0] * 1e3:6.1f} mm {errors[0, 1]:.2f} rad -> end {errors[-1, 0] * 1e3:.4f} "
+            f"mm {errors[-1, 1]:.2e} rad, within 1 mm / 1e-2 rad from t = {settled:.2f} s, clamped "
+            f"{result['clamped']}, oscillating {result['oscillating_cycles']}"
         )
-    for (_, (ep, eo), settled, _, peak_f, peak_m) in report:
-        assert ep < 1e-3 and eo < 1e-2
-        assert settled <= window - hold  # within tolerance for (at least) the last second
-        assert peak_f < params["max_force"] and peak_m < params["max_moment"]
+        assert result["result"] == "ok" and result["clamped"] == 0
+        assert errors[-1, 0] < 1e-3 and errors[-1, 1] < 1e-2, lines[-1]
+        assert settled < 7.0, lines[-1]
+        q, qd = qs[-1], qds[-1]
+    print("\nsim target, cartesian-impedance:\n" + "\n".join(lines))
