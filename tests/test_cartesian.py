@@ -13,6 +13,7 @@ from __future__ import annotations
 import ctypes
 import json
 import math
+import re
 import subprocess
 from dataclasses import dataclass
 from fractions import Fraction
@@ -24,16 +25,19 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from exsce.codegen import generate_sources
+from exsce.errors import UsageError
 from exsce.ir import Port
 from exsce.model import load_default_model
 from exsce.synth.controllers import controller_spec, frame_kinematics, pose12, synthesize_controller
-from exsce.synth.framework import Step, synthesize
+from exsce.synth.framework import Step, c_identifier, synthesize
 
 from codegen_support import (
     CFLAGS,
+    HAND_MODELS,
     CompiledSolvers,
     assert_close,
     build_project,
+    chain_model,
     controller_structs,
     fill_struct,
     pin_oracle,
@@ -73,6 +77,7 @@ class Lib:
     solvers: CompiledSolvers
     structs: dict
     defaults: dict
+    prefix: str = "gen3"
 
     def __repr__(self) -> str:
         return f"Lib({self.algorithm.parameters['controller']})"
@@ -84,26 +89,29 @@ class Lib:
 
     def controller(self, q, qd, sp, pa) -> np.ndarray:
         q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
-        tau = np.zeros(7)
-        self.dll.gen3_controller(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(tau))
+        tau = np.zeros(len(q))
+        fn = getattr(self.dll, f"{self.prefix}_controller")
+        fn(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(tau))
         return tau
 
     def probe(self, q, qd, sp, pa) -> tuple[np.ndarray, np.ndarray]:
         q, qd = np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qd, dtype=float)
-        tau, w = np.zeros(7), np.zeros(6)
+        tau, w = np.zeros(len(q)), np.zeros(6)
         # the probe's ports: q, qd, (setpoint, params), w (declared first, at the root), tau
-        self.dll.gen3_probe(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(w), _ptr(tau))
+        fn = getattr(self.dll, f"{self.prefix}_probe")
+        fn(_ptr(q), _ptr(qd), ctypes.byref(sp), ctypes.byref(pa), _ptr(w), _ptr(tau))
         return tau, w
 
 
-def build(tmp_path, name: str, options: dict | None, probe_block: str) -> Lib:
-    model = load_default_model()
+def build(tmp_path, name: str, options: dict | None, probe_block: str, model=None) -> Lib:
+    model = model or load_default_model()
+    prefix = c_identifier(model.name).lower()
     algorithm = synthesize_controller(model, name, options)
     spec = controller_spec(model, name, options)
     spec.solver = "probe"
     frame = model.frame(algorithm.parameters["end-frame"])
     spec.sweeps[0].steps.append(WrenchProbe(frame.body, probe_block))
-    probe = synthesize(model, spec, prefix="gen3")
+    probe = synthesize(model, spec, prefix=prefix)
     gen = generate_sources(model, ["aba", "fpk"], algorithms=[algorithm, probe])
     sources = []
     for rel, text in gen.files().items():
@@ -116,9 +124,9 @@ def build(tmp_path, name: str, options: dict | None, probe_block: str) -> Lib:
     subprocess.run(cmd, check=True, timeout=120)
     dll = ctypes.CDLL(str(lib))
     structs = controller_structs(algorithm)
-    defaults = {g: cls.in_dll(dll, f"gen3_controller_{g}_default") for g, cls in structs.items()}
-    solvers = CompiledSolvers(dll, "gen3", model.dof, len(model.bodies) - 1)
-    return Lib(model, algorithm, dll, solvers, structs, defaults)
+    defaults = {g: cls.in_dll(dll, f"{prefix}_controller_{g}_default") for g, cls in structs.items()}
+    solvers = CompiledSolvers(dll, prefix, model.dof, len(model.bodies) - 1)
+    return Lib(model, algorithm, dll, solvers, structs, defaults, prefix)
 
 
 @pytest.fixture(scope="module")
@@ -152,8 +160,9 @@ def rotation(axis, angle) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
-def reference_law(oracle, lib: Lib, q, qd, setpoint: dict, params: dict):
-    """The documented law evaluated with Pinocchio's frame pose, Jacobian and RNE, in numpy."""
+def reference_law(oracle, lib: Lib, q, qd, setpoint: dict, params: dict, feedforward=None):
+    """The documented law evaluated with Pinocchio's frame pose, Jacobian and RNE, in numpy
+    (``feedforward``: the joint accelerations of an RNE feed-forward instead of g(q))."""
     f = _end(lib)
     t = oracle.frame_pose(q, f.body, f.placement)
     jac = oracle.frame_jacobian(q, f.body, f.placement)  # [ω; v], root axes
@@ -179,8 +188,10 @@ def reference_law(oracle, lib: Lib, q, qd, setpoint: dict, params: dict):
     w = np.r_[sat(moment, params["max_moment"]), sat(force, params["max_force"])]
     tau_ns = np.asarray(params["k_ns"]) * (np.asarray(params["q_ns"]) - q) - np.asarray(params["d_ns"]) * qd
     lam = params["lambda"]
-    n = np.eye(7) - jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(6), jac)
-    g = oracle.rne(q, np.zeros(7), np.zeros(7))
+    dof = len(q)
+    n = np.eye(dof) - jac.T @ np.linalg.solve(jac @ jac.T + lam * lam * np.eye(6), jac)
+    qd_ff, qdd_ff = (np.zeros(dof), np.zeros(dof)) if feedforward is None else (qd, feedforward)
+    g = oracle.rne(q, qd_ff, qdd_ff)
     return g + jac.T @ w + n @ tau_ns, w
 
 
@@ -241,6 +252,81 @@ def test_impedance_matches_the_law(imp, oracle, case):
         saturated += np.linalg.norm(w[3:]) > 0.999 * params["max_force"]
     if case == "saturated":
         assert saturated == 6  # the saturated branch was exercised
+
+
+def _random_params(lib: Lib, rng) -> dict:
+    lo, hi = _limits(lib.model)
+    n = lib.model.dof
+    params = _default_params(lib)
+    for k, s in (("k_lin", 300), ("d_lin", 30), ("k_ang", 5), ("d_ang", 0.5)):
+        params[k] = list(np.exp(rng.uniform(-3, 3, size=3)) * s)
+    params.update(
+        {
+            "k_ns": list(rng.uniform(0, 5, size=n)),
+            "d_ns": list(rng.uniform(0, 1, size=n)),
+            "q_ns": list(rng.uniform(lo, hi)),
+            "lambda": float(rng.uniform(1e-3, 0.3)),
+            "max_force": float(rng.uniform(1, 30)),
+            "max_moment": float(rng.uniform(0.5, 5)),
+        }
+    )
+    return params
+
+
+@pytest.mark.parametrize("tree", sorted(HAND_MODELS))
+def test_impedance_on_other_trees(tmp_path, tree):
+    """Prismatic joints, offsets, fixed joints, branches, a frame moved by one joint: the same law."""
+    model = chain_model(HAND_MODELS[tree])
+    lib = build(tmp_path, "cartesian-impedance", None, "w_task", model)
+    oracle = pin_oracle(model)
+    rng = np.random.default_rng(len(tree))
+    for _ in range(4):
+        q, qd = rng.uniform(-1.5, 1.5, size=(2, model.dof))
+        setpoint = {"pose": _random_pose(lib, rng), "twist": rng.normal(size=6) * 0.3}
+        params = _random_params(lib, rng)
+        sp, pa = lib.structs_for(setpoint, params)
+        ref, _ = reference_law(oracle, lib, q, qd, setpoint, params)
+        assert_close(lib.controller(q, qd, sp, pa), ref, rtol=1e-9, what=f"cartesian-impedance on {tree}")
+
+
+def test_rne_feedforward(tmp_path):
+    """feedforward=rne: RNE(q, qd, qdd*) (qdd* the set-point's) replaces g(q)."""
+    lib = build(tmp_path, "cartesian-impedance", {"feedforward": "rne"}, "w_task")
+    oracle = pin_oracle(lib.model)
+    rng = np.random.default_rng(9)
+    lo, hi = _limits(lib.model)
+    for _ in range(3):
+        q, qd, qdd = rng.uniform(lo, hi), rng.normal(size=7), rng.normal(size=7)
+        setpoint = {"pose": _random_pose(lib, rng), "twist": rng.normal(size=6) * 0.1, "qdd": qdd}
+        params = _random_params(lib, rng)
+        sp, pa = lib.structs_for(setpoint, params)
+        ref, _ = reference_law(oracle, lib, q, qd, setpoint, params, feedforward=qdd)
+        assert_close(lib.controller(q, qd, sp, pa), ref, rtol=1e-9, what="rne feed-forward")
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"max-force": -1.0}, "max-force, max-moment and lambda must be >= 0"),
+        ({"feedforward": "coriolis"}, "feedforward must be gravity or rne"),
+        ({"end-frame": "nope"}, "the model has no frame 'nope'"),
+        ({"k-lin": [1.0, 2.0]}, "k-lin: 2 values, expected 1 or 3"),
+        ({"posture": [0.0] * 3}, "posture: 3 values for 7 joints"),
+    ],
+)
+def test_bad_options(options, message):
+    with pytest.raises(UsageError, match=re.escape(message)):
+        synthesize_controller(load_default_model(), "cartesian-impedance", options)
+
+
+def test_cli_bad_option_exits_2(tmp_path, capsys):
+    from exsce.cli import main as cli
+
+    out = tmp_path / "out"
+    assert cli(["--target", "sim", "-o", str(out), "--controller", "cartesian-impedance", "--max-force", "-2"]) == 2
+    err = capsys.readouterr().err
+    assert "max-force, max-moment and lambda must be >= 0" in err and "Traceback" not in err
+    assert not out.exists()
 
 
 def test_folded_params_equal_the_defaults(tmp_path):
