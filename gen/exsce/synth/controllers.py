@@ -278,8 +278,8 @@ class CartesianDampingStep(Step):
     name = "cartesian-damping"
     visits = ("nodes",)
 
-    def __init__(self, frame: str, max_force: float | None = None, max_velocity: float | None = None) -> None:
-        self.frame = frame  # max_force, max_velocity: accepted for compatibility; the values are parameters
+    def __init__(self, frame: str) -> None:
+        self.frame = frame  # F and v_max: the blocks param:max_force, param:max_velocity (SetpointStep)
 
     def node(self, ctx: SynthContext, body: Body) -> None:
         f = ctx.model.frame(self.frame)
