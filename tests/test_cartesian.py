@@ -535,3 +535,23 @@ def test_sim_target_reaches_five_random_poses(imp, impedance_main):
         assert settled < 7.0, lines[-1]
         q, qd = qs[-1], qds[-1]
     print("\nsim target, cartesian-impedance:\n" + "\n".join(lines))
+
+
+def test_params_struct_has_scalar_and_vector_members():
+    """SetpointStep's non-joint params: C scalars and 3-vectors in the header, their defaults in the
+    source, and the IR (with shape-() ports) reads back identical."""
+    from exsce.ir import Algorithm
+
+    model = load_default_model()
+    algorithm = synthesize_controller(model, "cartesian-impedance", {"max-force": 12.5})
+    files = generate_sources(model, [], algorithms=[algorithm]).files()
+    header, source = files["include/gen3_solvers.h"], files["src/gen3_controller.c"]
+    for decl in ("double max_force;", "double lambda;", "double k_lin[3];", "double q_ns[7];", "double pose[12];"):
+        assert decl in header, decl
+    assert "    .max_force = 12.5," in source
+    text = algorithm.to_json()
+    assert Algorithm.from_json(text).to_json() == text
+    with pytest.raises(UsageError, match="3 default values for shape \\[2\\]"):
+        from exsce.synth.controllers import SetpointStep
+
+        SetpointStep(params={"x": ("scalar", [1.0, 2.0, 3.0], "", (2,))})
