@@ -555,3 +555,18 @@ def test_params_struct_has_scalar_and_vector_members():
         from exsce.synth.controllers import SetpointStep
 
         SetpointStep(params={"x": ("scalar", [1.0, 2.0, 3.0], "", (2,))})
+
+
+@pytest.mark.parametrize("lam", [0.0, 1e-3])
+def test_finite_at_a_singularity(imp, lam):
+    """The Gen3 stretched upright (q = 0: J has rank 5) with a far target: the LDLᵀ pivots are
+    clamped, so the torques stay finite even with λ = 0; with λ > 0, ‖N‖ ≤ 1 keeps them bounded."""
+    params = _default_params(imp)
+    params.update({"lambda": lam, "q_ns": [0.5] * 7, "k_ns": [5.0] * 7})
+    target = frame_kinematics(imp.model, np.full(7, 0.7), _end(imp).name)[0]
+    sp, pa = imp.structs_for({"pose": pose12(target)}, params)
+    for qd in (np.zeros(7), np.full(7, 0.5)):
+        tau = imp.controller(np.zeros(7), qd, sp, pa)
+        assert np.all(np.isfinite(tau))
+        if lam > 0.0:
+            assert np.max(np.abs(tau)) < 100.0
