@@ -551,6 +551,8 @@ def test_params_struct_has_scalar_and_vector_members():
     assert "    .max_force = 12.5," in source
     text = algorithm.to_json()
     assert Algorithm.from_json(text).to_json() == text
+    again = synthesize_controller(model, "cartesian-impedance", {"max-force": 12.5})
+    assert generate_sources(model, [], algorithms=[again]).files() == files  # deterministic
     with pytest.raises(UsageError, match="3 default values for shape \\[2\\]"):
         from exsce.synth.controllers import SetpointStep
 
