@@ -292,14 +292,15 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
     written = {(port, tuple(index)) for port, index, _ in program.outputs}
     # every element of an output is written: those no operator writes are structural zeros
     # (e.g. the mass-matrix entries of two joints on different branches of a tree)
-    zeros = [
+    zeros: list[tuple[str, tuple[int, ...], int | None]] = [
         (p.name, index, None)
         for p in ports
         if p.direction == "out" and not p.group
         for index in itertools.product(*(range(max(1, d)) for d in p.shape))
         if (p.name, index) not in written
     ]
-    for port, index, h in sorted([*program.outputs, *zeros], key=lambda o: (order.get(o[0], len(order)), tuple(o[1]))):
+    assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in program.outputs]
+    for port, index, h in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
         if h is None:
             e = precision.literal(0.0)
         elif nodes[h][0] in (CONST, INPUT):
