@@ -300,12 +300,12 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
         if (p.name, index) not in written
     ]
     assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in program.outputs]
-    for port, index, h in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
-        if h is None:
+    for port, index, value in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
+        if value is None:
             e = precision.literal(0.0)
-        elif nodes[h][0] in (CONST, INPUT):
-            e, _ = expression(h)
+        elif nodes[value][0] in (CONST, INPUT):
+            e, _ = expression(value)
         else:
-            e, _ = ref(h)
+            e, _ = ref(value)
         lines.append(f"{port}{''.join(f'[{i}]' for i in index)} = {e};")
     return Body(lines, statements, sincos, batched)
