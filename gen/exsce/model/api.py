@@ -2,35 +2,48 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
-from rdflib.term import URIRef
-
 from exsce.errors import ModelError, Problem, Severity
-from exsce.model.dynamics_check import forward_dynamics_problems
-from exsce.model.graph_index import build_index
 from exsce.model.index import RobotModel
-from exsce.model.jsonld_export import model_to_jsonld
-from exsce.model.jsonld_loader import LoadedGraph, load_jsonld_documents, load_jsonld_files
-from exsce.model.shacl import shacl_problems
-from exsce.model.urdf import read_urdf
+
+if TYPE_CHECKING:
+    from exsce.model.jsonld_loader import LoadedGraph
+
+# rdflib, pySHACL and the graph index are imported where a JSON-LD graph is actually built:
+# the embedded model loads from its pre-built index (exsce.model.prebuilt) without them.
 
 #: The embedded default robot: Kinova Gen3 7-DoF (no vision module), see docs/models.md.
 DEFAULT_MODEL_NAME = "kinova-gen3-7dof.json"
 
 
-@dataclass
 class LoadResult:
-    """A validated model, the graph it came from and the warnings met on the way."""
+    """A validated model, the graph it came from and the warnings met on the way.
 
-    model: RobotModel
-    graph: LoadedGraph
-    warnings: list[Problem] = field(default_factory=list)
+    ``graph`` may be given as a function that builds it: the embedded model comes from its
+    pre-built index, and its RDF graph is parsed only if someone asks for it.
+    """
+
+    def __init__(
+        self,
+        model: RobotModel,
+        graph: LoadedGraph | Callable[[], LoadedGraph],
+        warnings: list[Problem] | None = None,
+    ) -> None:
+        self.model = model
+        self._graph = graph
+        self.warnings: list[Problem] = [] if warnings is None else warnings
+
+    @property
+    def graph(self) -> LoadedGraph:
+        """The merged RDF graph of the model files, with provenance."""
+        if callable(self._graph):
+            self._graph = self._graph()
+        return self._graph
 
 
 def default_model_path() -> Path:
@@ -48,6 +61,9 @@ def _validate(
     allow_nonphysical_inertia: bool = False,
     urdf_namespace: str | None = None,
 ) -> LoadResult:
+    from exsce.model.graph_index import build_index
+    from exsce.model.shacl import shacl_problems
+
     problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
     errors = [p for p in problems if p.severity is Severity.ERROR]
     if errors:
@@ -75,6 +91,10 @@ def _forward_dynamics_warnings(loaded: LoadedGraph, model: RobotModel, urdf_ns: 
     ``urdf_ns``: the graph was imported from a URDF with this namespace; name its joints
     and links as the URDF does (``joint 'j2'``, ``l2``).
     """
+    from rdflib.term import URIRef
+
+    from exsce.model.dynamics_check import forward_dynamics_problems
+
     iri_of = {b.name: b.iri for b in model.bodies}
     if urdf_ns is not None:
         ns = urdf_ns
@@ -121,6 +141,9 @@ def load_model(
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:
+        from exsce.model.jsonld_export import model_to_jsonld
+        from exsce.model.urdf import read_urdf
+
         imported = read_urdf(urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia)
         if strict and imported.warnings:
             raise ModelError([Problem(p.file, p.node, p.message) for p in imported.warnings])
@@ -138,10 +161,48 @@ def load_model(
         )
         result.warnings[:0] = imported.warnings
         return result
+    if not files and not shapes and root is None and name is None:
+        fast = _load_embedded(strict or allow_reflections or allow_nonphysical_inertia)
+        if fast is not None:
+            return fast
+    from exsce.model.jsonld_loader import load_jsonld_files
+
     paths = list(files) or [default_model_path()]
     loaded = load_jsonld_files(paths, strict=strict)
     run_shapes = bool(files) if shapes is None else shapes
     return _validate(loaded, root, name, strict, allow_reflections, run_shapes, allow_nonphysical_inertia)
+
+
+def _load_embedded(options: bool) -> LoadResult | None:
+    """The embedded model from its pre-built index, or ``None`` when the JSON-LD path must run.
+
+    The index holds what that path gives with default options. ``options``: ``strict`` or an
+    ``allow_*`` flag is set; these only turn warnings into errors or errors into warnings,
+    so they change nothing for a model that loads without warnings.
+    """
+    from exsce.model.prebuilt import load_prebuilt
+
+    path = default_model_path()
+    prebuilt = load_prebuilt(path)
+    if prebuilt is None:
+        return None
+    model, warnings = prebuilt
+    if warnings and options:
+        return None
+
+    def graph() -> LoadedGraph:
+        from exsce.model.jsonld_loader import load_jsonld_files
+
+        return load_jsonld_files([path])
+
+    return LoadResult(model, graph, warnings)
+
+
+def load_jsonld_model(path: Path) -> LoadResult:
+    """The embedded model's way through the JSON-LD path (rdflib, graph index), without the pre-built index."""
+    from exsce.model.jsonld_loader import load_jsonld_files
+
+    return _validate(load_jsonld_files([path]), None, None, False, shapes=False)
 
 
 def load_documents(
@@ -155,6 +216,8 @@ def load_documents(
     _urdf_namespace: str | None = None,
 ) -> LoadResult:
     """Like :func:`load_model` for JSON-LD documents already in memory (``(name, object)`` pairs)."""
+    from exsce.model.jsonld_loader import load_jsonld_documents
+
     loaded = load_jsonld_documents(docs, strict=strict)
     return _validate(loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia, _urdf_namespace)
 
