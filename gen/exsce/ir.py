@@ -41,6 +41,8 @@ import json
 from dataclasses import dataclass, field
 from typing import Any
 
+from exsce.json_text import dumps_indent1
+
 IR_VERSION = "exsce-ir/1"
 
 
@@ -180,7 +182,8 @@ class Algorithm:
 
     def dumps(self) -> str:
         """Deterministic JSON text (ends with a newline)."""
-        return json.dumps(self.to_json(), indent=1, ensure_ascii=True, allow_nan=False) + "\n"
+        # = json.dumps(self.to_json(), indent=1, ensure_ascii=True, allow_nan=False), faster
+        return dumps_indent1(self.to_json(), allow_nan=False) + "\n"
 
     @staticmethod
     def from_json(d: dict[str, Any]) -> Algorithm:

@@ -29,7 +29,7 @@ from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
 from exsce.model.index import RobotModel
 from exsce.synth.framework import c_identifier
-from exsce.synth.jsonld import algorithm_to_jsonld
+from exsce.synth.jsonld import algorithm_jsonld_text
 from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame, synthesize_solver
 
 TARGETS = ("print", "sim")
@@ -161,7 +161,7 @@ class GeneratedSources:
         for fn in self.functions.values():
             out[f"src/{fn.name}.c"] = fn.source
             out[f"ir/{fn.name}.ir.json"] = fn.algorithm.dumps()
-            out[f"ir/{fn.name}.algorithm.jsonld"] = json.dumps(algorithm_to_jsonld(fn.algorithm), indent=1) + "\n"
+            out[f"ir/{fn.name}.algorithm.jsonld"] = algorithm_jsonld_text(fn.algorithm)
         return out
 
 

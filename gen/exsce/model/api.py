@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
@@ -48,7 +47,9 @@ class LoadResult:
 
 def default_model_path() -> Path:
     """Path of the embedded default robot's JSON-LD file (inside the installed package)."""
-    return Path(str(resources.files("exsce.model").joinpath("default", DEFAULT_MODEL_NAME)))
+    # = importlib.resources.files("exsce.model") / "default" / ..., whose machinery is slower to
+    # import than the model is to load; exsce is installed as files (its C runtime must be).
+    return Path(__file__).parent / "default" / DEFAULT_MODEL_NAME
 
 
 def _validate(

@@ -17,6 +17,7 @@ only is not what this finds.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -117,8 +118,26 @@ def _moved_bodies(model: RobotModel, joint: Joint) -> tuple[str, ...]:
     return tuple(b.name for b in model.bodies if b.name in moved)
 
 
+#: Results already known, by model (value-equal models share them; models are immutable).
+_KNOWN: weakref.WeakKeyDictionary[RobotModel, tuple[SingularJoint, ...]] = weakref.WeakKeyDictionary()
+
+
+def remember_regular(model: RobotModel) -> None:
+    """Record that ``model`` has no singular joint (the pre-built embedded index knows it)."""
+    _KNOWN[model] = ()
+
+
 def singular_joints(model: RobotModel) -> list[SingularJoint]:
     """The joints about which the bodies they move have no inertia (in coordinate order)."""
+    known = _KNOWN.get(model)
+    if known is not None:
+        return list(known)
+    result = _singular_joints(model)
+    _KNOWN[model] = tuple(result)
+    return result
+
+
+def _singular_joints(model: RobotModel) -> list[SingularJoint]:
     if model.dof == 0:
         return []
     found: set[str] | None = None

@@ -118,7 +118,11 @@ def index_text(model: RobotModel, warnings: list[Problem], source: bytes, source
     """The index file's text for ``model`` loaded from ``source`` (the bytes of file ``source_name``).
 
     A warning's file is stored as ``null`` when it is ``source_name`` (the path differs per install).
+    ``singular-joints`` (:func:`exsce.model.dynamics_check.singular_joints`) spares generation
+    that numeric check.
     """
+    from exsce.model.dynamics_check import singular_joints
+
     data = {
         "format": FORMAT,
         "about": f"pre-built index of the embedded model; rebuild with: {REBUILD_COMMAND}",
@@ -126,6 +130,7 @@ def index_text(model: RobotModel, warnings: list[Problem], source: bytes, source
         "warnings": [
             [None if w.file == source_name else w.file, w.node, w.message, w.severity.value] for w in warnings
         ],
+        "singular-joints": [s.joint for s in singular_joints(model)],
         "model": model_to_data(model),
     }
     return json.dumps(data, indent=1, ensure_ascii=True, allow_nan=False) + "\n"
@@ -143,7 +148,12 @@ def load_prebuilt(model_path: Path) -> tuple[RobotModel, list[Problem]] | None:
         return None
     name = str(model_path)
     warnings = [Problem(name if f is None else f, node, msg, Severity(sev)) for f, node, msg, sev in data["warnings"]]
-    return model_from_data(data["model"], (name,)), warnings
+    model = model_from_data(data["model"], (name,))
+    if not data["singular-joints"]:
+        from exsce.model.dynamics_check import remember_regular
+
+        remember_regular(model)
+    return model, warnings
 
 
 def build_text(model_path: Path) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from typing import Any
 
 from exsce.ir import IR_VERSION, Algorithm
+from exsce.json_text import dumps_indent1
 
 ALGO = "https://comp-rob2b.github.io/metamodels/algorithm#"
 EXSCE_ALGO = "https://exsce.github.io/metamodels/algorithm#"
@@ -83,3 +84,9 @@ def algorithm_to_jsonld(algorithm: Algorithm, base: str | None = None) -> dict[s
             node["comment"] = op.comment
         graph.append(node)
     return {"@context": context, "@graph": graph}
+
+
+def algorithm_jsonld_text(algorithm: Algorithm) -> str:
+    """The text of ``algorithm``'s JSON-LD file: ``json.dumps(algorithm_to_jsonld(algorithm), indent=1)``
+    and a newline (written by :func:`exsce.json_text.dumps_indent1`, the same bytes, faster)."""
+    return dumps_indent1(algorithm_to_jsonld(algorithm)) + "\n"
