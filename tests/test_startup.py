@@ -95,7 +95,7 @@ def test_print_target_of_the_embedded_model_imports_no_rdf_machinery(tmp_path: P
     assert not SLOW_MODULES & loaded
     # a model given as a file goes the full way (rdflib, SHACL), as before
     shutil.copy(DEFAULT, tmp_path / "robot.json")
-    assert SLOW_MODULES <= _modules_after(["--target", "print", "-o", "out2", "robot.json"], tmp_path)
+    assert _modules_after(["--target", "print", "-o", "out2", "robot.json"], tmp_path) >= SLOW_MODULES
     assert (tmp_path / "out" / "main.c").read_bytes() == (tmp_path / "out2" / "main.c").read_bytes()
 
 
@@ -111,10 +111,12 @@ _scalars = (
 _keys = st.text(max_size=6) | st.integers(-5, 5) | st.floats(allow_nan=False, width=16) | st.booleans() | st.none()
 _json = st.recursive(
     _scalars,
-    lambda inner: st.lists(inner, max_size=5)
-    | st.lists(st.floats(allow_nan=True), max_size=5)
-    | st.tuples(inner, inner)
-    | st.dictionaries(_keys, inner, max_size=5),
+    lambda inner: (
+        st.lists(inner, max_size=5)
+        | st.lists(st.floats(allow_nan=True), max_size=5)
+        | st.tuples(inner, inner)
+        | st.dictionaries(_keys, inner, max_size=5)
+    ),
     max_leaves=40,
 )
 
@@ -142,7 +144,7 @@ def test_dumps_indent1_edge_cases() -> None:
         [F(0.1), F(2.0)],
         {S("k"): S("v"), "n": I(3), "t": (True, False, None)},
         {"e": [], "d": {}, "x": [[], [{}], [[1.0]]]},
-        ["é€\n\"\\", "\x00"],
+        ['é€\n"\\', "\x00"],
         [-0.0, 1e300, 5e-324],
     ]
     for value in cases:
