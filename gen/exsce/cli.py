@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -112,6 +111,8 @@ def cmd_inspect(args: argparse.Namespace) -> int:
 
 
 def _write_svg(path: Path, dot: str) -> None:
+    import subprocess  # imported here: only --svg runs a program
+
     exe = shutil.which("dot")
     if exe is None:
         raise UsageError("--svg needs Graphviz's 'dot' program (e.g. apt-get install graphviz); use --dot FILE instead")
