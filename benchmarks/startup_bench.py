@@ -7,8 +7,9 @@ Python), writing into a new temporary directory. Reported: the minimum over the 
 the wall time and of the CPU time (user + sys of the child, which is what an idle core
 would take: on a shared machine the wall time mostly measures the others), the median of
 both, a bare ``python -c pass`` for the floor, and the import time from ``python -X
-importtime`` (sum of the top-level imports of the same command, min over the runs) with
-the packages that weigh most. ``--src`` runs another checkout's ``gen/`` (e.g. an older
+importtime`` (sum of the top-level imports of the same command, min over the runs; wall clock, so
+inflated on a busy machine) with the packages that weigh most, and the CPU time of those imports
+measured in the importing process. ``--src`` runs another checkout's ``gen/`` (e.g. an older
 commit unpacked with ``git archive``) through the same interpreter, for before/after figures.
 The 1-minute load average is printed before and after.
 """
@@ -54,6 +55,13 @@ def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, float, str]:
     return wall, cpu, proc.stderr
 
 
+#: The imports of the print path (exsce.cli, and the generator stages its generate command loads), timed by
+#: the CPU clock of the importing process.
+_IMPORT_CPU = (
+    "import time; t = time.process_time(); import exsce.cli; exsce.cli.build_parser(); "
+    "import exsce.codegen.project, exsce.codegen.output, exsce.synth.controllers; print(time.process_time() - t)"
+)
+
 _IMPORT_LINE = re.compile(r"^import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)$")
 
 
@@ -83,7 +91,7 @@ def main() -> None:
         env["PYTHONPATH"] = str(args.src.resolve() / "gen")
     cmd = _command()
     load_before = os.getloadavg()[0]
-    walls, cpus, bare_walls, bare_cpus, imports = [], [], [], [], []
+    walls, cpus, bare_walls, bare_cpus, imports, import_cpus = [], [], [], [], [], []
     heavy: dict[str, list[float]] = {}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.runs):
@@ -97,6 +105,10 @@ def main() -> None:
             _, _, err = _run(
                 [sys.executable, "-X", "importtime", "-c", code, "--target", "print", "-o", f"{tmp}/imp{i}"], env
             )
+            proc = subprocess.run(
+                [sys.executable, "-c", _IMPORT_CPU], env=env, capture_output=True, text=True, timeout=120, check=True
+            )
+            import_cpus.append(float(proc.stdout))
             total, found = import_times(err)
             imports.append(total)
             for name, t in found.items():
@@ -111,8 +123,9 @@ def main() -> None:
     print(f"python -c pass: wall min {min(bare_walls):.3f} s, cpu min {min(bare_cpus):.3f} s")
     shown = ", ".join(f"{n} {min(heavy[n]):.3f}" for n in HEAVY if n in heavy)
     absent = [n for n in HEAVY if n not in heavy]
+    print(f"imports of the print path: cpu min {min(import_cpus):.3f} s")
     print(
-        f"imports (-X importtime, min): total {min(imports):.3f} s; {shown}"
+        f"imports (-X importtime, wall clock, min): total {min(imports):.3f} s; {shown}"
         + (f"; not imported: {', '.join(absent)}" if absent else "")
     )
 
