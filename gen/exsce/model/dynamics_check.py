@@ -20,13 +20,16 @@ from __future__ import annotations
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from exsce.errors import Problem, Severity
-from exsce.model.geometry import axis_rotation
 from exsce.model.index import Joint, JointType, RobotModel
-from exsce.model.rigid_body import plucker, spatial_inertia
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# numpy and the numeric helpers are imported by the functions that compute: generating the
+# embedded model's solvers asks only for the check's known result (start-up time).
 
 #: ``D`` below this fraction of the moved subtree's own inertia scale counts as zero.
 RELATIVE_TOLERANCE = 1e-12
@@ -57,6 +60,10 @@ class SingularJoint:
 
 def _spatial_inertia(model: RobotModel, body: str) -> np.ndarray:
     """6×6 inertia [angular; linear] of ``body`` about its reference frame's origin."""
+    import numpy as np
+
+    from exsce.model.rigid_body import spatial_inertia
+
     inertia = model.body(body).inertia
     if inertia is None or inertia.mass <= 0.0:
         return np.zeros((6, 6))
@@ -67,6 +74,11 @@ def _spatial_inertia(model: RobotModel, body: str) -> np.ndarray:
 
 def _to_parent(joint: Joint, q: float) -> np.ndarray:
     """Motion transform from the parent's coordinates to the child's (``ᶜX_p``)."""
+    import numpy as np
+
+    from exsce.model.geometry import axis_rotation
+    from exsce.model.rigid_body import plucker
+
     axis = np.asarray(joint.axis, dtype=float)
     pose = joint.placement.matrix()
     step = np.eye(4)
@@ -81,12 +93,16 @@ def _to_parent(joint: Joint, q: float) -> np.ndarray:
 
 
 def _subspace(joint: Joint) -> np.ndarray:
+    import numpy as np
+
     axis = np.asarray(joint.axis, dtype=float)
     return np.r_[axis, np.zeros(3)] if joint.type is JointType.REVOLUTE else np.r_[np.zeros(3), axis]
 
 
 def _zero_pivots(model: RobotModel, q: np.ndarray) -> set[str]:
     """Joints whose ``D`` vanishes at configuration ``q`` (one ABA inward pass)."""
+    import numpy as np
+
     coordinate = {j.name: i for i, j in enumerate(model.movable_joints())}
     articulated = {b.name: _spatial_inertia(model, b.name) for b in model.bodies}
     composite = {name: m.copy() for name, m in articulated.items()}
@@ -138,6 +154,8 @@ def singular_joints(model: RobotModel) -> list[SingularJoint]:
 
 
 def _singular_joints(model: RobotModel) -> list[SingularJoint]:
+    import numpy as np
+
     if model.dof == 0:
         return []
     found: set[str] | None = None

@@ -20,8 +20,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import StrEnum
+from typing import TYPE_CHECKING
 
-import numpy as np
+if TYPE_CHECKING:
+    import numpy as np
+
+# numpy is imported where a function needs it: synthesizing the embedded model's solvers
+# does not (start-up time of exsce-gen).
 
 Vec3 = tuple[float, float, float]
 Mat3 = tuple[Vec3, Vec3, Vec3]
@@ -32,12 +37,16 @@ ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 def as_vec3(values: object) -> Vec3:
     """Three floats from any 3-sequence or array."""
+    import numpy as np
+
     a = np.asarray(values, dtype=float).reshape(3) + 0.0  # + 0.0 turns -0.0 into 0.0
     return (float(a[0]), float(a[1]), float(a[2]))
 
 
 def as_mat3(values: object) -> Mat3:
     """A row-major 3×3 tuple from any 3×3 array-like."""
+    import numpy as np
+
     a = np.asarray(values, dtype=float).reshape(3, 3)
     return (as_vec3(a[0]), as_vec3(a[1]), as_vec3(a[2]))
 
@@ -56,6 +65,8 @@ class Pose:
 
     def matrix(self) -> np.ndarray:
         """The 4×4 homogeneous matrix."""
+        import numpy as np
+
         m = np.eye(4)
         m[:3, :3] = self.rotation
         m[:3, 3] = self.translation
@@ -63,10 +74,19 @@ class Pose:
 
     def compose(self, other: Pose) -> Pose:
         """``self · other`` (other expressed in the frame self leads to)."""
+        if other.is_identity():
+            # the 4×4 product with the identity, exactly: every entry is kept (-0.0 becomes 0.0
+            # as in from_matrix), whatever the order and fusing of the matrix product's sums
+            return Pose(
+                tuple(tuple(v + 0.0 for v in row) for row in self.rotation),  # type: ignore[arg-type]
+                tuple(v + 0.0 for v in self.translation),  # type: ignore[arg-type]
+            )
         return Pose.from_matrix(self.matrix() @ other.matrix())
 
     def inverse(self) -> Pose:
         """The inverse transform."""
+        import numpy as np
+
         r = np.asarray(self.rotation)
         p = np.asarray(self.translation)
         m = np.eye(4)
@@ -114,8 +134,21 @@ class Inertia:
 
     def about_origin(self) -> np.ndarray:
         """Rotational inertia about the reference frame's origin (parallel-axis theorem)."""
-        c = np.asarray(self.com)
-        return np.asarray(self.rotational) + self.mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        import numpy as np
+
+        return np.array(self.about_origin_rows())
+
+    def about_origin_rows(self) -> Mat3:
+        """:meth:`about_origin` as rows of floats, without numpy.
+
+        ``I_o = I_c + m (c·c E − c cᵀ)``, each entry computed as numpy does it elementwise,
+        with ``c·c`` summed in index order.
+        """
+        c, m, rot = self.com, self.mass, self.rotational
+        cc = c[0] * c[0] + c[1] * c[1] + c[2] * c[2]
+        return tuple(  # type: ignore[return-value]
+            tuple(rot[i][j] + m * ((cc if i == j else 0.0) - c[i] * c[j]) for j in range(3)) for i in range(3)
+        )
 
 
 @dataclass(frozen=True)

@@ -27,9 +27,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
@@ -45,6 +43,9 @@ from exsce.synth.steps import (
     VelocityStep,
     WrenchPropagationStep,
 )
+
+if TYPE_CHECKING:
+    import numpy as np  # imported where used: synthesizing the built-in solvers needs none
 
 ControllerFactory = Callable[[RobotModel, dict[str, Any]], SolverSpec]
 
@@ -328,6 +329,8 @@ def _primes(n: int) -> list[int]:
 def sample_configurations(model: RobotModel, center: Sequence[float], radius: float, count: int) -> np.ndarray:
     """``count`` deterministic configurations (Halton sequence) in the box ``center ± radius``,
     clipped to the joint limits."""
+    import numpy as np
+
     joints = model.movable_joints()
     c = np.asarray(center, dtype=float)
     lows, highs = c - radius, c + radius
@@ -350,6 +353,8 @@ def sample_configurations(model: RobotModel, center: Sequence[float], radius: fl
 
 
 def _cholesky(m: np.ndarray) -> np.ndarray:
+    import numpy as np
+
     try:
         return np.linalg.cholesky(m)
     except np.linalg.LinAlgError:
@@ -360,12 +365,16 @@ def _cholesky(m: np.ndarray) -> np.ndarray:
 
 def effective_inertia(m: np.ndarray) -> np.ndarray:
     """``mᵢ = 1 / (M⁻¹)ᵢᵢ``: the inertia joint i feels when the other joints are free (≤ ``Mᵢᵢ``)."""
+    import numpy as np
+
     inv_chol = np.linalg.inv(_cholesky(m))
     return 1.0 / np.einsum("ij,ij->j", inv_chol, inv_chol)
 
 
 def _largest_eigenvalue(chol: np.ndarray, gains: np.ndarray) -> float:
     """The largest eigenvalue of ``M⁻¹ diag(gains)`` (= that of ``G½ M⁻¹ G½``), ``M = chol cholᵀ``."""
+    import numpy as np
+
     x = np.linalg.solve(chol, np.diag(np.sqrt(gains)))
     return float(np.linalg.eigvalsh(x.T @ x)[-1])
 
@@ -395,6 +404,8 @@ def default_pd_gains(
     Gen3's first joint with the arm upright) these gains may be too stiff for the step: give
     ``kp``/``kd``. Returns ``(kp, kd, w)`` (4 significant digits).
     """
+    import numpy as np
+
     if not step > 0.0:
         raise UsageError("pd: the control step must be > 0")
     m = _mass_matrix(model, q)

@@ -19,8 +19,6 @@ straight-line: one division per joint.
 
 from __future__ import annotations
 
-import numpy as np
-
 from exsce.ir import Port
 from exsce.model.index import Body, Joint
 from exsce.synth.framework import Step, SynthContext
@@ -29,15 +27,17 @@ from exsce.synth.steps import ZERO_SPATIAL, _inertia_value, joint_params, pose_v
 
 def inertia_matrix(body: Body) -> list[list[float]]:
     """The 6×6 spatial inertia of ``body`` about its origin ([angular; linear]); zeros when massless."""
-    m6 = np.zeros((6, 6))
+    m6 = [[0.0] * 6 for _ in range(6)]
     if body.inertia is not None and body.inertia.mass > 0.0:
         v = _inertia_value(body)
-        h = np.asarray(v["first-moment"])
-        hx = np.array([[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]])
-        m6[:3, :3] = np.asarray(v["rotational"])
-        m6[:3, 3:] = hx
-        m6[3:, :3] = hx.T
-        m6[3:, 3:] = v["mass"] * np.eye(3)
+        h = v["first-moment"]
+        hx = [[0.0, -h[2], h[1]], [h[2], 0.0, -h[0]], [-h[1], h[0], 0.0]]
+        for i in range(3):
+            for j in range(3):
+                m6[i][j] = v["rotational"][i][j]
+                m6[i][3 + j] = hx[i][j]
+                m6[3 + i][j] = hx[j][i]
+                m6[3 + i][3 + j] = v["mass"] * (1.0 if i == j else 0.0)
     return [[float(x) + 0.0 for x in row] for row in m6]
 
 

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-import numpy as np
-
 from exsce.ir import Port
 from exsce.model.index import Body, Joint, JointType, Pose
 from exsce.synth.framework import Step, SynthContext
@@ -329,11 +327,10 @@ def _inertia_value(body: Body) -> dict:
     inertia = body.inertia
     assert inertia is not None  # every caller checks ``body.inertia is not None`` first
     m = float(inertia.mass)
-    c = np.asarray(inertia.com, dtype=float)
-    return {
+    return {  # plain floats (no numpy: start-up time), the same numbers
         "mass": m,
-        "first-moment": [float(v) for v in m * c],
-        "rotational": [[float(v) for v in row] for row in inertia.about_origin()],
+        "first-moment": [m * float(v) for v in inertia.com],
+        "rotational": [[float(v) for v in row] for row in inertia.about_origin_rows()],
     }
 
 
