@@ -93,10 +93,33 @@ def test_print_target_of_the_embedded_model_imports_no_rdf_machinery(tmp_path: P
     loaded = _modules_after(["--target", "print", "-o", "out"], tmp_path)
     assert "exsce.codegen.project" in loaded
     assert not SLOW_MODULES & loaded
+    assert "numpy" not in loaded, "numpy (~30 % of the start-up time) is imported on the print path again"
     # a model given as a file goes the full way (rdflib, SHACL), as before
     shutil.copy(DEFAULT, tmp_path / "robot.json")
     assert _modules_after(["--target", "print", "-o", "out2", "robot.json"], tmp_path) >= SLOW_MODULES
     assert (tmp_path / "out" / "main.c").read_bytes() == (tmp_path / "out2" / "main.c").read_bytes()
+
+
+def test_numpy_free_inertia_and_identity_compose_give_numpys_numbers() -> None:
+    """The plain-float paths used at start-up give the numbers the numpy code gave."""
+    import numpy as np
+
+    from exsce.model.index import Inertia, Pose, as_mat3, as_vec3
+
+    rng = np.random.default_rng(14)
+    for k in range(2000):
+        scale = 10.0 ** rng.integers(-6, 2)
+        c = rng.uniform(-1, 1, 3) * scale
+        c[rng.integers(0, 3)] *= k % 2  # some exact zeros
+        a = rng.uniform(-1, 1, (3, 3)) * 1e-3
+        i = Inertia(float(rng.uniform(0.01, 5)), as_vec3(c), as_mat3(a @ a.T))
+        cv = np.asarray(i.com)
+        old = np.asarray(i.rotational) + i.mass * (float(cv @ cv) * np.eye(3) - np.outer(cv, cv))
+        assert i.about_origin_rows() == tuple(tuple(float(v) for v in row) for row in old)
+        q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        rot = np.where(rng.uniform(size=(3, 3)) < 0.2, -0.0, q)  # with signed zeros
+        pose = Pose(tuple(tuple(float(v) for v in row) for row in rot), as_vec3(rng.normal(size=3) * scale))  # type: ignore[arg-type]
+        assert repr(pose.compose(Pose())) == repr(Pose.from_matrix(pose.matrix() @ Pose().matrix()))
 
 
 # --- the JSON writer -------------------------------------------------------------------
