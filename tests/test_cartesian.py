@@ -28,7 +28,8 @@ from exsce.codegen import generate_sources
 from exsce.errors import UsageError
 from exsce.ir import Port
 from exsce.model import load_default_model
-from exsce.synth.controllers import controller_spec, frame_kinematics, pose12, synthesize_controller
+from exsce.synth.cartesian import frame_kinematics, pose12
+from exsce.synth.controllers import controller_spec, synthesize_controller
 from exsce.synth.framework import Step, c_identifier, synthesize
 
 from codegen_support import (
