@@ -520,6 +520,44 @@ static int accept_fb(struct exsce_gen3 *r, const struct exsce_gen3_wire_fb *f)
     return EXSCE_GEN3_OK;
 }
 
+/* a set-point frame (0x230) received in an exchange: check and keep it (exsce_gen3.h) */
+static void take_setpoint_frame(struct exsce_gen3 *r, const uint8_t *d, size_t len)
+{
+    struct exsce_gen3_wire_setpoint sp;
+    int j;
+    if (exsce_gen3_decode_setpoint(EXSCE_GEN3_ID_SETPOINT, d, len, &sp) != EXSCE_GEN3_DEC_OK) {
+        r->stats.corrupted++;
+        return;
+    }
+    if (!finite7(sp.q)) {
+        r->stats.setpoints_rejected++;
+        return;
+    }
+    if (r->setpoint.have && sp.epoch == r->setpoint.epoch) {
+        unsigned ahead = (unsigned)(uint16_t)(sp.seq - r->setpoint.seq);
+        if (ahead == 0u || ahead >= 0x8000u) {
+            r->stats.setpoints_stale++;
+            return;
+        }
+    }
+    r->setpoint.have = 1;
+    r->setpoint.fresh = 1;
+    r->setpoint.seq = sp.seq;
+    r->setpoint.epoch = sp.epoch;
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) r->setpoint.q[j] = sp.q[j];
+    r->setpoint.t_rx = now_s();
+    r->stats.setpoints++;
+}
+
+int exsce_gen3_take_setpoint(struct exsce_gen3 *r, double q[EXSCE_GEN3_NJ], double *t_rx)
+{
+    if (!r->setpoint.fresh) return 0;
+    memcpy(q, r->setpoint.q, sizeof r->setpoint.q);
+    if (t_rx) *t_rx = r->setpoint.t_rx;
+    r->setpoint.fresh = 0;
+    return 1;
+}
+
 /* wait for the feedback of r->frame_id, retransmitting; the watchdog runs from t_valid */
 static int await_fb(struct exsce_gen3 *r, double watchdog_s)
 {
@@ -554,6 +592,10 @@ static int await_fb(struct exsce_gen3 *r, double watchdog_s)
             return fail(r, EXSCE_GEN3_E_IO, "transport %s: receive failed: %s", r->tp.name, tp_error(r));
         if (g_stop_signal) return fail(r, EXSCE_GEN3_E_SIGNAL, "stopped by signal %d", (int)g_stop_signal);
         if (rc == EXSCE_GEN3_TP_TIMEOUT) continue;
+        if (id == EXSCE_GEN3_ID_SETPOINT) {
+            take_setpoint_frame(r, d, len);
+            continue;
+        }
         if (id != EXSCE_GEN3_ID_FB_POS && id != EXSCE_GEN3_ID_FB_VT && id != EXSCE_GEN3_ID_FB_STATUS) {
             if (id != EXSCE_GEN3_ID_CFG_REP) r->stats.foreign++;
             continue;
@@ -629,6 +671,7 @@ static int cfg_request(struct exsce_gen3 *r, uint8_t op, uint8_t device, uint8_t
         rc = r->tp.recv(r->tp.ctx, &id, d, &len, wait > 0 ? wait : 0);
         if (rc == EXSCE_GEN3_TP_ERROR) return -2;
         if (rc == EXSCE_GEN3_TP_INTR && g_stop_signal) return -3;
+        if (rc == EXSCE_GEN3_TP_OK && id == EXSCE_GEN3_ID_SETPOINT) take_setpoint_frame(r, d, len);
         if (rc != EXSCE_GEN3_TP_OK || id != EXSCE_GEN3_ID_CFG_REP) continue;
         if (exsce_gen3_decode_cfg(id, d, len, &rep) != EXSCE_GEN3_DEC_OK) {
             r->stats.corrupted++;
@@ -859,8 +902,10 @@ int exsce_gen3_stats_json(const struct exsce_gen3 *r, char *out, size_t outlen)
                     "{\"cycles\": %lu, \"frames_sent\": %lu, \"retransmits\": %lu, \"corrupted\": %lu, "
                     "\"stale\": %lu, \"duplicates\": %lu, \"nonfinite_feedback\": %lu, \"bad_command_id\": %lu, "
                     "\"foreign\": %lu, \"clamped\": %lu, \"clamped_cycles\": %lu, \"cfg_requests\": %lu, "
-                    "\"rtt_max_us\": %.1f, \"last_frame_id\": %u, \"error\": %d}",
+                    "\"rtt_max_us\": %.1f, \"last_frame_id\": %u, \"error\": %d, \"setpoints\": %lu, "
+                    "\"setpoints_stale\": %lu, \"setpoints_rejected\": %lu}",
                     s->cycles, s->frames_sent, s->retransmits, s->corrupted, s->stale, s->duplicates,
                     s->nonfinite_fb, s->bad_command_id, s->foreign, s->clamped, s->clamped_cycles, s->cfg_requests,
-                    s->rtt_max_s * 1e6, (unsigned)r->frame_id, r->error);
+                    s->rtt_max_s * 1e6, (unsigned)r->frame_id, r->error, s->setpoints, s->setpoints_stale,
+                    s->setpoints_rejected);
 }

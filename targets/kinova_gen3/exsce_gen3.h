@@ -29,6 +29,12 @@
  * (stale), the frame id already answered (duplicate) or non-finite values are rejected
  * and counted.
  *
+ * Set-points: a set-point frame (0x230, a joint-space target the bridge forwards from zenoh
+ * "<prefix>/setpoint") that arrives while read() waits for feedback (or during a configuration
+ * request) is checked (CRC, then its sequence number: a new bridge run (epoch) or a seq after the
+ * last one accepted; a repeated or older one is stale) and kept; exsce_gen3_take_setpoint() hands
+ * the newest one to the application once. It never changes the cycle: no extra wait, no send.
+ *
  * Safety, all inside this library: the watchdog (at most 1000 ms); clamping of commands to
  * the effort limits (default: the model's, exsce_gen3_model_limits.h; Gen3: 39 N.m joints
  * 1-4, 9 N.m joints 5-7) with a count; a protective stop when a measured joint speed exceeds
@@ -102,6 +108,9 @@ struct exsce_gen3_stats {
     unsigned long clamped;         /* commanded torques clamped to the effort limit (per joint) */
     unsigned long clamped_cycles;  /* cycles in which at least one torque was clamped */
     unsigned long cfg_requests;
+    unsigned long setpoints;          /* set-point frames accepted */
+    unsigned long setpoints_stale;    /* set-point frames with a repeated or older seq */
+    unsigned long setpoints_rejected; /* set-point frames with non-finite values */
     double rtt_last_s;             /* last exchange: first send to complete feedback */
     double rtt_max_s;
 };
@@ -131,6 +140,12 @@ struct exsce_gen3 {
     int have_q;
     struct exsce_gen3_stats stats;
     char message[256];                 /* last error message */
+    struct {
+        int have, fresh;               /* one was accepted in this run; accepted and not yet taken */
+        uint16_t seq, epoch;
+        double q[EXSCE_GEN3_NJ];       /* rad */
+        double t_rx;                   /* arrival, CLOCK_MONOTONIC seconds */
+    } setpoint;                        /* the newest set-point frame (see the file comment) */
 };
 
 /* Called for options the library does not know: return 1 if consumed, 0 if unknown
@@ -181,6 +196,10 @@ int exsce_gen3_write(struct exsce_gen3 *r, const double tau_cmd[EXSCE_GEN3_NJ]);
 /* zero torque, actuators back to position mode, single-level servoing (best effort) */
 int exsce_gen3_stop(struct exsce_gen3 *r);
 void exsce_gen3_shutdown(struct exsce_gen3 *r);
+
+/* 1 and the target (rad) of the newest set-point frame accepted since the last call, else 0;
+   t_rx (may be NULL): when it arrived, CLOCK_MONOTONIC seconds */
+int exsce_gen3_take_setpoint(struct exsce_gen3 *r, double q[EXSCE_GEN3_NJ], double *t_rx);
 
 /* SIGINT/SIGTERM/SIGHUP set a flag that read() and write() turn into a clean stop */
 void exsce_gen3_install_signal_handlers(void);

@@ -202,3 +202,30 @@ void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *d, struct exsce_g
         f->torque_mode_mask = d[61];
     }
 }
+
+/* ---- set-point frame (see exsce_gen3_wire.h) ------------------------------------------------ */
+
+void exsce_gen3_encode_setpoint(const struct exsce_gen3_wire_setpoint *s, uint8_t out[64])
+{
+    int j;
+    memset(out, 0, 64);
+    out[0] = (uint8_t)EXSCE_GEN3_MAGIC;
+    out[1] = (uint8_t)EXSCE_GEN3_SETPOINT_VERSION;
+    exsce_gen3_put_u16(out + 2, s->seq);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) exsce_gen3_put_f64(out + 4 + 8 * j, s->q[j]);
+    exsce_gen3_put_u16(out + 60, s->epoch);
+    exsce_gen3_put_u16(out + 62, exsce_gen3_crc16(EXSCE_GEN3_ID_SETPOINT, out, 62));
+}
+
+int exsce_gen3_decode_setpoint(uint32_t can_id, const uint8_t *d, size_t len, struct exsce_gen3_wire_setpoint *s)
+{
+    int j;
+    if (can_id != EXSCE_GEN3_ID_SETPOINT) return EXSCE_GEN3_DEC_FOREIGN;
+    if (len != EXSCE_GEN3_SETPOINT_LEN || d[0] != EXSCE_GEN3_MAGIC || d[1] != EXSCE_GEN3_SETPOINT_VERSION)
+        return EXSCE_GEN3_DEC_CORRUPT;
+    if (exsce_gen3_get_u16(d + 62) != exsce_gen3_crc16(EXSCE_GEN3_ID_SETPOINT, d, 62)) return EXSCE_GEN3_DEC_CORRUPT;
+    s->seq = exsce_gen3_get_u16(d + 2);
+    for (j = 0; j < EXSCE_GEN3_NJ; ++j) s->q[j] = exsce_gen3_get_f64(d + 4 + 8 * j);
+    s->epoch = exsce_gen3_get_u16(d + 60);
+    return EXSCE_GEN3_DEC_OK;
+}

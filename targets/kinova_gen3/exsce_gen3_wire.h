@@ -119,4 +119,23 @@ int exsce_gen3_check_cyclic(uint32_t can_id, const uint8_t *data, size_t len, ui
 /* decode the fields of a checked feedback frame into fb (only the fields that frame carries) */
 void exsce_gen3_decode_fb_part(uint32_t can_id, const uint8_t *data, struct exsce_gen3_wire_fb *fb);
 
+/* ---- set-point frame (bridge -> controller), self-contained ---------------------------------
+ * 0x230, 64 bytes: magic 0xE3, layout version EXSCE_GEN3_SETPOINT_VERSION, seq (u16: the
+ * targets one bridge run forwarded, from 1), q[7] (binary64, rad, unwrapped: SI, not Kortex
+ * degrees), epoch (u16: that bridge run, random, nonzero), CRC as every frame. The bridge
+ * forwards a target an operator published on zenoh "<prefix>/setpoint". */
+#define EXSCE_GEN3_ID_SETPOINT 0x230u /* robot side -> controller, 64 B */
+#define EXSCE_GEN3_SETPOINT_LEN 64u
+#define EXSCE_GEN3_SETPOINT_VERSION 0x01u
+
+struct exsce_gen3_wire_setpoint {
+    uint16_t seq;
+    uint16_t epoch;
+    double q[EXSCE_GEN3_NJ]; /* rad */
+};
+
+void exsce_gen3_encode_setpoint(const struct exsce_gen3_wire_setpoint *s, uint8_t out[64]);
+/* EXSCE_GEN3_DEC_OK, _FOREIGN (another identifier) or _CORRUPT (length, magic, version, CRC) */
+int exsce_gen3_decode_setpoint(uint32_t can_id, const uint8_t *data, size_t len, struct exsce_gen3_wire_setpoint *s);
+
 #endif

@@ -6,6 +6,12 @@ requests (0x120) become zenoh queries on ``…/config``; the reply (or a ``NO_RO
 when nobody answers in time) goes back as 0x220.
 Robot → controller: each ``…/feedback`` sample is split into its three frames (0x210,
 0x211, 0x212) and written to the bus in one go.
+Operator → controller: each ``…/setpoint`` sample (a joint-space target, JSON, see
+:mod:`exsce.hil.setpoint`; zenoh's ACL on the robot side admits only the operator role's) is
+checked (layout, finite values, ``seq`` above the last accepted) and forwarded as one frame
+0x230 (:class:`exsce.hil.wire.SetpointFrame`, numbered from 1 within this bridge run's
+random ``epoch``); a rejected sample is counted (``setpoints_rejected`` with the reason in
+``last_setpoint_error``, ``setpoints_stale``) and never forwarded.
 
 Sequence check: the bridge relays the cyclic commands of one controller in lock-step. After a
 command of frame id F it accepts only F again (a retransmission) or F+1 (mod 65536); any
@@ -23,6 +29,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import secrets
 import sys
 import threading
 import time
@@ -34,7 +41,7 @@ from typing import TYPE_CHECKING, Protocol, cast
 import can
 
 from exsce.errors import UsageError
-from exsce.hil import wire
+from exsce.hil import setpoint, wire
 from exsce.hil.lifetime import say, stop_on_signals, stop_on_stdin_eof
 from exsce.hil.wire import FrameError
 
@@ -85,6 +92,13 @@ class BridgeCounters:
     tx_dropped: int = 0
     last_command_frame_id: int | None = None
     last_command_torque: list[float] | None = None
+    setpoints_in: int = 0
+    setpoints_out: int = 0
+    setpoints_rejected: int = 0  # not the documented layout (reason: last_setpoint_error)
+    setpoints_stale: int = 0  # seq not above the last accepted one (replayed, reordered, duplicated)
+    last_setpoint_seq: int | None = None  # the publisher's seq of the last forwarded set-point
+    last_setpoint_error: str | None = None
+    setpoint_epoch: int = 0
 
 
 def open_bus(kind: str, device: str | None, pty_link: str | None) -> can.BusABC:
@@ -138,6 +152,10 @@ class Bridge:
         self._pub = session.declare_publisher(self.keys["command"], express=True)
         self._sub = session.declare_subscriber(self.keys["feedback"], self._on_feedback)
         self._stats_q = session.declare_queryable(self.keys["bridge_stats"], self._on_stats)
+        self._sp_lock = threading.Lock()
+        self.counters.setpoint_epoch = secrets.randbelow(0xFFFF) + 1
+        self._sp_frames = 0  # set-point frames forwarded (their seq, mod 65536)
+        self._sp = session.declare_subscriber(self.keys["setpoint"], self._on_setpoint)
 
     # -- robot → controller ----------------------------------------------------------------
     def _send(self, frames: list[tuple[int, bytes]]) -> None:
@@ -189,6 +207,30 @@ class Bridge:
             c.feedback_out += 1
         except can.CanError:
             pass  # the controller side is gone; the main loop notices
+
+    def _on_setpoint(self, sample) -> None:
+        """A target from ``…/setpoint``: check it and forward it as frame 0x230 (module docstring)."""
+        c = self.counters
+        with self._sp_lock:
+            c.setpoints_in += 1
+            try:
+                sp = setpoint.decode(sample.payload.to_bytes())
+            except setpoint.SetpointError as exc:
+                c.setpoints_rejected += 1
+                c.last_setpoint_error = str(exc)
+                return
+            if c.last_setpoint_seq is not None and sp.seq <= c.last_setpoint_seq:
+                c.setpoints_stale += 1
+                c.last_setpoint_error = f"seq {sp.seq} not above the last accepted {c.last_setpoint_seq}"
+                return
+            c.last_setpoint_seq = sp.seq
+            self._sp_frames = (self._sp_frames + 1) & 0xFFFF or 1
+            frame = wire.SetpointFrame(self._sp_frames, c.setpoint_epoch, list(sp.q)).encode()
+            try:
+                self._send([(wire.ID_SETPOINT, frame)])
+                c.setpoints_out += 1
+            except can.CanError:
+                pass  # the controller side is gone
 
     def snapshot(self) -> dict[str, object]:
         """The counters, with the last command's torques decoded."""
@@ -295,7 +337,7 @@ class Bridge:
 
     def close(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
-        for entity in (self._sub, self._stats_q, self._pub):
+        for entity in (self._sp, self._sub, self._stats_q, self._pub):
             with contextlib.suppress(Exception):
                 entity.undeclare()
 

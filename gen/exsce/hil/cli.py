@@ -4,6 +4,7 @@
     exsce-hil bridge --device PATH | --pty-link PATH | --can socketcan --device can0
                      [--connect tcp/127.0.0.1:7447] [--auth-file FILE --user bridge]
     exsce-hil up     [--port 7447] [--pty-link ./exsce-gen3-tty] [-- COMMAND ...]
+    exsce-hil setpoint --q q1,...,q7 [--connect tcp/127.0.0.1:7447] [--auth-file FILE --user operator]
 
 Endpoints default to the environment variables EXSCE_HIL_LISTEN / EXSCE_HIL_CONNECT, then to
 tcp/127.0.0.1:7447; the credentials file to EXSCE_HIL_AUTH_FILE. ``up`` generates fresh
@@ -169,14 +170,17 @@ _MOCK_EPILOG = """robot-side watchdog: while in low-level servoing with actuator
 in torque mode reports a major fault (fault bank A bit 0x4) until the faults are cleared; the
 state query shows watchdog_tripped. 0 turns it off.
 authentication: with --auth-file the mock admits only sessions whose user:password is in the
-file; users of --bridge-user may command the robot, users of --monitor-user may only query state.
+file; users of --bridge-user may command the robot, users of --operator-user may publish set-points
+(targets the bridge forwards to the controller), users of --monitor-user may only query state.
 """
 
 
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="exsce-hil", description="Kinova Gen3 hardware-in-the-loop: mock, bridge, demo")
     p.add_argument("--version", action="version", version=f"exsce-hil {_version()}", help="print the version and exit")
-    sub = p.add_subparsers(dest="command", required=True, metavar="{mock,bridge,up}", help="the command to run")
+    sub = p.add_subparsers(
+        dest="command", required=True, metavar="{mock,bridge,up,setpoint}", help="the command to run"
+    )
 
     m = sub.add_parser(
         "mock",
@@ -212,6 +216,14 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         metavar="USER",
         help="with --auth-file: a user allowed to query state and bridge statistics only, repeatable (default monitor)",
+    )
+    m.add_argument(
+        "--operator-user",
+        action="append",
+        default=None,
+        metavar="USER",
+        help="with --auth-file: a user allowed to publish set-points, repeatable (default: operator, if the file"
+        " has that user; else nobody)",
     )
     m.add_argument(
         "--exit-on-stdin-eof", action="store_true", help="stop when standard input closes (exsce-hil up uses it)"
@@ -274,7 +286,8 @@ def _parser() -> argparse.ArgumentParser:
     auth.add_argument(
         "--auth-file",
         metavar="FILE",
-        help="use this credentials file (users bridge and monitor, mode 0600) instead of generating one",
+        help="use this credentials file (users bridge and monitor, optionally operator; mode 0600) instead of"
+        " generating one",
     )
     auth.add_argument(
         "--no-auth",
@@ -290,7 +303,50 @@ def _parser() -> argparse.ArgumentParser:
         metavar="-- COMMAND ...",
         help="run this controller command once mock and bridge are ready, then stop them and exit with its status",
     )
+    _setpoint_parser(sub)
     return p
+
+
+def _setpoint_parser(sub) -> None:
+    sp = sub.add_parser(
+        "setpoint",
+        help="publish a joint-space target for the running controller (…/setpoint)",
+        description="Publish one joint-space target on exsce/gen3/<id>/setpoint (JSON, version 1: see"
+        " exsce.hil.setpoint). The bridge checks it and forwards it to the controller, which moves there along its"
+        " rate-limited trajectory. Waits for the bridge to subscribe, then for its verdict (from …/bridge/stats);"
+        " exit status 0 accepted, 2 refused (bad input, no bridge, credentials, or rejected by the bridge).",
+    )
+    sp.add_argument("--q", type=_floats7, required=True, help="the target: 7 comma-separated joint positions in rad")
+    sp.add_argument(
+        "--seq", type=int, default=None, help="sequence number, above the last one (default: wall clock in µs)"
+    )
+    _zenoh_args(sp, "client", listen=False)
+    sp.add_argument("--user", default="operator", help="with --auth-file: the user to publish as (default operator)")
+    sp.add_argument(
+        "--wait", type=_positive, default=5.0, help="seconds to wait for the bridge and its verdict (default 5)"
+    )
+
+
+def _cmd_setpoint(args: argparse.Namespace) -> int:
+    from exsce.hil.setpoint import SetpointError, encode, publish
+    from exsce.hil.zconf import client_auth, open_session
+
+    seq = args.seq if args.seq is not None else time.time_ns() // 1000
+    try:
+        payload = encode(seq, args.q)
+    except SetpointError as exc:
+        raise UsageError(str(exc)) from None
+    auth = client_auth(args.auth_file, args.user) if args.auth_file else None
+    if auth is None:
+        _warn_no_auth("setpoint")
+    listen, connect = _endpoints(args)
+    session = open_session(args.zenoh_mode, listen, connect, auth=auth)
+    try:
+        verdict = publish(session, args.robot_id, seq, payload, args.wait)
+    finally:
+        session.close()
+    print(f"exsce-hil setpoint: {verdict}", flush=True)
+    return 0
 
 
 def _warn_no_auth(command: str) -> None:
@@ -311,9 +367,9 @@ def _cmd_mock(args: argparse.Namespace) -> int:
     if args.auth_file:
         bridge_users = args.bridge_user or [BRIDGE_USER]
         monitor_users = args.monitor_user or [MONITOR_USER]
-        auth = robot_auth(args.auth_file, args.robot_id, bridge_users, monitor_users)
-    elif args.bridge_user or args.monitor_user:
-        raise UsageError("--bridge-user / --monitor-user need --auth-file")
+        auth = robot_auth(args.auth_file, args.robot_id, bridge_users, monitor_users, args.operator_user)
+    elif args.bridge_user or args.monitor_user or args.operator_user:
+        raise UsageError("--bridge-user / --monitor-user / --operator-user need --auth-file")
     model = load_model([os.path.abspath(f) for f in args.model]).model if args.model else load_default_model()
     mock = MockGen3(
         model,
@@ -437,6 +493,8 @@ def _up_auth(args: argparse.Namespace) -> tuple[str | None, str | None]:
 
 
 def _cmd_up(args: argparse.Namespace) -> int:
+    from exsce.hil.zconf import read_credentials
+
     endpoint = f"tcp/127.0.0.1:{args.port}"
     stop = threading.Event()
     received: list[int] = []
@@ -480,7 +538,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
         print(f"exsce-hil up: mock pid {mock.pid}, bridge pid {bridge.pid}", flush=True)
         if auth_file:
             removed = "; removed at exit" if private else ""
-            print(f"exsce-hil up: zenoh credentials in {auth_file} (users bridge, monitor{removed})", flush=True)
+            users = ", ".join(read_credentials(auth_file))
+            print(f"exsce-hil up: zenoh credentials in {auth_file} (users {users}{removed})", flush=True)
         print(
             f"exsce-hil up: ready; run the controller with: --transport slcan --device {args.pty_link}",
             flush=True,
@@ -538,6 +597,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_mock(args)
         if args.command == "bridge":
             return _cmd_bridge(args)
+        if args.command == "setpoint":
+            return _cmd_setpoint(args)
         return _cmd_up(args)
     except ExsceError as exc:
         text = "; ".join(p.message for p in exc.problems)

@@ -221,3 +221,39 @@ class ConfigFrame:
 #: zenoh payload sizes: the concatenated CAN payloads of one cycle
 COMMAND_PAYLOAD = 2 * CYCLIC_LEN
 FEEDBACK_PAYLOAD = 3 * CYCLIC_LEN
+
+
+# -- set-point frame (bridge → controller; self-contained: its own layout version) -------------
+
+#: a joint-space target the bridge forwards from ``…/setpoint`` (exsce.hil.setpoint)
+ID_SETPOINT = 0x230
+SETPOINT_LEN = 64
+SETPOINT_VERSION = 0x01
+_SP = struct.Struct("<BBH7dH")  # magic, version, seq, q[7] (rad, binary64), epoch; then the CRC
+assert _SP.size == SETPOINT_LEN - 2
+
+
+@dataclass
+class SetpointFrame:
+    """Frame 0x230: ``seq`` counts the targets one bridge forwarded (mod 65536, from 1), ``epoch``
+    names that bridge run (random, nonzero), ``q`` the target in rad (unwrapped, SI; not Kortex
+    degrees: this is the application's set-point, not a BaseCyclic field)."""
+
+    seq: int
+    epoch: int
+    q: list[float] = field(default_factory=lambda: [0.0] * NJ)
+
+    def encode(self) -> bytes:
+        return seal(ID_SETPOINT, _SP.pack(MAGIC, SETPOINT_VERSION, self.seq, *self.q, self.epoch))
+
+    @staticmethod
+    def decode(data: bytes) -> SetpointFrame:
+        """From a 64-byte frame; :class:`FrameError` for a wrong length, magic, version or CRC."""
+        if len(data) != SETPOINT_LEN:
+            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: {len(data)} bytes, expected {SETPOINT_LEN}")
+        if data[0] != MAGIC or data[1] != SETPOINT_VERSION:
+            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
+        if _CRC.unpack_from(data, SETPOINT_LEN - 2)[0] != crc16(ID_SETPOINT, data[: SETPOINT_LEN - 2]):
+            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: CRC mismatch")
+        v = _SP.unpack_from(data)
+        return SetpointFrame(v[2], v[10], list(v[3:10]))

@@ -11,6 +11,9 @@ Key expressions, with ``<prefix>`` = ``exsce/gen3/<robot-id>`` (robot id default
 ``<prefix>/state``             queryable  robot answers with its state as JSON (q in rad,
                                           unwrapped; frame ids; counters)
 ``<prefix>/bridge/stats``      queryable  the bridge answers with its counters as JSON
+``<prefix>/setpoint``          pub/sub    operator → bridge: a joint-space target for the
+                                          controller (JSON, :mod:`exsce.hil.setpoint`); the
+                                          bridge forwards accepted ones as CAN frame 0x230
 =============================  =========  ====================================================
 
 Sessions are configured explicitly: mode ``peer`` or ``client``, listen / connect endpoints
@@ -21,7 +24,8 @@ Authentication and access control (``docs/hil-security.md``): a credentials file
 ``user:password`` lines (zenoh's ``transport/auth/usrpwd`` dictionary format, mode 0600).
 The mock (the listening side) authenticates every session against it and applies an ACL
 with default deny: users of the *bridge* role may publish commands, receive feedback and
-query configuration/state; users of the *monitor* role may only query state and bridge
+query configuration/state; users of the *operator* role may publish set-points (and query
+state and bridge statistics); users of the *monitor* role may only query state and bridge
 statistics. A session without valid credentials cannot connect at all.
 """
 
@@ -45,6 +49,7 @@ if TYPE_CHECKING:
 DEFAULT_ROBOT_ID = "mock"
 BRIDGE_USER = "bridge"
 MONITOR_USER = "monitor"
+OPERATOR_USER = "operator"
 _USER = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 _ENDPOINT = re.compile(r"^tcp/(127\.\d{1,3}\.\d{1,3}\.\d{1,3}|localhost|\[::1\]):(\d{1,5})$")
 _ROBOT_ID = re.compile(r"^[A-Za-z0-9_.-]+$")
@@ -66,6 +71,7 @@ def keys(robot_id: str) -> dict[str, str]:
         "config": f"{p}/config",
         "state": f"{p}/state",
         "bridge_stats": f"{p}/bridge/stats",
+        "setpoint": f"{p}/setpoint",
     }
 
 
@@ -128,7 +134,9 @@ def read_credentials(path: str | os.PathLike[str]) -> dict[str, str]:
     return users
 
 
-def write_credentials(directory: str | os.PathLike[str], users: Sequence[str] = (BRIDGE_USER, MONITOR_USER)) -> Path:
+def write_credentials(
+    directory: str | os.PathLike[str], users: Sequence[str] = (BRIDGE_USER, MONITOR_USER, OPERATOR_USER)
+) -> Path:
     """A new credentials file ``users`` (mode 0600) in ``directory`` with a random password per user."""
     path = Path(directory) / "users"
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
@@ -145,8 +153,13 @@ def client_auth(path: str | os.PathLike[str], user: str) -> Auth:
     return Auth(user=user, password=users[user])
 
 
-def robot_acl(robot_id: str, bridge_users: Sequence[str], monitor_users: Sequence[str]) -> dict:
-    """The robot side's zenoh ``access_control``: default deny; bridge and monitor roles."""
+def robot_acl(
+    robot_id: str, bridge_users: Sequence[str], monitor_users: Sequence[str], operator_users: Sequence[str] = ()
+) -> dict:
+    """The robot side's zenoh ``access_control``: default deny; bridge, monitor and operator roles.
+
+    Set-points: only an operator's ``put`` on ``…/setpoint`` comes in, and it goes out only to a
+    bridge (which declared the subscriber); a monitor's or anyone else's is dropped here."""
     k = keys(robot_id)
 
     def rule(rid: str, flow: str, messages: list[str], names: list[str]) -> dict:
@@ -163,11 +176,20 @@ def robot_acl(robot_id: str, bridge_users: Sequence[str], monitor_users: Sequenc
         rule("bridge-stats-qbl", "ingress", ["declare_queryable"], [k["bridge_stats"]]),
         rule("bridge-stats-query", "egress", ["query"], [k["bridge_stats"]]),
         rule("bridge-stats-reply", "ingress", ["reply"], [k["bridge_stats"]]),
+        rule("bridge-setpoint-sub", "ingress", ["declare_subscriber"], [k["setpoint"]]),
+        rule("bridge-setpoint", "egress", ["put"], [k["setpoint"]]),
     ]
     monitor_rules = [
         rule("monitor-queries", "ingress", ["query"], [k["state"], k["bridge_stats"]]),
         rule("monitor-replies", "egress", ["reply"], [k["state"], k["bridge_stats"]]),
         rule("monitor-qbl", "egress", ["declare_queryable"], [k["state"], k["bridge_stats"]]),
+    ]
+    operator_rules = [
+        rule("operator-setpoint", "ingress", ["put"], [k["setpoint"]]),
+        rule("operator-setpoint-decl", "egress", ["declare_subscriber"], [k["setpoint"]]),
+        rule("operator-queries", "ingress", ["query"], [k["state"], k["bridge_stats"]]),
+        rule("operator-replies", "egress", ["reply"], [k["state"], k["bridge_stats"]]),
+        rule("operator-qbl", "egress", ["declare_queryable"], [k["state"], k["bridge_stats"]]),
     ]
     subjects = []
     policies = []
@@ -177,10 +199,13 @@ def robot_acl(robot_id: str, bridge_users: Sequence[str], monitor_users: Sequenc
     if monitor_users:
         subjects.append({"id": "monitor", "usernames": list(monitor_users)})
         policies.append({"rules": [r["id"] for r in monitor_rules], "subjects": ["monitor"]})
+    if operator_users:
+        subjects.append({"id": "operator", "usernames": list(operator_users)})
+        policies.append({"rules": [r["id"] for r in operator_rules], "subjects": ["operator"]})
     return {
         "enabled": True,
         "default_permission": "deny",
-        "rules": bridge_rules + monitor_rules,
+        "rules": bridge_rules + monitor_rules + operator_rules,
         "subjects": subjects,
         "policies": policies,
     }
@@ -191,14 +216,21 @@ def robot_auth(
     robot_id: str,
     bridge_users: Sequence[str] = (BRIDGE_USER,),
     monitor_users: Sequence[str] = (MONITOR_USER,),
+    operator_users: Sequence[str] | None = None,
 ) -> Auth:
-    """The robot side: check connecting sessions against ``path``; the ACL of :func:`robot_acl`."""
+    """The robot side: check connecting sessions against ``path``; the ACL of :func:`robot_acl`.
+
+    ``operator_users`` None: the user ``operator`` if the file has one, else nobody (a file
+    written before the operator role existed keeps working; nobody may publish set-points)."""
     users = read_credentials(path)
-    for role, names in (("bridge", bridge_users), ("monitor", monitor_users)):
+    if operator_users is None:
+        operator_users = (OPERATOR_USER,) if OPERATOR_USER in users else ()
+    for role, names in (("bridge", bridge_users), ("monitor", monitor_users), ("operator", operator_users)):
         for u in names:
             if u not in users:
                 raise UsageError(f"credentials file {os.fspath(path)}: no user {u!r} (the {role} role)")
-    return Auth(dictionary_file=os.path.abspath(path), acl=robot_acl(robot_id, bridge_users, monitor_users))
+    acl = robot_acl(robot_id, bridge_users, monitor_users, operator_users)
+    return Auth(dictionary_file=os.path.abspath(path), acl=acl)
 
 
 def make_config(
