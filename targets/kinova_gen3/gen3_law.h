@@ -1,0 +1,42 @@
+/*
+ * gen3_law.h - the controller law of gen3_hold ("--law controller"): the interface between the
+ * generic control loop (gen3_hold.c) and the generated src/gen3_law.c (exsce-gen --target
+ * kinova_gen3), which holds the model's trajectory module and controller:
+ *
+ *   each cycle   setpoint = <prefix>_trajectory_sample(trajectory, now)       (q*, qd*, qdd*)
+ *                tau      = <prefix>_controller(q, qd, &setpoint, &params)
+ *
+ * The set-point's sources: a trajectory file (--trajectory FILE, CSV with a time column), a
+ * target (--target q1,...,q7: a rate-limited move there), and at run time the set-point frames
+ * the bridge forwards from zenoh (gen3_law_set_target, also rate-limited); the parameters'
+ * defaults are the generation-time values, --param NAME=v1,...,vn overrides them.
+ * Times are the robot's: cycles x the cycle period (lock-step, not the wall clock).
+ * Every function returning int returns 0 on success, -1 with a one-line message in err.
+ */
+#ifndef GEN3_LAW_H
+#define GEN3_LAW_H
+
+#include <stddef.h>
+
+#define GEN3_LAW_NJ 7
+
+/* an option of the law ("trajectory", "target", "param", "goal-tolerance"): 1 consumed,
+   0 not the law's, -1 bad value (message in err) */
+int gen3_law_option(const char *key, const char *value, char *err, size_t errlen);
+/* check the options before the robot is touched (the trajectory file is read, targets are
+   checked against the model's limits) */
+int gen3_law_check(char *err, size_t errlen);
+/* the loop starts at time now at the measured q: hold it, then follow the trajectory file or
+   move to the target; the set-point's speeds stay within velocity_share x velocity_limit
+   (the robot interface's limits, so that tracking never trips its protective stop) */
+int gen3_law_begin(double now, const double q[GEN3_LAW_NJ], const double velocity_limit[GEN3_LAW_NJ],
+                   double velocity_share, char *err, size_t errlen);
+/* a new goal at run time (a set-point frame): a rate-limited move from the set-point of now */
+int gen3_law_set_target(double now, const double q[GEN3_LAW_NJ], char *err, size_t errlen);
+/* one cycle: sample the set-point at now, the controller's torques for the measured state */
+void gen3_law_cycle(double now, const double q[GEN3_LAW_NJ], const double qd[GEN3_LAW_NJ],
+                    double tau[GEN3_LAW_NJ]);
+/* the results as JSON members (no braces): tracking error, goal, goal_reached, ... */
+int gen3_law_report(double now, const double q[GEN3_LAW_NJ], char *out, size_t outlen);
+
+#endif
