@@ -105,6 +105,14 @@ def gen3_bin(tmp_path_factory) -> dict[str, Path]:
 
 
 @pytest.fixture(scope="module")
+def gen3_pd(tmp_path_factory) -> dict[str, Path]:
+    """The generated gen3 project with the pd controller (--law controller), built once per session (hil_support)."""
+    from hil_support import gen3_pd_build
+
+    return gen3_pd_build(tmp_path_factory)
+
+
+@pytest.fixture(scope="module")
 def gen3_asan(tmp_path_factory) -> dict[str, Path]:
     """targets/kinova_gen3 built with ASan and UBSan, once per session (hil_support)."""
     from hil_support import gen3_sanitized_build

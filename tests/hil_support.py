@@ -83,6 +83,34 @@ def gen3_build(tmp_path_factory) -> dict[str, Path]:
     return _BUILD
 
 
+_PD: dict[str, Path] | None = None
+
+
+def gen3_pd_build(tmp_path_factory) -> dict[str, Path]:
+    """The generated gen3 project with ``--controller pd`` (its trajectory module and the
+    controller law of gen3_law.h), built once per session (Debug, like :func:`gen3_build`)."""
+    global _PD
+    if _PD is not None:
+        return _PD
+    if not shutil.which("cmake") or not (shutil.which("gcc") or shutil.which("cc")):
+        pytest.skip("cmake and a C compiler are needed")
+    project = tmp_path_factory.mktemp("gen3-pd-project")
+    gen = subprocess.run(
+        [PY, "-m", "exsce.cli", "--target", "kinova_gen3", "--controller", "pd", "-o", str(project), "-q"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert gen.returncode == 0, gen.stderr
+    build = project / "build"
+    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]
+    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
+    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    _PD = {"main": build / "main", "project_dir": project, "robot_conf": project / "robot.conf"}
+    return _PD
+
+
 _SANITIZED: dict[str, Path] | None = None
 SANITIZE = "-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g -O1"
 #: sanitizer reports fail the run: ASan aborts on its first error, UBSan (no recovery) too

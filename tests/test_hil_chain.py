@@ -556,7 +556,7 @@ def test_up_demo(procs, gen3_bin):
     # per-run credentials: a random 0600 file in a private 0700 directory, removed at exit
     creds = Path(text.split("zenoh credentials in ")[1].split()[0])
     assert oct(creds.stat().st_mode & 0o777) == "0o600" and oct(creds.parent.stat().st_mode & 0o777) == "0o700"
-    assert sorted(line.split(":")[0] for line in creds.read_text().splitlines()) == ["bridge", "monitor"]
+    assert sorted(line.split(":")[0] for line in creds.read_text().splitlines()) == ["bridge", "monitor", "operator"]
     assert procs.stop(up, signal.SIGINT) == 130  # stopped by SIGINT: 128 + 2
     assert not creds.parent.exists()
     for pid in pids:  # the children are gone

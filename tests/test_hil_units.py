@@ -424,7 +424,7 @@ def test_credentials_files(tmp_path):
     path = write_credentials(tmp_path)
     assert oct(path.stat().st_mode & 0o777) == "0o600"
     users = read_credentials(path)
-    assert sorted(users) == ["bridge", "monitor"] and len(set(users.values())) == 2
+    assert sorted(users) == ["bridge", "monitor", "operator"] and len(set(users.values())) == 3
     assert all(len(p) >= 32 for p in users.values())
     other = tmp_path / "again"
     other.mkdir()
@@ -446,7 +446,7 @@ def test_credentials_files(tmp_path):
         read_credentials(tmp_path / "missing")
     os.chmod(path, 0o600)
     auth = robot_auth(path, "arm1")
-    assert auth.dictionary_file == str(path) and auth.acl == robot_acl("arm1", ["bridge"], ["monitor"])
+    assert auth.dictionary_file == str(path) and auth.acl == robot_acl("arm1", ["bridge"], ["monitor"], ["operator"])
     acl = auth.acl
     assert acl["enabled"] and acl["default_permission"] == "deny"
     rules = {r["id"]: r for r in acl["rules"]}

@@ -7,7 +7,8 @@
  *                tau      = <prefix>_controller(q, qd, &setpoint, &params)
  *
  * The set-point's sources: a trajectory file (--trajectory FILE, CSV with a time column), a
- * target (--target q1,...,q7: a rate-limited move there), and at run time the set-point frames
+ * target (--target q1,...,q7: a rate-limited move there; default: the generation-time set-point
+ * q*, <prefix>_controller_setpoint_default), and at run time the set-point frames
  * the bridge forwards from zenoh (gen3_law_set_target, also rate-limited); the parameters'
  * defaults are the generation-time values, --param NAME=v1,...,vn overrides them.
  * Times are the robot's: cycles x the cycle period (lock-step, not the wall clock).
@@ -26,8 +27,8 @@ int gen3_law_option(const char *key, const char *value, char *err, size_t errlen
 /* check the options before the robot is touched (the trajectory file is read, targets are
    checked against the model's limits) */
 int gen3_law_check(char *err, size_t errlen);
-/* the loop starts at time now at the measured q: hold it, then follow the trajectory file or
-   move to the target; the set-point's speeds stay within velocity_share x velocity_limit
+/* the loop starts at time now at the measured q: from there, follow the trajectory file, or
+   move to the target (without either: to the generation-time set-point q*); the set-point's speeds stay within velocity_share x velocity_limit
    (the robot interface's limits, so that tracking never trips its protective stop) */
 int gen3_law_begin(double now, const double q[GEN3_LAW_NJ], const double velocity_limit[GEN3_LAW_NJ],
                    double velocity_share, char *err, size_t errlen);
