@@ -316,7 +316,12 @@ def _setpoint_parser(sub) -> None:
         " rate-limited trajectory. Waits for the bridge to subscribe, then for its verdict (from …/bridge/stats);"
         " exit status 0 accepted, 2 refused (bad input, no bridge, credentials, or rejected by the bridge).",
     )
-    sp.add_argument("--q", type=_floats7, required=True, help="the target: 7 comma-separated joint positions in rad")
+    sp.add_argument(
+        "--q",
+        type=_floats7,
+        required=True,
+        help="the target: 7 comma-separated joint positions in rad (--q=-0.1,... when it starts with a minus)",
+    )
     sp.add_argument(
         "--seq", type=int, default=None, help="sequence number, above the last one (default: wall clock in µs)"
     )

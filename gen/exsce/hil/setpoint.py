@@ -100,6 +100,20 @@ def _bridge_stats(session, key: str) -> dict | None:
     return None
 
 
+def declare_publisher(session, robot_id: str):
+    """A publisher on ``…/setpoint`` that never drops a sample under congestion (a set-point is
+    sent once: the 1 kHz feedback stream on the same links must not crowd it out)."""
+    import zenoh
+
+    from exsce.hil.zconf import keys
+
+    return session.declare_publisher(
+        keys(robot_id)["setpoint"],
+        congestion_control=zenoh.CongestionControl.BLOCK,
+        reliability=zenoh.Reliability.RELIABLE,
+    )
+
+
 def publish(session, robot_id: str, seq: int, payload: bytes, wait: float) -> str:
     """Publish ``payload`` (of sequence ``seq``) once a bridge subscribes; the bridge's verdict in
     words. :class:`~exsce.errors.UsageError` when no bridge subscribes within ``wait`` seconds
@@ -111,7 +125,7 @@ def publish(session, robot_id: str, seq: int, payload: bytes, wait: float) -> st
     from exsce.hil.zconf import keys
 
     k = keys(robot_id)
-    pub = session.declare_publisher(k["setpoint"])
+    pub = declare_publisher(session, robot_id)
     try:
         deadline = time.monotonic() + wait
         while not pub.matching_status.matching:
