@@ -31,7 +31,7 @@ from hil_support import HIL, PY, REPO, Procs, final_json, free_port, result_of
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
 TRACK_TOL = 5e-3  # rad, every cycle, every joint
-GOAL_TOL = 1e-3  # rad (main's --goal-tolerance default)
+GOAL_TOL = 1e-3  # rad (main's --goal-tol default)
 #: the robif's velocity limits (Gen3) and the share of them the set-point may use (gen3_hold.c)
 VELOCITY_LIMIT = (1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218)
 VELOCITY_SHARE = 0.8
@@ -96,17 +96,16 @@ def test_trajectory_file_of_five_waypoints_is_tracked(procs, gen3_pd, tmp_path):
     lines = ["t," + ",".join(f"q_joint_{j + 1}" for j in range(7))]
     lines += [f"{t}," + ",".join(repr(x) for x in w) for t, w in zip(times, waypoints, strict=True)]
     csv.write_text("\n".join(lines) + "\n")
-    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "4500")
+    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "5500")
     chain.close()
     assert chain.up.wait(120) == 0, procs.text("up", "err")[-3000:]
     res = result_of(procs, "up")
-    tr = res["tracking"]
-    print("trajectory tracking:", json.dumps(tr))
-    assert res["result"] == "ok" and res["cycles_run"] == 4500
-    assert tr["goal"] == waypoints[-1]
-    assert tr["effort_unmet"] == 0 and times[-1] <= tr["t_end"] < 4.0
-    assert 0.0 < tr["error_max"] <= TRACK_TOL, tr
-    assert tr["goal_reached"] and tr["goal_error"] <= GOAL_TOL, tr
+    print("trajectory:", json.dumps({k: v for k, v in res.items() if k.startswith(("tracking", "goal", "setpoint_"))}))
+    assert res["result"] == "ok" and res["cycles_run"] == 5500
+    assert res["goal"] == waypoints[-1]
+    assert res["effort_unmet"] == 0 and times[-1] <= res["setpoint_end"] < 4.0
+    assert 0.0 < res["tracking_error"] <= TRACK_TOL, res
+    assert res["goal_reached"] and res["goal_error"] <= GOAL_TOL and res["goal_time"] < 5.5, res
     assert res["stats"]["clamped"] == 0 and res["stats"]["clamped_cycles"] == 0
     assert res["max_abs_dq"] > 0.6  # it did move (the third waypoint is 0.67 rad away on joint 4)
     mock = final_json(procs, "up", "exsce-hil mock: stopped ")
@@ -223,11 +222,11 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
     assert res["setpoints"]["applied"] == 2 and res["setpoints"]["refused"] == 0
     assert res["stats"]["setpoints"] == 2 and res["stats"]["setpoints_stale"] == 0
     assert res["stats"]["clamped"] == 0 and res["stats"]["corrupted"] == 0
-    tr = res["tracking"]
-    assert tr["goal"] == goal2 and tr["goal_reached"] and tr["goal_error"] <= GOAL_TOL, tr
-    assert tr["error_max"] <= TRACK_TOL, tr
+    assert res["goal"] == goal2 and res["goal_reached"] and res["goal_error"] <= GOAL_TOL, res
+    assert res["tracking_error"] <= TRACK_TOL, res
     latency = res["setpoints"]["last_rx_monotonic_s"] - t_pub
-    print(f"set-point latency (zenoh put -> main): {latency * 1e3:.2f} ms; tracking {json.dumps(tr)}")
+    shown = {k: v for k, v in res.items() if k.startswith(("tracking", "goal", "setpoint"))}
+    print(f"set-point latency (zenoh put -> main): {latency * 1e3:.2f} ms; {json.dumps(shown)}")
     assert 0.0 < latency < 0.5
     mock = final_json(procs, "up", "exsce-hil mock: stopped ")
     assert mock["clamped"] == 0 and mock["faults"] == [0] * 7

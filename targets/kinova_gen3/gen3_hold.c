@@ -10,7 +10,7 @@
  * EXSCE_GEN3_WITH_CONTROLLER and linked with the generated src/gen3_law.c (gen3_law.h: the
  * controller exsce-gen synthesized, e.g. --controller pd, fed each cycle with the set-point of
  * the generated trajectory module) "controller", with its options --trajectory FILE,
- * --target q1,...,q7, --param NAME=v1,...,vn and --goal-tolerance RAD (gen3_law.h), and
+ * --target q1,...,q7, --param NAME=v1,...,vn and --goal-tol RAD (gen3_law.h), and
  * run-time targets from the set-point frames the bridge forwards from zenoh (exsce-hil
  * setpoint): each is a rate-limited move, never a step. The set-point's time is the robot's:
  * cycles x (1 / --rate-hz, or --period-ms, default 1 ms: the mock's and Kortex's cycle).
@@ -201,7 +201,7 @@ static int app_option(void *user, const char *key, const char *value, char *err,
     }
 #else
     if (!strcmp(key, "trajectory") || !strcmp(key, "target") || !strcmp(key, "param") ||
-        !strcmp(key, "goal-tolerance")) {
+        !strcmp(key, "goal-tol")) {
         snprintf(err, errlen, "%s: needs a build with the generated controller (exsce-gen --target kinova_gen3)", key);
         return -1;
     }
@@ -316,7 +316,7 @@ int main(int argc, char **argv)
                    "[--velocity-limits v1,...,v7] [--allow-loosening-limits] [--initial-frame-id N] [--verbose 0|1] "
                    "[--config FILE] [--period-ms MS]"
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
-                   " [--trajectory FILE.csv] [--target q1,...,q7] [--param NAME=v1,...,vn] [--goal-tolerance RAD]"
+                   " [--trajectory FILE.csv] [--target q1,...,q7] [--param NAME=v1,...,vn] [--goal-tol RAD]"
 #endif
                    "\n",
                    argv[0]);
@@ -337,7 +337,7 @@ int main(int argc, char **argv)
         controller_law = 1;
     }
     if (a.law_opts && law != law_controller) {
-        fprintf(stderr, "gen3_hold: --trajectory, --target, --param and --goal-tolerance need --law controller\n");
+        fprintf(stderr, "gen3_hold: --trajectory, --target, --param and --goal-tol need --law controller\n");
         return 2;
     }
     if (law == law_controller && gen3_law_check(msg, sizeof msg) != 0) {

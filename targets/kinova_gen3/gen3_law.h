@@ -21,7 +21,7 @@
 
 #define GEN3_LAW_NJ 7
 
-/* an option of the law ("trajectory", "target", "param", "goal-tolerance"): 1 consumed,
+/* an option of the law ("trajectory", "target", "param", "goal-tol"): 1 consumed,
    0 not the law's, -1 bad value (message in err) */
 int gen3_law_option(const char *key, const char *value, char *err, size_t errlen);
 /* check the options before the robot is touched (the trajectory file is read, targets are
