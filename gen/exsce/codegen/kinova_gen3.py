@@ -160,5 +160,9 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         if port["name"].startswith("params.")
     ]
     return _env.get_template("kinova_gen3/gen3_law.c.j2").render(
-        version=__version__, model=_comment_safe(model.name), prefix=prefix, params=params, gravity_adapter=prefix != "gen3"
+        version=__version__,
+        model=_comment_safe(model.name),
+        prefix=prefix,
+        params=params,
+        gravity_adapter=prefix != "gen3",
     )
