@@ -344,3 +344,30 @@ def test_setpoint_cli_without_a_bridge_exits_2():
         timeout=30,
     )
     assert r.returncode == 2 and "cannot be opened" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_operator_role_is_optional_in_a_lab_credentials_file(tmp_path):
+    """A credentials file without an operator (written before the role existed) keeps working and
+    lets nobody publish set-points; a named operator user must be in the file."""
+    from exsce.errors import UsageError
+    from exsce.hil.zconf import robot_auth, write_credentials
+
+    old = write_credentials(tmp_path, users=("bridge", "monitor"))
+    acl = robot_auth(old, "mock").acl
+    assert acl is not None
+    assert [p["subjects"] for p in acl["policies"]] == [["bridge"], ["monitor"]]
+    setpoint_puts = [r for r in acl["rules"] if "put" in r["messages"] and keys("mock")["setpoint"] in r["key_exprs"]]
+    allowed = {r["id"] for p in acl["policies"] for r in setpoint_puts if r["id"] in p["rules"]}
+    assert allowed == {"bridge-setpoint"}  # egress to the bridge only: nobody may put one in
+    with pytest.raises(UsageError, match="no user 'operator' \\(the operator role\\)"):
+        robot_auth(old, "mock", operator_users=["operator"])
+    other = tmp_path / "new"
+    other.mkdir()
+    acl = robot_auth(write_credentials(other), "mock").acl
+    assert acl is not None
+    operator = next(p for p in acl["policies"] if p["subjects"] == ["operator"])
+    rules = {r["id"]: r for r in acl["rules"]}
+    ingress_puts = [
+        rules[i] for i in operator["rules"] if rules[i]["flows"] == ["ingress"] and "put" in rules[i]["messages"]
+    ]
+    assert [r["key_exprs"] for r in ingress_puts] == [[keys("mock")["setpoint"]]]

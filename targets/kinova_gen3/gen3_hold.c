@@ -230,6 +230,9 @@ static void take_setpoint(struct app *a, struct exsce_gen3 *r, int controller, l
         a->sp_applied++;
         a->sp_rx_s = t_rx;
         a->sp_cycle = cycle;
+        if (r->cfg.verbose)
+            fprintf(stderr, "gen3_hold: set-point %lu applied at cycle %ld (t = %.3f s), received at %.6f s (monotonic)\n",
+                    a->sp_applied, cycle, a->now, t_rx);
     }
 #else
     (void)cycle;
