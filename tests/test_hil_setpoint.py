@@ -26,7 +26,18 @@ from exsce.hil import setpoint as sp
 from exsce.hil import wire
 from exsce.hil.mock import DEFAULT_Q0
 from exsce.hil.zconf import client_auth, keys, open_session
-from hil_support import HIL, PY, REPO, Procs, final_json, free_port, result_of
+from hil_support import (
+    HIL,
+    PY,
+    REPO,
+    SANITIZE,
+    SANITIZER_ENV,
+    Procs,
+    assert_no_sanitizer_report,
+    final_json,
+    free_port,
+    result_of,
+)
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
@@ -286,24 +297,12 @@ def test_setpoint_frame_c_and_python_agree_and_robif_rules(tmp_path):
     src = REPO / "targets" / "kinova_gen3"
     sources = [REPO / "tests" / "hil_c" / "setpoint_rx.c"]
     sources += [src / f"exsce_gen3{part}.c" for part in ("", "_wire", "_slcan", "_socketcan")]
-    build = subprocess.run(
-        [
-            cc,
-            "-std=c99",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            f"-I{src}",
-            "-o",
-            str(exe),
-            *map(str, sources),
-            "-lm",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    base = [cc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", f"-I{src}", "-o", str(exe)]
+    # under ASan/UBSan where the compiler has them, else plain
+    for flags in (SANITIZE.split(), []):
+        build = subprocess.run([*base, *flags, *map(str, sources), "-lm"], capture_output=True, text=True, timeout=120)
+        if build.returncode == 0:
+            break
     assert build.returncode == 0, build.stderr
     frames = [
         wire.SetpointFrame(1, 77, [0.5 + j for j in range(7)]),  # first: kept
@@ -317,8 +316,10 @@ def test_setpoint_frame_c_and_python_agree_and_robif_rules(tmp_path):
     corrupt = bytearray(wire.SetpointFrame(9, 78, [2.0] * 7).encode())
     corrupt[20] ^= 0x10
     data.append(bytes(corrupt))  # bad CRC: corrupted
-    r = subprocess.run([str(exe), *(d.hex() for d in data)], capture_output=True, text=True, timeout=30)
+    env = {**os.environ, **SANITIZER_ENV}
+    r = subprocess.run([str(exe), *(d.hex() for d in data)], capture_output=True, text=True, timeout=30, env=env)
     assert r.returncode == 0, r.stdout + r.stderr
+    assert_no_sanitizer_report(r.stderr)
     out = json.loads(r.stdout.strip().splitlines()[-1])
     assert out["taken"] == [[0.5 + j for j in range(7)], [1.5 + j for j in range(7)], [-0.25 * j for j in range(7)]]
     assert (out["setpoints"], out["setpoints_stale"], out["setpoints_rejected"], out["corrupted"]) == (3, 2, 1, 1)
