@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -46,7 +47,6 @@ GOAL_TOL = 1e-3  # rad (main's --goal-tol default)
 #: the robif's velocity limits (Gen3) and the share of them the set-point may use (gen3_hold.c)
 VELOCITY_LIMIT = (1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218)
 VELOCITY_SHARE = 0.8
-DT = 1e-3  # the mock's step per command frame = main's default cycle period
 
 
 class Chain:
@@ -141,7 +141,7 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
     and garbage payloads (rejected by the bridge) are never applied; a replayed one is stale."""
     hold = ",".join(map(repr, DEFAULT_Q0))  # --target: hold the mock's start pose until told otherwise
     gains = "kp=2.0,120,1.0,20,0.4,2.0,0.1"
-    chain = Chain(procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains)
+    chain = Chain(procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains, "--verbose", "1")
     try:
         k = chain.keys
         start = chain.wait_state(lambda s: s["steps"] > 300 and s["servoing_mode"] == wire.SERVOING_LOW_LEVEL, 30, "up")
@@ -190,7 +190,6 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
         )
         assert cli.returncode == 0, cli.stderr
         assert "accepted by the bridge: seq 100" in cli.stdout
-        steps0 = chain.query("state")["steps"]
         speeds: list[float] = []
 
         def near(goal, tol):
@@ -201,9 +200,14 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
             return cond
 
         reached = chain.wait_state(near(goal1, GOAL_TOL), 30, "goal 1 reached")
-        robot_time = (reached["steps"] - steps0) * DT
-        # rate-limited: joint 2 at most VELOCITY_SHARE of its limit, so 1 rad takes at least this long
-        assert robot_time >= 1.0 / (VELOCITY_SHARE * VELOCITY_LIMIT[1]), robot_time
+        # rate-limited: main planned the move at most VELOCITY_SHARE of joint 2's limit fast (so 1 rad
+        # takes at least this long in robot time), and the arm moved no faster
+        applied = re.findall(
+            r"applied at cycle \d+ \(t = ([0-9.]+) s, arrives at t = ([0-9.]+) s\)", procs.text("up", "err")
+        )
+        assert len(applied) == 1, procs.text("up", "err")[-2000:]
+        t_applied, t_arrives = map(float, applied[0])
+        assert t_arrives - t_applied >= 1.0 / (VELOCITY_SHARE * VELOCITY_LIMIT[1]), applied
         assert max(speeds) <= VELOCITY_SHARE * VELOCITY_LIMIT[1] * 1.05 and max(speeds) > 0.3, max(speeds)
         assert reached["clamped"] == 0 and reached["faults"] == [0] * 7
         # a second target from a session: the publish-to-main latency is measured

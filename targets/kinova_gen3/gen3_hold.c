@@ -222,7 +222,8 @@ static void take_setpoint(struct app *a, struct exsce_gen3 *r, int controller, l
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
     {
         char err[200];
-        if (gen3_law_set_target(a->now, qsp, err, sizeof err) != 0) {
+        double arrival = a->now;
+        if (gen3_law_set_target(a->now, qsp, &arrival, err, sizeof err) != 0) {
             a->sp_refused++;
             fprintf(stderr, "gen3_hold: set-point refused: %s\n", err);
             return;
@@ -231,8 +232,10 @@ static void take_setpoint(struct app *a, struct exsce_gen3 *r, int controller, l
         a->sp_rx_s = t_rx;
         a->sp_cycle = cycle;
         if (r->cfg.verbose)
-            fprintf(stderr, "gen3_hold: set-point %lu applied at cycle %ld (t = %.3f s), received at %.6f s (monotonic)\n",
-                    a->sp_applied, cycle, a->now, t_rx);
+            fprintf(stderr,
+                    "gen3_hold: set-point %lu applied at cycle %ld (t = %.6f s, arrives at t = %.6f s), received at "
+                    "%.6f s (monotonic)\n",
+                    a->sp_applied, cycle, a->now, arrival, t_rx);
     }
 #else
     (void)cycle;

@@ -32,8 +32,9 @@ int gen3_law_check(char *err, size_t errlen);
    (the robot interface's limits, so that tracking never trips its protective stop) */
 int gen3_law_begin(double now, const double q[GEN3_LAW_NJ], const double velocity_limit[GEN3_LAW_NJ],
                    double velocity_share, char *err, size_t errlen);
-/* a new goal at run time (a set-point frame): a rate-limited move from the set-point of now */
-int gen3_law_set_target(double now, const double q[GEN3_LAW_NJ], char *err, size_t errlen);
+/* a new goal at run time (a set-point frame): a rate-limited move from the set-point of now;
+   *arrival (may be NULL): when the set-point gets there */
+int gen3_law_set_target(double now, const double q[GEN3_LAW_NJ], double *arrival, char *err, size_t errlen);
 /* one cycle: sample the set-point at now, the controller's torques for the measured state */
 void gen3_law_cycle(double now, const double q[GEN3_LAW_NJ], const double qd[GEN3_LAW_NJ],
                     double tau[GEN3_LAW_NJ]);
