@@ -285,6 +285,7 @@ def test_float_library_builds_for_an_mcu_without_double(arch: str, float_sources
         undefined |= {line.split()[-1] for line in listing.stdout.splitlines() if line.strip()}
     doubles = {u for u in undefined if u in DOUBLE_SYMBOLS or u.startswith("__aeabi_d") or u.endswith("df2")}
     assert not doubles, f"double-precision calls in the float library: {sorted(doubles)}"
+    undefined.discard("_GLOBAL_OFFSET_TABLE_")  # i386 position-independent code: the linker's table, not a call
     assert undefined <= {"sinf", "cosf", "sincosf", "fabsf"}, sorted(undefined)
     assert undefined & {"sinf", "cosf", "sincosf"}, "the float library calls no float sine at all?"
 
