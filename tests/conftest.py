@@ -30,6 +30,16 @@ def _no_developer_environment() -> Iterator[None]:
         yield
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _session_bindings_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """The bindings' library cache (exsce.compile, the mock Gen3's dynamics) in a folder of this
+    session, not the developer's ~/.cache: every library is compiled once per test run, and a
+    stale or foreign cached library cannot change a test's outcome."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("xdg-cache")))
+        yield
+
+
 def example_robot_data_robots() -> Path:
     """The ``robots`` folder of example-robot-data, located through the package itself: its Python
     module when it has one, else its installed distribution's file list; skips (naming the reason)
