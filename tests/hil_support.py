@@ -27,6 +27,42 @@ HIL = [PY, "-m", "exsce.hil.cli"]
 _BUILD: dict[str, Path] | None = None
 
 
+def generate_and_build_gen3(project: Path, options: list[str] | tuple[str, ...] = ()) -> Path:
+    """``exsce-gen --target kinova_gen3 OPTIONS -o PROJECT`` and its CMake build (Debug: -O0
+    takes a third of the CPU of the default -O3, and the 1 kHz loop has time to spare);
+    returns the build folder (its ``main``)."""
+    gen = subprocess.run(
+        [PY, "-m", "exsce.cli", "--target", "kinova_gen3", *options, "-o", str(project), "-q"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert gen.returncode == 0, gen.stderr
+    build = project / "build"
+    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]
+    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
+    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return build
+
+
+def sample_feedback():
+    """A feedback frame set with distinct values in every field (wire codec tests)."""
+    from exsce.hil import wire
+
+    return wire.Feedback(
+        42,
+        [359.75 - 30.0 * j for j in range(7)],
+        [1.25 * j for j in range(7)],
+        [-2.0 + j for j in range(7)],
+        [42] * 7,
+        [wire.ST_SERVOING | wire.ST_MOTOR_INDEXED] * 7,
+        list(range(7)),
+        wire.SERVOING_LOW_LEVEL,
+        0x7F,
+    )
+
+
 def gen3_build(tmp_path_factory) -> dict[str, Path]:
     """Build targets/kinova_gen3 (library, gen3_hold, test_gen3_unit) and the generated gen3 project
     (``main`` with the generated gravity compensation) with CMake, once per session."""
@@ -42,18 +78,7 @@ def gen3_build(tmp_path_factory) -> dict[str, Path]:
     # The main job: `exsce-gen --target kinova_gen3` links the generated gravity compensation
     # into the robot interface's control loop (--law gravity).
     project = tmp_path_factory.mktemp("gen3-project")
-    gen = subprocess.run(
-        [PY, "-m", "exsce.cli", "--target", "kinova_gen3", "-o", str(project), "-q"],
-        capture_output=True,
-        text=True,
-    )
-    assert gen.returncode == 0, gen.stderr
-    grav = project / "build"
-    # Debug (-O0): a third of the CPU of the default -O3; the 1 kHz loop has time to spare
-    cfg = ["cmake", "-S", str(project), "-B", str(grav), "-DCMAKE_BUILD_TYPE=Debug"]
-    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
-    r = subprocess.run(["cmake", "--build", str(grav), "-j2"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
+    grav = generate_and_build_gen3(project)
     check = grav / "gravity_check"
     cc = shutil.which("gcc") or shutil.which("cc")
     solvers = project / "solvers"
@@ -95,18 +120,7 @@ def gen3_pd_build(tmp_path_factory) -> dict[str, Path]:
     if not shutil.which("cmake") or not (shutil.which("gcc") or shutil.which("cc")):
         pytest.skip("cmake and a C compiler are needed")
     project = tmp_path_factory.mktemp("gen3-pd-project")
-    gen = subprocess.run(
-        [PY, "-m", "exsce.cli", "--target", "kinova_gen3", "--controller", "pd", "-o", str(project), "-q"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert gen.returncode == 0, gen.stderr
-    build = project / "build"
-    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]
-    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
-    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stdout + r.stderr
+    build = generate_and_build_gen3(project, ["--controller", "pd"])
     _PD = {"main": build / "main", "project_dir": project, "robot_conf": project / "robot.conf"}
     return _PD
 

@@ -31,7 +31,9 @@ from hil_support import (
     assert_no_sanitizer_report,
     final_json,
     free_port,
+    generate_and_build_gen3,
     result_of,
+    sample_feedback,
 )
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
@@ -173,17 +175,7 @@ def test_c_and_python_frames_agree(gen3_bin):
     )
     t, a = cmd.encode()
     assert (c["cmd_torque"], c["cmd_aux"]) == (t.hex(), a.hex())
-    fb = wire.Feedback(
-        42,
-        [359.75 - 30.0 * j for j in range(7)],
-        [1.25 * j for j in range(7)],
-        [-2.0 + j for j in range(7)],
-        [42] * 7,
-        [wire.ST_SERVOING | wire.ST_MOTOR_INDEXED] * 7,
-        list(range(7)),
-        wire.SERVOING_LOW_LEVEL,
-        0x7F,
-    )
+    fb = sample_feedback()
     assert [c["fb_pos"], c["fb_vt"], c["fb_status"]] == [x.hex() for x in fb.encode()]
     cfg = wire.ConfigFrame(7, wire.OP_SET_CONTROL_MODE, 3, wire.CONTROL_TORQUE)
     assert c["cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()
@@ -589,13 +581,9 @@ def test_generated_pd_controller_reaches_its_target_on_the_mock(procs, tmp_path)
     q0 = [0.0, 0.3, 0.0, 1.0, 0.0, 0.5, 0.0]
     target = [0.05, 0.35, 0.05, 1.05, 0.05, 0.55, 0.05]
     project = tmp_path / "pd-project"
-    gen = subprocess.run(
+    build = generate_and_build_gen3(
+        project,
         [
-            sys.executable,
-            "-m",
-            "exsce.cli",
-            "--target",
-            "kinova_gen3",
             "--controller",
             "pd",
             "--kp",
@@ -604,20 +592,8 @@ def test_generated_pd_controller_reaches_its_target_on_the_mock(procs, tmp_path)
             *["4", "4", "4", "4", "0.1", "0.1", "0.1"],
             "--q-target",
             *map(str, target),
-            "-o",
-            str(project),
-            "-q",
         ],
-        capture_output=True,
-        text=True,
     )
-    assert gen.returncode == 0, gen.stderr
-    build = project / "build"
-    # Debug (-O0): a third of the CPU of the default -O3, and the 1 kHz loop has time to spare
-    cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]
-    subprocess.run(cfg, check=True, capture_output=True, timeout=120)
-    r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
-    assert r.returncode == 0, r.stdout + r.stderr
     controller = [build / "main", "--config", project / "robot.conf", "--device", "pd-tty", "--law", "controller"]
     up = procs.start(
         "up",

@@ -14,7 +14,7 @@ import pytest
 from exsce.hil import wire
 from exsce.hil.mock import MockGen3
 from exsce.model import load_default_model
-from hil_support import HIL, free_port, result_of
+from hil_support import HIL, free_port, result_of, sample_feedback
 
 F32 = wire.VERSION_F32
 
@@ -30,17 +30,7 @@ def _command() -> wire.Command:
 
 
 def _feedback() -> wire.Feedback:
-    return wire.Feedback(
-        42,
-        [359.75 - 30.0 * j for j in range(7)],
-        [1.25 * j for j in range(7)],
-        [-2.0 + j for j in range(7)],
-        [42] * 7,
-        [wire.ST_SERVOING | wire.ST_MOTOR_INDEXED] * 7,
-        list(range(7)),
-        wire.SERVOING_LOW_LEVEL,
-        0x7F,
-    )
+    return sample_feedback()
 
 
 def test_float32_frames_round_trip() -> None:
