@@ -330,6 +330,20 @@ def test_cli_bad_option_exits_2(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_cli_limits_become_the_params_defaults(tmp_path):
+    """--max-force / --max-moment set the generation-time defaults of params.max_force / max_moment."""
+    import json
+
+    from exsce.cli import main as cli
+
+    out = tmp_path / "out"
+    args = ["--target", "sim", "-o", str(out), "--controller", "cartesian-impedance"]
+    assert cli([*args, "--max-force", "10", "--max-moment", "2.5"]) == 0
+    ports = {p["name"]: p for p in json.loads((out / "ir" / "gen3_controller.ir.json").read_text())["ports"]}
+    assert ports["params.max_force"]["default"] == [10.0]
+    assert ports["params.max_moment"]["default"] == [2.5]
+
+
 def test_folded_params_equal_the_defaults(tmp_path):
     """fold_params compiles the params in (scalars and vectors too): the torques of the struct
     defaults, whatever params struct is passed."""

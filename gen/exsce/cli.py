@@ -145,7 +145,7 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
-CONTROLLER_OPTIONS = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity")
+CONTROLLER_OPTIONS = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity", "max_moment")
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
 
 
@@ -159,6 +159,8 @@ def _controller_options(args: argparse.Namespace) -> dict:
         options["max-force"] = args.max_force
     if args.max_velocity is not None:
         options["max-velocity"] = args.max_velocity
+    if args.max_moment is not None:
+        options["max-moment"] = args.max_moment
     return options
 
 
@@ -416,7 +418,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="sim and mujoco: fold the controller's parameters (gains) into its code as constants (faster; "
         "main --param then refuses)",
     )
-    s.add_argument("--max-force", type=float, metavar="N", help="cartesian-damping: force at max velocity (default 2)")
+    s.add_argument(
+        "--max-force",
+        type=float,
+        metavar="N",
+        help="cartesian-damping: force at max velocity (default 2); cartesian-impedance: force limit (default 15)",
+    )
+    s.add_argument(
+        "--max-moment", type=float, metavar="NM", help="cartesian-impedance: moment limit in N·m (default 3)"
+    )
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")
     s = p.add_argument_group("mujoco target: the world (default: the robot alone on a ground plane)")
     s.add_argument(
