@@ -212,6 +212,27 @@ def test_cache_hit_does_not_recompile(gen3, tmp_path):
     assert len(keys) == 4
 
 
+def test_an_incomplete_cache_entry_is_rebuilt(tmp_path):
+    """A cache folder whose library was deleted (by hand, a crash) is replaced, not an error forever."""
+    model = chain_model(HAND_MODELS["rrp"])
+    first = exsce.compile(model, ["rne"], cache_dir=tmp_path)
+    first.path.unlink()
+    _forget_loaded()
+    again = exsce.compile(model, ["rne"], cache_dir=tmp_path)
+    assert again.compiled and again.path == first.path and again.path.is_file()
+    q = np.array([0.1, 0.2, 0.3])
+    assert np.isfinite(again.rne(q, q, q)).all()
+
+
+def test_single_state_outputs_are_their_own_arrays(gen3, cache):
+    lib = exsce.compile(gen3, ["fpk", "rne"], cache_dir=cache)
+    q = np.linspace(-0.5, 0.5, 7)
+    tau = lib.rne(q, q, q)
+    assert tau.base is None and tau.flags.owndata
+    body, frame = lib.fpk(q)
+    assert frame.base is None and not np.shares_memory(body, frame)
+
+
 def test_the_cache_default_location(monkeypatch, tmp_path):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
     assert default_cache_dir() == tmp_path / "xdg" / "exsce" / "bindings"

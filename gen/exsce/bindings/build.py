@@ -148,9 +148,16 @@ def build_library(
         try:
             os.rename(tmp, final)  # atomic; fails when another process got there first
         except OSError:
-            if not lib.is_file():
-                raise BuildError(f"{final}: cannot move the built library into the cache") from None
-            return Built(lib, key, False)
+            if lib.is_file():
+                return Built(lib, key, False)
+            # an incomplete entry (e.g. its library deleted by hand): replace it, once
+            shutil.rmtree(final, ignore_errors=True)
+            try:
+                os.rename(tmp, final)
+            except OSError:
+                if not lib.is_file():
+                    raise BuildError(f"{final}: cannot move the built library into the cache") from None
+                return Built(lib, key, False)
         return Built(lib, key, True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -159,7 +159,7 @@ class SolverLibrary:
         outs = []
         for shape, size in zip(out_shapes, sizes, strict=True):
             ptrs.append(base + 8 * offset)
-            outs.append(buf[offset : offset + size].reshape(shape))
+            outs.append(buf[offset : offset + size].reshape(shape).copy())  # its own array, not a view
             offset += size
         self._fns[solver](1, *ptrs)
         return tuple(outs)
