@@ -100,7 +100,8 @@ def row_of_rooms(draw: st.DrawFn) -> Case:
             lo = max(prev.cy - prev.length / 2, room.cy - room.length / 2)
             hi = min(prev.cy + prev.length / 2, room.cy + room.length / 2)
             dw = draw(st.floats(0.3, min(1.2, hi - lo - 0.1)))
-            yc = draw(st.floats(lo + dw / 2 + 0.05, hi - dw / 2 - 0.05))
+            # a fraction of the free span: its two ends can cross by one rounding when dw takes all of it
+            yc = lo + dw / 2 + 0.05 + draw(st.floats(0.0, 1.0)) * max(0.0, hi - lo - dw - 0.1)
             doors.append(Door(i - 1, yc - dw / 2, yc + dw / 2))
             # x along r{i-1}.walls[1] (pointing to -y) from that wall's midpoint
             openings.append(
