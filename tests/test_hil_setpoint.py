@@ -258,6 +258,11 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
         (["--trajectory", "bad.csv"], "bad.csv:2"),
         (["--trajectory", "ok.csv", "--target", "0,0,0,0,0,0,0"], "not both"),
         (["--law", "gravity", "--target", "0,0,0,0,0,0,0"], "need --law controller"),
+        # qd_joint_1 = 1.2 rad/s: within the module's default (0.9 x 1.3963) but above what main
+        # lets the set-point use (VELOCITY_SHARE x 1.3963 = 1.117): refused before connecting
+        (["--trajectory", "fast.csv"], "fast.csv:2"),
+        # 0.45 rad/s: fine with the model's limits, above VELOCITY_SHARE x --velocity-limits 0.5
+        (["--trajectory", "medium.csv", "--velocity-limits", ",".join(["0.5"] * 7)], "medium.csv:2"),
     ],
 )
 def test_bad_law_options_exit_2_before_the_robot(gen3_pd, tmp_path, args, needle):
@@ -265,6 +270,10 @@ def test_bad_law_options_exit_2_before_the_robot(gen3_pd, tmp_path, args, needle
     header = "t," + ",".join(f"q_joint_{j + 1}" for j in range(7))
     (tmp_path / "bad.csv").write_text(header + "\n0.5,1,2,3\n")
     (tmp_path / "ok.csv").write_text(header + "\n0.5," + ",".join(["0.1"] * 7) + "\n")
+    with_qd = header + "," + ",".join(f"qd_joint_{j + 1}" for j in range(7))
+    for name, qd in (("fast.csv", 1.2), ("medium.csv", 0.45)):
+        rows = [f"1.0,0.5,{'0.1,' * 6}{qd},{'0,' * 5}0", "3.0,1.5," + "0.1," * 6 + ",".join(["0"] * 7)]
+        (tmp_path / name).write_text(with_qd + "\n" + "\n".join(rows) + "\n")
     argv = [gen3_pd["main"], "--device", "no-such-tty", "--law", "controller", *args]
     r = subprocess.run([str(a) for a in argv], cwd=tmp_path, capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and needle in r.stderr, r.stderr

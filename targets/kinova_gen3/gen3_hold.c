@@ -346,7 +346,7 @@ int main(int argc, char **argv)
         fprintf(stderr, "gen3_hold: --trajectory, --target, --param and --goal-tol need --law controller\n");
         return 2;
     }
-    if (law == law_controller && gen3_law_check(msg, sizeof msg) != 0) {
+    if (law == law_controller && gen3_law_check(r->cfg.velocity_limit, GEN3_VELOCITY_SHARE, msg, sizeof msg) != 0) {
         fprintf(stderr, "gen3_hold: %s\n", msg);
         return 2;
     }

@@ -25,8 +25,8 @@
    0 not the law's, -1 bad value (message in err) */
 int gen3_law_option(const char *key, const char *value, char *err, size_t errlen);
 /* check the options before the robot is touched (the trajectory file is read, targets are
-   checked against the model's limits) */
-int gen3_law_check(char *err, size_t errlen);
+   checked against the model's limits), with the velocity limits gen3_law_begin will get */
+int gen3_law_check(const double velocity_limit[GEN3_LAW_NJ], double velocity_share, char *err, size_t errlen);
 /* the loop starts at time now at the measured q: from there, follow the trajectory file, or
    move to the target (without either: to the generation-time set-point q*); the set-point's speeds stay within velocity_share x velocity_limit
    (the robot interface's limits, so that tracking never trips its protective stop) */

@@ -164,5 +164,6 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         model=_comment_safe(model.name),
         prefix=prefix,
         params=params,
+        max_values=max([GEN3_JOINTS, *(p["n"] for p in params)]),
         gravity_adapter=prefix != "gen3",
     )
