@@ -47,6 +47,9 @@ GOAL_TOL = 1e-3  # rad (main's --goal-tol default)
 #: the robif's velocity limits (Gen3) and the share of them the set-point may use (gen3_hold.c)
 VELOCITY_LIMIT = (1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218)
 VELOCITY_SHARE = 0.8
+#: the mock is lock-step (its physics advance 1 ms per command frame, however fast main runs): the
+#: set-point clock must be its time, cycles x 1 ms, not held to the wall clock (main's default)
+ROBOT_CLOCK = ("--setpoint-clock", "robot")
 
 
 class Chain:
@@ -107,11 +110,12 @@ def test_trajectory_file_of_five_waypoints_is_tracked(procs, gen3_pd, tmp_path):
     lines = ["t," + ",".join(f"q_joint_{j + 1}" for j in range(7))]
     lines += [f"{t}," + ",".join(repr(x) for x in w) for t, w in zip(times, waypoints, strict=True)]
     csv.write_text("\n".join(lines) + "\n")
-    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "5500")
+    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "5500", *ROBOT_CLOCK)
     chain.close()
     assert chain.up.wait(120) == 0, procs.text("up", "err")[-3000:]
     res = result_of(procs, "up")
-    print("trajectory:", json.dumps({k: v for k, v in res.items() if k.startswith(("tracking", "goal", "setpoint_"))}))
+    shown = ("tracking", "goal", "setpoint_", "clock_", "elapsed_s", "rate_hz")
+    print("trajectory:", json.dumps({k: v for k, v in res.items() if k.startswith(shown)}))
     assert res["result"] == "ok" and res["cycles_run"] == 5500
     assert res["goal"] == waypoints[-1]
     assert res["effort_unmet"] == 0 and times[-1] <= res["setpoint_end"] < 4.0
@@ -121,6 +125,28 @@ def test_trajectory_file_of_five_waypoints_is_tracked(procs, gen3_pd, tmp_path):
     assert res["max_abs_dq"] > 0.6  # it did move (the third waypoint is 0.67 rad away on joint 4)
     mock = final_json(procs, "up", "exsce-hil mock: stopped ")
     assert mock["clamped"] == 0 and mock["faults"] == [0] * 7 and mock["gaps"] == 0
+
+
+def test_setpoint_clock_never_runs_ahead_of_the_wall_clock(procs, gen3_pd, tmp_path):
+    """--period-ms 1000, far longer than the loop's real cycle (about 1 ms): the set-point clock is
+    held to the wall clock (main's default, --setpoint-clock bounded), so a 0.4 rad move planned
+    for 1 s takes about 1 s of real time and is tracked, not done as a step in the first cycles
+    (robot time alone, cycles x 1 s, would put q* at the goal at cycle 1: |q - q*| ~ 0.4 rad)."""
+    goal = list(DEFAULT_Q0)
+    goal[3] += 0.4
+    csv = tmp_path / "move.csv"
+    csv.write_text("t," + ",".join(f"q_joint_{j + 1}" for j in range(7)) + "\n1.0," + ",".join(map(repr, goal)) + "\n")
+    t_start = time.monotonic()
+    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "2500", "--period-ms", "1000")
+    chain.close()
+    assert chain.up.wait(120) == 0, procs.text("up", "err")[-3000:]
+    wall = time.monotonic() - t_start
+    res = result_of(procs, "up")
+    print("bounded clock:", json.dumps({k: res.get(k) for k in ("tracking_error", "setpoint_clock_s", "rate_hz")}))
+    assert res["result"] == "ok" and res["cycles_run"] == 2500
+    assert 0.0 < res["setpoint_clock_s"] <= wall  # not 2500 s
+    assert res["tracking_error"] < 0.2, res
+    assert res["stats"]["clamped"] == 0 and res["max_abs_dq"] > 0.3  # it moved
 
 
 def _put_many(session, payloads: list[bytes]) -> None:
@@ -141,7 +167,9 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
     and garbage payloads (rejected by the bridge) are never applied; a replayed one is stale."""
     hold = ",".join(map(repr, DEFAULT_Q0))  # --target: hold the mock's start pose until told otherwise
     gains = "kp=2.0,120,1.0,20,0.4,2.0,0.1"
-    chain = Chain(procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains, "--verbose", "1")
+    chain = Chain(
+        procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains, "--verbose", "1", *ROBOT_CLOCK
+    )
     try:
         k = chain.keys
         start = chain.wait_state(lambda s: s["steps"] > 300 and s["servoing_mode"] == wire.SERVOING_LOW_LEVEL, 30, "up")

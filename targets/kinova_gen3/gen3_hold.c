@@ -12,8 +12,10 @@
  * the generated trajectory module) "controller", with its options --trajectory FILE,
  * --target q1,...,q7, --param NAME=v1,...,vn and --goal-tol RAD (gen3_law.h), and
  * run-time targets from the set-point frames the bridge forwards from zenoh (exsce-hil
- * setpoint): each is a rate-limited move, never a step. The set-point's time is the robot's:
- * cycles x (1 / --rate-hz, or --period-ms, default 1 ms: the mock's and Kortex's cycle).
+ * setpoint): each is a rate-limited move, never a step. The set-point's clock: the robot's time,
+ * cycles x (1 / --rate-hz, or --period-ms, default 1 ms: the mock's and Kortex's cycle), but never
+ * ahead of the wall clock since cycle 0 (--setpoint-clock robot: not held to the wall clock, for a
+ * lock-step robot such as the mock; see clock_tick).
  * Other options: --rate-hz R (0 = free running, the default; else paced with an absolute
  * clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N cycles, the
  * controller stalls for MS milliseconds between read and write), plus every option of
@@ -58,7 +60,11 @@ struct app {
     const char *law_name;
     double tau_const[NJ];
     double period_s;         /* the robot's time per cycle when free running */
-    double now;              /* the robot's time of this cycle: cycles x period */
+    double now;              /* the set-point clock: see clock_tick */
+    double wall0;            /* CLOCK_MONOTONIC at cycle 0 */
+    double clock_lag;        /* robot time (cycles x period) minus the set-point clock */
+    long clock_capped;       /* cycles that advanced it by less than period_s (held to the wall clock) */
+    int robot_clock;         /* --setpoint-clock robot: cycles x period, not held to the wall clock */
     int law_opts;            /* options of the controller law were given */
     unsigned long sp_applied, sp_refused, sp_ignored;
     double sp_rx_s;          /* arrival of the last applied set-point frame (CLOCK_MONOTONIC) */
@@ -147,6 +153,14 @@ static int app_option(void *user, const char *key, const char *value, char *err,
             return -1;
         }
         a->period_s = ms / 1000.0;
+        return 1;
+    }
+    if (strcmp(key, "setpoint-clock") == 0) {
+        if (strcmp(value, "bounded") && strcmp(value, "robot")) {
+            snprintf(err, errlen, "setpoint-clock: expected bounded or robot, got '%s'", value);
+            return -1;
+        }
+        a->robot_clock = strcmp(value, "robot") == 0;
         return 1;
     }
     if (strcmp(key, "law") == 0) {
@@ -249,6 +263,31 @@ static double now_s(void)
     return (double)ts.tv_sec + (double)ts.tv_nsec * 1e-9;
 }
 
+/* advance the set-point clock for a new cycle (the first one: t = 0): by the cycle period (the
+   robot's time, cycles x period: the lock-step mock's), but never past the wall-clock time since
+   cycle 0 (CLOCK_MONOTONIC: a real arm's). So neither a loop faster than the period nor a period
+   longer than the robot's cycle makes q* faster in real time than its limits; a loop slower than
+   the period runs on robot time (q* slower in real time, never faster in the robot's). With
+   --setpoint-clock robot: cycles x period only (a lock-step robot whose physics advance one
+   period per frame, however fast the loop runs: the mock) */
+static void clock_tick(struct app *a, long cycle)
+{
+    double wall = now_s(), t;
+    if (cycle == 0) {
+        a->wall0 = wall;
+        a->now = a->clock_lag = 0.0;
+        return;
+    }
+    /* one period after the last cycle: the robot's time minus what the wall clock held back */
+    t = (double)cycle * a->period_s - a->clock_lag;
+    if (!a->robot_clock && t > wall - a->wall0) {
+        t = wall - a->wall0 > a->now ? wall - a->wall0 : a->now;
+        a->clock_lag = (double)cycle * a->period_s - t;
+        a->clock_capped++;
+    }
+    a->now = t;
+}
+
 #define HIST_BINS 50001 /* 1 us bins up to 50 ms, then one overflow bin */
 static unsigned long g_hist[HIST_BINS];
 
@@ -320,7 +359,7 @@ int main(int argc, char **argv)
                    "[--law zero|const|gravity|controller] [--tau t1,...,t7] [--rate-hz R] [--watchdog-ms MS] "
                    "[--retransmit-ms MS] [--connect-timeout-ms MS] [--request-timeout-ms MS] [--torque-limits t1,...,t7] "
                    "[--velocity-limits v1,...,v7] [--allow-loosening-limits] [--initial-frame-id N] [--verbose 0|1] "
-                   "[--config FILE] [--period-ms MS]"
+                   "[--config FILE] [--period-ms MS] [--setpoint-clock bounded|robot]"
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
                    " [--trajectory FILE.csv] [--target q1,...,q7] [--param NAME=v1,...,vn] [--goal-tol RAD]"
 #endif
@@ -362,7 +401,7 @@ int main(int argc, char **argv)
         for (c = 0; c < a.cycles; ++c) {
             rc = exsce_gen3_read(r, q, qd, tau);
             if (rc != EXSCE_GEN3_OK) break;
-            a.now = (double)c * a.period_s;
+            clock_tick(&a, c);
             if (c == 0) {
                 memcpy(q0, q, sizeof q);
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
@@ -403,8 +442,8 @@ int main(int argc, char **argv)
         }
         /* read the answer to the last command so that every frame sent is answered */
         if (rc == EXSCE_GEN3_OK && a.cycles > 0) {
-            a.now = (double)c * a.period_s;
             rc = exsce_gen3_read(r, q, qd, tau);
+            clock_tick(&a, c);
             if (rc == EXSCE_GEN3_OK) {
                 unsigned long us = (unsigned long)(r->stats.rtt_last_s * 1e6);
                 g_hist[us < HIST_BINS - 1 ? us : HIST_BINS - 1]++;
@@ -447,6 +486,8 @@ int main(int argc, char **argv)
         printf("\"setpoints\": {\"applied\": %lu, \"refused\": %lu, \"ignored\": %lu, \"last_cycle\": %ld, "
                "\"last_rx_monotonic_s\": %.6f}, ",
                a.sp_applied, a.sp_refused, a.sp_ignored, a.sp_cycle, a.sp_rx_s);
+        printf("\"setpoint_clock_s\": %.9g, \"clock_capped_cycles\": %ld, \"elapsed_s\": %.6f, ", a.now, a.clock_capped,
+               t1 - t0);
         printf("\"max_abs_dq\": %.17g, \"first_frame_id\": %u, \"rtt_median_us\": %.1f, \"rtt_p99_us\": %.1f, "
                "\"rate_hz\": %.1f, \"stats\": %s, \"message\": \"%s\"}\n",
                max_dq, first_fid, hist_quantile(n, 0.5), hist_quantile(n, 0.99),

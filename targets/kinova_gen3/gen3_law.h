@@ -11,7 +11,8 @@
  * q*, <prefix>_controller_setpoint_default), and at run time the set-point frames
  * the bridge forwards from zenoh (gen3_law_set_target, also rate-limited); the parameters'
  * defaults are the generation-time values, --param NAME=v1,...,vn overrides them.
- * Times are the robot's: cycles x the cycle period (lock-step, not the wall clock).
+ * Times are gen3_hold's set-point clock: the robot's time (cycles x the cycle period), never
+ * ahead of the wall clock since cycle 0 (--setpoint-clock robot: the robot's time alone).
  * Every function returning int returns 0 on success, -1 with a one-line message in err.
  */
 #ifndef GEN3_LAW_H
