@@ -217,7 +217,7 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
             timeout=30,
         )
         assert cli.returncode == 0, cli.stderr
-        assert "accepted by the bridge: seq 100" in cli.stdout
+        assert "accepted by the bridge: seq 100, forwarded; main applies it if" in cli.stdout
         speeds: list[float] = []
 
         def near(goal, tol):
@@ -378,6 +378,16 @@ def test_setpoint_cli_without_a_bridge_exits_2():
         timeout=30,
     )
     assert r.returncode == 2 and "expected 7 comma-separated numbers" in r.stderr
+    # within the bridge's ±100 rad, outside joint 2's limits (Gen3: ±2.24 rad): refused before any
+    # connect (this endpoint cannot be opened), naming the joint and its limits
+    r = subprocess.run(
+        [PY, "-m", "exsce.hil.cli", "setpoint", "--q", "0,9,0,0,0,0,0", "--connect", "tcp/127.0.0.1:1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and "joint joint_2 = 9 is outside its limits [-2.24, 2.24]" in r.stderr, r.stderr
+    assert "cannot be opened" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     port = free_port()
     r = subprocess.run(
         [PY, "-m", "exsce.hil.cli", "setpoint", "--q", "0,0,0,0,0,0,0", "--connect", f"tcp/127.0.0.1:{port}"],

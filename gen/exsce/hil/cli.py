@@ -321,8 +321,10 @@ def _setpoint_parser(sub) -> None:
         help="publish a joint-space target for the running controller (…/setpoint)",
         description="Publish one joint-space target on exsce/gen3/<id>/setpoint (JSON, version 1: see"
         " exsce.hil.setpoint). The bridge checks it and forwards it to the controller, which moves there along its"
-        " rate-limited trajectory. Waits for the bridge to subscribe, then for its verdict (from …/bridge/stats);"
-        " exit status 0 accepted, 2 refused (bad input, no bridge, credentials, or rejected by the bridge).",
+        " rate-limited trajectory. The target must be within the position limits of the model (--model; main"
+        " refuses it otherwise). Waits for the bridge to subscribe, then for its verdict (from …/bridge/stats);"
+        " exit status 0 accepted and forwarded (main applies it if it runs --law controller), 2 refused (bad input,"
+        " outside the limits, no bridge, credentials, or rejected by the bridge).",
     )
     sp.add_argument(
         "--q",
@@ -336,17 +338,27 @@ def _setpoint_parser(sub) -> None:
     _zenoh_args(sp, "client", listen=False)
     sp.add_argument("--user", default="operator", help="with --auth-file: the user to publish as (default operator)")
     sp.add_argument(
+        "--model",
+        action="append",
+        default=None,
+        metavar="FILE",
+        help="JSON-LD model files of main's model, whose position limits the target must be within (default: Gen3)",
+    )
+    sp.add_argument(
         "--wait", type=_positive, default=5.0, help="seconds to wait for the bridge and its verdict (default 5)"
     )
 
 
 def _cmd_setpoint(args: argparse.Namespace) -> int:
-    from exsce.hil.setpoint import SetpointError, encode, publish
+    from exsce.hil.setpoint import SetpointError, check_position_limits, encode, publish
     from exsce.hil.zconf import client_auth, open_session
+    from exsce.model import load_default_model, load_model
 
     seq = args.seq if args.seq is not None else time.time_ns() // 1000
+    model = load_model([os.path.abspath(f) for f in args.model]).model if args.model else load_default_model()
     try:
         payload = encode(seq, args.q)
+        check_position_limits(args.q, model)
     except SetpointError as exc:
         raise UsageError(str(exc)) from None
     auth = client_auth(args.auth_file, args.user) if args.auth_file else None

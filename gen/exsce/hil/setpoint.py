@@ -28,7 +28,7 @@ from exsce.hil.wire import NJ
 
 VERSION = 1
 MAX_PAYLOAD = 4096
-MAX_ABS_Q = 100.0  # rad: a sanity bound; the controller checks the model's joint limits
+MAX_ABS_Q = 100.0  # rad: a sanity bound; exsce-hil setpoint and the controller check the model's joint limits
 _MEMBERS = {"version", "seq", "q"}
 _SEQ_MAX = 2**63
 
@@ -58,6 +58,24 @@ def check_q(q: Sequence[float]) -> tuple[float, ...]:
             raise SetpointError(f"q[{j}]: {x!r} is not a finite angle within ±{MAX_ABS_Q:g} rad")
         out.append(x)
     return tuple(out)
+
+
+def check_position_limits(q: Sequence[float], model) -> None:
+    """:class:`SetpointError` naming the first joint of ``q`` outside the position limits of
+    ``model`` (a :class:`~exsce.model.index.RobotModel`), the limits the generated trajectory module
+    of ``main`` refuses a target by (:func:`exsce.codegen.trajectory.trajectory_limits`)."""
+    from exsce.codegen.trajectory import trajectory_limits
+
+    limits = trajectory_limits(model)
+    names = [j.name for j in model.movable_joints()]
+    if len(names) != len(q):
+        raise SetpointError(f"the model '{model.name}' has {len(names)} joints, the target {len(q)}")
+    for j, (v, lo, hi) in enumerate(zip(q, limits["lower"], limits["upper"], strict=True)):
+        if not lo <= v <= hi:
+            raise SetpointError(
+                f"q[{j}]: joint {names[j]} = {v:.10g} is outside its limits [{lo:.10g}, {hi:.10g}] (model"
+                f" '{model.name}'); main would refuse it"
+            )
 
 
 def encode(seq: int, q: Sequence[float]) -> bytes:
@@ -143,7 +161,11 @@ def publish(session, robot_id: str, seq: int, payload: bytes, wait: float) -> st
             now = _bridge_stats(session, k["bridge_stats"])
             if now is not None and now["setpoints_in"] > before["setpoints_in"]:
                 if now["last_setpoint_seq"] == seq:
-                    return f"accepted by the bridge: seq {seq}, forwarded to the controller"
+                    return (
+                        f"accepted by the bridge: seq {seq}, forwarded; main applies it if it runs --law controller"
+                        " and its trajectory module takes it (else: setpoints.refused or ignored, a line on its"
+                        " stderr)"
+                    )
                 if (
                     now["setpoints_rejected"] + now["setpoints_stale"]
                     > before["setpoints_rejected"] + before["setpoints_stale"]
