@@ -423,3 +423,19 @@ def test_operator_role_is_optional_in_a_lab_credentials_file(tmp_path):
         rules[i] for i in operator["rules"] if rules[i]["flows"] == ["ingress"] and "put" in rules[i]["messages"]
     ]
     assert [r["key_exprs"] for r in ingress_puts] == [[keys("mock")["setpoint"]]]
+
+
+def test_law_parses_param_members_of_any_size():
+    """src/gen3_law.c's --param parser holds as many numbers as the largest parameter member (a
+    10 x 10 member: 100), not a fixed 64; never fewer than the 7 of --target."""
+    from exsce.codegen.kinova_gen3 import _law_source
+    from exsce.model import load_default_model
+
+    def law(shapes: dict[str, list[int]]) -> str:
+        ports = [{"name": "q", "shape": [7]}] + [{"name": f"params.{n}", "shape": s} for n, s in shapes.items()]
+        return _law_source(load_default_model(), "gen3", {"ir/gen3_controller.ir.json": json.dumps({"ports": ports})})
+
+    big = law({"kp": [7], "gain": [10, 10]})
+    assert "#define MAX_VALUES 100\n" in big and "double v[MAX_VALUES];" in big and "n > MAX_VALUES" in big
+    assert '{"gain", offsetof(gen3_controller_params, gain), 100}' in big
+    assert "#define MAX_VALUES 7\n" in law({"k": [3]}) and "#define MAX_VALUES 7\n" in law({})
