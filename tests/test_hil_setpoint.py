@@ -47,6 +47,9 @@ GOAL_TOL = 1e-3  # rad (main's --goal-tol default)
 #: the robif's velocity limits (Gen3) and the share of them the set-point may use (gen3_hold.c)
 VELOCITY_LIMIT = (1.3963, 1.3963, 1.3963, 1.3963, 1.2218, 1.2218, 1.2218)
 VELOCITY_SHARE = 0.8
+#: the mock is lock-step (its physics advance 1 ms per command frame, however fast main runs): the
+#: set-point clock must be its time, cycles x 1 ms, not held to the wall clock (main's default)
+ROBOT_CLOCK = ("--setpoint-clock", "robot")
 
 
 class Chain:
@@ -107,11 +110,12 @@ def test_trajectory_file_of_five_waypoints_is_tracked(procs, gen3_pd, tmp_path):
     lines = ["t," + ",".join(f"q_joint_{j + 1}" for j in range(7))]
     lines += [f"{t}," + ",".join(repr(x) for x in w) for t, w in zip(times, waypoints, strict=True)]
     csv.write_text("\n".join(lines) + "\n")
-    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "5500")
+    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "5500", *ROBOT_CLOCK)
     chain.close()
     assert chain.up.wait(120) == 0, procs.text("up", "err")[-3000:]
     res = result_of(procs, "up")
-    print("trajectory:", json.dumps({k: v for k, v in res.items() if k.startswith(("tracking", "goal", "setpoint_"))}))
+    shown = ("tracking", "goal", "setpoint_", "clock_", "elapsed_s", "rate_hz")
+    print("trajectory:", json.dumps({k: v for k, v in res.items() if k.startswith(shown)}))
     assert res["result"] == "ok" and res["cycles_run"] == 5500
     assert res["goal"] == waypoints[-1]
     assert res["effort_unmet"] == 0 and times[-1] <= res["setpoint_end"] < 4.0
@@ -121,6 +125,28 @@ def test_trajectory_file_of_five_waypoints_is_tracked(procs, gen3_pd, tmp_path):
     assert res["max_abs_dq"] > 0.6  # it did move (the third waypoint is 0.67 rad away on joint 4)
     mock = final_json(procs, "up", "exsce-hil mock: stopped ")
     assert mock["clamped"] == 0 and mock["faults"] == [0] * 7 and mock["gaps"] == 0
+
+
+def test_setpoint_clock_never_runs_ahead_of_the_wall_clock(procs, gen3_pd, tmp_path):
+    """--period-ms 1000, far longer than the loop's real cycle (about 1 ms): the set-point clock is
+    held to the wall clock (main's default, --setpoint-clock bounded), so a 0.4 rad move planned
+    for 1 s takes about 1 s of real time and is tracked, not done as a step in the first cycles
+    (robot time alone, cycles x 1 s, would put q* at the goal at cycle 1: |q - q*| ~ 0.4 rad)."""
+    goal = list(DEFAULT_Q0)
+    goal[3] += 0.4
+    csv = tmp_path / "move.csv"
+    csv.write_text("t," + ",".join(f"q_joint_{j + 1}" for j in range(7)) + "\n1.0," + ",".join(map(repr, goal)) + "\n")
+    t_start = time.monotonic()
+    chain = Chain(procs, gen3_pd, "--trajectory", str(csv), "--cycles", "2500", "--period-ms", "1000")
+    chain.close()
+    assert chain.up.wait(120) == 0, procs.text("up", "err")[-3000:]
+    wall = time.monotonic() - t_start
+    res = result_of(procs, "up")
+    print("bounded clock:", json.dumps({k: res.get(k) for k in ("tracking_error", "setpoint_clock_s", "rate_hz")}))
+    assert res["result"] == "ok" and res["cycles_run"] == 2500
+    assert 0.0 < res["setpoint_clock_s"] <= wall  # not 2500 s
+    assert res["tracking_error"] < 0.2, res
+    assert res["stats"]["clamped"] == 0 and res["max_abs_dq"] > 0.3  # it moved
 
 
 def _put_many(session, payloads: list[bytes]) -> None:
@@ -141,7 +167,9 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
     and garbage payloads (rejected by the bridge) are never applied; a replayed one is stale."""
     hold = ",".join(map(repr, DEFAULT_Q0))  # --target: hold the mock's start pose until told otherwise
     gains = "kp=2.0,120,1.0,20,0.4,2.0,0.1"
-    chain = Chain(procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains, "--verbose", "1")
+    chain = Chain(
+        procs, gen3_pd, "--cycles", "100000000", "--target", hold, "--param", gains, "--verbose", "1", *ROBOT_CLOCK
+    )
     try:
         k = chain.keys
         start = chain.wait_state(lambda s: s["steps"] > 300 and s["servoing_mode"] == wire.SERVOING_LOW_LEVEL, 30, "up")
@@ -189,7 +217,7 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
             timeout=30,
         )
         assert cli.returncode == 0, cli.stderr
-        assert "accepted by the bridge: seq 100" in cli.stdout
+        assert "accepted by the bridge: seq 100, forwarded; main applies it if" in cli.stdout
         speeds: list[float] = []
 
         def near(goal, tol):
@@ -258,6 +286,11 @@ def test_runtime_targets_over_zenoh(procs, gen3_pd):
         (["--trajectory", "bad.csv"], "bad.csv:2"),
         (["--trajectory", "ok.csv", "--target", "0,0,0,0,0,0,0"], "not both"),
         (["--law", "gravity", "--target", "0,0,0,0,0,0,0"], "need --law controller"),
+        # qd_joint_1 = 1.2 rad/s: within the module's default (0.9 x 1.3963) but above what main
+        # lets the set-point use (VELOCITY_SHARE x 1.3963 = 1.117): refused before connecting
+        (["--trajectory", "fast.csv"], "fast.csv:2"),
+        # 0.45 rad/s: fine with the model's limits, above VELOCITY_SHARE x --velocity-limits 0.5
+        (["--trajectory", "medium.csv", "--velocity-limits", ",".join(["0.5"] * 7)], "medium.csv:2"),
     ],
 )
 def test_bad_law_options_exit_2_before_the_robot(gen3_pd, tmp_path, args, needle):
@@ -265,6 +298,10 @@ def test_bad_law_options_exit_2_before_the_robot(gen3_pd, tmp_path, args, needle
     header = "t," + ",".join(f"q_joint_{j + 1}" for j in range(7))
     (tmp_path / "bad.csv").write_text(header + "\n0.5,1,2,3\n")
     (tmp_path / "ok.csv").write_text(header + "\n0.5," + ",".join(["0.1"] * 7) + "\n")
+    with_qd = header + "," + ",".join(f"qd_joint_{j + 1}" for j in range(7))
+    for name, qd in (("fast.csv", 1.2), ("medium.csv", 0.45)):
+        rows = [f"1.0,0.5,{'0.1,' * 6}{qd},{'0,' * 5}0", "3.0,1.5," + "0.1," * 6 + ",".join(["0"] * 7)]
+        (tmp_path / name).write_text(with_qd + "\n" + "\n".join(rows) + "\n")
     argv = [gen3_pd["main"], "--device", "no-such-tty", "--law", "controller", *args]
     r = subprocess.run([str(a) for a in argv], cwd=tmp_path, capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and needle in r.stderr, r.stderr
@@ -341,6 +378,16 @@ def test_setpoint_cli_without_a_bridge_exits_2():
         timeout=30,
     )
     assert r.returncode == 2 and "expected 7 comma-separated numbers" in r.stderr
+    # within the bridge's ±100 rad, outside joint 2's limits (Gen3: ±2.24 rad): refused before any
+    # connect (this endpoint cannot be opened), naming the joint and its limits
+    r = subprocess.run(
+        [PY, "-m", "exsce.hil.cli", "setpoint", "--q", "0,9,0,0,0,0,0", "--connect", "tcp/127.0.0.1:1"],
+        capture_output=True,
+        text=True,
+        timeout=30,
+    )
+    assert r.returncode == 2 and "joint joint_2 = 9 is outside its limits [-2.24, 2.24]" in r.stderr, r.stderr
+    assert "cannot be opened" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
     port = free_port()
     r = subprocess.run(
         [PY, "-m", "exsce.hil.cli", "setpoint", "--q", "0,0,0,0,0,0,0", "--connect", f"tcp/127.0.0.1:{port}"],
@@ -376,3 +423,19 @@ def test_operator_role_is_optional_in_a_lab_credentials_file(tmp_path):
         rules[i] for i in operator["rules"] if rules[i]["flows"] == ["ingress"] and "put" in rules[i]["messages"]
     ]
     assert [r["key_exprs"] for r in ingress_puts] == [[keys("mock")["setpoint"]]]
+
+
+def test_law_parses_param_members_of_any_size():
+    """src/gen3_law.c's --param parser holds as many numbers as the largest parameter member (a
+    10 x 10 member: 100), not a fixed 64; never fewer than the 7 of --target."""
+    from exsce.codegen.kinova_gen3 import _law_source
+    from exsce.model import load_default_model
+
+    def law(shapes: dict[str, list[int]]) -> str:
+        ports = [{"name": "q", "shape": [7]}] + [{"name": f"params.{n}", "shape": s} for n, s in shapes.items()]
+        return _law_source(load_default_model(), "gen3", {"ir/gen3_controller.ir.json": json.dumps({"ports": ports})})
+
+    big = law({"kp": [7], "gain": [10, 10]})
+    assert "#define MAX_VALUES 100\n" in big and "double v[MAX_VALUES];" in big and "n > MAX_VALUES" in big
+    assert '{"gain", offsetof(gen3_controller_params, gain), 100}' in big
+    assert "#define MAX_VALUES 7\n" in law({"k": [3]}) and "#define MAX_VALUES 7\n" in law({})

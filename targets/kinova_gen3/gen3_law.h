@@ -11,7 +11,8 @@
  * q*, <prefix>_controller_setpoint_default), and at run time the set-point frames
  * the bridge forwards from zenoh (gen3_law_set_target, also rate-limited); the parameters'
  * defaults are the generation-time values, --param NAME=v1,...,vn overrides them.
- * Times are the robot's: cycles x the cycle period (lock-step, not the wall clock).
+ * Times are gen3_hold's set-point clock: the robot's time (cycles x the cycle period), never
+ * ahead of the wall clock since cycle 0 (--setpoint-clock robot: the robot's time alone).
  * Every function returning int returns 0 on success, -1 with a one-line message in err.
  */
 #ifndef GEN3_LAW_H
@@ -25,8 +26,8 @@
    0 not the law's, -1 bad value (message in err) */
 int gen3_law_option(const char *key, const char *value, char *err, size_t errlen);
 /* check the options before the robot is touched (the trajectory file is read, targets are
-   checked against the model's limits) */
-int gen3_law_check(char *err, size_t errlen);
+   checked against the model's limits), with the velocity limits gen3_law_begin will get */
+int gen3_law_check(const double velocity_limit[GEN3_LAW_NJ], double velocity_share, char *err, size_t errlen);
 /* the loop starts at time now at the measured q: from there, follow the trajectory file, or
    move to the target (without either: to the generation-time set-point q*); the set-point's speeds stay within velocity_share x velocity_limit
    (the robot interface's limits, so that tracking never trips its protective stop) */
