@@ -268,8 +268,9 @@ def _arr(values) -> ctypes.Array:
     return (ctypes.c_double * len(flat))(*flat)
 
 
-def check(lib, q_start, times, wq, rt, rq, wqd=None, dt=1e-3) -> np.ndarray:
-    out = (ctypes.c_double * 12)()
+def check(lib, q_start, times, wq, rt, rq, wqd=None, dt=1e-3, acc_scale=1.0, status=0) -> np.ndarray:
+    """traj_check (tests/trajectory_c/driver.c): its 16 measures; status: the expected return code."""
+    out = (ctypes.c_double * 16)()
     velocities = None if wqd is None else _arr(wqd)
     rc = lib.traj_check(
         _arr(q_start),
@@ -281,9 +282,10 @@ def check(lib, q_start, times, wq, rt, rq, wqd=None, dt=1e-3) -> np.ndarray:
         _arr(rt),
         _arr(rq),
         ctypes.c_double(dt),
+        ctypes.c_double(acc_scale),
         out,
     )
-    assert rc == 0
+    assert rc == status
     return np.array(out[:])
 
 
@@ -295,15 +297,28 @@ def test_module_limits_are_the_documented_defaults(traj_lib):
     assert [hi[1], hi[3], hi[5]] == [2.24, 2.57, 2.09] and lo[1] == -2.24 and hi[0] > 1e300
 
 
+LOWER = np.array([j.limits.lower if j.limits.lower is not None else -np.inf for j in MODEL.movable_joints()])
+UPPER = np.array([j.limits.upper if j.limits.upper is not None else np.inf for j in MODEL.movable_joints()])
+
+
 def _joint_position(i: int) -> st.SearchStrategy[float]:
-    bound = 2.0 if i in (1, 3, 5) else 3.0
-    return st.floats(-bound, bound, allow_nan=False)
+    """Anywhere within the joint's limits (the limits themselves included), ±3.5 rad when it has none."""
+    if math.isfinite(UPPER[i]):
+        return st.one_of(st.sampled_from([LOWER[i], UPPER[i]]), st.floats(LOWER[i], UPPER[i], allow_nan=False))
+    return st.floats(-3.5, 3.5, allow_nan=False)
 
 
 configuration = st.tuples(*(_joint_position(i) for i in range(N)))
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+def _velocity(q: float, f: float, i: int) -> float:
+    """f (in [-1, 1]) of the most a waypoint at q may move with: within 0.89 x the model's velocity
+    limit, and stoppable (and reachable) within the position limits at the acceleration limit."""
+    room = min(q - LOWER[i], UPPER[i] - q)
+    return f * min(0.89 * VELOCITY[i], 0.999 * math.sqrt(2.0 * ACCELERATION * max(room, 0.0)))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     start=configuration,
     waypoints=st.lists(
@@ -315,15 +330,17 @@ configuration = st.tuples(*(_joint_position(i) for i in range(N)))
     retargets=st.lists(st.tuples(st.floats(0.0, 4.0), configuration), max_size=3),
 )
 def test_set_points_stay_within_the_limits_and_continuous(traj_lib, start, waypoints, with_velocities, retargets):
-    """Random waypoints (many faster than the limits allow; some passed with a velocity) interrupted
-    at random times by new targets: every 1 ms sample of q*, qd*, qdd* within the velocity and
-    acceleration limits, q* and qd* continuous (their change per sample bounded by the limits),
-    also across a set_target, and the last goal reached at rest."""
+    """Random waypoints up to the position limits (many faster than the limits allow; some passed
+    with a velocity up to what the limits allow) interrupted at random times by new targets: every
+    1 ms sample of q* within the position limits, qd*, qdd* within the velocity and acceleration
+    limits, q* and qd* continuous (their change per sample bounded by the limits), also across a
+    set_target, no target refused, and the last goal reached at rest."""
     times = np.cumsum([w[0] for w in waypoints])
     retargets = sorted(retargets)
     wqd = None
-    if with_velocities:  # within the module's velocity limits (0.9 x the model's), the last at rest
-        wqd = [[f * 0.89 * v for f, v in zip(w[2], VELOCITY, strict=True)] for w in waypoints[:-1]] + [[0.0] * N]
+    if with_velocities:  # the last at rest
+        wqd = [[_velocity(q, f, i) for i, (q, f) in enumerate(zip(w[1], w[2], strict=True))] for w in waypoints[:-1]]
+        wqd.append([0.0] * N)
     out = check(
         traj_lib, start, times, [w[1] for w in waypoints], [r[0] for r in retargets], [r[1] for r in retargets], wqd
     )
@@ -331,6 +348,74 @@ def test_set_points_stay_within_the_limits_and_continuous(traj_lib, start, waypo
     assert out[2] <= 1.0 + 1e-6 and out[3] <= 1.0 + 1e-6, out  # continuous q*, qd* (no jump > ~1e-9)
     assert out[4] <= 1e-12 and out[5] <= 1e-12, out  # set_target keeps the state of the instant
     assert out[6] <= 1e-12 and out[7] == 0.0, out  # at rest at the goal
+    assert out[12] <= 0.0 and out[15] == 0 and out[13] == 0 and out[14] == 0, out  # lower <= q* <= upper
+
+
+# ---- regressions: the position limits along the motion, huge times ----
+
+Q0_2 = 1  # joint_2: limits +-2.24
+
+
+def _with(q: list[float], joint: int, value: float) -> list[float]:
+    out = list(q)
+    out[joint] = value
+    return out
+
+
+def test_a_waypoint_at_a_limit_moving_outward_is_rejected(traj_lib, pd_main, tmp_path):
+    """joint_2 at its upper limit 2.24 with qd = +1 at t = 3, then back to 0 at t = 6: the next
+    segment would carry q* to 2.48 (reproduced before the fix); the waypoint is refused, by
+    add_waypoint and by load_csv (with its line)."""
+    wq = [_with([0.0] * N, Q0_2, 2.24), [0.0] * N]
+    wqd = [_with([0.0] * N, Q0_2, 1.0), [0.0] * N]
+    check(traj_lib, [0.0] * N, [3.0, 6.0], wq, [], [], wqd, status=-1)
+    header = HEADER + "," + ",".join(f"qd_{j}" for j in JOINTS)
+    rows = [[3.0, *wq[0], *wqd[0]], [6.0, *wq[1], *wqd[1]]]
+    path = write_csv(tmp_path / "outward.csv", rows, header)
+    r = subprocess.run([str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
+    (line,) = r.stderr.splitlines()
+    assert line.startswith(f"main: {path}:2: ") and "joint_2" in line and "position limits" in line, line
+    # moving inward at the same place: it could not have been reached from within the limits
+    wqd[0][Q0_2] = -1.0
+    check(traj_lib, [0.0] * N, [3.0, 6.0], wq, [], [], wqd, status=-1)
+
+
+def test_a_slow_file_with_a_velocity_near_a_limit_stays_within_it(traj_lib):
+    """joint_2 passes 2.1 at +1 rad/s (stoppable at the full 5 rad/s² by 2.2 < 2.24), on a slow
+    file: the time-scaled plan (lower accelerations) would brake past 2.24; the module plans the
+    segment so that q* stays within the limit (before the fix it reached beyond it)."""
+    wq = [_with([0.0] * N, Q0_2, 2.1), [0.0] * N]
+    wqd = [_with([0.0] * N, Q0_2, 1.0), [0.0] * N]
+    out = check(traj_lib, [0.0] * N, [6.0, 20.0], wq, [], [], wqd)
+    assert out[12] <= 0.0 and out[15] == 0 and out[13] == 0, out
+    assert out[0] <= 1.0 + 1e-12 and out[1] <= 1.0 + 1e-12 and out[6] <= 1e-12, out
+
+
+def test_a_target_that_cannot_be_joined_within_the_limits_is_refused(traj_lib):
+    """joint_2 cruising up towards 2.2 at 1.26 rad/s; then the acceleration limits are lowered to a
+    tenth and the target moved back: braking at 0.5 rad/s² would carry q* 1.6 rad further, past
+    2.24 (before the fix it did). The target is refused; the motion in progress, planned with the
+    former limits, goes on to 2.2 within the limits."""
+    start = _with([0.0] * N, Q0_2, 0.3)
+    goal = _with([0.0] * N, Q0_2, 2.2)
+    out = check(traj_lib, start, [], [], [0.0, 1.2], [goal, start], acc_scale=0.1)
+    assert out[14] == 1 and out[12] <= 0.0 and out[15] == 0 and out[13] == 0, out
+    assert out[6] <= 1e-12 and out[7] == 0.0, out  # the former goal is reached at rest
+
+
+def test_a_huge_waypoint_time_is_rejected_and_the_longest_allowed_is_finite(traj_lib, pd_main, tmp_path):
+    """A CSV time of 1e200 s made the scaled accelerations underflow to 0 and q* NaN (return code 0);
+    it is refused with its line; a time of 1e6 s (the most allowed) plans finite set-points."""
+    path = write_csv(tmp_path / "huge.csv", [[0.0, *Q0], [1e200, *[v + 0.1 for v in Q0]]])
+    r = subprocess.run([str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
+    (line,) = r.stderr.splitlines()
+    assert line.startswith(f"main: {path}:3: ") and "1e+06" in line, line
+    check(traj_lib, Q0, [1e200], [[v + 0.1 for v in Q0]], [], [], status=-1)
+    out = check(traj_lib, Q0, [1e6], [[v + 1e-9 for v in Q0]], [], [], dt=20.0)
+    assert out[13] == 0 and out[6] <= 1e-12 and out[8] == pytest.approx(1e6, rel=1e-9), out
+    assert out[0] <= 1.0 and out[1] <= 1.0 + 1e-12, out
 
 
 def test_rest_to_rest_move_is_time_optimal(traj_lib):
@@ -356,3 +441,12 @@ def test_the_effort_check_slows_a_move_that_needs_too_much_torque(traj_lib):
     checked, slow, unmet = out[0], out[1], out[2]
     assert unchecked > 1.05 and checked <= 1.02 and unmet == 0, (unchecked, checked)
     assert slow > 1.2 * fast
+def test_a_first_waypoint_at_t_0_reports_seconds_not_an_infinite_factor(pd_main, tmp_path):
+    """A first waypoint at t = 0 away from q0 has no file time: the warning gives the seconds its
+    segment takes (it said "up to inf times the file's duration")."""
+    rows = [[0.0, *[v + 0.5 for v in Q0]], [3.0, *Q0]]
+    res, _, err = run(pd_main, "--trajectory", str(write_csv(tmp_path / "t0.csv", rows)), "--duration", "4")
+    assert res["result"] == "ok" and res["stretched_segments"] == 1, res
+    assert "inf" not in err and "1 of 2 segments stretched" in err and "times the file's duration" not in err, err
+    seconds = float(err.split("line 2: ")[1].split(" s ")[0])
+    assert 0.5 < seconds < 1.5 and "where the file gives none" in err, err  # 0.5 rad at 1.13-1.26 rad/s, 5 rad/s²

@@ -2,14 +2,19 @@
  * <prefix>_trajectory.c and <prefix>_rne.c into a shared library and calls it with ctypes).
  *
  * traj_check: hold at q_start, load nw waypoints (velocities wqd, NULL: at rest), start at t = 0, and every dt sample the
- * set-point; at the times rt[k] set a new target rq[k] (during the motion or after it). Until
- * the set-point has rested at its goal for a while, it records (out[]):
+ * set-point; at the times rt[k] set a new target rq[k] (during the motion or after it), first
+ * multiplying the acceleration limits by acc_scale (1: unchanged; a refused target, EINVAL, is
+ * counted and the motion goes on). Until the set-point has rested at its goal for a while, it
+ * records (out[], 16 numbers):
  *   0 max |qd*_i| / velocity_limit_i        1 max |qdd*_i| / acceleration_limit_i
  *   2 max |q*_i(t + dt) - q*_i(t)| / (velocity_limit_i dt)   (<= 1 for a continuous q*)
  *   3 max |qd*_i(t + dt) - qd*_i(t)| / (acceleration_limit_i dt)   (<= 1 for a continuous qd*)
  *   4 max |q* before - q* after| of a set_target at the same instant, 5 the same of qd*
  *   6 max |q* - goal| at the end, 7 max |qd*| at the end, 8 t_end, 9 samples,
- *   10 stretched segments of the waypoints, 11 effort_unmet
+ *   10 stretched segments of the waypoints, 11 effort_unmet,
+ *   12 max (q*_i - upper_i, lower_i - q*_i) (<= 0: within the position limits), 13 non-finite samples,
+ *   14 refused set_targets, 15 samples with q* at or past a position limit and qd* pointing outward
+ *      (> 1e-9 rad/s: an overshoot even where the module clamps q*)
  * Returns 0, or the failing call's (negative) code.
  */
 #include <math.h>
@@ -30,13 +35,14 @@ static double ratio_max(double r, double v)
 }
 
 int traj_check(const double *q_start, int nw, const double *times, const double *wq, const double *wqd, int nr,
-               const double *rt, const double *rq, double dt, double *out)
+               const double *rt, const double *rq, double dt, double acc_scale, double *out)
 {
     static TRAJ_T t;
     double q[NJ], qd[NJ], qdd[NJ], pq[NJ], pqd[NJ], end_time = 0.0;
     int i, k, r = 0, rc;
     long n;
-    memset(out, 0, 12 * sizeof out[0]);
+    memset(out, 0, 16 * sizeof out[0]);
+    out[12] = -HUGE_VAL;
     if ((rc = TRAJ_FN(init)(&t, q_start)) != 0) return rc;
     for (k = 0; k < nw; k++) {
         if ((rc = TRAJ_FN(add_waypoint)(&t, times[k], &wq[k * NJ], wqd != NULL ? &wqd[k * NJ] : NULL, NULL, 0)) != 0) return rc;
@@ -49,7 +55,13 @@ int traj_check(const double *q_start, int nw, const double *times, const double 
         if (r < nr && rt[r] <= now) {
             double q2[NJ], qd2[NJ];
             state(&t, now, q, qd, NULL);
-            if ((rc = TRAJ_FN(set_target)(&t, now, &rq[r * NJ], NULL, 0)) != 0) return rc;
+            for (i = 0; i < NJ; i++) t.acceleration_limit[i] *= acc_scale;
+            rc = TRAJ_FN(set_target)(&t, now, &rq[r * NJ], NULL, 0);
+            if (rc == -1) {
+                out[14] += 1.0;
+            } else if (rc != 0) {
+                return rc;
+            }
             state(&t, now, q2, qd2, NULL);
             for (i = 0; i < NJ; i++) {
                 out[4] = ratio_max(out[4], fabs(q2[i] - q[i]));
@@ -60,6 +72,9 @@ int traj_check(const double *q_start, int nw, const double *times, const double 
         }
         state(&t, now, q, qd, qdd);
         for (i = 0; i < NJ; i++) {
+            if (!(q[i] - q[i] == 0.0 && qd[i] - qd[i] == 0.0 && qdd[i] - qdd[i] == 0.0)) out[13] += 1.0;
+            out[12] = ratio_max(out[12], ratio_max(q[i] - TRAJ_UPPER[i], TRAJ_LOWER[i] - q[i]));
+            if ((q[i] >= TRAJ_UPPER[i] && qd[i] > 1e-9) || (q[i] <= TRAJ_LOWER[i] && qd[i] < -1e-9)) out[15] += 1.0;
             out[0] = ratio_max(out[0], fabs(qd[i]) / t.velocity_limit[i]);
             out[1] = ratio_max(out[1], fabs(qdd[i]) / t.acceleration_limit[i]);
             if (n > 0) {
