@@ -372,7 +372,9 @@ def test_a_waypoint_at_a_limit_moving_outward_is_rejected(traj_lib, pd_main, tmp
     header = HEADER + "," + ",".join(f"qd_{j}" for j in JOINTS)
     rows = [[3.0, *wq[0], *wqd[0]], [6.0, *wq[1], *wqd[1]]]
     path = write_csv(tmp_path / "outward.csv", rows, header)
-    r = subprocess.run([str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30, cwd=tmp_path
+    )
     assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
     (line,) = r.stderr.splitlines()
     assert line.startswith(f"main: {path}:2: ") and "joint_2" in line and "position limits" in line, line
@@ -408,7 +410,9 @@ def test_a_huge_waypoint_time_is_rejected_and_the_longest_allowed_is_finite(traj
     """A CSV time of 1e200 s made the scaled accelerations underflow to 0 and q* NaN (return code 0);
     it is refused with its line; a time of 1e6 s (the most allowed) plans finite set-points."""
     path = write_csv(tmp_path / "huge.csv", [[0.0, *Q0], [1e200, *[v + 0.1 for v in Q0]]])
-    r = subprocess.run([str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30)
+    r = subprocess.run(
+        [str(pd_main), "--trajectory", str(path)], capture_output=True, text=True, timeout=30, cwd=tmp_path
+    )
     assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
     (line,) = r.stderr.splitlines()
     assert line.startswith(f"main: {path}:3: ") and "1e+06" in line, line
@@ -441,6 +445,8 @@ def test_the_effort_check_slows_a_move_that_needs_too_much_torque(traj_lib):
     checked, slow, unmet = out[0], out[1], out[2]
     assert unchecked > 1.05 and checked <= 1.02 and unmet == 0, (unchecked, checked)
     assert slow > 1.2 * fast
+
+
 def test_a_first_waypoint_at_t_0_reports_seconds_not_an_infinite_factor(pd_main, tmp_path):
     """A first waypoint at t = 0 away from q0 has no file time: the warning gives the seconds its
     segment takes (it said "up to inf times the file's duration")."""
