@@ -351,6 +351,33 @@ def test_set_points_stay_within_the_limits_and_continuous(traj_lib, start, waypo
     assert out[12] <= 0.0 and out[15] == 0 and out[13] == 0 and out[14] == 0, out  # lower <= q* <= upper
 
 
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(
+    start=configuration,
+    goal=configuration,
+    retargets=st.lists(st.tuples(st.floats(0.0, 2.0), configuration), min_size=1, max_size=2),
+    scale=st.sampled_from([0.5, 0.2]),
+)
+def test_q_stays_within_the_position_limits_when_the_limits_are_lowered_mid_motion(
+    traj_lib, start, goal, retargets, scale
+):
+    """A move to a random goal, interrupted by new targets each after the acceleration limits were
+    lowered (by 0.5 or 0.2): targets that cannot be joined within the position limits are refused,
+    the rest joined; every sample of q* stays within the position limits, continuous, finite."""
+    retargets = sorted(retargets)
+    out = check(
+        traj_lib,
+        start,
+        [],
+        [],
+        [0.0] + [r[0] + 1e-3 for r in retargets],
+        [goal] + [r[1] for r in retargets],
+        acc_scale=scale,
+    )
+    assert out[12] <= 0.0 and out[15] == 0 and out[13] == 0, out
+    assert out[2] <= 1.0 + 1e-6 and out[4] <= 1e-12 and out[5] <= 1e-12 and out[7] == 0.0, out
+
+
 # ---- regressions: the position limits along the motion, huge times ----
 
 Q0_2 = 1  # joint_2: limits +-2.24
