@@ -229,6 +229,8 @@ def test_single_state_outputs_are_their_own_arrays(gen3, cache):
     q = np.linspace(-0.5, 0.5, 7)
     tau = lib.rne(q, q, q)
     assert tau.base is None and tau.flags.owndata
+    np.testing.assert_array_equal(tau, lib.rne(q[None], q[None], q[None])[0])  # the values, not a copy of zeros
+    assert np.abs(tau).max() > 0.1
     body, frame = lib.fpk(q)
     assert frame.base is None and not np.shares_memory(body, frame)
 

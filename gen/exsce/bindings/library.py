@@ -159,10 +159,10 @@ class SolverLibrary:
         outs = []
         for shape, size in zip(out_shapes, sizes, strict=True):
             ptrs.append(base + 8 * offset)
-            outs.append(buf[offset : offset + size].reshape(shape).copy())  # its own array, not a view
+            outs.append(buf[offset : offset + size].reshape(shape))
             offset += size
         self._fns[solver](1, *ptrs)
-        return tuple(outs)
+        return tuple(o.copy() for o in outs)  # arrays of their own, not views of the shared buffer
 
     def _one(self, solver: str, *inputs: ArrayLike) -> np.ndarray:
         (out,) = self.call(solver, *inputs)
