@@ -184,8 +184,9 @@ def fill_struct(cls, values: dict):
     return obj
 
 
-def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path], str]:
-    gen = generate_sources(model, **kw)
+def write_generated(gen, directory: Path) -> list[Path]:
+    """Write generated sources (:class:`exsce.codegen.GeneratedSources`) under ``directory``;
+    returns the C files."""
     paths = []
     for rel, text in gen.files().items():
         p = directory / rel
@@ -193,7 +194,12 @@ def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path],
         p.write_text(text)
         if rel.endswith(".c"):
             paths.append(p)
-    return paths, gen.prefix
+    return paths
+
+
+def write_sources(model: RobotModel, directory: Path, **kw) -> tuple[list[Path], str]:
+    gen = generate_sources(model, **kw)
+    return write_generated(gen, directory), gen.prefix
 
 
 def compile_model(

@@ -42,6 +42,7 @@ from codegen_support import (
     controller_structs,
     fill_struct,
     pin_oracle,
+    write_generated,
 )
 
 MARGIN = 1.0 + 2.0**-20  # the saturation margin of exsce.codegen.lower_cartesian
@@ -114,12 +115,7 @@ def build(tmp_path, name: str, options: dict | None, probe_block: str, model=Non
     spec.sweeps[0].steps.append(WrenchProbe(frame.body, probe_block))
     probe = synthesize(model, spec, prefix=prefix)
     gen = generate_sources(model, ["aba", "fpk"], algorithms=[algorithm, probe])
-    sources = []
-    for rel, text in gen.files().items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
-        if rel.endswith(".c"):
-            sources.append(str(tmp_path / rel))
+    sources = [str(p) for p in write_generated(gen, tmp_path)]
     lib = tmp_path / "libcart.so"
     cmd = ["gcc", *CFLAGS, "-fPIC", "-shared", "-I", str(tmp_path / "include"), *sources, "-o", str(lib), "-lm"]
     subprocess.run(cmd, check=True, timeout=120)

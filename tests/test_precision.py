@@ -22,6 +22,8 @@ from exsce.codegen.emit import c_float
 from exsce.codegen.project import FLOAT_ERROR, _env
 from exsce.model import load_default_model
 
+from codegen_support import write_generated
+
 SOLVERS = ("rne", "aba", "crba", "fpk")
 STATES = 10_000
 WARNINGS = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wdouble-promotion"]
@@ -46,22 +48,11 @@ def test_float_literals_read_back_as_the_nearest_float() -> None:
 
 
 # -- compiling -----------------------------------------------------------------------------------
-def _write(gen, directory: Path) -> list[Path]:
-    sources = []
-    for rel, text in gen.files().items():
-        p = directory / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text)
-        if rel.endswith(".c"):
-            sources.append(p)
-    return sources
-
-
 def build_gen3(directory: Path, precision: str) -> ctypes.CDLL:
     """The embedded Gen3's solvers in ``precision``, as a shared library (gcc -O2, warnings as errors)."""
     gen = generate_sources(load_default_model(), SOLVERS, precision=precision)
     directory.mkdir(parents=True, exist_ok=True)
-    sources = _write(gen, directory)
+    sources = write_generated(gen, directory)
     lib = directory / f"libgen3_{precision}.so"
     cmd = ["gcc", *WARNINGS, "-O2", "-shared", "-fPIC", "-I", str(directory / "include"), *map(str, sources)]
     subprocess.run([*cmd, "-o", str(lib), "-lm"], check=True, capture_output=True, text=True, timeout=120)
@@ -253,7 +244,7 @@ CROSS = {
 def float_sources(tmp_path_factory) -> tuple[Path, list[Path]]:
     base = tmp_path_factory.mktemp("mcu")
     gen = generate_sources(load_default_model(), precision="float")  # every built-in solver
-    return base, _write(gen, base)
+    return base, write_generated(gen, base)
 
 
 @pytest.mark.parametrize("arch", list(CROSS))

@@ -12,7 +12,7 @@ from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.synth.controllers import CONTROLLERS, synthesize_controller
 
-from codegen_support import CFLAGS, assert_close, controller_structs, fill_struct, pin_oracle
+from codegen_support import CFLAGS, assert_close, controller_structs, fill_struct, pin_oracle, write_generated
 
 
 def compile_controller(model, tmp_path, name, options=None, fold_params=False):
@@ -20,9 +20,7 @@ def compile_controller(model, tmp_path, name, options=None, fold_params=False):
     (member -> values) replace the generated defaults (``<prefix>_controller_*_default``) when given."""
     algorithm = synthesize_controller(model, name, options)
     gen = generate_sources(model, [], algorithms=[algorithm], fold_params=fold_params)
-    for rel, text in gen.files().items():
-        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
-        (tmp_path / rel).write_text(text)
+    write_generated(gen, tmp_path)
     lib = tmp_path / "libctrl.so"
     import subprocess
 

@@ -41,8 +41,8 @@ from exsce.synth.steps import (
     RootPoseStep,
     VelocityStep,
     WrenchPropagationStep,
+    frame_pose_wrt_root,
     joint_params,
-    pose_value,
 )
 
 # -- Cartesian impedance ---------------------------------------------------------------------
@@ -242,18 +242,8 @@ class CartesianImpedanceStep(Step):
         f = model.frame(self.frame)
         if self.phase != "wrench" or body.name != f.body:
             return
-        root = ctx.ident(model.root)
         body_pose = ctx.board.get("pose_root", body.name)
-        end = body_pose
-        if not f.placement.is_identity():
-            placement = ctx.constant(f"X_{ctx.ident(f.name)}_{ctx.ident(body.name)}", "pose", pose_value(f.placement))
-            end = ctx.data(f"X_{ctx.ident(f.name)}_{root}", "pose", about=f.name)
-            ctx.op(
-                "compose-pose",
-                {"in1": body_pose, "in2": placement, "out": end},
-                name=f"op_{end}",
-                comment=f"frame {f.name}: pose wrt {model.root}",
-            )
+        end = frame_pose_wrt_root(ctx, f.name)
         ctx.board.put("end_pose", model.root, end)
         refs = {}
         for member, what in (("pose", "pose"), ("twist", "twist")):

@@ -22,7 +22,7 @@ from __future__ import annotations
 from exsce.ir import Port
 from exsce.model.index import Body, Joint
 from exsce.synth.framework import Step, SynthContext
-from exsce.synth.steps import ZERO_SPATIAL, _inertia_value, joint_params, pose_value
+from exsce.synth.steps import ZERO_SPATIAL, _inertia_value, frame_pose_wrt_root, joint_params
 
 
 def inertia_matrix(body: Body) -> list[list[float]]:
@@ -382,27 +382,13 @@ class JacobianStep(Step):
             )
         if body.name != f.body:
             return
-        fid = ctx.ident(f.name)
-        root = ctx.ident(model.root)
         ancestors: set[str] = set()
         b = body.name
         while b != model.root:
             pj = ctx.parent_joint[b]
             ancestors.add(pj.name)
             b = pj.parent
-        end = None
-        if ancestors:
-            if f.placement.is_identity():
-                end = ctx.board.get("pose_root", body.name)
-            else:
-                placement = ctx.constant(f"X_{fid}_{ctx.ident(body.name)}", "pose", pose_value(f.placement))
-                end = ctx.data(f"X_{fid}_{root}", "pose", about=f.name)
-                ctx.op(
-                    "compose-pose",
-                    {"in1": ctx.board.get("pose_root", body.name), "in2": placement, "out": end},
-                    name=f"op_{end}",
-                    comment=f"frame {f.name}: pose wrt {model.root}",
-                )
+        end = frame_pose_wrt_root(ctx, f.name) if ancestors else None
         zero = None
         for j in movable:
             k = ctx.coordinate[j.name]

@@ -168,6 +168,30 @@ class BodyOutputStep(Step):
         )
 
 
+def frame_pose_wrt_root(ctx: SynthContext, frame: str) -> str:
+    """The data block of ``frame``'s pose wrt the root: its body's ``pose_root`` (blackboard)
+    composed with the frame's placement (the placement alone on the root, the body's pose when
+    the placement is the identity)."""
+    f = ctx.model.frame(frame)
+    root = ctx.model.root
+    if f.placement.is_identity() and f.body != root:
+        return ctx.board.get("pose_root", f.body)
+    fid = ctx.ident(f.name)
+    placement = ctx.constant(
+        f"X_{fid}_{ctx.ident(f.body)}", "pose", pose_value(f.placement), about=f.name, represents=f.iri
+    )
+    if f.body == root:
+        return placement
+    out = ctx.data(f"X_{fid}_{ctx.ident(root)}", "pose", about=f.name)
+    ctx.op(
+        "compose-pose",
+        {"in1": ctx.board.get("pose_root", f.body), "in2": placement, "out": out},
+        name=f"op_{out}",
+        comment=f"frame {f.name}: pose wrt {root}",
+    )
+    return out
+
+
 class FramePoseStep(Step):
     """Outward: pose of a named frame wrt the root, written to the port ``frame_pose``."""
 
@@ -193,23 +217,7 @@ class FramePoseStep(Step):
         if body.name != f.body:
             return
         fid = ctx.ident(f.name)
-        src: str
-        if f.placement.is_identity() and not _is_root(ctx, body):
-            src = ctx.board.get("pose_root", body.name)
-        else:
-            placement = ctx.constant(
-                f"X_{fid}_{ctx.ident(body.name)}", "pose", pose_value(f.placement), about=f.name, represents=f.iri
-            )
-            if _is_root(ctx, body):
-                src = placement
-            else:
-                src = ctx.data(f"X_{fid}_{ctx.ident(ctx.model.root)}", "pose", about=f.name)
-                ctx.op(
-                    "compose-pose",
-                    {"in1": ctx.board.get("pose_root", body.name), "in2": placement, "out": src},
-                    name=f"op_{src}",
-                    comment=f"frame {f.name}: pose wrt {ctx.model.root}",
-                )
+        src = frame_pose_wrt_root(ctx, f.name)
         ctx.op(
             "output",
             {"from": src},
