@@ -1,0 +1,71 @@
+"""The build cache of scenario targets: a generated project is built once per content hash.
+
+The key is the SHA-256 of every generated file (path and content), the target and the build
+settings, so a changed gain (another controller source) is another key and an unchanged sweep
+recompiles nothing. ``<cache_dir>/<target>/<key>/`` holds the project and its build; a marker
+file written last makes an entry complete, and an ``fcntl`` lock per key lets concurrent jobs
+wait for one build instead of building twice. A crashed build leaves no marker: the next user
+wipes and rebuilds it.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import shutil
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+from exsce.codegen.output import write_tree
+
+_MARKER = ".exsce-build-complete"
+
+
+@dataclass(frozen=True)
+class BuildInfo:
+    """A built project: its folder, its key and whether this call found it already built."""
+
+    path: Path
+    key: str
+    cached: bool
+
+
+def content_key(target: str, files: Mapping[str, str | bytes], settings: Mapping[str, object]) -> str:
+    """The cache key of a project: its files, the target and the build settings."""
+    h = hashlib.sha256()
+    h.update(json.dumps({"target": target, "settings": dict(settings)}, sort_keys=True).encode())
+    for rel in sorted(files):
+        data = files[rel]
+        h.update(b"\0" + rel.encode() + b"\0")
+        h.update(data.encode() if isinstance(data, str) else data)
+    return h.hexdigest()[:24]
+
+
+def cached_project(
+    cache_dir: Path | str,
+    target: str,
+    files: Mapping[str, str | bytes],
+    build: Callable[[Path], None],
+    settings: Mapping[str, object] | None = None,
+) -> BuildInfo:
+    """The built project of ``files``: from the cache, or written and built by ``build(folder)`` now.
+
+    ``build`` raises on failure (the entry stays incomplete and is rebuilt next time).
+    """
+    settings = dict(settings or {})
+    key = content_key(target, files, settings)
+    root = Path(cache_dir) / target
+    root.mkdir(parents=True, exist_ok=True)
+    folder = root / key
+    with open(root / f"{key}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if (folder / _MARKER).is_file():
+            return BuildInfo(folder, key, True)
+        if folder.exists():
+            shutil.rmtree(folder)
+        write_tree(folder, files)
+        build(folder)
+        (folder / _MARKER).write_text(key + "\n")
+    return BuildInfo(folder, key, False)

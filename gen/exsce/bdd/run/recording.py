@@ -1,0 +1,101 @@
+"""What a target driver is asked to run (:class:`RunPlan`) and what it recorded (:class:`Recording`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal, Protocol
+
+import numpy as np
+
+SegmentKind = Literal["hold", "move", "reach", "open_door"]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One queued behaviour, run after the previous one from its end state.
+
+    ``controller``: the key of the binding's ``controllers`` entry the segment runs (e.g. "move",
+    "reach"). ``duration_s``: hold time, or the time limit of a move/reach (the end event is
+    the goal time when reached, else the limit). ``q_goal`` (move), ``pose_goal`` (reach,
+    12 numbers in the FPK convention: rotation column-major then position, in the robot's root
+    frame) and ``params`` (controller parameters at run time, name -> values) as needed.
+    ``settle_s``: time simulated after the end event (so "after E" windows have samples).
+    """
+
+    kind: SegmentKind
+    controller: str
+    duration_s: float
+    start_event: str
+    end_event: str
+    q_goal: tuple[float, ...] | None = None
+    pose_goal: tuple[float, ...] | None = None
+    params: dict[str, tuple[float, ...]] = field(default_factory=dict)
+    goal_tol: float = 1e-3
+    settle_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class RunPlan:
+    """The initial state and the segments of one scenario."""
+
+    q0: tuple[float, ...]
+    segments: tuple[Segment, ...]
+    qd0: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A robot–environment contact point at time ``t`` (MuJoCo's, or found geometrically)."""
+
+    t: float
+    robot_body: str
+    world_body: str
+    normal_force: float = float("nan")
+    penetration: float = float("nan")
+
+
+@dataclass
+class Recording:
+    """Signals of one run, on one time base (s since the start of the first segment).
+
+    ``q``, ``qd``, ``tau`` are (N, n) in the model's joint order; ``tau`` the command the
+    controller computed (before any clamping). ``events`` maps event names (IRIs/CURIEs of
+    the behaviours' time constraints, and ``run-start``/``run-end``) to times. ``contacts`` is
+    None when the target does not measure contacts; ``objects`` maps an object joint
+    (``<instance>/<joint>``) to its positions (N,) when the target simulates objects.
+    ``protective_stop``: the robot stopped itself (kinova_gen3). ``failure``: why the run ended
+    early (a process died, a watchdog, divergence), else "".
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    joints: tuple[str, ...]
+    events: dict[str, float] = field(default_factory=dict)
+    contacts: list[Contact] | None = None
+    objects: dict[str, np.ndarray] | None = None
+    clamped: int = 0
+    protective_stop: bool = False
+    failure: str = ""
+    artifacts: dict[str, str] = field(default_factory=dict)
+    build: dict[str, object] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+class Driver(Protocol):
+    """A target: sim, mujoco or kinova_gen3."""
+
+    target: str
+    #: what the target measures: "contacts" (environment contacts), "objects" (object joints),
+    #: "protective_stop" (the robot's own safety stop)
+    capabilities: frozenset[str]
+
+    def run(self, plan: RunPlan, work_dir: Path) -> Recording:
+        """Build (from the cache) and run every segment of ``plan``; stop every process it started."""
+        ...
+
+    def close(self) -> None:
+        """Stop anything still running (idempotent)."""
+        ...
