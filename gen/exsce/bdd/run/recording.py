@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal, Protocol
@@ -82,6 +83,24 @@ class Recording:
     artifacts: dict[str, str] = field(default_factory=dict)
     build: dict[str, object] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class DriverSetup:
+    """What a driver needs to build its target: the world, the controllers, the cache.
+
+    ``world_file``: the exsce-env world file (robot model, mount, q0, plan, objects; the mujoco
+    target simulates it, the others use its robot). ``controllers``: the binding's
+    ``controllers`` (key -> ``{"controller": name, **generation options}``, e.g.
+    ``{"move": {"controller": "pd", "kp": 20}}``); a segment names its key. ``port``: a free
+    127.0.0.1 port for this job (kinova_gen3). ``step``: the control period, s.
+    """
+
+    world_file: Path
+    controllers: Mapping[str, Mapping[str, object]]
+    cache_dir: Path
+    port: int = 0
+    step: float = 0.001
 
 
 class Driver(Protocol):
