@@ -14,11 +14,13 @@ import fcntl
 import hashlib
 import json
 import shutil
+import subprocess
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
 from exsce.codegen.output import write_tree
+from exsce.errors import ExsceError
 
 _MARKER = ".exsce-build-complete"
 
@@ -69,3 +71,24 @@ def cached_project(
         build(folder)
         (folder / _MARKER).write_text(key + "\n")
     return BuildInfo(folder, key, False)
+
+
+class TargetBuildError(ExsceError):
+    """A generated target project did not configure or build (the message holds the log's tail)."""
+
+
+def cmake_build(folder: Path, build_type: str = "Release", jobs: int = 2, timeout_s: float = 900.0) -> Path:
+    """Configure and build the CMake project in ``folder`` into ``folder/build``; returns the build folder."""
+    build = folder / "build"
+    for cmd in (
+        ["cmake", "-S", str(folder), "-B", str(build), f"-DCMAKE_BUILD_TYPE={build_type}"],
+        ["cmake", "--build", str(build), "-j", str(jobs)],
+    ):
+        try:
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s, check=False)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            raise TargetBuildError(f"{folder}: {' '.join(cmd[:2])} failed: {exc}") from None
+        if proc.returncode != 0:
+            tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-30:])
+            raise TargetBuildError(f"{folder}: {' '.join(cmd[:2])} failed (status {proc.returncode}):\n{tail}")
+    return build

@@ -107,8 +107,8 @@ class Driver(Protocol):
     """A target: sim, mujoco or kinova_gen3."""
 
     target: str
-    #: what the target measures: "contacts" (environment contacts), "objects" (object joints),
-    #: "protective_stop" (the robot's own safety stop)
+    #: the segment kinds it runs ("hold", "move", "reach", "open_door") and what it measures:
+    #: "contacts" (environment contacts), "objects" (object joints), "protective_stop" (the robot's own stop)
     capabilities: frozenset[str]
 
     def run(self, plan: RunPlan, work_dir: Path) -> Recording:
