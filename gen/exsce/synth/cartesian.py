@@ -112,6 +112,11 @@ CART_DAMPING_FRACTION = 1.0
 #: Candidate configurations for the gains: the posture and CART_SAMPLES within CART_REGION rad.
 CART_SAMPLES = 64
 CART_REGION = 1.0
+#: The floor of each rotational stiffness, as a fraction of the stiffest rotational axis. The Gen3's
+#: rotation about the tool axis is 100 times lighter than about the others, so m w² alone leaves it
+#: so soft (0.1 N·m/rad) that the wrist lags the counter-rotation the arm's motion asks of it and
+#: swings past its velocity limit during a reach; the stability budget below still applies.
+CART_MIN_ROTATIONAL_RATIO = 0.1
 
 
 def _largest_eig_general(chol: np.ndarray, k: np.ndarray) -> float:
@@ -157,7 +162,8 @@ def default_cartesian_gains(
 
         k⁰ = mᵢ w²,  d⁰ = 2 ζ mᵢ w  (rotation, translation),  k⁰_ns = m_j w_ns²,  d⁰_ns = 2 ζ m_j w_ns
 
-    then each of the three blocks (rotation, translation, posture) is scaled separately,
+    then each rotational stiffness is raised to at least CART_MIN_ROTATIONAL_RATIO × the largest
+    one (damping ``2 ζ √(k mᵢ)``), and each of the three blocks (rotation, translation, posture) is scaled separately,
     ``k = k⁰ min(1, (PD_STEP_FRACTION / step)² / (3 ω²))`` and
     ``d = d⁰ min(1, CART_DAMPING_FRACTION / (3 step β))``, with ``ω²``, ``β`` the largest
     eigenvalues of the block's joint-space stiffness ``M⁻¹ Jᵦᵀ K⁰ Jᵦ`` and damping
@@ -181,6 +187,10 @@ def default_cartesian_gains(
     w, wns, zeta = CART_FREQUENCY, CART_POSTURE_FREQUENCY, CART_DAMPING
     k = {"ang": task[:3] * w * w, "lin": task[3:] * w * w, "ns": joint * wns * wns}
     d = {"ang": 2.0 * zeta * task[:3] * w, "lin": 2.0 * zeta * task[3:] * w, "ns": 2.0 * zeta * joint * wns}
+    floor = CART_MIN_ROTATIONAL_RATIO * float(np.max(k["ang"]))
+    light = (task[:3] > 0.0) & (k["ang"] < floor)
+    k["ang"] = np.where(light, floor, k["ang"])
+    d["ang"] = np.where(light, 2.0 * zeta * np.sqrt(floor * task[:3]), d["ang"])
     omega2 = dict.fromkeys(k, 0.0)
     beta = dict.fromkeys(k, 0.0)
     configs = [qg, np.asarray(posture, dtype=float), *sample_configurations(model, posture, CART_REGION, CART_SAMPLES)]
