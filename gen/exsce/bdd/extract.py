@@ -191,7 +191,13 @@ class Extractor:
                 continue
             scene.nodes.append(comp)
             t = self.types(comp)
-            if not t & {BDD.SceneHasObjects, BDD.SceneHasWorkspaces, BDD.SceneHasAgents, BDD.Scene}:
+            if not t & {
+                BDD.SceneHasObjects,
+                BDD.SceneHasWorkspaces,
+                BDD.SceneHasAgents,
+                BDD.Scene,
+                XBDD.SceneHasConfigurations,
+            }:
                 self.problem(
                     comp,
                     f"scene of {self.name(variant)} is not defined (no SceneHasObjects/"
@@ -200,7 +206,8 @@ class Extractor:
             scene.objects += [o for o in self.many(comp, ENV["has-object"]) if isinstance(o, URIRef)]
             scene.workspaces += [o for o in self.many(comp, ENV["has-workspace"]) if isinstance(o, URIRef)]
             scene.agents += [o for o in self.many(comp, AGN["has-agent"]) if isinstance(o, URIRef)]
-        for attr in ("objects", "workspaces", "agents"):
+            scene.configurations += [o for o in self.many(comp, XBDD["has-configuration"]) if isinstance(o, URIRef)]
+        for attr in ("objects", "workspaces", "agents", "configurations"):
             setattr(scene, attr, sorted(set(getattr(scene, attr)), key=_key))
         return scene
 

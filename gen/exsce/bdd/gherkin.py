@@ -88,6 +88,14 @@ def time_suffix(tc: TimeConstraint | None, names: Names) -> str:
     return ""
 
 
+def with_unit(text: str, unit: str) -> str:
+    """A bare number written as ``<number> <unit>`` (``2.0`` → ``2 s``); anything else unchanged."""
+    try:
+        return f"{float(text):g} {unit}"
+    except ValueError:
+        return text
+
+
 def clause_template(clause: Clause, registry: Registry) -> str:
     """The Gherkin template of a clause (the registry's, or the model's string template)."""
     if clause.entry == STRING_TEMPLATE:
@@ -114,17 +122,21 @@ def render_clause(
 ) -> str:
     """The step text of ``clause`` with variables replaced by ``binding`` (already formatted)."""
     quantifiers = variant.template.quantifiers
+    entry = registry.entries.get(clause.entry)
+    units = {a.role: a.unit for a in entry.args if a.unit} if entry is not None else {}
     values: dict[str, str] = {}
     for role, arg in clause.args.items():
         if isinstance(arg, Const):
             values[role] = names.value(arg.value)
-            continue
-        q = quantifiers.get(arg.iri)
-        if q is not None:
-            inner = binding.get(q.in_set, "")
-            values[role] = inner if q.kind == "forall" else f"any of {inner}"
         else:
-            values[role] = binding.get(arg.iri, "")
+            q = quantifiers.get(arg.iri)
+            if q is not None:
+                inner = binding.get(q.in_set, "")
+                values[role] = inner if q.kind == "forall" else f"any of {inner}"
+            else:
+                values[role] = binding.get(arg.iri, "")
+        if role in units:
+            values[role] = with_unit(values[role], units[role])
     text = clause_template(clause, registry)
     try:
         body = text.format(**values)

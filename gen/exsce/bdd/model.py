@@ -105,11 +105,12 @@ class Variation:
 
 @dataclass
 class Scene:
-    """The objects, workspaces and agents a variant's scene compositions name."""
+    """The objects, workspaces, agents (and configurations) a variant's scene compositions name."""
 
     objects: list[URIRef] = field(default_factory=list)
     workspaces: list[URIRef] = field(default_factory=list)
     agents: list[URIRef] = field(default_factory=list)
+    configurations: list[URIRef] = field(default_factory=list)
     nodes: list[URIRef] = field(default_factory=list)
 
     def is_empty(self) -> bool:

@@ -26,7 +26,7 @@ from exsce.errors import ExsceError, UsageError
 Kind = Literal["entity", "number", "text", "event"]
 
 #: Argument kinds whose values are checked against the scene.
-SCENE_KINDS = {"object": "objects", "workspace": "workspaces", "agent": "agents"}
+SCENE_KINDS = {"object": "objects", "workspace": "workspaces", "agent": "agents", "configuration": "configurations"}
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,9 @@ class ArgSpec:
 
     role: str
     properties: tuple[URIRef, ...]
-    denotes: str = "entity"  # object | workspace | agent | entity | literal
+    denotes: str = "entity"  # object | workspace | agent | configuration | state | entity | literal
+    #: for a literal quantity: its SI unit; a number in the model is written ``<number> <unit>`` in Gherkin
+    unit: str = ""
 
 
 @dataclass(frozen=True)
@@ -87,6 +89,11 @@ class Registry:
 
 def _a(role: str, denotes: str, *props: URIRef) -> ArgSpec:
     return ArgSpec(role, tuple(props), denotes)
+
+
+def _q(role: str, unit: str, prop: URIRef) -> ArgSpec:
+    """A literal quantity argument in ``unit`` (a number, or a text ``"<number> <unit>"``)."""
+    return ArgSpec(role, (prop,), "literal", unit)
 
 
 _OBJ = (BDD["ref-object"], BDD23["ref-object"])
@@ -201,7 +208,80 @@ def builtin_entries() -> list[Entry]:
             (_a("obj", "object", *_OBJ), _a("agn", "agent", *_AGN)),
             "is_held",
         ),
+        # executable-scenario predicates (exsce extension; run-time semantics: docs/scenarios.md)
+        Entry(
+            "at-configuration",
+            "predicate",
+            (XBDD.AtConfigurationPredicate,),
+            '"{agn}" is at configuration "{cfg}"',
+            (_a("agn", "agent", *_AGN), _a("cfg", "configuration", XBDD.configuration)),
+            "at_configuration",
+            "the agent's joints are at the configuration (a Given sets the initial configuration)",
+        ),
+        Entry(
+            "holds-still",
+            "predicate",
+            (XBDD.HoldsStillPredicate,),
+            '"{agn}" holds still within "{tol}"',
+            (_a("agn", "agent", *_AGN), _q("tol", "rad", XBDD.tolerance)),
+            "holds_still",
+            "every joint stays within the tolerance (rad) of its position at the window's start",
+        ),
+        Entry(
+            "keeps-distance",
+            "predicate",
+            (XBDD.KeepsDistancePredicate,),
+            '"{agn}" keeps "{dist}" from the walls',
+            (_a("agn", "agent", *_AGN), _q("dist", "m", XBDD.distance)),
+            "keeps_distance",
+            "the robot's geometry stays at least the distance (m) from every wall of the floor plan",
+        ),
+        Entry(
+            "is-in-state",
+            "predicate",
+            (XBDD.InStatePredicate,),
+            '"{obj}" is in state "{state}"',
+            (_a("obj", "object", *_OBJ), _a("state", "state", XBDD.state)),
+            "in_state",
+            "an object (e.g. a door) is in one of its states (mujoco: measured joint positions)",
+        ),
         # behaviours (When)
+        Entry(
+            "hold",
+            "behaviour",
+            (XBDD.HoldBehaviour,),
+            '"{agn}" holds its position for "{duration}"',
+            (_a("agn", "agent", BHV["target-agent"]), _q("duration", "s", XBDD.duration)),
+            "hold",
+            "gravity compensation at the current configuration for a duration (s)",
+        ),
+        Entry(
+            "move-to",
+            "behaviour",
+            (XBDD.MoveToConfigurationBehaviour,),
+            '"{agn}" moves to configuration "{cfg}"',
+            (_a("agn", "agent", BHV["target-agent"]), _a("cfg", "configuration", XBDD.configuration)),
+            "move_to",
+            "a time-parametrised joint trajectory to the configuration, within the velocity/acceleration limits",
+        ),
+        Entry(
+            "reach",
+            "behaviour",
+            (XBDD.ReachBehaviour,),
+            '"{agn}" reaches "{obj}"',
+            (_a("agn", "agent", BHV["target-agent"]), _a("obj", "object", BHV["target-object"])),
+            "reach",
+            "the end effector goes to the object's reach point (Cartesian controller)",
+        ),
+        Entry(
+            "open-door",
+            "behaviour",
+            (XBDD.OpenDoorBehaviour,),
+            '"{agn}" opens "{obj}"',
+            (_a("agn", "agent", BHV["target-agent"]), _a("obj", "object", BHV["target-object"])),
+            "open_door",
+            "push a door open (mujoco target only)",
+        ),
         Entry(
             "pick-place",
             "behaviour",

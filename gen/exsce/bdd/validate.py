@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from importlib import resources
 
 from rdflib import RDF, Graph
-from rdflib.term import URIRef
+from rdflib.term import Literal, URIRef
 
 from exsce.bdd.model import Const, Criteria, Value, Var, Variant
 from exsce.bdd.registry import SCENE_KINDS, Registry
@@ -34,6 +35,25 @@ def structural_problems(loaded: LoadedGraph) -> list[Problem]:
 
 def _flat(v: Value) -> list[Value]:
     return [x for item in v for x in _flat(item)] if isinstance(v, tuple) else [v]
+
+
+def quantity_problem(value: Value, unit: str) -> str:
+    """Why ``value`` is not a non-negative quantity in ``unit`` (a number or ``"<number> <unit>"``), or ``""``."""
+    text = str(value).strip()
+    if isinstance(value, Literal) and value.datatype is not None:
+        number: object = value.toPython()
+    else:
+        parts = text.split()
+        if len(parts) == 2 and parts[1] != unit:
+            return f"must be in {unit}, not {parts[1]} ({text})"
+        number = parts[0] if len(parts) in (1, 2) else text
+    try:
+        x = float(number)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return f"must be a number of {unit}, not {text!r}"
+    if not math.isfinite(x) or x < 0:
+        return f"must be a non-negative number of {unit}, not {text}"
+    return ""
 
 
 def semantic_problems(crit: Criteria, loaded: LoadedGraph, registry: Registry) -> list[Problem]:
@@ -103,6 +123,29 @@ def _variant_problems(variant: Variant, loaded: LoadedGraph, registry: Registry)
                         f"event {loaded.compact(str(e))} is not defined (no time:Event with this IRI)",
                     )
                 )
+    # quantities (durations, tolerances, distances): a non-negative number in the entry's unit
+    column_of = {v: k for k, v in enumerate(variation.variables)}
+    for c in variant.clauses():
+        for spec in registry.entries[c.entry].args:
+            arg = c.args.get(spec.role)
+            if not spec.unit or arg is None:
+                continue
+            if isinstance(arg, Const):
+                given: list[Value] = [arg.value]
+            elif arg.iri in column_of:
+                given = [row[column_of[arg.iri]] for row in variation.rows()]
+            else:
+                continue
+            for value in given:
+                problem = quantity_problem(value, spec.unit)
+                if problem:
+                    out.append(
+                        Problem(
+                            loaded.files_of(c.node),
+                            loaded.compact(str(c.node)),
+                            f"{c.entry} clause: '{spec.role}' {problem}",
+                        )
+                    )
     # scene membership
     if not variant.scene.is_empty():
         column = {v: k for k, v in enumerate(variation.variables)}
