@@ -13,6 +13,7 @@ is ``<template IRI>/<name>``; set members are the set's namespace + member name.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache
@@ -28,7 +29,7 @@ from exsce.errors import ModelError, Problem
 HERE = Path(__file__).resolve().parent
 #: prefixes the metamodel contexts define: a model namespace with one of these names is renamed
 _RESERVED = {*PREFIXES, "xsd", "rdf", "rdfs"}
-_SCENE_KEYS = {"obj": "objects", "ws": "workspaces", "agn": "agents"}
+_SCENE_KEYS = {"obj": "objects", "ws": "workspaces", "agn": "agents", "cfg": "configurations"}
 _PREDICATES: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
     "LocatedAt": ("LocatedAtPredicate", (("obj", "ref-object"), ("ws", "ref-workspace"))),
     "IsNear": ("IsNearPredicate", (("agn", "ref-agent"), ("obj", "ref-object"))),
@@ -37,8 +38,33 @@ _PREDICATES: dict[str, tuple[str, tuple[tuple[str, str], ...]]] = {
     "SortedInto": ("SortedIntoPredicate", (("obj", "ref-object"), ("ws", "ref-workspace"))),
     "CanReach": ("CanReachPredicate", (("agn", "ref-agent"), ("obj", "ref-object"))),
     "HasConfig": ("HasConfigPredicate", (("target", "config-target"), ("value", "config-var"))),
+    "AtConfiguration": ("xbdd:AtConfigurationPredicate", (("agn", "ref-agent"), ("cfg", "configuration"))),
+    "HoldsStill": ("xbdd:HoldsStillPredicate", (("agn", "ref-agent"),)),
+    "KeepsDistance": ("xbdd:KeepsDistancePredicate", (("agn", "ref-agent"),)),
+    "InState": ("xbdd:InStatePredicate", (("obj", "ref-object"), ("state", "state"))),
 }
-_ACTIONS = {"PickPlace": ("bhv:Pick", "bhv:Place"), "Pick": ("bhv:Pick",), "Place": ("bhv:Place",)}
+#: quantity arguments of the text syntax: attribute -> (JSON-LD term, SI unit)
+_QUANTITIES = {"tol": ("tolerance", "rad"), "dist": ("distance", "m"), "duration": ("duration", "s")}
+#: accepted units -> (SI unit, factor)
+_UNITS = {
+    "s": ("s", 1.0),
+    "seconds": ("s", 1.0),
+    "ms": ("s", 1e-3),
+    "rad": ("rad", 1.0),
+    "deg": ("rad", math.pi / 180),
+    "m": ("m", 1.0),
+    "cm": ("m", 1e-2),
+    "mm": ("m", 1e-3),
+}
+_ACTIONS = {
+    "PickPlace": ("bhv:Pick", "bhv:Place"),
+    "Pick": ("bhv:Pick",),
+    "Place": ("bhv:Place",),
+    "Hold": ("xbdd:HoldBehaviour",),
+    "MoveTo": ("xbdd:MoveToConfigurationBehaviour",),
+    "Reach": ("xbdd:ReachBehaviour",),
+    "OpenDoor": ("xbdd:OpenDoorBehaviour",),
+}
 
 
 @cache
@@ -241,7 +267,7 @@ class Compiler:
 
     def entities(self, sym: Symbol, seen: tuple[str, ...] = ()) -> dict[str, list[str]]:
         """objects/workspaces/agents of a scene or composition (compositions expanded)."""
-        out: dict[str, list[str]] = {"objects": [], "workspaces": [], "agents": []}
+        out: dict[str, list[str]] = {"objects": [], "workspaces": [], "agents": [], "configurations": []}
         if sym.kind == "Composition":
             ws = self.resolve(sym.obj.ws, None, node=sym.obj.name)
             if ws:
@@ -280,6 +306,7 @@ class Compiler:
             ("objects", "bdd:SceneHasObjects", "has-object"),
             ("workspaces", "bdd:SceneHasWorkspaces", "has-workspace"),
             ("agents", "bdd:SceneHasAgents", "has-agent"),
+            ("configurations", "xbdd:SceneHasConfigurations", "has-configuration"),
         ):
             if content[key]:
                 nodes.append(
@@ -362,17 +389,20 @@ class Compiler:
             node["arg-variables"] = [{"@id": self.resolve(a.value, scope, node=c.name) or ""} for a in pred.args]
         else:
             ptype, args = _PREDICATES[pcls]
-            node["@type"] = ["bdd:FluentClause", ("xbdd:" if pcls == "CanReach" else "bdd:") + ptype]
+            prefix = "xbdd:" if pcls == "CanReach" else "" if ptype.startswith("xbdd:") else "bdd:"
+            node["@type"] = ["bdd:FluentClause", prefix + ptype]
             for attr, prop in args:
                 value = self.resolve(getattr(pred, attr), scope, node=c.name)
                 if value:
                     node[prop] = value
+            node.update(self.quantities(pred, c.name))
             if pcls == "HasConfig":
                 node["config-name"] = pred.cname
-        node["@type"] += ["time:TimeConstraint", f"time:{c.time.__class__.__name__}EventConstraint"]
-        if c.time.__class__.__name__ == "During":
-            node["@type"][-1] = "time:DuringEventsConstraint"
-        node.update(self.time(c.time, scope, c.name))
+        if c.time is not None:
+            node["@type"] += ["time:TimeConstraint", f"time:{c.time.__class__.__name__}EventConstraint"]
+            if c.time.__class__.__name__ == "During":
+                node["@type"][-1] = "time:DuringEventsConstraint"
+            node.update(self.time(c.time, scope, c.name))
         nodes.append(node)
         return iri
 
@@ -382,16 +412,35 @@ class Compiler:
         kind = act.__class__.__name__
         nodes.append({"@id": bhv, "@type": ["bhv:Behaviour", *_ACTIONS[kind]]})
         node: dict[str, Any] = {"@id": iri, "@type": ["bdd:WhenBehaviour"], "of-behaviour": bhv, "clause-of": section}
-        for attr, prop in (("agn", "target-agn"), ("obj", "target-obj"), ("ws", "target-ws")):
+        for attr, prop in (("agn", "target-agn"), ("obj", "target-obj"), ("ws", "target-ws"), ("cfg", "configuration")):
             if hasattr(act, attr):
                 value = self.resolve(getattr(act, attr), scope, node=b.name)
                 if value:
                     node[prop] = value
+        node.update(self.quantities(act, b.name))
         if b.duration is not None:
             node["@type"] += ["time:TimeConstraint", "time:DuringEventsConstraint"]
             node.update(self.time(b.duration, scope, b.name))
         nodes.append(node)
         return iri
+
+    def quantities(self, obj: Any, node: str) -> dict[str, float]:
+        """The quantity arguments of a predicate/action in SI units (``5 cm`` → ``distance: 0.05``)."""
+        out: dict[str, float] = {}
+        for attr, (term, unit) in _QUANTITIES.items():
+            q = getattr(obj, attr, None)
+            if q is None:
+                continue
+            si, factor = _UNITS.get(q.unit, ("", 0.0))
+            if si != unit:
+                units = ", ".join(k for k, (u, _f) in _UNITS.items() if u == unit)
+                self.error(q, node, f"'{q.value:g} {q.unit}': expected a quantity in {units}")
+                continue
+            if q.value < 0:
+                self.error(q, node, f"'{q.value:g} {q.unit}': must not be negative")
+                continue
+            out[term] = float(q.value) * factor
+        return out
 
     def time(self, t: Any, scope: _Scope, node: str) -> dict[str, Any]:
         out: dict[str, Any] = {}
