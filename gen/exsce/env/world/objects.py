@@ -50,7 +50,7 @@ OBJECT_CONTEXTS = (
     "https://w3id.org/exsce/metamodels/object-extension.json",
 )
 #: Shipped example objects (package data ``exsce/env/world/objects/<name>.json``).
-EXAMPLES = ("door", "drawer", "cabinet")
+EXAMPLES = ("door", "drawer", "cabinet", "table")
 
 
 @dataclass(frozen=True)
@@ -464,7 +464,27 @@ def examples() -> dict[str, dict[str, Any]]:
         "closed",
         [("closed", "left-open"), ("left-open", "both-open"), ("both-open", "closed")],
     )
-    return {"door": door, "drawer": drawer, "cabinet": cabinet}
+    return {"door": door, "drawer": drawer, "cabinet": cabinet, "table": table_document()}
+
+
+def table_document() -> dict[str, Any]:
+    """A fixed table: a 1.2 m × 0.8 m top, 0.04 m thick, its surface 0.75 m high, on four legs.
+
+    A kinematic chain lists at least one joint, so the top is its own body on a *fixed* joint to
+    the legs (no degree of freedom; MuJoCo welds it). Object frame: the floor below the top's
+    centre; one state ``standing`` with no joint position.
+    """
+    legs = [("box", (0.05, 0.05, 0.71), (x * 0.55, y * 0.35, 0.355)) for x, y in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+    return object_document(
+        "table",
+        [
+            LinkSpec("legs", 8.0, (0, 0, 0.355), box_inertia(8, 1.15, 0.75, 0.71), legs, "Wood"),
+            LinkSpec("top", 17.0, (0, 0, 0.0), box_inertia(17, 1.2, 0.8, 0.04), [("box", (1.2, 0.8, 0.04), (0, 0, 0))], "Wood"),
+        ],
+        [JointSpec("top-mount", JointType.FIXED, "legs", "top", (0.0, 0.0, 0.73))],
+        {"standing": {}},
+        "standing",
+    )
 
 
 # -- the published door --------------------------------------------------------------------------
