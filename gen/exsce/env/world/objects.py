@@ -49,8 +49,10 @@ OBJECT_CONTEXTS = (
     "https://hbrs-sesame.github.io/metamodels/floor-plan/state.json",
     "https://w3id.org/exsce/metamodels/object-extension.json",
 )
-#: Shipped example objects (package data ``exsce/env/world/objects/<name>.json``).
-EXAMPLES = ("door", "drawer", "cabinet", "table")
+#: Shipped articulated example objects (package data ``exsce/env/world/objects/<name>.json``).
+EXAMPLES = ("door", "drawer", "cabinet")
+#: Shipped fixed objects (no movable joint; package data too).
+FIXED_EXAMPLES = ("table",)
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def load_object(path: Path | str) -> ObjectModel:
     embedded robot does for :func:`exsce.model.api.load_model`; the test suite checks them) and are parsed
     once per process.
     """
-    if not Path(path).suffix and str(path) in EXAMPLES:
+    if not Path(path).suffix and str(path) in (*EXAMPLES, *FIXED_EXAMPLES):
         return copy.deepcopy(_example(str(path)))
     return _load_object_file(Path(path), run_shapes=True)
 
