@@ -174,3 +174,114 @@ def test_text_syntax_errors_exit_2_at_line_and_column(case: str, tmp_path: Path)
     assert f"{model}:{expected}" in r.stderr, r.stderr
     assert "Traceback" not in r.stderr and r.stdout == ""
     assert not out.exists()
+
+
+# --- executable-scenario behaviours and predicates ------------------------------------------------
+SCENE = (
+    NS + "cfg set (ns=t) configs { configuration home, configuration up }\n"
+    "agn set (ns=t) agents { agent arm }\nobj set (ns=t) things { object door }\n"
+    "state set (ns=t) states { state open }\n"
+    "scene (ns=t) s { agn set <agents> obj set <things> cfg set <configs> }\n"
+    "Event (ns=t) a\nEvent (ns=t) b\n"
+)
+
+
+def _story(then: str, when: str = "<r> holds its position for 2 s", cells: str = "<configs.home>") -> str:
+    return (
+        SCENE + "Scenario Template (ns=t) x {\n    var r\n    var c\n"
+        "    Given: g1: holds(<r> is at configuration <c>)\n"
+        f"    When: Behaviour (ns=t) bh {{ duration: from <a> until <b>\n        {when} }}\n"
+        f"    Then: {then}\n}}\n"
+        "User Story (ns=t) us { Scenarios: Scenario v { template: <x> scene: <s>\n"
+        f"    variation:\n    | <x.r> | <x.c> |\n    |---|\n    | <agents.arm> | {cells} |\n}} }}\n"
+    )
+
+
+def test_executable_scenario_clauses_compile_with_si_quantities(tmp_path: Path) -> None:
+    """Units are converted to the registry's (5 cm → 0.05 m, 500 ms → 0.5 s, deg → rad)."""
+    model = tmp_path / "ok.bdd"
+    model.write_text(
+        _story(
+            "( t1: holds(<r> holds still within 0.5 deg, from <a> until <b>)\n"
+            "    and t2: holds(<r> keeps 5 cm from the walls)\n"
+            "    and t3: holds(<r> is at configuration <configs.up>, within 3 s after <a>)\n"
+            "    and t4: holds(<things.door> is in state <states.open>, 2 seconds after <b>) )",
+            when="<r> holds its position for 500 ms",
+        )
+    )
+    text = next(iter(_features([model]).values()))
+    for line in (
+        'Given "t:arm" is at configuration "t:home"',
+        'When "t:arm" holds its position for "0.5 s" from "t:a" until "t:b"',
+        'Then "t:arm" holds still within "0.00872665 rad" from "t:a" until "t:b"',
+        'And "t:arm" keeps "0.05 m" from the walls',
+        'And "t:arm" is at configuration "t:up" within 3 s after event "t:a"',
+        'And "t:door" is in state "t:open" within 2 s after event "t:b"',
+    ):
+        assert f"    {line}\n" in text, (line, text)
+    for action, step in (
+        (
+            "<r> moves to configuration <configs.up>",
+            'When "t:arm" moves to configuration "t:up" from "t:a" until "t:b"',
+        ),
+        ("<r> reaches <things.door>", 'When "t:arm" reaches "t:door" from "t:a" until "t:b"'),
+        ("<r> opens <things.door>", 'When "t:arm" opens "t:door" from "t:a" until "t:b"'),
+    ):
+        model.write_text(_story("t2: holds(<r> moves safely, from <a> until <b>)", when=action))
+        assert f"    {step}\n" in next(iter(_features([model]).values()))
+    out = tmp_path / "features"
+    assert run_cli("gherkin", model, "-o", out).returncode == 0
+    d = dry_run(out)
+    assert d.returncode == 0 and "undefined" not in d.stdout.lower(), d.stdout + d.stderr
+
+
+BAD_NEW = {
+    "quantity in the wrong unit": (
+        _story("t1: holds(<r> keeps 5 s from the walls)"),
+        "15:31: t1: '5 s': expected a quantity in m, cm, mm",
+    ),
+    "negative duration": (
+        _story("t1: holds(<r> moves safely)", when="<r> holds its position for -2 s"),
+        "14:36: bh: '-2 s': must not be negative",
+    ),
+    "unknown configuration": (
+        _story("t1: holds(<r> is at configuration <configs.side>)"),
+        "15:45: t1: <configs.side>: EntitySet configs has no member 'side'",
+    ),
+    "configuration not in the scene": (
+        _story("t1: holds(<r> moves safely)").replace("cfg set <configs> ", ""),
+        "",  # reported by the semantic check, below
+    ),
+    "misspelt behaviour": (
+        _story("t1: holds(<r> moves safely)", when="<r> holds its pose for 2 s"),
+        "14:23: syntax error: Expected 'position'",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_NEW))
+def test_executable_scenario_clause_errors(case: str, tmp_path: Path) -> None:
+    body, expected = BAD_NEW[case]
+    model = tmp_path / "bad.bdd"
+    model.write_text(body)
+    out = tmp_path / "out"
+    r = run_cli("gherkin", model, "-o", out)
+    if case == "configuration not in the scene":  # the scene lists no configurations: nothing to check against
+        assert r.returncode == 0, r.stderr
+        return
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{model}:{expected}" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr and not out.exists()
+
+
+def test_a_configuration_missing_from_a_scene_that_lists_configurations_is_an_error(tmp_path: Path) -> None:
+    model = tmp_path / "bad.bdd"
+    model.write_text(
+        _story("t1: holds(<r> moves safely)").replace(
+            "configuration up }", "configuration up }\ncfg set (ns=t) more { configuration side }\n"
+        )
+    )
+    model.write_text(model.read_text().replace("| <configs.home> |", "| <more.side> |"))
+    r = run_cli("gherkin", model, "-o", tmp_path / "out")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert f"{model}: t:v: configuration t:side (clause t:x/g1) is not in the scene's configurations" in r.stderr
