@@ -481,7 +481,14 @@ def table_document() -> dict[str, Any]:
         "table",
         [
             LinkSpec("legs", 8.0, (0, 0, 0.355), box_inertia(8, 1.15, 0.75, 0.71), legs, "Wood"),
-            LinkSpec("top", 17.0, (0, 0, 0.0), box_inertia(17, 1.2, 0.8, 0.04), [("box", (1.2, 0.8, 0.04), (0, 0, 0))], "Wood"),
+            LinkSpec(
+                "top",
+                17.0,
+                (0, 0, 0.0),
+                box_inertia(17, 1.2, 0.8, 0.04),
+                [("box", (1.2, 0.8, 0.04), (0, 0, 0))],
+                "Wood",
+            ),
         ],
         [JointSpec("top-mount", JointType.FIXED, "legs", "top", (0.0, 0.0, 0.73))],
         {"standing": {}},
