@@ -476,7 +476,9 @@ def table_document() -> dict[str, Any]:
     the legs (no degree of freedom; MuJoCo welds it). Object frame: the floor below the top's
     centre; one state ``standing`` with no joint position.
     """
-    legs = [("box", (0.05, 0.05, 0.71), (x * 0.55, y * 0.35, 0.355)) for x, y in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+    legs: list[tuple[str, tuple[float, ...], tuple[float, float, float]]] = [
+        ("box", (0.05, 0.05, 0.71), (x * 0.55, y * 0.35, 0.355)) for x, y in ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    ]
     return object_document(
         "table",
         [
