@@ -1,0 +1,345 @@
+"""The binding file of a scenario run: which world, and what the features' entities denote in it.
+
+Format (JSON, paths relative to the file; see ``docs/scenarios.md``)::
+
+    {"binding": "kitchen", "world": "kitchen.world.json",
+     "prefixes": {"k": "https://example.org/kitchen#"},
+     "agents": {"k:gen3": {"end_frame": null}},
+     "objects": {"k:cup": {"position": [x, y, z], "frame": "world", "approach": [0, 0, 0.12]},
+                 "k:door": {"instance": "door-1"}},
+     "workspaces": {"k:table": {"box": {"min": [x, y, z], "max": [x, y, z]}, "frame": "world"}},
+     "configurations": {"k:home": [0, 0.3, 0, 1.2, 0, 0.8, 0]},
+     "controllers": {"move": {"controller": "pd"}, "reach": {"controller": "cartesian-impedance"}},
+     "tolerances": {"near": 0.02, "goal_time": 10.0, "settle": 0.5, "configuration": 0.01},
+     "variants": {...}}
+
+:func:`load_binding` reads and checks the file's structure, :func:`resolve` checks it against the
+world (frames, instances, configuration lengths) and puts every position in world coordinates.
+Both collect every problem (one line each, naming the file and the key) and raise
+:class:`~exsce.errors.UsageError`: nothing is half loaded.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exsce.errors import ExsceError, Problem, UsageError
+
+#: Default tolerances: near (m), goal_time (s, limit of a move/reach), settle (s after each behaviour),
+#: configuration (rad, "is at configuration"), goal (m, the driver's reach goal tolerance).
+DEFAULT_TOLERANCES: dict[str, float] = {
+    "near": 0.02,
+    "goal_time": 10.0,
+    "settle": 0.5,
+    "configuration": 0.01,
+    "goal": 0.005,
+}
+DEFAULT_CONTROLLERS: dict[str, dict[str, object]] = {
+    "move": {"controller": "pd"},
+    "reach": {"controller": "cartesian-impedance"},
+}
+_TOP = {"binding", "world", "prefixes", "agents", "objects", "workspaces", "configurations", "controllers"}
+_TOP |= {"tolerances", "variants", "@comment"}
+
+
+@dataclass(frozen=True)
+class AgentBinding:
+    key: str
+    end_frame: str | None = None
+
+
+@dataclass(frozen=True)
+class ObjectBinding:
+    """An object: a point (``position`` in ``frame``, plus ``approach``) and/or a world instance."""
+
+    key: str
+    position: tuple[float, float, float] | None = None
+    frame: str = "world"
+    approach: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    instance: str | None = None
+    world_position: np.ndarray | None = None  # set by resolve()
+
+    def reach_point(self) -> np.ndarray | None:
+        """World position the end frame goes to: the object's position plus its approach offset."""
+        if self.world_position is None:
+            return None
+        return self.world_position + np.asarray(self.approach)
+
+
+@dataclass(frozen=True)
+class WorkspaceBinding:
+    key: str
+    lo: tuple[float, float, float]
+    hi: tuple[float, float, float]
+    frame: str = "world"
+    world_pose: np.ndarray | None = None  # set by resolve(): the frame's world pose
+
+    def contains(self, p_world: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether a world point lies inside the box (expressed in the workspace's frame)."""
+        pose = np.eye(4) if self.world_pose is None else self.world_pose
+        p = np.linalg.inv(pose) @ np.append(np.asarray(p_world, dtype=float), 1.0)
+        return bool(np.all(p[:3] >= np.asarray(self.lo) - tol) and np.all(p[:3] <= np.asarray(self.hi) + tol))
+
+
+@dataclass
+class Binding:
+    """A loaded binding; entity tables are keyed by full IRI (CURIEs expanded with ``prefixes``)."""
+
+    file: Path
+    name: str
+    world_file: Path
+    prefixes: dict[str, str]
+    agents: dict[str, AgentBinding]
+    objects: dict[str, ObjectBinding]
+    workspaces: dict[str, WorkspaceBinding]
+    configurations: dict[str, tuple[float, ...]]
+    controllers: dict[str, dict[str, object]]
+    tolerances: dict[str, float]
+    variants: dict[str, Any] = field(default_factory=dict)
+    names: dict[str, str] = field(default_factory=dict)  # full IRI -> the key as written in the file
+
+    def expand(self, key: str) -> str:
+        prefix, sep, local = key.partition(":")
+        ns = self.prefixes.get(prefix)
+        return ns + local if sep and ns is not None else key
+
+    def find(self, table: str, entity: Any) -> Any | None:
+        """The entry of ``table`` for an :class:`~exsce.bdd.steps.Iri` (or a string), else None."""
+        entries: dict[str, Any] = getattr(self, table)
+        names = [getattr(entity, "iri", None), getattr(entity, "curie", None)] if not isinstance(entity, str) else []
+        names = [n for n in names if n] or [str(entity)]
+        for n in names:
+            for candidate in (n, self.expand(n)):
+                if candidate in entries:
+                    return entries[candidate]
+        return None
+
+    def kind_of(self, entity: Any) -> str | None:
+        """Which table binds ``entity`` (agents, objects, workspaces, configurations), if any."""
+        for table in ("agents", "objects", "workspaces", "configurations"):
+            if self.find(table, entity) is not None:
+                return table
+        return None
+
+
+class _Checker:
+    def __init__(self, file: Path) -> None:
+        self.file = file
+        self.problems: list[Problem] = []
+
+    def error(self, node: str, message: str) -> None:
+        self.problems.append(Problem(str(self.file), node, message))
+
+    def vec(self, node: str, value: Any, n: int, what: str) -> tuple[float, ...] | None:
+        ok = isinstance(value, list) and len(value) == n
+        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
+        if not ok:
+            self.error(node, f"{what} must be a list of {n} finite numbers, not {json.dumps(value)}")
+            return None
+        return tuple(float(v) for v in value)
+
+    def obj(self, node: str, value: Any) -> dict[str, Any]:
+        if not isinstance(value, dict):
+            self.error(node, f"must be a JSON object, not {json.dumps(value)}")
+            return {}
+        return value
+
+    def unknown(self, node: str, spec: Mapping[str, Any], allowed: set[str]) -> None:
+        for k in sorted(set(spec) - allowed):
+            self.error(f"{node}.{k}" if node else k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
+    """Read and check a binding file; ``world`` (a floor-plan variant's world file) replaces its ``world``."""
+    file = Path(path)
+    c = _Checker(file)
+    try:
+        spec = json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UsageError([Problem(str(file), "", "binding file not found")]) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise UsageError([Problem(str(file), "", f"cannot read the binding file: {exc}")]) from None
+    if not isinstance(spec, dict):
+        raise UsageError([Problem(str(file), "", "a binding file is a JSON object")])
+    c.unknown("", spec, _TOP)
+    prefixes = {str(k): str(v) for k, v in c.obj("prefixes", spec.get("prefixes", {})).items()}
+
+    def expand(key: str) -> str:
+        prefix, sep, local = key.partition(":")
+        ns = prefixes.get(prefix)
+        return ns + local if sep and ns is not None else key
+
+    if world is not None:
+        world_file = Path(world).resolve()
+    elif isinstance(spec.get("world"), str) and spec["world"]:
+        world_file = (file.parent / spec["world"]).resolve()
+    else:
+        c.error("world", "missing: the world file (relative to the binding file)")
+        world_file = file
+    if not world_file.is_file() and world_file != file:
+        c.error("world", f"world file {world_file} not found")
+
+    agents: dict[str, AgentBinding] = {}
+    for key, a in c.obj("agents", spec.get("agents", {})).items():
+        a = c.obj(f"agents.{key}", a if a is not None else {})
+        c.unknown(f"agents.{key}", a, {"end_frame"})
+        ef = a.get("end_frame")
+        if ef is not None and not isinstance(ef, str):
+            c.error(f"agents.{key}.end_frame", "must be a frame name of the robot model or null")
+            ef = None
+        agents[expand(key)] = AgentBinding(key, ef)
+
+    objects: dict[str, ObjectBinding] = {}
+    for key, o in c.obj("objects", spec.get("objects", {})).items():
+        node = f"objects.{key}"
+        o = c.obj(node, o)
+        c.unknown(node, o, {"position", "frame", "approach", "instance"})
+        pos = c.vec(f"{node}.position", o["position"], 3, "position") if "position" in o else None
+        app = c.vec(f"{node}.approach", o.get("approach", [0, 0, 0]), 3, "approach") or (0.0, 0.0, 0.0)
+        inst = o.get("instance")
+        if inst is not None and not isinstance(inst, str):
+            c.error(f"{node}.instance", "must be the name of an object instance of the world")
+            inst = None
+        if pos is None and inst is None and "position" not in o:
+            c.error(node, "needs a position [x, y, z] (m) or an instance of the world")
+        frame = o.get("frame", "world")
+        if not isinstance(frame, str):
+            c.error(f"{node}.frame", "must be a frame name")
+            frame = "world"
+        objects[expand(key)] = ObjectBinding(key, pos, frame, app, inst)  # type: ignore[arg-type]
+
+    workspaces: dict[str, WorkspaceBinding] = {}
+    for key, w in c.obj("workspaces", spec.get("workspaces", {})).items():
+        node = f"workspaces.{key}"
+        w = c.obj(node, w)
+        c.unknown(node, w, {"box", "frame"})
+        box = c.obj(f"{node}.box", w.get("box"))
+        lo = c.vec(f"{node}.box.min", box.get("min"), 3, "box min") if box else None
+        hi = c.vec(f"{node}.box.max", box.get("max"), 3, "box max") if box else None
+        if lo is not None and hi is not None:
+            if any(a >= b for a, b in zip(lo, hi, strict=True)):
+                c.error(f"{node}.box", f"min {list(lo)} must be below max {list(hi)} on every axis")
+            else:
+                frame = w.get("frame", "world")
+                workspaces[expand(key)] = WorkspaceBinding(key, lo, hi, str(frame))  # type: ignore[arg-type]
+
+    configurations: dict[str, tuple[float, ...]] = {}
+    names: dict[str, str] = {}
+    for key, q in c.obj("configurations", spec.get("configurations", {})).items():
+        if not isinstance(q, list):
+            c.error(f"configurations.{key}", "must be a list of joint positions (rad or m)")
+            continue
+        v = c.vec(f"configurations.{key}", q, len(q), "a configuration")
+        if v is not None:
+            configurations[expand(key)] = v
+            names[expand(key)] = key
+
+    controllers = {k: dict(v) for k, v in DEFAULT_CONTROLLERS.items()}
+    for key, ctl in c.obj("controllers", spec.get("controllers", {})).items():
+        ctl = c.obj(f"controllers.{key}", ctl)
+        if ctl and not isinstance(ctl.get("controller"), str):
+            c.error(f"controllers.{key}.controller", "missing: the controller's name (e.g. pd)")
+        controllers[key] = {k: v for k, v in ctl.items() if v is not None}
+
+    tolerances = dict(DEFAULT_TOLERANCES)
+    for key, v in c.obj("tolerances", spec.get("tolerances", {})).items():
+        if key not in DEFAULT_TOLERANCES:
+            c.error(f"tolerances.{key}", f"unknown tolerance (known: {', '.join(DEFAULT_TOLERANCES)})")
+        elif isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+            c.error(f"tolerances.{key}", f"must be a positive number, not {json.dumps(v)}")
+        else:
+            tolerances[key] = float(v)
+    if c.problems:
+        raise UsageError(c.problems)
+    return Binding(
+        file,
+        str(spec.get("binding") or file.stem),
+        world_file,
+        prefixes,
+        agents,
+        objects,
+        workspaces,
+        configurations,
+        controllers,
+        tolerances,
+        dict(spec.get("variants") or {}),
+        names,
+    )
+
+
+def resolve(binding: Binding, world: Any) -> Binding:
+    """Check ``binding`` against a loaded :class:`~exsce.env.world.World` and set world positions.
+
+    Frames: ``world``, ``robot`` (the robot's root), an object instance's name, or any frame of the
+    floor plan (``room``, ``room.walls[2]``, an opening). Configurations have the robot's number of
+    joints and lie within its position limits; instances exist; end frames are frames of the robot.
+    """
+    from exsce.env.world.world import frame_pose
+
+    c = _Checker(binding.file)
+    instances = {i.name: i for i in world.instances}
+
+    def pose_of(node: str, frame: str) -> np.ndarray | None:
+        if frame == "robot":
+            return np.asarray(world.robot_mount, dtype=float)
+        if frame in instances:
+            return np.asarray(instances[frame].pose, dtype=float)
+        pose = frame_pose(world.geometry, frame)
+        if pose is None:
+            c.error(node, f"unknown frame '{frame}' (world, robot, an object instance, or a frame of the plan)")
+        return pose
+
+    frames = {f.name for f in world.robot.frames}
+    for key, a in binding.agents.items():
+        if a.end_frame is not None and a.end_frame not in frames:
+            c.error(f"agents.{a.key}.end_frame", f"'{a.end_frame}' is not a frame of robot {world.robot.name}")
+    objects = {}
+    for key, o in binding.objects.items():
+        wp = None
+        if o.instance is not None and o.instance not in instances:
+            names = ", ".join(sorted(instances)) or "none"
+            c.error(f"objects.{o.key}.instance", f"no object instance '{o.instance}' in world {world.name} ({names})")
+        if o.position is not None:
+            pose = pose_of(f"objects.{o.key}.frame", o.frame)
+            if pose is not None:
+                wp = (pose @ np.array([*o.position, 1.0]))[:3]
+        elif o.instance in instances:
+            wp = np.asarray(instances[o.instance].pose, dtype=float)[:3, 3]
+        objects[key] = ObjectBinding(o.key, o.position, o.frame, o.approach, o.instance, wp)
+    workspaces = {}
+    for key, w in binding.workspaces.items():
+        pose = pose_of(f"workspaces.{w.key}.frame", w.frame)
+        workspaces[key] = WorkspaceBinding(w.key, w.lo, w.hi, w.frame, pose)
+    joints = world.robot.movable_joints()
+    for key, q in binding.configurations.items():
+        name = binding.names.get(key, key)
+        if len(q) != len(joints):
+            c.error(f"configurations.{name}", f"{len(q)} joint positions for the {len(joints)} joints of the robot")
+            continue
+        for j, v in zip(joints, q, strict=True):
+            lo, hi = j.limits.lower, j.limits.upper
+            if (lo is not None and v < lo) or (hi is not None and v > hi):
+                c.error(f"configurations.{name}", f"{j.name} = {v:g} is outside its limits [{lo}, {hi}]")
+    if c.problems:
+        raise UsageError(c.problems)
+    binding.objects, binding.workspaces = objects, workspaces
+    return binding
+
+
+def load_resolved(path: Path | str, world_override: Path | str | None = None) -> tuple[Binding, Any]:
+    """The binding and its loaded world (both checked); world problems become UsageErrors of the binding."""
+    from exsce.env.world import load_world
+
+    binding = load_binding(path, world_override)
+    try:
+        world = load_world(binding.world_file)
+    except ExsceError as exc:
+        raise UsageError(exc.problems) from None
+    return resolve(binding, world), world
