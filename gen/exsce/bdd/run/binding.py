@@ -33,13 +33,15 @@ import numpy as np
 from exsce.errors import ExsceError, Problem, UsageError
 
 #: Default tolerances: near (m), goal_time (s, limit of a move/reach), settle (s after each behaviour),
-#: configuration (rad, "is at configuration"), goal (m, the driver's reach goal tolerance).
+#: configuration (rad, "is at configuration"), goal (m, the driver's reach goal tolerance),
+#: state (rad or m, an object joint's distance from its state's value).
 DEFAULT_TOLERANCES: dict[str, float] = {
     "near": 0.02,
     "goal_time": 10.0,
     "settle": 0.5,
     "configuration": 0.01,
     "goal": 0.005,
+    "state": 0.05,
 }
 DEFAULT_CONTROLLERS: dict[str, dict[str, object]] = {
     "move": {"controller": "pd"},
@@ -113,8 +115,8 @@ class Binding:
     def find(self, table: str, entity: Any) -> Any | None:
         """The entry of ``table`` for an :class:`~exsce.bdd.steps.Iri` (or a string), else None."""
         entries: dict[str, Any] = getattr(self, table)
-        names = [getattr(entity, "iri", None), getattr(entity, "curie", None)] if not isinstance(entity, str) else []
-        names = [n for n in names if n] or [str(entity)]
+        found = [getattr(entity, "iri", None), getattr(entity, "curie", None)] if not isinstance(entity, str) else []
+        names = [str(n) for n in found if n] or [str(entity)]
         for n in names:
             for candidate in (n, self.expand(n)):
                 if candidate in entries:
@@ -297,7 +299,7 @@ def resolve(binding: Binding, world: Any) -> Binding:
         return pose
 
     frames = {f.name for f in world.robot.frames}
-    for key, a in binding.agents.items():
+    for a in binding.agents.values():
         if a.end_frame is not None and a.end_frame not in frames:
             c.error(f"agents.{a.key}.end_frame", f"'{a.end_frame}' is not a frame of robot {world.robot.name}")
     objects = {}

@@ -90,7 +90,9 @@ def feature_prisms(geometry: object) -> list[Prism]:
     out = []
     for f in geometry.features:  # type: ignore[attr-defined]
         pts = f.polygon_world()
-        out.append(_prism(f.name, "feature", np.vstack([np.column_stack([pts, np.full(len(pts), z)]) for z in (f.z0, f.z1)])))
+        out.append(
+            _prism(f.name, "feature", np.vstack([np.column_stack([pts, np.full(len(pts), z)]) for z in (f.z0, f.z1)]))
+        )
     return out
 
 

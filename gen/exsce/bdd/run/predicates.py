@@ -1,0 +1,476 @@
+"""Predicates over a :class:`~exsce.bdd.run.recording.Recording`: windows and evaluation.
+
+A clause's time constraint selects a :class:`Window` of samples (``docs/scenarios.md``): none → the
+last sample; before E → [0, t_E]; after E → [t_E, t_end]; from A until B → [t_A, t_B] (all samples);
+within H s after/before E → *some* sample of [t_E, t_E + H] / [t_E − H, t_E]. Invariants (moves safely,
+keeps distance, holds still) need every sample of their window; without a time constraint their window
+is the whole run. Each check returns a :class:`Outcome` (passed or failed, measured against the bound,
+the time) so that the world can record it; a check the data cannot support raises
+:class:`~exsce.bdd.steps.UndefinedPredicate`.
+
+Kinematics are the generated FPK (``exsce.compile(robot, solvers=("fpk",))``), as batches.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from exsce.bdd.run.geometry import Prism, RobotGeometry
+from exsce.bdd.run.recording import Contact, Recording
+from exsce.bdd.steps import UndefinedPredicate
+from exsce.model.index import RobotModel
+
+Mode = Literal["all", "some", "last"]
+#: Subsampling period (s) of the geometric checks (keeps distance, geometric contacts).
+GEOMETRY_PERIOD = 0.01
+
+
+class ClauseFailed(AssertionError):
+    """A clause does not hold: the message says measured vs bound (with units) and when."""
+
+    def __init__(
+        self,
+        message: str,
+        measured: float | str | None = None,
+        bound: float | str | None = None,
+        signals: Sequence[str] = (),
+        window: tuple[float, float] | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.message = message
+        self.measured = measured
+        self.bound = bound
+        self.signals = list(signals)
+        self.window = window
+
+
+@dataclass(frozen=True)
+class Window:
+    """Samples ``i0..i1`` (inclusive) of a recording, from ``t0`` to ``t1``; ``mode`` all/some/last."""
+
+    i0: int
+    i1: int
+    t0: float
+    t1: float
+    mode: Mode
+    label: str
+
+    def indices(self) -> slice:
+        return slice(self.i0, self.i1 + 1)
+
+
+@dataclass
+class Outcome:
+    """A passed clause: what was measured against which bound (a failure raises :class:`ClauseFailed`)."""
+
+    message: str
+    measured: float | str | None = None
+    bound: float | str | None = None
+    signals: list[str] = field(default_factory=list)
+    window: tuple[float, float] | None = None
+
+
+def _name(e: Any) -> str:
+    return str(getattr(e, "curie", None) or e)
+
+
+def event_time(events: Mapping[str, float], event: Any) -> float:
+    """The time of ``event`` (an Iri or a name), or UndefinedPredicate when no behaviour emitted it."""
+    for key in (getattr(event, "iri", None), getattr(event, "curie", None), event if isinstance(event, str) else None):
+        if key and key in events:
+            return float(events[key])
+    raise UndefinedPredicate(f"event {_name(event)} is not emitted by any behaviour")
+
+
+def select_window(
+    t: np.ndarray,
+    events: Mapping[str, float],
+    suffix: str,
+    after: Any = None,
+    before: Any = None,
+    horizon: float | None = None,
+    invariant: bool = False,
+) -> Window:
+    """The window of a time constraint (see the module docstring)."""
+    t = np.asarray(t, dtype=float)
+    if len(t) == 0:
+        raise UndefinedPredicate("nothing was recorded")
+    end = float(t[-1])
+    mode: Mode = "all"
+    if suffix == "none":
+        lo, hi, label = (float(t[0]), end, "the whole run") if invariant else (end, end, "the end of the run")
+        mode = "all" if invariant else "last"
+    elif suffix == "before":
+        lo, hi = float(t[0]), event_time(events, before)
+        label = f"before {_name(before)} (t ≤ {hi:.3f} s)"
+    elif suffix == "after":
+        lo, hi = event_time(events, after), end
+        label = f"after {_name(after)} (t ≥ {lo:.3f} s)"
+    elif suffix == "during":
+        lo, hi = event_time(events, after), event_time(events, before)
+        label = f"from {_name(after)} until {_name(before)} ({lo:.3f} s to {hi:.3f} s)"
+    elif suffix in ("within-after", "within-before"):
+        h = float(horizon or 0.0)
+        e = after if suffix == "within-after" else before
+        te = event_time(events, e)
+        lo, hi = (te, te + h) if suffix == "within-after" else (te - h, te)
+        word = "after" if suffix == "within-after" else "before"
+        label = f"within {h:g} s {word} {_name(e)} ({lo:.3f} s to {hi:.3f} s)"
+        mode = "all" if invariant else "some"
+    else:
+        raise UndefinedPredicate(f"unknown time constraint '{suffix}'")
+    if hi < lo:
+        raise UndefinedPredicate(f"the window {label} is empty: it ends before it starts")
+    eps = 1e-9
+    idx = np.flatnonzero((t >= lo - eps) & (t <= hi + eps))
+    if len(idx) == 0:
+        raise UndefinedPredicate(f"no sample was recorded {label}")
+    if mode == "last":
+        idx = idx[-1:]
+    return Window(int(idx[0]), int(idx[-1]), lo, hi, mode, label)
+
+
+def judge(
+    what: str,
+    values: np.ndarray,
+    t: np.ndarray,
+    bound: float,
+    unit: str,
+    win: Window,
+    signals: Sequence[str],
+    *,
+    at_most: bool = True,
+) -> Outcome:
+    """``values`` (over the window's samples) against ``bound``: ≤ (``at_most``) or ≥, in the window's mode."""
+    ok = values <= bound if at_most else values >= bound
+    rel = "≤" if at_most else "≥"
+    span = (win.t0, win.t1)
+    if win.mode == "some":
+        if ok.any():
+            k = int(np.argmax(ok))
+            return Outcome(
+                f"{what} {values[k]:.4g} {unit} {rel} {bound:g} {unit} at t = {t[k]:.3f} s",
+                float(values[k]),
+                bound,
+                list(signals),
+                span,
+            )
+        k = int(np.argmin(values) if at_most else np.argmax(values))
+        raise ClauseFailed(
+            f"{what} never {rel} {bound:g} {unit} {win.label}: best {values[k]:.4g} {unit} at t = {t[k]:.3f} s",
+            float(values[k]),
+            bound,
+            signals,
+            span,
+        )
+    k = int(np.argmax(values) if at_most else np.argmin(values))
+    if ok.all():
+        return Outcome(
+            f"{what} {'max' if at_most else 'min'} {values[k]:.4g} {unit} {rel} {bound:g} {unit} {win.label}",
+            float(values[k]),
+            bound,
+            list(signals),
+            span,
+        )
+    raise ClauseFailed(
+        f"{what} {values[k]:.4g} {unit} at t = {t[k]:.3f} s, bound {rel} {bound:g} {unit} ({win.label})",
+        float(values[k]),
+        bound,
+        signals,
+        span,
+    )
+
+
+class Kinematics:
+    """Generated FPK of the robot (batch), its mount in the world, its collision capsules."""
+
+    def __init__(
+        self, model: RobotModel, mount: np.ndarray, cache_dir: Path | str | None, end_frame: str | None = None
+    ):
+        import exsce
+
+        self.model = model
+        self.mount = np.asarray(mount, dtype=float)
+        kwargs: dict[str, Any] = {"solvers": ("fpk",), "end_frame": end_frame}
+        if cache_dir is not None:
+            kwargs["cache_dir"] = Path(cache_dir) / "bindings"
+        self.lib = exsce.compile(model, **kwargs)
+        self.bodies = (model.root, *self.lib.bodies)
+        self.geometry = RobotGeometry(model, self.bodies)
+
+    def fpk_root(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Body poses (N, nb+1, 4, 4, root first) and end-frame poses (N, 4, 4) w.r.t. the robot's root."""
+        q = np.atleast_2d(np.asarray(q, dtype=float))
+        bp, ee = self.lib.fpk(q)
+        root = np.broadcast_to(np.eye(4), (len(q), 1, 4, 4))
+        return np.concatenate([root, bp], axis=1), ee
+
+    def poses_world(self, q: np.ndarray) -> np.ndarray:
+        return self.mount @ self.fpk_root(q)[0]
+
+    def ee_world(self, q: np.ndarray) -> np.ndarray:
+        """End-frame origins (N, 3) in the world."""
+        ee = self.fpk_root(q)[1]
+        return (ee[:, :3, :3] @ np.zeros(3) + ee[:, :3, 3]) @ self.mount[:3, :3].T + self.mount[:3, 3]
+
+
+def subsample(t: np.ndarray, win: Window, period: float = GEOMETRY_PERIOD) -> np.ndarray:
+    """Indices of the window's samples at least ``period`` apart (the first and last always included)."""
+    idx = np.arange(win.i0, win.i1 + 1)
+    if len(idx) <= 2:
+        return idx
+    keep = [idx[0]]
+    for i in idx[1:]:
+        if t[i] - t[keep[-1]] >= period - 1e-12:
+            keep.append(i)
+    if keep[-1] != idx[-1]:
+        keep.append(idx[-1])
+    return np.asarray(keep)
+
+
+# --- predicates ------------------------------------------------------------------------------------
+
+
+def at_configuration(rec: Recording, win: Window, q_goal: Sequence[float], tol: float, name: str) -> Outcome:
+    """max_j |q_j − q_goal_j| ≤ tol (rad) in the window."""
+    s = win.indices()
+    err = np.max(np.abs(rec.q[s] - np.asarray(q_goal)[None, :]), axis=1)
+    sig = [f"q_{j}" for j in rec.joints]
+    return judge(f"largest joint error from {name}", err, rec.t[s], tol, "rad", win, sig)
+
+
+def is_near(ee: np.ndarray, t: np.ndarray, win: Window, point: np.ndarray, tol: float, name: str) -> Outcome:
+    """|p_ee − p| ≤ tol (m) in the window; ``ee`` (N, 3) world positions of the end frame."""
+    s = win.indices()
+    d = np.linalg.norm(ee[s] - np.asarray(point)[None, :], axis=1)
+    return judge(f"end-frame distance to {name}", d, t[s], tol, "m", win, ["ee_dist"])
+
+
+def holds_still(rec: Recording, win: Window, tol: float) -> Outcome:
+    """max |q − q(t0)| ≤ tol (rad) and max |q̇| ≤ tol (rad/s) over every sample of the window."""
+    s = win.indices()
+    q, qd, t = rec.q[s], rec.qd[s], rec.t[s]
+    dq = np.abs(q - q[0][None, :])
+    sig = [f"q_{j}" for j in rec.joints]
+    i, j = (int(x) for x in np.unravel_index(int(np.argmax(dq)), dq.shape))
+    if dq[i, j] > tol:
+        raise ClauseFailed(
+            f"{rec.joints[j]} moved {dq[i, j]:.4g} rad from its position at t = {t[0]:.3f} s "
+            f"(at t = {t[i]:.3f} s), bound ≤ {tol:g} rad ({win.label})",
+            float(dq[i, j]),
+            tol,
+            sig,
+            (win.t0, win.t1),
+        )
+    v = np.abs(qd)
+    i2, j2 = (int(x) for x in np.unravel_index(int(np.argmax(v)), v.shape))
+    if v[i2, j2] > tol:
+        raise ClauseFailed(
+            f"{rec.joints[j2]} velocity {v[i2, j2]:.4g} rad/s at t = {t[i2]:.3f} s, "
+            f"bound ≤ {tol:g} rad/s ({win.label})",
+            float(v[i2, j2]),
+            tol,
+            [f"qd_{x}" for x in rec.joints],
+            (win.t0, win.t1),
+        )
+    return Outcome(
+        f"max |q − q(t0)| {dq[i, j]:.4g} rad, max |q̇| {v[i2, j2]:.4g} rad/s ≤ {tol:g} ({win.label})",
+        float(max(dq[i, j], v[i2, j2])),
+        tol,
+        sig,
+        (win.t0, win.t1),
+    )
+
+
+_SIGNAL = {"position": "q", "velocity": "qd", "effort": "tau"}
+
+
+def _limit_check(
+    kind: str,
+    values: np.ndarray,
+    t: np.ndarray,
+    joints: Sequence[str],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    unit: str,
+    win: Window,
+) -> None:
+    over = np.maximum(values - hi[None, :], lo[None, :] - values)  # > 0: outside
+    over = np.where(np.isnan(over), -np.inf, over)
+    if over.size == 0 or not np.any(over > 1e-9):
+        return
+    i, j = (int(x) for x in np.unravel_index(int(np.argmax(over)), over.shape))
+    v = float(values[i, j])
+    bound = f"[{lo[j]:g}, {hi[j]:g}]"
+    raise ClauseFailed(
+        f"{joints[j]} {kind} {v:.4g} {unit} at t = {t[i]:.3f} s outside its limits {bound} {unit} ({win.label})",
+        v,
+        bound,
+        [f"{_SIGNAL[kind]}_{joints[j]}"],
+        (win.t0, win.t1),
+    )
+
+
+def joint_limits(model: RobotModel) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Position, velocity and effort bounds per joint (±inf where the model has none)."""
+    js = model.movable_joints()
+    inf = math.inf
+
+    def arr(vals: list[float | None], default: float) -> np.ndarray:
+        return np.array([default if v is None else float(v) for v in vals])
+
+    vel = arr([j.limits.velocity for j in js], inf)
+    eff = arr([j.limits.effort for j in js], inf)
+    return {
+        "position": (arr([j.limits.lower for j in js], -inf), arr([j.limits.upper for j in js], inf)),
+        "velocity": (-vel, vel),
+        "effort": (-eff, eff),
+    }
+
+
+def moves_safely(
+    rec: Recording,
+    win: Window,
+    limits: Mapping[str, tuple[np.ndarray, np.ndarray]],
+    contacts: list[Contact],
+    contact_source: str,
+) -> Outcome:
+    """No failure, no protective stop, no robot–environment contact, joint position/velocity/effort in limits."""
+    span = (win.t0, win.t1)
+    if rec.failure:
+        raise ClauseFailed(f"the run failed: {rec.failure}", rec.failure, "a complete run", [], span)
+    if rec.protective_stop:
+        raise ClauseFailed("the robot made a protective stop", "protective stop", "none", [], span)
+    inside = [c for c in contacts if win.t0 - 1e-9 <= c.t <= win.t1 + 1e-9]
+    if inside:
+        c = inside[0]
+        extra = f", penetration {c.penetration:.3g} m" if math.isfinite(c.penetration) else ""
+        raise ClauseFailed(
+            f"contact of {c.robot_body} with {c.world_body} at t = {c.t:.3f} s{extra} "
+            f"({len(inside)} contact samples, {contact_source}; {win.label})",
+            f"{c.robot_body}–{c.world_body} at {c.t:.3f} s",
+            "no contact",
+            ["wall_dist"],
+            span,
+        )
+    s = win.indices()
+    t = rec.t[s]
+    _limit_check("position", rec.q[s], t, rec.joints, *limits["position"], "rad", win)
+    _limit_check("velocity", rec.qd[s], t, rec.joints, *limits["velocity"], "rad/s", win)
+    _limit_check("effort", rec.tau[s], t, rec.joints, *limits["effort"], "N·m", win)
+    vmax = np.max(np.abs(rec.qd[s]) / limits["velocity"][1][None, :]) if rec.qd[s].size else 0.0
+    emax = np.nanmax(np.abs(rec.tau[s]) / limits["effort"][1][None, :]) if rec.tau[s].size else 0.0
+    return Outcome(
+        f"no contact ({contact_source}), joints within limits: peak velocity {100 * vmax:.0f} %, "
+        f"peak effort {100 * emax:.0f} % of the limit ({win.label})",
+        float(max(vmax, emax)),
+        1.0,
+        [f"qd_{j}" for j in rec.joints],
+        span,
+    )
+
+
+def geometric_contacts(
+    rec: Recording, kin: Kinematics, solids: list[Prism], win: Window | None = None, period: float = GEOMETRY_PERIOD
+) -> list[Contact]:
+    """Samples (every ``period`` s) where a moving capsule touches a solid or goes below the floor (z < 0)."""
+    all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "the whole run")
+    idx = subsample(rec.t, all_win, period)
+    poses = kin.poses_world(rec.q[idx])
+    d = kin.geometry.distances(poses, solids, moving_only=True)
+    a, b = kin.geometry.segments(poses)
+    moving = ~kin.geometry.fixed
+    zmin = np.minimum(a[:, moving, 2], b[:, moving, 2]) - kin.geometry.radius[moving][None, :]
+    names = [c.name for c, m in zip(kin.geometry.capsules, moving, strict=True) if m]
+    out = []
+    for k, i in enumerate(idx):
+        if d.distance[k] <= 0.0:
+            out.append(
+                Contact(float(rec.t[i]), d.capsule[k].split("/")[0], d.solid[k], penetration=float(-d.distance[k]))
+            )
+        elif zmin[k].size and zmin[k].min() < 0.0:
+            j = int(np.argmin(zmin[k]))
+            out.append(Contact(float(rec.t[i]), names[j].split("/")[0], "floor", penetration=float(-zmin[k][j])))
+    return out
+
+
+def wall_distances(
+    rec: Recording, kin: Kinematics, walls: list[Prism], win: Window, period: float = GEOMETRY_PERIOD
+) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
+    """(sample indices, min robot–wall distance per sample, capsule, wall), subsampled every ``period`` s."""
+    idx = subsample(rec.t, win, period)
+    d = kin.geometry.distances(kin.poses_world(rec.q[idx]), walls)
+    return idx, d.distance, d.capsule, d.solid
+
+
+def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Window, dist: float) -> Outcome:
+    """min distance of the robot's capsules to every wall solid ≥ ``dist`` (m) over the window."""
+    if not walls:
+        raise UndefinedPredicate("the world's floor plan has no walls")
+    idx, d, cap, wall = wall_distances(rec, kin, walls, win)
+    k = int(np.argmin(d))
+    span = (win.t0, win.t1)
+    where = f"{cap[k].split('/')[0]} to {wall[k]} at t = {rec.t[idx[k]]:.3f} s"
+    if d[k] < dist:
+        raise ClauseFailed(
+            f"distance to the walls {d[k]:.4g} m ({where}), bound ≥ {dist:g} m ({win.label})",
+            float(d[k]),
+            dist,
+            ["wall_dist"],
+            span,
+        )
+    return Outcome(
+        f"min distance to the walls {d[k]:.4g} m ({where}) ≥ {dist:g} m", float(d[k]), dist, ["wall_dist"], span
+    )
+
+
+def located_at(points: np.ndarray, t: np.ndarray, win: Window, contains: Any, what: str, ws: str) -> Outcome:
+    """Every/some/the last point (N, 3, world) of the window inside the workspace (``contains(p) -> bool``)."""
+    s = win.indices()
+    pts, ts = points[s], t[s]
+    inside = np.array([bool(contains(p)) for p in pts])
+    bad = np.flatnonzero(~inside)
+    good = np.flatnonzero(inside)
+    span = (win.t0, win.t1)
+    if win.mode == "some":
+        if len(good):
+            k = int(good[0])
+            return Outcome(f"{what} inside {ws} at t = {ts[k]:.3f} s", "inside", ws, [], span)
+        p = pts[0]
+        raise ClauseFailed(
+            f"{what} never inside {ws} {win.label} (at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m)", "outside", ws, [], span
+        )
+    if len(bad):
+        k = int(bad[0])
+        p = pts[k]
+        raise ClauseFailed(
+            f"{what} at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m (t = {ts[k]:.3f} s) is outside {ws} ({win.label})",
+            f"({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f})",
+            ws,
+            ["ee_x", "ee_y", "ee_z"],
+            span,
+        )
+    return Outcome(f"{what} inside {ws} ({win.label})", "inside", ws, [], span)
+
+
+def in_state(rec: Recording, win: Window, values: Mapping[str, float], tol: float, obj: str, state: str) -> Outcome:
+    """Every object joint of ``values`` (``<instance>/<joint>`` -> position) within ``tol`` of its state value."""
+    if rec.objects is None:
+        raise UndefinedPredicate("the target does not simulate objects (object states need the mujoco target)")
+    s = win.indices()
+    errs = []
+    for key, v in values.items():
+        if key not in rec.objects:
+            raise UndefinedPredicate(f"object joint {key} was not recorded")
+        errs.append(np.abs(np.asarray(rec.objects[key])[s] - v))
+    if not errs:
+        raise UndefinedPredicate(f"state {state} of {obj} names no joint")
+    err = np.max(np.vstack(errs), axis=0)
+    sig = [f"obj_{k}" for k in values]
+    return judge(f"{obj} joint error from state {state}", err, rec.t[s], tol, "rad or m", win, sig)

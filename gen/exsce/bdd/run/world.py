@@ -1,0 +1,662 @@
+"""The scenario world: the hooks the generated behave steps call, one object per scenario.
+
+``open_world(job)`` loads and checks the binding and its world (nothing is built or started).
+Step semantics (``docs/scenarios.md``): Given predicates are evaluated on the initial state (q0 and the
+world's poses); Given "is at configuration" sets q0. When behaviours are queued as
+:class:`~exsce.bdd.run.recording.Segment` s; the target runs them all at the first Then step (or in
+:meth:`ScenarioWorld.finish`), through :func:`exsce.bdd.run.drivers.open_driver`. Then predicates are
+evaluated over the :class:`~exsce.bdd.run.recording.Recording` in the window of their time constraint
+(:mod:`exsce.bdd.run.predicates`). Every hook call appends a ClauseResult to the scenario record.
+
+The runner may call :meth:`ScenarioWorld.begin_step` with behave's step type ("given", "when", "then")
+before each step; without it a predicate before any behaviour is a Given, after one a Then.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exsce.bdd.run import predicates as P
+from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
+from exsce.bdd.run.geometry import Prism, feature_prisms, object_prisms, wall_prisms
+from exsce.bdd.run.jobs import Job
+from exsce.bdd.run.predicates import ClauseFailed, Outcome, Window
+from exsce.bdd.run.recording import Recording, RunPlan, Segment
+from exsce.bdd.steps import AnyOf, Point, Quantity, UndefinedPredicate
+
+__all__ = ["ClauseFailed", "ScenarioWorld", "open_world"]
+
+#: Signals in the record are decimated to at most this many samples.
+MAX_SIGNAL_SAMPLES = 2000
+#: The wall-distance signal is computed on at most this many samples (then interpolated).
+MAX_WALL_SAMPLES = 400
+_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "s": 1.0, "ms": 0.001, "rad": 1.0, "deg": math.pi / 180}
+_NO_GRIPPER = "no gripper in the model: the robot cannot hold, pick or place objects"
+UNDEFINED_HOOKS = {
+    "is_held": _NO_GRIPPER,
+    "pick": _NO_GRIPPER,
+    "place": _NO_GRIPPER,
+    "pick_place": _NO_GRIPPER,
+    "sorted_into": _NO_GRIPPER,
+    "has_config": "configuration values of agents and objects are not modelled by the scenario world",
+    "string_template": "a free-text predicate has no evaluation",
+    "event": "a bare event is not a behaviour the target can run",
+}
+
+
+def open_world(job: Job, driver: Any = None) -> ScenarioWorld:
+    """The world of one scenario job (binding and world loaded and checked; nothing started).
+
+    ``driver``: a :class:`~exsce.bdd.run.recording.Driver` to use instead of ``open_driver(job.target)``.
+    """
+    return ScenarioWorld(job, driver)
+
+
+def _name(v: Any) -> str:
+    return str(getattr(v, "curie", None) or v)
+
+
+def _local(v: Any) -> str:
+    s = _name(v)
+    for sep in ("#", "/", ":"):
+        s = s.rsplit(sep, 1)[-1]
+    return s
+
+
+def _quantity(v: Any, unit: str, what: str) -> float:
+    """A Quantity (or number) in SI units; a wrong unit is undefined."""
+    if isinstance(v, Quantity):
+        factor = _UNITS.get(v.unit)
+        si = {"m": "m", "cm": "m", "mm": "m", "s": "s", "ms": "s", "rad": "rad", "deg": "rad"}.get(v.unit)
+        if factor is None or si != unit:
+            raise UndefinedPredicate(f"{what}: unit '{v.unit}' is not a unit of {unit}")
+        return v.value * factor
+    if isinstance(v, (int, float)):
+        return float(v)
+    raise UndefinedPredicate(f"{what}: '{v}' is not a quantity in {unit}")
+
+
+class ScenarioWorld:
+    """Hooks for one scenario (see the module docstring)."""
+
+    def __init__(self, job: Job, driver: Any = None) -> None:
+        self.job = job
+        self.binding: Binding
+        self.binding, self.world = load_resolved(job.binding, job.world)
+        self.robot = self.world.robot
+        self.q0: tuple[float, ...] = tuple(float(v) for v in self.world.robot_q0)
+        self.phase: str | None = None
+        self.segments: list[Segment] = []
+        self.segment_targets: list[np.ndarray | None] = []  # world point per segment (ee_dist)
+        self.event_names: dict[str, str] = {}  # event name (IRI) -> CURIE for the record
+        self.clauses: list[dict[str, Any]] = []
+        self.notes: list[str] = []
+        self.recording: Recording | None = None
+        self.run_error = ""
+        self.ran = False
+        self._driver: Any = driver
+        self._kin: P.Kinematics | None = None
+        self._walls: list[Prism] | None = None
+        self._solids: list[Prism] | None = None
+        self._ee_cache: np.ndarray | None = None
+        self._contacts: tuple[list[Any], str] | None = None
+        self._plan_q: tuple[float, ...] | None = self.q0  # joint configuration at the next segment's start
+        self._plan_rot: np.ndarray | None = None  # end-frame orientation (root) at the next segment's start
+        self._closed = False
+        self._record_cache: dict[str, Any] | None = None
+        self._wall_signal: tuple[np.ndarray, np.ndarray] | None = None
+        self.n_auto = 0
+
+    # --- lifecycle -------------------------------------------------------------------------------
+
+    def begin_step(self, step_type: str) -> None:
+        """Tell the world which section the next step belongs to ("given", "when" or "then")."""
+        self.phase = step_type.lower()
+
+    def finish(self) -> dict[str, Any]:
+        """Run what is still queued, stop every process, return the ScenarioRecord (idempotent)."""
+        if not self.ran and self.segments:
+            self._run()
+        self.close()
+        if self._record_cache is None:
+            self._record_cache = self._record()
+        return self._record_cache
+
+    def close(self) -> None:
+        """Stop anything still running (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._driver is not None:
+            try:
+                self._driver.close()
+            except Exception as exc:  # closing must not raise
+                self.notes.append(f"closing the {self.job.target} driver: {exc}")
+
+    # --- helpers ---------------------------------------------------------------------------------
+
+    @property
+    def kin(self) -> P.Kinematics:
+        if self._kin is None:
+            end = next((a.end_frame for a in self.binding.agents.values() if a.end_frame), None)
+            self._kin = P.Kinematics(self.robot, self.world.robot_mount, self.job.cache_dir, end)
+        return self._kin
+
+    @property
+    def walls(self) -> list[Prism]:
+        if self._walls is None:
+            self._walls = wall_prisms(self.world.geometry)
+        return self._walls
+
+    @property
+    def solids(self) -> list[Prism]:
+        if self._solids is None:
+            self._solids = self.walls + feature_prisms(self.world.geometry) + object_prisms(self.world)
+        return self._solids
+
+    @property
+    def driver(self) -> Any:
+        if self._driver is None:
+            from exsce.bdd.run.drivers import open_driver
+            from exsce.bdd.run.recording import DriverSetup
+
+            setup = DriverSetup(
+                world_file=self.binding.world_file,
+                controllers=self.binding.controllers,
+                cache_dir=Path(self.job.cache_dir),
+                port=self.job.port,
+            )
+            self._driver = open_driver(self.job.target, setup)
+        return self._driver
+
+    def _is_given(self) -> bool:
+        if self.phase is not None:
+            return self.phase == "given"
+        return not self.segments and not self.ran
+
+    def _agent(self, agn: Any) -> None:
+        if isinstance(agn, AnyOf):
+            raise UndefinedPredicate("'any of' agents are not supported: bind one agent")
+        if self.binding.find("agents", agn) is None:
+            raise UndefinedPredicate(f"agent {_name(agn)} is not bound in {self.binding.file.name}")
+
+    def _object(self, obj: Any) -> ObjectBinding:
+        if isinstance(obj, AnyOf):
+            raise UndefinedPredicate("'any of' objects are not supported: bind one object per variation")
+        o = self.binding.find("objects", obj)
+        if o is None:
+            raise UndefinedPredicate(f"object {_name(obj)} is not bound in {self.binding.file.name}")
+        return o
+
+    def _point(self, obj: Any) -> tuple[np.ndarray, str]:
+        """World position of an object's reach point, or of a Point argument."""
+        if isinstance(obj, Point):
+            scale = _UNITS.get(obj.unit)
+            if scale is None or obj.unit not in ("m", "cm", "mm") or len(obj.coords) != 3:
+                raise UndefinedPredicate(f"point {obj.coords} {obj.unit}: need (x, y, z) in m, cm or mm")
+            p = np.array(obj.coords) * scale
+            frame = _local(obj.frame)
+            if self.binding.find("agents", obj.frame) is not None or frame == "robot":
+                pose = self.world.robot_mount
+            elif frame == "world":
+                pose = np.eye(4)
+            else:
+                from exsce.env.world.world import frame_pose
+
+                pose = frame_pose(self.world.geometry, frame)
+                if pose is None:
+                    raise UndefinedPredicate(f"unknown frame {_name(obj.frame)} of point {obj.coords}")
+            return (pose @ np.append(p, 1.0))[:3], f"({', '.join(f'{c:g}' for c in obj.coords)}) {obj.unit}"
+        reach = self._object(obj).reach_point()
+        if reach is None:
+            raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
+        return reach, _name(obj)
+
+    def _configuration(self, cfg: Any) -> tuple[float, ...]:
+        q = self.binding.find("configurations", cfg)
+        if q is None:
+            raise UndefinedPredicate(f"configuration {_name(cfg)} is not bound in {self.binding.file.name}")
+        return tuple(q)
+
+    def _clause(self, hook: str, fn: Callable[[], Outcome | None]) -> None:
+        """Run a check, append its ClauseResult, re-raise failures and undefined outcomes."""
+        try:
+            out = fn()
+        except ClauseFailed as exc:
+            self.clauses.append(
+                {
+                    "hook": hook,
+                    "status": "failed",
+                    "message": exc.message,
+                    "measured": exc.measured,
+                    "bound": exc.bound,
+                    "signals": exc.signals,
+                    "window": list(exc.window) if exc.window else None,
+                }
+            )
+            raise
+        except UndefinedPredicate as exc:
+            self.clauses.append(
+                {
+                    "hook": hook,
+                    "status": "undefined",
+                    "message": str(exc),
+                    "measured": None,
+                    "bound": None,
+                    "signals": [],
+                    "window": None,
+                }
+            )
+            raise
+        o = out or Outcome("")
+        self.clauses.append(
+            {
+                "hook": hook,
+                "status": "passed",
+                "message": o.message,
+                "measured": o.measured,
+                "bound": o.bound,
+                "signals": o.signals,
+                "window": list(o.window) if o.window else None,
+            }
+        )
+
+    # --- the run ---------------------------------------------------------------------------------
+
+    def _initial(self) -> Recording:
+        """The initial state as a one-sample recording (t = 0)."""
+        n = len(self.q0)
+        objects = {
+            f"{i.name}/{j.name}": np.array([v])
+            for i in self.world.instances
+            for j, v in zip(i.object.model.movable_joints(), i.q0, strict=True)
+        }
+        return Recording(
+            np.zeros(1),
+            np.array([self.q0]),
+            np.zeros((1, n)),
+            np.zeros((1, n)),
+            tuple(j.name for j in self.robot.movable_joints()),
+            {},
+            None,
+            objects,
+        )
+
+    def _run(self) -> None:
+        self.ran = True
+        plan = RunPlan(self.q0, tuple(self.segments))
+        work = Path(self.job.work_dir)
+        work.mkdir(parents=True, exist_ok=True)
+        t0 = time.monotonic()
+        try:
+            self.recording = self.driver.run(plan, work)
+        except Exception as exc:  # any driver failure fails the scenario with its reason
+            self.run_error = f"{type(exc).__name__}: {exc}".strip()
+            self.notes.append(f"the {self.job.target} run did not complete: {self.run_error}")
+        finally:
+            self.notes.append(f"run on {self.job.target}: {time.monotonic() - t0:.2f} s wall clock")
+            self.close()
+
+    def _ensure_run(self) -> Recording:
+        if not self.ran:
+            if not self.segments:
+                self.ran = True
+                self.recording = self._initial()
+                self.notes.append("no behaviour was queued: Then steps are evaluated on the initial state")
+            else:
+                self._run()
+        if self.recording is None:
+            raise ClauseFailed(f"the run did not complete: {self.run_error}", self.run_error, "a complete run")
+        return self.recording
+
+    def _data(self) -> tuple[Recording, bool]:
+        if self._is_given():
+            return self._initial(), True
+        return self._ensure_run(), False
+
+    def _ee(self, rec: Recording, given: bool) -> np.ndarray:
+        if given:
+            return self.kin.ee_world(rec.q)
+        if self._ee_cache is None:
+            self._ee_cache = self.kin.ee_world(rec.q)
+        return self._ee_cache
+
+    @staticmethod
+    def _window(rec: Recording, suffix: str, kw: dict[str, Any], invariant: bool = False) -> Window:
+        return P.select_window(
+            rec.t, rec.events, suffix, kw.get("after"), kw.get("before"), kw.get("horizon"), invariant
+        )
+
+    # --- scene Givens ----------------------------------------------------------------------------
+
+    def _scene(self, hook: str, table_name: str, what: str, table: Any) -> None:
+        def check() -> Outcome:
+            names = [str(row[0]).strip() for row in (table or []) if row]
+            for n in names:
+                if self.binding.find(table_name, n) is None and self.binding.kind_of(n) != table_name:
+                    raise UndefinedPredicate(f"{what} {n} is not bound in {self.binding.file.name}")
+            return Outcome(f"{len(names)} {what}s bound")
+
+        self._clause(hook, check)
+
+    def scene_objects(self, suffix: str = "none", table: Any = None, **_: Any) -> None:
+        self._scene("scene_objects", "objects", "object", table)
+
+    def scene_workspaces(self, suffix: str = "none", table: Any = None, **_: Any) -> None:
+        self._scene("scene_workspaces", "workspaces", "workspace", table)
+
+    def scene_agents(self, suffix: str = "none", table: Any = None, **_: Any) -> None:
+        self._scene("scene_agents", "agents", "agent", table)
+
+    def scene_ready(self, suffix: str = "none", **_: Any) -> None:
+        self._clause("scene_ready", lambda: Outcome(f"world {self.world.name} on {self.job.target}"))
+
+    # --- behaviours (When) -----------------------------------------------------------------------
+
+    def _events(self, hook: str, suffix: str, kw: dict[str, Any]) -> tuple[str, str]:
+        if suffix == "none":
+            self.n_auto += 1
+            a, b = f"{hook}-{self.n_auto}-start", f"{hook}-{self.n_auto}-end"
+            self.event_names.update({a: a, b: b})
+            return a, b
+        if suffix != "during":
+            raise UndefinedPredicate(f"a behaviour's time constraint is 'from \"A\" until \"B\"', not '{suffix}'")
+        start, end = kw["after"], kw["before"]
+        self.event_names[start.iri] = start.curie
+        self.event_names[end.iri] = end.curie
+        return start.iri, end.iri
+
+    def _queue(self, hook: str, kind: str, fn: Callable[[], tuple[Segment, np.ndarray | None, str]]) -> None:
+        def q() -> Outcome:
+            if self.ran:
+                raise UndefinedPredicate("a behaviour after a Then step: every behaviour must come before the Thens")
+            caps = self.driver.capabilities
+            if kind not in caps:
+                raise UndefinedPredicate(f"the {self.job.target} target cannot run '{kind}'")
+            seg, target, text = fn()
+            self.segments.append(seg)
+            self.segment_targets.append(target)
+            return Outcome(f"queued: {text}")
+
+        self._clause(hook, q)
+
+    def hold(self, suffix: str = "none", agn: Any = None, duration: Any = None, **kw: Any) -> None:
+        def make() -> tuple[Segment, np.ndarray | None, str]:
+            self._agent(agn)
+            d = _quantity(duration, "s", "hold duration")
+            if not d > 0:
+                raise UndefinedPredicate(f"hold duration {d:g} s must be positive")
+            a, b = self._events("hold", suffix, kw)
+            n = len(self.q0)
+            seg = Segment("hold", "move", d, a, b, params={"kp": (0.0,) * n, "kd": (0.0,) * n}, settle_s=0.0)
+            return seg, None, f"hold for {d:g} s"
+
+        self._queue("hold", "hold", make)
+
+    def move_to(self, suffix: str = "none", agn: Any = None, cfg: Any = None, **kw: Any) -> None:
+        def make() -> tuple[Segment, np.ndarray | None, str]:
+            self._agent(agn)
+            q = self._configuration(cfg)
+            a, b = self._events("move_to", suffix, kw)
+            tol = self.binding.tolerances
+            seg = Segment(
+                "move",
+                "move",
+                tol["goal_time"],
+                a,
+                b,
+                q_goal=q,
+                goal_tol=tol["configuration"] / 2,
+                settle_s=tol["settle"],
+            )
+            self._plan_q, self._plan_rot = q, None
+            target = self.kin.ee_world(np.array(q))[0]
+            return seg, target, f"move to {_name(cfg)}"
+
+        self._queue("move_to", "move", make)
+
+    def _orientation(self) -> np.ndarray:
+        if self._plan_rot is None:
+            q = self._plan_q if self._plan_q is not None else self.q0
+            self._plan_rot = self.kin.fpk_root(np.array(q))[1][0, :3, :3]
+        return self._plan_rot
+
+    def _reach_segment(self, p_world: np.ndarray, a: str, b: str, duration: float, settle: float) -> Segment:
+        rot = self._orientation()
+        inv = np.linalg.inv(self.world.robot_mount)
+        p_root = (inv @ np.append(p_world, 1.0))[:3]
+        pose = tuple(float(v) for v in (*rot.ravel(order="F"), *p_root))
+        tol = self.binding.tolerances
+        self._plan_q = None
+        return Segment("reach", "reach", duration, a, b, pose_goal=pose, goal_tol=tol["goal"], settle_s=settle)
+
+    def reach(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        def make() -> tuple[Segment, np.ndarray | None, str]:
+            self._agent(agn)
+            p, text = self._point(obj)
+            a, b = self._events("reach", suffix, kw)
+            tol = self.binding.tolerances
+            return self._reach_segment(p, a, b, tol["goal_time"], tol["settle"]), p, f"reach {text}"
+
+        self._queue("reach", "reach", make)
+
+    def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **_: Any) -> None:
+        def undefined() -> Outcome:
+            self._agent(agn)
+            self._object(obj)
+            raise UndefinedPredicate(
+                "opening a door is not implemented by the scenario world yet (no door-pushing controller)"
+            )
+
+        self._clause("open_door", undefined)
+
+    # --- predicates ------------------------------------------------------------------------------
+
+    def at_configuration(self, suffix: str = "none", agn: Any = None, cfg: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            q = self._configuration(cfg)
+            if self._is_given():
+                if suffix != "none":
+                    raise UndefinedPredicate("a Given 'is at configuration' sets q0: it takes no time constraint")
+                if self.segments or self.ran:
+                    raise UndefinedPredicate("'is at configuration' as a Given must come before every behaviour")
+                self.q0 = q
+                self._plan_q, self._plan_rot = q, None
+                return Outcome(f"q0 set to {_name(cfg)}", 0.0, self.binding.tolerances["configuration"])
+            rec = self._ensure_run()
+            win = self._window(rec, suffix, kw)
+            return P.at_configuration(rec, win, q, self.binding.tolerances["configuration"], _name(cfg))
+
+        self._clause("at_configuration", check)
+
+    def is_near(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            p, text = self._point(obj)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw)
+            return P.is_near(self._ee(rec, given), rec.t, win, p, self.binding.tolerances["near"], text)
+
+        self._clause("is_near", check)
+
+    def located_at(self, suffix: str = "none", obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            w = self.binding.find("workspaces", ws)
+            if w is None:
+                raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw)
+            if self.binding.find("agents", obj) is not None:
+                pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
+            else:
+                o = self._object(obj)
+                if o.world_position is None:
+                    raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
+                pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
+            return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+
+        self._clause("located_at", check)
+
+    def can_reach(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            p, text = self._point(obj)
+            poses, ee = self.kin.fpk_root(np.zeros(len(self.q0)))
+            first = self.robot.movable_joints()[0].child
+            k = self.kin.bodies.index(first)
+            chain = [poses[0, i, :3, 3] for i in range(k, len(self.kin.bodies))] + [ee[0, :3, 3]]
+            reach = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(chain)))
+            shoulder = (self.world.robot_mount @ np.append(chain[0], 1.0))[:3]
+            d = float(np.linalg.norm(p - shoulder))
+            if d > reach:
+                raise ClauseFailed(
+                    f"{text} is {d:.3f} m from the first joint, beyond the arm's reach {reach:.3f} m", d, reach
+                )
+            return Outcome(f"{text} is {d:.3f} m from the first joint, within the arm's reach {reach:.3f} m", d, reach)
+
+        self._clause("can_reach", check)
+
+    def _contacts_for(self, rec: Recording, given: bool) -> tuple[list[Any], str]:
+        if rec.contacts is not None:
+            return list(rec.contacts), f"{self.job.target} contacts"
+        if given:
+            return P.geometric_contacts(rec, self.kin, self.solids), "geometric check"
+        if self._contacts is None:
+            found = P.geometric_contacts(rec, self.kin, self.solids)
+            self._contacts = (found, f"geometric check every {P.GEOMETRY_PERIOD * 1000:g} ms")
+        return self._contacts
+
+    def moves_safely(self, suffix: str = "none", agn: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, invariant=True)
+            contacts, source = self._contacts_for(rec, given)
+            return P.moves_safely(rec, win, P.joint_limits(self.robot), contacts, source)
+
+        self._clause("moves_safely", check)
+
+    def keeps_distance(self, suffix: str = "none", agn: Any = None, dist: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            d = _quantity(dist, "m", "distance")
+            rec, _ = self._data()
+            win = self._window(rec, suffix, kw, invariant=True)
+            return P.keeps_distance(rec, self.kin, self.walls, win, d)
+
+        self._clause("keeps_distance", check)
+
+    def holds_still(self, suffix: str = "none", agn: Any = None, tol: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            self._agent(agn)
+            v = _quantity(tol, "rad", "tolerance")
+            rec, _ = self._data()
+            win = self._window(rec, suffix, kw, invariant=True)
+            return P.holds_still(rec, win, v)
+
+        self._clause("holds_still", check)
+
+    def in_state(self, suffix: str = "none", obj: Any = None, state: Any = None, **kw: Any) -> None:
+        def check() -> Outcome:
+            o = self._object(obj)
+            inst = next((i for i in self.world.instances if i.name == o.instance), None)
+            if inst is None:
+                raise UndefinedPredicate(f"object {_name(obj)} is not bound to an object instance of the world")
+            name = _local(state)
+            if name not in inst.object.states:
+                known = ", ".join(sorted(inst.object.states))
+                raise UndefinedPredicate(f"{inst.object.name} has no state {name} (states: {known})")
+            values = {f"{inst.name}/{j}": v for j, v in inst.object.states[name].items()}
+            rec, _ = self._data()
+            win = self._window(rec, suffix, kw)
+            return P.in_state(rec, win, values, self.binding.tolerances["state"], _name(obj), name)
+
+        self._clause("in_state", check)
+
+    def __getattr__(self, hook: str) -> Any:
+        """Registered hooks the world cannot evaluate: undefined with a reason."""
+        if hook in UNDEFINED_HOOKS:
+            reason = UNDEFINED_HOOKS[hook]
+
+            def undefined(suffix: str = "none", **_: Any) -> None:
+                def fail() -> Outcome:
+                    raise UndefinedPredicate(reason)
+
+                self._clause(hook, fail)
+
+            return undefined
+        raise AttributeError(hook)
+
+    # --- the record ------------------------------------------------------------------------------
+
+    def _record(self) -> dict[str, Any]:
+        rec = self.recording
+        events: dict[str, float] = {}
+        signals: dict[str, list[float]] = {}
+        artifacts: dict[str, str] = {}
+        build: dict[str, object] = {}
+        notes = list(self.notes)
+        if rec is not None and len(rec.t):
+            events = {self.event_names.get(k, k): float(v) for k, v in rec.events.items()}
+            artifacts, build = dict(rec.artifacts), dict(rec.build)
+            notes += list(rec.notes)
+            if rec.failure:
+                notes.append(f"run failure: {rec.failure}")
+            try:
+                signals = self._signals(rec)
+            except Exception as exc:  # the signals are evidence, not a verdict
+                notes.append(f"signals not computed: {type(exc).__name__}: {exc}")
+        return {
+            "target": self.job.target,
+            "events": events,
+            "clauses": list(self.clauses),
+            "signals": signals,
+            "artifacts": artifacts,
+            "build": build,
+            "notes": notes,
+        }
+
+    def _signals(self, rec: Recording) -> dict[str, list[float]]:
+        n = len(rec.t)
+        idx = np.unique(np.append(np.arange(0, n, max(1, math.ceil(n / MAX_SIGNAL_SAMPLES))), n - 1))
+        t = rec.t[idx]
+        out: dict[str, list[float]] = {"t": _floats(t)}
+        for k, j in enumerate(rec.joints):
+            out[f"q_{j}"] = _floats(rec.q[idx, k])
+            out[f"qd_{j}"] = _floats(rec.qd[idx, k])
+            out[f"tau_{j}"] = _floats(rec.tau[idx, k])
+        ee = self.kin.ee_world(rec.q[idx])
+        for k, axis in enumerate("xyz"):
+            out[f"ee_{axis}"] = _floats(ee[:, k])
+        out["ee_dist"] = _floats(self._target_distance(rec, t, ee))
+        if self.walls:
+            widx = np.unique(np.append(np.arange(0, n, max(1, math.ceil(n / MAX_WALL_SAMPLES))), n - 1))
+            d = self.kin.geometry.distances(self.kin.poses_world(rec.q[widx]), self.walls).distance
+            out["wall_dist"] = _floats(np.interp(t, rec.t[widx], d))
+        for key, v in (rec.objects or {}).items():
+            out[f"obj_{key}"] = _floats(np.asarray(v)[idx])
+        return out
+
+    def _target_distance(self, rec: Recording, t: np.ndarray, ee: np.ndarray) -> np.ndarray:
+        """Distance of the end frame to the target of the segment running at each time (NaN: none)."""
+        d = np.full(len(t), np.nan)
+        for k, (seg, target) in enumerate(zip(self.segments, self.segment_targets, strict=True)):
+            start = rec.events.get(seg.start_event)
+            if target is None or start is None:
+                continue
+            nxt = rec.events.get(self.segments[k + 1].start_event, math.inf) if k + 1 < len(self.segments) else math.inf
+            m = (t >= start) & (t < nxt)
+            d[m] = np.linalg.norm(ee[m] - target[None, :], axis=1)
+        return d
+
+
+def _floats(a: np.ndarray) -> list[float]:
+    return [None if not math.isfinite(v) else round(float(v), 6) for v in np.asarray(a, dtype=float)]  # type: ignore[misc]
