@@ -242,15 +242,8 @@ def test_located_at_and_in_state() -> None:
     with pytest.raises(UndefinedPredicate, match="does not simulate objects"):
         P.in_state(rec, before, {"door-1/hinge": 1.6}, 0.05, "k:door", "door-fully-opened")
     rec.objects = {"door-1/hinge": np.clip(T, 0, 1.6)}
-    assert P.in_state(
-        rec, P.select_window(T, EVENTS, "none"), {"door-1/hinge": 1.6}, 0.05, "k:door", "open"
-    ).measured == pytest.approx(0.0)
+    door = {"door-1/hinge": 1.6}
+    assert P.in_state(rec, P.select_window(T, EVENTS, "none"), door, 0.05, "k:door", "open").measured == 0.0
+    during = P.select_window(T, EVENTS, "during", after=START, before=END)
     with pytest.raises(P.ClauseFailed, match=r"joint error from state open 1.1 rad or m at t = 0.500 s"):
-        P.in_state(
-            rec,
-            P.select_window(T, EVENTS, "during", after=START, before=END),
-            {"door-1/hinge": 1.6},
-            0.05,
-            "k:door",
-            "open",
-        )
+        P.in_state(rec, during, door, 0.05, "k:door", "open")
