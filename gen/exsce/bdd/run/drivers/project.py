@@ -1,0 +1,198 @@
+"""The built target of a scenario: the world's robot + one controller of the binding → a cached CMake build.
+
+Shared by every driver: :func:`built_target` generates the project files in memory (sim:
+:func:`exsce.codegen.project.project_files`; mujoco: :func:`exsce.codegen.mujoco.mujoco_project_files`
+of the world file; kinova_gen3: the gen3 driver passes its own files to :func:`cached_build`) and
+hands them to :func:`exsce.bdd.run.cache.cached_project`, whose key covers every generated file,
+the target and the build settings (compiler and CMake versions). A cache hit compiles nothing.
+
+Controller options come from the binding's ``controllers`` entry (``{"controller": "pd", "kp": 20}``):
+keys may be written with ``_`` or ``-`` (``max_force`` = ``max-force``), ``null`` values mean the
+default, unknown keys of a built-in controller are an error. Unless given, the gains of ``pd`` are
+derived at (``target``) and the posture of ``cartesian-impedance`` is (``posture``) the world's q0.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import shutil
+import subprocess
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exsce.bdd.run.cache import BuildInfo, cached_project, cmake_build
+from exsce.bdd.run.recording import DriverSetup
+from exsce.errors import UsageError
+
+#: The options each built-in controller reads (exsce.synth.controllers, exsce.synth.cartesian);
+#: a controller not listed here (a plugin's) gets its options unchecked.
+CONTROLLER_OPTIONS: dict[str, frozenset[str]] = {
+    "gravity": frozenset(),
+    "zero": frozenset(),
+    "pd": frozenset({"kp", "kd", "target", "feedforward"}),
+    "cartesian-damping": frozenset({"max-force", "max-velocity", "end-frame"}),
+    "cartesian-impedance": frozenset(
+        {"max-force", "max-moment", "lambda", "posture", "target", "feedforward", "end-frame"}
+        | {"k-lin", "d-lin", "k-ang", "d-ang", "k-ns", "d-ns"}
+    ),
+}
+#: Set by the driver from the world and the setup, never by the binding.
+RESERVED_OPTIONS = frozenset({"gravity", "step"})
+
+
+@dataclass(frozen=True)
+class ControllerChoice:
+    """A binding's controller entry, checked: the controller's name and its generation options."""
+
+    key: str
+    name: str
+    options: dict[str, Any]
+
+
+def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> ControllerChoice:
+    """The controller ``key`` of ``setup.controllers``, checked (one :class:`UsageError` listing every problem)."""
+    from exsce.synth.controllers import CONTROLLERS
+
+    where = "binding: controllers"
+    if key not in setup.controllers:
+        known = ", ".join(sorted(setup.controllers)) or "none"
+        raise UsageError(f"{where}: no controller {key!r} in the binding (it has {known})")
+    entry = dict(setup.controllers[key])
+    name = entry.pop("controller", None)
+    if not isinstance(name, str) or name not in CONTROLLERS:
+        raise UsageError(
+            f"{where}.{key}.controller: unknown controller {name!r} (choose from {', '.join(sorted(CONTROLLERS))})"
+        )
+    options: dict[str, Any] = {}
+    problems = []
+    allowed = CONTROLLER_OPTIONS.get(name)
+    for raw, value in entry.items():
+        opt = str(raw).replace("_", "-")
+        if opt == "q-target":
+            opt = "target"
+        if opt in RESERVED_OPTIONS:
+            problems.append(f"{where}.{key}: option {raw!r} is set by the driver (from the world), not the binding")
+        elif allowed is not None and opt not in allowed:
+            problems.append(
+                f"{where}.{key}: controller {name!r} has no option {raw!r}"
+                f" (it has {', '.join(sorted(allowed)) or 'none'})"
+            )
+        elif value is not None:
+            options[opt] = value
+    if problems:
+        raise UsageError("\n".join(problems))
+    if name == "pd":
+        options.setdefault("target", list(q0))
+    elif name == "cartesian-impedance":
+        options.setdefault("posture", options.pop("target", list(q0)))
+    return ControllerChoice(key, name, options)
+
+
+def _first_line(cmd: list[str]) -> str:
+    exe = shutil.which(cmd[0])
+    if exe is None:
+        return "missing"
+    try:
+        out = subprocess.run([exe, *cmd[1:]], capture_output=True, text=True, timeout=30, check=False).stdout
+    except (OSError, subprocess.TimeoutExpired):
+        return "unknown"
+    return out.strip().splitlines()[0] if out.strip() else "unknown"
+
+
+@functools.lru_cache(maxsize=1)
+def build_settings() -> dict[str, str]:
+    """What besides the files decides a build: the C compiler's and CMake's versions."""
+    import os
+
+    cc = os.environ.get("CC") or "cc"
+    return {"cc": _first_line([cc, "--version"]), "cmake": _first_line(["cmake", "--version"]), "build_type": "Release"}
+
+
+def cached_build(cache_dir: Path, target: str, files: Mapping[str, str | bytes]) -> BuildInfo:
+    """The CMake build of ``files`` under ``cache_dir/target`` (built now with 2 jobs, or found)."""
+
+    def build(folder: Path) -> None:
+        cmake_build(folder, "Release", jobs=2)
+
+    return cached_project(cache_dir, target, files, build, build_settings())
+
+
+@dataclass(frozen=True)
+class WorldRobot:
+    """The robot of a world file: model, mount (4×4, world ← robot root) and q0."""
+
+    model: Any  # RobotModel
+    mount: np.ndarray
+    q0: list[float]
+
+
+@functools.lru_cache(maxsize=8)
+def _load(path: str, mtime_ns: int) -> Any:
+    from exsce.env.world import load_world
+
+    return load_world(Path(path))
+
+
+def world_robot(world_file: Path) -> WorldRobot:
+    """The robot, mount and q0 of ``world_file`` (loaded once per process and file version)."""
+    if not Path(world_file).is_file():
+        raise UsageError(f"{world_file}: no such world file")
+    w = _load(str(Path(world_file).resolve()), Path(world_file).stat().st_mtime_ns)
+    return WorldRobot(w.robot, np.asarray(w.robot_mount, dtype=float), [float(v) for v in w.robot_q0])
+
+
+def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robot: WorldRobot) -> dict[str, str]:
+    """The generated project of ``target`` (in memory) for the world's robot and ``choice``."""
+    if not (setup.step > 0.0 and math.isfinite(setup.step)):
+        raise UsageError(f"driver: the control step must be > 0, not {setup.step!r}")
+    if target == "sim":
+        from exsce.codegen.project import SimOptions, project_files
+
+        # the robot's base is mounted: gravity in its root frame
+        gravity = robot.mount[:3, :3].T @ np.array([0.0, 0.0, -9.81])
+        return project_files(
+            robot.model,
+            "gravity",
+            "sim",
+            gravity=[float(v) + 0.0 for v in gravity],
+            controller=choice.name,
+            controller_options=choice.options,
+            sim=SimOptions(duration=1.0, step=setup.step, q0=robot.q0),
+        )
+    if target == "mujoco":
+        from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
+
+        files, _ = mujoco_project_files(
+            robot.model,
+            world=Path(setup.world_file),
+            controller=choice.name,
+            controller_options=choice.options,
+            options=MujocoOptions(duration=1.0, step=setup.step),
+        )
+        return files
+    raise UsageError(f"driver: no project generator for the target {target!r} here (sim, mujoco)")
+
+
+def built_target(
+    setup: DriverSetup,
+    target: str,
+    controller_key: str,
+    files_of: Callable[[DriverSetup, str, ControllerChoice, WorldRobot], Mapping[str, str | bytes]] | None = None,
+) -> tuple[BuildInfo, Path]:
+    """The cached build of ``target`` running the binding's controller ``controller_key``:
+    (the :class:`BuildInfo`, the path of its ``main``). ``files_of``: another project generator
+    (default :func:`target_files`; the gen3 driver passes its own). Generation errors are
+    :class:`UsageError` with their messages; a failed build a :class:`~exsce.bdd.run.cache.TargetBuildError`."""
+    robot = world_robot(Path(setup.world_file))
+    choice = controller_choice(setup, controller_key, robot.q0)
+    files = (files_of or target_files)(setup, target, choice, robot)
+    info = cached_build(Path(setup.cache_dir), target, files)
+    main = info.path / "build" / "main"
+    if not main.is_file():
+        raise UsageError(f"{info.path}: the build has no build/main")
+    return info, main
