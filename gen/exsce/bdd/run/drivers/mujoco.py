@@ -1,0 +1,80 @@
+"""The mujoco target's driver: the sim driver's segments, run by the mujoco target's ``main`` in the world's MJCF.
+
+As :mod:`exsce.bdd.run.drivers.sim` (hold, move, reach; chained robot state), plus what MuJoCo measures:
+
+* ``contacts``: every robot–world contact point of every step, from each segment's contact CSV
+  (``seg<i>-<kind>-contacts.csv``), on the recording's time base;
+* ``objects``: the position of every other hinge/slide joint of the world (doors, drawers: the log's
+  ``obj:<instance>/<joint>`` columns), keyed ``<instance>/<joint>``.
+
+Each segment is a new run of ``main``: the robot starts from the previous segment's last state, but
+the world's objects restart from their world state (the MJCF's ``qpos0``: the world file's object
+states) at every segment. ``open_door`` is not run (no behaviour for it is generated yet).
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from pathlib import Path
+
+import numpy as np
+
+from exsce.bdd.run.drivers.sim import SimDriver
+from exsce.bdd.run.recording import Contact, Segment
+
+OBJECT_PREFIX = "obj:"
+
+
+class MujocoDriver(SimDriver):
+    """Runs a :class:`~exsce.bdd.run.recording.RunPlan` on the mujoco target (see the module doc)."""
+
+    target = "mujoco"
+    capabilities: frozenset[str] = frozenset({"hold", "move", "reach", "contacts", "objects"})
+
+    def _timeout(self, sim_time: float) -> float:
+        return 120.0 + 40.0 * sim_time
+
+    @staticmethod
+    def _contacts_path(index: int, work_dir: Path) -> Path:
+        return work_dir / f"seg{index:02d}-contacts.csv"
+
+    def _extra_args(self, index: int, work_dir: Path) -> list[str]:
+        return ["--contacts", str(self._contacts_path(index, work_dir))]
+
+    def _contacts(self, index: int, work_dir: Path, offset: float) -> list[Contact]:
+        path = self._contacts_path(index, work_dir)
+        out: list[Contact] = []
+        try:
+            with path.open(newline="") as f:
+                rows = csv.reader(f)
+                header = next(rows, None)
+                if header is None:
+                    return out
+                col = {name: i for i, name in enumerate(header)}
+                for row in rows:
+                    if len(row) != len(header):
+                        continue  # a row cut by a killed process
+                    out.append(
+                        Contact(
+                            t=float(row[col["t"]]) + offset,
+                            robot_body=row[col["robot_body"]],
+                            world_body=row[col["world_body"]],
+                            normal_force=float(row[col["normal_force"]]),
+                            penetration=float(row[col["penetration"]]),
+                        )
+                    )
+        except (OSError, ValueError, KeyError):
+            return out
+        return out
+
+    def _add_contact_artifact(self, index: int, seg: Segment, work_dir: Path, artifacts: dict[str, str]) -> None:
+        path = self._contacts_path(index, work_dir)
+        if path.is_file():
+            artifacts[f"seg{index:02d}-{seg.kind}-contacts"] = os.path.relpath(path, work_dir)
+
+    def _contact_list(self, contacts: list[Contact]) -> list[Contact] | None:
+        return contacts
+
+    def _objects(self, merged: dict[str, np.ndarray]) -> dict[str, np.ndarray] | None:
+        return {k.removeprefix(OBJECT_PREFIX): v for k, v in merged.items() if k.startswith(OBJECT_PREFIX)}
