@@ -133,7 +133,7 @@ def point_prism_distance(p: np.ndarray, prism: Prism) -> np.ndarray:
     return np.hypot(dxy, dz)
 
 
-def segment_prism_distance(a: np.ndarray, b: np.ndarray, prism: Prism, iterations: int = 40) -> np.ndarray:
+def segment_prism_distance(a: np.ndarray, b: np.ndarray, prism: Prism, iterations: int = 36) -> np.ndarray:
     """Distance (M,) of segments ``a``–``b`` (M, 3 each) to ``prism`` (golden-section search on the axis)."""
     lo = np.zeros(len(a))
     hi = np.ones(len(a))
@@ -186,43 +186,54 @@ class RobotGeometry:
         b = np.einsum("ncij,cj->nci", m[..., :3, :3], self._b) + m[..., :3, 3]
         return a, b
 
-    def distances(self, poses: np.ndarray, prisms: list[Prism], moving_only: bool = False) -> Distances:
-        """Minimum distance per sample over every capsule × prism (pairs far from the best are skipped)."""
+    def distances(
+        self,
+        poses: np.ndarray,
+        prisms: list[Prism],
+        moving_only: bool = False,
+        per_sample: bool = True,
+        cutoff: float | None = None,
+    ) -> Distances:
+        """Minimum distance per sample over every capsule × prism.
+
+        Each pair gets a lower bound (bounding boxes) and an upper bound (its end points); only pairs whose
+        lower bound is below the best upper bound (of the sample, or of all samples when not ``per_sample``,
+        or ``cutoff``) are searched. Without ``per_sample`` only the overall minimum is exact (others are upper
+        bounds); with ``cutoff`` only distances ≤ cutoff are exact (others are > cutoff).
+        """
         a, b = self.segments(poses)
-        n, c = a.shape[:2]
-        use = ~self.fixed if moving_only else np.ones(c, dtype=bool)
+        n = a.shape[0]
+        use = ~self.fixed if moving_only else np.ones(len(self.capsules), dtype=bool)
         a, b, radius = a[:, use], b[:, use], self.radius[use]
         names = [cap.name for cap, u in zip(self.capsules, use, strict=True) if u]
         c = a.shape[1]
+        if not prisms or c == 0 or n == 0:
+            return Distances(np.full(n, np.inf), ["" for _ in range(n)], ["" for _ in range(n)])
         fa, fb = a.reshape(-1, 3), b.reshape(-1, 3)
         rr = np.tile(radius, n)
-        best = np.full(n, np.inf)
-        best_cap = np.zeros(n, dtype=int)
-        best_solid = np.full(n, -1)
-        if not prisms or c == 0:
-            return Distances(best, ["" for _ in range(n)], ["" for _ in range(n)])
         lo_seg, hi_seg = np.minimum(fa, fb) - rr[:, None], np.maximum(fa, fb) + rr[:, None]
+        lower = np.empty((len(prisms), n * c))
+        upper = np.empty((len(prisms), n * c))
         for k, pr in enumerate(prisms):
             plo = np.array([*pr.polygon.min(axis=0), pr.z0])
             phi = np.array([*pr.polygon.max(axis=0), pr.z1])
             gap = np.maximum(np.maximum(plo - hi_seg, lo_seg - phi), 0.0)
-            lower = np.linalg.norm(gap, axis=1).reshape(n, c)
-            cand = lower < best[:, None] + 1e-12
-            if not cand.any():
-                continue
-            idx = np.flatnonzero(cand.ravel())
-            d = segment_prism_distance(fa[idx], fb[idx], pr) - rr[idx]
-            full = np.full(n * c, np.inf)
-            full[idx] = d
-            full = full.reshape(n, c)
-            j = np.argmin(full, axis=1)
-            v = full[np.arange(n), j]
-            better = v < best
-            best = np.where(better, v, best)
-            best_cap = np.where(better, j, best_cap)
-            best_solid = np.where(better, k, best_solid)
+            lower[k] = np.linalg.norm(gap, axis=1)
+            upper[k] = np.minimum(point_prism_distance(fa, pr), point_prism_distance(fb, pr)) - rr
+        best_upper = upper.min(axis=0).reshape(n, c).min(axis=1)  # (n,)
+        bound = best_upper if per_sample else np.full(n, best_upper.min())
+        if cutoff is not None:
+            bound = np.minimum(bound, cutoff)
+        dist = upper.copy()
+        for k, pr in enumerate(prisms):
+            cand = np.flatnonzero(lower[k] < np.repeat(bound, c) + 1e-12)
+            if len(cand):
+                dist[k, cand] = np.minimum(segment_prism_distance(fa[cand], fb[cand], pr) - rr[cand], upper[k, cand])
+        flat = dist.reshape(len(prisms), n, c).transpose(1, 0, 2).reshape(n, -1)  # (n, prisms × c)
+        j = np.argmin(flat, axis=1)
+        solid, cap = np.divmod(j, c)
         return Distances(
-            best,
-            [names[j] for j in best_cap],
-            [prisms[s].name if s >= 0 else "" for s in best_solid],
+            flat[np.arange(n), j],
+            [names[x] for x in cap],
+            [prisms[x].name for x in solid],
         )

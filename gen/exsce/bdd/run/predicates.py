@@ -383,7 +383,7 @@ def geometric_contacts(
     all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "the whole run")
     idx = subsample(rec.t, all_win, period)
     poses = kin.poses_world(rec.q[idx])
-    d = kin.geometry.distances(poses, solids, moving_only=True)
+    d = kin.geometry.distances(poses, solids, moving_only=True, cutoff=0.0)
     a, b = kin.geometry.segments(poses)
     moving = ~kin.geometry.fixed
     zmin = np.minimum(a[:, moving, 2], b[:, moving, 2]) - kin.geometry.radius[moving][None, :]
@@ -401,11 +401,19 @@ def geometric_contacts(
 
 
 def wall_distances(
-    rec: Recording, kin: Kinematics, walls: list[Prism], win: Window, period: float = GEOMETRY_PERIOD
+    rec: Recording,
+    kin: Kinematics,
+    walls: list[Prism],
+    win: Window,
+    period: float = GEOMETRY_PERIOD,
+    per_sample: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
-    """(sample indices, min robot–wall distance per sample, capsule, wall), subsampled every ``period`` s."""
+    """(sample indices, min robot–wall distance per sample, capsule, wall), subsampled every ``period`` s.
+
+    Without ``per_sample`` only the minimum over the samples is exact (the others are upper bounds).
+    """
     idx = subsample(rec.t, win, period)
-    d = kin.geometry.distances(kin.poses_world(rec.q[idx]), walls)
+    d = kin.geometry.distances(kin.poses_world(rec.q[idx]), walls, per_sample=per_sample)
     return idx, d.distance, d.capsule, d.solid
 
 
@@ -413,7 +421,7 @@ def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Win
     """min distance of the robot's capsules to every wall solid ≥ ``dist`` (m) over the window."""
     if not walls:
         raise UndefinedPredicate("the world's floor plan has no walls")
-    idx, d, cap, wall = wall_distances(rec, kin, walls, win)
+    idx, d, cap, wall = wall_distances(rec, kin, walls, win, per_sample=False)
     k = int(np.argmin(d))
     span = (win.t0, win.t1)
     where = f"{cap[k].split('/')[0]} to {wall[k]} at t = {rec.t[idx[k]]:.3f} s"

@@ -394,8 +394,7 @@ class ScenarioWorld:
             if not d > 0:
                 raise UndefinedPredicate(f"hold duration {d:g} s must be positive")
             a, b = self._events("hold", suffix, kw)
-            n = len(self.q0)
-            seg = Segment("hold", "move", d, a, b, params={"kp": (0.0,) * n, "kd": (0.0,) * n}, settle_s=0.0)
+            seg = Segment("hold", "move", d, a, b, settle_s=0.0)  # the driver runs pd with kp = kd = 0
             return seg, None, f"hold for {d:g} s"
 
         self._queue("hold", "hold", make)
