@@ -329,7 +329,11 @@ class ScenarioWorld:
         return self._ee_cache
 
     @staticmethod
-    def _window(rec: Recording, suffix: str, kw: dict[str, Any], invariant: bool = False) -> Window:
+    def _window(
+        rec: Recording, suffix: str, kw: dict[str, Any], invariant: bool = False, given: bool = False
+    ) -> Window:
+        if given:  # the initial state: one sample, whatever the time constraint
+            return Window(0, 0, 0.0, 0.0, "all", "in the initial state")
         return P.select_window(
             rec.t, rec.events, suffix, kw.get("after"), kw.get("before"), kw.get("horizon"), invariant
         )
@@ -446,15 +450,21 @@ class ScenarioWorld:
 
         self._queue("reach", "reach", make)
 
-    def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **_: Any) -> None:
-        def undefined() -> Outcome:
-            self._agent(agn)
-            self._object(obj)
-            raise UndefinedPredicate(
-                "opening a door is not implemented by the scenario world yet (no door-pushing controller)"
-            )
+    def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        """Undefined on every target for now: the driver must run it (capability "open_door").
 
-        self._clause("open_door", undefined)
+        A push along the door's arc as successive reach segments would not be honest on the mujoco
+        target: its driver restarts every object from its world state at each segment, so the door
+        would swing back between the waypoints.
+        """
+
+        def make() -> tuple[Segment, np.ndarray | None, str]:
+            self._agent(agn)
+            if self._object(obj).instance is None:
+                raise UndefinedPredicate(f"{_name(obj)} is not bound to a door instance of the world")
+            raise UndefinedPredicate(f"the {self.job.target} target has no door-opening plan in the scenario world")
+
+        self._queue("open_door", "open_door", make)
 
     # --- predicates ------------------------------------------------------------------------------
 
@@ -481,7 +491,7 @@ class ScenarioWorld:
             self._agent(agn)
             p, text = self._point(obj)
             rec, given = self._data()
-            win = self._window(rec, suffix, kw)
+            win = self._window(rec, suffix, kw, given=given)
             return P.is_near(self._ee(rec, given), rec.t, win, p, self.binding.tolerances["near"], text)
 
         self._clause("is_near", check)
@@ -492,7 +502,7 @@ class ScenarioWorld:
             if w is None:
                 raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
             rec, given = self._data()
-            win = self._window(rec, suffix, kw)
+            win = self._window(rec, suffix, kw, given=given)
             if self.binding.find("agents", obj) is not None:
                 pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
             else:
@@ -537,7 +547,7 @@ class ScenarioWorld:
         def check() -> Outcome:
             self._agent(agn)
             rec, given = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             contacts, source = self._contacts_for(rec, given)
             return P.moves_safely(rec, win, P.joint_limits(self.robot), contacts, source)
 
@@ -547,8 +557,8 @@ class ScenarioWorld:
         def check() -> Outcome:
             self._agent(agn)
             d = _quantity(dist, "m", "distance")
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             return P.keeps_distance(rec, self.kin, self.walls, win, d)
 
         self._clause("keeps_distance", check)
@@ -557,8 +567,8 @@ class ScenarioWorld:
         def check() -> Outcome:
             self._agent(agn)
             v = _quantity(tol, "rad", "tolerance")
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             return P.holds_still(rec, win, v)
 
         self._clause("holds_still", check)
@@ -574,8 +584,8 @@ class ScenarioWorld:
                 known = ", ".join(sorted(inst.object.states))
                 raise UndefinedPredicate(f"{inst.object.name} has no state {name} (states: {known})")
             values = {f"{inst.name}/{j}": v for j, v in inst.object.states[name].items()}
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, given=given)
             return P.in_state(rec, win, values, self.binding.tolerances["state"], _name(obj), name)
 
         self._clause("in_state", check)
