@@ -104,7 +104,10 @@ def select_window(
     end = float(t[-1])
     mode: Mode = "all"
     if suffix == "none":
-        lo, hi, label = (float(t[0]), end, "the whole run") if invariant else (end, end, "the end of the run")
+        if invariant:
+            lo, hi, label = float(t[0]), end, f"over the whole run (0 to {end:.3f} s)"
+        else:
+            lo, hi, label = end, end, f"at the end of the run (t = {end:.3f} s)"
         mode = "all" if invariant else "last"
     elif suffix == "before":
         lo, hi = float(t[0]), event_time(events, before)
@@ -380,7 +383,7 @@ def geometric_contacts(
     rec: Recording, kin: Kinematics, solids: list[Prism], win: Window | None = None, period: float = GEOMETRY_PERIOD
 ) -> list[Contact]:
     """Samples (every ``period`` s) where a moving capsule touches a solid or goes below the floor (z < 0)."""
-    all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "the whole run")
+    all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "over the whole run")
     idx = subsample(rec.t, all_win, period)
     poses = kin.poses_world(rec.q[idx])
     d = kin.geometry.distances(poses, solids, moving_only=True, cutoff=0.0)
