@@ -218,7 +218,7 @@ def test_a_driver_failure_fails_the_thens_with_its_reason(folder: Path) -> None:
 
 def test_robot_wall_distance_matches_mujoco_geom_distance(folder: Path) -> None:
     mujoco = pytest.importorskip("mujoco")
-    from exsce.bdd.run.geometry import wall_prisms
+    from exsce.bdd.run.geometry import object_prisms, wall_prisms
     from exsce.env.world import load_world, world_mjcf
 
     w = open_world(job(folder), driver=ScriptedDriver())
@@ -236,6 +236,17 @@ def test_robot_wall_distance_matches_mujoco_geom_distance(folder: Path) -> None:
         data.qpos[adr] = q
         mujoco.mj_forward(m, data)
         theirs = min(mujoco.mj_geomDistance(m, data, a, b, 10.0, np.zeros(6)) for a in robot for b in walls)
+        assert d == pytest.approx(theirs, abs=1e-6)
+    # upright boxes of the objects (door leaf and frame, cabinet, drawer) are exact prisms
+    boxes = [g for g in range(m.ngeom) if m.geom_bodyid[g] != 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+    kinds = {f"{i.name}/{s.body}#{n}": s.kind for i in world.instances for n, s in enumerate(i.object.shapes)}
+    prisms = [p for p in object_prisms(world) if kinds[p.name] == "box"]
+    assert len(prisms) == len(boxes) == 10
+    ours = w.kin.geometry.distances(w.kin.poses_world(qs), prisms).distance
+    for q, d in zip(qs, ours, strict=True):
+        data.qpos[adr] = q
+        mujoco.mj_forward(m, data)
+        theirs = min(mujoco.mj_geomDistance(m, data, a, b, 10.0, np.zeros(6)) for a in robot for b in boxes)
         assert d == pytest.approx(theirs, abs=1e-6)
 
 
