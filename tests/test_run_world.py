@@ -285,3 +285,21 @@ def test_kitchen_hold_move_reach_on_sim(tmp_path_factory: pytest.TempPathFactory
     near = [c for c in record["clauses"] if c["hook"] == "is_near"]
     assert near[1]["measured"] < 0.02 and near[2]["measured"] == pytest.approx(0.275, abs=0.02)
     assert record["build"] and max(record["signals"]["ee_dist"][-5:]) < 0.02
+
+
+def test_a_move_into_a_wall_is_a_geometric_contact_on_sim(tmp_path: Path) -> None:
+    """The Gen3 0.5 m from a wall (the room of test_run_predicates) leaning over by joint_2 = 1.5 rad
+    (end frame 0.9 m out, by exsce.env's FK) reaches into it."""
+    from test_run_predicates import room_world
+
+    room_world(tmp_path)
+    spec = {**BINDING, "world": "room.world.json", "objects": {}, "configurations": {"k:lean": [0, 1.5, 0, 0, 0, 0, 0]}}
+    (tmp_path / "run.json").write_text(json.dumps(spec))
+    drv = ScriptedDriver()
+    w = open_world(job(tmp_path), driver=drv)
+    w.move_to(agn=k("gen3"), cfg=k("lean"), suffix="during", after=k("m0"), before=k("m1"))
+    with pytest.raises(ClauseFailed, match=r"contact of \w+ with r-wall-\d\[0\] at t = 0.010 s, .*geometric check"):
+        w.moves_safely(agn=k("gen3"), suffix="during", after=k("m0"), before=k("m1"))
+    with pytest.raises(ClauseFailed, match=r"distance to the walls -0.0\d+ m"):
+        w.keeps_distance(agn=k("gen3"), dist=Quantity(5, "cm"))
+    assert w.finish()["signals"]["wall_dist"][-1] < 0
