@@ -156,6 +156,19 @@ def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
     assert np.linalg.norm(fk.pose(rec.q[k - 1])[:3, 3] - target[:3, 3]) > tol - 1e-5
 
 
+def test_a_too_stiff_gain_is_recorded_with_the_unclamped_commands(sim, tmp_path):
+    """kp = 3000 at run time (no rebuild): main calls the loop unstable; the run is still recorded, with
+    commands and velocities beyond the vendor URDF's limits (clamped in the simulation, not in tau)."""
+    fk = PinFK()
+    goal = (0.3, 0.5, 0.1, 1.4, 0.1, 0.7, 0.2)
+    seg = Segment("move", "move", 1.0, "m-start", "m-end", q_goal=goal, params={"kp": (3000.0,)})
+    rec = sim.run(RunPlan(Q0, (seg,)), tmp_path)
+    assert rec.failure == "" and any("unstable" in n for n in rec.notes)
+    assert rec.clamped > 0 and rec.events["m-end"] == 1.0
+    assert np.any(np.max(np.abs(rec.tau), axis=0) > fk.model.effortLimit * 1.5)
+    assert np.any(np.max(np.abs(rec.qd), axis=0) > fk.model.velocityLimit)
+
+
 def test_a_second_driver_compiles_nothing_and_a_changed_gain_rebuilds_only_pd(sim, cache_dir, tmp_path):
     # the module's driver built both (earlier tests, or now)
     first = {k: sim.build(k)[0] for k in ("move", "reach")}
@@ -190,11 +203,23 @@ def test_bad_controller_entries_are_clear_errors(controllers, message, tmp_path)
     assert not (tmp_path / "cache" / "sim").exists() or not any((tmp_path / "cache" / "sim").iterdir())
 
 
-def test_mujoco_hold_records_the_objects_and_no_contact(mj, tmp_path):
+def test_mujoco_hold_then_move_records_the_objects_and_no_contact(mj, tmp_path):
     q0 = tuple(WALL_WORLD["robot"]["q0"])
-    rec = mj.run(RunPlan(q0, (Segment("hold", "move", 0.5, "h-start", "h-end"),)), tmp_path)
+    goal = np.array([0.2, 0.4, 0.0, 0.3, 0.0, 0.2, 0.0])  # away from the wall
+    plan = RunPlan(
+        q0,
+        (
+            Segment("hold", "move", 0.5, "h-start", "h-end"),
+            Segment("move", "move", 4.0, "m-start", "m-end", q_goal=tuple(goal), settle_s=0.2),
+        ),
+    )
+    rec = mj.run(plan, tmp_path)
     assert rec.failure == ""
-    assert np.max(np.abs(rec.q - np.array(q0))) < 1e-3
+    held = rec.t <= 0.5
+    assert np.max(np.abs(rec.q[held] - np.array(q0))) < 1e-3
+    end = rec.events["m-end"]
+    assert 0.5 < end < 4.5 and np.all(np.max(np.abs(rec.q[rec.t >= end] - goal), axis=1) <= 1e-3)
+    assert rec.t[-1] == pytest.approx(end + 0.2, abs=1.5e-3)
     assert rec.contacts == []
     assert rec.objects is not None and set(rec.objects) == {"door-1/hinge"}
     door = rec.objects["door-1/hinge"]

@@ -173,9 +173,10 @@ def mujoco_project_files(
     options: MujocoOptions | None = None,
     plugins: PluginSet | None = None,
     fold_params: bool = False,
+    solvers: Sequence[str] | None = None,
 ) -> tuple[dict[str, str], MujocoWorld]:
     """The files of the mujoco project (relative path -> text) and the world they hold
-    (``fold_params``: see :func:`exsce.codegen.project.project_files`)."""
+    (``fold_params``, ``solvers``: see :func:`exsce.codegen.project.project_files`)."""
     opts = options or MujocoOptions()
     w = load_world_mjcf(model, world=world, mjcf=mjcf)
     model = w.model
@@ -200,6 +201,7 @@ def mujoco_project_files(
         sim=sim,
         plugins=plugins,
         fold_params=fold_params,
+        solvers=solvers,
     )
     files = {k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))}
     prefix = model_prefix(model)

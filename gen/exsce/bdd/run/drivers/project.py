@@ -41,6 +41,9 @@ CONTROLLER_OPTIONS: dict[str, frozenset[str]] = {
         | {"k-lin", "d-lin", "k-ang", "d-ang", "k-ns", "d-ns"}
     ),
 }
+#: The solvers of a scenario build besides the controller (the sim loop adds aba and rne; FPK for the
+#: predicates comes from :func:`exsce.compile`): fewer sources, a faster cold build.
+SOLVERS = ("gravity",)
 #: Set by the driver from the world and the setup, never by the binding.
 RESERVED_OPTIONS = frozenset({"gravity", "step"})
 
@@ -160,6 +163,7 @@ def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robo
             "gravity",
             "sim",
             gravity=[float(v) + 0.0 for v in gravity],
+            solvers=SOLVERS,
             controller=choice.name,
             controller_options=choice.options,
             sim=SimOptions(duration=1.0, step=setup.step, q0=robot.q0),
@@ -173,6 +177,7 @@ def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robo
             controller=choice.name,
             controller_options=choice.options,
             options=MujocoOptions(duration=1.0, step=setup.step),
+            solvers=SOLVERS,
         )
         return files
     raise UsageError(f"driver: no project generator for the target {target!r} here (sim, mujoco)")

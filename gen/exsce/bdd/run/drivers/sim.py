@@ -11,6 +11,9 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
   the end frame (FPK of the logged q, :func:`exsce.compile`) is within ``goal_tol`` m of the goal's
   position, else ``duration_s``.
 
+A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
+any other (with a note), for the predicates to judge; a divergence (exit 3), a rejected goal, a
+killed or timed-out process end the run there with ``failure`` set (the samples so far are kept).
 The recording's ``tau`` is the controller's command before clamping (``main --log-command``: the
 ``taucmd_*`` columns); ``clamped`` sums ``main``'s clamped joint commands. At a junction the earlier
 segment's last row (a command never applied) is dropped, so the time base is strictly increasing.
@@ -209,7 +212,9 @@ class SimDriver:
             clamped += int(run.result.get("clamped", 0) or 0)
             events[seg.start_event] = offset
             rows = len(cols.get("t", ()))
-            if run.status != 0 or rows == 0:
+            if run.status == 4 and rows:  # unstable: a complete run, judged by its signals
+                notes.append(f"segment {i} ({seg.kind}): {' '.join(run.stderr.strip().splitlines()[-1:])}")
+            elif run.status != 0 or rows == 0:
                 why = _STATUS.get(run.status, f"status {run.status}")
                 tail = " ".join(run.stderr.strip().splitlines()[-3:])
                 failure = f"segment {i} ({seg.kind}): main exited with {why}: {tail}".strip()
