@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -247,3 +249,42 @@ def test_close_is_idempotent_and_no_main_is_left(sim):
     sim.close()
     sim.close()
     assert sim._proc is None
+
+
+def test_mujoco_main_starts_the_objects_where_it_is_told(mj, tmp_path):
+    """--object-q0 (the driver chains the objects' state with it): the door starts at 1.2 rad, at rest."""
+    main = mj.build("move")[1]
+    log = tmp_path / "log.csv"
+    args = [str(main), "--duration", "0.05", "--log", str(log), "--no-contacts", "-q"]
+    r = subprocess.run([*args, "--object-q0", "1.2"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    data = np.genfromtxt(log, delimiter=",", names=True)
+    door = data["objdoor1hinge"]  # genfromtxt drops the ':', '-' and '/' of obj:door-1/hinge
+    assert np.allclose(door, 1.2, atol=1e-9)
+    bad = subprocess.run([*args, "--object-q0", "1.2,0.3"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 1 and "--object-q0: expected 1 finite" in bad.stderr
+
+
+def test_a_goal_outside_the_limits_is_a_failure_of_the_run(sim, tmp_path):
+    goal = (0.0, 5.0, 0.0, 1.2, 0.0, 0.8, 0.0)  # joint_2 beyond its limit
+    plan = RunPlan(
+        Q0,
+        (
+            Segment("hold", "move", 0.1, "h-start", "h-end"),
+            Segment("move", "move", 1.0, "m-start", "m-end", q_goal=goal),
+            Segment("hold", "move", 0.1, "h2-start", "h2-end"),
+        ),
+    )
+    rec = sim.run(plan, tmp_path)
+    assert "segment 1 (move)" in rec.failure and "rejected" in rec.failure
+    # the hold before it is recorded, the run ends there, no later event is emitted
+    assert rec.t[-1] == pytest.approx(0.1) and "m-end" not in rec.events and "h2-start" not in rec.events
+
+
+def test_a_main_that_outlives_its_bound_is_killed(sim, tmp_path, monkeypatch):
+    monkeypatch.setattr(sim, "_timeout", lambda sim_time: 0.2)
+    plan = RunPlan(Q0, (Segment("hold", "move", 600.0, "h-start", "h-end"),))
+    t0 = time.monotonic()
+    rec = sim.run(plan, tmp_path)
+    assert time.monotonic() - t0 < 15.0
+    assert "timed out" in rec.failure and sim._proc is None

@@ -7,21 +7,25 @@ As :mod:`exsce.bdd.run.drivers.sim` (hold, move, reach; chained robot state), pl
 * ``objects``: the position of every other hinge/slide joint of the world (doors, drawers: the log's
   ``obj:<instance>/<joint>`` columns), keyed ``<instance>/<joint>``.
 
-Each segment is a new run of ``main``: the robot starts from the previous segment's last state, but
-the world's objects restart from their world state (the MJCF's ``qpos0``: the world file's object
-states) at every segment. ``open_door`` is not run (no behaviour for it is generated yet).
+Each segment is a new run of ``main``: the robot starts from the previous segment's last state (q, qd),
+the world's objects from their last positions (``main --object-q0``) but at rest (their velocities
+restart at 0); the first segment starts them at the world file's states (the MJCF's ``qpos0``).
+``open_door`` runs as ``reach`` (the Cartesian build towards ``pose_goal``: a point the world chose
+beyond the door, so that the arm pushes it; end event: the end frame within ``goal_tol`` of it, else
+``duration_s``); what the door did is in ``objects``.
 """
 
 from __future__ import annotations
 
 import csv
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from exsce.bdd.run.drivers.sim import SimDriver
-from exsce.bdd.run.recording import Contact, Segment
+from exsce.bdd.run.recording import Contact, DriverSetup, Recording, RunPlan, Segment
 
 OBJECT_PREFIX = "obj:"
 
@@ -30,7 +34,24 @@ class MujocoDriver(SimDriver):
     """Runs a :class:`~exsce.bdd.run.recording.RunPlan` on the mujoco target (see the module doc)."""
 
     target = "mujoco"
-    capabilities: frozenset[str] = frozenset({"hold", "move", "reach", "contacts", "objects"})
+    capabilities: frozenset[str] = frozenset({"hold", "move", "reach", "open_door", "contacts", "objects"})
+
+    def __init__(self, setup: DriverSetup) -> None:
+        super().__init__(setup)
+        self._object_q: np.ndarray | None = None  # the objects' positions at the end of the last segment
+
+    def run(self, plan: RunPlan, work_dir: Path) -> Recording:
+        self._object_q = None
+        return super().run(plan, work_dir)
+
+    def _segment_args(self, seg: Segment, q: np.ndarray) -> tuple[str, list[str], float]:
+        if seg.kind == "open_door":
+            return super()._segment_args(replace(seg, kind="reach"), q)
+        return super()._segment_args(seg, q)
+
+    def _after_segment(self, cols: dict[str, np.ndarray]) -> None:
+        names = [k for k in cols if k.startswith(OBJECT_PREFIX)]
+        self._object_q = np.array([cols[k][-1] for k in names]) if names else None
 
     def _timeout(self, sim_time: float) -> float:
         return 120.0 + 40.0 * sim_time
@@ -40,7 +61,10 @@ class MujocoDriver(SimDriver):
         return work_dir / f"seg{index:02d}-contacts.csv"
 
     def _extra_args(self, index: int, work_dir: Path) -> list[str]:
-        return ["--contacts", str(self._contacts_path(index, work_dir))]
+        args = ["--contacts", str(self._contacts_path(index, work_dir))]
+        if self._object_q is not None and len(self._object_q):
+            args += ["--object-q0", ",".join(repr(float(v) + 0.0) for v in self._object_q)]
+        return args
 
     def _contacts(self, index: int, work_dir: Path, offset: float) -> list[Contact]:
         path = self._contacts_path(index, work_dir)

@@ -198,6 +198,13 @@ class SimDriver:
                 raise UsageError(f"the {self.target} target cannot run {seg.kind!r} segments")
             self.build(seg.controller)
         parts: list[dict[str, np.ndarray]] = []
+
+        def add(cols: dict[str, np.ndarray], offset: float) -> None:
+            # at a junction the earlier segment's last row (a command never applied) goes
+            if parts and len(parts[-1]["t"]) > 1:
+                parts[-1] = {k: v[:-1] for k, v in parts[-1].items()}
+            parts.append({**cols, "t": cols["t"] + offset})
+
         events: dict[str, float] = {"run-start": 0.0}
         contacts: list[Contact] = []
         artifacts: dict[str, str] = {}
@@ -219,9 +226,7 @@ class SimDriver:
                 tail = " ".join(run.stderr.strip().splitlines()[-3:])
                 failure = f"segment {i} ({seg.kind}): main exited with {why}: {tail}".strip()
                 if rows:
-                    cols = dict(cols)
-                    cols["t"] = cols["t"] + offset
-                    parts.append(cols)
+                    add(cols, offset)
                 break
             end = self._end_time(seg, run, cols)
             events[seg.end_event] = offset + end
@@ -230,15 +235,11 @@ class SimDriver:
                     f"segment {i} (move): goal not reached within {seg.duration_s} s "
                     f"(|q - goal| = {run.result.get('goal_error')})"
                 )
-            last = i == len(plan.segments) - 1
-            t = cols["t"]
-            keep = slice(None) if last or rows == 1 else slice(0, rows - 1)
-            part = {k: v[keep] for k, v in cols.items()}
-            part["t"] = t[keep] + offset
-            parts.append(part)
+            add(cols, offset)
+            self._after_segment(cols)
             q = np.array([cols[f"q_{j}"][-1] for j in self.joints])
             qd = np.array([cols[f"qd_{j}"][-1] for j in self.joints])
-            offset += float(t[-1])
+            offset += float(cols["t"][-1])
         merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
         t = merged.get("t", np.zeros(0))
         events["run-end"] = float(t[-1]) if len(t) else 0.0
@@ -276,6 +277,10 @@ class SimDriver:
     def _add_contact_artifact(self, index: int, seg: Segment, work_dir: Path, artifacts: dict[str, str]) -> None:
         return None
 
+    def _after_segment(self, cols: dict[str, np.ndarray]) -> None:
+        """Called with a completed segment's log columns (mujoco: keeps the objects' end state)."""
+        return None
+
     def _contact_list(self, contacts: list[Contact]) -> list[Contact] | None:
         return None
 
@@ -287,7 +292,7 @@ class SimDriver:
         if seg.kind == "move":
             gt = run.result.get("goal_time")
             return float(gt) if run.result.get("goal_reached") and gt is not None else seg.duration_s
-        if seg.kind == "reach" and seg.pose_goal is not None:
+        if seg.kind in ("reach", "open_door") and seg.pose_goal is not None:
             q = np.column_stack([cols[f"q_{j}"] for j in self.joints])
             _, frame = self.fpk().fpk(q)
             dist = np.linalg.norm(frame[:, :3, 3] - np.asarray(seg.pose_goal[9:12], dtype=float), axis=1)
