@@ -195,7 +195,11 @@ def built_target(
     :class:`UsageError` with their messages; a failed build a :class:`~exsce.bdd.run.cache.TargetBuildError`."""
     robot = world_robot(Path(setup.world_file))
     choice = controller_choice(setup, controller_key, robot.q0)
-    files = (files_of or target_files)(setup, target, choice, robot)
+    try:
+        files = (files_of or target_files)(setup, target, choice, robot)
+    except UsageError as exc:  # name the binding's entry on every line of the generator's message
+        where = f"binding: controllers.{controller_key} ({choice.name}, target {target})"
+        raise UsageError("\n".join(f"{where}: {line}" for line in str(exc).splitlines())) from None
     info = cached_build(Path(setup.cache_dir), target, files)
     main = info.path / "build" / "main"
     if not main.is_file():

@@ -63,8 +63,6 @@ class SimDriver:
 
     target = "sim"
     capabilities: frozenset[str] = frozenset({"hold", "move", "reach"})
-    #: the log file name of main's default (unused: every run names its log)
-    _tag = "sim"
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -111,7 +109,7 @@ class SimDriver:
         except subprocess.TimeoutExpired:
             self._kill(proc)
             out, err = proc.communicate(timeout=10)
-            return -9, out, f"timed out after {self._timeout(sim_time):.0f} s\n{err}"
+            return -9, out, f"timed out after {self._timeout(sim_time):.3g} s\n{err}"
         finally:
             self._proc = None
         return proc.returncode, out, err
