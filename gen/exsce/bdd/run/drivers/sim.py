@@ -11,6 +11,9 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
   the end frame (FPK of the logged q, :func:`exsce.compile`) is within ``goal_tol`` m of the goal's
   position, else ``duration_s``.
 
+A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
+any other (with a note), for the predicates to judge; a divergence (exit 3), a rejected goal, a
+killed or timed-out process end the run there with ``failure`` set (the samples so far are kept).
 The recording's ``tau`` is the controller's command before clamping (``main --log-command``: the
 ``taucmd_*`` columns); ``clamped`` sums ``main``'s clamped joint commands. At a junction the earlier
 segment's last row (a command never applied) is dropped, so the time base is strictly increasing.
@@ -60,8 +63,6 @@ class SimDriver:
 
     target = "sim"
     capabilities: frozenset[str] = frozenset({"hold", "move", "reach"})
-    #: the log file name of main's default (unused: every run names its log)
-    _tag = "sim"
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -108,7 +109,7 @@ class SimDriver:
         except subprocess.TimeoutExpired:
             self._kill(proc)
             out, err = proc.communicate(timeout=10)
-            return -9, out, f"timed out after {self._timeout(sim_time):.0f} s\n{err}"
+            return -9, out, f"timed out after {self._timeout(sim_time):.3g} s\n{err}"
         finally:
             self._proc = None
         return proc.returncode, out, err
@@ -195,6 +196,13 @@ class SimDriver:
                 raise UsageError(f"the {self.target} target cannot run {seg.kind!r} segments")
             self.build(seg.controller)
         parts: list[dict[str, np.ndarray]] = []
+
+        def add(cols: dict[str, np.ndarray], offset: float) -> None:
+            # at a junction the earlier segment's last row (a command never applied) goes
+            if parts and len(parts[-1]["t"]) > 1:
+                parts[-1] = {k: v[:-1] for k, v in parts[-1].items()}
+            parts.append({**cols, "t": cols["t"] + offset})
+
         events: dict[str, float] = {"run-start": 0.0}
         contacts: list[Contact] = []
         artifacts: dict[str, str] = {}
@@ -209,14 +217,14 @@ class SimDriver:
             clamped += int(run.result.get("clamped", 0) or 0)
             events[seg.start_event] = offset
             rows = len(cols.get("t", ()))
-            if run.status != 0 or rows == 0:
+            if run.status == 4 and rows:  # unstable: a complete run, judged by its signals
+                notes.append(f"segment {i} ({seg.kind}): {' '.join(run.stderr.strip().splitlines()[-1:])}")
+            elif run.status != 0 or rows == 0:
                 why = _STATUS.get(run.status, f"status {run.status}")
                 tail = " ".join(run.stderr.strip().splitlines()[-3:])
                 failure = f"segment {i} ({seg.kind}): main exited with {why}: {tail}".strip()
                 if rows:
-                    cols = dict(cols)
-                    cols["t"] = cols["t"] + offset
-                    parts.append(cols)
+                    add(cols, offset)
                 break
             end = self._end_time(seg, run, cols)
             events[seg.end_event] = offset + end
@@ -225,15 +233,11 @@ class SimDriver:
                     f"segment {i} (move): goal not reached within {seg.duration_s} s "
                     f"(|q - goal| = {run.result.get('goal_error')})"
                 )
-            last = i == len(plan.segments) - 1
-            t = cols["t"]
-            keep = slice(None) if last or rows == 1 else slice(0, rows - 1)
-            part = {k: v[keep] for k, v in cols.items()}
-            part["t"] = t[keep] + offset
-            parts.append(part)
+            add(cols, offset)
+            self._after_segment(cols)
             q = np.array([cols[f"q_{j}"][-1] for j in self.joints])
             qd = np.array([cols[f"qd_{j}"][-1] for j in self.joints])
-            offset += float(t[-1])
+            offset += float(cols["t"][-1])
         merged = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]} if parts else {}
         t = merged.get("t", np.zeros(0))
         events["run-end"] = float(t[-1]) if len(t) else 0.0
@@ -271,6 +275,10 @@ class SimDriver:
     def _add_contact_artifact(self, index: int, seg: Segment, work_dir: Path, artifacts: dict[str, str]) -> None:
         return None
 
+    def _after_segment(self, cols: dict[str, np.ndarray]) -> None:
+        """Called with a completed segment's log columns (mujoco: keeps the objects' end state)."""
+        return None
+
     def _contact_list(self, contacts: list[Contact]) -> list[Contact] | None:
         return None
 
@@ -282,7 +290,7 @@ class SimDriver:
         if seg.kind == "move":
             gt = run.result.get("goal_time")
             return float(gt) if run.result.get("goal_reached") and gt is not None else seg.duration_s
-        if seg.kind == "reach" and seg.pose_goal is not None:
+        if seg.kind in ("reach", "open_door") and seg.pose_goal is not None:
             q = np.column_stack([cols[f"q_{j}"] for j in self.joints])
             _, frame = self.fpk().fpk(q)
             dist = np.linalg.norm(frame[:, :3, 3] - np.asarray(seg.pose_goal[9:12], dtype=float), axis=1)
