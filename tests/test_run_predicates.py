@@ -247,3 +247,27 @@ def test_located_at_and_in_state() -> None:
     during = P.select_window(T, EVENTS, "during", after=START, before=END)
     with pytest.raises(P.ClauseFailed, match=r"joint error from state open 1.1 rad or m at t = 0.500 s"):
         P.in_state(rec, during, door, 0.05, "k:door", "open")
+
+
+def test_door_push_plan_by_hand() -> None:
+    """The shipped door at the world origin: hinge at (-0.025, 0.025) about z, leaf 0.05 × 0.93 m in the hinge's
+    frame x ∈ [0, 0.05], y ∈ [0, 0.93]. Opening (the angle grows) moves the leaf towards -x, so it is pushed on
+    its +x face (x = 0.05), half its width (0.465 m) from the hinge: at angle θ that point is
+    hinge + Rz(θ)·(0.05, 0.465), the face's outward normal (cos θ, sin θ)."""
+    from exsce.bdd.run.geometry import door_push
+    from exsce.env.world.objects import load_object
+    from exsce.env.world.world import Instance
+
+    door = Instance("d", load_object("door"), "world", np.eye(4), np.eye(4), "door-fully-closed", [0.0])
+    plan = door_push(door, 0.8, 1.6)
+
+    def at(theta: float, off: float) -> list[float]:
+        c, s = math.cos(theta), math.sin(theta)
+        x, y = 0.05 + off, 0.465
+        return [-0.025 + c * x - s * y, 0.025 + s * x + c * y, 0.8]
+
+    assert plan.joint == "d/hinge" and (plan.start, plan.goal) == (0.0, 1.6)
+    assert plan.approach == pytest.approx(at(0.0, 0.1), abs=1e-12)
+    assert plan.angles == pytest.approx(np.arange(1, 17) * 0.1)
+    assert plan.pushes[0] == pytest.approx(at(0.1, 0.03), abs=1e-12)
+    assert plan.pushes[-1] == pytest.approx(at(1.6, 0.03), abs=1e-12)

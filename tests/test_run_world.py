@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import shutil
 from pathlib import Path
@@ -11,7 +12,7 @@ import pytest
 
 from exsce.bdd.run.jobs import Job
 from exsce.bdd.run.predicates import ClauseFailed
-from exsce.bdd.run.recording import Recording, RunPlan
+from exsce.bdd.run.recording import Contact, Recording, RunPlan
 from exsce.bdd.run.world import open_world
 from exsce.bdd.steps import Iri, Quantity, UndefinedPredicate
 from exsce.env.world.world import body_poses
@@ -303,3 +304,53 @@ def test_a_move_into_a_wall_is_a_geometric_contact_on_sim(tmp_path: Path) -> Non
     with pytest.raises(ClauseFailed, match=r"distance to the walls -0.0\d+ m"):
         w.keeps_distance(agn=k("gen3"), dist=Quantity(5, "cm"))
     assert w.finish()["signals"]["wall_dist"][-1] < 0
+
+
+DOOR_WORLD = {
+    "world": "door-reach",
+    "floorplan": "two.floorplan",
+    "objects": [
+        {
+            "name": "door-1",
+            "object": "door",
+            "frame": "door",
+            "pose": {"xyz": [-0.5, 0.0, 0.0], "rpy": [0, 0, -1.5707963267948966]},
+            "state": "door-fully-closed",
+        }
+    ],
+    "robot": {
+        "model": [],
+        "frame": "world",
+        "pose": {"xyz": [6.6, 4.2, 0.0], "rpy": [0, 0, -1.5707963267948966]},
+        "q0": [0.0, 0.7, 0.0, 1.9, 0.0, 0.55, 0.0],
+    },
+}
+
+
+def test_open_door_plans_an_approach_and_pushes_and_owns_its_door_contacts(folder: Path) -> None:
+    (folder / "door.world.json").write_text(json.dumps(DOOR_WORLD))
+    (folder / "door.json").write_text(
+        json.dumps({**BINDING, "world": "door.world.json", "objects": {"k:door": {"instance": "door-1"}}})
+    )
+
+    class Pusher(ScriptedDriver):
+        def run(self, plan: RunPlan, work_dir: Path) -> Recording:
+            rec = super().run(plan, work_dir)
+            rec.contacts = [Contact(5.0, "bracelet_link", "door-1/leaf"), Contact(16.995, "forearm_link", "a-wall-1/0")]
+            return rec
+
+    drv = Pusher(frozenset({"hold", "move", "reach", "open_door"}))
+    w = open_world(job(folder, "mujoco", folder / "door.json"), driver=drv)
+    w.open_door(agn=k("gen3"), obj=k("door"), suffix="during", after=k("o0"), before=k("o1"))
+    with pytest.raises(ClauseFailed, match=r"contact of forearm_link with a-wall-1/0 at t = 16.995 s"):
+        w.moves_safely(agn=k("gen3"))  # the push's own contact with the door at 5 s is not a fault
+    segs = drv.plans[0].segments
+    assert [s.kind for s in segs] == ["reach"] + ["open_door"] * 16
+    assert segs[0].start_event == K + "o0" and segs[-1].end_event == K + "o1"
+    assert all(a.end_event == b.start_event for a, b in itertools.pairwise(segs))
+    # the robot is on the pushing side: the approach point is nearer to it than the first push point
+    mount = np.array(DOOR_WORLD["robot"]["pose"]["xyz"])
+    approach = (w.world.robot_mount @ np.array([*segs[0].pose_goal[9:], 1.0]))[:3]
+    first = (w.world.robot_mount @ np.array([*segs[1].pose_goal[9:], 1.0]))[:3]
+    assert np.linalg.norm(approach - mount) < np.linalg.norm(first - mount)
+    w.finish()

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -237,3 +238,92 @@ class RobotGeometry:
             [names[x] for x in cap],
             [prisms[x].name for x in solid],
         )
+
+
+@dataclass(frozen=True)
+class DoorPush:
+    """Where the end frame goes to push a door open: an approach point, then points along the leaf's arc."""
+
+    joint: str  # <instance>/<joint>
+    start: float  # hinge angle now (rad)
+    goal: float  # hinge angle of the open state (rad)
+    approach: np.ndarray  # (3,) world: in front of the leaf, ``standoff`` m off its face
+    pushes: np.ndarray  # (K, 3) world: the contact point at each waypoint angle, ``reach`` m off the face
+    angles: np.ndarray  # (K,) the waypoint angles
+
+
+def door_push(
+    instance: object,
+    height: float,
+    goal: float,
+    *,
+    fraction: float = 0.5,
+    step: float = 0.1,
+    standoff: float = 0.1,
+    contact: float = 0.03,
+) -> DoorPush:
+    """A push plan for an instance with one revolute joint whose child carries the leaf (its largest box).
+
+    The contact point is on the leaf's face that leads *against* the opening motion (the face the leaf
+    moves away from), ``fraction`` of the leaf's width from the hinge, at ``height`` (world z, clipped to
+    the leaf). The approach point is ``standoff`` m off that face; each push point is the contact point
+    at the next waypoint angle, ``contact`` m off the face (less than the end capsule's radius: it
+    presses). Raises ValueError naming what the instance lacks.
+    """
+    from exsce.env.world.world import body_poses
+    from exsce.model.index import JointType
+
+    inst: Any = instance
+    model = inst.object.model
+    movable = model.movable_joints()
+    if len(movable) != 1 or movable[0].type is not JointType.REVOLUTE:
+        raise ValueError(f"{inst.name} is not a door: it needs exactly one revolute joint")
+    joint = movable[0]
+    boxes = [s for s in inst.object.shapes if s.kind == "box" and s.body == joint.child]
+    if not boxes:
+        raise ValueError(f"{inst.name} has no box on {joint.child} to push")
+    leaf = max(boxes, key=lambda s: float(np.prod(s.size)))
+    start = float(inst.q0[0])
+
+    def frame(theta: float) -> np.ndarray:
+        return body_poses(model, inst.pose, [theta])[joint.child] @ leaf.pose
+
+    m0 = frame(start)
+    size = np.asarray(leaf.size, dtype=float)
+    thin = int(np.argmin(size))
+    hinge_pose = body_poses(model, inst.pose, [start])[joint.child]
+    axis_w = hinge_pose[:3, :3] @ np.asarray(joint.axis, dtype=float)
+    hinge_w = hinge_pose[:3, 3]
+    centre = m0[:3, 3]
+    r = centre - hinge_w - axis_w * float((centre - hinge_w) @ axis_w)
+    motion = np.cross(axis_w, r)  # where the leaf's centre goes when the angle grows
+    normal_w = m0[:3, thin]
+    sign = -1.0 if float(normal_w @ motion) > 0 else 1.0  # the face whose outward normal is against the motion
+    width = [k for k in range(3) if k != thin and abs(float(m0[:3, k] @ axis_w)) < 0.5]
+    if not width:
+        raise ValueError(f"{inst.name}: its leaf has no axis across the hinge")
+    w = width[0]
+    along = float(m0[:3, w] @ r) / (np.linalg.norm(r) or 1.0)
+    local = np.zeros(3)
+    local[thin] = sign * size[thin] / 2
+    local[w] = (fraction - 0.5) * size[w] * (1.0 if along > 0 else -1.0)
+    vert = next(k for k in range(3) if k not in (thin, w))
+    zc = float(m0[2, 3])
+    half = size[vert] / 2 * abs(float(m0[2, vert]))
+    local[vert] = float(np.clip(height - zc, -half + 0.05, half - 0.05)) / (float(m0[2, vert]) or 1.0)
+
+    def point(theta: float, off: float) -> np.ndarray:
+        m = frame(theta)
+        p = m[:3, :3] @ local + m[:3, 3]
+        return p + m[:3, thin] * sign * off
+
+    n = max(1, math.ceil(abs(goal - start) / step))
+    angles = start + (goal - start) * np.arange(1, n + 1) / n
+    return DoorPush(
+        f"{inst.name}/{joint.name}",
+        start,
+        goal,
+        point(start, standoff),
+        np.array([point(float(a), contact) for a in angles]),
+        angles,
+    )

@@ -113,6 +113,7 @@ class ScenarioWorld:
         self._record_cache: dict[str, Any] | None = None
         self._wall_signal: tuple[np.ndarray, np.ndarray] | None = None
         self.n_auto = 0
+        self._pushed: list[tuple[str, str, str, float]] = []  # open_door: (door, start event, end event, settle)
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -377,7 +378,9 @@ class ScenarioWorld:
         self.event_names[end.iri] = end.curie
         return start.iri, end.iri
 
-    def _queue(self, hook: str, kind: str, fn: Callable[[], tuple[Segment, np.ndarray | None, str]]) -> None:
+    def _queue(self, hook: str, kind: str, fn: Callable[[], tuple[Any, Any, str]]) -> None:
+        """Queue the segment(s) ``fn`` plans: (segment or list, target point or list, description)."""
+
         def q() -> Outcome:
             if self.ran:
                 raise UndefinedPredicate("a behaviour after a Then step: every behaviour must come before the Thens")
@@ -385,8 +388,9 @@ class ScenarioWorld:
             if kind not in caps:
                 raise UndefinedPredicate(f"the {self.job.target} target cannot run '{kind}'")
             seg, target, text = fn()
-            self.segments.append(seg)
-            self.segment_targets.append(target)
+            segs = seg if isinstance(seg, list) else [seg]
+            self.segments += segs
+            self.segment_targets += target if isinstance(target, list) else [target]
             return Outcome(f"queued: {text}")
 
         self._clause(hook, q)
@@ -451,18 +455,65 @@ class ScenarioWorld:
         self._queue("reach", "reach", make)
 
     def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
-        """Undefined on every target for now: the driver must run it (capability "open_door").
+        """Push the door open: reach a point in front of its leaf, then push it along the leaf's arc.
 
-        A push along the door's arc as successive reach segments would not be honest on the mujoco
-        target: its driver restarts every object from its world state at each segment, so the door
-        would swing back between the waypoints.
+        Needs a target that runs "open_door" segments and keeps the objects' state between segments
+        (mujoco). The plan (:func:`exsce.bdd.run.geometry.door_push`): the contact point on the face the
+        leaf moves away from, half its width from the hinge, at the object's bound height (else the
+        mount's height + 0.5 m); one reach to 0.1 m off the face, then one push of at most 1 s per
+        0.1 rad of the arc up to the door's most open state, each to the contact point at the next angle
+        0.03 m off the face (the end capsule, radius 0.04 m, presses on the leaf).
         """
 
-        def make() -> tuple[Segment, np.ndarray | None, str]:
+        def make() -> tuple[Any, Any, str]:
+            from exsce.bdd.run.geometry import door_push
+
             self._agent(agn)
-            if self._object(obj).instance is None:
+            o = self._object(obj)
+            inst = next((i for i in self.world.instances if i.name == o.instance), None)
+            if inst is None:
                 raise UndefinedPredicate(f"{_name(obj)} is not bound to a door instance of the world")
-            raise UndefinedPredicate(f"the {self.job.target} target has no door-opening plan in the scenario world")
+            joint = inst.object.model.movable_joints()
+            states = [v.get(joint[0].name) for v in inst.object.states.values()] if len(joint) == 1 else []
+            if not states or any(v is None for v in states):
+                raise UndefinedPredicate(f"{inst.name} is not a door with one hinge and states")
+            height = float(o.world_position[2]) if o.position is not None and o.world_position is not None else None
+            height = float(self.world.robot_mount[2, 3]) + 0.5 if height is None else height
+            try:
+                plan = door_push(inst, height, max(float(v) for v in states if v is not None))
+            except ValueError as exc:
+                raise UndefinedPredicate(str(exc)) from None
+            outward = plan.approach - plan.pushes[0]
+            if float(outward @ (self.world.robot_mount[:3, 3] - plan.pushes[0])) <= 0:
+                raise UndefinedPredicate(
+                    f"{inst.name} opens towards the robot: it would have to be pulled (no gripper in the model)"
+                )
+            a, b = self._events("open_door", suffix, kw)
+            tol = self.binding.tolerances
+            segs = [self._reach_segment(plan.approach, a, f"{b}#approached", tol["goal_time"], 0.0)]
+            n = len(plan.pushes)
+            for k, p in enumerate(plan.pushes):
+                start = segs[-1].end_event
+                end = b if k == n - 1 else f"{b}#push-{k + 1}"
+                seg = self._reach_segment(p, start, end, 1.0, tol["settle"] if k == n - 1 else 0.0)
+                segs.append(
+                    Segment(
+                        "open_door",
+                        seg.controller,
+                        seg.duration_s,
+                        seg.start_event,
+                        seg.end_event,
+                        pose_goal=seg.pose_goal,
+                        goal_tol=0.01,
+                        settle_s=seg.settle_s,
+                    )
+                )
+            self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
+            self.notes.append(
+                f"open_door {inst.name}: hinge {plan.start:g} → {plan.goal:g} rad in {n} pushes, "
+                f"contact at ({', '.join(f'{c:.3f}' for c in plan.pushes[0])}) m"
+            )
+            return segs, [plan.approach, *plan.pushes], f"open {inst.name} ({n} pushes)"
 
         self._queue("open_door", "open_door", make)
 
@@ -543,12 +594,23 @@ class ScenarioWorld:
             self._contacts = (found, f"geometric check every {P.GEOMETRY_PERIOD * 1000:g} ms")
         return self._contacts
 
+    def _intended(self, c: Any, rec: Recording) -> bool:
+        """A contact with the door an open_door behaviour pushes, while it pushes it, is the behaviour's own."""
+        for inst, start, end, settle in self._pushed:
+            t0, t1 = rec.events.get(start), rec.events.get(end)
+            if t0 is None or t1 is None:
+                continue
+            if t0 <= c.t <= t1 + settle + 1e-9 and c.world_body.startswith(f"{inst}/"):
+                return True
+        return False
+
     def moves_safely(self, suffix: str = "none", agn: Any = None, **kw: Any) -> None:
         def check() -> Outcome:
             self._agent(agn)
             rec, given = self._data()
             win = self._window(rec, suffix, kw, invariant=True, given=given)
             contacts, source = self._contacts_for(rec, given)
+            contacts = [c for c in contacts if not self._intended(c, rec)]
             return P.moves_safely(rec, win, P.joint_limits(self.robot), contacts, source)
 
         self._clause("moves_safely", check)
