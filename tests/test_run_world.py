@@ -353,4 +353,5 @@ def test_open_door_plans_an_approach_and_pushes_and_owns_its_door_contacts(folde
     approach = (w.world.robot_mount @ np.array([*segs[0].pose_goal[9:], 1.0]))[:3]
     first = (w.world.robot_mount @ np.array([*segs[1].pose_goal[9:], 1.0]))[:3]
     assert np.linalg.norm(approach - mount) < np.linalg.norm(first - mount)
-    w.finish()
+    events = w.finish()["events"]
+    assert list(events)[1:4] == ["k:o0", "k:o1#approached", "k:o1#push-1"] and events["k:o1"] == 17.0

@@ -509,6 +509,9 @@ class ScenarioWorld:
                     )
                 )
             self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
+            short = self.event_names.get(b, b)
+            for seg in segs[:-1]:
+                self.event_names[seg.end_event] = short + seg.end_event[len(b) :]
             self.notes.append(
                 f"open_door {inst.name}: hinge {plan.start:g} → {plan.goal:g} rad in {n} pushes, "
                 f"contact at ({', '.join(f'{c:.3f}' for c in plan.pushes[0])}) m"
