@@ -49,8 +49,10 @@ OBJECT_CONTEXTS = (
     "https://hbrs-sesame.github.io/metamodels/floor-plan/state.json",
     "https://w3id.org/exsce/metamodels/object-extension.json",
 )
-#: Shipped example objects (package data ``exsce/env/world/objects/<name>.json``).
-EXAMPLES = ("door", "drawer", "cabinet", "table")
+#: Shipped articulated example objects (package data ``exsce/env/world/objects/<name>.json``).
+EXAMPLES = ("door", "drawer", "cabinet")
+#: Shipped fixed objects (no movable joint; package data too).
+FIXED_EXAMPLES = ("table",)
 
 
 @dataclass(frozen=True)
@@ -95,7 +97,7 @@ def load_object(path: Path | str) -> ObjectModel:
     embedded robot does for :func:`exsce.model.api.load_model`; the test suite checks them) and are parsed
     once per process.
     """
-    if not Path(path).suffix and str(path) in EXAMPLES:
+    if not Path(path).suffix and str(path) in (*EXAMPLES, *FIXED_EXAMPLES):
         return copy.deepcopy(_example(str(path)))
     return _load_object_file(Path(path), run_shapes=True)
 
@@ -474,12 +476,21 @@ def table_document() -> dict[str, Any]:
     the legs (no degree of freedom; MuJoCo welds it). Object frame: the floor below the top's
     centre; one state ``standing`` with no joint position.
     """
-    legs = [("box", (0.05, 0.05, 0.71), (x * 0.55, y * 0.35, 0.355)) for x, y in ((1, 1), (1, -1), (-1, 1), (-1, -1))]
+    legs: list[tuple[str, tuple[float, ...], tuple[float, float, float]]] = [
+        ("box", (0.05, 0.05, 0.71), (x * 0.55, y * 0.35, 0.355)) for x, y in ((1, 1), (1, -1), (-1, 1), (-1, -1))
+    ]
     return object_document(
         "table",
         [
             LinkSpec("legs", 8.0, (0, 0, 0.355), box_inertia(8, 1.15, 0.75, 0.71), legs, "Wood"),
-            LinkSpec("top", 17.0, (0, 0, 0.0), box_inertia(17, 1.2, 0.8, 0.04), [("box", (1.2, 0.8, 0.04), (0, 0, 0))], "Wood"),
+            LinkSpec(
+                "top",
+                17.0,
+                (0, 0, 0.0),
+                box_inertia(17, 1.2, 0.8, 0.04),
+                [("box", (1.2, 0.8, 0.04), (0, 0, 0))],
+                "Wood",
+            ),
         ],
         [JointSpec("top-mount", JointType.FIXED, "legs", "top", (0.0, 0.0, 0.73))],
         {"standing": {}},
