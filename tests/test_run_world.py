@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import itertools
 import json
 import shutil
 from pathlib import Path
@@ -347,11 +346,13 @@ def test_open_door_plans_an_approach_and_pushes_and_owns_its_door_contacts(folde
     segs = drv.plans[0].segments
     assert [s.kind for s in segs] == ["reach"] + ["open_door"] * 16
     assert segs[0].start_event == K + "o0" and segs[-1].end_event == K + "o1"
-    assert all(a.end_event == b.start_event for a, b in itertools.pairwise(segs))
+    assert [s.start_event for s in segs[1:3]] == [K + "o1#push-1-start", K + "o1#push-2-start"]
+    assert [s.end_event for s in segs[:3]] == [K + "o1#approached", K + "o1#push-1", K + "o1#push-2"]
     # the robot is on the pushing side: the approach point is nearer to it than the first push point
     mount = np.array(DOOR_WORLD["robot"]["pose"]["xyz"])
     approach = (w.world.robot_mount @ np.array([*segs[0].pose_goal[9:], 1.0]))[:3]
     first = (w.world.robot_mount @ np.array([*segs[1].pose_goal[9:], 1.0]))[:3]
     assert np.linalg.norm(approach - mount) < np.linalg.norm(first - mount)
     events = w.finish()["events"]
-    assert list(events)[1:4] == ["k:o0", "k:o1#approached", "k:o1#push-1"] and events["k:o1"] == 17.0
+    assert list(events)[1:5] == ["k:o0", "k:o1#approached", "k:o1#push-1-start", "k:o1#push-1"]
+    assert events["k:o1"] == 17.0

@@ -460,7 +460,7 @@ class ScenarioWorld:
         Needs a target that runs "open_door" segments and keeps the objects' state between segments
         (mujoco). The plan (:func:`exsce.bdd.run.geometry.door_push`): the contact point on the face the
         leaf moves away from, half its width from the hinge, at the object's bound height (else the
-        mount's height + 0.5 m); one reach to 0.1 m off the face, then one push of at most 1 s per
+        mount's height + 0.5 m); one reach (at most 5 s) to 0.1 m off the face, then one push of at most 1 s per
         0.1 rad of the arc up to the door's most open state, each to the contact point at the next angle
         0.03 m off the face (the end capsule, radius 0.04 m, presses on the leaf).
         """
@@ -490,10 +490,11 @@ class ScenarioWorld:
                 )
             a, b = self._events("open_door", suffix, kw)
             tol = self.binding.tolerances
-            segs = [self._reach_segment(plan.approach, a, f"{b}#approached", tol["goal_time"], 0.0)]
+            # each segment has its own start event: a driver sets a segment's start after the previous end
+            segs = [self._reach_segment(plan.approach, a, f"{b}#approached", min(tol["goal_time"], 5.0), 0.0)]
             n = len(plan.pushes)
             for k, p in enumerate(plan.pushes):
-                start = segs[-1].end_event
+                start = f"{b}#push-{k + 1}-start"
                 end = b if k == n - 1 else f"{b}#push-{k + 1}"
                 seg = self._reach_segment(p, start, end, 1.0, tol["settle"] if k == n - 1 else 0.0)
                 segs.append(
@@ -510,8 +511,10 @@ class ScenarioWorld:
                 )
             self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
             short = self.event_names.get(b, b)
-            for seg in segs[:-1]:
-                self.event_names[seg.end_event] = short + seg.end_event[len(b) :]
+            for seg in segs:
+                for e in (seg.start_event, seg.end_event):
+                    if e.startswith(b):
+                        self.event_names[e] = short + e[len(b) :]
             self.notes.append(
                 f"open_door {inst.name}: hinge {plan.start:g} → {plan.goal:g} rad in {n} pushes, "
                 f"contact at ({', '.join(f'{c:.3f}' for c in plan.pushes[0])}) m"
