@@ -271,3 +271,4 @@ def test_door_push_plan_by_hand() -> None:
     assert plan.angles == pytest.approx(np.arange(1, 17) * 0.1)
     assert plan.pushes[0] == pytest.approx(at(0.1, 0.03), abs=1e-12)
     assert plan.pushes[-1] == pytest.approx(at(1.6, 0.03), abs=1e-12)
+    assert plan.axis == pytest.approx([0.0, 0.0, 1.0])

@@ -353,6 +353,12 @@ def test_open_door_plans_an_approach_and_pushes_and_owns_its_door_contacts(folde
     approach = (w.world.robot_mount @ np.array([*segs[0].pose_goal[9:], 1.0]))[:3]
     first = (w.world.robot_mount @ np.array([*segs[1].pose_goal[9:], 1.0]))[:3]
     assert np.linalg.norm(approach - mount) < np.linalg.norm(first - mount)
+    # the end frame turns with the leaf: the last push's orientation is the start's turned 1.6 rad about world z
+    # (the mount is turned by -π/2 about z, which commutes with a turn about z)
+    r0 = np.array(segs[0].pose_goal[:9]).reshape(3, 3, order="F")
+    c, s = np.cos(1.6), np.sin(1.6)
+    rz = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+    assert np.array(segs[-1].pose_goal[:9]).reshape(3, 3, order="F") == pytest.approx(rz @ r0, abs=1e-9)
     events = w.finish()["events"]
     assert list(events)[1:5] == ["k:o0", "k:o1#approached", "k:o1#push-1-start", "k:o1#push-1"]
     assert events["k:o1"] == 17.0

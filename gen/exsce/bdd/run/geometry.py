@@ -250,6 +250,7 @@ class DoorPush:
     approach: np.ndarray  # (3,) world: in front of the leaf, ``standoff`` m off its face
     pushes: np.ndarray  # (K, 3) world: the contact point at each waypoint angle, ``reach`` m off the face
     angles: np.ndarray  # (K,) the waypoint angles
+    axis: np.ndarray  # (3,) the hinge axis in the world (the leaf turns about it as the angle grows)
 
 
 def door_push(
@@ -326,4 +327,5 @@ def door_push(
         point(start, standoff),
         np.array([point(float(a), contact) for a in angles]),
         angles,
+        axis_w / np.linalg.norm(axis_w),
     )

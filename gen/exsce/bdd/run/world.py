@@ -435,8 +435,10 @@ class ScenarioWorld:
             self._plan_rot = self.kin.fpk_root(np.array(q))[1][0, :3, :3]
         return self._plan_rot
 
-    def _reach_segment(self, p_world: np.ndarray, a: str, b: str, duration: float, settle: float) -> Segment:
-        rot = self._orientation()
+    def _reach_segment(
+        self, p_world: np.ndarray, a: str, b: str, duration: float, settle: float, rot: np.ndarray | None = None
+    ) -> Segment:
+        rot = self._orientation() if rot is None else rot
         inv = np.linalg.inv(self.world.robot_mount)
         p_root = (inv @ np.append(p_world, 1.0))[:3]
         pose = tuple(float(v) for v in (*rot.ravel(order="F"), *p_root))
@@ -462,7 +464,8 @@ class ScenarioWorld:
         leaf moves away from, half its width from the hinge, at the object's bound height (else the
         mount's height + 0.5 m); one reach (at most 5 s) to 0.1 m off the face, then one push of at most 1 s per
         0.1 rad of the arc up to the door's most open state, each to the contact point at the next angle
-        0.03 m off the face (the end capsule, radius 0.04 m, presses on the leaf).
+        0.03 m off the face (the end capsule, radius 0.04 m, presses on the leaf), the end frame's
+        orientation turned with the leaf about the hinge axis.
         """
 
         def make() -> tuple[Any, Any, str]:
@@ -490,13 +493,18 @@ class ScenarioWorld:
                 )
             a, b = self._events("open_door", suffix, kw)
             tol = self.binding.tolerances
+            from exsce.env.world.mjcf_robot import rot
+
+            m, r0 = self.world.robot_mount[:3, :3], self._orientation()
             # each segment has its own start event: a driver sets a segment's start after the previous end
             segs = [self._reach_segment(plan.approach, a, f"{b}#approached", min(tol["goal_time"], 5.0), 0.0)]
             n = len(plan.pushes)
             for k, p in enumerate(plan.pushes):
                 start = f"{b}#push-{k + 1}-start"
                 end = b if k == n - 1 else f"{b}#push-{k + 1}"
-                seg = self._reach_segment(p, start, end, 1.0, tol["settle"] if k == n - 1 else 0.0)
+                # the end frame turns with the leaf (about the hinge axis), so the wrist keeps its angle to it
+                turn = m.T @ rot(tuple(float(x) for x in plan.axis), float(plan.angles[k]) - plan.start) @ m @ r0
+                seg = self._reach_segment(p, start, end, 1.0, tol["settle"] if k == n - 1 else 0.0, turn)
                 segs.append(
                     Segment(
                         "open_door",
