@@ -16,8 +16,11 @@
  * cycles x (1 / --rate-hz, or --period-ms, default 1 ms: the mock's and Kortex's cycle), but never
  * ahead of the wall clock since cycle 0 (--setpoint-clock robot: not held to the wall clock, for a
  * lock-step robot such as the mock; see clock_tick).
- * Other options: --rate-hz R (0 = free running, the default; else paced with an absolute
- * clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N cycles, the
+ * Other options: --log PATH (a CSV row per cycle: t (the set-point clock), q, qd, and tau, the
+ * command the law computed, before the robif clamps it; written through a static buffer, no heap
+ * per cycle), --stop-after-goal S (controller law: stop S seconds of set-point time after the goal
+ * was reached, see gen3_law_goal_reached), --rate-hz R (0 = free running, the default; else paced
+ * with an absolute clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N cycles, the
  * controller stalls for MS milliseconds between read and write), plus every option of
  * exsce_gen3_configure (see exsce_gen3.h).
  * Exit status: 0 done; 2 configuration / robot unreachable; 3 watchdog; 4 protective stop
@@ -69,7 +72,64 @@ struct app {
     unsigned long sp_applied, sp_refused, sp_ignored;
     double sp_rx_s;          /* arrival of the last applied set-point frame (CLOCK_MONOTONIC) */
     long sp_cycle;           /* the cycle that applied it */
+    const char *log_path;    /* --log: CSV per cycle, or NULL */
+    double stop_after_goal;  /* --stop-after-goal S, or < 0: run every cycle */
 };
+
+/* --log: one row per cycle through a static buffer (no heap per cycle; flushed when full and at exit) */
+static char g_log_buf[1 << 16];
+static FILE *g_log;
+static long g_log_rows;
+
+static const char *joint_name(int j)
+{
+#ifdef EXSCE_GEN3_WITH_CONTROLLER
+    return gen3_law_joint_name(j);
+#else
+    static const char *const names[NJ] = {"joint_1", "joint_2", "joint_3", "joint_4", "joint_5", "joint_6", "joint_7"};
+    return names[j];
+#endif
+}
+
+static int log_open(const char *path, char *err, size_t errlen)
+{
+    static const char *const prefix[3] = {"q_", "qd_", "tau_"};
+    int k, j;
+    g_log = fopen(path, "w");
+    if (g_log == NULL || setvbuf(g_log, g_log_buf, _IOFBF, sizeof g_log_buf) != 0) {
+        snprintf(err, errlen, "log: cannot write '%s'", path);
+        if (g_log) fclose(g_log);
+        g_log = NULL;
+        return -1;
+    }
+    fputs("t", g_log);
+    for (k = 0; k < 3; ++k)
+        for (j = 0; j < NJ; ++j) fprintf(g_log, ",%s%s", prefix[k], joint_name(j));
+    fputc('\n', g_log);
+    return 0;
+}
+
+static void log_row(double t, const double q[NJ], const double qd[NJ], const double tau[NJ])
+{
+    int j;
+    fprintf(g_log, "%.9f", t);
+    for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", q[j]);
+    for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", qd[j]);
+    for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", tau[j]);
+    fputc('\n', g_log);
+    g_log_rows++;
+}
+
+/* close the log; 0, or -1 when a write failed (disk full, ...) */
+static int log_close(void)
+{
+    int bad;
+    if (g_log == NULL) return 0;
+    bad = ferror(g_log) != 0;
+    bad |= fclose(g_log) != 0;
+    g_log = NULL;
+    return bad ? -1 : 0;
+}
 
 static int law_zero(void *user, const double q[NJ], const double qd[NJ], const double tau_msr[NJ],
                     double tau_cmd[NJ])
@@ -153,6 +213,22 @@ static int app_option(void *user, const char *key, const char *value, char *err,
             return -1;
         }
         a->period_s = ms / 1000.0;
+        return 1;
+    }
+    if (strcmp(key, "log") == 0) {
+        if (!value[0]) {
+            snprintf(err, errlen, "log: expected a file path");
+            return -1;
+        }
+        a->log_path = value;
+        return 1;
+    }
+    if (strcmp(key, "stop-after-goal") == 0) {
+        a->stop_after_goal = strtod(value, &end);
+        if (*end || !(a->stop_after_goal >= 0.0 && a->stop_after_goal <= 1e6)) {
+            snprintf(err, errlen, "stop-after-goal: expected seconds in [0, 1e6], got '%s'", value);
+            return -1;
+        }
         return 1;
     }
     if (strcmp(key, "setpoint-clock") == 0) {
@@ -344,7 +420,7 @@ int main(int argc, char **argv)
     double q[NJ], qd[NJ], tau[NJ], tau_cmd[NJ], q0[NJ], max_dq = 0.0, t0 = 0.0, t1 = 0.0;
     char stats[1024], msg[256];
     long c = 0;
-    int rc, j, i, controller_law = 0;
+    int rc, j, i, controller_law = 0, goal_stop = 0, log_bad = 0;
     unsigned first_fid = 0;
     struct timespec next;
 
@@ -353,15 +429,17 @@ int main(int argc, char **argv)
     a.period_s = 0.001;
     a.sp_cycle = -1;
     a.law_name = "zero";
+    a.stop_after_goal = -1.0;
     for (i = 1; i < argc; ++i)
         if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
             printf("usage: %s --device PATH [--transport slcan|slcan-pty|socketcan] [--cycles N] "
                    "[--law zero|const|gravity|controller] [--tau t1,...,t7] [--rate-hz R] [--watchdog-ms MS] "
                    "[--retransmit-ms MS] [--connect-timeout-ms MS] [--request-timeout-ms MS] [--torque-limits t1,...,t7] "
                    "[--velocity-limits v1,...,v7] [--allow-loosening-limits] [--initial-frame-id N] [--verbose 0|1] "
-                   "[--config FILE] [--period-ms MS] [--setpoint-clock bounded|robot]"
+                   "[--config FILE] [--period-ms MS] [--setpoint-clock bounded|robot] [--log FILE.csv]"
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
                    " [--trajectory FILE.csv] [--target q1,...,q7] [--param NAME=v1,...,vn] [--goal-tol RAD]"
+                   " [--stop-after-goal S]"
 #endif
                    "\n",
                    argv[0]);
@@ -381,8 +459,9 @@ int main(int argc, char **argv)
         law = law_controller;
         controller_law = 1;
     }
-    if (a.law_opts && law != law_controller) {
-        fprintf(stderr, "gen3_hold: --trajectory, --target, --param and --goal-tol need --law controller\n");
+    if ((a.law_opts || a.stop_after_goal >= 0.0) && law != law_controller) {
+        fprintf(stderr,
+                "gen3_hold: --trajectory, --target, --param, --goal-tol and --stop-after-goal need --law controller\n");
         return 2;
     }
     if (law == law_controller && gen3_law_check(r->cfg.velocity_limit, GEN3_VELOCITY_SHARE, msg, sizeof msg) != 0) {
@@ -390,7 +469,18 @@ int main(int argc, char **argv)
         return 2;
     }
 #endif
+#ifndef EXSCE_GEN3_WITH_CONTROLLER
+    if (a.stop_after_goal >= 0.0) {
+        fprintf(stderr, "gen3_hold: stop-after-goal: needs a build with the generated controller (exsce-gen --target "
+                        "kinova_gen3)\n");
+        return 2;
+    }
+#endif
     if (a.rate_hz > 0.0) a.period_s = 1.0 / a.rate_hz;
+    if (a.log_path && log_open(a.log_path, msg, sizeof msg) != 0) {
+        fprintf(stderr, "gen3_hold: %s\n", msg);
+        return 2;
+    }
     exsce_gen3_install_signal_handlers();
     rc = exsce_gen3_connect(r);
     if (rc == EXSCE_GEN3_OK) rc = exsce_gen3_start(r);
@@ -398,7 +488,7 @@ int main(int argc, char **argv)
         first_fid = r->frame_id;
         clock_gettime(CLOCK_MONOTONIC, &next);
         t0 = now_s();
-        for (c = 0; c < a.cycles; ++c) {
+        for (c = 0; c < a.cycles && !goal_stop; ++c) {
             rc = exsce_gen3_read(r, q, qd, tau);
             if (rc != EXSCE_GEN3_OK) break;
             clock_tick(&a, c);
@@ -421,6 +511,7 @@ int main(int argc, char **argv)
                 if (fabs(q[j] - q0[j]) > max_dq) max_dq = fabs(q[j] - q0[j]);
             take_setpoint(&a, r, controller_law, c);
             if (law(&a, q, qd, tau, tau_cmd) != 0) break;
+            if (g_log) log_row(a.now, q, qd, tau_cmd); /* before write: the command before the robif clamps it */
             if (a.stall_ms > 0.0 && c == a.stall_after) {
                 struct timespec st;
                 st.tv_sec = (time_t)(a.stall_ms / 1000.0);
@@ -439,6 +530,14 @@ int main(int argc, char **argv)
             }
             rc = exsce_gen3_write(r, tau_cmd);
             if (rc != EXSCE_GEN3_OK) break;
+#ifdef EXSCE_GEN3_WITH_CONTROLLER
+            {
+                double since;
+                if (controller_law && a.stop_after_goal >= 0.0 && gen3_law_goal_reached(&since) &&
+                    a.now - since >= a.stop_after_goal - 1e-9)
+                    goal_stop = 1;
+            }
+#endif
         }
         /* read the answer to the last command so that every frame sent is answered */
         if (rc == EXSCE_GEN3_OK && a.cycles > 0) {
@@ -454,6 +553,10 @@ int main(int argc, char **argv)
         t1 = now_s();
     }
     memcpy(msg, r->message, sizeof msg);
+    if (log_close() != 0) {
+        log_bad = 1;
+        fprintf(stderr, "gen3_hold: log: writing '%s' failed\n", a.log_path);
+    }
     if (rc == EXSCE_GEN3_E_CONFIG && r->state <= 1) {
         fprintf(stderr, "gen3_hold: %s\n", msg);
         exsce_gen3_stop(r);
@@ -486,6 +589,8 @@ int main(int argc, char **argv)
         printf("\"setpoints\": {\"applied\": %lu, \"refused\": %lu, \"ignored\": %lu, \"last_cycle\": %ld, "
                "\"last_rx_monotonic_s\": %.6f}, ",
                a.sp_applied, a.sp_refused, a.sp_ignored, a.sp_cycle, a.sp_rx_s);
+        printf("\"stopped_after_goal\": %s, \"log_rows\": %ld, \"log_ok\": %s, ", goal_stop ? "true" : "false",
+               g_log_rows, log_bad ? "false" : "true");
         printf("\"setpoint_clock_s\": %.9g, \"clock_capped_cycles\": %ld, \"elapsed_s\": %.6f, ", a.now, a.clock_capped,
                t1 - t0);
         printf("\"max_abs_dq\": %.17g, \"first_frame_id\": %u, \"rtt_median_us\": %.1f, \"rtt_p99_us\": %.1f, "

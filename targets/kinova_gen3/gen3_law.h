@@ -39,6 +39,12 @@ int gen3_law_set_target(double now, const double q[GEN3_LAW_NJ], double *arrival
 /* one cycle: sample the set-point at now, the controller's torques for the measured state */
 void gen3_law_cycle(double now, const double q[GEN3_LAW_NJ], const double qd[GEN3_LAW_NJ],
                     double tau[GEN3_LAW_NJ]);
+/* 1 when, as of the last cycle, q is within the goal tolerance of the goal and the set-point has
+   arrived there (a trajectory file: its last waypoint); *since (may be NULL): the set-point clock
+   time from which it stayed so (the "goal_time" of the report); else 0 */
+int gen3_law_goal_reached(double *since);
+/* the model's name of joint j (0-based), for the columns of gen3_hold's --log */
+const char *gen3_law_joint_name(int j);
 /* the results as JSON members (no braces): tracking error, goal, goal_reached, ... */
 int gen3_law_report(double now, const double q[GEN3_LAW_NJ], char *out, size_t outlen);
 
