@@ -1,0 +1,315 @@
+"""The kinova_gen3 scenario driver: the generated controller through the HIL bridge and the mock arm.
+
+One run = one :class:`~exsce.hil.session.HilSession` (``exsce-hil up`` on ``setup.port``, its
+own pty; the mock starts at the plan's q0) and one ``main --law controller --setpoint-clock
+robot --log SEG.csv`` (targets/kinova_gen3/gen3_hold.c) per segment, each from the state the
+previous one left (the mock keeps running between them):
+
+* hold: the pd controller with ``--param kp=0 --param kd=0`` and the set-point at the current q
+  (``--target q``): τ = RNE(q, q̇, 0), gravity compensation and Coriolis;
+* move: ``--target q_goal --goal-tol TOL --stop-after-goal settle_s`` within ``duration_s +
+  settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``.
+
+The logs (t = the set-point clock, robot time; tau = the command before the robot interface
+clamps it) are joined on one time base. A protective stop (main's exit 4) sets
+``protective_stop`` and ends the run (the later segments are not run, a note says so);
+any other non-zero exit, or a chain that died, sets ``failure`` ("robot lost: watchdog (exit 3)").
+The mock simulates the embedded Gen3 under gravity along its own -z: the world's robot must be
+that arm (its mount is not simulated here).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from exsce.bdd.run.cache import BuildInfo, cached_project, cmake_build
+from exsce.bdd.run.recording import DriverSetup, Recording, RunPlan, Segment
+from exsce.errors import UsageError
+from exsce.hil.session import HilSession, HilSessionError
+
+TARGET = "kinova_gen3"
+#: main's exit status -> what happened (targets/kinova_gen3/README.md)
+EXIT_RESULTS = {2: "config", 3: "watchdog", 4: "velocity", 5: "fault", 6: "nonfinite", 7: "io", 9: "mode"}
+_PROTECTIVE_STOP = 4
+#: main's wall time per segment: at most this many times its robot time, plus a margin
+_WALL_FACTOR = 4.0
+_WALL_MARGIN_S = 30.0
+#: after the chain died: time main gets to notice it (its watchdog: 500 ms) before it is stopped
+_LOST_GRACE_S = 3.0
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def gen3_project_files(setup: DriverSetup, controller_key: str) -> dict[str, bytes]:
+    """The generated kinova_gen3 project (in memory) of the world's robot and the binding's controller.
+
+    Until drivers/project.py (shared by every driver) is merged: the generator writes into a
+    temporary folder, read back here.
+    """
+    from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
+    from exsce.codegen.output import MANIFEST
+    from exsce.env.world import load_world
+
+    if controller_key not in setup.controllers:
+        known = ", ".join(sorted(setup.controllers)) or "none"
+        raise UsageError(f"binding: controllers: no controller {controller_key!r} (it has {known})")
+    entry = dict(setup.controllers[controller_key])
+    name = str(entry.pop("controller", "pd"))
+    options = {str(k).replace("_", "-"): v for k, v in entry.items() if v is not None}
+    if "q-target" in options:
+        options["target"] = options.pop("q-target")
+    world = load_world(Path(setup.world_file))
+    if name == "pd":
+        options.setdefault("target", list(world.robot_q0))  # the gains are derived there
+    with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
+        generate_kinova_gen3_project(world.robot, tmp, controller=name, controller_options=options)
+        root = Path(tmp)
+        paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
+        return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
+
+
+def build_gen3(setup: DriverSetup, controller_key: str) -> BuildInfo:
+    """The cached Release build of :func:`gen3_project_files` (its ``build/main``)."""
+
+    def build(folder: Path) -> None:
+        cmake_build(folder, "Release", jobs=2)
+
+    return cached_project(
+        setup.cache_dir, TARGET, gen3_project_files(setup, controller_key), build, {"build_type": "Release"}
+    )
+
+
+def _read_log(path: Path) -> tuple[list[str], np.ndarray]:
+    """(joint names, rows (N, 1 + 3n)) of a --log CSV; a partial last line is dropped."""
+    try:
+        text = path.read_text()
+    except OSError:
+        return [], np.zeros((0, 0))
+    lines = text.split("\n")
+    if not lines or not lines[0].startswith("t,"):
+        return [], np.zeros((0, 0))
+    header = lines[0].split(",")
+    n = (len(header) - 1) // 3
+    joints = [h[2:] for h in header[1 : 1 + n]]
+    rows = []
+    for line in lines[1:]:
+        parts = line.split(",")
+        if len(parts) != len(header):
+            break  # the last line of a killed main
+        rows.append([float(v) for v in parts])
+    return joints, np.asarray(rows, dtype=float).reshape(len(rows), len(header))
+
+
+def _result(path: Path) -> dict[str, Any] | None:
+    """main's JSON line, or None."""
+    try:
+        lines = [x for x in path.read_text(errors="replace").splitlines() if x.startswith("{")]
+        return json.loads(lines[-1]) if lines else None
+    except (OSError, ValueError):
+        return None
+
+
+def _vec(values: tuple[float, ...] | list[float]) -> str:
+    return ",".join(repr(float(v)) for v in values)
+
+
+class Gen3Driver:
+    """Runs a :class:`RunPlan` on the mock Gen3 through the HIL bridge (see the module docstring)."""
+
+    target = TARGET
+    capabilities = frozenset({"hold", "move", "protective_stop"})
+
+    def __init__(self, setup: DriverSetup) -> None:
+        self.setup = setup
+        self._builds: dict[str, BuildInfo] = {}
+        #: the running HIL chain (during run()), and every process id run() started (up, mock, bridge, mains)
+        self.session: HilSession | None = None
+        self.pids: list[int] = []
+        self._main: subprocess.Popen | None = None
+        #: wall seconds: session start, then each segment's main (measured, for reports and tests)
+        self.timings: dict[str, Any] = {}
+
+    # -- build -----------------------------------------------------------------------------------
+    def _controller_key(self, seg: Segment) -> str:
+        return seg.controller if seg.controller in self.setup.controllers else "move"
+
+    def _build(self, key: str) -> BuildInfo:
+        if key not in self._builds:
+            self._builds[key] = build_gen3(self.setup, key)
+        return self._builds[key]
+
+    # -- run -------------------------------------------------------------------------------------
+    def run(self, plan: RunPlan, work_dir: Path) -> Recording:
+        work_dir = Path(work_dir)
+        work_dir.mkdir(parents=True, exist_ok=True)
+        rec = Recording(
+            t=np.zeros(0), q=np.zeros((0, len(plan.q0))), qd=np.zeros((0, len(plan.q0))),
+            tau=np.zeros((0, len(plan.q0))), joints=(),
+        )  # fmt: skip
+        unknown = [s.kind for s in plan.segments if s.kind not in self.capabilities]
+        if unknown:
+            rec.failure = f"the kinova_gen3 target cannot run {unknown[0]!r}"
+            return rec
+        if abs(self.setup.step - 0.001) > 1e-12:
+            rec.notes.append(f"kinova_gen3: the mock steps 1 ms per frame; step {self.setup.step} s is ignored")
+        if plan.qd0 is not None and any(v != 0.0 for v in plan.qd0):
+            rec.notes.append("kinova_gen3: the mock starts at rest; qd0 is ignored")
+        builds = {k: self._build(k) for k in {self._controller_key(s) for s in plan.segments}}
+        first = next(iter(builds.values()), None)
+        if first is not None:
+            rec.build = {"key": first.key, "cached": all(b.cached for b in builds.values())}
+        port = self.setup.port or _free_port()
+        t_parts: list[np.ndarray] = []
+        q_parts: list[np.ndarray] = []
+        qd_parts: list[np.ndarray] = []
+        tau_parts: list[np.ndarray] = []
+        offset = 0.0
+        q_now = list(plan.q0)
+        try:
+            t0 = time.monotonic()
+            self.session = HilSession(port, work_dir / "gen3-tty", plan.q0, work_dir)
+            try:
+                self.session.start()
+            except HilSessionError as exc:
+                rec.failure = f"the HIL chain did not start: {exc}"
+                return rec
+            finally:
+                self.pids += self.session.pids()
+            self.timings = {"session_start_s": time.monotonic() - t0, "segments_s": []}
+            rec.events["run-start"] = 0.0
+            for i, seg in enumerate(plan.segments):
+                build = builds[self._controller_key(seg)]
+                log = work_dir / f"segment-{i}.csv"
+                rec.artifacts[f"log-{i}"] = log.name
+                w0 = time.monotonic()
+                code, res, lost = self._run_segment(build, seg, q_now, log, work_dir / f"segment-{i}")
+                self.timings["segments_s"].append(time.monotonic() - w0)
+                joints, rows = _read_log(log)
+                rec.events[seg.start_event] = offset
+                n = len(joints)
+                if rows.shape[0]:
+                    rec.joints = tuple(joints)
+                    t_parts.append(offset + rows[:, 0])
+                    q_parts.append(rows[:, 1 : 1 + n])
+                    qd_parts.append(rows[:, 1 + n : 1 + 2 * n])
+                    tau_parts.append(rows[:, 1 + 2 * n : 1 + 3 * n])
+                if res is not None:
+                    rec.clamped += int(res.get("stats", {}).get("clamped_cycles", 0))
+                if code != 0 or lost:
+                    self._fail(rec, i, code, res, lost)
+                    break
+                assert res is not None
+                q_now = [float(v) for v in res["q_last"]]
+                end = seg.duration_s
+                if seg.kind == "move":
+                    end = float(res["goal_time"]) if res.get("goal_reached") else seg.duration_s
+                rec.events[seg.end_event] = offset + end
+                offset += float(res.get("setpoint_clock_s", rows[-1, 0] if rows.shape[0] else 0.0))
+            if t_parts:
+                rec.t = np.concatenate(t_parts)
+                rec.q, rec.qd, rec.tau = (np.vstack(p) for p in (q_parts, qd_parts, tau_parts))
+                rec.events["run-end"] = float(rec.t[-1])
+        finally:
+            self.close()
+        rec.notes.append(
+            "kinova_gen3: chain ready in {:.2f} s; segments {} s wall".format(
+                self.timings.get("session_start_s", math.nan),
+                ", ".join(f"{s:.2f}" for s in self.timings.get("segments_s", [])),
+            )
+        )
+        return rec
+
+    def _fail(self, rec: Recording, i: int, code: int | None, res: dict[str, Any] | None, lost: str) -> None:
+        result = str(res["result"]) if res else EXIT_RESULTS.get(code or 0, "killed")
+        message = str(res.get("message", "")) if res else ""
+        if code == _PROTECTIVE_STOP and not lost:
+            rec.protective_stop = True
+            rec.notes.append(f"segment {i}: protective stop ({message}); the later segments were not run")
+            return
+        what = f"{result} (exit {code})" + (f": {message}" if message else "")
+        rec.failure = f"robot lost: {what}; {lost}" if lost else f"segment {i}: main stopped: {what}"
+
+    def _run_segment(
+        self, build: BuildInfo, seg: Segment, q_now: list[float], log: Path, stem: Path
+    ) -> tuple[int | None, dict[str, Any] | None, str]:
+        """Run main for one segment: (exit status or None, its JSON line, why the chain was lost or "")."""
+        assert self.session is not None
+        step = 0.001
+        argv = [str(build.path / "build" / "main"), "--config", str(build.path / "robot.conf")]
+        argv += ["--transport", "slcan", "--device", str(self.session.pty_link), "--law", "controller"]
+        argv += ["--setpoint-clock", "robot", "--period-ms", "1", "--log", str(log)]
+        for name, values in seg.params.items():
+            argv += ["--param", f"{name}={_vec(list(values))}"]
+        if seg.kind == "hold":
+            argv += ["--param", "kp=0", "--param", "kd=0", f"--target={_vec(q_now)}"]
+            robot_s = seg.duration_s
+        else:
+            if seg.q_goal is None:
+                raise UsageError("a move segment needs q_goal")
+            argv += [f"--target={_vec(seg.q_goal)}", "--goal-tol", repr(seg.goal_tol)]
+            argv += ["--stop-after-goal", repr(seg.settle_s)]
+            robot_s = seg.duration_s + seg.settle_s
+        argv += ["--cycles", str(max(1, round(robot_s / step)))]
+        out_path, err_path = stem.with_suffix(".out"), stem.with_suffix(".err")
+        with open(out_path, "w") as out, open(err_path, "w") as err:
+            self._main = subprocess.Popen(
+                argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err, start_new_session=True
+            )
+        self.pids.append(self._main.pid)
+        limit = _WALL_FACTOR * robot_s + _WALL_MARGIN_S
+        deadline = time.monotonic() + limit
+        lost, lost_at = "", 0.0
+        while self._main.poll() is None:
+            if not lost:
+                lost = self.session.lost()
+                lost_at = time.monotonic()
+            if lost and time.monotonic() - lost_at > _LOST_GRACE_S:
+                break
+            if time.monotonic() > deadline:
+                lost = lost or f"main did not finish within {limit:.0f} s (wall)"
+                break
+            time.sleep(0.02)
+        code = self._stop_main()
+        if not lost and code != 0:
+            lost = self.session.lost()
+        return code, _result(out_path), lost
+
+    def _stop_main(self, timeout: float = 5.0) -> int | None:
+        """Stop main if it still runs (SIGTERM: its orderly stop, then SIGKILL); its exit status (128+N by signal N)."""
+        proc, self._main = self._main, None
+        if proc is None:
+            return None
+        if proc.poll() is None:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(timeout)
+        rc = proc.returncode
+        return 128 - rc if rc is not None and rc < 0 else rc
+
+    def close(self) -> None:
+        """Stop main and the HIL chain, if running (idempotent)."""
+        self._stop_main()
+        session, self.session = self.session, None
+        if session is not None:
+            session.stop()
