@@ -167,16 +167,16 @@ def test_log_holds_the_command_before_clamping_and_session_stops_on_error(cache,
     build = next(cache.glob("kinova_gen3/*/build")).parent
     log = tmp_path / "hold.csv"
     limits = "39,10,39,39,9,9,9"  # joint 2 needs 10.9 N.m of gravity torque at Q0
-    with pytest.raises(RuntimeError, match="body failed"):
-        with HilSession(free_port(), tmp_path / "tty", Q0, tmp_path) as hil:
-            pids = hil.pids()
-            assert len(pids) == 3 and all(alive(p) for p in pids) and hil.lost() == ""
-            argv = [build / "build" / "main", "--config", build / "robot.conf", "--device", hil.pty_link]
-            argv += ["--law", "controller", "--setpoint-clock", "robot", "--cycles", "100", "--log", log]
-            argv += ["--param", "kp=0", "--param", "kd=0", "--target=" + ",".join(map(repr, Q0))]
-            argv += ["--torque-limits", limits]
-            r = subprocess.run([str(a) for a in argv], capture_output=True, text=True, timeout=60)
-            raise RuntimeError("body failed")
+    session = HilSession(free_port(), tmp_path / "tty", Q0, tmp_path)
+    with pytest.raises(RuntimeError, match="body failed"), session as hil:
+        pids = hil.pids()
+        assert len(pids) == 3 and all(alive(p) for p in pids) and hil.lost() == ""
+        argv = [build / "build" / "main", "--config", build / "robot.conf", "--device", hil.pty_link]
+        argv += ["--law", "controller", "--setpoint-clock", "robot", "--cycles", "100", "--log", log]
+        argv += ["--param", "kp=0", "--param", "kd=0", "--target=" + ",".join(map(repr, Q0))]
+        argv += ["--torque-limits", limits]
+        r = subprocess.run([str(a) for a in argv], capture_output=True, text=True, timeout=60)
+        raise RuntimeError("body failed")
     assert_nothing_left(pids)
     assert not os.path.lexists(tmp_path / "tty")
     res = json.loads(r.stdout.strip().splitlines()[-1])
