@@ -171,8 +171,11 @@ def test_log_holds_the_command_before_clamping_and_session_stops_on_error(cache,
     with pytest.raises(RuntimeError, match="body failed"), session as hil:
         pids = hil.pids()
         assert len(pids) == 3 and all(alive(p) for p in pids) and hil.lost() == ""
-        argv = [build / "build" / "main", "--config", build / "robot.conf", "--device", hil.pty_link]
-        argv += ["--law", "controller", "--setpoint-clock", "robot", "--cycles", "100", "--log", log]
+        # the log named in a configuration file (whose values live in a line buffer: main copies it)
+        conf = tmp_path / "hold.conf"
+        conf.write_text((build / "robot.conf").read_text() + f"log = {log}\n")
+        argv = [build / "build" / "main", "--config", conf, "--device", hil.pty_link]
+        argv += ["--law", "controller", "--setpoint-clock", "robot", "--cycles", "100"]
         argv += ["--param", "kp=0", "--param", "kd=0", "--target=" + ",".join(map(repr, Q0))]
         argv += ["--torque-limits", limits]
         r = subprocess.run([str(a) for a in argv], capture_output=True, text=True, timeout=60)

@@ -20,8 +20,8 @@
  * command the law computed, before the robif clamps it; written through a static buffer, no heap
  * per cycle), --stop-after-goal S (controller law: stop S seconds of set-point time after the goal
  * was reached, see gen3_law_goal_reached), --rate-hz R (0 = free running, the default; else paced
- * with an absolute clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N cycles, the
- * controller stalls for MS milliseconds between read and write), plus every option of
+ * with an absolute clock), --stall-ms MS --stall-after N (a test of the watchdog: once, after N
+ * cycles, the controller stalls for MS milliseconds between read and write), plus every option of
  * exsce_gen3_configure (see exsce_gen3.h).
  * Exit status: 0 done; 2 configuration / robot unreachable; 3 watchdog; 4 protective stop
  * (velocity); 5 robot fault; 6 non-finite command; 7 transport failure (or closed by the
@@ -72,12 +72,13 @@ struct app {
     unsigned long sp_applied, sp_refused, sp_ignored;
     double sp_rx_s;          /* arrival of the last applied set-point frame (CLOCK_MONOTONIC) */
     long sp_cycle;           /* the cycle that applied it */
-    const char *log_path;    /* --log: CSV per cycle, or NULL */
+    const char *log_path;    /* --log: CSV per cycle (g_log_path), or NULL */
     double stop_after_goal;  /* --stop-after-goal S, or < 0: run every cycle */
 };
 
 /* --log: one row per cycle through a static buffer (no heap per cycle; flushed when full and at exit) */
 static char g_log_buf[1 << 16];
+static char g_log_path[1024]; /* a copy: a configuration file's values live in a line buffer */
 static FILE *g_log;
 static long g_log_rows;
 
@@ -216,11 +217,12 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "log") == 0) {
-        if (!value[0]) {
-            snprintf(err, errlen, "log: expected a file path");
+        if (!value[0] || strlen(value) >= sizeof g_log_path) {
+            snprintf(err, errlen, "log: expected a file path of at most %d characters", (int)sizeof g_log_path - 1);
             return -1;
         }
-        a->log_path = value;
+        snprintf(g_log_path, sizeof g_log_path, "%s", value);
+        a->log_path = g_log_path;
         return 1;
     }
     if (strcmp(key, "stop-after-goal") == 0) {
