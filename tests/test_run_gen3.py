@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import signal
 import subprocess
 import sys
@@ -26,7 +27,7 @@ import pytest
 from exsce.bdd.run.drivers.gen3 import Gen3Driver, build_gen3
 from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
 from exsce.hil.session import HilSession
-from hil_support import REPO, alive, free_port, wait_gone
+from hil_support import REPO, alive, free_port, kill_pids, wait_gone
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
@@ -208,3 +209,40 @@ def test_bad_log_and_stop_options_exit_2_before_the_robot(cache, tmp_path, args,
     r = subprocess.run([str(main), "--device", "no-such-tty", *args], cwd=tmp_path, capture_output=True, text=True)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert not list(tmp_path.iterdir())
+
+
+_HOST = """
+import json, sys, threading, time
+from pathlib import Path
+from exsce.bdd.run.drivers.gen3 import Gen3Driver
+from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
+setup = DriverSetup(Path(sys.argv[1]), {"move": {"controller": "pd"}}, Path(sys.argv[2]), port=int(sys.argv[3]))
+driver = Gen3Driver(setup)
+plan = RunPlan(tuple(json.loads(sys.argv[4])), (Segment("hold", "move", 60.0, "a", "b"),))
+threading.Thread(target=driver.run, args=(plan, Path(sys.argv[5])), daemon=True).start()
+while driver._main is None:
+    time.sleep(0.02)
+print(json.dumps(driver.session.pids() + [driver._main.pid]), flush=True)
+time.sleep(120)
+"""
+
+
+def test_killing_the_job_process_group_leaves_nothing(cache, tmp_path):
+    """A job's process (here: a Python process running the driver) SIGKILLed with its process group,
+    as a runner stops a job: main and up are in that group, mock and bridge exit when up's pipe
+    closes; nothing of the chain is left."""
+    argv = [sys.executable, "-c", _HOST, str(WORLD), str(cache), str(free_port()), json.dumps(Q0), str(tmp_path)]
+    host = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    pids: list[int] = []
+    try:
+        assert host.stdout is not None
+        ready, _, _ = select.select([host.stdout], [], [], 90.0)
+        assert ready, "the driver did not start the chain within 90 s"
+        pids = json.loads(host.stdout.readline())
+        assert len(pids) == 4 and all(alive(p) for p in pids)
+    finally:
+        os.killpg(host.pid, signal.SIGKILL)
+        host.wait(10)
+    left = wait_gone(pids, 15.0)
+    kill_pids(left)
+    assert not left, f"still running after the job's group was killed: {left}"

@@ -3,9 +3,12 @@
 ``with HilSession(port, pty_link, q0, work_dir) as hil:`` starts ``exsce-hil up`` on
 ``tcp/127.0.0.1:<port>`` (explicit loopback endpoints, no multicast scouting) with its own pty
 link, waits (bounded) until mock and bridge are ready, and stops everything on exit, also
-when the body raises: SIGTERM to ``up``'s process group, SIGKILL after ``stop_timeout``; then
-the mock and the bridge (each in its own session) if they outlived ``up``. A controller runs
-``--transport slcan --device <pty_link>``. ``up``'s output is in ``work_dir/hil-up.out|err``.
+when the body raises: SIGTERM to ``up`` (which stops mock and bridge), SIGKILL after
+``stop_timeout``; then the mock and the bridge (each in its own session) if they outlived ``up``.
+``up`` stays in the caller's process group, so whoever kills that group (a sweep interrupted,
+a job timed out) stops it too, and mock and bridge exit when ``up``'s pipe to them closes. A
+controller runs ``--transport slcan --device <pty_link>``. ``up``'s output is in
+``work_dir/hil-up.out|err``.
 """
 
 from __future__ import annotations
@@ -118,9 +121,7 @@ class HilSession:
         self.work_dir.mkdir(parents=True, exist_ok=True)
         t0 = time.monotonic()
         with open(self.out_path, "w") as out, open(self.err_path, "w") as err:
-            self.proc = subprocess.Popen(
-                self.command(), stdin=subprocess.DEVNULL, stdout=out, stderr=err, start_new_session=True
-            )
+            self.proc = subprocess.Popen(self.command(), stdin=subprocess.DEVNULL, stdout=out, stderr=err)
         try:
             self._wait_ready(t0 + self.ready_timeout + 5.0)
         except BaseException:
@@ -173,17 +174,13 @@ class HilSession:
         if proc is None:
             return
         if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, signal.SIGTERM)
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
             try:
                 proc.wait(self.stop_timeout)
             except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError, PermissionError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(self.stop_timeout)
-        else:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, signal.SIGKILL)  # anything left in its group
+                proc.kill()
+                proc.wait()
         # mock and bridge have their own sessions: up stops them; if up was killed, they see their
         # stdin close and exit; whatever is left after that gets SIGTERM, then SIGKILL
         children = [p for p in (self.mock_pid, self.bridge_pid) if p is not None and _is_hil_child(p)]

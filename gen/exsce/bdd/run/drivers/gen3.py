@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import signal
 import socket
 import subprocess
@@ -268,9 +267,8 @@ class Gen3Driver:
         argv += ["--cycles", str(max(1, round(robot_s / step)))]
         out_path, err_path = stem.with_suffix(".out"), stem.with_suffix(".err")
         with open(out_path, "w") as out, open(err_path, "w") as err:
-            self._main = subprocess.Popen(
-                argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err, start_new_session=True
-            )
+            # in the caller's process group, like up (HilSession): a kill of the job's group reaches it
+            self._main = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err)
         self.pids.append(self._main.pid)
         limit = _WALL_FACTOR * robot_s + _WALL_MARGIN_S
         deadline = time.monotonic() + limit
@@ -296,14 +294,13 @@ class Gen3Driver:
         if proc is None:
             return None
         if proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(proc.pid, signal.SIGTERM)
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
             try:
                 proc.wait(timeout)
             except subprocess.TimeoutExpired:
-                with contextlib.suppress(ProcessLookupError, PermissionError):
-                    os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait(timeout)
+                proc.kill()
+                proc.wait()
         rc = proc.returncode
         return 128 - rc if rc is not None and rc < 0 else rc
 
