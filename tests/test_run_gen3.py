@@ -149,6 +149,26 @@ def test_killing_the_mock_mid_segment_fails_the_run_and_stops_everything(cache, 
     assert not os.path.lexists(tmp_path / "gen3-tty")
 
 
+def test_a_too_aggressive_gain_is_a_protective_stop_not_a_failure(cache, tmp_path):
+    """kp = 1500 N.m/rad on every joint (joint 7's default is 0.06): the small wrist actuator
+    overspeeds, the robot stops itself; the Recording says protective_stop (for moves-safely),
+    the later segment is not run, and nothing is left running."""
+    driver = Gen3Driver(setup_of(cache))
+    plan = RunPlan(
+        Q0,
+        (
+            Segment("move", "move", 4.0, "e:m0", "e:m1", q_goal=GOAL, params={"kp": (1500.0,)}),
+            Segment("hold", "move", 1.0, "e:h0", "e:h1"),
+        ),
+    )
+    rec = driver.run(plan, tmp_path)
+    assert rec.protective_stop and rec.failure == "", (rec.failure, rec.notes)
+    assert any("segment 0: protective stop" in n and "major fault" in n for n in rec.notes), rec.notes
+    assert "e:m0" in rec.events and "e:m1" not in rec.events and "e:h0" not in rec.events
+    assert 0 < len(rec.t) < 4000
+    assert_nothing_left(driver.pids)
+
+
 def test_a_second_driver_reuses_the_cached_build(cache, tmp_path):
     """A fresh driver (another port and pty) finds the module's build: cached, same key, nothing rebuilt."""
     main = next(cache.glob("kinova_gen3/*/build/main"))

@@ -11,9 +11,10 @@ previous one left (the mock keeps running between them):
   settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``.
 
 The logs (t = the set-point clock, robot time; tau = the command before the robot interface
-clamps it) are joined on one time base. A protective stop (main's exit 4) sets
-``protective_stop`` and ends the run (the later segments are not run, a note says so);
-any other non-zero exit, or a chain that died, sets ``failure`` ("robot lost: watchdog (exit 3)").
+clamps it) are joined on one time base. The robot stopping itself (main's protective stop, exit
+4, or an actuator's major fault, exit 5, e.g. over speed under a too aggressive gain) sets
+``protective_stop`` and ends the run (the later segments are not run, a note says why); any
+other non-zero exit, or a chain that died, sets ``failure`` ("robot lost: watchdog (exit 3)").
 The mock simulates the embedded Gen3 under gravity along its own -z: the world's robot must be
 that arm (its mount is not simulated here).
 """
@@ -41,7 +42,8 @@ from exsce.hil.session import HilSession, HilSessionError
 TARGET = "kinova_gen3"
 #: main's exit status -> what happened (targets/kinova_gen3/README.md)
 EXIT_RESULTS = {2: "config", 3: "watchdog", 4: "velocity", 5: "fault", 6: "nonfinite", 7: "io", 9: "mode"}
-_PROTECTIVE_STOP = 4
+#: the robot's own safety reactions: main's protective stop (a joint too fast) and an actuator's major fault
+_VELOCITY_STOP, _FAULT_STOP = 4, 5
 #: main's wall time per segment: at most this many times its robot time, plus a margin
 _WALL_FACTOR = 4.0
 _WALL_MARGIN_S = 30.0
@@ -55,14 +57,26 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def gen3_project_files(setup: DriverSetup, controller_key: str) -> dict[str, bytes]:
-    """The generated kinova_gen3 project (in memory) of the world's robot and the binding's controller.
-
-    Until drivers/project.py (shared by every driver) is merged: the generator writes into a
-    temporary folder, read back here.
-    """
+def kinova_gen3_files(model: Any, controller: str, options: dict[str, Any]) -> dict[str, bytes]:
+    """The kinova_gen3 project of ``model`` and ``controller`` in memory (written to a temporary
+    folder by the generator and read back; its manifest left out)."""
     from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
     from exsce.codegen.output import MANIFEST
+
+    with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
+        generate_kinova_gen3_project(model, tmp, controller=controller, controller_options=options)
+        root = Path(tmp)
+        paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
+        return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
+
+
+def gen3_project_files(setup: DriverSetup, controller_key: str) -> dict[str, bytes]:
+    """The project of the world's robot and the binding's controller ``controller_key``.
+
+    Until drivers/project.py (shared by the drivers: ``built_target(setup, TARGET, key, files_of)``)
+    is merged, the binding's entry is read here: ``_`` or ``-`` in option names, ``null`` = default,
+    pd's gains derived at the world's q0 unless a ``target`` is given.
+    """
     from exsce.env.world import load_world
 
     if controller_key not in setup.controllers:
@@ -75,12 +89,8 @@ def gen3_project_files(setup: DriverSetup, controller_key: str) -> dict[str, byt
         options["target"] = options.pop("q-target")
     world = load_world(Path(setup.world_file))
     if name == "pd":
-        options.setdefault("target", list(world.robot_q0))  # the gains are derived there
-    with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
-        generate_kinova_gen3_project(world.robot, tmp, controller=name, controller_options=options)
-        root = Path(tmp)
-        paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
-        return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
+        options.setdefault("target", list(world.robot_q0))
+    return kinova_gen3_files(world.robot, name, options)
 
 
 def build_gen3(setup: DriverSetup, controller_key: str) -> BuildInfo:
@@ -237,7 +247,8 @@ class Gen3Driver:
     def _fail(self, rec: Recording, i: int, code: int | None, res: dict[str, Any] | None, lost: str) -> None:
         result = str(res["result"]) if res else EXIT_RESULTS.get(code or 0, "killed")
         message = str(res.get("message", "")) if res else ""
-        if code == _PROTECTIVE_STOP and not lost:
+        robot_stop = code == _VELOCITY_STOP or (code == _FAULT_STOP and "major fault" in message)
+        if robot_stop and not lost:
             rec.protective_stop = True
             rec.notes.append(f"segment {i}: protective stop ({message}); the later segments were not run")
             return
