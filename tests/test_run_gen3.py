@@ -169,6 +169,17 @@ def test_a_too_aggressive_gain_is_a_protective_stop_not_a_failure(cache, tmp_pat
     assert_nothing_left(driver.pids)
 
 
+def test_a_segment_over_its_wall_time_limit_is_stopped(cache, tmp_path):
+    """main still running past its wall-time limit: stopped (SIGTERM: its orderly stop), the
+    Recording's failure says so, the samples so far are kept."""
+    driver = Gen3Driver(setup_of(cache))
+    driver.wall_factor, driver.wall_margin_s = 0.0, 0.5  # a 20 s hold gets 0.5 s
+    rec = driver.run(RunPlan(Q0, (Segment("hold", "move", 20.0, "e:a", "e:b"),)), tmp_path)
+    assert rec.failure.startswith("segment 0: main did not finish within 0.5 s of wall time"), rec.failure
+    assert "signal (exit 143)" in rec.failure and 0 < len(rec.t) < 5000 and "e:b" not in rec.events
+    assert_nothing_left(driver.pids)
+
+
 def test_a_second_driver_reuses_the_cached_build(cache, tmp_path):
     """A fresh driver (another port and pty) finds the module's build: cached, same key, nothing rebuilt."""
     main = next(cache.glob("kinova_gen3/*/build/main"))

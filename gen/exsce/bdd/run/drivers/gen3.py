@@ -151,6 +151,9 @@ class Gen3Driver:
         self.session: HilSession | None = None
         self.pids: list[int] = []
         self._main: subprocess.Popen | None = None
+        self._timed_out = ""  # why the last segment's main was stopped by the driver, or ""
+        #: main's wall-time limit per segment: wall_factor x its robot time + wall_margin_s
+        self.wall_factor, self.wall_margin_s = _WALL_FACTOR, _WALL_MARGIN_S
         #: wall seconds: session start, then each segment's main (measured, for reports and tests)
         self.timings: dict[str, Any] = {}
 
@@ -220,7 +223,7 @@ class Gen3Driver:
                     tau_parts.append(rows[:, 1 + 2 * n : 1 + 3 * n])
                 if res is not None:
                     rec.clamped += int(res.get("stats", {}).get("clamped_cycles", 0))
-                if code != 0 or lost:
+                if code != 0 or lost or self._timed_out:
                     self._fail(rec, i, code, res, lost)
                     break
                 assert res is not None
@@ -253,7 +256,12 @@ class Gen3Driver:
             rec.notes.append(f"segment {i}: protective stop ({message}); the later segments were not run")
             return
         what = f"{result} (exit {code})" + (f": {message}" if message else "")
-        rec.failure = f"robot lost: {what}; {lost}" if lost else f"segment {i}: main stopped: {what}"
+        if lost:
+            rec.failure = f"robot lost: {what}; {lost}"
+        elif self._timed_out:
+            rec.failure = f"segment {i}: {self._timed_out} ({what})"
+        else:
+            rec.failure = f"segment {i}: main stopped: {what}"
 
     def _run_segment(
         self, build: BuildInfo, seg: Segment, q_now: list[float], log: Path, stem: Path
@@ -281,9 +289,10 @@ class Gen3Driver:
             # in the caller's process group, like up (HilSession): a kill of the job's group reaches it
             self._main = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=out, stderr=err)
         self.pids.append(self._main.pid)
-        limit = _WALL_FACTOR * robot_s + _WALL_MARGIN_S
+        limit = self.wall_factor * robot_s + self.wall_margin_s
         deadline = time.monotonic() + limit
         lost, lost_at = "", 0.0
+        self._timed_out = ""
         while self._main.poll() is None:
             if not lost:
                 lost = self.session.lost()
@@ -291,7 +300,7 @@ class Gen3Driver:
             if lost and time.monotonic() - lost_at > _LOST_GRACE_S:
                 break
             if time.monotonic() > deadline:
-                lost = lost or f"main did not finish within {limit:.0f} s (wall)"
+                self._timed_out = f"main did not finish within {limit:.3g} s of wall time; stopped"
                 break
             time.sleep(0.02)
         code = self._stop_main()
