@@ -185,8 +185,11 @@ def test_a_second_driver_compiles_nothing_and_a_changed_gain_rebuilds_only_pd(si
     move, reach = changed.build("move")[0], changed.build("reach")[0]
     assert not move.cached and move.key != first["move"].key
     assert reach.cached and reach.key == first["reach"].key
-    before = {p.name for p in (cache_dir / "sim").iterdir() if p.is_dir()}
-    assert before == {first["move"].key, first["reach"].key, move.key}
+    built = {p.name for p in (cache_dir / "sim").iterdir() if p.is_dir() and p.name != "inputs"}
+    assert built == {first["move"].key, first["reach"].key, move.key}
+    # the inputs index names those builds (a warm job skips generation), one entry per input set
+    index = {p.read_text().strip() for p in (cache_dir / "sim" / "inputs").iterdir()}
+    assert index == built
 
 
 @pytest.mark.parametrize(

@@ -5,6 +5,9 @@ Shared by every driver: :func:`built_target` generates the project files in memo
 of the world file; kinova_gen3: the gen3 driver passes its own files to :func:`cached_build`) and
 hands them to :func:`exsce.bdd.run.cache.cached_project`, whose key covers every generated file,
 the target and the build settings (compiler and CMake versions). A cache hit compiles nothing.
+A second index, ``<cache_dir>/<target>/inputs/<key of the inputs>`` (the robot model, mount, q0,
+controller and options, step, the MJCF text for mujoco, the exsce sources and templates, the
+build settings), names the build those inputs gave, so a warm job skips generation as well.
 
 Controller options come from the binding's ``controllers`` entry (``{"controller": "pd", "kp": 20}``):
 keys may be written with ``_`` or ``-`` (``max_force`` = ``max-force``), ``null`` values mean the
@@ -14,8 +17,12 @@ derived at (``target``) and the posture of ``cartesian-impedance`` is (``posture
 
 from __future__ import annotations
 
+import dataclasses
 import functools
+import hashlib
+import json
 import math
+import os
 import shutil
 import subprocess
 from collections.abc import Callable, Mapping
@@ -25,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from exsce.bdd.run.cache import BuildInfo, cached_project, cmake_build
+from exsce.bdd.run.cache import _MARKER, BuildInfo, cached_project, cmake_build
 from exsce.bdd.run.recording import DriverSetup
 from exsce.errors import UsageError
 
@@ -132,6 +139,7 @@ class WorldRobot:
     model: Any  # RobotModel
     mount: np.ndarray
     q0: list[float]
+    world: Any = None  # the loaded exsce.env.world.World
 
 
 @functools.lru_cache(maxsize=8)
@@ -146,7 +154,7 @@ def world_robot(world_file: Path) -> WorldRobot:
     if not Path(world_file).is_file():
         raise UsageError(f"{world_file}: no such world file")
     w = _load(str(Path(world_file).resolve()), Path(world_file).stat().st_mtime_ns)
-    return WorldRobot(w.robot, np.asarray(w.robot_mount, dtype=float), [float(v) for v in w.robot_q0])
+    return WorldRobot(w.robot, np.asarray(w.robot_mount, dtype=float), [float(v) for v in w.robot_q0], w)
 
 
 def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robot: WorldRobot) -> dict[str, str]:
@@ -183,6 +191,65 @@ def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robo
     raise UsageError(f"driver: no project generator for the target {target!r} here (sim, mujoco)")
 
 
+@functools.lru_cache(maxsize=1)
+def _sources_digest() -> str:
+    """SHA-256 of exsce's sources and templates (the generators): a changed generator is another input."""
+    import exsce
+    import exsce.targets
+
+    h = hashlib.sha256()
+    for root in [Path(exsce.__file__).parent, *(Path(p) for p in exsce.targets.__path__)]:
+        for path in sorted(root.rglob("*")):
+            if path.is_file() and "__pycache__" not in path.parts and path.suffix not in (".pyc", ".so"):
+                h.update(str(path.relative_to(root)).encode() + b"\0")
+                h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def inputs_key(setup: DriverSetup, target: str, choice: ControllerChoice, robot: WorldRobot) -> str:
+    """The key of everything :func:`target_files` generates from (see the module doc)."""
+    parts: dict[str, Any] = {
+        "target": target,
+        "exsce": _sources_digest(),
+        "settings": build_settings(),
+        "model": repr(dataclasses.replace(robot.model, sources=())),
+        "mount": [repr(float(v)) for v in robot.mount.reshape(-1)],
+        "q0": [repr(v) for v in robot.q0],
+        "controller": choice.name,
+        "options": json.dumps(choice.options, sort_keys=True, default=repr),
+        "step": repr(float(setup.step)),
+    }
+    if target == "mujoco":
+        import mujoco
+
+        from exsce.codegen.mujoco import mujoco_paths
+        from exsce.env.world import world_mjcf
+
+        parts["mjcf"] = world_mjcf(robot.world)
+        parts["mujoco"] = [mujoco.__version__, *(str(p) for p in mujoco_paths())]
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()[:24]
+
+
+def _indexed(cache_dir: Path, target: str, ikey: str) -> BuildInfo | None:
+    """The complete build the inputs ``ikey`` gave before, if it is still there."""
+    try:
+        key = (cache_dir / target / "inputs" / ikey).read_text().strip()
+    except OSError:
+        return None
+    folder = cache_dir / target / key
+    if key and (folder / _MARKER).is_file() and (folder / "build" / "main").is_file():
+        return BuildInfo(folder, key, True)
+    return None
+
+
+def _index(cache_dir: Path, target: str, ikey: str, key: str) -> None:
+    folder = cache_dir / target / "inputs"
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / f".{ikey}.{os.getpid()}"
+    tmp.write_text(key + "\n")
+    tmp.replace(folder / ikey)
+
+
 def built_target(
     setup: DriverSetup,
     target: str,
@@ -195,12 +262,20 @@ def built_target(
     :class:`UsageError` with their messages; a failed build a :class:`~exsce.bdd.run.cache.TargetBuildError`."""
     robot = world_robot(Path(setup.world_file))
     choice = controller_choice(setup, controller_key, robot.q0)
+    cache_dir = Path(setup.cache_dir)
+    ikey = inputs_key(setup, target, choice, robot) if files_of is None else None
+    if ikey is not None:
+        hit = _indexed(cache_dir, target, ikey)
+        if hit is not None:
+            return hit, hit.path / "build" / "main"
     try:
         files = (files_of or target_files)(setup, target, choice, robot)
     except UsageError as exc:  # name the binding's entry on every line of the generator's message
         where = f"binding: controllers.{controller_key} ({choice.name}, target {target})"
         raise UsageError("\n".join(f"{where}: {line}" for line in str(exc).splitlines())) from None
-    info = cached_build(Path(setup.cache_dir), target, files)
+    info = cached_build(cache_dir, target, files)
+    if ikey is not None:
+        _index(cache_dir, target, ikey, info.key)
     main = info.path / "build" / "main"
     if not main.is_file():
         raise UsageError(f"{info.path}: the build has no build/main")
