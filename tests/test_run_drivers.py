@@ -156,6 +156,11 @@ def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
     k = int(np.searchsorted(rec.t, end - 1e-9))
     assert np.linalg.norm(fk.pose(rec.q[k])[:3, 3] - target[:3, 3]) <= tol + 1e-5
     assert np.linalg.norm(fk.pose(rec.q[k - 1])[:3, 3] - target[:3, 3]) > tol - 1e-5
+    # main stopped settle_s (0.5 s) after the end frame arrived for good (--pose-tol, --stop-after-goal):
+    # early, with the last 0.5 s within the tolerance
+    assert end + 0.5 - 1e-9 <= rec.t[-1] < 4.0
+    last = rec.q[rec.t >= rec.t[-1] - 0.5 + 1e-9]
+    assert max(np.linalg.norm(fk.pose(q)[:3, 3] - target[:3, 3]) for q in last[::5]) <= tol + 1e-5
 
 
 def test_a_too_stiff_gain_is_recorded_with_the_unclamped_commands(sim, tmp_path):

@@ -242,6 +242,8 @@ def mujoco_project_files(
         mjcf_name=WORLD_FILE,
         includes=[],
         cycle_hooks=hooks,
+        fpk_fn=f"{prefix}_fpk" if f"src/{prefix}_fpk.c" in solver_files else "",
+        nbodies=max(1, len(model.bodies) - 1),
         **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params),
     )
     files[WORLD_FILE] = w.mjcf if w.mjcf.endswith("\n") else w.mjcf + "\n"

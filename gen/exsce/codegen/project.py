@@ -403,6 +403,8 @@ def _sim_files(
             log=sim.log,
             includes=[],
             cycle_hooks=list(hooks),
+            fpk_fn=gen.functions["fpk"].name if "fpk" in gen.functions else "",
+            nbodies=max(1, len(model.bodies) - 1),
             **loop_context(fn.algorithm, gen.prefix, fold_params),
         ),
     }

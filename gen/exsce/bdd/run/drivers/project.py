@@ -48,9 +48,9 @@ CONTROLLER_OPTIONS: dict[str, frozenset[str]] = {
         | {"k-lin", "d-lin", "k-ang", "d-ang", "k-ns", "d-ns"}
     ),
 }
-#: The solvers of a scenario build besides the controller (the sim loop adds aba and rne; FPK for the
-#: predicates comes from :func:`exsce.compile`): fewer sources, a faster cold build.
-SOLVERS = ("gravity",)
+#: The solvers of a scenario build besides the controller (the sim loop adds aba and rne; fpk lets main
+#: stop a reach at its goal, ``--pose-tol``): fewer sources than the default library, a faster cold build.
+SOLVERS = ("gravity", "fpk")
 #: Set by the driver from the world and the setup, never by the binding.
 RESERVED_OPTIONS = frozenset({"gravity", "step"})
 

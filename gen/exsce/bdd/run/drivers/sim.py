@@ -7,9 +7,9 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
 * ``move``: ``--target q_goal --goal-tol goal_tol --stop-after-goal settle_s`` for at most
   ``duration_s + settle_s``; the end event is the goal time (``main``'s ``goal_time``), else ``duration_s``;
 * ``reach``: the Cartesian build with ``--setpoint pose=<12 numbers>`` (and the posture ``q_ns`` at the
-  start q unless the segment gives it) for ``duration_s + settle_s``; the end event is the first time
-  the end frame (FPK of the logged q, :func:`exsce.compile`) is within ``goal_tol`` m of the goal's
-  position, else ``duration_s``.
+  start q unless the segment gives it), ``--pose-tol goal_tol --stop-after-goal settle_s``, for at most
+  ``duration_s + settle_s``; the end event is the first time the end frame (FPK of the logged q,
+  :func:`exsce.compile`) is within ``goal_tol`` m of the goal's position, else ``duration_s``.
 
 A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
 any other (with a note), for the predicates to judge; a divergence (exit 3), a rejected goal, a
@@ -144,7 +144,14 @@ class SimDriver:
         if seg.kind == "reach":
             if seg.pose_goal is None or len(seg.pose_goal) != 12:
                 raise UsageError(f"reach segment {seg.start_event}: pose_goal needs 12 numbers")
-            args = ["--setpoint", f"pose={_nums(seg.pose_goal)}"]
+            args = [
+                "--setpoint",
+                f"pose={_nums(seg.pose_goal)}",
+                "--pose-tol",
+                f"{seg.goal_tol!r}",
+                "--stop-after-goal",
+                f"{seg.settle_s!r}",
+            ]
             if "q_ns" not in seg.params and self.controller_name(seg.controller) == "cartesian-impedance":
                 args += ["--param", f"q_ns={_nums(q)}"]
             return seg.controller, args + params, seg.duration_s + seg.settle_s
