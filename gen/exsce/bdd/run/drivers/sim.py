@@ -17,7 +17,7 @@ killed or timed-out process end the run there with ``failure`` set (the samples 
 The recording's ``tau`` is the controller's command before clamping (``main --log-command``: the
 ``taucmd_*`` columns); ``clamped`` sums ``main``'s clamped joint commands. At a junction the earlier
 segment's last row (a command never applied) is dropped, so the time base is strictly increasing.
-Every process is started in its own session, waited for with a bound and killed on timeout.
+Every process is waited for with a bound and killed on timeout (and by :meth:`SimDriver.close`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,14 +93,14 @@ class SimDriver:
         return 60.0 + 20.0 * sim_time
 
     def _run_main(self, main: Path, args: list[str], sim_time: float, cwd: Path) -> tuple[int, str, str]:
-        """Run main with a bounded wait; (status, stdout, stderr). Killed (its process group) on timeout."""
+        """Run main with a bounded wait; (status, stdout, stderr); killed on timeout. main stays in the caller's
+        process group, so a runner that stops a job's group stops it too."""
         proc = subprocess.Popen(
             [str(main), *args],
             cwd=cwd,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            start_new_session=True,
         )
         self._proc = proc
         try:
@@ -118,7 +117,7 @@ class SimDriver:
     def _kill(proc: subprocess.Popen[str]) -> None:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
+                proc.kill()
 
     def _segment_args(self, seg: Segment, q: np.ndarray) -> tuple[str, list[str], float]:
         """(controller key, main options, simulated time) of one segment starting at ``q``."""
