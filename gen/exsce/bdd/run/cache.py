@@ -22,7 +22,7 @@ from pathlib import Path
 from exsce.codegen.output import write_tree
 from exsce.errors import ExsceError
 
-_MARKER = ".exsce-build-complete"
+BUILD_MARKER = ".exsce-build-complete"
 
 
 @dataclass(frozen=True)
@@ -63,13 +63,13 @@ def cached_project(
     folder = root / key
     with open(root / f"{key}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        if (folder / _MARKER).is_file():
+        if (folder / BUILD_MARKER).is_file():
             return BuildInfo(folder, key, True)
         if folder.exists():
             shutil.rmtree(folder)
         write_tree(folder, files)
         build(folder)
-        (folder / _MARKER).write_text(key + "\n")
+        (folder / BUILD_MARKER).write_text(key + "\n")
     return BuildInfo(folder, key, False)
 
 

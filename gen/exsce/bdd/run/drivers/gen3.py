@@ -27,14 +27,14 @@ import math
 import signal
 import socket
 import subprocess
-import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from exsce.bdd.run.cache import BuildInfo, cached_project, cmake_build
+from exsce.bdd.run.cache import BuildInfo
+from exsce.bdd.run.drivers.project import built_target
 from exsce.bdd.run.recording import DriverSetup, Recording, RunPlan, Segment
 from exsce.errors import UsageError
 from exsce.hil.session import HilSession, HilSessionError
@@ -57,51 +57,10 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def kinova_gen3_files(model: Any, controller: str, options: dict[str, Any]) -> dict[str, bytes]:
-    """The kinova_gen3 project of ``model`` and ``controller`` in memory (written to a temporary
-    folder by the generator and read back; its manifest left out)."""
-    from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
-    from exsce.codegen.output import MANIFEST
-
-    with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
-        generate_kinova_gen3_project(model, tmp, controller=controller, controller_options=options)
-        root = Path(tmp)
-        paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
-        return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
-
-
-def gen3_project_files(setup: DriverSetup, controller_key: str) -> dict[str, bytes]:
-    """The project of the world's robot and the binding's controller ``controller_key``.
-
-    Until drivers/project.py (shared by the drivers: ``built_target(setup, TARGET, key, files_of)``)
-    is merged, the binding's entry is read here: ``_`` or ``-`` in option names, ``null`` = default,
-    pd's gains derived at the world's q0 unless a ``target`` is given.
-    """
-    from exsce.env.world import load_world
-
-    if controller_key not in setup.controllers:
-        known = ", ".join(sorted(setup.controllers)) or "none"
-        raise UsageError(f"binding: controllers: no controller {controller_key!r} (it has {known})")
-    entry = dict(setup.controllers[controller_key])
-    name = str(entry.pop("controller", "pd"))
-    options = {str(k).replace("_", "-"): v for k, v in entry.items() if v is not None}
-    if "q-target" in options:
-        options["target"] = options.pop("q-target")
-    world = load_world(Path(setup.world_file))
-    if name == "pd":
-        options.setdefault("target", list(world.robot_q0))
-    return kinova_gen3_files(world.robot, name, options)
-
-
 def build_gen3(setup: DriverSetup, controller_key: str) -> BuildInfo:
-    """The cached Release build of :func:`gen3_project_files` (its ``build/main``)."""
-
-    def build(folder: Path) -> None:
-        cmake_build(folder, "Release", jobs=2)
-
-    return cached_project(
-        setup.cache_dir, TARGET, gen3_project_files(setup, controller_key), build, {"build_type": "Release"}
-    )
+    """The cached Release build of the kinova_gen3 project of the binding's ``controller_key``
+    (:func:`exsce.bdd.run.drivers.project.built_target`, as for the other targets)."""
+    return built_target(setup, TARGET, controller_key)[0]
 
 
 def _read_log(path: Path) -> tuple[list[str], np.ndarray]:

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from exsce.bdd.run.cache import _MARKER, BuildInfo, cached_project, cmake_build
+from exsce.bdd.run.cache import BUILD_MARKER, BuildInfo, cached_project, cmake_build
 from exsce.bdd.run.recording import DriverSetup
 from exsce.errors import UsageError
 
@@ -157,7 +157,9 @@ def world_robot(world_file: Path) -> WorldRobot:
     return WorldRobot(w.robot, np.asarray(w.robot_mount, dtype=float), [float(v) for v in w.robot_q0], w)
 
 
-def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robot: WorldRobot) -> dict[str, str]:
+def target_files(
+    setup: DriverSetup, target: str, choice: ControllerChoice, robot: WorldRobot
+) -> Mapping[str, str | bytes]:
     """The generated project of ``target`` (in memory) for the world's robot and ``choice``."""
     if not (setup.step > 0.0 and math.isfinite(setup.step)):
         raise UsageError(f"driver: the control step must be > 0, not {setup.step!r}")
@@ -188,7 +190,24 @@ def target_files(setup: DriverSetup, target: str, choice: ControllerChoice, robo
             solvers=SOLVERS,
         )
         return files
-    raise UsageError(f"driver: no project generator for the target {target!r} here (sim, mujoco)")
+    if target == "kinova_gen3":
+        return kinova_gen3_files(robot.model, choice.name, choice.options)
+    raise UsageError(f"driver: no project generator for the target {target!r} (sim, mujoco, kinova_gen3)")
+
+
+def kinova_gen3_files(model: Any, controller: str, options: dict[str, Any]) -> dict[str, str | bytes]:
+    """The kinova_gen3 project of ``model`` and ``controller`` in memory (its generator writes a
+    folder: written to a temporary one and read back, the manifest left out)."""
+    import tempfile
+
+    from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
+    from exsce.codegen.output import MANIFEST
+
+    with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
+        generate_kinova_gen3_project(model, tmp, controller=controller, controller_options=options)
+        root = Path(tmp)
+        paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
+        return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
 
 
 @functools.lru_cache(maxsize=1)
@@ -237,7 +256,7 @@ def _indexed(cache_dir: Path, target: str, ikey: str) -> BuildInfo | None:
     except OSError:
         return None
     folder = cache_dir / target / key
-    if key and (folder / _MARKER).is_file() and (folder / "build" / "main").is_file():
+    if key and (folder / BUILD_MARKER).is_file() and (folder / "build" / "main").is_file():
         return BuildInfo(folder, key, True)
     return None
 
