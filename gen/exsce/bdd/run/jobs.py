@@ -1,11 +1,33 @@
-"""Scenario jobs: one per scenario × target × world variant."""
+"""Scenario jobs: one per scenario × target × world variant, and the expansion of a sweep into them.
+
+:func:`plan_sweep` checks every input and computes, in memory, the files the sweep needs in the
+report folder (features generated from BDD models, floor-plan variants and their world files);
+:func:`write_sweep` writes them and returns the :class:`Job` list. A bad input is a
+:class:`~exsce.errors.UsageError` with one line per problem, raised before anything is written.
+"""
 
 from __future__ import annotations
 
 import hashlib
-from dataclasses import asdict, dataclass
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
+
+from exsce.errors import ExsceError, Problem, UsageError
+
+#: The scenario targets (same order as :data:`exsce.bdd.run.drivers.TARGETS`).
+TARGETS = ("sim", "mujoco", "kinova_gen3")
+MODEL_SUFFIXES = (".json", ".jsonld", ".bdd")
+#: Files next to the models that are not models: bindings and world files.
+NOT_MODELS = (".run.json", ".world.json")
+#: The environment module written next to generated features: behave_child's hooks.
+ENVIRONMENT_PY = (
+    '"""behave hooks of exsce-bdd run (written by the runner; do not edit)."""\n\n'
+    "from exsce.bdd.run.behave_child import after_scenario, before_scenario  # noqa: F401\n"
+)
 
 
 def file_digest(path: str | None) -> str:
@@ -13,6 +35,20 @@ def file_digest(path: str | None) -> str:
     if path is None:
         return ""
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def world_digest(path: str | None) -> str:
+    """SHA-256 of a world file and the floor plan it names ("" for None; unreadable parts are skipped)."""
+    if path is None:
+        return ""
+    h = hashlib.sha256(Path(path).read_bytes())
+    try:
+        plan = json.loads(Path(path).read_text(encoding="utf-8")).get("floorplan")
+        if isinstance(plan, str):
+            h.update(b"\0" + (Path(path).parent / plan).read_bytes())
+    except (OSError, ValueError, AttributeError):
+        pass
+    return h.hexdigest()
 
 
 @dataclass(frozen=True)
@@ -31,18 +67,26 @@ class Job:
     timeout_s: float = 600.0  # hard wall-clock limit for the job
 
     def key(self) -> str:
-        """A stable id from the contents (not the paths) of the feature, binding and world, the line and target."""
+        """A stable id from the contents (not the paths) of the feature, binding and world, the line and target.
+
+        The world part also covers the floor plan the world file names, so a changed variant is a new job.
+        """
         h = hashlib.sha256()
         for part in (
             file_digest(self.feature),
             str(self.line),
             self.target,
             file_digest(self.binding),
-            file_digest(self.world),
+            world_digest(self.world),
         ):
             h.update(part.encode())
             h.update(b"\0")
         return h.hexdigest()[:16]
+
+    def label(self) -> str:
+        """``<feature name>:<line> <scenario> [target, world]`` for messages and reports."""
+        world = f", {Path(self.world).name}" if self.world else ""
+        return f"{Path(self.feature).name}:{self.line} {self.scenario} [{self.target}{world}]"
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -50,3 +94,341 @@ class Job:
     @staticmethod
     def from_json(data: dict[str, Any]) -> Job:
         return Job(**data)
+
+
+# --- sweep expansion ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ScenarioRef:
+    """A scenario found by behave's parser: its feature file, the line behave selects it by, its name."""
+
+    feature: Path
+    line: int
+    name: str
+
+
+@dataclass
+class Sweep:
+    """A checked sweep, nothing written yet: the report folder's new files and the job specs."""
+
+    report_dir: Path
+    binding: Path
+    targets: list[str]
+    worlds: list[Path | None]
+    scenarios: list[ScenarioRef]
+    files: dict[str, str] = field(default_factory=dict)  # report-relative path -> text, written by write_sweep
+    cache_dir: Path | None = None
+    timeout_s: float = 600.0
+
+    def jobs(self) -> list[Job]:
+        """One job per scenario × target × world (work_dir under ``report_dir/work/<key>``)."""
+        cache = str(self.cache_dir or default_cache_dir(self.report_dir))
+        out: list[Job] = []
+        seen: set[str] = set()
+        for ref in self.scenarios:
+            for target in self.targets:
+                for world in self.worlds:
+                    job = Job(
+                        feature=str(ref.feature),
+                        line=ref.line,
+                        scenario=ref.name,
+                        target=target,
+                        binding=str(self.binding),
+                        world=None if world is None else str(world),
+                        work_dir="",
+                        cache_dir=cache,
+                        timeout_s=self.timeout_s,
+                    )
+                    key = job.key()
+                    if key in seen:  # the same scenario text twice: one job
+                        continue
+                    seen.add(key)
+                    out.append(replace(job, work_dir=str(self.report_dir / "work" / key)))
+        return out
+
+
+def default_cache_dir(report_dir: Path) -> Path:
+    """``$EXSCE_CACHE_DIR``, else ``$XDG_CACHE_HOME/exsce/run``, else ``REPORT_DIR/../.exsce-cache``."""
+    env = os.environ.get("EXSCE_CACHE_DIR")
+    if env:
+        return Path(env).resolve()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    if xdg:
+        return (Path(xdg) / "exsce" / "run").resolve()
+    return (report_dir.resolve().parent / ".exsce-cache").resolve()
+
+
+def parse_targets(values: Sequence[str]) -> tuple[list[str], list[str]]:
+    """Targets from repeated and comma-separated ``--target`` values (first-seen order); and the problems."""
+    targets: list[str] = []
+    problems: list[str] = []
+    for value in values:
+        for t in (x.strip() for x in value.split(",")):
+            if not t:
+                continue
+            if t not in TARGETS:
+                problems.append(f"--target {t}: unknown target (choose from {', '.join(TARGETS)})")
+            elif t not in targets:
+                targets.append(t)
+    if not targets and not problems:
+        problems.append(f"--target: give at least one target ({', '.join(TARGETS)})")
+    return targets, problems
+
+
+def scenarios_in(path: Path, text: str | None = None) -> list[ScenarioRef]:
+    """Every scenario of a feature file as behave's parser sees it (outline rows expanded, rules entered)."""
+    from behave.parser import ParserError, parse_feature
+
+    try:
+        source = path.read_text(encoding="utf-8") if text is None else text
+        feature = parse_feature(source, filename=str(path))
+    except ParserError as exc:
+        raise UsageError([Problem(str(path), "", f"not a Gherkin feature: {exc}")]) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError([Problem(str(path), "", f"cannot read: {getattr(exc, 'strerror', None) or exc}")]) from None
+    if feature is None:
+        return []
+    return [ScenarioRef(path, s.line, s.name) for s in feature.walk_scenarios()]
+
+
+def classify_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path], list[str]]:
+    """(feature files, model files, problems) of the command-line inputs."""
+    features: list[Path] = []
+    models: list[Path] = []
+    problems: list[str] = []
+    for p in paths:
+        if not p.exists():
+            problems.append(f"{p}: no such file or folder")
+        elif p.is_dir():
+            found = sorted(p.rglob("*.feature"))
+            if found:
+                features += found
+            else:
+                ms = sorted(
+                    x
+                    for x in p.rglob("*")
+                    if x.is_file() and x.suffix in MODEL_SUFFIXES and not x.name.endswith(NOT_MODELS)
+                )
+                if ms:
+                    models += ms
+                else:
+                    problems.append(f"{p}: no .feature files and no BDD models (.bdd, .json) in this folder")
+        elif p.suffix == ".feature":
+            features.append(p)
+        elif p.suffix in MODEL_SUFFIXES and not p.name.endswith(NOT_MODELS):
+            models.append(p)
+        else:
+            problems.append(f"{p}: neither a .feature file nor a BDD model (.bdd, .json, .jsonld)")
+    return [f.resolve() for f in features], [m.resolve() for m in models], problems
+
+
+def find_binding(given: Path | None, inputs: Sequence[Path]) -> tuple[Path | None, list[str]]:
+    """``--binding``, else the single ``*.run.json`` next to the inputs (in a folder input, or beside a file)."""
+    if given is not None:
+        if not given.is_file():
+            return None, [f"--binding {given}: no such file"]
+        return given.resolve(), []
+    dirs = sorted({(p if p.is_dir() else p.parent).resolve() for p in inputs if p.exists()})
+    found = sorted({b.resolve() for d in dirs for b in d.glob("*.run.json")})
+    if len(found) == 1:
+        return found[0], []
+    where = ", ".join(str(d) for d in dirs) or "."
+    if not found:
+        return None, [f"no binding file: give --binding FILE or put one *.run.json next to the inputs ({where})"]
+    names = ", ".join(str(b) for b in found)
+    return None, [f"several binding files next to the inputs ({names}): choose one with --binding FILE"]
+
+
+def _read_json(path: Path) -> tuple[Any, str | None]:
+    try:
+        return json.loads(path.read_text(encoding="utf-8")), None
+    except OSError as exc:
+        return None, f"{path}: cannot read: {exc.strerror or exc}"
+    except ValueError as exc:
+        return None, f"{path}: not JSON: {exc}"
+
+
+def _relocate(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any]:
+    """A copy of a world document whose file paths (relative to ``src``'s folder) work from ``dest_dir``."""
+
+    def rel(p: Any) -> Any:
+        if not isinstance(p, str) or os.path.isabs(p):
+            return p
+        return os.path.relpath((src.parent / p).resolve(), dest_dir.resolve())
+
+    out = json.loads(json.dumps(world))
+    for obj in out.get("objects") or []:
+        if isinstance(obj, dict):
+            o = obj.get("object")
+            if isinstance(o, str) and o.endswith((".json", ".jsonld")):
+                obj["object"] = rel(o)
+            elif isinstance(o, dict) and isinstance(o.get("published"), list):
+                o["published"] = [rel(x) for x in o["published"]]
+    robot = out.get("robot")
+    if isinstance(robot, dict):
+        m = robot.get("model")
+        if isinstance(m, list):
+            robot["model"] = [rel(x) for x in m]
+        elif isinstance(m, dict) and "urdf" in m:
+            m["urdf"] = rel(m["urdf"])
+    return out
+
+
+def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str], list[Path], list[str]]:
+    """The binding's ``variants.floorplan``: (report-relative files, world files, problems).
+
+    For each seed: the variant plan ``worlds/<plan>_<seed>.<ext>`` (exsce-env's variation API) and
+    ``worlds/<world>_<seed>.world.json``, a copy of the binding's world that uses it.
+    """
+    doc, err = _read_json(binding)
+    if err:
+        return {}, [], [err]
+    if not isinstance(doc, dict):
+        return {}, [], [f"{binding}: a binding file is a JSON object"]
+    spec = (doc.get("variants") or {}).get("floorplan") if isinstance(doc.get("variants"), dict) else None
+    if spec is None:
+        if "variants" in doc and not isinstance(doc["variants"], dict):
+            return {}, [], [f"{binding}: variants: an object {{\"floorplan\": {{...}}}}"]
+        return {}, [], []
+    where = f"{binding}: variants.floorplan"
+    if not isinstance(spec, dict) or not isinstance(spec.get("variation"), str):
+        return {}, [], [f"{where}: needs \"variation\": a .variation file"]
+    seeds = spec.get("seeds")
+    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+        return {}, [], [f"{where}.seeds: a non-empty list of integers"]
+    if not isinstance(doc.get("world"), str):
+        return {}, [], [f"{binding}: world: floor-plan variants need the binding's world file"]
+    world_path = (binding.parent / doc["world"]).resolve()
+    world, err = _read_json(world_path)
+    if err:
+        return {}, [], [err]
+    if not isinstance(world, dict) or not isinstance(world.get("floorplan"), str):
+        return {}, [], [f"{world_path}: floorplan: the world names no floor plan file"]
+    var_path = (binding.parent / spec["variation"]).resolve()
+    if not var_path.is_file():
+        return {}, [], [f"{where}.variation: {var_path}: no such file"]
+    from exsce.env.variation import load_variation, variant_text
+
+    try:
+        plan_path, _ = load_variation(var_path)
+    except ExsceError as exc:
+        return {}, [], [exc.render()]
+    wanted = (world_path.parent / world["floorplan"]).resolve()
+    if plan_path != wanted:
+        return {}, [], [f"{var_path}: varies {plan_path.name}, but the world {world_path.name} uses {wanted.name}"]
+    files: dict[str, str] = {}
+    worlds: list[Path] = []
+    out_dir = report_dir / "worlds"
+    stem = str(world.get("world") or world_path.name.removesuffix(".world.json"))
+    for seed in dict.fromkeys(seeds):
+        try:
+            name, text = variant_text(plan_path, var_path, seed)
+        except ExsceError as exc:
+            return {}, [], [exc.render()]
+        files[f"worlds/{name}"] = text
+        doc_w = _relocate(world, world_path, out_dir)
+        doc_w["world"] = f"{stem}_{seed}"
+        doc_w["floorplan"] = name
+        wname = f"{stem}_{seed}.world.json"
+        files[f"worlds/{wname}"] = json.dumps(doc_w, indent=2, sort_keys=True) + "\n"
+        worlds.append((out_dir / wname).resolve())
+    return files, worlds, []
+
+
+def generated_features(models: Sequence[Path], plugins: Sequence[Path]) -> dict[str, str]:
+    """``features/…`` files (features + ``steps/exsce_steps.py``) generated from BDD models."""
+    from exsce.bdd.api import feature_tree, load_criteria
+
+    loaded = load_criteria(models, plugins)
+    return {f"features/{rel}": text for rel, text in feature_tree(loaded).items()}
+
+
+def plan_sweep(
+    inputs: Sequence[Path],
+    targets: Sequence[str],
+    report_dir: Path,
+    binding: Path | None = None,
+    worlds: Sequence[Path] = (),
+    plugins: Sequence[Path] = (),
+    timeout_s: float = 600.0,
+    cache_dir: Path | None = None,
+) -> Sweep:
+    """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input."""
+    report_dir = report_dir.resolve()
+    problems: list[str] = []
+    tgts, bad = parse_targets(targets)
+    problems += bad
+    features, models, bad = classify_inputs(inputs)
+    problems += bad
+    bind, bad = find_binding(binding, inputs)
+    problems += bad
+    for w in worlds:
+        if not w.is_file():
+            problems.append(f"--world {w}: no such file")
+    if timeout_s <= 0:
+        problems.append(f"--timeout {timeout_s:g}: must be positive")
+    files: dict[str, str] = {}
+    scenarios: list[ScenarioRef] = []
+    if models:
+        try:
+            gen = generated_features(models, plugins)
+        except ExsceError as exc:
+            problems += [p.render() for p in exc.problems]
+        else:
+            files.update(gen)
+            files["features/environment.py"] = ENVIRONMENT_PY
+            for rel, text in sorted(gen.items()):
+                if rel.endswith(".feature"):
+                    scenarios += scenarios_in(report_dir / rel, text)
+    for f in features:
+        try:
+            found = scenarios_in(f)
+        except ExsceError as exc:
+            problems += [p.render() for p in exc.problems]
+            continue
+        if not found:
+            problems.append(f"{f}: no scenarios")
+        steps = _steps_dir(f)
+        if steps is None:
+            problems.append(f"{f}: no steps/ folder beside it or above it (behave needs its step definitions)")
+        scenarios += found
+    variant_worlds: list[Path] = []
+    if bind is not None:
+        vfiles, variant_worlds, bad = floorplan_variants(bind, report_dir)
+        problems += bad
+        files.update(vfiles)
+    if not scenarios and not problems:
+        problems.append("no scenarios in the inputs")
+    if problems:
+        raise UsageError([Problem("", "", p) for p in problems])
+    assert bind is not None
+    all_worlds: list[Path | None] = [w.resolve() for w in worlds] + variant_worlds
+    return Sweep(
+        report_dir=report_dir,
+        binding=bind,
+        targets=tgts,
+        worlds=all_worlds or [None],
+        scenarios=scenarios,
+        files=files,
+        cache_dir=cache_dir,
+        timeout_s=timeout_s,
+    )
+
+
+def _steps_dir(feature: Path) -> Path | None:
+    for d in feature.parents:
+        if (d / "steps").is_dir():
+            return d / "steps"
+    return None
+
+
+def write_sweep(sweep: Sweep) -> list[Job]:
+    """Write the sweep's files into the report folder; returns its jobs."""
+    from exsce.codegen.output import write_file
+
+    for rel, text in sorted(sweep.files.items()):
+        (sweep.report_dir / rel).parent.mkdir(parents=True, exist_ok=True)
+        write_file(sweep.report_dir / rel, text)
+    (sweep.report_dir / "jobs").mkdir(parents=True, exist_ok=True)
+    return sweep.jobs()

@@ -1,0 +1,257 @@
+"""The local executor: every job is one child process (its own process group) on a pool of ``--jobs`` slots.
+
+Each child runs :mod:`exsce.bdd.run.behave_child` with the job's JSON and writes its JobResult to
+``REPORT_DIR/jobs/<key>.json``; a child that times out, crashes or writes nothing gets an "error"
+result written here. SIGINT/SIGTERM stop the sweep: every running child's process group is sent
+SIGTERM, then SIGKILL after a grace period; the results finished so far stay, the interrupted jobs
+get none (so ``--resume`` runs them again).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from exsce.bdd.run.behave_child import write_json_atomic
+from exsce.bdd.run.jobs import Job
+
+GRACE_S = 5.0
+Progress = Callable[[dict[str, Any]], None]
+
+
+def result_path(report_dir: Path, key: str) -> Path:
+    return report_dir / "jobs" / f"{key}.json"
+
+
+def read_result(path: Path) -> dict[str, Any] | None:
+    """A JobResult file, or None when missing or unreadable (an interrupted write never leaves one)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) and "status" in data and "job" in data else None
+
+
+def error_result(job: Job, reason: str, duration_s: float) -> dict[str, Any]:
+    """The JobResult of a job whose child did not produce one."""
+    return {
+        "job": job.to_json(),
+        "status": "error",
+        "reason": reason,
+        "steps": [],
+        "record": {},
+        "duration_s": round(duration_s, 3),
+    }
+
+
+def child_command(job_json: Path, result_json: Path) -> list[str]:
+    """The command line of one job (the same for every executor)."""
+    return [sys.executable, "-m", "exsce.bdd.run.behave_child", str(job_json), str(result_json)]
+
+
+def free_port(taken: set[int]) -> int:
+    """A free TCP port on 127.0.0.1 that this sweep has not handed out yet."""
+    while True:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            s.bind(("127.0.0.1", 0))
+            port = int(s.getsockname()[1])
+        if port not in taken:
+            taken.add(port)
+            return port
+
+
+def prepare(job: Job, taken_ports: set[int]) -> tuple[Job, Path]:
+    """The job with its port, its work folder created and ``job.json`` written there."""
+    job = replace(job, port=free_port(taken_ports))
+    work = Path(job.work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    path = work / "job.json"
+    write_json_atomic(path, job.to_json())
+    return job, path
+
+
+def kill_group(pgid: int, sig: int) -> None:
+    try:
+        os.killpg(pgid, sig)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def tail(path: Path, lines: int = 8) -> str:
+    try:
+        text = path.read_text(encoding="utf-8", errors="replace")
+    except OSError:
+        return ""
+    return "\n".join(text.strip().splitlines()[-lines:])
+
+
+class Interrupted(Exception):
+    """The sweep was stopped by SIGINT/SIGTERM (the results finished so far are kept)."""
+
+
+@dataclass
+class _Running:
+    job: Job
+    key: str
+    proc: subprocess.Popen[bytes]
+    started: float
+    log: Path
+    killed_at: float | None = None
+    reason: str = ""
+
+
+@dataclass
+class SweepOutcome:
+    """The results (key -> JobResult) of the jobs that finished (or were resumed) and whether it was stopped."""
+
+    results: dict[str, dict[str, Any]] = field(default_factory=dict)
+    interrupted: bool = False
+
+
+def pending_jobs(
+    jobs: Iterable[Job], report_dir: Path, resume: bool
+) -> tuple[list[tuple[str, Job]], dict[str, dict[str, Any]]]:
+    """(key, job) to run, and key -> result of the jobs ``resume`` skips (those with a result file)."""
+    todo: list[tuple[str, Job]] = []
+    done: dict[str, dict[str, Any]] = {}
+    for job in jobs:
+        key = job.key()
+        old = read_result(result_path(report_dir, key)) if resume else None
+        if old is not None:
+            done[key] = old
+        else:
+            todo.append((key, job))
+    return todo, done
+
+
+class _SignalGuard:
+    """SIGINT/SIGTERM set a flag while the sweep runs (the previous handlers come back afterwards)."""
+
+    def __init__(self) -> None:
+        self.signum = 0
+        self._old: dict[int, Any] = {}
+
+    def __enter__(self) -> _SignalGuard:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._old[sig] = signal.signal(sig, self._set)
+        return self
+
+    def _set(self, signum: int, _frame: Any) -> None:
+        self.signum = signum
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def run_local(
+    jobs: list[Job],
+    report_dir: Path,
+    workers: int = 0,
+    resume: bool = False,
+    progress: Progress | None = None,
+) -> SweepOutcome:
+    """Run ``jobs`` with at most ``workers`` children at a time (0: every core)."""
+    workers = workers or os.cpu_count() or 1
+    todo, done = pending_jobs(jobs, report_dir, resume)
+    outcome = SweepOutcome(dict(done))
+    for r in done.values():
+        if progress:
+            progress({**r, "resumed": True})
+    ports: set[int] = set()
+    running: list[_Running] = []
+    queue = list(todo)
+    with _SignalGuard() as guard:
+        try:
+            while queue or running:
+                if guard.signum:
+                    outcome.interrupted = True
+                    break
+                while queue and len(running) < workers and not guard.signum:
+                    key, job = queue.pop(0)
+                    running.append(_start(key, job, report_dir, ports))
+                still: list[_Running] = []
+                for r in running:
+                    result = _poll(r, report_dir)
+                    if result is None:
+                        still.append(r)
+                        continue
+                    outcome.results[r.key] = result
+                    if progress:
+                        progress(result)
+                running = still
+                time.sleep(0.02)
+        finally:
+            _stop_all(running)
+    return outcome
+
+
+def _start(key: str, job: Job, report_dir: Path, ports: set[int]) -> _Running:
+    job, path = prepare(job, ports)
+    log = Path(job.work_dir) / "child.log"
+    out = result_path(report_dir, key)
+    out.unlink(missing_ok=True)  # a rerun without --resume replaces the old result
+    with open(log, "wb") as f:
+        proc = subprocess.Popen(
+            child_command(path, out),
+            stdin=subprocess.DEVNULL,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            cwd=job.work_dir,
+            start_new_session=True,
+        )
+    return _Running(job, key, proc, time.monotonic(), log)
+
+
+def _poll(r: _Running, report_dir: Path) -> dict[str, Any] | None:
+    """The job's result when its child has ended (the group's leftovers killed), else None."""
+    now = time.monotonic()
+    code = r.proc.poll()
+    if code is None:
+        if r.killed_at is None and now - r.started > r.job.timeout_s:
+            r.reason = f"timed out after {r.job.timeout_s:g} s (all its processes were stopped)"
+            r.killed_at = now
+            kill_group(r.proc.pid, signal.SIGTERM)
+        elif r.killed_at is not None and now - r.killed_at > GRACE_S:
+            kill_group(r.proc.pid, signal.SIGKILL)
+        return None
+    kill_group(r.proc.pid, signal.SIGKILL)  # anything the scenario left running in its group
+    duration = now - r.started
+    out = result_path(report_dir, r.key)
+    if r.reason:
+        result = error_result(r.job, r.reason, duration)
+        write_json_atomic(out, result)
+        return result
+    result = read_result(out)
+    if result is None:
+        why = f"the job process ended with status {code} without a result"
+        last = tail(r.log)
+        result = error_result(r.job, why + (f":\n{last}" if last else ""), duration)
+        write_json_atomic(out, result)
+    return result
+
+
+def _stop_all(running: list[_Running]) -> None:
+    """SIGTERM every running child's group, SIGKILL what is left after the grace period."""
+    for r in running:
+        kill_group(r.proc.pid, signal.SIGTERM)
+    deadline = time.monotonic() + GRACE_S
+    for r in running:
+        try:
+            r.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            pass
+        kill_group(r.proc.pid, signal.SIGKILL)
+        try:
+            r.proc.wait(timeout=GRACE_S)
+        except subprocess.TimeoutExpired:
+            pass
