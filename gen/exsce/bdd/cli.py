@@ -72,6 +72,21 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_run(args: argparse.Namespace) -> int:
+    from exsce.bdd.run.cli_run import run_sweep
+
+    return run_sweep(args)
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from exsce.bdd.run.report import load_results, write_reports
+
+    results = load_results(Path(args.report_dir))
+    for p in write_reports(Path(args.report_dir), results):
+        print(p)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="exsce-bdd", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command")
@@ -116,6 +131,61 @@ def build_parser() -> argparse.ArgumentParser:
     plugin(p)
     p.add_argument("--steps", action="store_true", help="list the step patterns instead")
     p.set_defaults(func=cmd_list)
+    p = sub.add_parser(
+        "run",
+        help="execute every scenario on targets (sim, mujoco, kinova_gen3); write junit.xml, summary.json, index.html",
+        description="Run scenarios × targets × worlds in parallel; exit 0 when all pass, 1 when any does not, "
+        "2 on bad input, 130 when interrupted (docs/scenarios-runner.md).",
+    )
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        type=Path,
+        help=".feature files or folders (with their steps/), or BDD models (.bdd, .json, a folder of them)",
+    )
+    p.add_argument(
+        "--target",
+        action="append",
+        required=True,
+        metavar="T",
+        help="sim, mujoco or kinova_gen3 (repeatable, or a comma-separated list)",
+    )
+    p.add_argument(
+        "--binding", type=Path, metavar="FILE", help="binding file (default: the one *.run.json next to the inputs)"
+    )
+    p.add_argument(
+        "--world",
+        action="append",
+        type=Path,
+        default=[],
+        metavar="W",
+        help="world file replacing the binding's (repeatable: one job per world)",
+    )
+    p.add_argument("-j", "--jobs", type=int, default=0, metavar="N", help="parallel jobs (default: every core)")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=Path("exsce-report"),
+        metavar="REPORT_DIR",
+        help="report folder (default: exsce-report)",
+    )
+    p.add_argument("--resume", action="store_true", help="skip the jobs that already have a result in REPORT_DIR/jobs")
+    p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local Ray instance)")
+    p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall-clock limit per job (default 600 s)")
+    p.add_argument(
+        "--cache-dir",
+        type=Path,
+        metavar="DIR",
+        help="build cache (default: $EXSCE_CACHE_DIR, $XDG_CACHE_HOME/exsce/run or REPORT_DIR/../.exsce-cache)",
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
+    plugin(p)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("report", help="render junit.xml, summary.json and index.html again from REPORT_DIR/jobs")
+    p.add_argument("report_dir", type=Path, metavar="REPORT_DIR")
+    p.set_defaults(func=cmd_report)
     return parser
 
 

@@ -52,7 +52,7 @@ def before_scenario(context: Any, scenario: Any) -> None:
         from exsce.bdd.run.world import open_world
 
         st.world = open_world(st.job)
-    except Exception as exc:  # noqa: BLE001 - any failure to set up is the job's error
+    except Exception as exc:  # any failure to set up is the job's error
         st.errors.append(f"the scenario world could not be opened: {_describe(exc)}")
         raise
     context.exsce_world = st.world
@@ -69,12 +69,12 @@ def after_scenario(context: Any, scenario: Any) -> None:
         return
     try:
         st.record = dict(world.finish() or {})
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         st.errors.append(f"finishing the scenario failed: {_describe(exc)}")
     finally:
         try:
             world.close()
-        except Exception as exc:  # noqa: BLE001
+        except Exception as exc:
             st.errors.append(f"closing the scenario world failed: {_describe(exc)}")
 
 
@@ -109,7 +109,7 @@ def step_result(step: Any) -> dict[str, Any]:
 
 
 def scenario_status(steps: list[dict[str, Any]], record: dict[str, Any], errors: list[str]) -> tuple[str, str]:
-    """(status, reason): error if the job broke; failed if any step/clause failed; else undefined if any; else passed."""
+    """(status, reason): error if the job broke; failed if a step/clause failed; else undefined if any; else passed."""
     if errors:
         return "error", errors[0]
     clauses = list(record.get("clauses") or [])
@@ -221,13 +221,22 @@ def run_job(job: Job) -> dict[str, Any]:
     out = io.StringIO()
     try:
         config = Configuration(
-            command_args=[f"{job.feature}:{job.line}", "--no-capture", "--no-capture-stderr", "-f", "plain", "-o",
-                          os.devnull, "--no-summary", "--no-snippets"],
+            command_args=[
+                f"{job.feature}:{job.line}",
+                "--no-capture",
+                "--no-capture-stderr",
+                "-f",
+                "plain",
+                "-o",
+                os.devnull,
+                "--no-summary",
+                "--no-snippets",
+            ],
             load_config=False,
         )
         with contextlib.redirect_stdout(out):
             _runner_class()(config).run()
-    except BaseException as exc:  # noqa: BLE001 - behave itself broke (bad steps module, ...)
+    except BaseException as exc:  # behave itself broke (bad steps module, ...)
         if isinstance(exc, KeyboardInterrupt | SystemExit | _Terminated):
             raise
         st.errors.append(f"behave failed: {_describe(exc)}")
@@ -241,6 +250,7 @@ def run_job(job: Job) -> dict[str, Any]:
     status, reason = scenario_status(st.steps, st.record, st.errors)
     return {
         "job": job.to_json(),
+        "key": job.key(),
         "status": status,
         "reason": reason,
         "steps": st.steps,

@@ -9,6 +9,7 @@ get none (so ``--resume`` runs them again).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -45,6 +46,7 @@ def error_result(job: Job, reason: str, duration_s: float) -> dict[str, Any]:
     """The JobResult of a job whose child did not produce one."""
     return {
         "job": job.to_json(),
+        "key": job.key(),
         "status": "error",
         "reason": reason,
         "steps": [],
@@ -80,10 +82,8 @@ def prepare(job: Job, taken_ports: set[int]) -> tuple[Job, Path]:
 
 
 def kill_group(pgid: int, sig: int) -> None:
-    try:
+    with contextlib.suppress(ProcessLookupError, PermissionError):
         os.killpg(pgid, sig)
-    except (ProcessLookupError, PermissionError):
-        pass
 
 
 def tail(path: Path, lines: int = 8) -> str:
@@ -180,12 +180,12 @@ def run_local(
                     key, job = queue.pop(0)
                     running.append(_start(key, job, report_dir, ports))
                 still: list[_Running] = []
-                for r in running:
-                    result = _poll(r, report_dir)
+                for run in running:
+                    result = _poll(run, report_dir)
                     if result is None:
-                        still.append(r)
+                        still.append(run)
                         continue
-                    outcome.results[r.key] = result
+                    outcome.results[run.key] = result
                     if progress:
                         progress(result)
                 running = still
@@ -231,12 +231,13 @@ def _poll(r: _Running, report_dir: Path) -> dict[str, Any] | None:
         result = error_result(r.job, r.reason, duration)
         write_json_atomic(out, result)
         return result
-    result = read_result(out)
-    if result is None:
-        why = f"the job process ended with status {code} without a result"
-        last = tail(r.log)
-        result = error_result(r.job, why + (f":\n{last}" if last else ""), duration)
-        write_json_atomic(out, result)
+    found = read_result(out)
+    if found is not None:
+        return found
+    why = f"the job process ended with status {code} without a result"
+    last = tail(r.log)
+    result = error_result(r.job, why + (f":\n{last}" if last else ""), duration)
+    write_json_atomic(out, result)
     return result
 
 
@@ -246,12 +247,8 @@ def _stop_all(running: list[_Running]) -> None:
         kill_group(r.proc.pid, signal.SIGTERM)
     deadline = time.monotonic() + GRACE_S
     for r in running:
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             r.proc.wait(timeout=max(0.0, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            pass
         kill_group(r.proc.pid, signal.SIGKILL)
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             r.proc.wait(timeout=GRACE_S)
-        except subprocess.TimeoutExpired:
-            pass

@@ -289,13 +289,13 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     spec = (doc.get("variants") or {}).get("floorplan") if isinstance(doc.get("variants"), dict) else None
     if spec is None:
         if "variants" in doc and not isinstance(doc["variants"], dict):
-            return {}, [], [f"{binding}: variants: an object {{\"floorplan\": {{...}}}}"]
+            return {}, [], [f'{binding}: variants: an object {{"floorplan": {{...}}}}']
         return {}, [], []
     where = f"{binding}: variants.floorplan"
     if not isinstance(spec, dict) or not isinstance(spec.get("variation"), str):
-        return {}, [], [f"{where}: needs \"variation\": a .variation file"]
+        return {}, [], [f'{where}: needs "variation": a .variation file']
     seeds = spec.get("seeds")
-    if not isinstance(seeds, list) or not seeds or not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+    if not isinstance(seeds, list) or not seeds or not all(type(s) is int for s in seeds):
         return {}, [], [f"{where}.seeds: a non-empty list of integers"]
     if not isinstance(doc.get("world"), str):
         return {}, [], [f"{binding}: world: floor-plan variants need the binding's world file"]
@@ -403,7 +403,8 @@ def plan_sweep(
     if problems:
         raise UsageError([Problem("", "", p) for p in problems])
     assert bind is not None
-    all_worlds: list[Path | None] = [w.resolve() for w in worlds] + variant_worlds
+    all_worlds: list[Path | None] = [w.resolve() for w in worlds]
+    all_worlds += variant_worlds
     return Sweep(
         report_dir=report_dir,
         binding=bind,
