@@ -189,7 +189,7 @@ def scenarios_in(path: Path, text: str | None = None) -> list[ScenarioRef]:
         raise UsageError([Problem(str(path), "", f"cannot read: {getattr(exc, 'strerror', None) or exc}")]) from None
     if feature is None:
         return []
-    return [ScenarioRef(path, s.line, s.name) for s in feature.walk_scenarios()]
+    return [ScenarioRef(path, s.line, s.name.strip()) for s in feature.walk_scenarios()]
 
 
 def classify_inputs(paths: Sequence[Path]) -> tuple[list[Path], list[Path], list[str]]:
