@@ -3,7 +3,13 @@
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
@@ -154,3 +160,183 @@ def test_ray_missing_is_a_clear_user_error(tmp_path: Path, capsys: Any, monkeypa
     assert main(["run", str(d), "--target", "sim", "--executor", "ray", "-o", str(tmp_path / "out")]) == 2
     assert 'pip install "exsce[ray]"' in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+# --- end to end: real behave children, the sim target, the real world --------------------------------
+
+E2E_FEATURE = """Feature: hold on sim
+  Scenario: holds
+    When "k:gen3" holds its position for "0.3 s"
+    Then "k:gen3" holds still within "0.01 rad"
+
+  Scenario: far from the configuration
+    When "k:gen3" holds its position for "0.3 s"
+    Then "k:gen3" is at configuration "k:cfg-far"
+
+  Scenario: opens a door
+    When "k:gen3" opens "k:door"
+    Then "k:gen3" holds still within "0.01 rad"
+"""
+SLOW_FEATURE = """Feature: slow
+  Scenario: quick
+    When "k:gen3" holds its position for "0.3 s"
+    Then "k:gen3" holds still within "0.01 rad"
+
+  Scenario: slow one
+    When "k:gen3" holds its position for "0.3 s"
+    Then "k:gen3" holds still within "0.01 rad"
+    And the scenario waits
+
+  Scenario: slow two
+    When "k:gen3" holds its position for "0.2 s"
+    Then "k:gen3" holds still within "0.01 rad"
+    And the scenario waits
+"""
+#: a user step that outlives its scenario unless its process group is stopped: a grandchild `sleep`
+WAIT_STEP = """
+import os, subprocess, time
+from behave import step
+
+@step("the scenario waits")
+def wait(context):
+    s = float(os.environ.get("EXSCE_TEST_WAIT_S", "60"))
+    subprocess.Popen(["sleep", str(s + 30)])
+    time.sleep(s)
+"""
+
+
+def _e2e_project(root: Path, feature: str) -> Path:
+    from exsce.bdd.steps import StepPattern, render_step_module
+
+    d = root / "e2e"
+    (d / "steps").mkdir(parents=True)
+    (d / "hold.feature").write_text(feature)
+    patterns = [
+        StepPattern('"{agn:Value}" holds its position for "{duration:Value}"', "hold", "none"),
+        StepPattern('"{agn:Value}" holds still within "{tol:Value}"', "holds_still", "none"),
+        StepPattern('"{agn:Value}" is at configuration "{cfg:Value}"', "at_configuration", "none"),
+        StepPattern('"{agn:Value}" opens "{obj:Value}"', "open_door", "none"),
+    ]
+    (d / "steps" / "exsce_steps.py").write_text(render_step_module(patterns, {"k": "https://example.org/k#"}, []))
+    (d / "steps" / "wait.py").write_text(WAIT_STEP)
+    shutil.copy(DATA / "world" / "two.world.json", d)
+    shutil.copy(DATA / "world" / "two.floorplan", d)
+    binding = {
+        "binding": "hold",
+        "world": "two.world.json",
+        "prefixes": {"k": "https://example.org/k#"},
+        "agents": {"k:gen3": {"end_frame": None}},
+        "objects": {"k:door": {"instance": "door-1"}},
+        "configurations": {"k:cfg-far": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]},
+    }
+    (d / "hold.run.json").write_text(json.dumps(binding))
+    return d
+
+
+def _procs_under(folder: Path) -> list[int]:
+    """PIDs of the processes whose working folder lies in ``folder`` (the jobs' children and grandchildren)."""
+    out = []
+    root = str(folder.resolve())
+    for p in Path("/proc").iterdir():
+        if p.name.isdigit():
+            try:
+                cwd = os.readlink(p / "cwd")
+            except OSError:
+                continue
+            if cwd == root or cwd.startswith(root + "/"):
+                out.append(int(p.name))
+    return out
+
+
+def test_sim_sweep_passed_failed_undefined(tmp_path: Path, capsys: Any) -> None:
+    d = _e2e_project(tmp_path, E2E_FEATURE)
+    out = tmp_path / "out"
+    assert main(["run", str(d), "--target", "sim", "-o", str(out), "-j", "2", "--timeout", "300"]) == 1
+    s = json.loads((out / "summary.json").read_text())
+    by_line = {j["line"]: j for j in s["jobs"]}
+    assert {k: v["status"] for k, v in by_line.items()} == {2: "passed", 6: "failed", 10: "undefined"}
+    assert by_line[6]["clause"]["hook"] == "at_configuration"
+    assert isinstance(by_line[6]["clause"]["measured"], float) and by_line[6]["clause"]["measured"] > 0.5
+    assert by_line[10]["reason"].startswith("open_door: ")  # the world's reason
+    root = ET.parse(out / "junit.xml").getroot()
+    types = {c.get("line"): [f.get("type") for f in c.findall("failure")] for c in root.iter("testcase")}
+    assert types == {"2": [], "6": ["failed"], "10": ["undefined"]}
+    result = json.loads((out / "jobs" / f"{by_line[10]['key']}.json").read_text())
+    assert [st["status"] for st in result["steps"]] == ["undefined", "skipped"]  # behave said failed: mapped
+    assert "q_joint_1" in (out / "index.html").read_text()
+    assert _procs_under(out) == []
+
+
+def test_ctrl_c_stops_every_child_keeps_finished_and_resume_skips_them(tmp_path: Path) -> None:
+    d = _e2e_project(tmp_path, SLOW_FEATURE)
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "-j", "3"]
+    env = {**os.environ, "EXSCE_TEST_WAIT_S": "120"}
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline:
+            results = list((out / "jobs").glob("*.json")) if (out / "jobs").is_dir() else []
+            sleeping = [p for p in _procs_under(out) if _cmdline(p).startswith("sleep")]
+            if len(results) == 1 and len(sleeping) == 2:
+                break
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.2)
+        else:
+            pytest.fail("the quick job did not finish while the slow ones wait")
+        finished = results[0]
+        proc.send_signal(signal.SIGINT)
+        code = proc.wait(timeout=30)
+        _, err = proc.communicate(timeout=5)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    assert code == 130, err
+    assert "interrupted, 2 not run" in err
+    assert _procs_under(out) == []  # children and their grandchildren are gone
+    assert [p.name for p in (out / "jobs").glob("*.json")] == [finished.name]
+    s = json.loads((out / "summary.json").read_text())
+    assert s["counts"]["total"] == 1 and s["counts"]["passed"] == 1
+    before = finished.read_bytes(), finished.stat().st_mtime_ns
+    env["EXSCE_TEST_WAIT_S"] = "0.1"
+    again = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.count("(resumed)") == 1
+    assert (finished.read_bytes(), finished.stat().st_mtime_ns) == before  # not run again
+    assert json.loads((out / "summary.json").read_text())["counts"]["passed"] == 3
+    assert _procs_under(out) == []
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return (Path("/proc") / str(pid) / "cmdline").read_bytes().replace(b"\0", b" ").decode()
+    except OSError:
+        return ""
+
+
+def test_timeout_stops_the_job_and_reports_an_error(tmp_path: Path) -> None:
+    feature = SLOW_FEATURE.split("\n\n")[0] + "\n    And the scenario waits\n"
+    d = _e2e_project(tmp_path, feature)
+    out = tmp_path / "out"
+    env = {**os.environ, "EXSCE_TEST_WAIT_S": "120"}
+    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--timeout", "25"]
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert [j["status"] for j in s["jobs"]] == ["error"]
+    assert s["jobs"][0]["reason"].startswith("timed out after 25 s")
+    assert _procs_under(out) == []
+
+
+def test_ray_executor_runs_a_small_sweep(tmp_path: Path) -> None:
+    pytest.importorskip("ray", reason='Ray is not installed (pip install "exsce[ray]")')
+    d = _e2e_project(tmp_path, SLOW_FEATURE.split("\n\n")[0] + "\n\n" + E2E_FEATURE.split("\n\n")[1])
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--executor", "ray"]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1, r.stderr  # one passes, one fails
+    s = json.loads((out / "summary.json").read_text())
+    assert sorted(j["status"] for j in s["jobs"]) == ["failed", "passed"]
+    assert all((out / "jobs" / f"{j['key']}.json").is_file() for j in s["jobs"])
+    assert _procs_under(out) == []

@@ -58,6 +58,15 @@ def before_scenario(context: Any, scenario: Any) -> None:
     context.exsce_world = st.world
 
 
+def before_step(context: Any, step: Any) -> None:
+    """Tell the world the section of the next step (``ScenarioWorld.begin_step``: given, when, then)."""
+    st = _STATE
+    world = st.world if st is not None else None
+    begin = getattr(world, "begin_step", None)
+    if begin is not None:
+        begin(str(getattr(step, "step_type", "") or ""))
+
+
 def after_scenario(context: Any, scenario: Any) -> None:
     """Record the steps, finish the world (its record) and close it."""
     st = _STATE
@@ -187,7 +196,11 @@ def _runner_class() -> type:
 
         def load_hooks(self, filename: str | None = None) -> None:
             super().load_hooks(filename)
-            for name, ours in (("before_scenario", before_scenario), ("after_scenario", after_scenario)):
+            for name, ours in (
+                ("before_scenario", before_scenario),
+                ("before_step", before_step),
+                ("after_scenario", after_scenario),
+            ):
                 theirs = self.hooks.get(name)
                 if theirs is None:
                     self.hooks[name] = ours

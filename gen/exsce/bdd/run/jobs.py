@@ -26,7 +26,7 @@ NOT_MODELS = (".run.json", ".world.json")
 #: The environment module written next to generated features: behave_child's hooks.
 ENVIRONMENT_PY = (
     '"""behave hooks of exsce-bdd run (written by the runner; do not edit)."""\n\n'
-    "from exsce.bdd.run.behave_child import after_scenario, before_scenario  # noqa: F401\n"
+    "from exsce.bdd.run.behave_child import after_scenario, before_scenario, before_step  # noqa: F401\n"
 )
 
 
