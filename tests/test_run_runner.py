@@ -316,16 +316,16 @@ def _cmdline(pid: int) -> str:
 
 
 def test_timeout_stops_the_job_and_reports_an_error(tmp_path: Path) -> None:
-    feature = SLOW_FEATURE.split("\n\n")[0] + "\n    And the scenario waits\n"
+    feature = "Feature: waits\n  Scenario: waits too long\n    Given the scenario waits\n"
     d = _e2e_project(tmp_path, feature)
     out = tmp_path / "out"
     env = {**os.environ, "EXSCE_TEST_WAIT_S": "120"}
-    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--timeout", "25"]
+    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--timeout", "4"]
     r = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1, r.stderr
     s = json.loads((out / "summary.json").read_text())
     assert [j["status"] for j in s["jobs"]] == ["error"]
-    assert s["jobs"][0]["reason"].startswith("timed out after 25 s")
+    assert s["jobs"][0]["reason"].startswith("timed out after 4 s")
     assert _procs_under(out) == []
 
 
