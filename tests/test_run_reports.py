@@ -42,7 +42,11 @@ def _result(
             "target": target,
             "events": {"k:evt-start": 0.25, "k:evt-end": 1.5},
             "clauses": clauses,
-            "signals": {"t": [0.0, 0.5, 1.0, 1.5, 2.0], "ee_dist": [0.4, 0.3, 0.2, 0.15, 0.12], "q_j1": [0, 1, 2, 3, 4]},
+            "signals": {
+                "t": [0.0, 0.5, 1.0, 1.5, 2.0],
+                "ee_dist": [0.4, 0.3, 0.2, 0.15, 0.12],
+                "q_j1": [0, 1, 2, 3, 4],
+            },
         },
         "duration_s": 1.25,
     }
@@ -72,7 +76,10 @@ def _results(report: Path) -> list[dict[str, Any]]:
         _result(report, 20, "mujoco", "failed", [near_failed], "is_near: the end frame is not near k:cup"),
         _result(report, 6, "sim", "passed", [passed]),
         _result(report, 6, "mujoco", "undefined", [passed, undefined], "is_held: no gripper in the model"),
-        {**_result(report, 30, "sim", "error", [], "timed out after 60 s (all its processes were stopped)"), "record": {}},
+        {
+            **_result(report, 30, "sim", "error", [], "timed out after 60 s (all its processes were stopped)"),
+            "record": {},
+        },
     ]
 
 

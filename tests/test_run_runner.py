@@ -41,7 +41,8 @@ def _project(tmp: Path, variants: bool = False) -> Path:
     d = tmp / "proj"
     (d / "steps").mkdir(parents=True)
     (d / "tiny.feature").write_text(FEATURE)
-    (d / "steps" / "s.py").write_text("from behave import step\n\n@step('a step')\n@step('a step {n}')\ndef s(c, **k):\n    pass\n")
+    steps = "from behave import step\n\n@step('a step')\n@step('a step {n}')\ndef s(c, **k):\n    pass\n"
+    (d / "steps" / "s.py").write_text(steps)
     shutil.copy(DATA / "world" / "two.world.json", d)
     shutil.copy(DATA / "world" / "two.floorplan", d)
     binding: dict[str, Any] = {"binding": "t", "world": "two.world.json"}
@@ -66,7 +67,10 @@ def test_expansion_one_job_per_scenario_target_world(tmp_path: Path) -> None:
     jobs = write_sweep(sweep)
     assert len(jobs) == 3 * 2 * 2
     assert {(j.line, j.target, Path(j.world or "").name) for j in jobs} == {
-        (line, t, w) for line, _ in FEATURE_LINES for t in ("sim", "mujoco") for w in ("two.world.json", "other.world.json")
+        (line, t, w)
+        for line, _ in FEATURE_LINES
+        for t in ("sim", "mujoco")
+        for w in ("two.world.json", "other.world.json")
     }
     assert len({j.key() for j in jobs}) == 12
     assert all(Path(j.work_dir).name == j.key() for j in jobs)
@@ -300,7 +304,7 @@ def test_ctrl_c_stops_every_child_keeps_finished_and_resume_skips_them(tmp_path:
     assert s["counts"]["total"] == 1 and s["counts"]["passed"] == 1
     before = finished.read_bytes(), finished.stat().st_mtime_ns
     env["EXSCE_TEST_WAIT_S"] = "0.1"
-    again = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True, timeout=300)
+    again = subprocess.run([*cmd, "--resume"], env=env, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert again.stdout.count("(resumed)") == 1
     assert (finished.read_bytes(), finished.stat().st_mtime_ns) == before  # not run again
