@@ -75,7 +75,8 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.executor == "ray":
         from exsce.bdd.run.ray_executor import run_ray
 
-        outcome = run_ray(jobs, sweep.report_dir, args.address, args.resume, progress)
+        # a local instance gets --jobs CPUs (default all); a cluster's size is its own
+        outcome = run_ray(jobs, sweep.report_dir, args.address, args.resume, progress, num_cpus=args.jobs or None)
     else:
         from exsce.bdd.run.executor import run_local
 
