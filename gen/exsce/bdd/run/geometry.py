@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import shapely
@@ -133,7 +134,7 @@ def point_prism_distance(p: np.ndarray, prism: Prism) -> np.ndarray:
     return np.hypot(dxy, dz)
 
 
-def segment_prism_distance(a: np.ndarray, b: np.ndarray, prism: Prism, iterations: int = 40) -> np.ndarray:
+def segment_prism_distance(a: np.ndarray, b: np.ndarray, prism: Prism, iterations: int = 36) -> np.ndarray:
     """Distance (M,) of segments ``a``–``b`` (M, 3 each) to ``prism`` (golden-section search on the axis)."""
     lo = np.zeros(len(a))
     hi = np.ones(len(a))
@@ -186,43 +187,145 @@ class RobotGeometry:
         b = np.einsum("ncij,cj->nci", m[..., :3, :3], self._b) + m[..., :3, 3]
         return a, b
 
-    def distances(self, poses: np.ndarray, prisms: list[Prism], moving_only: bool = False) -> Distances:
-        """Minimum distance per sample over every capsule × prism (pairs far from the best are skipped)."""
+    def distances(
+        self,
+        poses: np.ndarray,
+        prisms: list[Prism],
+        moving_only: bool = False,
+        per_sample: bool = True,
+        cutoff: float | None = None,
+    ) -> Distances:
+        """Minimum distance per sample over every capsule × prism.
+
+        Each pair gets a lower bound (bounding boxes) and an upper bound (its end points); only pairs whose
+        lower bound is below the best upper bound (of the sample, or of all samples when not ``per_sample``,
+        or ``cutoff``) are searched. Without ``per_sample`` only the overall minimum is exact (others are upper
+        bounds); with ``cutoff`` only distances ≤ cutoff are exact (others are > cutoff).
+        """
         a, b = self.segments(poses)
-        n, c = a.shape[:2]
-        use = ~self.fixed if moving_only else np.ones(c, dtype=bool)
+        n = a.shape[0]
+        use = ~self.fixed if moving_only else np.ones(len(self.capsules), dtype=bool)
         a, b, radius = a[:, use], b[:, use], self.radius[use]
         names = [cap.name for cap, u in zip(self.capsules, use, strict=True) if u]
         c = a.shape[1]
+        if not prisms or c == 0 or n == 0:
+            return Distances(np.full(n, np.inf), ["" for _ in range(n)], ["" for _ in range(n)])
         fa, fb = a.reshape(-1, 3), b.reshape(-1, 3)
         rr = np.tile(radius, n)
-        best = np.full(n, np.inf)
-        best_cap = np.zeros(n, dtype=int)
-        best_solid = np.full(n, -1)
-        if not prisms or c == 0:
-            return Distances(best, ["" for _ in range(n)], ["" for _ in range(n)])
         lo_seg, hi_seg = np.minimum(fa, fb) - rr[:, None], np.maximum(fa, fb) + rr[:, None]
+        lower = np.empty((len(prisms), n * c))
+        upper = np.empty((len(prisms), n * c))
         for k, pr in enumerate(prisms):
             plo = np.array([*pr.polygon.min(axis=0), pr.z0])
             phi = np.array([*pr.polygon.max(axis=0), pr.z1])
             gap = np.maximum(np.maximum(plo - hi_seg, lo_seg - phi), 0.0)
-            lower = np.linalg.norm(gap, axis=1).reshape(n, c)
-            cand = lower < best[:, None] + 1e-12
-            if not cand.any():
-                continue
-            idx = np.flatnonzero(cand.ravel())
-            d = segment_prism_distance(fa[idx], fb[idx], pr) - rr[idx]
-            full = np.full(n * c, np.inf)
-            full[idx] = d
-            full = full.reshape(n, c)
-            j = np.argmin(full, axis=1)
-            v = full[np.arange(n), j]
-            better = v < best
-            best = np.where(better, v, best)
-            best_cap = np.where(better, j, best_cap)
-            best_solid = np.where(better, k, best_solid)
+            lower[k] = np.linalg.norm(gap, axis=1)
+            upper[k] = np.minimum(point_prism_distance(fa, pr), point_prism_distance(fb, pr)) - rr
+        best_upper = upper.min(axis=0).reshape(n, c).min(axis=1)  # (n,)
+        bound = best_upper if per_sample else np.full(n, best_upper.min())
+        if cutoff is not None:
+            bound = np.minimum(bound, cutoff)
+        dist = upper.copy()
+        for k, pr in enumerate(prisms):
+            cand = np.flatnonzero(lower[k] < np.repeat(bound, c) + 1e-12)
+            if len(cand):
+                dist[k, cand] = np.minimum(segment_prism_distance(fa[cand], fb[cand], pr) - rr[cand], upper[k, cand])
+        flat = dist.reshape(len(prisms), n, c).transpose(1, 0, 2).reshape(n, -1)  # (n, prisms × c)
+        j = np.argmin(flat, axis=1)
+        solid, cap = np.divmod(j, c)
         return Distances(
-            best,
-            [names[j] for j in best_cap],
-            [prisms[s].name if s >= 0 else "" for s in best_solid],
+            flat[np.arange(n), j],
+            [names[x] for x in cap],
+            [prisms[x].name for x in solid],
         )
+
+
+@dataclass(frozen=True)
+class DoorPush:
+    """Where the end frame goes to push a door open: an approach point, then points along the leaf's arc."""
+
+    joint: str  # <instance>/<joint>
+    start: float  # hinge angle now (rad)
+    goal: float  # hinge angle of the open state (rad)
+    approach: np.ndarray  # (3,) world: in front of the leaf, ``standoff`` m off its face
+    pushes: np.ndarray  # (K, 3) world: the contact point at each waypoint angle, ``reach`` m off the face
+    angles: np.ndarray  # (K,) the waypoint angles
+    axis: np.ndarray  # (3,) the hinge axis in the world (the leaf turns about it as the angle grows)
+
+
+def door_push(
+    instance: object,
+    height: float,
+    goal: float,
+    *,
+    fraction: float = 0.5,
+    step: float = 0.1,
+    standoff: float = 0.1,
+    contact: float = 0.03,
+) -> DoorPush:
+    """A push plan for an instance with one revolute joint whose child carries the leaf (its largest box).
+
+    The contact point is on the leaf's face that leads *against* the opening motion (the face the leaf
+    moves away from), ``fraction`` of the leaf's width from the hinge, at ``height`` (world z, clipped to
+    the leaf). The approach point is ``standoff`` m off that face; each push point is the contact point
+    at the next waypoint angle, ``contact`` m off the face (less than the end capsule's radius: it
+    presses). Raises ValueError naming what the instance lacks.
+    """
+    from exsce.env.world.world import body_poses
+    from exsce.model.index import JointType
+
+    inst: Any = instance
+    model = inst.object.model
+    movable = model.movable_joints()
+    if len(movable) != 1 or movable[0].type is not JointType.REVOLUTE:
+        raise ValueError(f"{inst.name} is not a door: it needs exactly one revolute joint")
+    joint = movable[0]
+    boxes = [s for s in inst.object.shapes if s.kind == "box" and s.body == joint.child]
+    if not boxes:
+        raise ValueError(f"{inst.name} has no box on {joint.child} to push")
+    leaf = max(boxes, key=lambda s: float(np.prod(s.size)))
+    start = float(inst.q0[0])
+
+    def frame(theta: float) -> np.ndarray:
+        return body_poses(model, inst.pose, [theta])[joint.child] @ leaf.pose
+
+    m0 = frame(start)
+    size = np.asarray(leaf.size, dtype=float)
+    thin = int(np.argmin(size))
+    hinge_pose = body_poses(model, inst.pose, [start])[joint.child]
+    axis_w = hinge_pose[:3, :3] @ np.asarray(joint.axis, dtype=float)
+    hinge_w = hinge_pose[:3, 3]
+    centre = m0[:3, 3]
+    r = centre - hinge_w - axis_w * float((centre - hinge_w) @ axis_w)
+    motion = np.cross(axis_w, r)  # where the leaf's centre goes when the angle grows
+    normal_w = m0[:3, thin]
+    sign = -1.0 if float(normal_w @ motion) > 0 else 1.0  # the face whose outward normal is against the motion
+    width = [k for k in range(3) if k != thin and abs(float(m0[:3, k] @ axis_w)) < 0.5]
+    if not width:
+        raise ValueError(f"{inst.name}: its leaf has no axis across the hinge")
+    w = width[0]
+    along = float(m0[:3, w] @ r) / (np.linalg.norm(r) or 1.0)
+    local = np.zeros(3)
+    local[thin] = sign * size[thin] / 2
+    local[w] = (fraction - 0.5) * size[w] * (1.0 if along > 0 else -1.0)
+    vert = next(k for k in range(3) if k not in (thin, w))
+    zc = float(m0[2, 3])
+    half = size[vert] / 2 * abs(float(m0[2, vert]))
+    local[vert] = float(np.clip(height - zc, -half + 0.05, half - 0.05)) / (float(m0[2, vert]) or 1.0)
+
+    def point(theta: float, off: float) -> np.ndarray:
+        m = frame(theta)
+        p = m[:3, :3] @ local + m[:3, 3]
+        return p + m[:3, thin] * sign * off
+
+    n = max(1, math.ceil(abs(goal - start) / step))
+    angles = start + (goal - start) * np.arange(1, n + 1) / n
+    return DoorPush(
+        f"{inst.name}/{joint.name}",
+        start,
+        goal,
+        point(start, standoff),
+        np.array([point(float(a), contact) for a in angles]),
+        angles,
+        axis_w / np.linalg.norm(axis_w),
+    )

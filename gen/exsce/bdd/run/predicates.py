@@ -104,7 +104,10 @@ def select_window(
     end = float(t[-1])
     mode: Mode = "all"
     if suffix == "none":
-        lo, hi, label = (float(t[0]), end, "the whole run") if invariant else (end, end, "the end of the run")
+        if invariant:
+            lo, hi, label = float(t[0]), end, f"over the whole run (0 to {end:.3f} s)"
+        else:
+            lo, hi, label = end, end, f"at the end of the run (t = {end:.3f} s)"
         mode = "all" if invariant else "last"
     elif suffix == "before":
         lo, hi = float(t[0]), event_time(events, before)
@@ -380,10 +383,10 @@ def geometric_contacts(
     rec: Recording, kin: Kinematics, solids: list[Prism], win: Window | None = None, period: float = GEOMETRY_PERIOD
 ) -> list[Contact]:
     """Samples (every ``period`` s) where a moving capsule touches a solid or goes below the floor (z < 0)."""
-    all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "the whole run")
+    all_win = win or Window(0, len(rec.t) - 1, float(rec.t[0]), float(rec.t[-1]), "all", "over the whole run")
     idx = subsample(rec.t, all_win, period)
     poses = kin.poses_world(rec.q[idx])
-    d = kin.geometry.distances(poses, solids, moving_only=True)
+    d = kin.geometry.distances(poses, solids, moving_only=True, cutoff=0.0)
     a, b = kin.geometry.segments(poses)
     moving = ~kin.geometry.fixed
     zmin = np.minimum(a[:, moving, 2], b[:, moving, 2]) - kin.geometry.radius[moving][None, :]
@@ -401,11 +404,19 @@ def geometric_contacts(
 
 
 def wall_distances(
-    rec: Recording, kin: Kinematics, walls: list[Prism], win: Window, period: float = GEOMETRY_PERIOD
+    rec: Recording,
+    kin: Kinematics,
+    walls: list[Prism],
+    win: Window,
+    period: float = GEOMETRY_PERIOD,
+    per_sample: bool = True,
 ) -> tuple[np.ndarray, np.ndarray, list[str], list[str]]:
-    """(sample indices, min robot–wall distance per sample, capsule, wall), subsampled every ``period`` s."""
+    """(sample indices, min robot–wall distance per sample, capsule, wall), subsampled every ``period`` s.
+
+    Without ``per_sample`` only the minimum over the samples is exact (the others are upper bounds).
+    """
     idx = subsample(rec.t, win, period)
-    d = kin.geometry.distances(kin.poses_world(rec.q[idx]), walls)
+    d = kin.geometry.distances(kin.poses_world(rec.q[idx]), walls, per_sample=per_sample)
     return idx, d.distance, d.capsule, d.solid
 
 
@@ -413,7 +424,7 @@ def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Win
     """min distance of the robot's capsules to every wall solid ≥ ``dist`` (m) over the window."""
     if not walls:
         raise UndefinedPredicate("the world's floor plan has no walls")
-    idx, d, cap, wall = wall_distances(rec, kin, walls, win)
+    idx, d, cap, wall = wall_distances(rec, kin, walls, win, per_sample=False)
     k = int(np.argmin(d))
     span = (win.t0, win.t1)
     where = f"{cap[k].split('/')[0]} to {wall[k]} at t = {rec.t[idx[k]]:.3f} s"

@@ -113,6 +113,7 @@ class ScenarioWorld:
         self._record_cache: dict[str, Any] | None = None
         self._wall_signal: tuple[np.ndarray, np.ndarray] | None = None
         self.n_auto = 0
+        self._pushed: list[tuple[str, str, str, float]] = []  # open_door: (door, start event, end event, settle)
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -329,7 +330,11 @@ class ScenarioWorld:
         return self._ee_cache
 
     @staticmethod
-    def _window(rec: Recording, suffix: str, kw: dict[str, Any], invariant: bool = False) -> Window:
+    def _window(
+        rec: Recording, suffix: str, kw: dict[str, Any], invariant: bool = False, given: bool = False
+    ) -> Window:
+        if given:  # the initial state: one sample, whatever the time constraint
+            return Window(0, 0, 0.0, 0.0, "all", "in the initial state")
         return P.select_window(
             rec.t, rec.events, suffix, kw.get("after"), kw.get("before"), kw.get("horizon"), invariant
         )
@@ -373,7 +378,9 @@ class ScenarioWorld:
         self.event_names[end.iri] = end.curie
         return start.iri, end.iri
 
-    def _queue(self, hook: str, kind: str, fn: Callable[[], tuple[Segment, np.ndarray | None, str]]) -> None:
+    def _queue(self, hook: str, kind: str, fn: Callable[[], tuple[Any, Any, str]]) -> None:
+        """Queue the segment(s) ``fn`` plans: (segment or list, target point or list, description)."""
+
         def q() -> Outcome:
             if self.ran:
                 raise UndefinedPredicate("a behaviour after a Then step: every behaviour must come before the Thens")
@@ -381,8 +388,9 @@ class ScenarioWorld:
             if kind not in caps:
                 raise UndefinedPredicate(f"the {self.job.target} target cannot run '{kind}'")
             seg, target, text = fn()
-            self.segments.append(seg)
-            self.segment_targets.append(target)
+            segs = seg if isinstance(seg, list) else [seg]
+            self.segments += segs
+            self.segment_targets += target if isinstance(target, list) else [target]
             return Outcome(f"queued: {text}")
 
         self._clause(hook, q)
@@ -394,8 +402,7 @@ class ScenarioWorld:
             if not d > 0:
                 raise UndefinedPredicate(f"hold duration {d:g} s must be positive")
             a, b = self._events("hold", suffix, kw)
-            n = len(self.q0)
-            seg = Segment("hold", "move", d, a, b, params={"kp": (0.0,) * n, "kd": (0.0,) * n}, settle_s=0.0)
+            seg = Segment("hold", "move", d, a, b, settle_s=0.0)  # the driver runs pd with kp = kd = 0
             return seg, None, f"hold for {d:g} s"
 
         self._queue("hold", "hold", make)
@@ -428,8 +435,10 @@ class ScenarioWorld:
             self._plan_rot = self.kin.fpk_root(np.array(q))[1][0, :3, :3]
         return self._plan_rot
 
-    def _reach_segment(self, p_world: np.ndarray, a: str, b: str, duration: float, settle: float) -> Segment:
-        rot = self._orientation()
+    def _reach_segment(
+        self, p_world: np.ndarray, a: str, b: str, duration: float, settle: float, rot: np.ndarray | None = None
+    ) -> Segment:
+        rot = self._orientation() if rot is None else rot
         inv = np.linalg.inv(self.world.robot_mount)
         p_root = (inv @ np.append(p_world, 1.0))[:3]
         pose = tuple(float(v) for v in (*rot.ravel(order="F"), *p_root))
@@ -447,15 +456,80 @@ class ScenarioWorld:
 
         self._queue("reach", "reach", make)
 
-    def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **_: Any) -> None:
-        def undefined() -> Outcome:
-            self._agent(agn)
-            self._object(obj)
-            raise UndefinedPredicate(
-                "opening a door is not implemented by the scenario world yet (no door-pushing controller)"
-            )
+    def open_door(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        """Push the door open: reach a point in front of its leaf, then push it along the leaf's arc.
 
-        self._clause("open_door", undefined)
+        Needs a target that runs "open_door" segments and keeps the objects' state between segments
+        (mujoco). The plan (:func:`exsce.bdd.run.geometry.door_push`): the contact point on the face the
+        leaf moves away from, half its width from the hinge, at the object's bound height (else the
+        mount's height + 0.5 m); one reach (at most 5 s) to 0.1 m off the face, then one push of at most 1 s per
+        0.1 rad of the arc up to the door's most open state, each to the contact point at the next angle
+        0.03 m off the face (the end capsule, radius 0.04 m, presses on the leaf), the end frame's
+        orientation turned with the leaf about the hinge axis.
+        """
+
+        def make() -> tuple[Any, Any, str]:
+            from exsce.bdd.run.geometry import door_push
+
+            self._agent(agn)
+            o = self._object(obj)
+            inst = next((i for i in self.world.instances if i.name == o.instance), None)
+            if inst is None:
+                raise UndefinedPredicate(f"{_name(obj)} is not bound to a door instance of the world")
+            joint = inst.object.model.movable_joints()
+            states = [v.get(joint[0].name) for v in inst.object.states.values()] if len(joint) == 1 else []
+            if not states or any(v is None for v in states):
+                raise UndefinedPredicate(f"{inst.name} is not a door with one hinge and states")
+            height = float(o.world_position[2]) if o.position is not None and o.world_position is not None else None
+            height = float(self.world.robot_mount[2, 3]) + 0.5 if height is None else height
+            try:
+                plan = door_push(inst, height, max(float(v) for v in states if v is not None))
+            except ValueError as exc:
+                raise UndefinedPredicate(str(exc)) from None
+            outward = plan.approach - plan.pushes[0]
+            if float(outward @ (self.world.robot_mount[:3, 3] - plan.pushes[0])) <= 0:
+                raise UndefinedPredicate(
+                    f"{inst.name} opens towards the robot: it would have to be pulled (no gripper in the model)"
+                )
+            a, b = self._events("open_door", suffix, kw)
+            tol = self.binding.tolerances
+            from exsce.env.world.mjcf_robot import rot
+
+            m, r0 = self.world.robot_mount[:3, :3], self._orientation()
+            # each segment has its own start event: a driver sets a segment's start after the previous end
+            segs = [self._reach_segment(plan.approach, a, f"{b}#approached", min(tol["goal_time"], 5.0), 0.0)]
+            n = len(plan.pushes)
+            for k, p in enumerate(plan.pushes):
+                start = f"{b}#push-{k + 1}-start"
+                end = b if k == n - 1 else f"{b}#push-{k + 1}"
+                # the end frame turns with the leaf (about the hinge axis), so the wrist keeps its angle to it
+                turn = m.T @ rot(tuple(float(x) for x in plan.axis), float(plan.angles[k]) - plan.start) @ m @ r0
+                seg = self._reach_segment(p, start, end, 1.0, tol["settle"] if k == n - 1 else 0.0, turn)
+                segs.append(
+                    Segment(
+                        "open_door",
+                        seg.controller,
+                        seg.duration_s,
+                        seg.start_event,
+                        seg.end_event,
+                        pose_goal=seg.pose_goal,
+                        goal_tol=0.01,
+                        settle_s=seg.settle_s,
+                    )
+                )
+            self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
+            short = self.event_names.get(b, b)
+            for seg in segs:
+                for e in (seg.start_event, seg.end_event):
+                    if e.startswith(b):
+                        self.event_names[e] = short + e[len(b) :]
+            self.notes.append(
+                f"open_door {inst.name}: hinge {plan.start:g} → {plan.goal:g} rad in {n} pushes, "
+                f"contact at ({', '.join(f'{c:.3f}' for c in plan.pushes[0])}) m"
+            )
+            return segs, [plan.approach, *plan.pushes], f"open {inst.name} ({n} pushes)"
+
+        self._queue("open_door", "open_door", make)
 
     # --- predicates ------------------------------------------------------------------------------
 
@@ -482,7 +556,7 @@ class ScenarioWorld:
             self._agent(agn)
             p, text = self._point(obj)
             rec, given = self._data()
-            win = self._window(rec, suffix, kw)
+            win = self._window(rec, suffix, kw, given=given)
             return P.is_near(self._ee(rec, given), rec.t, win, p, self.binding.tolerances["near"], text)
 
         self._clause("is_near", check)
@@ -493,7 +567,7 @@ class ScenarioWorld:
             if w is None:
                 raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
             rec, given = self._data()
-            win = self._window(rec, suffix, kw)
+            win = self._window(rec, suffix, kw, given=given)
             if self.binding.find("agents", obj) is not None:
                 pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
             else:
@@ -534,12 +608,23 @@ class ScenarioWorld:
             self._contacts = (found, f"geometric check every {P.GEOMETRY_PERIOD * 1000:g} ms")
         return self._contacts
 
+    def _intended(self, c: Any, rec: Recording) -> bool:
+        """A contact with the door an open_door behaviour pushes, while it pushes it, is the behaviour's own."""
+        for inst, start, end, settle in self._pushed:
+            t0, t1 = rec.events.get(start), rec.events.get(end)
+            if t0 is None or t1 is None:
+                continue
+            if t0 <= c.t <= t1 + settle + 1e-9 and c.world_body.startswith(f"{inst}/"):
+                return True
+        return False
+
     def moves_safely(self, suffix: str = "none", agn: Any = None, **kw: Any) -> None:
         def check() -> Outcome:
             self._agent(agn)
             rec, given = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             contacts, source = self._contacts_for(rec, given)
+            contacts = [c for c in contacts if not self._intended(c, rec)]
             return P.moves_safely(rec, win, P.joint_limits(self.robot), contacts, source)
 
         self._clause("moves_safely", check)
@@ -548,8 +633,8 @@ class ScenarioWorld:
         def check() -> Outcome:
             self._agent(agn)
             d = _quantity(dist, "m", "distance")
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             return P.keeps_distance(rec, self.kin, self.walls, win, d)
 
         self._clause("keeps_distance", check)
@@ -558,8 +643,8 @@ class ScenarioWorld:
         def check() -> Outcome:
             self._agent(agn)
             v = _quantity(tol, "rad", "tolerance")
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw, invariant=True)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, invariant=True, given=given)
             return P.holds_still(rec, win, v)
 
         self._clause("holds_still", check)
@@ -575,8 +660,8 @@ class ScenarioWorld:
                 known = ", ".join(sorted(inst.object.states))
                 raise UndefinedPredicate(f"{inst.object.name} has no state {name} (states: {known})")
             values = {f"{inst.name}/{j}": v for j, v in inst.object.states[name].items()}
-            rec, _ = self._data()
-            win = self._window(rec, suffix, kw)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, given=given)
             return P.in_state(rec, win, values, self.binding.tolerances["state"], _name(obj), name)
 
         self._clause("in_state", check)
