@@ -156,6 +156,11 @@ def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
     k = int(np.searchsorted(rec.t, end - 1e-9))
     assert np.linalg.norm(fk.pose(rec.q[k])[:3, 3] - target[:3, 3]) <= tol + 1e-5
     assert np.linalg.norm(fk.pose(rec.q[k - 1])[:3, 3] - target[:3, 3]) > tol - 1e-5
+    # main stopped settle_s (0.5 s) after the end frame arrived for good (--pose-tol, --stop-after-goal):
+    # early, with the last 0.5 s within the tolerance
+    assert end + 0.5 - 1e-9 <= rec.t[-1] < 4.0
+    last = rec.q[rec.t >= rec.t[-1] - 0.5 + 1e-9]
+    assert max(np.linalg.norm(fk.pose(q)[:3, 3] - target[:3, 3]) for q in last[::5]) <= tol + 1e-5
 
 
 def test_a_too_stiff_gain_is_recorded_with_the_unclamped_commands(sim, tmp_path):
@@ -185,8 +190,11 @@ def test_a_second_driver_compiles_nothing_and_a_changed_gain_rebuilds_only_pd(si
     move, reach = changed.build("move")[0], changed.build("reach")[0]
     assert not move.cached and move.key != first["move"].key
     assert reach.cached and reach.key == first["reach"].key
-    before = {p.name for p in (cache_dir / "sim").iterdir() if p.is_dir()}
-    assert before == {first["move"].key, first["reach"].key, move.key}
+    built = {p.name for p in (cache_dir / "sim").iterdir() if p.is_dir() and p.name != "inputs"}
+    assert built == {first["move"].key, first["reach"].key, move.key}
+    # the inputs index names those builds (a warm job skips generation), one entry per input set
+    index = {p.read_text().strip() for p in (cache_dir / "sim" / "inputs").iterdir()}
+    assert index == built
 
 
 @pytest.mark.parametrize(

@@ -7,9 +7,9 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
 * ``move``: ``--target q_goal --goal-tol goal_tol --stop-after-goal settle_s`` for at most
   ``duration_s + settle_s``; the end event is the goal time (``main``'s ``goal_time``), else ``duration_s``;
 * ``reach``: the Cartesian build with ``--setpoint pose=<12 numbers>`` (and the posture ``q_ns`` at the
-  start q unless the segment gives it) for ``duration_s + settle_s``; the end event is the first time
-  the end frame (FPK of the logged q, :func:`exsce.compile`) is within ``goal_tol`` m of the goal's
-  position, else ``duration_s``.
+  start q unless the segment gives it), ``--pose-tol goal_tol --stop-after-goal settle_s``, for at most
+  ``duration_s + settle_s``; the end event is the first time the end frame (FPK of the logged q,
+  :func:`exsce.compile`) is within ``goal_tol`` m of the goal's position, else ``duration_s``.
 
 A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
 any other (with a note), for the predicates to judge; a divergence (exit 3), a rejected goal, a
@@ -17,7 +17,7 @@ killed or timed-out process end the run there with ``failure`` set (the samples 
 The recording's ``tau`` is the controller's command before clamping (``main --log-command``: the
 ``taucmd_*`` columns); ``clamped`` sums ``main``'s clamped joint commands. At a junction the earlier
 segment's last row (a command never applied) is dropped, so the time base is strictly increasing.
-Every process is started in its own session, waited for with a bound and killed on timeout.
+Every process is waited for with a bound and killed on timeout (and by :meth:`SimDriver.close`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -94,14 +93,14 @@ class SimDriver:
         return 60.0 + 20.0 * sim_time
 
     def _run_main(self, main: Path, args: list[str], sim_time: float, cwd: Path) -> tuple[int, str, str]:
-        """Run main with a bounded wait; (status, stdout, stderr). Killed (its process group) on timeout."""
+        """Run main with a bounded wait; (status, stdout, stderr); killed on timeout. main stays in the caller's
+        process group, so a runner that stops a job's group stops it too."""
         proc = subprocess.Popen(
             [str(main), *args],
             cwd=cwd,
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
-            start_new_session=True,
         )
         self._proc = proc
         try:
@@ -118,7 +117,7 @@ class SimDriver:
     def _kill(proc: subprocess.Popen[str]) -> None:
         if proc.poll() is None:
             with contextlib.suppress(ProcessLookupError):
-                os.killpg(proc.pid, signal.SIGKILL)
+                proc.kill()
 
     def _segment_args(self, seg: Segment, q: np.ndarray) -> tuple[str, list[str], float]:
         """(controller key, main options, simulated time) of one segment starting at ``q``."""
@@ -144,7 +143,14 @@ class SimDriver:
         if seg.kind == "reach":
             if seg.pose_goal is None or len(seg.pose_goal) != 12:
                 raise UsageError(f"reach segment {seg.start_event}: pose_goal needs 12 numbers")
-            args = ["--setpoint", f"pose={_nums(seg.pose_goal)}"]
+            args = [
+                "--setpoint",
+                f"pose={_nums(seg.pose_goal)}",
+                "--pose-tol",
+                f"{seg.goal_tol!r}",
+                "--stop-after-goal",
+                f"{seg.settle_s!r}",
+            ]
             if "q_ns" not in seg.params and self.controller_name(seg.controller) == "cartesian-impedance":
                 args += ["--param", f"q_ns={_nums(q)}"]
             return seg.controller, args + params, seg.duration_s + seg.settle_s
