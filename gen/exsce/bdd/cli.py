@@ -175,6 +175,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall-clock limit per job (default 600 s)")
     p.add_argument(
+        "-n",
+        "--name",
+        action="append",
+        metavar="REGEX",
+        help="run only the scenarios whose name matches (repeatable; Python regular expression, searched)",
+    )
+    p.add_argument(
+        "--no-variants", action="store_true", help="leave out the binding's floor-plan variants (its world, or --world)"
+    )
+    p.add_argument(
         "--cache-dir",
         type=Path,
         metavar="DIR",

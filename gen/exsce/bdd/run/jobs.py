@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -353,10 +354,22 @@ def plan_sweep(
     plugins: Sequence[Path] = (),
     timeout_s: float = 600.0,
     cache_dir: Path | None = None,
+    names: Sequence[str] = (),
+    variants: bool = True,
 ) -> Sweep:
-    """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input."""
+    """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input.
+
+    ``names``: regular expressions; when given, only the scenarios whose name one of them matches
+    (``re.search``) run. ``variants=False``: leave out the binding's floor-plan variants.
+    """
     report_dir = report_dir.resolve()
     problems: list[str] = []
+    patterns = []
+    for n in names:
+        try:
+            patterns.append(re.compile(n))
+        except re.error as exc:
+            problems.append(f"--name {n!r}: not a regular expression ({exc})")
     tgts, bad = parse_targets(targets)
     problems += bad
     features, models, bad = classify_inputs(inputs)
@@ -393,13 +406,15 @@ def plan_sweep(
         if steps is None:
             problems.append(f"{f}: no steps/ folder beside it or above it (behave needs its step definitions)")
         scenarios += found
+    if patterns:
+        scenarios = [s for s in scenarios if any(p.search(s.name) for p in patterns)]
     variant_worlds: list[Path] = []
-    if bind is not None:
+    if bind is not None and variants:
         vfiles, variant_worlds, bad = floorplan_variants(bind, report_dir)
         problems += bad
         files.update(vfiles)
     if not scenarios and not problems:
-        problems.append("no scenarios in the inputs")
+        problems.append("no scenarios in the inputs" + (" whose name matches --name" if patterns else ""))
     if problems:
         raise UsageError([Problem("", "", p) for p in problems])
     assert bind is not None
