@@ -16,7 +16,7 @@ from typing import Any
 import pytest
 
 from exsce.bdd.cli import main
-from exsce.bdd.run.jobs import plan_sweep, write_sweep
+from exsce.bdd.run.jobs import Job, plan_sweep, write_sweep
 
 DATA = Path(__file__).parent / "data"
 
@@ -344,3 +344,16 @@ def test_ray_executor_runs_a_small_sweep(tmp_path: Path) -> None:
     assert sorted(j["status"] for j in s["jobs"]) == ["failed", "passed"]
     assert all((out / "jobs" / f"{j['key']}.json").is_file() for j in s["jobs"])
     assert _procs_under(out) == []
+
+
+def test_children_cache_their_bytecode_under_the_build_cache(tmp_path: Path, monkeypatch: Any) -> None:
+    from exsce.bdd.run.executor import child_env
+
+    job = Job(str(tmp_path / "f.feature"), 3, "s", "sim", str(tmp_path / "b.run.json"), None, "", str(tmp_path / "c"))
+    monkeypatch.setenv("PYTHONDONTWRITEBYTECODE", "1")
+    monkeypatch.delenv("PYTHONPYCACHEPREFIX", raising=False)
+    env = child_env(job)
+    assert "PYTHONDONTWRITEBYTECODE" not in env
+    assert env["PYTHONPYCACHEPREFIX"] == str(tmp_path / "c" / "pycache")
+    monkeypatch.delenv("PYTHONDONTWRITEBYTECODE")
+    assert "PYTHONPYCACHEPREFIX" not in child_env(job)  # a caller that writes bytecode keeps its own setting

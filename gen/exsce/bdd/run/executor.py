@@ -60,6 +60,19 @@ def child_command(job_json: Path, result_json: Path) -> list[str]:
     return [sys.executable, "-m", "exsce.bdd.run.behave_child", str(job_json), str(result_json)]
 
 
+def child_env(job: Job) -> dict[str, str]:
+    """The environment of a job's child: the caller's, except that bytecode is cached.
+
+    Each job is a fresh interpreter importing behave, numpy, rdflib and exsce: without bytecode
+    (``PYTHONDONTWRITEBYTECODE``) that is about 1.4 s of compiling per job. Then the children write
+    their bytecode under the build cache (``PYTHONPYCACHEPREFIX=<cache>/pycache``), never next to
+    the sources, so every job after the first loads it."""
+    env = dict(os.environ)
+    if env.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
+        env.setdefault("PYTHONPYCACHEPREFIX", str(Path(job.cache_dir) / "pycache"))
+    return env
+
+
 def free_port(taken: set[int]) -> int:
     """A free TCP port on 127.0.0.1 that this sweep has not handed out yet."""
     while True:
@@ -207,6 +220,7 @@ def _start(key: str, job: Job, report_dir: Path, ports: set[int]) -> _Running:
             stdout=f,
             stderr=subprocess.STDOUT,
             cwd=job.work_dir,
+            env=child_env(job),
             start_new_session=True,
         )
     return _Running(job, key, proc, time.monotonic(), log)

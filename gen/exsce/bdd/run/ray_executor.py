@@ -24,6 +24,7 @@ from exsce.bdd.run.executor import (
     SweepOutcome,
     _SignalGuard,
     child_command,
+    child_env,
     error_result,
     kill_group,
     pending_jobs,
@@ -62,6 +63,7 @@ def run_job_task(job_json: dict[str, Any]) -> dict[str, Any]:
                 stdout=f,
                 stderr=subprocess.STDOUT,
                 cwd=str(work),
+                env=child_env(job),
                 start_new_session=True,
             )
         try:
