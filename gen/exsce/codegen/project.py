@@ -340,12 +340,20 @@ def _struct_members(algorithm: Algorithm, group: str, variable: str) -> list[dic
     return out
 
 
-def loop_context(controller: Algorithm, prefix: str, fold_params: bool = False) -> dict[str, Any]:
+def loop_context(
+    controller: Algorithm, prefix: str, fold_params: bool = False, model: RobotModel | None = None
+) -> dict[str, Any]:
     """Template variables of the sim (and mujoco) loop's run-time inputs: the set-point and
-    parameter member tables (``--setpoint``, ``--param``), the trajectory module's prefix."""
+    parameter member tables (``--setpoint``, ``--param``), the trajectory module's prefix, whether
+    the controller reads the set-point ``pose`` and (with ``model``) the joints' velocity limits for
+    the pose ramp's guard (-1: none given)."""
     setpoint = _struct_members(controller, "setpoint", "setpoint")
     params = _struct_members(controller, "params", "params")
+    velocity = [] if model is None else [j.limits.velocity for j in model.movable_joints()]
+    read = {b.port.get("name") for b in controller.data.values() if b.port}
     return {
+        "reads_pose": "setpoint.pose" in read,
+        "velocity_limits": _c_list([v if v is not None and v > 0 else -1.0 for v in velocity]),
         "traj": prefix,
         "setpoint_members": setpoint,
         "param_members": params,
@@ -405,7 +413,7 @@ def _sim_files(
             cycle_hooks=list(hooks),
             fpk_fn=gen.functions["fpk"].name if "fpk" in gen.functions else "",
             nbodies=max(1, len(model.bodies) - 1),
-            **loop_context(fn.algorithm, gen.prefix, fold_params),
+            **loop_context(fn.algorithm, gen.prefix, fold_params, model),
         ),
     }
     return files

@@ -53,6 +53,12 @@ CONTROLLER_OPTIONS: dict[str, frozenset[str]] = {
 SOLVERS = ("gravity", "fpk")
 #: Set by the driver from the world and the setup, never by the binding.
 RESERVED_OPTIONS = frozenset({"gravity", "step"})
+#: Options of ``main`` rather than of the generator (no rebuild when they change), per controller that reads
+#: them: the Cartesian set-point ramp (targets/sim/README.md, "Pose ramp"), with their lower bounds
+#: (``pose-speed`` 0 = no ramp: the old step to the goal; ``pose-angular-speed`` > 0).
+RUNTIME_OPTIONS: dict[str, dict[str, tuple[float, bool]]] = {
+    "cartesian-impedance": {"pose-speed": (0.0, True), "pose-angular-speed": (0.0, False)},
+}
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,7 @@ class ControllerChoice:
     key: str
     name: str
     options: dict[str, Any]
+    runtime: dict[str, float] = dataclasses.field(default_factory=dict)  # main's options, e.g. pose-speed
 
 
 def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> ControllerChoice:
@@ -79,18 +86,31 @@ def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> Controll
             f"{where}.{key}.controller: unknown controller {name!r} (choose from {', '.join(sorted(CONTROLLERS))})"
         )
     options: dict[str, Any] = {}
+    runtime: dict[str, float] = {}
     problems = []
     allowed = CONTROLLER_OPTIONS.get(name)
+    runtime_allowed = RUNTIME_OPTIONS.get(name, {})
     for raw, value in entry.items():
         opt = str(raw).replace("_", "-")
         if opt == "q-target":
             opt = "target"
-        if opt in RESERVED_OPTIONS:
+        if opt in runtime_allowed:
+            if value is None:
+                continue
+            low, inclusive = runtime_allowed[opt]
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not ok or not (value >= low if inclusive else value > low):
+                problems.append(
+                    f"{where}.{key}.{raw}: must be a number {'>=' if inclusive else '>'} {low:g}, not {json.dumps(value)}"
+                )
+            else:
+                runtime[opt] = float(value)
+        elif opt in RESERVED_OPTIONS:
             problems.append(f"{where}.{key}: option {raw!r} is set by the driver (from the world), not the binding")
         elif allowed is not None and opt not in allowed:
             problems.append(
                 f"{where}.{key}: controller {name!r} has no option {raw!r}"
-                f" (it has {', '.join(sorted(allowed)) or 'none'})"
+                f" (it has {', '.join(sorted(allowed | set(runtime_allowed))) or 'none'})"
             )
         elif value is not None:
             options[opt] = value
@@ -100,7 +120,7 @@ def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> Controll
         options.setdefault("target", list(q0))
     elif name == "cartesian-impedance":
         options.setdefault("posture", options.pop("target", list(q0)))
-    return ControllerChoice(key, name, options)
+    return ControllerChoice(key, name, options, runtime)
 
 
 def _first_line(cmd: list[str]) -> str:

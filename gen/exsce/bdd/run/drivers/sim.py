@@ -8,7 +8,9 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
   ``duration_s + settle_s``; the end event is the goal time (``main``'s ``goal_time``), else ``duration_s``;
 * ``reach``: the Cartesian build with ``--setpoint pose=<12 numbers>`` (and the posture ``q_ns`` at the
   start q unless the segment gives it), ``--pose-tol goal_tol --stop-after-goal settle_s``, for at most
-  ``duration_s + settle_s``; the end event is the first time the end frame (FPK of the logged q,
+  ``duration_s + settle_s``; the set-point ramps from the start pose to the goal (``main``'s ``--pose-speed``,
+  ``--pose-angular-speed``: the binding controller entry's ``pose_speed``, ``pose_angular_speed``, else
+  main's defaults 0.15 m/s, 0.5 rad/s, slowed while a joint is above 0.8 of its velocity limit); the end event is the first time the end frame (FPK of the logged q,
   :func:`exsce.compile`) is within ``goal_tol`` m of the goal's position, else ``duration_s``.
 
 A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
@@ -151,8 +153,11 @@ class SimDriver:
                 "--stop-after-goal",
                 f"{seg.settle_s!r}",
             ]
-            if "q_ns" not in seg.params and self.controller_name(seg.controller) == "cartesian-impedance":
+            choice = controller_choice(self.setup, seg.controller, self.robot.q0)
+            if "q_ns" not in seg.params and choice.name == "cartesian-impedance":
                 args += ["--param", f"q_ns={_nums(q)}"]
+            for opt, value in sorted(choice.runtime.items()):  # the set-point ramp (else main's defaults)
+                args += [f"--{opt}", repr(value)]
             return seg.controller, args + params, seg.duration_s + seg.settle_s
         raise UsageError(f"the {self.target} target cannot run {seg.kind!r} segments")
 
