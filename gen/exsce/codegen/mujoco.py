@@ -244,9 +244,7 @@ def mujoco_project_files(
         cycle_hooks=hooks,
         fpk_fn=f"{prefix}_fpk" if f"src/{prefix}_fpk.c" in solver_files else "",
         nbodies=max(1, len(model.bodies) - 1),
-        **loop_context(
-            Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params, model
-        ),
+        **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params, model),
     )
     files[WORLD_FILE] = w.mjcf if w.mjcf.endswith("\n") else w.mjcf + "\n"
     include, library = mujoco_paths()

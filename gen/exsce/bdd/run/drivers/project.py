@@ -98,13 +98,12 @@ def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> Controll
             if value is None:
                 continue
             low, inclusive = runtime_allowed[opt]
-            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-            if not ok or not (value >= low if inclusive else value > low):
-                problems.append(
-                    f"{where}.{key}.{raw}: must be a number {'>=' if inclusive else '>'} {low:g}, not {json.dumps(value)}"
-                )
+            number = float(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else math.nan
+            if not math.isfinite(number) or not (number >= low if inclusive else number > low):
+                relation = ">=" if inclusive else ">"
+                problems.append(f"{where}.{key}.{raw}: must be a number {relation} {low:g}, not {json.dumps(value)}")
             else:
-                runtime[opt] = float(value)
+                runtime[opt] = number
         elif opt in RESERVED_OPTIONS:
             problems.append(f"{where}.{key}: option {raw!r} is set by the driver (from the world), not the binding")
         elif allowed is not None and opt not in allowed:

@@ -10,7 +10,7 @@ Segments chain: a segment starts from the last logged state (q, qd) of the one b
   start q unless the segment gives it), ``--pose-tol goal_tol --stop-after-goal settle_s``, for at most
   ``duration_s + settle_s``; the set-point ramps from the start pose to the goal (``main``'s ``--pose-speed``,
   ``--pose-angular-speed``: the binding controller entry's ``pose_speed``, ``pose_angular_speed``, else
-  main's defaults 0.15 m/s, 0.5 rad/s, slowed while a joint is above 0.8 of its velocity limit); the end event is the first time the end frame (FPK of the logged q,
+  main's defaults 0.15 m/s, 0.5 rad/s); the end event is the first time the end frame (FPK of the logged q,
   :func:`exsce.compile`) is within ``goal_tol`` m of the goal's position, else ``duration_s``.
 
 A run that ``main`` calls unstable (exit 4: oscillating commands) is complete: it is recorded as
