@@ -526,7 +526,8 @@ def test_sim_target_reaches_five_random_poses(imp, impedance_main):
     lines = []
     for k, target in enumerate(_random_targets(model, frame, rng)):
         pose = ",".join(repr(float(v)) for v in pose12(target))
-        args = ["--duration", "8", "--log", str(log), "--setpoint", f"pose={pose}"]
+        # the controller's own step response: no set-point ramp (targets/sim/README.md "Pose ramp")
+        args = ["--duration", "8", "--log", str(log), "--setpoint", f"pose={pose}", "--pose-speed", "0"]
         args += ["--q0", ",".join(repr(float(v)) for v in q), "--qd0", ",".join(repr(float(v)) for v in qd), "-q"]
         r = subprocess.run([str(impedance_main), *args], capture_output=True, text=True, timeout=60)
         assert r.returncode == 0, r.stdout + r.stderr
