@@ -391,12 +391,6 @@ def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_pa
     print(f"mock {mock} killed: exsce-bdd run exited {code} {took:.1f} s later")
     assert code == 1, err
     assert took < 30.0  # the 30 s hold did not run out: the loss ended the job
-    s = json.loads((out / "summary.json").read_text())
-    (job,) = s["jobs"]
-    assert job["status"] in ("failed", "error"), job
-    assert re.search(r"robot lost|mock exited", job["reason"]), job["reason"]
-    (result,) = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
-    assert result["status"] == job["status"] and result["duration_s"] < 60
     # nothing of the sweep is left: no new process mentioning the report, the port or exsce-hil
     needles = (str(out), str(port), "exsce-hil", "exsce.hil")
     left = [p for p in _live_pids() - before if any(n in _cmdline(p) for n in needles)]
@@ -405,6 +399,12 @@ def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_pa
         kill_pids(left)
     assert not left, [(p, _cmdline(p)) for p in left]
     assert not _descendants(os.getpid()), [(p, _cmdline(p)) for p in _descendants(os.getpid())]
+    s = json.loads((out / "summary.json").read_text())
+    (job,) = s["jobs"]
+    assert job["status"] in ("failed", "error"), job
+    assert re.search(r"robot lost|mock exited", job["reason"]), job["reason"]
+    (result,) = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
+    assert result["status"] == job["status"] and result["duration_s"] < 60
 
 
 # --- 4. the build cache at sweep level -----------------------------------------------------------------
