@@ -72,14 +72,14 @@ def test_the_feature_has_the_clauses_the_example_promises(features: dict[Path, P
     text = next(features[KITCHEN / "kitchen.bdd"].glob("*.feature")).read_text()
     for line in (
         'When "k:gen3" holds its position for "2 s" from "k:evt-start" until "k:evt-end"',
-        'Then "k:gen3" holds still within "0.01 rad" from "k:evt-start" until "k:evt-end"',
+        'And "k:gen3" holds still within "0.01 rad" from "k:evt-start" until "k:evt-end"',
         'When "k:gen3" moves to configuration "k:cfg-ready" from "k:evt-start" until "k:evt-end"',
-        'Then "k:gen3" is at configuration "k:cfg-ready" within 10 s after event "k:evt-start"',
+        'And "k:gen3" is at configuration "k:cfg-ready" within 10 s after event "k:evt-start"',
         'And "k:gen3" keeps "0.05 m" from the walls from "k:evt-start" until "k:evt-end"',
         'And "k:obj-bottle" is located at "k:ws-table" before event "k:evt-start"',
         'When "k:gen3" reaches "k:obj-bottle" from "k:evt-start" until "k:evt-end"',
-        'Then "k:gen3" is near "k:obj-bottle" within 10 s after event "k:evt-start"',
-        'And "k:gen3" moves safely from "k:evt-start" until "k:evt-end"',
+        'Then "k:gen3" moves safely from "k:evt-start" until "k:evt-end"',
+        'And "k:gen3" is near "k:obj-bottle" within 10 s after event "k:evt-start"',
     ):
         assert f"    {line}\n" in text, line
     assert text.count("  Scenario: k:reach -- ") == 6

@@ -236,40 +236,10 @@ def test_too_aggressive_gain_fails_on_kinova_gen3_by_velocity_or_protective_stop
 
 @pytest.fixture(scope="module")
 def thin_wall(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
-    """thin_wall on mujoco: the reach of the cup behind a 2 cm wall.
-
-    The kitchen feature's reach scenario, with its "moves safely" clause first (behave stops a
-    scenario at its first failed step, and "is near" fails too here: the arm cannot get through),
-    and the thin_wall binding with the kitchen scene's other two objects bound far from the path
-    (the scene's Givens check every object the story names).
-    """
-    tmp = tmp_path_factory.mktemp("thin")
-    assert main(["gherkin", str(STORY), "-o", str(tmp / "gen")]) == 0
-    features = tmp / "features"
-    features.mkdir()
-    shutil.copytree(tmp / "gen" / "steps", features / "steps")
-    for extra in ("environment.py",):
-        if (tmp / "gen" / extra).is_file():
-            shutil.copy(tmp / "gen" / extra, features / extra)
-    (text,) = [p.read_text() for p in (tmp / "gen").glob("*.feature")]
-    head = text[: text.index("  Scenario:")]
-    start = text.index("  Scenario: k:reach -- 1\n")
-    scenario = text[start : text.index("  Scenario:", start + 1)]
-    near = '    Then "k:gen3" is near "k:obj-cup" within 10 s after event "k:evt-start"\n'
-    safe = '    And "k:gen3" moves safely from "k:evt-start" until "k:evt-end"\n'
-    assert near + safe in scenario, scenario
-    scenario = scenario.replace(
-        near + safe, safe.replace("    And ", "    Then ") + near.replace("    Then ", "    And ")
-    )
-    (features / "thin_wall.feature").write_text(head + scenario)
-    binding = json.loads((DATA / "thin_wall.run.json").read_text())
-    binding["world"] = str(DATA / "thin_wall.world.json")
-    binding["objects"]["k:obj-box"] = {"position": [1.0, -1.2, 0.0], "frame": "world"}
-    binding["objects"]["k:obj-bottle"] = {"position": [1.0, 1.2, 0.0], "frame": "world"}
-    (tmp / "thin_wall.run.json").write_text(json.dumps(binding))
-    out = tmp / "report"
+    """thin_wall on mujoco: the shipped story's reach of the cup, with the cup behind a 2 cm wall."""
+    out = tmp_path_factory.mktemp("thin") / "report"
     return _sweep(
-        out, [features / "thin_wall.feature"], "--binding", str(tmp / "thin_wall.run.json"), "--target", "mujoco"
+        out, [STORY], "--binding", str(DATA / "thin_wall.run.json"), "--target", "mujoco", "-n", "reach -- 1$"
     )
 
 

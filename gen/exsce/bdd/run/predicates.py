@@ -355,9 +355,9 @@ def moves_safely(
         c = inside[0]
         extra = f", penetration {c.penetration:.3g} m" if math.isfinite(c.penetration) else ""
         raise ClauseFailed(
-            f"contact of {c.robot_body} with {c.world_body} at t = {c.t:.3f} s{extra} "
+            f"contact of {c.robot_body} with {c.touched()} at t = {c.t:.3f} s{extra} "
             f"({len(inside)} contact samples, {contact_source}; {win.label})",
-            f"{c.robot_body}–{c.world_body} at {c.t:.3f} s",
+            f"{c.robot_body}–{c.touched()} at {c.t:.3f} s",
             "no contact",
             ["wall_dist"],
             span,

@@ -54,6 +54,11 @@ class Contact:
     world_body: str
     normal_force: float = float("nan")
     penetration: float = float("nan")
+    world_geom: str = ""  # the geom touched (MuJoCo: a floor-plan wall is a geom of the static body "world")
+
+    def touched(self) -> str:
+        """What the robot touched, by name: the geom when the body is the static world, else the body."""
+        return self.world_geom if self.world_geom and self.world_body == "world" else self.world_body
 
 
 @dataclass

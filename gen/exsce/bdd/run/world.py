@@ -335,9 +335,16 @@ class ScenarioWorld:
     ) -> Window:
         if given:  # the initial state: one sample, whatever the time constraint
             return Window(0, 0, 0.0, 0.0, "all", "in the initial state")
-        return P.select_window(
-            rec.t, rec.events, suffix, kw.get("after"), kw.get("before"), kw.get("horizon"), invariant
-        )
+        try:
+            return P.select_window(
+                rec.t, rec.events, suffix, kw.get("after"), kw.get("before"), kw.get("horizon"), invariant
+            )
+        except UndefinedPredicate as exc:
+            # a run that ended early (lost robot, protective stop) emitted no later events: that is its failure
+            why = rec.failure or ("the robot stopped itself (protective stop)" if rec.protective_stop else "")
+            if why:
+                raise ClauseFailed(f"the run ended early ({why}), so {exc}", why, "a complete run") from None
+            raise
 
     # --- scene Givens ----------------------------------------------------------------------------
 

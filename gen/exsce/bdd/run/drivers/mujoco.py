@@ -86,6 +86,7 @@ class MujocoDriver(SimDriver):
                             world_body=row[col["world_body"]],
                             normal_force=float(row[col["normal_force"]]),
                             penetration=float(row[col["penetration"]]),
+                            world_geom=row[col["world_geom"]],
                         )
                     )
         except (OSError, ValueError, KeyError):
