@@ -193,7 +193,7 @@ def far(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
 def test_out_of_reach_object_fails_is_near_with_the_distance(far: Sweep) -> None:
     r = far.result("k:reach -- 1", "sim")
     assert r["status"] == "failed"
-    assert r["reason"].startswith("is_near:"), r["reason"]
+    # every clause is evaluated (the stretched arm may also fail "moves safely", listed first)
     near = _clause(r, "is_near")
     assert near["status"] == "failed"
     assert isinstance(near["measured"], float) and near["measured"] >= 0.3, near  # 1.43 m vs a 1.19 m reach

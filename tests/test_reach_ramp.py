@@ -21,8 +21,7 @@ from exsce.bdd.run.drivers import open_driver
 from exsce.bdd.run.drivers.project import controller_choice
 from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
 from exsce.errors import UsageError
-
-from conftest import reference
+from pin_support import PinGen3
 
 REPO = Path(__file__).resolve().parents[1]
 KITCHEN = REPO / "examples" / "kitchen"
@@ -51,23 +50,6 @@ def _mount() -> np.ndarray:
     m[:3, :3] = _rpy(*spec["pose"]["rpy"])
     m[:3, 3] = spec["pose"]["xyz"]
     return m
-
-
-class PinGen3:
-    """Pinocchio on the vendor URDF: the end frame (end_effector_link) and the velocity limits."""
-
-    def __init__(self) -> None:
-        pin = pytest.importorskip("pinocchio")
-        self.pin = pin
-        urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")
-        self.model = pin.buildModelFromUrdf(str(urdf))
-        self.data = self.model.createData()
-        self.frame = self.model.getFrameId("end_effector_link")
-        self.velocity_limit = np.array(self.model.velocityLimit, dtype=float)
-
-    def pose(self, q) -> np.ndarray:
-        self.pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return self.data.oMf[self.frame].homogeneous.copy()
 
 
 @pytest.fixture(scope="module")

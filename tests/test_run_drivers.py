@@ -20,8 +20,7 @@ import pytest
 from exsce.bdd.run.drivers import open_driver
 from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
 from exsce.errors import UsageError
-
-from conftest import reference
+from pin_support import PinGen3
 
 REPO = Path(__file__).resolve().parents[1]
 TWO_WORLD = REPO / "tests/data/world/two.world.json"
@@ -80,22 +79,6 @@ def mj(cache_dir: Path, wall_world: Path):
     driver.close()
 
 
-class PinFK:
-    """Pinocchio's end_effector_link of the vendor URDF (the embedded Gen3's end frame)."""
-
-    def __init__(self) -> None:
-        pin = pytest.importorskip("pinocchio")
-        self.pin = pin
-        urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")
-        self.model = pin.buildModelFromUrdf(str(urdf))
-        self.data = self.model.createData()
-        self.frame = self.model.getFrameId("end_effector_link")
-
-    def pose(self, q) -> np.ndarray:
-        self.pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
-        return self.data.oMf[self.frame].homogeneous.copy()
-
-
 def test_hold_keeps_the_gen3_still(sim, tmp_path):
     plan = RunPlan(Q0, (Segment("hold", "move", 1.0, "h-start", "h-end"),))
     rec = sim.run(plan, tmp_path)
@@ -142,7 +125,7 @@ def test_move_reaches_the_goal_and_ends_at_the_goal_time(sim, tmp_path):
 
 
 def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
-    fk = PinFK()
+    fk = PinGen3()
     target = fk.pose([0.3, 0.5, 0.1, 1.4, 0.1, 0.7, 0.2])
     pose = tuple(target[:3, :3].T.reshape(-1)) + tuple(target[:3, 3])  # rotation column-major, then position
     tol = 2e-3
@@ -166,7 +149,7 @@ def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
 def test_a_too_stiff_gain_is_recorded_with_the_unclamped_commands(sim, tmp_path):
     """kp = 3000 at run time (no rebuild): main calls the loop unstable; the run is still recorded, with
     commands and velocities beyond the vendor URDF's limits (clamped in the simulation, not in tau)."""
-    fk = PinFK()
+    fk = PinGen3()
     goal = (0.3, 0.5, 0.1, 1.4, 0.1, 0.7, 0.2)
     seg = Segment("move", "move", 1.0, "m-start", "m-end", q_goal=goal, params={"kp": (3000.0,)})
     rec = sim.run(RunPlan(Q0, (seg,)), tmp_path)

@@ -266,7 +266,8 @@ def test_sim_sweep_passed_failed_undefined(tmp_path: Path, capsys: Any) -> None:
     types = {c.get("line"): [f.get("type") for f in c.findall("failure")] for c in root.iter("testcase")}
     assert types == {"2": [], "6": ["failed"], "10": ["undefined"]}
     result = json.loads((out / "jobs" / f"{by_line[10]['key']}.json").read_text())
-    assert [st["status"] for st in result["steps"]] == ["undefined", "skipped"]  # behave said failed: mapped
+    # behave said failed: mapped; the Then after the undefined behaviour is undefined too (every step runs)
+    assert [st["status"] for st in result["steps"]] == ["undefined", "undefined"]
     assert "q_joint_1" in (out / "index.html").read_text()
     assert _procs_under(out) == []
 

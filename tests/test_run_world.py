@@ -189,6 +189,12 @@ def test_undefined_with_reasons(folder: Path) -> None:
         w.is_held(obj=k("cup"), agn=k("gen3"))
     with pytest.raises(UndefinedPredicate, match="the sim target cannot run 'open_door'"):
         w.open_door(agn=k("gen3"), obj=k("door"))
+    # a Then after a behaviour that could not run would judge a run without it: undefined too
+    w.begin_step("then")
+    with pytest.raises(UndefinedPredicate, match=r"could not run \(open_door: the sim target cannot run"):
+        w.moves_safely(agn=k("gen3"))
+    assert [c["status"] for c in w.finish()["clauses"]].count("undefined") == 5
+    w = open_world(job(folder), driver=ScriptedDriver())
     with pytest.raises(UndefinedPredicate, match="object k:plate is not bound"):
         w.scene_objects(table=[("k:cup",), ("k:plate",)])
     w.scene_objects(table=[("k:cup",), ("k:door",)])
@@ -198,7 +204,7 @@ def test_undefined_with_reasons(folder: Path) -> None:
     with pytest.raises(UndefinedPredicate, match="the target does not simulate objects"):
         w.in_state(obj=k("door"), state=k("door-fully-opened"))
     record = w.finish()
-    assert [c["status"] for c in record["clauses"]].count("undefined") == 7
+    assert [c["status"] for c in record["clauses"]].count("undefined") == 3
 
 
 def test_a_driver_failure_fails_the_thens_with_its_reason(folder: Path) -> None:

@@ -48,6 +48,8 @@ def before_scenario(context: Any, scenario: Any) -> None:
     if st is None or st.world is not None:
         return
     st.ran = True
+    # every clause is evaluated and reported, not only the first failed one (behave's default stops there)
+    scenario.continue_after_failed_step = True
     try:
         from exsce.bdd.run.world import open_world
 

@@ -101,6 +101,7 @@ class ScenarioWorld:
         self.recording: Recording | None = None
         self.run_error = ""
         self.ran = False
+        self.unrun_behaviour = ""  # "hook: reason" of a When that could not be queued (its Thens are undefined)
         self._driver: Any = driver
         self._kin: P.Kinematics | None = None
         self._walls: list[Prism] | None = None
@@ -306,6 +307,8 @@ class ScenarioWorld:
             self.close()
 
     def _ensure_run(self) -> Recording:
+        if self.unrun_behaviour:
+            raise UndefinedPredicate(f"a behaviour of this scenario could not run ({self.unrun_behaviour})")
         if not self.ran:
             if not self.segments:
                 self.ran = True
@@ -392,9 +395,14 @@ class ScenarioWorld:
             if self.ran:
                 raise UndefinedPredicate("a behaviour after a Then step: every behaviour must come before the Thens")
             caps = self.driver.capabilities
-            if kind not in caps:
-                raise UndefinedPredicate(f"the {self.job.target} target cannot run '{kind}'")
-            seg, target, text = fn()
+            try:
+                if kind not in caps:
+                    raise UndefinedPredicate(f"the {self.job.target} target cannot run '{kind}'")
+                seg, target, text = fn()
+            except UndefinedPredicate as exc:
+                # the Thens after it would judge a run without this behaviour: they are undefined too
+                self.unrun_behaviour = f"{hook}: {exc}"
+                raise
             segs = seg if isinstance(seg, list) else [seg]
             self.segments += segs
             self.segment_targets += target if isinstance(target, list) else [target]
