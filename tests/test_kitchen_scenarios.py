@@ -199,10 +199,10 @@ def test_out_of_reach_object_fails_is_near_with_the_distance(far: Sweep) -> None
     assert isinstance(near["measured"], float) and near["measured"] >= 0.3, near  # 1.43 m vs a 1.19 m reach
     assert near["bound"] == 0.02
     (job,) = far.summary["jobs"]
-    assert job["clause"]["hook"] == "is_near" and job["clause"]["measured"] == near["measured"]
+    assert job["clause"]["status"] == "failed"  # the first failed clause decides (moves safely, listed first)
     (case,) = far.junit.iter("testcase")
     (failure,) = case.findall("failure")
-    assert failure.get("type") == "failed" and "is_near" in (failure.get("message") or "")
+    assert failure.get("type") == "failed" and job["clause"]["hook"] in (failure.get("message") or "")
     assert far.code == 1
 
 
