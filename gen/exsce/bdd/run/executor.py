@@ -213,9 +213,14 @@ def _start(key: str, job: Job, report_dir: Path, ports: set[int]) -> _Running:
     log = Path(job.work_dir) / "child.log"
     out = result_path(report_dir, key)
     out.unlink(missing_ok=True)  # a rerun without --resume replaces the old result
+    return _Running(job, key, start_child(job, path, out, log), time.monotonic(), log)
+
+
+def start_child(job: Job, job_json: Path, result_json: Path, log: Path) -> subprocess.Popen[bytes]:
+    """Start one job's child (every executor): its own process group, output to ``log``, cwd its work folder."""
     with open(log, "wb") as f:
-        proc = subprocess.Popen(
-            child_command(path, out),
+        return subprocess.Popen(
+            child_command(job_json, result_json),
             stdin=subprocess.DEVNULL,
             stdout=f,
             stderr=subprocess.STDOUT,
@@ -223,7 +228,6 @@ def _start(key: str, job: Job, report_dir: Path, ports: set[int]) -> _Running:
             env=child_env(job),
             start_new_session=True,
         )
-    return _Running(job, key, proc, time.monotonic(), log)
 
 
 def _poll(r: _Running, report_dir: Path) -> dict[str, Any] | None:

@@ -23,14 +23,13 @@ from exsce.bdd.run.executor import (
     Progress,
     SweepOutcome,
     _SignalGuard,
-    child_command,
-    child_env,
     error_result,
     kill_group,
     pending_jobs,
     prepare,
     read_result,
     result_path,
+    start_child,
     tail,
 )
 from exsce.bdd.run.jobs import Job
@@ -56,16 +55,7 @@ def run_job_task(job_json: dict[str, Any]) -> dict[str, Any]:
         jpath, rpath = Path(tmp) / "job.json", Path(tmp) / "result.json"
         write_json_atomic(jpath, job_json)
         log = work / "child.log"
-        with open(log, "wb") as f:
-            proc = subprocess.Popen(
-                child_command(jpath, rpath),
-                stdin=subprocess.DEVNULL,
-                stdout=f,
-                stderr=subprocess.STDOUT,
-                cwd=str(work),
-                env=child_env(job),
-                start_new_session=True,
-            )
+        proc = start_child(job, jpath, rpath, log)
         try:
             code = proc.wait(timeout=job.timeout_s)
         except subprocess.TimeoutExpired:
