@@ -1,7 +1,7 @@
 """The model stage: load JSON-LD or URDF, validate, and close the world into a tree index."""
 
 from exsce.model.api import LoadResult, default_model_path, load_default_model, load_model
-from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Mimic, Pose, RobotModel
 
 __all__ = [
     "Body",
@@ -11,6 +11,7 @@ __all__ = [
     "JointType",
     "Limits",
     "LoadResult",
+    "Mimic",
     "Pose",
     "RobotModel",
     "default_model_path",

@@ -105,6 +105,11 @@ class JointType(StrEnum):
     REVOLUTE = "revolute"
     PRISMATIC = "prismatic"
     FIXED = "fixed"
+    #: A free-flyer (6 DoF) between the root body and the base: only as the root's child joint.
+    #: Coordinates follow Pinocchio's ``JointModelFreeFlyer``: ``q`` = base position in the root
+    #: frame, then the unit quaternion (x, y, z, w) of its orientation (nq = 7); ``qd``/``qdd``/
+    #: ``tau`` = [linear; angular] in the base frame (nv = 6).
+    FLOATING = "floating"
 
 
 @dataclass(frozen=True)
@@ -119,6 +124,18 @@ class Limits:
     def is_empty(self) -> bool:
         """No limit is known."""
         return self.lower is None and self.upper is None and self.velocity is None and self.effort is None
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A coordinate constraint (URDF ``<mimic>``): ``q = multiplier · q[joint] + offset``.
+
+    A mimic joint has no coordinate of its own: it moves with ``joint`` (a 1-DoF coordinate joint).
+    """
+
+    joint: str
+    multiplier: float = 1.0
+    offset: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -181,11 +198,19 @@ class Joint:
     offset: Vec3 = ZERO3
     limits: Limits = Limits()
     default_position: float | None = None
+    #: set for a joint that follows another joint's coordinate (it then has no coordinate itself)
+    mimic: Mimic | None = None
 
     @property
     def dof(self) -> int:
-        """Degrees of freedom: 1 for revolute and prismatic joints, 0 for fixed ones."""
-        return 0 if self.type is JointType.FIXED else 1
+        """Degrees of freedom (velocity coordinates): 1 for revolute and prismatic joints, 0 for
+        fixed ones, 6 for a floating joint. A mimic joint moves (dof 1) but adds no coordinate."""
+        return {JointType.FIXED: 0, JointType.FLOATING: 6}.get(self.type, 1)
+
+    @property
+    def nq(self) -> int:
+        """Position coordinates: 7 for a floating joint (position + quaternion), else :attr:`dof`."""
+        return 7 if self.type is JointType.FLOATING else self.dof
 
 
 @dataclass(frozen=True)
@@ -237,13 +262,32 @@ class RobotModel:
         raise KeyError(name)
 
     def movable_joints(self) -> tuple[Joint, ...]:
-        """Joints with one degree of freedom, in coordinate order."""
-        return tuple(j for j in self.joints if j.dof)
+        """Joints that own coordinates, in coordinate order (mimic joints own none)."""
+        return tuple(j for j in self.joints if j.dof and j.mimic is None)
+
+    def mimic_joints(self) -> tuple[Joint, ...]:
+        """Joints that follow another joint's coordinate (URDF ``<mimic>``)."""
+        return tuple(j for j in self.joints if j.mimic is not None)
+
+    @property
+    def is_floating(self) -> bool:
+        """The base is attached to the root by a floating (free-flyer) joint."""
+        return any(j.type is JointType.FLOATING for j in self.joints)
 
     @property
     def dof(self) -> int:
-        """Number of joint coordinates."""
-        return len(self.movable_joints())
+        """Number of velocity coordinates (``nv``; for a fixed base also the number of joint positions)."""
+        return sum(j.dof for j in self.movable_joints())
+
+    @property
+    def nv(self) -> int:
+        """Velocity coordinates (length of ``qd``, ``qdd``, ``tau``)."""
+        return self.dof
+
+    @property
+    def nq(self) -> int:
+        """Position coordinates (length of ``q``): ``nv + 1`` with a floating base (quaternion)."""
+        return sum(j.nq for j in self.movable_joints())
 
     def children(self, body: str) -> tuple[Joint, ...]:
         """Joints whose parent is ``body``."""
