@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -111,6 +111,18 @@ def _port_doc(port: Port, real: Precision) -> str:
     return port_declaration(port, real)
 
 
+def port_docs(algorithm: Algorithm, real: Precision) -> list[str]:
+    """The header's lines documenting each port of ``algorithm``."""
+    docs = []
+    for p in algorithm.ports:
+        what = ", ".join(p.elements) if len(p.elements) <= 12 else f"{', '.join(p.elements[:12])}, ..."
+        docs.append(
+            f"{'in ' if p.direction == 'in' else 'out'} {_port_doc(p, real)}: {p.quantity}"
+            f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
+        )
+    return docs
+
+
 def precision_of(name: str) -> Precision:
     """The :class:`~exsce.codegen.emit.Precision` named ``name`` (``"double"`` or ``"float"``)."""
     if name not in PRECISIONS:
@@ -129,13 +141,7 @@ def generate_function(
     program = lower(algorithm, fold_params)
     body = emit_body(program, algorithm.ports, trig, real)
     sig = signature(algorithm, real)
-    docs = []
-    for p in algorithm.ports:
-        what = ", ".join(p.elements) if len(p.elements) <= 12 else f"{', '.join(p.elements[:12])}, ..."
-        docs.append(
-            f"{'in ' if p.direction == 'in' else 'out'} {_port_doc(p, real)}: {p.quantity}"
-            f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
-        )
+    docs = port_docs(algorithm, real)
     notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
     if "end-frame" in algorithm.parameters:
         notes.append(f"end frame: {algorithm.parameters['end-frame']}")
@@ -183,6 +189,8 @@ class GeneratedSources:
         out = {f"include/{self.header_name}": self.header}
         for fn in self.functions.values():
             out[f"src/{fn.name}.c"] = fn.source
+            if fn.algorithm.parameters.get("code-shape") == "compact":
+                continue  # no schedule: the tables and loops are the C file itself
             out[f"ir/{fn.name}.ir.json"] = fn.algorithm.dumps()
             out[f"ir/{fn.name}.algorithm.jsonld"] = algorithm_jsonld_text(fn.algorithm)
         return out
@@ -199,19 +207,35 @@ def generate_sources(
     algorithms: Sequence[Algorithm] = (),
     fold_params: bool = False,
     precision: str = "double",
+    shape: str | Mapping[str, str] = "auto",
 ) -> GeneratedSources:
     """Synthesize, lower and emit the given solvers of ``model`` plus their common header.
 
     ``algorithms``: further synthesized algorithms (e.g. a controller, a user's solver) to
     emit into the same library, keyed by their ``solver`` kind. ``precision``: the scalar
     type of the code, ``"double"`` or ``"float"`` (the header's ``<prefix>_real``).
+    ``shape``: the code shape of the built-in solvers, ``"auto"``, ``"unrolled"``, ``"compact"``
+    or a mapping solver -> shape (:func:`exsce.codegen.shapes.choose_shape`); ``algorithms``
+    are always unrolled.
     """
+    from exsce.codegen.shapes import choose_shape
+
     real = precision_of(precision)
     prefix = prefix or model_prefix(model)
     hname = header_name(prefix)
+    if trig not in TRIG:
+        raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
     functions = {}
     for s in solvers:
+        chosen = choose_shape(model, s, shape)
         algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
+        if chosen == "compact":
+            from exsce.codegen.compact import compact_function
+
+            functions[s] = compact_function(
+                model, algorithm, header=hname, trig=trig, precision=precision, port_docs=port_docs(algorithm, real)
+            )
+            continue
         functions[s] = generate_function(algorithm, header=hname, trig=trig, precision=precision)
     for algorithm in algorithms:
         if algorithm.solver in functions:
@@ -467,6 +491,7 @@ def project_files(
     plugins: PluginSet | None = None,
     precision: str = "double",
     fold_params: bool = False,
+    shape: str | Mapping[str, str] = "auto",
 ) -> dict[str, str]:
     """The files of a self-contained CMake project for ``target`` (relative path -> text).
 
@@ -488,7 +513,7 @@ def project_files(
     ``precision``: ``"double"`` (default) or ``"float"``, the scalar type of the library (the
     print target's main converts its double input and output at the call; only it supports float).
     ``fold_params``: the controller's parameters become constants (faster; ``main --param``
-    then refuses).
+    then refuses). ``shape``: the built-in solvers' code shape (see :func:`generate_sources`).
 
     Projects with a controller also get the trajectory module ``<prefix>_trajectory.[ch]``
     (:mod:`exsce.codegen.trajectory`) in the library.
@@ -546,6 +571,7 @@ def project_files(
         algorithms=extra,
         precision=precision,
         fold_params=fold_params,
+        shape=shape,
     )
     files = gen.files()
     if target == "sim":

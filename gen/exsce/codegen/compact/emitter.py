@@ -1,0 +1,237 @@
+"""C99 bodies of the compact solvers: ``static const`` model tables and loops over segments.
+
+Conventions (see :mod:`exsce.codegen.compact.tables`): segment ``i`` (movable joint ``i``, coordinate
+``i``) lives in slot ``i + 1`` of the per-call arrays; slot 0 is the root (zero twist, the base
+acceleration ``[0; -g]``, and a sink for what bodies welded to the root transmit). Rotations are
+row-major 3x3 (``r[3 * row + col]``); spatial vectors ``[angular; linear]``.
+
+* Kinematics and RNE work in the segments' aligned local frames (joint axis ``+z``: ``S = e_z`` or
+  ``e_{z+3}``), each joint's transform computed once per call and reused by both sweeps.
+* CRBA, ABA and the Jacobian work in root-frame ("world") coordinates at the root origin (as
+  Pinocchio's world convention): world poses once, world motion subspaces ``S``, world inertias
+  accumulated inward by plain additions; CRBA's ``M[i][j] = S_jᵀ (IC_i S_i)`` for ``j`` an ancestor of
+  ``i``, ABA's articulated inertias ``IA_parent += IA - U Uᵀ / D`` with ``U = IA S``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from exsce.codegen.compact.tables import IDENTITY, PRISMATIC, Tables
+from exsce.codegen.emit import Precision
+
+
+class Emitter:
+    """Writes the tables and the loops of one solver function for one model."""
+
+    def __init__(self, tables: Tables, real: Precision, trig: str, gravity: tuple[float, ...]) -> None:
+        self.t = tables
+        self.real = real
+        self.T = real.c_type
+        self.trig = trig
+        self.gravity = gravity
+        self.n = len(tables.segments)
+
+    # -- literals and tables --------------------------------------------------------------------
+    def lit(self, v: float) -> str:
+        s = self.real.literal(float(v) + 0.0)
+        return s
+
+    def _table(self, name: str, rows: list[list[float]], comments: list[str], what: str) -> list[str]:
+        width = len(rows[0]) if rows else 1
+        out = [f"/* {what} */", f"static const {self.T} {name}[{max(1, len(rows))}][{width}] = {{"]
+        for row, c in zip(rows, comments, strict=True):
+            out.append(f"    {{{', '.join(self.lit(v) for v in row)}}}, /* {c} */")
+        if not rows:
+            out.append(f"    {{{', '.join(['0'] * width)}}},")
+        out.append("};")
+        return out
+
+    def _int_table(self, name: str, values: list[int], what: str) -> list[str]:
+        vals = values or [0]
+        return [f"/* {what} */", f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};"]
+
+    def segment_tables(self, inertia: bool) -> list[str]:
+        segs = self.t.segments
+        names = [f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "") for i, s in
+                 enumerate(segs)]
+        out = self._int_table(
+            "seg_parent", [s.parent + 1 for s in segs], "slot of each segment's parent (0: the root), by joint index"
+        )
+        if self.t.has_prismatic:
+            out += self._int_table("seg_kind", [s.kind for s in segs], "0 revolute, 1 prismatic (about/along +z)")
+        out += self._table(
+            "seg_x0",
+            [[*s.x0[0], *s.x0[1]] for s in segs],
+            names,
+            "pose of each joint's aligned frame (axis +z) wrt its parent's at q = 0: rotation rows, position",
+        )
+        if inertia:
+            out += self._table(
+                "seg_inertia",
+                [[s.mass, *s.h, *s.inertia] for s in segs],
+                names,
+                "inertia of each segment (its body and those welded to it) in its aligned frame: "
+                "m, m c (3), I about the origin (xx xy xz yy yz zz)",
+            )
+        return out
+
+    def body_tables(self, poses: bool = True) -> list[str]:
+        """``body_slot`` and (``poses``) ``body_c``."""
+        rows = self.t.bodies
+        out = self._int_table("body_slot", [b.segment + 1 for b in rows], "slot of each body's segment (0: the root)")
+        if not poses:
+            return out
+        out += self._table(
+            "body_c",
+            [[*b.c[0], *b.c[1]] for b in rows],
+            [f"{k}: body {b.name}" for k, b in enumerate(rows)],
+            "pose of each body's reference frame in its segment's aligned frame: rotation rows, position",
+        )
+        return out
+
+    # -- code snippets --------------------------------------------------------------------------
+    def trig_lines(self) -> list[str]:
+        T, n = self.T, self.n
+        out = [f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the joint coordinates, all at once */"]
+        if self.trig == "batch":
+            out.append(f"exsce_sincos_n({n}, q, sn, cs);")
+        else:
+            sin, cos = self.real.fn("sin"), self.real.fn("cos")
+            out.append(f"for (i = 0; i < {n}; i++) {{ sn[i] = {sin}(q[i]); cs[i] = {cos}(q[i]); }}")
+        return out
+
+    def local_pose(self, r: str, p: str, decl: bool) -> list[str]:
+        """Lines (inside the loop over ``i``) computing segment i's pose in its parent frame into r, p."""
+        T = self.T
+        out = [f"const {T} *restrict x0 = seg_x0[i];"]
+        if decl:
+            out.append(f"{T} {r}[9], {p}[3];")
+        rev = [
+            "const " + T + " sq = sn[i], cq = cs[i];",
+            *(
+                f"{r}[{3 * a}] = cq * x0[{3 * a}] + sq * x0[{3 * a + 1}]; "
+                f"{r}[{3 * a + 1}] = cq * x0[{3 * a + 1}] - sq * x0[{3 * a}]; {r}[{3 * a + 2}] = x0[{3 * a + 2}];"
+                for a in range(3)
+            ),
+            f"{p}[0] = x0[9]; {p}[1] = x0[10]; {p}[2] = x0[11];",
+        ]
+        if not self.t.has_prismatic:
+            return out + rev
+        pri = [
+            " ".join(f"{r}[{k}] = x0[{k}];" for k in range(9)),
+            *(f"{p}[{a}] = x0[{9 + a}] + x0[{3 * a + 2}] * q[i];" for a in range(3)),
+        ]
+        return out + ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
+
+    @staticmethod
+    def to_distal(r: str, p: str, src: str, dst: str) -> list[str]:
+        """dst = X⁻¹ src: a motion vector of the parent frame in the child frame."""
+        return [
+            f"const {{T}} t0 = {src}[3] + {src}[1] * {p}[2] - {src}[2] * {p}[1];",
+            f"const {{T}} t1 = {src}[4] + {src}[2] * {p}[0] - {src}[0] * {p}[2];",
+            f"const {{T}} t2 = {src}[5] + {src}[0] * {p}[1] - {src}[1] * {p}[0];",
+            *(f"{dst}[{k}] = {r}[{k}] * {src}[0] + {r}[{3 + k}] * {src}[1] + {r}[{6 + k}] * {src}[2];" for k in range(3)),
+            *(f"{dst}[{3 + k}] = {r}[{k}] * t0 + {r}[{3 + k}] * t1 + {r}[{6 + k}] * t2;" for k in range(3)),
+        ]
+
+    @staticmethod
+    def add_to_proximal(r: str, p: str, src: str, dst: str) -> list[str]:
+        """dst += X src: a wrench of the child frame in the parent frame."""
+        out = [
+            *(f"const {{T}} f{k} = {r}[{3 * k}] * {src}[3] + {r}[{3 * k + 1}] * {src}[4] + {r}[{3 * k + 2}] * {src}[5];"
+              for k in range(3)),
+            *(f"const {{T}} n{k} = {r}[{3 * k}] * {src}[0] + {r}[{3 * k + 1}] * {src}[1] + {r}[{3 * k + 2}] * {src}[2];"
+              for k in range(3)),
+            f"{dst}[0] += n0 + {p}[1] * f2 - {p}[2] * f1;",
+            f"{dst}[1] += n1 + {p}[2] * f0 - {p}[0] * f2;",
+            f"{dst}[2] += n2 + {p}[0] * f1 - {p}[1] * f0;",
+            f"{dst}[3] += f0; {dst}[4] += f1; {dst}[5] += f2;",
+        ]
+        return out
+
+    @staticmethod
+    def inertia_apply(inertia: str, src: str, n: str, f: str) -> list[str]:
+        """n, f (declared) = I · src for a 10-number inertia (m, h, I about the origin)."""
+        I, s = inertia, src  # noqa: E741
+        return [
+            f"const {{T}} {n}0 = {I}[4] * {s}[0] + {I}[5] * {s}[1] + {I}[6] * {s}[2] + {I}[2] * {s}[5] - {I}[3] * {s}[4];",
+            f"const {{T}} {n}1 = {I}[5] * {s}[0] + {I}[7] * {s}[1] + {I}[8] * {s}[2] + {I}[3] * {s}[3] - {I}[1] * {s}[5];",
+            f"const {{T}} {n}2 = {I}[6] * {s}[0] + {I}[8] * {s}[1] + {I}[9] * {s}[2] + {I}[1] * {s}[4] - {I}[2] * {s}[3];",
+            f"const {{T}} {f}0 = {I}[0] * {s}[3] - {I}[2] * {s}[2] + {I}[3] * {s}[1];",
+            f"const {{T}} {f}1 = {I}[0] * {s}[4] - {I}[3] * {s}[0] + {I}[1] * {s}[2];",
+            f"const {{T}} {f}2 = {I}[0] * {s}[5] - {I}[1] * {s}[1] + {I}[2] * {s}[0];",
+        ]
+
+    def world_pose(self, ps: str, s: str) -> list[str]:
+        """W[s], Wp[s] = world pose of slot ``ps`` · (r, p)."""
+        out = [f"const {{T}} *restrict Rp = W[{ps}], *restrict pp = Wp[{ps}];"]
+        for a in range(3):
+            for b in range(3):
+                out.append(
+                    f"W[{s}][{3 * a + b}] = Rp[{3 * a}] * r[{b}] + Rp[{3 * a + 1}] * r[{3 + b}] + Rp[{3 * a + 2}] * r[{6 + b}];"
+                )
+        for a in range(3):
+            out.append(f"Wp[{s}][{a}] = pp[{a}] + Rp[{3 * a}] * p[0] + Rp[{3 * a + 1}] * p[1] + Rp[{3 * a + 2}] * p[2];")
+        return out
+
+    def world_root(self) -> list[str]:
+        """The root slot's world pose: the identity."""
+        one, zero = self.lit(1.0), self.lit(0.0)
+        return [f"W[0][{k}] = {one if k in (0, 4, 8) else zero};" for k in range(9)] + [
+            f"Wp[0][0] = {zero}; Wp[0][1] = {zero}; Wp[0][2] = {zero};"
+        ]
+
+    def motion_subspace(self) -> list[str]:
+        """S[s] (world, at the root origin) of slot s from W[s], Wp[s] (inside the loop over i)."""
+        z = self.lit(0.0)
+        rev = [
+            "S[s][0] = W[s][2]; S[s][1] = W[s][5]; S[s][2] = W[s][8];",
+            "S[s][3] = Wp[s][1] * W[s][8] - Wp[s][2] * W[s][5];",
+            "S[s][4] = Wp[s][2] * W[s][2] - Wp[s][0] * W[s][8];",
+            "S[s][5] = Wp[s][0] * W[s][5] - Wp[s][1] * W[s][2];",
+        ]
+        if not self.t.has_prismatic:
+            return rev
+        pri = [f"S[s][0] = {z}; S[s][1] = {z}; S[s][2] = {z};", "S[s][3] = W[s][2]; S[s][4] = W[s][5]; S[s][5] = W[s][8];"]
+        return ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
+
+    @staticmethod
+    def world_inertia(dst: str) -> list[str]:
+        """dst[10] = segment i's inertia in world coordinates about the root origin (from W[s], Wp[s])."""
+        out = [
+            "const {T} *restrict li = seg_inertia[i], *restrict R = W[s], *restrict o = Wp[s];",
+            "const {T} m = li[0];",
+            "const {T} hr0 = R[0] * li[1] + R[1] * li[2] + R[2] * li[3];",
+            "const {T} hr1 = R[3] * li[1] + R[4] * li[2] + R[5] * li[3];",
+            "const {T} hr2 = R[6] * li[1] + R[7] * li[2] + R[8] * li[3];",
+            "const {T} h0 = hr0 + m * o[0], h1 = hr1 + m * o[1], h2 = hr2 + m * o[2];",
+            "/* A = R I (I symmetric: xx xy xz yy yz zz = li[4..9]) */",
+        ]
+        sym = [[4, 5, 6], [5, 7, 8], [6, 8, 9]]
+        for a in range(3):
+            for b in range(3):
+                out.append(
+                    f"const {{T}} A{a}{b} = R[{3 * a}] * li[{sym[0][b]}] + R[{3 * a + 1}] * li[{sym[1][b]}] "
+                    f"+ R[{3 * a + 2}] * li[{sym[2][b]}];"
+                )
+        out.append("const {T} d = 2 * (o[0] * hr0 + o[1] * hr1 + o[2] * hr2) + m * (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);")
+        hr = ["hr0", "hr1", "hr2"]
+        h = ["h0", "h1", "h2"]
+        idx = {(0, 0): 4, (0, 1): 5, (0, 2): 6, (1, 1): 7, (1, 2): 8, (2, 2): 9}
+        out.append(f"{dst}[0] = m; {dst}[1] = h0; {dst}[2] = h1; {dst}[3] = h2;")
+        for (a, b), k in idx.items():
+            rot = f"A{a}0 * R[{3 * b}] + A{a}1 * R[{3 * b + 1}] + A{a}2 * R[{3 * b + 2}]"
+            shift = f" - {hr[a]} * o[{b}] - o[{a}] * {h[b]}" + (" + d" if a == b else "")
+            out.append(f"{dst}[{k}] = {rot}{shift};")
+        return out
+
+    def fmt(self, lines: list[str]) -> list[str]:
+        return [line.replace("{T}", self.T) for line in lines]
+
+
+def ind(lines: list[str], k: int = 1) -> list[str]:
+    return [("    " * k + line) if line else "" for line in lines]
+
+
+Builder = Callable[[Emitter], tuple[list[str], list[str]]]  # -> (tables, body lines)

@@ -1,0 +1,190 @@
+"""The model tables of the compact code shape: segments (one per movable joint) and bodies.
+
+A *segment* is the set of bodies one movable joint moves rigidly: the joint's child and every body
+welded to it by fixed joints. Each segment has an *aligned frame*: the child's reference frame
+rotated by a constant ``A`` so that the joint axis is ``+z`` (``A = I`` when it already is). Then
+
+* the pose of segment ``i``'s aligned frame wrt its parent segment's (or the root frame) is
+  ``X0_i · Rz(q_i)`` (revolute) or ``X0_i · Trans(z q_i)`` (prismatic), ``X0_i`` constant;
+* the inertia of a segment is the sum of its bodies' inertias, in its aligned frame;
+* the reference frame of every body (and the end frame) is a constant pose ``C`` in its segment's
+  aligned frame (``segment -1``: the root frame, for bodies welded to the root).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from exsce.model.index import JointType, Pose, RobotModel
+
+REVOLUTE, PRISMATIC = 0, 1
+
+#: A row-major 3x3 rotation and a translation, as plain floats.
+Rt = tuple[tuple[float, ...], tuple[float, ...]]
+
+
+def _snap(x: float) -> float:
+    x = float(x) + 0.0
+    if abs(x) < 1e-15:
+        return 0.0
+    if abs(abs(x) - 1.0) < 1e-15:
+        return 1.0 if x > 0 else -1.0
+    return x
+
+
+def _rt(p: Pose) -> Rt:
+    return tuple(_snap(v) for row in p.rotation for v in row), tuple(_snap(v) for v in p.translation)
+
+
+def _mul(a: Rt, b: Rt) -> Rt:
+    """Pose product a · b (row-major rotations)."""
+    ra, pa = a
+    rb, pb = b
+    r = tuple(_snap(math.fsum(ra[3 * i + k] * rb[3 * k + j] for k in range(3))) for i in range(3) for j in range(3))
+    p = tuple(_snap(math.fsum(ra[3 * i + k] * pb[k] for k in range(3)) + pa[i]) for i in range(3))
+    return r, p
+
+
+IDENTITY: Rt = ((1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+
+
+def alignment(axis: tuple[float, float, float]) -> tuple[float, ...]:
+    """A rotation ``A`` (row-major) with ``A e_z = axis``: exact for ±x, ±y, ±z; else the smallest one."""
+    a = [float(v) for v in axis]
+    n = math.sqrt(sum(v * v for v in a))
+    a = [v / n for v in a]
+    exact = {
+        (0.0, 0.0, 1.0): (1, 0, 0, 0, 1, 0, 0, 0, 1),
+        (0.0, 0.0, -1.0): (1, 0, 0, 0, -1, 0, 0, 0, -1),
+        (1.0, 0.0, 0.0): (0, 0, 1, 1, 0, 0, 0, 1, 0),
+        (-1.0, 0.0, 0.0): (0, 0, -1, -1, 0, 0, 0, 1, 0),
+        (0.0, 1.0, 0.0): (0, 1, 0, 0, 0, 1, 1, 0, 0),
+        (0.0, -1.0, 0.0): (0, -1, 0, 0, 0, -1, 1, 0, 0),
+    }
+    key = tuple(_snap(v) for v in a)
+    if key in exact:
+        return tuple(float(v) for v in exact[key])
+    # Rodrigues rotation taking e_z to a: axis e_z × a, cos = a_z
+    x, y, z = a
+    k = 1.0 / (1.0 + z)  # z > -1 (the -z case is exact above)
+    return (
+        1.0 - k * x * x,
+        -k * x * y,
+        x,
+        -k * x * y,
+        1.0 - k * y * y,
+        y,
+        -x,
+        -y,
+        z,
+    )
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One movable joint and the bodies it moves (see the module docstring)."""
+
+    joint: str
+    parent: int  # index of the parent segment, -1 for the root (or a body welded to it)
+    kind: int  # REVOLUTE or PRISMATIC
+    x0: Rt  # constant pose of the aligned frame wrt the parent's aligned frame (at q = 0)
+    align_identity: bool
+    mass: float
+    h: tuple[float, float, float]  # first moment m c, aligned frame
+    inertia: tuple[float, ...]  # rotational inertia about the aligned origin: xx, xy, xz, yy, yz, zz
+    bodies: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class BodyRow:
+    """A non-root body: its segment and the constant pose of its reference frame in that segment's frame."""
+
+    name: str
+    segment: int
+    c: Rt
+
+    @property
+    def identity(self) -> bool:
+        return self.c == IDENTITY
+
+
+@dataclass(frozen=True)
+class Tables:
+    segments: tuple[Segment, ...]
+    bodies: tuple[BodyRow, ...]  # model.bodies[1:]
+
+    @property
+    def has_prismatic(self) -> bool:
+        return any(s.kind == PRISMATIC for s in self.segments)
+
+    def ancestors(self, segment: int) -> list[int]:
+        """``segment`` and its ancestors, root first."""
+        out = []
+        while segment >= 0:
+            out.append(segment)
+            segment = self.segments[segment].parent
+        return out[::-1]
+
+
+def _transpose(r: tuple[float, ...]) -> tuple[float, ...]:
+    return tuple(r[3 * j + i] for i in range(3) for j in range(3))
+
+
+def build_tables(model: RobotModel) -> Tables:
+    """The segments and body rows of a fixed-base ``model`` (joints in coordinate order)."""
+    seg_of: dict[str, int] = {model.root: -1}
+    c_of: dict[str, Rt] = {model.root: IDENTITY}
+    raw: list[dict] = []
+    for j in model.joints:
+        parent_c = c_of[j.parent]
+        x = _mul(_mul(parent_c, _rt(j.placement)), (IDENTITY[0], tuple(float(v) for v in j.offset)))
+        if j.type is JointType.FIXED:
+            seg_of[j.child] = seg_of[j.parent]
+            c_of[j.child] = x
+            continue
+        a = alignment(j.axis)
+        x0 = _mul(x, (a, (0.0, 0.0, 0.0)))
+        index = len(raw)
+        raw.append(
+            {
+                "joint": j.name,
+                "parent": seg_of[j.parent],
+                "kind": REVOLUTE if j.type is JointType.REVOLUTE else PRISMATIC,
+                "x0": x0,
+                "align_identity": a == IDENTITY[0],
+            }
+        )
+        seg_of[j.child] = index
+        c_of[j.child] = (_transpose(a), (0.0, 0.0, 0.0))
+    segments = []
+    for index, row in enumerate(raw):
+        members = [b for b in model.bodies[1:] if seg_of[b.name] == index]
+        m, h, inertia = _merge(model, members, c_of)
+        segments.append(Segment(**row, mass=m, h=h, inertia=inertia, bodies=tuple(b.name for b in members)))
+    bodies = tuple(BodyRow(b.name, seg_of[b.name], c_of[b.name]) for b in model.bodies[1:])
+    return Tables(tuple(segments), bodies)
+
+
+def _merge(model: RobotModel, members: list, c_of: dict[str, Rt]) -> tuple[float, tuple, tuple]:
+    """Mass, first moment and rotational inertia about the origin of the sum of ``members``' inertias,
+    in the segment's aligned frame."""
+    import numpy as np
+
+    mass = 0.0
+    h = np.zeros(3)
+    io = np.zeros((3, 3))
+    for b in members:
+        if b.inertia is None or not b.inertia.mass > 0.0:
+            continue
+        r = np.asarray(c_of[b.name][0], dtype=float).reshape(3, 3)
+        p = np.asarray(c_of[b.name][1], dtype=float)
+        m = float(b.inertia.mass)
+        com = r @ np.asarray(b.inertia.com, dtype=float) + p
+        ic = r @ np.asarray(b.inertia.rotational, dtype=float) @ r.T
+        mass += m
+        h += m * com
+        io += ic + m * (float(com @ com) * np.eye(3) - np.outer(com, com))
+    io = 0.5 * (io + io.T)
+    sym = (io[0, 0], io[0, 1], io[0, 2], io[1, 1], io[1, 2], io[2, 2])
+    return float(mass), tuple(float(v) + 0.0 for v in h), tuple(float(v) + 0.0 for v in sym)

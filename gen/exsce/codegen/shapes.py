@@ -1,0 +1,79 @@
+"""Code shapes of the built-in solvers and the automatic choice between them.
+
+* ``unrolled``: the algorithm lowered to straight-line, constant-folded C (:mod:`exsce.codegen.lower`);
+  fastest on small models, but its size and build time grow faster than the number of joints.
+* ``compact``: loops over ``static const`` model tables (:mod:`exsce.codegen.compact`); size linear in
+  the number of joints, builds in about a second whatever the model.
+
+``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
+degrees of freedom in :data:`UNROLLED_UP_TO` and the compact shape above it (floating bases and mimic
+joints: always compact). The thresholds come from the measurements in ``docs/code-shapes.md``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+from exsce.errors import UsageError
+from exsce.model.index import RobotModel
+
+SHAPES = ("unrolled", "compact")
+REQUESTS = ("auto", *SHAPES)
+
+#: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
+#: (measured crossovers, docs/code-shapes.md).
+UNROLLED_UP_TO: dict[str, int] = {
+    "fpk": 30,
+    "fvk": 30,
+    "fak": 30,
+    "rne": 30,
+    "rne_fext": 30,
+    "gravity": 30,
+    "aba": 12,
+    "crba": 12,
+    "jacobian": 30,
+}
+
+
+def parse_shape(text: str) -> str | dict[str, str]:
+    """The ``--code-shape`` value: ``auto``, ``unrolled``, ``compact`` or ``SOLVER=SHAPE,...``
+    (unlisted solvers: auto). A :class:`UsageError` names what is wrong."""
+    from exsce.synth.solvers import SOLVERS
+
+    text = text.strip()
+    if "=" not in text:
+        if text not in REQUESTS:
+            raise UsageError(f"--code-shape: unknown shape {text!r} (choose from {', '.join(REQUESTS)} or SOLVER=SHAPE,...)")
+        return text
+    out: dict[str, str] = {}
+    for item in text.split(","):
+        solver, sep, shape = (part.strip() for part in item.partition("="))
+        if not sep or not solver or not shape:
+            raise UsageError(f"--code-shape: {item!r} is not SOLVER=SHAPE")
+        if solver not in SOLVERS:
+            raise UsageError(f"--code-shape: unknown solver {solver!r} (choose from {', '.join(SOLVERS)})")
+        if shape not in REQUESTS:
+            raise UsageError(f"--code-shape: unknown shape {shape!r} for {solver} (choose from {', '.join(REQUESTS)})")
+        if solver in out:
+            raise UsageError(f"--code-shape: {solver} is given twice")
+        out[solver] = shape
+    return out
+
+
+def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto") -> str:
+    """The code shape of ``solver`` for ``model``: ``requested`` (a shape for all solvers, or a
+    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO`."""
+    want = requested.get(solver, "auto") if isinstance(requested, Mapping) else requested
+    if want not in REQUESTS:
+        raise UsageError(f"unknown code shape {want!r} (choose from {', '.join(REQUESTS)})")
+    special = model.is_floating or bool(model.mimic_joints())
+    if want == "unrolled" and special:
+        what = "a floating base" if model.is_floating else "mimic joints"
+        raise UsageError(
+            f"{model.name}: the unrolled code shape does not support {what} ({solver}); use --code-shape compact or auto"
+        )
+    if want != "auto":
+        return want
+    if special:
+        return "compact"
+    return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
