@@ -299,6 +299,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
                 "const {T} pe0 = o[0] + R[0] * c[9] + R[1] * c[10] + R[2] * c[11];",
                 "const {T} pe1 = o[1] + R[3] * c[9] + R[4] * c[10] + R[5] * c[11];",
                 "const {T} pe2 = o[2] + R[6] * c[9] + R[7] * c[10] + R[8] * c[11];",
+                "(void)pe0; (void)pe1; (void)pe2; /* unused when every joint is prismatic */",
                 f"for (k = 0; k < {len(chain)}; k++) {{",
                 *ind(
                     [

@@ -65,8 +65,11 @@ def alignment(axis: tuple[float, float, float]) -> tuple[float, ...]:
     key = tuple(_snap(v) for v in a)
     if key in exact:
         return tuple(float(v) for v in exact[key])
-    # Rodrigues rotation taking e_z to a: axis e_z × a, cos = a_z
     x, y, z = a
+    if z < 0.0:  # A = B · Rx(pi) with B e_z = -a: 1 + z would lose precision near z = -1
+        b = alignment((-x, -y, -z))
+        return tuple(b[3 * i + j] * (1.0 if j == 0 else -1.0) for i in range(3) for j in range(3))
+    # Rodrigues rotation taking e_z to a: axis e_z × a, cos = a_z
     k = 1.0 / (1.0 + z)  # z > -1 (the -z case is exact above)
     return (
         1.0 - k * x * x,
