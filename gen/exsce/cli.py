@@ -185,6 +185,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from exsce.codegen.project import check_precision
 
     check_precision(args.target, args.precision)
+    from exsce.codegen.shapes import parse_shape
+
+    shape = parse_shape(args.code_shape)
+    if shape != "auto" and args.target not in ("print", "sim"):
+        raise UsageError("--code-shape: only for --target print or sim (the other targets use auto)")
     plugins = load_plugins(args.plugin or [])
     if args.world is not None and (args.model or args.urdf is not None):
         raise UsageError("--world names the robot: give no model files or --urdf with it")
@@ -237,6 +242,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         plugins=plugins,
         precision=args.precision,
         fold_params=args.fold_params,
+        shape=shape,
     )
     if args.target == "sim":
         what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
@@ -392,6 +398,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="double",
         help="scalar type of the generated solvers (default double); float: for MCUs with a single-precision "
         "FPU, print target only (see docs/precision.md)",
+    )
+    p.add_argument(
+        "--code-shape",
+        default="auto",
+        metavar="SHAPE",
+        help="code shape of the solvers: auto (default: per solver and size), unrolled (straight-line), "
+        "compact (loops over model tables), or SOLVER=SHAPE,... (see docs/code-shapes.md)",
     )
     p.add_argument(
         "--plugin",

@@ -1,0 +1,60 @@
+"""The compact code shape against Pinocchio: hand-written trees, the Gen3, random trees up to 40 joints;
+and the unrolled shape on random trees up to 40 joints (both shapes are checked at every size)."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from exsce.model import load_default_model
+
+from codegen_support import HAND_MODELS, chain_model, compile_model
+from strategies import robot_models
+from test_codegen_pinocchio import check_all
+
+COMPACT = {"shape": "compact", "extra": ["-O1"]}
+
+
+@pytest.mark.parametrize("name", sorted(HAND_MODELS))
+def test_compact_hand_models_match_pinocchio(name, tmp_path):
+    model = chain_model(HAND_MODELS[name])
+    check_all(model, compile_model(model, tmp_path, **COMPACT), np.random.default_rng(11))
+
+
+def test_compact_gen3_matches_pinocchio(tmp_path):
+    model = load_default_model()
+    check_all(model, compile_model(model, tmp_path, **COMPACT), np.random.default_rng(12), states=25)
+
+
+def test_compact_other_gravity_and_libm_trig(tmp_path):
+    model = chain_model(HAND_MODELS["offsets-and-fixed"])
+    g = (1.0, -2.0, -9.0)
+    cs = compile_model(model, tmp_path, gravity=g, trig="libm", **COMPACT)
+    check_all(model, cs, np.random.default_rng(13), gravity=g)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=robot_models(min_joints=1, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
+def test_compact_random_trees_match_pinocchio(model, seed):
+    assume(model.dof > 0)
+    with tempfile.TemporaryDirectory() as d:
+        cs = compile_model(model, Path(d), **COMPACT)
+        check_all(model, cs, np.random.default_rng(seed), states=4)
+
+
+@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=robot_models(min_joints=30, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
+def test_unrolled_random_trees_up_to_40_joints_match_pinocchio(model, seed):
+    """The unrolled shape at the large end of the range (compiled at -O0: its build is the long part)."""
+    assume(model.dof > 0)
+    with tempfile.TemporaryDirectory() as d:
+        start = time.monotonic()
+        cs = compile_model(model, Path(d), shape="unrolled")
+        assert time.monotonic() - start < 120.0
+        check_all(model, cs, np.random.default_rng(seed), states=3)

@@ -1,0 +1,128 @@
+"""The code-shape choice (exsce.codegen.shapes, --code-shape) and the compact C's properties:
+warning-free in gcc and clang (double and float), parseable, no heap/recursion/VLA, deterministic,
+the same header as the unrolled shape, size linear in the number of joints."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import pytest
+from pycparser import c_parser
+
+from exsce.cli import main
+from exsce.codegen import generate_sources
+from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
+from exsce.errors import UsageError
+from exsce.model import load_default_model
+from exsce.model.index import Mimic
+
+from codegen_support import CFLAGS, HAND_MODELS, chain_model, compilers, write_generated
+from test_codegen_c import _Checks, _preprocessed
+
+
+@pytest.fixture(scope="module")
+def gen3():
+    return load_default_model()
+
+
+def _chain(n: int):
+    return chain_model([{"axis": (0, 0, 1) if k % 2 else (0, 1, 0)} for k in range(n)])
+
+
+def test_auto_picks_per_solver_and_size():
+    small, big = _chain(7), _chain(max(UNROLLED_UP_TO.values()) + 1)
+    assert {choose_shape(small, s) for s in UNROLLED_UP_TO} == {"unrolled"}
+    assert {choose_shape(big, s) for s in UNROLLED_UP_TO} == {"compact"}
+    mid = _chain(UNROLLED_UP_TO["crba"] + 1)
+    assert choose_shape(mid, "crba") == "compact"
+    assert choose_shape(mid, "crba", "unrolled") == "unrolled"
+    assert choose_shape(small, "rne", {"rne": "compact"}) == "compact"
+    assert choose_shape(small, "fpk", {"rne": "compact"}) == "unrolled"
+
+
+def test_floating_and_mimic_force_compact():
+    base = chain_model(HAND_MODELS["rrp"])
+    mimic = dataclasses.replace(base.joints[1], mimic=Mimic(base.joints[0].name, 2.0, 0.1))
+    model = dataclasses.replace(base, joints=(base.joints[0], mimic, *base.joints[2:]))
+    assert choose_shape(model, "rne") == "compact"
+    with pytest.raises(UsageError, match="unrolled code shape does not support mimic joints"):
+        choose_shape(model, "rne", "unrolled")
+
+
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        ("fast", "unknown shape 'fast'"),
+        ("rne=fast", "unknown shape 'fast' for rne"),
+        ("nosuch=compact", "unknown solver 'nosuch'"),
+        ("rne", "unknown shape 'rne'"),
+        ("rne=compact,rne=unrolled", "rne is given twice"),
+        ("rne=", "is not SOLVER=SHAPE"),
+    ],
+)
+def test_bad_code_shape_values_are_named(text, problem):
+    with pytest.raises(UsageError, match=problem):
+        parse_shape(text)
+
+
+def test_cli_bad_code_shape_exits_2(capsys, tmp_path):
+    out = tmp_path / "out"
+    assert main(["generate", "--target", "print", "--code-shape", "crba=fast", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--code-shape: unknown shape 'fast' for crba" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_cli_code_shape_pairs(tmp_path):
+    out = tmp_path / "out"
+    r = subprocess.run(
+        [sys.executable, "-m", "exsce.cli", "generate", "--target", "print", "--code-shape", "rne=compact", "-o", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 0, r.stderr
+    assert "code shape: compact" in (out / "src" / "gen3_rne.c").read_text()
+    assert "code shape: compact" not in (out / "src" / "gen3_fpk.c").read_text()
+    assert not (out / "ir" / "gen3_rne.ir.json").exists() and (out / "ir" / "gen3_fpk.ir.json").exists()
+
+
+def test_same_header_deterministic_and_linear(gen3):
+    compact = generate_sources(gen3, shape="compact")
+    assert compact.header == generate_sources(gen3, shape="unrolled").header
+    assert compact.files() == generate_sources(gen3, shape="compact").files()
+    for fn in compact.functions.values():
+        assert fn.algorithm.parameters["code-shape"] == "compact" and not fn.algorithm.schedule
+    sizes = {n: sum(len(f.source) for f in generate_sources(_chain(n), shape="compact").functions.values()) for n in (20, 40, 80)}
+    # one table row per joint and body: the increments per joint are equal
+    assert abs((sizes[80] - sizes[40]) / 40 - (sizes[40] - sizes[20]) / 20) < 0.05 * (sizes[40] - sizes[20]) / 20
+
+
+@pytest.mark.parametrize("compiler", compilers())
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_compact_compiles_warning_free(compiler, precision, tmp_path):
+    model = chain_model(HAND_MODELS["offsets-and-fixed"])
+    sources = write_generated(generate_sources(model, shape="compact", precision=precision), tmp_path)
+    for src in sources:
+        cmd = [compiler, *CFLAGS, "-O2", "-Wdouble-promotion", "-Wshadow", "-I", str(tmp_path / "include"), "-c", str(src)]
+        r = subprocess.run([*cmd, "-o", str(src) + ".o"], capture_output=True, text=True)
+        assert r.returncode == 0 and not r.stderr, r.stderr
+
+
+def test_compact_pycparser_no_heap_recursion_vla(gen3, tmp_path):
+    sources = write_generated(generate_sources(gen3, shape="compact", trig="batch"), tmp_path)
+    parser = c_parser.CParser()
+    for src in sources:
+        ast = parser.parse(_preprocessed(src, tmp_path / "include"), filename=str(src))
+        checks = _Checks()
+        checks.visit(ast)
+        called = {name for _, name in checks.calls}
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n"}, called
+        assert not any(fn == name for fn, name in checks.calls), "recursion"
+        assert all(type(d).__name__ == "Constant" for d in checks.array_dims), "VLA or unsized array"
+        for word in ("malloc", "calloc", "realloc", "free(", "alloca"):
+            assert word not in src.read_text()
+
+
