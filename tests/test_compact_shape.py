@@ -126,3 +126,16 @@ def test_compact_pycparser_no_heap_recursion_vla(gen3, tmp_path):
             assert word not in src.read_text()
 
 
+
+
+@pytest.mark.parametrize("name", ["gen3", "branched", "offsets-and-fixed"])
+def test_compact_ports_are_the_synthesized_ones(name, gen3):
+    from exsce.codegen.compact.ports import compact_signature_algorithm
+    from exsce.synth.solvers import SOLVERS, synthesize_solver
+
+    model = gen3 if name == "gen3" else chain_model(HAND_MODELS[name])
+    for solver in SOLVERS:
+        full = synthesize_solver(model, solver, prefix="p", gravity=(1.0, 2.0, -9.0))
+        light = compact_signature_algorithm(model, solver, prefix="p", gravity=(1.0, 2.0, -9.0))
+        assert (light.name, light.solver, light.model, light.ports) == (full.name, full.solver, full.model, full.ports)
+        assert light.parameters == {**full.parameters, "code-shape": "compact"}

@@ -227,15 +227,16 @@ def generate_sources(
         raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
     functions = {}
     for s in solvers:
-        chosen = choose_shape(model, s, shape)
-        algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
-        if chosen == "compact":
+        if choose_shape(model, s, shape) == "compact":
             from exsce.codegen.compact import compact_function
+            from exsce.codegen.compact.ports import compact_signature_algorithm
 
+            algorithm = compact_signature_algorithm(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
             functions[s] = compact_function(
                 model, algorithm, header=hname, trig=trig, precision=precision, port_docs=port_docs(algorithm, real)
             )
             continue
+        algorithm = synthesize_solver(model, s, prefix=prefix, gravity=gravity, end_frame=end_frame)
         functions[s] = generate_function(algorithm, header=hname, trig=trig, precision=precision)
     for algorithm in algorithms:
         if algorithm.solver in functions:

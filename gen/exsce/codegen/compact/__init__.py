@@ -86,7 +86,7 @@ def compact_function(
         tab, body = getattr(solvers, solver)(e)
     body = e.fmt(body)
     tab = e.fmt(tab)
-    alg = compact_algorithm(algorithm)
+    alg = compact_algorithm(algorithm) if "code-shape" not in algorithm.parameters else algorithm
     sig = project.signature(alg, real)
     notes = [f"gravity (root frame): {alg.parameters['gravity']}"] if "gravity" in alg.parameters else []
     if "end-frame" in alg.parameters:
