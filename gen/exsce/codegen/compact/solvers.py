@@ -85,10 +85,33 @@ def _acceleration(e: Emitter, velocity: bool, qdd: bool) -> Lines:
     return ["{", *ind(e.to_distal("r", "p", "A[ps]", "A[s]")), "}", *(_by_kind(e, rev, pri) if rev else [])]
 
 
+def _bodies_pose(e: Emitter) -> Lines:
+    """body_pose[k] of every body from its segment's world pose (times its constant frame unless every
+    body frame is its segment's frame)."""
+    nb = len(e.t.bodies)
+    if not all(b.identity for b in e.t.bodies):
+        return [
+            "/* every body: its segment's pose times its constant frame */",
+            f"for (k = 0; k < {nb}; k++) {{",
+            *ind(_pose_out("body_pose[k]", "W[body_slot[k]]", "Wp[body_slot[k]]", "body_c[k]")),
+            "}",
+        ]
+    copy = [f"body_pose[k][{3 * c + r}] = w[{3 * r + c}];" for c in range(3) for r in range(3)]
+    copy += [f"body_pose[k][{9 + a}] = o[{a}];" for a in range(3)]
+    return [
+        "/* every body: its segment's pose (each body frame is its segment's frame) */",
+        f"for (k = 0; k < {nb}; k++) {{",
+        "    const {T} *restrict w = W[body_slot[k]], *restrict o = Wp[body_slot[k]];",
+        *ind(copy),
+        "}",
+    ]
+
+
 # -- the solvers ----------------------------------------------------------------------------------
 def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
     n = e.n
-    tables = e.segment_tables(False) + e.body_tables() + _end_table(e, end, end_name)
+    tables = e.segment_tables(False) + e.body_tables(not all(b.identity for b in e.t.bodies))
+    tables += _end_table(e, end, end_name)
     body = [
         "int i, k;",
         *e.trig_lines(),
@@ -96,10 +119,7 @@ def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines,
         *e.world_root(),
         "/* outward: each joint's transform, composed with its parent's world pose */",
         *_outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False)[0:], *e.world_pose("ps", "s")]),
-        "/* every body: its segment's pose times its constant frame */",
-        f"for (k = 0; k < {len(e.t.bodies)}; k++) {{",
-        *ind(_pose_out("body_pose[k]", "W[body_slot[k]]", "Wp[body_slot[k]]", "body_c[k]")),
-        "}",
+        *_bodies_pose(e),
         *_pose_out("frame_pose", "W[end_slot]", "Wp[end_slot]", "end_c[0]"),
     ]
     return tables, body
@@ -223,34 +243,48 @@ def _world_outward(e: Emitter, extra: Lines) -> Lines:
 
 
 def crba(e: Emitter) -> tuple[Lines, Lines]:
-    n, z = e.n, e.lit(0.0)
+    n = e.n
     tables = e.segment_tables(True)
+    tables += e._int_table(
+        "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
+    )
     ic_world = ["{", *ind(e.world_inertia("IC[s]")), "}"]
+    z = e.lit(0.0)
     body = [
         "int i, j;",
         *e.trig_lines(),
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, root coordinates at the root origin */",
         f"{{T}} IC[{n + 1}][10]; /* composite inertias, root coordinates: m, h (3), I (xx xy xz yy yz zz) */",
+        f"{{T}} F[{n}][6]; /* F = IC S of each joint */",
         *e.world_root(),
         _zero("IC[0]", 10, z),
-        f"for (i = 0; i < {n}; i++) for (j = 0; j < {n}; j++) M[i][j] = {z};",
         "/* outward: world poses, motion subspaces, inertias in root coordinates */",
         *_world_outward(e, [*e.motion_subspace(), *ic_world]),
-        "/* inward: F = IC S; M[i][j] = M[j][i] = S_j . F for i and its ancestors j; IC_parent += IC */",
+        "/* inward: composite inertias (IC_parent += IC) and F = IC S */",
         *_inward(
             e,
             [
                 "const {T} *restrict I = IC[s], *restrict x = S[s];",
                 *e.inertia_apply("I", "x", "n", "f"),
-                "M[i][i] = x[0] * n0 + x[1] * n1 + x[2] * n2 + x[3] * f0 + x[4] * f1 + x[5] * f2;",
-                "for (j = ps - 1; j >= 0; j = seg_parent[j] - 1) {",
-                "    const {T} *restrict y = S[j + 1];",
-                "    M[i][j] = M[j][i] = y[0] * n0 + y[1] * n1 + y[2] * n2 + y[3] * f0 + y[4] * f1 + y[5] * f2;",
-                "}",
+                "F[i][0] = n0; F[i][1] = n1; F[i][2] = n2; F[i][3] = f0; F[i][4] = f1; F[i][5] = f2;",
                 "for (j = 0; j < 10; j++) IC[ps][j] += I[j];",
             ],
         ),
+        "/* M[i][j] = M[j][i] = S_j . F_i for i in the subtree of j, 0 elsewhere */",
+        f"for (j = 0; j < {n}; j++) {{",
+        *ind(
+            [
+                "const {T} *restrict y = S[j + 1];",
+                "const int last = seg_last[j];",
+                f"for (i = j; i <= last; i++) {{",
+                "    M[i][j] = M[j][i] = y[0] * F[i][0] + y[1] * F[i][1] + y[2] * F[i][2] + y[3] * F[i][3]"
+                " + y[4] * F[i][4] + y[5] * F[i][5];",
+                "}",
+                f"for (i = last + 1; i < {n}; i++) M[i][j] = M[j][i] = {z};",
+            ]
+        ),
+        "}",
     ]
     return tables, body
 

@@ -121,6 +121,16 @@ class Tables:
     def has_prismatic(self) -> bool:
         return any(s.kind == PRISMATIC for s in self.segments)
 
+    def last_descendants(self) -> list[int]:
+        """For each segment, the largest index in its subtree (depth-first order: the subtree of ``i``
+        is the index range ``i .. last[i]``)."""
+        last = list(range(len(self.segments)))
+        for i in reversed(range(len(self.segments))):
+            p = self.segments[i].parent
+            if p >= 0:
+                last[p] = max(last[p], last[i])
+        return last
+
     def ancestors(self, segment: int) -> list[int]:
         """``segment`` and its ancestors, root first."""
         out = []
