@@ -104,12 +104,22 @@ def _zero_pivots(model: RobotModel, q: np.ndarray) -> set[str]:
     import numpy as np
 
     coordinate = {j.name: i for i, j in enumerate(model.movable_joints())}
+    angle = {j.name: float(q[i]) for j, i in ((j, coordinate[j.name]) for j in model.movable_joints())}
+    for j in model.mimic_joints():  # a mimic joint moves with its master (its pivot is checked as a joint's)
+        assert j.mimic is not None
+        angle[j.name] = j.mimic.multiplier * angle[j.mimic.joint] + j.mimic.offset
     articulated = {b.name: _spatial_inertia(model, b.name) for b in model.bodies}
     composite = {name: m.copy() for name, m in articulated.items()}
     zero = set()
     for joint in reversed(model.joints):
         ia, ic = articulated[joint.child], composite[joint.child]
         passed = ia
+        if joint.type is JointType.FLOATING:
+            # six coordinates at once: D = Iᴬ itself, which must be regular; nothing passes to the root
+            scale = max(abs(float(np.trace(ic[:3, :3]))), abs(float(ic[3, 3])))
+            if scale == 0.0 or float(np.min(np.abs(np.linalg.eigvalsh(ia)))) <= RELATIVE_TOLERANCE * scale:
+                zero.add(joint.name)
+            continue
         if joint.dof:
             s = _subspace(joint)
             d = float(s @ ia @ s)
@@ -120,7 +130,7 @@ def _zero_pivots(model: RobotModel, q: np.ndarray) -> set[str]:
             else:
                 u = ia @ s
                 passed = ia - np.outer(u, u) / d
-        x = _to_parent(joint, float(q[coordinate[joint.name]]) if joint.dof else 0.0)
+        x = _to_parent(joint, angle.get(joint.name, 0.0))
         articulated[joint.parent] = articulated[joint.parent] + x.T @ passed @ x
         composite[joint.parent] = composite[joint.parent] + x.T @ ic @ x
     return zero

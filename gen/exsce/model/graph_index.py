@@ -37,6 +37,7 @@ from exsce.model.index import (
     Joint,
     JointType,
     Limits,
+    Mimic,
     Pose,
     RobotModel,
     as_mat3,
@@ -73,6 +74,7 @@ class _Edge:
     pose: Pose | None = None  # set for rigid connections given as a pose between bodies
     limits: Limits = field(default_factory=Limits)
     default_position: float | None = None
+    mimic: tuple[Node, float, float] | None = None  # (mimicked joint, multiplier, offset)
 
 
 class _Reader:
@@ -254,6 +256,7 @@ def build_index(
             offset=e.offset,
             limits=e.limits,
             default_position=e.default_position,
+            mimic=Mimic(joint_names[str(e.mimic[0])], e.mimic[1], e.mimic[2]) if e.mimic else None,
         )
         for e in edges
     ]
@@ -357,7 +360,7 @@ def _pose_coordinate(r: _Reader, coord: Node, wrt: Node | None) -> Pose | None:
 def _joint_edges(r: _Reader, body_of: dict[Node, Node]) -> list[_Edge]:
     joints = set(r.g.subjects(RDF.type, KC.Joint))
     joints |= set(r.g.subjects(RDF.type, KC.RevoluteJoint)) | set(r.g.subjects(RDF.type, KC_EXT.PrismaticJoint))
-    joints |= set(r.g.subjects(RDF.type, KC_EXT.FixedJoint))
+    joints |= set(r.g.subjects(RDF.type, KC_EXT.FixedJoint)) | set(r.g.subjects(RDF.type, KC_EXT.FloatingJoint))
     fpk_direction = _fpk_directions(r)
     limits = _limits(r)
     defaults = _default_positions(r)
@@ -365,10 +368,22 @@ def _joint_edges(r: _Reader, body_of: dict[Node, Node]) -> list[_Edge]:
     for joint in sorted(joints, key=str):
         revolute = r.is_a(joint, KC.RevoluteJoint)
         prismatic = r.is_a(joint, KC_EXT.PrismaticJoint)
+        floating = r.is_a(joint, KC_EXT.FloatingJoint)
         if revolute and prismatic:
             r.error(joint, "is typed both RevoluteJoint and PrismaticJoint")
             continue
-        jtype = JointType.REVOLUTE if revolute else JointType.PRISMATIC if prismatic else JointType.FIXED
+        if floating and (revolute or prismatic or r.is_a(joint, KC_EXT.FixedJoint)):
+            r.error(joint, "a FloatingJoint cannot also be revolute, prismatic or fixed")
+            continue
+        jtype = (
+            JointType.REVOLUTE
+            if revolute
+            else JointType.PRISMATIC
+            if prismatic
+            else JointType.FLOATING
+            if floating
+            else JointType.FIXED
+        )
         if jtype is JointType.FIXED and not r.is_a(joint, KC_EXT.FixedJoint):
             r.warn(joint, "is a plain Joint with no motion type: treated as a fixed joint")
         attachments = r.values(joint, KC["between-attachments"])
@@ -388,7 +403,12 @@ def _joint_edges(r: _Reader, body_of: dict[Node, Node]) -> list[_Edge]:
             r.error(joint, f"attaches two frames of the same body {body_of[proximal]}")
             continue
         edge = _Edge(joint, jtype, proximal, distal)
-        if jtype is not JointType.FIXED:
+        if jtype is JointType.FLOATING:
+            if joint in limits:
+                r.error(joint, "a floating joint cannot have limits (JointLimits)")
+            if r.values(joint, KC["common-axis"]) or r.values(joint, KC_EXT["axis-direction"]):
+                r.error(joint, "a floating joint has no axis (common-axis, axis-direction)")
+        elif jtype is not JointType.FIXED:
             axis = _axis(r, joint, proximal, distal)
             if axis is None:
                 continue
@@ -397,7 +417,33 @@ def _joint_edges(r: _Reader, body_of: dict[Node, Node]) -> list[_Edge]:
             edge.limits = limits.get(joint, Limits())
             edge.default_position = defaults.get(joint)
         edges.append(edge)
+    mimics = _mimics(r)
+    known = {e.iri for e in edges}
+    for e in edges:
+        if e.iri in mimics:
+            e.mimic = mimics.pop(e.iri)
+            if e.mimic[0] not in known:
+                r.error(e.iri, f"mimics {e.mimic[0]}, which is not a joint of the model (mimicked-joint)")
+    for joint in sorted(mimics, key=str):
+        r.error(joint, "has a mimic constraint (JointMimic of-joint) but is not a joint of the model")
     return edges
+
+
+def _mimics(r: _Reader) -> dict[Node, tuple[Node, float, float]]:
+    """Joint -> (mimicked joint, multiplier, offset) from exsce ``JointMimic`` nodes."""
+    result: dict[Node, tuple[Node, float, float]] = {}
+    for node in sorted(set(r.g.subjects(RDF.type, KC_EXT.JointMimic)), key=str):
+        joint = r.one(node, KC_STAT["of-joint"], "of-joint")
+        master = r.one(node, KC_EXT["mimicked-joint"], "mimicked-joint")
+        multiplier = r.number(node, KC_EXT["mimic-multiplier"], "mimic-multiplier", required=False)
+        offset = r.number(node, KC_EXT["mimic-offset"], "mimic-offset", required=False)
+        if joint is None or master is None:
+            continue
+        if joint in result:
+            r.error(node, f"is a second mimic constraint for joint {joint}")
+            continue
+        result[joint] = (master, 1.0 if multiplier is None else multiplier, 0.0 if offset is None else offset)
+    return result
 
 
 def _fpk_directions(r: _Reader) -> dict[Node, tuple[Node, Node]]:

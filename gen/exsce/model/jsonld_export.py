@@ -7,7 +7,9 @@ in the body's reference frame; the centre of mass as a point with a position
 coordinate; a ``RigidBodyInertia`` about it with a ``RigidBodyInertiaCoordinate``.
 Per joint: ``between-attachments`` (proximal first), the axis as the ``common-axis``
 of two basis vectors when it is +x, +y or +z of the attachment frames, else as
-exsce's ``axis-direction``; limits as exsce ``JointLimits``. Numbers are written with
+exsce's ``axis-direction``; limits as exsce ``JointLimits``; a free-flyer as exsce's
+``FloatingJoint`` (no axis); a mimic constraint as exsce's ``JointMimic`` (``of-joint``,
+``mimicked-joint``, ``mimic-multiplier``, ``mimic-offset``). Numbers are written with
 17 significant digits (``repr``), so nothing is lost.
 """
 
@@ -184,13 +186,25 @@ class _Writer:
             JointType.REVOLUTE: ["Joint", "RevoluteJoint"],
             JointType.PRISMATIC: ["Joint", "PrismaticJoint"],
             JointType.FIXED: ["Joint", "FixedJoint"],
+            JointType.FLOATING: ["Joint", "FloatingJoint"],
         }
         node: dict[str, Any] = {
             "@id": self.ref(joint.iri),
             "@type": kinds[joint.type],
             "between-attachments": [self.ref(parent_frame.iri), self.ref(child_frame.iri)],
         }
-        if joint.type is not JointType.FIXED:
+        if joint.mimic is not None:
+            self.nodes.append(
+                {
+                    "@id": self.ref(joint.iri + "-mimic"),
+                    "@type": "JointMimic",
+                    "of-joint": self.ref(joint.iri),
+                    "mimicked-joint": self.ref(self.model.joint(joint.mimic.joint).iri),
+                    "mimic-multiplier": _num(joint.mimic.multiplier),
+                    "mimic-offset": _num(joint.mimic.offset),
+                }
+            )
+        if joint.type not in (JointType.FIXED, JointType.FLOATING):
             basis = _BASIS.get(joint.axis)
             if basis:
                 axis = joint.iri + "-common-axis"

@@ -11,6 +11,7 @@ from dataclasses import replace
 from urllib.parse import unquote
 
 from exsce.errors import ModelError, Problem
+from exsce.model.floating import structure_problems
 from exsce.model.geometry import c_identifier, natural_key
 from exsce.model.index import Body, Frame, Joint, RobotModel
 
@@ -129,6 +130,9 @@ def assemble_tree(
         raise ModelError(
             [Problem(*where(missing[0]), f"bodies not connected to the root '{root}': {listed} (a closed loop?)")]
         )
+    problems = structure_problems(root, ordered_joints, where)
+    if problems:
+        raise ModelError(problems)
     order = {b.name: i for i, b in enumerate(ordered_bodies)}
     frame_list = sorted(frames, key=lambda f: (order[f.body], natural_key(f.name)))
     return RobotModel(name, root, tuple(ordered_bodies), tuple(ordered_joints), tuple(frame_list), sources)

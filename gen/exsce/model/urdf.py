@@ -1,4 +1,8 @@
-"""Read a URDF file into the exsce index (revolute, continuous, prismatic, fixed; trees).
+"""Read a URDF file into the exsce index (revolute, continuous, prismatic, fixed, floating; trees).
+
+A ``floating`` joint (only from the root link to the base) becomes a free-flyer
+(:attr:`JointType.FLOATING`); ``<mimic joint= multiplier= offset=>`` becomes
+:attr:`Joint.mimic` (checked in :mod:`exsce.model.floating`).
 
 Only kinematics, inertias and limits are read; visual and collision geometry (meshes)
 are ignored, so a URDF whose mesh files are missing still imports. Names become IRIs
@@ -21,7 +25,19 @@ import numpy as np
 
 from exsce.errors import ModelError, Problem, Severity
 from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
-from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3, as_vec3
+from exsce.model.index import (
+    Body,
+    Frame,
+    Inertia,
+    Joint,
+    JointType,
+    Limits,
+    Mimic,
+    Pose,
+    RobotModel,
+    as_mat3,
+    as_vec3,
+)
 from exsce.model.jsonld_loader import DIRECTORY_MESSAGE
 from exsce.model.tree import assemble_tree, unique_names
 from exsce.model.urdf_spec import check_vocabulary
@@ -31,6 +47,7 @@ _TYPES = {
     "continuous": JointType.REVOLUTE,
     "prismatic": JointType.PRISMATIC,
     "fixed": JointType.FIXED,
+    "floating": JointType.FLOATING,
 }
 
 
@@ -364,7 +381,15 @@ def _read_joint(
         return None
     jtype = _TYPES[kind]
     axis = (1.0, 0.0, 0.0)
-    if jtype is not JointType.FIXED:
+    if jtype is JointType.FLOATING:
+        if el.find("limit") is not None:
+            r.error(node, "a floating joint cannot have <limit>")
+        if el.find("mimic") is not None:
+            r.error(node, "a floating joint cannot have <mimic>")
+        if el.find("axis") is not None:
+            r.warn(node, "the <axis> of a floating joint means nothing: ignored")
+        axis = (0.0, 0.0, 1.0)
+    elif jtype is not JointType.FIXED:
         raw = r.numbers(node, el.find("axis"), "xyz", 3, "1 0 0")
         norm = float(np.linalg.norm(raw))
         if norm < 1e-9:
@@ -373,12 +398,13 @@ def _read_joint(
         if abs(norm - 1.0) > 1e-6:
             r.warnings.append(Problem(r.path, node, f"axis length {norm:g} normalized to 1", Severity.WARNING))
         axis = as_vec3(raw / norm) if norm != 1.0 else as_vec3(raw)
+    moving = jtype in (JointType.REVOLUTE, JointType.PRISMATIC)
     limit_el = el.find("limit")
     limits = Limits(
         lower=r.scalar(node, limit_el, "lower") if kind in ("revolute", "prismatic") else None,
         upper=r.scalar(node, limit_el, "upper") if kind in ("revolute", "prismatic") else None,
-        velocity=r.scalar(node, limit_el, "velocity") if jtype is not JointType.FIXED else None,
-        effort=r.scalar(node, limit_el, "effort") if jtype is not JointType.FIXED else None,
+        velocity=r.scalar(node, limit_el, "velocity") if moving else None,
+        effort=r.scalar(node, limit_el, "effort") if moving else None,
     )
     if limits.lower is not None and limits.upper is not None and limits.lower > limits.upper:
         r.warn(
@@ -387,10 +413,7 @@ def _read_joint(
             "position limits (a common way to write 'unlimited')",
         )
         limits = Limits(None, None, limits.velocity, limits.effort)
-    if el.find("mimic") is not None:
-        r.warnings.append(
-            Problem(r.path, node, "<mimic> is not supported: the joint gets its own coordinate", Severity.WARNING)
-        )
+    mimic = _read_mimic(r, node, el.find("mimic"), joint_names, ns) if jtype is not JointType.FLOATING else None
     if jtype is JointType.FIXED:
         axis = (0.0, 0.0, 1.0)
     return Joint(
@@ -404,4 +427,22 @@ def _read_joint(
         placement=r.origin(node, el),
         axis=axis,
         limits=limits,
+        mimic=mimic,
     )
+
+
+def _read_mimic(r: _Reader, node: str, el: ET.Element | None, joint_names: dict[str, str], ns: str) -> Mimic | None:
+    """``<mimic joint= multiplier= offset=>`` (URDF defaults 1 and 0); the master is checked with the tree."""
+    if el is None:
+        return None
+    master = el.get("joint")
+    if not master:
+        r.error(node, "<mimic> has no joint=...")
+        return None
+    multiplier = r.scalar(node, el, "multiplier")
+    offset = r.scalar(node, el, "offset")
+    name = joint_names.get(joint_iri(ns, master))
+    if name is None:
+        r.error(node, f"<mimic joint=\"{master}\">: the robot has no joint '{master}'")
+        return None
+    return Mimic(name, 1.0 if multiplier is None else multiplier, 0.0 if offset is None else offset)
