@@ -5,7 +5,7 @@ from __future__ import annotations
 import ctypes
 import shutil
 import subprocess
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -89,10 +89,17 @@ def chain_model(joints: list[dict], name: str = "testbot") -> RobotModel:
 # -- compiling and calling -------------------------------------------------------------------
 @dataclass
 class CompiledSolvers:
+    """A compiled solver library; ``dof`` = nv (qd, qdd, tau), ``nq`` = length of q (nv + 1 with a floating base)."""
+
     lib: ctypes.CDLL
     prefix: str
     dof: int
     nbodies: int
+    nq: int | None = None
+
+    @property
+    def _nq(self) -> int:
+        return self.dof if self.nq is None else self.nq
 
     def _fn(self, solver: str):
         return getattr(self.lib, f"{self.prefix}_{solver}")
@@ -109,23 +116,23 @@ class CompiledSolvers:
     def fpk(self, q):
         body = np.zeros((max(1, self.nbodies), 12))
         frame = np.zeros(12)
-        self._fn("fpk")(self._ptr(self._vec(q, self.dof)), self._ptr(body), self._ptr(frame))
+        self._fn("fpk")(self._ptr(self._vec(q, self._nq)), self._ptr(body), self._ptr(frame))
         return body[: self.nbodies], frame
 
     def fvk(self, q, qd):
         out = np.zeros((max(1, self.nbodies), 6))
-        self._fn("fvk")(self._ptr(self._vec(q, self.dof)), self._ptr(self._vec(qd, self.dof)), self._ptr(out))
+        self._fn("fvk")(self._ptr(self._vec(q, self._nq)), self._ptr(self._vec(qd, self.dof)), self._ptr(out))
         return out[: self.nbodies]
 
     def fak(self, q, qd, qdd):
         out = np.zeros((max(1, self.nbodies), 6))
-        args = [self._ptr(self._vec(x, self.dof)) for x in (q, qd, qdd)]
+        args = [self._ptr(self._vec(x, n)) for x, n in ((q, self._nq), (qd, self.dof), (qdd, self.dof))]
         self._fn("fak")(*args, self._ptr(out))
         return out[: self.nbodies]
 
     def rne(self, q, qd, qdd, f_ext=None):
         tau = np.zeros(max(1, self.dof))
-        keep = [self._vec(x, self.dof) for x in (q, qd, qdd)]
+        keep = [self._vec(x, n) for x, n in ((q, self._nq), (qd, self.dof), (qdd, self.dof))]
         args = [self._ptr(x) for x in keep]
         if f_ext is None:
             self._fn("rne")(*args, self._ptr(tau))
@@ -136,24 +143,24 @@ class CompiledSolvers:
 
     def gravity(self, q):
         tau = np.zeros(max(1, self.dof))
-        self._fn("gravity")(self._ptr(self._vec(q, self.dof)), self._ptr(tau))
+        self._fn("gravity")(self._ptr(self._vec(q, self._nq)), self._ptr(tau))
         return tau[: self.dof]
 
     def aba(self, q, qd, tau):
         qdd = np.zeros(max(1, self.dof))
-        keep = [self._vec(x, self.dof) for x in (q, qd, tau)]
+        keep = [self._vec(x, n) for x, n in ((q, self._nq), (qd, self.dof), (tau, self.dof))]
         self._fn("aba")(*(self._ptr(x) for x in keep), self._ptr(qdd))
         return qdd[: self.dof]
 
     def crba(self, q):
         m = np.zeros((max(1, self.dof), max(1, self.dof)))
-        self._fn("crba")(self._ptr(self._vec(q, self.dof)), self._ptr(m))
+        self._fn("crba")(self._ptr(self._vec(q, self._nq)), self._ptr(m))
         return m[: self.dof, : self.dof]
 
     def jacobian(self, q):
         """The end-frame Jacobian, 6×n, rows [angular; linear] (LOCAL_WORLD_ALIGNED)."""
         j = np.zeros((6, max(1, self.dof)))
-        self._fn("jacobian")(self._ptr(self._vec(q, self.dof)), self._ptr(j))
+        self._fn("jacobian")(self._ptr(self._vec(q, self._nq)), self._ptr(j))
         return j[:, : self.dof]
 
 
@@ -224,7 +231,7 @@ def compile_model(
         "-lm",
     ]
     subprocess.run(cmd, check=True, capture_output=True, text=True)
-    return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1)
+    return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1, model.nq)
 
 
 # -- Pinocchio oracle ------------------------------------------------------------------------
@@ -236,15 +243,45 @@ def _se3(pose: Pose):
 
 @dataclass
 class PinOracle:
+    """Pinocchio's answers for an exsce model, in exsce's coordinates.
+
+    ``model`` is the *full* Pinocchio model: every mimic joint has its own coordinate there, and
+    the answers for the constrained model come through ``G`` (``qd_full = G qd``): ``tau = Gᵀ
+    tau_full``, ``M = Gᵀ M_full G``, ``J = J_full G`` (the contract in notes/scale-api.md), ABA
+    from that ``M`` and the bias forces. Without mimic joints ``G`` is ``None`` and every answer is
+    Pinocchio's own (``pin.aba`` included). A floating base is Pinocchio's ``JointModelFreeFlyer``.
+    """
+
     model: object
     data: object
     attach: dict  # body name -> (joint id, SE3 of the body frame in the joint frame)
     bodies: list[str]
+    G: np.ndarray | None = None  # full nv × exsce nv, None without mimic joints
+    owned_q: list[int] = field(default_factory=list)  # full q index of each exsce q entry
+    mimic_q: list[tuple[int, int, float, float]] = field(default_factory=list)  # (full q, master full q, m, o)
+
+    def full_q(self, q) -> np.ndarray:
+        """The full model's configuration for exsce's ``q``."""
+        q = np.asarray(q, dtype=float)
+        if self.G is None:
+            return q
+        full = np.zeros(self.model.nq)
+        full[self.owned_q] = q
+        for i, master, m, o in self.mimic_q:
+            full[i] = m * full[master] + o
+        return full
+
+    def _v(self, v) -> np.ndarray:
+        v = np.asarray(v, dtype=float)
+        return v if self.G is None else self.G @ v
+
+    def _t(self, tau_full) -> np.ndarray:
+        return tau_full.copy() if self.G is None else self.G.T @ tau_full
 
     def body_poses(self, q) -> list[np.ndarray]:
         import pinocchio as pin
 
-        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.forwardKinematics(self.model, self.data, self.full_q(q))
         out = []
         for b in self.bodies:
             jid, x = self.attach[b]
@@ -255,32 +292,36 @@ class PinOracle:
         """World pose (4x4) of a frame fixed on ``body`` at ``placement``."""
         import pinocchio as pin
 
-        pin.forwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        pin.forwardKinematics(self.model, self.data, self.full_q(q))
         jid, x = self.attach[body]
         return (self.data.oMi[jid] * x * _se3(placement)).homogeneous
 
     def rne(self, q, qd, qdd, f_ext=None):
         import pinocchio as pin
 
-        args = [np.asarray(v, dtype=float) for v in (q, qd, qdd)]
+        args = [self.full_q(q), self._v(qd), self._v(qdd)]
         if f_ext is None:
-            return pin.rnea(self.model, self.data, *args).copy()
+            return self._t(pin.rnea(self.model, self.data, *args))
         fext = [pin.Force.Zero() for _ in range(self.model.njoints)]
         for b, w in zip(self.bodies, np.asarray(f_ext, dtype=float).reshape(-1, 6), strict=True):
             jid, x = self.attach[b]
             fext[jid] = fext[jid] + x.act(pin.Force(w[3:], w[:3]))
-        return pin.rnea(self.model, self.data, *args, fext).copy()
+        return self._t(pin.rnea(self.model, self.data, *args, fext))
 
     def aba(self, q, qd, tau):
         import pinocchio as pin
 
-        return pin.aba(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, tau))).copy()
+        if self.G is None:
+            return pin.aba(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, tau))).copy()
+        bias = self.rne(q, qd, np.zeros(len(qd)))
+        return np.linalg.solve(self.crba(q), np.asarray(tau, dtype=float) - bias)
 
     def aba_locked(self, q, qd, tau, locked) -> np.ndarray:
         """Accelerations with the ``locked`` joints held at ``q`` (Pinocchio's reduced model):
-        zero for the locked ones, the reduced model's ABA for the others."""
+        zero for the locked ones, the reduced model's ABA for the others (fixed-base models only)."""
         import pinocchio as pin
 
+        assert self.G is None and self.model.nq == self.model.nv, "aba_locked: fixed-base models without mimic"
         locked = np.asarray(locked, dtype=bool)
         q, qd, tau = (np.asarray(v, dtype=float) for v in (q, qd, tau))
         out = np.zeros(len(q))
@@ -299,8 +340,9 @@ class PinOracle:
         """The full symmetric mass matrix (Pinocchio fills the upper triangle)."""
         import pinocchio as pin
 
-        m = pin.crba(self.model, self.data, np.asarray(q, dtype=float)).copy()
-        return np.triu(m) + np.triu(m, 1).T
+        m = pin.crba(self.model, self.data, self.full_q(q)).copy()
+        m = np.triu(m) + np.triu(m, 1).T
+        return m if self.G is None else self.G.T @ m @ self.G
 
     def frame_jacobian(self, q, body: str, placement: Pose):
         """computeFrameJacobian(LOCAL_WORLD_ALIGNED) of a frame on ``body``, rows reordered [angular; linear]."""
@@ -310,16 +352,17 @@ class PinOracle:
         pm = pin.Model(self.model)
         fid = pm.addFrame(pin.Frame("exsce_end", jid, x * _se3(placement), pin.FrameType.OP_FRAME))
         data = pm.createData()
-        j = pin.computeFrameJacobian(pm, data, np.asarray(q, dtype=float), fid, pin.LOCAL_WORLD_ALIGNED)
+        j = pin.computeFrameJacobian(pm, data, self.full_q(q), fid, pin.LOCAL_WORLD_ALIGNED)
         j = np.asarray(j).reshape(6, -1)
-        return np.vstack([j[3:], j[:3]])
+        j = np.vstack([j[3:], j[:3]])
+        return j if self.G is None else j @ self.G
 
     def twists(self, q, qd, qdd=None):
         """Body twists and spatial accelerations [angular; linear] in the body frames."""
         import pinocchio as pin
 
-        qdd = np.zeros(len(q)) if qdd is None else qdd
-        pin.forwardKinematics(self.model, self.data, *(np.asarray(v, dtype=float) for v in (q, qd, qdd)))
+        qdd = np.zeros(len(qd)) if qdd is None else qdd
+        pin.forwardKinematics(self.model, self.data, self.full_q(q), self._v(qd), self._v(qdd))
         tw, ac = [], []
         for b in self.bodies:
             jid, x = self.attach[b]
@@ -330,33 +373,120 @@ class PinOracle:
         return np.array(tw), np.array(ac)
 
 
+def _pin_joint(j: Joint):
+    import pinocchio as pin
+
+    if j.type is JointType.FLOATING:
+        return pin.JointModelFreeFlyer()
+    axis = np.asarray(j.axis, dtype=float)
+    if j.type is JointType.REVOLUTE:
+        return pin.JointModelRevoluteUnaligned(axis)
+    return pin.JointModelPrismaticUnaligned(axis)
+
+
 def pin_oracle(model: RobotModel, gravity=(0.0, 0.0, -9.81)) -> PinOracle:
-    """The same tree built through Pinocchio's Python API (no URDF round trip)."""
+    """The same tree built through Pinocchio's Python API (no URDF round trip); see :class:`PinOracle`."""
     import pinocchio as pin
 
     pm = pin.Model()
     pm.gravity = pin.Motion(np.r_[np.asarray(gravity, dtype=float), 0.0, 0.0, 0.0])
     attach = {model.root: (0, pin.SE3.Identity())}
+    jids: dict[str, int] = {}
     for j in model.joints:
         pj, xp = attach[j.parent]
         x = xp * _se3(j.placement) * pin.SE3(np.eye(3), np.asarray(j.offset, dtype=float))
         if j.type is JointType.FIXED:
             attach[j.child] = (pj, x)
         else:
-            axis = np.asarray(j.axis, dtype=float)
-            jm = (
-                pin.JointModelRevoluteUnaligned(axis)
-                if j.type is JointType.REVOLUTE
-                else pin.JointModelPrismaticUnaligned(axis)
-            )
-            jid = pm.addJoint(pj, jm, x, j.name)
+            jid = pm.addJoint(pj, _pin_joint(j), x, j.name)
+            jids[j.name] = jid
             attach[j.child] = (jid, pin.SE3.Identity())
         b = model.body(j.child)
         jid, xb = attach[j.child]
         if b.inertia is not None and b.inertia.mass > 0 and jid > 0:
             inertia = pin.Inertia(b.inertia.mass, np.asarray(b.inertia.com), np.asarray(b.inertia.rotational))
             pm.appendBodyToJoint(jid, inertia, xb)
-    return PinOracle(pm, pm.createData(), attach, [b.name for b in model.bodies[1:]])
+    oracle = PinOracle(pm, pm.createData(), attach, [b.name for b in model.bodies[1:]])
+    if model.mimic_joints():
+        col: dict[str, int] = {}
+        g = np.zeros((pm.nv, model.nv))
+        k = 0
+        for j in model.movable_joints():
+            jm = pm.joints[jids[j.name]]
+            oracle.owned_q += list(range(jm.idx_q, jm.idx_q + jm.nq))
+            for i in range(jm.nv):
+                g[jm.idx_v + i, k + i] = 1.0
+            col[j.name] = k
+            k += jm.nv
+        for j in model.mimic_joints():
+            assert j.mimic is not None
+            jm, master = pm.joints[jids[j.name]], pm.joints[jids[j.mimic.joint]]
+            g[jm.idx_v, col[j.mimic.joint]] = j.mimic.multiplier
+            oracle.mimic_q.append((jm.idx_q, master.idx_q, j.mimic.multiplier, j.mimic.offset))
+        oracle.G = g
+    return oracle
+
+
+def pinocchio_mimic_model(model: RobotModel, gravity=(0.0, 0.0, -9.81)):
+    """Pinocchio's own constrained model (``JointModelMimic`` through ``transformJointIntoMimic``),
+    or ``None`` when Pinocchio cannot build it (4.1 needs every master before its mimic joint).
+    Its RNEA and CRBA check :class:`PinOracle`'s ``G`` route (Pinocchio 4.1 has no ABA with mimic joints)."""
+    import pinocchio as pin
+
+    base = pin_oracle(replace(model, joints=tuple(replace(j, mimic=None) for j in model.joints)), gravity).model
+    ids = {base.names[i]: i for i in range(base.njoints)}
+    pm = base
+    for j in model.mimic_joints():
+        assert j.mimic is not None
+        if ids[j.mimic.joint] >= ids[j.name]:
+            return None
+        pm = pin.transformJointIntoMimic(pm, ids[j.mimic.joint], ids[j.name], j.mimic.multiplier, j.mimic.offset)
+    return pm
+
+
+def random_state(model: RobotModel, rng: np.random.Generator, scale: float = 2.0):
+    """A random ``(q, qd, qdd)``: joint values uniform in ±scale, a floating base at a random position
+    with a random unit quaternion (x, y, z, w) — as ``pin.randomConfiguration`` draws it."""
+    q = []
+    for j in model.movable_joints():
+        if j.type is JointType.FLOATING:
+            quat = rng.normal(size=4)
+            q += list(rng.uniform(-scale, scale, size=3)) + list(quat / np.linalg.norm(quat))
+        else:
+            q.append(rng.uniform(-scale, scale))
+    qd, qdd = rng.uniform(-scale, scale, size=(2, model.nv))
+    return np.array(q), qd, qdd
+
+
+def check_all(
+    model: RobotModel, cs: CompiledSolvers, rng: np.random.Generator, states: int = 4, gravity=(0.0, 0.0, -9.81)
+):
+    """Every solver of ``cs`` against :func:`pin_oracle` at ``states`` random states (nq may differ
+    from nv: floating bases get random unit quaternions; mimic joints follow their masters)."""
+    from exsce.synth.solvers import default_end_frame
+
+    po = pin_oracle(model, gravity)
+    frame = model.frame(default_end_frame(model))
+    n = model.nv
+    for _ in range(states):
+        q, qd, qdd = random_state(model, rng)
+        body, end = cs.fpk(q)
+        for name, got, ref in zip(po.bodies, body, po.body_poses(q), strict=True):
+            assert_close(pose12_to_matrix(got), ref, what=f"fpk {name}")
+        assert_close(pose12_to_matrix(end), po.frame_pose(q, frame.body, frame.placement), what="fpk end frame")
+        assert_close(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), what="rne")
+        assert_close(cs.gravity(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
+        fe = rng.normal(size=(len(model.bodies) - 1, 6))
+        assert_close(cs.rne(q, qd, qdd, fe), po.rne(q, qd, qdd, fe), what="rne_fext")
+        tw, ac = po.twists(q, qd, qdd)
+        assert_close(cs.fvk(q, qd), tw, what="fvk")
+        assert_close(cs.fak(q, qd, qdd), ac, what="fak")
+        tau = 5.0 * rng.uniform(-2.0, 2.0, size=n)
+        assert_close(cs.aba(q, qd, tau), po.aba(q, qd, tau), what="aba")
+        m = cs.crba(q)
+        assert_close(m, po.crba(q), what="crba")
+        assert np.array_equal(m, m.T)
+        assert_close(cs.jacobian(q), po.frame_jacobian(q, frame.body, frame.placement), what="jacobian")
 
 
 def assert_close(actual, expected, rtol=1e-9, what=""):

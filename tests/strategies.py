@@ -130,3 +130,49 @@ def robot_models(
         joints.append(joint)
         frames.append(Frame(joint.parent_frame, joint_frame_iri(ns, parent, jname), parent, placement))
     return assemble_tree(name, bodies, joints, frames, where=lambda item: ("<random>", item))
+
+
+@st.composite
+def floating_models(draw: st.DrawFn, min_joints: int = 0, max_joints: int = 10, offsets: bool = True) -> RobotModel:
+    """A random tree (:func:`robot_models`) on a free-flyer (:func:`exsce.model.floating.with_floating_base`):
+    the base (the tree's old root) always has mass, so that forward dynamics is defined."""
+    from dataclasses import replace
+
+    from exsce.model.floating import with_floating_base
+
+    tree = draw(robot_models(min_joints=max(1, min_joints), max_joints=max(1, max_joints), offsets=offsets))
+    if min_joints == 0 and draw(st.booleans()):  # the base alone, sometimes
+        frames = tuple(f for f in tree.frames if f.body == tree.root)
+        tree = replace(tree, bodies=tree.bodies[:1], joints=(), frames=frames)
+    base = tree.bodies[0]
+    if base.inertia is None:
+        tree = replace(tree, bodies=(replace(base, inertia=draw(inertias())), *tree.bodies[1:]))
+    return with_floating_base(tree)
+
+
+@st.composite
+def mimic_models(draw: st.DrawFn, min_joints: int = 2, max_joints: int = 12, floating: bool = False) -> RobotModel:
+    """A random tree in which some revolute/prismatic joints mimic another coordinate joint of the same type
+    (multiplier in [-2, 2] away from 0, offset in [-0.5, 0.5]; the master before or after it in tree order),
+    optionally on a free-flyer."""
+    from dataclasses import replace
+
+    from exsce.model.floating import with_floating_base
+    from exsce.model.index import Mimic
+
+    tree = draw(robot_models(min_joints=min_joints, max_joints=max_joints, offsets=True))
+    joints = list(tree.joints)
+    masters: set[str] = set()
+    for k, j in enumerate(joints):
+        if j.type not in (JointType.REVOLUTE, JointType.PRISMATIC) or j.name in masters or not draw(st.booleans()):
+            continue
+        candidates = [m for m in joints if m.type is j.type and m.name != j.name and m.mimic is None]
+        if not candidates:
+            continue
+        master = draw(st.sampled_from(candidates))
+        multiplier = draw(st.sampled_from([-2.0, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0]))
+        offset = draw(st.integers(-5, 5)) / 10
+        joints[k] = replace(j, mimic=Mimic(master.name, multiplier, offset))
+        masters.add(master.name)
+    model = assemble_tree(tree.name, tree.bodies, joints, tree.frames, where=lambda item: ("<random>", item))
+    return with_floating_base(model) if floating else model

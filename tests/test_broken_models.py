@@ -322,7 +322,7 @@ def test_dangling_attachment_names_the_missing_frame(capsys: pytest.CaptureFixtu
 URDF_CASES = [
     ("urdf_syntax_error.urdf", None, ("not valid XML", "line 21")),
     ("urdf_unknown_parent.urdf", "joint 'j2'", ("ghost", "not defined")),
-    ("urdf_floating.urdf", "joint 'j2'", ("floating", "not supported")),
+    ("urdf_floating.urdf", "joint 'j2'", ("floating joint must connect the root body", "link1")),
     ("urdf_two_parents.urdf", "link 'link2'", ("j2", "j3")),
     ("urdf_loop.urdf", "joint 'j1'", ("closed loop",)),
     ("urdf_zero_axis.urdf", "joint 'j2'", ("zero vector",)),

@@ -56,6 +56,18 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
         metavar="RAD",
         help="URDF only: replace origin angles within RAD of a multiple of pi/2 by that multiple",
     )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="put the model on a free-flyer: a massless root body 'world' and a floating joint 'root_joint' to "
+        "the old root (q: position, quaternion x y z w; see docs/floating-base.md)",
+    )
+    p.add_argument(
+        "--mimic",
+        choices=("constraint", "independent"),
+        default="constraint",
+        help="URDF <mimic> joints: follow their master's coordinate (default), or each its own coordinate",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
 
 
@@ -70,6 +82,8 @@ def _load(args: argparse.Namespace) -> LoadResult:
         snap=args.snap_angles,
         allow_reflections=args.allow_reflections,
         allow_nonphysical_inertia=args.allow_nonphysical_inertia,
+        floating_base=args.floating_base,
+        mimic=args.mimic,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -193,6 +207,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a directory")
     m = result.model
+    if args.target != "print":
+        from exsce.model.floating import require_fixed_base
+
+        require_fixed_base(m, f"the {args.target} target")
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")

@@ -117,6 +117,9 @@ def generate_kinova_gen3_project(
 
     Generation happens in memory first; returns the written paths (sorted).
     """
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(model, "the kinova_gen3 target")
     if model.dof != GEN3_JOINTS:
         raise UsageError(
             f"the kinova_gen3 target drives {GEN3_JOINTS} actuators, but the model '{model.name}' has {model.dof} "

@@ -177,6 +177,9 @@ def mujoco_project_files(
 ) -> tuple[dict[str, str], MujocoWorld]:
     """The files of the mujoco project (relative path -> text) and the world they hold
     (``fold_params``, ``solvers``: see :func:`exsce.codegen.project.project_files`)."""
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(model, "the mujoco target")
     opts = options or MujocoOptions()
     w = load_world_mjcf(model, world=world, mjcf=mjcf)
     model = w.model

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 from urllib.parse import unquote
 
-from exsce.errors import ModelError, Problem, Severity
+from exsce.errors import ModelError, Problem, Severity, UsageError
 from exsce.model.index import RobotModel
 
 if TYPE_CHECKING:
@@ -126,6 +126,8 @@ def load_model(
     allow_reflections: bool = False,
     shapes: bool | None = None,
     allow_nonphysical_inertia: bool = False,
+    floating_base: bool = False,
+    mimic: str = "constraint",
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -138,7 +140,51 @@ def load_model(
     triangle inequality, with a warning. ``shapes`` runs the SHACL shapes; by default
     it does for JSON-LD files, not for the embedded robot (it ships validated) nor for
     URDF input (exsce writes that graph itself); the test suite checks both.
+    ``floating_base`` puts the model on a free-flyer (:func:`exsce.model.floating.with_floating_base`);
+    ``mimic="independent"`` gives every mimic joint its own coordinate, with a warning
+    (:func:`exsce.model.floating.with_independent_mimic`); the default ``"constraint"`` keeps them.
     """
+    if mimic not in MIMIC_MODES:
+        raise UsageError(f"mimic: {mimic!r} is not one of {', '.join(MIMIC_MODES)}")
+    result = _load_model(files, urdf, root, name, strict, snap, allow_reflections, shapes, allow_nonphysical_inertia)
+    return _closed_world(result, floating_base, mimic, strict)
+
+
+def _closed_world(result: LoadResult, floating_base: bool, mimic: str, strict: bool) -> LoadResult:
+    """Apply the floating-base and mimic decisions to a loaded model."""
+    if not floating_base and (mimic == "constraint" or not result.model.mimic_joints()):
+        return result
+    from exsce.model.floating import independent_mimic_warnings, with_floating_base, with_independent_mimic
+
+    model = result.model
+    warnings = list(result.warnings)
+    if mimic == "independent":
+        where = ", ".join(model.sources) or "<model>"
+        extra = independent_mimic_warnings(model, lambda j: (where, f"joint '{j.name}'"))
+        if strict and extra:
+            raise ModelError([Problem(p.file, p.node, p.message) for p in extra])
+        warnings += extra
+        model = with_independent_mimic(model)
+    if floating_base:
+        model = with_floating_base(model)
+    return LoadResult(model, result._graph, warnings)
+
+
+#: The ways to read a mimic joint: the URDF constraint (no coordinate of its own) or its own coordinate.
+MIMIC_MODES = ("constraint", "independent")
+
+
+def _load_model(
+    files: Sequence[Path],
+    urdf: Path | None,
+    root: str | None,
+    name: str | None,
+    strict: bool,
+    snap: float | None,
+    allow_reflections: bool,
+    shapes: bool | None,
+    allow_nonphysical_inertia: bool,
+) -> LoadResult:
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:

@@ -180,9 +180,14 @@ def independent_mimic_warnings(model: RobotModel, where: Callable[[Joint], tuple
     ]
 
 
-def require_fixed_base(model: RobotModel, consumer: str) -> None:
+#: Where floating bases and mimic joints are supported (the default hint of :func:`require_fixed_base`).
+SUPPORTED_BY = "the print target and the library (generate_sources) support them"
+
+
+def require_fixed_base(model: RobotModel, consumer: str, supported_by: str = SUPPORTED_BY) -> None:
     """Raise :class:`UsageError` when ``model`` has a floating base or mimic joints, which
-    ``consumer`` (e.g. "the sim target") cannot take: it needs one coordinate per moving joint."""
+    ``consumer`` (e.g. "the sim target") cannot take: it needs one coordinate per moving joint.
+    ``supported_by`` says what does take them."""
     where = ", ".join(model.sources) or "<model>"
     problems = []
     for j in model.joints:
@@ -191,8 +196,8 @@ def require_fixed_base(model: RobotModel, consumer: str) -> None:
                 Problem(
                     where,
                     f"joint '{j.name}'",
-                    f"{consumer} does not support a floating base: use a fixed-base model (without "
-                    "--floating-base); the print target and the library (generate_sources) support floating bases",
+                    f"{consumer} does not support a floating base: use a fixed-base model (no floating root "
+                    f"joint, no --floating-base); {supported_by}",
                 )
             )
         elif j.mimic is not None:
@@ -201,7 +206,7 @@ def require_fixed_base(model: RobotModel, consumer: str) -> None:
                     where,
                     f"joint '{j.name}'",
                     f"{consumer} does not support mimic joints (it mimics '{j.mimic.joint}'): give --mimic "
-                    "independent (each mimic joint its own coordinate); the print target and the library support them",
+                    f"independent (each mimic joint its own coordinate); {supported_by}",
                 )
             )
     if problems:

@@ -25,7 +25,8 @@ def model_to_urdf(model: RobotModel, continuous_as_revolute: bool = False) -> st
     Joint frames coincide with the child body's reference frame, as in URDF. Revolute
     joints without position limits become ``continuous`` unless
     ``continuous_as_revolute`` (then ``revolute`` with limits ±1e6 rad, which gives
-    Pinocchio one coordinate per joint). Rotations go through roll-pitch-yaw angles,
+    Pinocchio one coordinate per joint). A floating joint is written as URDF ``floating``, a
+    mimic constraint as ``<mimic>``. Rotations go through roll-pitch-yaw angles,
     so round-tripping costs up to a few ulps.
     """
     robot = ET.Element("robot", name=model.name)
@@ -58,7 +59,15 @@ def model_to_urdf(model: RobotModel, continuous_as_revolute: bool = False) -> st
         _origin(el, placement)
         ET.SubElement(el, "parent", link=joint.parent)
         ET.SubElement(el, "child", link=joint.child)
-        if joint.type is not JointType.FIXED:
+        if joint.mimic is not None:
+            ET.SubElement(
+                el,
+                "mimic",
+                joint=joint.mimic.joint,
+                multiplier=repr(float(joint.mimic.multiplier)),
+                offset=repr(float(joint.mimic.offset)),
+            )
+        if joint.type not in (JointType.FIXED, JointType.FLOATING):
             ET.SubElement(el, "axis", xyz=_fmt(joint.axis))
             lim = joint.limits
             if kind == "continuous" and lim.velocity is None and lim.effort is None:

@@ -625,6 +625,9 @@ def synthesize_controller(
 
     ``transform(name, spec)`` may return a changed spec (e.g. with a plugin's steps added).
     """
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(model, "the controllers (sim, mujoco and kinova_gen3 targets)")
     spec = controller_spec(model, name, options)
     if transform is not None:
         spec = transform(name, spec)

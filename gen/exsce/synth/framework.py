@@ -265,7 +265,18 @@ def prune(algorithm: Algorithm) -> Algorithm:
 
 
 def synthesize(model: RobotModel, spec: SolverSpec, *, prefix: str | None = None) -> Algorithm:
-    """Run the sweeps of ``spec`` over ``model`` and return the pruned algorithm."""
+    """Run the sweeps of ``spec`` over ``model`` and return the pruned algorithm.
+
+    The unrolled synthesis needs one coordinate per moving joint: a floating base or mimic
+    joints raise :class:`~exsce.errors.UsageError` (the compact code shape generates those).
+    """
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(
+        model,
+        f"the unrolled synthesis of {spec.solver} (code shape 'unrolled')",
+        "the compact code shape generates them (--code-shape compact, or auto)",
+    )
     ctx = SynthContext(model, spec.solver, prefix or c_identifier(model.name).lower(), dict(spec.parameters))
     _run(spec, ctx)
     return prune(ctx.algorithm)

@@ -174,7 +174,11 @@ def robot_mjcf_body(
     """The robot's root ``<body>`` subtree, placed at ``mount`` (4×4 pose in the parent), see the module doc.
 
     ``geoms(body, name)``: the geoms of a body instead of the capsules (objects bring their own shapes).
+    A floating base or mimic joints raise :class:`UsageError` (the MJCF mirrors one coordinate per joint).
     """
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(model, "the MJCF robot export")
     q = check_q0(model, q0)
     index = {j.name: k for k, j in enumerate(model.movable_joints())}
 

@@ -199,6 +199,9 @@ def load_world(path: Path | str) -> World:
     else:
         robot = load_model([r.rel(f) for f in files]).model if files else copy.deepcopy(_default_robot())
         robot_files = [str(f) for f in files]
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(robot, "an exsce-env world's robot (MJCF/SDF export, exsce-bdd runs)")
     rframe = str(robot_spec.get("frame", "world"))
     rbase = frame_pose(geom, rframe)
     if rbase is None:
