@@ -74,7 +74,7 @@ def check_against_pinocchio(tmp_path: Path, urdf: Path, model_args: list[str], d
     assert proc.returncode == 0, proc.stderr
     assert "cmake -S" in proc.stdout
     exe = build(out) if documented else build(out, "-DCMAKE_BUILD_TYPE=Debug")
-    model = load_model(urdf=urdf).model
+    model = load_model(urdf=urdf, mimic="independent" if "independent" in model_args else "constraint").model
     names = [j.name for j in model.movable_joints()]
     rng = np.random.default_rng(7)
     n = len(names)
@@ -111,7 +111,8 @@ def test_public_urdf_against_pinocchio(tmp_path: Path, path: str) -> None:
     urdf = example_robot_data_robots() / path
     if not urdf.exists():
         pytest.skip(f"example-robot-data does not provide {path}")
-    check_against_pinocchio(tmp_path, urdf, ["--urdf", str(urdf)])
+    # panda's second finger mimics the first: as its own coordinate it matches Pinocchio's default reading
+    check_against_pinocchio(tmp_path, urdf, ["--urdf", str(urdf), "--mimic", "independent"])
 
 
 @pytest.mark.parametrize(

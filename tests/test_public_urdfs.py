@@ -38,9 +38,12 @@ def robot(path: str) -> Path:
 
 
 def pinocchio_joint_types(model) -> dict[JointType, int]:
+    """Joints by type; mimic joints (``JointModelMimic``) are not counted."""
     counts = {JointType.REVOLUTE: 0, JointType.PRISMATIC: 0}
     for joint in list(model.joints)[1:]:
         name = joint.shortname()
+        if name == "JointModelMimic":
+            continue
         if "Revolute" in name or name.startswith("JointModelR"):
             counts[JointType.REVOLUTE] += 1
         elif "Prismatic" in name or name.startswith("JointModelP"):
@@ -56,11 +59,13 @@ def pinocchio_joint_types(model) -> dict[JointType, int]:
 def test_import_matches_pinocchio(path: str) -> None:
     urdf = robot(path)
     ours = load_model(urdf=urdf).model
-    theirs = pin.buildModelFromUrdf(str(urdf))
+    # <mimic> joints follow their master (panda's second finger): Pinocchio's mimic=True reads them alike
+    theirs = pin.buildModelFromUrdf(str(urdf), mimic=bool(ours.mimic_joints()))
     assert ours.dof == theirs.nv
     types = pinocchio_joint_types(theirs)
     for jtype, count in types.items():
-        assert sum(1 for j in ours.joints if j.type is jtype) == count, jtype
+        assert sum(1 for j in ours.joints if j.type is jtype and j.mimic is None) == count, jtype
+    assert len(ours.mimic_joints()) == sum(1 for j in theirs.joints if j.shortname() == "JointModelMimic")
     assert ours.total_mass == pytest.approx(pin.computeTotalMass(theirs), rel=1e-12)
 
 
@@ -90,7 +95,7 @@ def test_nonphysical_public_inertia_is_reported() -> None:
 def test_singular_joints_match_the_rank_of_pinocchios_mass_matrix(path: str) -> None:
     """The joints exsce reports as having no inertia about their axis are the rank deficit of M(q)."""
     urdf = robot(path)
-    ours = load_model(urdf=urdf, allow_nonphysical_inertia=True).model
+    ours = load_model(urdf=urdf, allow_nonphysical_inertia=True, mimic="independent").model
     theirs = pin.buildModelFromUrdf(str(urdf))
     data = theirs.createData()
     q = np.random.default_rng(5).uniform(-1.0, 1.0, size=theirs.nq)

@@ -413,7 +413,11 @@ def _read_joint(
             "position limits (a common way to write 'unlimited')",
         )
         limits = Limits(None, None, limits.velocity, limits.effort)
-    mimic = _read_mimic(r, node, el.find("mimic"), joint_names, ns) if jtype is not JointType.FLOATING else None
+    mimic = None
+    if jtype is JointType.FIXED and el.find("mimic") is not None:
+        r.warn(node, "<mimic> on a fixed joint is ignored (a fixed joint does not move)")
+    elif jtype is not JointType.FLOATING:
+        mimic = _read_mimic(r, node, el.find("mimic"), joint_names, ns)
     if jtype is JointType.FIXED:
         axis = (0.0, 0.0, 1.0)
     return Joint(
