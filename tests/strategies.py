@@ -151,10 +151,13 @@ def floating_models(draw: st.DrawFn, min_joints: int = 0, max_joints: int = 10, 
 
 
 @st.composite
-def mimic_models(draw: st.DrawFn, min_joints: int = 2, max_joints: int = 12, floating: bool = False) -> RobotModel:
+def mimic_models(
+    draw: st.DrawFn, min_joints: int = 2, max_joints: int = 12, floating: bool = False, master_first: bool = False
+) -> RobotModel:
     """A random tree in which some revolute/prismatic joints mimic another coordinate joint of the same type
-    (multiplier in [-2, 2] away from 0, offset in [-0.5, 0.5]; the master before or after it in tree order),
-    optionally on a free-flyer."""
+    (multiplier in [-2, 2] away from 0, offset in [-0.5, 0.5]; the master before or after it in tree order,
+    before it when ``master_first``), optionally on a free-flyer. It has at least one mimic joint when
+    the tree allows one (two joints of the same moving type)."""
     from dataclasses import replace
 
     from exsce.model.floating import with_floating_base
@@ -163,16 +166,27 @@ def mimic_models(draw: st.DrawFn, min_joints: int = 2, max_joints: int = 12, flo
     tree = draw(robot_models(min_joints=min_joints, max_joints=max_joints, offsets=True))
     joints = list(tree.joints)
     masters: set[str] = set()
-    for k, j in enumerate(joints):
-        if j.type not in (JointType.REVOLUTE, JointType.PRISMATIC) or j.name in masters or not draw(st.booleans()):
-            continue
-        candidates = [m for m in joints if m.type is j.type and m.name != j.name and m.mimic is None]
-        if not candidates:
-            continue
-        master = draw(st.sampled_from(candidates))
+
+    def candidates(k: int) -> list[Joint]:
+        j = joints[k]
+        if j.type not in (JointType.REVOLUTE, JointType.PRISMATIC) or j.name in masters or j.mimic is not None:
+            return []
+        pool = joints[:k] if master_first else joints
+        return [m for m in pool if m.type is j.type and m.name != j.name and m.mimic is None]
+
+    def make_mimic(k: int) -> None:
+        master = draw(st.sampled_from(candidates(k)))
         multiplier = draw(st.sampled_from([-2.0, -1.0, -0.5, 0.5, 1.0, 1.5, 2.0]))
         offset = draw(st.integers(-5, 5)) / 10
-        joints[k] = replace(j, mimic=Mimic(master.name, multiplier, offset))
+        joints[k] = replace(joints[k], mimic=Mimic(master.name, multiplier, offset))
         masters.add(master.name)
+
+    for k in range(len(joints)):
+        if candidates(k) and draw(st.booleans()):
+            make_mimic(k)
+    if not any(j.mimic for j in joints):
+        eligible = [k for k in range(len(joints)) if candidates(k)]
+        if eligible:
+            make_mimic(draw(st.sampled_from(eligible)))
     model = assemble_tree(tree.name, tree.bodies, joints, tree.frames, where=lambda item: ("<random>", item))
     return with_floating_base(model) if floating else model
