@@ -179,5 +179,13 @@ def synthesize_solver(
     gravity: Sequence[float] = DEFAULT_GRAVITY,
     end_frame: str | None = None,
 ) -> Algorithm:
-    """Synthesize a built-in solver for ``model`` (see the table above)."""
+    """Synthesize a built-in solver for ``model`` (see the table above); a floating base or mimic
+    joints raise :class:`~exsce.errors.UsageError` (the compact code shape generates those)."""
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(
+        model,
+        f"the unrolled synthesis of {solver} (code shape 'unrolled')",
+        "the compact code shape generates them (--code-shape compact, or auto)",
+    )
     return synthesize(model, solver_spec(model, solver, gravity=gravity, end_frame=end_frame), prefix=prefix)

@@ -1,0 +1,137 @@
+"""Consumers that need one coordinate per moving joint refuse floating-base and mimic models with a
+clear exit-2 message naming the model file, the joint and what to do; nothing is written."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from exsce.cli import main
+from exsce.errors import UsageError
+from exsce.model import load_model
+from exsce.model.floating import with_floating_base
+from test_floating_import import urdf_text as floating_urdf
+from test_mimic_import import urdf_text as mimic_urdf
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture
+def floating(tmp_path: Path) -> Path:
+    path = tmp_path / "floating.urdf"
+    path.write_text(floating_urdf(), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def mimic(tmp_path: Path) -> Path:
+    path = tmp_path / "mimic.urdf"
+    path.write_text(mimic_urdf(), encoding="utf-8")
+    return path
+
+
+def run_cli(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str, str]:
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.parametrize("target", ["sim", "kinova_gen3", "mujoco"])
+def test_targets_refuse_a_floating_base(target: str, floating: Path, tmp_path: Path, capsys) -> None:
+    out_dir = tmp_path / "out"
+    code, out, err = run_cli(capsys, "--target", target, "--urdf", floating, "-o", out_dir, "-q")
+    assert code == 2 and out == "" and "Traceback" not in err
+    assert (
+        f"floating.urdf: joint 'float': the {target} target does not support a floating base: use a fixed-base "
+        "model (no floating root joint, no --floating-base); the print target and the library (generate_sources) "
+        "support them" in err
+    ), err
+    assert not out_dir.exists()
+
+
+@pytest.mark.parametrize("target", ["sim", "kinova_gen3", "mujoco"])
+def test_targets_refuse_mimic_joints(target: str, mimic: Path, tmp_path: Path, capsys) -> None:
+    out_dir = tmp_path / "out"
+    code, out, err = run_cli(capsys, "--target", target, "--urdf", mimic, "-o", out_dir, "-q")
+    assert code == 2 and out == ""
+    assert f"mimic.urdf: joint 'j2': the {target} target does not support mimic joints (it mimics 'j1'): " in err
+    assert "give --mimic independent" in err
+    assert not out_dir.exists()
+
+
+def test_floating_base_option_is_refused_by_sim(tmp_path: Path, capsys) -> None:
+    """The embedded model with --floating-base: the message places the problem in the embedded model."""
+    code, _out, err = run_cli(capsys, "--target", "sim", "--floating-base", "-o", tmp_path / "out", "-q")
+    assert code == 2 and "kinova-gen3-7dof.json: joint 'root_joint': the sim target does not support" in err
+
+
+def test_unrolled_synthesis_raises_a_usage_error(floating: Path, mimic: Path) -> None:
+    from exsce.synth import synthesize_solver
+    from exsce.synth.framework import synthesize
+    from exsce.synth.solvers import solver_spec
+
+    for path, joint in ((floating, "float"), (mimic, "j2")):
+        model = load_model(urdf=path).model
+        for solver in ("rne", "aba", "crba", "fpk", "jacobian", "gravity"):
+            with pytest.raises(UsageError) as err:
+                synthesize_solver(model, solver)
+            assert f"joint '{joint}'" in err.value.render() and "code shape 'unrolled'" in err.value.render()
+            assert "the compact code shape generates them" in err.value.render()
+    fixed = load_model().model
+    with pytest.raises(UsageError, match="unrolled synthesis of rne"):
+        synthesize(with_floating_base(fixed), solver_spec(fixed, "rne"))
+
+
+def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: Path) -> None:
+    from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
+    from exsce.codegen.mujoco import mujoco_project_files
+    from exsce.env.world.mjcf_robot import robot_mjcf_body, robot_mjcf_document
+    from exsce.synth.controllers import synthesize_controller
+
+    for path in (floating, mimic):
+        model = load_model(urdf=path).model
+        for call in (
+            lambda model=model: synthesize_controller(model, "pd"),
+            lambda model=model: generate_kinova_gen3_project(model, tmp_path / "gen3"),
+            lambda model=model: mujoco_project_files(model),
+            lambda model=model: robot_mjcf_body(model),
+            lambda model=model: robot_mjcf_document(model),
+        ):
+            with pytest.raises(UsageError) as err:
+                call()
+            assert path.name in err.value.render()
+    assert not (tmp_path / "gen3").exists()
+
+
+def _world_with(tmp_path: Path, urdf: Path) -> Path:
+    shutil.copy(DATA / "world" / "two.floorplan", tmp_path / "two.floorplan")
+    world = json.loads((DATA / "world" / "two.world.json").read_text(encoding="utf-8"))
+    world["robot"] = {"model": {"urdf": urdf.name}, "frame": "a", "pose": {"xyz": [0.3, 0.2, 0.0]}}
+    path = tmp_path / "robot.world.json"
+    path.write_text(json.dumps(world), encoding="utf-8")
+    return path
+
+
+def test_env_world_refuses_a_floating_robot(floating: Path, tmp_path: Path, capsys) -> None:
+    from exsce.env.world import load_world
+
+    world = _world_with(tmp_path, floating)
+    with pytest.raises(UsageError) as err:
+        load_world(world)
+    assert "floating.urdf: joint 'float': an exsce-env world's robot (MJCF/SDF export, exsce-bdd runs)" in str(
+        err.value
+    )
+    code, _out, err_text = run_cli(capsys, "--target", "mujoco", "--world", world, "-o", tmp_path / "out", "-q")
+    assert code == 2 and "floating.urdf: joint 'float'" in err_text and not (tmp_path / "out").exists()
+
+
+def test_mimic_independent_is_accepted_by_sim(mimic: Path, tmp_path: Path, capsys) -> None:
+    """What the message advises works: --mimic independent generates the sim project."""
+    code, _out, err = run_cli(
+        capsys, "--target", "sim", "--urdf", mimic, "--mimic", "independent", "-o", tmp_path / "out", "-q"
+    )
+    assert code == 0, err
+    assert (tmp_path / "out" / "CMakeLists.txt").exists()
