@@ -318,3 +318,12 @@ def test_round_trip_keeps_mimic_through_urdf_writer(tmp_path: Path) -> None:
     back = read_urdf_text(model_to_urdf(model), "back.urdf").model
     assert back.joint("j2").mimic == model.joint("j2").mimic
     assert_models_close(back, model, atol=1e-12)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(mimic_models(max_joints=6, floating=True))
+def test_prebuilt_index_data_keeps_floating_and_mimic(model) -> None:
+    """The pre-built index format (exsce.model.prebuilt) carries free-flyers and mimic constraints."""
+    from exsce.model.prebuilt import model_from_data, model_to_data
+
+    assert model_from_data(json.loads(json.dumps(model_to_data(model))), ()) == model

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from exsce.errors import Problem, Severity
-from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel
+from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Mimic, Pose, RobotModel
 
 #: Version of the index file layout.
 FORMAT = "exsce-model-index/1"
@@ -72,6 +72,8 @@ def model_to_data(model: RobotModel) -> dict[str, Any]:
             "offset": list(j.offset),
             "limits": [j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort],
             "default_position": j.default_position,
+            # only when set: the embedded model's index stays as it was
+            **({"mimic": [j.mimic.joint, j.mimic.multiplier, j.mimic.offset]} if j.mimic else {}),
         }
         for j in model.joints
     ]
@@ -103,6 +105,7 @@ def model_from_data(d: dict[str, Any], sources: tuple[str, ...]) -> RobotModel:
             offset=tuple(j["offset"]),  # type: ignore[arg-type]
             limits=Limits(*j["limits"]),
             default_position=j["default_position"],
+            mimic=Mimic(*j["mimic"]) if "mimic" in j else None,
         )
         for j in d["joints"]
     )
