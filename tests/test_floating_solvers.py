@@ -1,0 +1,101 @@
+"""End to end: the generated solvers of floating-base and mimic models (the compact code shape that
+"auto" picks for them) compiled with gcc and compared with Pinocchio to 1e-9 (notes/scale-api.md:
+q = [base position; quaternion x y z w; joints], qd/tau = [base linear; base angular (base frame); joints];
+a mimic joint has no coordinate, tau = Gᵀ tau_full, M = Gᵀ M_full G, J = J_full G)."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from exsce.model import load_model
+from exsce.model.floating import with_floating_base
+from test_mimic_import import urdf_text as mimic_urdf
+
+from codegen_support import HAND_MODELS, assert_close, chain_model, check_all, compile_model, random_state
+from conftest import example_robot_data_robots
+from strategies import floating_models, mimic_models
+
+pytest.importorskip("pinocchio")
+
+
+def _mimic_model(tmp: Path):
+    path = tmp / "mimic.urdf"
+    path.write_text(mimic_urdf(), encoding="utf-8")
+    return load_model(urdf=path).model
+
+
+MODELS = {
+    "floating-branched": lambda tmp: with_floating_base(chain_model(HAND_MODELS["branched"])),
+    "floating-offsets-and-fixed": lambda tmp: with_floating_base(chain_model(HAND_MODELS["offsets-and-fixed"])),
+    "floating-base-alone": lambda tmp: with_floating_base(chain_model([])),
+    "mimic": _mimic_model,
+    "floating-mimic": lambda tmp: with_floating_base(_mimic_model(tmp)),
+}
+
+
+@pytest.fixture(scope="module")
+def compiled(tmp_path_factory):
+    """Each hand model compiled once for the module."""
+    cache: dict = {}
+
+    def get(name: str):
+        if name not in cache:
+            tmp = tmp_path_factory.mktemp(name)
+            model = MODELS[name](tmp)
+            cache[name] = (model, compile_model(model, tmp / "build"))
+        return cache[name]
+
+    return get
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_hand_models_match_pinocchio(name: str, compiled) -> None:
+    model, cs = compiled(name)
+    check_all(model, cs, np.random.default_rng(7), states=6)
+
+
+def test_quaternion_is_normalised(compiled) -> None:
+    """A slightly non-unit quaternion gives the rotation of its normalised form."""
+    model, cs = compiled("floating-branched")
+    q, qd, qdd = random_state(model, np.random.default_rng(8))
+    scaled = q.copy()
+    scaled[3:7] *= 1.001
+    for got, want in zip(cs.fpk(scaled), cs.fpk(q), strict=True):
+        assert_close(got, want, rtol=1e-12, what="fpk")
+    assert_close(cs.rne(scaled, qd, qdd), cs.rne(q, qd, qdd), rtol=1e-12, what="rne")
+    assert_close(cs.crba(scaled), cs.crba(q), rtol=1e-12, what="crba")
+
+
+def test_solo12_on_a_floating_base_matches_pinocchio(tmp_path: Path) -> None:
+    urdf = example_robot_data_robots() / "solo_description/robots/solo12.urdf"
+    if not urdf.exists():
+        pytest.skip("example-robot-data does not provide solo12")
+    model = load_model(urdf=urdf, floating_base=True).model
+    check_all(model, compile_model(model, tmp_path), np.random.default_rng(9), states=3)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=floating_models(max_joints=10), seed=st.integers(0, 2**32 - 1))
+def test_random_floating_trees_match_pinocchio(model, seed) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=mimic_models(max_joints=10, floating=True), seed=st.integers(0, 2**32 - 1))
+def test_random_floating_mimic_trees_match_pinocchio(model, seed) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(model=mimic_models(max_joints=10), seed=st.integers(0, 2**32 - 1))
+def test_random_mimic_trees_match_pinocchio(model, seed) -> None:
+    with tempfile.TemporaryDirectory() as d:
+        check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
