@@ -93,16 +93,18 @@ def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: P
 
     for path in (floating, mimic):
         model = load_model(urdf=path).model
-        for call in (
-            lambda model=model: synthesize_controller(model, "pd"),
-            lambda model=model: generate_kinova_gen3_project(model, tmp_path / "gen3"),
-            lambda model=model: mujoco_project_files(model),
-            lambda model=model: robot_mjcf_body(model),
-            lambda model=model: robot_mjcf_document(model),
+        for consumer, call in (
+            ("the controllers (sim, mujoco and kinova_gen3 targets)", lambda m=model: synthesize_controller(m, "pd")),
+            ("the kinova_gen3 target", lambda m=model: generate_kinova_gen3_project(m, tmp_path / "gen3")),
+            ("the mujoco target", lambda m=model: mujoco_project_files(m)),
+            ("the MJCF robot export", lambda m=model: robot_mjcf_body(m)),
+            ("the MJCF robot export", lambda m=model: robot_mjcf_document(m)),
         ):
             with pytest.raises(UsageError) as err:
                 call()
-            assert path.name in err.value.render()
+            assert f"{path.name}: joint '{'float' if path == floating else 'j2'}': {consumer} does not support" in (
+                err.value.render()
+            ), err.value.render()
     assert not (tmp_path / "gen3").exists()
 
 
