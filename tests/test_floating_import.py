@@ -301,3 +301,22 @@ def test_floating_axis_is_ignored_with_a_warning(tmp_path: Path) -> None:
     result = load_model(urdf=write(tmp_path, text))
     assert result.model.is_floating
     assert any(w.node == "joint 'float'" and "<axis> of a floating joint" in w.message for w in result.warnings)
+
+
+def test_validate_names_the_floating_base(tmp_path: Path, capsys) -> None:
+    code, out, err = run_cli(capsys, "validate", "--urdf", write(tmp_path, urdf_text()))
+    assert code == 0, err
+    assert out.startswith("valid: flo: 8 DoF (floating base, nq 9), 4 bodies, 3 joints")
+
+
+def test_import_urdf_floating_base_writes_a_declared_free_root(tmp_path: Path, capsys) -> None:
+    """import-urdf --floating-base: a JSON-LD model whose root is declared free (FloatingJoint)."""
+    text = urdf_text('<joint name="weld" type="fixed"><parent link="world"/><child link="base"/></joint>')
+    out_json = tmp_path / "robot.json"
+    code, out, err = run_cli(capsys, "import-urdf", write(tmp_path, text), "-o", out_json, "--floating-base", "-q")
+    assert code == 0, err
+    assert "8 DoF" in out
+    doc = json.loads(out_json.read_text())
+    assert [n["@id"] for n in doc["@graph"] if "FloatingJoint" in n.get("@type", [])] == ["rob:root_joint"]
+    model = load_model([out_json]).model
+    assert model.is_floating and model.root == "world_2" and (model.nq, model.nv) == (9, 8)

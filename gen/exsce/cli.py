@@ -103,9 +103,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
     result = _load(args)
     m = result.model
     warnings = sum(1 for w in result.warnings if w.severity is Severity.WARNING)
+    special = (["floating base, nq " + str(m.nq)] if m.is_floating else []) + (
+        [f"{len(m.mimic_joints())} mimic joints"] if m.mimic_joints() else []
+    )
     print(
-        f"valid: {m.name}: {m.dof} DoF, {len(m.bodies)} bodies, {len(m.joints)} joints"
-        + (f" ({warnings} warnings)" if warnings else "")
+        f"valid: {m.name}: {m.dof} DoF{' (' + ', '.join(special) + ')' if special else ''}, {len(m.bodies)} bodies, "
+        f"{len(m.joints)} joints" + (f" ({warnings} warnings)" if warnings else "")
     )
     return 0
 
@@ -147,7 +150,18 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
         snap=args.snap_angles,
         allow_nonphysical_inertia=args.allow_nonphysical_inertia,
     )
-    document = model_to_jsonld(imported.model, imported.namespace, label=args.label or imported.label)
+    model = imported.model
+    if args.mimic == "independent":
+        from exsce.model.floating import independent_mimic_warnings, with_independent_mimic
+
+        imported.warnings += independent_mimic_warnings(model, lambda j: (str(args.urdf_file), f"joint '{j.name}'"))
+        model = with_independent_mimic(model)
+    if args.floating_base:
+        from exsce.model.floating import with_floating_base
+
+        model = with_floating_base(model)
+    imported.model = model
+    document = model_to_jsonld(model, imported.namespace, label=args.label or imported.label)
     # What is written must load back: validate it through the normal JSON-LD path first.
     load_documents([(str(args.urdf_file), document)], allow_nonphysical_inertia=args.allow_nonphysical_inertia)
     if not args.quiet:
@@ -358,6 +372,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--label", help="robot name recorded in the model (default: the URDF robot name)")
     p.add_argument(
         "--allow-nonphysical-inertia", action="store_true", help="accept inertias that break the triangle inequality"
+    )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="write the model on a free-flyer (root body 'world', FloatingJoint 'root_joint')",
+    )
+    p.add_argument(
+        "--mimic",
+        choices=("constraint", "independent"),
+        default="constraint",
+        help="<mimic> joints: written as JointMimic constraints (default), or each with its own coordinate",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     p.set_defaults(func=cmd_import_urdf)
