@@ -89,6 +89,7 @@ def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: P
     from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
     from exsce.codegen.mujoco import mujoco_project_files
     from exsce.env.world.mjcf_robot import robot_mjcf_body, robot_mjcf_document
+    from exsce.model.rigid_body import Dynamics
     from exsce.synth.controllers import synthesize_controller
 
     for path in (floating, mimic):
@@ -99,6 +100,7 @@ def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: P
             ("the mujoco target", lambda m=model: mujoco_project_files(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_body(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_document(m)),
+            ("the numpy reference dynamics (default controller gains, trajectories)", lambda m=model: Dynamics(m)),
         ):
             with pytest.raises(UsageError) as err:
                 call()

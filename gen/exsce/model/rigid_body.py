@@ -50,6 +50,9 @@ class Dynamics:
     """The mass matrix of a model's movable joints (in :meth:`RobotModel.movable_joints` order)."""
 
     def __init__(self, model: RobotModel) -> None:
+        from exsce.model.floating import require_fixed_base
+
+        require_fixed_base(model, "the numpy reference dynamics (default controller gains, trajectories)")
         self.model = model
         self.n = model.dof
         body_carrier: dict[str, tuple[int, np.ndarray]] = {model.root: (-1, np.eye(4))}
