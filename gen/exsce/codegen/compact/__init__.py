@@ -8,6 +8,7 @@ instead. Both have the same C signature and ports. See ``docs/code-shapes.md``.
 
 from __future__ import annotations
 
+import re
 from typing import TYPE_CHECKING
 
 import jinja2
@@ -49,6 +50,8 @@ def _end(model: RobotModel, tables, frame_name: str) -> tuple[int, list[float]]:
     from exsce.codegen.compact.tables import _mul, _rt
 
     f = model.frame(frame_name)
+    if f.body == model.root and model.is_floating:
+        raise UsageError(f"{model.name}: the end frame {frame_name!r} is on the root of a floating model (it does not move)")
     if f.body == model.root:
         seg, c = -1, _rt(f.placement)
     else:
@@ -69,23 +72,26 @@ def compact_function(
     solver = algorithm.solver
     if solver not in COMPACT_SOLVERS:
         raise UsageError(f"the compact code shape has no solver {solver!r} (it has {', '.join(COMPACT_SOLVERS)})")
-    if model.is_floating or model.mimic_joints():
-        raise UsageError(f"{model.name}: the compact shape does not support floating bases or mimic joints yet")
     real = project.precision_of(precision)
     tables = build_tables(model)
     gravity = tuple(float(v) for v in algorithm.parameters.get("gravity", (0.0, 0.0, -9.81)))
     e = Emitter(tables, real, trig, gravity)
     end_name = algorithm.parameters.get("end-frame", "")
+    helpers: list[str] = []
     if solver == "fpk":
         tab, body = solvers.fpk(e, _end(model, tables, end_name), end_name)
     elif solver == "jacobian":
         tab, body = solvers.jacobian(e, _end(model, tables, end_name), end_name)
     elif solver in ("rne", "rne_fext", "gravity"):
         tab, body = solvers.rne(e, solver)
+    elif solver == "aba" and tables.mimic:
+        tab, helpers, body = solvers.aba_constrained(e, model.nq)
     else:
         tab, body = getattr(solvers, solver)(e)
-    body = e.fmt(body)
-    tab = e.fmt(tab)
+    body = [f"(void){p.name};" for p in algorithm.ports if p.direction == "in"] + e.fmt(body)
+    helpers = e.fmt(helpers)
+    tab = _used_tables(e.fmt(tab), "\n".join(body + helpers))
+    tab = tab + ([""] + helpers if helpers else [])
     alg = compact_algorithm(algorithm) if "code-shape" not in algorithm.parameters else algorithm
     sig = project.signature(alg, real)
     notes = [f"gravity (root frame): {alg.parameters['gravity']}"] if "gravity" in alg.parameters else []
@@ -102,7 +108,7 @@ def compact_function(
         f"code shape: compact ({len(tables.segments)} joints, {len(tables.bodies)} bodies in tables; "
         "exsce-gen --code-shape, docs/code-shapes.md)"
     )
-    batched = any("exsce_sincos_n(" in line for line in body)
+    batched = any("exsce_sincos_n(" in line for line in body + helpers)
     lines = [
         f"/* {alg.name}: {project.DESCRIPTIONS.get(solver, solver)}",
         " *",
@@ -120,3 +126,21 @@ def compact_function(
     source = "\n".join(lines)
     loops = sum(1 for line in body if line.lstrip().startswith("for ("))
     return project.CFunction(alg, sig, source, loops, int(batched), port_docs, [])
+
+
+_TABLE = re.compile(r"static const \w+ (\w+)[\[ ]")
+
+
+def _used_tables(lines: list[str], code: str) -> list[str]:
+    """``lines`` (blocks of a comment line and a ``static const`` table) without the tables ``code``
+    does not name (C warns about unused static constants)."""
+    out: list[str] = []
+    block: list[str] = []
+    for line in [*lines, "/* end */"]:
+        if line.startswith("/*") and block:
+            m = next((_TABLE.match(x) for x in block if _TABLE.match(x)), None)
+            if m is None or re.search(rf"\b{m.group(1)}\b", code):
+                out += block
+            block = []
+        block.append(line)
+    return out

@@ -31,6 +31,87 @@ class Emitter:
         self.trig = trig
         self.gravity = gravity
         self.n = len(tables.segments)
+        self.floating = tables.base is not None
+        self.mimic = tables.mimic
+
+    # -- coordinates of segment i ---------------------------------------------------------------
+    def qexpr(self) -> str:
+        """The coordinate of segment ``i`` (inside a loop over ``i``)."""
+        if self.mimic:
+            return "(seg_g[i] * q[seg_q[i]] + seg_o[i])"
+        return "q[i + 7]" if self.floating else "q[i]"
+
+    def vexpr(self, name: str) -> str:
+        """The velocity (``name`` "qd") or acceleration ("qdd") of segment ``i``'s coordinate."""
+        if self.mimic:
+            return f"(seg_g[i] * {name}[seg_v[i]])"
+        return f"{name}[i + 6]" if self.floating else f"{name}[i]"
+
+    def vindex(self, i: str = "i") -> str:
+        """The qd/tau index of segment ``i``'s coordinate (a mimic joint's: its master's)."""
+        if self.mimic:
+            return f"seg_v[{i}]"
+        return f"{i} + 6" if self.floating else i
+
+    def force_out(self, port: str, value: str) -> str:
+        """Store the generalized force ``value`` of segment ``i`` (mimic: add g·value to the master's)."""
+        if self.mimic:
+            return f"{port}[seg_v[i]] += seg_g[i] * ({value});"
+        return f"{port}[{self.vindex()}] = {value};"
+
+    @property
+    def nv(self) -> int:
+        return len({s.v for s in self.t.segments}) + (6 if self.floating else 0) if self.mimic else self.n + (
+            6 if self.floating else 0
+        )
+
+    def base_pose(self, r: str, p: str) -> list[str]:
+        """r[9], p[3] (declared by the caller) = the floating base's pose wrt the root: the constant
+        free-flyer placement times (rotation of the normalised quaternion q[3..6], position q[0..2])."""
+        assert self.t.base is not None
+        x0 = self.t.base.x0
+        ident = x0 == IDENTITY
+        rq, pq = (r, p) if ident else ("rq", "pq")
+        out = [
+            "/* the floating base: quaternion (x, y, z, w) = q[3..6], normalised by s = 2 / |q|^2 */",
+            "const {T} qx = q[3], qy = q[4], qz = q[5], qw = q[6];",
+            "const {T} qs = 2 / (qx * qx + qy * qy + qz * qz + qw * qw);",
+        ]
+        if not ident:
+            out.append("{T} rq[9], pq[3];")
+        out += [
+            f"{rq}[0] = 1 - qs * (qy * qy + qz * qz); {rq}[1] = qs * (qx * qy - qz * qw); {rq}[2] = qs * (qx * qz + qy * qw);",
+            f"{rq}[3] = qs * (qx * qy + qz * qw); {rq}[4] = 1 - qs * (qx * qx + qz * qz); {rq}[5] = qs * (qy * qz - qx * qw);",
+            f"{rq}[6] = qs * (qx * qz - qy * qw); {rq}[7] = qs * (qy * qz + qx * qw); {rq}[8] = 1 - qs * (qx * qx + qy * qy);",
+            f"{pq}[0] = q[0]; {pq}[1] = q[1]; {pq}[2] = q[2];",
+        ]
+        if not ident:
+            out.append("{")
+            out.append("    const {T} *restrict x0 = base_x0[0];")
+            for a in range(3):
+                for b in range(3):
+                    out.append(
+                        f"    {r}[{3 * a + b}] = x0[{3 * a}] * rq[{b}] + x0[{3 * a + 1}] * rq[{3 + b}] + x0[{3 * a + 2}] * rq[{6 + b}];"
+                    )
+            for a in range(3):
+                out.append(
+                    f"    {p}[{a}] = x0[{9 + a}] + x0[{3 * a}] * pq[0] + x0[{3 * a + 1}] * pq[1] + x0[{3 * a + 2}] * pq[2];"
+                )
+            out.append("}")
+        return out
+
+    def base_tables(self, inertia: bool) -> list[str]:
+        if self.t.base is None:
+            return []
+        b = self.t.base
+        out: list[str] = []
+        if b.x0 != IDENTITY:
+            out += self._table("base_x0", [[*b.x0[0], *b.x0[1]]], [f"joint {b.joint}"],
+                               "placement of the floating joint wrt the root: rotation rows, position")
+        if inertia:
+            out += self._table("base_inertia", [[b.mass, *b.h, *b.inertia]], [f"bodies {', '.join(b.bodies)}"],
+                               "inertia of the floating base (and the bodies welded to it) in its frame")
+        return out
 
     # -- literals and tables --------------------------------------------------------------------
     def lit(self, v: float) -> str:
@@ -47,17 +128,28 @@ class Emitter:
         out.append("};")
         return out
 
+    def _vector(self, name: str, values: list[float], what: str) -> list[str]:
+        vals = values or [0.0]
+        return [f"/* {what} */", f"static const {self.T} {name}[{len(vals)}] = {{{', '.join(self.lit(v) for v in vals)}}};"]
+
     def _int_table(self, name: str, values: list[int], what: str) -> list[str]:
         vals = values or [0]
         return [f"/* {what} */", f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};"]
 
     def segment_tables(self, inertia: bool) -> list[str]:
         segs = self.t.segments
-        names = [f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "") for i, s in
-                 enumerate(segs)]
+        names = [
+            f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "") for i, s in enumerate(segs)
+        ]
+        root = "the floating base" if self.floating else "the root"
         out = self._int_table(
-            "seg_parent", [s.parent + 1 for s in segs], "slot of each segment's parent (0: the root), by joint index"
+            "seg_parent", [s.parent + 1 for s in segs], f"slot of each segment's parent (0: {root}), by joint index"
         )
+        if self.mimic:
+            out += self._int_table("seg_q", [s.q for s in segs], "q index of each joint's coordinate (mimic: the master's)")
+            out += self._int_table("seg_v", [s.v for s in segs], "qd/tau index of each joint's coordinate")
+            out += self._vector("seg_g", [s.g for s in segs], "mimic multiplier of each joint (1: an own coordinate)")
+            out += self._vector("seg_o", [s.o for s in segs], "mimic offset of each joint")
         if self.t.has_prismatic:
             out += self._int_table("seg_kind", [s.kind for s in segs], "0 revolute, 1 prismatic (about/along +z)")
         out += self._table(
@@ -66,6 +158,7 @@ class Emitter:
             names,
             "pose of each joint's aligned frame (axis +z) wrt its parent's at q = 0: rotation rows, position",
         )
+        out += self.base_tables(inertia)
         if inertia:
             out += self._table(
                 "seg_inertia",
@@ -93,12 +186,19 @@ class Emitter:
     # -- code snippets --------------------------------------------------------------------------
     def trig_lines(self) -> list[str]:
         T, n = self.T, self.n
+        if n == 0:
+            return [f"const {T} sn[1] = {{0}}, cs[1] = {{1}}; /* no joint */", "(void)sn; (void)cs;"]
         out = [f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the joint coordinates, all at once */"]
+        angles = "q + 7" if self.floating else "q"
+        if self.mimic:
+            out.append(f"{T} ang[{n}];")
+            out.append(f"for (i = 0; i < {n}; i++) ang[i] = {self.qexpr()};")
+            angles = "ang"
         if self.trig == "batch":
-            out.append(f"exsce_sincos_n({n}, q, sn, cs);")
+            out.append(f"exsce_sincos_n({n}, {angles}, sn, cs);")
         else:
             sin, cos = self.real.fn("sin"), self.real.fn("cos")
-            out.append(f"for (i = 0; i < {n}; i++) {{ sn[i] = {sin}(q[i]); cs[i] = {cos}(q[i]); }}")
+            out.append(f"for (i = 0; i < {n}; i++) {{ sn[i] = {sin}({angles}[i]); cs[i] = {cos}({angles}[i]); }}")
         return out
 
     def local_pose(self, r: str, p: str, decl: bool) -> list[str]:
@@ -120,7 +220,8 @@ class Emitter:
             return out + rev
         pri = [
             " ".join(f"{r}[{k}] = x0[{k}];" for k in range(9)),
-            *(f"{p}[{a}] = x0[{9 + a}] + x0[{3 * a + 2}] * q[i];" for a in range(3)),
+            f"const {T} qi = {self.qexpr()};",
+            *(f"{p}[{a}] = x0[{9 + a}] + x0[{3 * a + 2}] * qi;" for a in range(3)),
         ]
         return out + ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
 
@@ -176,7 +277,9 @@ class Emitter:
         return out
 
     def world_root(self) -> list[str]:
-        """The root slot's world pose: the identity."""
+        """Slot 0's world pose: the identity (the fixed root), or the floating base's pose."""
+        if self.floating:
+            return ["{", *ind(self.base_pose("W[0]", "Wp[0]")), "}"]
         one, zero = self.lit(1.0), self.lit(0.0)
         return [f"W[0][{k}] = {one if k in (0, 4, 8) else zero};" for k in range(9)] + [
             f"Wp[0][0] = {zero}; Wp[0][1] = {zero}; Wp[0][2] = {zero};"
@@ -197,10 +300,10 @@ class Emitter:
         return ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
 
     @staticmethod
-    def world_inertia(dst: str) -> list[str]:
-        """dst[10] = segment i's inertia in world coordinates about the root origin (from W[s], Wp[s])."""
+    def world_inertia(dst: str, src: str = "seg_inertia[i]", slot: str = "s") -> list[str]:
+        """dst[10] = the inertia ``src`` of slot ``slot`` in world coordinates about the root origin."""
         out = [
-            "const {T} *restrict li = seg_inertia[i], *restrict R = W[s], *restrict o = Wp[s];",
+            f"const {{T}} *restrict li = {src}, *restrict R = W[{slot}], *restrict o = Wp[{slot}];",
             "const {T} m = li[0];",
             "const {T} hr0 = R[0] * li[1] + R[1] * li[2] + R[2] * li[3];",
             "const {T} hr1 = R[3] * li[1] + R[4] * li[2] + R[5] * li[3];",

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from exsce.ir import Algorithm, Port
-from exsce.model.index import RobotModel
+from exsce.model.index import JointType, RobotModel
 from exsce.synth.solvers import DEFAULT_GRAVITY, solver_spec
 
 _QUANTITY = {"q": "joint-position", "qd": "joint-velocity", "qdd": "joint-acceleration"}
@@ -26,12 +26,24 @@ def compact_signature_algorithm(
     """An :class:`Algorithm` with the name, solver, model, parameters and ports of the synthesized
     built-in ``solver`` (``parameters["code-shape"] = "compact"``), no data blocks, no schedule."""
     spec = solver_spec(model, solver, gravity=gravity, end_frame=end_frame)
-    joints = tuple(j.name for j in model.movable_joints())
+    q_names: list[str] = []
+    joints_list: list[str] = []
+    for j in model.movable_joints():
+        if j.type is JointType.FLOATING:  # Pinocchio's free-flyer coordinates (notes in docs/code-shapes.md)
+            q_names += [f"{j.name}.{c}" for c in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+            joints_list += [f"{j.name}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")]
+        else:
+            q_names.append(j.name)
+            joints_list.append(j.name)
+    joints = tuple(joints_list)
     bodies = tuple(b.name for b in model.bodies[1:])
     n, nb = len(joints), len(bodies)
 
     def state(*kinds: str) -> list[Port]:
-        return [Port(k, "in", (n,), _QUANTITY[k], joints) for k in kinds]
+        return [
+            Port(k, "in", (len(q_names),), _QUANTITY[k], tuple(q_names)) if k == "q" else Port(k, "in", (n,), _QUANTITY[k], joints)
+            for k in kinds
+        ]
 
     tau = Port("tau", "out", (n,), "joint-force", joints)
     ports: list[Port]

@@ -67,22 +67,37 @@ def _velocity(e: Emitter, qd: str = "qd") -> Lines:
     """V[s] = X⁻¹ V[ps] + S qd (inside the outward loop, after the local pose r, p)."""
     return [
         *e.to_distal("r", "p", "V[ps]", "V[s]"),
-        *_by_kind(e, [f"V[s][2] += {qd}[i];"], [f"V[s][5] += {qd}[i];"]),
+        *_by_kind(e, [f"V[s][2] += {e.vexpr(qd)};"], [f"V[s][5] += {e.vexpr(qd)};"]),
     ]
 
 
 def _acceleration(e: Emitter, velocity: bool, qdd: bool) -> Lines:
     """A[s] = X⁻¹ A[ps] (+ S qdd) (+ V[s] × S qd), inside the outward loop (the to_distal temporaries t0..t2
     are scoped in a block)."""
-    rev, pri = [], []
+    rev: Lines = []
+    pri: Lines = []
+    a, v = e.vexpr("qdd"), e.vexpr("qd")
     if qdd:
-        rev.append("A[s][2] += qdd[i];")
-        pri.append("A[s][5] += qdd[i];")
+        rev.append(f"A[s][2] += {a};")
+        pri.append(f"A[s][5] += {a};")
     if velocity:
-        rev += ["A[s][0] += V[s][1] * qd[i]; A[s][1] -= V[s][0] * qd[i];",
-                "A[s][3] += V[s][4] * qd[i]; A[s][4] -= V[s][3] * qd[i];"]
-        pri += ["A[s][3] += V[s][1] * qd[i]; A[s][4] -= V[s][0] * qd[i];"]
+        rev += [f"A[s][0] += V[s][1] * {v}; A[s][1] -= V[s][0] * {v};",
+                f"A[s][3] += V[s][4] * {v}; A[s][4] -= V[s][3] * {v};"]
+        pri += [f"A[s][3] += V[s][1] * {v}; A[s][4] -= V[s][0] * {v};"]
     return ["{", *ind(e.to_distal("r", "p", "A[ps]", "A[s]")), "}", *(_by_kind(e, rev, pri) if rev else [])]
+
+
+def _base_twist(e: Emitter, dst: str, src: str) -> Lines:
+    """dst (spatial, [angular; linear]) = the floating base's qd/qdd entries (Pinocchio: [linear; angular])."""
+    return [f"{dst}[0] = {src}[3]; {dst}[1] = {src}[4]; {dst}[2] = {src}[5];",
+            f"{dst}[3] = {src}[0]; {dst}[4] = {src}[1]; {dst}[5] = {src}[2];"]
+
+
+def _root_motion(e: Emitter, dst: str, src: str | None) -> Lines:
+    """Slot 0's twist or acceleration in its own frame: zero for a fixed root, the base's from ``src``."""
+    if e.floating and src is not None:
+        return _base_twist(e, dst, src)
+    return [_zero(dst, 6, e.lit(0.0))]
 
 
 def _bodies_pose(e: Emitter) -> Lines:
@@ -132,7 +147,7 @@ def fvk(e: Emitter) -> tuple[Lines, Lines]:
         "int i, k;",
         *e.trig_lines(),
         f"{{T}} V[{n + 1}][6]; /* twist of each segment, aligned frame */",
-        _zero("V[0]", 6, z),
+        *_root_motion(e, "V[0]", "qd"),
         *_outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), *_velocity(e)]),
         *_bodies_convert(e, "body_twist", "V"),
     ]
@@ -146,8 +161,8 @@ def fak(e: Emitter) -> tuple[Lines, Lines]:
         "int i, k;",
         *e.trig_lines(),
         f"{{T}} V[{n + 1}][6], A[{n + 1}][6]; /* twist and spatial acceleration of each segment, aligned frame */",
-        _zero("V[0]", 6, z),
-        _zero("A[0]", 6, z),
+        *_root_motion(e, "V[0]", "qd"),
+        *_root_motion(e, "A[0]", "qdd"),
         *_outward(
             e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), "{", *ind(_velocity(e)), "}", *_acceleration(e, True, True)]
         ),
@@ -156,44 +171,40 @@ def fak(e: Emitter) -> tuple[Lines, Lines]:
     return tables, body
 
 
-def rne(e: Emitter, kind: str) -> tuple[Lines, Lines]:
+def _wrench(e: Emitter, inertia: str, slot: str, velocity: bool) -> Lines:
+    """F[slot] = I A[slot] (+ V[slot] x* I V[slot]) for the 10-number inertia ``inertia``."""
+    lines = [f"const {{T}} *restrict in = {inertia}, *restrict acc = A[{slot}];", *e.inertia_apply("in", "acc", "na", "fa")]
+    if not velocity:
+        lines.append(f"F[{slot}][0] = na0; F[{slot}][1] = na1; F[{slot}][2] = na2; "
+                     f"F[{slot}][3] = fa0; F[{slot}][4] = fa1; F[{slot}][5] = fa2;")
+        return ["{", *ind(lines), "}"]
+    lines += [
+        f"const {{T}} *restrict v = V[{slot}];",
+        *e.inertia_apply("in", "v", "nv", "fv"),
+        f"F[{slot}][0] = na0 + v[1] * nv2 - v[2] * nv1 + v[4] * fv2 - v[5] * fv1;",
+        f"F[{slot}][1] = na1 + v[2] * nv0 - v[0] * nv2 + v[5] * fv0 - v[3] * fv2;",
+        f"F[{slot}][2] = na2 + v[0] * nv1 - v[1] * nv0 + v[3] * fv1 - v[4] * fv0;",
+        f"F[{slot}][3] = fa0 + v[1] * fv2 - v[2] * fv1;",
+        f"F[{slot}][4] = fa1 + v[2] * fv0 - v[0] * fv2;",
+        f"F[{slot}][5] = fa2 + v[0] * fv1 - v[1] * fv0;",
+    ]
+    return ["{", *ind(lines), "}"]
+
+
+def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
     """RNE (``kind`` "rne", "rne_fext" or "gravity"), aligned local frames."""
     n, z = e.n, e.lit(0.0)
     g = [e.lit(-v) for v in e.gravity]
     velocity = kind != "gravity"
     tables = e.segment_tables(True) + (e.body_tables() if kind == "rne_fext" else [])
-    wrench = [
-        "{",
-        *ind(
-            [
-                "const {T} *restrict in = seg_inertia[i];",
-                *e.inertia_apply("in", "A[s]", "na", "fa"),
-                *(
-                    [
-                        *e.inertia_apply("in", "V[s]", "nv", "fv"),
-                        "const {T} *restrict v = V[s];",
-                        "F[s][0] = na0 + v[1] * nv2 - v[2] * nv1 + v[4] * fv2 - v[5] * fv1;",
-                        "F[s][1] = na1 + v[2] * nv0 - v[0] * nv2 + v[5] * fv0 - v[3] * fv2;",
-                        "F[s][2] = na2 + v[0] * nv1 - v[1] * nv0 + v[3] * fv1 - v[4] * fv0;",
-                        "F[s][3] = fa0 + v[1] * fv2 - v[2] * fv1;",
-                        "F[s][4] = fa1 + v[2] * fv0 - v[0] * fv2;",
-                        "F[s][5] = fa2 + v[0] * fv1 - v[1] * fv0;",
-                    ]
-                    if velocity
-                    else ["F[s][0] = na0; F[s][1] = na1; F[s][2] = na2; F[s][3] = fa0; F[s][4] = fa1; F[s][5] = fa2;"]
-                ),
-            ]
-        ),
-        "}",
-    ]
     outward = [
         "{T} *restrict r = R[i], *restrict p = P[i];",
         *e.local_pose("r", "p", False),
         *(["{", *ind(_velocity(e)), "}"] if velocity else []),
         *_acceleration(e, velocity, velocity),
-        *wrench,
+        *_wrench(e, "seg_inertia[i]", "s", velocity),
     ]
-    arrays = f"{{T}} R[{n}][9], P[{n}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
+    arrays = f"{{T}} R[{max(1, n)}][9], P[{max(1, n)}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
     state = (
         f"{{T}} V[{n + 1}][6], A[{n + 1}][6], F[{n + 1}][6]; /* twist, acceleration (with -g), wrench; aligned frames */"
         if velocity
@@ -204,9 +215,31 @@ def rne(e: Emitter, kind: str) -> tuple[Lines, Lines]:
         *e.trig_lines(),
         arrays,
         state,
-        *([_zero("V[0]", 6, z)] if velocity else []),
-        f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
-        _zero("F[0]", 6, z) + " /* the root: a sink */",
+    ]
+    if e.floating:
+        body += [
+            "/* slot 0: the floating base (its twist and acceleration from qd, qdd; gravity in its frame) */",
+            "{",
+            *ind(
+                [
+                    "{T} rb[9], pb[3];",
+                    *e.base_pose("rb", "pb"),
+                    "(void)pb;",
+                    *(_base_twist(e, "V[0]", "qd") if velocity else []),
+                    *(_base_twist(e, "A[0]", "qdd") if velocity else [_zero("A[0]", 6, z)]),
+                    *(f"A[0][{3 + k}] += rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};" for k in range(3)),
+                ]
+            ),
+            "}",
+            *_wrench(e, "base_inertia[0]", "0", velocity),
+        ]
+    else:
+        body += [
+            *([_zero("V[0]", 6, z)] if velocity else []),
+            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+            _zero("F[0]", 6, z) + " /* the root: a sink */",
+        ]
+    body += [
         "/* outward: transforms, twists, accelerations, the wrench each segment needs */",
         *_outward(e, outward),
     ]
@@ -218,23 +251,30 @@ def rne(e: Emitter, kind: str) -> tuple[Lines, Lines]:
                 [
                     "const {T} *restrict c = body_c[k], *restrict x = f_ext[k];",
                     "{T} *restrict y = F[body_slot[k]];",
-                    *[line.replace("+=", "-=").replace("-= n", "-= n") for line in e.add_to_proximal("c", "(c + 9)", "x", "y")],
+                    *[line.replace("+=", "-=") for line in e.add_to_proximal("c", "(c + 9)", "x", "y")],
                 ]
             ),
             "}",
         ]
+    if e.mimic:
+        body.append(f"for (i = 0; i < {e.nv}; i++) tau[i] = {z};")
     body += [
         "/* inward: joint forces, and each wrench carried to the parent */",
         *_inward(
             e,
             [
-                *_by_kind(e, ["tau[i] = F[s][2];"], ["tau[i] = F[s][5];"]),
+                *_by_kind(e, [e.force_out("tau", "F[s][2]")], [e.force_out("tau", "F[s][5]")]),
                 "{",
                 *ind(e.add_to_proximal("R[i]", "P[i]", "F[s]", "F[ps]")),
                 "}",
             ],
         ),
     ]
+    if e.floating:
+        body += [
+            "/* the floating base: [force; moment] in its frame */",
+            "tau[0] = F[0][3]; tau[1] = F[0][4]; tau[2] = F[0][5]; tau[3] = F[0][0]; tau[4] = F[0][1]; tau[5] = F[0][2];",
+        ]
     return tables, body
 
 
@@ -242,8 +282,32 @@ def _world_outward(e: Emitter, extra: Lines) -> Lines:
     return _outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), "{", *ind(e.world_pose("ps", "s")), "}", *extra])
 
 
+def _base_subspace(e: Emitter) -> Lines:
+    """SB[k] (k = 0..5): the floating base's motion subspace in root coordinates at the root origin,
+    columns in Pinocchio's order (linear x y z, angular x y z of the base frame)."""
+    z = e.lit(0.0)
+    out = [f"{{T}} SB[6][6];"]
+    for k in range(3):
+        out.append(f"SB[{k}][0] = {z}; SB[{k}][1] = {z}; SB[{k}][2] = {z}; "
+                   f"SB[{k}][3] = W[0][{k}]; SB[{k}][4] = W[0][{3 + k}]; SB[{k}][5] = W[0][{6 + k}];")
+    for k in range(3):
+        c = 3 + k
+        out += [
+            f"SB[{c}][0] = W[0][{k}]; SB[{c}][1] = W[0][{3 + k}]; SB[{c}][2] = W[0][{6 + k}];",
+            f"SB[{c}][3] = Wp[0][1] * W[0][{6 + k}] - Wp[0][2] * W[0][{3 + k}];",
+            f"SB[{c}][4] = Wp[0][2] * W[0][{k}] - Wp[0][0] * W[0][{6 + k}];",
+            f"SB[{c}][5] = Wp[0][0] * W[0][{3 + k}] - Wp[0][1] * W[0][{k}];",
+        ]
+    return out
+
+
+def _dot6(a: str, b: str) -> str:
+    return " + ".join(f"{a}[{k}] * {b}[{k}]" for k in range(6))
+
+
 def crba(e: Emitter) -> tuple[Lines, Lines]:
     n = e.n
+    nv = e.nv
     tables = e.segment_tables(True)
     tables += e._int_table(
         "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
@@ -256,9 +320,14 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, root coordinates at the root origin */",
         f"{{T}} IC[{n + 1}][10]; /* composite inertias, root coordinates: m, h (3), I (xx xy xz yy yz zz) */",
-        f"{{T}} F[{n}][6]; /* F = IC S of each joint */",
+        f"{{T}} F[{max(1, n)}][6]; /* F = IC S of each joint */",
         *e.world_root(),
-        _zero("IC[0]", 10, z),
+    ]
+    if e.floating:
+        body += ["{", *ind(e.world_inertia("IC[0]", "base_inertia[0]", "0")), "}"]
+    else:
+        body.append(_zero("IC[0]", 10, z))
+    body += [
         "/* outward: world poses, motion subspaces, inertias in root coordinates */",
         *_world_outward(e, [*e.motion_subspace(), *ic_world]),
         "/* inward: composite inertias (IC_parent += IC) and F = IC S */",
@@ -271,39 +340,91 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
                 "for (j = 0; j < 10; j++) IC[ps][j] += I[j];",
             ],
         ),
-        "/* M[i][j] = M[j][i] = S_j . F_i for i in the subtree of j, 0 elsewhere */",
-        f"for (j = 0; j < {n}; j++) {{",
-        *ind(
-            [
-                "const {T} *restrict y = S[j + 1];",
-                "const int last = seg_last[j];",
-                f"for (i = j; i <= last; i++) {{",
-                "    M[i][j] = M[j][i] = y[0] * F[i][0] + y[1] * F[i][1] + y[2] * F[i][2] + y[3] * F[i][3]"
-                " + y[4] * F[i][4] + y[5] * F[i][5];",
-                "}",
-                f"for (i = last + 1; i < {n}; i++) M[i][j] = M[j][i] = {z};",
-            ]
-        ),
-        "}",
     ]
+    if e.mimic:
+        body += [
+            f"for (i = 0; i < {nv}; i++) for (j = 0; j < {nv}; j++) M[i][j] = {z};",
+            "/* M = G^T M_full G: M_full[i][j] = S_j . F_i for i in the subtree of j, added at the coordinates */",
+            f"for (j = 0; j < {n}; j++) {{",
+            *ind(
+                [
+                    "const {T} *restrict y = S[j + 1];",
+                    "const int last = seg_last[j], vj = seg_v[j];",
+                    "const {T} gj = seg_g[j];",
+                    f"M[vj][vj] += gj * gj * ({_dot6('y', 'F[j]')});",
+                    "for (i = j + 1; i <= last; i++) {",
+                    f"    const {{T}} mij = seg_g[i] * gj * ({_dot6('y', 'F[i]')});",
+                    "    M[seg_v[i]][vj] += mij;",
+                    "    M[vj][seg_v[i]] += mij;",
+                    "}",
+                ]
+            ),
+            "}",
+        ]
+    else:
+        off = 6 if e.floating else 0
+        body += [
+            "/* M[i][j] = M[j][i] = S_j . F_i for i in the subtree of j, 0 elsewhere */",
+            f"for (j = 0; j < {n}; j++) {{",
+            *ind(
+                [
+                    "const {T} *restrict y = S[j + 1];",
+                    "const int last = seg_last[j];",
+                    "for (i = j; i <= last; i++) {",
+                    f"    M[i + {off}][j + {off}] = M[j + {off}][i + {off}] = {_dot6('y', 'F[i]')};",
+                    "}",
+                    f"for (i = last + 1; i < {n}; i++) M[i + {off}][j + {off}] = M[j + {off}][i + {off}] = {z};",
+                ]
+            ),
+            "}",
+        ]
+    if e.floating:
+        gi = "seg_g[i] * " if e.mimic else ""
+        col = e.vindex()
+        acc = "+=" if e.mimic else "="
+        body += [
+            "/* the floating base: its 6 columns (every joint is in its subtree) */",
+            "{",
+            *ind(
+                [
+                    *_base_subspace(e),
+                    "for (j = 0; j < 6; j++) {",
+                    "    const {T} *restrict I = IC[0], *restrict x = SB[j];",
+                    *ind(e.inertia_apply("I", "x", "n", "f")),
+                    "    const {T} fb[6] = {n0, n1, n2, f0, f1, f2};",
+                    "    for (i = 0; i <= j; i++) M[i][j] = M[j][i] = " + _dot6("SB[i]", "fb") + ";",
+                    "}",
+                    f"for (i = 0; i < {n}; i++) {{",
+                    "    for (j = 0; j < 6; j++) {",
+                    f"        const {{T}} m = {gi}({_dot6('SB[j]', 'F[i]')});",
+                    f"        M[{col}][j] {acc} m;",
+                    f"        M[j][{col}] {acc} m;",
+                    "    }",
+                    "}",
+                ]
+            ),
+            "}",
+        ]
     return tables, body
 
 
 def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
-    n, z = e.n, e.lit(0.0)
+    n, z, nv = e.n, e.lit(0.0), e.nv
     slot = end[0]
     chain = e.t.ancestors(slot - 1)
-    tables = e.segment_tables(False) + _end_table(e, end, end_name)
-    tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
+    zero_j = f"for (k = 0; k < 6; k++) for (i = 0; i < {nv}; i++) J[k][i] = {z};"
+    if not chain and not e.floating:  # the end frame is welded to the root
+        return [], ["int i, k;", "(void)q;", zero_j]
+    tables = (e.segment_tables(False) if chain else e.base_tables(False)) + _end_table(e, end, end_name)
+    if chain:
+        tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
     body = [
         "int i, k;",
-        *e.trig_lines(),
+        *(e.trig_lines() if chain else []),
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         *e.world_root(),
-        f"for (k = 0; k < 6; k++) for (i = 0; i < {n}; i++) J[k][i] = {z};",
+        zero_j,
     ]
-    if not chain:  # the end frame is welded to the root
-        return [], ["int i, k;", "(void)q;", f"for (k = 0; k < 6; k++) for (i = 0; i < {n}; i++) J[k][i] = {z};"]
     loop = [
         "const int s = chain[k] + 1, ps = seg_parent[chain[k]];",
         "i = chain[k];",
@@ -313,41 +434,47 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
         *ind(e.world_pose("ps", "s")),
         "}",
     ]
+
+    def put(row: int, value: str) -> str:
+        if e.mimic:
+            return f"J[{row}][seg_v[i]] += seg_g[i] * ({value});"
+        return f"J[{row}][{e.vindex()}] = {value};"
+
     col_rev = [
         "const {T} d0 = pe0 - Wp[s][0], d1 = pe1 - Wp[s][1], d2 = pe2 - Wp[s][2];",
-        "J[0][i] = W[s][2]; J[1][i] = W[s][5]; J[2][i] = W[s][8];",
-        "J[3][i] = W[s][5] * d2 - W[s][8] * d1;",
-        "J[4][i] = W[s][8] * d0 - W[s][2] * d2;",
-        "J[5][i] = W[s][2] * d1 - W[s][5] * d0;",
+        put(0, "W[s][2]"), put(1, "W[s][5]"), put(2, "W[s][8]"),
+        put(3, "W[s][5] * d2 - W[s][8] * d1"),
+        put(4, "W[s][8] * d0 - W[s][2] * d2"),
+        put(5, "W[s][2] * d1 - W[s][5] * d0"),
     ]
-    col_pri = [f"J[0][i] = {z}; J[1][i] = {z}; J[2][i] = {z};", "J[3][i] = W[s][2]; J[4][i] = W[s][5]; J[5][i] = W[s][8];"]
-    body += [
-        "/* world poses along the chain */",
-        f"for (k = 0; k < {len(chain)}; k++) {{",
-        *ind(loop),
-        "}",
-        "{",
-        *ind(
-            [
-                "/* the end frame's origin; then one column per joint of the chain */",
-                "const {T} *restrict c = end_c[0], *restrict R = W[end_slot], *restrict o = Wp[end_slot];",
-                "const {T} pe0 = o[0] + R[0] * c[9] + R[1] * c[10] + R[2] * c[11];",
-                "const {T} pe1 = o[1] + R[3] * c[9] + R[4] * c[10] + R[5] * c[11];",
-                "const {T} pe2 = o[2] + R[6] * c[9] + R[7] * c[10] + R[8] * c[11];",
-                "(void)pe0; (void)pe1; (void)pe2; /* unused when every joint is prismatic */",
-                f"for (k = 0; k < {len(chain)}; k++) {{",
-                *ind(
-                    [
-                        "const int s = chain[k] + 1;",
-                        "i = chain[k];",
-                        *_by_kind(e, col_rev, col_pri),
-                    ]
-                ),
-                "}",
-            ]
-        ),
-        "}",
+    col_pri = [put(3, "W[s][2]"), put(4, "W[s][5]"), put(5, "W[s][8]")]
+    inner = [
+        "/* the end frame's origin; then one column per joint of the chain */",
+        "const {T} *restrict c = end_c[0], *restrict R = W[end_slot], *restrict o = Wp[end_slot];",
+        "const {T} pe0 = o[0] + R[0] * c[9] + R[1] * c[10] + R[2] * c[11];",
+        "const {T} pe1 = o[1] + R[3] * c[9] + R[4] * c[10] + R[5] * c[11];",
+        "const {T} pe2 = o[2] + R[6] * c[9] + R[7] * c[10] + R[8] * c[11];",
+        "(void)pe0; (void)pe1; (void)pe2; /* unused when every joint is prismatic */",
     ]
+    if chain:
+        body += ["/* world poses along the chain */", f"for (k = 0; k < {len(chain)}; k++) {{", *ind(loop), "}"]
+        inner += [
+            f"for (k = 0; k < {len(chain)}; k++) {{",
+            *ind(["const int s = chain[k] + 1;", "i = chain[k];", *_by_kind(e, col_rev, col_pri)]),
+            "}",
+        ]
+    if e.floating:
+        inner += [
+            "/* the floating base: linear (base axes), then angular columns */",
+            "for (k = 0; k < 3; k++) {",
+            "    const {T} ax = W[0][k], ay = W[0][3 + k], az = W[0][6 + k];",
+            "    const {T} d0 = pe0 - Wp[0][0], d1 = pe1 - Wp[0][1], d2 = pe2 - Wp[0][2];",
+            "    J[3][k] = ax; J[4][k] = ay; J[5][k] = az;",
+            "    J[0][3 + k] = ax; J[1][3 + k] = ay; J[2][3 + k] = az;",
+            "    J[3][3 + k] = ay * d2 - az * d1; J[4][3 + k] = az * d0 - ax * d2; J[5][3 + k] = ax * d1 - ay * d0;",
+            "}",
+        ]
+    body += ["{", *ind(inner), "}"]
     return tables, body
 
 
@@ -358,7 +485,7 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
     tables = e.segment_tables(True)
     six = [
         "/* IA = the 6x6 spatial inertia [I, [h]x; [h]x^T, m 1] (row-major), pA = v x* I v */",
-        "{T} *restrict ia = IA[s];",
+        "{T} *restrict ia = IA[SLOT];",
         "const {T} m = I[0], h0 = I[1], h1 = I[2], h2 = I[3];",
         "ia[0] = I[4]; ia[1] = I[5]; ia[2] = I[6]; ia[6] = I[5]; ia[7] = I[7]; ia[8] = I[8];",
         "ia[12] = I[6]; ia[13] = I[8]; ia[14] = I[9];",
@@ -369,12 +496,12 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
         f"ia[21] = m; ia[22] = {z}; ia[23] = {z}; ia[27] = {z}; ia[28] = m; ia[29] = {z};",
         f"ia[33] = {z}; ia[34] = {z}; ia[35] = m;",
         *e.inertia_apply("I", "v", "nv", "fv"),
-        "PA[s][0] = v[1] * nv2 - v[2] * nv1 + v[4] * fv2 - v[5] * fv1;",
-        "PA[s][1] = v[2] * nv0 - v[0] * nv2 + v[5] * fv0 - v[3] * fv2;",
-        "PA[s][2] = v[0] * nv1 - v[1] * nv0 + v[3] * fv1 - v[4] * fv0;",
-        "PA[s][3] = v[1] * fv2 - v[2] * fv1;",
-        "PA[s][4] = v[2] * fv0 - v[0] * fv2;",
-        "PA[s][5] = v[0] * fv1 - v[1] * fv0;",
+        "PA[SLOT][0] = v[1] * nv2 - v[2] * nv1 + v[4] * fv2 - v[5] * fv1;",
+        "PA[SLOT][1] = v[2] * nv0 - v[0] * nv2 + v[5] * fv0 - v[3] * fv2;",
+        "PA[SLOT][2] = v[0] * nv1 - v[1] * nv0 + v[3] * fv1 - v[4] * fv0;",
+        "PA[SLOT][3] = v[1] * fv2 - v[2] * fv1;",
+        "PA[SLOT][4] = v[2] * fv0 - v[0] * fv2;",
+        "PA[SLOT][5] = v[0] * fv1 - v[1] * fv0;",
     ]
     outward1 = [
         *e.motion_subspace(),
@@ -383,8 +510,9 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
             [
                 "/* twist, and the bias acceleration c = v x S qd */",
                 "{T} *restrict v = V[s], *restrict x = S[s];",
-                "const {T} a0 = x[0] * qd[i], a1 = x[1] * qd[i], a2 = x[2] * qd[i];",
-                "const {T} b0 = x[3] * qd[i], b1 = x[4] * qd[i], b2 = x[5] * qd[i];",
+                f"const {{T}} qdi = {e.vexpr('qd')};",
+                "const {T} a0 = x[0] * qdi, a1 = x[1] * qdi, a2 = x[2] * qdi;",
+                "const {T} b0 = x[3] * qdi, b1 = x[4] * qdi, b2 = x[5] * qdi;",
                 "v[0] = V[ps][0] + a0; v[1] = V[ps][1] + a1; v[2] = V[ps][2] + a2;",
                 "v[3] = V[ps][3] + b0; v[4] = V[ps][4] + b1; v[5] = V[ps][5] + b2;",
                 "C[s][0] = v[1] * a2 - v[2] * a1; C[s][1] = v[2] * a0 - v[0] * a2; C[s][2] = v[0] * a1 - v[1] * a0;",
@@ -392,7 +520,7 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
                 "C[s][4] = v[2] * b0 - v[0] * b2 + v[5] * a0 - v[3] * a2;",
                 "C[s][5] = v[0] * b1 - v[1] * b0 + v[3] * a1 - v[4] * a0;",
                 "{",
-                *ind(["{T} I[10];", "{", *ind(e.world_inertia("I")), "}", *six]),
+                *ind(["{T} I[10];", "{", *ind(e.world_inertia("I")), "}", *(x.replace("SLOT", "s") for x in six)]),
                 "}",
             ]
         ),
@@ -412,7 +540,7 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
         "    uc += u[k] * c[k];",
         "}",
         "Dinv[s] = 1 / d;",
-        "Uu[s] = tau[i] - ux;",
+        f"Uu[s] = tau[{e.vindex()}] - ux;",
         "w = Dinv[s] * (Uu[s] - uc);",
         "for (k = 0; k < 6; k++) {",
         "    const {T} uk = u[k] * Dinv[s];",
@@ -425,7 +553,7 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
         "{T} *restrict a = A[s], qa;",
         "for (k = 0; k < 6; k++) a[k] = A[ps][k] + C[s][k];",
         "qa = (Uu[s] - (u[0] * a[0] + u[1] * a[1] + u[2] * a[2] + u[3] * a[3] + u[4] * a[4] + u[5] * a[5])) * Dinv[s];",
-        "qdd[i] = qa;",
+        f"qdd[{e.vindex()}] = qa;",
         "for (k = 0; k < 6; k++) a[k] += x[k] * qa;",
     ]
     body = [
@@ -436,15 +564,130 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
         f"{{T}} IA[{n + 1}][36], PA[{n + 1}][6]; /* articulated inertias and bias wrenches */",
         f"{{T}} U[{n + 1}][6], Dinv[{n + 1}], Uu[{n + 1}]; /* U = IA S, 1 / (S^T U), u = tau - S^T pA */",
         *e.world_root(),
-        _zero("V[0]", 6, z),
-        f"for (k = 0; k < 36; k++) IA[0][k] = {z};",
-        _zero("PA[0]", 6, z),
-        f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+        *(_aba_base_init(e, six) if e.floating else [
+            _zero("V[0]", 6, z),
+            f"for (k = 0; k < 36; k++) IA[0][k] = {z};",
+            _zero("PA[0]", 6, z),
+            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+        ]),
         "/* pass 1 (outward): world poses, S, twists, bias accelerations, rigid-body inertias */",
         *_world_outward(e, outward1),
         "/* pass 2 (inward): project each articulated inertia through its joint into the parent */",
         *_inward(e, inward),
+        *(_aba_base_solve(e) if e.floating else []),
         "/* pass 3 (outward): accelerations */",
         *_outward(e, outward2),
     ]
     return tables, body
+
+
+def _aba_base_init(e: Emitter, six: Lines) -> Lines:
+    """Slot 0 = the floating base: its twist in root coordinates, its rigid-body inertia and bias."""
+    z = e.lit(0.0)
+    return [
+        "{",
+        *ind(
+            [
+                "/* the base twist (base frame, from qd) in root coordinates at the root origin */",
+                "const {T} *restrict R = W[0], *restrict o = Wp[0];",
+                "{T} *restrict v = V[0];",
+                *(f"v[{k}] = R[{3 * k}] * qd[3] + R[{3 * k + 1}] * qd[4] + R[{3 * k + 2}] * qd[5];" for k in range(3)),
+                *(f"v[{3 + k}] = R[{3 * k}] * qd[0] + R[{3 * k + 1}] * qd[1] + R[{3 * k + 2}] * qd[2];" for k in range(3)),
+                "v[3] += o[1] * v[2] - o[2] * v[1]; v[4] += o[2] * v[0] - o[0] * v[2]; v[5] += o[0] * v[1] - o[1] * v[0];",
+                _zero("C[0]", 6, z),
+                "{",
+                *ind(["{T} I[10];", "{", *ind(e.world_inertia("I", "base_inertia[0]", "0")), "}",
+                      *(x.replace("SLOT", "0") for x in six)]),
+                "}",
+            ]
+        ),
+        "}",
+    ]
+
+
+def _aba_base_solve(e: Emitter) -> Lines:
+    """a_0 = IA_0^-1 (X* tau_base - pA_0) by a 6x6 LDL^T (IA_0 symmetric positive definite), then the base's qdd."""
+    g = [e.lit(v) for v in e.gravity]
+    return [
+        "/* the floating base: IA_0 a_0 = (its joint force in root coordinates) - pA_0, solved by LDL^T */",
+        "{",
+        *ind(
+            [
+                "const {T} *restrict R = W[0], *restrict o = Wp[0];",
+                "{T} L[6][6], b[6], d[6], t0, t1, t2;",
+                "int j, m;",
+                *(f"b[{3 + k}] = R[{3 * k}] * tau[0] + R[{3 * k + 1}] * tau[1] + R[{3 * k + 2}] * tau[2];" for k in range(3)),
+                *(f"b[{k}] = R[{3 * k}] * tau[3] + R[{3 * k + 1}] * tau[4] + R[{3 * k + 2}] * tau[5];" for k in range(3)),
+                "b[0] += o[1] * b[5] - o[2] * b[4]; b[1] += o[2] * b[3] - o[0] * b[5]; b[2] += o[0] * b[4] - o[1] * b[3];",
+                "for (k = 0; k < 6; k++) b[k] -= PA[0][k];",
+                "for (j = 0; j < 6; j++) {",
+                "    {T} dj = IA[0][6 * j + j];",
+                "    for (m = 0; m < j; m++) dj -= L[j][m] * L[j][m] * d[m];",
+                "    d[j] = dj;",
+                "    for (k = j + 1; k < 6; k++) {",
+                "        {T} x = IA[0][6 * k + j];",
+                "        for (m = 0; m < j; m++) x -= L[k][m] * L[j][m] * d[m];",
+                "        L[k][j] = x / dj;",
+                "    }",
+                "}",
+                "for (k = 0; k < 6; k++) for (m = 0; m < k; m++) b[k] -= L[k][m] * b[m];",
+                "for (k = 0; k < 6; k++) b[k] /= d[k];",
+                "for (k = 5; k >= 0; k--) for (m = k + 1; m < 6; m++) b[k] -= L[m][k] * b[m];",
+                "for (k = 0; k < 6; k++) A[0][k] = b[k];",
+                "/* qdd of the base: (a_0 + [0; g]) in the base frame, [linear; angular] */",
+                f"b[3] += {g[0]}; b[4] += {g[1]}; b[5] += {g[2]};",
+                "t0 = b[3] + b[1] * o[2] - b[2] * o[1];",
+                "t1 = b[4] + b[2] * o[0] - b[0] * o[2];",
+                "t2 = b[5] + b[0] * o[1] - b[1] * o[0];",
+                *(f"qdd[{3 + k}] = R[{k}] * b[0] + R[{3 + k}] * b[1] + R[{6 + k}] * b[2];" for k in range(3)),
+                *(f"qdd[{k}] = R[{k}] * t0 + R[{3 + k}] * t1 + R[{6 + k}] * t2;" for k in range(3)),
+            ]
+        ),
+        "}",
+    ]
+
+
+def aba_constrained(e: Emitter, nq: int) -> tuple[Lines, Lines, Lines]:
+    """ABA of a model with mimic joints: M(q) qdd = tau - h(q, qd) in the reduced coordinates, with
+    ``M`` (the CRBA below, ``M = Gᵀ M_full G``) and ``h`` (the RNE below with qdd = 0, ``Gᵀ h_full``)
+    solved by an LDLᵀ factorization (M symmetric positive definite). Returns (tables, helper functions,
+    body)."""
+    nv, z = e.nv, e.lit(0.0)
+    tab_m, body_m = crba(e)
+    _, body_h = rne(e, "rne")
+    T = "{T}"
+    helpers = [
+        f"/* the joint-space mass matrix (as {e.T} crba) */",
+        f"static void mass_matrix(const {T} q[restrict static {nq}], {T} M[restrict static {nv}][{nv}])",
+        "{",
+        *ind(body_m),
+        "}",
+        "",
+        "/* the bias forces h(q, qd) = RNE(q, qd, 0) */",
+        f"static void bias_forces(const {T} q[restrict static {nq}], const {T} qd[restrict static {nv}],",
+        f"                        const {T} qdd[restrict static {nv}], {T} tau[restrict static {nv}])",
+        "{",
+        *ind(body_h),
+        "}",
+    ]
+    body = [
+        "int i, j, k;",
+        f"{T} M[{nv}][{nv}], h[{nv}], zero[{nv}], d[{nv}];",
+        f"for (i = 0; i < {nv}; i++) zero[i] = {z};",
+        "mass_matrix(q, M);",
+        "bias_forces(q, qd, zero, h);",
+        f"for (i = 0; i < {nv}; i++) qdd[i] = tau[i] - h[i];",
+        "/* M = L D L^T in place (L below the diagonal), then L D L^T qdd = tau - h */",
+        f"for (j = 0; j < {nv}; j++) {{",
+        "    for (k = 0; k < j; k++) M[j][j] -= M[j][k] * M[j][k] * d[k];",
+        "    d[j] = M[j][j];",
+        f"    for (i = j + 1; i < {nv}; i++) {{",
+        "        for (k = 0; k < j; k++) M[i][j] -= M[i][k] * M[j][k] * d[k];",
+        "        M[i][j] /= d[j];",
+        "    }",
+        "}",
+        f"for (i = 0; i < {nv}; i++) for (k = 0; k < i; k++) qdd[i] -= M[i][k] * qdd[k];",
+        f"for (i = 0; i < {nv}; i++) qdd[i] /= d[i];",
+        f"for (i = {nv} - 1; i >= 0; i--) for (k = i + 1; k < {nv}; k++) qdd[i] -= M[k][i] * qdd[k];",
+    ]
+    return tab_m, helpers, body

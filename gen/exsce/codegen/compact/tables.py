@@ -97,6 +97,10 @@ class Segment:
     h: tuple[float, float, float]  # first moment m c, aligned frame
     inertia: tuple[float, ...]  # rotational inertia about the aligned origin: xx, xy, xz, yy, yz, zz
     bodies: tuple[str, ...]
+    q: int = 0  # index in q of its coordinate (a mimic joint: its master's)
+    v: int = 0  # index in qd/qdd/tau of its coordinate (a mimic joint: its master's)
+    g: float = 1.0  # q_joint = g q[q] + o (1, 0 without mimic)
+    o: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -113,9 +117,24 @@ class BodyRow:
 
 
 @dataclass(frozen=True)
+class Base:
+    """The floating base (slot 0): the constant pose of its free-flyer frame and the inertia of the
+    bodies welded to it (in the base frame)."""
+
+    joint: str
+    x0: Rt
+    mass: float
+    h: tuple[float, float, float]
+    inertia: tuple[float, ...]
+    bodies: tuple[str, ...]
+
+
+@dataclass(frozen=True)
 class Tables:
     segments: tuple[Segment, ...]
     bodies: tuple[BodyRow, ...]  # model.bodies[1:]
+    base: Base | None = None  # a floating base: slot 0 is the base instead of the fixed root
+    mimic: bool = False
 
     @property
     def has_prismatic(self) -> bool:
@@ -145,13 +164,33 @@ def _transpose(r: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def build_tables(model: RobotModel) -> Tables:
-    """The segments and body rows of a fixed-base ``model`` (joints in coordinate order)."""
+    """The segments and body rows of ``model`` (1-DoF joints in model order; a floating base is slot 0)."""
+    from exsce.errors import UsageError
+
     seg_of: dict[str, int] = {model.root: -1}
     c_of: dict[str, Rt] = {model.root: IDENTITY}
     raw: list[dict] = []
+    qi: dict[str, int] = {}
+    vi: dict[str, int] = {}
+    nq = nv = 0
+    for j in model.movable_joints():
+        qi[j.name], vi[j.name] = nq, nv
+        nq, nv = nq + j.nq, nv + j.dof
+    base: dict | None = None
     for j in model.joints:
         parent_c = c_of[j.parent]
         x = _mul(_mul(parent_c, _rt(j.placement)), (IDENTITY[0], tuple(float(v) for v in j.offset)))
+        if j.type is JointType.FLOATING:
+            if j.parent != model.root or qi[j.name] != 0:
+                raise UsageError(f"{model.name}: joint '{j.name}': a floating joint must be the root's first joint")
+            base = {"joint": j.name, "x0": x}
+            seg_of[j.child] = -1
+            c_of[j.child] = IDENTITY
+            continue
+        if base is not None and j.parent == model.root:
+            raise UsageError(
+                f"{model.name}: joint '{j.name}': on a floating model only the floating joint may leave the root"
+            )
         if j.type is JointType.FIXED:
             seg_of[j.child] = seg_of[j.parent]
             c_of[j.child] = x
@@ -166,6 +205,7 @@ def build_tables(model: RobotModel) -> Tables:
                 "kind": REVOLUTE if j.type is JointType.REVOLUTE else PRISMATIC,
                 "x0": x0,
                 "align_identity": a == IDENTITY[0],
+                **_coordinate(j, qi, vi),
             }
         )
         seg_of[j.child] = index
@@ -176,7 +216,19 @@ def build_tables(model: RobotModel) -> Tables:
         m, h, inertia = _merge(model, members, c_of)
         segments.append(Segment(**row, mass=m, h=h, inertia=inertia, bodies=tuple(b.name for b in members)))
     bodies = tuple(BodyRow(b.name, seg_of[b.name], c_of[b.name]) for b in model.bodies[1:])
-    return Tables(tuple(segments), bodies)
+    floating = None
+    if base is not None:
+        members = [b for b in model.bodies[1:] if seg_of[b.name] == -1]
+        m, h, inertia = _merge(model, members, c_of)
+        floating = Base(base["joint"], base["x0"], m, h, inertia, tuple(b.name for b in members))
+    return Tables(tuple(segments), bodies, floating, bool(model.mimic_joints()))
+
+
+def _coordinate(j, qi: dict[str, int], vi: dict[str, int]) -> dict:
+    if j.mimic is None:
+        return {"q": qi[j.name], "v": vi[j.name]}
+    m = j.mimic
+    return {"q": qi[m.joint], "v": vi[m.joint], "g": float(m.multiplier), "o": float(m.offset)}
 
 
 def _merge(model: RobotModel, members: list, c_of: dict[str, Rt]) -> tuple[float, tuple, tuple]:
