@@ -14,9 +14,8 @@ from hypothesis import strategies as st
 
 from exsce.model import load_default_model
 
-from codegen_support import HAND_MODELS, chain_model, compile_model
-from strategies import robot_models
-from test_codegen_pinocchio import check_all
+from codegen_support import HAND_MODELS, chain_model, check_all, compile_model
+from strategies import floating_models, robot_models
 
 COMPACT = {"shape": "compact", "extra": ["-O1"]}
 
@@ -39,7 +38,7 @@ def test_compact_other_gravity_and_libm_trig(tmp_path):
     check_all(model, cs, np.random.default_rng(13), gravity=g)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 @given(model=robot_models(min_joints=1, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
 def test_compact_random_trees_match_pinocchio(model, seed):
     assume(model.dof > 0)
@@ -48,7 +47,7 @@ def test_compact_random_trees_match_pinocchio(model, seed):
         check_all(model, cs, np.random.default_rng(seed), states=4)
 
 
-@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=2, deadline=None, suppress_health_check=list(HealthCheck))
 @given(model=robot_models(min_joints=30, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
 def test_unrolled_random_trees_up_to_40_joints_match_pinocchio(model, seed):
     """The unrolled shape at the large end of the range (compiled at -O0: its build is the long part)."""
@@ -58,3 +57,11 @@ def test_unrolled_random_trees_up_to_40_joints_match_pinocchio(model, seed):
         cs = compile_model(model, Path(d), shape="unrolled")
         assert time.monotonic() - start < 120.0
         check_all(model, cs, np.random.default_rng(seed), states=3)
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))
+@given(model=floating_models(min_joints=20, max_joints=40), seed=st.integers(0, 2**32 - 1))
+def test_compact_large_floating_trees_match_pinocchio(model, seed):
+    """The floating-base compact solvers (Pinocchio's free-flyer) on trees of 20 to 40 joints."""
+    with tempfile.TemporaryDirectory() as d:
+        check_all(model, compile_model(model, Path(d), **COMPACT), np.random.default_rng(seed), states=3)

@@ -17,9 +17,9 @@ from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
 from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.model.index import Mimic
+from test_codegen_c import _Checks, _preprocessed
 
 from codegen_support import CFLAGS, HAND_MODELS, chain_model, compilers, write_generated
-from test_codegen_c import _Checks, _preprocessed
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +78,18 @@ def test_cli_bad_code_shape_exits_2(capsys, tmp_path):
 def test_cli_code_shape_pairs(tmp_path):
     out = tmp_path / "out"
     r = subprocess.run(
-        [sys.executable, "-m", "exsce.cli", "generate", "--target", "print", "--code-shape", "rne=compact", "-o", str(out)],
+        [
+            sys.executable,
+            "-m",
+            "exsce.cli",
+            "generate",
+            "--target",
+            "print",
+            "--code-shape",
+            "rne=compact",
+            "-o",
+            str(out),
+        ],
         capture_output=True,
         text=True,
         timeout=120,
@@ -95,7 +106,10 @@ def test_same_header_deterministic_and_linear(gen3):
     assert compact.files() == generate_sources(gen3, shape="compact").files()
     for fn in compact.functions.values():
         assert fn.algorithm.parameters["code-shape"] == "compact" and not fn.algorithm.schedule
-    sizes = {n: sum(len(f.source) for f in generate_sources(_chain(n), shape="compact").functions.values()) for n in (20, 40, 80)}
+    sizes = {
+        n: sum(len(f.source) for f in generate_sources(_chain(n), shape="compact").functions.values())
+        for n in (20, 40, 80)
+    }
     # one table row per joint and body: the increments per joint are equal
     assert abs((sizes[80] - sizes[40]) / 40 - (sizes[40] - sizes[20]) / 20) < 0.05 * (sizes[40] - sizes[20]) / 20
 
@@ -106,26 +120,43 @@ def test_compact_compiles_warning_free(compiler, precision, tmp_path):
     model = chain_model(HAND_MODELS["offsets-and-fixed"])
     sources = write_generated(generate_sources(model, shape="compact", precision=precision), tmp_path)
     for src in sources:
-        cmd = [compiler, *CFLAGS, "-O2", "-Wdouble-promotion", "-Wshadow", "-I", str(tmp_path / "include"), "-c", str(src)]
+        cmd = [
+            compiler,
+            *CFLAGS,
+            "-O2",
+            "-Wdouble-promotion",
+            "-Wshadow",
+            "-I",
+            str(tmp_path / "include"),
+            "-c",
+            str(src),
+        ]
         r = subprocess.run([*cmd, "-o", str(src) + ".o"], capture_output=True, text=True)
         assert r.returncode == 0 and not r.stderr, r.stderr
 
 
-def test_compact_pycparser_no_heap_recursion_vla(gen3, tmp_path):
-    sources = write_generated(generate_sources(gen3, shape="compact", trig="batch"), tmp_path)
+@pytest.mark.parametrize("which", ["gen3", "floating-mimic"])
+def test_compact_pycparser_no_heap_recursion_vla(which, gen3, tmp_path):
+    from exsce.model.floating import with_floating_base
+
+    model = gen3
+    if which == "floating-mimic":
+        base = chain_model(HAND_MODELS["rrp"])
+        mimic = dataclasses.replace(base.joints[1], mimic=Mimic(base.joints[0].name, 2.0, 0.1))
+        model = with_floating_base(dataclasses.replace(base, joints=(base.joints[0], mimic, *base.joints[2:])))
+    sources = write_generated(generate_sources(model, shape="compact", trig="batch"), tmp_path)
     parser = c_parser.CParser()
     for src in sources:
         ast = parser.parse(_preprocessed(src, tmp_path / "include"), filename=str(src))
         checks = _Checks()
         checks.visit(ast)
         called = {name for _, name in checks.calls}
-        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n"}, called
+        # the ABA of a mimic model calls the file's own static mass_matrix and bias_forces
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", "mass_matrix", "bias_forces"}, called
         assert not any(fn == name for fn, name in checks.calls), "recursion"
         assert all(type(d).__name__ == "Constant" for d in checks.array_dims), "VLA or unsized array"
         for word in ("malloc", "calloc", "realloc", "free(", "alloca"):
             assert word not in src.read_text()
-
-
 
 
 @pytest.mark.parametrize("name", ["gen3", "branched", "offsets-and-fixed"])

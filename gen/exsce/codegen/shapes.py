@@ -43,7 +43,9 @@ def parse_shape(text: str) -> str | dict[str, str]:
     text = text.strip()
     if "=" not in text:
         if text not in REQUESTS:
-            raise UsageError(f"--code-shape: unknown shape {text!r} (choose from {', '.join(REQUESTS)} or SOLVER=SHAPE,...)")
+            raise UsageError(
+                f"--code-shape: unknown shape {text!r} (choose from {', '.join(REQUESTS)} or SOLVER=SHAPE,...)"
+            )
         return text
     out: dict[str, str] = {}
     for item in text.split(","):
@@ -70,7 +72,8 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
     if want == "unrolled" and special:
         what = "a floating base" if model.is_floating else "mimic joints"
         raise UsageError(
-            f"{model.name}: the unrolled code shape does not support {what} ({solver}); use --code-shape compact or auto"
+            f"{model.name}: the unrolled code shape does not support {what} ({solver}); "
+            "use --code-shape compact or auto"
         )
     if want != "auto":
         return want

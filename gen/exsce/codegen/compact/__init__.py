@@ -51,7 +51,9 @@ def _end(model: RobotModel, tables, frame_name: str) -> tuple[int, list[float]]:
 
     f = model.frame(frame_name)
     if f.body == model.root and model.is_floating:
-        raise UsageError(f"{model.name}: the end frame {frame_name!r} is on the root of a floating model (it does not move)")
+        raise UsageError(
+            f"{model.name}: the end frame {frame_name!r} is on the root of a floating model (it does not move)"
+        )
     if f.body == model.root:
         seg, c = -1, _rt(f.placement)
     else:
@@ -91,7 +93,7 @@ def compact_function(
     body = [f"(void){p.name};" for p in algorithm.ports if p.direction == "in"] + e.fmt(body)
     helpers = e.fmt(helpers)
     tab = _used_tables(e.fmt(tab), "\n".join(body + helpers))
-    tab = tab + ([""] + helpers if helpers else [])
+    tab = tab + (["", *helpers] if helpers else [])
     alg = compact_algorithm(algorithm) if "code-shape" not in algorithm.parameters else algorithm
     sig = project.signature(alg, real)
     notes = [f"gravity (root frame): {alg.parameters['gravity']}"] if "gravity" in alg.parameters else []

@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (lines of generated C)
 """C99 bodies of the compact solvers: ``static const`` model tables and loops over segments.
 
 Conventions (see :mod:`exsce.codegen.compact.tables`): segment ``i`` (movable joint ``i``, coordinate
@@ -17,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from exsce.codegen.compact.tables import IDENTITY, PRISMATIC, Tables
+from exsce.codegen.compact.tables import IDENTITY, Tables
 from exsce.codegen.emit import Precision
 
 
@@ -61,8 +62,10 @@ class Emitter:
 
     @property
     def nv(self) -> int:
-        return len({s.v for s in self.t.segments}) + (6 if self.floating else 0) if self.mimic else self.n + (
-            6 if self.floating else 0
+        return (
+            len({s.v for s in self.t.segments}) + (6 if self.floating else 0)
+            if self.mimic
+            else self.n + (6 if self.floating else 0)
         )
 
     def base_pose(self, r: str, p: str) -> list[str]:
@@ -106,11 +109,19 @@ class Emitter:
         b = self.t.base
         out: list[str] = []
         if b.x0 != IDENTITY:
-            out += self._table("base_x0", [[*b.x0[0], *b.x0[1]]], [f"joint {b.joint}"],
-                               "placement of the floating joint wrt the root: rotation rows, position")
+            out += self._table(
+                "base_x0",
+                [[*b.x0[0], *b.x0[1]]],
+                [f"joint {b.joint}"],
+                "placement of the floating joint wrt the root: rotation rows, position",
+            )
         if inertia:
-            out += self._table("base_inertia", [[b.mass, *b.h, *b.inertia]], [f"bodies {', '.join(b.bodies)}"],
-                               "inertia of the floating base (and the bodies welded to it) in its frame")
+            out += self._table(
+                "base_inertia",
+                [[b.mass, *b.h, *b.inertia]],
+                [f"bodies {', '.join(b.bodies)}"],
+                "inertia of the floating base (and the bodies welded to it) in its frame",
+            )
         return out
 
     # -- literals and tables --------------------------------------------------------------------
@@ -130,7 +141,10 @@ class Emitter:
 
     def _vector(self, name: str, values: list[float], what: str) -> list[str]:
         vals = values or [0.0]
-        return [f"/* {what} */", f"static const {self.T} {name}[{len(vals)}] = {{{', '.join(self.lit(v) for v in vals)}}};"]
+        return [
+            f"/* {what} */",
+            f"static const {self.T} {name}[{len(vals)}] = {{{', '.join(self.lit(v) for v in vals)}}};",
+        ]
 
     def _int_table(self, name: str, values: list[int], what: str) -> list[str]:
         vals = values or [0]
@@ -139,14 +153,17 @@ class Emitter:
     def segment_tables(self, inertia: bool) -> list[str]:
         segs = self.t.segments
         names = [
-            f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "") for i, s in enumerate(segs)
+            f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "")
+            for i, s in enumerate(segs)
         ]
         root = "the floating base" if self.floating else "the root"
         out = self._int_table(
             "seg_parent", [s.parent + 1 for s in segs], f"slot of each segment's parent (0: {root}), by joint index"
         )
         if self.mimic:
-            out += self._int_table("seg_q", [s.q for s in segs], "q index of each joint's coordinate (mimic: the master's)")
+            out += self._int_table(
+                "seg_q", [s.q for s in segs], "q index of each joint's coordinate (mimic: the master's)"
+            )
             out += self._int_table("seg_v", [s.v for s in segs], "qd/tau index of each joint's coordinate")
             out += self._vector("seg_g", [s.g for s in segs], "mimic multiplier of each joint (1: an own coordinate)")
             out += self._vector("seg_o", [s.o for s in segs], "mimic offset of each joint")
@@ -223,7 +240,7 @@ class Emitter:
             f"const {T} qi = {self.qexpr()};",
             *(f"{p}[{a}] = x0[{9 + a}] + x0[{3 * a + 2}] * qi;" for a in range(3)),
         ]
-        return out + ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
+        return [*out, "if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
 
     @staticmethod
     def to_distal(r: str, p: str, src: str, dst: str) -> list[str]:
@@ -232,7 +249,10 @@ class Emitter:
             f"const {{T}} t0 = {src}[3] + {src}[1] * {p}[2] - {src}[2] * {p}[1];",
             f"const {{T}} t1 = {src}[4] + {src}[2] * {p}[0] - {src}[0] * {p}[2];",
             f"const {{T}} t2 = {src}[5] + {src}[0] * {p}[1] - {src}[1] * {p}[0];",
-            *(f"{dst}[{k}] = {r}[{k}] * {src}[0] + {r}[{3 + k}] * {src}[1] + {r}[{6 + k}] * {src}[2];" for k in range(3)),
+            *(
+                f"{dst}[{k}] = {r}[{k}] * {src}[0] + {r}[{3 + k}] * {src}[1] + {r}[{6 + k}] * {src}[2];"
+                for k in range(3)
+            ),
             *(f"{dst}[{3 + k}] = {r}[{k}] * t0 + {r}[{3 + k}] * t1 + {r}[{6 + k}] * t2;" for k in range(3)),
         ]
 
@@ -240,10 +260,14 @@ class Emitter:
     def add_to_proximal(r: str, p: str, src: str, dst: str) -> list[str]:
         """dst += X src: a wrench of the child frame in the parent frame."""
         out = [
-            *(f"const {{T}} f{k} = {r}[{3 * k}] * {src}[3] + {r}[{3 * k + 1}] * {src}[4] + {r}[{3 * k + 2}] * {src}[5];"
-              for k in range(3)),
-            *(f"const {{T}} n{k} = {r}[{3 * k}] * {src}[0] + {r}[{3 * k + 1}] * {src}[1] + {r}[{3 * k + 2}] * {src}[2];"
-              for k in range(3)),
+            *(
+                f"const {{T}} f{k} = {r}[{3 * k}] * {src}[3] + {r}[{3 * k + 1}] * {src}[4] + {r}[{3 * k + 2}] * {src}[5];"
+                for k in range(3)
+            ),
+            *(
+                f"const {{T}} n{k} = {r}[{3 * k}] * {src}[0] + {r}[{3 * k + 1}] * {src}[1] + {r}[{3 * k + 2}] * {src}[2];"
+                for k in range(3)
+            ),
             f"{dst}[0] += n0 + {p}[1] * f2 - {p}[2] * f1;",
             f"{dst}[1] += n1 + {p}[2] * f0 - {p}[0] * f2;",
             f"{dst}[2] += n2 + {p}[0] * f1 - {p}[1] * f0;",
@@ -273,7 +297,9 @@ class Emitter:
                     f"W[{s}][{3 * a + b}] = Rp[{3 * a}] * r[{b}] + Rp[{3 * a + 1}] * r[{3 + b}] + Rp[{3 * a + 2}] * r[{6 + b}];"
                 )
         for a in range(3):
-            out.append(f"Wp[{s}][{a}] = pp[{a}] + Rp[{3 * a}] * p[0] + Rp[{3 * a + 1}] * p[1] + Rp[{3 * a + 2}] * p[2];")
+            out.append(
+                f"Wp[{s}][{a}] = pp[{a}] + Rp[{3 * a}] * p[0] + Rp[{3 * a + 1}] * p[1] + Rp[{3 * a + 2}] * p[2];"
+            )
         return out
 
     def world_root(self) -> list[str]:
@@ -296,7 +322,10 @@ class Emitter:
         ]
         if not self.t.has_prismatic:
             return rev
-        pri = [f"S[s][0] = {z}; S[s][1] = {z}; S[s][2] = {z};", "S[s][3] = W[s][2]; S[s][4] = W[s][5]; S[s][5] = W[s][8];"]
+        pri = [
+            f"S[s][0] = {z}; S[s][1] = {z}; S[s][2] = {z};",
+            "S[s][3] = W[s][2]; S[s][4] = W[s][5]; S[s][5] = W[s][8];",
+        ]
         return ["if (seg_kind[i] == 0) {", *ind(rev), "} else {", *ind(pri), "}"]
 
     @staticmethod
@@ -318,7 +347,9 @@ class Emitter:
                     f"const {{T}} A{a}{b} = R[{3 * a}] * li[{sym[0][b]}] + R[{3 * a + 1}] * li[{sym[1][b]}] "
                     f"+ R[{3 * a + 2}] * li[{sym[2][b]}];"
                 )
-        out.append("const {T} d = 2 * (o[0] * hr0 + o[1] * hr1 + o[2] * hr2) + m * (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);")
+        out.append(
+            "const {T} d = 2 * (o[0] * hr0 + o[1] * hr1 + o[2] * hr2) + m * (o[0] * o[0] + o[1] * o[1] + o[2] * o[2]);"
+        )
         hr = ["hr0", "hr1", "hr2"]
         h = ["h0", "h1", "h2"]
         idx = {(0, 0): 4, (0, 1): 5, (0, 2): 6, (1, 1): 7, (1, 2): 8, (2, 2): 9}

@@ -41,7 +41,9 @@ def compact_signature_algorithm(
 
     def state(*kinds: str) -> list[Port]:
         return [
-            Port(k, "in", (len(q_names),), _QUANTITY[k], tuple(q_names)) if k == "q" else Port(k, "in", (n,), _QUANTITY[k], joints)
+            Port(k, "in", (len(q_names),), _QUANTITY[k], tuple(q_names))
+            if k == "q"
+            else Port(k, "in", (n,), _QUANTITY[k], joints)
             for k in kinds
         ]
 
@@ -51,7 +53,9 @@ def compact_signature_algorithm(
         f = model.frame(spec.parameters["end-frame"])
         ports = [
             *state("q"),
-            Port("body_pose", "out", (nb, 12), "pose", bodies, "pose wrt the root: rotation column-major, then position"),
+            Port(
+                "body_pose", "out", (nb, 12), "pose", bodies, "pose wrt the root: rotation column-major, then position"
+            ),
             Port(
                 "frame_pose",
                 "out",

@@ -1,3 +1,4 @@
+# ruff: noqa: E501  (lines of generated C)
 """One builder per built-in solver: the tables it reads and the body of its C function."""
 
 from __future__ import annotations
@@ -47,15 +48,20 @@ def _pose_out(out: str, rw: str, pw: str, c: str) -> Lines:
 
 def _end_table(e: Emitter, end: tuple[int, list[float]], name: str) -> Lines:
     slot, c = end
-    return e._table("end_c", [c], [name], "pose of the end frame in its segment's aligned frame") + [
-        f"static const int end_slot = {slot}; /* slot of the end frame's segment (0: the root) */"
+    return [
+        *e._table("end_c", [c], [name], "pose of the end frame in its segment's aligned frame"),
+        f"static const int end_slot = {slot}; /* slot of the end frame's segment (0: the root) */",
     ]
 
 
 def _bodies_convert(e: Emitter, port: str, src: str) -> Lines:
     """port[k] = the motion vector src[slot] expressed in body k's frame (all bodies)."""
     if all(b.identity for b in e.t.bodies):
-        return [f"for (k = 0; k < {len(e.t.bodies)}; k++) {{", f"    for (i = 0; i < 6; i++) {port}[k][i] = {src}[body_slot[k]][i];", "}"]
+        return [
+            f"for (k = 0; k < {len(e.t.bodies)}; k++) {{",
+            f"    for (i = 0; i < 6; i++) {port}[k][i] = {src}[body_slot[k]][i];",
+            "}",
+        ]
     conv = [
         "const {T} *restrict c = body_c[k], *restrict x = " + src + "[body_slot[k]];",
         *e.to_distal("c", "(c + 9)", "x", f"{port}[k]"),
@@ -81,16 +87,20 @@ def _acceleration(e: Emitter, velocity: bool, qdd: bool) -> Lines:
         rev.append(f"A[s][2] += {a};")
         pri.append(f"A[s][5] += {a};")
     if velocity:
-        rev += [f"A[s][0] += V[s][1] * {v}; A[s][1] -= V[s][0] * {v};",
-                f"A[s][3] += V[s][4] * {v}; A[s][4] -= V[s][3] * {v};"]
+        rev += [
+            f"A[s][0] += V[s][1] * {v}; A[s][1] -= V[s][0] * {v};",
+            f"A[s][3] += V[s][4] * {v}; A[s][4] -= V[s][3] * {v};",
+        ]
         pri += [f"A[s][3] += V[s][1] * {v}; A[s][4] -= V[s][0] * {v};"]
     return ["{", *ind(e.to_distal("r", "p", "A[ps]", "A[s]")), "}", *(_by_kind(e, rev, pri) if rev else [])]
 
 
 def _base_twist(e: Emitter, dst: str, src: str) -> Lines:
     """dst (spatial, [angular; linear]) = the floating base's qd/qdd entries (Pinocchio: [linear; angular])."""
-    return [f"{dst}[0] = {src}[3]; {dst}[1] = {src}[4]; {dst}[2] = {src}[5];",
-            f"{dst}[3] = {src}[0]; {dst}[4] = {src}[1]; {dst}[5] = {src}[2];"]
+    return [
+        f"{dst}[0] = {src}[3]; {dst}[1] = {src}[4]; {dst}[2] = {src}[5];",
+        f"{dst}[3] = {src}[0]; {dst}[4] = {src}[1]; {dst}[5] = {src}[2];",
+    ]
 
 
 def _root_motion(e: Emitter, dst: str, src: str | None) -> Lines:
@@ -141,7 +151,7 @@ def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines,
 
 
 def fvk(e: Emitter) -> tuple[Lines, Lines]:
-    n, z = e.n, e.lit(0.0)
+    n = e.n
     tables = e.segment_tables(False) + e.body_tables(not all(b.identity for b in e.t.bodies))
     body = [
         "int i, k;",
@@ -155,7 +165,7 @@ def fvk(e: Emitter) -> tuple[Lines, Lines]:
 
 
 def fak(e: Emitter) -> tuple[Lines, Lines]:
-    n, z = e.n, e.lit(0.0)
+    n = e.n
     tables = e.segment_tables(False) + e.body_tables(not all(b.identity for b in e.t.bodies))
     body = [
         "int i, k;",
@@ -164,7 +174,15 @@ def fak(e: Emitter) -> tuple[Lines, Lines]:
         *_root_motion(e, "V[0]", "qd"),
         *_root_motion(e, "A[0]", "qdd"),
         *_outward(
-            e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), "{", *ind(_velocity(e)), "}", *_acceleration(e, True, True)]
+            e,
+            [
+                "{T} r[9], p[3];",
+                *e.local_pose("r", "p", False),
+                "{",
+                *ind(_velocity(e)),
+                "}",
+                *_acceleration(e, True, True),
+            ],
         ),
         *_bodies_convert(e, "body_acc", "A"),
     ]
@@ -173,10 +191,15 @@ def fak(e: Emitter) -> tuple[Lines, Lines]:
 
 def _wrench(e: Emitter, inertia: str, slot: str, velocity: bool) -> Lines:
     """F[slot] = I A[slot] (+ V[slot] x* I V[slot]) for the 10-number inertia ``inertia``."""
-    lines = [f"const {{T}} *restrict in = {inertia}, *restrict acc = A[{slot}];", *e.inertia_apply("in", "acc", "na", "fa")]
+    lines = [
+        f"const {{T}} *restrict in = {inertia}, *restrict acc = A[{slot}];",
+        *e.inertia_apply("in", "acc", "na", "fa"),
+    ]
     if not velocity:
-        lines.append(f"F[{slot}][0] = na0; F[{slot}][1] = na1; F[{slot}][2] = na2; "
-                     f"F[{slot}][3] = fa0; F[{slot}][4] = fa1; F[{slot}][5] = fa2;")
+        lines.append(
+            f"F[{slot}][0] = na0; F[{slot}][1] = na1; F[{slot}][2] = na2; "
+            f"F[{slot}][3] = fa0; F[{slot}][4] = fa1; F[{slot}][5] = fa2;"
+        )
         return ["{", *ind(lines), "}"]
     lines += [
         f"const {{T}} *restrict v = V[{slot}];",
@@ -204,7 +227,9 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
         *_acceleration(e, velocity, velocity),
         *_wrench(e, "seg_inertia[i]", "s", velocity),
     ]
-    arrays = f"{{T}} R[{max(1, n)}][9], P[{max(1, n)}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
+    arrays = (
+        f"{{T}} R[{max(1, n)}][9], P[{max(1, n)}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
+    )
     state = (
         f"{{T}} V[{n + 1}][6], A[{n + 1}][6], F[{n + 1}][6]; /* twist, acceleration (with -g), wrench; aligned frames */"
         if velocity
@@ -227,7 +252,10 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
                     "(void)pb;",
                     *(_base_twist(e, "V[0]", "qd") if velocity else []),
                     *(_base_twist(e, "A[0]", "qdd") if velocity else [_zero("A[0]", 6, z)]),
-                    *(f"A[0][{3 + k}] += rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};" for k in range(3)),
+                    *(
+                        f"A[0][{3 + k}] += rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};"
+                        for k in range(3)
+                    ),
                 ]
             ),
             "}",
@@ -279,17 +307,21 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
 
 
 def _world_outward(e: Emitter, extra: Lines) -> Lines:
-    return _outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), "{", *ind(e.world_pose("ps", "s")), "}", *extra])
+    return _outward(
+        e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False), "{", *ind(e.world_pose("ps", "s")), "}", *extra]
+    )
 
 
 def _base_subspace(e: Emitter) -> Lines:
     """SB[k] (k = 0..5): the floating base's motion subspace in root coordinates at the root origin,
     columns in Pinocchio's order (linear x y z, angular x y z of the base frame)."""
     z = e.lit(0.0)
-    out = [f"{{T}} SB[6][6];"]
+    out = ["{T} SB[6][6];"]
     for k in range(3):
-        out.append(f"SB[{k}][0] = {z}; SB[{k}][1] = {z}; SB[{k}][2] = {z}; "
-                   f"SB[{k}][3] = W[0][{k}]; SB[{k}][4] = W[0][{3 + k}]; SB[{k}][5] = W[0][{6 + k}];")
+        out.append(
+            f"SB[{k}][0] = {z}; SB[{k}][1] = {z}; SB[{k}][2] = {z}; "
+            f"SB[{k}][3] = W[0][{k}]; SB[{k}][4] = W[0][{3 + k}]; SB[{k}][5] = W[0][{6 + k}];"
+        )
     for k in range(3):
         c = 3 + k
         out += [
@@ -442,7 +474,9 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
 
     col_rev = [
         "const {T} d0 = pe0 - Wp[s][0], d1 = pe1 - Wp[s][1], d2 = pe2 - Wp[s][2];",
-        put(0, "W[s][2]"), put(1, "W[s][5]"), put(2, "W[s][8]"),
+        put(0, "W[s][2]"),
+        put(1, "W[s][5]"),
+        put(2, "W[s][8]"),
         put(3, "W[s][5] * d2 - W[s][8] * d1"),
         put(4, "W[s][8] * d0 - W[s][2] * d2"),
         put(5, "W[s][2] * d1 - W[s][5] * d0"),
@@ -564,12 +598,16 @@ def aba(e: Emitter) -> tuple[Lines, Lines]:
         f"{{T}} IA[{n + 1}][36], PA[{n + 1}][6]; /* articulated inertias and bias wrenches */",
         f"{{T}} U[{n + 1}][6], Dinv[{n + 1}], Uu[{n + 1}]; /* U = IA S, 1 / (S^T U), u = tau - S^T pA */",
         *e.world_root(),
-        *(_aba_base_init(e, six) if e.floating else [
-            _zero("V[0]", 6, z),
-            f"for (k = 0; k < 36; k++) IA[0][k] = {z};",
-            _zero("PA[0]", 6, z),
-            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
-        ]),
+        *(
+            _aba_base_init(e, six)
+            if e.floating
+            else [
+                _zero("V[0]", 6, z),
+                f"for (k = 0; k < 36; k++) IA[0][k] = {z};",
+                _zero("PA[0]", 6, z),
+                f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+            ]
+        ),
         "/* pass 1 (outward): world poses, S, twists, bias accelerations, rigid-body inertias */",
         *_world_outward(e, outward1),
         "/* pass 2 (inward): project each articulated inertia through its joint into the parent */",
@@ -592,12 +630,22 @@ def _aba_base_init(e: Emitter, six: Lines) -> Lines:
                 "const {T} *restrict R = W[0], *restrict o = Wp[0];",
                 "{T} *restrict v = V[0];",
                 *(f"v[{k}] = R[{3 * k}] * qd[3] + R[{3 * k + 1}] * qd[4] + R[{3 * k + 2}] * qd[5];" for k in range(3)),
-                *(f"v[{3 + k}] = R[{3 * k}] * qd[0] + R[{3 * k + 1}] * qd[1] + R[{3 * k + 2}] * qd[2];" for k in range(3)),
+                *(
+                    f"v[{3 + k}] = R[{3 * k}] * qd[0] + R[{3 * k + 1}] * qd[1] + R[{3 * k + 2}] * qd[2];"
+                    for k in range(3)
+                ),
                 "v[3] += o[1] * v[2] - o[2] * v[1]; v[4] += o[2] * v[0] - o[0] * v[2]; v[5] += o[0] * v[1] - o[1] * v[0];",
                 _zero("C[0]", 6, z),
                 "{",
-                *ind(["{T} I[10];", "{", *ind(e.world_inertia("I", "base_inertia[0]", "0")), "}",
-                      *(x.replace("SLOT", "0") for x in six)]),
+                *ind(
+                    [
+                        "{T} I[10];",
+                        "{",
+                        *ind(e.world_inertia("I", "base_inertia[0]", "0")),
+                        "}",
+                        *(x.replace("SLOT", "0") for x in six),
+                    ]
+                ),
                 "}",
             ]
         ),
@@ -616,8 +664,14 @@ def _aba_base_solve(e: Emitter) -> Lines:
                 "const {T} *restrict R = W[0], *restrict o = Wp[0];",
                 "{T} L[6][6], b[6], d[6], t0, t1, t2;",
                 "int j, m;",
-                *(f"b[{3 + k}] = R[{3 * k}] * tau[0] + R[{3 * k + 1}] * tau[1] + R[{3 * k + 2}] * tau[2];" for k in range(3)),
-                *(f"b[{k}] = R[{3 * k}] * tau[3] + R[{3 * k + 1}] * tau[4] + R[{3 * k + 2}] * tau[5];" for k in range(3)),
+                *(
+                    f"b[{3 + k}] = R[{3 * k}] * tau[0] + R[{3 * k + 1}] * tau[1] + R[{3 * k + 2}] * tau[2];"
+                    for k in range(3)
+                ),
+                *(
+                    f"b[{k}] = R[{3 * k}] * tau[3] + R[{3 * k + 1}] * tau[4] + R[{3 * k + 2}] * tau[5];"
+                    for k in range(3)
+                ),
                 "b[0] += o[1] * b[5] - o[2] * b[4]; b[1] += o[2] * b[3] - o[0] * b[5]; b[2] += o[0] * b[4] - o[1] * b[3];",
                 "for (k = 0; k < 6; k++) b[k] -= PA[0][k];",
                 "for (j = 0; j < 6; j++) {",
