@@ -23,14 +23,14 @@ REQUESTS = ("auto", *SHAPES)
 #: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
 #: (measured crossovers, docs/code-shapes.md).
 UNROLLED_UP_TO: dict[str, int] = {
-    "fpk": 30,
-    "fvk": 30,
-    "fak": 30,
-    "rne": 30,
-    "rne_fext": 30,
+    "fpk": 24,
+    "fvk": 24,
+    "fak": 24,
+    "rne": 24,
+    "rne_fext": 24,
     "gravity": 30,
-    "aba": 12,
-    "crba": 12,
+    "aba": 20,
+    "crba": 20,
     "jacobian": 30,
 }
 
