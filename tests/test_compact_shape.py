@@ -114,25 +114,28 @@ def test_same_header_deterministic_and_linear(gen3):
     assert abs((sizes[80] - sizes[40]) / 40 - (sizes[40] - sizes[20]) / 20) < 0.05 * (sizes[40] - sizes[20]) / 20
 
 
+def _floating_mimic():
+    from exsce.model.floating import with_floating_base
+
+    base = chain_model(HAND_MODELS["offsets-and-fixed"])
+    mimic = dataclasses.replace(base.joints[2], mimic=Mimic(base.joints[0].name, 2.0, 0.1))
+    return with_floating_base(dataclasses.replace(base, joints=(*base.joints[:2], mimic, *base.joints[3:])))
+
+
 @pytest.mark.parametrize("compiler", compilers())
-@pytest.mark.parametrize("precision", ["double", "float"])
-def test_compact_compiles_warning_free(compiler, precision, tmp_path):
+@pytest.mark.parametrize(
+    "which, precision, trig",
+    [("fixed", "double", "batch"), ("floating", "float", "libm"), ("floating-mimic", "double", "batch")],
+)
+def test_compact_compiles_warning_free(compiler, which, precision, trig, tmp_path):
+    from exsce.model.floating import with_floating_base
+
     model = chain_model(HAND_MODELS["offsets-and-fixed"])
-    sources = write_generated(generate_sources(model, shape="compact", precision=precision), tmp_path)
-    for src in sources:
-        cmd = [
-            compiler,
-            *CFLAGS,
-            "-O2",
-            "-Wdouble-promotion",
-            "-Wshadow",
-            "-I",
-            str(tmp_path / "include"),
-            "-c",
-            str(src),
-        ]
-        r = subprocess.run([*cmd, "-o", str(src) + ".o"], capture_output=True, text=True)
-        assert r.returncode == 0 and not r.stderr, r.stderr
+    model = {"fixed": model, "floating": with_floating_base(model), "floating-mimic": _floating_mimic()}[which]
+    sources = write_generated(generate_sources(model, shape="compact", precision=precision, trig=trig), tmp_path)
+    cmd = [compiler, *CFLAGS, "-O2", "-Wdouble-promotion", "-Wshadow", "-I", str(tmp_path / "include"), "-c"]
+    r = subprocess.run([*cmd, *map(str, sources)], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0 and not r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("which", ["gen3", "floating-mimic"])

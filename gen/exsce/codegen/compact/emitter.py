@@ -206,7 +206,7 @@ class Emitter:
         if n == 0:
             return [f"const {T} sn[1] = {{0}}, cs[1] = {{1}}; /* no joint */", "(void)sn; (void)cs;"]
         out = [f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the joint coordinates, all at once */"]
-        angles = "q + 7" if self.floating else "q"
+        angles = "(q + 7)" if self.floating else "q"
         if self.mimic:
             out.append(f"{T} ang[{n}];")
             out.append(f"for (i = 0; i < {n}; i++) ang[i] = {self.qexpr()};")

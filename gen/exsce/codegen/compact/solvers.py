@@ -627,14 +627,17 @@ def _aba_base_init(e: Emitter, six: Lines) -> Lines:
         *ind(
             [
                 "/* the base twist (base frame, from qd) in root coordinates at the root origin */",
-                "const {T} *restrict R = W[0], *restrict o = Wp[0];",
+                "const {T} *restrict rb = W[0], *restrict pb = Wp[0];",
                 "{T} *restrict v = V[0];",
-                *(f"v[{k}] = R[{3 * k}] * qd[3] + R[{3 * k + 1}] * qd[4] + R[{3 * k + 2}] * qd[5];" for k in range(3)),
                 *(
-                    f"v[{3 + k}] = R[{3 * k}] * qd[0] + R[{3 * k + 1}] * qd[1] + R[{3 * k + 2}] * qd[2];"
+                    f"v[{k}] = rb[{3 * k}] * qd[3] + rb[{3 * k + 1}] * qd[4] + rb[{3 * k + 2}] * qd[5];"
                     for k in range(3)
                 ),
-                "v[3] += o[1] * v[2] - o[2] * v[1]; v[4] += o[2] * v[0] - o[0] * v[2]; v[5] += o[0] * v[1] - o[1] * v[0];",
+                *(
+                    f"v[{3 + k}] = rb[{3 * k}] * qd[0] + rb[{3 * k + 1}] * qd[1] + rb[{3 * k + 2}] * qd[2];"
+                    for k in range(3)
+                ),
+                "v[3] += pb[1] * v[2] - pb[2] * v[1]; v[4] += pb[2] * v[0] - pb[0] * v[2]; v[5] += pb[0] * v[1] - pb[1] * v[0];",
                 _zero("C[0]", 6, z),
                 "{",
                 *ind(
