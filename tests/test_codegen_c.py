@@ -168,7 +168,7 @@ def test_generated_code_grows_linearly_with_the_joints():
     sizes = {}
     for n in (25, 100):
         model = chain_model([{"axis": (0.0, 1.0, 0.0) if k % 2 else (0.0, 0.0, 1.0)} for k in range(n)])
-        gen = generate_sources(model, ["rne", "fpk"])
+        gen = generate_sources(model, ["rne", "fpk"], shape="unrolled")
         sizes[n] = sum(f.statements for f in gen.functions.values())
     assert 3.5 * sizes[25] < sizes[100] < 4.5 * sizes[25]
 
