@@ -26,12 +26,12 @@ UNROLLED_UP_TO: dict[str, int] = {
     "fpk": 24,
     "fvk": 24,
     "fak": 24,
-    "rne": 24,
-    "rne_fext": 24,
-    "gravity": 30,
-    "aba": 20,
-    "crba": 20,
-    "jacobian": 30,
+    "rne": 30,
+    "rne_fext": 30,
+    "gravity": 32,
+    "aba": 24,
+    "crba": 24,
+    "jacobian": 32,
 }
 
 
