@@ -173,3 +173,19 @@ def test_compact_ports_are_the_synthesized_ones(name, gen3):
         light = compact_signature_algorithm(model, solver, prefix="p", gravity=(1.0, 2.0, -9.0))
         assert (light.name, light.solver, light.model, light.ports) == (full.name, full.solver, full.model, full.ports)
         assert light.parameters == {**full.parameters, "code-shape": "compact"}
+
+
+def test_print_target_of_a_floating_model_reads_nq_positions(tmp_path):
+    """The print main of a floating-base model reads q (nq = nv + 1 numbers), qd and qdd (nv each)."""
+    import numpy as np
+
+    from exsce.codegen import generate_project
+    from exsce.model.floating import with_floating_base
+
+    from codegen_support import assert_close, build_project, pin_oracle, random_state, run_main
+
+    model = with_floating_base(chain_model(HAND_MODELS["rrp"]))
+    generate_project(model, "rne", "print", tmp_path)
+    q, qd, qdd = random_state(model, np.random.default_rng(5))
+    out, _ = run_main(build_project(tmp_path), np.r_[q, qd, qdd][None, :])
+    assert_close(out[0], pin_oracle(model).rne(q, qd, qdd), what="print rne")
