@@ -56,6 +56,18 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
         metavar="RAD",
         help="URDF only: replace origin angles within RAD of a multiple of pi/2 by that multiple",
     )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="put the model on a free-flyer: a massless root body 'world' and a floating joint 'root_joint' to "
+        "the old root (q: position, quaternion x y z w; see docs/floating-base.md)",
+    )
+    p.add_argument(
+        "--mimic",
+        choices=("constraint", "independent"),
+        default="constraint",
+        help="URDF <mimic> joints: follow their master's coordinate (default), or each its own coordinate",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
 
 
@@ -70,6 +82,8 @@ def _load(args: argparse.Namespace) -> LoadResult:
         snap=args.snap_angles,
         allow_reflections=args.allow_reflections,
         allow_nonphysical_inertia=args.allow_nonphysical_inertia,
+        floating_base=args.floating_base,
+        mimic=args.mimic,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -89,9 +103,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
     result = _load(args)
     m = result.model
     warnings = sum(1 for w in result.warnings if w.severity is Severity.WARNING)
+    special = (["floating base, nq " + str(m.nq)] if m.is_floating else []) + (
+        [f"{len(m.mimic_joints())} mimic joints"] if m.mimic_joints() else []
+    )
     print(
-        f"valid: {m.name}: {m.dof} DoF, {len(m.bodies)} bodies, {len(m.joints)} joints"
-        + (f" ({warnings} warnings)" if warnings else "")
+        f"valid: {m.name}: {m.dof} DoF{' (' + ', '.join(special) + ')' if special else ''}, {len(m.bodies)} bodies, "
+        f"{len(m.joints)} joints" + (f" ({warnings} warnings)" if warnings else "")
     )
     return 0
 
@@ -133,7 +150,18 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
         snap=args.snap_angles,
         allow_nonphysical_inertia=args.allow_nonphysical_inertia,
     )
-    document = model_to_jsonld(imported.model, imported.namespace, label=args.label or imported.label)
+    model = imported.model
+    if args.mimic == "independent":
+        from exsce.model.floating import independent_mimic_warnings, with_independent_mimic
+
+        imported.warnings += independent_mimic_warnings(model, lambda j: (str(args.urdf_file), f"joint '{j.name}'"))
+        model = with_independent_mimic(model)
+    if args.floating_base:
+        from exsce.model.floating import with_floating_base
+
+        model = with_floating_base(model)
+    imported.model = model
+    document = model_to_jsonld(model, imported.namespace, label=args.label or imported.label)
     # What is written must load back: validate it through the normal JSON-LD path first.
     load_documents([(str(args.urdf_file), document)], allow_nonphysical_inertia=args.allow_nonphysical_inertia)
     if not args.quiet:
@@ -185,6 +213,11 @@ def cmd_generate(args: argparse.Namespace) -> int:
     from exsce.codegen.project import check_precision
 
     check_precision(args.target, args.precision)
+    from exsce.codegen.shapes import parse_shape
+
+    shape = parse_shape(args.code_shape)
+    if shape != "auto" and args.target not in ("print", "sim"):
+        raise UsageError("--code-shape: only for --target print or sim (the other targets use auto)")
     plugins = load_plugins(args.plugin or [])
     if args.world is not None and (args.model or args.urdf is not None):
         raise UsageError("--world names the robot: give no model files or --urdf with it")
@@ -193,6 +226,10 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise UsageError(f"{out}: exists and is not a directory")
     m = result.model
+    if args.target != "print":
+        from exsce.model.floating import require_fixed_base
+
+        require_fixed_base(m, f"the {args.target} target")
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
@@ -237,6 +274,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
         plugins=plugins,
         precision=args.precision,
         fold_params=args.fold_params,
+        shape=shape,
     )
     if args.target == "sim":
         what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
@@ -341,6 +379,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--allow-nonphysical-inertia", action="store_true", help="accept inertias that break the triangle inequality"
     )
+    p.add_argument(
+        "--floating-base",
+        action="store_true",
+        help="write the model on a free-flyer (root body 'world', FloatingJoint 'root_joint')",
+    )
+    p.add_argument(
+        "--mimic",
+        choices=("constraint", "independent"),
+        default="constraint",
+        help="<mimic> joints: written as JointMimic constraints (default), or each with its own coordinate",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
     p.set_defaults(func=cmd_import_urdf)
 
@@ -392,6 +441,13 @@ def build_parser() -> argparse.ArgumentParser:
         default="double",
         help="scalar type of the generated solvers (default double); float: for MCUs with a single-precision "
         "FPU, print target only (see docs/precision.md)",
+    )
+    p.add_argument(
+        "--code-shape",
+        default="auto",
+        metavar="SHAPE",
+        help="code shape of the solvers: auto (default: per solver and size), unrolled (straight-line), "
+        "compact (loops over model tables), or SOLVER=SHAPE,... (see docs/code-shapes.md)",
     )
     p.add_argument(
         "--plugin",
