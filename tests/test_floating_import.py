@@ -320,3 +320,18 @@ def test_import_urdf_floating_base_writes_a_declared_free_root(tmp_path: Path, c
     assert [n["@id"] for n in doc["@graph"] if "FloatingJoint" in n.get("@type", [])] == ["rob:root_joint"]
     model = load_model([out_json]).model
     assert model.is_floating and model.root == "world_2" and (model.nq, model.nv) == (9, 8)
+
+
+def test_a_floating_point_mass_is_reported_singular(tmp_path: Path) -> None:
+    """A free base that is a point mass has no rotational inertia: forward dynamics is undefined."""
+    text = """<robot name="point"><link name="world"/>
+  <link name="ball"><inertial><mass value="1"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>
+  </inertial></link>
+  <joint name="free" type="floating"><parent link="world"/><child link="ball"/></joint></robot>"""
+    warnings = load_model(urdf=write(tmp_path, text)).warnings
+    assert any(
+        w.node == "joint 'free'" and "have a singular spatial inertia" in w.message and "ABA" in w.message
+        for w in warnings
+    ), warnings
+    good = load_model(urdf=write(tmp_path, urdf_text(), "good.urdf")).warnings
+    assert not [w for w in good if "ABA" in w.message]

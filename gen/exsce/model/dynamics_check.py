@@ -52,6 +52,8 @@ class SingularJoint:
         bodies = ", ".join(shown) + more
         if self.massless:
             what = f"the bodies it moves ({bodies}) are all massless (no inertial)"
+        elif self.type is JointType.FLOATING:
+            what = f"the bodies it moves ({bodies}) have a singular spatial inertia (a point mass, or mass on a line)"
         else:
             where = "about" if self.type is JointType.REVOLUTE else "along"
             what = f"the bodies it moves ({bodies}) have no inertia {where} its axis"
