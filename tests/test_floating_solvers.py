@@ -99,3 +99,40 @@ def test_random_floating_mimic_trees_match_pinocchio(model, seed) -> None:
 def test_random_mimic_trees_match_pinocchio(model, seed) -> None:
     with tempfile.TemporaryDirectory() as d:
         check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
+
+
+def test_print_target_of_a_floating_mimic_urdf_matches_pinocchio(tmp_path: Path) -> None:
+    """exsce-gen --target print takes a floating + mimic URDF: its main reads q (nq numbers), qd and
+    qdd (nv each) per line and prints tau (nv), as Pinocchio computes it."""
+    import subprocess
+    import sys
+
+    from test_floating_import import urdf_text as floating_urdf
+
+    from codegen_support import build_project, pin_oracle, run_main
+
+    text = floating_urdf(
+        extra='<link name="l3"><inertial><mass value="0.3"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" '
+        'iyz="0" izz="0.01"/></inertial></link><joint name="j3" type="revolute"><parent link="base"/>'
+        '<child link="l3"/><origin xyz="0 -0.2 0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="1" '
+        'velocity="1"/><mimic joint="j1" multiplier="0.5" offset="-0.2"/></joint>'
+    )
+    urdf = tmp_path / "robot.urdf"
+    urdf.write_text(text, encoding="utf-8")
+    out = tmp_path / "project"
+    cmd = [sys.executable, "-m", "exsce.cli", "--target", "print", "--urdf", str(urdf), "-o", str(out), "-q"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    model = load_model(urdf=urdf).model
+    assert model.is_floating and model.mimic_joints() and (model.nq, model.nv) == (9, 8)
+    exe = build_project(out)
+    rng = np.random.default_rng(12)
+    states = [np.concatenate(random_state(model, rng)) for _ in range(5)]
+    got, _ = run_main(exe, np.array(states))
+    oracle = pin_oracle(model)
+    for row, state in zip(got, states, strict=True):
+        q, qd, qdd = state[:9], state[9:17], state[17:]
+        assert_close(row, oracle.rne(q, qd, qdd), what="print rne")
+    default, _ = run_main(exe, None)  # no input: the default state (base at the origin, unit quaternion)
+    q0 = np.array([0, 0, 0, 0, 0, 0, 1.0, 0, 0])
+    assert_close(default[0], oracle.rne(q0, np.zeros(8), np.zeros(8)), what="print default state")

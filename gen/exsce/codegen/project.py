@@ -286,32 +286,35 @@ def _real_call(call: str, real: str, n_in: int, n_out: int) -> str:
 def _print_main(model: RobotModel, gen: GeneratedSources, solver: str, precision: str = "double") -> str:
     fn = gen.functions[solver]
     n = model.dof
+    nq = model.nq  # q has nq = n + 1 entries with a floating base (its quaternion)
     dims = max(1, n)
-    q_default = [float(j.default_position or 0.0) for j in model.movable_joints()]
+    q_default: list[float] = []
+    for j in model.movable_joints():  # a floating base at the origin, unrotated (quaternion x y z w)
+        q_default += [0.0] * 6 + [1.0] if j.nq == 7 else [float(j.default_position or 0.0)]
     if solver == "fpk":
-        n_in, n_out = n, 12
+        n_in, n_out = nq, 12
         call = f"    {fn.name}(&in[0], body_pose, out);"
         call = f"    double body_pose[{max(1, len(model.bodies) - 1)}][12];\n{call}"
         input_doc, output_doc = "q1..qn", "the end-frame pose as 12 numbers (rotation column-major, then position)"
-        accept, expected_doc = f"n != {n}", f"{n} numbers (q)"
+        accept, expected_doc = f"n != {nq}", f"{nq} numbers (q)"
         state = q_default
     elif solver == "gravity":
-        n_in, n_out = n, n
+        n_in, n_out = nq, n
         call = f"    {fn.name}(&in[0], out);"
         input_doc, output_doc = "q1..qn (or q, qd, qdd: only q is used)", "the n joint torques"
-        accept, expected_doc = f"n != {n} && n != {3 * n}", f"{n} numbers (q) or {3 * n} (q qd qdd)"
+        accept, expected_doc = f"n != {nq} && n != {nq + 2 * n}", f"{nq} numbers (q) or {nq + 2 * n} (q qd qdd)"
         state = q_default
     elif solver == "rne":
-        n_in, n_out = 3 * n, n
-        call = f"    {fn.name}(&in[0], &in[{n}], &in[{2 * n}], out);"
+        n_in, n_out = nq + 2 * n, n
+        call = f"    {fn.name}(&in[0], &in[{nq}], &in[{nq + n}], out);"
         input_doc, output_doc = "q1..qn qd1..qdn qdd1..qddn", "the n joint torques"
-        accept, expected_doc = f"n != {3 * n}", f"{3 * n} numbers (q qd qdd)"
+        accept, expected_doc = f"n != {nq + 2 * n}", f"{nq + 2 * n} numbers (q qd qdd)"
         state = q_default + [0.0] * (2 * n)
     else:
         raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
     if n == 0:
         raise UsageError("the model has no movable joint: nothing to solve")
-    n_parse = max(n_in, 3 * n)
+    n_parse = max(n_in, nq + 2 * n)
     if precision != "double":
         call = _real_call(call, f"{gen.prefix}_real", n_in, n_out)
     return _env.get_template("print/main.c.j2").render(
