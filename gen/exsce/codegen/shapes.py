@@ -23,14 +23,14 @@ REQUESTS = ("auto", *SHAPES)
 #: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
 #: (measured crossovers, docs/code-shapes.md).
 UNROLLED_UP_TO: dict[str, int] = {
-    "fpk": 30,
-    "fvk": 30,
-    "fak": 30,
-    "rne": 30,
-    "rne_fext": 30,
+    "fpk": 24,
+    "fvk": 24,
+    "fak": 24,
+    "rne": 24,
+    "rne_fext": 24,
     "gravity": 30,
-    "aba": 12,
-    "crba": 12,
+    "aba": 20,
+    "crba": 20,
     "jacobian": 30,
 }
 
@@ -43,7 +43,9 @@ def parse_shape(text: str) -> str | dict[str, str]:
     text = text.strip()
     if "=" not in text:
         if text not in REQUESTS:
-            raise UsageError(f"--code-shape: unknown shape {text!r} (choose from {', '.join(REQUESTS)} or SOLVER=SHAPE,...)")
+            raise UsageError(
+                f"--code-shape: unknown shape {text!r} (choose from {', '.join(REQUESTS)} or SOLVER=SHAPE,...)"
+            )
         return text
     out: dict[str, str] = {}
     for item in text.split(","):
@@ -70,7 +72,8 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
     if want == "unrolled" and special:
         what = "a floating base" if model.is_floating else "mimic joints"
         raise UsageError(
-            f"{model.name}: the unrolled code shape does not support {what} ({solver}); use --code-shape compact or auto"
+            f"{model.name}: the unrolled code shape does not support {what} ({solver}); "
+            "use --code-shape compact or auto"
         )
     if want != "auto":
         return want
