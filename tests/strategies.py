@@ -156,8 +156,8 @@ def mimic_models(
 ) -> RobotModel:
     """A random tree in which some revolute/prismatic joints mimic another coordinate joint of the same type
     (multiplier in [-2, 2] away from 0, offset in [-0.5, 0.5]; the master before or after it in tree order,
-    before it when ``master_first``), optionally on a free-flyer. It has at least one mimic joint when
-    the tree allows one (two joints of the same moving type)."""
+    before it when ``master_first``), optionally on a free-flyer (then the base always has mass). It has
+    at least one mimic joint when the tree allows one (two joints of the same moving type)."""
     from dataclasses import replace
 
     from exsce.model.floating import with_floating_base
@@ -188,5 +188,8 @@ def mimic_models(
         eligible = [k for k in range(len(joints)) if candidates(k)]
         if eligible:
             make_mimic(draw(st.sampled_from(eligible)))
-    model = assemble_tree(tree.name, tree.bodies, joints, tree.frames, where=lambda item: ("<random>", item))
+    bodies = tree.bodies
+    if floating and bodies[0].inertia is None:  # the base must have mass for forward dynamics to be defined
+        bodies = (replace(bodies[0], inertia=draw(inertias())), *bodies[1:])
+    model = assemble_tree(tree.name, bodies, joints, tree.frames, where=lambda item: ("<random>", item))
     return with_floating_base(model) if floating else model
