@@ -286,10 +286,10 @@ def _real_call(call: str, real: str, n_in: int, n_out: int) -> str:
 def _print_main(model: RobotModel, gen: GeneratedSources, solver: str, precision: str = "double") -> str:
     fn = gen.functions[solver]
     n = model.dof
-    nq = model.nq  # n + 1 with a floating base (position, quaternion x y z w)
+    nq = model.nq  # q has nq = n + 1 entries with a floating base (its quaternion)
     dims = max(1, n)
     q_default: list[float] = []
-    for j in model.movable_joints():
+    for j in model.movable_joints():  # a floating base at the origin, unrotated (quaternion x y z w)
         q_default += [0.0] * 6 + [1.0] if j.nq == 7 else [float(j.default_position or 0.0)]
     if solver == "fpk":
         n_in, n_out = nq, 12
