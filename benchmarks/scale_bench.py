@@ -31,6 +31,7 @@ Pinocchio headers come from the ``pin`` wheel (``cmeel.prefix``), Eigen from ``p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import hashlib
 import json
 import math
@@ -55,6 +56,7 @@ sys.path.insert(0, str(REPO / "gen"))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 from bench import random_chain  # noqa: E402
+
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, RobotModel  # noqa: E402
 from exsce.model.tree import assemble_tree  # noqa: E402
 from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame  # noqa: E402
@@ -337,7 +339,10 @@ C_CALLS = {
     "fvk": ("@P@_fvk(Q[i], V[i], twist); sink += twist[NB - 1][3];", "put(out, &twist[0][0], NB * 6);"),
     "fak": ("@P@_fak(Q[i], V[i], A[i], twist); sink += twist[NB - 1][3];", "put(out, &twist[0][0], NB * 6);"),
     "rne": ("@P@_rne(Q[i], V[i], A[i], tau); sink += tau[0];", "put(out, tau, NV);"),
-    "rne_fext": ("@P@_rne_fext(Q[i], V[i], A[i], (const double (*)[6])FE[i], tau); sink += tau[0];", "put(out, tau, NV);"),
+    "rne_fext": (
+        "@P@_rne_fext(Q[i], V[i], A[i], (const double (*)[6])FE[i], tau); sink += tau[0];",
+        "put(out, tau, NV);",
+    ),
     "gravity": ("@P@_gravity(Q[i], tau); sink += tau[0];", "put(out, tau, NV);"),
     "aba": ("@P@_aba(Q[i], V[i], T[i], qdd); sink += qdd[0];", "put(out, qdd, NV);"),
     "crba": ("@P@_crba(Q[i], M); sink += M[NV - 1][0];", "put(out, &M[0][0], NV * NV);"),
@@ -385,19 +390,20 @@ class _TreeBuilder:
         self.add_body(child, inertia)
         frame = f"{parent}_{jname}"
         self.frames.append(Frame(frame, f"urn:scale:{frame}", parent, placement))
-        self.joints.append(
-            Joint(jname, f"urn:scale:{jname}", jtype, parent, child, frame, f"{child}_root", placement)
-        )
+        self.joints.append(Joint(jname, f"urn:scale:{jname}", jtype, parent, child, frame, f"{child}_root", placement))
 
     def model(self) -> RobotModel:
         return assemble_tree(self.name, self.bodies, self.joints, self.frames, where=lambda item: ("<scale>", item))
 
 
-def random_tree(n: int, seed: int = 0) -> RobotModel:
+def random_tree(n: int, seed: int = 0, floating: bool = False) -> RobotModel:
     """A branched tree of ``n`` revolute joints: each new link continues the previous one with
-    probability 0.6, else it branches off a random earlier link (seeded, deterministic)."""
+    probability 0.6, else it branches off a random earlier link (seeded, deterministic).
+    ``floating``: the base hangs from a massless "world" root by a free-flyer joint."""
     rnd = random.Random(1000 + seed + n)
-    t = _TreeBuilder(f"tree{n}", "base")
+    t = _TreeBuilder(f"{'ftree' if floating else 'tree'}{n}", "world" if floating else "base")
+    if floating:
+        t.add_joint("root_joint", JointType.FLOATING, "world", "base", Pose(), _inertia(rnd, 4.0))
     links = ["base"]
     for k in range(1, n + 1):
         parent = links[-1] if rnd.random() < 0.6 else links[rnd.randrange(len(links))]
@@ -438,14 +444,14 @@ def humanoid() -> RobotModel:
 
 
 def build_model(name: str) -> RobotModel:
-    """``chainN``, ``treeN`` or ``humanoid``."""
+    """``chainN`` (bench.random_chain), ``treeN``, ``ftreeN`` (floating base) or ``humanoid``."""
     if name == "humanoid":
         return humanoid()
-    m = re.fullmatch(r"(chain|tree)(\d+)", name)
+    m = re.fullmatch(r"(chain|tree|ftree)(\d+)", name)
     if not m or int(m.group(2)) < 1:
-        raise SystemExit(f"scale_bench: unknown model {name!r} (chainN, treeN or humanoid)")
+        raise SystemExit(f"scale_bench: unknown model {name!r} (chainN, treeN, ftreeN or humanoid)")
     n = int(m.group(2))
-    return random_chain(n) if m.group(1) == "chain" else random_tree(n)
+    return random_chain(n) if m.group(1) == "chain" else random_tree(n, floating=m.group(1) == "ftree")
 
 
 # -- the Pinocchio model table and the inputs ----------------------------------------------------
@@ -532,7 +538,9 @@ def pinocchio_paths(eigen: Path | None) -> tuple[Path, Path]:
     prefixes = cmeel_prefixes()
     pin = next((p for p in prefixes if (p / "include" / "pinocchio").is_dir()), None)
     if eigen is None:
-        eigen = next((p / "include" / "eigen3" for p in prefixes if (p / "include" / "eigen3" / "Eigen").is_dir()), None)
+        eigen = next(
+            (p / "include" / "eigen3" for p in prefixes if (p / "include" / "eigen3" / "Eigen").is_dir()), None
+        )
     if pin is None:
         raise SystemExit("scale_bench: Pinocchio's C++ headers not found (pip install pin)")
     if eigen is None or not (eigen / "Eigen").is_dir():
@@ -604,9 +612,7 @@ def chosen_shapes(model: RobotModel, shape: str) -> dict[str, str]:
     return {s: choose_shape(model, s, shape) for s in SOLVERS}
 
 
-def build_library(
-    src: Path, out: Path, flags: Sequence[str], jobs: int, timeout: float
-) -> dict[str, Any]:
+def build_library(src: Path, out: Path, flags: Sequence[str], jobs: int, timeout: float) -> dict[str, Any]:
     """Compile every ``src/src/*.c`` (``jobs`` at a time, name order) and link a shared library:
     wall seconds, per-file seconds, sizes."""
     out.mkdir(parents=True, exist_ok=True)
@@ -629,7 +635,9 @@ def build_library(
         per_file = dict(pool.map(compile_one, sources))
     objects = [out / f"{c.stem}.o" for c in sources]
     lib = out / "libsolvers.so"
-    subprocess.run([cc, "-shared", "-o", str(lib), *map(str, objects), "-lm"], check=True, capture_output=True, timeout=timeout)
+    subprocess.run(
+        [cc, "-shared", "-o", str(lib), *map(str, objects), "-lm"], check=True, capture_output=True, timeout=timeout
+    )
     wall = time.perf_counter() - t0
     berkeley = subprocess.run(["size", str(lib)], check=True, capture_output=True, text=True).stdout.splitlines()[1]
     sections = subprocess.run(["size", "-A", str(lib)], check=True, capture_output=True, text=True).stdout
@@ -645,9 +653,7 @@ def build_library(
 
 def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str]) -> Path:
     """Compile the timing/check harness of the generated library (-O3 objects) for ``model``."""
-    calls = "\n".join(
-        f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(SOLVERS)
-    )
+    calls = "\n".join(f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(SOLVERS))
     checks = "\n".join(
         f'        call({k}, i); fprintf(out, "{s} %d", i); {C_CALLS[s][1]} fprintf(out, "\\n");'
         for k, s in enumerate(SOLVERS)
@@ -669,7 +675,18 @@ def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str
     exe = work / "scale_exsce"
     cc = shutil.which("gcc") or "cc"
     subprocess.run(
-        [cc, "-std=c99", *SPEED_FLAGS, "-I", str(work / "include"), str(work / "scale_exsce.c"), *objects, "-o", str(exe), "-lm"],
+        [
+            cc,
+            "-std=c99",
+            *SPEED_FLAGS,
+            "-I",
+            str(work / "include"),
+            str(work / "scale_exsce.c"),
+            *objects,
+            "-o",
+            str(exe),
+            "-lm",
+        ],
         check=True,
         capture_output=True,
         text=True,
@@ -716,7 +733,7 @@ def run_case(
     d.mkdir(parents=True, exist_ok=True)
     try:
         gen, gen_s, note = generate(model, shape)
-    except Exception as e:  # noqa: BLE001 - a case that cannot be generated is reported, the suite goes on
+    except Exception as e:
         res["error"] = f"generation failed: {type(e).__name__}: {e}"
         return res
     res["generation_s"], res["note"], res["solver_shapes"] = gen_s, note, chosen_shapes(model, shape)
@@ -745,7 +762,11 @@ def run_case(
     for rep in range(args.reps):
         for _, cmd, sink in runs if rep % 2 == 0 else runs[::-1]:  # interleaved, alternating order
             out = subprocess.run(
-                [*cmd, str(args.rounds), str(args.round_ms * 1e6)], check=True, capture_output=True, text=True, timeout=1800
+                [*cmd, str(args.rounds), str(args.round_ms * 1e6)],
+                check=True,
+                capture_output=True,
+                text=True,
+                timeout=1800,
             ).stdout
             for s, ts in parse_times(out).items():
                 sink[s] += ts
@@ -762,7 +783,9 @@ def _mark(ok: bool) -> str:
 
 
 def ratio_target(res: dict[str, Any], solver: str) -> float:
-    return RNE_TARGET if solver == "rne" and res["joints"] <= RNE_TARGET_JOINTS and not res["floating"] else RATIO_TARGET
+    return (
+        RNE_TARGET if solver == "rne" and res["joints"] <= RNE_TARGET_JOINTS and not res["floating"] else RATIO_TARGET
+    )
 
 
 def table(results: Sequence[dict[str, Any]]) -> str:
@@ -804,10 +827,12 @@ def ns_table(results: Sequence[dict[str, Any]]) -> str:
 
 def machine() -> dict[str, Any]:
     cpu = platform.processor() or platform.machine()
-    try:
-        cpu = next(ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
+    with contextlib.suppress(OSError, StopIteration):
+        cpu = next(
+            ln.split(":", 1)[1].strip()
+            for ln in Path("/proc/cpuinfo").read_text().splitlines()
+            if ln.startswith("model name")
+        )
     return {
         "cpu": cpu,
         "cores": os.cpu_count(),
@@ -820,7 +845,9 @@ def machine() -> dict[str, Any]:
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--models", default=",".join(SUITE), help="comma-separated: chainN, treeN, humanoid")
+    ap.add_argument(
+        "--models", default=",".join(SUITE), help="comma-separated: chainN, treeN, ftreeN (floating), humanoid"
+    )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument("--quick", action="store_true", help="fewer, shorter rounds (3 x 2 ms, 2 repetitions)")
     ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 7)")
