@@ -33,6 +33,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import hashlib
+import itertools
 import json
 import math
 import os
@@ -806,6 +807,9 @@ def table(results: Sequence[dict[str, Any]]) -> str:
         ratios = [f"{r['ratio'][s]:.2f} {_mark(r['ratio'][s] <= ratio_target(r, s))}" for s in SOLVERS]
         err = max(c["relative"] for c in r["check"].values())
         shape = r["shape"] + (" (unrolled: no shape option)" if r.get("note") else "")
+        compact = [s for s in SOLVERS if r["solver_shapes"].get(s) == "compact"]
+        if r["shape"] == "auto" and not r.get("note"):
+            shape += f" (compact: {', '.join(compact)})" if compact else " (all unrolled)"
         lines.append(
             f"| {label} | {shape} | {gen} | {build} | {r['build_O3']['wall_s']:.1f} | {size} | "
             + " | ".join(ratios)
@@ -823,6 +827,27 @@ def ns_table(results: Sequence[dict[str, Any]]) -> str:
         cells = [f"{r['exsce_ns'][s]['min']:.0f} / {r['pinocchio_ns'][s]['min']:.0f}" for s in SOLVERS]
         lines.append(f"| {r['model']} | {r['shape']} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def growth(results: Sequence[dict[str, Any]]) -> list[str]:
+    """Per shape, how build time and text grow from one chain to the next larger one of the run
+    (linear: x2 per doubling of the joints)."""
+    lines = []
+    for shape in dict.fromkeys(r["shape"] for r in results):
+        chains = sorted(
+            (r for r in results if r["shape"] == shape and r["model"].startswith("chain") and "error" not in r),
+            key=lambda r: r["joints"],
+        )
+        steps = []
+        for a, b in itertools.pairwise(chains):
+            build = b["build_O2"]["wall_s"] / a["build_O2"]["wall_s"]
+            text = b["build_O3"]["text_bytes"] / a["build_O3"]["text_bytes"]
+            steps.append(
+                f"{a['joints']}->{b['joints']} joints (x{b['joints'] / a['joints']:.1f}): build x{build:.1f}, text x{text:.1f}"
+            )
+        if steps:
+            lines.append(f"growth, {shape}: " + "; ".join(steps))
+    return lines
 
 
 def machine() -> dict[str, Any]:
@@ -922,6 +947,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"max rel. err: every solver vs Pinocchio on {NCHECK} inputs (<= {CHECK_TOLERANCE:g})\n"
     )
     print(table(results))
+    for line in growth(results):
+        print(line)
     print("\nns per call, exsce / Pinocchio (min):\n")
     print(ns_table(results))
     print(f"\nraw numbers: {out}")

@@ -22,12 +22,21 @@ CACHE = Path.home() / ".cache" / "exsce" / "scale-bench"
 SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
 
 
-def _floating_code() -> bool:
-    """The code generator has floating-base solvers (the compact shape, issue 14)."""
+def _generates(name: str) -> bool:
+    """The code generator has every built-in solver for the suite's model ``name`` (floating bases:
+    since the compact shape has them, issue 14)."""
+    from exsce.codegen import generate_sources
+    from exsce.errors import ExsceError
+
+    sys.path.insert(0, str(REPO / "benchmarks"))
     try:
-        import exsce.codegen.shapes  # type: ignore[import-not-found]  # noqa: F401
-    except ImportError:
+        import scale_bench
+
+        generate_sources(scale_bench.build_model(name), SOLVERS)
+    except ExsceError:
         return False
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
     return True
 
 
@@ -77,7 +86,7 @@ def test_floating_base_case(tiny_run: tuple[dict, str]) -> None:
     report, stdout = tiny_run
     (r,) = [r for r in report["results"] if r["model"] == "ftree3"]
     assert r["floating"] and r["nq"] == 3 + 7 and r["nv"] == 3 + 6
-    if not _floating_code():
+    if not _generates("ftree3"):
         assert r["error"].startswith("generation failed"), r
         assert "| ftree3 (3 j, floating) | auto | generation failed" in stdout
         return
