@@ -730,6 +730,10 @@ def run_case(
     joints = sum(1 for j in model.movable_joints() if j.type is not JointType.FLOATING)
     res: dict[str, Any] = {"model": name, "shape": shape, "joints": joints, "nq": model.nq, "nv": model.nv}
     res["floating"] = model.is_floating
+    res["load_average_before"] = os.getloadavg()
+    if shape == "unrolled" and joints > args.unrolled_up_to:
+        res["error"] = f"skipped: unrolled above {args.unrolled_up_to} joints (minutes of build; --unrolled-up-to)"
+        return res
     d = work / f"{name}-{shape}"
     d.mkdir(parents=True, exist_ok=True)
     try:
@@ -879,6 +883,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 10)")
     ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 3)")
     ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
+    ap.add_argument(
+        "--unrolled-up-to", type=int, default=30, help="skip the explicit unrolled shape above this many joints"
+    )
     ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
     ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
     ap.add_argument("--json", type=Path, help="raw numbers (default: <work>/scale_bench.json)")
@@ -902,6 +909,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parse_args(argv)
     names = [m for m in args.models.split(",") if m]
     shapes = [s for s in args.shapes.split(",") if s]
+    if not names or not shapes:
+        raise SystemExit("scale_bench: no model or no shape to run")
     for s in shapes:
         if s not in ("auto", "unrolled", "compact"):
             raise SystemExit(f"scale_bench: unknown shape {s!r} (auto, unrolled, compact)")
@@ -918,6 +927,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             r = results[-1]
             print(f"  {r.get('error') or 'done'}", file=sys.stderr, flush=True)
     info = machine()
+    loads = [r["load_average_before"][0] for r in results]
+    info["load_average_1min_before_cases"] = [min(loads), max(loads)] if loads else []
     report = {
         "machine": info,
         "protocol": {
@@ -937,7 +948,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.write_text(json.dumps(report, indent=1, default=str) + "\n")
     print(
         f"machine: {info['cpu']}, {info['cores']} cores, {info['system']}, python {info['python']}, {info['gcc']}; "
-        f"load average at the end {', '.join(f'{x:.2f}' for x in info['load_average'])}"
+        f"1-min load average before the cases {min(loads):.2f}-{max(loads):.2f}, at the end "
+        f"{', '.join(f'{x:.2f}' for x in info['load_average'])}"
     )
     print(
         f"ratios: exsce / Pinocchio C++ ns per call, min of {args.reps} interleaved repetitions x {args.rounds} rounds "
