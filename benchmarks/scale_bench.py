@@ -374,12 +374,13 @@ class _TreeBuilder:
 
     name: str
     root: str
+    root_inertia: Inertia | None = None
     bodies: list[Body] = field(default_factory=list)
     frames: list[Frame] = field(default_factory=list)
     joints: list[Joint] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        self.add_body(self.root, None)
+        self.add_body(self.root, self.root_inertia)
 
     def add_body(self, link: str, inertia: Inertia | None) -> None:
         self.bodies.append(Body(link, f"urn:scale:{link}", f"{link}_root", inertia))
@@ -393,8 +394,34 @@ class _TreeBuilder:
         self.frames.append(Frame(frame, f"urn:scale:{frame}", parent, placement))
         self.joints.append(Joint(jname, f"urn:scale:{jname}", jtype, parent, child, frame, f"{child}_root", placement))
 
-    def model(self) -> RobotModel:
-        return assemble_tree(self.name, self.bodies, self.joints, self.frames, where=lambda item: ("<scale>", item))
+    def model(self, floating: bool = False) -> RobotModel:
+        """The tree; ``floating``: its root becomes the base of a free flyer (a massless root "world" and
+        a FLOATING joint "root_joint", Pinocchio's names; ``exsce.model.floating.with_floating_base``
+        where it exists)."""
+        tree = assemble_tree(self.name, self.bodies, self.joints, self.frames, where=lambda item: ("<scale>", item))
+        if not floating:
+            return tree
+        try:
+            from exsce.model.floating import with_floating_base  # type: ignore[import-not-found]
+        except ImportError:
+            t = _TreeBuilder(self.name, "world", None, self.bodies[:], self.frames[:], self.joints[:])
+            t.bodies.insert(0, Body("world", "urn:scale:world", "world_root"))
+            t.frames.insert(0, Frame("world_root", "urn:scale:world_root", "world"))
+            t.frames.append(Frame("world_root_joint", "urn:scale:world_root_joint", "world"))
+            t.joints.append(
+                Joint(
+                    "root_joint",
+                    "urn:scale:root_joint",
+                    JointType.FLOATING,
+                    "world",
+                    self.root,
+                    "world_root_joint",
+                    f"{self.root}_root",
+                    Pose(),
+                )
+            )
+            return t.model()
+        return with_floating_base(tree)
 
 
 def random_tree(n: int, seed: int = 0, floating: bool = False) -> RobotModel:
@@ -402,27 +429,24 @@ def random_tree(n: int, seed: int = 0, floating: bool = False) -> RobotModel:
     probability 0.6, else it branches off a random earlier link (seeded, deterministic).
     ``floating``: the base hangs from a massless "world" root by a free-flyer joint."""
     rnd = random.Random(1000 + seed + n)
-    t = _TreeBuilder(f"{'ftree' if floating else 'tree'}{n}", "world" if floating else "base")
-    if floating:
-        t.add_joint("root_joint", JointType.FLOATING, "world", "base", Pose(), _inertia(rnd, 4.0))
+    t = _TreeBuilder(f"{'ftree' if floating else 'tree'}{n}", "base", _inertia(rnd, 4.0) if floating else None)
     links = ["base"]
     for k in range(1, n + 1):
         parent = links[-1] if rnd.random() < 0.6 else links[rnd.randrange(len(links))]
         pos = (rnd.uniform(-0.1, 0.1), rnd.uniform(-0.1, 0.1), rnd.uniform(0.05, 0.3))
         t.add_joint(f"joint{k}", JointType.REVOLUTE, parent, f"link{k}", Pose(_quarter_turn(rnd), pos), _inertia(rnd))
         links.append(f"link{k}")
-    return t.model()
+    return t.model(floating)
 
 
 def humanoid() -> RobotModel:
     """A humanoid-like floating-base tree: free-flyer pelvis, 2 legs x 6, waist 3, 2 arms x 7, neck 2
-    (31 revolute joints + 6 base DoF; nq = 38, nv = 37), built with JointType.FLOATING."""
+    (31 revolute joints + 6 base DoF; nq = 38, nv = 37)."""
     rnd = random.Random(31)
-    t = _TreeBuilder("humanoid", "world")
+    t = _TreeBuilder("humanoid", "pelvis", _inertia(rnd, 8.0))
     rx = ((1.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))  # joint axis z -> y of the parent
     ry = ((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (-1.0, 0.0, 0.0))  # joint axis z -> x of the parent
     ident = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
-    t.add_joint("root_joint", JointType.FLOATING, "world", "pelvis", Pose(), _inertia(rnd, 8.0))
 
     def limb(prefix: str, parent: str, first: Pose, axes: Sequence[Any], step: tuple[float, float, float]) -> str:
         """A serial limb of len(axes) joints from ``parent``; returns its last link."""
@@ -441,7 +465,7 @@ def humanoid() -> RobotModel:
     for side, y in (("l", 0.2), ("r", -0.2)):
         limb(f"{side}_arm", torso, Pose(translation=(0.0, y, 0.3)), arm, (0.0, 0.0, -0.12))
     limb("neck", torso, Pose(translation=(0.0, 0.0, 0.35)), [ident, rx], (0.0, 0.0, 0.05))
-    return t.model()
+    return t.model(floating=True)
 
 
 def build_model(name: str) -> RobotModel:
