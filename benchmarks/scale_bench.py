@@ -404,23 +404,22 @@ class _TreeBuilder:
         try:
             from exsce.model.floating import with_floating_base  # type: ignore[import-not-found]
         except ImportError:
-            t = _TreeBuilder(self.name, "world", None, self.bodies[:], self.frames[:], self.joints[:])
-            t.bodies.insert(0, Body("world", "urn:scale:world", "world_root"))
-            t.frames.insert(0, Frame("world_root", "urn:scale:world_root", "world"))
-            t.frames.append(Frame("world_root_joint", "urn:scale:world_root_joint", "world"))
-            t.joints.append(
-                Joint(
-                    "root_joint",
-                    "urn:scale:root_joint",
-                    JointType.FLOATING,
-                    "world",
-                    self.root,
-                    "world_root_joint",
-                    f"{self.root}_root",
-                    Pose(),
-                )
+            world = Body("world", "urn:scale:world", "world_root")
+            frames = [Frame("world_root", "urn:scale:world_root", "world"), *self.frames]
+            frames.append(Frame("world_root_joint", "urn:scale:world_root_joint", "world"))
+            free = Joint(
+                "root_joint",
+                "urn:scale:root_joint",
+                JointType.FLOATING,
+                "world",
+                self.root,
+                "world_root_joint",
+                f"{self.root}_root",
+                Pose(),
             )
-            return t.model()
+            return assemble_tree(
+                self.name, [world, *self.bodies], [free, *self.joints], frames, where=lambda item: ("<scale>", item)
+            )
         return with_floating_base(tree)
 
 
