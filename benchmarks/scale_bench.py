@@ -754,7 +754,7 @@ def run_case(
     res: dict[str, Any] = {"model": name, "shape": shape, "joints": joints, "nq": model.nq, "nv": model.nv}
     res["floating"] = model.is_floating
     res["load_average_before"] = os.getloadavg()
-    if shape == "unrolled" and joints > args.unrolled_up_to:
+    if shape == "unrolled" and joints > args.unrolled_up_to and not model.is_floating:
         res["error"] = f"skipped: unrolled above {args.unrolled_up_to} joints (minutes of build; --unrolled-up-to)"
         return res
     d = work / f"{name}-{shape}"
@@ -823,7 +823,8 @@ def table(results: Sequence[dict[str, Any]]) -> str:
     for r in results:
         label = f"{r['model']} ({r['joints']} j{', floating' if r['floating'] else ''})"
         if "error" in r:
-            lines.append(f"| {label} | {r['shape']} | " + f"{r['error']} |" + " |" * (len(head) - 3))
+            error = r["error"] if len(r["error"]) <= 120 else r["error"][:117] + "..."
+            lines.append(f"| {label} | {r['shape']} | {error} |" + " |" * (len(head) - 3))
             continue
         at_target = r["joints"] >= TARGET_JOINTS
         gen = f"{r['generation_s']:.2f}" + (f" {_mark(r['generation_s'] <= GEN_TARGET_S)}" if at_target else "")
@@ -902,9 +903,9 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument("--quick", action="store_true", help="fewer, shorter rounds (3 x 2 ms, 2 repetitions)")
-    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 7)")
+    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 5)")
     ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 10)")
-    ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 3)")
+    ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 5)")
     ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
     ap.add_argument(
         "--unrolled-up-to", type=int, default=30, help="skip the explicit unrolled shape above this many joints"
@@ -917,7 +918,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     args = ap.parse_args(argv)
     quick = {"rounds": 3, "round_ms": 2.0, "reps": 2}
-    full = {"rounds": 7, "round_ms": 10.0, "reps": 3}
+    full = {"rounds": 5, "round_ms": 10.0, "reps": 5}
     for k, v in (quick if args.quick else full).items():
         if getattr(args, k) is None:
             setattr(args, k, v)
