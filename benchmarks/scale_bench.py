@@ -878,6 +878,16 @@ def growth(results: Sequence[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def check_table(results: Sequence[dict[str, Any]]) -> str:
+    """Max absolute difference to Pinocchio per solver (first inputs)."""
+    lines = ["| model | shape | " + " | ".join(SOLVERS) + " |", "|" + "---|" * (len(SOLVERS) + 2)]
+    for r in results:
+        if "error" not in r:
+            cells = [f"{r['check'][s]['max_abs']:.1e}" for s in SOLVERS]
+            lines.append(f"| {r['model']} | {r['shape']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def machine() -> dict[str, Any]:
     cpu = platform.processor() or platform.machine()
     with contextlib.suppress(OSError, StopIteration):
@@ -987,6 +997,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(line)
     print("\nns per call, exsce / Pinocchio (min):\n")
     print(ns_table(results))
+    print(f"\nmax absolute difference to Pinocchio on the first {NCHECK} inputs:\n")
+    print(check_table(results))
     print(f"\nraw numbers: {out}")
     return 0
 
