@@ -100,7 +100,7 @@ def test_table(tiny_run: tuple[dict, str]) -> None:
     report, stdout = tiny_run
     rows = [ln for ln in stdout.splitlines() if ln.startswith("| chain3 (3 j) | auto")]
     assert len(rows) == 1
-    assert sum(ln.startswith("| chain3 | auto |") for ln in stdout.splitlines()) == 1  # the ns table
+    assert sum(ln.startswith("| chain3 | auto |") for ln in stdout.splitlines()) == 2  # ns and difference tables
     cells = rows[0].strip("|").split("|")
     r = next(r for r in report["results"] if r["model"] == "chain3")
     ratios = cells[6 : 6 + len(SOLVERS)]
