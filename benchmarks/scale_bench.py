@@ -124,7 +124,8 @@ static void put_motion(FILE *out, const Motion &m)
 
 int main(int argc, char **argv)
 {
-    if (argc != 6) fail("usage: scale_pinocchio MODEL INPUTS CHECKS_OUT ROUNDS ROUND_NS");
+    if (argc != 7) fail("usage: scale_pinocchio MODEL INPUTS CHECKS_OUT|- ROUNDS ROUND_NS SOLVER|all");
+    const std::string only = argv[6];
     std::ifstream mf(argv[1]), inf(argv[2]);
     if (!mf || !inf) fail("cannot open the model or the input file");
     const int rounds = std::atoi(argv[4]);
@@ -189,6 +190,7 @@ int main(int argc, char **argv)
     const JointIndex last = (JointIndex)(model.njoints - 1);
     const long mask = nin - 1;  // nin is a power of two
     for (int s = 0; s < 9; s++) {
+        if (only != "all" && only != names[s]) continue;
         long calls = 1;
         std::printf("time %s", names[s]);
         for (int r = -1; r < rounds; r++) {
@@ -222,6 +224,7 @@ int main(int argc, char **argv)
         std::fflush(stdout);
     }
     // outputs on the first inputs, in exsce's conventions ([angular; linear], column-major rotations)
+    if (std::string(argv[3]) == "-") return 0;
     FILE *out = std::fopen(argv[3], "w");
     if (!out) fail("cannot write the check file");
     for (int i = 0; i < std::min(nin, @NCHECK@); i++) {
@@ -264,6 +267,7 @@ C_HARNESS_HEAD = r"""
 #define _POSIX_C_SOURCE 199309L
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 #include <time.h>
 #include "@HEADER@"
 #define NQ @NQ@
@@ -288,7 +292,7 @@ int main(int argc, char **argv)
     int nin, fnq, fnv, fnb, i, k, s, r, rounds;
     double round_ns;
     FILE *in, *out;
-    if (argc != 5) fail("usage: scale_exsce INPUTS CHECKS_OUT ROUNDS ROUND_NS");
+    if (argc != 6) fail("usage: scale_exsce INPUTS CHECKS_OUT|- ROUNDS ROUND_NS SOLVER|all");
     rounds = atoi(argv[3]);
     round_ns = atof(argv[4]);
     in = fopen(argv[1], "r");
@@ -309,6 +313,7 @@ int main(int argc, char **argv)
     fclose(in);
     for (s = 0; s < (int)(sizeof names / sizeof names[0]); s++) {
         long calls = 1, n;
+        if (strcmp(argv[5], "all") && strcmp(argv[5], names[s])) continue;
         printf("time %s", names[s]);
         for (r = -1; r < rounds; r++) {
             double t0, ns;
@@ -324,6 +329,7 @@ int main(int argc, char **argv)
         printf("\n");
         fflush(stdout);
     }
+    if (!strcmp(argv[2], "-")) return 0;
     out = fopen(argv[2], "w");
     if (!out) fail("cannot write the check file");
     for (i = 0; i < nin && i < @NCHECK@; i++) {
@@ -719,6 +725,11 @@ def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str
     return exe
 
 
+def _run(cmd: Sequence[str]) -> str:
+    """Run a harness, return its stdout."""
+    return subprocess.run(cmd, check=True, capture_output=True, text=True, timeout=1800).stdout
+
+
 def parse_times(stdout: str) -> dict[str, list[float]]:
     return {ln.split()[1]: [float(x) for x in ln.split()[2:]] for ln in stdout.splitlines() if ln.startswith("time ")}
 
@@ -784,20 +795,17 @@ def run_case(
     ours: dict[str, list[float]] = {s: [] for s in SOLVERS}
     theirs: dict[str, list[float]] = {s: [] for s in SOLVERS}
     runs = [
-        ("exsce", [str(exe), str(d / "inputs.txt"), str(d / "check-exsce.txt")], ours),
-        ("pinocchio", [str(pin_exe), str(d / "model.txt"), str(d / "inputs.txt"), str(d / "check-pin.txt")], theirs),
+        ([str(exe), str(d / "inputs.txt")], d / "check-exsce.txt", ours),
+        ([str(pin_exe), str(d / "model.txt"), str(d / "inputs.txt")], d / "check-pin.txt", theirs),
     ]
+    for cmd, check, _ in runs:  # the outputs to cross-check, no timing
+        _run([*cmd, str(check), "0", "0", "none"])
+    # interleaved: per repetition and solver, one exsce and one Pinocchio process, alternating order
     for rep in range(args.reps):
-        for _, cmd, sink in runs if rep % 2 == 0 else runs[::-1]:  # interleaved, alternating order
-            out = subprocess.run(
-                [*cmd, str(args.rounds), str(args.round_ms * 1e6)],
-                check=True,
-                capture_output=True,
-                text=True,
-                timeout=1800,
-            ).stdout
-            for s, ts in parse_times(out).items():
-                sink[s] += ts
+        for k, solver in enumerate(SOLVERS):
+            for cmd, _, sink in runs if (rep + k) % 2 == 0 else runs[::-1]:
+                out = _run([*cmd, "-", str(args.rounds), str(args.round_ms * 1e6), solver])
+                sink[solver] += parse_times(out)[solver]
     res["exsce_ns"] = {s: {"min": min(v), "median": statistics.median(v)} for s, v in ours.items() if v}
     res["pinocchio_ns"] = {s: {"min": min(v), "median": statistics.median(v)} for s, v in theirs.items() if v}
     res["ratio"] = {s: res["exsce_ns"][s]["min"] / res["pinocchio_ns"][s]["min"] for s in SOLVERS}
