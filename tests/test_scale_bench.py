@@ -53,7 +53,17 @@ def tiny_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, str]:
     finally:
         sys.path.remove(str(REPO / "benchmarks"))
     d = tmp_path_factory.mktemp("scale")
-    cmd = [sys.executable, str(SCRIPT), "--models", "chain3,tree4,ftree3", "--quick", "--round-ms", "0.2"]
+    cmd = [
+        sys.executable,
+        str(SCRIPT),
+        "--models",
+        "chain3,tree4,ftree3",
+        "--quick",
+        "--round-ms",
+        "0.2",
+        "--reps",
+        "1",
+    ]
     cmd += ["--inputs", "8", "--json", str(d / "out.json"), "--work", str(d / "work"), "--cache", str(CACHE)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
