@@ -602,14 +602,16 @@ def pinocchio_harness(cache: Path, eigen: Path | None) -> tuple[Path, float]:
     src.write_text(PIN_HARNESS)
     print("compiling the Pinocchio harness once (a few minutes)...", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
-    tmp = exe.with_suffix(".tmp")
-    subprocess.run(
+    tmp = exe.with_suffix(f".{os.getpid()}.tmp")  # concurrent runs each compile, the last rename wins
+    proc = subprocess.run(
         [*cmd, str(src), "-o", str(tmp), f"-L{pin / 'lib'}", f"-Wl,-rpath,{pin / 'lib'}"],
-        check=True,
         capture_output=True,
         text=True,
         timeout=1800,
+        check=False,
     )
+    if proc.returncode != 0:
+        raise SystemExit(f"scale_bench: compiling the Pinocchio harness failed:\n{proc.stderr[-2000:]}")
     tmp.replace(exe)
     return exe, time.perf_counter() - t0
 
