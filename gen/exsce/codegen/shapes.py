@@ -23,15 +23,15 @@ REQUESTS = ("auto", *SHAPES)
 #: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
 #: (measured crossovers, docs/code-shapes.md).
 UNROLLED_UP_TO: dict[str, int] = {
-    "fpk": 30,
-    "fvk": 30,
-    "fak": 30,
+    "fpk": 24,
+    "fvk": 24,
+    "fak": 24,
     "rne": 30,
     "rne_fext": 30,
-    "gravity": 30,
-    "aba": 12,
-    "crba": 12,
-    "jacobian": 30,
+    "gravity": 32,
+    "aba": 24,
+    "crba": 24,
+    "jacobian": 32,
 }
 
 
