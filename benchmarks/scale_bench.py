@@ -923,8 +923,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument("--quick", action="store_true", help="fewer, shorter rounds (3 x 2 ms, 2 repetitions)")
-    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 5)")
-    ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 10)")
+    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 15)")
+    ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 2)")
     ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 5)")
     ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
     ap.add_argument(
@@ -938,7 +938,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     args = ap.parse_args(argv)
     quick = {"rounds": 3, "round_ms": 2.0, "reps": 2}
-    full = {"rounds": 5, "round_ms": 10.0, "reps": 5}
+    full = {"rounds": 15, "round_ms": 2.0, "reps": 5}
     for k, v in (quick if args.quick else full).items():
         if getattr(args, k) is None:
             setattr(args, k, v)
