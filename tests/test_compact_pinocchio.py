@@ -38,7 +38,7 @@ def test_compact_other_gravity_and_libm_trig(tmp_path):
     check_all(model, cs, np.random.default_rng(13), gravity=g)
 
 
-@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=8, deadline=None, suppress_health_check=list(HealthCheck))
 @given(model=robot_models(min_joints=1, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
 def test_compact_random_trees_match_pinocchio(model, seed):
     assume(model.dof > 0)

@@ -42,6 +42,18 @@ def test_auto_picks_per_solver_and_size():
     assert choose_shape(small, "fpk", {"rne": "compact"}) == "unrolled"
 
 
+def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
+    """A 30-joint tree of three 10-joint branches has 3 * 55 = 165 structurally non-zero entries in M's
+    lower triangle (a 30-joint chain: 465): its CRBA stays unrolled, the chain's and the 25-joint chain's not."""
+    branches = [{"axis": (0, 0, 1), **({"parent": 0} if k % 10 == 0 else {})} for k in range(30)]
+    tree = chain_model(branches)
+    assert tree.dof == 30 and choose_shape(tree, "crba") == "unrolled"
+    assert choose_shape(tree, "aba") == "compact"
+    assert choose_shape(_chain(30), "crba") == "compact"
+    assert choose_shape(_chain(UNROLLED_UP_TO["crba"]), "crba") == "unrolled"
+    assert choose_shape(_chain(UNROLLED_UP_TO["crba"] + 1), "crba") == "compact"
+
+
 def test_floating_and_mimic_force_compact():
     base = chain_model(HAND_MODELS["rrp"])
     mimic = dataclasses.replace(base.joints[1], mimic=Mimic(base.joints[0].name, 2.0, 0.1))

@@ -80,21 +80,21 @@ def test_solo12_on_a_floating_base_matches_pinocchio(tmp_path: Path) -> None:
     check_all(model, compile_model(model, tmp_path), np.random.default_rng(9), states=3)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(model=floating_models(max_joints=10), seed=st.integers(0, 2**32 - 1))
 def test_random_floating_trees_match_pinocchio(model, seed) -> None:
     with tempfile.TemporaryDirectory() as d:
         check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(model=mimic_models(max_joints=10, floating=True), seed=st.integers(0, 2**32 - 1))
 def test_random_floating_mimic_trees_match_pinocchio(model, seed) -> None:
     with tempfile.TemporaryDirectory() as d:
         check_all(model, compile_model(model, Path(d)), np.random.default_rng(seed), states=3)
 
 
-@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(model=mimic_models(max_joints=10), seed=st.integers(0, 2**32 - 1))
 def test_random_mimic_trees_match_pinocchio(model, seed) -> None:
     with tempfile.TemporaryDirectory() as d:

@@ -79,4 +79,25 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
         return want
     if special:
         return "compact"
+    if solver == "crba":
+        # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
+        # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
+        return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
+
+
+#: "auto" for crba: unrolled up to as many structurally non-zero lower-triangle entries of M as a
+#: chain of UNROLLED_UP_TO["crba"] joints has (tree30 of benchmarks/scale_bench.py: compact CRBA
+#: 0.66x Pinocchio, unrolled 0.31x).
+CRBA_UNROLLED_ENTRIES = UNROLLED_UP_TO["crba"] * (UNROLLED_UP_TO["crba"] + 1) // 2
+
+
+def mass_matrix_entries(model: RobotModel) -> int:
+    """Structurally non-zero entries of the lower triangle of M: each joint with itself and its ancestors."""
+    depth: dict[str, int] = {model.root: 0}
+    entries = 0
+    for j in model.joints:  # parents come first
+        d = depth.get(j.parent, 0) + (1 if j.dof else 0)
+        depth[j.child] = d
+        entries += d if j.dof else 0
+    return entries

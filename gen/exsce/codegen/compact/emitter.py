@@ -218,6 +218,23 @@ class Emitter:
             out.append(f"for (i = 0; i < {n}; i++) {{ sn[i] = {sin}({angles}[i]); cs[i] = {cos}({angles}[i]); }}")
         return out
 
+    def chain_trig_lines(self, length: int) -> list[str]:
+        """Like :meth:`trig_lines`, for the segments listed in the table ``chain`` only (``sn[i]``/``cs[i]``
+        are set for those ``i``): a Jacobian of a tree needs the end frame's ancestors only."""
+        T, n = self.T, self.n
+        out = [
+            f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the chain's joint coordinates */",
+            f"{T} ang[{length}], sk[{length}], ck[{length}];",
+            f"for (k = 0; k < {length}; k++) {{ i = chain[k]; ang[k] = {self.qexpr()}; }}",
+        ]
+        if self.trig == "batch":
+            out.append(f"exsce_sincos_n({length}, ang, sk, ck);")
+        else:
+            sin, cos = self.real.fn("sin"), self.real.fn("cos")
+            out.append(f"for (k = 0; k < {length}; k++) {{ sk[k] = {sin}(ang[k]); ck[k] = {cos}(ang[k]); }}")
+        out.append(f"for (k = 0; k < {length}; k++) {{ sn[chain[k]] = sk[k]; cs[chain[k]] = ck[k]; }}")
+        return out
+
     def local_pose(self, r: str, p: str, decl: bool) -> list[str]:
         """Lines (inside the loop over ``i``) computing segment i's pose in its parent frame into r, p."""
         T = self.T

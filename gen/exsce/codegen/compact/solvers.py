@@ -452,7 +452,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
         tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
     body = [
         "int i, k;",
-        *(e.trig_lines() if chain else []),
+        *((e.trig_lines() if len(chain) == n else e.chain_trig_lines(len(chain))) if chain else []),
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         *e.world_root(),
         zero_j,
