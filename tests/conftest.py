@@ -63,6 +63,14 @@ def example_robot_data_robots() -> Path:
     pytest.skip("example-robot-data is installed without its robots folder")
 
 
+def example_robot(path: str) -> Path:
+    """The URDF ``path`` of example-robot-data's robots folder; skips (naming it) when it is absent."""
+    full = example_robot_data_robots() / path
+    if not full.exists():
+        pytest.skip(f"example-robot-data does not provide {path}")
+    return full
+
+
 def reference(*parts: str) -> Path:
     """A path of the reference data: the copy in tests/data/reference (see its PROVENANCE.md) when it
     holds it, else ../shared/reference; skips the test when neither has it.

@@ -15,37 +15,17 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from exsce.model import load_default_model
-from exsce.synth import default_end_frame
 
-from codegen_support import HAND_MODELS, assert_close, chain_model, compile_model, pin_oracle, pose12_to_matrix
+from codegen_support import HAND_MODELS, chain_model, compile_model
+from codegen_support import check_all as shared_check_all
 from strategies import robot_models
 
 STATES = 12
 
 
 def check_all(model, cs, rng, states=STATES, gravity=(0.0, 0.0, -9.81)):
-    po = pin_oracle(model, gravity)
-    frame = model.frame(default_end_frame(model))
-    n = model.dof
-    for _ in range(states):
-        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, n))
-        body, end = cs.fpk(q)
-        for name, got, ref in zip(po.bodies, body, po.body_poses(q), strict=True):
-            assert_close(pose12_to_matrix(got), ref, what=f"fpk {name}")
-        assert_close(pose12_to_matrix(end), po.frame_pose(q, frame.body, frame.placement), what="fpk end frame")
-        assert_close(cs.rne(q, qd, qdd), po.rne(q, qd, qdd), what="rne")
-        assert_close(cs.gravity(q), po.rne(q, np.zeros(n), np.zeros(n)), what="gravity")
-        fe = rng.normal(size=(len(model.bodies) - 1, 6))
-        assert_close(cs.rne(q, qd, qdd, fe), po.rne(q, qd, qdd, fe), what="rne_fext")
-        tw, ac = po.twists(q, qd, qdd)
-        assert_close(cs.fvk(q, qd), tw, what="fvk")
-        assert_close(cs.fak(q, qd, qdd), ac, what="fak")
-        tau = 5.0 * rng.uniform(-2.0, 2.0, size=n)
-        assert_close(cs.aba(q, qd, tau), po.aba(q, qd, tau), what="aba")
-        m = cs.crba(q)
-        assert_close(m, po.crba(q), what="crba")
-        assert np.array_equal(m, m.T)
-        assert_close(cs.jacobian(q), po.frame_jacobian(q, frame.body, frame.placement), what="jacobian")
+    """:func:`codegen_support.check_all` with this file's number of states."""
+    shared_check_all(model, cs, rng, states=states, gravity=gravity)
 
 
 @pytest.mark.parametrize("name", sorted(HAND_MODELS))

@@ -13,7 +13,7 @@ from exsce.model import JointType, load_model
 from exsce.model.urdf_writer import model_to_urdf
 
 from codegen_support import pin_oracle, random_state
-from conftest import example_robot_data_robots
+from conftest import example_robot
 
 pin = pytest.importorskip("pinocchio")
 
@@ -26,11 +26,7 @@ LEGGED = [
 ]
 
 
-def robot(path: str) -> Path:
-    full = example_robot_data_robots() / path
-    if not full.exists():
-        pytest.skip(f"example-robot-data does not provide {path}")
-    return full
+robot = example_robot
 
 
 @pytest.mark.parametrize("path", LEGGED)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
@@ -11,7 +9,7 @@ from exsce.errors import ModelError
 from exsce.model import JointType, load_model
 from exsce.model.dynamics_check import singular_joints
 
-from conftest import example_robot_data_robots
+from conftest import example_robot
 
 pin = pytest.importorskip("pinocchio")
 
@@ -30,11 +28,7 @@ ROBOTS = [
 ]
 
 
-def robot(path: str) -> Path:
-    full = example_robot_data_robots() / path
-    if not full.exists():
-        pytest.skip(f"example-robot-data does not provide {path}")
-    return full
+robot = example_robot
 
 
 def pinocchio_joint_types(model) -> dict[JointType, int]:
