@@ -95,7 +95,7 @@ def test_mimic_import_matches_pinocchios_mimic_reading(tmp_path: Path) -> None:
 @given(mimic_models(max_joints=8, master_first=True), st.integers(0, 2**31))
 def test_oracle_g_route_equals_pinocchios_joint_model_mimic(model, seed) -> None:
     """The oracle's ``G`` route (full model, mimic joints as own coordinates) = Pinocchio's own
-    JointModelMimic (transformJointIntoMimic) for RNEA, CRBA and the kinematics."""
+    JointModelMimic (transformJointIntoMimic) for RNEA, the mass matrix (from its RNEA) and the kinematics."""
     assume(model.mimic_joints())
     theirs = pinocchio_mimic_model(model)
     assume(theirs is not None)  # Pinocchio 4.1 needs every master before its mimic joint
@@ -103,8 +103,13 @@ def test_oracle_g_route_equals_pinocchios_joint_model_mimic(model, seed) -> None
     oracle = pin_oracle(model)
     q, qd, qdd = random_state(model, np.random.default_rng(seed))
     np.testing.assert_allclose(oracle.rne(q, qd, qdd), pin.rnea(theirs, data, q, qd, qdd), atol=1e-9)
-    m = pin.crba(theirs, data, q)
-    np.testing.assert_allclose(oracle.crba(q), np.triu(m) + np.triu(m, 1).T, atol=1e-10)
+    # M from Pinocchio's mimic RNEA, one column per unit acceleration: its pin.crba (4.1) misses the
+    # coupling of a joint below a mimic joint with the mimic's master when they are on different
+    # branches (a mimic prismatic sibling of its master: M[0][2] = 0 there, -0.157 by its own RNEA)
+    zero = np.zeros(theirs.nv)
+    bias = pin.rnea(theirs, data, q, zero, zero)
+    m = np.column_stack([pin.rnea(theirs, data, q, zero, e) - bias for e in np.eye(theirs.nv)])
+    np.testing.assert_allclose(oracle.crba(q), m, atol=1e-10)
     # the joint placements: Pinocchio's mimic model and the full model at the expanded q
     pin.forwardKinematics(theirs, data, q)
     full = pin_oracle(with_independent_mimic(model))
