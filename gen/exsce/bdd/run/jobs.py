@@ -123,7 +123,7 @@ class Sweep:
     timeout_s: float = 600.0
 
     def jobs(self) -> list[Job]:
-        """One job per scenario × target × world (work_dir under ``report_dir/work/<key>``)."""
+        """One job per scenario × target × world (work_dir: the ``work`` folder of the report folder, then ``<key>``)."""
         cache = str(self.cache_dir or default_cache_dir(self.report_dir))
         out: list[Job] = []
         seen: set[str] = set()
