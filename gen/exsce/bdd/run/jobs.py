@@ -123,7 +123,7 @@ class Sweep:
     timeout_s: float = 600.0
 
     def jobs(self) -> list[Job]:
-        """One job per scenario × target × world (work_dir: the ``work`` folder of the report folder, then ``<key>``)."""
+        """One job per scenario × target × world (work_dir: ``<key>`` in the report folder's ``work`` folder)."""
         cache = str(self.cache_dir or default_cache_dir(self.report_dir))
         out: list[Job] = []
         seen: set[str] = set()
