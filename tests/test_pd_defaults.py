@@ -119,7 +119,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the HIL bridge needs Linux pseudo-terminals")
-def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path):
+def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path, capsys):
     """Before: the mock faulted after one cycle. Now: 3000 cycles, no fault, moving to the target."""
     if not shutil.which("cmake"):
         pytest.skip("cmake is needed")
@@ -128,12 +128,16 @@ def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path):
     project = tmp_path / "gen3"
     args = ["--target", "kinova_gen3", "--controller", "pd", "--q-target", *map(str, target), "-o", str(project), "-q"]
     assert cli(args) == 0
+    hint = [line for line in capsys.readouterr().out.splitlines() if "/build/main " in line]
+    assert len(hint) == 1 and "--law controller --setpoint-clock robot" in hint[0], hint  # what this test runs
     build = project / "build"
     cfg = ["cmake", "-S", str(project), "-B", str(build), "-DCMAKE_BUILD_TYPE=Debug"]  # -O0: a third of the CPU
     subprocess.run(cfg, check=True, capture_output=True, timeout=120)
     r = subprocess.run(["cmake", "--build", str(build), "-j2"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
+    # the mock is lock-step (1 ms of physics per frame, faster than real time): robot time for q*
     main = [str(build / "main"), "--config", str(project / "robot.conf"), "--device", "pd-tty", "--law", "controller"]
+    main += ["--setpoint-clock", "robot"]
     hil = [sys.executable, "-m", "exsce.hil.cli", "up", "--port", str(_free_port()), "--pty-link", "pd-tty"]
     up = subprocess.Popen(
         [*hil, "--q0", ",".join(map(str, q0)), "--", *main, "--cycles", "3000"],
@@ -154,4 +158,8 @@ def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path):
     assert res["result"] == "ok" and res["cycles_run"] == 3000, res
     error_first = max(abs(a - b) for a, b in zip(res["q_first"], target, strict=True))
     error_last = max(abs(a - b) for a, b in zip(res["q_last"], target, strict=True))
-    assert error_first > 0.04 and error_last < 0.5 * error_first
+    # lock-step and on robot time, the run is deterministic: 3 s of robot time at 13-15 rad/s
+    # bandwidth ends on the target (measured 2e-5 rad); a wall-clock set-point here ended 0.009-0.032
+    # rad off (its q* lags the physics while its qd* does not) and once tripped the velocity stop
+    assert error_first > 0.04 and error_last < 1e-3, (error_first, error_last)
+    assert res["clock_capped_cycles"] == 0 and res["stats"]["clamped"] == 0, res

@@ -252,7 +252,13 @@ def cmd_generate(args: argparse.Namespace) -> int:
         print("next:")
         print(f"  cmake -S {out} -B {out}/build && cmake --build {out}/build")
         print("  exsce-hil up --pty-link ./exsce-gen3-tty &    # mock Gen3 and HIL bridge")
-        print(f"  {out}/build/main --config {out}/robot.conf --device ./exsce-gen3-tty --law {law} --cycles 5000")
+        # the mock is lock-step (one 1 ms step per command frame, faster than real time when free
+        # running): a controller's set-point then runs on robot time, not held to the wall clock
+        clock = " --setpoint-clock robot" if args.controller else ""
+        device = "--device ./exsce-gen3-tty"
+        print(f"  {out}/build/main --config {out}/robot.conf {device} --law {law}{clock} --cycles 5000")
+        if args.controller:
+            print("  (on a real arm drop --setpoint-clock robot: its default holds q* behind the wall clock)")
         return 0
     if args.target == "mujoco":
         return _generate_mujoco(args, m, out, controller, plugins)
