@@ -595,6 +595,7 @@ def test_generated_pd_controller_reaches_its_target_on_the_mock(procs, tmp_path)
         ],
     )
     controller = [build / "main", "--config", project / "robot.conf", "--device", "pd-tty", "--law", "controller"]
+    controller += ["--setpoint-clock", "robot"]  # the lock-step mock: q* on robot time (deterministic)
     up = procs.start(
         "up",
         [
