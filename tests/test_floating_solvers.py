@@ -17,7 +17,7 @@ from exsce.model import load_model
 from exsce.model.floating import with_floating_base
 from test_mimic_import import urdf_text as mimic_urdf
 
-from codegen_support import HAND_MODELS, assert_close, chain_model, check_all, compile_model, random_state
+from codegen_support import HAND_MODELS, assert_close, chain_model, check_all, compile_model, pin_oracle, random_state
 from conftest import example_robot_data_robots
 from strategies import floating_models, mimic_models
 
@@ -136,3 +136,23 @@ def test_print_target_of_a_floating_mimic_urdf_matches_pinocchio(tmp_path: Path)
     default, _ = run_main(exe, None)  # no input: the default state (base at the origin, unit quaternion)
     q0 = np.array([0, 0, 0, 0, 0, 0, 1.0, 0, 0])
     assert_close(default[0], oracle.rne(q0, np.zeros(8), np.zeros(8)), what="print default state")
+
+
+def test_python_bindings_of_a_floating_mimic_model(tmp_path) -> None:
+    """exsce.compile of a floating base with a mimic joint: nq = nv + 1 in the library's sizes, batch
+    calls of rne and crba agree with Pinocchio (the library used to report dof = its joint count)."""
+    import exsce
+
+    model = with_floating_base(_mimic_model(tmp_path))
+    lib = exsce.compile(model, solvers=["rne", "crba"], cache_dir=tmp_path / "cache")
+    assert (lib.nq, lib.nv, lib.dof) == (model.nq, model.nv, model.nv) == (model.nv + 1, model.nv, model.nv)
+    assert lib.joints[0] == "root_joint" and len(lib.joints) < lib.nv
+    oracle = pin_oracle(model)
+    rng = np.random.default_rng(3)
+    qs = [random_state(model, rng)[0] for _ in range(4)]
+    qd, qdd = rng.uniform(-1, 1, (4, lib.nv)), rng.uniform(-1, 1, (4, lib.nv))
+    tau = lib.rne(np.array(qs), qd, qdd)
+    m = lib.crba(np.array(qs))
+    for k, q in enumerate(qs):
+        assert_close(tau[k], oracle.rne(q, qd[k], qdd[k]), 1e-9)
+        assert_close(m[k], oracle.crba(q), 1e-9)

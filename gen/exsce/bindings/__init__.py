@@ -153,6 +153,8 @@ def compile(
             tuple(b.name for b in robot.bodies[1:]),
             (end_frame or default_end_frame(robot)) if needs_end else end_frame,
             g,
+            robot.nq,
+            robot.nv,
         )
         _loaded[memo] = lib
         return lib

@@ -48,7 +48,9 @@ def _shape_text(shape: tuple[object, ...]) -> str:
 class SolverLibrary:
     """A loaded library of generated solvers (returned by :func:`exsce.compile`).
 
-    Attributes: ``prefix`` (of the C functions), ``dof``, ``joints`` (names in q order),
+    Attributes: ``prefix`` (of the C functions), ``nq`` (length of q), ``nv`` (of qd, qdd, tau; with a
+    floating base ``nq = nv + 1``), ``dof`` (= ``nv``), ``joints`` (names of the joints that own
+    coordinates, in q order; a floating base's ``root_joint`` owns 7 positions and 6 velocities),
     ``bodies`` (names in body order), ``end_frame``, ``gravity_vector`` (root frame), ``solvers`` (the kinds
     compiled in), ``path`` (the shared library), ``key`` (its SHA-256 cache key) and
     ``compiled`` (whether this :func:`exsce.compile` call built it, False on a cache hit).
@@ -65,6 +67,8 @@ class SolverLibrary:
         bodies: tuple[str, ...],
         end_frame: str | None,
         gravity_vector: tuple[float, ...],
+        nq: int,
+        nv: int,
     ) -> None:
         self.path = path
         self.key = key
@@ -72,7 +76,9 @@ class SolverLibrary:
         self.prefix = prefix
         self.joints = joints
         self.bodies = bodies
-        self.dof = len(joints)
+        self.nq = nq
+        self.nv = nv
+        self.dof = nv
         self.end_frame = end_frame
         self.gravity_vector = gravity_vector
         self._infos = infos
@@ -100,7 +106,7 @@ class SolverLibrary:
             ) from None
 
     def __repr__(self) -> str:
-        return f"<SolverLibrary {self.prefix} dof={self.dof} solvers={','.join(self._infos)} at {self.path}>"
+        return f"<SolverLibrary {self.prefix} nq={self.nq} nv={self.nv} solvers={','.join(self._infos)} at {self.path}>"
 
     # -- calling -----------------------------------------------------------------------------
     def call(self, solver: str, *inputs: ArrayLike) -> tuple[np.ndarray, ...]:
