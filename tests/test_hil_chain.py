@@ -77,8 +77,10 @@ def chain(
 
 
 def stop_and_collect(procs: Procs, mock, bridge) -> tuple[dict, dict]:
-    procs.stop(bridge)
-    procs.stop(mock)
+    # a margin for a loaded machine: the mock once took over 10 s to close its zenoh session there
+    # (no "stopped" line); a clean stop takes well under a second
+    procs.stop(bridge, timeout=30.0)
+    procs.stop(mock, timeout=30.0)
     return final_json(procs, "mock", "stopped "), final_json(procs, "bridge", "stopped ")
 
 
