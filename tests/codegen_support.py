@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from exsce.bindings.build import compile_shared
 from exsce.codegen import generate_sources
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, RobotModel
 
@@ -216,21 +217,10 @@ def compile_model(
     directory.mkdir(parents=True, exist_ok=True)
     sources, prefix = write_sources(model, directory, **kw)
     lib = directory / f"lib{prefix}.so"
-    cmd = [
-        compiler,
-        *CFLAGS,
-        "-O0",  # oracle comparisons: -O0 compiles fastest; the optimized builds are test_codegen_c's
-        *(extra or []),
-        "-shared",
-        "-fPIC",
-        "-I",
-        str(directory / "include"),
-        *map(str, sources),
-        "-o",
-        str(lib),
-        "-lm",
-    ]
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    # oracle comparisons: -O0 compiles fastest; the optimized builds are test_codegen_c's
+    flags = [*CFLAGS, "-O0", *(extra or []), "-shared", "-fPIC", "-I", str(directory / "include")]
+    r, _ = compile_shared(compiler, flags, [str(s) for s in sources], str(lib), directory, ["-lm"])
+    assert r.returncode == 0, f"{' '.join(r.args)}: {r.stderr}"
     return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1, model.nq)
 
 

@@ -96,6 +96,42 @@ def _link_flags() -> list[str]:
     return ["-Wl,-Bsymbolic"] if sys.platform.startswith("linux") else []
 
 
+def compile_shared(
+    cc: str,
+    flags: Sequence[str],
+    sources: Sequence[str],
+    output: str,
+    cwd: Path,
+    link: Sequence[str] = (),
+    timeout: float = 600.0,
+) -> tuple[subprocess.CompletedProcess[str], list[list[str]]]:
+    """Compile ``sources`` (paths relative to ``cwd``) into the shared library ``output``: each
+    source to an object file at once, one compiler per core (the same objects a single ``cc *.c``
+    call builds, in a fraction of its time on a multi-core machine), then one link. Returns the first
+    failing step's result (else the link's) and the commands run; ``subprocess.TimeoutExpired``
+    when a step takes more than ``timeout`` seconds."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    compile_flags = [f for f in flags if f != "-shared"]
+    objects = [f"{src}.o" for src in sources]
+    steps = [[cc, *compile_flags, "-c", src, "-o", obj] for src, obj in zip(sources, objects, strict=True)]
+
+    def run(cmd: list[str]) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+    jobs = max(1, min(len(steps), os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        results = list(pool.map(run, steps))
+    failed = [r for r in results if r.returncode != 0]
+    if failed:
+        return failed[0], steps
+    linking = [cc, *flags, *objects, "-o", output, *link]
+    linked = run(linking)
+    for obj in objects:
+        (cwd / obj).unlink(missing_ok=True)
+    return linked, [*steps, linking]
+
+
 @dataclass(frozen=True)
 class Built:
     """A library in the cache: its path, its key and whether this call compiled it."""
@@ -133,9 +169,10 @@ def build_library(
             p.write_text(text)
             if rel.endswith(".c"):
                 sources.append(rel)
-        cmd = [compiler.path, *flags, "-I", "include", *sources, "-o", lib.name, "-lm", *_link_flags()]
         try:
-            r = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True, timeout=600)
+            r, cmd = compile_shared(
+                compiler.path, [*flags, "-I", "include"], sources, lib.name, tmp, ["-lm", *_link_flags()]
+            )
         except subprocess.TimeoutExpired:
             raise BuildError(f"{compiler.command}: compiling the {prefix} solvers took more than 600 s") from None
         if r.returncode != 0:
@@ -143,7 +180,7 @@ def build_library(
             raise BuildError(
                 [*_problems(f"{compiler.command} failed (exit {r.returncode}) on the {prefix} solvers", detail)]
             )
-        meta = {"key": key, "compiler": [compiler.path, compiler.version], "flags": flags, "command": cmd}
+        meta = {"key": key, "compiler": [compiler.path, compiler.version], "flags": flags, "commands": cmd}
         (tmp / "build.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
         try:
             os.rename(tmp, final)  # atomic; fails when another process got there first
