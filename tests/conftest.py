@@ -40,6 +40,15 @@ def _session_bindings_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterato
         yield
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _parallel_cmake_builds() -> Iterator[None]:
+    """``cmake --build`` without ``-j`` (the README's documented commands that tests run verbatim)
+    compiles one file per core in the tests: the same build, in less time on a multi-core machine."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 1))
+        yield
+
+
 def example_robot_data_robots() -> Path:
     """The ``robots`` folder of example-robot-data, located through the package itself: its Python
     module when it has one, else its installed distribution's file list; skips (naming the reason)
