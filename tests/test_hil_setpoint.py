@@ -147,6 +147,10 @@ def test_setpoint_clock_never_runs_ahead_of_the_wall_clock(procs, gen3_pd, tmp_p
     assert 0.0 < res["setpoint_clock_s"] <= wall  # not 2500 s
     assert res["tracking_error"] < 0.2, res
     assert res["stats"]["clamped"] == 0 and res["max_abs_dq"] > 0.3  # it moved
+    # nearly every cycle was held back: main says the robot ran ahead of real time and what to use
+    err = procs.text("up", "err")
+    assert res["clock_capped_cycles"] > 2000 and "cycles were held back by the wall clock" in err, err[-2000:]
+    assert "run with --setpoint-clock robot" in err
 
 
 def _put_many(session, payloads: list[bytes]) -> None:

@@ -163,3 +163,4 @@ def test_kinova_gen3_pd_with_default_gains_runs_on_the_mock(tmp_path, capsys):
     # rad off (its q* lags the physics while its qd* does not) and once tripped the velocity stop
     assert error_first > 0.04 and error_last < 1e-3, (error_first, error_last)
     assert res["clock_capped_cycles"] == 0 and res["stats"]["clamped"] == 0, res
+    assert "held back by the wall clock" not in err  # the note is for the bounded clock only

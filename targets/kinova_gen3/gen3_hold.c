@@ -566,6 +566,15 @@ int main(int argc, char **argv)
         return 2;
     }
     if (rc != EXSCE_GEN3_OK) fprintf(stderr, "gen3_hold: %s\n", msg);
+    if (controller_law && !a.robot_clock && c >= 100 && a.clock_capped > c / 2)
+        /* most cycles came back faster than the period: a lock-step robot (the mock) running ahead
+           of real time, whose physics then outrun the set-point (q* held to the wall clock, its
+           velocity and acceleration not): say what to use there */
+        fprintf(stderr,
+                "gen3_hold: note: %ld of %ld cycles were held back by the wall clock (the robot answered faster "
+                "than its %.3g ms period: a lock-step robot such as the mock?); there q* lags the physics, "
+                "run with --setpoint-clock robot\n",
+                a.clock_capped, c, a.period_s * 1e3);
     exsce_gen3_stop(r);
     exsce_gen3_shutdown(r);
     for (i = 0; msg[i]; ++i)
