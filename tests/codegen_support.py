@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exsce.bindings.build import compile_shared
+from exsce.bindings.build import compile_and_link
 from exsce.codegen import generate_sources
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Pose, RobotModel
 
@@ -219,7 +219,7 @@ def compile_model(
     lib = directory / f"lib{prefix}.so"
     # oracle comparisons: -O0 compiles fastest; the optimized builds are test_codegen_c's
     flags = [*CFLAGS, "-O0", *(extra or []), "-shared", "-fPIC", "-I", str(directory / "include")]
-    r, _ = compile_shared(compiler, flags, [str(s) for s in sources], str(lib), directory, ["-lm"])
+    r, _ = compile_and_link(compiler, flags, [str(s) for s in sources], str(lib), directory, ["-lm"])
     assert r.returncode == 0, f"{' '.join(r.args)}: {r.stderr}"
     return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1, model.nq)
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from pycparser import c_ast, c_parser
 
+from exsce.bindings.build import compile_and_link
 from exsce.codegen import generate_project, generate_sources
 from exsce.model import load_default_model
 
@@ -141,21 +142,9 @@ def test_sanitizers_clean_on_every_solver(gen3, tmp_path):
     sources = [str(p) for p in paths if p.suffix == ".c" and p.parent.name == "src"]
     (tmp_path / "driver.c").write_text(ALL_SOLVERS_DRIVER)
     exe = tmp_path / "all_asan"
-    cmd = [
-        "gcc",
-        *CFLAGS,
-        "-g",
-        "-fsanitize=address,undefined",
-        "-fno-sanitize-recover=all",
-        "-I",
-        str(tmp_path / "include"),
-        str(tmp_path / "driver.c"),
-        *sources,
-        "-o",
-        str(exe),
-        "-lm",
-    ]
-    r = subprocess.run(cmd, capture_output=True, text=True)
+    sanitize = ["-g", "-fsanitize=address,undefined", "-fno-sanitize-recover=all"]
+    flags = [*CFLAGS, *sanitize, "-I", str(tmp_path / "include")]
+    r, _ = compile_and_link("gcc", flags, [str(tmp_path / "driver.c"), *sources], str(exe), tmp_path, ["-lm"])
     assert r.returncode == 0, r.stderr
     r = subprocess.run([str(exe)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

@@ -96,7 +96,7 @@ def _link_flags() -> list[str]:
     return ["-Wl,-Bsymbolic"] if sys.platform.startswith("linux") else []
 
 
-def compile_shared(
+def compile_and_link(
     cc: str,
     flags: Sequence[str],
     sources: Sequence[str],
@@ -105,9 +105,10 @@ def compile_shared(
     link: Sequence[str] = (),
     timeout: float = 600.0,
 ) -> tuple[subprocess.CompletedProcess[str], list[list[str]]]:
-    """Compile ``sources`` (paths relative to ``cwd``) into the shared library ``output``: each
-    source to an object file at once, one compiler per core (the same objects a single ``cc *.c``
-    call builds, in a fraction of its time on a multi-core machine), then one link. Returns the first
+    """Compile ``sources`` (paths relative to ``cwd``) into ``output`` (a shared library when ``flags``
+    has ``-shared``, else a program): each source to an object file at once, one compiler per core
+    (the same objects a single ``cc *.c`` call builds, in a fraction of its time on a multi-core
+    machine), then one link. Returns the first
     failing step's result (else the link's) and the commands run; ``subprocess.TimeoutExpired``
     when a step takes more than ``timeout`` seconds."""
     from concurrent.futures import ThreadPoolExecutor
@@ -170,7 +171,7 @@ def build_library(
             if rel.endswith(".c"):
                 sources.append(rel)
         try:
-            r, cmd = compile_shared(
+            r, cmd = compile_and_link(
                 compiler.path, [*flags, "-I", "include"], sources, lib.name, tmp, ["-lm", *_link_flags()]
             )
         except subprocess.TimeoutExpired:
