@@ -340,11 +340,11 @@ def _dot6(a: str, b: str) -> str:
 def crba(e: Emitter) -> tuple[Lines, Lines]:
     n = e.n
     nv = e.nv
-    tables = e.segment_tables(True)
+    tables = e.segment_tables(True, principal=True)
     tables += e._int_table(
         "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
     )
-    ic_world = ["{", *ind(e.world_inertia("IC[s]")), "}"]
+    ic_world = ["{", *ind(e.world_inertia_principal("IC[s]")), "}"]
     z = e.lit(0.0)
     body = [
         "int i, j;",
@@ -356,7 +356,7 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
         *e.world_root(),
     ]
     if e.floating:
-        body += ["{", *ind(e.world_inertia("IC[0]", "base_inertia[0]", "0")), "}"]
+        body += ["{", *ind(e.world_inertia_principal("IC[0]", "base_crb[0]", "0")), "}"]
     else:
         body.append(_zero("IC[0]", 10, z))
     body += [

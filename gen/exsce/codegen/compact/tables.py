@@ -231,6 +231,26 @@ def _coordinate(j, qi: dict[str, int], vi: dict[str, int]) -> dict:
     return {"q": qi[m.joint], "v": vi[m.joint], "g": float(m.multiplier), "o": float(m.offset)}
 
 
+def principal_form(mass: float, h: tuple[float, ...], inertia: tuple[float, ...]) -> list[float]:
+    """The 11 numbers ``m, c (3), a, v (3), w (3)`` of an inertia given as ``m, h = m c, I about the
+    origin (xx xy xz yy yz zz)``: ``c`` the centre of mass and the rotational inertia about it
+    ``I_c = a 1 + v vᵀ + w wᵀ`` (``a`` its smallest principal moment, ``v``, ``w`` the other two principal
+    axes scaled by the square roots of their moments' excess over ``a``). Rotating ``I_c`` by ``R`` then
+    needs only ``R v`` and ``R w`` (the compact CRBA's inertias in root coordinates)."""
+    import numpy as np
+
+    m = float(mass)
+    c = np.asarray(h, dtype=float) / m if m > 0.0 else np.zeros(3)
+    xx, xy, xz, yy, yz, zz = (float(v) for v in inertia)
+    io = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    ic = io - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+    lam, u = np.linalg.eigh(0.5 * (ic + ic.T))  # ascending
+    a = float(lam[0])
+    v = u[:, 1] * math.sqrt(max(0.0, float(lam[1]) - a))
+    w = u[:, 2] * math.sqrt(max(0.0, float(lam[2]) - a))
+    return [m, *(float(x) + 0.0 for x in c), a + 0.0, *(float(x) + 0.0 for x in v), *(float(x) + 0.0 for x in w)]
+
+
 def _merge(model: RobotModel, members: list, c_of: dict[str, Rt]) -> tuple[float, tuple, tuple]:
     """Mass, first moment and rotational inertia about the origin of the sum of ``members``' inertias,
     in the segment's aligned frame."""
