@@ -312,29 +312,76 @@ def _world_outward(e: Emitter, extra: Lines) -> Lines:
     )
 
 
-def _base_subspace(e: Emitter) -> Lines:
-    """SB[k] (k = 0..5): the floating base's motion subspace in root coordinates at the root origin,
-    columns in Pinocchio's order (linear x y z, angular x y z of the base frame)."""
-    z = e.lit(0.0)
-    out = ["{T} SB[6][6];"]
-    for k in range(3):
-        out.append(
-            f"SB[{k}][0] = {z}; SB[{k}][1] = {z}; SB[{k}][2] = {z}; "
-            f"SB[{k}][3] = W[0][{k}]; SB[{k}][4] = W[0][{3 + k}]; SB[{k}][5] = W[0][{6 + k}];"
-        )
-    for k in range(3):
-        c = 3 + k
-        out += [
-            f"SB[{c}][0] = W[0][{k}]; SB[{c}][1] = W[0][{3 + k}]; SB[{c}][2] = W[0][{6 + k}];",
-            f"SB[{c}][3] = Wp[0][1] * W[0][{6 + k}] - Wp[0][2] * W[0][{3 + k}];",
-            f"SB[{c}][4] = Wp[0][2] * W[0][{k}] - Wp[0][0] * W[0][{6 + k}];",
-            f"SB[{c}][5] = Wp[0][0] * W[0][{3 + k}] - Wp[0][1] * W[0][{k}];",
-        ]
-    return out
-
-
 def _dot6(a: str, b: str) -> str:
     return " + ".join(f"{a}[{k}] * {b}[{k}]" for k in range(6))
+
+
+def _dot6t(a: str, i: str) -> str:
+    """a . (column ``i`` of FT)."""
+    return " + ".join(f"{a}[{k}] * FT[{k}][{i}]" for k in range(6))
+
+
+def _crba_base(e: Emitter) -> Lines:
+    """The floating base's 6 rows and columns of M (Pinocchio's order: linear, then angular, in the base
+    frame): the whole tree's composite inertia IC[0] carried to the base origin and axes, and each
+    joint's F_i as a wrench in the base frame (every joint is in the base's subtree)."""
+    n = e.n
+    gi = "seg_g[i] * " if e.mimic else ""
+    col = e.vindex()
+    acc = "+=" if e.mimic else "="
+    block = [
+        "const {T} *restrict R = W[0], *restrict o = Wp[0], *restrict I = IC[0];",
+        "/* about the base origin o: I_o = I - 2 (e . o) 1 + e o^T + o e^T with e = h - m o / 2; g = h - m o */",
+        "const {T} m = I[0];",
+        f"const {{T}} hm = {e.lit(0.5)} * m;",
+        "const {T} e0 = I[1] - hm * o[0], e1 = I[2] - hm * o[1], e2 = I[3] - hm * o[2];",
+        "const {T} g0 = I[1] - m * o[0], g1 = I[2] - m * o[1], g2 = I[3] - m * o[2];",
+        "const {T} eo = 2 * (e0 * o[0] + e1 * o[1] + e2 * o[2]);",
+        "const {T} p00 = I[4] - eo + 2 * e0 * o[0], p01 = I[5] + e0 * o[1] + o[0] * e1, p02 = I[6] + e0 * o[2] + o[0] * e2;",
+        "const {T} p11 = I[7] - eo + 2 * e1 * o[1], p12 = I[8] + e1 * o[2] + o[1] * e2, p22 = I[9] - eo + 2 * e2 * o[2];",
+        "/* in the base axes: h_b = R^T g, I_b = R^T I_o R (A = I_o R) */",
+    ]
+    prow = [["p00", "p01", "p02"], ["p01", "p11", "p12"], ["p02", "p12", "p22"]]
+    for a in range(3):
+        for b in range(3):
+            block.append(
+                f"const {{T}} A{a}{b} = {prow[a][0]} * R[{b}] + {prow[a][1]} * R[{3 + b}] + {prow[a][2]} * R[{6 + b}];"
+            )
+    for a in range(3):
+        block.append(f"const {{T}} hb{a} = R[{a}] * g0 + R[{3 + a}] * g1 + R[{6 + a}] * g2;")
+    ib = {}
+    for a in range(3):
+        for b in range(a, 3):
+            ib[a, b] = f"R[{a}] * A0{b} + R[{3 + a}] * A1{b} + R[{6 + a}] * A2{b}"
+    block += [
+        "/* [m 1, [h_b]x^T; [h_b]x, I_b] (M is 0 already) */",
+        "M[0][0] = m; M[0][4] = hb2; M[0][5] = -hb1;",
+        "M[1][1] = m; M[1][3] = -hb2; M[1][5] = hb0;",
+        "M[2][2] = m; M[2][3] = hb1; M[2][4] = -hb0;",
+        "M[3][1] = -hb2; M[3][2] = hb1; M[4][0] = hb2; M[4][2] = -hb0; M[5][0] = -hb1; M[5][1] = hb0;",
+        *(
+            f"M[{3 + a}][{3 + b}] = {ib[a, b]};"
+            if a == b
+            else f"M[{3 + a}][{3 + b}] = M[{3 + b}][{3 + a}] = {ib[a, b]};"
+            for a in range(3)
+            for b in range(a, 3)
+        ),
+        "/* each joint: S_base^T F_i = F_i in the base frame, [force; moment about the base origin] */",
+        f"for (i = 0; i < {n}; i++) {{",
+        *ind(
+            [
+                "const {T} f0 = FT[3][i], f1 = FT[4][i], f2 = FT[5][i];",
+                "const {T} t0 = FT[0][i] - o[1] * f2 + o[2] * f1;",
+                "const {T} t1 = FT[1][i] - o[2] * f0 + o[0] * f2;",
+                "const {T} t2 = FT[2][i] - o[0] * f1 + o[1] * f0;",
+                *(f"const {{T}} b{k} = {gi}(R[{k}] * f0 + R[{3 + k}] * f1 + R[{6 + k}] * f2);" for k in range(3)),
+                *(f"const {{T}} b{3 + k} = {gi}(R[{k}] * t0 + R[{3 + k}] * t1 + R[{6 + k}] * t2);" for k in range(3)),
+                *(f"M[{col}][{k}] {acc} b{k}; M[{k}][{col}] {acc} b{k};" for k in range(6)),
+            ]
+        ),
+        "}",
+    ]
+    return ["/* the floating base: its 6 rows and columns */", "{", *ind(block), "}"]
 
 
 def crba(e: Emitter) -> tuple[Lines, Lines]:
@@ -352,7 +399,7 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, root coordinates at the root origin */",
         f"{{T}} IC[{n + 1}][10]; /* composite inertias, root coordinates: m, h (3), I (xx xy xz yy yz zz) */",
-        f"{{T}} F[{max(1, n)}][6]; /* F = IC S of each joint */",
+        f"{{T}} FT[6][{max(1, n)}]; /* F = IC S of each joint, stored by component (FT[k][i]: rows vectorize) */",
         *e.world_root(),
     ]
     if e.floating:
@@ -368,7 +415,7 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
             [
                 "const {T} *restrict I = IC[s], *restrict x = S[s];",
                 *e.inertia_apply("I", "x", "n", "f"),
-                "F[i][0] = n0; F[i][1] = n1; F[i][2] = n2; F[i][3] = f0; F[i][4] = f1; F[i][5] = f2;",
+                "FT[0][i] = n0; FT[1][i] = n1; FT[2][i] = n2; FT[3][i] = f0; FT[4][i] = f1; FT[5][i] = f2;",
                 "for (j = 0; j < 10; j++) IC[ps][j] += I[j];",
             ],
         ),
@@ -383,9 +430,9 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
                     "const {T} *restrict y = S[j + 1];",
                     "const int last = seg_last[j], vj = seg_v[j];",
                     "const {T} gj = seg_g[j];",
-                    f"M[vj][vj] += gj * gj * ({_dot6('y', 'F[j]')});",
+                    f"M[vj][vj] += gj * gj * ({_dot6t('y', 'j')});",
                     "for (i = j + 1; i <= last; i++) {",
-                    f"    const {{T}} mij = seg_g[i] * gj * ({_dot6('y', 'F[i]')});",
+                    f"    const {{T}} mij = seg_g[i] * gj * ({_dot6t('y', 'i')});",
                     "    M[seg_v[i]][vj] += mij;",
                     "    M[vj][seg_v[i]] += mij;",
                     "}",
@@ -395,48 +442,24 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
         ]
     else:
         off = 6 if e.floating else 0
+        row = f"M[j + {off}] + {off}" if off else "M[j]"
         body += [
-            "/* M[i][j] = M[j][i] = S_j . F_i for i in the subtree of j, 0 elsewhere */",
+            "/* M = 0, then row j: S_j . F_i for i in j's subtree j .. seg_last[j], and column j by symmetry */",
+            f"for (i = 0; i < {nv}; i++) for (j = 0; j < {nv}; j++) M[i][j] = {z};",
             f"for (j = 0; j < {n}; j++) {{",
             *ind(
                 [
                     "const {T} *restrict y = S[j + 1];",
                     "const int last = seg_last[j];",
-                    "for (i = j; i <= last; i++) {",
-                    f"    M[i + {off}][j + {off}] = M[j + {off}][i + {off}] = {_dot6('y', 'F[i]')};",
-                    "}",
-                    f"for (i = last + 1; i < {n}; i++) M[i + {off}][j + {off}] = M[j + {off}][i + {off}] = {z};",
+                    f"{{T}} *restrict row = {row};",
+                    f"for (i = j; i <= last; i++) row[i] = {_dot6t('y', 'i')};",
+                    f"for (i = j + 1; i <= last; i++) M[i + {off}][j + {off}] = row[i];",
                 ]
             ),
             "}",
         ]
     if e.floating:
-        gi = "seg_g[i] * " if e.mimic else ""
-        col = e.vindex()
-        acc = "+=" if e.mimic else "="
-        body += [
-            "/* the floating base: its 6 columns (every joint is in its subtree) */",
-            "{",
-            *ind(
-                [
-                    *_base_subspace(e),
-                    "for (j = 0; j < 6; j++) {",
-                    "    const {T} *restrict I = IC[0], *restrict x = SB[j];",
-                    *ind(e.inertia_apply("I", "x", "n", "f")),
-                    "    const {T} fb[6] = {n0, n1, n2, f0, f1, f2};",
-                    "    for (i = 0; i <= j; i++) M[i][j] = M[j][i] = " + _dot6("SB[i]", "fb") + ";",
-                    "}",
-                    f"for (i = 0; i < {n}; i++) {{",
-                    "    for (j = 0; j < 6; j++) {",
-                    f"        const {{T}} m = {gi}({_dot6('SB[j]', 'F[i]')});",
-                    f"        M[{col}][j] {acc} m;",
-                    f"        M[j][{col}] {acc} m;",
-                    "    }",
-                    "}",
-                ]
-            ),
-            "}",
-        ]
+        body += _crba_base(e)
     return tables, body
 
 
