@@ -108,12 +108,12 @@ class Emitter:
             out.append("}")
         return out
 
-    def base_tables(self, inertia: bool, principal: bool = False) -> list[str]:
+    def base_tables(self, inertia: bool, principal: bool = False, placement: bool = True) -> list[str]:
         if self.t.base is None:
             return []
         b = self.t.base
         out: list[str] = []
-        if b.x0 != IDENTITY:
+        if placement and b.x0 != IDENTITY:
             out += self._table(
                 "base_x0",
                 [[*b.x0[0], *b.x0[1]]],
@@ -162,10 +162,10 @@ class Emitter:
         vals = values or [0]
         return [f"/* {what} */", f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};"]
 
-    def segment_tables(self, inertia: bool, principal: bool = False) -> list[str]:
-        """``seg_parent`` (and the mimic, kind tables), ``seg_x0``, the base's tables and (``inertia``) each
-        segment's inertia: ``seg_inertia`` (m, h, I about the origin) or, ``principal``, ``seg_crb``
-        (:func:`~exsce.codegen.compact.tables.principal_form`)."""
+    def segment_tables(self, inertia: bool, principal: bool = False, base: bool = True) -> list[str]:
+        """``seg_parent`` (and the mimic, kind tables), ``seg_x0``, (``base``) the base's tables and
+        (``inertia``) each segment's inertia: ``seg_inertia`` (m, h, I about the origin) or, ``principal``,
+        ``seg_crb`` (:func:`~exsce.codegen.compact.tables.principal_form`)."""
         segs = self.t.segments
         names = [
             f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "")
@@ -190,7 +190,8 @@ class Emitter:
             names,
             "pose of each joint's aligned frame (axis +z) wrt its parent's at q = 0: rotation rows, position",
         )
-        out += self.base_tables(inertia, principal)
+        if base:
+            out += self.base_tables(inertia, principal)
         if inertia and principal:
             out += self._table(
                 "seg_crb",
@@ -341,9 +342,10 @@ class Emitter:
             )
         return out
 
-    def world_root(self) -> list[str]:
-        """Slot 0's world pose: the identity (the fixed root), or the floating base's pose."""
-        if self.floating:
+    def world_root(self, base_pose: bool = True) -> list[str]:
+        """Slot 0's world pose: the identity (the fixed root; a floating base without ``base_pose``), or the
+        floating base's pose."""
+        if self.floating and base_pose:
             return ["{", *ind(self.base_pose("W[0]", "Wp[0]")), "}"]
         one, zero = self.lit(1.0), self.lit(0.0)
         return [f"W[0][{k}] = {one if k in (0, 4, 8) else zero};" for k in range(9)] + [

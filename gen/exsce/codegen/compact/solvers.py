@@ -323,59 +323,28 @@ def _dot6t(a: str, i: str) -> str:
 
 def _crba_base(e: Emitter) -> Lines:
     """The floating base's 6 rows and columns of M (Pinocchio's order: linear, then angular, in the base
-    frame): the whole tree's composite inertia IC[0] carried to the base origin and axes, and each
-    joint's F_i as a wrench in the base frame (every joint is in the base's subtree)."""
+    frame). M does not depend on the base's pose, so the CRBA runs with the base frame as the root frame:
+    the 6x6 block is the whole tree's composite inertia IC[0] as it stands, and joint i's 6 entries are
+    F_i's force and moment (every joint is in the base's subtree)."""
     n = e.n
     gi = "seg_g[i] * " if e.mimic else ""
     col = e.vindex()
     acc = "+=" if e.mimic else "="
     block = [
-        "const {T} *restrict R = W[0], *restrict o = Wp[0], *restrict I = IC[0];",
-        "/* about the base origin o: I_o = I - 2 (e . o) 1 + e o^T + o e^T with e = h - m o / 2; g = h - m o */",
-        "const {T} m = I[0];",
-        f"const {{T}} hm = {e.lit(0.5)} * m;",
-        "const {T} e0 = I[1] - hm * o[0], e1 = I[2] - hm * o[1], e2 = I[3] - hm * o[2];",
-        "const {T} g0 = I[1] - m * o[0], g1 = I[2] - m * o[1], g2 = I[3] - m * o[2];",
-        "const {T} eo = 2 * (e0 * o[0] + e1 * o[1] + e2 * o[2]);",
-        "const {T} p00 = I[4] - eo + 2 * e0 * o[0], p01 = I[5] + e0 * o[1] + o[0] * e1, p02 = I[6] + e0 * o[2] + o[0] * e2;",
-        "const {T} p11 = I[7] - eo + 2 * e1 * o[1], p12 = I[8] + e1 * o[2] + o[1] * e2, p22 = I[9] - eo + 2 * e2 * o[2];",
-        "/* in the base axes: h_b = R^T g, I_b = R^T I_o R (A = I_o R) */",
-    ]
-    prow = [["p00", "p01", "p02"], ["p01", "p11", "p12"], ["p02", "p12", "p22"]]
-    for a in range(3):
-        for b in range(3):
-            block.append(
-                f"const {{T}} A{a}{b} = {prow[a][0]} * R[{b}] + {prow[a][1]} * R[{3 + b}] + {prow[a][2]} * R[{6 + b}];"
-            )
-    for a in range(3):
-        block.append(f"const {{T}} hb{a} = R[{a}] * g0 + R[{3 + a}] * g1 + R[{6 + a}] * g2;")
-    ib = {}
-    for a in range(3):
-        for b in range(a, 3):
-            ib[a, b] = f"R[{a}] * A0{b} + R[{3 + a}] * A1{b} + R[{6 + a}] * A2{b}"
-    block += [
-        "/* [m 1, [h_b]x^T; [h_b]x, I_b] (M is 0 already) */",
-        "M[0][0] = m; M[0][4] = hb2; M[0][5] = -hb1;",
-        "M[1][1] = m; M[1][3] = -hb2; M[1][5] = hb0;",
-        "M[2][2] = m; M[2][3] = hb1; M[2][4] = -hb0;",
-        "M[3][1] = -hb2; M[3][2] = hb1; M[4][0] = hb2; M[4][2] = -hb0; M[5][0] = -hb1; M[5][1] = hb0;",
-        *(
-            f"M[{3 + a}][{3 + b}] = {ib[a, b]};"
-            if a == b
-            else f"M[{3 + a}][{3 + b}] = M[{3 + b}][{3 + a}] = {ib[a, b]};"
-            for a in range(3)
-            for b in range(a, 3)
-        ),
-        "/* each joint: S_base^T F_i = F_i in the base frame, [force; moment about the base origin] */",
+        "const {T} *restrict I = IC[0]; /* m, h (3), I (xx xy xz yy yz zz) */",
+        "/* [m 1, [h]x^T; [h]x, I] (M is 0 already) */",
+        "M[0][0] = I[0]; M[0][4] = I[3]; M[0][5] = -I[2];",
+        "M[1][1] = I[0]; M[1][3] = -I[3]; M[1][5] = I[1];",
+        "M[2][2] = I[0]; M[2][3] = I[2]; M[2][4] = -I[1];",
+        "M[3][1] = -I[3]; M[3][2] = I[2]; M[4][0] = I[3]; M[4][2] = -I[1]; M[5][0] = -I[2]; M[5][1] = I[1];",
+        "M[3][3] = I[4]; M[3][4] = M[4][3] = I[5]; M[3][5] = M[5][3] = I[6];",
+        "M[4][4] = I[7]; M[4][5] = M[5][4] = I[8]; M[5][5] = I[9];",
+        "/* each joint: S_base^T F_i = [force; moment] of F_i */",
         f"for (i = 0; i < {n}; i++) {{",
         *ind(
             [
-                "const {T} f0 = FT[3][i], f1 = FT[4][i], f2 = FT[5][i];",
-                "const {T} t0 = FT[0][i] - o[1] * f2 + o[2] * f1;",
-                "const {T} t1 = FT[1][i] - o[2] * f0 + o[0] * f2;",
-                "const {T} t2 = FT[2][i] - o[0] * f1 + o[1] * f0;",
-                *(f"const {{T}} b{k} = {gi}(R[{k}] * f0 + R[{3 + k}] * f1 + R[{6 + k}] * f2);" for k in range(3)),
-                *(f"const {{T}} b{3 + k} = {gi}(R[{k}] * t0 + R[{3 + k}] * t1 + R[{6 + k}] * t2);" for k in range(3)),
+                *(f"const {{T}} b{k} = {gi}FT[{3 + k}][i];" for k in range(3)),
+                *(f"const {{T}} b{3 + k} = {gi}FT[{k}][i];" for k in range(3)),
                 *(f"M[{col}][{k}] {acc} b{k}; M[{k}][{col}] {acc} b{k};" for k in range(6)),
             ]
         ),
@@ -387,23 +356,29 @@ def _crba_base(e: Emitter) -> Lines:
 def crba(e: Emitter) -> tuple[Lines, Lines]:
     n = e.n
     nv = e.nv
-    tables = e.segment_tables(True, principal=True)
+    tables = e.segment_tables(True, principal=True, base=False) + e.base_tables(True, placement=False)
     tables += e._int_table(
         "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
     )
     ic_world = ["{", *ind(e.world_inertia_principal("IC[s]")), "}"]
     z = e.lit(0.0)
+    root = "base" if e.floating else "root"
     body = [
         "int i, j;",
         *e.trig_lines(),
-        f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
-        f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, root coordinates at the root origin */",
-        f"{{T}} IC[{n + 1}][10]; /* composite inertias, root coordinates: m, h (3), I (xx xy xz yy yz zz) */",
+        f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the {root} */",
+        f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, {root} coordinates at its origin */",
+        f"{{T}} IC[{n + 1}][10]; /* composite inertias, {root} coordinates: m, h (3), I (xx xy xz yy yz zz) */",
         f"{{T}} FT[6][{max(1, n)}]; /* F = IC S of each joint, stored by component (FT[k][i]: rows vectorize) */",
-        *e.world_root(),
+        *(
+            ["/* M does not depend on the floating base's pose: the base frame is the root frame here */"]
+            if e.floating
+            else []
+        ),
+        *e.world_root(base_pose=False),
     ]
     if e.floating:
-        body += ["{", *ind(e.world_inertia_principal("IC[0]", "base_crb[0]", "0")), "}"]
+        body.append(" ".join(f"IC[0][{k}] = base_inertia[0][{k}];" for k in range(10)))
     else:
         body.append(_zero("IC[0]", 10, z))
     body += [
