@@ -18,13 +18,8 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from exsce.codegen.compact.tables import IDENTITY, Tables, principal_form
+from exsce.codegen.compact.tables import IDENTITY, Tables
 from exsce.codegen.emit import Precision
-
-PRINCIPAL = (
-    "m, centre of mass c (3), smallest principal moment a about c, the two other principal axes "
-    "scaled by sqrt(moment - a) (3 + 3)"
-)
 
 
 class Emitter:
@@ -108,7 +103,7 @@ class Emitter:
             out.append("}")
         return out
 
-    def base_tables(self, inertia: bool, principal: bool = False, placement: bool = True) -> list[str]:
+    def base_tables(self, inertia: bool, placement: bool = True) -> list[str]:
         if self.t.base is None:
             return []
         b = self.t.base
@@ -120,14 +115,7 @@ class Emitter:
                 [f"joint {b.joint}"],
                 "placement of the floating joint wrt the root: rotation rows, position",
             )
-        if inertia and principal:
-            out += self._table(
-                "base_crb",
-                [principal_form(b.mass, b.h, b.inertia)],
-                [f"bodies {', '.join(b.bodies)}"],
-                "inertia of the floating base (and the bodies welded to it) in its frame: " + PRINCIPAL,
-            )
-        elif inertia:
+        if inertia:
             out += self._table(
                 "base_inertia",
                 [[b.mass, *b.h, *b.inertia]],
@@ -162,10 +150,9 @@ class Emitter:
         vals = values or [0]
         return [f"/* {what} */", f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};"]
 
-    def segment_tables(self, inertia: bool, principal: bool = False, base: bool = True) -> list[str]:
-        """``seg_parent`` (and the mimic, kind tables), ``seg_x0``, (``base``) the base's tables and
-        (``inertia``) each segment's inertia: ``seg_inertia`` (m, h, I about the origin) or, ``principal``,
-        ``seg_crb`` (:func:`~exsce.codegen.compact.tables.principal_form`)."""
+    def segment_tables(self, inertia: bool, base: bool = True) -> list[str]:
+        """``seg_parent`` (and the mimic and kind tables), ``seg_x0``, (``base``) the floating base's tables
+        and (``inertia``) ``seg_inertia``."""
         segs = self.t.segments
         names = [
             f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "")
@@ -191,15 +178,8 @@ class Emitter:
             "pose of each joint's aligned frame (axis +z) wrt its parent's at q = 0: rotation rows, position",
         )
         if base:
-            out += self.base_tables(inertia, principal)
-        if inertia and principal:
-            out += self._table(
-                "seg_crb",
-                [principal_form(s.mass, s.h, s.inertia) for s in segs],
-                names,
-                "inertia of each segment (its body and those welded to it) in its aligned frame: " + PRINCIPAL,
-            )
-        elif inertia:
+            out += self.base_tables(inertia)
+        if inertia:
             out += self._table(
                 "seg_inertia",
                 [[s.mass, *s.h, *s.inertia] for s in segs],
@@ -342,10 +322,9 @@ class Emitter:
             )
         return out
 
-    def world_root(self, base_pose: bool = True) -> list[str]:
-        """Slot 0's world pose: the identity (the fixed root; a floating base without ``base_pose``), or the
-        floating base's pose."""
-        if self.floating and base_pose:
+    def world_root(self) -> list[str]:
+        """Slot 0's world pose: the identity (the fixed root), or the floating base's pose."""
+        if self.floating:
             return ["{", *ind(self.base_pose("W[0]", "Wp[0]")), "}"]
         one, zero = self.lit(1.0), self.lit(0.0)
         return [f"W[0][{k}] = {one if k in (0, 4, 8) else zero};" for k in range(9)] + [
@@ -399,35 +378,6 @@ class Emitter:
             rot = f"A{a}0 * R[{3 * b}] + A{a}1 * R[{3 * b + 1}] + A{a}2 * R[{3 * b + 2}]"
             shift = f" - {hr[a]} * o[{b}] - o[{a}] * {h[b]}" + (" + d" if a == b else "")
             out.append(f"{dst}[{k}] = {rot}{shift};")
-        return out
-
-    @staticmethod
-    def world_inertia_principal(dst: str, src: str = "seg_crb[i]", slot: str = "s") -> list[str]:
-        """dst[10] (m, h, I about the origin) = the inertia ``src`` (principal form: m, c, a, v, w) of slot
-        ``slot`` in world coordinates about the root origin: with the world centre of mass ``c' = o + R c``,
-        ``h = m c'`` and ``I = (a + h . c') 1 - h c'ᵀ + (R v)(R v)ᵀ + (R w)(R w)ᵀ``."""
-        out = [
-            f"const {{T}} *restrict t = {src}, *restrict R = W[{slot}], *restrict o = Wp[{slot}];",
-            "const {T} m = t[0];",
-            "/* centre of mass c, first moment h = m c, and the scaled principal axes v, w, in root coordinates */",
-        ]
-        for name, k in (("c", 1), ("v", 5), ("w", 8)):
-            base = "o[{a}] + " if name == "c" else ""
-            for a in range(3):
-                out.append(
-                    f"const {{T}} {name}{a} = {base.format(a=a)}R[{3 * a}] * t[{k}] + R[{3 * a + 1}] * t[{k + 1}] + R[{3 * a + 2}] * t[{k + 2}];"
-                )
-        out += [
-            "const {T} h0 = m * c0, h1 = m * c1, h2 = m * c2;",
-            "const {T} p0 = h0 * c0, p1 = h1 * c1, p2 = h2 * c2;",
-            f"{dst}[0] = m; {dst}[1] = h0; {dst}[2] = h1; {dst}[3] = h2;",
-            f"{dst}[4] = t[4] + p1 + p2 + v0 * v0 + w0 * w0;",
-            f"{dst}[5] = v0 * v1 + w0 * w1 - h0 * c1;",
-            f"{dst}[6] = v0 * v2 + w0 * w2 - h0 * c2;",
-            f"{dst}[7] = t[4] + p0 + p2 + v1 * v1 + w1 * w1;",
-            f"{dst}[8] = v1 * v2 + w1 * w2 - h1 * c2;",
-            f"{dst}[9] = t[4] + p0 + p1 + v2 * v2 + w2 * w2;",
-        ]
         return out
 
     def fmt(self, lines: list[str]) -> list[str]:

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from exsce.codegen.compact.emitter import Emitter, ind
-from exsce.codegen.compact.tables import PRISMATIC
+from exsce.codegen.compact.tables import PRISMATIC, principal_form
 
 Lines = list[str]
 
@@ -316,35 +316,133 @@ def _dot6(a: str, b: str) -> str:
     return " + ".join(f"{a}[{k}] * {b}[{k}]" for k in range(6))
 
 
-def _dot6t(a: str, i: str) -> str:
-    """a . (column ``i`` of FT)."""
-    return " + ".join(f"{a}[{k}] * FT[{k}][{i}]" for k in range(6))
+def _dot6t(i: str) -> str:
+    """y . (column ``i`` of FT), with y0 .. y5 declared."""
+    return " + ".join(f"y{k} * FT[{k}][{i}]" for k in range(6))
+
+
+_CRB_ROWS = ("m", "c x", "c y", "c z", "a", "v x", "v y", "v z", "w x", "w y", "w z")
+
+
+def _crb_table(e: Emitter) -> Lines:
+    """``seg_crb[11][n]``: each segment's inertia in principal form
+    (:func:`~exsce.codegen.compact.tables.principal_form`), one row per quantity and one column per
+    joint, so that the loop over the segments reads contiguous memory (and vectorizes)."""
+    cols = [principal_form(s.mass, s.h, s.inertia) for s in e.t.segments]
+    out = [
+        "/* inertia of each segment (its body and those welded to it) in its aligned frame, in principal form:",
+        " * m, centre of mass c, smallest principal moment a about c, the two other principal axes v, w scaled by",
+        " * sqrt(moment - a), so I_c = a 1 + v v^T + w w^T; one row per quantity, one column per joint (in",
+        " * seg_x0's order) */",
+        f"static const {e.T} seg_crb[11][{max(1, len(cols))}] = {{",
+    ]
+    for k, label in enumerate(_CRB_ROWS):
+        out.append(f"    {{{', '.join([e.lit(c[k]) for c in cols] or ['0'])}}}, /* {label} */")
+    out.append("};")
+    return out
+
+
+def _crba_outward(e: Emitter) -> Lines:
+    """The outward loop: each segment's pose WT and motion subspace ST (root coordinates at the root
+    origin), stored by component."""
+    z = e.lit(0.0)
+    pose = [
+        "/* the parent's pose, then this segment's: (R, p) (r, p) */",
+        "const {T} " + ", ".join(f"R{k} = WT[{k}][ps]" for k in range(9)) + ";",
+        "const {T} p0 = WT[9][ps], p1 = WT[10][ps], p2 = WT[11][ps];",
+    ]
+    for a in range(3):
+        for b in range(3):
+            pose.append(
+                f"const {{T}} w{3 * a + b} = R{3 * a} * r[{b}] + R{3 * a + 1} * r[{3 + b}] + R{3 * a + 2} * r[{6 + b}];"
+            )
+    for a in range(3):
+        pose.append(f"const {{T}} o{a} = p{a} + R{3 * a} * p[0] + R{3 * a + 1} * p[1] + R{3 * a + 2} * p[2];")
+    pose += [" ".join(f"WT[{k}][s] = w{k};" for k in range(9)), "WT[9][s] = o0; WT[10][s] = o1; WT[11][s] = o2;"]
+    rev = [
+        "ST[0][s] = w2; ST[1][s] = w5; ST[2][s] = w8;",
+        "ST[3][s] = o1 * w8 - o2 * w5; ST[4][s] = o2 * w2 - o0 * w8; ST[5][s] = o0 * w5 - o1 * w2;",
+    ]
+    pri = [f"ST[0][s] = {z}; ST[1][s] = {z}; ST[2][s] = {z};", "ST[3][s] = w2; ST[4][s] = w5; ST[5][s] = w8;"]
+    return _outward(
+        e,
+        [
+            "{T} r[9], p[3];",
+            *e.local_pose("r", "p", False),
+            "{",
+            *ind([*pose, *_by_kind(e, rev, pri)]),
+            "}",
+        ],
+    )
+
+
+def _crba_inertias(e: Emitter) -> Lines:
+    """IC[.][s] = each segment's inertia in root coordinates about the root origin (independent
+    iterations over contiguous rows: the loop vectorizes)."""
+    t = [f"seg_crb[{k}][i]" for k in range(11)]
+    out = [
+        "const {T} " + ", ".join(f"R{k} = WT[{k}][s]" for k in range(9)) + ";",
+        "const {T} o0 = WT[9][s], o1 = WT[10][s], o2 = WT[11][s];",
+        f"const {{T}} m = {t[0]}, a = {t[4]};",
+    ]
+    for name, k in (("c", 1), ("v", 5), ("w", 8)):
+        for r in range(3):
+            base = f"o{r} + " if name == "c" else ""
+            out.append(
+                f"const {{T}} {name}{r} = {base}R{3 * r} * {t[k]} + R{3 * r + 1} * {t[k + 1]} + R{3 * r + 2} * {t[k + 2]};"
+            )
+    out += [
+        "const {T} h0 = m * c0, h1 = m * c1, h2 = m * c2;",
+        "const {T} p0 = h0 * c0, p1 = h1 * c1, p2 = h2 * c2;",
+        "IC[0][s] = m; IC[1][s] = h0; IC[2][s] = h1; IC[3][s] = h2;",
+        "IC[4][s] = a + p1 + p2 + v0 * v0 + w0 * w0;",
+        "IC[5][s] = v0 * v1 + w0 * w1 - h0 * c1;",
+        "IC[6][s] = v0 * v2 + w0 * w2 - h0 * c2;",
+        "IC[7][s] = a + p0 + p2 + v1 * v1 + w1 * w1;",
+        "IC[8][s] = v1 * v2 + w1 * w2 - h1 * c2;",
+        "IC[9][s] = a + p0 + p1 + v2 * v2 + w2 * w2;",
+    ]
+    return [f"for (i = 0; i < {e.n}; i++) {{", "    const int s = i + 1;", *ind(out), "}"]
+
+
+def _crba_forces(e: Emitter) -> Lines:
+    """FT[.][i] = IC_i S_i (independent iterations: the loop vectorizes)."""
+    out = [
+        "const {T} " + ", ".join(f"I{k} = IC[{k}][s]" for k in range(10)) + ";",
+        "const {T} " + ", ".join(f"x{k} = ST[{k}][s]" for k in range(6)) + ";",
+        "FT[0][i] = I4 * x0 + I5 * x1 + I6 * x2 + I2 * x5 - I3 * x4;",
+        "FT[1][i] = I5 * x0 + I7 * x1 + I8 * x2 + I3 * x3 - I1 * x5;",
+        "FT[2][i] = I6 * x0 + I8 * x1 + I9 * x2 + I1 * x4 - I2 * x3;",
+        "FT[3][i] = I0 * x3 - I2 * x2 + I3 * x1;",
+        "FT[4][i] = I0 * x4 - I3 * x0 + I1 * x2;",
+        "FT[5][i] = I0 * x5 - I1 * x1 + I2 * x0;",
+    ]
+    return [f"for (i = 0; i < {e.n}; i++) {{", "    const int s = i + 1;", *ind(out), "}"]
 
 
 def _crba_base(e: Emitter) -> Lines:
     """The floating base's 6 rows and columns of M (Pinocchio's order: linear, then angular, in the base
     frame). M does not depend on the base's pose, so the CRBA runs with the base frame as the root frame:
-    the 6x6 block is the whole tree's composite inertia IC[0] as it stands, and joint i's 6 entries are
-    F_i's force and moment (every joint is in the base's subtree)."""
+    the 6x6 block is the whole tree's composite inertia IC[.][0] as it stands, and joint i's 6 entries
+    are F_i's force and moment (every joint is in the base's subtree)."""
     n = e.n
     gi = "seg_g[i] * " if e.mimic else ""
     col = e.vindex()
     acc = "+=" if e.mimic else "="
     block = [
-        "const {T} *restrict I = IC[0]; /* m, h (3), I (xx xy xz yy yz zz) */",
+        "const {T} " + ", ".join(f"I{k} = IC[{k}][0]" for k in range(10)) + ";",
         "/* [m 1, [h]x^T; [h]x, I] (M is 0 already) */",
-        "M[0][0] = I[0]; M[0][4] = I[3]; M[0][5] = -I[2];",
-        "M[1][1] = I[0]; M[1][3] = -I[3]; M[1][5] = I[1];",
-        "M[2][2] = I[0]; M[2][3] = I[2]; M[2][4] = -I[1];",
-        "M[3][1] = -I[3]; M[3][2] = I[2]; M[4][0] = I[3]; M[4][2] = -I[1]; M[5][0] = -I[2]; M[5][1] = I[1];",
-        "M[3][3] = I[4]; M[3][4] = M[4][3] = I[5]; M[3][5] = M[5][3] = I[6];",
-        "M[4][4] = I[7]; M[4][5] = M[5][4] = I[8]; M[5][5] = I[9];",
+        "M[0][0] = I0; M[0][4] = I3; M[0][5] = -I2;",
+        "M[1][1] = I0; M[1][3] = -I3; M[1][5] = I1;",
+        "M[2][2] = I0; M[2][3] = I2; M[2][4] = -I1;",
+        "M[3][1] = -I3; M[3][2] = I2; M[4][0] = I3; M[4][2] = -I1; M[5][0] = -I2; M[5][1] = I1;",
+        "M[3][3] = I4; M[3][4] = M[4][3] = I5; M[3][5] = M[5][3] = I6;",
+        "M[4][4] = I7; M[4][5] = M[5][4] = I8; M[5][5] = I9;",
         "/* each joint: S_base^T F_i = [force; moment] of F_i */",
         f"for (i = 0; i < {n}; i++) {{",
         *ind(
             [
-                *(f"const {{T}} b{k} = {gi}FT[{3 + k}][i];" for k in range(3)),
-                *(f"const {{T}} b{3 + k} = {gi}FT[{k}][i];" for k in range(3)),
+                "const {T} " + ", ".join(f"b{k} = {gi}FT[{(k + 3) % 6}][i]" for k in range(6)) + ";",
                 *(f"M[{col}][{k}] {acc} b{k}; M[{k}][{col}] {acc} b{k};" for k in range(6)),
             ]
         ),
@@ -354,47 +452,43 @@ def _crba_base(e: Emitter) -> Lines:
 
 
 def crba(e: Emitter) -> tuple[Lines, Lines]:
+    """Composite-rigid-body algorithm in root coordinates (a floating base's frame as the root), the
+    per-segment quantities stored by component (``X[k][slot]``) so that the independent loops (the
+    inertias, F = IC S, the rows of M) read contiguous memory and vectorize."""
     n = e.n
     nv = e.nv
-    tables = e.segment_tables(True, principal=True, base=False) + e.base_tables(True, placement=False)
+    tables = e.segment_tables(False, base=False) + _crb_table(e) + e.base_tables(True, placement=False)
     tables += e._int_table(
         "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
     )
-    ic_world = ["{", *ind(e.world_inertia_principal("IC[s]")), "}"]
-    z = e.lit(0.0)
+    z, one = e.lit(0.0), e.lit(1.0)
     root = "base" if e.floating else "root"
     body = [
         "int i, j;",
         *e.trig_lines(),
-        f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the {root} */",
-        f"{{T}} S[{n + 1}][6]; /* each joint's motion subspace, {root} coordinates at its origin */",
-        f"{{T}} IC[{n + 1}][10]; /* composite inertias, {root} coordinates: m, h (3), I (xx xy xz yy yz zz) */",
-        f"{{T}} FT[6][{max(1, n)}]; /* F = IC S of each joint, stored by component (FT[k][i]: rows vectorize) */",
-        *(
-            ["/* M does not depend on the floating base's pose: the base frame is the root frame here */"]
-            if e.floating
-            else []
-        ),
-        *e.world_root(base_pose=False),
+        f"{{T}} WT[12][{n + 1}]; /* pose of each slot's aligned frame wrt the {root}, by component: rotation"
+        " (row-major) 0..8, position 9..11 */",
+        f"{{T}} ST[6][{n + 1}]; /* motion subspace of each joint, {root} coordinates at its origin, by component */",
+        f"{{T}} IC[10][{n + 1}]; /* inertias, then composite inertias, {root} coordinates, by component: m, h (3),"
+        " I (xx xy xz yy yz zz) */",
+        f"{{T}} FT[6][{max(1, n)}]; /* F = IC S of each joint, by component */",
     ]
     if e.floating:
-        body.append(" ".join(f"IC[0][{k}] = base_inertia[0][{k}];" for k in range(10)))
-    else:
-        body.append(_zero("IC[0]", 10, z))
+        body.append("/* M does not depend on the floating base's pose: the base frame is the root frame here */")
     body += [
-        "/* outward: world poses, motion subspaces, inertias in root coordinates */",
-        *_world_outward(e, [*e.motion_subspace(), *ic_world]),
-        "/* inward: composite inertias (IC_parent += IC) and F = IC S */",
-        *_inward(
-            e,
-            [
-                "const {T} *restrict I = IC[s], *restrict x = S[s];",
-                *e.inertia_apply("I", "x", "n", "f"),
-                "FT[0][i] = n0; FT[1][i] = n1; FT[2][i] = n2; FT[3][i] = f0; FT[4][i] = f1; FT[5][i] = f2;",
-                "for (j = 0; j < 10; j++) IC[ps][j] += I[j];",
-            ],
-        ),
+        " ".join(f"WT[{k}][0] = {one if k in (0, 4, 8) else z};" for k in range(12)),
+        " ".join(f"IC[{k}][0] = {f'base_inertia[0][{k}]' if e.floating else z};" for k in range(10)),
+        "/* outward: poses and motion subspaces */",
+        *_crba_outward(e),
+        f"/* each segment's inertia in {root} coordinates: with c' = o + R c, h = m c',",
+        " * I = (a + h . c') 1 - h c'^T + (R v)(R v)^T + (R w)(R w)^T */",
+        *_crba_inertias(e),
+        "/* inward: composite inertias IC_parent += IC */",
+        *_inward(e, ["for (j = 0; j < 10; j++) IC[j][ps] += IC[j][s];"]),
+        "/* F = IC S of each joint */",
+        *_crba_forces(e),
     ]
+    y = ["const {T} " + ", ".join(f"y{k} = ST[{k}][j + 1]" for k in range(6)) + ";"]
     if e.mimic:
         body += [
             f"for (i = 0; i < {nv}; i++) for (j = 0; j < {nv}; j++) M[i][j] = {z};",
@@ -402,12 +496,12 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
             f"for (j = 0; j < {n}; j++) {{",
             *ind(
                 [
-                    "const {T} *restrict y = S[j + 1];",
+                    *y,
                     "const int last = seg_last[j], vj = seg_v[j];",
                     "const {T} gj = seg_g[j];",
-                    f"M[vj][vj] += gj * gj * ({_dot6t('y', 'j')});",
+                    f"M[vj][vj] += gj * gj * ({_dot6t('j')});",
                     "for (i = j + 1; i <= last; i++) {",
-                    f"    const {{T}} mij = seg_g[i] * gj * ({_dot6t('y', 'i')});",
+                    f"    const {{T}} mij = seg_g[i] * gj * ({_dot6t('i')});",
                     "    M[seg_v[i]][vj] += mij;",
                     "    M[vj][seg_v[i]] += mij;",
                     "}",
@@ -424,10 +518,10 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
             f"for (j = 0; j < {n}; j++) {{",
             *ind(
                 [
-                    "const {T} *restrict y = S[j + 1];",
+                    *y,
                     "const int last = seg_last[j];",
                     f"{{T}} *restrict row = {row};",
-                    f"for (i = j; i <= last; i++) row[i] = {_dot6t('y', 'i')};",
+                    f"for (i = j; i <= last; i++) row[i] = {_dot6t('i')};",
                     f"for (i = j + 1; i <= last; i++) M[i + {off}][j + {off}] = row[i];",
                 ]
             ),
