@@ -451,16 +451,21 @@ def _crba_base(e: Emitter) -> Lines:
     return ["/* the floating base: its 6 rows and columns */", "{", *ind(block), "}"]
 
 
+def _crba_tables(e: Emitter) -> Lines:
+    """The tables only the CRBA reads (besides seg_parent, seg_x0, the mimic and kind tables and the
+    base's inertia): ``seg_crb`` and ``seg_last``."""
+    return _crb_table(e) + e._int_table(
+        "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
+    )
+
+
 def crba(e: Emitter) -> tuple[Lines, Lines]:
     """Composite-rigid-body algorithm in root coordinates (a floating base's frame as the root), the
     per-segment quantities stored by component (``X[k][slot]``) so that the independent loops (the
     inertias, F = IC S, the rows of M) read contiguous memory and vectorize."""
     n = e.n
     nv = e.nv
-    tables = e.segment_tables(False, base=False) + _crb_table(e) + e.base_tables(True, placement=False)
-    tables += e._int_table(
-        "seg_last", e.t.last_descendants(), "the last segment of each one's subtree (depth-first: i .. seg_last[i])"
-    )
+    tables = e.segment_tables(False, base=False) + e.base_tables(True, placement=False) + _crba_tables(e)
     z, one = e.lit(0.0), e.lit(1.0)
     root = "base" if e.floating else "root"
     body = [
@@ -802,8 +807,8 @@ def aba_constrained(e: Emitter, nq: int) -> tuple[Lines, Lines, Lines]:
     solved by an LDLᵀ factorization (M symmetric positive definite). Returns (tables, helper functions,
     body)."""
     nv, z = e.nv, e.lit(0.0)
-    tab_m, body_m = crba(e)
-    _, body_h = rne(e, "rne")
+    _, body_m = crba(e)
+    tab_h, body_h = rne(e, "rne")
     T = "{T}"
     helpers = [
         f"/* the joint-space mass matrix (as {e.T} crba) */",
@@ -839,4 +844,4 @@ def aba_constrained(e: Emitter, nq: int) -> tuple[Lines, Lines, Lines]:
         f"for (i = 0; i < {nv}; i++) qdd[i] /= d[i];",
         f"for (i = {nv} - 1; i >= 0; i--) for (k = i + 1; k < {nv}; k++) qdd[i] -= M[k][i] * qdd[k];",
     ]
-    return tab_m, helpers, body
+    return tab_h + _crba_tables(e), helpers, body
