@@ -103,12 +103,12 @@ class Emitter:
             out.append("}")
         return out
 
-    def base_tables(self, inertia: bool) -> list[str]:
+    def base_tables(self, inertia: bool, placement: bool = True) -> list[str]:
         if self.t.base is None:
             return []
         b = self.t.base
         out: list[str] = []
-        if b.x0 != IDENTITY:
+        if placement and b.x0 != IDENTITY:
             out += self._table(
                 "base_x0",
                 [[*b.x0[0], *b.x0[1]]],
@@ -150,7 +150,9 @@ class Emitter:
         vals = values or [0]
         return [f"/* {what} */", f"static const int {name}[{len(vals)}] = {{{', '.join(map(str, vals))}}};"]
 
-    def segment_tables(self, inertia: bool) -> list[str]:
+    def segment_tables(self, inertia: bool, base: bool = True) -> list[str]:
+        """``seg_parent`` (and the mimic and kind tables), ``seg_x0``, (``base``) the floating base's tables
+        and (``inertia``) ``seg_inertia``."""
         segs = self.t.segments
         names = [
             f"{i}: joint {s.joint}" + (f" (bodies {', '.join(s.bodies)})" if s.bodies else "")
@@ -175,7 +177,8 @@ class Emitter:
             names,
             "pose of each joint's aligned frame (axis +z) wrt its parent's at q = 0: rotation rows, position",
         )
-        out += self.base_tables(inertia)
+        if base:
+            out += self.base_tables(inertia)
         if inertia:
             out += self._table(
                 "seg_inertia",
