@@ -8,11 +8,13 @@ import dataclasses
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from pycparser import c_parser
 
 from exsce.cli import main
 from exsce.codegen import generate_sources
+from exsce.codegen.compact.tables import principal_form
 from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
 from exsce.errors import UsageError
 from exsce.model import load_default_model
@@ -201,3 +203,58 @@ def test_print_target_of_a_floating_model_reads_nq_positions(tmp_path):
     q, qd, qdd = random_state(model, np.random.default_rng(5))
     out, _ = run_main(build_project(tmp_path), np.r_[q, qd, qdd][None, :])
     assert_close(out[0], pin_oracle(model).rne(q, qd, qdd), what="print rne")
+
+
+def _inertia_about_com(m: float, c, inertia) -> np.ndarray:
+    xx, xy, xz, yy, yz, zz = inertia
+    io = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+    c = np.asarray(c, dtype=float)
+    return io - m * (c @ c * np.eye(3) - np.outer(c, c))
+
+
+def _principal(m: float, c, ic: np.ndarray) -> list[float]:
+    """principal_form of the inertia with centre of mass ``c`` and rotational inertia ``ic`` about it."""
+    c = np.asarray(c, dtype=float)
+    io = ic + m * (c @ c * np.eye(3) - np.outer(c, c))
+    return principal_form(m, tuple(m * c), (io[0, 0], io[0, 1], io[0, 2], io[1, 1], io[1, 2], io[2, 2]))
+
+
+@pytest.mark.parametrize("moments", [(0.1, 0.2, 0.35), (0.1, 0.3, 0.3), (0.2, 0.2, 0.5), (0.4, 0.4, 0.4)])
+def test_principal_form_of_the_compact_crba_rebuilds_the_inertia(moments):
+    """The compact CRBA's table: m, c, a, v, w with I_c = a 1 + v vᵀ + w wᵀ, for distinct moments and for
+    symmetric bodies (two or three equal moments), rotated arbitrarily."""
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        r, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        ic = r @ np.diag(moments) @ r.T
+        m, c = 2.5, rng.uniform(-0.3, 0.3, 3)
+        f = _principal(m, c, ic)
+        a, v, w = f[4], np.array(f[5:8]), np.array(f[8:11])
+        assert f[0] == m and np.allclose(f[1:4], c, atol=1e-15)
+        assert np.allclose(a * np.eye(3) + np.outer(v, v) + np.outer(w, w), ic, atol=1e-13)
+        assert abs(a - min(moments)) < 1e-13 and abs(v @ w) < 1e-13
+
+
+def test_principal_form_is_canonical_for_symmetric_bodies():
+    """Generated files do not depend on which eigenvectors LAPACK returns: signs are fixed (largest
+    component positive) and a plane of equal moments gets the basis built from the axis of the smallest
+    one: for diag(1, 2, 2) that axis is x, the plane's first vector the unit axis least along x (y), then
+    x × y = z."""
+    f = _principal(1.0, (0.0, 0.0, 0.0), np.diag([1.0, 2.0, 2.0]))
+    assert f == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    g = _principal(1.0, (0.0, 0.0, 0.0), np.diag([3.0, 1.0, 2.0]))  # axes z (excess 1), x (excess 2)
+    assert g[4] == 1.0 and g[5:8] == [0.0, 0.0, 1.0] and np.allclose(g[8:11], [np.sqrt(2.0), 0.0, 0.0])
+
+
+def test_principal_form_does_not_depend_on_the_eigenvectors_returned():
+    """One symmetric body written through different rotations about its symmetry axis (the same matrix,
+    other rounding, so LAPACK returns other axes in the plane of equal moments) gives the same table."""
+    rng = np.random.default_rng(11)
+    r, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    forms = []
+    for theta in (0.0, 0.4, 1.3, 2.9):
+        spin = np.array([[1, 0, 0], [0, np.cos(theta), -np.sin(theta)], [0, np.sin(theta), np.cos(theta)]])
+        rr = r @ spin @ np.diag([1.0, -1.0, -1.0] if theta > 1 else [1.0, 1.0, 1.0])
+        forms.append(np.array(_principal(1.5, (0.1, 0.0, -0.2), rr @ np.diag([0.1, 0.3, 0.3]) @ rr.T)))
+    for f in forms[1:]:
+        assert np.allclose(f, forms[0], atol=1e-9), (f, forms[0])

@@ -231,6 +231,12 @@ def _coordinate(j, qi: dict[str, int], vi: dict[str, int]) -> dict:
     return {"q": qi[m.joint], "v": vi[m.joint], "g": float(m.multiplier), "o": float(m.offset)}
 
 
+def _canonical_sign(x):
+    """``x`` or ``-x``: the one whose largest-magnitude component is positive."""
+    k = max(range(len(x)), key=lambda i: (round(abs(float(x[i])), 9), -i))  # ties: the first
+    return x if x[k] >= 0.0 else -x
+
+
 def principal_form(mass: float, h: tuple[float, ...], inertia: tuple[float, ...]) -> list[float]:
     """The 11 numbers ``m, c (3), a, v (3), w (3)`` of an inertia given as ``m, h = m c, I about the
     origin (xx xy xz yy yz zz)``: ``c`` the centre of mass and the rotational inertia about it
@@ -246,8 +252,22 @@ def principal_form(mass: float, h: tuple[float, ...], inertia: tuple[float, ...]
     ic = io - m * (float(c @ c) * np.eye(3) - np.outer(c, c))
     lam, u = np.linalg.eigh(0.5 * (ic + ic.T))  # ascending
     a = float(lam[0])
-    v = u[:, 1] * math.sqrt(max(0.0, float(lam[1]) - a))
-    w = u[:, 2] * math.sqrt(max(0.0, float(lam[2]) - a))
+    # the same numbers whatever LAPACK returns (generated files are byte-identical across machines):
+    # each axis' sign fixed, excesses within rounding of 0 or of each other snapped, and a canonical
+    # basis where the two larger moments are equal (a symmetric body: any axes of that plane work)
+    tol = 1e-12 * max(1.0, float(np.abs(lam).max()))
+    d1, d2 = (float(x) - a for x in lam[1:])
+    d1, d2 = (0.0 if d1 <= tol else d1), (0.0 if d2 <= tol else d2)
+    u1, u2 = _canonical_sign(u[:, 1]), _canonical_sign(u[:, 2])
+    if d1 > 0.0 and d2 - d1 <= tol:
+        d1 = d2 = 0.5 * (d1 + d2)
+        u0 = _canonical_sign(u[:, 0])
+        e = np.eye(3)[int(np.argmin(np.abs(u0)))]
+        u1 = e - float(e @ u0) * u0
+        u1 /= np.linalg.norm(u1)
+        u2 = np.cross(u0, u1)
+    v = u1 * math.sqrt(d1)
+    w = u2 * math.sqrt(d2)
     return [m, *(float(x) + 0.0 for x in c), a + 0.0, *(float(x) + 0.0 for x in v), *(float(x) + 0.0 for x in w)]
 
 
