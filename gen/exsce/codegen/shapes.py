@@ -23,9 +23,9 @@ REQUESTS = ("auto", *SHAPES)
 #: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
 #: (measured crossovers, docs/code-shapes.md).
 UNROLLED_UP_TO: dict[str, int] = {
-    "fpk": 24,
-    "fvk": 24,
-    "fak": 24,
+    "fpk": 32,
+    "fvk": 32,
+    "fak": 32,
     "rne": 30,
     "rne_fext": 30,
     "gravity": 32,
