@@ -376,6 +376,11 @@ def _crba_outward(e: Emitter) -> Lines:
     )
 
 
+def _each_segment(e: Emitter, body: Lines) -> Lines:
+    """``body`` in a loop over the joints ``i`` (slot ``s = i + 1``) whose iterations are independent."""
+    return [f"for (i = 0; i < {e.n}; i++) {{", "    const int s = i + 1;", *ind(body), "}"]
+
+
 def _crba_inertias(e: Emitter) -> Lines:
     """IC[.][s] = each segment's inertia in root coordinates about the root origin (independent
     iterations over contiguous rows: the loop vectorizes)."""
@@ -402,7 +407,7 @@ def _crba_inertias(e: Emitter) -> Lines:
         "IC[8][s] = v1 * v2 + w1 * w2 - h1 * c2;",
         "IC[9][s] = a + p0 + p1 + v2 * v2 + w2 * w2;",
     ]
-    return [f"for (i = 0; i < {e.n}; i++) {{", "    const int s = i + 1;", *ind(out), "}"]
+    return _each_segment(e, out)
 
 
 def _crba_forces(e: Emitter) -> Lines:
@@ -417,7 +422,7 @@ def _crba_forces(e: Emitter) -> Lines:
         "FT[4][i] = I0 * x4 - I3 * x0 + I1 * x2;",
         "FT[5][i] = I0 * x5 - I1 * x1 + I2 * x0;",
     ]
-    return [f"for (i = 0; i < {e.n}; i++) {{", "    const int s = i + 1;", *ind(out), "}"]
+    return _each_segment(e, out)
 
 
 def _crba_base(e: Emitter) -> Lines:
