@@ -572,7 +572,7 @@ int main(int argc, char **argv)
            velocity and acceleration not): say what to use there */
         fprintf(stderr,
                 "gen3_hold: note: %ld of %ld cycles were held back by the wall clock (the robot answered faster "
-                "than its %.3g ms period: a lock-step robot such as the mock?); there q* lags the physics, "
+                "than its %.6g ms period: a lock-step robot such as the mock?); there q* lags the physics, "
                 "run with --setpoint-clock robot\n",
                 a.clock_capped, c, a.period_s * 1e3);
     exsce_gen3_stop(r);

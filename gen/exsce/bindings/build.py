@@ -108,9 +108,8 @@ def compile_and_link(
     """Compile ``sources`` (paths relative to ``cwd``) into ``output`` (a shared library when ``flags``
     has ``-shared``, else a program): each source to an object file at once, one compiler per core
     (the same objects a single ``cc *.c`` call builds, in a fraction of its time on a multi-core
-    machine), then one link. Returns the first
-    failing step's result (else the link's) and the commands run; ``subprocess.TimeoutExpired``
-    when a step takes more than ``timeout`` seconds."""
+    machine), then one link. Returns the first failing step's result (else the link's) and the commands
+    run; raises ``subprocess.TimeoutExpired`` when a step takes more than ``timeout`` seconds."""
     from concurrent.futures import ThreadPoolExecutor
 
     compile_flags = [f for f in flags if f != "-shared"]
