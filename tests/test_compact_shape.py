@@ -205,13 +205,6 @@ def test_print_target_of_a_floating_model_reads_nq_positions(tmp_path):
     assert_close(out[0], pin_oracle(model).rne(q, qd, qdd), what="print rne")
 
 
-def _inertia_about_com(m: float, c, inertia) -> np.ndarray:
-    xx, xy, xz, yy, yz, zz = inertia
-    io = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
-    c = np.asarray(c, dtype=float)
-    return io - m * (c @ c * np.eye(3) - np.outer(c, c))
-
-
 def _principal(m: float, c, ic: np.ndarray) -> list[float]:
     """principal_form of the inertia with centre of mass ``c`` and rotational inertia ``ic`` about it."""
     c = np.asarray(c, dtype=float)

@@ -9,10 +9,8 @@ from __future__ import annotations
 
 import ctypes
 import math
-import os
 import shutil
 import subprocess
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -264,8 +262,8 @@ def test_float_library_builds_for_an_mcu_without_double(arch: str, float_sources
     out.mkdir()
     nm = shutil.which("arm-none-eabi-nm") if arch == "cortex-m4f" else shutil.which("nm")
     assert nm is not None
-
-    def undefined_symbols(src: Path) -> set[str]:
+    undefined: set[str] = set()
+    for src in sources:
         obj = out / (src.stem + ".o")
         r = subprocess.run(
             [*cmd, *WARNINGS, "-O2", "-I", str(base / "include"), "-c", str(src), "-o", str(obj)],
@@ -275,10 +273,7 @@ def test_float_library_builds_for_an_mcu_without_double(arch: str, float_sources
         )
         assert r.returncode == 0, r.stderr
         listing = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True, timeout=60)
-        return {line.split()[-1] for line in listing.stdout.splitlines() if line.strip()}
-
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:  # one compiler per core
-        undefined: set[str] = set().union(*pool.map(undefined_symbols, sources))
+        undefined |= {line.split()[-1] for line in listing.stdout.splitlines() if line.strip()}
     doubles = {u for u in undefined if u in DOUBLE_SYMBOLS or u.startswith("__aeabi_d") or u.endswith("df2")}
     assert not doubles, f"double-precision calls in the float library: {sorted(doubles)}"
     undefined.discard("_GLOBAL_OFFSET_TABLE_")  # i386 position-independent code: the linker's table, not a call

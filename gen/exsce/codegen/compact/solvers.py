@@ -312,10 +312,6 @@ def _world_outward(e: Emitter, extra: Lines) -> Lines:
     )
 
 
-def _dot6(a: str, b: str) -> str:
-    return " + ".join(f"{a}[{k}] * {b}[{k}]" for k in range(6))
-
-
 def _dot6t(i: str) -> str:
     """y . (column ``i`` of FT), with y0 .. y5 declared."""
     return " + ".join(f"y{k} * FT[{k}][{i}]" for k in range(6))
