@@ -146,6 +146,8 @@ class AnyOf:
 
 
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
+#: a point target's text: ``(x, y, z) unit wrt frame``
+POINT = re.compile(rf"\(\s*({_NUM}(?:\s*,\s*{_NUM})*)\s*\)\s*([A-Za-z]+)\s+wrt\s+(\S+)")
 
 
 class UndefinedPredicate(Exception):
@@ -191,7 +193,7 @@ class StepLibrary:
         if t.startswith("[") and t.endswith("]"):
             items = re.findall(r"'((?:[^'\\]|\\.)*)'|([^,\s][^,]*)", t[1:-1])
             return tuple(self.parse_value(a or b) for a, b in items)
-        m = re.fullmatch(rf"\(\s*({_NUM}(?:\s*,\s*{_NUM})*)\s*\)\s*([A-Za-z]+)\s+wrt\s+(\S+)", t)
+        m = POINT.fullmatch(t)
         if m:
             coords = tuple(float(x) for x in m.group(1).split(","))
             return Point(coords, m.group(2), self.iri(m.group(3)))

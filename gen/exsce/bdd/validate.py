@@ -11,6 +11,7 @@ from rdflib.term import Literal, URIRef
 
 from exsce.bdd.model import Const, Criteria, Value, Var, Variant
 from exsce.bdd.registry import SCENE_KINDS, Registry
+from exsce.bdd.steps import POINT
 from exsce.bdd.vocab import EVT23, TIME
 from exsce.errors import Problem, Severity
 from exsce.model.jsonld_loader import LoadedGraph
@@ -172,7 +173,8 @@ def _variant_problems(variant: Variant, loaded: LoadedGraph, registry: Registry)
                         values_of[k] = {x for row in variation.rows() for x in _flat(row[k])}
                     candidates = values_of[k]
                 member_set = set(members)
-                for value in sorted(candidates - member_set, key=str):
+                points = {v for v in candidates if isinstance(v, Literal) and POINT.fullmatch(str(v).strip())}
+                for value in sorted(candidates - member_set - points, key=str):
                     add(
                         f"{kind} {loaded.compact(str(value))} (clause {loaded.compact(str(c.node))}) is not in the "
                         f"scene's {SCENE_KINDS[kind]}"

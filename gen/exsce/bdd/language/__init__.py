@@ -56,6 +56,8 @@ _UNITS = {
     "cm": ("m", 1e-2),
     "mm": ("m", 1e-3),
 }
+#: units of a point target's coordinates (kept in its literal: the runner converts them)
+_POINT_UNITS = tuple(k for k, (si, _f) in _UNITS.items() if si == "m")
 _ACTIONS = {
     "PickPlace": ("bhv:Pick", "bhv:Place"),
     "Pick": ("bhv:Pick",),
@@ -65,6 +67,12 @@ _ACTIONS = {
     "Reach": ("xbdd:ReachBehaviour",),
     "OpenDoor": ("xbdd:OpenDoorBehaviour",),
 }
+
+
+def _number(x: float) -> str:
+    """``x`` as the shortest text that reads back exactly (``0.0`` → ``0``)."""
+    text = repr(float(x))
+    return text[:-2] if text.endswith(".0") else text
 
 
 @cache
@@ -392,7 +400,7 @@ class Compiler:
             prefix = "xbdd:" if pcls == "CanReach" else "" if ptype.startswith("xbdd:") else "bdd:"
             node["@type"] = ["bdd:FluentClause", prefix + ptype]
             for attr, prop in args:
-                value = self.resolve(getattr(pred, attr), scope, node=c.name)
+                value = self.arg(getattr(pred, attr), scope, c.name)
                 if value:
                     node[prop] = value
             node.update(self.quantities(pred, c.name))
@@ -414,7 +422,7 @@ class Compiler:
         node: dict[str, Any] = {"@id": iri, "@type": ["bdd:WhenBehaviour"], "of-behaviour": bhv, "clause-of": section}
         for attr, prop in (("agn", "target-agn"), ("obj", "target-obj"), ("ws", "target-ws"), ("cfg", "configuration")):
             if hasattr(act, attr):
-                value = self.resolve(getattr(act, attr), scope, node=b.name)
+                value = self.arg(getattr(act, attr), scope, b.name)
                 if value:
                     node[prop] = value
         node.update(self.quantities(act, b.name))
@@ -423,6 +431,39 @@ class Compiler:
             node.update(self.time(b.duration, scope, b.name))
         nodes.append(node)
         return iri
+
+    def arg(self, a: Any, scope: _Scope | None, node: str) -> str | dict[str, str] | None:
+        """A clause argument: the IRI a reference names, or a point target's literal."""
+        if a.__class__.__name__ == "Point":
+            return self.point(a, scope, node)
+        return self.resolve(a, scope, node=node)
+
+    def point(self, p: Any, scope: _Scope | None, node: str) -> dict[str, str] | None:
+        """``(x, y, z) unit wrt F`` as the literal the step library parses (:class:`exsce.bdd.steps.Point`).
+
+        F is ``world`` or a plan frame's name as written, or the full IRI of the entity ``<set.member>``
+        names (an agent): the same literal a JSON-LD model writes as ``{"@value": "(x, y, z) m wrt F"}``.
+        """
+        coords = (p.x, p.y, p.z)
+        if p.unit not in _POINT_UNITS:
+            self.error(p, node, f"point in '{p.unit}': expected its coordinates in {', '.join(_POINT_UNITS)}")
+            return None
+        if not all(math.isfinite(c) for c in coords):
+            self.error(p, node, f"point ({', '.join(map(str, coords))}) {p.unit}: coordinates must be finite")
+            return None
+        frame = p.name
+        if p.frame is not None:
+            if "." not in p.frame.path and scope is not None and p.frame.path in scope.variables:
+                self.error(
+                    p.frame,
+                    node,
+                    f"<{p.frame.path}>: a point's frame is world, a plan frame or an entity, not a variable",
+                )
+                return None
+            frame = self.resolve(p.frame, None, node=node)
+            if frame is None:
+                return None
+        return {"@value": f"({', '.join(_number(c) for c in coords)}) {p.unit} wrt {frame}"}
 
     def quantities(self, obj: Any, node: str) -> dict[str, float]:
         """The quantity arguments of a predicate/action in SI units (``5 cm`` → ``distance: 0.05``)."""
@@ -532,6 +573,8 @@ class Compiler:
     def value(self, v: Any, scope: _Scope | None, owner: str, inline: bool = False) -> Any:
         """A cell/element value in JSON-LD: an IRI string, a number, a string literal, or a list (sets)."""
         cls = v.__class__.__name__
+        if cls == "Point":
+            return self.point(v, scope, owner) or ""
         if cls == "Number":
             return v.value
         if cls == "Text":
