@@ -249,6 +249,17 @@ def normalise(points: np.ndarray, where: str, node: str, problems: list[Problem]
     return points, False
 
 
+def _renumbered(where: str, space: str, pts: np.ndarray) -> str:
+    """The warning for a space whose points ran counter-clockwise: which edge its ``walls[0]`` now is."""
+    n = len(pts)
+    a, b = (f"({x:g}, {y:g})" for x, y in pts[:2])
+    return (
+        f"{where}: {space}: its points run counter-clockwise; exsce reverses them (point 0 stays first), "
+        f"so its walls are renumbered: {space}.walls[0] is now the wall from point 0 {a} to point {n - 1} {b} "
+        f"(walls[i] is the one written as walls[{n - 1}-i])"
+    )
+
+
 def _walls(space: str, pts: np.ndarray, t: float, h: float, where: str, problems: list[Problem]) -> list[Wall]:
     n = len(pts)
     d = np.array([(pts[(i + 1) % n] - pts[i]) / np.linalg.norm(pts[(i + 1) % n] - pts[i]) for i in range(n)])
@@ -318,6 +329,8 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
         t = _positive(plan, s.thickness, plan.default_thickness, where, s.name, "wall thickness", problems)
         h = _positive(plan, s.height, plan.default_height, where, s.name, "wall height", problems)
         pts, rev = normalise(shape_points(plan, s.shape), where, s.name, problems)
+        if rev:
+            plan.warnings.append(_renumbered(where, s.name, pts))
         walls = _walls(s.name, pts, t, h, where, problems) if len(pts) >= 3 and not problems else []
         pl = s.placement
         pose = pl.pose
@@ -364,10 +377,17 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
 
 
 def _fits(wall: Wall, c: Cut, clip: bool) -> bool:
-    lo, hi = wall.full_depth() if not clip else wall.extent()
+    """Whether ``c`` lies in the wall's full-depth part; with ``clip``, whether cutting it to that part leaves
+    an opening (clipping is along the wall only: an opening above the wall or below the floor never fits)."""
+    lo, hi = wall.full_depth()
     inside = c.x0 >= lo - FIT_TOL and c.x1 <= hi + FIT_TOL
-    overlaps = c.x0 < hi and c.x1 > lo
+    overlaps = c.x0 < hi - EPS and c.x1 > lo + EPS
     return (overlaps if clip else inside) and c.z0 >= -EPS and c.z1 <= wall.height + EPS
+
+
+def _hint(wall: Wall, c: Cut, clip: bool) -> str:
+    """The ``--clip-openings`` hint for a cut that does not fit: only when that option is off and would help."""
+    return HINT if not clip and _fits(wall, c, True) else ""
 
 
 def _clip(wall: Wall, c: Cut, plan: P.Plan, where: str) -> Cut:
@@ -415,7 +435,7 @@ def _opening(
                 where,
                 o.name,
                 f"opening (x {cut.x0:g}..{cut.x1:g} m, z {cut.z0:g}..{cut.z1:g} m) "
-                f"does not fit in {_describe(wa)}{HINT}",
+                f"does not fit in {_describe(wa)}{_hint(wa, cut, clip)}",
             )
         )
         return None
@@ -450,7 +470,8 @@ def _opening(
                 Problem(
                     where,
                     o.name,
-                    f"opening (x {xb[0]:g}..{xb[1]:g} m in '{wb.name}') does not fit in {_describe(wb)}{HINT}",
+                    f"opening (x {xb[0]:g}..{xb[1]:g} m in '{wb.name}') does not fit in "
+                    f"{_describe(wb)}{_hint(wb, cut_b, clip)}",
                 )
             )
             return None
