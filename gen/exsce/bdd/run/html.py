@@ -14,7 +14,7 @@ from html import escape
 from pathlib import Path
 from typing import Any
 
-from exsce.bdd.run.report import clause_text, counts, failed_clause, rel
+from exsce.bdd.run.results import clause_text, counts, failed_clause, rel
 
 W, H = 520, 180
 PAD_L, PAD_R, PAD_T, PAD_B = 52, 110, 12, 26

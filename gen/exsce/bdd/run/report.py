@@ -9,35 +9,14 @@ the last sweep, listed in ``sweep.json``, when it exists).
 from __future__ import annotations
 
 import json
-import os
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from exsce.bdd.run.html import render_html
+from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
 from exsce.errors import UsageError
-
-STATUSES = ("passed", "failed", "undefined", "error")
-
-
-def rel(path: str | None, report_dir: Path) -> str | None:
-    """``path`` relative to the report folder (POSIX), or None."""
-    if not path:
-        return None
-    return Path(os.path.relpath(Path(path).resolve(), report_dir.resolve())).as_posix()
-
-
-def sort_key(result: dict[str, Any]) -> tuple[str, int, int, str, str]:
-    job = result.get("job") or {}
-    target = str(job.get("target", ""))
-    order = ("sim", "mujoco", "kinova_gen3")
-    return (
-        str(job.get("feature", "")),
-        int(job.get("line", 0)),
-        order.index(target) if target in order else len(order),
-        target,
-        str(job.get("world") or ""),
-    )
 
 
 def load_results(report_dir: Path) -> list[dict[str, Any]]:
@@ -58,31 +37,6 @@ def load_results(report_dir: Path) -> list[dict[str, Any]]:
         paths = sorted(jobs.glob("*.json"))
     results = [r for r in (read_result(p) for p in paths) if r is not None]
     return sorted(results, key=sort_key)
-
-
-def counts(results: Sequence[dict[str, Any]]) -> dict[str, int]:
-    out = {"total": len(results), **{s: 0 for s in STATUSES}}
-    for r in results:
-        s = r.get("status", "error")
-        out[s if s in STATUSES else "error"] += 1
-    return out
-
-
-def failed_clause(result: dict[str, Any]) -> dict[str, Any] | None:
-    """The clause that decided a non-passed scenario: the first failed, else the first undefined one."""
-    clauses = (result.get("record") or {}).get("clauses") or []
-    for status in ("failed", "undefined"):
-        for c in clauses:
-            if isinstance(c, dict) and c.get("status") == status:
-                return c
-    return None
-
-
-def clause_text(c: dict[str, Any]) -> str:
-    """``hook: message (measured M, bound B)``."""
-    from exsce.bdd.run.behave_child import clause_reason
-
-    return clause_reason(c)
 
 
 def scenario_title(job: dict[str, Any], report_dir: Path) -> str:
@@ -183,7 +137,6 @@ def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, An
 
 def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[Path]:
     """Write junit.xml, summary.json and index.html into ``report_dir``; returns their paths."""
-    from exsce.bdd.run.html import render_html
     from exsce.codegen.output import write_file
 
     rs = sorted(results, key=sort_key)
