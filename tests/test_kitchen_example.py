@@ -277,3 +277,51 @@ def test_floorplan_variants_keep_the_walls_out_of_reach(tmp_path: Path) -> None:
             abs((q - p)[0] * (base[1] - p[1]) - (q - p)[1] * (base[0] - p[0])) / np.linalg.norm(q - p) for p, q in edges
         )
         assert gap > GEN3_REACH + 0.04 + 0.05, f"{plan.name}: the Gen3 base is {gap:.2f} m from a kitchen wall"
+
+
+#: the README's names of the reach template's Then clauses -> their Gherkin steps (with the far cup)
+README_CLAUSES = {
+    "moves safely": '"k:gen3" moves safely',
+    "keeps 0.05 m from the walls": '"k:gen3" keeps "0.05 m" from the walls',
+    "is near": '"k:gen3" is near "k:obj-cup"',
+}
+
+
+def test_the_readme_far_object_text_matches_the_clause_that_decides(features: dict[Path, Path]) -> None:
+    """The README's kitchen_far row against the feature and the data: what fails, which clause decides (the first
+    failed one: those before it must hold), the failure's message and the distances."""
+    from exsce.bdd.run.predicates import is_near, select_window
+
+    row = next(ln for ln in (KITCHEN / "README.md").read_text().splitlines() if ln.startswith("| `kitchen_far"))
+    decides = re.search(r"the clause that decides is \*([^*]+)\*", row)
+    hold = re.search(r"so ((?:\*[^*]+\*(?:, | and )?)+) hold", row)
+    counts = re.search(r"The (\d+) \*reach\* scenarios with the cup .*? fail, the other (\d+) pass", row)
+    assert decides and hold and counts, row
+    text = next(features[KITCHEN / "kitchen.bdd"].glob("*.feature")).read_text()
+    reach = [s for s in text.split("  Scenario: ")[1:] if s.startswith("k:reach -- ")]
+    cup = [s for s in reach if 'reaches "k:obj-cup"' in s]
+    assert (len(cup), len(reach) - len(cup)) == (int(counts.group(1)), int(counts.group(2)))
+    for scenario in cup:
+        then = scenario.split(" reaches ", 1)[1].splitlines()[1:]
+        steps = [ln.strip().split(" ", 1)[1] for ln in then if ln.strip().startswith(("Then ", "And "))]
+        k = next(i for i, st in enumerate(steps) if st.startswith(README_CLAUSES[decides.group(1)]))
+        before = [next(n for n, g in README_CLAUSES.items() if st.startswith(g)) for st in steps[:k]]
+        assert before == re.findall(r"\*([^*]+)\*", hold.group(1)), (steps, row)
+    far = _binding(RUN / "kitchen_far.run.json")
+    world = load_world((RUN / far["world"]).resolve())
+    point = _reach_points(far)["k:obj-cup"]
+    cup_base = np.linalg.norm(np.array(far["objects"]["k:obj-cup"]["position"]) - world.robot_mount[:3, 3])
+    beyond = np.linalg.norm(point - _first_joint(world)) - GEN3_REACH
+    assert (
+        f"the cup {cup_base:.2f} m from the base, its reach point {beyond + GEN3_REACH:.2f} m from the first joint: "
+        f"{beyond:.2f} m beyond the Gen3's {GEN3_REACH:.2f} m reach"
+    ) in row
+    t = np.linspace(0.0, 12.0, 13)
+    win = select_window(t, {"k:evt-start": 0.0}, "within-after", after="k:evt-start", horizon=10.0)
+    ee = np.tile(point - [0.0, beyond, 0.0], (len(t), 1))
+    with pytest.raises(AssertionError) as failed:
+        is_near(ee, t, win, point, far["tolerances"]["near"], "k:obj-cup")
+    quoted = re.search(r"`(end-frame distance [^`]*)`", row)
+    assert quoted is not None
+    head, *_ = quoted.group(1).split("(…)")
+    assert str(failed.value).startswith(head), (str(failed.value), head)
