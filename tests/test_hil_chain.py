@@ -538,12 +538,13 @@ def test_up_demo(procs, gen3_bin):
     up = procs.start("up", [*HIL, "up", "--port", str(port), "--pty-link", "demo-tty", "--gravity-compensated"])
     procs.wait_for(up, "exsce-hil up: ready")
     text = procs.text("up")
-    assert "--device demo-tty" in text
+    assert "exsce-hil up: ready; run the controller with: --transport slcan --device demo-tty\n" in text
     pids = [int(x) for x in text.split("mock pid ")[1].split("\n")[0].replace(", bridge pid", "").split()]
     hold = procs.start("hold", [gen3_bin["hold"], "--transport", "slcan", "--device", "demo-tty", "--cycles", "500"])
     assert hold.wait(60) == 0, procs.text("hold", "err")
     res = result_of(procs)
     assert res["result"] == "ok" and res["max_abs_dq"] < 1e-4
+    assert res["summary"] == "no torque applied: law zero commanded zero torque on all 500 cycles"
     # a second controller run against the same demo
     hold2 = procs.start("hold2", [gen3_bin["hold"], "--device", "demo-tty", "--cycles", "200"])
     assert hold2.wait(60) == 0, procs.text("hold2", "err")
@@ -571,6 +572,16 @@ def test_up_runs_the_generated_program_and_stops(procs, gen3_bin):
     assert up.wait(90) == 0, procs.text("up", "err")
     res = result_of(procs, "up")
     assert res["result"] == "ok" and res["cycles_run"] == 1000 and res["max_abs_dq"] < 1e-4
+    # up runs the program itself: it does not ask the user to start one
+    text = procs.text("up")
+    assert "run the controller with" not in text and f"exsce-hil up: ready; running {controller[0]} " in text
+    # the summary says plainly that torque was applied (gravity: joint 2 carries the most) and then released
+    peak = max(res["tau_peak"])
+    assert peak > 1.0 and res["tau_peak"].index(peak) == 1 and res["tau_cmd_last"] == [0.0] * 7
+    assert res["summary"].startswith(
+        f"torque applied on 1000 of 1000 cycles (law gravity, peak |tau| {peak:.4g} N.m on joint_2), then released "
+        "(the stop commanded zero torque and position mode); the joints moved at most "
+    ), res["summary"]
     assert not os.path.lexists(procs.tmp / "job-tty")
     failing = procs.start("up2", [*HIL, "up", "--port", str(free_port()), "--", *controller, "--cycles", "x"])
     assert failing.wait(60) == 2, procs.text("up2", "err")

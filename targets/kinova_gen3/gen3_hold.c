@@ -390,6 +390,37 @@ static void print_vec(const char *name, const double *v)
     printf("], ");
 }
 
+/* A text that can stand between JSON quotes: quotes, backslashes and control characters become ' */
+static void json_safe(char *text)
+{
+    for (; *text; ++text)
+        if (*text == '"' || *text == '\\' || (unsigned char)*text < 0x20) *text = '\'';
+}
+
+/* The summary line's first words, for a reader: whether torque was applied, and that the stop released it
+   (exsce_gen3_stop commands zero torque and position mode and leaves tau_cmd zero). */
+static void summary_text(char *out, size_t n, const char *law, long cycles, long torque_cycles, const double peak[NJ],
+                         const double last[NJ], double max_dq)
+{
+    int j, k = 0, released = 1;
+    for (j = 0; j < NJ; ++j) {
+        if (peak[j] > peak[k]) k = j;
+        if (last[j] != 0.0) released = 0;
+    }
+    if (cycles == 0)
+        snprintf(out, n, "no torque applied: no cycle ran");
+    else if (torque_cycles == 0)
+        snprintf(out, n, "no torque applied: law %s commanded zero torque on all %ld cycles", law, cycles);
+    else
+        snprintf(out, n,
+                 "torque applied on %ld of %ld cycles (law %s, peak |tau| %.4g N.m on %s), then %s; the joints moved "
+                 "at most %.3g rad",
+                 torque_cycles, cycles, law, peak[k], joint_name(k),
+                 released ? "released (the stop commanded zero torque and position mode)"
+                          : "NOT released: the last command was not zero",
+                 max_dq);
+}
+
 static int exit_status(int rc)
 {
     if (rc == EXSCE_GEN3_E_SIGNAL) return 128 + (exsce_gen3_stop_requested() ? exsce_gen3_stop_requested() : 2);
@@ -420,8 +451,9 @@ int main(int argc, char **argv)
     struct exsce_gen3 *r = &g_robot;
     gen3_law_fn law = law_zero;
     double q[NJ], qd[NJ], tau[NJ], tau_cmd[NJ], q0[NJ], max_dq = 0.0, t0 = 0.0, t1 = 0.0;
-    char stats[1024], msg[256];
-    long c = 0;
+    double tau_peak[NJ] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
+    char stats[1024], msg[256], summary[320];
+    long c = 0, torque_cycles = 0;
     int rc, j, i, controller_law = 0, goal_stop = 0, log_bad = 0;
     unsigned first_fid = 0;
     struct timespec next;
@@ -532,6 +564,14 @@ int main(int argc, char **argv)
             }
             rc = exsce_gen3_write(r, tau_cmd);
             if (rc != EXSCE_GEN3_OK) break;
+            {
+                int nonzero = 0;
+                for (j = 0; j < NJ; ++j) {
+                    if (fabs(r->tau_cmd[j]) > tau_peak[j]) tau_peak[j] = fabs(r->tau_cmd[j]);
+                    if (r->tau_cmd[j] != 0.0) nonzero = 1;
+                }
+                torque_cycles += nonzero;
+            }
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
             {
                 double since;
@@ -577,19 +617,21 @@ int main(int argc, char **argv)
                 a.clock_capped, c, a.period_s * 1e3);
     exsce_gen3_stop(r);
     exsce_gen3_shutdown(r);
-    for (i = 0; msg[i]; ++i)
-        if (msg[i] == '"' || msg[i] == '\\' || (unsigned char)msg[i] < 0x20) msg[i] = '\'';
+    json_safe(msg);
     exsce_gen3_stats_json(r, stats, sizeof stats);
     {
         unsigned long n = 0;
         long b;
         for (b = 0; b < HIST_BINS; ++b) n += g_hist[b];
-        printf("{\"result\": \"%s\", \"exit\": %d, \"law\": \"%s\", \"cycles_run\": %ld, ", result_name(rc),
-               exit_status(rc), a.law_name, c);
+        summary_text(summary, sizeof summary, a.law_name, c, torque_cycles, tau_peak, r->tau_cmd, max_dq);
+        json_safe(summary);
+        printf("{\"summary\": \"%s\", \"result\": \"%s\", \"exit\": %d, \"law\": \"%s\", \"cycles_run\": %ld, ",
+               summary, result_name(rc), exit_status(rc), a.law_name, c);
         if (c > 0 || rc == EXSCE_GEN3_OK) {
             print_vec("q_first", q0);
             print_vec("q_last", r->q);
         }
+        print_vec("tau_peak", tau_peak);
         print_vec("tau_cmd_last", r->tau_cmd);
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
         if (controller_law && c > 0) {

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import shlex
 import shutil
 import signal
 import subprocess
@@ -566,12 +567,13 @@ def _cmd_up(args: argparse.Namespace) -> int:
             removed = "; removed at exit" if private else ""
             users = ", ".join(read_credentials(auth_file))
             print(f"exsce-hil up: zenoh credentials in {auth_file} (users {users}{removed})", flush=True)
+        if controller:  # up runs it: nothing for the user to start
+            print(f"exsce-hil up: ready; running {shlex.join(controller)}", flush=True)
+            return _run_controller(controller, received, args.stop_timeout)
         print(
             f"exsce-hil up: ready; run the controller with: --transport slcan --device {args.pty_link}",
             flush=True,
         )
-        if controller:
-            return _run_controller(controller, received, args.stop_timeout)
         while not stop.wait(0.2):
             for c in children:
                 if c.poll() is not None:
