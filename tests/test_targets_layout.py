@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
+import sys
 import fnmatch
 import tomllib
 from pathlib import Path
@@ -64,3 +66,16 @@ def test_target_files_copy_no_templates():
     assert "exsce_gen3.c" in files and "README.md" in files
     assert not [rel for rel in files if rel.endswith(".j2") or "__pycache__" in rel]
     assert target_files("sim") == {"README.md": (TARGETS_DIR / "sim" / "README.md").read_text()}
+
+
+def test_import_exsce_is_not_shadowed_by_a_folder_named_exsce(tmp_path):
+    """From the folder that holds a clone named ``exsce`` (a folder without ``__init__.py``), ``import
+    exsce`` is still the installed package, not an empty namespace package made of the clone."""
+    (tmp_path / "exsce" / "gen").mkdir(parents=True)
+    (tmp_path / "exsce" / "README.md").write_text("a clone\n")
+    code = "import exsce, exsce.targets; print(exsce.__file__); print(callable(exsce.compile)); print(exsce.targets.target_names())"
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    file, compiles, targets = r.stdout.splitlines()
+    assert Path(file).name == "__init__.py" and compiles == "True"
+    assert targets == str(target_names())
