@@ -11,24 +11,38 @@ from pathlib import Path
 
 from rdflib import XSD, Graph, Literal
 
+from conftest import reference
+
 ROOT = Path(__file__).resolve().parents[1]
-REF = ROOT.parent / "shared" / "reference" / "bdd"
 DATA = Path(__file__).resolve().parent / "data" / "bdd"
-SECO = REF / "models-secorolab-bdd"
-SUPPORT = [SECO / "scenes", SECO / "environments", SECO / "agents"]
+
+
+def ref(*parts: str) -> Path:
+    """A path of the research material's ``bdd`` folder; skips the test when it is absent (conftest)."""
+    return reference("bdd", *parts)
+
+
+def seco(*parts: str) -> Path:
+    """A path of the secorolab bdd models in the research material (skips when absent)."""
+    return ref("models-secorolab-bdd", *parts)
+
+
+def seco_support() -> list[Path]:
+    """The scenes, environments and agents the secorolab templates need."""
+    return [seco("scenes"), seco("environments"), seco("agents")]
 
 
 def pickplace_files() -> list[Path]:
     return [
-        SECO / "templates" / "pickplace.tmpl.json",
-        SECO / "variations" / "pickplace-secorolab-isaac.var.json",
-        *SUPPORT,
+        seco("templates", "pickplace.tmpl.json"),
+        seco("variations", "pickplace-secorolab-isaac.var.json"),
+        *seco_support(),
     ]
 
 
 def sorting_fixed(tmp: Path) -> Path:
     """The reference sorting template with its one relative IRI given the prefix the others use."""
-    doc = json.loads((SECO / "templates" / "sorting.tmpl.json").read_text())
+    doc = json.loads(seco("templates", "sorting.tmpl.json").read_text())
     for node in doc["@graph"]:
         if node.get("variable") == "var-forall-obj":
             node["variable"] = "tmpl:var-forall-obj"

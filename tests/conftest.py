@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -12,8 +14,27 @@ import pytest
 from exsce.model.index import RobotModel
 
 REPO = Path(__file__).resolve().parents[1]
-REFERENCE = REPO.parent / "shared" / "reference"
 SHIPPED_REFERENCE = REPO / "tests" / "data" / "reference"
+#: set to 1, the suite behaves as in a plain clone: the research material beside the repository is
+#: reported absent (``.ci/run`` runs the tests that read it once that way)
+NO_RESEARCH_ENV = "EXSCE_TESTS_WITHOUT_RESEARCH"
+#: a file name: every test that reads the research material appends its ``file::function`` there
+#: (``.ci/run`` runs those tests again in a plain clone, where they must skip, not fail)
+RESEARCH_LOG_ENV = "EXSCE_TESTS_RESEARCH_LOG"
+
+
+def _research_root() -> Path | None:
+    """``../shared/reference`` when it is beside the repository (and not switched off), else None.
+
+    The only place of the suite that knows where the research material lives: every test reads it
+    through :func:`reference` or :func:`reference_glob` (tests/test_suite_hygiene.py checks this)."""
+    if os.environ.get(NO_RESEARCH_ENV, "") not in ("", "0"):
+        return None
+    root = REPO.parent / "shared" / "reference"
+    return root if root.is_dir() else None
+
+
+RESEARCH = _research_root()
 
 #: environment variables of the developer's shell that the robif, the HIL tools or the CLI read:
 #: removed for the whole session, so that they cannot change a test's outcome
@@ -38,6 +59,23 @@ def _session_bindings_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterato
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("xdg-cache")))
         yield
+
+
+@pytest.fixture(autouse=True, scope="session")
+def _session_temp_folder(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Every temporary file of the session and of its children (``exsce-hil up``'s credentials
+    folders, Ray's session folders, compilers' scratch files) in one short folder of this session,
+    removed at its end: the suite leaves nothing in /tmp, even where a test kills a process that
+    would have cleaned up (pytest's own tmp_path folders stay where pytest keeps them)."""
+    tmp_path_factory.getbasetemp()  # fixed before TMPDIR changes
+    folder = tempfile.mkdtemp(prefix="exsce-tests-")  # short: Ray's socket paths must stay < 108 bytes
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TMPDIR", folder)
+        mp.setattr(tempfile, "tempdir", folder)
+        try:
+            yield
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -91,11 +129,38 @@ def reference(*parts: str) -> Path:
         shipped = SHIPPED_REFERENCE.joinpath(*parts)
         if shipped.exists():
             return shipped
-    path = REFERENCE.joinpath(*parts)
-    if not path.exists():
+    path = RESEARCH.joinpath(*parts) if RESEARCH else None
+    if path is None or not path.exists():
         shown = "/".join(("../shared/reference", *parts))
         pytest.skip(f"reference data not available: {shown} (the research material beside the repository)")
+    _log_research_reader()
     return path
+
+
+def _log_research_reader() -> None:
+    """Append the running test (``file::function``, without parameters) to $EXSCE_TESTS_RESEARCH_LOG."""
+    log, current = os.environ.get(RESEARCH_LOG_ENV), os.environ.get("PYTEST_CURRENT_TEST")
+    if log and current:
+        node = current.rsplit(" (", 1)[0].split("[", 1)[0]
+        with open(log, "a", encoding="utf-8") as f:
+            f.write(node + "\n")
+
+
+def reference_glob(folder: str, *patterns: str) -> list[Path]:
+    """The files of the research material's ``folder`` matching any of ``patterns`` (sorted); empty
+    when the material is absent, so that module-level parametrizations collect without it (a test
+    that needs it calls :func:`reference` to skip)."""
+    if RESEARCH is None:
+        return []
+    root = RESEARCH / folder
+    return sorted({p for pattern in patterns for p in root.glob(pattern)})
+
+
+def research_params(paths: list[Path]) -> list:
+    """``paths`` as parameters, or one parameter ``None`` (id ``research-material-absent``) when there
+    are none: the test then skips through :func:`reference` with its reason, instead of pytest's
+    anonymous "empty parameter set"."""
+    return list(paths) or [pytest.param(None, id="research-material-absent")]
 
 
 def assert_models_close(a: RobotModel, b: RobotModel, atol: float = 1e-12, names: bool = True) -> None:

@@ -13,9 +13,8 @@ from behave.parser import parse_file
 from exsce.bdd.registry import registry_with
 from exsce.bdd.steps import AnyOf, Iri, Point, Quantity, StepLibrary, step_patterns
 
-from bdd_support import DATA, REF, SECO, dry_run, pickplace_files, run_cli, sorting_fixed, step_prefixes
+from bdd_support import DATA, dry_run, pickplace_files, ref, run_cli, seco, sorting_fixed, step_prefixes
 
-GEN23 = REF / "generated-2023-bdd-dsl-737ef1d"
 # The prefixes of the 2023 pipeline's frame (research §3.3), used to read the reference output.
 REF23_PREFIXES = {
     "env": "https://hbrs-sesame.github.io/models/environments/",
@@ -51,17 +50,17 @@ def _outline_digest(path: Path, prefixes: dict[str, str], var_name) -> dict[str,
 @pytest.fixture(scope="module")
 def gen23(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("gen23")
-    r = run_cli("gherkin", REF / "models-hbrs-sesame", "-o", out, "--outline")
+    r = run_cli("gherkin", ref("models-hbrs-sesame"), "-o", out, "--outline")
     assert r.returncode == 0, r.stderr
     return out
 
 
 def test_2023_pickup_models_regenerate_the_reference_features(gen23: Path) -> None:
     ours_prefixes = step_prefixes(gen23)
-    for ref in sorted(GEN23.glob("*.feature")):
-        story = ref.stem.split("_", 1)[1]
+    for published in sorted(ref("generated-2023-bdd-dsl-737ef1d").glob("*.feature")):
+        story = published.stem.split("_", 1)[1]
         ours = gen23 / f"pickup-variants_{story}.feature"
-        expected = _outline_digest(ref, REF23_PREFIXES, lambda h: h.removeprefix("templates_pickup_"))
+        expected = _outline_digest(published, REF23_PREFIXES, lambda h: h.removeprefix("templates_pickup_"))
         got = _outline_digest(ours, ours_prefixes, lambda h: h)
         assert got == expected
         assert len(expected) in (1, 2) and all(len(rows) == 6 for _, rows in expected.values())
@@ -75,12 +74,12 @@ def current(tmp_path_factory) -> dict[str, Path]:
         "pickplace": pickplace_files(),
         "sorting": [
             sorting_fixed(tmp),
-            SECO / "variations" / "sorting-secorolab-isaac.var.json",
+            seco("variations", "sorting-secorolab-isaac.var.json"),
             *pickplace_files()[2:],
         ],
         "grc": [
-            SECO / "templates" / "pickplace.tmpl.json",
-            SECO / "variations" / "pickplace-grc-demo-pass.var.json",
+            seco("templates", "pickplace.tmpl.json"),
+            seco("variations", "pickplace-grc-demo-pass.var.json"),
             *pickplace_files()[2:],
         ],
         "kitchen": [DATA / "kitchen"],
@@ -148,8 +147,8 @@ def test_variant_clauses_and_horizon(current) -> None:
 def test_unpatched_sorting_template_reports_its_relative_iri(tmp_path: Path) -> None:
     r = run_cli(
         "validate",
-        SECO / "templates" / "sorting.tmpl.json",
-        SECO / "variations" / "sorting-secorolab-isaac.var.json",
+        seco("templates", "sorting.tmpl.json"),
+        seco("variations", "sorting-secorolab-isaac.var.json"),
         *pickplace_files()[2:],
     )
     assert r.returncode == 2

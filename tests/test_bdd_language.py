@@ -12,19 +12,28 @@ from exsce.bdd.api import feature_tree, load_criteria, load_graph
 from exsce.bdd.gherkin import scenario_count
 from exsce.errors import ModelError
 
-from bdd_support import DATA, REF, dry_run, pickplace_files, plain, run_cli
+from bdd_support import DATA, dry_run, pickplace_files, plain, ref, run_cli
 
-ROBBDD = REF / "robbdd" / "examples" / "models"
-DOCS = REF / "bdd-dsl-docs-models"
+
+def robbdd(name: str) -> Path:
+    """A RobBDD example model of the research material (skips when absent)."""
+    return ref("robbdd", "examples", "models", name)
+
+
+def docs(name: str) -> Path:
+    """A bdd-dsl documentation model of the research material (skips when absent)."""
+    return ref("bdd-dsl-docs-models", name)
+
+
 TEXT_PICKPLACE = DATA / "secorolab" / "pickplace.bdd"
 
 #: scenario counts worked out by hand from each model's variation
 COUNTS = {
-    ROBBDD / "pickplace_table.bdd": 3,  # 3 table rows
-    ROBBDD / "pickplace_table_custom.bdd": 3,
-    ROBBDD / "pickplace_table_new_predicates.bdd": 3,
-    DOCS / "pickplace.bdd": 3 + 4 * 2 * 2 * 2,  # table + (4 objects x ws_set x ws_set x 2 robots)
-    DOCS / "sorting.bdd": 4 * 1 * 2 * 3,  # C(4,3) x 1 x 2 orders x 3 agents
+    (robbdd, "pickplace_table.bdd"): 3,  # 3 table rows
+    (robbdd, "pickplace_table_custom.bdd"): 3,
+    (robbdd, "pickplace_table_new_predicates.bdd"): 3,
+    (docs, "pickplace.bdd"): 3 + 4 * 2 * 2 * 2,  # table + (4 objects x ws_set x ws_set x 2 robots)
+    (docs, "sorting.bdd"): 4 * 1 * 2 * 3,  # C(4,3) x 1 x 2 orders x 3 agents
 }
 
 
@@ -43,10 +52,12 @@ def test_text_pick_and_place_gives_the_json_ld_features(outline: bool) -> None:
         assert text["var_us-pickplace.feature"].count("  Scenario: var:scr-var-pickplace -- ") == 7 * 1 * 2 * 2
 
 
-@pytest.mark.parametrize("model", sorted(COUNTS), ids=lambda p: p.name)
-def test_robbdd_examples_compile_validate_and_round_trip(model: Path, tmp_path: Path) -> None:
+@pytest.mark.parametrize("key", list(COUNTS), ids=lambda k: f"{k[0].__name__}-{k[1]}")
+def test_robbdd_examples_compile_validate_and_round_trip(key, tmp_path: Path) -> None:
+    folder, name = key
+    model = folder(name)
     loaded = load_criteria([model])
-    assert sum(scenario_count(s) for s in loaded.criteria.stories) == COUNTS[model]
+    assert sum(scenario_count(s) for s in loaded.criteria.stories) == COUNTS[key]
     # the compiled graph, exported as JSON-LD and loaded back: the same graph, the same features
     out = tmp_path / "export.json"
     r = run_cli("export", model, "--format", "jsonld", "-o", out)
@@ -56,7 +67,7 @@ def test_robbdd_examples_compile_validate_and_round_trip(model: Path, tmp_path: 
 
 
 def test_robbdd_custom_predicates_and_time_constraints_render() -> None:
-    text = _features([ROBBDD / "pickplace_table_custom.bdd"])["bdd_var_sim_pickplace.feature"]
+    text = _features([robbdd("pickplace_table_custom.bdd")])["bdd_var_sim_pickplace.feature"]
     first = text.split("  Scenario: ")[1]
     # row 1 of the model's table: box1, table_ws -> shelf_ws, panda, ee-speed 0.6
     for line in (
@@ -73,7 +84,7 @@ def test_robbdd_custom_predicates_and_time_constraints_render() -> None:
 
 
 def test_robbdd_quantifiers_and_can_reach() -> None:
-    text = _features([ROBBDD / "pickplace_table_new_predicates.bdd"])
+    text = _features([robbdd("pickplace_table_new_predicates.bdd")])
     (feature,) = text.values()
     objs = "['lab_env:ball', 'lab_env:bottle', 'lab_env:box1', 'lab_env:box2']"
     assert f'    And "isaac_agn:kinova" can reach "{objs}" before event "bdd_tmpl:evt_pick_start"\n' in feature
@@ -104,20 +115,20 @@ SCENE_GAPS = {
 def test_robbdd_scene_gaps_are_reported_and_the_fixed_models_load(name: str, tmp_path: Path) -> None:
     message, (old, new), count = SCENE_GAPS[name]
     with pytest.raises(ModelError) as err:
-        load_criteria([ROBBDD / name])
+        load_criteria([robbdd(name)])
     assert any(p.render().endswith(message) for p in err.value.problems), [p.render() for p in err.value.problems]
-    scene = (ROBBDD / "lab.scene").read_text()
+    scene = (robbdd("lab.scene")).read_text()
     assert old in scene
     (tmp_path / "lab.scene").write_text(scene.replace(old, new))
-    (tmp_path / name).write_text((ROBBDD / name).read_text())
+    (tmp_path / name).write_text((robbdd(name)).read_text())
     loaded = load_criteria([tmp_path / name])
     assert sum(scenario_count(s) for s in loaded.criteria.stories) == count
 
 
 def test_every_text_feature_step_is_defined(tmp_path: Path) -> None:
     groups = {  # files compiled together must not define one IRI twice (the two lab.scene files do)
-        "robbdd": [ROBBDD / f"pickplace_table_{n}.bdd" for n in ("custom", "new_predicates")],
-        "docs": [DOCS / "pickplace.bdd", DOCS / "sorting.bdd"],
+        "robbdd": [robbdd(f"pickplace_table_{n}.bdd") for n in ("custom", "new_predicates")],
+        "docs": [docs("pickplace.bdd"), docs("sorting.bdd")],
     }
     groups["robbdd"].append(TEXT_PICKPLACE)
     for name, files in groups.items():
@@ -127,18 +138,19 @@ def test_every_text_feature_step_is_defined(tmp_path: Path) -> None:
         d = dry_run(out)
         assert d.returncode == 0, d.stdout + d.stderr
         assert "undefined" not in d.stdout and "ambiguous" not in (d.stdout + d.stderr).lower()
-        scenarios = sum(COUNTS.get(f, 7 * 2 * 2) for f in files)
+        counts = {folder(n): count for (folder, n), count in COUNTS.items()}
+        scenarios = sum(counts.get(f, 7 * 2 * 2) for f in files)
         assert re.search(rf"\b{scenarios} untested", d.stdout), d.stdout.splitlines()[-4:]
 
 
 def test_one_iri_defined_by_two_files_is_an_error(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    r = run_cli("gherkin", ROBBDD / "pickplace_table.bdd", ROBBDD / "pickplace_table_custom.bdd", "-o", out)
+    r = run_cli("gherkin", robbdd("pickplace_table.bdd"), robbdd("pickplace_table_custom.bdd"), "-o", out)
     assert r.returncode == 2 and not out.exists() and "Traceback" not in r.stderr
     assert (
-        f"{ROBBDD / 'pickplace_table_custom.bdd'}:43:1: sim_pickplace: "
+        f"{robbdd('pickplace_table_custom.bdd')}:43:1: sim_pickplace: "
         "https://secorolab.github.io/models/acceptance-criteria/bdd/variants/pickplace-isaac/sim_pickplace "
-        f"is also defined in {ROBBDD / 'pickplace_table.bdd'}"
+        f"is also defined in {robbdd('pickplace_table.bdd')}"
     ) in r.stderr
 
 

@@ -19,7 +19,7 @@ from exsce.bdd.loader import load_bdd_documents
 from exsce.bdd.registry import default_registry
 from exsce.bdd.validate import semantic_problems
 
-from bdd_support import SECO
+from bdd_support import seco
 
 CTX = [
     "https://secorolab.github.io/metamodels/acceptance-criteria/bdd/bdd.json",
@@ -148,7 +148,7 @@ def test_large_tables_read_directly_give_the_json_ld_graph(tmp_path: Path, monke
     from bdd_bench import synthetic
 
     files = synthetic(tmp_path, side=3)  # 27 rows
-    grc = [SECO / "templates" / "pickplace.tmpl.json", SECO / "variations" / "pickplace-grc-demo-pass.var.json"]
+    grc = [seco("templates", "pickplace.tmpl.json"), seco("variations", "pickplace-grc-demo-pass.var.json")]
     for case in (files, grc):  # grc: sets and numbers in rows (not taken by the fast path)
         monkeypatch.setattr(loader, "FAST_ROWS_CELLS", 10**9)
         slow = load_graph(case).graph

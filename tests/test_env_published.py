@@ -11,22 +11,22 @@ from exsce.env.geometry import build
 from exsce.env.language import load_plan, read_plan
 from exsce.env.writer import write
 
-from conftest import REFERENCE, reference
+from conftest import reference, reference_glob, research_params
 
-FP = REFERENCE / "floorplan"
-MODELS = sorted(
-    [
-        *FP.glob("v1-sesame-project-FloorPlan-DSL/models/examples/*.floorplan"),
-        *FP.glob("v2-secorolab-FloorPlan-DSL/models/*.fpm"),
-        *FP.glob("outputs-hbrs-sesame-models/**/input_models/*.floorplan"),
-        FP / "outputs-hbrs-sesame-models/kitchen/kitchen.floorplan",
-    ]
+MODELS = reference_glob(
+    "floorplan",
+    "v1-sesame-project-FloorPlan-DSL/models/examples/*.floorplan",
+    "v2-secorolab-FloorPlan-DSL/models/*.fpm",
+    "outputs-hbrs-sesame-models/**/input_models/*.floorplan",
+    "outputs-hbrs-sesame-models/kitchen/kitchen.floorplan",
 )
 # Published models whose openings overhang their walls (they remove walls with oversize openings).
 NEEDS_CLIP = {"brsu_building_c_with_doors", "brsu_building_c_with_doorways", "office"}
 
 
-@pytest.mark.parametrize("path", MODELS, ids=lambda p: str(p.relative_to(FP)) if FP in p.parents else str(p))
+@pytest.mark.parametrize(
+    "path", research_params(MODELS), ids=lambda p: "absent" if p is None else "/".join(p.parts[-3:])
+)
 def test_published_model_builds_and_round_trips(path: Path) -> None:
     reference("floorplan")
     plan = load_plan(path)

@@ -10,14 +10,18 @@ from exsce.env.cli import main
 from exsce.env.geometry import build
 from exsce.env.language import load_plan
 
-from conftest import REFERENCE, reference
+from conftest import reference, reference_glob, research_params
 
 DATA = Path(__file__).parent / "data" / "floorplan"
-FP = REFERENCE / "floorplan"
-PUBLISHED = [
-    *sorted(FP.glob("v1-sesame-project-FloorPlan-DSL/models/examples/*.variation")),
-    *sorted(FP.glob("v2-secorolab-FloorPlan-DSL/models/*.variation")),
-]
+PUBLISHED = reference_glob(
+    "floorplan",
+    "v1-sesame-project-FloorPlan-DSL/models/examples/*.variation",
+    "v2-secorolab-FloorPlan-DSL/models/*.variation",
+)
+
+
+def _published_id(p: Path | None) -> str:
+    return "absent" if p is None else p.parent.name + "/" + p.name
 
 
 def _imported(var: Path) -> Path:
@@ -25,7 +29,7 @@ def _imported(var: Path) -> Path:
 
 
 @pytest.mark.parametrize(
-    "var", [v for v in PUBLISHED if not v.stem.startswith("hbrs")], ids=lambda p: p.parent.name + "/" + p.name
+    "var", research_params([v for v in PUBLISHED if not v.stem.startswith("hbrs")]), ids=_published_id
 )
 def test_published_variation_samples_and_builds(var: Path, tmp_path: Path) -> None:
     reference("floorplan")
@@ -37,9 +41,7 @@ def test_published_variation_samples_and_builds(var: Path, tmp_path: Path) -> No
         build(load_plan(f))
 
 
-@pytest.mark.parametrize(
-    "var", [v for v in PUBLISHED if v.stem.startswith("hbrs")], ids=lambda p: p.parent.name + "/" + p.name
-)
+@pytest.mark.parametrize("var", research_params([v for v in PUBLISHED if v.stem.startswith("hbrs")]), ids=_published_id)
 def test_published_hbrs_variation_has_negative_thickness(var: Path, tmp_path: Path, capsys) -> None:
     """The published hbrs.variation samples wall thickness from negative values: every variant is invalid."""
     reference("floorplan")

@@ -265,6 +265,18 @@ def test_sigterm_up(procs, gen3_bin):
     assert not run.creds.parent.exists()
 
 
+def test_sighup_up_stops_cleanly_and_removes_its_credentials(procs, gen3_bin):
+    """The terminal of ``up`` closes: SIGHUP stops the run like SIGTERM (the controller gets it too and,
+    not handling it, dies of it) and the run's private credentials folder is removed."""
+    run = Run(procs, gen3_bin)
+    assert run.creds.parent.is_dir()
+    run.up.send_signal(signal.SIGHUP)
+    rc = run.up.wait(10)
+    assert rc == 128 + signal.SIGHUP, procs.text("up", "err")
+    run.assert_all_gone()
+    assert not run.creds.parent.exists()
+
+
 # -- foreign processes -----------------------------------------------------------------------
 
 

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import ast
 import os
+import re
 import subprocess
 import sys
 
 import pytest
 
 from codegen_support import compilers
-from conftest import REFERENCE, REPO, SCRUBBED_PREFIXES, SHIPPED_REFERENCE
+from conftest import REPO, RESEARCH, SCRUBBED_PREFIXES, SHIPPED_REFERENCE
 
 
 def test_developer_environment_is_scrubbed():
@@ -66,8 +68,50 @@ def test_shipped_reference_data_is_a_verbatim_copy():
     for f in files:
         rel = f.relative_to(SHIPPED_REFERENCE)
         assert rel.parts[0] in provenance and (f.name in provenance or f.suffix == ".json" or f.name == "LICENSE")
-    if not REFERENCE.exists():
+    if RESEARCH is None:
         pytest.skip("../shared/reference is not beside the repository: nothing to compare the copy with")
     for f in files:
-        original = REFERENCE / f.relative_to(SHIPPED_REFERENCE)
+        original = RESEARCH / f.relative_to(SHIPPED_REFERENCE)
         assert original.read_bytes() == f.read_bytes(), f
+
+
+def _research_literals(source: str) -> list[tuple[int, str]]:
+    """(line, text) of the string literals of ``source`` that name the research folder (``shared`` as
+    a path part), except docstrings and the expected texts of assertions."""
+    tree = ast.parse(source)
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if isinstance(body, list) and body and isinstance(body[0], ast.Expr):
+            skip.add(id(body[0].value))
+        if isinstance(node, ast.Assert):
+            skip.update(id(n) for n in ast.walk(node))
+    return sorted(
+        (node.lineno, node.value)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and id(node) not in skip
+        and re.search(r"(^|[/\\])shared([/\\]|$)", node.value)
+    )
+
+
+def test_only_conftest_knows_where_the_research_material_is():
+    """A test reads ../shared only through conftest's skipping helpers (reference, reference_glob),
+    so that it skips with its reason in a plain clone instead of failing."""
+    offenders = []
+    for path in sorted((REPO / "tests").rglob("*.py")):
+        if path.parent == REPO / "tests" and path.name in ("conftest.py", "test_suite_hygiene.py"):
+            continue  # the helper itself, and this check (its own reads go through conftest.RESEARCH)
+        offenders += [
+            f"{path.relative_to(REPO)}:{line}: {text!r}" for line, text in _research_literals(path.read_text())
+        ]
+    assert offenders == []
+
+
+def test_the_research_literal_check_finds_a_direct_read():
+    """The check above flags the forms a direct read takes, and not docstrings or expected messages."""
+    direct = 'ROOT = X.parent / "shared" / "reference"\np = Path("../shared/reference/bdd")\n'
+    assert [line for line, _ in _research_literals(direct)] == [1, 2]
+    allowed = 'def f():\n    """Reads ../shared/reference."""\n    assert "../shared/reference/x" in msg\n'
+    assert _research_literals(allowed) == []

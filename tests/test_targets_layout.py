@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import fnmatch
 import subprocess
 import sys
-import fnmatch
 import tomllib
 from pathlib import Path
 
@@ -73,7 +73,10 @@ def test_import_exsce_is_not_shadowed_by_a_folder_named_exsce(tmp_path):
     exsce`` is still the installed package, not an empty namespace package made of the clone."""
     (tmp_path / "exsce" / "gen").mkdir(parents=True)
     (tmp_path / "exsce" / "README.md").write_text("a clone\n")
-    code = "import exsce, exsce.targets; print(exsce.__file__); print(callable(exsce.compile)); print(exsce.targets.target_names())"
+    code = (
+        "import exsce, exsce.targets; print(exsce.__file__); print(callable(exsce.compile)); "
+        "print(exsce.targets.target_names())"
+    )
     r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     file, compiles, targets = r.stdout.splitlines()

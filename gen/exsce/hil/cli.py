@@ -530,9 +530,11 @@ def _cmd_up(args: argparse.Namespace) -> int:
         stop.set()
 
     controller = [a for a in args.controller if a != "--"] if args.controller else []
+    # a closed terminal (SIGHUP) stops the run as cleanly as SIGINT/SIGTERM: children stopped, the
+    # run's private credentials folder removed; the handlers are in place before that folder exists
+    for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
+        signal.signal(signum, on_signal)
     auth_file, private = _up_auth(args)
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
     py = [sys.executable, "-m", "exsce.hil.cli"]
     auth_args = ["--auth-file", auth_file] if auth_file else []
     env = {k: v for k, v in os.environ.items() if k != "EXSCE_HIL_AUTH_FILE"}
