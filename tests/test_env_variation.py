@@ -123,3 +123,36 @@ def test_vary_is_all_or_nothing(tmp_path: Path, capsys, jobs: str) -> None:
     one = ["vary", str(plan), str(var), "--seed", str(seed), "-n", "1", "--attempts", "1", "--build"]
     assert main([*one, "-o", str(out)]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["keep.txt", f"t_{seed}", f"t_{seed}.floorplan"]
+
+
+def test_vary_refuses_more_variants_than_its_limit(tmp_path: Path, capsys) -> None:
+    """-n at the limit is written; one above it is refused (exit 2) before any work, naming the option."""
+    args = ["vary", str(DATA / "hbrs.floorplan"), str(DATA / "hbrs_positive.variation"), "-j", "1"]
+    assert main([*args, "-n", "3", "--max-variants", "3", "-o", str(tmp_path / "at")]) == 0
+    assert len(list((tmp_path / "at").iterdir())) == 3
+    assert main([*args, "-n", "4", "--max-variants", "3", "-o", str(tmp_path / "over")]) == 2
+    assert "-n 4: more than 3 variants (raise the limit with --max-variants)" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["at"]
+
+
+def test_vary_of_a_billion_variants_is_refused_fast_in_little_memory(tmp_path: Path) -> None:
+    """The reproducer (`-n 1000000000` reserved 5 GB in 60 s): refused at once under a 1 GB address-space cap."""
+    import resource
+    import subprocess
+    import sys
+
+    code = (
+        "import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (1 << 30, 1 << 30));"
+        "from exsce.env.cli import main; sys.exit(main(sys.argv[1:]))"
+    )
+    args = [str(DATA / "hbrs.floorplan"), str(DATA / "hbrs_positive.variation"), "-n", "1000000000"]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime
+    r = subprocess.run(
+        [sys.executable, "-c", code, "vary", *args, "-o", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 2 and "more than 10000 variants" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert resource.getrusage(resource.RUSAGE_CHILDREN).ru_utime - before < 20
+    assert not (tmp_path / "o").exists()

@@ -12,6 +12,7 @@ from exsce.env.geometry import Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs import OUTPUTS, Options, write_all
 from exsce.env.outputs.occupancy import MapConfig
+from exsce.env.variation import MAX_VARIANTS
 from exsce.errors import UsageError
 
 
@@ -62,6 +63,7 @@ def cmd_vary(args: argparse.Namespace) -> int:
         args.build,
         args.clip_openings,
         args.attempts,
+        args.max_variants,
     ):
         print(p)
     return 0
@@ -134,6 +136,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=100,
         help="draws per variant before giving up when a variant's geometry is invalid (default 100)",
+    )
+    p.add_argument(
+        "--max-variants",
+        type=int,
+        default=MAX_VARIANTS,
+        metavar="N",
+        help=f"refuse -n above N (default {MAX_VARIANTS})",
     )
     p.set_defaults(func=cmd_vary)
     p = sub.add_parser(

@@ -27,6 +27,8 @@ from exsce.env.writer import write
 from exsce.errors import ExsceError, ModelError, Problem, UsageError
 
 ATTEMPTS = 100
+#: most variants one ``vary`` writes unless raised (``--max-variants``): the task list is held in memory
+MAX_VARIANTS = 10_000
 SUFFIX = {"v1": ".floorplan", "v2": ".fpm"}
 
 
@@ -237,8 +239,12 @@ def vary(
     do_build: bool = False,
     clip: bool = False,
     attempts: int = ATTEMPTS,
+    max_variants: int = MAX_VARIANTS,
 ) -> list[str]:
-    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel; all of them or none."""
+    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel; all of them or none.
+    More than ``max_variants`` is refused before any work."""
+    if n > max_variants:
+        raise UsageError(f"-n {n}: more than {max_variants} variants (raise the limit with --max-variants)")
     imported, model = load_variation(var_path)
     if imported != plan_path.resolve():
         raise UsageError(f"{var_path}: imports {imported.name}, not {plan_path.name}")
