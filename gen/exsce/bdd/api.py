@@ -9,7 +9,7 @@ from pathlib import Path
 from exsce.bdd.extract import extract
 from exsce.bdd.gherkin import Names, render_features
 from exsce.bdd.loader import load_bdd_files
-from exsce.bdd.model import Criteria
+from exsce.bdd.model import MAX_SCENARIOS, Criteria
 from exsce.bdd.registry import Registry, registry_with
 from exsce.bdd.steps import render_step_module, step_patterns
 from exsce.errors import ModelError, Problem, Severity
@@ -60,8 +60,14 @@ def load_graph(paths: Sequence[Path | str]) -> LoadedGraph:
     return load_bdd_documents(docs + [(str(p), read_json_file(p)) for p in jsonld])
 
 
-def load_criteria(paths: Sequence[Path | str], plugins: Sequence[Path | str] = (), shacl: bool = True) -> Loaded:
-    """Load, validate (SHACL + semantic checks) and extract; every error → one ModelError."""
+def load_criteria(
+    paths: Sequence[Path | str],
+    plugins: Sequence[Path | str] = (),
+    shacl: bool = True,
+    max_scenarios: int = MAX_SCENARIOS,
+) -> Loaded:
+    """Load, validate (SHACL + semantic checks) and extract; every error → one ModelError (a
+    variation giving more than ``max_scenarios`` scenarios is one)."""
     from exsce.bdd.validate import semantic_problems, structural_problems
 
     registry = registry_with(plugins)
@@ -71,7 +77,7 @@ def load_criteria(paths: Sequence[Path | str], plugins: Sequence[Path | str] = (
         problems += structural_problems(graph)
     if any(p.severity is Severity.ERROR for p in problems):
         raise ModelError([p for p in problems if p.severity is Severity.ERROR])
-    crit, found = extract(graph, registry)
+    crit, found = extract(graph, registry, max_scenarios)
     problems += found
     if not any(p.severity is Severity.ERROR for p in found):
         problems += semantic_problems(crit, graph, registry)

@@ -23,7 +23,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from exsce.bdd.api import load_criteria
     from exsce.bdd.gherkin import Names, scenario_count
 
-    loaded = load_criteria(args.models, args.plugin or [])
+    loaded = load_criteria(args.models, args.plugin or [], max_scenarios=args.max_scenarios)
     _warn(loaded)
     names = Names(dict(loaded.criteria.prefixes))
     for s in loaded.criteria.stories:
@@ -35,7 +35,7 @@ def cmd_gherkin(args: argparse.Namespace) -> int:
     from exsce.bdd.api import feature_tree, load_criteria
     from exsce.codegen.output import write_tree
 
-    loaded = load_criteria(args.models, args.plugin or [])
+    loaded = load_criteria(args.models, args.plugin or [], max_scenarios=args.max_scenarios)
     _warn(loaded)
     for p in write_tree(Path(args.output), feature_tree(loaded, outline=args.outline)):
         print(p)
@@ -99,6 +99,18 @@ def build_parser() -> argparse.ArgumentParser:
             help="BDD model files: JSON-LD (.json) or text syntax (.bdd, with its imports); a folder = its files",
         )
 
+    def max_scenarios(p: argparse.ArgumentParser) -> None:
+        from exsce.bdd.model import MAX_SCENARIOS
+
+        p.add_argument(
+            "--max-scenarios",
+            type=int,
+            default=MAX_SCENARIOS,
+            metavar="N",
+            help="refuse a variation of more than N scenarios or a selection of more than N sets"
+            f" (default {MAX_SCENARIOS})",
+        )
+
     def plugin(p: argparse.ArgumentParser) -> None:
         p.add_argument(
             "--plugin",
@@ -111,10 +123,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="check models (SHACL + semantic checks); exit 0 when valid, 2 when not")
     models(p)
     plugin(p)
+    max_scenarios(p)
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("gherkin", help="write one .feature per user story and steps/exsce_steps.py")
     models(p)
     plugin(p)
+    max_scenarios(p)
     p.add_argument("-o", "--output", required=True, type=Path, help="output folder")
     p.add_argument(
         "--outline",
@@ -192,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
     plugin(p)
+    max_scenarios(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="render junit.xml, summary.json and index.html again from REPORT_DIR/jobs")
     p.add_argument("report_dir", type=Path, metavar="REPORT_DIR")

@@ -10,6 +10,7 @@ from rdflib import RDF, Graph
 from rdflib.term import BNode, Literal, Node, URIRef
 
 from exsce.bdd.model import (
+    MAX_SCENARIOS,
     Arg,
     Clause,
     Const,
@@ -24,6 +25,8 @@ from exsce.bdd.model import (
     Var,
     Variant,
     Variation,
+    count_text,
+    selection_count,
 )
 from exsce.bdd.registry import STRING_TEMPLATE, Entry, Registry
 from exsce.bdd.vocab import AGN, BDD, BDD23, BHV, ENV, EVT23, PREFIXES, TASK23, TIME, XBDD
@@ -61,6 +64,7 @@ class Extractor:
 
     loaded: LoadedGraph
     registry: Registry
+    max_scenarios: int = MAX_SCENARIOS
     problems: list[Problem] = field(default_factory=list)
     _templates: dict[URIRef, Template | None] = field(default_factory=dict)
 
@@ -362,6 +366,18 @@ class Extractor:
         return [v for v in used if v not in tmpl.quantifiers]
 
     # --- variations ------------------------------------------------------------------
+    def too_many(self, node: Node, what: str, count: int | None, noun: str) -> bool:
+        """True (and a problem naming ``node``: what gives how many nouns) when ``count`` is above the limit."""
+        if count is not None and count <= self.max_scenarios:
+            return False
+        limit = f"more than the limit of {self.max_scenarios} (raise it with --max-scenarios)"
+        self.problem(node, f"{what} gives {count_text(count)} {noun}, {limit}")
+        return True
+
+    def bounded(self, variation: Variation) -> Variation | None:
+        """``variation``, or None (a problem) when it gives more scenarios than the limit."""
+        return None if self.too_many(variation.node, "the variation", variation.size(), "scenarios") else variation
+
     def variation(self, node: URIRef | BNode) -> Variation | None:
         t = self.types(node)
         variables = [v for v in self.list_of(node, BDD["variable-list"]) if isinstance(v, URIRef)]
@@ -373,13 +389,13 @@ class Extractor:
                     self.problem(node, f"row {k} has {len(cells)} values for {len(variables)} variables")
                     return None
                 rows.append(cells)
-            return Variation(node, variables, "table", rows_table=rows)  # type: ignore[arg-type]
+            return self.bounded(Variation(node, variables, "table", rows_table=rows))  # type: ignore[arg-type]
         if BDD.CartesianProductVariation in t:
             sets = [self.set_values(s, node) for s in self.list_of(node, BDD["of-sets"])]
             if len(sets) != len(variables):
                 self.problem(node, f"has {len(sets)} sets for {len(variables)} variables")
                 return None
-            return Variation(node, variables, "product", sets=sets)  # type: ignore[arg-type]
+            return self.bounded(Variation(node, variables, "product", sets=sets))  # type: ignore[arg-type]
         if not t:
             self.problem(node, "variation is referenced but not defined")
         else:
@@ -403,8 +419,14 @@ class Extractor:
                 self.problem(node, f"length must be a positive integer, not {length}")
                 return []
             repeat = isinstance(rep, Literal) and str(rep).lower() in ("true", "1")
+            ordered = BDD.Combination not in t
+            what = f"select {n} {'permutations' if ordered else 'combinations'}{' with repetition' if repeat else ''}"
+            if self.too_many(
+                node, f"{what} from {len(base)} values", selection_count(len(base), n, ordered, repeat), "sets"
+            ):
+                return []
             gen: Iterable[tuple[Value, ...]]
-            if BDD.Combination in t:
+            if not ordered:
                 gen = itertools.combinations_with_replacement(base, n) if repeat else itertools.combinations(base, n)
             else:
                 gen = itertools.product(base, repeat=n) if repeat else itertools.permutations(base, n)
@@ -435,7 +457,8 @@ class Extractor:
                 continue
             variables.append(var)
             sets.append([self.value(x) for x in self.many(v, TASK23["can-be"])])
-        return Variant(node, tmpl, Variation(node, variables, "product", sets=sets), Scene())
+        variation = self.bounded(Variation(node, variables, "product", sets=sets))
+        return Variant(node, tmpl, variation, Scene()) if variation else None
 
     def template_2023(self, scenario: URIRef) -> Template | None:
         if scenario in self._templates:
@@ -482,8 +505,11 @@ class Extractor:
         return tmpl
 
 
-def extract(loaded: LoadedGraph, registry: Registry) -> tuple[Criteria, list[Problem]]:
-    """The criteria of ``loaded`` and the problems met while reading them."""
-    ex = Extractor(loaded, registry)
+def extract(
+    loaded: LoadedGraph, registry: Registry, max_scenarios: int = MAX_SCENARIOS
+) -> tuple[Criteria, list[Problem]]:
+    """The criteria of ``loaded`` and the problems met while reading them (a variation giving more
+    than ``max_scenarios`` scenarios, or a selection more than as many values, is one)."""
+    ex = Extractor(loaded, registry, max_scenarios)
     crit = ex.criteria()
     return crit, ex.problems

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Literal as Lit
@@ -12,6 +13,28 @@ from rdflib.term import Literal, URIRef
 Value = URIRef | Literal | tuple["Value", ...]
 
 Section = Lit["given", "when", "then"]
+
+#: most scenarios one variation (and values one combination/permutation set) may give unless raised
+#: (``--max-scenarios``): sets and rows are enumerated in memory
+MAX_SCENARIOS = 10_000
+
+
+def selection_count(k: int, n: int, ordered: bool, repeat: bool) -> int | None:
+    """How many tuples a selection of ``n`` of ``k`` values gives (``itertools`` permutations when
+    ``ordered``, else combinations; ``repeat``: with repetition), computed without enumerating
+    them; None when there are more than 2**1000."""
+    if ordered and repeat:
+        return None if k > 1 and n * math.log2(k) > 1000 else k**n
+    if ordered:
+        return math.perm(k, n)
+    return math.comb(k + n - 1, n) if repeat else math.comb(k, n)
+
+
+def count_text(count: int | None) -> str:
+    """``count`` in words: exact up to 10**12, else like 1e+40 (None: more than 2**1000)."""
+    if count is None:
+        return "more than 2**1000"
+    return str(count) if count < 10**12 else f"{count:.3g}"
 
 
 @dataclass(frozen=True)

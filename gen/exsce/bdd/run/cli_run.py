@@ -47,6 +47,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         cache_dir=args.cache_dir.resolve() if args.cache_dir else None,
         names=args.name or (),
         variants=not args.no_variants,
+        max_scenarios=args.max_scenarios,
     )
     _check_binding(sweep.binding, [w for w in sweep.worlds if w is not None and not _generated(w, sweep.report_dir)])
     if args.executor == "ray":

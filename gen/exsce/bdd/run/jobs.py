@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from exsce.bdd.model import MAX_SCENARIOS
 from exsce.errors import ExsceError, Problem, UsageError
 
 #: The scenario targets (same order as :data:`exsce.bdd.run.drivers.TARGETS`).
@@ -337,11 +338,13 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     return files, worlds, []
 
 
-def generated_features(models: Sequence[Path], plugins: Sequence[Path]) -> dict[str, str]:
+def generated_features(
+    models: Sequence[Path], plugins: Sequence[Path], max_scenarios: int = MAX_SCENARIOS
+) -> dict[str, str]:
     """``features/…`` files (features + ``steps/exsce_steps.py``) generated from BDD models."""
     from exsce.bdd.api import feature_tree, load_criteria
 
-    loaded = load_criteria(models, plugins)
+    loaded = load_criteria(models, plugins, max_scenarios=max_scenarios)
     return {f"features/{rel}": text for rel, text in feature_tree(loaded).items()}
 
 
@@ -356,6 +359,7 @@ def plan_sweep(
     cache_dir: Path | None = None,
     names: Sequence[str] = (),
     variants: bool = True,
+    max_scenarios: int = MAX_SCENARIOS,
 ) -> Sweep:
     """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input.
 
@@ -385,7 +389,7 @@ def plan_sweep(
     scenarios: list[ScenarioRef] = []
     if models:
         try:
-            gen = generated_features(models, plugins)
+            gen = generated_features(models, plugins, max_scenarios)
         except ExsceError as exc:
             problems += [p.render() for p in exc.problems]
         else:
