@@ -79,13 +79,70 @@ def test_over_long_line_is_an_error_with_its_number(project, tmp_path):
 
 def test_binary_config_is_refused_at_once(project, tmp_path):
     r = run_main(project, "--config", "/dev/zero", timeout=10)  # used to loop forever
-    assert r.returncode == 2 and "/dev/zero:1: NUL byte 0x00; not a text file" in r.stderr, r.stderr
+    assert r.returncode == 2 and "/dev/zero: not a regular file (a character device)" in r.stderr, r.stderr
+    binary = tmp_path / "binary.conf"
+    binary.write_bytes(b"watchdog-ms = 100\n\0\0\0")
+    r = run_main(project, "--config", str(binary))
+    assert r.returncode == 2 and f"{binary}:2: NUL byte 0x00; not a text file" in r.stderr, r.stderr
     big = tmp_path / "big.conf"
     big.write_text("# padding\n" * 7000)
     r = run_main(project, "--config", str(big))
     assert r.returncode == 2 and "larger than 65536 bytes" in r.stderr, r.stderr
     r = run_main(project, "--config", str(tmp_path))
-    assert r.returncode == 2 and "Is a directory" in r.stderr, r.stderr
+    assert r.returncode == 2 and "not a regular file (a directory)" in r.stderr, r.stderr
+
+
+def test_a_fifo_as_config_or_trajectory_is_refused_at_once(project, tmp_path):
+    """A FIFO nobody writes used to block main in open() forever (timeout-guarded: 10 s)."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    r = run_main(project, "--config", str(fifo), timeout=10)
+    assert r.returncode == 2 and f"cannot read config file {fifo}: not a regular file (a FIFO)" in r.stderr, r.stderr
+    r = run_main(project, "--law", "controller", "--trajectory", str(fifo), timeout=10)
+    assert r.returncode == 2 and f"{fifo}: not a regular file (a FIFO, a device or a directory)" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize(
+    ("line", "ok"),
+    [
+        ("watchdog-ms = 16", True),
+        ("watchdog-ms = 1.6e1", True),
+        ("watchdog-ms = 0x10", False),  # was read as 16
+        ("watchdog-ms = 0x1p4", False),  # a hexadecimal float, 16
+        ("watchdog-ms = +16", False),
+        ("watchdog-ms = inf", False),
+        ("watchdog-ms = nan", False),
+        ("velocity-limits = 1, 1,1,1,1,1,1", True),
+        ("velocity-limits = 1,1,1,1,1,1,0x1", False),
+        ("rate-hz = 500", True),  # an option of main itself, from the file
+        ("rate-hz = 0x1F4", False),
+    ],
+)
+def test_config_numbers_are_decimal(project, tmp_path, line, ok):
+    conf = tmp_path / "robot.conf"
+    conf.write_text(f"# numbers\n{line}\n")
+    r = run_main(project, "--config", str(conf))
+    assert r.returncode == 2 and (ACCEPTED in r.stderr) == ok, r.stderr
+    if not ok:
+        assert r.stderr.startswith(f"gen3_hold: {conf}:2: {line.split()[0]}: expected"), r.stderr
+
+
+def test_a_config_key_is_set_once(project, gen3_pd, tmp_path):
+    """A key twice ('_' and '-' are the same) is an error naming both lines; param once per member."""
+    conf = tmp_path / "robot.conf"
+    conf.write_text("watchdog-ms = 100\nretransmit-ms = 5\n# again\nwatchdog_ms = 200\n")
+    r = run_main(project, "--config", str(conf))
+    assert r.returncode == 2 and f"{conf}:4: 'watchdog_ms' is set twice (first on line 1)" in r.stderr, r.stderr
+    assert ACCEPTED not in r.stderr
+    conf.write_text("watchdog-ms = 100\nretransmit-ms = 5\n")
+    assert ACCEPTED in run_main(project, "--config", str(conf)).stderr
+    pd = {"main": gen3_pd["main"]}
+    conf.write_text("param = kp=1\nparam = kd=0.5\n")
+    r = run_main(pd, "--law", "controller", "--config", str(conf))
+    assert r.returncode == 2 and ACCEPTED in r.stderr, r.stderr
+    conf.write_text("param = kp=1\nparam = kp=2\n")
+    r = run_main(pd, "--law", "controller", "--config", str(conf))
+    assert r.returncode == 2 and f"{conf}:2: 'param' is set twice (first on line 1)" in r.stderr, r.stderr
 
 
 # -- limits may only tighten the model's --------------------------------------------------------

@@ -8,6 +8,7 @@ import csv
 import ctypes
 import json
 import math
+import os
 import subprocess
 from pathlib import Path
 
@@ -185,6 +186,10 @@ def test_a_missing_file_and_a_bad_target_are_rejected(pd_main, tmp_path):
         [str(pd_main), "--trajectory", str(tmp_path / "nope.csv")], capture_output=True, text=True, timeout=30
     )
     assert r.returncode == 2 and r.stderr == f"main: {tmp_path / 'nope.csv'}: cannot open the trajectory file\n"
+    fifo = tmp_path / "fifo"  # a FIFO nobody writes used to block main in open() forever
+    os.mkfifo(fifo)
+    r = subprocess.run([str(pd_main), "--trajectory", str(fifo)], capture_output=True, text=True, timeout=10)
+    assert r.returncode == 2 and f"main: {fifo}: not a regular file (a FIFO, a device or a directory)" in r.stderr
     r = subprocess.run([str(pd_main), "--target", "0,3,0,0,0,0,0"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "--target: target of joint joint_2 = 3 is outside its limits" in r.stderr
     r = subprocess.run([str(pd_main), "--target", "0,1"], capture_output=True, text=True, timeout=30)
@@ -225,6 +230,12 @@ def test_the_mujoco_target_follows_the_same_trajectory(tmp_path):
     check_limits(cols)
     _, _, err = run(exe, "--trajectory", str(tmp_path / "nope.csv"), status=2)
     assert "cannot open the trajectory file" in err
+    fifo = tmp_path / "fifo"  # a FIFO nobody writes used to block main (and MuJoCo's loader) forever
+    os.mkfifo(fifo)
+    for option, status in (("--trajectory", 2), ("--mjcf", 1)):
+        argv = [str(exe), option, str(fifo), "-q", "--no-log", "--no-contacts"]
+        r = subprocess.run(argv, capture_output=True, text=True, timeout=10, cwd=tmp_path)
+        assert r.returncode == status and f"{fifo}: not a regular file (a FIFO, a device or a directory)" in r.stderr
 
 
 def test_fold_params_folds_the_gains_and_main_refuses_param(tmp_path):

@@ -8,13 +8,16 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <signal.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #define PI 3.14159265358979323846
 #define FB_ALL 0x7u
@@ -116,13 +119,36 @@ void exsce_gen3_config_defaults(struct exsce_gen3_config *c)
     memcpy(c->velocity_limit, exsce_gen3_model_velocity_limit, sizeof c->velocity_limit);
 }
 
+double exsce_gen3_strtod(const char *s, char **end)
+{
+    const char *p = s;
+    int digits = 0;
+    double v;
+    if (*p == '-') ++p;
+    for (; isdigit((unsigned char)*p); ++p) ++digits;
+    if (*p == '.')
+        for (++p; isdigit((unsigned char)*p); ++p) ++digits;
+    if (digits && (*p == 'e' || *p == 'E')) {
+        const char *q = p + 1;
+        if (*q == '+' || *q == '-') ++q;
+        if (isdigit((unsigned char)*q))
+            for (p = q; isdigit((unsigned char)*p);) ++p;
+    }
+    v = strtod(s, end);
+    if (!digits || *end != p) { /* not decimal, or strtod read more (0x10, 0x1p4) */
+        *end = (char *)s;
+        return 0.0;
+    }
+    return v;
+}
+
 static int parse_double(const char *s, double lo, double hi, double *out)
 {
     char *end;
     double v;
     if (!s || !*s) return -1;
     errno = 0;
-    v = strtod(s, &end);
+    v = exsce_gen3_strtod(s, &end);
     while (*end && isspace((unsigned char)*end)) ++end;
     if (errno || *end || !(v >= lo && v <= hi)) return -1;
     *out = v;
@@ -137,13 +163,13 @@ static int parse_list7(const char *s, double lo, double hi, double out[EXSCE_GEN
     for (j = 0; j < EXSCE_GEN3_NJ; ++j) {
         char *end;
         errno = 0;
-        tmp[j] = strtod(p, &end);
+        tmp[j] = exsce_gen3_strtod(p, &end);
         if (errno || end == p || !(tmp[j] >= lo && tmp[j] <= hi)) return -1;
         p = end;
         while (*p == ' ') ++p;
         if (j < EXSCE_GEN3_NJ - 1) {
             if (*p != ',') return -1;
-            ++p;
+            for (++p; *p == ' ';) ++p;
         }
     }
     while (*p == ' ') ++p;
@@ -298,10 +324,40 @@ static int apply(struct exsce_gen3 *r, const char *where, const char *key, const
     return EXSCE_GEN3_OK;
 }
 
+/* the keys a config file has set, with their lines: a key may be set once (param once per member) */
+#define SEEN_MAX 64
+#define SEEN_KEY 64
+struct seen_keys {
+    char key[SEEN_MAX][SEEN_KEY];
+    int line[SEEN_MAX];
+    int n;
+};
+
+/* the line that set key (with param: its member NAME) before, else 0; records it when new */
+static int seen_before(struct seen_keys *seen, const char *key, const char *value, int lineno)
+{
+    char id[SEEN_KEY];
+    int i, n = 0;
+    for (; key[n] && n < SEEN_KEY - 1; ++n) id[n] = key[n] == '_' ? '-' : key[n];
+    id[n] = '\0';
+    if (strcmp(id, "param") == 0) {
+        const char *eq = strchr(value, '=');
+        snprintf(id, sizeof id, "param %.*s", eq ? (int)(eq - value) : 0, value);
+    }
+    for (i = 0; i < seen->n; ++i)
+        if (strcmp(seen->key[i], id) == 0) return seen->line[i];
+    if (seen->n < SEEN_MAX) { /* more distinct keys than options exist: the unknown ones fail anyway */
+        snprintf(seen->key[seen->n], SEEN_KEY, "%s", id);
+        seen->line[seen->n++] = lineno;
+    }
+    return 0;
+}
+
 /* apply one "key = value" line (in place); blank lines and '#' comments are skipped */
 static int file_line(struct exsce_gen3 *r, const char *path, int lineno, char *p, exsce_gen3_option_fn app,
-                     void *user)
+                     void *user, struct seen_keys *seen)
 {
+    int first;
     char *eq, *k, *v, *e;
     char where[EXSCE_GEN3_PATH_MAX + 24];
     while (isspace((unsigned char)*p)) ++p;
@@ -317,7 +373,46 @@ static int file_line(struct exsce_gen3 *r, const char *path, int lineno, char *p
     e = v + strlen(v);
     while (e > v && isspace((unsigned char)e[-1])) *--e = '\0';
     snprintf(where, sizeof where, "%s:%d", path, lineno);
+    first = seen_before(seen, k, v, lineno);
+    if (first) return fail(r, EXSCE_GEN3_E_CONFIG, "%s: '%s' is set twice (first on line %d)", where, k, first);
     return apply(r, where, k, v, app, user);
+}
+
+static const char *file_kind(mode_t m)
+{
+    return S_ISDIR(m) ? "a directory" : S_ISFIFO(m) ? "a FIFO" : S_ISCHR(m) ? "a character device"
+         : S_ISBLK(m) ? "a block device" : S_ISSOCK(m) ? "a socket" : "not a regular file";
+}
+
+/* A regular file opened for reading, else NULL with the reason in why. A FIFO, a device or a
+   directory is refused before it is opened (open() of a FIFO without a writer blocks forever,
+   opening a device may act on it); the descriptor is opened without blocking and checked again,
+   so a file replaced by a FIFO in between is refused too. */
+static FILE *open_regular(const char *path, char *why, size_t whylen)
+{
+    struct stat st;
+    FILE *f;
+    int fd, flags;
+    if (stat(path, &st) != 0) {
+        snprintf(why, whylen, "%s", strerror(errno));
+        return NULL;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        snprintf(why, whylen, "not a regular file (%s)", file_kind(st.st_mode));
+        return NULL;
+    }
+    fd = open(path, O_RDONLY | O_NONBLOCK | O_NOCTTY);
+    if (fd < 0) {
+        snprintf(why, whylen, "%s", strerror(errno));
+        return NULL;
+    }
+    if (fstat(fd, &st) != 0 || !S_ISREG(st.st_mode) || (flags = fcntl(fd, F_GETFL)) == -1 ||
+        fcntl(fd, F_SETFL, flags & ~O_NONBLOCK) == -1 || (f = fdopen(fd, "r")) == NULL) {
+        snprintf(why, whylen, "not a regular file (%s)", file_kind(st.st_mode));
+        close(fd);
+        return NULL;
+    }
+    return f;
 }
 
 /* Read a config file: whole lines (at most EXSCE_GEN3_CONFIG_LINE_MAX characters), text only
@@ -328,8 +423,11 @@ static int load_file(struct exsce_gen3 *r, const char *path, exsce_gen3_option_f
     size_t n = 0;
     long total = 0;
     int lineno = 1, ch, rc = EXSCE_GEN3_OK;
-    FILE *f = fopen(path, "r");
-    if (!f) return fail(r, EXSCE_GEN3_E_CONFIG, "cannot read config file %s: %s", path, strerror(errno));
+    char why[80];
+    struct seen_keys seen;
+    FILE *f = open_regular(path, why, sizeof why);
+    if (!f) return fail(r, EXSCE_GEN3_E_CONFIG, "cannot read config file %s: %s", path, why);
+    seen.n = 0;
     for (;;) {
         errno = 0;
         ch = getc(f);
@@ -340,7 +438,7 @@ static int load_file(struct exsce_gen3 *r, const char *path, exsce_gen3_option_f
                 break;
             }
             line[n] = '\0';
-            rc = file_line(r, path, lineno, line, app, user);
+            rc = file_line(r, path, lineno, line, app, user, &seen);
             break;
         }
         if (++total > EXSCE_GEN3_CONFIG_FILE_MAX) {
@@ -350,7 +448,7 @@ static int load_file(struct exsce_gen3 *r, const char *path, exsce_gen3_option_f
         }
         if (ch == '\n') {
             line[n] = '\0';
-            rc = file_line(r, path, lineno, line, app, user);
+            rc = file_line(r, path, lineno, line, app, user, &seen);
             if (rc != EXSCE_GEN3_OK) break;
             n = 0;
             ++lineno;

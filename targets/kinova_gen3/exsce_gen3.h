@@ -164,7 +164,9 @@ typedef int (*exsce_gen3_option_fn)(void *user, const char *key, const char *val
  *   verbose, wire (float64 | float32: the wire format, exsce_gen3_wire.h); the flag
  *   --allow-loosening-limits (no value; command line only). In files '_'
  *   and '-' are the same in keys; a file is text of at most EXSCE_GEN3_CONFIG_FILE_MAX bytes
- *   and lines of at most EXSCE_GEN3_CONFIG_LINE_MAX characters (else an error naming the line).
+ *   and lines of at most EXSCE_GEN3_CONFIG_LINE_MAX characters (else an error naming the line),
+ *   a regular file (a FIFO, device or directory is refused unopened), each key at most once
+ *   (param once per member NAME). Numbers everywhere are decimal (exsce_gen3_strtod).
  * Torque and velocity limits may only be at or below the model's (exsce_gen3_model_limits.h),
  * the watchdog at most EXSCE_GEN3_WATCHDOG_MAX_MS, unless --allow-loosening-limits is given
  * (then a warning on stderr lists what is loosened).
@@ -175,6 +177,11 @@ void exsce_gen3_config_defaults(struct exsce_gen3_config *c);
 /* apply one option (as on the command line, key without "--"); 1 done, 0 unknown key, -1 bad value */
 int exsce_gen3_config_option(struct exsce_gen3_config *c, const char *key, const char *value, char *err,
                              size_t errlen);
+
+/* strtod for decimal numbers only: [-]digits[.digits][(e|E)[+|-]digits] with a digit before the
+   exponent; hexadecimal (0x10, 0x1p4), inf, nan, a leading '+' or white space are not numbers
+   (*end = s, as strtod does when it finds none). errno is strtod's (ERANGE). */
+double exsce_gen3_strtod(const char *s, char **end);
 
 /* use this transport instead of the configured kind (call after configure, before connect;
    the transport's open() still receives cfg.device) */

@@ -184,7 +184,7 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "rate-hz") == 0) {
-        a->rate_hz = strtod(value, &end);
+        a->rate_hz = exsce_gen3_strtod(value, &end);
         if (*end || !(a->rate_hz >= 0.0 && a->rate_hz <= 100000.0)) {
             snprintf(err, errlen, "rate-hz: expected a rate in [0, 100000], got '%s'", value);
             return -1;
@@ -192,7 +192,7 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "stall-ms") == 0) {
-        a->stall_ms = strtod(value, &end);
+        a->stall_ms = exsce_gen3_strtod(value, &end);
         if (*end || !(a->stall_ms >= 0.0 && a->stall_ms <= 60000.0)) {
             snprintf(err, errlen, "stall-ms: expected milliseconds in [0, 60000], got '%s'", value);
             return -1;
@@ -208,7 +208,7 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "period-ms") == 0) {
-        double ms = strtod(value, &end);
+        double ms = exsce_gen3_strtod(value, &end);
         if (*end || !(ms > 0.0 && ms <= 1000.0)) {
             snprintf(err, errlen, "period-ms: expected milliseconds in (0, 1000], got '%s'", value);
             return -1;
@@ -226,7 +226,7 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "stop-after-goal") == 0) {
-        a->stop_after_goal = strtod(value, &end);
+        a->stop_after_goal = exsce_gen3_strtod(value, &end);
         if (*end || !(a->stop_after_goal >= 0.0 && a->stop_after_goal <= 1e6)) {
             snprintf(err, errlen, "stop-after-goal: expected seconds in [0, 1e6], got '%s'", value);
             return -1;
@@ -271,12 +271,12 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         const char *p = value;
         int j;
         for (j = 0; j < NJ; ++j) {
-            a->tau_const[j] = strtod(p, &end);
+            a->tau_const[j] = exsce_gen3_strtod(p, &end);
             if (end == p) break;
             p = end;
             if (j < NJ - 1) {
                 if (*p != ',') break;
-                ++p;
+                for (++p; *p == ' ';) ++p;
             }
         }
         if (j < NJ || *p) {

@@ -533,7 +533,10 @@ static void test_config_files_and_limits(void)
 {
     static struct exsce_gen3 r;
     static char text[80000];
-    char dir[] = "/tmp/gen3-unit-XXXXXX", path[64];
+    char dir[] = "/tmp/gen3-unit-XXXXXX", path[64], fifo[64];
+    static const char *const not_decimal[] = {"0x10", "0X10", "0x1p4", "inf", "nan", "infinity", "+16", "1e",
+                                              "16ms", "-", ".", ""};
+    static const char *const decimal[] = {"16", "16.", "16.0", "1.6e1", "1.6E+1", "160e-1", ".016e3"};
     size_t n;
     int i;
     if (!mkdtemp(dir)) {
@@ -563,9 +566,16 @@ static void test_config_files_and_limits(void)
     write_file(path, text);
     CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
     CHECK(strstr(r.message, "robot.conf:2: line longer than 1024 characters") != NULL);
-    /* not text: NUL bytes (/dev/zero used to loop forever), other control bytes */
+    /* not a regular file: refused unopened (/dev/zero used to loop forever, a FIFO without a
+       writer to block in open() forever) */
     CHECK(configure_with(&r, "/dev/zero", NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
-    CHECK(strstr(r.message, "/dev/zero:1: NUL byte 0x00; not a text file") != NULL);
+    CHECK(strstr(r.message, "/dev/zero: not a regular file (a character device)") != NULL);
+    snprintf(fifo, sizeof fifo, "%s/fifo", dir);
+    CHECK(mkfifo(fifo, 0600) == 0);
+    CHECK(configure_with(&r, fifo, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "fifo: not a regular file (a FIFO)") != NULL);
+    unlink(fifo);
+    /* not text: control bytes */
     write_file(path, "# fine\nwatchdog-ms = 100\x01\n");
     CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, ":2: control"));
     /* too large */
@@ -574,7 +584,28 @@ static void test_config_files_and_limits(void)
     write_file(path, text);
     CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "larger than 65536"));
     /* a directory */
-    CHECK(configure_with(&r, dir, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "cannot read config"));
+    CHECK(configure_with(&r, dir, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG && strstr(r.message, "(a directory)"));
+    /* each key once ('_' and '-' are the same); param once per member */
+    write_file(path, "watchdog-ms = 100\n# again\nwatchdog_ms = 200\n");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "robot.conf:3: 'watchdog_ms' is set twice (first on line 1)") != NULL);
+    write_file(path, "watchdog-ms = 100\nretransmit-ms = 5\n");
+    CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_OK);
+    /* decimal numbers only, in files and on the command line */
+    for (i = 0; i < (int)(sizeof not_decimal / sizeof not_decimal[0]); ++i) {
+        snprintf(text, sizeof text, "watchdog-ms = %s\n", not_decimal[i]);
+        write_file(path, text);
+        CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_E_CONFIG);
+        CHECK(strstr(r.message, "robot.conf:1: watchdog-ms: expected milliseconds") != NULL);
+        CHECK(configure_with(&r, NULL, "--retransmit-ms", not_decimal[i], NULL) == EXSCE_GEN3_E_CONFIG);
+    }
+    CHECK(configure_with(&r, NULL, "--velocity-limits", "1,1,1,1,1,1,0x1", NULL) == EXSCE_GEN3_E_CONFIG);
+    CHECK(configure_with(&r, NULL, "--velocity-limits", "1, 1,1,1 ,1,1e-1,.5", NULL) == EXSCE_GEN3_OK);
+    CHECK(r.cfg.velocity_limit[5] == 0.1 && r.cfg.velocity_limit[6] == 0.5);
+    for (i = 0; i < (int)(sizeof decimal / sizeof decimal[0]); ++i) {
+        CHECK(configure_with(&r, NULL, "--watchdog-ms", decimal[i], NULL) == EXSCE_GEN3_OK);
+        CHECK(r.cfg.watchdog_s == 0.016);
+    }
     /* CRLF line ends and no final newline are fine */
     write_file(path, "watchdog-ms = 300\r\nretransmit-ms = 3");
     CHECK(configure_with(&r, path, NULL, NULL, NULL) == EXSCE_GEN3_OK && r.cfg.watchdog_s == 0.3 &&
