@@ -443,3 +443,70 @@ def test_law_parses_param_members_of_any_size():
     assert "#define MAX_VALUES 100\n" in big and "double v[MAX_VALUES];" in big and "n > MAX_VALUES" in big
     assert '{"gain", offsetof(gen3_controller_params, gain), 100}' in big
     assert "#define MAX_VALUES 7\n" in law({"k": [3]}) and "#define MAX_VALUES 7\n" in law({})
+
+
+def test_bridge_seq_rules_over_real_zenoh():
+    """The bridge's replay guard and step bound (docs/hil-security.md), a real bridge on real zenoh
+    (127.0.0.1) and a python-can virtual bus, its wall clock fixed: a seq equal to the last accepted
+    one is stale; a seq above both the last accepted and the clock by more than MAX_SEQ_AHEAD is
+    refused (2**63 - 1 used to make every later set-point stale), by exactly MAX_SEQ_AHEAD it is
+    accepted; after a refused jump, the next normal set-point is accepted and forwarded."""
+    import can
+
+    from exsce.hil.bridge import Bridge
+
+    now_us = 1_700_000_000_000_000
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    robot = open_session("peer", listen=[endpoint])
+    channel = f"seq-{os.getpid()}"
+    bus, wire_side = (can.Bus(interface="virtual", channel=channel, fd=True) for _ in range(2))
+    bridge = Bridge(bus, robot, "mock", clock_us=lambda: now_us)
+    operator = open_session("client", connect=[endpoint])
+    pub = sp.declare_publisher(operator, "mock")
+    q = [0.1 * j for j in range(7)]
+    try:
+        deadline = time.monotonic() + 5
+        while not pub.matching_status.matching and time.monotonic() < deadline:
+            time.sleep(0.02)
+
+        def put(seq: int) -> dict:
+            before = bridge.counters.setpoints_in
+            pub.put(sp.encode(seq, q))
+            deadline = time.monotonic() + 5
+            while bridge.counters.setpoints_in == before and time.monotonic() < deadline:
+                time.sleep(0.005)
+            return bridge.snapshot()
+
+        far = now_us + sp.MAX_SEQ_AHEAD
+        steps = [
+            (2**63 - 1, "rejected", None),  # the first sample too: no bar set at all
+            (5, "out", 5),
+            (5, "stale", 5),  # exactly the last accepted: a replay
+            (4, "stale", 5),
+            (far + 1, "rejected", 5),  # just outside the bound
+            (far, "out", far),  # just inside
+            (2**63 - 1, "rejected", far),
+            (far + 1, "out", far + 1),  # a normal next set-point still gets through
+        ]
+        counts = {"out": 0, "stale": 0, "rejected": 0}
+        for seq, verdict, last in steps:
+            counts[verdict] += 1
+            stats = put(seq)
+            got = (stats["setpoints_out"], stats["setpoints_stale"], stats["setpoints_rejected"])
+            assert got == (counts["out"], counts["stale"], counts["rejected"]), (seq, stats)
+            assert stats["last_setpoint_seq"] == last, (seq, stats)
+            if verdict == "rejected":
+                assert "is more than 600000000 above both the last accepted" in stats["last_setpoint_error"]
+            if verdict == "stale":
+                assert stats["last_setpoint_error"] == f"seq {seq} not above the last accepted {last}"
+        frames = []
+        while (msg := wire_side.recv(0.5)) is not None:
+            frames.append(wire.SetpointFrame.decode(bytes(msg.data)))
+        assert [f.seq for f in frames] == [1, 2, 3] and all(f.q == q for f in frames), frames
+    finally:
+        pub.undeclare()
+        bridge.close()
+        operator.close()
+        robot.close()
+        bus.shutdown()
+        wire_side.shutdown()

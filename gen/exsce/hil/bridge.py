@@ -9,7 +9,8 @@ Robot → controller: each ``…/feedback`` sample is split into its three frame
 float32, :mod:`exsce.hil.wire`) are relayed as they are: the robot side checks the format.
 Operator → controller: each ``…/setpoint`` sample (a joint-space target, JSON, see
 :mod:`exsce.hil.setpoint`; zenoh's ACL on the robot side admits only the operator role's) is
-checked (layout, finite values, ``seq`` above the last accepted) and forwarded as one frame
+checked (layout, finite values, ``seq`` above the last accepted and at most
+:data:`~exsce.hil.setpoint.MAX_SEQ_AHEAD` above it or the wall clock) and forwarded as one frame
 0x230 (:class:`exsce.hil.wire.SetpointFrame`, numbered from 1 within this bridge run's
 random ``epoch``); a rejected sample is counted (``setpoints_rejected`` with the reason in
 ``last_setpoint_error``, ``setpoints_stale``) and never forwarded.
@@ -34,7 +35,7 @@ import secrets
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Protocol, cast
@@ -95,7 +96,7 @@ class BridgeCounters:
     last_command_torque: list[float] | None = None
     setpoints_in: int = 0
     setpoints_out: int = 0
-    setpoints_rejected: int = 0  # not the documented layout (reason: last_setpoint_error)
+    setpoints_rejected: int = 0  # not the documented layout, or seq too far ahead (reason: last_setpoint_error)
     setpoints_stale: int = 0  # seq not above the last accepted one (replayed, reordered, duplicated)
     last_setpoint_seq: int | None = None  # the publisher's seq of the last forwarded set-point
     last_setpoint_error: str | None = None
@@ -131,6 +132,7 @@ class Bridge:
         faults: Faults | None = None,
         config_timeout: float = 0.5,
         device: str | None = None,
+        clock_us: Callable[[], int] = lambda: time.time_ns() // 1000,
     ) -> None:
         from exsce.hil.zconf import keys
 
@@ -140,6 +142,7 @@ class Bridge:
         self.faults = faults or Faults()
         self.config_timeout = config_timeout
         self.device = device
+        self.clock_us = clock_us  # the wall clock a set-point's seq may run ahead of (setpoint.seq_ahead_problem)
         self.counters = BridgeCounters()
         self.stop = threading.Event()
         self._tx_lock = threading.Lock()
@@ -223,6 +226,11 @@ class Bridge:
             if c.last_setpoint_seq is not None and sp.seq <= c.last_setpoint_seq:
                 c.setpoints_stale += 1
                 c.last_setpoint_error = f"seq {sp.seq} not above the last accepted {c.last_setpoint_seq}"
+                return
+            ahead = setpoint.seq_ahead_problem(sp.seq, c.last_setpoint_seq, self.clock_us())
+            if ahead is not None:
+                c.setpoints_rejected += 1
+                c.last_setpoint_error = ahead
                 return
             c.last_setpoint_seq = sp.seq
             self._sp_frames = (self._sp_frames + 1) & 0xFFFF or 1

@@ -8,6 +8,9 @@ A set-point sample is UTF-8 JSON, at most :data:`MAX_PAYLOAD` bytes, exactly the
 * ``seq``: an integer 1 ≤ seq < 2**63, strictly increasing per publisher; the bridge drops a
   sample whose ``seq`` is not above the last one it accepted (a replay, a reordered or a
   duplicated sample). ``exsce-hil setpoint`` uses the wall clock in microseconds by default.
+  The step is bounded (:func:`seq_ahead_problem`): a ``seq`` more than :data:`MAX_SEQ_AHEAD`
+  above both the last accepted one and the bridge's wall clock in µs is refused, so no sample
+  (``2**63 - 1``) can move the bar so high that every later set-point of the run is stale.
 * ``q``: the joint-space target, 7 finite numbers in rad (unwrapped joint angles, as the
   controller's measured ``q``), each of magnitude at most :data:`MAX_ABS_Q`.
 
@@ -31,6 +34,8 @@ MAX_PAYLOAD = 4096
 MAX_ABS_Q = 100.0  # rad: a sanity bound; exsce-hil setpoint and the controller check the model's joint limits
 _MEMBERS = {"version", "seq", "q"}
 _SEQ_MAX = 2**63
+#: µs: how far a seq may run ahead of max(last accepted seq, the bridge's wall clock in µs), 10 min
+MAX_SEQ_AHEAD = 600_000_000
 
 
 class SetpointError(ValueError):
@@ -106,6 +111,20 @@ def decode(payload: bytes) -> Setpoint:
     if not isinstance(obj["q"], list):
         raise SetpointError(f"q: expected a list of {NJ} numbers")
     return Setpoint(seq, check_q(obj["q"]))
+
+
+def seq_ahead_problem(seq: int, last: int | None, now_us: int) -> str | None:
+    """Why the bridge refuses ``seq`` as too far ahead (None: it is not), ``last`` being the last
+    accepted seq (None: none yet) and ``now_us`` the bridge's wall clock (µs since the epoch, the
+    default seq of ``exsce-hil setpoint``). The bound lets a counter (1, 2, 3, …) and the wall clock
+    both through; a sample far ahead is refused instead of blocking every later one."""
+    base = max(last or 0, now_us)
+    if seq - base <= MAX_SEQ_AHEAD:
+        return None
+    return (
+        f"seq {seq} is more than {MAX_SEQ_AHEAD} above both the last accepted ({last}) and the bridge's clock"
+        f" ({now_us} µs); it would make every later set-point stale"
+    )
 
 
 def _bridge_stats(session, key: str) -> dict | None:
