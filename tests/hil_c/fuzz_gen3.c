@@ -9,12 +9,17 @@
  *       -> "S <id>:<len>:<hex>,... bad=<n> end=<error|timeout|ok>"
  *   'W' payload: CAN id (uint16 LE) + frame bytes (any length)
  *       -> "W cyc=<r> fid=<f> cfg=<r> [fb <fields>] [cfg <seq> <op> <dev> <val> <res>]"
+ *   'C' payload: a config file's bytes, read by exsce_gen3_configure (--config FILE --device d)
+ *       -> "C rc=<r> <message, its file path as FILE, bytes outside printable ASCII as ?>"
  * Every payload is copied into a heap block of exactly its size, so that AddressSanitizer sees
  * a read past its end.
- * With -DEXSCE_FUZZ_LIBFUZZER: LLVMFuzzerTestOneInput (first byte 'W' or >= 0x80: wire, else SLCAN).
+ * With -DEXSCE_FUZZ_LIBFUZZER: LLVMFuzzerTestOneInput (first byte 'W' or >= 0x80: wire, 'C': config
+ * file, else SLCAN).
  */
 #define _XOPEN_SOURCE 600
 #include "exsce_gen3_slcan.c"
+
+#include "exsce_gen3.h"
 
 #include <stdint.h>
 #include <stdio.h>
@@ -109,6 +114,37 @@ static void run_wire(const uint8_t *data, size_t n)
     if (g_out) fputc('\n', g_out);
 }
 
+/* the config file reader on the bytes of one file (a private temporary file, removed after) */
+static void run_config(const uint8_t *data, size_t n)
+{
+    static struct exsce_gen3 r;
+    char path[] = "/tmp/fuzz-gen3-conf-XXXXXX";
+    char *argv[] = {"fuzz", "--config", path, "--device", "fuzz-device", NULL};
+    const char *m;
+    size_t plen;
+    int rc, fd = mkstemp(path);
+    if (fd < 0) return;
+    if (n && write(fd, data, n) != (ssize_t)n) {
+        close(fd);
+        unlink(path);
+        return;
+    }
+    close(fd);
+    rc = exsce_gen3_configure(&r, 5, argv, NULL, NULL);
+    unlink(path);
+    if (!g_out) return;
+    fprintf(g_out, "C rc=%d ", rc);
+    plen = strlen(path);
+    for (m = r.message; *m; ++m) {
+        if (strncmp(m, path, plen) == 0) {
+            fputs("FILE", g_out);
+            m += plen - 1;
+        } else
+            fputc((unsigned char)*m < 0x20 || (unsigned char)*m >= 0x7f ? '?' : *m, g_out);
+    }
+    fputc('\n', g_out);
+}
+
 static void run(int kind, const uint8_t *data, size_t n)
 {
     /* an exact-size heap copy: a read past the end is an ASan error */
@@ -116,6 +152,7 @@ static void run(int kind, const uint8_t *data, size_t n)
     if (!copy) return;
     if (n) memcpy(copy, data, n);
     if (kind == 'S') run_slcan(copy, n);
+    else if (kind == 'C') run_config(copy, n);
     else run_wire(copy, n);
     free(copy);
 }
@@ -125,7 +162,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size);
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
     if (size < 1) return 0;
-    run(data[0] == 'W' || data[0] >= 0x80 ? 'W' : 'S', data + 1, size - 1);
+    run(data[0] == 'W' || data[0] >= 0x80 ? 'W' : data[0] == 'C' ? 'C' : 'S', data + 1, size - 1);
     return 0;
 }
 #else
