@@ -59,7 +59,7 @@ def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, float, str]:
 #: the CPU clock of the importing process.
 _IMPORT_CPU = (
     "import time; t = time.process_time(); import exsce.cli; exsce.cli.build_parser(); "
-    "import exsce.codegen.project, exsce.codegen.output, exsce.synth.controllers; print(time.process_time() - t)"
+    "import exsce.codegen.project, exsce.output, exsce.synth.controllers; print(time.process_time() - t)"
 )
 
 _IMPORT_LINE = re.compile(r"^import time:\s+(\d+) \|\s+(\d+) \|( *)(\S+)$")

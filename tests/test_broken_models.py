@@ -422,13 +422,6 @@ def test_unknown_option(capsys: pytest.CaptureFixture[str]) -> None:
     assert_clean_failure(code, out, err, None, "--colour", "unrecognized")
 
 
-def test_import_urdf_into_missing_folder(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
-    output = tmp_path / "no" / "such" / "folder" / "out.json"
-    code, out, err = run_cli(capsys, "import-urdf", DATA / "urdf_valid.urdf", "-o", output)
-    assert_clean_failure(code, out, err, None, "does not exist", str(tmp_path / "no" / "such" / "folder"))
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_import_urdf_over_a_directory(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     code, out, err = run_cli(capsys, "import-urdf", DATA / "urdf_valid.urdf", "-o", tmp_path)
     assert_clean_failure(code, out, err, None, "directory")

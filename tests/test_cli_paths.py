@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from exsce.cli import main
-from exsce.codegen.output import MANIFEST
+from exsce.output import MANIFEST
 
 DATA = Path(__file__).resolve().parent / "data" / "broken"
 URDF = DATA / "urdf_valid.urdf"  # a valid 2-DoF arm named broken_base

@@ -23,7 +23,8 @@ from shapely.geometry import Polygon
 from exsce.env.cli import main
 from exsce.env.geometry import build
 from exsce.env.language import load_plan, read_plan
-from exsce.env.outputs import jsonld, mesh, occupancy, worlds
+from exsce.env.outputs import jsonld, mesh, occupancy, worlds, write_all
+from exsce.output import MANIFEST
 
 DATA = Path(__file__).parent / "data" / "floorplan"
 
@@ -86,7 +87,7 @@ def test_units_and_placement_by_hand(two) -> None:
 
 
 def test_map_against_geometry(two, tmp_path: Path) -> None:
-    occupancy.write(two, tmp_path)
+    write_all(two, tmp_path, ["map"])
     meta = yaml.safe_load((tmp_path / "map" / "two.yaml").read_text())
     img = np.array(Image.open(tmp_path / "map" / meta["image"]))  # an independent PGM reader
     assert Image.open(tmp_path / "map" / "two.pgm").format == "PPM" and img.dtype == np.uint8
@@ -129,7 +130,7 @@ def test_mesh_parts_watertight_volumes_bounds(two, tmp_path: Path) -> None:
     assert parts["a-wall-0"].volume == pytest.approx((4 + 4.4) / 2 * 0.2 * 2.5 - 0.2, abs=1e-9)
     allm = trimesh.util.concatenate(list(parts.values()))
     np.testing.assert_allclose(allm.bounds, [[2.8, 2.3, -0.05], [10.6, 11.2, 2.5]], atol=1e-9)
-    mesh.write(two, tmp_path)
+    write_all(two, tmp_path, ["mesh"])
     text = (tmp_path / "mesh" / "two.stl").read_text()
     assert text.count("endsolid ") == len(parts)
     scene = trimesh.load(tmp_path / "mesh" / "two.glb")
@@ -223,7 +224,7 @@ def test_sdf_valid_against_the_sdformat_1_7_spec(two, tmp_path: Path) -> None:
         if os.environ.get("CI"):
             pytest.fail("the SDFormat spec files (Debian package sdformat-sdf) are missing")
         pytest.skip("SDFormat spec files not installed (apt-get install sdformat-sdf)")
-    worlds.write_sdf(two, tmp_path)
+    write_all(two, tmp_path, ["sdf"])
     world = ET.parse(tmp_path / "gazebo" / "worlds" / "two.world").getroot()
     model = ET.parse(tmp_path / "gazebo" / "models" / "two" / "model.sdf").getroot()
     root = _spec("root.sdf")
@@ -330,7 +331,7 @@ def test_cli_build_all_and_deterministic(tmp_path: Path, capsys) -> None:
     assert main(["build", str(plan), "-o", str(tmp_path / "o1")]) == 0
     assert main(["build", str(plan), "-o", str(tmp_path / "o2")]) == 0
     files = sorted(p.relative_to(tmp_path / "o1") for p in (tmp_path / "o1").rglob("*") if p.is_file())
-    assert len(files) == 12
+    assert len(files) == 12 + 1 and Path(MANIFEST) in files  # the artefacts and what exsce wrote
     for f in files:
         assert (tmp_path / "o1" / f).read_bytes() == (tmp_path / "o2" / f).read_bytes(), f
     assert main(["render", str(plan), "-o", str(tmp_path / "r")]) == 0

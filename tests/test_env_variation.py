@@ -9,6 +9,7 @@ import pytest
 from exsce.env.cli import main
 from exsce.env.geometry import build
 from exsce.env.language import load_plan
+from exsce.output import MANIFEST
 
 from conftest import REFERENCE, reference
 
@@ -30,7 +31,7 @@ def _imported(var: Path) -> Path:
 def test_published_variation_samples_and_builds(var: Path, tmp_path: Path) -> None:
     reference("floorplan")
     assert main(["vary", str(_imported(var)), str(var), "--seed", "11", "-n", "2", "-o", str(tmp_path), "-j", "1"]) == 0
-    files = sorted(tmp_path.iterdir())
+    files = sorted(p for p in tmp_path.iterdir() if p.name != MANIFEST)
     assert [f.stem.rsplit("_", 1)[1] for f in files] == ["11", "12"]
     for f in files:
         assert "seed " + f.stem.rsplit("_", 1)[1] in f.read_text().splitlines()[0]
@@ -52,7 +53,7 @@ def test_same_seed_byte_identical_in_parallel(tmp_path: Path) -> None:
     assert main(["vary", *args, "-o", str(tmp_path / "a"), "-j", "2"]) == 0
     assert main(["vary", *args, "-o", str(tmp_path / "b"), "-j", "1"]) == 0
     a = sorted((tmp_path / "a").iterdir())
-    assert len(a) == 4
+    assert len(a) == 4 + 1 and a[0].name == MANIFEST
     for f in a:
         assert f.read_bytes() == (tmp_path / "b" / f.name).read_bytes()
     texts = {f.read_text().split("\n", 1)[1] for f in a}
@@ -122,4 +123,4 @@ def test_vary_is_all_or_nothing(tmp_path: Path, capsys, jobs: str) -> None:
     # the valid seed alone is written, its build folder moved in beside the old content
     one = ["vary", str(plan), str(var), "--seed", str(seed), "-n", "1", "--attempts", "1", "--build"]
     assert main([*one, "-o", str(out)]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["keep.txt", f"t_{seed}", f"t_{seed}.floorplan"]
+    assert sorted(p.name for p in out.iterdir()) == [MANIFEST, "keep.txt", f"t_{seed}", f"t_{seed}.floorplan"]

@@ -92,8 +92,8 @@ def _load(args: argparse.Namespace) -> LoadResult:
 
 
 def _write_file(path: Path, data: str | bytes) -> None:
-    """Write a user-named output file atomically (see :func:`exsce.codegen.output.write_file`)."""
-    from exsce.codegen.output import write_file  # imported here: validate/inspect stay quick to start
+    """Write a user-named output file atomically (see :func:`exsce.output.write_file`)."""
+    from exsce.output import write_file  # imported here: validate/inspect stay quick to start
 
     write_file(path, data)
 
@@ -297,7 +297,7 @@ def _generate_mujoco(
 ) -> int:
     """``--target mujoco``: the world's MJCF (or the robot alone), checked with MuJoCo, then the project."""
     from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
-    from exsce.codegen.output import write_tree
+    from exsce.output import write_tree
     from exsce.synth import DEFAULT_GRAVITY
 
     if tuple(args.gravity) != tuple(DEFAULT_GRAVITY):

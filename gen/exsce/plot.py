@@ -6,8 +6,8 @@ import csv
 import io
 from pathlib import Path
 
-from exsce.codegen.output import write_file
 from exsce.errors import UsageError
+from exsce.output import write_file
 
 
 def read_log(path: Path | str) -> tuple[list[str], list[list[float]]]:

@@ -33,7 +33,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_gherkin(args: argparse.Namespace) -> int:
     from exsce.bdd.api import feature_tree, load_criteria
-    from exsce.codegen.output import write_tree
+    from exsce.output import write_tree
 
     loaded = load_criteria(args.models, args.plugin or [])
     _warn(loaded)
@@ -45,7 +45,7 @@ def cmd_gherkin(args: argparse.Namespace) -> int:
 def cmd_export(args: argparse.Namespace) -> int:
     from exsce.bdd.api import load_graph
     from exsce.bdd.export import export_text
-    from exsce.codegen.output import write_file
+    from exsce.output import write_file
 
     graph = load_graph(args.models)
     text = export_text(graph, args.format)

@@ -34,10 +34,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from exsce import __version__
-from exsce.codegen.output import write_tree
 from exsce.codegen.project import _env, model_prefix, project_files
 from exsce.errors import UsageError
 from exsce.model.index import RobotModel
+from exsce.output import write_tree
 from exsce.synth.solvers import DEFAULT_GRAVITY
 from exsce.targets import target_files
 

@@ -32,12 +32,12 @@ from typing import Any
 import numpy as np
 
 from exsce import __version__
-from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
 from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
+from exsce.output import write_tree
 
 #: The MJCF file of a generated project.
 WORLD_FILE = "world.xml"

@@ -25,11 +25,11 @@ from exsce.codegen.emit import (
     struct_definitions,
 )
 from exsce.codegen.lower import lower
-from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
 from exsce.model.index import RobotModel
+from exsce.output import write_tree
 from exsce.synth.framework import c_identifier
 from exsce.synth.jsonld import algorithm_jsonld_text
 from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame, synthesize_solver
@@ -472,7 +472,7 @@ def generate_project(
     """Write a self-contained CMake project for ``target`` into ``out_dir``.
 
     The files are those of :func:`project_files` (same options), generated in memory
-    first and then written by :func:`exsce.codegen.output.write_tree`: a failure leaves
+    first and then written by :func:`exsce.output.write_tree`: a failure leaves
     ``out_dir`` as it was, and a regeneration removes the files an earlier generation
     wrote there that are not generated now. Returns the written paths (sorted).
     """

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,10 +21,10 @@ import numpy as np
 
 from exsce.env import plan as P
 from exsce.env.geometry import build
-from exsce.env.language import ANGLE_UNITS, LENGTH_UNITS, load_plan, parse, read_plan, where
-from exsce.env.outputs.staging import staging_folder
+from exsce.env.language import ANGLE_UNITS, LENGTH_UNITS, load_plan, parse, read_plan, syntax_of, where
 from exsce.env.writer import write
 from exsce.errors import ExsceError, ModelError, Problem, UsageError
+from exsce.output import OutputTree
 
 ATTEMPTS = 100
 SUFFIX = {"v1": ".floorplan", "v2": ".fpm"}
@@ -200,29 +200,34 @@ def variant_text(
     )
 
 
-Task = tuple[Path, Path, int, Path, bool, bool, int]
+Task = tuple[Path, Path, int, bool, bool, int]
+Files = dict[str, str | bytes]
 
 
-def _job(args: Task) -> list[Path]:
-    plan_path, var_path, seed, out, do_build, clip, attempts = args
+def _job(args: Task) -> Files:
+    """The files of one variant: ``<plan>_<seed>.<ext>`` and, with ``do_build``, its artefacts in ``<plan>_<seed>/``."""
+    plan_path, var_path, seed, do_build, clip, attempts = args
     name, text = variant_text(plan_path, var_path, seed, clip, attempts)
-    path = out / name
-    path.write_text(text, encoding="utf-8")
-    paths = [path]
+    files: Files = {name: text}
     if do_build:
-        from exsce.env.outputs import write_all
+        from exsce.env.outputs import output_files
 
-        plan = load_plan(path)
-        paths += write_all(build(plan, clip_openings=clip), out / path.stem)
-    return paths
+        plan = read_plan(text, name, syntax_of(Path(name)))
+        stem = Path(name).stem
+        files |= {f"{stem}/{rel}": data for rel, data in output_files(build(plan, clip_openings=clip)).items()}
+    return files
 
 
-def _run(tasks: list[Task], workers: int) -> list[Path]:
+def _run(tasks: list[Task], workers: int, consume: Callable[[Files], None]) -> None:
+    """``consume`` the files of every task, in order."""
     if workers == 1 or len(tasks) == 1:
-        return [p for t in tasks for p in _job(t)]
+        for t in tasks:
+            consume(_job(t))
+        return
     pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)))
     try:
-        return [p for r in pool.map(_job, tasks) for p in r]
+        for files in pool.map(_job, tasks):
+            consume(files)
     finally:  # on a failure, drop the variants not started yet and wait for the running ones
         pool.shutdown(wait=True, cancel_futures=True)
 
@@ -238,7 +243,11 @@ def vary(
     clip: bool = False,
     attempts: int = ATTEMPTS,
 ) -> list[str]:
-    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel; all of them or none."""
+    """Write ``n`` variants (seeds ``seed .. seed+n-1``) into ``out``, in parallel; all of them or none.
+
+    A variant's artefact folder (``do_build``) is owned by this generation: files an earlier build
+    wrote there that are not generated now are removed, unless changed since (:mod:`exsce.output`).
+    """
     imported, model = load_variation(var_path)
     if imported != plan_path.resolve():
         raise UsageError(f"{var_path}: imports {imported.name}, not {plan_path.name}")
@@ -247,16 +256,15 @@ def vary(
         raise UsageError("-n must be at least 1")
     if attempts < 1:
         raise UsageError("--attempts must be at least 1")
-    # all or nothing: every variant goes into a temporary folder beside ``out``, moved into place at the end
-    with staging_folder(out) as tmp:
-        tasks = [(plan_path, var_path, seed + i, tmp, do_build, clip, attempts) for i in range(n)]
-        written = _run(tasks, jobs or os.cpu_count() or 1)
-        if not out.exists():
-            os.replace(tmp, out)
-            return [str(out / p.relative_to(tmp)) for p in written]
-        for entry in sorted(tmp.iterdir()):  # variant files and their build folders
-            dest = out / entry.name
-            if dest.is_dir() and entry.is_dir():
-                shutil.rmtree(dest)  # a variant rebuilt: its old artefacts go
-            os.replace(entry, dest)
-        return [str(out / p.relative_to(tmp)) for p in written]
+    written: list[str] = []
+
+    def consume(files: Files) -> None:
+        written.extend(str(tree.add(rel, data)) for rel, data in files.items())
+        if do_build:
+            tree.prune.add(Path(next(iter(files))).stem)
+
+    # all or nothing: every file is staged beside its place and renamed into place at the end
+    with OutputTree(out, prune=()) as tree:
+        tasks = [(plan_path, var_path, seed + i, do_build, clip, attempts) for i in range(n)]
+        _run(tasks, jobs or os.cpu_count() or 1, consume)
+    return written

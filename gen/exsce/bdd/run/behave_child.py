@@ -162,11 +162,11 @@ def _fmt(v: Any) -> str:
 
 
 def write_json_atomic(path: Path, data: Any) -> None:
-    """Write ``data`` as JSON to ``path`` through a temporary file and a rename."""
+    """Write ``data`` as JSON to ``path`` through a temporary file and a rename (:func:`exsce.output.replace_file`)."""
+    from exsce.output import replace_file
+
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=1, sort_keys=True, allow_nan=False, default=_jsonable) + "\n")
-    os.replace(tmp, path)
+    replace_file(path, json.dumps(data, indent=1, sort_keys=True, allow_nan=False, default=_jsonable) + "\n")
 
 
 def _jsonable(v: Any) -> Any:

@@ -19,8 +19,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-from exsce.codegen.output import write_tree
 from exsce.errors import ExsceError
+from exsce.output import replace_file, write_tree
 
 BUILD_MARKER = ".exsce-build-complete"
 
@@ -69,7 +69,7 @@ def cached_project(
             shutil.rmtree(folder)
         write_tree(folder, files)
         build(folder)
-        (folder / BUILD_MARKER).write_text(key + "\n")
+        replace_file(folder / BUILD_MARKER, key + "\n")
     return BuildInfo(folder, key, False)
 
 

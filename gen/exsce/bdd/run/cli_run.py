@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from exsce.errors import Problem, UsageError
+from exsce.output import check_folder, write_tree
 
 EXIT_PASSED, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 
@@ -32,8 +33,10 @@ def run_sweep(args: argparse.Namespace) -> int:
     if args.address and args.executor != "ray":
         problems.append("--address: only with --executor ray")
     report_dir: Path = args.output
-    if report_dir.exists() and not report_dir.is_dir():
-        problems.append(f"-o {report_dir}: exists and is not a folder")
+    try:
+        check_folder(report_dir)
+    except UsageError as exc:
+        problems.append(f"-o {exc.render()}")
     if problems:
         raise UsageError([Problem("", "", p) for p in problems])
     sweep = plan_sweep(
@@ -54,10 +57,8 @@ def run_sweep(args: argparse.Namespace) -> int:
 
         import_ray()
     jobs = write_sweep(sweep)
-    from exsce.codegen.output import write_file
-
     keys = [j.key() for j in jobs]
-    write_file(sweep.report_dir / "sweep.json", json.dumps({"jobs": keys}, indent=1) + "\n")
+    write_tree(sweep.report_dir, {"sweep.json": json.dumps({"jobs": keys}, indent=1) + "\n"}, prune=())
     total = len(jobs)
     done = [0]
 

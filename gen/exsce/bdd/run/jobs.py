@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from exsce.errors import ExsceError, Problem, UsageError
+from exsce.output import name_problem
 
 #: The scenario targets (same order as :data:`exsce.bdd.run.drivers.TARGETS`).
 TARGETS = ("sim", "mujoco", "kinova_gen3")
@@ -322,6 +323,9 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     worlds: list[Path] = []
     out_dir = report_dir / "worlds"
     stem = str(world.get("world") or world_path.name.removesuffix(".world.json"))
+    problem = name_problem(stem)
+    if problem:
+        return {}, [], [f"{world_path}: world: {problem}"]
     for seed in dict.fromkeys(seeds):
         try:
             name, text = variant_text(plan_path, var_path, seed)
@@ -441,10 +445,8 @@ def _steps_dir(feature: Path) -> Path | None:
 
 def write_sweep(sweep: Sweep) -> list[Job]:
     """Write the sweep's files into the report folder; returns its jobs."""
-    from exsce.codegen.output import write_file
+    from exsce.output import write_tree
 
-    for rel, text in sorted(sweep.files.items()):
-        (sweep.report_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-        write_file(sweep.report_dir / rel, text)
+    write_tree(sweep.report_dir, sweep.files, prune=())
     (sweep.report_dir / "jobs").mkdir(parents=True, exist_ok=True)
     return sweep.jobs()

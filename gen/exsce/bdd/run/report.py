@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -18,6 +19,8 @@ from typing import Any
 from exsce.errors import UsageError
 
 STATUSES = ("passed", "failed", "undefined", "error")
+#: A job's key (:meth:`exsce.bdd.run.jobs.Job.key`), the name of its result file and work folder.
+JOB_KEY = re.compile(r"[0-9a-f]{16}")
 
 
 def rel(path: str | None, report_dir: Path) -> str | None:
@@ -51,8 +54,10 @@ def load_results(report_dir: Path) -> list[dict[str, Any]]:
     if listed.is_file():
         try:
             keys = json.loads(listed.read_text(encoding="utf-8"))["jobs"]
+            if not isinstance(keys, list) or not all(isinstance(k, str) and JOB_KEY.fullmatch(k) for k in keys):
+                raise ValueError
         except (ValueError, KeyError, TypeError):
-            raise UsageError(f'{listed}: not a sweep list (expected {{"jobs": [keys]}})') from None
+            raise UsageError(f'{listed}: not a sweep list (expected {{"jobs": [keys]}}, 16 hex digits each)') from None
         paths = [jobs / f"{k}.json" for k in keys]
     else:
         paths = sorted(jobs.glob("*.json"))
@@ -184,12 +189,13 @@ def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, An
 def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[Path]:
     """Write junit.xml, summary.json and index.html into ``report_dir``; returns their paths."""
     from exsce.bdd.run.html import render_html
-    from exsce.codegen.output import write_file
+    from exsce.output import write_tree
 
     rs = sorted(results, key=sort_key)
-    report_dir.mkdir(parents=True, exist_ok=True)
-    return [
-        write_file(report_dir / "junit.xml", junit_xml(rs, report_dir)),
-        write_file(report_dir / "summary.json", json.dumps(summary(rs, report_dir), indent=1, sort_keys=True) + "\n"),
-        write_file(report_dir / "index.html", render_html(rs, report_dir)),
-    ]
+    files = {
+        "junit.xml": junit_xml(rs, report_dir),
+        "summary.json": json.dumps(summary(rs, report_dir), indent=1, sort_keys=True) + "\n",
+        "index.html": render_html(rs, report_dir),
+    }
+    write_tree(report_dir, files, prune=())
+    return [report_dir / rel for rel in files]

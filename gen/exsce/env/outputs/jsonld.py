@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import math
 from importlib import resources
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -147,9 +146,6 @@ def validate(doc_text: str, file: str = "") -> None:
         raise ModelError(sorted(problems))
 
 
-def write(geom: Geometry, out: Path) -> list[Path]:
-    """``jsonld/<name>.jsonld`` under ``out``."""
-    (out / "jsonld").mkdir(parents=True, exist_ok=True)
-    path = out / "jsonld" / f"{geom.name}.jsonld"
-    path.write_text(text(geom), encoding="utf-8")
-    return [path]
+def files(geom: Geometry) -> dict[str, str | bytes]:
+    """``jsonld/<name>.jsonld``."""
+    return {f"jsonld/{geom.name}.jsonld": text(geom)}

@@ -6,8 +6,6 @@ a 2D polygon, extruded through the thickness; the two end faces are then sheared
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import mapbox_earcut as earcut
 import numpy as np
 import shapely
@@ -123,11 +121,7 @@ def glb_bytes(meshes: dict[str, trimesh.Trimesh]) -> bytes:
     return data
 
 
-def write(geom: Geometry, out: Path) -> list[Path]:
-    """``mesh/<name>.stl`` and ``mesh/<name>.glb`` under ``out``."""
+def files(geom: Geometry) -> dict[str, str | bytes]:
+    """``mesh/<name>.stl`` and ``mesh/<name>.glb``."""
     meshes = parts(geom)
-    (out / "mesh").mkdir(parents=True, exist_ok=True)
-    stl, glb = out / "mesh" / f"{geom.name}.stl", out / "mesh" / f"{geom.name}.glb"
-    stl.write_text(stl_text(meshes), encoding="utf-8")
-    glb.write_bytes(glb_bytes(meshes))
-    return [stl, glb]
+    return {f"mesh/{geom.name}.stl": stl_text(meshes), f"mesh/{geom.name}.glb": glb_bytes(meshes)}

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import shapely
@@ -158,11 +157,8 @@ def yaml_text(image: str, grid: Grid, cfg: MapConfig) -> str:
     )
 
 
-def write(geom: Geometry, out: Path, cfg: MapConfig = MapConfig()) -> list[Path]:
-    """``map/<name>.pgm`` and ``map/<name>.yaml`` under ``out``."""
+def files(geom: Geometry, cfg: MapConfig = MapConfig()) -> dict[str, str | bytes]:
+    """``map/<name>.pgm`` and ``map/<name>.yaml``."""
     grid = rasterise(geom, cfg)
-    (out / "map").mkdir(parents=True, exist_ok=True)
-    pgm, yml = out / "map" / f"{geom.name}.pgm", out / "map" / f"{geom.name}.yaml"
-    pgm.write_bytes(pgm_bytes(grid))
-    yml.write_text(yaml_text(pgm.name, grid, cfg), encoding="utf-8")
-    return [pgm, yml]
+    pgm = f"{geom.name}.pgm"
+    return {f"map/{pgm}": pgm_bytes(grid), f"map/{geom.name}.yaml": yaml_text(pgm, grid, cfg)}

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+import io
 import math
-from pathlib import Path
 from xml.sax.saxutils import escape
 
 import numpy as np
@@ -92,10 +92,8 @@ def png_image(geom: Geometry, scale: float = PX_PER_M) -> Image.Image:
     return img
 
 
-def write(geom: Geometry, out: Path) -> list[Path]:
+def files(geom: Geometry) -> dict[str, str | bytes]:
     """``picture/<name>.svg`` and ``picture/<name>.png``."""
-    (out / "picture").mkdir(parents=True, exist_ok=True)
-    svg, png = out / "picture" / f"{geom.name}.svg", out / "picture" / f"{geom.name}.png"
-    svg.write_text(svg_text(geom), encoding="utf-8")
+    png = io.BytesIO()
     png_image(geom).save(png, format="PNG", compress_level=3)
-    return [svg, png]
+    return {f"picture/{geom.name}.svg": svg_text(geom), f"picture/{geom.name}.png": png.getvalue()}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from itertools import pairwise
-from pathlib import Path
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
@@ -124,25 +123,21 @@ def model_config(name: str) -> str:
     )
 
 
-def write_mjcf(geom: Geometry, out: Path) -> list[Path]:
+def mjcf_files(geom: Geometry) -> dict[str, str | bytes]:
     """``mujoco/<name>.xml``."""
-    (out / "mujoco").mkdir(parents=True, exist_ok=True)
-    path = out / "mujoco" / f"{geom.name}.xml"
-    path.write_text(mjcf_text(geom), encoding="utf-8")
-    return [path]
+    return {f"mujoco/{geom.name}.xml": mjcf_text(geom)}
 
 
-def write_sdf(geom: Geometry, out: Path) -> list[Path]:
-    """``gazebo/models/<name>/{model.sdf,model.config,meshes/<name>.stl}`` and ``gazebo/worlds/<name>.world``."""
-    model = out / "gazebo" / "models" / geom.name
-    (model / "meshes").mkdir(parents=True, exist_ok=True)
-    (out / "gazebo" / "worlds").mkdir(parents=True, exist_ok=True)
-    files = {
-        model / "model.sdf": model_sdf(geom.name, f"model://{geom.name}/meshes/{geom.name}.stl"),
-        model / "model.config": model_config(geom.name),
-        model / "meshes" / f"{geom.name}.stl": mesh.stl_text(mesh.parts(geom)),
-        out / "gazebo" / "worlds" / f"{geom.name}.world": world_sdf(geom.name),
+def sdf_model_files(geom: Geometry) -> dict[str, str | bytes]:
+    """``gazebo/models/<name>/{model.sdf,model.config,meshes/<name>.stl}``."""
+    model, name = f"gazebo/models/{geom.name}", geom.name
+    return {
+        f"{model}/model.sdf": model_sdf(name, f"model://{name}/meshes/{name}.stl"),
+        f"{model}/model.config": model_config(name),
+        f"{model}/meshes/{name}.stl": mesh.stl_text(mesh.parts(geom)),
     }
-    for path, text in files.items():
-        path.write_text(text, encoding="utf-8")
-    return list(files)
+
+
+def sdf_files(geom: Geometry) -> dict[str, str | bytes]:
+    """The model files of :func:`sdf_model_files` and ``gazebo/worlds/<name>.world``."""
+    return {**sdf_model_files(geom), f"gazebo/worlds/{geom.name}.world": world_sdf(geom.name)}

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exsce.env.outputs.worlds import SDF_VERSION, mjcf_text
+from exsce.env.outputs.worlds import SDF_VERSION, mjcf_text, sdf_model_files
 from exsce.env.world.mjcf_robot import (
     WORLD_CONAFFINITY,
     WORLD_CONTYPE,
@@ -205,18 +205,11 @@ def world_sdf(world: World) -> str:
 
 def write_world(world: World, out: Path) -> list[Path]:
     """``mujoco/<world>.xml``, ``gazebo/worlds/<world>.world`` and the plan's Gazebo model, all or nothing."""
-    from exsce.env.outputs.staging import move_files, staging_folder
-    from exsce.env.outputs.worlds import write_sdf
+    from exsce.output import write_tree
 
-    texts = {
-        Path("mujoco") / f"{world.name}.xml": world_mjcf(world),
-        Path("gazebo") / "worlds" / f"{world.name}.world": world_sdf(world),
+    files = {
+        **sdf_model_files(world.geometry),
+        f"mujoco/{world.name}.xml": world_mjcf(world),
+        f"gazebo/worlds/{world.name}.world": world_sdf(world),
     }
-    with staging_folder(out) as tmp:
-        written = [p for p in write_sdf(world.geometry, tmp) if "models" in p.relative_to(tmp).parts]
-        for rel, text in texts.items():
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
-            written.append(path)
-        return move_files(tmp, out, written)
+    return write_tree(out, files, prune=())

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import shapely
 
 from exsce.env.world.world import World, body_poses, shape_corners
 from exsce.model.index import RobotModel
+from exsce.output import write_tree
 
 
 def reach(model: RobotModel) -> float:
@@ -34,7 +37,14 @@ def write_pictures(world: World, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    out.mkdir(parents=True, exist_ok=True)
+    images: dict[str, str | bytes] = {}
+
+    def save(fig: Any, name: str) -> None:
+        data = io.BytesIO()
+        fig.savefig(data, format="png", dpi=110, bbox_inches="tight")
+        plt.close(fig)
+        images[name] = data.getvalue()
+
     fig, ax = plt.subplots(figsize=(7, 5))
     for w in world.geometry.walls:
         fp = w.footprint()
@@ -53,9 +63,7 @@ def write_pictures(world: World, out: Path) -> list[Path]:
     ax.set_aspect("equal")
     ax.legend(loc="upper right", fontsize=7)
     ax.set_title(f"{world.name}: top view")
-    top = out / f"{world.name}-top.png"
-    fig.savefig(top, dpi=110, bbox_inches="tight")
-    plt.close(fig)
+    save(fig, f"{world.name}-top.png")
     fig = plt.figure(figsize=(7, 5))
     ax3 = fig.add_subplot(projection="3d")
     faces = [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
@@ -76,7 +84,6 @@ def write_pictures(world: World, out: Path) -> list[Path]:
     ax3.set_zlim(0, span)
     ax3.view_init(elev=35, azim=-60)
     ax3.set_title(f"{world.name}: 3D view")
-    view = out / f"{world.name}-3d.png"
-    fig.savefig(view, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return [top, view]
+    save(fig, f"{world.name}-3d.png")
+    write_tree(out, images, prune=())
+    return [out / name for name in images]

@@ -39,6 +39,7 @@ from exsce.env.world.objects import ObjectModel, load_object, object_from_docume
 from exsce.errors import ExsceError, ModelError, Problem
 from exsce.model.api import load_model
 from exsce.model.index import RobotModel
+from exsce.output import name_problem
 
 #: Overlap (m² in plan, m in height) below which two solids only touch.
 TOUCH = 1e-4
@@ -169,6 +170,9 @@ def load_world(path: Path | str) -> World:
     plan = load_plan(r.rel(spec["floorplan"]))
     geom = build(plan, clip_openings=bool(spec.get("clip-openings", False)))
     name = str(spec.get("world") or r.path.stem)
+    bad_name = name_problem(name)  # the world names its files: mujoco/<world>.xml, gazebo/worlds/<world>.world
+    if bad_name:
+        r.error("world", bad_name)
     instances = []
     for k, o in enumerate(spec.get("objects", [])):
         iname = str(o.get("name", f"object-{k}"))

@@ -22,7 +22,6 @@ import functools
 import hashlib
 import json
 import math
-import os
 import shutil
 import subprocess
 from collections.abc import Callable, Mapping
@@ -35,6 +34,7 @@ import numpy as np
 from exsce.bdd.run.cache import BUILD_MARKER, BuildInfo, cached_project, cmake_build
 from exsce.bdd.run.recording import DriverSetup
 from exsce.errors import UsageError
+from exsce.output import name_problem, replace_file
 
 #: The options each built-in controller reads (exsce.synth.controllers, exsce.synth.cartesian);
 #: a controller not listed here (a plugin's) gets its options unchecked.
@@ -220,7 +220,7 @@ def kinova_gen3_files(model: Any, controller: str, options: dict[str, Any]) -> d
     import tempfile
 
     from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
-    from exsce.codegen.output import MANIFEST
+    from exsce.output import MANIFEST
 
     with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
         generate_kinova_gen3_project(model, tmp, controller=controller, controller_options=options)
@@ -272,7 +272,9 @@ def _indexed(cache_dir: Path, target: str, ikey: str) -> BuildInfo | None:
     """The complete build the inputs ``ikey`` gave before, if it is still there."""
     try:
         key = (cache_dir / target / "inputs" / ikey).read_text().strip()
-    except OSError:
+    except (OSError, UnicodeDecodeError):
+        return None
+    if name_problem(key):  # a damaged index names no folder outside the cache
         return None
     folder = cache_dir / target / key
     if key and (folder / BUILD_MARKER).is_file() and (folder / "build" / "main").is_file():
@@ -283,9 +285,7 @@ def _indexed(cache_dir: Path, target: str, ikey: str) -> BuildInfo | None:
 def _index(cache_dir: Path, target: str, ikey: str, key: str) -> None:
     folder = cache_dir / target / "inputs"
     folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / f".{ikey}.{os.getpid()}"
-    tmp.write_text(key + "\n")
-    tmp.replace(folder / ikey)
+    replace_file(folder / ikey, key + "\n")
 
 
 def built_target(
