@@ -49,6 +49,16 @@ def _parallel_cmake_builds() -> Iterator[None]:
         yield
 
 
+@pytest.fixture
+def umask_027() -> Iterator[None]:
+    """The umask 027 for one test (files 0640, folders 0750), the caller's restored after it."""
+    old = os.umask(0o027)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
 def example_robot_data_robots() -> Path:
     """The ``robots`` folder of example-robot-data, located through the package itself: its Python
     module when it has one, else its installed distribution's file list; skips (naming the reason)

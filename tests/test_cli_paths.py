@@ -72,15 +72,6 @@ def test_installed_script_reports_bad_output_folders_without_traceback(tmp_path)
         assert "Traceback" not in proc.stderr and proc.stdout == ""
 
 
-@pytest.fixture
-def umask_027() -> Iterator[None]:
-    old = os.umask(0o027)
-    try:
-        yield
-    finally:
-        os.umask(old)
-
-
 def test_written_files_follow_the_umask(capsys, tmp_path, umask_027):
     pytest.importorskip("matplotlib")
     log = tmp_path / "log.csv"
