@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from exsce.cli import main
-from exsce.codegen.output import MANIFEST
+from exsce.output import MANIFEST
 
 DATA = Path(__file__).resolve().parent / "data" / "broken"
 URDF = DATA / "urdf_valid.urdf"  # a valid 2-DoF arm named broken_base
@@ -70,15 +70,6 @@ def test_installed_script_reports_bad_output_folders_without_traceback(tmp_path)
         assert proc.returncode == 2, proc.stderr
         assert proc.stderr.startswith(f"exsce-gen: error: {where}: ") and reason in proc.stderr, proc.stderr
         assert "Traceback" not in proc.stderr and proc.stdout == ""
-
-
-@pytest.fixture
-def umask_027() -> Iterator[None]:
-    old = os.umask(0o027)
-    try:
-        yield
-    finally:
-        os.umask(old)
 
 
 def test_written_files_follow_the_umask(capsys, tmp_path, umask_027):

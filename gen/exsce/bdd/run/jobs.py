@@ -17,7 +17,9 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from exsce.bdd.model import MAX_SCENARIOS
 from exsce.errors import ExsceError, Problem, UsageError
+from exsce.output import name_problem
 
 #: The scenario targets (same order as :data:`exsce.bdd.run.drivers.TARGETS`).
 TARGETS = ("sim", "mujoco", "kinova_gen3")
@@ -322,6 +324,9 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     worlds: list[Path] = []
     out_dir = report_dir / "worlds"
     stem = str(world.get("world") or world_path.name.removesuffix(".world.json"))
+    problem = name_problem(stem)
+    if problem:
+        return {}, [], [f"{world_path}: world: {problem}"]
     for seed in dict.fromkeys(seeds):
         try:
             name, text = variant_text(plan_path, var_path, seed)
@@ -337,11 +342,13 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     return files, worlds, []
 
 
-def generated_features(models: Sequence[Path], plugins: Sequence[Path]) -> dict[str, str]:
+def generated_features(
+    models: Sequence[Path], plugins: Sequence[Path], max_scenarios: int = MAX_SCENARIOS
+) -> dict[str, str]:
     """``features/…`` files (features + ``steps/exsce_steps.py``) generated from BDD models."""
     from exsce.bdd.api import feature_tree, load_criteria
 
-    loaded = load_criteria(models, plugins)
+    loaded = load_criteria(models, plugins, max_scenarios=max_scenarios)
     return {f"features/{rel}": text for rel, text in feature_tree(loaded).items()}
 
 
@@ -356,6 +363,7 @@ def plan_sweep(
     cache_dir: Path | None = None,
     names: Sequence[str] = (),
     variants: bool = True,
+    max_scenarios: int = MAX_SCENARIOS,
 ) -> Sweep:
     """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input.
 
@@ -385,7 +393,7 @@ def plan_sweep(
     scenarios: list[ScenarioRef] = []
     if models:
         try:
-            gen = generated_features(models, plugins)
+            gen = generated_features(models, plugins, max_scenarios)
         except ExsceError as exc:
             problems += [p.render() for p in exc.problems]
         else:
@@ -441,10 +449,8 @@ def _steps_dir(feature: Path) -> Path | None:
 
 def write_sweep(sweep: Sweep) -> list[Job]:
     """Write the sweep's files into the report folder; returns its jobs."""
-    from exsce.codegen.output import write_file
+    from exsce.output import write_tree
 
-    for rel, text in sorted(sweep.files.items()):
-        (sweep.report_dir / rel).parent.mkdir(parents=True, exist_ok=True)
-        write_file(sweep.report_dir / rel, text)
+    write_tree(sweep.report_dir, sweep.files, prune=())
     (sweep.report_dir / "jobs").mkdir(parents=True, exist_ok=True)
     return sweep.jobs()
