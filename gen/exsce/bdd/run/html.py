@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from html import escape
 from pathlib import Path
 from typing import Any
 
 from exsce.bdd.run.report import clause_text, counts, failed_clause, rel
+from exsce.bdd.run.report_text import escape
 
 W, H = 520, 180
 PAD_L, PAD_R, PAD_T, PAD_B = 52, 110, 12, 26

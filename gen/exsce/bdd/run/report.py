@@ -15,6 +15,7 @@ from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
+from exsce.bdd.run.report_text import printable
 from exsce.errors import UsageError
 
 STATUSES = ("passed", "failed", "undefined", "error")
@@ -146,6 +147,9 @@ def junit_xml(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
                 ET.SubElement(case, "error", message=message, type="error").text = body or message
             else:
                 ET.SubElement(case, "failure", message=message, type=status).text = body or message
+    for el in root.iter():  # characters XML 1.0 cannot carry are shown as escapes
+        el.attrib = {k: printable(v) for k, v in el.attrib.items()}
+        el.text = printable(el.text) if el.text else el.text
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 

@@ -1,0 +1,151 @@
+"""Hostile text through every field of the HTML and JUnit reports, parsed back.
+
+Each free-text field of a JobResult (scenario, target, feature and world names, step keyword,
+text, status and message, clause hook, message, measured value and bound, signal and event
+names, the job's reason) carries markup, entities, ``]]>`` and control characters. Parsed back
+(``html.parser``, ``xml.etree``), the text comes out exactly as written, with the characters
+that are not HTML/XML text shown as their Python escapes, and the element structure is that of
+the same report with plain text: nothing was injected.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from html.parser import HTMLParser
+from pathlib import Path
+from typing import Any
+
+from exsce.bdd.run.report import write_reports
+
+# the hostile text and how the reports show it (controls, CR, DEL, C1, a lone surrogate, U+FFFE escaped)
+HOSTILE = "a<b&c\"d'e</td><script>x</script>]]><!--\x01\x00\r\n\t\x7f\x85\ud800\ufffe-->&amp;z"
+SHOWN = "a<b&c\"d'e</td><script>x</script>]]><!--\\x01\\x00\\r\n\t\\x7f\\x85\\ud800\\ufffe-->&amp;z"
+# a hostile file name (no NUL or slash: it is a path)
+PATH = "p<&\"'<td>]]>\x01\r\t\x7fq"
+PATH_SHOWN = "p<&\"'<td>]]>\\x01\\r\t\\x7fq"
+
+
+def _results(report: Path, text: str, name: str) -> list[dict[str, Any]]:
+    feature = report / "features" / f"{name}.feature"
+    clause = {
+        "hook": text,
+        "status": "failed",
+        "message": text,
+        "measured": text,
+        "bound": text,
+        "signals": [text],
+        "window": [0.0, 1.0],
+    }
+
+    def job(line: int, status: str, clauses: list[dict[str, Any]], reason: str) -> dict[str, Any]:
+        return {
+            "job": {
+                "feature": str(feature),
+                "line": line,
+                "scenario": text,
+                "target": text,
+                "world": str(report / f"{name}.json"),
+            },
+            "key": f"k{line}",
+            "status": status,
+            "reason": reason,
+            "steps": [{"keyword": text, "text": text, "status": text, "message": text}],
+            "record": {
+                "events": {text: 0.5},
+                "clauses": clauses,
+                "signals": {"t": [0.0, 0.5, 1.0], text: [0.1, 0.2, 0.3]},
+            },
+            "duration_s": 1.0,
+        }
+
+    return [job(6, "failed", [clause], text), job(9, "error", [], text)]
+
+
+class _Page(HTMLParser):
+    """Start tags with their attributes, and every text run with the tag that holds it."""
+
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.starts: list[tuple[str, list[tuple[str, str | None]]]] = []
+        self.open: list[str] = []
+        self.texts: list[tuple[str, str]] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.starts.append((tag, attrs))
+        if tag != "meta":  # the page's only void element written without "/>"
+            self.open.append(tag)
+
+    def handle_startendtag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.starts.append((tag, attrs))
+
+    def handle_endtag(self, tag: str) -> None:
+        if self.open and self.open[-1] == tag:
+            self.open.pop()
+
+    def handle_data(self, data: str) -> None:
+        if self.open and data.strip():
+            self.texts.append((self.open[-1], data))
+
+    def handle_comment(self, data: str) -> None:
+        self.starts.append(("!--", [("text", data)]))
+
+
+def _page(report: Path) -> _Page:
+    page = _Page()
+    page.feed((report / "index.html").read_text(encoding="utf-8"))
+    page.close()
+    return page
+
+
+def _render(report: Path, text: str, name: str) -> None:
+    write_reports(report, _results(report, text, name))
+
+
+def test_html_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Path) -> None:
+    plain, hostile = tmp_path / "plain", tmp_path / "hostile"
+    _render(plain, "x", "p")
+    _render(hostile, HOSTILE, PATH)
+    want, got = _page(plain), _page(hostile)
+    assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]
+    assert ("li", [("class", SHOWN)]) in got.starts
+    feature = f"features/{PATH_SHOWN}.feature"
+    clause = f"{SHOWN}: {SHOWN} (measured {SHOWN}, bound {SHOWN})"
+    expected = [
+        ("td", f"{feature}:6"),
+        ("td", SHOWN),  # scenario
+        ("li", f"{SHOWN} {SHOWN} — {SHOWN}: {SHOWN}"),  # step keyword, text, status, message
+        ("td", SHOWN),  # target
+        ("td", f"{PATH_SHOWN}.json"),  # world
+        ("td", clause),
+        ("title", SHOWN),  # the signal's line
+        ("text", SHOWN),  # its legend
+        ("title", f"{SHOWN} at 0.500 s"),  # the event
+        ("text", SHOWN.rsplit("/", 1)[-1]),  # its label: the name after the last '/'
+        ("td", f"{feature}:9"),
+        ("td", SHOWN),  # the error row's reason
+    ]
+    texts = iter(got.texts)
+    for item in expected:  # in this order, each exactly
+        assert item in texts, item
+
+
+def test_junit_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Path) -> None:
+    plain, hostile = tmp_path / "plain", tmp_path / "hostile"
+    _render(plain, "x", "p")
+    _render(hostile, HOSTILE, PATH)
+    want = ET.parse(plain / "junit.xml").getroot()
+    got = ET.parse(hostile / "junit.xml").getroot()
+    assert [(e.tag, sorted(e.attrib)) for e in got.iter()] == [(e.tag, sorted(e.attrib)) for e in want.iter()]
+    suite = got.find("testsuite")
+    assert suite is not None and suite.get("name") == f"features/{PATH_SHOWN}.feature"
+    failed, error = suite.findall("testcase")
+    for case in (failed, error):
+        assert case.get("classname") == f"{PATH_SHOWN}.{SHOWN}"
+        assert case.get("name") == f"{SHOWN} [{SHOWN}, {PATH_SHOWN}.json]"
+        assert case.get("file") == f"features/{PATH_SHOWN}.feature"
+    failure, err = failed.find("failure"), error.find("error")
+    assert failure is not None and err is not None
+    assert failure.get("message") == f"{SHOWN}: {SHOWN} (measured {SHOWN}, bound {SHOWN})"
+    assert err.get("message") == SHOWN
+    steps = f"{SHOWN} {SHOWN} ... {SHOWN}: {SHOWN}"
+    assert failure.text == steps and err.text == steps
