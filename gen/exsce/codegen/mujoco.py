@@ -32,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from exsce import __version__
+from exsce.codegen.c_text import verbatim
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
 from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
@@ -189,9 +190,8 @@ def mujoco_project_files(
     if not step > 0.0 or not math.isfinite(step):
         raise UsageError(f"mujoco: the step must be > 0 (the MJCF's timestep is {compiled.timestep!r})")
     q0 = opts.q0 if opts.q0 is not None else w.q0 if w.q0 is not None else compiled.qpos0
-    for name in (opts.log, opts.contacts):
-        if not name or any(c in name for c in '"\\\n'):
-            raise UsageError(f"mujoco: bad log path {name!r}")
+    for what, name in (("log", opts.log), ("contacts", opts.contacts)):
+        verbatim(name, f"mujoco: bad {what} path")
     sim = SimOptions(duration=opts.duration, step=step, q0=q0, qd0=opts.qd0, log=opts.log)
     solver_files = project_files(
         model,

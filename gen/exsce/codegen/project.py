@@ -12,6 +12,7 @@ from typing import Any
 import jinja2
 
 from exsce import __version__
+from exsce.codegen.c_text import verbatim
 from exsce.codegen.emit import (
     PRECISIONS,
     Precision,
@@ -409,8 +410,7 @@ def _sim_files(
         raise UsageError("sim: the step must be > 0 and the duration >= 0")
     if not all(math.isfinite(v) for v in q0 + qd0):
         raise UsageError("sim: q0 and qd0 must be finite")
-    if not sim.log or any(c in sim.log for c in '"\\\n'):
-        raise UsageError(f"sim: bad log path {sim.log!r}")
+    verbatim(sim.log, "sim: bad log path")
     limits = [j.limits.effort if j.limits.effort is not None else -1.0 for j in joints]
     aba = gen.functions["aba"].name
     common = {
