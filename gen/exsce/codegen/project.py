@@ -5,29 +5,28 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import jinja2
-
 from exsce import __version__
 from exsce.codegen.c_text import verbatim
+from exsce.codegen.cfunction import DESCRIPTIONS, CFunction, precision_of
 from exsce.codegen.emit import (
-    PRECISIONS,
     Precision,
     emit_body,
     group_type,
     groups,
     port_declaration,
-    portable_prototype,
     signature,
     struct_defaults,
     struct_definitions,
 )
+from exsce.codegen.jinja_env import env as _env
 from exsce.codegen.lower import lower
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
+from exsce.codegen.trajectory import trajectory_files
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
 from exsce.model.index import RobotModel
@@ -36,51 +35,6 @@ from exsce.synth.jsonld import algorithm_jsonld_text
 from exsce.synth.solvers import DEFAULT_GRAVITY, SOLVERS, default_end_frame, synthesize_solver
 
 TARGETS = ("print", "sim")
-
-DESCRIPTIONS = {
-    "fpk": "forward position kinematics (pose of every body and of the end frame wrt the root)",
-    "fvk": "forward velocity kinematics (twist of every body in its own frame)",
-    "fak": "forward acceleration kinematics (spatial acceleration of every body, without gravity)",
-    "rne": "inverse dynamics by the recursive Newton-Euler algorithm, with gravity",
-    "rne_fext": "inverse dynamics (RNE, with gravity) with an external wrench on every body",
-    "gravity": "gravity compensation torques",
-    "aba": "forward dynamics by the articulated-body algorithm, with gravity (qdd from q, qd, tau)",
-    "crba": "joint-space mass matrix M(q) by the composite-rigid-body algorithm (full symmetric n x n)",
-    "controller": "the controller of the control loop: tau from the measured q, qd (see exsce.synth.controllers)",
-    "jacobian": "geometric Jacobian of the end frame, LOCAL_WORLD_ALIGNED: J[r][k], rows [wx wy wz vx vy vz] "
-    "(angular first, root-frame axes, v = velocity of the end frame's origin), column k = joint k",
-}
-
-#: Templates: the shared solver/library ones (``exsce/codegen/templates/``) and each target's own,
-#: named ``<target>/<file>.j2`` (``targets/<target>/`` in the checkout, package ``exsce.targets``).
-_env = jinja2.Environment(
-    loader=jinja2.ChoiceLoader(
-        [jinja2.PackageLoader("exsce.codegen", "templates"), jinja2.PackageLoader("exsce.targets", ".")]
-    ),
-    trim_blocks=True,
-    lstrip_blocks=True,
-    keep_trailing_newline=True,
-    undefined=jinja2.StrictUndefined,
-    autoescape=False,
-)
-_env.filters["portable_prototype"] = portable_prototype
-
-
-@dataclass
-class CFunction:
-    """One generated solver function."""
-
-    algorithm: Algorithm
-    signature: str
-    source: str
-    statements: int
-    sincos: int
-    port_docs: list[str] = field(default_factory=list)
-    structs: list[str] = field(default_factory=list)  # typedefs of its struct parameters (for the header)
-
-    @property
-    def name(self) -> str:
-        return self.algorithm.name
 
 
 def model_prefix(model: RobotModel) -> str:
@@ -94,8 +48,6 @@ def header_name(prefix: str) -> str:
 
 TRIG = ("batch", "libm")
 
-#: The scalar types of the generated code (``--precision``); the IR does not depend on it.
-PRECISION_NAMES = tuple(PRECISIONS)
 #: Measured by tests/test_precision.py (which recomputes it and fails when it no longer holds):
 #: the float solvers against the double ones on the embedded Gen3, 10 000 random states.
 FLOAT_ERROR_NOTE = (
@@ -122,13 +74,6 @@ def port_docs(algorithm: Algorithm, real: Precision) -> list[str]:
             f"{' (' + p.comment + ')' if p.comment else ''}; [{what}]"
         )
     return docs
-
-
-def precision_of(name: str) -> Precision:
-    """The :class:`~exsce.codegen.emit.Precision` named ``name`` (``"double"`` or ``"float"``)."""
-    if name not in PRECISIONS:
-        raise UsageError(f"unknown precision {name!r} (choose from {', '.join(PRECISION_NAMES)})")
-    return PRECISIONS[name]
 
 
 def generate_function(
@@ -229,6 +174,8 @@ def generate_sources(
     functions = {}
     for s in solvers:
         if choose_shape(model, s, shape) == "compact":
+            # imported here, not above, to keep the start-up of the unrolled path light (not for a cycle:
+            # exsce.codegen.compact imports nothing of this module; tests/test_import_cycles.py)
             from exsce.codegen.compact import compact_function
             from exsce.codegen.compact.ports import compact_signature_algorithm
 
@@ -579,8 +526,6 @@ def project_files(
     )
     files = gen.files()
     if target == "sim":
-        from exsce.codegen.trajectory import trajectory_files
-
         files.update(trajectory_files(model, gen.prefix, gen.header_name))
     if target == "print":
         files["main.c"] = _print_main(model, gen, solver, precision)

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from exsce import __version__
+from exsce.codegen.jinja_env import env
 from exsce.model.index import JointType, RobotModel
 
 #: rad/s (m/s) for a joint whose model gives no velocity limit.
@@ -76,8 +77,6 @@ def _c(v: float) -> str:
 
 def trajectory_files(model: RobotModel, prefix: str, header: str) -> dict[str, str]:
     """``include/<prefix>_trajectory.h`` and ``src/<prefix>_trajectory.c`` (they call ``<prefix>_rne``)."""
-    from exsce.codegen.project import _env
-
     limits = trajectory_limits(model)
     joints = model.movable_joints()
     unit = {JointType.PRISMATIC: ("m", "m/s", "m/s^2", "N")}
@@ -108,8 +107,8 @@ def trajectory_files(model: RobotModel, prefix: str, header: str) -> dict[str, s
         "joints": [j.name for j in joints],
         "effort_share": repr(EFFORT_SHARE),
     }
-    h = _env.get_template("trajectory.h.j2").render(**common)
-    c = _env.get_template("trajectory.c.j2").render(
+    h = env.get_template("trajectory.h.j2").render(**common)
+    c = env.get_template("trajectory.c.j2").render(
         **common,
         limit_doc=doc,
         lower=", ".join(_c(v) for v in limits["lower"]),

@@ -1,0 +1,51 @@
+"""A generated C function, and what every code shape (unrolled, compact) needs to make one: the
+description of each built-in solver and the scalar precisions."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from exsce.codegen.emit import PRECISIONS, Precision
+from exsce.errors import UsageError
+from exsce.ir import Algorithm
+
+DESCRIPTIONS = {
+    "fpk": "forward position kinematics (pose of every body and of the end frame wrt the root)",
+    "fvk": "forward velocity kinematics (twist of every body in its own frame)",
+    "fak": "forward acceleration kinematics (spatial acceleration of every body, without gravity)",
+    "rne": "inverse dynamics by the recursive Newton-Euler algorithm, with gravity",
+    "rne_fext": "inverse dynamics (RNE, with gravity) with an external wrench on every body",
+    "gravity": "gravity compensation torques",
+    "aba": "forward dynamics by the articulated-body algorithm, with gravity (qdd from q, qd, tau)",
+    "crba": "joint-space mass matrix M(q) by the composite-rigid-body algorithm (full symmetric n x n)",
+    "controller": "the controller of the control loop: tau from the measured q, qd (see exsce.synth.controllers)",
+    "jacobian": "geometric Jacobian of the end frame, LOCAL_WORLD_ALIGNED: J[r][k], rows [wx wy wz vx vy vz] "
+    "(angular first, root-frame axes, v = velocity of the end frame's origin), column k = joint k",
+}
+
+#: The scalar types of the generated code (``--precision``); the IR does not depend on it.
+PRECISION_NAMES = tuple(PRECISIONS)
+
+
+@dataclass
+class CFunction:
+    """One generated solver function."""
+
+    algorithm: Algorithm
+    signature: str
+    source: str
+    statements: int
+    sincos: int
+    port_docs: list[str] = field(default_factory=list)
+    structs: list[str] = field(default_factory=list)  # typedefs of its struct parameters (for the header)
+
+    @property
+    def name(self) -> str:
+        return self.algorithm.name
+
+
+def precision_of(name: str) -> Precision:
+    """The :class:`~exsce.codegen.emit.Precision` named ``name`` (``"double"`` or ``"float"``)."""
+    if name not in PRECISIONS:
+        raise UsageError(f"unknown precision {name!r} (choose from {', '.join(PRECISION_NAMES)})")
+    return PRECISIONS[name]
