@@ -2,118 +2,21 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
-from urllib.parse import unquote
 
-from exsce.errors import ModelError, Problem, Severity, UsageError
+from exsce.errors import ModelError, Problem, UsageError
 from exsce.model.index import RobotModel
+from exsce.model.prebuilt import load_prebuilt
+from exsce.model.validation import LoadResult, default_model_path, validate_graph
+from exsce.model.validation import load_jsonld_model as load_jsonld_model  # part of this entry point's API
 
 if TYPE_CHECKING:
     from exsce.model.jsonld_loader import LoadedGraph
 
 # rdflib, pySHACL and the graph index are imported where a JSON-LD graph is actually built:
 # the embedded model loads from its pre-built index (exsce.model.prebuilt) without them.
-
-#: The embedded default robot: Kinova Gen3 7-DoF (no vision module), see docs/models.md.
-DEFAULT_MODEL_NAME = "kinova-gen3-7dof.json"
-
-
-class LoadResult:
-    """A validated model, the graph it came from and the warnings met on the way.
-
-    ``graph`` may be given as a function that builds it: the embedded model comes from its
-    pre-built index, and its RDF graph is parsed only if someone asks for it.
-    """
-
-    def __init__(
-        self,
-        model: RobotModel,
-        graph: LoadedGraph | Callable[[], LoadedGraph],
-        warnings: list[Problem] | None = None,
-    ) -> None:
-        self.model = model
-        self._graph = graph
-        self.warnings: list[Problem] = [] if warnings is None else warnings
-
-    @property
-    def graph(self) -> LoadedGraph:
-        """The merged RDF graph of the model files, with provenance."""
-        if callable(self._graph):
-            self._graph = self._graph()
-        return self._graph
-
-
-def default_model_path() -> Path:
-    """Path of the embedded default robot's JSON-LD file (inside the installed package)."""
-    # = importlib.resources.files("exsce.model") / "default" / ..., whose machinery is slower to
-    # import than the model is to load; exsce is installed as files (its C runtime must be).
-    return Path(__file__).parent / "default" / DEFAULT_MODEL_NAME
-
-
-def _validate(
-    loaded: LoadedGraph,
-    root: str | None,
-    name: str | None,
-    strict: bool,
-    allow_reflections: bool = False,
-    shapes: bool = True,
-    allow_nonphysical_inertia: bool = False,
-    urdf_namespace: str | None = None,
-) -> LoadResult:
-    from exsce.model.graph_index import build_index
-    from exsce.model.shacl import shacl_problems
-
-    problems = shacl_problems(loaded.graph, loaded.files_of) if shapes else []
-    errors = [p for p in problems if p.severity is Severity.ERROR]
-    if errors:
-        raise ModelError(_compacted(loaded, errors))
-    try:
-        model, warnings = build_index(
-            loaded,
-            root=root,
-            name=name,
-            allow_reflections=allow_reflections,
-            allow_nonphysical_inertia=allow_nonphysical_inertia,
-        )
-    except ModelError as exc:
-        raise ModelError(_compacted(loaded, exc.problems)) from None
-    warnings += _forward_dynamics_warnings(loaded, model, urdf_namespace)
-    warnings = loaded.warnings + _compacted(loaded, problems + warnings)
-    if strict and warnings:
-        raise ModelError([Problem(p.file, p.node, p.message) for p in warnings])
-    return LoadResult(model, loaded, warnings)
-
-
-def _forward_dynamics_warnings(loaded: LoadedGraph, model: RobotModel, urdf_ns: str | None) -> list[Problem]:
-    """A warning per joint about whose axis the moved bodies have no inertia (ABA undefined).
-
-    ``urdf_ns``: the graph was imported from a URDF with this namespace; name its joints
-    and links as the URDF does (``joint 'j2'``, ``l2``).
-    """
-    from rdflib.term import URIRef
-
-    from exsce.model.dynamics_check import forward_dynamics_problems
-
-    iri_of = {b.name: b.iri for b in model.bodies}
-    if urdf_ns is not None:
-        ns = urdf_ns
-        return forward_dynamics_problems(
-            model,
-            lambda j: (", ".join(loaded.files), f"joint '{unquote(j.iri[len(ns) :])}'"),
-            lambda b: unquote(iri_of[b][len(ns) :]),
-        )
-    return forward_dynamics_problems(
-        model,
-        lambda j: (loaded.files_of(URIRef(j.iri)), j.iri),
-        lambda b: loaded.compact(iri_of[b]),
-    )
-
-
-def _compacted(loaded: LoadedGraph, problems: list[Problem]) -> list[Problem]:
-    """Problems with node IRIs written as in the model files (``rob:link1``)."""
-    return [Problem(p.file, loaded.compact(p.node), loaded.compact_text(p.message), p.severity) for p in problems]
 
 
 def load_model(
@@ -217,7 +120,7 @@ def _load_model(
     paths = list(files) or [default_model_path()]
     loaded = load_jsonld_files(paths, strict=strict)
     run_shapes = bool(files) if shapes is None else shapes
-    return _validate(loaded, root, name, strict, allow_reflections, run_shapes, allow_nonphysical_inertia)
+    return validate_graph(loaded, root, name, strict, allow_reflections, run_shapes, allow_nonphysical_inertia)
 
 
 def _load_embedded(options: bool) -> LoadResult | None:
@@ -227,8 +130,6 @@ def _load_embedded(options: bool) -> LoadResult | None:
     ``allow_*`` flag is set; these only turn warnings into errors or errors into warnings,
     so they change nothing for a model that loads without warnings.
     """
-    from exsce.model.prebuilt import load_prebuilt
-
     path = default_model_path()
     prebuilt = load_prebuilt(path)
     if prebuilt is None:
@@ -245,13 +146,6 @@ def _load_embedded(options: bool) -> LoadResult | None:
     return LoadResult(model, graph, warnings)
 
 
-def load_jsonld_model(path: Path) -> LoadResult:
-    """The embedded model's way through the JSON-LD path (rdflib, graph index), without the pre-built index."""
-    from exsce.model.jsonld_loader import load_jsonld_files
-
-    return _validate(load_jsonld_files([path]), None, None, False, shapes=False)
-
-
 def load_documents(
     docs: Sequence[tuple[str, Any]],
     root: str | None = None,
@@ -266,7 +160,9 @@ def load_documents(
     from exsce.model.jsonld_loader import load_jsonld_documents
 
     loaded = load_jsonld_documents(docs, strict=strict)
-    return _validate(loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia, _urdf_namespace)
+    return validate_graph(
+        loaded, root, name, strict, allow_reflections, shapes, allow_nonphysical_inertia, _urdf_namespace
+    )
 
 
 def load_default_model() -> RobotModel:

@@ -20,6 +20,7 @@ from typing import Any
 
 from exsce.errors import Problem, Severity
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Mimic, Pose, RobotModel
+from exsce.model.validation import default_model_path, load_jsonld_model
 
 #: Version of the index file layout.
 FORMAT = "exsce-model-index/1"
@@ -161,16 +162,12 @@ def load_prebuilt(model_path: Path) -> tuple[RobotModel, list[Problem]] | None:
 
 def build_text(model_path: Path) -> str:
     """The index text of ``model_path`` built through the full JSON-LD path (what the test compares)."""
-    from exsce.model.api import load_jsonld_model
-
     result = load_jsonld_model(model_path)
     return index_text(result.model, result.warnings, model_path.read_bytes(), str(model_path))
 
 
 def main() -> int:
     """Rewrite the index of the embedded default robot."""
-    from exsce.model.api import default_model_path
-
     path = default_model_path()
     index_path(path).write_text(build_text(path), encoding="utf-8")
     print(f"wrote {index_path(path)}")
