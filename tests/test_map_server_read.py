@@ -19,21 +19,10 @@ import yaml
 from exsce.env.geometry import build
 from exsce.env.language import read_plan
 from exsce.env.outputs import occupancy
+from floorplan_support import one_room
 
-# one room 4 m × 3 m centred at the world origin, walls 0.2 m thick: inner faces at x = ±2, y = ±1.5
-ROOM = """Floor plan: room
-    Space a:
-        shape: Rectangle width=4.0 m, length=3.0 m
-        location:
-            from: world
-            to: this
-            pose:
-                translation: x: 0.0 m, y: 0.0 m
-                rotation: 0.0 deg
-    Default values:
-        Wall thickness: 200 mm
-        Wall height: 2.5 m
-"""
+# walls 0.2 m thick: inner faces at x = ±2, y = ±1.5
+ROOM = one_room("room", 4.0, 3.0)
 OCCUPIED, FREE, UNKNOWN = 100, 0, -1
 
 

@@ -33,6 +33,7 @@ from exsce.bdd.steps import Iri, Quantity
 from exsce.env.world import load_world
 from exsce.env.world.world import body_poses
 from exsce.model.api import load_default_model
+from floorplan_support import one_room
 
 T = np.round(np.arange(0, 201) * 0.01, 10)  # 0 … 2 s, 10 ms
 EVENTS = {"s": 0.5, "e": 1.5}
@@ -170,25 +171,11 @@ def test_moves_safely_limits_are_inclusive_and_exact(gen3, kind: str, name: str)
 
 # --- keeps distance (≥): the bound put at the measured minimum ------------------------------------
 
-ROOM = """Floor plan: room
-    Space r:
-        shape: Rectangle width=4.0 m, length=4.0 m
-        location:
-            from: world
-            to: this
-            pose:
-                translation: x: 0.0 m, y: 0.0 m
-                rotation: 0.0 deg
-    Default values:
-        Wall thickness: 200 mm
-        Wall height: 2.5 m
-"""
-
 
 @pytest.fixture(scope="module")
 def room(tmp_path_factory: pytest.TempPathFactory):
     folder = tmp_path_factory.mktemp("room")
-    (folder / "room.floorplan").write_text(ROOM)
+    (folder / "room.floorplan").write_text(one_room("room", 4.0, 4.0))
     (folder / "room.world.json").write_text(
         '{"world": "room", "floorplan": "room.floorplan", "robot": {"model": [], "frame": "world", '
         '"pose": {"xyz": [1.5, 0, 0]}, "q0": [0, 0, 0, 0, 0, 0, 0]}}'

@@ -20,20 +20,9 @@ from exsce.bdd.run.recording import Contact, Recording
 from exsce.bdd.steps import Iri, UndefinedPredicate
 from exsce.env.world import load_world
 from exsce.env.world.world import body_poses
+from floorplan_support import one_room
 
-ROOM = """Floor plan: room
-    Space r:
-        shape: Rectangle width=4.0 m, length=4.0 m
-        location:
-            from: world
-            to: this
-            pose:
-                translation: x: 0.0 m, y: 0.0 m
-                rotation: 0.0 deg
-    Default values:
-        Wall thickness: 200 mm
-        Wall height: 2.5 m
-"""
+ROOM = one_room("room", 4.0, 4.0)
 JOINTS = tuple(f"joint_{k}" for k in range(1, 8))
 
 
