@@ -9,12 +9,12 @@ its bound as lines and a dashed vertical line at every event time.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from html import escape
 from pathlib import Path
 from typing import Any
 
 from exsce.bdd.run.plot import svg_plot
 from exsce.bdd.run.results import clause_text, counts, failed_clause, rel
+from exsce.bdd.run.report_text import escape
 
 _CSS = """
 body{font-family:sans-serif;margin:1.5em;color:#222}

@@ -14,8 +14,9 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Sequence
-from html import escape
 from typing import Any
+
+from exsce.bdd.run.report_text import escape
 
 W = 520
 PAD_L, PAD_R, PAD_T, PAD_B = 52, 110, 12, 26

@@ -17,6 +17,7 @@ from typing import Any
 
 from exsce.bdd.run.html import render_html
 from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
+from exsce.bdd.run.report_text import printable
 from exsce.errors import UsageError
 
 #: A job's key (:meth:`exsce.bdd.run.jobs.Job.key`), the name of its result file and work folder.
@@ -106,6 +107,9 @@ def junit_xml(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
                 ET.SubElement(case, "error", message=message, type="error").text = body or message
             else:
                 ET.SubElement(case, "failure", message=message, type=status).text = body or message
+    for el in root.iter():  # characters XML 1.0 cannot carry are shown as escapes
+        el.attrib = {k: printable(v) for k, v in el.attrib.items()}
+        el.text = printable(el.text) if el.text else el.text
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
 
