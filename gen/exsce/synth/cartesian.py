@@ -1,35 +1,30 @@
 """The Cartesian impedance controller (``--controller cartesian-impedance``): its steps, its
 default gains and the numpy kinematics they are derived from at generation time.
 
-See :mod:`exsce.synth.controllers` for the law; this module is imported only when the
-controller is synthesized (it needs numpy, the other built-in controllers' synthesis not).
+See :mod:`exsce.synth.controllers` for the law. The shared set-point/parameter pieces and the inertia
+helpers come from :mod:`exsce.synth.setpoint` and :mod:`exsce.synth.inertia`; numpy is imported
+where used (registering the controller, and the other built-in controllers' synthesis, need none).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
-
-import numpy as np
+from typing import TYPE_CHECKING, Any
 
 from exsce.errors import UsageError
 from exsce.model.index import Body, Joint, JointType, RobotModel
-from exsce.synth.controllers import (
+from exsce.synth.framework import Direction, SolverSpec, Step, Sweep, SynthContext
+from exsce.synth.inertia import (
     DEFAULT_STEP,
     PD_STEP_FRACTION,
-    ParamSpec,
-    SetpointStep,
-    _cholesky,
-    _mass_matrix,
-    _params,
-    _per_joint,
-    _sig,
-    default_target,
+    cholesky,
     effective_inertia,
+    mass_matrix,
     sample_configurations,
+    sig,
 )
-from exsce.synth.framework import Direction, SolverSpec, Step, Sweep, SynthContext
+from exsce.synth.setpoint import ParamSpec, SetpointStep, default_target, gravity_params, per_joint
 from exsce.synth.solvers import default_end_frame
 from exsce.synth.steps import (
     ZERO_SPATIAL,
@@ -45,10 +40,15 @@ from exsce.synth.steps import (
     joint_params,
 )
 
+if TYPE_CHECKING:
+    import numpy as np  # imported where used: registering the controller needs none
+
 # -- Cartesian impedance ---------------------------------------------------------------------
 
 
 def _axis_rotation(axis: Sequence[float], angle: float) -> np.ndarray:
+    import numpy as np
+
     a = np.asarray(axis, dtype=float)
     a = a / np.linalg.norm(a)
     k = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
@@ -59,6 +59,8 @@ def frame_kinematics(model: RobotModel, q: Sequence[float] | np.ndarray, frame: 
     """The pose (4×4, wrt the root) and the LOCAL_WORLD_ALIGNED Jacobian (6×n, rows [ω; v]) of
     ``frame`` at ``q``, in numpy (generation-time defaults; the same conventions as the
     generated ``fpk`` and ``jacobian``: joint pose = placement · Trans(offset) · motion(q))."""
+    import numpy as np
+
     f = model.frame(frame)
     coordinate = {j.name: i for i, j in enumerate(model.movable_joints())}
     poses = {model.root: np.eye(4)}
@@ -121,6 +123,8 @@ CART_MIN_ROTATIONAL_RATIO = 0.1
 
 def _largest_eig_general(chol: np.ndarray, k: np.ndarray) -> float:
     """The largest eigenvalue of ``M⁻¹ K`` (K symmetric), ``M = chol cholᵀ``."""
+    import numpy as np
+
     x = np.linalg.solve(chol, np.linalg.solve(chol, k).T)
     return float(np.linalg.eigvalsh(0.5 * (x + x.T))[-1])
 
@@ -130,6 +134,8 @@ def gain_configuration(model: RobotModel, posture: Sequence[float], frame: str) 
     CART_SAMPLES Halton samples within CART_REGION of it (clipped to the limits), the one whose
     Jacobian has the largest smallest singular value (farthest from a singularity; the Gen3's
     all-zero posture is a singular, stretched arm)."""
+    import numpy as np
+
     candidates = [np.asarray(posture, dtype=float), *sample_configurations(model, posture, CART_REGION, CART_SAMPLES)]
     best, best_s = candidates[0], -1.0
     for c in candidates:
@@ -141,6 +147,8 @@ def gain_configuration(model: RobotModel, posture: Sequence[float], frame: str) 
 
 def _local_jacobian(model: RobotModel, q: Sequence[float] | np.ndarray, frame: str) -> np.ndarray:
     """The frame's Jacobian with rows in the frame's own axes (``blockdiag(Rᵀ, Rᵀ) J``)."""
+    import numpy as np
+
     pose, jac = frame_kinematics(model, q, frame)
     rt = pose[:3, :3].T
     return np.vstack([rt @ jac[:3], rt @ jac[3:]])
@@ -171,11 +179,13 @@ def default_cartesian_gains(
     identity for the posture) over ``q_g``, the posture and the candidate configurations: at
     each of them the whole loop has ``h² eig(M⁻¹ K_q) ≤ 0.04`` and ``h eig(M⁻¹ D_q) ≤ 1``
     (semi-implicit Euler is stable iff ``a + 2b < 4``). 4 significant digits."""
+    import numpy as np
+
     if not step > 0.0:
         raise UsageError("cartesian-impedance: the control step must be > 0")
     qg = gain_configuration(model, posture, frame)
-    m = _mass_matrix(model, qg)
-    chol = _cholesky(m)
+    m = mass_matrix(model, qg)
+    chol = cholesky(m)
     jac = _local_jacobian(model, qg, frame)
     x = np.linalg.solve(chol, jac.T)
     lam_inv = x.T @ x  # J M⁻¹ Jᵀ
@@ -195,7 +205,7 @@ def default_cartesian_gains(
     beta = dict.fromkeys(k, 0.0)
     configs = [qg, np.asarray(posture, dtype=float), *sample_configurations(model, posture, CART_REGION, CART_SAMPLES)]
     for c in configs:
-        ch = _cholesky(_mass_matrix(model, c))
+        ch = cholesky(mass_matrix(model, c))
         jc = _local_jacobian(model, c, frame)
         rows = {"ang": jc[:3], "lin": jc[3:], "ns": np.eye(model.dof)}
         for b, r in rows.items():
@@ -206,7 +216,7 @@ def default_cartesian_gains(
         sk = 1.0 if omega2[b] <= 0.0 else min(1.0, (PD_STEP_FRACTION / step) ** 2 / (3.0 * omega2[b]))
         sd = 1.0 if beta[b] <= 0.0 else min(1.0, CART_DAMPING_FRACTION / (3.0 * step * beta[b]))
         out[f"k_{b}"], out[f"d_{b}"] = k[b] * sk, d[b] * sd
-    return {name: [_sig(float(v)) for v in values] for name, values in out.items()}
+    return {name: [sig(float(v)) for v in values] for name, values in out.items()}
 
 
 def _vector(value: Any, size: int, what: str) -> list[float]:
@@ -403,7 +413,7 @@ def cartesian_impedance_spec(model: RobotModel, options: dict[str, Any]) -> Solv
     if f.body == model.root:
         raise UsageError(f"cartesian-impedance: the frame {frame!r} is on the root body")
     posture = options.get("posture", options.get("target"))
-    posture = default_target(model) if posture is None else _per_joint(model, posture, "posture")
+    posture = default_target(model) if posture is None else per_joint(model, posture, "posture")
     step = float(options.get("step", DEFAULT_STEP))
     gains = default_cartesian_gains(model, posture, frame, step)
     n = model.dof
@@ -450,7 +460,7 @@ def cartesian_impedance_spec(model: RobotModel, options: dict[str, Any]) -> Solv
         Sweep(Direction.OUTWARD, [CartesianImpedanceStep(frame, "torque"), JointForceOutputStep()]),
     ]
     info = {
-        **_params(options),
+        **gravity_params(options),
         "controller": "cartesian-impedance",
         "end-frame": frame,
         "feedforward": feedforward,
@@ -467,7 +477,7 @@ def cartesian_impedance_spec(model: RobotModel, options: dict[str, Any]) -> Solv
             "w_ns": CART_POSTURE_FREQUENCY,
             "zeta": CART_DAMPING,
             "step": step,
-            "gain-configuration": [_sig(float(v)) for v in gain_configuration(model, posture, frame)],
+            "gain-configuration": [sig(float(v)) for v in gain_configuration(model, posture, frame)],
         },
     }
     return SolverSpec("controller", sweeps, info)

@@ -46,8 +46,26 @@ from typing import TYPE_CHECKING, Any
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
 from exsce.model.index import Body, Joint, RobotModel
+from exsce.synth.cartesian import cartesian_impedance_spec
 from exsce.synth.framework import Direction, SolverSpec, Step, Sweep, SynthContext, synthesize
-from exsce.synth.solvers import DEFAULT_GRAVITY, default_end_frame
+from exsce.synth.inertia import (
+    DEFAULT_STEP,
+    PD_STEP_FRACTION,
+    cholesky,
+    effective_inertia,
+    mass_matrix,
+    sample_configurations,
+    sig,
+)
+from exsce.synth.setpoint import (
+    CONTROLLER_GROUPS,
+    SetpointStep,
+    default_target,
+    gravity_params,
+    per_joint,
+    setpoint_ports,
+)
+from exsce.synth.solvers import default_end_frame
 from exsce.synth.steps import (
     AccelerationStep,
     InertialWrenchStep,
@@ -83,132 +101,6 @@ def register_controller(name: str, factory: ControllerFactory, doc: str = "") ->
     ``gravity``, ``step`` (the control period, s) …).
     """
     CONTROLLERS[name] = ControllerInfo(name, factory, doc)
-
-
-def _per_joint(model: RobotModel, value: Any, what: str) -> list[float]:
-    n = model.dof
-    if isinstance(value, int | float):
-        return [float(value)] * n
-    values = [float(v) for v in value]
-    if len(values) != n:
-        raise UsageError(f"{what}: {len(values)} values for {n} joints")
-    return values
-
-
-#: The members of every controller's set-point struct ``<prefix>_controller_setpoint``
-#: (name, quantity, size: "n" = one per movable joint, comment).
-SETPOINT_MEMBERS: tuple[tuple[str, str, int | str, str], ...] = (
-    ("q", "joint-position", "n", "desired joint positions q*"),
-    ("qd", "joint-velocity", "n", "desired joint velocities qd*"),
-    ("qdd", "joint-acceleration", "n", "desired joint accelerations qdd* (feed-forward)"),
-    ("pose", "pose", 12, "desired end-frame pose wrt the root: rotation column-major, then position"),
-    ("twist", "twist", 6, "desired end-frame twist [w; v] in the root frame, v at the frame's origin"),
-)
-#: The struct parameters of every controller, in signature order.
-CONTROLLER_GROUPS = ("setpoint", "params")
-IDENTITY_POSE = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
-
-
-def setpoint_ports(model: RobotModel, defaults: dict[str, Sequence[float]] | None = None) -> list[Port]:
-    """The ``setpoint.*`` ports (defaults: ``defaults[member]``, else q* = the model's default
-    positions, pose = identity, the rest 0)."""
-    names = tuple(j.name for j in model.movable_joints())
-    given = dict(defaults or {})
-    given.setdefault("q", default_target(model))
-    given.setdefault("pose", IDENTITY_POSE)
-    out = []
-    for member, quantity, size, comment in SETPOINT_MEMBERS:
-        n = len(names) if size == "n" else int(size)
-        value = tuple(float(v) + 0.0 for v in given.get(member, [0.0] * n))
-        out.append(Port(f"setpoint.{member}", "in", (n,), quantity, names if size == "n" else (), comment, value))
-    return out
-
-
-#: A parameter of :class:`SetpointStep`: ``(quantity, per-joint defaults, comment)``, or
-#: ``(quantity, defaults, comment, shape)`` for a member that is not per joint: shape ``()`` a
-#: scalar (C ``double name``), ``(k,)`` a k-vector.
-ParamSpec = tuple[str, Sequence[float], str] | tuple[str, Sequence[float], str, tuple[int, ...]]
-
-
-class SetpointStep(Step):
-    """Declares the set-point and parameter struct members (ports ``setpoint.*``, ``params.*``)
-    and puts the joint-space set-point on the blackboard (``q_ref``, ``qd_ref``, ``qdd``) and
-    each parameter (``param:<name>``): per joint for a per-joint parameter, else one block
-    for the whole member on the root (read it with :func:`exsce.codegen.lower_cartesian.member`).
-
-    ``params``: name -> :data:`ParamSpec`.
-    """
-
-    name = "setpoint"
-
-    def __init__(
-        self,
-        defaults: dict[str, Sequence[float]] | None = None,
-        params: dict[str, ParamSpec] | None = None,
-    ) -> None:
-        self.defaults = dict(defaults or {})
-        self.params = dict(params or {})
-        for pname, spec in self.params.items():
-            shape = spec[3] if len(spec) > 3 else None
-            size = None if shape is None else math.prod(shape)
-            if size is not None and len(spec[1]) != size:
-                raise UsageError(f"parameter {pname}: {len(spec[1])} default values for shape {list(shape or ())}")
-
-    def _joint_params(self) -> dict[str, ParamSpec]:
-        return {k: v for k, v in self.params.items() if len(v) == 3}
-
-    def node(self, ctx: SynthContext, body: Body) -> None:
-        if body.name != ctx.model.root:
-            return
-        for port in setpoint_ports(ctx.model, self.defaults):
-            ctx.port(port)
-        names = tuple(j.name for j in ctx.model.movable_joints())
-        for pname, spec in self.params.items():
-            quantity, values, comment = spec[0], spec[1], spec[2]
-            default = tuple(float(v) + 0.0 for v in values)
-            if len(spec) == 3:
-                ctx.port(Port(f"params.{pname}", "in", (len(names),), quantity, names, comment, default))
-                continue
-            shape = tuple(spec[3])  # type: ignore[misc]
-            ctx.port(Port(f"params.{pname}", "in", shape, quantity, (), comment, default))
-            block = ctx.data(
-                f"param_{ctx.ident(pname)}",
-                quantity,
-                about=ctx.model.root,
-                role="input",
-                port={"name": f"params.{pname}", "index": []},
-                comment=comment,
-            )
-            ctx.board.put(f"param:{pname}", ctx.model.root, block)
-
-    def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if not joint.dof:
-            return
-        i, jn = ctx.coordinate[joint.name], ctx.ident(joint.name)
-        for member, slot, quantity in (
-            ("q", "q_ref", "joint-position"),
-            ("qd", "qd_ref", "joint-velocity"),
-            ("qdd", "qdd", "joint-acceleration"),
-        ):
-            block = ctx.data(
-                f"{slot}_{jn}" if slot != "qdd" else f"qdd_ref_{jn}",
-                quantity,
-                about=joint.name,
-                role="input",
-                port={"name": f"setpoint.{member}", "index": [i]},
-                comment=f"set-point {member}*",
-            )
-            ctx.board.put(slot, joint.name, block)
-        for pname, spec in self._joint_params().items():
-            quantity = spec[0]
-            block = ctx.data(
-                f"{ctx.ident(pname)}_{jn}",
-                quantity,
-                about=joint.name,
-                role="input",
-                port={"name": f"params.{pname}", "index": [i]},
-            )
-            ctx.board.put(f"param:{pname}", joint.name, block)
 
 
 def gravity_sweeps(
@@ -329,23 +221,14 @@ class ZeroTorqueStep(Step):
             )
 
 
-def _params(options: dict[str, Any]) -> dict[str, Any]:
-    return {"gravity": [float(v) + 0.0 for v in options.get("gravity", DEFAULT_GRAVITY)]}
-
-
 def _gravity(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
-    return SolverSpec("controller", gravity_sweeps(model), {**_params(options), "controller": "gravity"})
-
-
-def default_target(model: RobotModel) -> list[float]:
-    return [float(j.default_position or 0.0) for j in model.movable_joints()]
+    return SolverSpec("controller", gravity_sweeps(model), {**gravity_params(options), "controller": "gravity"})
 
 
 #: Default PD gains (:func:`default_pd_gains`): damping ratio, step fraction c, cap on the natural
 #: frequency (rad/s), and the error (rad or m) whose step response may use PD_LIMIT_SHARE of a
 #: joint's effort and velocity limits.
 PD_DAMPING = 1.0
-PD_STEP_FRACTION = 0.2
 PD_DAMPING_FRACTION = 0.5
 PD_MAX_FREQUENCY = 100.0
 PD_ERROR_REF = 0.1
@@ -354,74 +237,6 @@ PD_LIMIT_SHARE = 0.5
 #: closed-loop mode is bounded.
 PD_SAMPLES = 64
 PD_REGION = 0.5
-#: The control step assumed when none is given (the 1 kHz loop of the sim and kinova_gen3 targets).
-DEFAULT_STEP = 0.001
-
-
-def _sig(v: float, digits: int = 4) -> float:
-    """``v`` rounded to ``digits`` significant digits (deterministic, readable gains)."""
-    return float(f"{v:.{digits - 1}e}") + 0.0
-
-
-def _mass_matrix(model: RobotModel, q: Sequence[float] | np.ndarray) -> np.ndarray:
-    from exsce.model.rigid_body import Dynamics  # the numpy reference dynamics (also the mock arm's)
-
-    return Dynamics(model).mass_matrix(q)
-
-
-def _primes(n: int) -> list[int]:
-    out: list[int] = []
-    k = 2
-    while len(out) < n:
-        if all(k % p for p in out):
-            out.append(k)
-        k += 1
-    return out
-
-
-def sample_configurations(model: RobotModel, center: Sequence[float], radius: float, count: int) -> np.ndarray:
-    """``count`` deterministic configurations (Halton sequence) in the box ``center ± radius``,
-    clipped to the joint limits."""
-    import numpy as np
-
-    joints = model.movable_joints()
-    c = np.asarray(center, dtype=float)
-    lows, highs = c - radius, c + radius
-    for i, j in enumerate(joints):
-        lo, hi = j.limits.lower, j.limits.upper
-        if lo is not None and hi is not None and lo < hi:
-            lows[i], highs[i] = max(lows[i], lo), min(highs[i], hi)
-            if lows[i] > highs[i]:  # the center is outside the limits: keep the given value
-                lows[i] = highs[i] = c[i]
-    out = np.zeros((count, len(joints)))
-    for d, base in enumerate(_primes(len(joints))):
-        for k in range(count):
-            f, r, i = 1.0, 0.0, k + 1
-            while i:
-                f /= base
-                r += f * (i % base)
-                i //= base
-            out[k, d] = lows[d] + r * (highs[d] - lows[d])
-    return out
-
-
-def _cholesky(m: np.ndarray) -> np.ndarray:
-    import numpy as np
-
-    try:
-        return np.linalg.cholesky(m)
-    except np.linalg.LinAlgError:
-        raise UsageError(
-            "pd: no default gains: the mass matrix is singular (massless bodies); give --kp and --kd"
-        ) from None
-
-
-def effective_inertia(m: np.ndarray) -> np.ndarray:
-    """``mᵢ = 1 / (M⁻¹)ᵢᵢ``: the inertia joint i feels when the other joints are free (≤ ``Mᵢᵢ``)."""
-    import numpy as np
-
-    inv_chol = np.linalg.inv(_cholesky(m))
-    return 1.0 / np.einsum("ij,ij->j", inv_chol, inv_chol)
 
 
 def _largest_eigenvalue(chol: np.ndarray, gains: np.ndarray) -> float:
@@ -461,7 +276,7 @@ def default_pd_gains(
 
     if not step > 0.0:
         raise UsageError("pd: the control step must be > 0")
-    m = _mass_matrix(model, q)
+    m = mass_matrix(model, q)
     names = [j.name for j in model.movable_joints()]
     light = [n for n, d in zip(names, np.diag(m), strict=True) if not d > 0.0]
     if light:
@@ -479,20 +294,20 @@ def default_pd_gains(
             w = min(w, PD_LIMIT_SHARE * math.e * velocity / PD_ERROR_REF)
         u.append(w)
     stiffness, damping = diag * np.square(u), 2.0 * PD_DAMPING * diag * np.asarray(u)
-    chols = [_cholesky(_mass_matrix(model, x)) for x in (q, *sample_configurations(model, q, PD_REGION, PD_SAMPLES))]
+    chols = [cholesky(mass_matrix(model, x)) for x in (q, *sample_configurations(model, q, PD_REGION, PD_SAMPLES))]
     fastest = max(_largest_eigenvalue(c, stiffness) for c in chols)
     fastest_damping = max(_largest_eigenvalue(c, damping) for c in chols)
     sigma = min(1.0, PD_STEP_FRACTION / (step * math.sqrt(fastest)), PD_DAMPING_FRACTION / (step * fastest_damping))
     ws = [sigma * w for w in u]
-    kp = [_sig(mii * w * w) for mii, w in zip(diag, ws, strict=True)]
-    kd = [_sig(2.0 * PD_DAMPING * mii * w) for mii, w in zip(diag, ws, strict=True)]
-    return kp, kd, [_sig(w) for w in ws]
+    kp = [sig(mii * w * w) for mii, w in zip(diag, ws, strict=True)]
+    kd = [sig(2.0 * PD_DAMPING * mii * w) for mii, w in zip(diag, ws, strict=True)]
+    return kp, kd, [sig(w) for w in ws]
 
 
 def _pd(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     target = options.get("target")
-    target = default_target(model) if target is None else _per_joint(model, target, "target")
-    params: dict[str, Any] = {**_params(options), "controller": "pd"}
+    target = default_target(model) if target is None else per_joint(model, target, "target")
+    params: dict[str, Any] = {**gravity_params(options), "controller": "pd"}
     given_kp, given_kd = options.get("kp"), options.get("kd")
     if given_kp is None:
         step = float(options.get("step", DEFAULT_STEP))
@@ -515,12 +330,12 @@ def _pd(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
             "natural-frequency": w,
         }
     else:
-        kp = _per_joint(model, given_kp, "kp")
+        kp = per_joint(model, given_kp, "kp")
         if given_kd is None:  # critical damping of each joint's own inertia
-            mii = effective_inertia(_mass_matrix(model, target))
-            kd = [_sig(2.0 * PD_DAMPING * math.sqrt(max(k, 0.0) * float(d))) for k, d in zip(kp, mii, strict=True)]
+            mii = effective_inertia(mass_matrix(model, target))
+            kd = [sig(2.0 * PD_DAMPING * math.sqrt(max(k, 0.0) * float(d))) for k, d in zip(kp, mii, strict=True)]
     if given_kd is not None:
-        kd = _per_joint(model, given_kd, "kd")
+        kd = per_joint(model, given_kd, "kd")
     feedforward = options.get("feedforward", "rne")
     if feedforward not in ("rne", "gravity"):
         raise UsageError(f"pd: feedforward must be rne or gravity, not {feedforward!r}")
@@ -575,19 +390,13 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     sweeps[0].steps.insert(pose_at + 1, VelocityStep())
     sweeps[0].steps.append(CartesianDampingStep(frame))
     params = {
-        **_params(options),
+        **gravity_params(options),
         "controller": "cartesian-damping",
         "end-frame": frame,
         "max-force": fmax,
         "max-velocity": vmax,
     }
     return SolverSpec("controller", sweeps, params)
-
-
-def _cartesian_impedance(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
-    from exsce.synth.cartesian import cartesian_impedance_spec  # numpy: imported only when used
-
-    return cartesian_impedance_spec(model, options)
 
 
 def _zero(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
@@ -600,7 +409,7 @@ register_controller("pd", _pd, "joint-space PD around a target with gravity comp
 register_controller("cartesian-damping", _cartesian, "Cartesian damping of the end frame with gravity compensation")
 register_controller(
     "cartesian-impedance",
-    _cartesian_impedance,
+    cartesian_impedance_spec,
     "Cartesian impedance of the end frame (saturated wrench, null-space posture) with gravity compensation",
 )
 register_controller("zero", _zero, "zero torque")
