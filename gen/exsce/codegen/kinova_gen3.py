@@ -43,6 +43,8 @@ from exsce.targets import target_files
 
 #: Actuators of a Kinova Gen3 7-DoF.
 GEN3_JOINTS = 7
+#: The Gen3's low-level cycle (1 kHz, the mock's step): the step the controller's joint-limit stage assumes.
+GEN3_CYCLE = 0.001
 #: Kinova Gen3 7-DoF hardware limits (ros2_kortex gen3_macro.xacro), used for a joint whose
 #: model gives none: N·m and rad/s (80 °/s large actuators 1-4, 70 °/s small actuators 5-7).
 GEN3_TORQUE_LIMITS = (39.0, 39.0, 39.0, 39.0, 9.0, 9.0, 9.0)
@@ -169,4 +171,6 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         params=params,
         max_values=max([GEN3_JOINTS, *(p["n"] for p in params)]),
         gravity_adapter=prefix != "gen3",
+        joint_limits=f"include/{prefix}_joint_limits.h" in solvers,
+        limit_step=repr(GEN3_CYCLE),
     )

@@ -24,6 +24,7 @@ from exsce.codegen.emit import (
     struct_defaults,
     struct_definitions,
 )
+from exsce.codegen.joint_limits import has_joint_limits, joint_limit_files
 from exsce.codegen.lower import lower
 from exsce.codegen.output import write_tree
 from exsce.codegen.plugins import PluginSet
@@ -374,12 +375,13 @@ def loop_context(
     """Template variables of the sim (and mujoco) loop's run-time inputs: the set-point and
     parameter member tables (``--setpoint``, ``--param``), the trajectory module's prefix, whether
     the controller reads the set-point ``pose`` and (with ``model``) the joints' velocity limits for
-    the pose ramp's guard (-1: none given)."""
+    the pose ramp's guard (-1: none given), and whether it has the joint-limit stage."""
     setpoint = _struct_members(controller, "setpoint", "setpoint")
     params = _struct_members(controller, "params", "params")
     velocity = [] if model is None else [j.limits.velocity for j in model.movable_joints()]
     read = {b.port.get("name") for b in controller.data.values() if b.port}
     return {
+        "joint_limits": has_joint_limits(controller),
         "reads_pose": "setpoint.pose" in read,
         "velocity_limits": _c_list([v if v is not None and v > 0 else -1.0 for v in velocity]),
         "traj": prefix,
@@ -551,6 +553,8 @@ def project_files(
             chosen.append("aba")
         if "rne" not in chosen:  # the trajectory module's effort check
             chosen.append("rne")
+        if "crba" not in chosen:  # the joint-limit stage's hybrid dynamics
+            chosen.append("crba")
         options = {"gravity": list(gravity), "step": (sim or SimOptions()).step, **(controller_options or {})}
         if end_frame is not None:
             options.setdefault("end-frame", end_frame)
@@ -582,6 +586,7 @@ def project_files(
         from exsce.codegen.trajectory import trajectory_files
 
         files.update(trajectory_files(model, gen.prefix, gen.header_name))
+        files.update(joint_limit_files(model, extra[0], gen.prefix, gen.header_name, _env))
     if target == "print":
         files["main.c"] = _print_main(model, gen, solver, precision)
         main_sources, run_hint = "main.c", "./build/main < states.txt"

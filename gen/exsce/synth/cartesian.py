@@ -24,6 +24,7 @@ from exsce.synth.inertia import (
     sample_configurations,
     sig,
 )
+from exsce.synth.joint_limits import with_joint_limits
 from exsce.synth.setpoint import ParamSpec, SetpointStep, default_target, gravity_params, per_joint
 from exsce.synth.solvers import default_end_frame
 from exsce.synth.steps import (
@@ -442,7 +443,8 @@ def cartesian_impedance_spec(model: RobotModel, options: dict[str, Any]) -> Solv
         "d_ns": ("damping", gains["d_ns"], "null-space posture damping, N·m·s/rad or N·s/m"),
         "lambda": ("scalar", [lam], "damping λ of N = I - J^T (J J^T + λ² I)^-1 J", ()),
     }
-    setpoint = SetpointStep({"pose": pose0}, params)
+    limits: dict[str, Any] = {}
+    setpoint = SetpointStep({"pose": pose0}, with_joint_limits(model, options, "cartesian-impedance", params, limits))
     rne = feedforward == "rne"
     out = [
         JointStateStep(("q", "qd")),
@@ -479,5 +481,6 @@ def cartesian_impedance_spec(model: RobotModel, options: dict[str, Any]) -> Solv
             "step": step,
             "gain-configuration": [sig(float(v)) for v in gain_configuration(model, posture, frame)],
         },
+        **limits,
     }
     return SolverSpec("controller", sweeps, info)

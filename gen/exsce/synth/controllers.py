@@ -57,8 +57,10 @@ from exsce.synth.inertia import (
     sample_configurations,
     sig,
 )
+from exsce.synth.joint_limits import with_joint_limits
 from exsce.synth.setpoint import (
     CONTROLLER_GROUPS,
+    ParamSpec,
     SetpointStep,
     default_target,
     gravity_params,
@@ -340,13 +342,11 @@ def _pd(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     if feedforward not in ("rne", "gravity"):
         raise UsageError(f"pd: feedforward must be rne or gravity, not {feedforward!r}")
     params.update({"kp": kp, "kd": kd, "target": target, "feedforward": feedforward})
-    setpoint = SetpointStep(
-        {"q": target},
-        {
-            "kp": ("stiffness", kp, "proportional gains, N·m/rad or N/m"),
-            "kd": ("damping", kd, "derivative gains, N·m·s/rad or N·s/m"),
-        },
-    )
+    gains: dict[str, ParamSpec] = {
+        "kp": ("stiffness", kp, "proportional gains, N·m/rad or N/m"),
+        "kd": ("damping", kd, "derivative gains, N·m·s/rad or N·s/m"),
+    }
+    setpoint = SetpointStep({"q": target}, with_joint_limits(model, options, "pd", gains, params))
     if feedforward == "gravity":
         sweeps = gravity_sweeps(model, extra_inward=[JointPDStep()], setpoint=setpoint)
     else:
@@ -379,12 +379,12 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
     fmax, vmax = float(options.get("max-force", 2.0)), float(options.get("max-velocity", 0.1))
     if not (vmax > 0.0 and fmax >= 0.0):
         raise UsageError("cartesian-damping: max-velocity must be > 0 and max-force >= 0")
-    setpoint = SetpointStep(
-        params={
-            "max_force": ("force", [fmax], "F_max: the damping force's bound (reached at max_velocity), N", ()),
-            "max_velocity": ("velocity", [vmax], "v_max: the end frame's speed at which the force is F_max, m/s", ()),
-        }
-    )
+    limits: dict[str, Any] = {}
+    damping: dict[str, ParamSpec] = {
+        "max_force": ("force", [fmax], "F_max: the damping force's bound (reached at max_velocity), N", ()),
+        "max_velocity": ("velocity", [vmax], "v_max: the end frame's speed at which the force is F_max, m/s", ()),
+    }
+    setpoint = SetpointStep(params=with_joint_limits(model, options, "cartesian-damping", damping, limits))
     sweeps = gravity_sweeps(model, setpoint=setpoint)
     pose_at = next(k for k, st in enumerate(sweeps[0].steps) if isinstance(st, PoseStep))
     sweeps[0].steps.insert(pose_at + 1, VelocityStep())
@@ -395,6 +395,7 @@ def _cartesian(model: RobotModel, options: dict[str, Any]) -> SolverSpec:
         "end-frame": frame,
         "max-force": fmax,
         "max-velocity": vmax,
+        **limits,
     }
     return SolverSpec("controller", sweeps, params)
 
