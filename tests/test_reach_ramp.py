@@ -134,15 +134,17 @@ def test_the_ramped_reach_arrives_within_the_velocity_limits(sim, pin, name, tmp
     print("\n" + _measured[name])
 
 
-def test_the_old_step_exceeds_the_velocity_limits(stepping, pin, tmp_path):
+def test_the_old_step_rides_the_joint_limit_stage(stepping, pin, tmp_path):
     """--pose-speed 0 (the binding's pose_speed 0): the set-point is the goal from the first cycle, and the
-    arm flies to it past the joints' velocity limits: what the ramp is for (and what the test above catches)."""
+    controller asks for more than the joints' velocity limits (1.5 to 5.7 x before the joint-limit stage):
+    the stage holds the fastest joint at its bound, 0.95 of the limit (targets/sim/README.md); the ramp
+    keeps the stage idle."""
     worst = 0.0
     for name in ("k:obj-box", "k:obj-bottle"):
         rec, log, _, goal = _reach(stepping, pin, name, tmp_path / name[2:])
         np.testing.assert_allclose(np.column_stack([log["xref"], log["yref"], log["zref"]])[0], goal, atol=1e-12)
         worst = max(worst, float(np.max(np.max(np.abs(rec.qd), axis=0) / pin.velocity_limit)))
-    assert worst > 1.5
+    assert 0.94 < worst <= 0.95 + 1e-5
 
 
 def test_the_ramp_turns_at_the_angular_speed(sim, pin, tmp_path):

@@ -172,8 +172,11 @@ def test_gen3_joint_pd_converges(tmp_path):
 
 
 def test_effort_limits_are_clamped_and_reported(tmp_path):
-    # kd 1 on the wrist (effective inertia ~2e-4 kg m², h = 1 ms) is far too stiff: flagged unstable (exit 4)
-    generate(tmp_path, "--controller", "pd", "--kp", "400", "--kd", "1", "--q-target", *["1.0"] * 7)
+    # kd 1 on the wrist (effective inertia ~2e-4 kg m², h = 1 ms) is far too stiff: flagged unstable (exit 4);
+    # without the joint-limit stage, which would keep the command within the effort limits (and the loop calm)
+    generate(
+        tmp_path, "--controller", "pd", "--kp", "400", "--kd", "1", "--q-target", *["1.0"] * 7, "--joint-limits", "off"
+    )
     out, data, _ = run(build_project(tmp_path), "--duration", "0.05", status=4)
     assert '"result": "unstable"' in out.splitlines()[-1]
     _, _, _, tau = split(data, 7)

@@ -116,10 +116,11 @@ def test_a_1_rad_target_step_is_rate_limited_and_reached(pd_main):
 
 
 def test_the_same_step_as_a_raw_set_point_is_not_rate_limited(pd_main):
-    """What --target prevents: the 1 rad step given as a raw q* clamps and exceeds the velocity limits."""
+    """What --target prevents: the 1 rad step given as a raw q* asks for more than the velocity limits; only
+    the controller's joint-limit stage (targets/sim/README.md) holds the joints at its bound, 0.95 of them."""
     goal = [v + 1.0 for v in Q0]
     res, cols, _ = run(pd_main, "--setpoint", "q=" + ",".join(map(str, goal)), "--duration", "1")
-    assert res["clamped"] > 0 and np.max(np.abs(cols["qd"]) / VELOCITY) > 1.0
+    assert res["joint_limited"] > 0 and 0.94 < np.max(np.abs(cols["qd"]) / VELOCITY) <= 0.95 + 1e-5
     assert np.all(cols["qref"] == np.array(goal))  # the raw member reached the controller
 
 
@@ -207,7 +208,7 @@ def test_param_changes_the_gains_without_regenerating(pd_main):
     _, _, err = run(pd_main, "--param", "kp=1,2", status=1)
     assert "kp: expected 1 or 7 comma-separated numbers" in err
     _, _, err = run(pd_main, "--param", "gain=1", status=1)
-    assert "unknown parameter (the controller has kp, kd)" in err
+    assert "unknown parameter (the controller has kp, kd, qd_max, q_min, q_max, qdd_brake, tau_max)" in err
 
 
 def test_the_mujoco_target_follows_the_same_trajectory(tmp_path):

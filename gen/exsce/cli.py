@@ -173,7 +173,16 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
     return 0
 
 
-CONTROLLER_OPTIONS = ("controller", "kp", "kd", "q_target", "max_force", "max_velocity", "max_moment")
+CONTROLLER_OPTIONS = (
+    "controller",
+    "kp",
+    "kd",
+    "q_target",
+    "max_force",
+    "max_velocity",
+    "max_moment",
+    "joint_limits",
+)
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
 
 
@@ -189,6 +198,8 @@ def _controller_options(args: argparse.Namespace) -> dict:
         options["max-velocity"] = args.max_velocity
     if args.max_moment is not None:
         options["max-moment"] = args.max_moment
+    if args.joint_limits is not None:
+        options["joint-limits"] = args.joint_limits
     return options
 
 
@@ -490,6 +501,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-moment", type=float, metavar="NM", help="cartesian-impedance: moment limit in N·m (default 3)"
     )
     s.add_argument("--max-velocity", type=float, metavar="M_S", help="cartesian-damping: m/s (default 0.1)")
+    s.add_argument(
+        "--joint-limits",
+        choices=("on", "off"),
+        help="pd, cartesian-damping, cartesian-impedance: the joint-limit stage that keeps |qd|, q and tau "
+        "within the model's limits (default on; targets/sim/README.md)",
+    )
     s = p.add_argument_group("mujoco target: the world (default: the robot alone on a ground plane)")
     s.add_argument(
         "--world", type=Path, metavar="WORLD_FILE", help="world file (exsce-env world): plan, objects, robot"

@@ -33,6 +33,11 @@ controller               tau (the command, before the target clamps it to the ef
 ``zero``                 ``0`` (the robot falls; for tests)
 =======================  ===================================================================
 
+``pd``, ``cartesian-damping`` and ``cartesian-impedance`` declare the joint-limit stage (option
+``joint-limits``, default on; :mod:`exsce.synth.joint_limits`): its bounds are members of their params
+struct, and the targets' loops run the generated ``<prefix>_joint_limits`` on their command, which keeps
+``|qd|``, ``q`` and ``tau`` within the model's limits by construction (targets/sim/README.md).
+
 Add your own with :func:`register_controller` (see :mod:`exsce.plugins`).
 """
 
