@@ -41,10 +41,10 @@ from exsce.errors import UsageError
 CONTROLLER_OPTIONS: dict[str, frozenset[str]] = {
     "gravity": frozenset(),
     "zero": frozenset(),
-    "pd": frozenset({"kp", "kd", "target", "feedforward"}),
-    "cartesian-damping": frozenset({"max-force", "max-velocity", "end-frame"}),
+    "pd": frozenset({"kp", "kd", "target", "feedforward", "joint-limits"}),
+    "cartesian-damping": frozenset({"max-force", "max-velocity", "end-frame", "joint-limits"}),
     "cartesian-impedance": frozenset(
-        {"max-force", "max-moment", "lambda", "posture", "target", "feedforward", "end-frame"}
+        {"max-force", "max-moment", "lambda", "posture", "target", "feedforward", "end-frame", "joint-limits"}
         | {"k-lin", "d-lin", "k-ang", "d-ang", "k-ns", "d-ns"}
     ),
 }
