@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from exsce import __version__
+from exsce.codegen.trajectory import module_context
 from exsce.ir import Algorithm
 from exsce.model.index import RobotModel
 
@@ -36,13 +36,7 @@ def joint_limit_files(
         for i, j in enumerate(model.movable_joints())
     ]
     common = {
-        "version": __version__,
-        "model": model.name,
-        "prefix": prefix,
-        "macro": prefix.upper(),
-        "header": header,
-        "dof": model.dof,
-        "joints": [j.name for j in model.movable_joints()],
+        **module_context(model, prefix, header),
         "aba": f"{prefix}_aba",
         "rne": f"{prefix}_rne",
         "crba": f"{prefix}_crba",

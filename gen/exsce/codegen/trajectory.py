@@ -74,6 +74,19 @@ def _c(v: float) -> str:
     return repr(float(v) + 0.0)
 
 
+def module_context(model: RobotModel, prefix: str, header: str) -> dict[str, object]:
+    """The template variables every generated support module of the solvers library shares."""
+    return {
+        "version": __version__,
+        "model": model.name,
+        "prefix": prefix,
+        "macro": prefix.upper(),
+        "header": header,
+        "dof": model.dof,
+        "joints": [j.name for j in model.movable_joints()],
+    }
+
+
 def trajectory_files(model: RobotModel, prefix: str, header: str) -> dict[str, str]:
     """``include/<prefix>_trajectory.h`` and ``src/<prefix>_trajectory.c`` (they call ``<prefix>_rne``)."""
     from exsce.codegen.project import _env
@@ -98,16 +111,7 @@ def trajectory_files(model: RobotModel, prefix: str, header: str) -> dict[str, s
         f"acceleration = min({ACCELERATION_CAP:g}, {EFFORT_SHARE:g} effort_i / M_ii(q_default)) (no model gives one);"
     )
     doc.append(f"velocity without a model limit: {DEFAULT_VELOCITY:g}")
-    common = {
-        "version": __version__,
-        "model": model.name,
-        "prefix": prefix,
-        "macro": prefix.upper(),
-        "header": header,
-        "dof": model.dof,
-        "joints": [j.name for j in joints],
-        "effort_share": repr(EFFORT_SHARE),
-    }
+    common = {**module_context(model, prefix, header), "effort_share": repr(EFFORT_SHARE)}
     h = _env.get_template("trajectory.h.j2").render(**common)
     c = _env.get_template("trajectory.c.j2").render(
         **common,
