@@ -147,11 +147,13 @@ def test_reach_brings_the_end_frame_to_the_goal(sim, tmp_path):
 
 
 def test_a_too_stiff_gain_is_recorded_with_the_unclamped_commands(sim, tmp_path):
-    """kp = 3000 at run time (no rebuild): main calls the loop unstable; the run is still recorded, with
-    commands and velocities beyond the vendor URDF's limits (clamped in the simulation, not in tau)."""
+    """kp = 3000 at run time (no rebuild), the joint-limit stage's bounds lifted (its params, also at run
+    time): main calls the loop unstable; the run is still recorded, with commands and velocities beyond
+    the vendor URDF's limits (clamped in the simulation, not in tau)."""
     fk = PinGen3()
     goal = (0.3, 0.5, 0.1, 1.4, 0.1, 0.7, 0.2)
-    seg = Segment("move", "move", 1.0, "m-start", "m-end", q_goal=goal, params={"kp": (3000.0,)})
+    lifted = {"tau_max": (1e30,), "qd_max": (1e30,), "q_min": (-1e30,), "q_max": (1e30,)}
+    seg = Segment("move", "move", 1.0, "m-start", "m-end", q_goal=goal, params={"kp": (3000.0,), **lifted})
     rec = sim.run(RunPlan(Q0, (seg,)), tmp_path)
     assert rec.failure == "" and any("unstable" in n for n in rec.notes)
     assert rec.clamped > 0 and rec.events["m-end"] == 1.0
