@@ -92,7 +92,7 @@ def test_broken_json(tmp_path: Path) -> None:
     bad.write_text('{"@context": [}')
     r = run_cli("gherkin", bad, "-o", tmp_path / "out")
     assert r.returncode == 2
-    assert f"{bad}: is not valid JSON: Expecting value at line 1, column 15" in r.stderr
+    assert f"{bad}:1:15: not valid JSON: Expecting value" in r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "out").exists()
 
 

@@ -222,7 +222,7 @@ def test_bad_input_exits_2_and_writes_nothing(case, tmp_path, capsys):
         args, expect = ["--world", str(tmp_path / "nope.world")], "no such world file"
     elif case == "broken-world":
         xml.write_text('{"world": "x"\n')
-        args, expect = ["--world", str(xml)], "cannot read world file"
+        args, expect = ["--world", str(xml)], "w.xml:2:1: not valid JSON"
     elif case == "missing-mjcf":
         args, expect = ["--mjcf", str(tmp_path / "nope.xml")], "no such MJCF file"
     elif case == "no-robot":

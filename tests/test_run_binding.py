@@ -89,7 +89,7 @@ def test_a_missing_file_or_bad_json_is_one_line(folder: Path) -> None:
     bad = folder / "bad.json"
     bad.write_text("{")
     (line,) = problems(bad)
-    assert line.startswith(f"{bad}: cannot read the binding file")
+    assert line == f"{bad}:1:2: not valid JSON: Expecting property name enclosed in double quotes"
 
 
 def test_every_structural_problem_is_one_line_naming_file_and_key(folder: Path) -> None:

@@ -37,6 +37,8 @@ EPS = 1e-9
 PARALLEL_TOL = 1e-6
 FIT_TOL = 1e-6
 HINT = " (--clip-openings cuts it to the wall)"
+#: Largest magnitude of a number in a plan (m or rad) and of a frame's position in the world (m).
+LIMIT = 1e6
 
 
 def transform(x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
@@ -329,7 +331,7 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
         t_wrt = 0.0
         if wrt.space is not None:
             ref = spaces.get(wrt.space)
-            if ref is None:  # an earlier error (unknown or unplaced space)
+            if ref is None or (wrt.wall is not None and not ref.walls):  # an earlier error: unknown, unplaced, unbuilt
                 continue
             parent = ref.frame if wrt.wall is None else ref.walls[wrt.wall].frame
             t_wrt = ref.thickness
@@ -340,6 +342,7 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
         yaw = v(pose.angle) + (math.pi if wall_to_wall and not pl.not_aligned else 0.0)
         local = transform(v(pose.x), y, 0.0, yaw) @ np.linalg.inv(of_local)
         world = add(f"{s.name}-frame", parent, local)
+        _check_position(world, where, s.name, problems)
         for w in walls:
             local_w = w.world
             w.world = add(w.frame, f"{s.name}-frame", local_w)
@@ -352,6 +355,7 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
             parent_f = sg.frame if f.wrt_wall is None or not walls else walls[f.wrt_wall].frame
             fp = f.pose
             fw = add(f"{s.name}-{f.name}-frame", parent_f, transform(v(fp.x), v(fp.y), v(fp.z), v(fp.angle)))
+            _check_position(fw, str(f.where), node, problems)
             z0 = float(fw[2, 3])
             features.append(FeatureGeom(f"{s.name}-{f.name}", f.kind, s.name, fw, fpts, z0, z0 + fh))
     if problems:
@@ -361,6 +365,13 @@ def build(plan: P.Plan, clip_openings: bool = False) -> Geometry:
     if problems:
         raise ModelError(problems)
     return Geometry(plan.name, frames, list(spaces.values()), features, [o for o in openings if o is not None])
+
+
+def _check_position(world: np.ndarray, where: str, node: str, problems: list[Problem]) -> None:
+    """A frame placed beyond :data:`LIMIT` from the world origin is a problem (precision is lost there)."""
+    x, y, z = (float(v) for v in world[:3, 3])
+    if not max(abs(x), abs(y), abs(z)) <= LIMIT:
+        problems.append(Problem(where, node, f"placed at ({x:g}, {y:g}, {z:g}) m, beyond {LIMIT:g} m of the origin"))
 
 
 def _fits(wall: Wall, c: Cut, clip: bool) -> bool:

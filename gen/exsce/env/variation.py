@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from exsce.env import plan as P
-from exsce.env.geometry import build
+from exsce.env.geometry import LIMIT, build
 from exsce.env.language import ANGLE_UNITS, LENGTH_UNITS, load_plan, parse, read_plan, where
 from exsce.env.outputs.staging import staging_folder
 from exsce.env.writer import write
@@ -46,7 +46,11 @@ def _number(n: Any, kind: P.Kind, node: str, where_: str) -> float:
     unit = n.unit or ("m" if kind == "length" else "deg")
     if unit not in table:
         raise ModelError([Problem(where_, node, f"expected a {kind}, got unit '{unit}'")])
-    return float(n.value) * table[unit]
+    value = float(n.value) * table[unit]
+    if not abs(value) <= LIMIT:  # infinity (1e999) too
+        msg = f"{n.value:g} {unit}: must be finite and at most {LIMIT:g} (m, rad) in magnitude"
+        raise ModelError([Problem(where_, node, msg)])
+    return value
 
 
 def sample(d: Draw, rng: np.random.Generator) -> float:
@@ -69,8 +73,12 @@ def sample(d: Draw, rng: np.random.Generator) -> float:
     raise ModelError([Problem(d.where, d.node, "normal distribution: bounds too narrow")])
 
 
-def _check(dist: Any, node: str, where_: str) -> None:
+def _check(dist: Any, kind: P.Kind, node: str, where_: str) -> None:
     cls = dist.__class__.__name__
+    numbers = [*getattr(dist, "values", []), *(p.value for p in getattr(dist, "pairs", []))]
+    numbers += [getattr(dist, a) for a in ("low", "high", "mean", "std") if getattr(dist, a, None) is not None]
+    for n in numbers:
+        _number(n, kind, node, where_)
     if cls == "Discrete":
         total = sum(float(p.prob) for p in dist.pairs)
         if not math.isclose(total, 1.0, rel_tol=0, abs_tol=1e-9) or any(float(p.prob) < 0 for p in dist.pairs):
@@ -159,8 +167,8 @@ def draws(plan: P.Plan, model: Any, file: str) -> list[Draw]:
             if found is None:
                 problems.append(Problem(w, node, "no such element or attribute in the plan"))
                 continue
-            _check(dist, node, w)
             o, attr, kind = found
+            _check(dist, kind, node, w)
             out.append(Draw(node, w, kind, _setter(o, attr), dist))
     if problems:
         raise ModelError(problems)

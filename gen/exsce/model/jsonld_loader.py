@@ -27,6 +27,7 @@ import rdflib
 from rdflib.plugins.shared.jsonld.context import Context
 
 from exsce.errors import ModelError, Problem, Severity
+from exsce.inputs import loads, read_text
 from exsce.model import contexts
 from exsce.model.vocab import KC
 
@@ -114,24 +115,22 @@ DIRECTORY_MESSAGE = "is a directory, not a model file"
 
 
 def read_json_file(path: Path) -> Any:
-    """Parse a JSON file, turning syntax errors into a :class:`ModelError`."""
+    """Parse a JSON file (:mod:`exsce.inputs`), turning every problem into a :class:`ModelError`."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path)
     except FileNotFoundError:
         raise ModelError([Problem(str(path), "", "no such file")]) from None
     except IsADirectoryError:
         raise ModelError([Problem(str(path), "", DIRECTORY_MESSAGE)]) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise ModelError([Problem(str(path), "", f"cannot be read: {exc}")]) from None
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as exc:
-        hint = ""
-        if text.lstrip().startswith("<") or path.suffix.lower() in (".urdf", ".xml", ".xacro"):
-            hint = "; it looks like a URDF (XML) file: give it with --urdf FILE"
-        raise ModelError(
-            [Problem(str(path), "", f"is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno}{hint}")]
-        ) from None
+        return loads(text, str(path))
+    except ModelError as exc:
+        if not (text.lstrip().startswith("<") or path.suffix.lower() in (".urdf", ".xml", ".xacro")):
+            raise
+        hint = "; it looks like a URDF (XML) file: give it with --urdf FILE"
+        raise ModelError([Problem(p.file, p.node, p.message + hint) for p in exc.problems]) from None
 
 
 def load_jsonld_files(

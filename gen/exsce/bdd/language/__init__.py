@@ -14,6 +14,7 @@ is ``<template IRI>/<name>``; set members are the set's namespace + member name.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cache
@@ -25,6 +26,7 @@ from textx.metamodel import TextXMetaModel
 
 from exsce.bdd.vocab import EXPORT_CONTEXTS, PREFIXES
 from exsce.errors import ModelError, Problem
+from exsce.inputs import position, read_text
 
 HERE = Path(__file__).resolve().parent
 #: prefixes the metamodel contexts define: a model namespace with one of these names is renamed
@@ -73,18 +75,42 @@ def metamodel() -> TextXMetaModel:
     return metamodel_from_file(str(HERE / "bdd.tx"), autokwd=True)
 
 
+#: Deepest nesting of braces (templates, ``for all``, ``such that``, literal sets) the text syntax accepts.
+MAX_NESTING = 32
+#: What changes the nesting: strings and comments (skipped; an unterminated one runs to the end) and braces.
+_NESTING = re.compile(r"""'[^'\\]*(?:\\.[^'\\]*)*'?|"[^"\\]*(?:\\.[^"\\]*)*"?|//[^\n]*|/\*[\s\S]*?(?:\*/|\Z)|[{}]""")
+
+
+def check_nesting(text: str, file: str) -> None:
+    """Refuse text whose braces nest deeper than :data:`MAX_NESTING` (the parser would exhaust Python's stack)."""
+    depth = 0
+    for m in _NESTING.finditer(text):
+        token = m.group()
+        if token == "{":
+            depth += 1
+            if depth > MAX_NESTING:
+                line, col = position(text, m.start())
+                raise ModelError([Problem(f"{file}:{line}:{col}", "", f"nested deeper than {MAX_NESTING} levels")])
+        elif token == "}":
+            depth -= 1
+
+
 def parse_file(path: Path) -> Any:
     """The textX model of ``path``; syntax errors → :class:`ModelError` at ``file:line:column``."""
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelError([Problem(str(path), "", f"cannot read: {getattr(exc, 'strerror', None) or exc}")]) from None
+        text = read_text(path)
+    except OSError as exc:
+        raise ModelError([Problem(str(path), "", f"cannot read: {exc.strerror or exc}")]) from None
+    check_nesting(text, str(path))
     try:
-        return metamodel().model_from_str(text, file_name=str(path))
+        model = metamodel().model_from_str(text, file_name=str(path))
     except TextXError as exc:
         msg = str(getattr(exc, "message", exc)).split(" => ")[0]
         msg = msg.split(": ", 1)[-1] if msg.startswith(str(path)) else msg
         raise ModelError([Problem(f"{path}:{exc.line or 0}:{exc.col or 0}", "", f"syntax error: {msg}")]) from None
+    if isinstance(model, str):  # textX's result for a model with nothing in it
+        raise ModelError([Problem(f"{path}:1:1", "", "nothing to read: the file is empty or holds only comments")])
+    return model
 
 
 @dataclass

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -31,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from exsce.errors import ExsceError, Problem, UsageError
+from exsce.inputs import Checker, read_json
 
 #: Default tolerances: near (m), goal_time (s, limit of a move/reach), settle (s after each behaviour),
 #: configuration (rad, "is at configuration"), goal (m, the driver's reach goal tolerance),
@@ -131,47 +131,20 @@ class Binding:
         return None
 
 
-class _Checker:
-    def __init__(self, file: Path) -> None:
-        self.file = file
-        self.problems: list[Problem] = []
-
-    def error(self, node: str, message: str) -> None:
-        self.problems.append(Problem(str(self.file), node, message))
-
-    def vec(self, node: str, value: Any, n: int, what: str) -> tuple[float, ...] | None:
-        ok = isinstance(value, list) and len(value) == n
-        ok = ok and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)
-        if not ok:
-            self.error(node, f"{what} must be a list of {n} finite numbers, not {json.dumps(value)}")
-            return None
-        return tuple(float(v) for v in value)
-
-    def obj(self, node: str, value: Any) -> dict[str, Any]:
-        if not isinstance(value, dict):
-            self.error(node, f"must be a JSON object, not {json.dumps(value)}")
-            return {}
-        return value
-
-    def unknown(self, node: str, spec: Mapping[str, Any], allowed: set[str]) -> None:
-        for k in sorted(set(spec) - allowed):
-            self.error(f"{node}.{k}" if node else k, f"unknown key (allowed: {', '.join(sorted(allowed))})")
-
-
 def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
     """Read and check a binding file; ``world`` (a floor-plan variant's world file) replaces its ``world``."""
     file = Path(path)
-    c = _Checker(file)
+    c = Checker(file)
     try:
-        spec = json.loads(file.read_text(encoding="utf-8"))
+        spec = read_json(file, UsageError)
     except FileNotFoundError:
         raise UsageError([Problem(str(file), "", "binding file not found")]) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise UsageError([Problem(str(file), "", f"cannot read the binding file: {exc}")]) from None
+    except OSError as exc:
+        raise UsageError([Problem(str(file), "", f"cannot read the binding file: {exc.strerror or exc}")]) from None
     if not isinstance(spec, dict):
         raise UsageError([Problem(str(file), "", "a binding file is a JSON object")])
     c.unknown("", spec, _TOP)
-    prefixes = {str(k): str(v) for k, v in c.obj("prefixes", spec.get("prefixes", {})).items()}
+    prefixes = {k: c.text(f"prefixes.{k}", v, "") for k, v in c.obj("prefixes", spec.get("prefixes", {})).items()}
 
     def expand(key: str) -> str:
         prefix, sep, local = key.partition(":")
@@ -229,8 +202,8 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
             if any(a >= b for a, b in zip(lo, hi, strict=True)):
                 c.error(f"{node}.box", f"min {list(lo)} must be below max {list(hi)} on every axis")
             else:
-                frame = w.get("frame", "world")
-                workspaces[expand(key)] = WorkspaceBinding(key, lo, hi, str(frame))  # type: ignore[arg-type]
+                frame = c.text(f"{node}.frame", w.get("frame"), "world")
+                workspaces[expand(key)] = WorkspaceBinding(key, lo, hi, frame)  # type: ignore[arg-type]
 
     configurations: dict[str, tuple[float, ...]] = {}
     names: dict[str, str] = {}
@@ -250,6 +223,8 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
             c.error(f"controllers.{key}.controller", "missing: the controller's name (e.g. pd)")
         controllers[key] = {k: v for k, v in ctl.items() if v is not None}
 
+    variants = c.obj("variants", spec.get("variants") or {})
+    name = c.text("binding", spec.get("binding"), "") or file.stem
     tolerances = dict(DEFAULT_TOLERANCES)
     for key, v in c.obj("tolerances", spec.get("tolerances", {})).items():
         if key not in DEFAULT_TOLERANCES:
@@ -262,7 +237,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
         raise UsageError(c.problems)
     return Binding(
         file,
-        str(spec.get("binding") or file.stem),
+        name,
         world_file,
         prefixes,
         agents,
@@ -271,7 +246,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
         configurations,
         controllers,
         tolerances,
-        dict(spec.get("variants") or {}),
+        dict(variants),
         names,
     )
 
@@ -285,7 +260,7 @@ def resolve(binding: Binding, world: Any) -> Binding:
     """
     from exsce.env.world.world import frame_pose
 
-    c = _Checker(binding.file)
+    c = Checker(binding.file)
     instances = {i.name: i for i in world.instances}
 
     def pose_of(node: str, frame: str) -> np.ndarray | None:

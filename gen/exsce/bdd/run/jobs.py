@@ -242,12 +242,14 @@ def find_binding(given: Path | None, inputs: Sequence[Path]) -> tuple[Path | Non
 
 
 def _read_json(path: Path) -> tuple[Any, str | None]:
+    from exsce.inputs import read_json
+
     try:
-        return json.loads(path.read_text(encoding="utf-8")), None
+        return read_json(path, UsageError), None
     except OSError as exc:
         return None, f"{path}: cannot read: {exc.strerror or exc}"
-    except ValueError as exc:
-        return None, f"{path}: not JSON: {exc}"
+    except ExsceError as exc:
+        return None, exc.render()
 
 
 def _relocate(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any]:

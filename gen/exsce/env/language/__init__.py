@@ -15,7 +15,9 @@ from textx import TextXError, get_location, metamodel_from_file
 from textx.metamodel import TextXMetaModel
 
 from exsce.env import plan as P
+from exsce.env.geometry import CIRCLE_SEGMENTS, LIMIT
 from exsce.errors import ModelError, Problem
+from exsce.inputs import read_text
 
 HERE = Path(__file__).resolve().parent
 LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
@@ -35,21 +37,27 @@ def where(obj: Any, file: str) -> P.Where:
     return P.Where(file, int(loc.get("line") or 0), int(loc.get("col") or 0))
 
 
-def parse(mm_name: str, path: Path | None = None, text: str | None = None, file: str = "") -> Any:
-    """Parse ``path`` (or ``text``) with a metamodel; syntax errors become :class:`ModelError`."""
+def read_source(path: Path) -> str:
+    """The text of a floor-plan or variation file; unreadable or not UTF-8 → :class:`ModelError`."""
     try:
-        if text is not None:
-            return metamodel(mm_name).model_from_str(text, file_name=file or None)
-        assert path is not None
-        return metamodel(mm_name).model_from_file(str(path))
-    except TextXError as exc:
-        loc = P.Where(file or str(path or ""), exc.line or 0, exc.col or 0)
-        msg = str(getattr(exc, "message", exc))
-        msg = msg.split(" => ")[0] if " => " in msg else msg
-        msg = msg.split(": ", 1)[-1] if msg.startswith(("None:", str(path))) else msg
-        raise ModelError([Problem(str(loc), "", f"syntax error: {msg}")]) from None
+        return read_text(path)
     except OSError as exc:
         raise ModelError([Problem(str(path), "", f"cannot read: {exc.strerror}")]) from None
+
+
+def parse(mm_name: str, path: Path | None = None, text: str | None = None, file: str = "") -> Any:
+    """Parse ``path`` (or ``text``) with a metamodel; syntax errors become :class:`ModelError`."""
+    if text is None:
+        assert path is not None
+        text, file = read_source(path), str(path)
+    try:
+        return metamodel(mm_name).model_from_str(text, file_name=file or None)
+    except TextXError as exc:
+        loc = P.Where(file, exc.line or 0, exc.col or 0)
+        msg = str(getattr(exc, "message", exc))
+        msg = msg.split(" => ")[0] if " => " in msg else msg
+        msg = msg.split(": ", 1)[-1] if msg.startswith(("None:", f"{file}:")) else msg
+        raise ModelError([Problem(str(loc), "", f"syntax error: {msg}")]) from None
 
 
 class _Reader:
@@ -69,7 +77,12 @@ class _Reader:
         if q.unit not in table:
             self.error(q, node, f"expected a {kind} ({', '.join(table)}), got unit '{q.unit}'")
             return 0.0
-        return float(q.value) * table[q.unit]
+        value = float(q.value) * table[q.unit]
+        if not abs(value) <= LIMIT:  # infinity (1e999) too
+            si = "m" if kind == "length" else "rad"
+            self.error(q, node, f"{q.value:g} {q.unit}: must be finite and at most {LIMIT:g} {si} in magnitude")
+            return 0.0
+        return value
 
     def num(self, v: Any, kind: P.Kind, node: str) -> P.Num:
         if v is None:
@@ -310,8 +323,6 @@ def check_references(plan: P.Plan) -> list[Problem]:
         if isinstance(sp.shape, P.Rectangle):
             return 4
         if isinstance(sp.shape, P.Circle):
-            from exsce.env.geometry import CIRCLE_SEGMENTS
-
             return CIRCLE_SEGMENTS
         return len(sp.shape.points)
 
@@ -375,8 +386,4 @@ def load_plan(path: str | Path) -> P.Plan:
     """Load a floor plan file (v1 or v2 syntax, chosen by the suffix)."""
     path = Path(path)
     syntax = syntax_of(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ModelError([Problem(str(path), "", f"cannot read: {exc.strerror}")]) from None
-    return read_plan(text, str(path), syntax)
+    return read_plan(read_source(path), str(path), syntax)

@@ -101,10 +101,17 @@ def set_pose(el: ET.Element, m: np.ndarray) -> None:
 
 
 def check_q0(model: RobotModel, q0: Sequence[float] | None) -> list[float]:
-    """``q0`` as a list of ``model.dof`` floats (zeros when None)."""
+    """``q0`` as a list of ``model.dof`` finite floats (zeros when None)."""
     if q0 is None:
         return [0.0] * model.dof
-    q = [float(v) for v in q0]
+    try:
+        if isinstance(q0, (str, bytes, Mapping)) or any(isinstance(v, (bool, str, bytes)) for v in q0):
+            raise TypeError
+        q = [float(v) for v in q0]
+    except (TypeError, ValueError, OverflowError):
+        raise UsageError(f"{model.name}: initial joint positions are a list of numbers, not {q0!r:.60}") from None
+    if not all(math.isfinite(v) for v in q):
+        raise UsageError(f"{model.name}: initial joint positions must be finite, not {q0!r:.60}")
     if len(q) != model.dof:
         raise UsageError(f"{model.name}: {len(q)} initial joint positions for {model.dof} joints")
     return q

@@ -20,7 +20,6 @@ bodies, planar ``x y z theta`` poses, limits and states both typed ``JointLowerL
 from __future__ import annotations
 
 import copy
-import json
 import math
 from dataclasses import dataclass, field
 from functools import cache
@@ -33,6 +32,7 @@ from rdflib import RDF, Namespace
 from rdflib.term import Literal, Node, URIRef
 
 from exsce.errors import ModelError, Problem
+from exsce.inputs import read_json
 from exsce.model.api import load_documents
 from exsce.model.index import Body, Frame, Inertia, Joint, JointType, Limits, Pose, RobotModel, as_mat3
 from exsce.model.jsonld_export import dumps, model_to_jsonld
@@ -109,9 +109,9 @@ def _example(name: str) -> ObjectModel:
 
 def _load_object_file(p: Path, run_shapes: bool) -> ObjectModel:
     try:
-        doc = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ModelError([Problem(str(p), "", f"cannot read object file: {exc}")]) from None
+        doc = read_json(p)
+    except OSError as exc:
+        raise ModelError([Problem(str(p), "", f"cannot read object file: {exc.strerror or exc}")]) from None
     return object_from_document(str(p), doc, run_shapes)
 
 
@@ -501,10 +501,11 @@ def table_document() -> dict[str, Any]:
 # -- the published door --------------------------------------------------------------------------
 def _nodes(path: Path) -> dict[str, dict[str, Any]]:
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ModelError([Problem(str(path), "", f"cannot read: {exc}")]) from None
-    return {n["@id"]: n for n in doc.get("@graph", []) if isinstance(n, dict) and "@id" in n}
+        doc = read_json(path)
+    except OSError as exc:
+        raise ModelError([Problem(str(path), "", f"cannot read: {exc.strerror or exc}")]) from None
+    graph = doc.get("@graph", []) if isinstance(doc, dict) else []
+    return {n["@id"]: n for n in graph if isinstance(n, dict) and isinstance(n.get("@id"), str)}
 
 
 def _types(node: dict[str, Any]) -> set[str]:
@@ -513,6 +514,16 @@ def _types(node: dict[str, Any]) -> set[str]:
 
 
 def published_door_document(model_file: Path, states_file: Path) -> dict[str, Any]:
+    """:func:`_published_door_document`; files that do not hold the door's nodes are a :class:`ModelError`."""
+    try:
+        return _published_door_document(model_file, states_file)
+    except (KeyError, IndexError, TypeError, ValueError, StopIteration, AttributeError) as exc:
+        what = f"{type(exc).__name__}: {exc}"[:80]
+        msg = f"not the original tool's door model and states ({what})"
+        raise ModelError([Problem(f"{model_file}, {states_file}", "", msg)]) from None
+
+
+def _published_door_document(model_file: Path, states_file: Path) -> dict[str, Any]:
     """Convert the original tool's door (``object-door.json`` + ``object-door-states.json``) to an object document.
 
     Reading rules (the original's bugs fixed): a joint's parent/child bodies come from its ``JointWithTree``;

@@ -31,12 +31,13 @@ import numpy as np
 import shapely
 from shapely.geometry import Polygon as SPolygon
 
-from exsce.env.geometry import Geometry, build
+from exsce.env.geometry import LIMIT, Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs.worlds import wall_pieces
 from exsce.env.world.mjcf_robot import check_q0, joint_motion
 from exsce.env.world.objects import ObjectModel, load_object, object_from_document, published_door_document
 from exsce.errors import ExsceError, ModelError, Problem
+from exsce.inputs import Checker, read_json
 from exsce.model.api import load_model
 from exsce.model.index import RobotModel
 
@@ -111,98 +112,126 @@ def frame_pose(geom: Geometry, frame: str) -> np.ndarray | None:
     return None
 
 
-class _Reader:
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.file = str(path)
-        self.problems: list[Problem] = []
+class _Reader(Checker):
+    """Typed reads of a world file's values (every problem names the file and the key)."""
 
-    def error(self, node: str, message: str) -> None:
-        self.problems.append(Problem(self.file, node, message))
+    def __init__(self, path: Path) -> None:
+        super().__init__(path)
+        self.path = path
 
     def rel(self, value: str) -> Path:
         return (self.path.parent / value).resolve()
 
+    def files(self, node: str, value: Any) -> list[str]:
+        """A list of file names (relative to the world file)."""
+        names = self.items(node, value)
+        if not all(isinstance(f, str) and f for f in names):
+            self.error(node, f"must be a list of file names, not {json.dumps(names)[:60]}")
+            return []
+        return names
+
     def pose(self, node: str, spec: Any) -> np.ndarray:
-        spec = spec or {}
-        try:
-            xyz, rpy = spec.get("xyz", [0, 0, 0]), spec.get("rpy", [0, 0, 0])
-            if len(xyz) != 3 or len(rpy) != 3:
-                raise ValueError
-            m = rpy_matrix(xyz, rpy)
-            if not np.all(np.isfinite(m)):
-                raise ValueError
-            return m
-        except (AttributeError, TypeError, ValueError):
-            self.error(node, 'pose must be {"xyz": [x, y, z], "rpy": [roll, pitch, yaw]} (m, rad)')
-            return np.eye(4)
+        spec = self.obj(f"{node}.pose", {} if spec is None else spec)
+        self.unknown(f"{node}.pose", spec, {"xyz", "rpy"})
+        xyz = self.vec(f"{node}.pose.xyz", spec.get("xyz", [0, 0, 0]), 3, "xyz (m)", LIMIT)
+        rpy = self.vec(f"{node}.pose.rpy", spec.get("rpy", [0, 0, 0]), 3, "rpy (rad)", LIMIT)
+        return np.eye(4) if xyz is None or rpy is None else rpy_matrix(xyz, rpy)
 
 
-def _object(r: _Reader, name: str, spec: Any) -> ObjectModel | None:
+def _object(r: _Reader, node: str, spec: Any) -> ObjectModel | None:
     try:
-        if isinstance(spec, dict) and "published" in spec:
-            model_file, states_file = (r.rel(p) for p in spec["published"])
+        if isinstance(spec, dict) and set(spec) == {"published"}:
+            files = r.files(f"{node}.object.published", spec["published"])
+            if len(files) != 2:
+                r.error(f"{node}.object.published", "must name two files: [model, states]")
+                return None
+            model_file, states_file = (r.rel(p) for p in files)
             return object_from_document(str(model_file), published_door_document(model_file, states_file))
-        if isinstance(spec, str):
+        if isinstance(spec, str) and spec:
             return load_object(spec if "/" not in spec and not spec.endswith(".json") else r.rel(spec))
     except ExsceError as exc:
-        for p in exc.problems if isinstance(exc, ModelError) else [Problem(r.file, name, str(exc))]:
+        for p in exc.problems if isinstance(exc, ModelError) else [Problem(r.file, node, str(exc))]:
             r.problems.append(p)
         return None
-    r.error(name, 'object must be an example name, an object file or {"published": [model, states]}')
+    r.error(f"{node}.object", 'must be an example name, an object file or {"published": [model, states]}')
     return None
+
+
+def _read_spec(r: _Reader) -> dict[str, Any]:
+    try:
+        spec = read_json(r.path)
+    except OSError as exc:
+        raise ModelError([Problem(r.file, "", f"cannot read world file: {exc.strerror or exc}")]) from None
+    if not isinstance(spec, dict) or not isinstance(spec.get("floorplan"), str) or not spec["floorplan"]:
+        raise ModelError([Problem(r.file, "", "a world file is a JSON object naming a 'floorplan' file")])
+    r.unknown("", spec, {"world", "floorplan", "clip-openings", "objects", "robot", "@context", "@id", "@type"})
+    return spec
+
+
+def _instance(r: _Reader, geom: Geometry, k: int, o: Any) -> Instance | None:
+    """Object ``k`` of the world file, placed and in its state (None, with problems, when it is not)."""
+    node = f"objects[{k}]"
+    o = r.obj(node, o)
+    r.unknown(node, o, {"name", "object", "frame", "pose", "state"})
+    iname = r.text(f"{node}.name", o.get("name"), f"object-{k}")
+    obj = _object(r, iname, o.get("object"))
+    frame = r.text(f"{iname}.frame", o.get("frame"), "world")
+    base = frame_pose(geom, frame)
+    if base is None:
+        r.error(iname, f"unknown frame '{frame}' (frames: world, <space>, <space>.walls[i], <opening>)")
+    local = r.pose(iname, o.get("pose"))
+    state = r.text(f"{iname}.state", o.get("state"), "")
+    if obj is None or base is None:
+        return None
+    state = state or obj.initial_state or ""
+    if state not in obj.states:
+        known = ", ".join(sorted(obj.states)) or "none"
+        r.error(iname, f"missing or unknown state {state!r} of object {obj.name} (states: {known})")
+        return None
+    q0 = obj.state_q(state)
+    for j, v in zip(obj.model.movable_joints(), q0, strict=True):
+        lo, hi = j.limits.lower, j.limits.upper
+        if (lo is not None and v < lo - 1e-12) or (hi is not None and v > hi + 1e-12):
+            r.error(iname, f"state {state!r} puts joint {j.name} at {v:g}, outside its limits [{lo}, {hi}]")
+    return Instance(iname, obj, frame, local, base @ local, state, q0)
+
+
+def _robot(r: _Reader, spec: dict[str, Any]) -> tuple[RobotModel, list[str]]:
+    """The world's robot model and the files it came from (``[]``: the embedded Gen3)."""
+    files = spec.get("model", [])
+    if isinstance(files, dict):
+        r.unknown("robot.model", files, {"urdf"})
+        urdf = r.text("robot.model.urdf", files.get("urdf"), "")
+        if not urdf:
+            r.error("robot.model", 'a URDF robot is {"urdf": file}')
+            raise ModelError(r.problems)
+        return load_model(urdf=r.rel(urdf)).model, [urdf]
+    names = r.files("robot.model", files)
+    if r.problems:
+        raise ModelError(r.problems)
+    robot = load_model([r.rel(f) for f in names]).model if names else copy.deepcopy(_default_robot())
+    return robot, names
 
 
 def load_world(path: Path | str) -> World:
     """Read, assemble and check a world file; raises :class:`ModelError` naming every bad element."""
     r = _Reader(Path(path))
-    try:
-        spec = json.loads(r.path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ModelError([Problem(r.file, "", f"cannot read world file: {exc}")]) from None
-    if not isinstance(spec, dict) or "floorplan" not in spec:
-        raise ModelError([Problem(r.file, "", "a world file is a JSON object naming a 'floorplan'")])
-    for key in sorted(
-        set(spec) - {"world", "floorplan", "clip-openings", "objects", "robot", "@context", "@id", "@type"}
-    ):
-        r.error(key, "unknown key")
+    spec = _read_spec(r)
+    clip = r.flag("clip-openings", spec.get("clip-openings"))
+    name = r.text("world", spec.get("world"), "") or r.path.stem
+    robot_spec = r.obj("robot", spec.get("robot") or {})
+    r.unknown("robot", robot_spec, {"model", "frame", "pose", "q0"})
+    objects = r.items("objects", spec.get("objects", []))
+    if r.problems:  # before the plan's and the models' work
+        raise ModelError(r.problems)
     plan = load_plan(r.rel(spec["floorplan"]))
-    geom = build(plan, clip_openings=bool(spec.get("clip-openings", False)))
-    name = str(spec.get("world") or r.path.stem)
-    instances = []
-    for k, o in enumerate(spec.get("objects", [])):
-        iname = str(o.get("name", f"object-{k}"))
-        obj = _object(r, iname, o.get("object"))
-        frame = str(o.get("frame", "world"))
-        base = frame_pose(geom, frame)
-        if base is None:
-            r.error(iname, f"unknown frame '{frame}' (frames: world, <space>, <space>.walls[i], <opening>)")
-        local = r.pose(iname, o.get("pose"))
-        if obj is None or base is None:
-            continue
-        state = o.get("state") or obj.initial_state
-        if state is None or state not in obj.states:
-            known = ", ".join(sorted(obj.states)) or "none"
-            r.error(iname, f"missing or unknown state {state!r} of object {obj.name} (states: {known})")
-            continue
-        q0 = obj.state_q(state)
-        for j, v in zip(obj.model.movable_joints(), q0, strict=True):
-            lo, hi = j.limits.lower, j.limits.upper
-            if (lo is not None and v < lo - 1e-12) or (hi is not None and v > hi + 1e-12):
-                r.error(iname, f"state {state!r} puts joint {j.name} at {v:g}, outside its limits [{lo}, {hi}]")
-        instances.append(Instance(iname, obj, frame, local, base @ local, state, q0))
-    robot_spec = spec.get("robot") or {}
-    files = robot_spec.get("model", [])
-    if isinstance(files, dict):
-        robot = load_model(urdf=r.rel(files["urdf"])).model
-        robot_files = [str(files["urdf"])]
-    else:
-        robot = load_model([r.rel(f) for f in files]).model if files else copy.deepcopy(_default_robot())
-        robot_files = [str(f) for f in files]
+    geom = build(plan, clip_openings=clip)
+    instances = [i for k, o in enumerate(objects) if (i := _instance(r, geom, k, o)) is not None]
+    robot, robot_files = _robot(r, robot_spec)
     from exsce.model.floating import require_fixed_base
 
     require_fixed_base(robot, "an exsce-env world's robot (MJCF/SDF export, exsce-bdd runs)")
-    rframe = str(robot_spec.get("frame", "world"))
+    rframe = r.text("robot.frame", robot_spec.get("frame"), "world")
     rbase = frame_pose(geom, rframe)
     if rbase is None:
         r.error("robot", f"unknown frame '{rframe}'")
@@ -211,7 +240,7 @@ def load_world(path: Path | str) -> World:
     try:
         q0r = check_q0(robot, robot_spec.get("q0"))
     except ExsceError as exc:
-        r.error("robot", str(exc))
+        r.error("robot.q0", exc.render())
         q0r = [0.0] * robot.dof
     point = shapely.Point(mount[0, 3], mount[1, 3])
     if not any(SPolygon(s.polygon_world()).buffer(1e-9).contains(point) for s in geom.spaces):
