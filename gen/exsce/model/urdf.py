@@ -24,6 +24,7 @@ from urllib.parse import quote
 import numpy as np
 
 from exsce.errors import ModelError, Problem, Severity
+from exsce.inputs import read_text
 from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
 from exsce.model.index import (
     Body,
@@ -151,12 +152,12 @@ def read_urdf(
     """
     name = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = read_text(path)
     except FileNotFoundError:
         raise ModelError([Problem(name, "", "no such file")]) from None
     except IsADirectoryError:
         raise ModelError([Problem(name, "", DIRECTORY_MESSAGE)]) from None
-    except (OSError, UnicodeDecodeError) as exc:
+    except OSError as exc:
         raise ModelError([Problem(name, "", f"cannot be read: {exc}")]) from None
     return read_urdf_text(text, name, namespace, snap, allow_nonphysical_inertia)
 

@@ -21,10 +21,13 @@ from shapely.geometry import Polygon as SPolygon
 from shapely.geometry.polygon import orient
 
 from exsce.env.geometry import Geometry
+from exsce.errors import UsageError
 
 FREE, OCCUPIED, UNKNOWN = 255, 0, 205
 SPAN_TOL = 1e-9  # cells
 GROWTH_SLACK = 1e-9  # m: keeps cell centres at exactly half a cell from an obstacle out of it
+#: Most cells of a map (drawing it takes about 15 bytes per cell): 350 m × 350 m at 5 cm.
+MAX_CELLS = 50_000_000
 
 
 @dataclass(frozen=True)
@@ -126,6 +129,11 @@ def rasterise(geom: Geometry, cfg: MapConfig = MapConfig()) -> Grid:
     # whole cells over bounds + margin; a span that is a whole number of cells up to rounding gets no extra cell
     w = math.ceil((xmax + cfg.margin - ox) / r - SPAN_TOL)
     h = math.ceil((ymax + cfg.margin - oy) / r - SPAN_TOL)
+    if w * h > MAX_CELLS:
+        raise UsageError(
+            f"{geom.name}: the map would be {w} × {h} cells, more than {MAX_CELLS:,}: "
+            f"give a coarser --resolution (now {r:g} m) or leave the map out (--only)"
+        )
     grid = Grid(np.full((h, w), UNKNOWN, dtype=np.uint8), (ox, oy), r)
     free = free_parts(geom, cfg.laser_height)
     if free:

@@ -219,7 +219,7 @@ def load_world(path: Path | str) -> World:
     spec = _read_spec(r)
     clip = r.flag("clip-openings", spec.get("clip-openings"))
     name = r.text("world", spec.get("world"), "") or r.path.stem
-    robot_spec = r.obj("robot", spec.get("robot") or {})
+    robot_spec = r.obj("robot", {} if spec.get("robot") is None else spec["robot"])
     r.unknown("robot", robot_spec, {"model", "frame", "pose", "q0"})
     objects = r.items("objects", spec.get("objects", []))
     if r.problems:  # before the plan's and the models' work
