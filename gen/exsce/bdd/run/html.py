@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from exsce.bdd.run.plot import svg_plot
-from exsce.bdd.run.results import clause_text, counts, failed_clause, rel
 from exsce.bdd.run.report_text import escape
+from exsce.bdd.run.results import clause_text, counts, failed_clause, rel
 
 _CSS = """
 body{font-family:sans-serif;margin:1.5em;color:#222}

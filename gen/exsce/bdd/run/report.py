@@ -16,8 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from exsce.bdd.run.html import render_html
-from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
 from exsce.bdd.run.report_text import printable
+from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
 from exsce.errors import UsageError
 
 #: A job's key (:meth:`exsce.bdd.run.jobs.Job.key`), the name of its result file and work folder.
