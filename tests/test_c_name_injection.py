@@ -103,15 +103,22 @@ FAKE_LIBC = """#ifndef FAKE_LIBC
 #define FAKE_LIBC
 typedef unsigned long size_t;
 typedef struct FILE FILE;
+typedef long ssize_t;
+typedef long off_t;
+typedef unsigned int mode_t;
 #endif
 """
-STD_HEADERS = ("stddef.h", "stdio.h", "stdlib.h", "string.h", "math.h", "float.h")
+STD_HEADERS = (
+    *("stddef.h", "stdio.h", "stdlib.h", "string.h", "math.h", "float.h"),
+    *("fcntl.h", "unistd.h", "sys/stat.h"),  # the trajectory file is opened as a regular file only
+)
 
 
 def _solver_identifiers(out: Path, include: list[str], fake: Path) -> set[str]:
     """Every identifier of the generated solvers and trajectory code (src/*.c), parsed by pycparser."""
     fake.mkdir(exist_ok=True)
     for h in STD_HEADERS:
+        (fake / h).parent.mkdir(exist_ok=True)
         (fake / h).write_text(FAKE_LIBC)
     parser, names = c_parser.CParser(), _Names()
     for src in sorted((out / "src").glob("*.c")):
