@@ -284,7 +284,7 @@ def test_mutations_change_the_base() -> None:
 
 def test_json_syntax_error(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, err = run_cli(capsys, "validate", DATA / "syntax_error.json")
-    assert_clean_failure(code, out, err, None, "syntax_error.json", "line 8", "column 5")
+    assert_clean_failure(code, out, err, None, "syntax_error.json:8:5:", "not valid JSON")
 
 
 @pytest.mark.parametrize(
@@ -442,7 +442,7 @@ def test_broken_import_keeps_an_existing_output(capsys: pytest.CaptureFixture[st
 
 def test_subprocess_json_syntax_error() -> None:
     proc = run_subprocess("validate", DATA / "syntax_error.json")
-    assert_clean_failure(proc.returncode, proc.stdout, proc.stderr, None, "line 8", "column 5")
+    assert_clean_failure(proc.returncode, proc.stdout, proc.stderr, None, "syntax_error.json:8:5:", "not valid JSON")
 
 
 def test_subprocess_reflection(tmp_path: Path) -> None:

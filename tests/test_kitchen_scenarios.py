@@ -193,13 +193,15 @@ def far(tmp_path_factory: pytest.TempPathFactory) -> Sweep:
 def test_out_of_reach_object_fails_is_near_with_the_distance(far: Sweep) -> None:
     r = far.result("k:reach -- 1", "sim")
     assert r["status"] == "failed"
-    # every clause is evaluated (the stretched arm may also fail "moves safely", listed first)
+    # every clause is evaluated; the controllers keep the joint limits, so the stretched arm moves safely
+    safe = _clause(r, "moves_safely")
+    assert safe["status"] == "passed" and safe["measured"] <= safe["bound"], safe
     near = _clause(r, "is_near")
     assert near["status"] == "failed"
     assert isinstance(near["measured"], float) and near["measured"] >= 0.3, near  # 1.43 m vs a 1.19 m reach
     assert near["bound"] == 0.02
     (job,) = far.summary["jobs"]
-    assert job["clause"]["status"] == "failed"  # the first failed clause decides (moves safely, listed first)
+    assert job["clause"]["status"] == "failed" and job["clause"]["hook"] == "is_near"  # is near decides
     (case,) = far.junit.iter("testcase")
     (failure,) = case.findall("failure")
     assert failure.get("type") == "failed" and job["clause"]["hook"] in (failure.get("message") or "")

@@ -18,7 +18,7 @@ import yaml
 
 from exsce.env.geometry import build
 from exsce.env.language import read_plan
-from exsce.env.outputs import occupancy
+from exsce.env.outputs import occupancy, write_all
 from floorplan_support import one_room
 
 # walls 0.2 m thick: inner faces at x = ±2, y = ±1.5
@@ -61,7 +61,7 @@ def map_server_read(yaml_path: Path) -> tuple[np.ndarray, dict]:
 
 
 def test_map_read_with_map_server_rules_matches_the_plan(tmp_path: Path) -> None:
-    occupancy.write(build(read_plan(ROOM, "room.floorplan", "v1")), tmp_path)
+    write_all(build(read_plan(ROOM, "room.floorplan", "v1")), tmp_path, ["map"])
     grid, meta = map_server_read(tmp_path / "map" / "room.yaml")
     assert 0.0 < meta["free_thresh"] < meta["occupied_thresh"] < 1.0
     res, (ox, oy, yaw) = meta["resolution"], meta["origin"]

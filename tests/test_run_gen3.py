@@ -38,7 +38,11 @@ HOLD_TOL = 1e-3  # rad
 GOAL_TOL = 2e-3  # rad
 SETTLE_S = 0.5
 STEP = 1e-3
-CONTROLLERS = {"move": {"controller": "pd", "kp": None, "kd": None}}
+CONTROLLERS = {
+    "move": {"controller": "pd", "kp": None, "kd": None},
+    # the same pd without its joint-limit stage: what the robot's own protective stop is there for
+    "unguarded": {"controller": "pd", "kp": None, "kd": None, "joint_limits": "off"},
+}
 
 
 def descendants(pid: int) -> list[int]:
@@ -150,15 +154,15 @@ def test_killing_the_mock_mid_segment_fails_the_run_and_stops_everything(cache, 
 
 
 def test_a_too_aggressive_gain_is_a_protective_stop_not_a_failure(cache, tmp_path):
-    """kp = 1500 N.m/rad on every joint (joint 7's default is 0.06): the small wrist actuator
-    overspeeds, the robot stops itself; the Recording says protective_stop (for moves-safely),
-    the later segment is not run, and nothing is left running."""
+    """kp = 1500 N.m/rad on every joint (joint 7's default is 0.06) of a pd without its joint-limit
+    stage: the small wrist actuator overspeeds, the robot stops itself; the Recording says
+    protective_stop (for moves-safely), the later segment is not run, and nothing is left running."""
     driver = Gen3Driver(setup_of(cache))
     plan = RunPlan(
         Q0,
         (
-            Segment("move", "move", 4.0, "e:m0", "e:m1", q_goal=GOAL, params={"kp": (1500.0,)}),
-            Segment("hold", "move", 1.0, "e:h0", "e:h1"),
+            Segment("move", "unguarded", 4.0, "e:m0", "e:m1", q_goal=GOAL, params={"kp": (1500.0,)}),
+            Segment("hold", "unguarded", 1.0, "e:h0", "e:h1"),
         ),
     )
     rec = driver.run(plan, tmp_path)
@@ -166,6 +170,23 @@ def test_a_too_aggressive_gain_is_a_protective_stop_not_a_failure(cache, tmp_pat
     assert any("segment 0: protective stop" in n and "major fault" in n for n in rec.notes), rec.notes
     assert "e:m0" in rec.events and "e:m1" not in rec.events and "e:h0" not in rec.events
     assert 0 < len(rec.t) < 4000
+    assert_nothing_left(driver.pids)
+
+
+def test_the_same_gain_with_the_joint_limit_stage_stays_within_the_velocity_limits(cache, tmp_path):
+    """The default pd keeps its joint-limit stage: the same kp = 1500 N.m/rad move reaches its goal on the
+    mock Gen3 with every joint's measured speed within the model's velocity limit (issue 21, item 5)."""
+    from exsce.model import load_default_model
+
+    vmax = np.array([j.limits.velocity for j in load_default_model().movable_joints()], dtype=float)
+    driver = Gen3Driver(setup_of(cache))
+    plan = RunPlan(Q0, (Segment("move", "move", 4.0, "e:m0", "e:m1", q_goal=GOAL, params={"kp": (1500.0,)}),))
+    rec = driver.run(plan, tmp_path)
+    assert rec.failure == "" and not rec.protective_stop, (rec.failure, rec.notes)
+    assert "e:m1" in rec.events  # the move ended at its goal, not by a stop
+    assert np.abs(rec.q[-1] - np.asarray(GOAL)).max() <= GOAL_TOL
+    worst = np.abs(rec.qd).max(axis=0) / vmax
+    assert worst.max() <= 1.0, worst
     assert_nothing_left(driver.pids)
 
 
