@@ -23,7 +23,7 @@ from shapely.geometry import Polygon
 from exsce.env.cli import main
 from exsce.env.geometry import build
 from exsce.env.language import load_plan, read_plan
-from exsce.env.outputs import jsonld, mesh, occupancy, worlds, write_all
+from exsce.env.outputs import jsonld, mesh, occupancy, sdf_check, worlds, write_all
 from exsce.output import MANIFEST
 
 DATA = Path(__file__).parent / "data" / "floorplan"
@@ -149,99 +149,43 @@ def test_mjcf_compiles_with_wall_pieces(two) -> None:
 
 
 SDF_SPECS = sorted(Path("/usr/share").glob("sdformat*/1.7/root.sdf"))  # Debian sdformat-sdf (.ci/run installs it)
-NUMBERS = {"double", "float", "int", "unsigned int", "time"}
-VECTORS = {"vector3": 3, "vector2d": 2, "pose": 6, "color": 4}
 
 
-def _spec(file: str) -> ET.Element:
-    return ET.parse(SDF_SPECS[-1].parent / file).getroot()
-
-
-def _children(spec: ET.Element) -> dict[str, tuple[str, ET.Element]]:
-    """Declared child elements of a spec element: name -> (required, spec), includes and refs resolved."""
-    out = {}
-    for c in spec:
-        if c.tag == "include":
-            inc = _spec(c.get("filename", ""))
-            out[inc.get("name", "")] = (c.get("required", inc.get("required", "0")), inc)
-        elif c.tag == "element" and c.get("copy_data") == "true":
-            continue  # see sdf_errors
-        elif c.tag == "element" and c.get("ref"):
-            out[c.get("name", "")] = (c.get("required", "0"), _spec(f"{c.get('ref')}.sdf"))
-        elif c.tag == "element":
-            out[c.get("name", "")] = (c.get("required", "0"), c)
-    return out
-
-
-def _value_ok(kind: str | None, text: str) -> bool:
-    words = text.split()
-    try:
-        if kind in NUMBERS:
-            return len(words) == 1 and (
-                float(words[0]) >= 0 if kind == "unsigned int" else math.isfinite(float(words[0]))
-            )
-        if kind in VECTORS:
-            return len(words) == VECTORS[kind] and all(math.isfinite(float(w)) for w in words)
-    except ValueError:
-        return False
-    return kind != "bool" or text.strip() in ("true", "false", "0", "1")
-
-
-def sdf_errors(el: ET.Element, spec: ET.Element, path: str = "") -> list[str]:
-    """Check an SDF element against the SDFormat 1.7 spec files, as libsdformat reads them: every element and
-    attribute declared, required attributes given, at most one of a ``required="0"/"1"`` element, values of the
-    declared type, required elements without a usable default (``__default__``) given. A spec element with a
-    ``<element copy_data="true">`` child (``<plugin>``) takes any other child elements as they are: libsdformat
-    copies them to the plugin unread."""
-    path = f"{path}/{el.tag}" + (f"[{el.get('name')}]" if el.get("name") else "")
-    copies = any(c.tag == "element" and c.get("copy_data") == "true" for c in spec)
-    errors = []
-    attrs = {a.get("name"): a for a in spec.findall("attribute")}
-    errors += [f"{path}: undeclared attribute '{a}'" for a in el.attrib if a not in attrs]
-    errors += [
-        f"{path}: missing attribute '{n}'" for n, a in attrs.items() if a.get("required") == "1" and n not in el.attrib
-    ]
-    if spec.get("type") and not _value_ok(spec.get("type"), el.text or ""):
-        errors.append(f"{path}: '{el.text}' is not a {spec.get('type')}")
-    declared = _children(spec)
-    for name, (required, child) in declared.items():
-        n = len(el.findall(name))
-        if required in ("0", "1") and n > 1:
-            errors.append(f"{path}: {n} <{name}> (at most one)")
-        if required in ("1", "+") and n == 0 and child.get("default") == "__default__":
-            errors.append(f"{path}: missing <{name}>")
-    for c in el:
-        if c.tag not in declared:
-            if not copies:
-                errors.append(f"{path}: undeclared element <{c.tag}>")
-        else:
-            errors += sdf_errors(c, declared[c.tag][1], path)
-    return errors
-
-
-def test_sdf_valid_against_the_sdformat_1_7_spec(two, tmp_path: Path) -> None:
+def test_the_shipped_sdformat_spec_is_compiled_from_the_spec_files() -> None:
+    """exsce checks SDF against its compiled copy of the SDFormat 1.7 spec; it is the installed spec's."""
     if not SDF_SPECS:
         if os.environ.get("CI"):
             pytest.fail("the SDFormat spec files (Debian package sdformat-sdf) are missing")
         pytest.skip("SDFormat spec files not installed (apt-get install sdformat-sdf)")
+    shipped = Path(sdf_check.__file__).with_name(sdf_check.SPEC_FILE).read_text(encoding="utf-8")
+    assert sdf_check.spec_text(sdf_check.compile_spec(SDF_SPECS[-1].parent)) == shipped, (
+        f"regenerate: python -m exsce.env.outputs.sdf_check {SDF_SPECS[-1].parent}"
+    )
+
+
+def test_sdf_valid_against_the_sdformat_1_7_spec(two, tmp_path: Path) -> None:
     write_all(two, tmp_path, ["sdf"])
     world = ET.parse(tmp_path / "gazebo" / "worlds" / "two.world").getroot()
     model = ET.parse(tmp_path / "gazebo" / "models" / "two" / "model.sdf").getroot()
-    root = _spec("root.sdf")
     for doc in (world, model):
         assert doc.tag == "sdf" and doc.get("version") == "1.7"
-        assert sdf_errors(doc, root) == []
-    # the validator finds what it should: an undeclared element, a bad value, a missing name, a missing uri
+        assert sdf_check.spec_errors(doc) == []
+    # the validator finds what it should: an undeclared element, a bad value, a missing name, a missing uri,
+    # two siblings of one name (plugins may share theirs: a plugin's name is its class); comments are no elements
     bad = ET.fromstring(
         '<sdf version="1.7"><world name="w"><wind><linear_velocity>1 2</linear_velocity></wind>'
-        "<include><name>x</name></include><model><static>yes</static><oops/></model></world></sdf>"
+        "<include><name>x</name></include><model><static>yes</static><oops/></model>"
+        '<model name="m"><link name="a"/><joint name="a" type="fixed"><parent>world</parent><child>a</child></joint>'
+        '<plugin name="p" filename="p.so"/><plugin name="p" filename="p.so"/></model></world></sdf>'
     )
-    assert sdf_errors(bad, root) == [
+    bad.find("world").insert(0, ET.Comment(" a comment "))
+    assert sdf_check.spec_errors(bad) == [
         "/sdf/world[w]/wind/linear_velocity: '1 2' is not a vector3",
         "/sdf/world[w]/include: missing <uri>",
         "/sdf/world[w]/model: missing attribute 'name'",
         "/sdf/world[w]/model/static: 'yes' is not a bool",
         "/sdf/world[w]/model: undeclared element <oops>",
+        "/sdf/world[w]/model[m]: two children named 'a' (sibling names must be unique)",
     ]
     # and the names the issue asks for: the world, the included plan model, every link/visual/collision
     assert world.find("world").get("name") == "two"

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from exsce.env.cli import main as env_main
+from exsce.env.outputs.sdf_check import spec_errors
 from exsce.env.world import load_world, world_mjcf, world_sdf
 from exsce.env.world.objects import (
     EXAMPLES,
@@ -27,7 +28,6 @@ from exsce.env.world.objects import (
 )
 from exsce.model.index import JointType
 from exsce.model.jsonld_export import dumps
-from test_env_outputs import SDF_SPECS, _spec, sdf_errors
 
 from codegen_support import compile_model, reference_path
 
@@ -169,32 +169,39 @@ def test_door_forward_dynamics_equals_generated_aba(two, tmp_path):
 def test_sdf_world(two):
     text = world_sdf(two)
     sdf = ET.fromstring(text)
-    if SDF_SPECS:  # plugin bodies (<joint>, <position>) are copy_data children: taken as they are
-        assert sdf_errors(sdf, _spec("root.sdf")) == []
-        broken = ET.fromstring(text)
-        plugin = next(broken.iter("plugin"))
-        del plugin.attrib["filename"]
-        ET.SubElement(next(broken.iter("joint")), "knob")
-        assert sdf_errors(broken, _spec("root.sdf")) == [
-            "/sdf/world[two-rooms]/model[door-1]/joint[hinge]: undeclared element <knob>",
-            f"/sdf/world[two-rooms]/model[door-1]/plugin[{plugin.get('name')}]: missing attribute 'filename'",
-        ]
+    assert spec_errors(sdf) == []  # plugin bodies (<joint>, <position>) are copy_data children: taken as they are
+    broken = ET.fromstring(text)
+    plugin = next(broken.iter("plugin"))
+    del plugin.attrib["filename"]
+    ET.SubElement(next(j for j in broken.iter("joint") if j.get("name") == "hinge"), "knob")
+    assert spec_errors(broken) == [
+        "/sdf/world[two-rooms]/model[door-1]/joint[hinge]: undeclared element <knob>",
+        f"/sdf/world[two-rooms]/model[door-1]/plugin[{plugin.get('name')}]: missing attribute 'filename'",
+    ]
     models = {mdl.get("name"): mdl for mdl in sdf.iter("model")}
     door = models["door-1"]
-    (joint,) = door.findall("joint")
+    mount, joint = door.findall("joint")  # the door's frame is welded to the world, as in the MJCF
+    assert (mount.get("type"), mount.findtext("parent"), mount.findtext("child")) == ("fixed", "world", "frame")
     assert (joint.get("type"), joint.findtext("axis/xyz"), joint.findtext("axis/limit/upper")) == (
         "revolute",
         "0 0 1",
         "2",
     )
-    assert models["drawer-1"].find("joint").get("type") == "prismatic"
-    assert models["drawer-1"].findtext("joint/axis/xyz") == "1 0 0"
+    assert models["drawer-1"].find("joint[@name='slide']").get("type") == "prismatic"
+    assert models["drawer-1"].findtext("joint[@name='slide']/axis/xyz") == "1 0 0"
     plugins = {(p.get("filename"), p.findtext("joint"), p.findtext("position")) for p in door.findall("plugin")}
     assert plugins == {("libinitial_plugin.so", "hinge", "0.7"), ("libinitial_joint_state_plugin.so", "hinge", "0.7")}
     assert door.find("link/collision/geometry/cylinder") is not None or door.findall("link/collision/geometry/box")
     assert all(link.find("inertial/mass") is not None for link in door.findall("link"))
-    robot = [i for i in sdf.iter("include") if i.findtext("uri") == "model://gen3"]
-    assert len(robot) == 1
+    # the robot is a model exsce writes (no include of a model nobody has): its 8 massive links, the massless
+    # end_effector_link a frame of the bracelet, welded to the world at its mount, its q0 in the plugins
+    assert [i.findtext("uri") for i in sdf.iter("include")] == ["model://two"]
+    robot = models["gen3"]
+    assert len(robot.findall("link")) == 8 and [f.get("name") for f in robot.findall("frame")] == ["end_effector_link"]
+    assert [j.get("name") for j in robot.findall("joint")] == ["mount"] + [f"joint_{k}" for k in range(1, 8)]
+    positions = [p.findtext("position") for p in robot.findall("plugin") if p.get("filename") == "libinitial_plugin.so"]
+    assert positions == ["0", "0.3", "0", "1.2", "0", "0.8", "0"]
+    assert robot.findtext("pose") == "5.3 4.2 0 0 0 0.5"  # room a at (5, 4) · the mount (0.3, 0.2, yaw 0.5)
 
 
 def _world_with(tmp_path: Path, change) -> Path:

@@ -1,33 +1,133 @@
-"""The Gazebo SDF 1.7 world (classic and gz-sim initial-state plugins).
+"""The Gazebo SDF 1.7 world (classic and gz-sim initial-state plugins), every model in it written by exsce.
 
-``model://<plan>`` (written by ``exsce-env build``'s SDF output), one inline ``<model>`` per instance
-(links at their zero-configuration pose, inertials, collision + visual geometry, joints with axis and
-limits) carrying, per joint, the Gazebo-classic ``initial_plugin`` (``libinitial_plugin.so``) and the gz-sim
-``gz::InitialJointStatePlugin`` (``libinitial_joint_state_plugin.so``) blocks with the state's position,
-and the robot as ``<include>`` of ``model://<robot>`` at its mount pose.
+``model://<plan>`` (written beside the world: ``gazebo/models/<plan>/``), a ground plane, and one inline
+``<model>`` per object instance and for the robot, all from :func:`chain_model_sdf`: any
+:class:`~exsce.model.index.RobotModel` with its shapes (the objects' own, the robot's capsules of
+:mod:`exsce.env.world.robot_shapes`, the same as its MJCF's). SDF 1.7 because Gazebo classic reads no
+newer; it has no capsule (a capsule is a cylinder and two spheres) and no mimic joint.
+
+How a chain becomes a model (see ``docs/worlds.md``, "SDF"):
+
+* links at ``q = 0`` in the model frame (SDF's joint zero is the pose the file gives), inertials
+  (pose = centre of mass, full inertia), collision + visual of each shape; joints with ``<axis><xyz>``
+  (in the child frame, which the joint frame is) and ``<limit>`` (lower, upper, effort, velocity);
+  per moving joint the Gazebo-classic ``initial_plugin`` and gz-sim ``InitialJointStatePlugin`` blocks
+  with its initial position; the model at its world pose (an instance's, the robot's mount).
+* a massless body on a fixed joint is no link (SDF would give it 1 kg): it becomes a ``<frame>`` of the
+  link it rides on, its shapes go to that link, and its fixed joint is left out.
+* a massless root is dropped when it is named ``world`` (ROS-style URDFs) or carries a floating base: its
+  joints attach to ``world``. Any other root is welded to the world by a fixed joint ``mount``. A floating
+  joint is left out: its child is a free link, placed at the floating coordinates of ``q0``
+  (x y z, quaternion x y z w, Pinocchio's order).
+* names: joints keep theirs; a name SDF reserves (``world``, ``__…``) or one already taken in the model
+  (links, joints and frames share one namespace) becomes ``<name>_link`` / ``_joint`` / ``_frame``
+  (leading underscores dropped), then ``_2``, ``_3``, … until free, in body and joint order. The robot's
+  model name gets the same treatment against the world's other model names (suffix ``_robot``).
+* a mimic joint is an independent joint (SDF 1.7 has no mimic), with a comment naming the coupling and
+  its initial position from it.
 """
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from exsce.env.outputs.worlds import SDF_VERSION
-from exsce.env.world.mjcf_robot import indent_text, joint_motion, num, nums
+from exsce.env.world.mjcf_robot import LINK_RADIUS, indent_text, joint_motion, num, nums
 from exsce.env.world.objects import Shape
-from exsce.env.world.world import Instance, World, matrix_rpy
-from exsce.model.index import JointType
+from exsce.env.world.robot_shapes import robot_shapes
+from exsce.env.world.world import World, matrix_rpy
+from exsce.errors import UsageError
+from exsce.model.index import Body, Joint, JointType, RobotModel
 
 CLASSIC_PLUGIN = ("initial_plugin", "libinitial_plugin.so")
 GZ_PLUGIN = ("gz::InitialJointStatePlugin", "libinitial_joint_state_plugin.so")
+#: The world's own models, besides the plan's (its name) and the instances.
+GROUND = "ground_plane"
+
+
+def reserved(name: str) -> bool:
+    """SDF reserves ``world`` and every name starting with ``__``."""
+    return name == "world" or name.startswith("__")
+
+
+def unique_name(name: str, suffix: str, taken: set[str]) -> str:
+    """``name`` if it is neither reserved nor taken, else ``<name>_<suffix>`` (leading underscores dropped),
+    then ``_2``, ``_3``, …; the result is added to ``taken``."""
+    if not reserved(name) and name not in taken:
+        taken.add(name)
+        return name
+    base = f"{name.lstrip('_') or suffix}_{suffix}"
+    candidate, n = base, 1
+    while reserved(candidate) or candidate in taken:
+        n += 1
+        candidate = f"{base}_{n}"
+    taken.add(candidate)
+    return candidate
+
+
+def _massless(body: Body) -> bool:
+    return body.inertia is None or not body.inertia.mass > 0
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How a chain maps onto one SDF ``<model>``.
+
+    ``host``: per body, the body whose link carries it (itself for a link; None: the world, for a dropped
+    root and what is welded to it massless). ``links``, ``frames``, ``joints``: SDF names of the bodies that
+    are links, of those that are frames, of the joints kept. ``mount``: the fixed joint welding the root
+    link to the world (None when there is none). ``free``: the floating base's body (a free link).
+    """
+
+    host: dict[str, str | None]
+    links: dict[str, str]
+    frames: dict[str, str]
+    joints: dict[str, str]
+    mount: str | None
+    free: str | None
+
+
+def layout(model: RobotModel) -> Layout:
+    """The :class:`Layout` of ``model`` (rules in the module docstring), deterministic in tree order."""
+    root = model.body(model.root)
+    free = next((j.child for j in model.joints if j.type is JointType.FLOATING), None)
+    drop_root = _massless(root) and (root.name == "world" or free is not None)
+    host: dict[str, str | None] = {root.name: None if drop_root else root.name}
+    kept: list[Joint] = []
+    for j in model.joints:
+        if j.type is JointType.FLOATING:
+            host[j.child] = j.child
+        elif j.type is JointType.FIXED and _massless(model.body(j.child)):
+            host[j.child] = host[j.parent]
+        else:
+            host[j.child] = j.child
+            kept.append(j)
+    taken: set[str] = set()
+    joints = {j.name: unique_name(j.name, "joint", taken) for j in kept}
+    links = {b.name: unique_name(b.name, "link", taken) for b in model.bodies if host[b.name] == b.name}
+    frames = {
+        b.name: unique_name(b.name, "frame", taken)
+        for b in model.bodies
+        if host[b.name] != b.name and not (b.name == root.name and drop_root)
+    }
+    mount = None if drop_root else unique_name("mount", "joint", taken)
+    return Layout(host, links, frames, joints, mount, free)
 
 
 def _pose_text(m: np.ndarray) -> str:
     return nums([*m[:3, 3], *matrix_rpy(m)])
 
 
-def _sdf_geometry(parent: ET.Element, shape: Shape) -> None:
+def _pose(parent: ET.Element, m: np.ndarray) -> None:
+    ET.SubElement(parent, "pose").text = _pose_text(m)
+
+
+def _geometry(parent: ET.Element, shape: Shape) -> None:
     g = ET.SubElement(parent, "geometry")
     if shape.kind == "box":
         ET.SubElement(ET.SubElement(g, "box"), "size").text = nums(shape.size)
@@ -43,61 +143,177 @@ def _sdf_geometry(parent: ET.Element, shape: Shape) -> None:
         ET.SubElement(m, "scale").text = nums([shape.size[0]] * 3)
 
 
+def _sdf_shapes(shape: Shape, pose: np.ndarray, name: str) -> list[tuple[str, Shape, np.ndarray]]:
+    """(name, shape, pose in the link) of the SDF geometries of ``shape``: a capsule is a cylinder and
+    the spheres capping it (SDF 1.7 has no capsule)."""
+    if shape.kind != "capsule":
+        return [(name, shape, pose)]
+    radius, length = shape.size
+    out = [(name, Shape("cylinder", (radius, length), shape.body, pose), pose)]
+    for k, z in enumerate((-length / 2, length / 2)):
+        cap = np.eye(4)
+        cap[2, 3] = z
+        out.append((f"{name}_cap{k}", Shape("sphere", (radius,), shape.body, pose), pose @ cap))
+    return out
+
+
+def _inertial(link: ET.Element, body: Body) -> None:
+    if body.inertia is None or _massless(body):
+        return
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "pose").text = nums([*body.inertia.com, 0, 0, 0])
+    ET.SubElement(inertial, "mass").text = num(body.inertia.mass)
+    i = ET.SubElement(inertial, "inertia")
+    r = np.asarray(body.inertia.rotational)
+    for tag, (a, b) in zip(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+        ET.SubElement(i, tag).text = num(r[a, b])
+
+
+def _joint(parent: ET.Element, j: Joint, name: str, parent_link: str, child_link: str) -> None:
+    if j.mimic is not None:
+        m = j.mimic
+        parent.append(
+            ET.Comment(
+                f" {name} mimics {m.joint}: q = {num(m.multiplier)} * q({m.joint}) + {num(m.offset)}; "
+                "SDF 1.7 has no mimic joint, so it is an independent joint here "
+            )
+        )
+    lim = j.limits
+    if j.type is JointType.FIXED:
+        jt = "fixed"
+    elif j.type is JointType.REVOLUTE and lim.lower is None and lim.upper is None:
+        jt = "continuous"
+    else:
+        jt = j.type.value
+    je = ET.SubElement(parent, "joint", {"name": name, "type": jt})
+    ET.SubElement(je, "parent").text = parent_link
+    ET.SubElement(je, "child").text = child_link
+    if j.dof:
+        axis = ET.SubElement(je, "axis")
+        ET.SubElement(axis, "xyz").text = nums(j.axis)
+        le = ET.SubElement(axis, "limit")
+        ET.SubElement(le, "lower").text = num(lim.lower if lim.lower is not None else -1e16)
+        ET.SubElement(le, "upper").text = num(lim.upper if lim.upper is not None else 1e16)
+        if lim.effort is not None:
+            ET.SubElement(le, "effort").text = num(lim.effort)
+        if lim.velocity is not None:
+            ET.SubElement(le, "velocity").text = num(lim.velocity)
+
+
 def _plugin(parent: ET.Element, plugin: tuple[str, str], joint: str, position: float) -> None:
     p = ET.SubElement(parent, "plugin", {"name": plugin[0], "filename": plugin[1]})
     ET.SubElement(p, "joint").text = joint
     ET.SubElement(p, "position").text = num(position)
 
 
-def object_model_sdf(inst: Instance) -> ET.Element:
-    """The ``<model>`` of an instance (links at q = 0, joints, both initial-state plugin blocks)."""
-    model = inst.object.model
-    el = ET.Element("model", {"name": inst.name})
-    ET.SubElement(el, "pose").text = _pose_text(inst.pose)
-    poses = {model.root: np.eye(4)}
+def initial_positions(model: RobotModel, q0: Sequence[float]) -> tuple[dict[str, float], np.ndarray | None]:
+    """Per moving 1-DoF joint (mimic joints from their coupling) its initial position, and the floating
+    joint's motion (4×4; None without one) from ``q0`` in coordinate order (``model.nq`` values)."""
+    values = [float(v) for v in q0]
+    if len(values) != model.nq:
+        where = ", ".join(model.sources) or model.name
+        raise UsageError(f"{where}: {len(values)} initial joint positions for {model.nq} position coordinates")
+    out: dict[str, float] = {}
+    free = None
+    k = 0
+    for j in model.movable_joints():
+        if j.type is JointType.FLOATING:
+            x, y, z, qx, qy, qz, qw = values[k : k + 7]
+            free = _free_motion((x, y, z), (qx, qy, qz, qw))
+        else:
+            out[j.name] = values[k]
+        k += j.nq
+    for j in model.mimic_joints():
+        assert j.mimic is not None
+        out[j.name] = j.mimic.multiplier * out[j.mimic.joint] + j.mimic.offset
+    return out, free
+
+
+def _free_motion(xyz: Sequence[float], quat_xyzw: Sequence[float]) -> np.ndarray:
+    """``Trans(xyz)·Rot(q)`` of a free-flyer coordinate; a zero quaternion is the identity."""
+    x, y, z, w = quat_xyzw
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = (x / n, y / n, z / n, w / n) if n > 0 else (0.0, 0.0, 0.0, 1.0)
+    m = np.eye(4)
+    m[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    m[:3, 3] = xyz
+    return m
+
+
+def chain_model_sdf(
+    name: str, model: RobotModel, shapes: Sequence[Shape], pose: np.ndarray, q0: Sequence[float]
+) -> ET.Element:
+    """The ``<model>`` of a chain with its shapes (each in its body's frame) at world ``pose``, initial
+    positions ``q0`` (coordinate order), following the rules of the module docstring."""
+    lay = layout(model)
+    positions, free = initial_positions(model, q0)
+    poses: dict[str, np.ndarray] = {model.root: np.eye(4)}
     for j in model.joints:
-        poses[j.child] = poses[j.parent] @ joint_motion(j, 0.0)
-    for b in model.bodies:
-        link = ET.SubElement(el, "link", {"name": b.name})
-        ET.SubElement(link, "pose").text = _pose_text(poses[b.name])
-        if b.inertia is not None and b.inertia.mass > 0:
-            inertial = ET.SubElement(link, "inertial")
-            ET.SubElement(inertial, "pose").text = nums([*b.inertia.com, 0, 0, 0])
-            ET.SubElement(inertial, "mass").text = num(b.inertia.mass)
-            i = ET.SubElement(inertial, "inertia")
-            r = np.asarray(b.inertia.rotational)
-            for tag, v in (
-                ("ixx", r[0, 0]),
-                ("ixy", r[0, 1]),
-                ("ixz", r[0, 2]),
-                ("iyy", r[1, 1]),
-                ("iyz", r[1, 2]),
-                ("izz", r[2, 2]),
-            ):
-                ET.SubElement(i, tag).text = num(v)
-        for k, s in enumerate(x for x in inst.object.shapes if x.body == b.name):
+        motion = joint_motion(j, 0.0)
+        if j.type is JointType.FLOATING and free is not None:
+            motion = motion @ free
+        poses[j.child] = poses[j.parent] @ motion
+
+    def local(body: str) -> np.ndarray:
+        h = lay.host[body]
+        return poses[body] if h is None else np.linalg.inv(poses[h]) @ poses[body]
+
+    el = ET.Element("model", {"name": name})
+    _pose(el, pose)
+    by_link: dict[str, list[Shape]] = {b: [] for b in lay.links}
+    for s in shapes:
+        h = lay.host[s.body]
+        if h is not None:
+            by_link[h].append(Shape(s.kind, s.size, h, local(s.body) @ s.pose, s.mesh, s.material))
+    for body, link_name in lay.links.items():
+        link = ET.SubElement(el, "link", {"name": link_name})
+        _pose(link, poses[body])
+        _inertial(link, model.body(body))
+        for k, s in enumerate(by_link[body]):
             for kind in ("collision", "visual"):
-                c = ET.SubElement(link, kind, {"name": f"{kind}_{k}"})
-                ET.SubElement(c, "pose").text = _pose_text(s.pose)
-                _sdf_geometry(c, s)
+                for part, shape, at in _sdf_shapes(s, s.pose, f"{kind}_{k}"):
+                    c = ET.SubElement(link, kind, {"name": part})
+                    _pose(c, at)
+                    _geometry(c, shape)
+    for body, frame_name in lay.frames.items():
+        h = lay.host[body]
+        f = ET.SubElement(el, "frame", {"name": frame_name, **({"attached_to": lay.links[h]} if h else {})})
+        _pose(f, local(body))
+
+    def link_of(body: str) -> str:
+        h = lay.host[body]
+        return "world" if h is None else lay.links[h]
+
+    if lay.mount is not None:
+        mount = ET.SubElement(el, "joint", {"name": lay.mount, "type": "fixed"})
+        ET.SubElement(mount, "parent").text = "world"
+        ET.SubElement(mount, "child").text = lay.links[model.root]
     for j in model.joints:
-        jt = "fixed" if j.type is JointType.FIXED else j.type.value
-        je = ET.SubElement(el, "joint", {"name": j.name, "type": jt})
-        ET.SubElement(je, "parent").text = j.parent
-        ET.SubElement(je, "child").text = j.child
-        if j.dof:
-            axis = ET.SubElement(je, "axis")
-            ET.SubElement(axis, "xyz").text = nums(j.axis)
-            lim = ET.SubElement(axis, "limit")
-            lo, hi = j.limits.lower, j.limits.upper
-            ET.SubElement(lim, "lower").text = num(lo if lo is not None else -1e16)
-            ET.SubElement(lim, "upper").text = num(hi if hi is not None else 1e16)
-            if j.limits.effort is not None:
-                ET.SubElement(lim, "effort").text = num(j.limits.effort)
-    for j, q in zip(model.movable_joints(), inst.q0, strict=True):
-        _plugin(el, CLASSIC_PLUGIN, j.name, q)
-        _plugin(el, GZ_PLUGIN, j.name, q)
+        if j.name in lay.joints:
+            _joint(el, j, lay.joints[j.name], link_of(j.parent), lay.links[j.child])
+    for j in model.joints:
+        if j.name in lay.joints and j.dof == 1:
+            _plugin(el, CLASSIC_PLUGIN, lay.joints[j.name], positions[j.name])
+            _plugin(el, GZ_PLUGIN, lay.joints[j.name], positions[j.name])
     return el
+
+
+def robot_model_name(world: World) -> str:
+    """The robot's model name in the world: its own, unless SDF reserves it or another model has it."""
+    taken = {GROUND, world.geometry.name, *(i.name for i in world.instances)}
+    return unique_name(world.robot.name, "robot", taken)
+
+
+def robot_model_sdf(world: World) -> ET.Element:
+    """The robot's ``<model>`` at its mount: its capsules (as in its MJCF) on every body, at ``robot_q0``."""
+    robot = world.robot
+    return chain_model_sdf(
+        robot_model_name(world), robot, robot_shapes(robot, LINK_RADIUS), world.robot_mount, world.robot_q0
+    )
 
 
 def world_sdf(world: World) -> str:
@@ -107,10 +323,8 @@ def world_sdf(world: World) -> str:
     ET.SubElement(w, "gravity").text = "0 0 -9.81"
     light = ET.SubElement(w, "light", {"name": "sun", "type": "directional"})
     ET.SubElement(light, "direction").text = "-0.5 0.1 -0.9"
-    plane = ET.SubElement(ET.SubElement(w, "model", {"name": "ground_plane"}), "static")
-    plane.text = "true"
-    ground = w.find("model")
-    assert ground is not None
+    ground = ET.SubElement(w, "model", {"name": GROUND})
+    ET.SubElement(ground, "static").text = "true"
     link = ET.SubElement(ground, "link", {"name": "link"})
     for kind in ("collision", "visual"):
         p = ET.SubElement(ET.SubElement(ET.SubElement(link, kind, {"name": kind}), "geometry"), "plane")
@@ -122,9 +336,6 @@ def world_sdf(world: World) -> str:
     ET.SubElement(inc, "pose").text = "0 0 0 0 0 0"
     ET.SubElement(inc, "static").text = "true"
     for inst in world.instances:
-        w.append(object_model_sdf(inst))
-    robot = ET.SubElement(w, "include")
-    ET.SubElement(robot, "uri").text = f"model://{world.robot.name}"
-    ET.SubElement(robot, "name").text = world.robot.name
-    ET.SubElement(robot, "pose").text = _pose_text(world.robot_mount)
+        w.append(chain_model_sdf(inst.name, inst.object.model, inst.object.shapes, inst.pose, inst.q0))
+    w.append(robot_model_sdf(world))
     return '<?xml version="1.0"?>\n' + indent_text(sdf)
