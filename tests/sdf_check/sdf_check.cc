@@ -36,7 +36,8 @@ namespace {
 
 std::vector<std::string> g_errors;
 
-std::string quoted(const std::string &text) {
+// (not "quoted": std::quoted would be found for a non-const std::string argument)
+std::string json_text(const std::string &text) {
   std::ostringstream out;
   out << '"';
   for (unsigned char c : text) {
@@ -94,8 +95,8 @@ const char *joint_type(sdf::JointType t) {
 
 std::string joint_json(const sdf::Joint &joint) {
   std::ostringstream out;
-  out << "{\"name\": " << quoted(joint.Name()) << ", \"type\": " << quoted(joint_type(joint.Type()))
-      << ", \"parent\": " << quoted(joint.ParentLinkName()) << ", \"child\": " << quoted(joint.ChildLinkName());
+  out << "{\"name\": " << json_text(joint.Name()) << ", \"type\": " << json_text(joint_type(joint.Type()))
+      << ", \"parent\": " << json_text(joint.ParentLinkName()) << ", \"child\": " << json_text(joint.ChildLinkName());
   const sdf::JointAxis *axis = joint.Axis(0);
   if (axis != nullptr) {
     ignition::math::Vector3d xyz;
@@ -112,11 +113,11 @@ std::string joint_json(const sdf::Joint &joint) {
 
 std::string model_json(const sdf::Model &model) {
   std::ostringstream out;
-  out << "{\"name\": " << quoted(model.Name()) << ", \"static\": " << (model.Static() ? "true" : "false")
+  out << "{\"name\": " << json_text(model.Name()) << ", \"static\": " << (model.Static() ? "true" : "false")
       << ", \"pose\": " << resolved(model.SemanticPose(), "") << ", \"links\": [";
   for (uint64_t i = 0; i < model.LinkCount(); ++i) {
     const sdf::Link *link = model.LinkByIndex(i);
-    out << (i ? ", " : "") << "{\"name\": " << quoted(link->Name())
+    out << (i ? ", " : "") << "{\"name\": " << json_text(link->Name())
         << ", \"pose\": " << resolved(link->SemanticPose(), "__model__")
         << ", \"mass\": " << number(link->Inertial().MassMatrix().Mass()) << "}";
   }
@@ -125,8 +126,8 @@ std::string model_json(const sdf::Model &model) {
   out << "], \"frames\": [";
   for (uint64_t i = 0; i < model.FrameCount(); ++i) {
     const sdf::Frame *frame = model.FrameByIndex(i);
-    out << (i ? ", " : "") << "{\"name\": " << quoted(frame->Name())
-        << ", \"attached_to\": " << quoted(frame->AttachedTo())
+    out << (i ? ", " : "") << "{\"name\": " << json_text(frame->Name())
+        << ", \"attached_to\": " << json_text(frame->AttachedTo())
         << ", \"pose\": " << resolved(frame->SemanticPose(), "__model__") << "}";
   }
   out << "], \"models\": [";
@@ -177,15 +178,15 @@ int main(int argc, char **argv) {
   body << "\"worlds\": [";
   for (uint64_t w = 0; w < root.WorldCount(); ++w) {
     const sdf::World *world = root.WorldByIndex(w);
-    body << (w ? ", " : "") << "{\"name\": " << quoted(world->Name()) << ", \"models\": [";
+    body << (w ? ", " : "") << "{\"name\": " << json_text(world->Name()) << ", \"models\": [";
     for (uint64_t m = 0; m < world->ModelCount(); ++m) body << (m ? ", " : "") << model_json(*world->ModelByIndex(m));
     body << "]}";
   }
   body << "], \"model\": " << (root.Model() ? model_json(*root.Model()) : "null");
 
   for (const auto &e : g_errors) std::cerr << "error: " << e << "\n";
-  std::cout << "{\"file\": " << quoted(argv[1]) << ", \"errors\": [";
-  for (size_t i = 0; i < g_errors.size(); ++i) std::cout << (i ? ", " : "") << quoted(g_errors[i]);
+  std::cout << "{\"file\": " << json_text(argv[1]) << ", \"errors\": [";
+  for (size_t i = 0; i < g_errors.size(); ++i) std::cout << (i ? ", " : "") << json_text(g_errors[i]);
   std::cout << "], " << body.str() << "}\n";
   return g_errors.empty() ? 0 : 1;
 }

@@ -1,5 +1,5 @@
-"""Checks of exsce's Gazebo SDF before it is written: libsdformat's own where it is installed, else the
-SDFormat 1.7 specification that exsce ships.
+"""Checks of exsce's Gazebo SDF before it is written: against the SDFormat 1.7 specification that exsce
+ships, and by libsdformat's own check where the library is installed (:func:`check_sdf`).
 
 * :func:`libsdformat_errors`: libsdformat's ``cmdCheck`` (what ``gz sdf -k`` runs: ``sdf::Root::Load``, the
   frame-graph and name checks) through :mod:`ctypes`, in a child process (it prints to the process's
@@ -40,6 +40,8 @@ NUMBERS = {"double", "float", "int", "unsigned int", "time"}
 VECTORS = {"vector3": 3, "vector2d": 2, "pose": 6, "color": 4}
 #: libsdformat major versions whose library exports the C function ``cmdCheck``, newest first.
 LIBSDFORMAT_VERSIONS = (14, 13, 12, 11, 10, 9)
+#: How :func:`check_sdf` names the spec check.
+SPEC_CHECKER = "the SDFormat 1.7 spec"
 #: Exit status of the child process when it finds no usable libsdformat.
 _NO_LIBRARY = 3
 _CHILD = """
@@ -60,8 +62,8 @@ for v, name in tries:
         print("libsdformat " + v, flush=True)
         check.argtypes, check.restype = [ctypes.c_char_p], ctypes.c_int
         sys.exit(0 if check(sys.argv[1].encode()) == 0 else 1)
-sys.exit(%d)
-""" % _NO_LIBRARY
+sys.exit(int(sys.argv[3]))  # none found
+"""
 _ANSI = re.compile(r"\x1b\[[0-9;]*m")
 
 
@@ -85,7 +87,9 @@ def compile_spec(folder: Path) -> dict[str, Any]:
             elif c.tag == "element" and c.get("copy_data") == "true":
                 out["copy_data"] = True
             elif c.tag == "element" and c.get("ref"):
-                children.append({"name": c.get("name", ""), "ref": c.get("ref", ""), "required": c.get("required", "0")})
+                children.append(
+                    {"name": c.get("name", ""), "ref": c.get("ref", ""), "required": c.get("required", "0")}
+                )
             elif c.tag == "element":
                 children.append(element(c))
         if children:
@@ -165,11 +169,11 @@ def _errors(files: dict[str, Any], el: ET.Element, spec: dict[str, Any], path: s
     for c in el:
         if not isinstance(c.tag, str):  # a comment
             continue
-        name = c.get("name")
-        if name is not None and c.tag != "plugin" and c.tag in declared:
-            if name in seen:
-                errors.append(f"{path}: two children named '{name}' (sibling names must be unique)")
-            seen.add(name)
+        cname = c.get("name")
+        if cname is not None and c.tag != "plugin" and c.tag in declared:
+            if cname in seen:
+                errors.append(f"{path}: two children named '{cname}' (sibling names must be unique)")
+            seen.add(cname)
         if c.tag not in declared:
             if not spec.get("copy_data"):
                 errors.append(f"{path}: undeclared element <{c.tag}>")
@@ -182,6 +186,8 @@ def libsdformat_errors(files: Mapping[str, str | bytes], document: str, models: 
     """libsdformat's check of ``files[document]``, the ``files`` (relative path -> content) laid out in a
     temporary folder, ``model://`` resolved in its ``models`` folder: (which libsdformat, its error lines,
     with the folder's path left out), or None when no libsdformat is installed."""
+    if not LIBSDFORMAT_VERSIONS:
+        return None
     with tempfile.TemporaryDirectory(prefix="exsce-sdf-") as tmp:
         root = Path(tmp)
         for rel, data in files.items():
@@ -194,7 +200,7 @@ def libsdformat_errors(files: Mapping[str, str | bytes], document: str, models: 
         env = {**os.environ, "SDF_PATH": str(root / models)}
         versions = ",".join(map(str, LIBSDFORMAT_VERSIONS))
         r = subprocess.run(
-            [sys.executable, "-c", _CHILD, str(root / document), versions],
+            [sys.executable, "-c", _CHILD, str(root / document), versions, str(_NO_LIBRARY)],
             capture_output=True,
             text=True,
             env=env,
@@ -211,24 +217,27 @@ def libsdformat_errors(files: Mapping[str, str | bytes], document: str, models: 
         return which, lines or [f"{which} refused it (exit status {r.returncode}) without saying why"]
 
 
-def check_sdf(files: Mapping[str, str | bytes], documents: list[str], models: str) -> tuple[str, dict[str, list[str]]]:
-    """Every SDF document of ``files`` named in ``documents``, checked by libsdformat when it is installed,
-    else against the shipped spec: (the checker's name, document -> its problems; empty when all pass)."""
+def check_sdf(
+    files: Mapping[str, str | bytes], documents: list[str], models: str
+) -> tuple[list[str], dict[str, list[str]]]:
+    """Every SDF document of ``files`` named in ``documents`` against the shipped spec and, when it is
+    installed, by libsdformat (it takes elements the spec does not declare, with a warning): (the checkers
+    that ran, document -> its problems, each ``<checker>: <message>``; empty when all pass)."""
     problems: dict[str, list[str]] = {}
-    checker = "the SDFormat 1.7 spec"
+    checkers = [SPEC_CHECKER]
     for doc in documents:
+        try:
+            errors = [f"{SPEC_CHECKER}: {e}" for e in spec_errors(ET.fromstring(files[doc]))]
+        except ET.ParseError as exc:
+            errors = [f"{SPEC_CHECKER}: not XML: {exc}"]
         found = libsdformat_errors(files, doc, models)
         if found is not None:
-            checker, errors = found
-        else:
-            data = files[doc]
-            try:
-                errors = spec_errors(ET.fromstring(data))
-            except ET.ParseError as exc:
-                errors = [f"not XML: {exc}"]
+            which, lib_errors = found
+            checkers = [SPEC_CHECKER, which]
+            errors += [f"{which}: {e}" for e in lib_errors]
         if errors:
             problems[doc] = errors
-    return checker, problems
+    return checkers, problems
 
 
 def main(argv: list[str] | None = None) -> int:

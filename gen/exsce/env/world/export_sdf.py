@@ -46,6 +46,7 @@ from exsce.model.index import Body, Joint, JointType, RobotModel
 
 CLASSIC_PLUGIN = ("initial_plugin", "libinitial_plugin.so")
 GZ_PLUGIN = ("gz::InitialJointStatePlugin", "libinitial_joint_state_plugin.so")
+INERTIA_ENTRIES = {"ixx": (0, 0), "ixy": (0, 1), "ixz": (0, 2), "iyy": (1, 1), "iyz": (1, 2), "izz": (2, 2)}
 #: The world's own models, besides the plan's (its name) and the instances.
 GROUND = "ground_plane"
 
@@ -165,7 +166,7 @@ def _inertial(link: ET.Element, body: Body) -> None:
     ET.SubElement(inertial, "mass").text = num(body.inertia.mass)
     i = ET.SubElement(inertial, "inertia")
     r = np.asarray(body.inertia.rotational)
-    for tag, (a, b) in zip(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))):
+    for tag, (a, b) in INERTIA_ENTRIES.items():
         ET.SubElement(i, tag).text = num(r[a, b])
 
 
