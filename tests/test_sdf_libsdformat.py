@@ -17,6 +17,7 @@ import os
 import re
 import shutil
 import subprocess
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from exsce.env.outputs.worlds import sdf_model_files
 from exsce.env.world import load_world, world_mjcf, world_sdf
 from exsce.env.world.mjcf_robot import LINK_RADIUS, joint_motion
 from exsce.env.world.world import World, rpy_matrix
+from exsce.errors import UsageError
 from exsce.model import load_model
 from exsce.model.floating import with_floating_base
 from exsce.model.index import Body, Inertia, JointType, RobotModel
@@ -459,3 +461,10 @@ def test_the_product_check_refuses_broken_documents_with_and_without_libsdformat
         assert by == ({"the SDFormat 1.7 spec"} if what == "undeclared element" else {*checkers}), (what, found)
     monkeypatch.setattr(sdf_check, "LIBSDFORMAT_VERSIONS", ())
     assert sdf_check.check_sdf({**files, doc: good}, [doc], "gazebo/models") == (["the SDFormat 1.7 spec"], {})
+
+
+def test_the_check_lays_out_no_file_outside_its_folder():
+    escaping = "gazebo/worlds/../../../x.world"  # from the check's temporary folder: beside it
+    with pytest.raises(UsageError, match=re.escape(f"refusing to write '{escaping}': '..' cannot be a file name")):
+        sdf_check.check_sdf({escaping: "<sdf/>"}, [escaping], "gazebo/models")
+    assert not (Path(tempfile.gettempdir()) / "x.world").exists()

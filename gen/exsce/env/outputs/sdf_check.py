@@ -34,6 +34,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from exsce.errors import UsageError
+from exsce.output import name_problem
+
 #: The shipped, compiled SDFormat 1.7 specification (package data).
 SPEC_FILE = "sdformat-1.7.json"
 NUMBERS = {"double", "float", "int", "unsigned int", "time"}
@@ -191,6 +194,9 @@ def libsdformat_errors(files: Mapping[str, str | bytes], document: str, models: 
     with tempfile.TemporaryDirectory(prefix="exsce-sdf-") as tmp:
         root = Path(tmp)
         for rel, data in files.items():
+            problem = next((p for p in map(name_problem, rel.split("/")) if p), None)
+            if problem:  # a name that would leave the folder, refused as exsce.output.write_tree does
+                raise UsageError(f"refusing to write {rel!r}: {problem}")
             p = root / rel
             p.parent.mkdir(parents=True, exist_ok=True)
             if isinstance(data, bytes):
