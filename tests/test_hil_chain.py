@@ -471,6 +471,16 @@ def test_bad_configuration_exits_2(procs, gen3_bin, tmp_path):
         ([hold, "--transport", "socketcan", "--device", "nosuchcan9"], "socketcan"),
         ([hold, "--transport", "pigeon", "--device", "x"], "unknown transport"),
         ([hold, "--device", "x", "--watchdog-ms", "soon"], "watchdog-ms"),
+        # counts: decimal digits only, at most 2e9 (just inside: parsed, then the missing device is named)
+        *[
+            ([hold, "--device", "x", f"--{k}", v], f"{k}: expected a count")
+            for k in ("cycles", "stall-after")
+            for v in ("+5", "", " 5", "-0", "5x", "2000000001", "99999999999999999999")
+        ],
+        *[
+            ([hold, "--device", str(tmp_path / "no-such-device"), f"--{k}", "2000000000"], "cannot open device")
+            for k in ("cycles", "stall-after")
+        ],
         ([hold], "no device configured"),
         ([hold, "--config", str(tmp_path / "missing.conf")], "cannot read config file"),
         # a pty nobody serves: the robot does not answer within the connect timeout

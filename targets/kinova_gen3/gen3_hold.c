@@ -188,14 +188,28 @@ static int law_controller(void *user, const double q[NJ], const double qd[NJ], c
 }
 #endif
 
+/* A count option: decimal digits only (no sign, no blanks, not empty), at most 2e9 (23 days of 1 ms cycles; fits a 32-bit long). */
+static int count_value(const char *s, long *out)
+{
+    long v = 0;
+    const char *p = s;
+    if (!*p) return -1;
+    for (; *p; ++p) {
+        if (*p < '0' || *p > '9' || v > 200000000L) return -1;
+        v = v * 10 + (*p - '0');
+    }
+    if (v > 2000000000L) return -1;
+    *out = v;
+    return 0;
+}
+
 static int app_option(void *user, const char *key, const char *value, char *err, size_t errlen)
 {
     struct app *a = (struct app *)user;
     char *end;
     if (strcmp(key, "cycles") == 0) {
-        a->cycles = strtol(value, &end, 10);
-        if (*end || a->cycles < 0) {
-            snprintf(err, errlen, "cycles: expected a non-negative integer, got '%s'", value);
+        if (count_value(value, &a->cycles) != 0) {
+            snprintf(err, errlen, "cycles: expected a count (decimal digits, at most 2000000000), got '%s'", value);
             return -1;
         }
         return 1;
@@ -217,9 +231,8 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         return 1;
     }
     if (strcmp(key, "stall-after") == 0) {
-        a->stall_after = strtol(value, &end, 10);
-        if (*end || a->stall_after < 0) {
-            snprintf(err, errlen, "stall-after: expected a non-negative integer, got '%s'", value);
+        if (count_value(value, &a->stall_after) != 0) {
+            snprintf(err, errlen, "stall-after: expected a count (decimal digits, at most 2000000000), got '%s'", value);
             return -1;
         }
         return 1;
