@@ -156,8 +156,9 @@ def test_killing_the_mock_mid_segment_fails_the_run_and_stops_everything(cache, 
 def test_a_too_aggressive_gain_is_a_protective_stop_not_a_failure(cache, tmp_path):
     """kp = 1500 N.m/rad on every joint (joint 7's default is 0.06) of a pd without its joint-limit
     stage: the small wrist actuator overspeeds, the robot stops itself; the Recording says
-    protective_stop (for moves-safely), the later segment is not run, and nothing is left running."""
-    driver = Gen3Driver(setup_of(cache))
+    protective_stop (for moves-safely), the later segment is not run, and nothing is left running.
+    Built in a cache of its own: the module's cache holds the one default build the other tests find."""
+    driver = Gen3Driver(setup_of(tmp_path / "unguarded-cache"))
     plan = RunPlan(
         Q0,
         (
