@@ -68,6 +68,14 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
         default="constraint",
         help="URDF <mimic> joints: follow their master's coordinate (default), or each its own coordinate",
     )
+    p.add_argument(
+        "--package-path",
+        type=Path,
+        action="append",
+        metavar="DIR",
+        help="URDF only: a folder holding ROS packages, for package:// mesh names (repeatable; searched before "
+        "$ROS_PACKAGE_PATH); meshes are needed only by the mujoco target's MJCF",
+    )
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
 
 
@@ -84,6 +92,7 @@ def _load(args: argparse.Namespace) -> LoadResult:
         allow_nonphysical_inertia=args.allow_nonphysical_inertia,
         floating_base=args.floating_base,
         mimic=args.mimic,
+        package_path=args.package_path or (),
     )
     if not args.quiet:
         for w in result.warnings:
@@ -272,7 +281,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
             print("  (on a real arm drop --setpoint-clock robot: its default holds q* behind the wall clock)")
         return 0
     if args.target == "mujoco":
-        return _generate_mujoco(args, m, out, controller, plugins)
+        return _generate_mujoco(args, result, out, controller, plugins)
     sim = SimOptions()
     for key in ("duration", "step", "q0", "qd0", "log"):
         if getattr(args, key) is not None:
@@ -304,7 +313,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def _generate_mujoco(
-    args: argparse.Namespace, model: RobotModel, out: Path, controller: str, plugins: PluginSet
+    args: argparse.Namespace, result: LoadResult, out: Path, controller: str, plugins: PluginSet
 ) -> int:
     """``--target mujoco``: the world's MJCF (or the robot alone), checked with MuJoCo, then the project."""
     from exsce.codegen.mujoco import MujocoOptions, mujoco_project_files
@@ -318,7 +327,7 @@ def _generate_mujoco(
         if getattr(args, key) is not None:
             setattr(opts, key, getattr(args, key))
     files, world = mujoco_project_files(
-        model,
+        result.model,
         world=args.world,
         mjcf=args.mjcf,
         trig=args.trig,
@@ -327,6 +336,7 @@ def _generate_mujoco(
         options=opts,
         plugins=plugins,
         fold_params=args.fold_params,
+        geometry=result.geometry,
     )
     paths = write_tree(out, files)
     m = world.model

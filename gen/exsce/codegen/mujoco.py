@@ -7,6 +7,7 @@ DIR/CMakeLists.txt          library <prefix>_solvers + main (main.c robif_mujoco
                             the libmujoco and headers of the ``mujoco`` wheel (cache variables
                             MUJOCO_INCLUDE_DIR, MUJOCO_LIBRARY: found at generation, overridable)
 DIR/world.xml               the MJCF world main loads by default (main --mjcf PATH: another)
+DIR/meshes/<name>/*.stl     its mesh files, when the robot or an object has mesh geometry
 DIR/include/, src/, ir/     the solvers and the controller, as for the sim target
 DIR/robif_mujoco.[ch]       the robot interface (targets/mujoco/robif_mujoco.*.j2)
 DIR/main.c                  the sim target's control loop (targets/mujoco/main.c.j2 extends it)
@@ -15,9 +16,10 @@ DIR/main.c                  the sim target's control loop (targets/mujoco/main.c
 The world is, in this order of preference, the MJCF of a world file (``world``:
 :func:`exsce.env.world.load_world` + :func:`exsce.env.world.world_mjcf`; the robot, its mount and
 initial positions are the world's), an MJCF file (``mjcf``, self-contained: no external files), or
-the robot alone on a ground plane (:func:`exsce.env.world.mjcf_robot.robot_mjcf_document`). Every
-world is compiled with the ``mujoco`` Python package at generation: it must load and have each of
-the robot's joints by name (hinge for revolute, slide for prismatic). The controller's gravity is
+the robot alone on a ground plane (:func:`exsce.env.world.mjcf_robot.robot_mjcf_files`, with the
+URDF's shapes when ``geometry`` is given). Every world is compiled with the ``mujoco`` Python package
+at generation (:func:`exsce.env.world.mjcf_compile.compile_mjcf`, MuJoCo's message on refusal): it
+must load and have each of the robot's joints by name (hinge for revolute, slide for prismatic). The controller's gravity is
 the MJCF's gravity seen in the robot's base frame (the mount applied), its step the MJCF's timestep.
 """
 
@@ -25,9 +27,9 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -39,6 +41,9 @@ from exsce.errors import UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
 from exsce.output import write_tree
+
+if TYPE_CHECKING:
+    from exsce.model.link_geometry import RobotGeometry
 
 #: The MJCF file of a generated project.
 WORLD_FILE = "world.xml"
@@ -64,6 +69,7 @@ class MujocoWorld:
     mjcf: str
     model: RobotModel
     q0: list[float] | None  # the world's initial robot positions, if it gives them
+    assets: dict[str, bytes] = field(default_factory=dict)  # mesh files, relative to the MJCF's folder
 
 
 def mujoco_paths() -> tuple[Path, Path]:
@@ -81,17 +87,26 @@ def mujoco_paths() -> tuple[Path, Path]:
     return include, libs[0]
 
 
-def load_world_mjcf(model: RobotModel, *, world: Path | None = None, mjcf: Path | None = None) -> MujocoWorld:
-    """The MJCF of the project (see the module doc); bad files raise :class:`UsageError`."""
+def load_world_mjcf(
+    model: RobotModel,
+    *,
+    world: Path | None = None,
+    mjcf: Path | None = None,
+    geometry: RobotGeometry | None = None,
+) -> MujocoWorld:
+    """The MJCF of the project (see the module doc); bad files raise :class:`UsageError`.
+    ``geometry``: the robot's URDF shapes, for the robot alone (a world file brings its own)."""
     if world is not None and mjcf is not None:
         raise UsageError("give --world or --mjcf, not both")
     if world is not None:
         if not world.is_file():
             raise UsageError(f"{world}: no such world file")
-        from exsce.env.world import load_world, world_mjcf
+        from exsce.env.world import load_world
+        from exsce.env.world.export_mjcf import world_mjcf_files
 
         w = load_world(world)
-        return MujocoWorld(str(world), world_mjcf(w), w.robot, [float(v) for v in w.robot_q0])
+        files = world_mjcf_files(w)
+        return MujocoWorld(str(world), files.text, w.robot, [float(v) for v in w.robot_q0], files.assets)
     if mjcf is not None:
         try:
             text = mjcf.read_text(encoding="utf-8")
@@ -100,10 +115,11 @@ def load_world_mjcf(model: RobotModel, *, world: Path | None = None, mjcf: Path 
         except (OSError, UnicodeDecodeError) as exc:
             raise UsageError(f"{mjcf}: cannot read it ({exc})") from None
         return MujocoWorld(str(mjcf), text, model, None)
-    from exsce.env.world.mjcf_robot import robot_mjcf_document
+    from exsce.env.world.mjcf_robot import robot_mjcf_files
 
     q0 = [float(j.default_position or 0.0) for j in model.movable_joints()]
-    return MujocoWorld(f"the robot '{model.name}' alone", robot_mjcf_document(model, q0=q0), model, None)
+    alone = robot_mjcf_files(model, q0=q0, geometry=geometry)
+    return MujocoWorld(f"the robot '{model.name}' alone", alone.text, model, None, alone.assets)
 
 
 @dataclass
@@ -119,11 +135,9 @@ def check_world(world: MujocoWorld) -> CompiledWorld:
     """Compile the MJCF with MuJoCo; each robot joint must be there, by name, of the right type."""
     import mujoco
 
-    try:
-        m = mujoco.MjModel.from_xml_string(world.mjcf)
-    except ValueError as exc:
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "cannot compile it"
-        raise UsageError(f"{world.source}: MuJoCo cannot load it: {first}") from None
+    from exsce.env.world.mjcf_compile import compile_mjcf
+
+    m = compile_mjcf(world.mjcf, world.assets, file=world.source)
     problems = []
     ids = []
     for j in world.model.movable_joints():
@@ -175,14 +189,16 @@ def mujoco_project_files(
     plugins: PluginSet | None = None,
     fold_params: bool = False,
     solvers: Sequence[str] | None = None,
-) -> tuple[dict[str, str], MujocoWorld]:
-    """The files of the mujoco project (relative path -> text) and the world they hold
-    (``fold_params``, ``solvers``: see :func:`exsce.codegen.project.project_files`)."""
+    geometry: RobotGeometry | None = None,
+) -> tuple[dict[str, str | bytes], MujocoWorld]:
+    """The files of the mujoco project (relative path -> text or bytes) and the world they hold
+    (``fold_params``, ``solvers``: see :func:`exsce.codegen.project.project_files`; ``geometry``: the
+    robot's URDF shapes when it stands alone, see :func:`load_world_mjcf`)."""
     from exsce.model.floating import require_fixed_base
 
     require_fixed_base(model, "the mujoco target")
     opts = options or MujocoOptions()
-    w = load_world_mjcf(model, world=world, mjcf=mjcf)
+    w = load_world_mjcf(model, world=world, mjcf=mjcf, geometry=geometry)
     model = w.model
     compiled = check_world(w)
     joints = model.movable_joints()
@@ -206,7 +222,9 @@ def mujoco_project_files(
         fold_params=fold_params,
         solvers=solvers,
     )
-    files = {k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))}
+    files: dict[str, str | bytes] = {
+        k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))
+    }
     prefix = model_prefix(model)
     hooks: list[str] = []
     if plugins is not None:
@@ -250,6 +268,7 @@ def mujoco_project_files(
         **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params, model),
     )
     files[WORLD_FILE] = w.mjcf if w.mjcf.endswith("\n") else w.mjcf + "\n"
+    files.update(w.assets)
     include, library = mujoco_paths()
     sources = sorted(Path(k).name for k in files if k.startswith("src/") and k.endswith(".c"))
     cmake = _env.get_template("CMakeLists.txt.j2").render(

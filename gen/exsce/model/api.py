@@ -31,6 +31,7 @@ def load_model(
     allow_nonphysical_inertia: bool = False,
     floating_base: bool = False,
     mimic: str = "constraint",
+    package_path: Sequence[Path | str] = (),
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -46,10 +47,16 @@ def load_model(
     ``floating_base`` puts the model on a free-flyer (:func:`exsce.model.floating.with_floating_base`);
     ``mimic="independent"`` gives every mimic joint its own coordinate, with a warning
     (:func:`exsce.model.floating.with_independent_mimic`); the default ``"constraint"`` keeps them.
+    ``package_path``: URDF only, directories searched for ``package://`` meshes before
+    ``$ROS_PACKAGE_PATH``; the URDF's shapes are :attr:`LoadResult.geometry` (never needed to load).
     """
     if mimic not in MIMIC_MODES:
         raise UsageError(f"mimic: {mimic!r} is not one of {', '.join(MIMIC_MODES)}")
-    result = _load_model(files, urdf, root, name, strict, snap, allow_reflections, shapes, allow_nonphysical_inertia)
+    if package_path and urdf is None:
+        raise UsageError("package_path (--package-path) applies to URDF input only")
+    result = _load_model(
+        files, urdf, root, name, strict, snap, allow_reflections, shapes, allow_nonphysical_inertia, package_path
+    )
     return _closed_world(result, floating_base, mimic, strict)
 
 
@@ -70,7 +77,7 @@ def _closed_world(result: LoadResult, floating_base: bool, mimic: str, strict: b
         model = with_independent_mimic(model)
     if floating_base:
         model = with_floating_base(model)
-    return LoadResult(model, result._graph, warnings)
+    return LoadResult(model, result._graph, warnings, result.geometry)
 
 
 #: The ways to read a mimic joint: the URDF constraint (no coordinate of its own) or its own coordinate.
@@ -87,6 +94,7 @@ def _load_model(
     allow_reflections: bool,
     shapes: bool | None,
     allow_nonphysical_inertia: bool,
+    package_path: Sequence[Path | str] = (),
 ) -> LoadResult:
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
@@ -94,7 +102,9 @@ def _load_model(
         from exsce.model.jsonld_export import model_to_jsonld
         from exsce.model.urdf import read_urdf
 
-        imported = read_urdf(urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia)
+        imported = read_urdf(
+            urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia, package_path=package_path
+        )
         if strict and imported.warnings:
             raise ModelError([Problem(p.file, p.node, p.message) for p in imported.warnings])
         document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
@@ -110,6 +120,7 @@ def _load_model(
             _urdf_namespace=imported.namespace,
         )
         result.warnings[:0] = imported.warnings
+        result.geometry = imported.geometry
         return result
     if not files and not shapes and root is None and name is None:
         fast = _load_embedded(strict or allow_reflections or allow_nonphysical_inertia)

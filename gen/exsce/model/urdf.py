@@ -4,8 +4,10 @@ A ``floating`` joint (only from the root link to the base) becomes a free-flyer
 (:attr:`JointType.FLOATING`); ``<mimic joint= multiplier= offset=>`` becomes
 :attr:`Joint.mimic` (checked in :mod:`exsce.model.floating`).
 
-Only kinematics, inertias and limits are read; visual and collision geometry (meshes)
-are ignored, so a URDF whose mesh files are missing still imports. Names become IRIs
+Kinematics, inertias and limits go into the index; collision (else visual) geometry goes beside it,
+into :attr:`UrdfImport.geometry` (:mod:`exsce.model.link_geometry`: meshes resolved through a package
+search path), never into the index: a URDF whose mesh files are missing still imports, and its geometry
+problems are raised only where geometry is needed (MJCF/SDF export). Names become IRIs
 ``<namespace><name>`` (percent-encoded) and C identifiers (sanitized).
 
 Frame naming, identical to what :mod:`exsce.model.jsonld_export` writes: the frame of
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import quote
@@ -40,6 +43,7 @@ from exsce.model.index import (
     as_vec3,
 )
 from exsce.model.jsonld_loader import DIRECTORY_MESSAGE
+from exsce.model.link_geometry import RobotGeometry, read_geometry
 from exsce.model.tree import assemble_tree, unique_names
 from exsce.model.urdf_spec import check_vocabulary
 
@@ -86,6 +90,7 @@ class UrdfImport:
     label: str
     iris: dict[str, str] = field(default_factory=dict)  # index name -> IRI
     warnings: list[Problem] = field(default_factory=list)
+    geometry: RobotGeometry | None = None  # the links' shapes, by body name (not part of the index)
 
 
 class _Reader:
@@ -141,14 +146,20 @@ class _Reader:
 
 
 def read_urdf(
-    path: Path, namespace: str | None = None, snap: float | None = None, allow_nonphysical_inertia: bool = False
+    path: Path,
+    namespace: str | None = None,
+    snap: float | None = None,
+    allow_nonphysical_inertia: bool = False,
+    package_path: Sequence[Path | str] = (),
 ) -> UrdfImport:
     """Parse ``path`` into an index.
 
     ``snap``: when given, origin angles within this many radians of a multiple of π/2
     are replaced by that multiple (URDFs often write 1.5708 for π/2). Off by default,
     so that the import is faithful to the file. ``allow_nonphysical_inertia`` turns
-    principal moments that break the triangle inequality into warnings.
+    principal moments that break the triangle inequality into warnings. ``package_path``:
+    directories searched for ``package://`` meshes before ``$ROS_PACKAGE_PATH``
+    (:mod:`exsce.model.link_geometry`).
     """
     name = str(path)
     try:
@@ -159,7 +170,7 @@ def read_urdf(
         raise ModelError([Problem(name, "", DIRECTORY_MESSAGE)]) from None
     except OSError as exc:
         raise ModelError([Problem(name, "", f"cannot be read: {exc}")]) from None
-    return read_urdf_text(text, name, namespace, snap, allow_nonphysical_inertia)
+    return read_urdf_text(text, name, namespace, snap, allow_nonphysical_inertia, package_path)
 
 
 def read_urdf_text(
@@ -168,6 +179,7 @@ def read_urdf_text(
     namespace: str | None = None,
     snap: float | None = None,
     allow_nonphysical_inertia: bool = False,
+    package_path: Sequence[Path | str] = (),
 ) -> UrdfImport:
     """Parse URDF ``text`` (``name`` is used in messages); see :func:`read_urdf`."""
     try:
@@ -180,13 +192,15 @@ def read_urdf_text(
     r = _Reader(name, snap, allow_nonphysical_inertia)
     check_vocabulary(root_el, lambda node, message: r.warnings.append(Problem(name, node, message, Severity.WARNING)))
     try:
-        return _read_robot(r, root_el, name, namespace)
+        return _read_robot(r, root_el, name, namespace, package_path)
     except ModelError as exc:
         # a typo often causes the error (a misspelt <joint> leaves two roots): show both
         raise ModelError(exc.problems + r.warnings) from None
 
 
-def _read_robot(r: _Reader, root_el: ET.Element, name: str, namespace: str | None) -> UrdfImport:
+def _read_robot(
+    r: _Reader, root_el: ET.Element, name: str, namespace: str | None, package_path: Sequence[Path | str]
+) -> UrdfImport:
     label = root_el.get("name") or Path(name).stem
     ns = namespace or default_namespace(label)
 
@@ -253,7 +267,8 @@ def _read_robot(r: _Reader, root_el: ET.Element, name: str, namespace: str | Non
     _check_masses(r, model, by_body_name, urdf_joint)
     if r.problems:
         raise ModelError(r.problems)
-    return UrdfImport(model, ns, label, iris, r.warnings)
+    geometry = read_geometry(name, links, {link: body_names[body_iri(ns, link)] for link in links}, package_path)
+    return UrdfImport(model, ns, label, iris, r.warnings, geometry)
 
 
 def _check_masses(r: _Reader, model: RobotModel, link_of: dict[str, str], urdf_joint: dict[str, str]) -> None:

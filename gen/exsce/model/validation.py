@@ -16,6 +16,7 @@ from exsce.model.index import RobotModel
 
 if TYPE_CHECKING:
     from exsce.model.jsonld_loader import LoadedGraph
+    from exsce.model.link_geometry import RobotGeometry
 
 # rdflib, pySHACL and the graph index are imported where a JSON-LD graph is actually built:
 # the embedded model loads from its pre-built index (exsce.model.prebuilt) without them.
@@ -35,10 +36,13 @@ class LoadResult:
         model: RobotModel,
         graph: LoadedGraph | Callable[[], LoadedGraph],
         warnings: list[Problem] | None = None,
+        geometry: RobotGeometry | None = None,
     ) -> None:
         self.model = model
         self._graph = graph
         self.warnings: list[Problem] = [] if warnings is None else warnings
+        #: A URDF's link shapes beside the model (:mod:`exsce.model.link_geometry`); ``None`` for JSON-LD.
+        self.geometry = geometry
 
     @property
     def graph(self) -> LoadedGraph:

@@ -3,29 +3,46 @@
 The plan's geoms come from :func:`exsce.env.outputs.worlds.mjcf_text`; each object instance is a body tree
 (:func:`~exsce.env.world.mjcf_robot.robot_mjcf_body` with the object's own box/cylinder/sphere/mesh geoms,
 joint ``ref`` = its state, so ``qpos0`` after ``mj_resetData`` is the state), and the robot (joint names
-unprefixed). Object bodies and joints are named ``<instance>/<name>``. World geoms use
-``contype=1 conaffinity=2``, the robot ``2/1`` (see :mod:`exsce.env.world.mjcf_robot`).
+unprefixed; the naming rule of :mod:`exsce.env.world.mjcf_robot`: a massless root ``world`` merged into
+MuJoCo's world body, a taken body or geom name renamed). Object bodies and joints are named
+``<instance>/<name>``, their geoms ``<instance>/<body>/g<k>``. World geoms use ``contype=1 conaffinity=2``,
+the robot ``2/1`` (see :mod:`exsce.env.world.mjcf_robot`).
+
+Meshes (the robot's URDF meshes, objects' ``MeshGeometry``) are files ``meshes/<world>/<name>.stl`` beside
+the XML (:mod:`exsce.env.world.mjcf_meshes`); :func:`world_mjcf_files` returns them with the text. An
+object's mesh ``mesh-uri`` is a path relative to its object file, ``file://`` or ``package://`` (found as
+a URDF's, :mod:`exsce.model.link_geometry`).
 """
 
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 
 from exsce.env.outputs.worlds import mjcf_text
+from exsce.env.world.mjcf_meshes import MeshAssets
 from exsce.env.world.mjcf_robot import (
     WORLD_CONAFFINITY,
     WORLD_CONTYPE,
+    MjcfFiles,
+    document_names,
     indent_text,
+    mesh_geoms,
     num,
     nums,
     quat,
     robot_mjcf_body,
+    robot_mjcf_elements,
 )
 from exsce.env.world.objects import Shape
 from exsce.env.world.world import Instance, World
+from exsce.errors import ModelError, Problem
 from exsce.model.index import Body
+from exsce.model.link_geometry import RobotGeometry, package_search_path, resolve_mesh
+
+_RGBA = "0.7 0.55 0.3 1"
 
 
 def _mjcf_geom(shape: Shape, name: str) -> ET.Element:
@@ -36,12 +53,9 @@ def _mjcf_geom(shape: Shape, name: str) -> ET.Element:
     elif shape.kind == "cylinder":
         g.set("type", "cylinder")
         g.set("size", nums([shape.size[0], shape.size[1] / 2]))
-    elif shape.kind == "sphere":
+    else:
         g.set("type", "sphere")
         g.set("size", num(shape.size[0]))
-    else:  # meshes are not embedded: a small sphere marks them (MJCF needs the file)
-        g.set("type", "sphere")
-        g.set("size", "0.01")
     p, q = shape.pose[:3, 3], quat(shape.pose[:3, :3])
     if np.any(p != 0):
         g.set("pos", nums(p))
@@ -49,23 +63,56 @@ def _mjcf_geom(shape: Shape, name: str) -> ET.Element:
         g.set("quat", nums(q))
     g.set("contype", str(WORLD_CONTYPE))
     g.set("conaffinity", str(WORLD_CONAFFINITY))
-    g.set("rgba", "0.7 0.55 0.3 1")
+    g.set("rgba", _RGBA)
     return g
 
 
-def _instance_body(inst: Instance) -> ET.Element:
+def _mesh_geoms(inst: Instance, shape: Shape, name: str, meshes: MeshAssets, search: tuple[Path, ...]) -> list[ET.Element]:
+    source = inst.object.source
+    where = (source or inst.name, f"{inst.name}: {shape.body}")
+    path, why = resolve_mesh(shape.mesh, Path(source).parent, search)
+    if path is None:
+        raise ModelError([Problem(*where, f"mesh '{shape.mesh}' not found: {why}")])
+    scale = (shape.size[0],) * 3
+    names = (name, name.rpartition("/g")[0] + "/v" + name.rpartition("/g")[2])
+    bits = (WORLD_CONTYPE, WORLD_CONAFFINITY)
+    geoms = mesh_geoms(meshes, path, scale, shape.mesh, where, names, shape.pose, bits, group=0)
+    for g in geoms:
+        g.set("rgba", _RGBA)
+    return geoms
+
+
+def _instance_body(inst: Instance, meshes: MeshAssets, search: tuple[Path, ...]) -> ET.Element:
     by_body: dict[str, list[Shape]] = {}
     for s in inst.object.shapes:
         by_body.setdefault(s.body, []).append(s)
 
     def geoms(body: Body, name: str) -> list[ET.Element]:
-        return [_mjcf_geom(s, f"{name}/g{k}") for k, s in enumerate(by_body.get(body.name, []))]
+        out: list[ET.Element] = []
+        for k, s in enumerate(by_body.get(body.name, [])):
+            if s.kind == "mesh":
+                out += _mesh_geoms(inst, s, f"{name}/g{k}", meshes, search)
+            else:
+                out.append(_mjcf_geom(s, f"{name}/g{k}"))
+        return out
 
     return robot_mjcf_body(inst.object.model, mount=inst.pose, q0=inst.q0, prefix=f"{inst.name}/", geoms=geoms)
 
 
-def world_mjcf(world: World) -> str:
-    """The MJCF text of the world (deterministic)."""
+def world_robot_geometry(world: World) -> RobotGeometry | None:
+    """The robot's URDF shapes the world carries (``World.robot_geometry``), if any."""
+    geometry = getattr(world, "robot_geometry", None)
+    return geometry if isinstance(geometry, RobotGeometry) else None
+
+
+def world_mjcf_files(world: World) -> MjcfFiles:
+    """The MJCF text of the world (deterministic) and its mesh files (relative to the XML's folder).
+
+    Geometry problems (a robot or object mesh not found or unreadable) raise :class:`ModelError`.
+    """
+    geometry = world_robot_geometry(world)
+    if geometry is not None:
+        geometry.require()
     root = ET.fromstring(mjcf_text(world.geometry))
     root.set("model", world.name)
     compiler = root.find("compiler")
@@ -78,8 +125,25 @@ def world_mjcf(world: World) -> str:
     option = ET.Element("option", {"gravity": "0 0 -9.81", "timestep": "0.001"})
     root.insert(1, option)
     body = root.find("worldbody")
-    assert body is not None
+    asset = root.find("asset")
+    assert body is not None and asset is not None
+    search = package_search_path(getattr(world, "package_path", ()) or ())
+    meshes = MeshAssets(f"meshes/{world.name}", document_names(root).get("mesh", set()))
     for inst in world.instances:
-        body.append(_instance_body(inst))
-    body.append(robot_mjcf_body(world.robot, mount=world.robot_mount, q0=world.robot_q0))
-    return indent_text(root)
+        body.append(_instance_body(inst, meshes, search))
+    robot = robot_mjcf_elements(
+        world.robot,
+        mount=world.robot_mount,
+        q0=world.robot_q0,
+        geometry=geometry,
+        meshes=meshes,
+        taken=document_names(root),
+    )
+    body.extend(robot)
+    asset.extend(meshes.elements())
+    return MjcfFiles(indent_text(root), dict(meshes.files))
+
+
+def world_mjcf(world: World) -> str:
+    """The MJCF text of the world (deterministic); its mesh files: :func:`world_mjcf_files`."""
+    return world_mjcf_files(world).text

@@ -13,11 +13,23 @@ Joints: ``limited="true"`` with ``range`` where the model has both position limi
 an effort limit becomes ``actuatorfrcrange`` (MuJoCo has no joint velocity limit); ``armature``,
 ``damping``, ``stiffness`` and ``frictionloss`` are 0 (exsce's index carries none of them).
 
-Collision geometry (no meshes): per body a capsule from the body origin to each child joint's origin, or a
-sphere at the centre of mass of a body without children; radius :data:`LINK_RADIUS`. Robot geoms have
+Geometry: a body with URDF shapes (:class:`~exsce.model.link_geometry.RobotGeometry`, given as
+``geometry``) gets them — ``box``, ``cylinder``, ``capsule``, ``sphere`` geoms and, for meshes, mesh assets
+(:mod:`exsce.env.world.mjcf_meshes`: a non-convex mesh collides as its convex hull and is shown as itself).
+Every other body gets capsules: one from the body origin to each child joint's origin, or a sphere at the
+centre of mass of a body without children; radius :data:`LINK_RADIUS`. Collision geoms are ``<body>/c<k>``
+(group 1), display-only ones ``<body>/v<k>`` (group 2, ``contype=conaffinity=0``). Robot geoms have
 ``contype=2 conaffinity=1`` and world geoms (plan, objects, ground) ``contype=1 conaffinity=2``: MuJoCo
 collides two geoms when ``contype(a) & conaffinity(b)`` or the reverse is non-zero, so the robot touches the
 world but never itself, and world elements do not collide with each other (a door never jams in its frame).
+
+Names in a document (:func:`robot_mjcf_elements`): MuJoCo's world body is called ``world`` and every name is
+unique per kind (body, joint, geom, mesh). ROS URDFs often root the robot at a link ``world``. A root body
+called ``world`` without mass is *merged* into MuJoCo's world body (as MuJoCo's own URDF import does): its
+geoms and child bodies go into ``<worldbody>``, placed by the mount, so no body is named ``world`` twice and
+the base hangs from the world directly. Any other robot body or geom whose name the document already uses
+(``world`` with a mass, a body ``world`` below the root) is renamed ``<name>_2`` (``_3``, ... : the first
+name the document and the model do not use). Joint names never change, so ``qpos`` stays exsce's ``q``.
 """
 
 from __future__ import annotations
@@ -25,11 +37,18 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
+from exsce.env.world.mjcf_meshes import VISUAL_GROUP, MeshAssets
 from exsce.errors import UsageError
 from exsce.model.index import Body, Joint, JointType, RobotModel
+from exsce.model.link_geometry import RobotGeometry
+
+#: The name of MuJoCo's world body.
+MJCF_WORLD = "world"
 
 #: Radius (m) of the robot's collision capsules.
 LINK_RADIUS = 0.04
@@ -149,18 +168,21 @@ def _joint(joint: Joint, name: str, q0: float) -> ET.Element:
     return el
 
 
-def _geoms(model: RobotModel, body: Body, name: str) -> list[ET.Element]:
+def _geoms(model: RobotModel, body: Body, name: str, frame: np.ndarray | None = None) -> list[ET.Element]:
+    """The capsules of ``body`` (see the module doc), placed by ``frame`` (the body's pose in the element)."""
+    f = np.eye(4) if frame is None else frame
     ends = [np.asarray(joint_motion(j, 0.0)[:3, 3]) for j in model.children(body.name)]
     out = []
     for k, end in enumerate(e for e in ends if float(np.linalg.norm(e)) > 1e-6):
         g = ET.Element("geom", {"name": f"{name}/c{k}", "type": "capsule"})
-        g.set("fromto", nums([0.0, 0.0, 0.0, *end]))
+        g.set("fromto", nums([*(f[:3, 3]), *(f[:3, :3] @ end + f[:3, 3])]))
         out.append(g)
     if not out:
         g = ET.Element("geom", {"name": f"{name}/c0", "type": "sphere"})
-        com = body.inertia.com if body.inertia is not None else (0.0, 0.0, 0.0)
-        if any(com):
-            g.set("pos", nums(com))
+        com = np.asarray(body.inertia.com if body.inertia is not None else (0.0, 0.0, 0.0), dtype=float)
+        pos = f[:3, :3] @ com + f[:3, 3]
+        if np.any(pos != 0):
+            g.set("pos", nums(pos))
         out.append(g)
     for g in out:
         g.set("size", num(LINK_RADIUS))
@@ -170,6 +192,110 @@ def _geoms(model: RobotModel, body: Body, name: str) -> list[ET.Element]:
     return out
 
 
+def _geom(name: str, kind: str, shape: dict[str, str], pose: np.ndarray, bits: tuple[int, int], group: int) -> ET.Element:
+    """``<geom name type (size | mesh) pos quat contype conaffinity group>``."""
+    g = ET.Element("geom", {"name": name, "type": kind, **shape})
+    set_pose(g, pose)
+    g.set("contype", str(bits[0]))
+    g.set("conaffinity", str(bits[1]))
+    g.set("group", str(group))
+    return g
+
+
+def mesh_geoms(
+    meshes: MeshAssets,
+    path: Path,
+    scale: Sequence[float],
+    uri: str,
+    where: tuple[str, str],
+    names: tuple[str, str],
+    pose: np.ndarray,
+    bits: tuple[int, int],
+    group: int = 1,
+) -> list[ET.Element]:
+    """The geoms of a mesh file: one (convex) or its hull for collision + the mesh for display (``names``:
+    the collision and the display geom's name; ``bits``, ``group``: contype, conaffinity and group of the
+    collision geom)."""
+    asset = meshes.asset(path, scale, where, uri)
+    out = [_geom(names[0], "mesh", {"mesh": asset.collision}, pose, bits, group)]
+    if asset.visual is not None:
+        out.append(_geom(names[1], "mesh", {"mesh": asset.visual}, pose, (0, 0), VISUAL_GROUP))
+    return out
+
+
+def shape_geoms(
+    geometry: RobotGeometry, body: Body, name: str, meshes: MeshAssets | None, frame: np.ndarray | None = None
+) -> list[ET.Element]:
+    """The geoms of ``body``'s URDF shapes (collision geoms ``<name>/c<k>``, display-only ``<name>/v<k>``)."""
+    f = np.eye(4) if frame is None else frame
+    out: list[ET.Element] = []
+    bits = (ROBOT_CONTYPE, ROBOT_CONAFFINITY)
+    for k, shape in enumerate(geometry.of(body.name)):
+        pose = f @ shape.pose
+        names = (f"{name}/c{k}", f"{name}/v{k}")
+        if shape.kind == "mesh":
+            if shape.mesh is None or shape.mesh.path is None or meshes is None:
+                geometry.require()
+                raise UsageError(f"{geometry.source}: link '{shape.link}': its mesh needs a mesh asset collector")
+            where = (geometry.source, f"link '{shape.link}'")
+            out += mesh_geoms(meshes, shape.mesh.path, shape.size, shape.mesh.uri, where, names, pose, bits)
+            continue
+        # MJCF sizes are half lengths (box), radius and half length (cylinder, capsule), radius (sphere)
+        size = [v / 2 for v in shape.size] if shape.kind == "box" else [shape.size[0], *(v / 2 for v in shape.size[1:])]
+        out.append(_geom(names[0], shape.kind, {"size": nums(size)}, pose, bits, 1))
+    return out
+
+
+GeomsFor = Callable[[Body, str, np.ndarray], list[ET.Element]]
+
+
+def _geoms_for(
+    model: RobotModel,
+    geoms: Callable[[Body, str], list[ET.Element]] | None,
+    geometry: RobotGeometry | None,
+    meshes: MeshAssets | None,
+) -> GeomsFor:
+    """A body's geoms: the caller's (``geoms``), else its URDF shapes, else the capsules."""
+
+    def geoms_for(body: Body, name: str, frame: np.ndarray) -> list[ET.Element]:
+        if geoms is not None:
+            return geoms(body, name)
+        if geometry is not None and geometry.of(body.name):
+            return shape_geoms(geometry, body, name, meshes, frame)
+        return _geoms(model, body, name, frame)
+
+    return geoms_for
+
+
+class _Builder:
+    """Builds the body elements of a model (``q``: its joint positions, coordinate order)."""
+
+    def __init__(self, model: RobotModel, q: list[float], prefix: str, geoms_for: GeomsFor) -> None:
+        self.model, self.q, self.prefix, self.geoms_for = model, q, prefix, geoms_for
+        self.index = {j.name: k for k, j in enumerate(model.movable_joints())}
+
+    def children(self, body: Body, frame: np.ndarray) -> list[ET.Element]:
+        """The child bodies of ``body``, ``frame`` being ``body``'s pose in the element they go into."""
+        out = []
+        for j in self.model.children(body.name):
+            qj = self.q[self.index[j.name]] if j.name in self.index else 0.0
+            child = self.body(self.model.body(j.child), frame @ joint_motion(j, qj))
+            if j.dof:
+                child.insert(0, _joint(j, self.prefix + j.name, qj))
+            out.append(child)
+        return out
+
+    def body(self, body: Body, pose: np.ndarray) -> ET.Element:
+        el = ET.Element("body", {"name": self.prefix + body.name})
+        set_pose(el, pose)
+        inertial = _inertial(body)
+        if inertial is not None:
+            el.append(inertial)
+        el.extend(self.geoms_for(body, self.prefix + body.name, np.eye(4)))
+        el.extend(self.children(body, np.eye(4)))
+        return el
+
+
 def robot_mjcf_body(
     model: RobotModel,
     *,
@@ -177,35 +303,85 @@ def robot_mjcf_body(
     q0: Sequence[float] | None = None,
     prefix: str = "",
     geoms: Callable[[Body, str], list[ET.Element]] | None = None,
+    geometry: RobotGeometry | None = None,
+    meshes: MeshAssets | None = None,
 ) -> ET.Element:
     """The robot's root ``<body>`` subtree, placed at ``mount`` (4×4 pose in the parent), see the module doc.
 
-    ``geoms(body, name)``: the geoms of a body instead of the capsules (objects bring their own shapes).
-    A floating base or mimic joints raise :class:`UsageError` (the MJCF mirrors one coordinate per joint).
+    Body names are the model's (with ``prefix``): this is the tree as exsce sees it; a document applies the
+    naming rule through :func:`robot_mjcf_elements`. ``geoms(body, name)``: the geoms of a body instead of
+    the capsules (objects bring their own shapes); ``geometry``: the robot's URDF shapes (replacing the
+    capsules of the bodies that have some; mesh shapes need ``meshes``). A floating base or mimic joints
+    raise :class:`UsageError` (the MJCF mirrors one coordinate per joint).
     """
     from exsce.model.floating import require_fixed_base
 
     require_fixed_base(model, "the MJCF robot export")
-    q = check_q0(model, q0)
-    index = {j.name: k for k, j in enumerate(model.movable_joints())}
+    build = _Builder(model, check_q0(model, q0), prefix, _geoms_for(model, geoms, geometry, meshes))
+    return build.body(model.body(model.root), np.eye(4) if mount is None else np.asarray(mount, dtype=float))
 
-    def build(body: Body, pose: np.ndarray) -> ET.Element:
-        el = ET.Element("body", {"name": prefix + body.name})
-        set_pose(el, pose)
-        inertial = _inertial(body)
-        if inertial is not None:
-            el.append(inertial)
-        for g in (geoms or (lambda b, n: _geoms(model, b, n)))(body, prefix + body.name):
-            el.append(g)
-        for j in model.children(body.name):
-            qj = q[index[j.name]] if j.name in index else 0.0
-            child = build(model.body(j.child), joint_motion(j, qj))
-            if j.dof:
-                child.insert(0, _joint(j, prefix + j.name, qj))
-            el.append(child)
-        return el
 
-    return build(model.body(model.root), np.eye(4) if mount is None else np.asarray(mount, dtype=float))
+def merges_root(model: RobotModel) -> bool:
+    """Whether the MJCF merges the robot's root body into MuJoCo's world body (see the module doc)."""
+    root = model.body(model.root)
+    return root.name == MJCF_WORLD and (root.inertia is None or root.inertia.mass <= 0)
+
+
+def _unique(name: str, used: set[str]) -> str:
+    candidate, n = name, 1
+    while candidate in used:
+        n += 1
+        candidate = f"{name}_{n}"
+    used.add(candidate)
+    return candidate
+
+
+def document_names(root: ET.Element) -> dict[str, set[str]]:
+    """The names an MJCF document uses, per MuJoCo name space (``freejoint`` is a joint; ``world`` a body)."""
+    names: dict[str, set[str]] = {"body": {MJCF_WORLD}}
+    for el in root.iter():
+        name = el.get("name")
+        if name is not None and isinstance(el.tag, str):
+            names.setdefault("joint" if el.tag == "freejoint" else el.tag, set()).add(name)
+    return names
+
+
+def robot_mjcf_elements(
+    model: RobotModel,
+    *,
+    mount: np.ndarray | None = None,
+    q0: Sequence[float] | None = None,
+    geometry: RobotGeometry | None = None,
+    meshes: MeshAssets | None = None,
+    taken: Mapping[str, set[str]] | None = None,
+) -> list[ET.Element]:
+    """The robot's elements for the world body of a document that already uses the names ``taken``
+    (:func:`document_names`), the naming rule applied (module doc): a massless root called ``world`` is
+    merged (its geoms and child bodies, placed by ``mount``, go into the world body), and a body or geom
+    whose name is taken is renamed ``<name>_2``, ``<name>_3``, ... Joint names never change."""
+    from exsce.model.floating import require_fixed_base
+
+    require_fixed_base(model, "the MJCF robot export")
+    m = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
+    build = _Builder(model, check_q0(model, q0), "", _geoms_for(model, None, geometry, meshes))
+    root = model.body(model.root)
+    if merges_root(model):
+        elements = build.geoms_for(root, root.name, m) + build.children(root, m)
+    else:
+        elements = [build.body(root, m)]
+    taken = taken or {}
+    used_bodies = set(taken.get("body", ())) | {MJCF_WORLD}
+    body_names = used_bodies | {b.name for b in model.bodies}
+    used_geoms = set(taken.get("geom", ()))
+    geom_names = used_geoms | {g.get("name", "") for e in elements for g in e.iter("geom")}
+    for e in elements:
+        for b in e.iter("body"):
+            if b.get("name", "") in used_bodies:
+                b.set("name", _unique(b.get("name", ""), body_names))
+        for g in e.iter("geom"):
+            if g.get("name", "") in used_geoms:
+                g.set("name", _unique(g.get("name", ""), geom_names))
+    return elements
 
 
 def indent_text(root: ET.Element) -> str:
@@ -214,23 +390,37 @@ def indent_text(root: ET.Element) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def robot_mjcf_document(
+@dataclass
+class MjcfFiles:
+    """An MJCF document and the mesh files it names (paths relative to the XML's folder)."""
+
+    text: str
+    assets: dict[str, bytes] = field(default_factory=dict)
+
+
+def robot_mjcf_files(
     model: RobotModel,
     *,
     mount: np.ndarray | None = None,
     q0: Sequence[float] | None = None,
     gravity: Sequence[float] = (0.0, 0.0, -9.81),
     flags: Mapping[str, str] | None = None,
-) -> str:
-    """A full ``<mujoco>`` document: the robot (unprefixed names) on a ground plane.
+    geometry: RobotGeometry | None = None,
+) -> MjcfFiles:
+    """A full ``<mujoco>`` document: the robot (unprefixed names, the naming rule applied) on a ground plane,
+    with its mesh files (``meshes/<model>/<name>.stl``) when ``geometry`` has meshes.
 
     ``flags``: attributes of ``<option><flag/>`` (e.g. ``{"contact": "disable", "constraint": "disable"}``).
+    ``geometry``: the robot's URDF shapes; its problems (a mesh not found) are raised here.
     """
+    if geometry is not None:
+        geometry.require()
     root = ET.Element("mujoco", {"model": model.name})
     ET.SubElement(root, "compiler", {"angle": "radian", "inertiafromgeom": "false", "autolimits": "false"})
     option = ET.SubElement(root, "option", {"gravity": nums(gravity), "timestep": "0.001"})
     if flags:
         ET.SubElement(option, "flag", dict(sorted(flags.items())))
+    asset = ET.SubElement(root, "asset")
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", {"name": "sun", "directional": "true", "pos": "0 0 10", "dir": "0 0 -1"})
     ET.SubElement(
@@ -244,5 +434,23 @@ def robot_mjcf_document(
             "conaffinity": str(WORLD_CONAFFINITY),
         },
     )
-    world.append(robot_mjcf_body(model, mount=mount, q0=q0))
-    return indent_text(root)
+    meshes = MeshAssets(f"meshes/{model.name}")
+    world.extend(
+        robot_mjcf_elements(model, mount=mount, q0=q0, geometry=geometry, meshes=meshes, taken=document_names(root))
+    )
+    asset.extend(meshes.elements())
+    if not len(asset):
+        root.remove(asset)
+    return MjcfFiles(indent_text(root), dict(meshes.files))
+
+
+def robot_mjcf_document(
+    model: RobotModel,
+    *,
+    mount: np.ndarray | None = None,
+    q0: Sequence[float] | None = None,
+    gravity: Sequence[float] = (0.0, 0.0, -9.81),
+    flags: Mapping[str, str] | None = None,
+) -> str:
+    """The text of :func:`robot_mjcf_files` for a robot without URDF shapes (capsules only, no files)."""
+    return robot_mjcf_files(model, mount=mount, q0=q0, gravity=gravity, flags=flags).text
