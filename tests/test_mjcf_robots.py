@@ -37,11 +37,6 @@ G = np.array([0.0, 0.0, -9.81])
 INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
 
 
-@pytest.fixture(autouse=True)
-def _no_ros_package_path(monkeypatch):
-    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
-
-
 @pytest.fixture(scope="module")
 def ur5() -> Path:
     return example_robot("ur_description/urdf/ur5_robot.urdf")
@@ -306,7 +301,9 @@ def test_hostile_mesh_file_names_stay_in_the_output_folder(tmp_path):
     names = ["...stl", "..\\..\\evil.stl", "a b;<&>'\".stl"]
     for n in names:
         trimesh.creation.box((0.1, 0.1, 0.1)).export(meshes / n, file_type="stl")
-    shapes = "".join(f"<collision><geometry><mesh filename={quoteattr('m/' + n)}/></geometry></collision>" for n in names)
+    shapes = "".join(
+        f"<collision><geometry><mesh filename={quoteattr('m/' + n)}/></geometry></collision>" for n in names
+    )
     urdf = tmp_path / "robot" / "bad.urdf"
     urdf.write_text(_urdf({"base": INERTIAL + shapes, "arm": INERTIAL}, [("j", "revolute", "base", "arm")]))
     result = load_model(urdf=urdf)
@@ -328,7 +325,9 @@ def test_object_mesh_shapes_are_mesh_assets(tmp_path):
     doc = object_document(
         "bracket",
         [
-            LinkSpec("foot", 1.0, (0, 0, 0.05), box_inertia(1.0, 0.2, 0.2, 0.1), [("box", (0.2, 0.2, 0.1), (0, 0, 0.05))]),
+            LinkSpec(
+                "foot", 1.0, (0, 0, 0.05), box_inertia(1.0, 0.2, 0.2, 0.1), [("box", (0.2, 0.2, 0.1), (0, 0, 0.05))]
+            ),
             LinkSpec("top", 1.0, (0, 0, 0.05), box_inertia(1.0, 0.2, 0.2, 0.1), [("box", (0.2, 0.2, 0.1), (0, 0, 0))]),
         ],
         [JointSpec("weld", JointType.FIXED, "foot", "top", (0.0, 0.0, 0.1))],
@@ -339,9 +338,7 @@ def test_object_mesh_shapes_are_mesh_assets(tmp_path):
     node.clear()
     node.update({"@id": "o:top-geometry-0-shape", "@type": "MeshGeometry", "mesh-uri": "ell.stl", "scale": 1.0})
     (tmp_path / "bracket.json").write_text(json.dumps(doc))
-    objects = [
-        {"name": "b-1", "object": str(tmp_path / "bracket.json"), "frame": "a", "pose": {"xyz": [1, 0.5, 0]}}
-    ]
+    objects = [{"name": "b-1", "object": str(tmp_path / "bracket.json"), "frame": "a", "pose": {"xyz": [1, 0.5, 0]}}]
     path = _world_file(tmp_path, "with-bracket", {"model": [], "frame": "a"}, objects)
     assert env_main(["world", str(path), "-o", str(tmp_path / "out")]) == 0
     m = mujoco.MjModel.from_xml_path(str(tmp_path / "out" / "mujoco" / "with-bracket.xml"))

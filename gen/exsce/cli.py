@@ -24,7 +24,6 @@ from exsce.model.describe import model_summary, model_to_dot, model_to_json
 
 if TYPE_CHECKING:
     from exsce.codegen.plugins import PluginSet
-    from exsce.model.index import RobotModel
 
 
 def _add_model_arguments(p: argparse.ArgumentParser) -> None:

@@ -19,8 +19,9 @@ initial positions are the world's), an MJCF file (``mjcf``, self-contained: no e
 the robot alone on a ground plane (:func:`exsce.env.world.mjcf_robot.robot_mjcf_files`, with the
 URDF's shapes when ``geometry`` is given). Every world is compiled with the ``mujoco`` Python package
 at generation (:func:`exsce.env.world.mjcf_compile.compile_mjcf`, MuJoCo's message on refusal): it
-must load and have each of the robot's joints by name (hinge for revolute, slide for prismatic). The controller's gravity is
-the MJCF's gravity seen in the robot's base frame (the mount applied), its step the MJCF's timestep.
+must load and have each of the robot's joints by name (hinge for revolute, slide for prismatic). The
+controller's gravity is the MJCF's gravity seen in the robot's base frame (the mount applied), its step
+the MJCF's timestep.
 """
 
 from __future__ import annotations
@@ -222,9 +223,7 @@ def mujoco_project_files(
         fold_params=fold_params,
         solvers=solvers,
     )
-    files: dict[str, str | bytes] = {
-        k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))
-    }
+    files: dict[str, str | bytes] = {k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))}
     prefix = model_prefix(model)
     hooks: list[str] = []
     if plugins is not None:

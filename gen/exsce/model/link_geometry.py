@@ -150,7 +150,9 @@ class _Parser:
     def problem(self, link: str, message: str) -> None:
         self.geometry.problems.append(Problem(self.geometry.source, f"link '{link}'", message))
 
-    def numbers(self, link: str, el: ET.Element, attr: str, counts: tuple[int, ...], default: str | None) -> list[float]:
+    def numbers(
+        self, link: str, el: ET.Element, attr: str, counts: tuple[int, ...], default: str | None
+    ) -> list[float]:
         text = el.get(attr, default)
         if text is None:
             self.problem(link, f"<{el.tag}> has no {attr}=...")
@@ -160,7 +162,7 @@ class _Parser:
         except ValueError:
             values = []
         if len(values) not in counts or not all(math.isfinite(v) for v in values):
-            self.problem(link, f"<{el.tag} {attr}=\"{text}\"> must be {' or '.join(map(str, counts))} finite numbers")
+            self.problem(link, f'<{el.tag} {attr}="{text}"> must be {" or ".join(map(str, counts))} finite numbers')
             return []
         return values
 

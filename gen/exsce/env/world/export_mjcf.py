@@ -67,7 +67,9 @@ def _mjcf_geom(shape: Shape, name: str) -> ET.Element:
     return g
 
 
-def _mesh_geoms(inst: Instance, shape: Shape, name: str, meshes: MeshAssets, search: tuple[Path, ...]) -> list[ET.Element]:
+def _mesh_geoms(
+    inst: Instance, shape: Shape, name: str, meshes: MeshAssets, search: tuple[Path, ...]
+) -> list[ET.Element]:
     source = inst.object.source
     where = (source or inst.name, f"{inst.name}: {shape.body}")
     path, why = resolve_mesh(shape.mesh, Path(source).parent, search)

@@ -76,7 +76,10 @@ def convex_hull(vertices: np.ndarray, faces: np.ndarray, where: tuple[str, str],
     """The faces (indices into ``vertices``) of the convex hull MuJoCo computes for the mesh."""
     import mujoco
 
-    xml = '<mujoco><asset><mesh name="m" file="m.stl"/></asset><worldbody><geom type="mesh" mesh="m"/></worldbody></mujoco>'
+    xml = (
+        '<mujoco><asset><mesh name="m" file="m.stl"/></asset>'
+        '<worldbody><geom type="mesh" mesh="m"/></worldbody></mujoco>'
+    )
     data = stl_bytes(vertices, faces)
     try:
         m = mujoco.MjModel.from_xml_string(xml, {"m.stl": data})

@@ -192,7 +192,9 @@ def _geoms(model: RobotModel, body: Body, name: str, frame: np.ndarray | None = 
     return out
 
 
-def _geom(name: str, kind: str, shape: dict[str, str], pose: np.ndarray, bits: tuple[int, int], group: int) -> ET.Element:
+def _geom(
+    name: str, kind: str, shape: dict[str, str], pose: np.ndarray, bits: tuple[int, int], group: int
+) -> ET.Element:
     """``<geom name type (size | mesh) pos quat contype conaffinity group>``."""
     g = ET.Element("geom", {"name": name, "type": kind, **shape})
     set_pose(g, pose)
