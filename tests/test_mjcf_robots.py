@@ -365,3 +365,59 @@ def test_find_package_rules(tmp_path):
     assert find_package("self", search) == tmp_path / "b"
     for bad in ("nope", "", "..", "a/pkg"):
         assert find_package(bad, search) is None
+
+
+# -- floating bases (opt-in: the consumers that drive one come later) ------------------------------------
+
+
+def _xyzw_matrix(q: np.ndarray) -> np.ndarray:
+    """The rotation of a floating base's ``q`` (its quaternion x y z w: ``q[3:7]``)."""
+    r = np.zeros(9)
+    mujoco.mju_quat2Mat(r, np.array([q[6], q[3], q[4], q[5]]))
+    return r.reshape(3, 3)
+
+
+@pytest.mark.parametrize("which", ["gen3", "ur5"])
+def test_floating_base_exports_with_a_free_joint_and_mj_inverse_is_exsce_rne(which, ur5):
+    """--floating-base: the massless root merged, the base a top-level body with a <freejoint> (the UR5's
+    base is its massless URDF link `world`: renamed). MuJoCo's free-joint coordinates converted: position
+    and quaternion in the world, linear velocity and force in the world frame, angular in the base's."""
+    model = load_model(urdf=ur5, floating_base=True).model if which == "ur5" else load_model(floating_base=True).model
+    rng = np.random.default_rng(6)
+
+    def random_q() -> np.ndarray:
+        quat = rng.normal(size=4)
+        return np.concatenate([rng.uniform(-1, 1, 3), quat / np.linalg.norm(quat), rng.uniform(-2, 2, model.nq - 7)])
+
+    mount = np.eye(4)
+    mount[:3, :3], mount[:3, 3] = _xyzw_matrix(random_q()), [0.3, -0.2, 0.5]
+    q0 = random_q()
+    files = robot_mjcf_files(model, mount=mount, q0=q0, floating=True)
+    m = mujoco.MjModel.from_xml_string(files.text)
+    names = [m.body(i).name for i in range(m.nbody)]
+    assert names[:2] == (["world", "world_3"] if which == "ur5" else ["world", "base_link"])
+    assert m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE and m.joint(0).name == "root_joint" and m.body_parentid[1] == 0
+    d = mujoco.MjData(m)
+    mujoco.mj_resetData(m, d)
+    np.testing.assert_allclose(d.qpos[:3], mount[:3, :3] @ q0[:3] + mount[:3, 3], atol=1e-12)
+    np.testing.assert_array_equal(d.qpos[7:], q0[7:])
+    lib = exsce.compile(model, solvers=("rne",), gravity=tuple(mount[:3, :3].T @ G))
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    for _ in range(10):
+        q, v, a = random_q(), rng.uniform(-2, 2, model.nv), rng.uniform(-2, 2, model.nv)
+        r = mount[:3, :3] @ _xyzw_matrix(q)
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, r.ravel())
+        d.qpos[:] = np.concatenate([mount[:3, :3] @ q[:3] + mount[:3, 3], quat, q[7:]])
+        d.qvel[:] = np.concatenate([r @ v[:3], v[3:]])
+        d.qacc[:] = np.concatenate([r @ (a[:3] + np.cross(v[3:6], v[:3])), a[3:]])
+        mujoco.mj_inverse(m, d)
+        got = np.concatenate([r.T @ d.qfrc_inverse[:3], d.qfrc_inverse[3:]])
+        expected = lib.rne(q, v, a)
+        assert np.max(np.abs(got - expected)) <= 1e-9 * max(1.0, float(np.max(np.abs(expected))))
+
+
+def test_floating_base_stays_refused_unless_asked(ur5):
+    model = load_model(urdf=ur5, floating_base=True).model
+    with pytest.raises(exsce.errors.UsageError, match="the MJCF robot export does not support a floating base"):
+        robot_mjcf_files(model)

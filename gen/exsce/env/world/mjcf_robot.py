@@ -270,16 +270,25 @@ def _geoms_for(
 
 
 class _Builder:
-    """Builds the body elements of a model (``q``: its joint positions, coordinate order)."""
+    """Builds the body elements of a model (``q``: one position per movable joint, coordinate order;
+    ``base``: the pose a floating joint gives its child)."""
 
-    def __init__(self, model: RobotModel, q: list[float], prefix: str, geoms_for: GeomsFor) -> None:
+    def __init__(
+        self, model: RobotModel, q: list[float], prefix: str, geoms_for: GeomsFor, base: np.ndarray | None = None
+    ) -> None:
         self.model, self.q, self.prefix, self.geoms_for = model, q, prefix, geoms_for
         self.index = {j.name: k for k, j in enumerate(model.movable_joints())}
+        self.base = np.eye(4) if base is None else base
 
     def children(self, body: Body, frame: np.ndarray) -> list[ET.Element]:
         """The child bodies of ``body``, ``frame`` being ``body``'s pose in the element they go into."""
         out = []
         for j in self.model.children(body.name):
+            if j.type is JointType.FLOATING:
+                child = self.body(self.model.body(j.child), frame @ j.placement.matrix() @ self.base)
+                child.insert(0, ET.Element("freejoint", {"name": self.prefix + j.name}))
+                out.append(child)
+                continue
             qj = self.q[self.index[j.name]] if j.name in self.index else 0.0
             child = self.body(self.model.body(j.child), frame @ joint_motion(j, qj))
             if j.dof:
@@ -326,7 +335,26 @@ def robot_mjcf_body(
 def merges_root(model: RobotModel) -> bool:
     """Whether the MJCF merges the robot's root body into MuJoCo's world body (see the module doc)."""
     root = model.body(model.root)
-    return root.name == MJCF_WORLD and (root.inertia is None or root.inertia.mass <= 0)
+    return (root.name == MJCF_WORLD or model.is_floating) and (root.inertia is None or root.inertia.mass <= 0)
+
+
+def _floating_q0(model: RobotModel, q0: Sequence[float] | None) -> tuple[np.ndarray, list[float]]:
+    """(base pose, one position per movable joint) of a floating model's ``q0`` (``nq`` values: base
+    position, quaternion x y z w, then the joints; default the identity and zeros)."""
+    if q0 is None:
+        return np.eye(4), [0.0] * model.dof
+    q = [float(v) for v in q0]
+    if len(q) != model.nq or not all(math.isfinite(v) for v in q):
+        raise UsageError(f"{model.name}: {len(q)} initial positions for nq = {model.nq} (finite numbers)")
+    x, y, z, w = np.asarray(q[3:7]) / (np.linalg.norm(q[3:7]) or 1.0)
+    base = np.eye(4)
+    base[:3, :3] = [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+    base[:3, 3] = q[:3]
+    return base, [0.0, *q[7:]]
 
 
 def _unique(name: str, used: set[str]) -> str:
@@ -356,16 +384,26 @@ def robot_mjcf_elements(
     geometry: RobotGeometry | None = None,
     meshes: MeshAssets | None = None,
     taken: Mapping[str, set[str]] | None = None,
+    floating: bool = False,
 ) -> list[ET.Element]:
     """The robot's elements for the world body of a document that already uses the names ``taken``
     (:func:`document_names`), the naming rule applied (module doc): a massless root called ``world`` is
     merged (its geoms and child bodies, placed by ``mount``, go into the world body), and a body or geom
-    whose name is taken is renamed ``<name>_2``, ``<name>_3``, ... Joint names never change."""
+    whose name is taken is renamed ``<name>_2``, ``<name>_3``, ... Joint names never change.
+
+    ``floating``: accept a floating base (else refused, as mimic joints always are): its massless root is
+    merged and the base, then a top-level body, gets a ``<freejoint>`` of the floating joint's name, at
+    ``mount · placement · base pose of q0``. MuJoCo's coordinates of a free joint differ from exsce's:
+    ``qpos`` = position in the world, quaternion **w** x y z; ``qvel`` = linear velocity in the world
+    frame, angular in the base frame (exsce: ``q`` quaternion x y z w, both velocities in the base frame).
+    """
     from exsce.model.floating import require_fixed_base
 
-    require_fixed_base(model, "the MJCF robot export")
+    if not (floating and model.is_floating and not model.mimic_joints()):
+        require_fixed_base(model, "the MJCF robot export")
     m = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
-    build = _Builder(model, check_q0(model, q0), "", _geoms_for(model, None, geometry, meshes))
+    base, q = _floating_q0(model, q0) if model.is_floating else (None, check_q0(model, q0))
+    build = _Builder(model, q, "", _geoms_for(model, None, geometry, meshes), base)
     root = model.body(model.root)
     if merges_root(model):
         elements = build.geoms_for(root, root.name, m) + build.children(root, m)
@@ -408,12 +446,14 @@ def robot_mjcf_files(
     gravity: Sequence[float] = (0.0, 0.0, -9.81),
     flags: Mapping[str, str] | None = None,
     geometry: RobotGeometry | None = None,
+    floating: bool = False,
 ) -> MjcfFiles:
     """A full ``<mujoco>`` document: the robot (unprefixed names, the naming rule applied) on a ground plane,
     with its mesh files (``meshes/<model>/<name>.stl``) when ``geometry`` has meshes.
 
     ``flags``: attributes of ``<option><flag/>`` (e.g. ``{"contact": "disable", "constraint": "disable"}``).
     ``geometry``: the robot's URDF shapes; its problems (a mesh not found) are raised here.
+    ``floating``: accept a floating base (:func:`robot_mjcf_elements`).
     """
     if geometry is not None:
         geometry.require()
@@ -438,7 +478,15 @@ def robot_mjcf_files(
     )
     meshes = MeshAssets(f"meshes/{model.name}")
     world.extend(
-        robot_mjcf_elements(model, mount=mount, q0=q0, geometry=geometry, meshes=meshes, taken=document_names(root))
+        robot_mjcf_elements(
+            model,
+            mount=mount,
+            q0=q0,
+            geometry=geometry,
+            meshes=meshes,
+            taken=document_names(root),
+            floating=floating,
+        )
     )
     asset.extend(meshes.elements())
     if not len(asset):
