@@ -27,7 +27,7 @@ import pytest
 from exsce.env.cli import main as env_main
 from exsce.env.outputs import sdf_check
 from exsce.env.outputs.worlds import sdf_model_files
-from exsce.env.world import load_world, world_mjcf, world_sdf
+from exsce.env.world import load_world, world_mjcf, world_sdf, write_world
 from exsce.env.world.mjcf_robot import LINK_RADIUS, joint_motion
 from exsce.env.world.world import World, rpy_matrix
 from exsce.errors import UsageError
@@ -468,3 +468,33 @@ def test_the_check_lays_out_no_file_outside_its_folder():
     with pytest.raises(UsageError, match=re.escape(f"refusing to write '{escaping}': '..' cannot be a file name")):
         sdf_check.check_sdf({escaping: "<sdf/>"}, [escaping], "gazebo/models")
     assert not (Path(tempfile.gettempdir()) / "x.world").exists()
+
+
+def test_a_robot_with_urdf_geometry_gets_its_shapes_and_the_mjcf_meshes(sdf_checker, tmp_path, monkeypatch):
+    """The UR5 with its URDF geometry (example-robot-data's meshes through ROS_PACKAGE_PATH): per link its
+    URDF shapes, not capsules; its meshes the MJCF's STL files (a non-convex one: MuJoCo's hull collides),
+    copied beside the world and referenced as model://<world>-meshes/...; libsdformat loads it."""
+    urdf = example_robot(UR5)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(urdf.parents[4]))
+    path = _urdf_world(tmp_path, urdf, [0.1, -0.5, 0.7, 0.0, 0.2, 0.3])
+    world = load_world(path)
+    geometry = load_model(urdf=urdf).geometry
+    assert geometry is not None and geometry.of("shoulder_link")
+    world.robot_geometry = geometry  # type: ignore[attr-defined]  # (a world file's robot gets it from world.py)
+    out = tmp_path / "out"
+    write_world(world, out)
+    world_file = out / "gazebo" / "worlds" / "ur5-world.world"
+    ur5 = world_models(sdf_checker, world_file)["ur5"]
+    assert len(ur5["links"]) == 7 and len(ur5["joints"]) == 7
+    import xml.etree.ElementTree as ET
+
+    model = next(m for m in ET.parse(world_file).getroot().iter("model") if m.get("name") == "ur5")
+    link = model.find("link[@name='shoulder_link']")
+    assert link is not None
+    uris = [u.text or "" for u in link.iter("uri")]
+    assert len(link.findall("collision")) == len(geometry.of("shoulder_link")) and uris
+    prefix = "model://ur5-world-meshes/meshes/"
+    assert all(u.startswith(prefix) for u in uris)
+    sdf_meshes = {p.name: p.read_bytes() for p in (out / "gazebo" / "models" / "ur5-world-meshes").rglob("*.stl")}
+    mjcf_meshes = {p.name: p.read_bytes() for p in (out / "mujoco" / "meshes" / "ur5-world").rglob("*.stl")}
+    assert sdf_meshes == mjcf_meshes and {u[len(prefix) :] for u in uris} <= set(sdf_meshes)

@@ -2,9 +2,11 @@
 
 ``model://<plan>`` (written beside the world: ``gazebo/models/<plan>/``), a ground plane, and one inline
 ``<model>`` per object instance and for the robot, all from :func:`chain_model_sdf`: any
-:class:`~exsce.model.index.RobotModel` with its shapes (the objects' own, the robot's capsules of
-:mod:`exsce.env.world.robot_shapes`, the same as its MJCF's). SDF 1.7 because Gazebo classic reads no
-newer; it has no capsule (a capsule is a cylinder and two spheres) and no mimic joint.
+:class:`~exsce.model.index.RobotModel` with its shapes — the objects' own; the robot's its MJCF has: a
+body's URDF shapes (``World.robot_geometry``), else the capsules of :mod:`exsce.env.world.robot_shapes`.
+Meshes are the MJCF's STL files (:class:`SdfMeshes`), written to ``gazebo/models/<world>-meshes/meshes/``.
+SDF 1.7 because Gazebo classic reads no newer; it has no capsule (a capsule is a cylinder and two spheres)
+and no mimic joint.
 
 How a chain becomes a model (see ``docs/worlds.md``, "SDF"):
 
@@ -31,18 +33,25 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from exsce.env.outputs.worlds import SDF_VERSION
+from exsce.env.world.export_mjcf import world_robot_geometry
+from exsce.env.world.mjcf_meshes import MeshAssets
 from exsce.env.world.mjcf_robot import LINK_RADIUS, indent_text, joint_motion, num, nums
 from exsce.env.world.objects import Shape
 from exsce.env.world.robot_shapes import robot_shapes
-from exsce.env.world.world import World, matrix_rpy
-from exsce.errors import UsageError
+from exsce.env.world.world import Instance, World, matrix_rpy
+from exsce.errors import ModelError, Problem, UsageError
 from exsce.model.index import Body, Joint, JointType, RobotModel
+from exsce.model.link_geometry import package_search_path, resolve_mesh
+
+#: A mesh shape's (collision URI, visual URI), see :class:`SdfMeshes`.
+MeshUris = Callable[[Shape], tuple[str, str]]
 
 CLASSIC_PLUGIN = ("initial_plugin", "libinitial_plugin.so")
 GZ_PLUGIN = ("gz::InitialJointStatePlugin", "libinitial_joint_state_plugin.so")
@@ -128,7 +137,7 @@ def _pose(parent: ET.Element, m: np.ndarray) -> None:
     ET.SubElement(parent, "pose").text = _pose_text(m)
 
 
-def _geometry(parent: ET.Element, shape: Shape) -> None:
+def _geometry(parent: ET.Element, shape: Shape, uri: str = "") -> None:
     g = ET.SubElement(parent, "geometry")
     if shape.kind == "box":
         ET.SubElement(ET.SubElement(g, "box"), "size").text = nums(shape.size)
@@ -138,10 +147,8 @@ def _geometry(parent: ET.Element, shape: Shape) -> None:
         ET.SubElement(c, "length").text = num(shape.size[1])
     elif shape.kind == "sphere":
         ET.SubElement(ET.SubElement(g, "sphere"), "radius").text = num(shape.size[0])
-    else:
-        m = ET.SubElement(g, "mesh")
-        ET.SubElement(m, "uri").text = shape.mesh
-        ET.SubElement(m, "scale").text = nums([shape.size[0]] * 3)
+    else:  # the mesh file, scale applied (SdfMeshes)
+        ET.SubElement(ET.SubElement(g, "mesh"), "uri").text = uri
 
 
 def _sdf_shapes(shape: Shape, pose: np.ndarray, name: str) -> list[tuple[str, Shape, np.ndarray]]:
@@ -246,10 +253,16 @@ def _free_motion(xyz: Sequence[float], quat_xyzw: Sequence[float]) -> np.ndarray
 
 
 def chain_model_sdf(
-    name: str, model: RobotModel, shapes: Sequence[Shape], pose: np.ndarray, q0: Sequence[float]
+    name: str,
+    model: RobotModel,
+    shapes: Sequence[Shape],
+    pose: np.ndarray,
+    q0: Sequence[float],
+    mesh_uris: MeshUris | None = None,
 ) -> ET.Element:
     """The ``<model>`` of a chain with its shapes (each in its body's frame) at world ``pose``, initial
-    positions ``q0`` (coordinate order), following the rules of the module docstring."""
+    positions ``q0`` (coordinate order), following the rules of the module docstring; ``mesh_uris``: the
+    URIs of a mesh shape's files (required when there are mesh shapes)."""
     lay = layout(model)
     positions, free = initial_positions(model, q0)
     poses: dict[str, np.ndarray] = {model.root: np.eye(4)}
@@ -275,11 +288,16 @@ def chain_model_sdf(
         _pose(link, poses[body])
         _inertial(link, model.body(body))
         for k, s in enumerate(by_link[body]):
-            for kind in ("collision", "visual"):
+            uris = ("", "")
+            if s.kind == "mesh":
+                if mesh_uris is None:
+                    raise UsageError(f"{name}: body '{s.body}': a mesh shape needs mesh_uris")
+                uris = mesh_uris(s)
+            for kind, uri in zip(("collision", "visual"), uris, strict=True):
                 for part, shape, at in _sdf_shapes(s, s.pose, f"{kind}_{k}"):
                     c = ET.SubElement(link, kind, {"name": part})
                     _pose(c, at)
-                    _geometry(c, shape)
+                    _geometry(c, shape, uri)
     for body, frame_name in lay.frames.items():
         h = lay.host[body]
         f = ET.SubElement(el, "frame", {"name": frame_name, **({"attached_to": lay.links[h]} if h else {})})
@@ -303,22 +321,88 @@ def chain_model_sdf(
     return el
 
 
+@dataclass
+class SdfMeshes:
+    """The mesh files of one SDF world: each mesh file at its scale read once and written as binary STL
+    (:class:`~exsce.env.world.mjcf_meshes.MeshAssets`, the MJCF's: a mesh that is not convex collides as
+    MuJoCo's convex hull of it and is shown as itself) to ``gazebo/models/<folder>/meshes/<name>.stl``,
+    referenced as ``model://<folder>/meshes/<name>.stl``."""
+
+    folder: str
+    assets: MeshAssets = field(default_factory=lambda: MeshAssets("meshes"))
+
+    def uris(self, path: Path, scale: Sequence[float], where: tuple[str, str], uri: str) -> tuple[str, str]:
+        """(collision URI, visual URI) of ``path`` at ``scale``."""
+        a = self.assets.asset(path, scale, where, uri)
+        base = f"model://{self.folder}/meshes"
+        return f"{base}/{a.collision}.stl", f"{base}/{a.visual or a.collision}.stl"
+
+    def files(self) -> dict[str, str | bytes]:
+        """The STL files, by path relative to the output folder."""
+        return {f"gazebo/models/{self.folder}/{rel}": data for rel, data in self.assets.files.items()}
+
+
+def instance_model_sdf(inst: Instance, meshes: SdfMeshes, search: tuple[Path, ...]) -> ET.Element:
+    """An object instance's ``<model>``: its shapes, its state, at its pose (mesh URIs relative to its
+    object file, ``file://`` or ``package://``, as in the MJCF)."""
+    source = inst.object.source
+
+    def uris(shape: Shape) -> tuple[str, str]:
+        where = (source or inst.name, f"{inst.name}: {shape.body}")
+        path, why = resolve_mesh(shape.mesh, Path(source).parent, search)
+        if path is None:
+            raise ModelError([Problem(*where, f"mesh '{shape.mesh}' not found: {why}")])
+        return meshes.uris(path, (shape.size[0],) * 3, where, shape.mesh)
+
+    return chain_model_sdf(inst.name, inst.object.model, inst.object.shapes, inst.pose, inst.q0, uris)
+
+
 def robot_model_name(world: World) -> str:
     """The robot's model name in the world: its own, unless SDF reserves it or another model has it."""
     taken = {GROUND, world.geometry.name, *(i.name for i in world.instances)}
     return unique_name(world.robot.name, "robot", taken)
 
 
-def robot_model_sdf(world: World) -> ET.Element:
-    """The robot's ``<model>`` at its mount: its capsules (as in its MJCF) on every body, at ``robot_q0``."""
+def robot_model_sdf(world: World, meshes: SdfMeshes) -> ET.Element:
+    """The robot's ``<model>`` at its mount and ``robot_q0``, with its MJCF's geometry: a body's URDF shapes
+    (``World.robot_geometry``, meshes through ``meshes``), else the capsules of
+    :mod:`exsce.env.world.robot_shapes`."""
     robot = world.robot
-    return chain_model_sdf(
-        robot_model_name(world), robot, robot_shapes(robot, LINK_RADIUS), world.robot_mount, world.robot_q0
-    )
+    geometry = world_robot_geometry(world)
+    shaped = {b.name for b in robot.bodies if geometry is not None and geometry.of(b.name)}
+    paths: dict[tuple[str, str], tuple[Path, str, str]] = {}
+    shapes: list[Shape] = []
+    for b in robot.bodies:
+        if b.name not in shaped:
+            shapes += robot_shapes(robot, LINK_RADIUS, {b.name})
+            continue
+        assert geometry is not None
+        for k, ls in enumerate(geometry.of(b.name)):
+            mesh = ""
+            if ls.kind == "mesh":
+                if ls.mesh is None or ls.mesh.path is None:
+                    geometry.require()
+                    raise ModelError([Problem(geometry.source, f"link '{ls.link}'", "its mesh was not found")])
+                mesh = f"{b.name}/{k}"
+                paths[(b.name, mesh)] = (ls.mesh.path, ls.mesh.uri, ls.link)
+            shapes.append(Shape(ls.kind, ls.size, b.name, ls.pose, mesh))
+
+    def uris(shape: Shape) -> tuple[str, str]:
+        assert geometry is not None
+        path, uri, link = paths[(shape.body, shape.mesh)]
+        return meshes.uris(path, shape.size, (geometry.source, f"link '{link}'"), uri)
+
+    return chain_model_sdf(robot_model_name(world), robot, shapes, world.robot_mount, world.robot_q0, uris)
 
 
-def world_sdf(world: World) -> str:
-    """The Gazebo SDF 1.7 world text (deterministic)."""
+def world_sdf_files(world: World) -> tuple[str, dict[str, str | bytes]]:
+    """The Gazebo SDF 1.7 world text (deterministic) and its mesh files (paths relative to the output
+    folder: ``gazebo/models/<world>-meshes/meshes/*.stl``). A mesh not found raises :class:`ModelError`."""
+    geometry = world_robot_geometry(world)
+    if geometry is not None:
+        geometry.require()
+    meshes = SdfMeshes(f"{world.name}-meshes")
+    search = package_search_path(getattr(world, "package_path", ()) or ())
     sdf = ET.Element("sdf", {"version": SDF_VERSION})
     w = ET.SubElement(sdf, "world", {"name": world.name})
     ET.SubElement(w, "gravity").text = "0 0 -9.81"
@@ -337,6 +421,11 @@ def world_sdf(world: World) -> str:
     ET.SubElement(inc, "pose").text = "0 0 0 0 0 0"
     ET.SubElement(inc, "static").text = "true"
     for inst in world.instances:
-        w.append(chain_model_sdf(inst.name, inst.object.model, inst.object.shapes, inst.pose, inst.q0))
-    w.append(robot_model_sdf(world))
-    return '<?xml version="1.0"?>\n' + indent_text(sdf)
+        w.append(instance_model_sdf(inst, meshes, search))
+    w.append(robot_model_sdf(world, meshes))
+    return '<?xml version="1.0"?>\n' + indent_text(sdf), meshes.files()
+
+
+def world_sdf(world: World) -> str:
+    """The Gazebo SDF 1.7 world text (deterministic); its mesh files: :func:`world_sdf_files`."""
+    return world_sdf_files(world)[0]
