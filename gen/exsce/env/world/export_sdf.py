@@ -31,7 +31,6 @@ How a chain becomes a model (see ``docs/worlds.md``, "SDF"):
 
 from __future__ import annotations
 
-import math
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -42,7 +41,7 @@ import numpy as np
 from exsce.env.outputs.worlds import SDF_VERSION
 from exsce.env.world.export_mjcf import world_robot_geometry
 from exsce.env.world.mjcf_meshes import MeshAssets
-from exsce.env.world.mjcf_robot import LINK_RADIUS, indent_text, joint_motion, num, nums
+from exsce.env.world.mjcf_robot import LINK_RADIUS, _floating_q0, check_q0, indent_text, joint_motion, num, nums
 from exsce.env.world.objects import Shape
 from exsce.env.world.robot_shapes import robot_shapes
 from exsce.env.world.world import Instance, World, matrix_rpy
@@ -216,40 +215,19 @@ def _plugin(parent: ET.Element, plugin: tuple[str, str], joint: str, position: f
 
 def initial_positions(model: RobotModel, q0: Sequence[float]) -> tuple[dict[str, float], np.ndarray | None]:
     """Per moving 1-DoF joint (mimic joints from their coupling) its initial position, and the floating
-    joint's motion (4×4; None without one) from ``q0`` in coordinate order (``model.nq`` values)."""
-    values = [float(v) for v in q0]
-    if len(values) != model.nq:
-        where = ", ".join(model.sources) or model.name
-        raise UsageError(f"{where}: {len(values)} initial joint positions for {model.nq} position coordinates")
-    out: dict[str, float] = {}
-    free = None
-    k = 0
-    for j in model.movable_joints():
-        if j.type is JointType.FLOATING:
-            x, y, z, qx, qy, qz, qw = values[k : k + 7]
-            free = _free_motion((x, y, z), (qx, qy, qz, qw))
-        else:
-            out[j.name] = values[k]
-        k += j.nq
+    joint's motion (4×4; None without one), from ``q0`` in coordinate order (read as the MJCF reads it:
+    ``model.nq`` values, a floating base's position and quaternion x y z w first)."""
+    if model.is_floating:
+        free, per_joint = _floating_q0(model, q0)
+    else:
+        free, per_joint = None, check_q0(model, q0)
+    out = {
+        j.name: v for j, v in zip(model.movable_joints(), per_joint, strict=True) if j.type is not JointType.FLOATING
+    }
     for j in model.mimic_joints():
         assert j.mimic is not None
         out[j.name] = j.mimic.multiplier * out[j.mimic.joint] + j.mimic.offset
     return out, free
-
-
-def _free_motion(xyz: Sequence[float], quat_xyzw: Sequence[float]) -> np.ndarray:
-    """``Trans(xyz)·Rot(q)`` of a free-flyer coordinate; a zero quaternion is the identity."""
-    x, y, z, w = quat_xyzw
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = (x / n, y / n, z / n, w / n) if n > 0 else (0.0, 0.0, 0.0, 1.0)
-    m = np.eye(4)
-    m[:3, :3] = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ]
-    m[:3, 3] = xyz
-    return m
 
 
 def chain_model_sdf(
