@@ -498,3 +498,21 @@ def test_a_robot_with_urdf_geometry_gets_its_shapes_and_the_mjcf_meshes(sdf_chec
     sdf_meshes = {p.name: p.read_bytes() for p in (out / "gazebo" / "models" / "ur5-world-meshes").rglob("*.stl")}
     mjcf_meshes = {p.name: p.read_bytes() for p in (out / "mujoco" / "meshes" / "ur5-world").rglob("*.stl")}
     assert sdf_meshes == mjcf_meshes and {u[len(prefix) :] for u in uris} <= set(sdf_meshes)
+
+
+#: Rz(90°)·Ry(90°) with exact entries (as snapped URDF angles give): roll and yaw are not separable there
+EXACT_GIMBAL = np.array([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+
+
+@pytest.mark.parametrize(
+    "rotation", ["exact-gimbal", (0.2, math.pi / 2, 0.7), (-0.4, -math.pi / 2, 2.0), (3.0, 1.2, -2.5)]
+)
+def test_poses_at_and_off_gimbal_lock_are_read_back(sdf_checker, tmp_path, rotation):
+    """A pose whose pitch is ±π/2 has no unique roll and yaw: the text still gives the rotation (libsdformat
+    reads the robot's mount back), and so does every link pose below it."""
+    world = dataclasses.replace(load_world(TWO), instances=[])
+    turn = np.eye(4)
+    turn[:3, :3] = EXACT_GIMBAL if rotation == "exact-gimbal" else rpy_matrix([0, 0, 0], rotation)[:3, :3]
+    world.robot_mount = world.robot_mount @ turn
+    robot = world_models(sdf_checker, write_gazebo(world, tmp_path))["gen3"]
+    check_chain(robot, world.robot, world.robot_mount)

@@ -17,14 +17,16 @@ How a chain becomes a model (see ``docs/worlds.md``, "SDF"):
   with its initial position; the model at its world pose (an instance's, the robot's mount).
 * a massless body on a fixed joint is no link (SDF would give it 1 kg): it becomes a ``<frame>`` of the
   link it rides on, its shapes go to that link, and its fixed joint is left out.
-* a massless root is dropped when it is named ``world`` (ROS-style URDFs) or carries a floating base: its
-  joints attach to ``world``. Any other root is welded to the world by a fixed joint ``mount``. A floating
-  joint is left out: its child is a free link, placed at the floating coordinates of ``q0``
-  (x y z, quaternion x y z w, Pinocchio's order).
+* a massless root is dropped when it is named ``world`` (ROS-style URDFs) or carries a floating base (the
+  bodies the MJCF merges into its world body, ``mjcf_robot.merges_root``): its joints attach to ``world``.
+  Any other root is welded to the world by a fixed joint ``mount``. A floating joint is left out: its
+  child is a free link, placed at the floating coordinates of ``q0`` (x y z, quaternion x y z w,
+  Pinocchio's order).
 * names: joints keep theirs; a name SDF reserves (``world``, ``__…``) or one already taken in the model
   (links, joints and frames share one namespace) becomes ``<name>_link`` / ``_joint`` / ``_frame``
-  (leading underscores dropped), then ``_2``, ``_3``, … until free, in body and joint order. The robot's
-  model name gets the same treatment against the world's other model names (suffix ``_robot``).
+  (leading underscores dropped), then ``_2``, ``_3``, … until free, given to joints, links, frames, then
+  ``mount``, each in tree order. The robot's model name gets the same treatment against the world's other
+  model names (suffix ``_robot``).
 * a mimic joint is an independent joint (SDF 1.7 has no mimic), with a comment naming the coupling and
   its initial position from it.
 """
@@ -41,11 +43,21 @@ import numpy as np
 from exsce.env.outputs.worlds import SDF_VERSION
 from exsce.env.world.export_mjcf import world_robot_geometry
 from exsce.env.world.mjcf_meshes import MeshAssets
-from exsce.env.world.mjcf_robot import LINK_RADIUS, _floating_q0, check_q0, indent_text, joint_motion, num, nums
+from exsce.env.world.mjcf_robot import (
+    LINK_RADIUS,
+    _floating_q0,
+    check_q0,
+    indent_text,
+    joint_motion,
+    merges_root,
+    num,
+    nums,
+)
 from exsce.env.world.objects import Shape
 from exsce.env.world.robot_shapes import robot_shapes
-from exsce.env.world.world import Instance, World, matrix_rpy
+from exsce.env.world.world import Instance, World
 from exsce.errors import ModelError, Problem, UsageError
+from exsce.model.geometry import matrix_to_rpy
 from exsce.model.index import Body, Joint, JointType, RobotModel
 from exsce.model.link_geometry import package_search_path, resolve_mesh
 
@@ -105,7 +117,7 @@ def layout(model: RobotModel) -> Layout:
     """The :class:`Layout` of ``model`` (rules in the module docstring), deterministic in tree order."""
     root = model.body(model.root)
     free = next((j.child for j in model.joints if j.type is JointType.FLOATING), None)
-    drop_root = _massless(root) and (root.name == "world" or free is not None)
+    drop_root = merges_root(model)  # the MJCF's rule: merged into its world body there
     host: dict[str, str | None] = {root.name: None if drop_root else root.name}
     kept: list[Joint] = []
     for j in model.joints:
@@ -129,7 +141,8 @@ def layout(model: RobotModel) -> Layout:
 
 
 def _pose_text(m: np.ndarray) -> str:
-    return nums([*m[:3, 3], *matrix_rpy(m)])
+    """``x y z roll pitch yaw`` (SDF's R = Rz(yaw)·Ry(pitch)·Rx(roll); at pitch ±π/2 yaw is 0)."""
+    return nums([*m[:3, 3], *matrix_to_rpy(np.asarray(m)[:3, :3])])
 
 
 def _pose(parent: ET.Element, m: np.ndarray) -> None:
