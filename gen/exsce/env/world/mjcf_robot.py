@@ -169,26 +169,24 @@ def _joint(joint: Joint, name: str, q0: float) -> ET.Element:
 
 
 def _geoms(model: RobotModel, body: Body, name: str, frame: np.ndarray | None = None) -> list[ET.Element]:
-    """The capsules of ``body`` (see the module doc), placed by ``frame`` (the body's pose in the element)."""
+    """The capsules of ``body`` (:func:`exsce.env.world.robot_shapes.body_shapes`), placed by ``frame`` (the
+    body's pose in the element)."""
+    from exsce.env.world.robot_shapes import body_shapes
+
     f = np.eye(4) if frame is None else frame
-    ends = [np.asarray(joint_motion(j, 0.0)[:3, 3]) for j in model.children(body.name)]
     out = []
-    for k, end in enumerate(e for e in ends if float(np.linalg.norm(e)) > 1e-6):
-        g = ET.Element("geom", {"name": f"{name}/c{k}", "type": "capsule"})
-        g.set("fromto", nums([*(f[:3, 3]), *(f[:3, :3] @ end + f[:3, 3])]))
-        out.append(g)
-    if not out:
-        g = ET.Element("geom", {"name": f"{name}/c0", "type": "sphere"})
-        com = np.asarray(body.inertia.com if body.inertia is not None else (0.0, 0.0, 0.0), dtype=float)
-        pos = f[:3, :3] @ com + f[:3, 3]
-        if np.any(pos != 0):
-            g.set("pos", nums(pos))
-        out.append(g)
-    for g in out:
-        g.set("size", num(LINK_RADIUS))
+    for k, shape in enumerate(body_shapes(model, body, LINK_RADIUS)):
+        start = f[:3, :3] @ np.asarray(shape.start, dtype=float) + f[:3, 3]
+        g = ET.Element("geom", {"name": f"{name}/c{k}", "type": shape.kind})
+        if shape.kind == "capsule":
+            g.set("fromto", nums([*start, *(f[:3, :3] @ np.asarray(shape.end, dtype=float) + f[:3, 3])]))
+        elif np.any(start != 0):
+            g.set("pos", nums(start))
+        g.set("size", num(shape.radius))
         g.set("contype", str(ROBOT_CONTYPE))
         g.set("conaffinity", str(ROBOT_CONAFFINITY))
         g.set("group", "1")
+        out.append(g)
     return out
 
 
