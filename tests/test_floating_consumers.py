@@ -52,14 +52,21 @@ def test_targets_refuse_a_floating_base(target: str, floating: Path, tmp_path: P
     assert not out_dir.exists()
 
 
-@pytest.mark.parametrize("target", ["sim", "kinova_gen3", "mujoco"])
+@pytest.mark.parametrize("target", ["kinova_gen3", "mujoco"])
 def test_targets_refuse_mimic_joints(target: str, mimic: Path, tmp_path: Path, capsys) -> None:
     out_dir = tmp_path / "out"
     code, out, err = run_cli(capsys, "--target", target, "--urdf", mimic, "-o", out_dir, "-q")
     assert code == 2 and out == ""
     assert f"mimic.urdf: joint 'j2': the {target} target does not support mimic joints (it mimics 'j1'): " in err
     assert "give --mimic independent" in err
+    assert "the sim target (controllers gravity, pd, zero), the print target and the library" in err
     assert not out_dir.exists()
+
+
+def test_sim_takes_mimic_joints(mimic: Path, tmp_path: Path, capsys) -> None:
+    """The sim target runs mimic models on their coordinates (tests/test_sim_mimic.py runs them)."""
+    code, out, err = run_cli(capsys, "--target", "sim", "--urdf", mimic, "-o", tmp_path / "out", "-q")
+    assert code == 0, err
 
 
 def test_floating_base_option_is_refused_by_sim(tmp_path: Path, capsys) -> None:
@@ -94,14 +101,17 @@ def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: P
 
     for path in (floating, mimic):
         model = load_model(urdf=path).model
+        pd = "pd" if path == floating else "cartesian-damping"  # the joint-space controllers take mimic joints
         for consumer, call in (
-            ("the controllers (sim, mujoco and kinova_gen3 targets)", lambda m=model: synthesize_controller(m, "pd")),
+            (f"the controller '{pd}'", lambda m=model, c=pd: synthesize_controller(m, c)),
             ("the kinova_gen3 target", lambda m=model: generate_kinova_gen3_project(m, tmp_path / "gen3")),
             ("the mujoco target", lambda m=model: mujoco_project_files(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_body(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_document(m)),
             ("the numpy reference dynamics (default controller gains, trajectories)", lambda m=model: Dynamics(m)),
         ):
+            if path == mimic and "numpy" in consumer:
+                continue  # the numpy mass matrix takes mimic joints (Gᵀ M G): tests/test_sim_mimic.py
             with pytest.raises(UsageError) as err:
                 call()
             assert f"{path.name}: joint '{'float' if path == floating else 'j2'}': {consumer} does not support" in (

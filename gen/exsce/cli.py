@@ -184,6 +184,10 @@ CONTROLLER_OPTIONS = (
     "joint_limits",
 )
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
+#: Who takes mimic joints (the hint of the other targets' refusal).
+MIMIC_SUPPORTED_BY = (
+    "the sim target (controllers gravity, pd, zero), the print target and the library (generate_sources) support them"
+)
 
 
 def _controller_options(args: argparse.Namespace) -> dict:
@@ -238,9 +242,14 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise UsageError(f"{out}: exists and is not a directory")
     m = result.model
     if args.target != "print":
-        from exsce.model.floating import require_fixed_base
+        from exsce.model.floating import require_supported
 
-        require_fixed_base(m, f"the {args.target} target")
+        require_supported(
+            m,
+            f"the {args.target} target",
+            allow_mimic=args.target == "sim",
+            mimic_supported_by=MIMIC_SUPPORTED_BY,
+        )
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")

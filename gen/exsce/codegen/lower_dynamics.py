@@ -190,6 +190,21 @@ def _output_column(lw: Lowerer, op: Operator) -> None:
         lw.program.outputs.append((port.name, (r, k), h))
 
 
+@register_lowering("mimic-coordinate")
+def _mimic_coordinate(lw: Lowerer, op: Operator) -> None:
+    g = lw.g
+    value = g.mul(g.const(float(op.params["multiplier"])), lw.get(op.args["from"]))
+    offset = float(op.params.get("offset", 0.0))
+    lw.set(op.args["out"], g.add(value, g.const(offset)) if offset else value)
+
+
+@register_lowering("add-scaled-joint-force")
+def _add_scaled_joint_force(lw: Lowerer, op: Operator) -> None:
+    g = lw.g
+    scaled = g.mul(g.const(float(op.params["multiplier"])), lw.get(op.args["in2"]))
+    lw.set(op.args["out"], g.add(lw.get(op.args["in1"]), scaled))
+
+
 @register_lowering("joint-pd")
 def _joint_pd(lw: Lowerer, op: Operator) -> None:
     g = lw.g

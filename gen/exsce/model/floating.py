@@ -184,14 +184,23 @@ def independent_mimic_warnings(model: RobotModel, where: Callable[[Joint], tuple
 SUPPORTED_BY = "the print target and the library (generate_sources) support them"
 
 
-def require_fixed_base(model: RobotModel, consumer: str, supported_by: str = SUPPORTED_BY) -> None:
-    """Raise :class:`UsageError` when ``model`` has a floating base or mimic joints, which
-    ``consumer`` (e.g. "the sim target") cannot take: it needs one coordinate per moving joint.
-    ``supported_by`` says what does take them."""
+def require_supported(
+    model: RobotModel,
+    consumer: str,
+    *,
+    allow_mimic: bool = False,
+    allow_floating: bool = False,
+    supported_by: str = SUPPORTED_BY,
+    mimic_supported_by: str | None = None,
+) -> None:
+    """Raise :class:`UsageError` (one problem per joint) when ``model`` has a floating base or
+    mimic joints that ``consumer`` (e.g. "the mujoco target") cannot take; ``allow_mimic`` /
+    ``allow_floating`` say what it does take. ``supported_by`` says what takes the rest
+    (``mimic_supported_by``, when given, what takes mimic joints)."""
     where = ", ".join(model.sources) or "<model>"
     problems = []
     for j in model.joints:
-        if j.type is JointType.FLOATING:
+        if j.type is JointType.FLOATING and not allow_floating:
             problems.append(
                 Problem(
                     where,
@@ -200,14 +209,21 @@ def require_fixed_base(model: RobotModel, consumer: str, supported_by: str = SUP
                     f"joint, no --floating-base); {supported_by}",
                 )
             )
-        elif j.mimic is not None:
+        elif j.mimic is not None and not allow_mimic:
             problems.append(
                 Problem(
                     where,
                     f"joint '{j.name}'",
                     f"{consumer} does not support mimic joints (it mimics '{j.mimic.joint}'): give --mimic "
-                    f"independent (each mimic joint its own coordinate); {supported_by}",
+                    f"independent (each mimic joint its own coordinate); {mimic_supported_by or supported_by}",
                 )
             )
     if problems:
         raise UsageError(problems)
+
+
+def require_fixed_base(model: RobotModel, consumer: str, supported_by: str = SUPPORTED_BY) -> None:
+    """Raise :class:`UsageError` when ``model`` has a floating base or mimic joints, which
+    ``consumer`` (e.g. "the mujoco target") cannot take: it needs one coordinate per moving joint.
+    ``supported_by`` says what does take them (:func:`require_supported` with nothing allowed)."""
+    require_supported(model, consumer, supported_by=supported_by)

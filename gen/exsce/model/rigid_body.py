@@ -47,14 +47,22 @@ def spatial_inertia(mass: float, com: np.ndarray, rot_com: np.ndarray) -> np.nda
 
 
 class Dynamics:
-    """The mass matrix of a model's movable joints (in :meth:`RobotModel.movable_joints` order)."""
+    """The mass matrix of a model's coordinates (in :meth:`RobotModel.movable_joints` order).
+
+    Mimic joints move with their master's coordinate: with ``G`` the map from the coordinates to
+    every moving joint (``q_full = G q + c``), the mass matrix is ``Gᵀ M_full G``.
+    """
 
     def __init__(self, model: RobotModel) -> None:
-        from exsce.model.floating import require_fixed_base
+        from exsce.model.floating import require_supported
 
-        require_fixed_base(model, "the numpy reference dynamics (default controller gains, trajectories)")
+        require_supported(
+            model, "the numpy reference dynamics (default controller gains, trajectories)", allow_mimic=True
+        )
         self.model = model
         self.n = model.dof
+        coordinate = {j.name: i for i, j in enumerate(model.movable_joints())}
+        g_rows: list[tuple[int, float, float]] = []  # per moving joint: (coordinate, multiplier, offset)
         body_carrier: dict[str, tuple[int, np.ndarray]] = {model.root: (-1, np.eye(4))}
         self.parent: list[int] = []
         self.x_tree: list[np.ndarray] = []  # joint frame at q=0 w.r.t. parent carrier frame (4x4)
@@ -71,6 +79,8 @@ class Dynamics:
                 body_carrier[joint.child] = (carrier, pose @ at_zero)
                 continue
             k = len(self.parent)
+            m = joint.mimic
+            g_rows.append((coordinate[joint.name], 1.0, 0.0) if m is None else (coordinate[m.joint], m.multiplier, m.offset))
             self.parent.append(carrier)
             self.x_tree.append(pose @ at_zero)
             ax = np.asarray(joint.axis, dtype=float)
@@ -96,14 +106,19 @@ class Dynamics:
             )
             x = plucker(pose[:3, :3], pose[:3, 3])  # carrier -> body coordinates
             self.inertia[carrier] += x.T @ inertia @ x
-        if self.n != len(self.parent):
+        if self.n != len({c for c, _, _ in g_rows}) or len(g_rows) != len(self.parent):
             raise ModelError("dynamics: joint bookkeeping mismatch")
+        self.n_full = len(self.parent)
+        self.g = np.zeros((self.n_full, self.n))
+        for k, (c, mult, _) in enumerate(g_rows):
+            self.g[k, c] = mult
+        self.offset = np.array([off for _, _, off in g_rows])
         self._prepare()
 
     # -- kinematics ------------------------------------------------------------------------
     def _prepare(self) -> None:
         """X(q) = P0 + sin(q)·P1 + (1 − cos(q))·P2 (revolute) or P0 + q·P1 (prismatic), stacked."""
-        n = self.n
+        n = self.n_full
         self._p0 = np.zeros((n, 6, 6))
         self._p1 = np.zeros((n, 6, 6))
         self._p2 = np.zeros((n, 6, 6))
@@ -131,11 +146,15 @@ class Dynamics:
 
     # -- dynamics --------------------------------------------------------------------------
     def mass_matrix(self, q: ArrayLike) -> np.ndarray:
-        """Joint-space inertia matrix by the composite-rigid-body algorithm."""
-        return self._crba(self._transforms(np.asarray(q, dtype=float)))
+        """Joint-space inertia matrix by the composite-rigid-body algorithm (``Gᵀ M_full G``)."""
+        q_full = self.g @ np.asarray(q, dtype=float) + self.offset
+        m = self._crba(self._transforms(q_full))
+        if self.n_full == self.n and not self.offset.any() and np.array_equal(self.g, np.eye(self.n)):
+            return m  # no mimic joint: bit for bit the plain CRBA
+        return self.g.T @ m @ self.g
 
     def _crba(self, xs: np.ndarray) -> np.ndarray:
-        n = self.n
+        n = self.n_full
         ic = [i.copy() for i in self.inertia]
         cols = [np.zeros((6, n)) for _ in range(n)]  # subtree force columns, in each body's frame
         h = np.zeros((n, n))

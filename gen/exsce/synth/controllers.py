@@ -81,6 +81,7 @@ from exsce.synth.steps import (
     PoseStep,
     VelocityStep,
     WrenchPropagationStep,
+    coordinate_ready,
 )
 
 if TYPE_CHECKING:
@@ -138,25 +139,26 @@ class JointPDStep(Step):
     visits = ("edges",)
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if not joint.dof:
+        name = coordinate_ready(ctx, joint, "tau_pd")  # a mimic group: its master, once its force is complete
+        if name is None:
             return
-        out = ctx.data(f"tau_pd_{ctx.ident(joint.name)}", "joint-force", about=joint.name)
+        out = ctx.data(f"tau_pd_{ctx.ident(name)}", "joint-force", about=name)
         ctx.op(
             "joint-pd",
             {
-                "q": ctx.board.get("q", joint.name),
-                "qd": ctx.board.get("qd", joint.name),
-                "tau": ctx.board.get("tau", joint.name),
-                "q_ref": ctx.board.get("q_ref", joint.name),
-                "qd_ref": ctx.board.get("qd_ref", joint.name),
-                "kp": ctx.board.get("param:kp", joint.name),
-                "kd": ctx.board.get("param:kd", joint.name),
+                "q": ctx.board.get("q", name),
+                "qd": ctx.board.get("qd", name),
+                "tau": ctx.board.get("tau", name),
+                "q_ref": ctx.board.get("q_ref", name),
+                "qd_ref": ctx.board.get("qd_ref", name),
+                "kp": ctx.board.get("param:kp", name),
+                "kd": ctx.board.get("param:kd", name),
                 "out": out,
             },
             name=f"op_{out}",
-            comment=f"{joint.name}: PD around the set-point",
+            comment=f"{name}: PD around the set-point",
         )
-        ctx.board.put("tau", joint.name, out)
+        ctx.board.put("tau", name, out)
 
 
 class CartesianDampingStep(Step):
@@ -218,7 +220,7 @@ class ZeroTorqueStep(Step):
             ctx.port(Port("tau", "out", (len(names),), "joint-force", names))
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if joint.dof:
+        if joint.dof and joint.mimic is None:  # a mimic joint has no coordinate of its own
             z = ctx.constant(f"tau_{ctx.ident(joint.name)}", "joint-force", 0.0, about=joint.name)
             ctx.op(
                 "output",
@@ -421,6 +423,16 @@ register_controller(
 register_controller("zero", _zero, "zero torque")
 
 
+#: The controllers that act on the independent coordinates of a model with mimic joints.
+MIMIC_CONTROLLERS = ("gravity", "pd", "zero")
+
+
+def _same_steps(a: SolverSpec, b: SolverSpec) -> bool:
+    """Whether ``a`` has the step types of ``b`` (a plugin transform added none)."""
+    kinds = [[type(st) for st in sw.steps] for sw in a.sweeps]
+    return kinds == [[type(st) for st in sw.steps] for sw in b.sweeps]
+
+
 def controller_spec(model: RobotModel, name: str, options: dict[str, Any] | None = None) -> SolverSpec:
     info = CONTROLLERS.get(name)
     if info is None:
@@ -440,13 +452,22 @@ def synthesize_controller(
 
     ``transform(name, spec)`` may return a changed spec (e.g. with a plugin's steps added).
     """
-    from exsce.model.floating import require_fixed_base
+    from exsce.model.floating import require_supported
 
-    require_fixed_base(model, "the controllers (sim, mujoco and kinova_gen3 targets)")
+    consumer = f"the controller {name!r}"
+    hint = (
+        f"the controllers {', '.join(MIMIC_CONTROLLERS)} act on the coordinates of a model with mimic joints "
+        "(sim target); the print target and the library (generate_sources) support them"
+    )
+    require_supported(model, consumer, allow_mimic=name in MIMIC_CONTROLLERS, mimic_supported_by=hint)
     spec = controller_spec(model, name, options)
     if transform is not None:
-        spec = transform(name, spec)
-    algorithm = synthesize(model, spec, prefix=prefix)
+        changed = transform(name, spec)
+        if model.mimic_joints() and not _same_steps(changed, spec):  # a plugin's steps may not handle them
+            require_supported(model, f"{consumer} with plugin steps", mimic_supported_by=hint)
+        spec = changed
+    mimic = bool(model.mimic_joints())
+    algorithm = synthesize(model, spec, prefix=prefix, allow_mimic=mimic)
     names = [p.name for p in algorithm.ports if not p.group]
     if names != ["q", "qd", "tau"]:
         raise UsageError(f"controller {name!r}: ports {names}, expected q, qd (inputs) and tau (output)")

@@ -264,18 +264,23 @@ def prune(algorithm: Algorithm) -> Algorithm:
     )
 
 
-def synthesize(model: RobotModel, spec: SolverSpec, *, prefix: str | None = None) -> Algorithm:
+def synthesize(
+    model: RobotModel, spec: SolverSpec, *, prefix: str | None = None, allow_mimic: bool = False
+) -> Algorithm:
     """Run the sweeps of ``spec`` over ``model`` and return the pruned algorithm.
 
-    The unrolled synthesis needs one coordinate per moving joint: a floating base or mimic
-    joints raise :class:`~exsce.errors.UsageError` (the compact code shape generates those).
+    The unrolled synthesis needs one coordinate per moving joint: a floating base raises
+    :class:`~exsce.errors.UsageError` (the compact code shape generates it), and so do mimic
+    joints unless ``allow_mimic`` (the caller knows that every step of ``spec`` handles them, as
+    the steps of the joint-space controllers do: :func:`exsce.synth.steps.mimic_block`).
     """
-    from exsce.model.floating import require_fixed_base
+    from exsce.model.floating import require_supported
 
-    require_fixed_base(
+    require_supported(
         model,
         f"the unrolled synthesis of {spec.solver} (code shape 'unrolled')",
-        "the compact code shape generates them (--code-shape compact, or auto)",
+        allow_mimic=allow_mimic,
+        supported_by="the compact code shape generates them (--code-shape compact, or auto)",
     )
     ctx = SynthContext(model, spec.solver, prefix or c_identifier(model.name).lower(), dict(spec.parameters))
     _run(spec, ctx)

@@ -93,6 +93,19 @@ for _name, _reads, _writes, _doc in [
         "wrench from the child frame to the parent frame (pose = child wrt parent)",
     ),
     ("joint-force-from-wrench", ("wrench",), ("force",), "τ = Sᵀ f"),
+    (
+        "mimic-coordinate",
+        ("from",),
+        ("out",),
+        "a mimic joint's coordinate from its master's: out = multiplier · from + offset (params; offset 0 for "
+        "velocities and accelerations)",
+    ),
+    (
+        "add-scaled-joint-force",
+        ("in1", "in2"),
+        ("out",),
+        "out = in1 + multiplier · in2: a mimic joint's force added to its master's coordinate (params: multiplier)",
+    ),
     ("output", ("from",), (), "write a block to an element of an output port (params: port, index)"),
 ]:
     register_operator(_name, _reads, _writes, _doc)

@@ -13,6 +13,7 @@ from exsce.ir import Port
 from exsce.model.index import Body, Joint, RobotModel
 from exsce.synth.framework import Step, SynthContext
 from exsce.synth.solvers import DEFAULT_GRAVITY
+from exsce.synth.steps import mimic_block
 
 
 def per_joint(model: RobotModel, value: Any, what: str) -> list[float]:
@@ -112,7 +113,12 @@ class SetpointStep(Step):
             ctx.board.put(f"param:{pname}", ctx.model.root, block)
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if not joint.dof:
+        if not joint.dof or ("q_ref", joint.name) in ctx.board:
+            return
+        if joint.mimic is not None:  # no set-point of its own: qdd* follows the master's
+            if ("qdd", joint.name) not in ctx.board:
+                self.edge(ctx, ctx.model.joint(joint.mimic.joint))
+                mimic_block(ctx, joint, "qdd", "joint-acceleration")
             return
         i, jn = ctx.coordinate[joint.name], ctx.ident(joint.name)
         for member, slot, quantity in (

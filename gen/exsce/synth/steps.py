@@ -51,6 +51,46 @@ def _is_root(ctx: SynthContext, body: Body) -> bool:
     return body.name == ctx.model.root
 
 
+def mimic_block(ctx: SynthContext, joint: Joint, slot: str, quantity: str, *, offset: bool = False) -> str:
+    """Put on the blackboard ``slot`` of the mimic joint ``joint`` from its master's (already there):
+    ``multiplier · master`` (``+ offset`` for positions); returns the new block."""
+    m = joint.mimic
+    assert m is not None  # callers check
+    out = ctx.data(f"{slot}_{ctx.ident(joint.name)}", quantity, about=joint.name, represents=joint.iri)
+    ctx.op(
+        "mimic-coordinate",
+        {"from": ctx.board.get(slot, m.joint), "out": out},
+        {"multiplier": float(m.multiplier), "offset": float(m.offset) if offset else 0.0},
+        name=f"op_{out}",
+        comment=f"{joint.name}: mimics {m.joint} ({slot})",
+    )
+    ctx.board.put(slot, joint.name, out)
+    return out
+
+
+def mimic_group(ctx: SynthContext, joint: Joint) -> tuple[str, tuple[str, ...]] | None:
+    """``(master, its mimic joints)`` when ``joint`` is a master or a mimic joint, else ``None``."""
+    master = joint.mimic.joint if joint.mimic is not None else joint.name
+    followers = tuple(j.name for j in ctx.model.mimic_joints() if j.mimic is not None and j.mimic.joint == master)
+    return (master, followers) if followers else None
+
+
+def coordinate_ready(ctx: SynthContext, joint: Joint, done: str) -> str | None:
+    """The coordinate joint whose force ``tau`` an inward step marked ``done`` acts on at ``joint``'s
+    edge: the joint itself, or, in a mimic group, its master once the group's force is complete
+    (at the group's last edge; ``None`` before and after, and for fixed joints)."""
+    if not joint.dof:
+        return None
+    group = mimic_group(ctx, joint)
+    if group is None:
+        return joint.name
+    master = group[0]
+    if ("tau", master) not in ctx.board or (done, master) in ctx.board:
+        return None
+    ctx.board.put(done, master, master)
+    return master
+
+
 class JointStateStep(Step):
     """Declares the joint-space input ports (``q``, ``qd``, ``qdd``) and their blocks."""
 
@@ -68,7 +108,12 @@ class JointStateStep(Step):
                 ctx.port(Port(k, "in", (len(names),), self.QUANTITY[k], names))
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if not joint.dof or ("q", joint.name) in ctx.board:
+        if not joint.dof or (self.kinds[0], joint.name) in ctx.board:
+            return
+        if joint.mimic is not None:  # the master's inputs first (it may come later in the tree order)
+            self.edge(ctx, ctx.model.joint(joint.mimic.joint))
+            for k in self.kinds:
+                mimic_block(ctx, joint, k, self.QUANTITY[k], offset=k == "q")
             return
         i = ctx.coordinate[joint.name]
         for k in self.kinds:
@@ -451,7 +496,11 @@ class WrenchPropagationStep(Step):
                 name=f"op_{tau}",
                 comment=f"{joint.name}: joint force S^T f",
             )
-            ctx.board.put("tau", joint.name, tau)
+            group = mimic_group(ctx, joint)
+            if group is None:
+                ctx.board.put("tau", joint.name, tau)
+            else:
+                self._mimic_force(ctx, joint, tau, *group)
         parent = ctx.board.find("wrench", joint.parent)
         if parent is not None:
             fp = ctx.data(f"fp_{c}", "wrench", about=joint.child)
@@ -469,6 +518,29 @@ class WrenchPropagationStep(Step):
             )
 
 
+    @staticmethod
+    def _mimic_force(ctx: SynthContext, joint: Joint, tau: str, master: str, followers: tuple[str, ...]) -> None:
+        """In a mimic group, the master's coordinate force ``tau_m + Σ kᵢ tau_i`` (``Gᵀ tau_full``),
+        put on the blackboard as the master's ``tau`` once every member's force is known."""
+        ctx.board.put("tau_joint", joint.name, tau)
+        if not all(("tau_joint", n) in ctx.board for n in (master, *followers)):
+            return
+        total = ctx.board.get("tau_joint", master)
+        for name in followers:
+            out = ctx.data(f"tau_{ctx.ident(master)}_with_{ctx.ident(name)}", "joint-force", about=master)
+            mimic = ctx.model.joint(name).mimic
+            assert mimic is not None
+            ctx.op(
+                "add-scaled-joint-force",
+                {"in1": total, "in2": ctx.board.get("tau_joint", name), "out": out},
+                {"multiplier": float(mimic.multiplier)},
+                name=f"op_{out}",
+                comment=f"{master}: + the force of its mimic joint {name}",
+            )
+            total = out
+        ctx.board.put("tau", master, total)
+
+
 class JointForceOutputStep(Step):
     """Inward edge: writes ``tau_<joint>`` to the port ``tau``."""
 
@@ -481,11 +553,12 @@ class JointForceOutputStep(Step):
             ctx.port(Port("tau", "out", (len(names),), "joint-force", names))
 
     def edge(self, ctx: SynthContext, joint: Joint) -> None:
-        if joint.dof:
+        name = coordinate_ready(ctx, joint, "tau_output")
+        if name is not None:
             ctx.op(
                 "output",
-                {"from": ctx.board.get("tau", joint.name)},
-                {"port": "tau", "index": [ctx.coordinate[joint.name]]},
-                name=f"out_tau_{ctx.ident(joint.name)}",
-                comment=f"{joint.name}: torque output",
+                {"from": ctx.board.get("tau", name)},
+                {"port": "tau", "index": [ctx.coordinate[name]]},
+                name=f"out_tau_{ctx.ident(name)}",
+                comment=f"{name}: torque output",
             )
