@@ -65,7 +65,7 @@ def test_targets_refuse_mimic_joints(target: str, mimic: Path, tmp_path: Path, c
 
 def test_sim_takes_mimic_joints(mimic: Path, tmp_path: Path, capsys) -> None:
     """The sim target runs mimic models on their coordinates (tests/test_sim_mimic.py runs them)."""
-    code, out, err = run_cli(capsys, "--target", "sim", "--urdf", mimic, "-o", tmp_path / "out", "-q")
+    code, _out, err = run_cli(capsys, "--target", "sim", "--urdf", mimic, "-o", tmp_path / "out", "-q")
     assert code == 0, err
 
 

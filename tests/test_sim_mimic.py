@@ -12,6 +12,8 @@ fixture) into a shared library with a small driver that runs one closed loop per
 from __future__ import annotations
 
 import ctypes
+import json
+import subprocess
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -259,7 +261,7 @@ def test_gravity_compensation_is_g_transpose_g_full(gripper: Sim) -> None:
 
 def test_pd_reaches_its_goal_within_the_limits(gripper: Sim) -> None:
     goal = np.array([-0.5, 0.3, -0.6, 0.03])
-    qs, qds, _ = gripper.loop(2, Q0, goal=goal, seconds=3.0)
+    qs, _, _ = gripper.loop(2, Q0, goal=goal, seconds=3.0)
     assert np.max(np.abs(qs[-1] - goal)) < 1e-3
     assert np.all(qs >= gripper.lower) and np.all(qs <= gripper.upper)
 
@@ -273,13 +275,30 @@ def test_joint_limit_stage_keeps_the_master_limits(gripper: Sim) -> None:
     assert unlimited[:, 3].min() < -0.01  # without the stage the PD goes through it
 
 
-def test_cli_generates_sim_for_mimic_and_log_names_the_coordinates(tmp_path, capsys) -> None:
+def test_cli_sim_main_names_the_coordinates(tmp_path, capsys) -> None:
+    """exsce-gen's sim project for the gripper: its main's CSV log and JSON summary name the coordinates
+    and the mimic relations; gravity compensation holds."""
     (tmp_path / "g.urdf").write_text(GRIPPER_URDF)
     out = tmp_path / "out"
     assert main(["generate", "--target", "sim", "--urdf", str(tmp_path / "g.urdf"), "-o", str(out), "-q"]) == 0
     assert "4 DoF" in capsys.readouterr().out
-    main_c = (out / "main.c").read_text()
-    assert '"j1", "j2", "j3", "finger_a"' in main_c and '"finger_b"' not in main_c
+    sources = ["main.c", "robif_sim.c", *sorted(str(p.relative_to(out)) for p in (out / "src").glob("*.c"))]
+    r, _ = compile_and_link("cc", [*CFLAGS, "-I", "include", "-I", "."], sources, "main", out, ["-lm"])
+    assert r.returncode == 0, r.stderr
+    run = subprocess.run(
+        ["./main", "--duration", "0.2", "--q0", "0.3,-0.4,0.5,0.02", "--log", "log.csv"],
+        cwd=out, capture_output=True, text=True, check=True,
+    )  # fmt: skip
+    summary = json.loads(run.stdout.strip().splitlines()[-1])
+    assert summary["coordinates"] == ["j1", "j2", "j3", "finger_a"]
+    assert summary["mimic"] == {
+        "finger_b": {"joint": "finger_a", "multiplier": -1.0, "offset": 0.0},
+        "tip": {"joint": "j3", "multiplier": 2.0, "offset": 0.1},
+    }
+    assert "sim: coordinates: j1, j2, j3, finger_a (mimic joints: " in run.stdout
+    assert summary["max_abs_dq"] < 1e-9
+    header = (out / "log.csv").read_text().splitlines()[0].split(",")
+    assert header[:5] == ["t", "q_j1", "q_j2", "q_j3", "q_finger_a"] and "q_finger_b" not in header
 
 
 @pytest.mark.parametrize("controller", ["cartesian-damping", "cartesian-impedance"])
@@ -290,7 +309,10 @@ def test_cartesian_controllers_refuse_mimic(tmp_path, capsys, controller) -> Non
     assert main([*args, "--controller", controller]) == 2
     err = capsys.readouterr().err
     for joint, master in (("finger_b", "finger_a"), ("tip", "j3")):
-        assert f"joint '{joint}': the controller '{controller}' does not support mimic joints (it mimics '{master}')" in err
+        assert (
+            f"joint '{joint}': the controller '{controller}' does not support mimic joints (it mimics '{master}')"
+            in err
+        )
     assert "the controllers gravity, pd, zero act on the coordinates" in err
     assert not out.exists()
 

@@ -340,6 +340,31 @@ def loop_context(
     }
 
 
+def mimic_context(model: RobotModel) -> dict[str, str]:
+    """Template variables naming a model's mimic joints in the sim main (empty without): ``mimic_doc``
+    (``b = -1·a + 0.1, ...``), and C string literals of the summary's ``coordinates`` and ``mimic`` JSON."""
+    mimic = [j for j in model.mimic_joints() if j.mimic is not None]
+    if not mimic:
+        return {}
+    doc = ", ".join(f"{j.name} = {j.mimic.multiplier:g}*{j.mimic.joint} + {j.mimic.offset:g}" for j in mimic if j.mimic)
+    coordinates = json.dumps([j.name for j in model.movable_joints()])[1:-1]
+    relations = {
+        j.name: {"joint": j.mimic.joint, "multiplier": j.mimic.multiplier, "offset": j.mimic.offset}
+        for j in mimic
+        if j.mimic
+    }
+    return {
+        "mimic_doc": verbatim(doc, "sim: bad joint name"),
+        "c_coordinates": _c_string(coordinates),
+        "mimic_json": _c_string(json.dumps(relations, sort_keys=True)),
+    }
+
+
+def _c_string(text: str) -> str:
+    """A C string literal of ``text`` (JSON of C identifiers and numbers: quotes are all it escapes)."""
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
 def _sim_files(
     model: RobotModel,
     gen: GeneratedSources,
@@ -390,6 +415,7 @@ def _sim_files(
             cycle_hooks=list(hooks),
             fpk_fn=gen.functions["fpk"].name if "fpk" in gen.functions else "",
             nbodies=max(1, len(model.bodies) - 1),
+            **mimic_context(model),
             **loop_context(fn.algorithm, gen.prefix, fold_params, model),
         ),
     }

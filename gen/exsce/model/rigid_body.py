@@ -80,7 +80,9 @@ class Dynamics:
                 continue
             k = len(self.parent)
             m = joint.mimic
-            g_rows.append((coordinate[joint.name], 1.0, 0.0) if m is None else (coordinate[m.joint], m.multiplier, m.offset))
+            g_rows.append(
+                (coordinate[joint.name], 1.0, 0.0) if m is None else (coordinate[m.joint], m.multiplier, m.offset)
+            )
             self.parent.append(carrier)
             self.x_tree.append(pose @ at_zero)
             ax = np.asarray(joint.axis, dtype=float)

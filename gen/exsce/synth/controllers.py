@@ -38,6 +38,10 @@ controller               tau (the command, before the target clamps it to the ef
 struct, and the targets' loops run the generated ``<prefix>_joint_limits`` on their command, which keeps
 ``|qd|``, ``q`` and ``tau`` within the model's limits by construction (targets/sim/README.md).
 
+``gravity``, ``pd`` and ``zero`` take models with mimic joints (:data:`MIMIC_CONTROLLERS`): they act on
+the coordinates (a mimic joint's state derived from its master's, its force added to the master's,
+:func:`exsce.synth.steps.mimic_block`); the others refuse them. No controller takes a floating base.
+
 Add your own with :func:`register_controller` (see :mod:`exsce.plugins`).
 """
 

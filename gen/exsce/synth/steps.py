@@ -517,7 +517,6 @@ class WrenchPropagationStep(Step):
                 comment=f"{joint.parent}: f += wrench of {joint.child}",
             )
 
-
     @staticmethod
     def _mimic_force(ctx: SynthContext, joint: Joint, tau: str, master: str, followers: tuple[str, ...]) -> None:
         """In a mimic group, the master's coordinate force ``tau_m + Σ kᵢ tau_i`` (``Gᵀ tau_full``),
