@@ -39,15 +39,15 @@ def run_cli(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str
     return code, out, err
 
 
-@pytest.mark.parametrize("target", ["sim", "kinova_gen3", "mujoco"])
+@pytest.mark.parametrize("target", ["kinova_gen3", "mujoco"])
 def test_targets_refuse_a_floating_base(target: str, floating: Path, tmp_path: Path, capsys) -> None:
     out_dir = tmp_path / "out"
     code, out, err = run_cli(capsys, "--target", target, "--urdf", floating, "-o", out_dir, "-q")
     assert code == 2 and out == "" and "Traceback" not in err
     assert (
         f"floating.urdf: joint 'float': the {target} target does not support a floating base: use a fixed-base "
-        "model (no floating root joint, no --floating-base); the print target and the library (generate_sources) "
-        "support them" in err
+        "model (no floating root joint, no --floating-base); the sim target (controllers gravity, pd, zero), the "
+        "print target and the library (generate_sources) support them" in err
     ), err
     assert not out_dir.exists()
 
@@ -69,10 +69,16 @@ def test_sim_takes_mimic_joints(mimic: Path, tmp_path: Path, capsys) -> None:
     assert code == 0, err
 
 
-def test_floating_base_option_is_refused_by_sim(tmp_path: Path, capsys) -> None:
+def test_sim_takes_a_floating_base(floating: Path, tmp_path: Path, capsys) -> None:
+    """The sim target simulates a free base (tests/test_sim_floating.py runs it)."""
+    code, _out, err = run_cli(capsys, "--target", "sim", "--urdf", floating, "-o", tmp_path / "out", "-q")
+    assert code == 0, err
+
+
+def test_floating_base_option_is_refused_by_mujoco(tmp_path: Path, capsys) -> None:
     """The embedded model with --floating-base: the message places the problem in the embedded model."""
-    code, _out, err = run_cli(capsys, "--target", "sim", "--floating-base", "-o", tmp_path / "out", "-q")
-    assert code == 2 and "kinova-gen3-7dof.json: joint 'root_joint': the sim target does not support" in err
+    code, _out, err = run_cli(capsys, "--target", "mujoco", "--floating-base", "-o", tmp_path / "out", "-q")
+    assert code == 2 and "kinova-gen3-7dof.json: joint 'root_joint': the mujoco target does not support" in err
 
 
 def test_unrolled_synthesis_raises_a_usage_error(floating: Path, mimic: Path) -> None:

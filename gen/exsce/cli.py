@@ -184,8 +184,8 @@ CONTROLLER_OPTIONS = (
     "joint_limits",
 )
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
-#: Who takes mimic joints (the hint of the other targets' refusal).
-MIMIC_SUPPORTED_BY = (
+#: Who takes mimic joints and floating bases (the hint of the other targets' refusal).
+SIM_SUPPORTED_BY = (
     "the sim target (controllers gravity, pd, zero), the print target and the library (generate_sources) support them"
 )
 
@@ -248,7 +248,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
             m,
             f"the {args.target} target",
             allow_mimic=args.target == "sim",
-            mimic_supported_by=MIMIC_SUPPORTED_BY,
+            allow_floating=args.target == "sim",
+            supported_by=SIM_SUPPORTED_BY,
         )
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
@@ -303,7 +304,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         shape=shape,
     )
     if args.target == "sim":
-        what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
+        dofs = f"{m.dof - 6} joints on a floating base, nv {m.nv}" if m.is_floating else f"{m.dof} DoF"
+        what = f"{m.name} ({dofs}, controller {controller}, target sim)"
     else:
         what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
     print(f"generated {len(paths)} files for {what} in {out}")

@@ -29,7 +29,7 @@ from exsce.codegen.plugins import PluginSet
 from exsce.codegen.trajectory import trajectory_files
 from exsce.errors import UsageError
 from exsce.ir import Algorithm, Port
-from exsce.model.index import RobotModel
+from exsce.model.index import JointType, RobotModel
 from exsce.output import write_tree
 from exsce.synth.framework import c_identifier
 from exsce.synth.jsonld import algorithm_jsonld_text
@@ -372,6 +372,7 @@ def _sim_files(
     sim: SimOptions,
     hooks: Sequence[str] = (),
     fold_params: bool = False,
+    free: GeneratedSources | None = None,
 ) -> dict[str, str]:
     n = model.dof
     joints = model.movable_joints()
@@ -386,14 +387,15 @@ def _sim_files(
         raise UsageError("sim: q0 and qd0 must be finite")
     verbatim(sim.log, "sim: bad log path")
     limits = [j.limits.effort if j.limits.effort is not None else -1.0 for j in joints]
-    aba = gen.functions["aba"].name
+    dynamics = free or gen  # the simulated robot: the floating model's ABA when it has a free base
     common = {
         "version": __version__,
         "model": model.name,
-        "header": gen.header_name,
+        "header": dynamics.header_name,
         "dof": n,
-        "aba": aba,
-        "gravity": gen.functions["aba"].algorithm.parameters.get("gravity"),
+        "aba": dynamics.functions["aba"].name,
+        "gravity": dynamics.functions["aba"].algorithm.parameters.get("gravity"),
+        "floating": free is not None,
     }
     fn = gen.functions["controller"]
     files = {
@@ -413,13 +415,45 @@ def _sim_files(
             log=sim.log,
             includes=[],
             cycle_hooks=list(hooks),
-            fpk_fn=gen.functions["fpk"].name if "fpk" in gen.functions else "",
+            fpk_fn=gen.functions["fpk"].name if "fpk" in gen.functions and free is None else "",
+            controller_header=gen.header_name,
             nbodies=max(1, len(model.bodies) - 1),
             **mimic_context(model),
             **loop_context(fn.algorithm, gen.prefix, fold_params, model),
         ),
     }
     return files
+
+
+#: The controllers of a floating-base model on the sim target (they act on the joints; the base is unactuated).
+FLOATING_CONTROLLERS = ("gravity", "pd", "zero")
+
+
+def floating_controller_options(model: RobotModel, controller: str, options: dict | None) -> dict:
+    """The controller options of a floating-base model on the sim target (the joint-limit stage off),
+    or a :class:`UsageError` for a controller that cannot drive it.
+
+    The controllers see the joints only (:func:`exsce.model.floating.joints_view`) and are synthesized
+    with zero gravity: the sim models no contacts, so the robot is in free fall, where uniform gravity
+    accelerates every body alike and does not move the joints (the joint torque that compensates it,
+    ``g_j - M_jb M_bb^-1 g_b``, is zero). The joint-limit stage plans with the joints' own dynamics,
+    which a free base changes: it is off (``joint-limits on`` is refused)."""
+    joint = next(j for j in model.joints if j.type is JointType.FLOATING)
+    where = ", ".join(model.sources) or "<model>"
+    if controller not in FLOATING_CONTROLLERS:
+        raise UsageError(
+            f"{where}: joint '{joint.name}': the controller {controller!r} does not support a floating base on the "
+            f"sim target; the controllers {', '.join(FLOATING_CONTROLLERS)} do (they act on the joints)"
+        )
+    out = dict(options or {})
+    if controller == "pd":
+        if out.get("joint-limits", "off") in (True, "on"):
+            raise UsageError(
+                f"{where}: joint '{joint.name}': --joint-limits on: the joint-limit stage does not support a "
+                "floating base (it plans with the dynamics of a fixed base); it is off for floating models"
+            )
+        out["joint-limits"] = "off"
+    return out
 
 
 #: The targets whose code can use a float library: the print main converts at the solver call; the
@@ -500,6 +534,15 @@ def project_files(
     if target not in TARGETS:
         raise UsageError(f"unknown target {target!r} (choose from {', '.join(TARGETS)})")
     check_precision(target, precision)
+    free: GeneratedSources | None = None
+    if target == "sim" and model.is_floating:
+        from exsce.model.floating import joints_view
+
+        controller_options = floating_controller_options(model, controller, controller_options)
+        free = generate_sources(
+            model, ["aba"], prefix=f"{prefix or model_prefix(model)}_free", gravity=gravity, trig=trig, shape=shape
+        )
+        model, gravity = joints_view(model), (0.0, 0.0, 0.0)
     if target == "print" and solver not in ("fpk", "rne", "gravity"):
         raise UsageError(f"the print target supports the solvers fpk, rne and gravity, not {solver!r}")
     chosen = list(solvers) if solvers is not None else list(SOLVERS)
@@ -567,7 +610,9 @@ def project_files(
             hooks = plugins.render_hooks(
                 dof=model.dof, joints=[j.name for j in model.movable_joints()], prefix=gen.prefix
             )
-        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks, fold_params))
+        if free is not None:
+            files.update(free.files())
+        files.update(_sim_files(model, gen, controller, sim or SimOptions(), hooks, fold_params, free))
         main_sources, run_hint = "main.c robif_sim.c", "./build/main --duration 5"
     library = f"{gen.prefix}_solvers"
     files["CMakeLists.txt"] = _env.get_template("CMakeLists.txt.j2").render(

@@ -159,6 +159,15 @@ def with_floating_base(model: RobotModel) -> RobotModel:
     return RobotModel(model.name, world, bodies, (joint, *model.joints), frames + model.frames, model.sources)
 
 
+def joints_view(model: RobotModel) -> RobotModel:
+    """``model`` with its floating joint made fixed: the base welded to the root, the joints' own
+    dynamics as if the base were held (the controllers' view of a floating robot on the sim target)."""
+    if not model.is_floating:
+        return model
+    joints = tuple(replace(j, type=JointType.FIXED) if j.type is JointType.FLOATING else j for j in model.joints)
+    return replace(model, joints=joints)
+
+
 def with_independent_mimic(model: RobotModel) -> RobotModel:
     """``model`` with every mimic joint given its own coordinate (the constraint dropped)."""
     if not model.mimic_joints():
