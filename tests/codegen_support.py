@@ -224,6 +224,34 @@ def compile_model(
     return CompiledSolvers(ctypes.CDLL(str(lib)), prefix, model.dof, len(model.bodies) - 1, model.nq)
 
 
+def build_sim_loop(files: dict[str, str], directory: Path, argtypes: list) -> ctypes._CFuncPtr:  # type: ignore[name-defined]
+    """Write a sim project's C files (``files``: relative path -> text, with a ``driver.c`` that defines
+    ``int run_loop(...)``) under ``directory``, build everything but its ``main.c`` as one shared library
+    and return its ``run_loop`` with ``argtypes``."""
+    sources = []
+    for rel, text in files.items():
+        if rel.endswith((".c", ".h")):
+            path = directory / rel
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text)
+            if rel.endswith(".c") and rel != "main.c":
+                sources.append(rel)
+    flags = [*CFLAGS, "-shared", "-fPIC", "-I", "include", "-I", "."]
+    r, _ = compile_and_link("cc", flags, sources, "libloop.so", directory, ["-lm"])
+    assert r.returncode == 0, r.stderr
+    run = ctypes.CDLL(str(directory / "libloop.so")).run_loop
+    run.restype = ctypes.c_int
+    run.argtypes = argtypes
+    return run
+
+
+def build_sim_main(out: Path) -> None:
+    """Build the generated sim project in ``out`` (main.c, robif_sim.c, src/*.c) into ``out/main``."""
+    sources = ["main.c", "robif_sim.c", *sorted(str(p.relative_to(out)) for p in (out / "src").glob("*.c"))]
+    r, _ = compile_and_link("cc", [*CFLAGS, "-I", "include", "-I", "."], sources, "main", out, ["-lm"])
+    assert r.returncode == 0, r.stderr
+
+
 # -- Pinocchio oracle ------------------------------------------------------------------------
 def _se3(pose: Pose):
     import pinocchio as pin

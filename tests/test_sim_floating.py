@@ -19,12 +19,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exsce.bindings.build import compile_and_link
 from exsce.cli import main
 from exsce.codegen.project import SimOptions, model_prefix, project_files
 from exsce.model import load_model
 
-from codegen_support import CFLAGS
+from codegen_support import build_sim_loop, build_sim_main
 from conftest import example_robot
 
 pin = pytest.importorskip("pinocchio")
@@ -130,22 +129,9 @@ def build(urdf: Path, directory: Path) -> Sim:
     files[f"src/{prefix}g_controller.c"] = gravity[f"src/{prefix}g_controller.c"]
     files[f"include/{prefix}g_solvers.h"] = gravity[f"include/{prefix}g_solvers.h"]
     files["driver.c"] = DRIVER.format(p=prefix, n=model.dof - 6)
-    sources = []
-    for rel, text in files.items():
-        if rel.endswith((".c", ".h")):
-            path = directory / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
-            if rel.endswith(".c") and rel != "main.c":
-                sources.append(rel)
-    flags = [*CFLAGS, "-shared", "-fPIC", "-I", "include", "-I", "."]
-    r, _ = compile_and_link("cc", flags, sources, "libloop.so", directory, ["-lm"])
-    assert r.returncode == 0, r.stderr
-    lib = ctypes.CDLL(str(directory / "libloop.so"))
-    lib.run_loop.restype = ctypes.c_int
-    lib.run_loop.argtypes = [ctypes.c_int, *[_ptr] * 5, ctypes.c_long, ctypes.c_double, _ptr, _ptr]
+    run = build_sim_loop(files, directory, [ctypes.c_int, *[_ptr] * 5, ctypes.c_long, ctypes.c_double, _ptr, _ptr])
     pm = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
-    return Sim(lib.run_loop, model.dof - 6, pm, pm.createData())
+    return Sim(run, model.dof - 6, pm, pm.createData())
 
 
 @pytest.fixture(scope="module")
@@ -206,9 +192,7 @@ def test_cli_sim_main_logs_the_base(tmp_path, capsys) -> None:
     args = ["generate", "--target", "sim", "--urdf", str(tmp_path / "quad.urdf"), "--floating-base"]
     assert main([*args, "-o", str(out), "-q"]) == 0
     assert "quad (4 joints on a floating base, nv 10, controller gravity, target sim)" in capsys.readouterr().out
-    sources = ["main.c", "robif_sim.c", *sorted(str(p.relative_to(out)) for p in (out / "src").glob("*.c"))]
-    r, _ = compile_and_link("cc", [*CFLAGS, "-I", "include", "-I", "."], sources, "main", out, ["-lm"])
-    assert r.returncode == 0, r.stderr
+    build_sim_main(out)
     run = subprocess.run(
         ["./main", "--duration", "0.5", "--q0", "0.3,-0.6,0.2,0.5", "--base-q0", "0,0,1,0,0,0,2", "--log", "log.csv"],
         cwd=out, capture_output=True, text=True, check=True,

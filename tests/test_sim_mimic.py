@@ -21,13 +21,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from exsce.bindings.build import compile_and_link
 from exsce.cli import main
 from exsce.codegen.project import SimOptions, generate_sources, model_prefix, project_files
 from exsce.model import load_model
 from exsce.synth.controllers import synthesize_controller
 
-from codegen_support import CFLAGS
+from codegen_support import build_sim_loop, build_sim_main
 from conftest import example_robot
 
 pin = pytest.importorskip("pinocchio")
@@ -186,28 +185,15 @@ def build(urdf: Path, directory: Path) -> Sim:
         gen = generate_sources(model, [], prefix=prefix + suffix, algorithms=[ctrl])
         files.update(gen.files())
     files["driver.c"] = DRIVER.format(p=prefix, n=model.dof)
-    sources = []
-    for rel, text in files.items():
-        if rel.endswith((".c", ".h")):
-            path = directory / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text)
-            if rel.endswith(".c") and rel != "main.c":
-                sources.append(rel)
-    flags = [*CFLAGS, "-shared", "-fPIC", "-I", "include", "-I", "."]
-    r, _ = compile_and_link("cc", flags, sources, "libloop.so", directory, ["-lm"])
-    assert r.returncode == 0, r.stderr
-    lib = ctypes.CDLL(str(directory / "libloop.so"))
-    lib.run_loop.restype = ctypes.c_int
-    lib.run_loop.argtypes = [ctypes.c_int, _ptr, _ptr, _ptr, ctypes.c_int, ctypes.c_long, ctypes.c_double]
-    lib.run_loop.argtypes += [_ptr, _ptr]
+    argtypes = [ctypes.c_int, _ptr, _ptr, _ptr, ctypes.c_int, ctypes.c_long, ctypes.c_double, _ptr, _ptr]
+    run = build_sim_loop(files, directory, argtypes)
     pm = pin.buildModelFromUrdf(str(urdf))
     g, off, coords = mimic_map(urdf, pm)
     joints = model.movable_joints()
     assert [j.name for j in joints] == coords  # the coordinates are the masters and the free joints
     lower = np.array([j.limits.lower if j.limits.lower is not None else -np.inf for j in joints])
     upper = np.array([j.limits.upper if j.limits.upper is not None else np.inf for j in joints])
-    return Sim(lib.run_loop, model.dof, pm, pm.createData(), g, off, coords, lower, upper)
+    return Sim(run, model.dof, pm, pm.createData(), g, off, coords, lower, upper)
 
 
 @pytest.fixture(scope="module")
@@ -282,9 +268,7 @@ def test_cli_sim_main_names_the_coordinates(tmp_path, capsys) -> None:
     out = tmp_path / "out"
     assert main(["generate", "--target", "sim", "--urdf", str(tmp_path / "g.urdf"), "-o", str(out), "-q"]) == 0
     assert "4 DoF" in capsys.readouterr().out
-    sources = ["main.c", "robif_sim.c", *sorted(str(p.relative_to(out)) for p in (out / "src").glob("*.c"))]
-    r, _ = compile_and_link("cc", [*CFLAGS, "-I", "include", "-I", "."], sources, "main", out, ["-lm"])
-    assert r.returncode == 0, r.stderr
+    build_sim_main(out)
     run = subprocess.run(
         ["./main", "--duration", "0.2", "--q0", "0.3,-0.4,0.5,0.02", "--log", "log.csv"],
         cwd=out, capture_output=True, text=True, check=True,
