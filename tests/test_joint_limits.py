@@ -21,12 +21,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from exsce.bindings.build import compile_and_link
 from exsce.codegen.project import SimOptions, project_files
 from exsce.model import load_default_model
 from exsce.synth.joint_limits import joint_limit_defaults
 
-from codegen_support import CFLAGS
+from codegen_support import build_sim_loop
 
 STEP = 0.001
 #: One closed loop: q0, qd0, the set-point (pose for the Cartesian controllers; with ``traj``, a joint goal
@@ -128,20 +127,8 @@ def _build(controller: str, directory: Path) -> Loop:
     files = project_files(
         GEN3, "gravity", "sim", solvers=["aba", "rne"], controller=controller, sim=SimOptions(step=STEP)
     )
-    sources = []
-    for rel, text in {**files, "driver.c": DRIVER}.items():
-        if rel.endswith((".c", ".h")):
-            p = directory / rel
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(text)
-            if rel.endswith(".c") and rel != "main.c":
-                sources.append(rel)
-    flags = [*CFLAGS, "-shared", "-fPIC", "-I", "include", "-I", "."]
-    r, _ = compile_and_link("cc", flags, sources, "libloop.so", directory, ["-lm"])
-    assert r.returncode == 0, r.stderr
-    run = ctypes.CDLL(str(directory / "libloop.so")).run_loop
-    run.restype = ctypes.c_int
-    run.argtypes = [_ptr] * 4 + [ctypes.c_int, ctypes.c_long, ctypes.c_double, ctypes.c_int] + [_ptr] * 4
+    argtypes = [_ptr] * 4 + [ctypes.c_int, ctypes.c_long, ctypes.c_double, ctypes.c_int] + [_ptr] * 4
+    run = build_sim_loop({**files, "driver.c": DRIVER}, directory, argtypes)
     return Loop(run)
 
 
