@@ -192,6 +192,10 @@ CONTROLLER_OPTIONS = (
     "joint_limits",
 )
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
+#: Who takes mimic joints and floating bases (the hint of the other targets' refusal).
+SIM_SUPPORTED_BY = (
+    "the sim target (controllers gravity, pd, zero), the print target and the library (generate_sources) support them"
+)
 
 
 def _controller_options(args: argparse.Namespace) -> dict:
@@ -246,9 +250,15 @@ def cmd_generate(args: argparse.Namespace) -> int:
         raise UsageError(f"{out}: exists and is not a directory")
     m = result.model
     if args.target != "print":
-        from exsce.model.floating import require_fixed_base
+        from exsce.model.floating import require_supported
 
-        require_fixed_base(m, f"the {args.target} target")
+        require_supported(
+            m,
+            f"the {args.target} target",
+            allow_mimic=args.target == "sim",
+            allow_floating=args.target == "sim",
+            supported_by=SIM_SUPPORTED_BY,
+        )
     controller = args.controller or "gravity"
     if controller not in CONTROLLERS:
         raise UsageError(f"unknown controller {controller!r} (choose from {', '.join(sorted(CONTROLLERS))})")
@@ -302,7 +312,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         shape=shape,
     )
     if args.target == "sim":
-        what = f"{m.name} ({m.dof} DoF, controller {controller}, target sim)"
+        dofs = f"{m.dof - 6} joints on a floating base, nv {m.nv}" if m.is_floating else f"{m.dof} DoF"
+        what = f"{m.name} ({dofs}, controller {controller}, target sim)"
     else:
         what = f"{m.name} ({m.dof} DoF, solver {args.solver}, target {args.target})"
     print(f"generated {len(paths)} files for {what} in {out}")
