@@ -207,16 +207,24 @@ def test_undefined_with_reasons(folder: Path) -> None:
     assert [c["status"] for c in record["clauses"]].count("undefined") == 3
 
 
-def test_a_driver_failure_fails_the_thens_with_its_reason(folder: Path) -> None:
+def test_a_driver_that_refuses_the_run_is_the_jobs_error_not_a_failed_clause(folder: Path) -> None:
+    from exsce.bdd.run.behave_child import scenario_status
+
     class Broken(ScriptedDriver):
         def run(self, plan: RunPlan, work_dir: Path) -> Recording:
-            raise RuntimeError("main exited with status 3 (diverged)")
+            raise RuntimeError("mujoco: repeated name 'world' in body")
 
     w = open_world(job(folder), driver=Broken())
     w.hold(agn=k("gen3"), duration=Quantity(1, "s"))
-    with pytest.raises(ClauseFailed, match=r"the run did not complete: RuntimeError: main exited with status 3"):
+    with pytest.raises(UndefinedPredicate, match=r"not evaluated: the sim run did not complete \(RuntimeError: mujoco"):
         w.moves_safely(agn=k("gen3"))
-    assert "diverged" in " ".join(w.finish()["notes"])
+    record = w.finish()
+    assert [(c["hook"], c["status"]) for c in record["clauses"]] == [("hold", "passed"), ("moves_safely", "undefined")]
+    assert "repeated name" in " ".join(record["notes"])
+    steps = [{"keyword": "Then", "text": "moves safely", "status": "undefined", "message": "not evaluated"}]
+    status, reason = scenario_status(steps, record, [])
+    assert status == "error"
+    assert reason == "the sim run did not complete: RuntimeError: mujoco: repeated name 'world' in body"
 
 
 # --- geometry against MuJoCo --------------------------------------------------------------------

@@ -120,9 +120,12 @@ def step_result(step: Any) -> dict[str, Any]:
 
 
 def scenario_status(steps: list[dict[str, Any]], record: dict[str, Any], errors: list[str]) -> tuple[str, str]:
-    """(status, reason): error if the job broke; failed if a step/clause failed; else undefined if any; else passed."""
+    """(status, reason): error if the job broke or its target refused the run (``record["error"]``); failed if a
+    step/clause failed; else undefined if any; else passed."""
     if errors:
         return "error", errors[0]
+    if record.get("error"):
+        return "error", str(record["error"])
     clauses = list(record.get("clauses") or [])
     for c in clauses:
         if c.get("status") == "failed":

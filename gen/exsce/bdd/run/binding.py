@@ -196,6 +196,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
         w = c.obj(node, w)
         c.unknown(node, w, {"box", "frame"})
         box = c.obj(f"{node}.box", w.get("box"))
+        c.unknown(f"{node}.box", box, {"min", "max"})
         lo = c.vec(f"{node}.box.min", box.get("min"), 3, "box min") if box else None
         hi = c.vec(f"{node}.box.max", box.get("max"), 3, "box max") if box else None
         if lo is not None and hi is not None:
@@ -223,7 +224,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
             c.error(f"controllers.{key}.controller", "missing: the controller's name (e.g. pd)")
         controllers[key] = {k: v for k, v in ctl.items() if v is not None}
 
-    variants = c.obj("variants", spec.get("variants") or {})
+    variants = _variants(c, spec.get("variants"))
     name = c.text("binding", spec.get("binding"), "") or file.stem
     tolerances = dict(DEFAULT_TOLERANCES)
     for key, v in c.obj("tolerances", spec.get("tolerances", {})).items():
@@ -251,13 +252,43 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
     )
 
 
+def _variants(c: Checker, value: Any) -> dict[str, Any]:
+    """``variants``: ``{"floorplan": {"variation": file, "seeds": [int, ...]}}`` (checked; the sweep expands it)."""
+    variants = c.obj("variants", value or {})
+    c.unknown("variants", variants, {"floorplan"})
+    if "floorplan" in variants:
+        fp = c.obj("variants.floorplan", variants["floorplan"])
+        c.unknown("variants.floorplan", fp, {"variation", "seeds"})
+        if fp and (not isinstance(fp.get("variation"), str) or not fp["variation"]):
+            c.error("variants.floorplan.variation", "missing: the .variation file (relative to the binding file)")
+        seeds = fp.get("seeds")
+        if fp and (not isinstance(seeds, list) or not seeds or not all(type(v) is int for v in seeds)):
+            c.error("variants.floorplan.seeds", f"must be a non-empty list of integers, not {json.dumps(seeds)[:60]}")
+    return variants
+
+
 def resolve(binding: Binding, world: Any) -> Binding:
     """Check ``binding`` against a loaded :class:`~exsce.env.world.World` and set world positions.
 
     Frames: ``world``, ``robot`` (the robot's root), an object instance's name, or any frame of the
     floor plan (``room``, ``room.walls[2]``, an opening). Configurations have the robot's number of
-    joints and lie within its position limits; instances exist; end frames are frames of the robot.
+    joint coordinates and lie within its position limits; instances exist; end frames are frames of
+    the robot. Raises :class:`UsageError` listing every problem (:func:`world_problems`).
     """
+    resolved, problems = _resolved(binding, world)
+    if problems:
+        raise UsageError(problems)
+    binding.objects, binding.workspaces = resolved.objects, resolved.workspaces
+    return binding
+
+
+def world_problems(binding: Binding, world: Any) -> list[Problem]:
+    """Every problem of ``binding`` against ``world`` (what :func:`resolve` checks), nothing changed."""
+    return _resolved(binding, world)[1]
+
+
+def _resolved(binding: Binding, world: Any) -> tuple[Binding, list[Problem]]:
+    from exsce.env.world.robot_entry import limit_problems
     from exsce.env.world.world import frame_pose
 
     c = Checker(binding.file)
@@ -294,20 +325,17 @@ def resolve(binding: Binding, world: Any) -> Binding:
     for key, w in binding.workspaces.items():
         pose = pose_of(f"workspaces.{w.key}.frame", w.frame)
         workspaces[key] = WorkspaceBinding(w.key, w.lo, w.hi, w.frame, pose)
-    joints = world.robot.movable_joints()
+    robot = world.robot
+    what = "joint coordinates" if robot.is_floating else "joints"
     for key, q in binding.configurations.items():
-        name = binding.names.get(key, key)
-        if len(q) != len(joints):
-            c.error(f"configurations.{name}", f"{len(q)} joint positions for the {len(joints)} joints of the robot")
+        node = f"configurations.{binding.names.get(key, key)}"
+        if len(q) != robot.nq:
+            c.error(node, f"{len(q)} joint positions for the {robot.nq} {what} of the robot")
             continue
-        for j, v in zip(joints, q, strict=True):
-            lo, hi = j.limits.lower, j.limits.upper
-            if (lo is not None and v < lo) or (hi is not None and v > hi):
-                c.error(f"configurations.{name}", f"{j.name} = {v:g} is outside its limits [{lo}, {hi}]")
-    if c.problems:
-        raise UsageError(c.problems)
-    binding.objects, binding.workspaces = objects, workspaces
-    return binding
+        for message in limit_problems(robot, q):
+            c.error(node, message)
+    resolved = Binding(**{**binding.__dict__, "objects": objects, "workspaces": workspaces})
+    return resolved, c.problems
 
 
 def load_resolved(path: Path | str, world_override: Path | str | None = None) -> tuple[Binding, Any]:

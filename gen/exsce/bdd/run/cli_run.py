@@ -14,14 +14,6 @@ from exsce.output import check_folder, write_tree
 EXIT_PASSED, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 
 
-def _check_binding(path: Path, worlds: list[Path | None]) -> None:
-    """The binding's structure (and each world it is run with), before anything is written."""
-    from exsce.bdd.run.binding import load_binding
-
-    for w in worlds or [None]:
-        load_binding(path, w)
-
-
 def run_sweep(args: argparse.Namespace) -> int:
     """The ``run`` sub-command; returns the exit status."""
     from exsce.bdd.run.jobs import plan_sweep, write_sweep
@@ -52,7 +44,9 @@ def run_sweep(args: argparse.Namespace) -> int:
         variants=not args.no_variants,
         max_scenarios=args.max_scenarios,
     )
-    _check_binding(sweep.binding, [w for w in sweep.worlds if w is not None and not _generated(w, sweep.report_dir)])
+    from exsce.bdd.run.preflight import preflight
+
+    preflight(sweep)  # every binding and world problem, before anything is written or run
     if args.executor == "ray":
         from exsce.bdd.run.ray_executor import import_ray
 
@@ -102,7 +96,3 @@ def run_sweep(args: argparse.Namespace) -> int:
     if outcome.interrupted:
         return EXIT_INTERRUPTED
     return EXIT_PASSED if c["passed"] == total else EXIT_FAILED
-
-
-def _generated(world: Path, report_dir: Path) -> bool:
-    return report_dir.resolve() in world.resolve().parents

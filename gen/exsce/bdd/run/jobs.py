@@ -277,6 +277,10 @@ def _relocate(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any
             robot["model"] = [rel(x) for x in m]
         elif isinstance(m, dict) and "urdf" in m:
             m["urdf"] = rel(m["urdf"])
+        if "urdf" in robot:
+            robot["urdf"] = rel(robot["urdf"])
+        if isinstance(robot.get("package_path"), list):
+            robot["package_path"] = [rel(x) for x in robot["package_path"]]
     return out
 
 
@@ -412,7 +416,7 @@ def plan_sweep(
             continue
         if not found:
             problems.append(f"{f}: no scenarios")
-        steps = _steps_dir(f)
+        steps = steps_dir(f)
         if steps is None:
             problems.append(f"{f}: no steps/ folder beside it or above it (behave needs its step definitions)")
         scenarios += found
@@ -442,7 +446,8 @@ def plan_sweep(
     )
 
 
-def _steps_dir(feature: Path) -> Path | None:
+def steps_dir(feature: Path) -> Path | None:
+    """The ``steps/`` folder behave uses for ``feature``: beside it or in the nearest folder above."""
     for d in feature.parents:
         if (d / "steps").is_dir():
             return d / "steps"

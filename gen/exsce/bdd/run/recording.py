@@ -98,7 +98,9 @@ class DriverSetup:
     target simulates it, the others use its robot). ``controllers``: the binding's
     ``controllers`` (key -> ``{"controller": name, **generation options}``, e.g.
     ``{"move": {"controller": "pd", "kp": 20}}``); a segment names its key. ``port``: a free
-    127.0.0.1 port for this job (kinova_gen3). ``step``: the control period, s.
+    127.0.0.1 port for this job (kinova_gen3). ``step``: the control period, s. ``end_frame``: the
+    robot's end frame (the binding agent's, else the world's robot entry's; None: the model's default),
+    the frame of the Cartesian controllers and of the reach goal.
     """
 
     world_file: Path
@@ -106,6 +108,7 @@ class DriverSetup:
     cache_dir: Path
     port: int = 0
     step: float = 0.001
+    end_frame: str | None = None
 
 
 class Driver(Protocol):

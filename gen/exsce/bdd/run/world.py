@@ -145,10 +145,15 @@ class ScenarioWorld:
     # --- helpers ---------------------------------------------------------------------------------
 
     @property
+    def end_frame(self) -> str | None:
+        """The robot's end frame: the binding agent's ``end_frame``, else the world's robot entry's (None: default)."""
+        agent = next((a.end_frame for a in self.binding.agents.values() if a.end_frame), None)
+        return agent or self.world.robot_end_frame
+
+    @property
     def kin(self) -> P.Kinematics:
         if self._kin is None:
-            end = next((a.end_frame for a in self.binding.agents.values() if a.end_frame), None)
-            self._kin = P.Kinematics(self.robot, self.world.robot_mount, self.job.cache_dir, end)
+            self._kin = P.Kinematics(self.robot, self.world.robot_mount, self.job.cache_dir, self.end_frame)
         return self._kin
 
     @property
@@ -174,6 +179,7 @@ class ScenarioWorld:
                 controllers=self.binding.controllers,
                 cache_dir=Path(self.job.cache_dir),
                 port=self.job.port,
+                end_frame=self.end_frame,
             )
             self._driver = open_driver(self.job.target, setup)
         return self._driver
@@ -299,7 +305,7 @@ class ScenarioWorld:
         t0 = time.monotonic()
         try:
             self.recording = self.driver.run(plan, work)
-        except Exception as exc:  # any driver failure fails the scenario with its reason
+        except Exception as exc:  # the target refused or broke (a build, a world it cannot load): the job's error
             self.run_error = f"{type(exc).__name__}: {exc}".strip()
             self.notes.append(f"the {self.job.target} run did not complete: {self.run_error}")
         finally:
@@ -316,8 +322,8 @@ class ScenarioWorld:
                 self.notes.append("no behaviour was queued: Then steps are evaluated on the initial state")
             else:
                 self._run()
-        if self.recording is None:
-            raise ClauseFailed(f"the run did not complete: {self.run_error}", self.run_error, "a complete run")
+        if self.recording is None:  # not the robot's failure: the clause is not evaluated, the job is an error
+            raise UndefinedPredicate(f"not evaluated: the {self.job.target} run did not complete ({self.run_error})")
         return self.recording
 
     def _data(self) -> tuple[Recording, bool]:
@@ -716,6 +722,7 @@ class ScenarioWorld:
                 notes.append(f"signals not computed: {type(exc).__name__}: {exc}")
         return {
             "target": self.job.target,
+            **({"error": f"the {self.job.target} run did not complete: {self.run_error}"} if self.run_error else {}),
             "events": events,
             "clauses": list(self.clauses),
             "signals": signals,

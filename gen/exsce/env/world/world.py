@@ -18,12 +18,11 @@ a space (``room``), a wall (``room.walls[2]``), an opening, or a tree name (``ro
 
 from __future__ import annotations
 
-import copy
 import json
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -34,11 +33,11 @@ from shapely.geometry import Polygon as SPolygon
 from exsce.env.geometry import LIMIT, Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs.worlds import wall_pieces
-from exsce.env.world.mjcf_robot import check_q0, joint_motion
+from exsce.env.world.mjcf_robot import joint_motion
 from exsce.env.world.objects import ObjectModel, load_object, object_from_document, published_door_document
+from exsce.env.world.robot_entry import RobotEntry, read_q0, read_robot
 from exsce.errors import ExsceError, ModelError, Problem
 from exsce.inputs import Checker, read_json
-from exsce.model.api import load_model
 from exsce.model.index import RobotModel
 from exsce.output import name_problem
 
@@ -74,6 +73,13 @@ class World:
     robot_q0: list[float]
     robot_frame: str = "world"
     robot_files: list[str] = field(default_factory=list)
+    #: the checked robot entry (loader options, end frame); None for a World built in code
+    robot_entry: RobotEntry | None = None
+
+    @property
+    def robot_end_frame(self) -> str | None:
+        """The robot entry's ``end_frame`` (None: the model's default end frame)."""
+        return self.robot_entry.end_frame if self.robot_entry is not None else None
 
 
 def rpy_matrix(xyz: Any, rpy: Any) -> np.ndarray:
@@ -197,25 +203,12 @@ def _instance(r: _Reader, geom: Geometry, k: int, o: Any) -> Instance | None:
     return Instance(iname, obj, frame, local, base @ local, state, q0)
 
 
-def _robot(r: _Reader, spec: dict[str, Any]) -> tuple[RobotModel, list[str]]:
-    """The world's robot model and the files it came from (``[]``: the embedded Gen3)."""
-    files = spec.get("model", [])
-    if isinstance(files, dict):
-        r.unknown("robot.model", files, {"urdf"})
-        urdf = r.text("robot.model.urdf", files.get("urdf"), "")
-        if not urdf:
-            r.error("robot.model", 'a URDF robot is {"urdf": file}')
-            raise ModelError(r.problems)
-        return load_model(urdf=r.rel(urdf)).model, [urdf]
-    names = r.files("robot.model", files)
-    if r.problems:
-        raise ModelError(r.problems)
-    robot = load_model([r.rel(f) for f in names]).model if names else copy.deepcopy(_default_robot())
-    return robot, names
+def load_world(path: Path | str, robot: Mapping[str, Any] | None = None) -> World:
+    """Read, assemble and check a world file; raises :class:`ModelError` naming every bad element.
 
-
-def load_world(path: Path | str) -> World:
-    """Read, assemble and check a world file; raises :class:`ModelError` naming every bad element."""
+    ``robot``: command-line values of the robot entry's ``root``, ``mimic``, ``floating_base`` and
+    ``end_frame`` (None: the file's), see :mod:`exsce.env.world.robot_entry`.
+    """
     r = _Reader(Path(path))
     spec = _read_spec(r)
     clip = r.flag("clip-openings", spec.get("clip-openings"))
@@ -224,37 +217,29 @@ def load_world(path: Path | str) -> World:
     if bad_name:
         r.error("world", bad_name)
     robot_spec = r.obj("robot", {} if spec.get("robot") is None else spec["robot"])
-    r.unknown("robot", robot_spec, {"model", "frame", "pose", "q0"})
     objects = r.items("objects", spec.get("objects", []))
     if r.problems:  # before the plan's and the models' work
         raise ModelError(r.problems)
+    entry = read_robot(r, r.path.parent, robot_spec, robot)
     plan = load_plan(r.rel(spec["floorplan"]))
     geom = build(plan, clip_openings=clip)
     instances = [i for k, o in enumerate(objects) if (i := _instance(r, geom, k, o)) is not None]
-    robot, robot_files = _robot(r, robot_spec)
-    from exsce.model.floating import require_fixed_base
-
-    require_fixed_base(robot, "an exsce-env world's robot (MJCF/SDF export, exsce-bdd runs)")
     rframe = r.text("robot.frame", robot_spec.get("frame"), "world")
     rbase = frame_pose(geom, rframe)
     if rbase is None:
         r.error("robot", f"unknown frame '{rframe}'")
         rbase = np.eye(4)
     mount = rbase @ r.pose("robot", robot_spec.get("pose"))
-    try:
-        q0r = check_q0(robot, robot_spec.get("q0"))
-    except ExsceError as exc:
-        r.error("robot.q0", exc.render())
-        q0r = [0.0] * robot.dof
+    q0r = read_q0(r, entry.model, robot_spec.get("q0")) if entry is not None else []
     point = shapely.Point(mount[0, 3], mount[1, 3])
     if not any(SPolygon(s.polygon_world()).buffer(1e-9).contains(point) for s in geom.spaces):
         r.error("robot", f"mounted at ({mount[0, 3]:g}, {mount[1, 3]:g}), outside every space of the plan")
     walls = _wall_solids(geom) if instances else []
     for inst in instances:
         _check_walls(r, walls, inst)
-    if r.problems:
+    if r.problems or entry is None:
         raise ModelError(r.problems)
-    return World(name, r.file, geom, instances, robot, mount, q0r, rframe, robot_files)
+    return World(name, r.file, geom, instances, entry.model, mount, q0r, rframe, entry.files, entry)
 
 
 def body_poses(model: RobotModel, root: np.ndarray, q: list[float]) -> dict[str, np.ndarray]:
@@ -275,12 +260,6 @@ def shape_corners(shape_size: tuple[float, ...], kind: str) -> np.ndarray:
     else:
         h = np.full(3, shape_size[0] if kind == "sphere" else 0.0)
     return np.array([[sx * h[0], sy * h[1], sz * h[2]] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
-
-
-@cache
-def _default_robot() -> RobotModel:
-    """The embedded robot, parsed once per process (it ships validated; copy before use)."""
-    return load_model().model
 
 
 def _wall_solids(geom: Geometry) -> list[tuple[str, float, float, shapely.Geometry]]:

@@ -2,10 +2,43 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from exsce.bdd.run.recording import Driver, DriverSetup
-from exsce.errors import UsageError
+from exsce.errors import Problem, UsageError
 
 TARGETS = ("sim", "mujoco", "kinova_gen3")
+
+
+def robot_problems(target: str, world: Any) -> list[Problem]:
+    """What ``target`` cannot drive of a loaded world's robot, as problems of the world file (checked before
+    any job runs, :mod:`exsce.bdd.run.preflight`).
+
+    Today every target needs one coordinate per moving joint (no floating base, no mimic joints: the
+    controllers and the sim/MJCF robots mirror the joints), and kinova_gen3 drives the embedded Gen3 as
+    shipped: its mock simulates that arm.
+    """
+    from exsce.env.world.robot_entry import RobotEntry, is_embedded, unsupported
+
+    entry = world.robot_entry or RobotEntry(world.robot, list(world.robot_files))
+    consumer = f"the {target} target"
+    problems = unsupported(world.file, entry, consumer, "the print target and the library (exsce-gen)")
+    if target == "kinova_gen3" and not problems and not is_embedded(world.robot):
+        m = world.robot
+        chosen = sorted(entry.options)
+        if entry.files or not chosen:
+            key, why = ("robot.urdf" if entry.urdf else "robot.model"), f"robot {m.name} ({m.dof} joint coordinates)"
+        else:
+            key, why = f"robot.{chosen[0]}", f"the embedded arm with {', '.join(chosen)} changed"
+        problems.append(
+            Problem(
+                world.file,
+                key,
+                f"{consumer} drives the embedded Kinova Gen3 7-DoF as shipped (its mock simulates that arm), "
+                f"not {why}: run this world on sim or mujoco",
+            )
+        )
+    return problems
 
 
 def open_driver(target: str, setup: DriverSetup) -> Driver:

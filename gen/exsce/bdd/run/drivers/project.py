@@ -115,6 +115,8 @@ def controller_choice(setup: DriverSetup, key: str, q0: list[float]) -> Controll
             options[opt] = value
     if problems:
         raise UsageError("\n".join(problems))
+    if setup.end_frame is not None and allowed is not None and "end-frame" in allowed:
+        options.setdefault("end-frame", setup.end_frame)
     if name == "pd":
         options.setdefault("target", list(q0))
     elif name == "cartesian-impedance":
@@ -192,6 +194,7 @@ def target_files(
             "gravity",
             "sim",
             gravity=[float(v) + 0.0 for v in gravity],
+            end_frame=setup.end_frame,
             solvers=SOLVERS,
             controller=choice.name,
             controller_options=choice.options,
@@ -256,6 +259,7 @@ def inputs_key(setup: DriverSetup, target: str, choice: ControllerChoice, robot:
         "controller": choice.name,
         "options": json.dumps(choice.options, sort_keys=True, default=repr),
         "step": repr(float(setup.step)),
+        "end_frame": setup.end_frame,
     }
     if target == "mujoco":
         import mujoco
@@ -308,8 +312,9 @@ def built_target(
             return hit, hit.path / "build" / "main"
     try:
         files = (files_of or target_files)(setup, target, choice, robot)
-    except UsageError as exc:  # name the binding's entry on every line of the generator's message
-        where = f"binding: controllers.{controller_key} ({choice.name}, target {target})"
+    except UsageError as exc:  # name the build on every line of the generator's message (the world, the options)
+        world = Path(setup.world_file).name
+        where = f"the {target} build of {world} with controller '{controller_key}' ({choice.name})"
         raise UsageError("\n".join(f"{where}: {line}" for line in str(exc).splitlines())) from None
     info = cached_build(cache_dir, target, files)
     if ikey is not None:

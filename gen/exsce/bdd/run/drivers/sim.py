@@ -314,7 +314,7 @@ class SimDriver:
         if self._fpk is None:
             import exsce
 
-            self._fpk = exsce.compile(self.robot.model, solvers=("fpk",))
+            self._fpk = exsce.compile(self.robot.model, solvers=("fpk",), end_frame=self.setup.end_frame)
         return self._fpk
 
     def close(self) -> None:
