@@ -132,7 +132,19 @@ class Binding:
 
 
 def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
-    """Read and check a binding file; ``world`` (a floor-plan variant's world file) replaces its ``world``."""
+    """Read and check a binding file; ``world`` (a floor-plan variant's world file) replaces its ``world``.
+
+    Raises :class:`UsageError` listing every problem (:func:`read_binding` returns them instead).
+    """
+    binding, problems = read_binding(path, world)
+    if problems:
+        raise UsageError(problems)
+    return binding
+
+
+def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Binding, list[Problem]]:
+    """The binding as far as it could be read (a bad entry left out) and every problem of its structure
+    (see :func:`load_binding`); raises :class:`UsageError` when the file is unreadable or no JSON object."""
     file = Path(path)
     c = Checker(file)
     try:
@@ -234,9 +246,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
             c.error(f"tolerances.{key}", f"must be a positive number, not {json.dumps(v)}")
         else:
             tolerances[key] = float(v)
-    if c.problems:
-        raise UsageError(c.problems)
-    return Binding(
+    binding = Binding(
         file,
         name,
         world_file,
@@ -250,6 +260,7 @@ def load_binding(path: Path | str, world: Path | str | None = None) -> Binding:
         dict(variants),
         names,
     )
+    return binding, c.problems
 
 
 def _variants(c: Checker, value: Any) -> dict[str, Any]:

@@ -8,8 +8,9 @@ geometry is checked when their job opens them) and collects, for all of them at 
 * the world file (:func:`~exsce.env.world.load_world`: the robot entry's keys and options, frames, q0);
 * the binding against the loaded world (:func:`~exsce.bdd.run.binding.world_problems`: frames, instances,
   configurations sized and within the robot's position limits, end frames);
-* the robot against every target of the sweep (:func:`~exsce.bdd.run.drivers.robot_problems`: a robot the
-  target cannot drive, e.g. a 6-DoF arm on kinova_gen3, a mimic or floating model on sim and mujoco);
+* the world against every target of the sweep (:func:`~exsce.bdd.run.drivers.target_problems`: a robot the
+  target cannot drive, e.g. a 6-DoF arm on kinova_gen3, a mimic or floating model on sim and mujoco; for
+  mujoco, the world's MJCF that MuJoCo must compile);
 * the binding's controllers (:func:`~exsce.bdd.run.drivers.project.controller_choice`: names and options);
 * the entities the scenarios' exsce steps name (agents, objects, workspaces, configurations, scene tables)
   that the binding does not bind.
@@ -27,7 +28,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from exsce.bdd.run.binding import Binding, load_binding, world_problems
+from exsce.bdd.run.binding import Binding, read_binding, world_problems
 from exsce.bdd.run.jobs import Sweep, steps_dir
 from exsce.errors import ExsceError, Problem, UsageError
 
@@ -40,24 +41,21 @@ def preflight(sweep: Sweep) -> None:
         for p in problems:
             found.setdefault(p.render(), p)
 
-    bindings: list[Binding] = []
+    binding: Binding | None = None
     for w in _worlds(sweep):
         try:
-            binding: Binding | None = load_binding(sweep.binding, w)
-        except ExsceError as exc:
-            add(exc.problems)
-            binding = None
-        world = _load_world(w if w is not None else _world_of(sweep.binding), add)
-        if binding is None:
-            continue
-        bindings.append(binding)
+            binding, problems = read_binding(sweep.binding, w)
+        except ExsceError as exc:  # unreadable, or no JSON object: nothing more to check
+            raise UsageError(exc.problems) from None
+        add(problems)  # its structure; what could be read is checked on
+        world = _load_world(binding.world_file if binding.world_file != binding.file else None, add)
         if world is None:
             continue
         add(world_problems(binding, world))
         add(_target_problems(sweep.targets, world))
         add(_controller_problems(binding, world))
-    if bindings:
-        add(story_problems(sweep, bindings[0]))
+    if binding is not None:
+        add(story_problems(sweep, binding))
     if found:
         raise UsageError(list(found.values()))
 
@@ -68,18 +66,6 @@ def _worlds(sweep: Sweep) -> list[Path | None]:
     generated = [w for w in sweep.worlds if w is not None and sweep.report_dir.resolve() in w.resolve().parents]
     given = [w for w in sweep.worlds if w is not None and w not in generated]
     return [*given, *([None] if len(given) < len(sweep.worlds) else [])]
-
-
-def _world_of(binding: Path) -> Path | None:
-    """The binding file's ``world`` (None when it names none: :func:`load_binding` reports that)."""
-    from exsce.inputs import read_json
-
-    try:
-        doc = read_json(binding, UsageError)
-    except (OSError, ExsceError):
-        return None
-    name = doc.get("world") if isinstance(doc, dict) else None
-    return (binding.parent / name).resolve() if isinstance(name, str) and name else None
 
 
 def _load_world(path: Path | None, add: Any) -> Any:
@@ -95,9 +81,9 @@ def _load_world(path: Path | None, add: Any) -> Any:
 
 
 def _target_problems(targets: Iterable[str], world: Any) -> list[Problem]:
-    from exsce.bdd.run.drivers import robot_problems
+    from exsce.bdd.run.drivers import target_problems
 
-    return [p for t in targets for p in robot_problems(t, world)]
+    return [p for t in targets for p in target_problems(t, world)]
 
 
 def _controller_problems(binding: Binding, world: Any) -> list[Problem]:

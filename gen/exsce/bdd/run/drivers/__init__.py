@@ -10,13 +10,14 @@ from exsce.errors import Problem, UsageError
 TARGETS = ("sim", "mujoco", "kinova_gen3")
 
 
-def robot_problems(target: str, world: Any) -> list[Problem]:
-    """What ``target`` cannot drive of a loaded world's robot, as problems of the world file (checked before
-    any job runs, :mod:`exsce.bdd.run.preflight`).
+def target_problems(target: str, world: Any) -> list[Problem]:
+    """What ``target`` cannot take of a loaded world, as problems of the world file (checked before any job
+    runs, :mod:`exsce.bdd.run.preflight`).
 
     Today every target needs one coordinate per moving joint (no floating base, no mimic joints: the
-    controllers and the sim/MJCF robots mirror the joints), and kinova_gen3 drives the embedded Gen3 as
-    shipped: its mock simulates that arm.
+    controllers and the sim/MJCF robots mirror the joints); kinova_gen3 drives the embedded Gen3 as
+    shipped (its mock simulates that arm); mujoco simulates the world's MJCF, which MuJoCo must compile
+    with every robot joint in it (:func:`exsce.codegen.mujoco.check_world`, as its build does).
     """
     from exsce.env.world.robot_entry import RobotEntry, is_embedded, unsupported
 
@@ -38,7 +39,26 @@ def robot_problems(target: str, world: Any) -> list[Problem]:
                 f"not {why}: run this world on sim or mujoco",
             )
         )
+    if target == "mujoco" and not problems:
+        problems += _mujoco_problems(world)
     return problems
+
+
+def _mujoco_problems(world: Any) -> list[Problem]:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return [Problem("", "", "the mujoco target needs the 'mujoco' Python package (pip install mujoco)")]
+    from exsce.codegen.mujoco import MujocoWorld, check_world
+    from exsce.env.world import world_mjcf
+    from exsce.errors import ExsceError
+
+    try:
+        check_world(MujocoWorld(world.file, world_mjcf(world), world.robot, list(world.robot_q0)))
+    except ExsceError as exc:  # each line "<world file>: what MuJoCo found"
+        lines = [line.removeprefix(f"{world.file}: ") for p in exc.problems for line in p.message.splitlines()]
+        return [Problem(world.file, "", f"the mujoco target: {line}") for line in lines]
+    return []
 
 
 def open_driver(target: str, setup: DriverSetup) -> Driver:

@@ -1,0 +1,253 @@
+"""exsce-bdd run checks the binding against the loaded world and the targets before any job runs.
+
+Every problem of one run is listed at once (exit 2), and nothing is run or written: no report folder,
+no build cache. Configurations are sized and limit-checked against the bound robot (a value outside
+a limit by 1e-6 is refused, inside by 1e-6 accepted), frames must exist, the entities the story names
+must be bound, and a robot the target cannot drive (a 6-DoF arm on kinova_gen3, a mimic robot on sim)
+is refused naming the world file's key.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from exsce.bdd.cli import main
+from exsce.bdd.registry import default_registry
+from exsce.bdd.run.jobs import plan_sweep
+from exsce.bdd.run.preflight import named_entities, preflight
+from exsce.bdd.steps import render_step_module, step_patterns
+from exsce.errors import UsageError
+from test_world_options import _urdf
+
+from conftest import example_robot
+
+DATA = Path(__file__).parent / "data" / "world"
+K = "https://example.org/k#"
+FEATURE = """Feature: preflight
+  Scenario: move home
+    Given a set of agents
+      | name |
+      | k:gen3 |
+    Given "k:gen3" is at configuration "k:home"
+    When "k:gen3" moves to configuration "k:short"
+    Then "k:gen3" is near "k:cup"
+    Then "k:gen3" moves safely
+
+  Scenario: reach the ghost
+    When "k:gen3" moves to configuration "k:edge"
+    When "k:gen3" reaches "k:ghost"
+    Then "k:robot2" moves safely
+"""
+#: joint_2 of the Gen3 is limited to [-2.24, 2.24] rad
+EDGE = [0.0, 2.24 - 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]
+WIDE = [0.0, 2.24 + 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def project(tmp: Path, robot: dict[str, Any] | None = None, **binding: Any) -> Path:
+    """A feature with exsce's generated steps, the two-rooms plan, a world (the Gen3 in room a) and a binding."""
+    d = tmp / "proj"
+    (d / "steps").mkdir(parents=True)
+    (d / "steps" / "exsce_steps.py").write_text(render_step_module(step_patterns(default_registry()), {"k": K}, []))
+    (d / "p.feature").write_text(FEATURE)
+    shutil.copy(DATA / "two.floorplan", d)
+    world = {"world": "pf", "floorplan": "two.floorplan", "robot": {"model": [], "frame": "a", **(robot or {})}}
+    (d / "pf.world.json").write_text(json.dumps(world))
+    spec: dict[str, Any] = {
+        "world": "pf.world.json",
+        "prefixes": {"k": K},
+        "agents": {"k:gen3": {}, "k:robot2": {}},
+        "objects": {"k:cup": {"position": [0.5, 0.5, 0.8]}, "k:ghost": {"position": [0.4, 0.4, 0.8]}},
+        "configurations": {"k:home": [0.0, 0.3, 0.0, 1.2, 0.0, 0.8, 0.0], "k:short": [0.0] * 7, "k:edge": EDGE},
+    }
+    spec.update(binding)
+    (d / "pf.run.json").write_text(json.dumps(spec))
+    return d
+
+
+def run(d: Path, tmp: Path, capsys: Any, targets: str = "sim", *args: str) -> list[str]:
+    """``exsce-bdd run`` of the project: exit 2, nothing written (no report, no build cache); the stderr lines."""
+    out, cache = tmp / "out", tmp / "cache"
+    before = sorted(tmp.rglob("*"))
+    argv = ["run", str(d / "p.feature"), "--target", targets, "-o", str(out), "--cache-dir", str(cache), "-q", *args]
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "Traceback" not in err
+    assert not out.exists() and not cache.exists()
+    assert sorted(tmp.rglob("*")) == before
+    return err.strip().splitlines()
+
+
+def test_a_clean_binding_passes_and_its_entities_are_found(tmp_path: Path) -> None:
+    d = project(tmp_path)
+    sweep = plan_sweep([d / "p.feature"], ["sim", "mujoco", "kinova_gen3"], tmp_path / "out")
+    preflight(sweep)
+    found = {(n.table, n.curie) for n in named_entities(sweep)}
+    assert found == {
+        ("agents", "k:gen3"),
+        ("agents", "k:robot2"),
+        ("configurations", "k:home"),
+        ("configurations", "k:short"),
+        ("configurations", "k:edge"),
+        ("objects", "k:cup"),
+        ("objects", "k:ghost"),
+    }
+
+
+def test_every_problem_is_listed_in_one_run_and_nothing_runs(tmp_path: Path, capsys: Any) -> None:
+    d = project(
+        tmp_path,
+        agents={"k:gen3": {"end_frame": "no-such-frame"}},
+        objects={"k:cup": {"position": [0.5, 0.5, 0.8], "frame": "kitchen"}},
+        configurations={"k:home": [0.0] * 6, "k:short": WIDE, "k:edge": EDGE},
+        workspaces={"k:ws": {"box": {"min": [0, 0, 0], "max": [1, 1, 1], "centre": [0, 0, 0]}}},
+        controllers={"move": {"controller": "pd", "kp_typo": 3}},
+    )
+    b, f = d / "pf.run.json", d / "p.feature"
+    lines = run(d, tmp_path, capsys)
+    expected = [
+        f"{b}: agents.k:gen3.end_frame: 'no-such-frame' is not a frame of robot gen3",
+        f"{b}: objects.k:cup.frame: unknown frame 'kitchen' (world, robot, an object instance, or a frame of the plan)",
+        f"{b}: configurations.k:home: 6 joint positions for the 7 joints of the robot",
+        f"{b}: configurations.k:short: joint_2 = 2.24 is outside its limits [-2.24, 2.24]",
+        f"{b}: controllers.move: controller 'pd' has no option 'kp_typo'",
+        f"{b}: workspaces.k:ws.box.centre: unknown key (allowed: max, min)",
+        f"{f}:13: object k:ghost (scenario 'reach the ghost') is not bound in pf.run.json: add it to its 'objects'",
+        f"{f}:14: agent k:robot2 (scenario 'reach the ghost') is not bound in pf.run.json: add it to its 'agents'",
+    ]
+    text = "\n".join(lines)
+    for x in expected:
+        assert x in text, (x, lines)
+    assert "k:edge" not in text  # inside its limit by 1e-6
+    assert len(lines) == len(expected), lines
+
+
+def test_unknown_keys_anywhere_in_a_binding_are_named(tmp_path: Path, capsys: Any) -> None:
+    d = project(
+        tmp_path,
+        agents={"k:gen3": {"end-frame": None}},
+        objects={"k:cup": {"position": [0.5, 0.5, 0.8], "aproach": [0, 0, 0.1]}},
+        workspaces={"k:ws": {"box": {"min": [0, 0, 0], "max": [1, 1, 1], "centre": [0, 0, 0]}}},
+        tolerances={"nearness": 0.1},
+        variants={"floorplans": {}, "floorplan": {"variation": "x.variation", "seeds": [1], "count": 2}},
+        colour="red",
+    )
+    b = d / "pf.run.json"
+    text = "\n".join(run(d, tmp_path, capsys, "sim", "--no-variants"))  # (a variant's files are checked when used)
+    for node in (
+        "colour",
+        "agents.k:gen3.end-frame",
+        "objects.k:cup.aproach",
+        "workspaces.k:ws.box.centre",
+        "variants.floorplans",
+        "variants.floorplan.count",
+    ):
+        assert f"{b}: {node}: unknown key (allowed: " in text, (node, text)
+    assert f"{b}: tolerances.nearness: unknown tolerance" in text
+
+
+def test_a_6_dof_urdf_arm_bound_for_kinova_gen3_is_refused_before_any_job(tmp_path: Path, capsys: Any) -> None:
+    ur5 = example_robot("ur_description/urdf/ur5_robot.urdf")
+    d = project(
+        tmp_path,
+        {"model": None, "urdf": str(ur5)},
+        configurations={"k:home": [0.0] * 6, "k:short": [0.0] * 7, "k:edge": [0.0, 0.0, 0.0, 0.0, 0.0, 7.0]},
+    )
+    w, b = d / "pf.world.json", d / "pf.run.json"
+    text = "\n".join(run(d, tmp_path, capsys, "sim,kinova_gen3"))
+    assert (
+        f"{w}: robot.urdf: the kinova_gen3 target drives the embedded Kinova Gen3 7-DoF as shipped "
+        "(its mock simulates that arm), not robot ur5 (6 joint coordinates): run this world on sim or mujoco"
+    ) in text
+    assert f"{b}: configurations.k:short: 7 joint positions for the 6 joints of the robot" in text
+    assert f"{b}: configurations.k:edge: wrist_3_joint = 7 is outside its limits" in text
+    assert "k:home" not in text and "sim target" not in text
+
+
+def test_a_mimic_robot_on_sim_is_refused_naming_the_world_key(tmp_path: Path, capsys: Any) -> None:
+    d = project(tmp_path)
+    (d / "mimic.urdf").write_text(_urdf(mimic=True))
+    world = json.loads((d / "pf.world.json").read_text())
+    world["robot"] = {"urdf": "mimic.urdf", "frame": "a"}
+    (d / "pf.world.json").write_text(json.dumps(world))
+    spec = json.loads((d / "pf.run.json").read_text())
+    spec["configurations"] = {"k:home": [0.0, 0.0], "k:short": [0.0, 0.0], "k:edge": [0.0, 0.0]}
+    (d / "pf.run.json").write_text(json.dumps(spec))
+    text = "\n".join(run(d, tmp_path, capsys, "sim,mujoco"))
+    for target in ("sim", "mujoco"):
+        assert (
+            f"{d / 'pf.world.json'}: robot.mimic: the {target} target does not support mimic joints "
+            "(robot tiny: 'j3' mimics 'j2'): set \"mimic\": \"independent\""
+        ) in text, text
+    world["robot"]["mimic"] = "independent"
+    (d / "pf.world.json").write_text(json.dumps(world))
+    text = "\n".join(run(d, tmp_path, capsys, "sim,mujoco"))  # now three joints
+    assert "configurations.k:home: 2 joint positions for the 3 joints of the robot" in text
+    assert "does not support" not in text
+
+
+def test_the_story_check_reads_only_exsce_steps(tmp_path: Path) -> None:
+    d = project(tmp_path)
+    (d / "steps" / "exsce_steps.py").write_text("from behave import step\n\n@step('{x}')\ndef s(c, x):\n    pass\n")
+    sweep = plan_sweep([d / "p.feature"], ["sim"], tmp_path / "out")
+    assert named_entities(sweep) == []  # another step library: its texts mean what it says
+    with pytest.raises(UsageError):
+        spec = json.loads((d / "pf.run.json").read_text())
+        spec["configurations"]["k:home"] = [0.0]
+        (d / "pf.run.json").write_text(json.dumps(spec))
+        preflight(sweep)
+
+
+def test_the_mujoco_verdict_is_mujocos_own(tmp_path: Path) -> None:
+    """A world MuJoCo cannot compile (a URDF root link 'world', as the UR5's, before the export renames it)
+    is refused before any job exactly when MuJoCo itself refuses the world's MJCF."""
+    mujoco = pytest.importorskip("mujoco")
+    from exsce.env.world import load_world, world_mjcf
+
+    ur5 = example_robot("ur_description/urdf/ur5_robot.urdf")
+    d = project(tmp_path, {"model": None, "urdf": str(ur5)}, configurations={})
+    sweep = plan_sweep([d / "p.feature"], ["mujoco"], tmp_path / "out")
+    try:
+        mujoco.MjModel.from_xml_string(world_mjcf(load_world(d / "pf.world.json")))
+        refused = ""
+    except ValueError as exc:
+        refused = str(exc).strip().splitlines()[0]
+    try:
+        preflight(sweep)
+        found = ""
+    except UsageError as exc:
+        found = exc.render()
+    mujoco_lines = [line for line in found.splitlines() if "the mujoco target" in line]
+    if refused:
+        assert mujoco_lines == [f"{d / 'pf.world.json'}: the mujoco target: MuJoCo cannot load it: {refused}"]
+    else:
+        assert mujoco_lines == []
+
+
+@pytest.mark.parametrize(
+    ("story", "binding"),
+    [
+        ("examples/kitchen/kitchen.bdd", "examples/kitchen/kitchen.run.json"),
+        ("examples/kitchen/kitchen_door.bdd", "examples/kitchen/kitchen_door.run.json"),
+        ("tests/data/bdd/run/held.bdd", "examples/kitchen/kitchen.run.json"),
+        ("examples/kitchen/kitchen.bdd", "tests/data/bdd/run/kitchen_far.run.json"),
+        ("examples/kitchen/kitchen.bdd", "tests/data/bdd/run/kitchen_stiff.run.json"),
+        ("examples/kitchen/kitchen.bdd", "tests/data/bdd/run/thin_wall.run.json"),
+    ],
+)
+def test_the_shipped_stories_pass_the_check(tmp_path: Path, story: str, binding: str) -> None:
+    repo = Path(__file__).parent.parent
+    sweep = plan_sweep(
+        [repo / story], ["sim", "mujoco", "kinova_gen3"], tmp_path / "out", binding=repo / binding, variants=False
+    )
+    named = named_entities(sweep)
+    assert named and {n.table for n in named} >= {"agents", "objects"}
+    try:
+        preflight(sweep)
+    except UsageError as exc:
+        raise AssertionError(exc.render()) from None
