@@ -251,3 +251,35 @@ def test_the_shipped_stories_pass_the_check(tmp_path: Path, story: str, binding:
         preflight(sweep)
     except UsageError as exc:
         raise AssertionError(exc.render()) from None
+
+
+def _mimic_project(tmp_path: Path, mimic: str | None = None) -> Path:
+    d = project(tmp_path)
+    (d / "mimic.urdf").write_text(_urdf(mimic=True))
+    world = json.loads((d / "pf.world.json").read_text())
+    world["robot"] = {"urdf": "mimic.urdf", "frame": "a", **({"mimic": mimic} if mimic else {})}
+    (d / "pf.world.json").write_text(json.dumps(world))
+    spec = json.loads((d / "pf.run.json").read_text())
+    spec["configurations"] = {"k:home": [0.0] * 3, "k:short": [0.0] * 3, "k:edge": [0.0, 2 - 1e-6, 0.0]}
+    (d / "pf.run.json").write_text(json.dumps(spec))
+    return d
+
+
+def test_the_run_takes_the_robot_options_of_the_command_line(tmp_path: Path, capsys: Any) -> None:
+    from exsce.bdd.run.jobs import write_sweep
+    from exsce.env.world import load_world
+
+    d = _mimic_project(tmp_path, mimic="independent")
+    text = "\n".join(run(d, tmp_path, capsys, "sim", "--mimic", "constraint"))
+    assert f"{d / 'pf.world.json'}: robot.mimic (--mimic): the sim target does not support mimic joints" in text
+    assert "give --mimic independent" in text
+    d = _mimic_project(tmp_path / "2")
+    out = tmp_path / "2" / "out"
+    sweep = plan_sweep([d / "p.feature"], ["sim"], out, robot={"mimic": "independent", "end_frame": "l3_root"})
+    preflight(sweep)
+    assert sweep.worlds == [(out / "worlds" / "pf.world.json").resolve()]
+    jobs = write_sweep(sweep)
+    assert {j.world for j in jobs} == {str(sweep.worlds[0])}
+    w = load_world(sweep.worlds[0])  # the copy: the options in its robot entry, its paths still found
+    assert w.robot.dof == 3 and w.robot_end_frame == "l3_root"
+    assert json.loads(sweep.worlds[0].read_text())["robot"]["urdf"] == "../../proj/mimic.urdf"

@@ -24,9 +24,7 @@ from exsce.errors import ExsceError
 DATA = Path(__file__).parent / "data" / "world"
 PLAN = DATA / "two.floorplan"
 
-_INERTIAL = (
-    '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
-)
+_INERTIAL = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
 
 
 def _urdf(mimic: bool = False) -> str:
@@ -81,7 +79,7 @@ def exits_2(folder: Path, path: Path, *args: str) -> None:
 #: (robot entry, the problem) for values of the wrong type or outside their range
 BAD = [
     ({"urdf": "tiny.urdf", "flaoting_base": True}, "robot.flaoting_base: unknown key (allowed: "),
-    ({"urdf": ""}, "robot.urdf: must be a URDF file (a non-empty string), not \"\""),
+    ({"urdf": ""}, 'robot.urdf: must be a URDF file (a non-empty string), not ""'),
     ({"urdf": 3}, "robot.urdf: must be a URDF file (a non-empty string), not 3"),
     ({"urdf": "missing.urdf"}, "robot.urdf: missing.urdf: no such file"),
     ({"urdf": "tiny.urdf", "model": []}, 'robot: give "model" (JSON-LD files, [] = the embedded Gen3) or "urdf"'),

@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from exsce.cli_support import run_command
+from exsce.env.robot_options import add_robot_arguments
 
 
 def _warn(loaded: object) -> None:
@@ -207,6 +208,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
     plugin(p)
     max_scenarios(p)
+    add_robot_arguments(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="render junit.xml, summary.json and index.html again from REPORT_DIR/jobs")
     p.add_argument("report_dir", type=Path, metavar="REPORT_DIR")

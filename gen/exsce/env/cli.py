@@ -12,6 +12,7 @@ from exsce.env.geometry import Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs import OUTPUTS, Options, write_all
 from exsce.env.outputs.occupancy import MapConfig
+from exsce.env.robot_options import add_robot_arguments, robot_overrides
 from exsce.env.variation import MAX_VARIANTS
 from exsce.errors import ExsceError, UsageError
 
@@ -84,30 +85,6 @@ def cmd_world(args: argparse.Namespace) -> int:
     for p in written:
         print(p)
     return 0
-
-
-def add_robot_arguments(p: argparse.ArgumentParser) -> None:
-    """The world file's robot options that the command line overrides (``robot_overrides`` reads them)."""
-    g = p.add_argument_group("the world's robot (each overrides the world file's robot entry, docs/worlds.md)")
-    g.add_argument("--root", metavar="BODY_OR_FRAME", help="root body or frame of the model (robot.root)")
-    g.add_argument(
-        "--mimic",
-        choices=("constraint", "independent"),
-        help="URDF <mimic> joints follow their master (constraint) or get their own coordinate (robot.mimic)",
-    )
-    g.add_argument(
-        "--floating-base",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="put the model on a free-flyer, or not (robot.floating_base)",
-    )
-    g.add_argument("--end-frame", metavar="FRAME", help="the robot's end frame (robot.end_frame)")
-
-
-def robot_overrides(args: argparse.Namespace) -> dict[str, object]:
-    """The robot options given on the command line (see :func:`add_robot_arguments`), world-file keys."""
-    values = {"root": args.root, "mimic": args.mimic, "floating_base": args.floating_base, "end_frame": args.end_frame}
-    return {k: v for k, v in values.items() if v is not None}
 
 
 def _plan_args(p: argparse.ArgumentParser) -> None:

@@ -18,6 +18,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     """The ``run`` sub-command; returns the exit status."""
     from exsce.bdd.run.jobs import plan_sweep, write_sweep
     from exsce.bdd.run.report import write_reports
+    from exsce.env.robot_options import robot_overrides
 
     problems: list[str] = []
     if args.jobs < 0:
@@ -43,6 +44,7 @@ def run_sweep(args: argparse.Namespace) -> int:
         names=args.name or (),
         variants=not args.no_variants,
         max_scenarios=args.max_scenarios,
+        robot=robot_overrides(args),
     )
     from exsce.bdd.run.preflight import preflight
 

@@ -123,6 +123,10 @@ class Sweep:
     files: dict[str, str] = field(default_factory=dict)  # report-relative path -> text, written by write_sweep
     cache_dir: Path | None = None
     timeout_s: float = 600.0
+    #: the robot options of the command line (world-file keys: root, mimic, floating_base, end_frame)
+    robot: dict[str, Any] = field(default_factory=dict)
+    #: the worlds as given (None: the binding's own), before the robot options made copies of them
+    given_worlds: list[Path | None] = field(default_factory=list)
 
     def jobs(self) -> list[Job]:
         """One job per scenario × target × world (work_dir: ``<key>`` in the report folder's ``work`` folder)."""
@@ -263,6 +267,8 @@ def _relocate(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any
         return os.path.relpath((src.parent / p).resolve(), dest_dir.resolve())
 
     out = json.loads(json.dumps(world))
+    if isinstance(out.get("floorplan"), str):
+        out["floorplan"] = rel(out["floorplan"])
     for obj in out.get("objects") or []:
         if isinstance(obj, dict):
             o = obj.get("object")
@@ -348,6 +354,48 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     return files, worlds, []
 
 
+def with_robot_options(
+    robot: dict[str, Any], binding: Path, worlds: list[Path | None], files: dict[str, str], report_dir: Path
+) -> tuple[list[Path], list[str]]:
+    """Copies of ``worlds`` (None: the binding's) with the command line's robot options in their robot entry,
+    as ``REPORT_DIR/worlds/<world>.world.json`` (a floor-plan variant's generated world is changed in place);
+    returns (the worlds the jobs run, problems)."""
+    out_dir = report_dir / "worlds"
+    out: list[Path] = []
+    problems: list[str] = []
+    for w in worlds:
+        rel = os.path.relpath(w, report_dir) if w is not None and report_dir in w.parents else None
+        if rel is not None and Path(rel).as_posix() in files:
+            key, doc, err = Path(rel).as_posix(), json.loads(files[Path(rel).as_posix()]), None
+        else:
+            src = w if w is not None else _binding_world(binding)
+            if src is None:
+                continue  # the binding names no world: its check says so
+            doc, err = _read_json(src)
+            stem = src.name.removesuffix(".json").removesuffix(".world")
+            key = next(
+                f"worlds/{n}.world.json"
+                for n in (stem, *(f"{stem}-{i}" for i in range(2, len(worlds) + 2)))
+                if f"worlds/{n}.world.json" not in files
+            )
+            if isinstance(doc, dict):
+                doc = _relocate(doc, src, out_dir)
+        if err or not isinstance(doc, dict):
+            problems.append(err or f"{w}: a world file is a JSON object")
+            continue
+        entry = doc.get("robot")
+        doc["robot"] = {**(entry if isinstance(entry, dict) else {}), **robot}
+        files[key] = json.dumps(doc, indent=2, sort_keys=True) + "\n"
+        out.append((report_dir / key).resolve())
+    return out, problems
+
+
+def _binding_world(binding: Path) -> Path | None:
+    doc, _ = _read_json(binding)
+    name = doc.get("world") if isinstance(doc, dict) else None
+    return (binding.parent / name).resolve() if isinstance(name, str) and name else None
+
+
 def generated_features(
     models: Sequence[Path], plugins: Sequence[Path], max_scenarios: int = MAX_SCENARIOS
 ) -> dict[str, str]:
@@ -370,11 +418,13 @@ def plan_sweep(
     names: Sequence[str] = (),
     variants: bool = True,
     max_scenarios: int = MAX_SCENARIOS,
+    robot: dict[str, Any] | None = None,
 ) -> Sweep:
     """Check the inputs and expand them into a :class:`Sweep`; raises UsageError (all problems) on bad input.
 
     ``names``: regular expressions; when given, only the scenarios whose name one of them matches
-    (``re.search``) run. ``variants=False``: leave out the binding's floor-plan variants.
+    (``re.search``) run. ``variants=False``: leave out the binding's floor-plan variants. ``robot``: the
+    command line's robot options (:mod:`exsce.env.robot_options`), put into copies of every world.
     """
     report_dir = report_dir.resolve()
     problems: list[str] = []
@@ -429,11 +479,15 @@ def plan_sweep(
         files.update(vfiles)
     if not scenarios and not problems:
         problems.append("no scenarios in the inputs" + (" whose name matches --name" if patterns else ""))
+    given: list[Path | None] = [w.resolve() for w in worlds]
+    all_worlds: list[Path | None] = [*given, *variant_worlds]
+    if robot and bind is not None and not problems:
+        copies, bad = with_robot_options(robot, bind, all_worlds or [None], files, report_dir)
+        problems += bad
+        all_worlds = list(copies)
     if problems:
         raise UsageError([Problem("", "", p) for p in problems])
     assert bind is not None
-    all_worlds: list[Path | None] = [w.resolve() for w in worlds]
-    all_worlds += variant_worlds
     return Sweep(
         report_dir=report_dir,
         binding=bind,
@@ -443,6 +497,8 @@ def plan_sweep(
         files=files,
         cache_dir=cache_dir,
         timeout_s=timeout_s,
+        robot=dict(robot or {}),
+        given_worlds=[*given, *([None] if variant_worlds or not given else [])],
     )
 
 

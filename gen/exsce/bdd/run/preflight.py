@@ -48,7 +48,7 @@ def preflight(sweep: Sweep) -> None:
         except ExsceError as exc:  # unreadable, or no JSON object: nothing more to check
             raise UsageError(exc.problems) from None
         add(problems)  # its structure; what could be read is checked on
-        world = _load_world(binding.world_file if binding.world_file != binding.file else None, add)
+        world = _load_world(binding.world_file if binding.world_file != binding.file else None, sweep.robot, add)
         if world is None:
             continue
         add(world_problems(binding, world))
@@ -61,20 +61,22 @@ def preflight(sweep: Sweep) -> None:
 
 
 def _worlds(sweep: Sweep) -> list[Path | None]:
-    """The worlds to load: the ``--world`` files and, for the rest (None: the binding's, a generated variant),
-    the binding's own world once."""
+    """The worlds to load as given: the ``--world`` files and (None) the binding's own world, for itself or
+    for its floor-plan variants (generated, not written yet)."""
+    if sweep.given_worlds:
+        return list(sweep.given_worlds)
     generated = [w for w in sweep.worlds if w is not None and sweep.report_dir.resolve() in w.resolve().parents]
     given = [w for w in sweep.worlds if w is not None and w not in generated]
     return [*given, *([None] if len(given) < len(sweep.worlds) else [])]
 
 
-def _load_world(path: Path | None, add: Any) -> Any:
+def _load_world(path: Path | None, robot: dict[str, Any], add: Any) -> Any:
     from exsce.env.world import load_world
 
     if path is None or not path.is_file():
         return None  # load_binding names the missing world
     try:
-        return load_world(path)
+        return load_world(path, robot)
     except ExsceError as exc:
         add(exc.problems)
         return None

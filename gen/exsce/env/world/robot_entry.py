@@ -21,6 +21,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from exsce.env.robot_options import OVERRIDES
 from exsce.errors import ExsceError, Problem
 from exsce.inputs import Checker
 from exsce.model.api import MIMIC_MODES, load_model
@@ -39,8 +40,6 @@ LOADER_KEYS: dict[str, Any] = {
 }
 #: Every key of a robot entry.
 ROBOT_KEYS = frozenset({"model", "urdf", "frame", "pose", "q0", "end_frame", *LOADER_KEYS})
-#: Keys the command line may override, and the option that does.
-OVERRIDES = {"root": "--root", "mimic": "--mimic", "floating_base": "--floating-base", "end_frame": "--end-frame"}
 #: ``snap_angles`` lies in [0, MAX_SNAP) rad: at π/4 every angle would snap to a multiple of π/2.
 MAX_SNAP = math.pi / 4
 
@@ -90,13 +89,7 @@ class _Entry:
         return v
 
     def flag(self, key: str) -> bool:
-        v = self.spec.get(key)
-        if v is None:
-            return False
-        if not isinstance(v, bool):
-            self.error(key, f"must be true or false, not {_show(v)}")
-            return False
-        return v
+        return self.c.flag(self.node(key), self.spec.get(key))
 
     def mimic(self) -> str:
         v = self.spec.get("mimic")

@@ -9,8 +9,9 @@ Format (JSON; every path relative to the world file), see ``docs/worlds.md``::
      "robot": {"model": [], "frame": "room", "pose": {"xyz": [0, 0, 0.8]}, "q0": [0, 0.3, 0, 1.2, 0, 0.8, 0]}}
 
 ``object``: a shipped example (``door``, ``drawer``, ``cabinet``), an object file, or
-``{"published": [model.json, states.json]}`` (the original tool's door). ``robot.model``: JSON-LD files
-(``[]`` = the embedded Gen3) or ``{"urdf": file}``. ``frame``: any frame of the plan's frame tree — ``world``,
+``{"published": [model.json, states.json]}`` (the original tool's door). ``robot``: ``model`` (JSON-LD files,
+``[]`` = the embedded Gen3) or ``urdf`` (a file), the loader's options, ``end_frame`` and ``q0``
+(:mod:`exsce.env.world.robot_entry`). ``frame``: any frame of the plan's frame tree — ``world``,
 a space (``room``), a wall (``room.walls[2]``), an opening, or a tree name (``room-wall-2-frame``).
 ``clip-openings``: as ``exsce-env build --clip-openings``. ``pose``: translation ``xyz`` (m) and ``rpy``
 (rad, roll-pitch-yaw = Rz·Ry·Rx) of the instance w.r.t. that frame.
