@@ -120,16 +120,17 @@ def _world_with(tmp_path: Path, urdf: Path) -> Path:
 
 
 def test_env_world_refuses_a_floating_robot(floating: Path, tmp_path: Path, capsys) -> None:
+    """The world loads (its robot is floating), its consumers refuse it naming the world file's key."""
+    from exsce.env.cli import main as env_main
     from exsce.env.world import load_world
 
     world = _world_with(tmp_path, floating)
-    with pytest.raises(UsageError) as err:
-        load_world(world)
-    assert "floating.urdf: joint 'float': an exsce-env world's robot (MJCF/SDF export, exsce-bdd runs)" in str(
-        err.value
-    )
+    assert load_world(world).robot.is_floating
+    refused = f"{world}: robot.model.urdf: the MJCF robot export does not support a floating base (joint 'float'"
+    assert env_main(["world", str(world), "-o", str(tmp_path / "out")]) == 2
+    assert refused in capsys.readouterr().err and not (tmp_path / "out").exists()
     code, _out, err_text = run_cli(capsys, "--target", "mujoco", "--world", world, "-o", tmp_path / "out", "-q")
-    assert code == 2 and "floating.urdf: joint 'float'" in err_text and not (tmp_path / "out").exists()
+    assert code == 2 and refused in err_text and not (tmp_path / "out").exists()
 
 
 def test_mimic_independent_is_accepted_by_sim(mimic: Path, tmp_path: Path, capsys) -> None:

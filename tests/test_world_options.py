@@ -220,6 +220,12 @@ def test_a_mimic_robot_is_refused_by_the_export_naming_the_world_key(folder: Pat
     err = capsys.readouterr().err
     assert f"{path}: robot.mimic: the MJCF robot export does not support mimic joints (robot tiny: 'j3' mimics" in err
     assert 'set "mimic": "independent"' in err and "--mimic" not in err and "Traceback" not in err
+    from exsce.cli import main as gen_main  # exsce-gen's mujoco target on the world: the same key, no option
+
+    assert gen_main(["--target", "mujoco", "--world", str(path), "-o", str(folder / "gen"), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: robot.mimic: the MJCF robot export does not support mimic joints" in err and "--mimic" not in err
+    assert not (folder / "gen").exists()
     assert env_main(["world", str(path), "-o", str(folder / "out"), "--mimic", "independent"]) == 0
     pytest.importorskip("mujoco").MjModel.from_xml_path(str(folder / "out" / "mujoco" / "opts.xml"))
 

@@ -35,7 +35,7 @@ from exsce import __version__
 from exsce.codegen.c_text import verbatim
 from exsce.codegen.plugins import PluginSet
 from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
-from exsce.errors import UsageError
+from exsce.errors import ExsceError, UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
 from exsce.output import write_tree
@@ -89,9 +89,14 @@ def load_world_mjcf(model: RobotModel, *, world: Path | None = None, mjcf: Path 
         if not world.is_file():
             raise UsageError(f"{world}: no such world file")
         from exsce.env.world import load_world, world_mjcf
+        from exsce.env.world.world import refusal_error
 
         w = load_world(world)
-        return MujocoWorld(str(world), world_mjcf(w), w.robot, [float(v) for v in w.robot_q0])
+        try:
+            text = world_mjcf(w)
+        except ExsceError as exc:  # a floating base or mimic joints: name the world file's key, not an option
+            raise refusal_error(w, exc) from None
+        return MujocoWorld(str(world), text, w.robot, [float(v) for v in w.robot_q0])
     if mjcf is not None:
         try:
             text = mjcf.read_text(encoding="utf-8")

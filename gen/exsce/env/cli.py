@@ -72,16 +72,13 @@ def cmd_vary(args: argparse.Namespace) -> int:
 
 def cmd_world(args: argparse.Namespace) -> int:
     from exsce.env.world import load_world, write_world
-    from exsce.env.world.robot_entry import refusal
+    from exsce.env.world.world import refusal_error
 
     world = load_world(args.world, robot_overrides(args))
     try:
         written = write_world(world, Path(args.output))
     except ExsceError as exc:  # e.g. the MJCF export refusing a floating base: name the world file's key
-        problems = refusal(world.file, world.robot_entry, exc) if world.robot_entry is not None else None
-        if problems is None:
-            raise
-        raise UsageError(problems) from None
+        raise refusal_error(world, exc) from None
     for p in written:
         print(p)
     return 0

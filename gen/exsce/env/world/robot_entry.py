@@ -53,7 +53,12 @@ class RobotEntry:
     options: dict[str, Any] = field(default_factory=dict)  # the loader options given (world keys), checked
     end_frame: str | None = None
     overridden: tuple[str, ...] = ()  # keys the command line set
-    urdf: bool = False
+    source: str = "robot.model"  # the key that names the model: robot.model, robot.urdf or robot.model.urdf
+
+    @property
+    def urdf(self) -> bool:
+        """The model is a URDF."""
+        return self.source != "robot.model"
 
 
 def key_name(key: str, overridden: tuple[str, ...] | frozenset[str] = ()) -> str:
@@ -191,7 +196,8 @@ def read_robot(
     if end_frame is not None and end_frame not in {f.name for f in model.frames}:
         e.error("end_frame", f"'{end_frame}' is not a frame of robot {model.name} ({_frames(model)})")
     chosen = {k: v for k, v in options.items() if v != LOADER_KEYS[k]}
-    return RobotEntry(model, [urdf] if urdf else files, chosen, end_frame, e.overridden, urdf is not None)
+    source = "robot.model" if urdf is None else "robot.urdf" if "urdf" in spec else "robot.model.urdf"
+    return RobotEntry(model, [urdf] if urdf else files, chosen, end_frame, e.overridden, source)
 
 
 def _frames(model: RobotModel, shown: int = 8) -> str:
@@ -310,7 +316,7 @@ def unsupported(
             key = key_name("floating_base", entry.overridden)
             fix = "drop --floating-base" if "floating_base" in entry.overridden else 'drop "floating_base"'
         else:
-            key = "robot.urdf" if entry.urdf else "robot.model"
+            key = entry.source
             fix = "use a model without a floating root joint"
         out.append(
             Problem(

@@ -37,7 +37,7 @@ from exsce.env.outputs.worlds import wall_pieces
 from exsce.env.world.mjcf_robot import joint_motion
 from exsce.env.world.objects import ObjectModel, load_object, object_from_document, published_door_document
 from exsce.env.world.robot_entry import RobotEntry, read_q0, read_robot
-from exsce.errors import ExsceError, ModelError, Problem
+from exsce.errors import ExsceError, ModelError, Problem, UsageError
 from exsce.inputs import Checker, read_json
 from exsce.model.index import RobotModel
 from exsce.output import name_problem
@@ -241,6 +241,15 @@ def load_world(path: Path | str, robot: Mapping[str, Any] | None = None) -> Worl
     if r.problems or entry is None:
         raise ModelError(r.problems)
     return World(name, r.file, geom, instances, entry.model, mount, q0r, rframe, entry.files, entry)
+
+
+def refusal_error(world: World, exc: ExsceError) -> ExsceError:
+    """``exc`` of a consumer of ``world`` (the MJCF export, a target) that refused the robot's floating base or
+    mimic joints, as a :class:`UsageError` naming the world file and its robot entry's key; else ``exc``."""
+    from exsce.env.world.robot_entry import refusal
+
+    problems = refusal(world.file, world.robot_entry, exc) if world.robot_entry is not None else None
+    return exc if problems is None else UsageError(problems)
 
 
 def body_poses(model: RobotModel, root: np.ndarray, q: list[float]) -> dict[str, np.ndarray]:

@@ -28,7 +28,7 @@ def target_problems(target: str, world: Any) -> list[Problem]:
         m = world.robot
         chosen = sorted(entry.options)
         if entry.files or not chosen:
-            key, why = ("robot.urdf" if entry.urdf else "robot.model"), f"robot {m.name} ({m.dof} joint coordinates)"
+            key, why = entry.source, f"robot {m.name} ({m.dof} joint coordinates)"
         else:
             key, why = f"robot.{chosen[0]}", f"the embedded arm with {', '.join(chosen)} changed"
         problems.append(
