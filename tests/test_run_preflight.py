@@ -207,16 +207,19 @@ def test_the_mujoco_verdict_is_mujocos_own(tmp_path: Path) -> None:
     """A world MuJoCo cannot compile (a URDF root link 'world', as the UR5's, before the export renames it)
     is refused before any job exactly when MuJoCo itself refuses the world's MJCF."""
     mujoco = pytest.importorskip("mujoco")
-    from exsce.env.world import load_world, world_mjcf
+    from exsce.env.world import load_world
+    from exsce.env.world.export_mjcf import world_mjcf_files
+    from exsce.env.world.mjcf_compile import mujoco_message
 
     ur5 = example_robot("ur_description/urdf/ur5_robot.urdf")
-    d = project(tmp_path, {"model": None, "urdf": str(ur5)}, configurations={})
+    d = project(tmp_path, {"model": None, "urdf": str(ur5), "package_path": [str(ur5.parents[4])]}, configurations={})
     sweep = plan_sweep([d / "p.feature"], ["mujoco"], tmp_path / "out")
+    files = world_mjcf_files(load_world(d / "pf.world.json"))
     try:
-        mujoco.MjModel.from_xml_string(world_mjcf(load_world(d / "pf.world.json")))
+        mujoco.MjModel.from_xml_string(files.text, files.assets)
         refused = ""
     except ValueError as exc:
-        refused = str(exc).strip().splitlines()[0]
+        refused = mujoco_message(exc)
     try:
         preflight(sweep)
         found = ""
@@ -283,3 +286,24 @@ def test_the_run_takes_the_robot_options_of_the_command_line(tmp_path: Path, cap
     w = load_world(sweep.worlds[0])  # the copy: the options in its robot entry, its paths still found
     assert w.robot.dof == 3 and w.robot_end_frame == "l3_root"
     assert json.loads(sweep.worlds[0].read_text())["robot"]["urdf"] == "../../proj/mimic.urdf"
+
+
+def test_a_urdf_mesh_not_found_is_refused_before_any_job_where_it_is_needed(
+    tmp_path: Path, capsys: Any, monkeypatch: Any
+) -> None:
+    """The mujoco target needs the robot's meshes (its MJCF has them), sim does not."""
+    from test_world_options import _mesh_robot
+
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    d = project(tmp_path, configurations={"k:home": [0.0, 0.0], "k:short": [0.0, 0.0], "k:edge": [0.0, 0.0]})
+    urdf = _mesh_robot(d)
+    world = json.loads((d / "pf.world.json").read_text())
+    world["robot"] = {"urdf": urdf.name, "frame": "a"}
+    (d / "pf.world.json").write_text(json.dumps(world))
+    lines = run(d, tmp_path, capsys, "sim,mujoco")
+    mesh = "the mujoco target: mesh 'package://meshbot/meshes/base.stl' not found"
+    assert len(lines) == 1 and lines[0].startswith(f"exsce-bdd: error: {urdf}: link 'base': {mesh}"), lines
+    world["robot"]["package_path"] = ["pkgs"]
+    (d / "pf.world.json").write_text(json.dumps(world))
+    sweep = plan_sweep([d / "p.feature"], ["sim", "mujoco"], tmp_path / "out")
+    preflight(sweep)

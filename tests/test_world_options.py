@@ -103,9 +103,10 @@ BAD = [
     ({"allow_nonphysical_inertia": 0}, "robot.allow_nonphysical_inertia: must be true or false, not 0"),
     ({"strict": None, "q0": [0.0] * 6}, "robot.q0: gen3: 6 initial joint positions for 7 joints"),
     ({"strict": "no"}, 'robot.strict: must be true or false, not "no"'),
-    ({"package_path": "meshes"}, 'robot.package_path: must be a list of folder names, not "meshes"'),
-    ({"package_path": [""]}, 'robot.package_path: must be a list of folder names, not [""]'),
-    ({"package_path": ["meshes", "nowhere"]}, "robot.package_path: nowhere: not a folder"),
+    ({"urdf": "tiny.urdf", "package_path": "meshes"}, 'robot.package_path: must be a list of folder names, not "mes'),
+    ({"urdf": "tiny.urdf", "package_path": [""]}, 'robot.package_path: must be a list of folder names, not [""]'),
+    ({"urdf": "tiny.urdf", "package_path": ["meshes", "nowhere"]}, "robot.package_path: nowhere: not a folder"),
+    ({"package_path": ["meshes"]}, 'robot.package_path: applies to a URDF robot ("urdf": file) only'),
     ({"q0": [0.0, 2.24 + 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]}, "robot.q0: joint_2 = 2.24 is outside its limits"),
     ({"q0": [0.0, -2.24 - 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]}, "robot.q0: joint_2 = -2.24 is outside its limits"),
 ]
@@ -279,3 +280,31 @@ def test_the_end_frame_is_the_runners_end_frame(folder: Path, tmp_path: Path) ->
     expected = (body_poses(w.robot, w.world.robot_mount, w.q0)[f.body] @ place)[:3, 3]
     assert w.kin.ee_world(np.array([w.q0]))[0] == pytest.approx(expected, abs=1e-12)
     w.close()
+
+
+def _mesh_robot(folder: Path) -> Path:
+    """A URDF whose base link collides as ``package://meshbot/meshes/base.stl`` (a box), in ``folder/pkgs``."""
+    trimesh = pytest.importorskip("trimesh")
+    (folder / "pkgs" / "meshbot" / "meshes").mkdir(parents=True)
+    (folder / "pkgs" / "meshbot" / "package.xml").write_text("<package><name>meshbot</name></package>")
+    trimesh.creation.box((0.1, 0.1, 0.1)).export(folder / "pkgs" / "meshbot" / "meshes" / "base.stl")
+    mesh = '<collision><geometry><mesh filename="package://meshbot/meshes/base.stl"/></geometry></collision>'
+    (folder / "meshbot.urdf").write_text(
+        _urdf().replace(f'<link name="base">{_INERTIAL}', f'<link name="base">{_INERTIAL}{mesh}')
+    )
+    return folder / "meshbot.urdf"
+
+
+def test_package_path_finds_the_urdfs_meshes_for_the_export(folder: Path, capsys: Any, monkeypatch: Any) -> None:
+    mujoco = pytest.importorskip("mujoco")
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    _mesh_robot(folder)
+    path = world_file(folder, {"urdf": "meshbot.urdf", "package_path": ["pkgs"]})
+    out = folder / "out"
+    assert env_main(["world", str(path), "-o", str(out)]) == 0
+    assert (out / "mujoco" / "meshes" / "opts" / "base.stl").is_file()
+    m = mujoco.MjModel.from_xml_path(str(out / "mujoco" / "opts.xml"))
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_MESH, "base") >= 0  # the base link's mesh, found through pkgs
+    path = world_file(folder, {"urdf": "meshbot.urdf"}, "nopath.world.json")
+    assert env_main(["world", str(path), "-o", str(folder / "out2")]) == 2 and not (folder / "out2").exists()
+    assert "mesh 'package://meshbot/meshes/base.stl' not found" in capsys.readouterr().err

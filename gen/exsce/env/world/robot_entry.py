@@ -54,6 +54,7 @@ class RobotEntry:
     end_frame: str | None = None
     overridden: tuple[str, ...] = ()  # keys the command line set
     source: str = "robot.model"  # the key that names the model: robot.model, robot.urdf or robot.model.urdf
+    geometry: Any = None  # a URDF's link shapes (exsce.model.link_geometry.RobotGeometry), None for JSON-LD
 
     @property
     def urdf(self) -> bool:
@@ -118,13 +119,16 @@ class _Entry:
             return None
         return float(v)
 
-    def folders(self, key: str) -> list[Path] | None:
-        """A list of folder names (relative to the world file), each an existing folder."""
+    def folders(self, key: str, urdf: bool) -> list[Path] | None:
+        """A list of folder names (relative to the world file), each an existing folder; for a URDF only."""
         v = self.spec.get(key)
         if v is None:
             return None
         if not isinstance(v, list) or not all(isinstance(f, str) and f for f in v):
             self.error(key, f"must be a list of folder names, not {_show(v)}")
+            return None
+        if v and not urdf:
+            self.error(key, 'applies to a URDF robot ("urdf": file) only')
             return None
         paths = [(self.base / f).resolve() for f in v]
         for f, p in zip(v, paths, strict=True):
@@ -185,19 +189,20 @@ def read_robot(
         "allow_reflections": e.flag("allow_reflections"),
         "allow_nonphysical_inertia": e.flag("allow_nonphysical_inertia"),
         "strict": e.flag("strict"),
-        "package_path": e.folders("package_path"),
+        "package_path": e.folders("package_path", urdf is not None),
     }
     end_frame = e.name("end_frame", "a frame of the robot model")
     if c.problems:
         return None
-    model = _load(c, base, files, urdf, options)
-    if model is None:
+    loaded = _load(c, base, files, urdf, options)
+    if loaded is None:
         return None
+    model, geometry = loaded
     if end_frame is not None and end_frame not in {f.name for f in model.frames}:
         e.error("end_frame", f"'{end_frame}' is not a frame of robot {model.name} ({_frames(model)})")
     chosen = {k: v for k, v in options.items() if v != LOADER_KEYS[k]}
     source = "robot.model" if urdf is None else "robot.urdf" if "urdf" in spec else "robot.model.urdf"
-    return RobotEntry(model, [urdf] if urdf else files, chosen, end_frame, e.overridden, source)
+    return RobotEntry(model, [urdf] if urdf else files, chosen, end_frame, e.overridden, source, geometry)
 
 
 def _frames(model: RobotModel, shown: int = 8) -> str:
@@ -212,7 +217,10 @@ def _package_path_accepted() -> bool:
     return "package_path" in inspect.signature(load_model).parameters
 
 
-def _load(c: Checker, base: Path, files: list[str], urdf: str | None, options: dict[str, Any]) -> RobotModel | None:
+def _load(
+    c: Checker, base: Path, files: list[str], urdf: str | None, options: dict[str, Any]
+) -> tuple[RobotModel, Any] | None:
+    """(the model, its URDF link shapes or None), or None with the loader's problems in ``c``."""
     kwargs: dict[str, Any] = {
         "root": options["root"],
         "mimic": options["mimic"],
@@ -227,10 +235,11 @@ def _load(c: Checker, base: Path, files: list[str], urdf: str | None, options: d
     defaults = all(v == LOADER_KEYS.get(k if k != "snap" else "snap_angles") for k, v in kwargs.items())
     try:
         if urdf is not None:
-            return load_model(urdf=(base / urdf).resolve(), **kwargs).model
+            result = load_model(urdf=(base / urdf).resolve(), **kwargs)
+            return result.model, getattr(result, "geometry", None)
         if not files and defaults:
-            return _default_robot()
-        return load_model([(base / f).resolve() for f in files], **kwargs).model
+            return _default_robot(), None
+        return load_model([(base / f).resolve() for f in files], **kwargs).model, None
     except ExsceError as exc:
         for p in exc.problems:
             # a problem without a file (a root that is no body or frame) is the world file's

@@ -76,6 +76,8 @@ class World:
     robot_files: list[str] = field(default_factory=list)
     #: the checked robot entry (loader options, end frame); None for a World built in code
     robot_entry: RobotEntry | None = None
+    #: a URDF robot's link shapes and meshes (exsce.model.link_geometry.RobotGeometry; the MJCF export's), or None
+    robot_geometry: Any = None
 
     @property
     def robot_end_frame(self) -> str | None:
@@ -240,7 +242,7 @@ def load_world(path: Path | str, robot: Mapping[str, Any] | None = None) -> Worl
         _check_walls(r, walls, inst)
     if r.problems or entry is None:
         raise ModelError(r.problems)
-    return World(name, r.file, geom, instances, entry.model, mount, q0r, rframe, entry.files, entry)
+    return World(name, r.file, geom, instances, entry.model, mount, q0r, rframe, entry.files, entry, entry.geometry)
 
 
 def refusal_error(world: World, exc: ExsceError) -> ExsceError:

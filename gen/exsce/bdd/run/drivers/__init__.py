@@ -50,14 +50,18 @@ def _mujoco_problems(world: Any) -> list[Problem]:
     except ImportError:
         return [Problem("", "", "the mujoco target needs the 'mujoco' Python package (pip install mujoco)")]
     from exsce.codegen.mujoco import MujocoWorld, check_world
-    from exsce.env.world import world_mjcf
+    from exsce.env.world.export_mjcf import world_mjcf_files
     from exsce.errors import ExsceError
 
-    try:
-        check_world(MujocoWorld(world.file, world_mjcf(world), world.robot, list(world.robot_q0)))
-    except ExsceError as exc:  # each line "<world file>: what MuJoCo found"
-        lines = [line.removeprefix(f"{world.file}: ") for p in exc.problems for line in p.message.splitlines()]
-        return [Problem(world.file, "", f"the mujoco target: {line}") for line in lines]
+    try:  # as the build does: the MJCF with its meshes, compiled by MuJoCo, every robot joint in it
+        files = world_mjcf_files(world)
+        check_world(MujocoWorld(world.file, files.text, world.robot, list(world.robot_q0), files.assets))
+    except ExsceError as exc:  # "<world file>: what MuJoCo found", or a mesh not found (the URDF's problem)
+        return [
+            Problem(p.file or world.file, p.node, f"the mujoco target: {line.removeprefix(f'{world.file}: ')}")
+            for p in exc.problems
+            for line in p.message.splitlines()
+        ]
     return []
 
 
