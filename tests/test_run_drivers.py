@@ -189,7 +189,10 @@ def test_a_second_driver_compiles_nothing_and_a_changed_gain_rebuilds_only_pd(si
         ({"move": {"controller": "pid"}}, "controllers.move.controller: unknown controller 'pid'"),
         ({"move": {"controller": "pd", "step": 0.01}}, "option 'step' is set by the driver"),
         ({"other": {"controller": "pd"}}, "no controller 'move' in the binding"),
-        ({"move": {"controller": "pd", "kp": [1, 2]}}, "controllers.move (pd, target sim): kp: 2 values for 7 joints"),
+        (
+            {"move": {"controller": "pd", "kp": [1, 2]}},
+            "the sim build (two.world.json, controllers.move: pd): kp: 2 values for 7 joints",
+        ),
     ],
 )
 def test_bad_controller_entries_are_clear_errors(controllers, message, tmp_path):

@@ -106,7 +106,7 @@ def test_every_problem_is_listed_in_one_run_and_nothing_runs(tmp_path: Path, cap
         objects={"k:cup": {"position": [0.5, 0.5, 0.8], "frame": "kitchen"}},
         configurations={"k:home": [0.0] * 6, "k:short": WIDE, "k:edge": EDGE},
         workspaces={"k:ws": {"box": {"min": [0, 0, 0], "max": [1, 1, 1], "centre": [0, 0, 0]}}},
-        controllers={"move": {"controller": "pd", "kp_typo": 3}},
+        controllers={"move": {"controller": "pd", "kp_typo": 3}, "stiff": {"controller": "pd", "kp": [1, 2]}},
     )
     b, f = d / "pf.run.json", d / "p.feature"
     lines = run(d, tmp_path, capsys)
@@ -116,6 +116,7 @@ def test_every_problem_is_listed_in_one_run_and_nothing_runs(tmp_path: Path, cap
         f"{b}: configurations.k:home: 6 joint positions for the 7 joints of the robot",
         f"{b}: configurations.k:short: joint_2 = 2.24 is outside its limits [-2.24, 2.24]",
         f"{b}: controllers.move: controller 'pd' has no option 'kp_typo'",
+        f"{b}: controllers.stiff: kp: 2 values for 7 joints",
         f"{b}: workspaces.k:ws.box.centre: unknown key (allowed: max, min)",
         f"{f}:13: object k:ghost (scenario 'reach the ghost') is not bound in pf.run.json: add it to its 'objects'",
         f"{f}:14: agent k:robot2 (scenario 'reach the ghost') is not bound in pf.run.json: add it to its 'agents'",

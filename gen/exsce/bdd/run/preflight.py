@@ -89,17 +89,27 @@ def _target_problems(targets: Iterable[str], world: Any) -> list[Problem]:
 
 
 def _controller_problems(binding: Binding, world: Any) -> list[Problem]:
+    """Each controller entry: its name and options (:func:`controller_choice`), then the controller synthesized
+    for the world's robot with them (what every build does first: option values, e.g. ``kp`` per joint)."""
     from exsce.bdd.run.drivers.project import controller_choice
     from exsce.bdd.run.recording import DriverSetup
+    from exsce.synth.controllers import synthesize_controller
 
-    setup = DriverSetup(world_file=binding.world_file, controllers=binding.controllers, cache_dir=Path())
+    frames = {f.name for f in world.robot.frames}
+    agent = next((a.end_frame for a in binding.agents.values() if a.end_frame in frames), None)
+    setup = DriverSetup(binding.world_file, binding.controllers, Path(), end_frame=agent or world.robot_end_frame)
+    fixed = not world.robot.is_floating and not world.robot.mimic_joints()  # else the targets refuse it
     out = []
     for key in binding.controllers:
         try:
-            controller_choice(setup, key, list(world.robot_q0))
+            choice = controller_choice(setup, key, list(world.robot_q0))
+            if fixed:
+                options = {"gravity": [0.0, 0.0, -9.81], "step": setup.step, **choice.options}
+                synthesize_controller(world.robot, choice.name, options)
         except ExsceError as exc:
-            lines = exc.render().splitlines()
-            out += [Problem(str(binding.file), "", line.removeprefix("binding: ")) for line in lines]
+            for line in exc.render().splitlines():
+                node = "" if line.startswith("binding: ") else f"controllers.{key}"
+                out.append(Problem(str(binding.file), node, line.removeprefix("binding: ")))
     return out
 
 

@@ -313,8 +313,7 @@ def built_target(
     try:
         files = (files_of or target_files)(setup, target, choice, robot)
     except UsageError as exc:  # name the build on every line of the generator's message (the world, the options)
-        world = Path(setup.world_file).name
-        where = f"the {target} build of {world} with controller '{controller_key}' ({choice.name})"
+        where = f"the {target} build ({Path(setup.world_file).name}, controllers.{controller_key}: {choice.name})"
         raise UsageError("\n".join(f"{where}: {line}" for line in str(exc).splitlines())) from None
     info = cached_build(cache_dir, target, files)
     if ikey is not None:
