@@ -199,6 +199,8 @@ def _urdf_world(tmp_path: Path, urdf: Path, q0: list[float]) -> Path:
     spec["floorplan"] = str(TWO.with_name(spec["floorplan"]))
     spec["world"] = "ur5-world"
     spec["robot"] = {"model": {"urdf": str(urdf)}, "frame": "a", "pose": {"xyz": [0.3, 0.2, 0.1]}, "q0": q0}
+    # the world reads the URDF's meshes (package://example-robot-data/...): the folder that holds the package
+    spec["robot"]["package_path"] = [str(urdf.parents[4])]
     p = tmp_path / "ur5.world.json"
     p.write_text(json.dumps(spec))
     return p
@@ -231,7 +233,7 @@ def test_a_ur5_whose_root_link_is_world_through_exsce_env_world(sdf_checker, tmp
     model = load_model(urdf=urdf).model
     check_chain(ur5, model, load_world(_urdf_world(tmp_path, urdf, q0)).robot_mount)
     text = (out / "gazebo" / "worlds" / "ur5-world.world").read_text()
-    assert "<position>-0.5</position>" in text and "model://ur5" not in text
+    assert "<position>-0.5</position>" in text and "<uri>model://ur5</uri>" not in text  # no include of the robot
 
 
 def _api_world(robot: RobotModel, q0: list[float], name: str = "api") -> World:
