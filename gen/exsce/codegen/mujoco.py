@@ -38,7 +38,7 @@ from exsce import __version__
 from exsce.codegen.c_text import verbatim
 from exsce.codegen.plugins import PluginSet
 from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
-from exsce.errors import UsageError
+from exsce.errors import ExsceError, UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
 from exsce.output import write_tree
@@ -104,9 +104,13 @@ def load_world_mjcf(
             raise UsageError(f"{world}: no such world file")
         from exsce.env.world import load_world
         from exsce.env.world.export_mjcf import world_mjcf_files
+        from exsce.env.world.world import refusal_error
 
         w = load_world(world)
-        files = world_mjcf_files(w)
+        try:
+            files = world_mjcf_files(w)
+        except ExsceError as exc:  # a floating base or mimic joints: name the world file's key, not an option
+            raise refusal_error(w, exc) from None
         return MujocoWorld(str(world), files.text, w.robot, [float(v) for v in w.robot_q0], files.assets)
     if mjcf is not None:
         try:

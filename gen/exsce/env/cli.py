@@ -12,8 +12,9 @@ from exsce.env.geometry import Geometry, build
 from exsce.env.language import load_plan
 from exsce.env.outputs import OUTPUTS, Options, write_all
 from exsce.env.outputs.occupancy import MapConfig
+from exsce.env.robot_options import add_robot_arguments, robot_overrides
 from exsce.env.variation import MAX_VARIANTS
-from exsce.errors import UsageError
+from exsce.errors import ExsceError, UsageError
 
 
 def _geometry(args: argparse.Namespace) -> Geometry:
@@ -71,8 +72,14 @@ def cmd_vary(args: argparse.Namespace) -> int:
 
 def cmd_world(args: argparse.Namespace) -> int:
     from exsce.env.world import load_world, write_world
+    from exsce.env.world.world import refusal_error
 
-    for p in write_world(load_world(args.world), Path(args.output)):
+    world = load_world(args.world, robot_overrides(args))
+    try:
+        written = write_world(world, Path(args.output))
+    except ExsceError as exc:  # e.g. the MJCF export refusing a floating base: name the world file's key
+        raise refusal_error(world, exc) from None
+    for p in written:
         print(p)
     return 0
 
@@ -152,6 +159,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("world", help="world file (JSON)")
     p.add_argument("-o", "--output", required=True, help="output folder")
+    add_robot_arguments(p)
     p.set_defaults(func=cmd_world)
     return parser
 

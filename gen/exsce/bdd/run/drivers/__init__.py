@@ -2,10 +2,67 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from exsce.bdd.run.recording import Driver, DriverSetup
-from exsce.errors import UsageError
+from exsce.errors import Problem, UsageError
 
 TARGETS = ("sim", "mujoco", "kinova_gen3")
+
+
+def target_problems(target: str, world: Any) -> list[Problem]:
+    """What ``target`` cannot take of a loaded world, as problems of the world file (checked before any job
+    runs, :mod:`exsce.bdd.run.preflight`).
+
+    Today every target needs one coordinate per moving joint (no floating base, no mimic joints: the
+    controllers and the sim/MJCF robots mirror the joints); kinova_gen3 drives the embedded Gen3 as
+    shipped (its mock simulates that arm); mujoco simulates the world's MJCF, which MuJoCo must compile
+    with every robot joint in it (:func:`exsce.codegen.mujoco.check_world`, as its build does).
+    """
+    from exsce.env.world.robot_entry import RobotEntry, is_embedded, unsupported
+
+    entry = world.robot_entry or RobotEntry(world.robot, list(world.robot_files))
+    consumer = f"the {target} target"
+    problems = unsupported(world.file, entry, consumer, "the print target and the library (exsce-gen)")
+    if target == "kinova_gen3" and not problems and not is_embedded(world.robot):
+        m = world.robot
+        chosen = sorted(entry.options)
+        if entry.files or not chosen:
+            key, why = entry.source, f"robot {m.name} ({m.dof} joint coordinates)"
+        else:
+            key, why = f"robot.{chosen[0]}", f"the embedded arm with {', '.join(chosen)} changed"
+        problems.append(
+            Problem(
+                world.file,
+                key,
+                f"{consumer} drives the embedded Kinova Gen3 7-DoF as shipped (its mock simulates that arm), "
+                f"not {why}: run this world on sim or mujoco",
+            )
+        )
+    if target == "mujoco" and not problems:
+        problems += _mujoco_problems(world)
+    return problems
+
+
+def _mujoco_problems(world: Any) -> list[Problem]:
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return [Problem("", "", "the mujoco target needs the 'mujoco' Python package (pip install mujoco)")]
+    from exsce.codegen.mujoco import MujocoWorld, check_world
+    from exsce.env.world.export_mjcf import world_mjcf_files
+    from exsce.errors import ExsceError
+
+    try:  # as the build does: the MJCF with its meshes, compiled by MuJoCo, every robot joint in it
+        files = world_mjcf_files(world)
+        check_world(MujocoWorld(world.file, files.text, world.robot, list(world.robot_q0), files.assets))
+    except ExsceError as exc:  # "<world file>: what MuJoCo found", or a mesh not found (the URDF's problem)
+        return [
+            Problem(p.file or world.file, p.node, f"the mujoco target: {line.removeprefix(f'{world.file}: ')}")
+            for p in exc.problems
+            for line in p.message.splitlines()
+        ]
+    return []
 
 
 def open_driver(target: str, setup: DriverSetup) -> Driver:
