@@ -356,3 +356,19 @@ def test_an_empty_bdd_file_is_an_error_at_its_first_line(tmp_path: Path, text: s
     f = tmp_path / "empty.bdd"
     f.write_text(text)
     assert f"{f}:1:1: nothing to read: the file is empty or holds only comments" in fails(bdd_main, "validate", f)
+
+
+@pytest.mark.parametrize(
+    "url",
+    [
+        "https://comp-rob2b.github.io/metamodels/" + "a" * 5000 + ".json",  # ENAMETOOLONG in the lookup
+        "https://comp-rob2b.github.io/metamodels/../../../../../../etc/passwd",  # out of the library folder
+        "https://comp-rob2b.github.io/metamodels/qudt.json\x00",
+    ],
+)
+def test_a_hostile_context_url_is_an_unknown_context(tmp_path: Path, url: str) -> None:
+    """A context URL from a model file never leaves the shipped library nor crashes the lookup."""
+    f = tmp_path / "m.json"
+    f.write_text(json.dumps({"@context": [url], "@graph": []}))
+    err = fails(gen_main, "validate", f)
+    assert "Traceback" not in err and "unknown context" in err and "m.json" in err, err

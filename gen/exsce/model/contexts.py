@@ -84,10 +84,18 @@ def _library_text(lib: ContextLibrary, url: str) -> str | None:
     rel = lib._resource_path(url)
     if rel is None:
         return None
-    node = resources.files(lib.package).joinpath(lib.folder, *rel.split("/"))
-    if not node.is_file():
+    parts = rel.split("/")
+    # a URL from an input file: only plain names inside the library folder (no '..', no empty or
+    # over-long parts, no NUL or backslash), so a context URL can neither leave the folder nor crash the lookup
+    if any(p in ("", ".", "..") or len(p) > 200 or "\0" in p or "\\" in p for p in parts):
         return None
-    return node.read_text(encoding="utf-8")
+    node = resources.files(lib.package).joinpath(lib.folder, *parts)
+    try:
+        if not node.is_file():
+            return None
+        return node.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return None
 
 
 @cache
