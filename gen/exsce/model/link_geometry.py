@@ -125,7 +125,10 @@ def resolve_mesh(uri: str, base: Path, search: Sequence[Path]) -> tuple[Path | N
         package, rest = parts.netloc, unquote(parts.path).lstrip("/")
         folder = find_package(package, search)
         if folder is None:
-            where = ", ".join(str(d) for d in search) or "nothing: give --package-path or set ROS_PACKAGE_PATH"
+            where = (
+                ", ".join(str(d) for d in search)
+                or "nothing: give --package-path (a world file: robot.package_path) or set ROS_PACKAGE_PATH"
+            )
             return None, f"package '{package}' not found (searched {where})"
         path = folder / rest
     elif scheme == "file":
