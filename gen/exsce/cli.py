@@ -62,6 +62,12 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
         "the old root (q: position, quaternion x y z w; see docs/floating-base.md)",
     )
     p.add_argument(
+        "--planar-base",
+        action="store_true",
+        help="put the model on a mobile base: joints base_x, base_y (prismatic) and base_yaw (revolute z) from a "
+        "root body 'world' to the old root (q: x y yaw first; see docs/floating-base.md, Mobile bases)",
+    )
+    p.add_argument(
         "--mimic",
         choices=("constraint", "independent"),
         default="constraint",
@@ -92,6 +98,7 @@ def _load(args: argparse.Namespace) -> LoadResult:
         floating_base=args.floating_base,
         mimic=args.mimic,
         package_path=args.package_path or (),
+        planar_base=args.planar_base,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -164,10 +171,16 @@ def cmd_import_urdf(args: argparse.Namespace) -> int:
 
         imported.warnings += independent_mimic_warnings(model, lambda j: (str(args.urdf_file), f"joint '{j.name}'"))
         model = with_independent_mimic(model)
+    if args.floating_base and args.planar_base:
+        raise UsageError("--planar-base and --floating-base cannot go together")
     if args.floating_base:
         from exsce.model.floating import with_floating_base
 
         model = with_floating_base(model)
+    if args.planar_base:
+        from exsce.model.planar import with_planar_base
+
+        model = with_planar_base(model)
     imported.model = model
     document = model_to_jsonld(model, imported.namespace, label=args.label or imported.label)
     # What is written must load back: validate it through the normal JSON-LD path first.
@@ -420,6 +433,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--floating-base",
         action="store_true",
         help="write the model on a free-flyer (root body 'world', FloatingJoint 'root_joint')",
+    )
+    p.add_argument(
+        "--planar-base",
+        action="store_true",
+        help="write the model on a mobile base (root body 'world', joints base_x, base_y, base_yaw)",
     )
     p.add_argument(
         "--mimic",

@@ -32,6 +32,7 @@ def load_model(
     floating_base: bool = False,
     mimic: str = "constraint",
     package_path: Sequence[Path | str] = (),
+    planar_base: bool = False,
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -47,22 +48,28 @@ def load_model(
     ``floating_base`` puts the model on a free-flyer (:func:`exsce.model.floating.with_floating_base`);
     ``mimic="independent"`` gives every mimic joint its own coordinate, with a warning
     (:func:`exsce.model.floating.with_independent_mimic`); the default ``"constraint"`` keeps them.
+    ``planar_base`` puts the model on a mobile base of x, y, yaw joints
+    (:func:`exsce.model.planar.with_planar_base`; not with ``floating_base``).
     ``package_path``: URDF only, directories searched for ``package://`` meshes before
     ``$ROS_PACKAGE_PATH``; the URDF's shapes are :attr:`LoadResult.geometry` (never needed to load).
     """
     if mimic not in MIMIC_MODES:
         raise UsageError(f"mimic: {mimic!r} is not one of {', '.join(MIMIC_MODES)}")
+    if planar_base and floating_base:
+        raise UsageError("planar_base and floating_base (--planar-base, --floating-base) cannot go together")
     if package_path and urdf is None:
         raise UsageError("package_path (--package-path) applies to URDF input only")
     result = _load_model(
         files, urdf, root, name, strict, snap, allow_reflections, shapes, allow_nonphysical_inertia, package_path
     )
-    return _closed_world(result, floating_base, mimic, strict)
+    return _closed_world(result, floating_base, mimic, strict, planar_base)
 
 
-def _closed_world(result: LoadResult, floating_base: bool, mimic: str, strict: bool) -> LoadResult:
-    """Apply the floating-base and mimic decisions to a loaded model."""
-    if not floating_base and (mimic == "constraint" or not result.model.mimic_joints()):
+def _closed_world(
+    result: LoadResult, floating_base: bool, mimic: str, strict: bool, planar_base: bool = False
+) -> LoadResult:
+    """Apply the floating-base, planar-base and mimic decisions to a loaded model."""
+    if not (floating_base or planar_base) and (mimic == "constraint" or not result.model.mimic_joints()):
         return result
     from exsce.model.floating import independent_mimic_warnings, with_floating_base, with_independent_mimic
 
@@ -77,6 +84,10 @@ def _closed_world(result: LoadResult, floating_base: bool, mimic: str, strict: b
         model = with_independent_mimic(model)
     if floating_base:
         model = with_floating_base(model)
+    if planar_base:
+        from exsce.model.planar import with_planar_base
+
+        model = with_planar_base(model)
     return LoadResult(model, result._graph, warnings, result.geometry)
 
 

@@ -1,7 +1,10 @@
 """A robot (any :class:`~exsce.model.index.RobotModel`) as an MJCF body tree, from exsce's own tree index.
 
 The MJCF mirrors the index exactly (no second model of the robot): one ``<body>`` per body, nested as in
-the tree; a ``hinge``/``slide`` joint per movable joint (name = ``prefix`` + the model's joint name, in
+the tree, except that a massless, shapeless body between two 1-DoF joints (a planar base's ``base_x_link``,
+``base_y_link``: :mod:`exsce.model.planar`) is left out and its joints go into the next body (MuJoCo's
+several joints in one body; a massless body cannot move on its own in MuJoCo); a ``hinge``/``slide`` joint
+per movable joint (name = ``prefix`` + the model's joint name, in
 coordinate order, so ``qpos`` follows exsce's ``q``); fixed joints simply nest the child body. Inertials are
 the model's (mass, centre of mass, ``fullinertia`` about it, in the body's reference frame) and the compiler
 is told not to derive inertia from geoms, so the geoms below never change the dynamics.
@@ -143,15 +146,27 @@ def _inertial(body: Body) -> ET.Element | None:
     el = ET.Element("inertial")
     el.set("pos", nums(body.inertia.com))
     el.set("mass", num(body.inertia.mass))
-    el.set("fullinertia", nums([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]))
+    if not i.any():  # a point mass: MuJoCo refuses a zero fullinertia (not positive definite), takes this
+        el.set("diaginertia", "0 0 0")
+    else:
+        el.set("fullinertia", nums([i[0, 0], i[1, 1], i[2, 2], i[0, 1], i[0, 2], i[1, 2]]))
     return el
 
 
-def _joint(joint: Joint, name: str, q0: float) -> ET.Element:
+def _joint(joint: Joint, name: str, q0: float, after: np.ndarray | None = None) -> ET.Element:
+    """``<joint>`` of ``joint``; ``after``: the pose of its body's frame in the joint's distal frame (the
+    joints after it in the same body, at ``q0``), which places its axis (and a hinge's anchor) in that frame."""
     el = ET.Element("joint")
     el.set("name", name)
     el.set("type", "hinge" if joint.type is JointType.REVOLUTE else "slide")
-    el.set("axis", nums(joint.axis))
+    if after is None or np.array_equal(after, np.eye(4)):
+        el.set("axis", nums(joint.axis))
+    else:
+        r, p = after[:3, :3], after[:3, 3]
+        el.set("axis", nums(r.T @ np.asarray(joint.axis, dtype=float) + 0.0))
+        anchor = -r.T @ p + 0.0
+        if joint.type is JointType.REVOLUTE and np.any(anchor):
+            el.set("pos", nums(anchor))
     lim = joint.limits
     if lim.lower is not None and lim.upper is not None:
         el.set("limited", "true")
@@ -249,6 +264,19 @@ def shape_geoms(
 GeomsFor = Callable[[Body, str, np.ndarray], list[ET.Element]]
 
 
+def _shaped(
+    geoms: Callable[[Body, str], list[ET.Element]] | None, geometry: RobotGeometry | None, prefix: str
+) -> Callable[[Body], bool]:
+    """Whether a body has shapes of its own (the caller's geoms or URDF shapes; the capsules do not count)."""
+
+    def shaped(body: Body) -> bool:
+        if geoms is not None:
+            return bool(geoms(body, prefix + body.name))
+        return geometry is not None and bool(geometry.of(body.name))
+
+    return shaped
+
+
 def _geoms_for(
     model: RobotModel,
     geoms: Callable[[Body, str], list[ET.Element]] | None,
@@ -272,9 +300,15 @@ class _Builder:
     ``base``: the pose a floating joint gives its child)."""
 
     def __init__(
-        self, model: RobotModel, q: list[float], prefix: str, geoms_for: GeomsFor, base: np.ndarray | None = None
+        self,
+        model: RobotModel,
+        q: list[float],
+        prefix: str,
+        geoms_for: GeomsFor,
+        base: np.ndarray | None = None,
+        shaped: Callable[[Body], bool] = lambda body: False,
     ) -> None:
-        self.model, self.q, self.prefix, self.geoms_for = model, q, prefix, geoms_for
+        self.model, self.q, self.prefix, self.geoms_for, self.shaped = model, q, prefix, geoms_for, shaped
         self.index = {j.name: k for k, j in enumerate(model.movable_joints())}
         self.base = np.eye(4) if base is None else base
 
@@ -287,12 +321,39 @@ class _Builder:
                 child.insert(0, ET.Element("freejoint", {"name": self.prefix + j.name}))
                 out.append(child)
                 continue
-            qj = self.q[self.index[j.name]] if j.name in self.index else 0.0
-            child = self.body(self.model.body(j.child), frame @ joint_motion(j, qj))
-            if j.dof:
-                child.insert(0, _joint(j, self.prefix + j.name, qj))
+            chain = self._merged_chain(j) if j.dof and j.mimic is None else [j]
+            qs = [self.q[self.index[c.name]] if c.name in self.index else 0.0 for c in chain]
+            motions = [joint_motion(c, qc) for c, qc in zip(chain, qs, strict=True)]
+            pose = frame
+            for m in motions:
+                pose = pose @ m
+            child = self.body(self.model.body(chain[-1].child), pose)
+            after = np.eye(4)  # the motion of the joints after joint k, at q0 (joint k's frame -> the body's)
+            for k in range(len(chain) - 1, -1, -1):
+                if chain[k].dof:
+                    child.insert(0, _joint(chain[k], self.prefix + chain[k].name, qs[k], after))
+                after = motions[k] @ after
             out.append(child)
         return out
+
+    def _merged_chain(self, j: Joint) -> list[Joint]:
+        """``j`` and the joints after it that MuJoCo puts into one body (several joints in a body): while the
+        child is massless, shapeless (no URDF shapes) and carries exactly one 1-DoF joint (not a mimic one) at
+        its reference frame's origin (identity placement, no offset), as a planar base's x, y and yaw joints
+        do. A massless body cannot move on its own in MuJoCo (its mass and inertia must be positive)."""
+        chain = [j]
+        while True:
+            body = self.model.body(chain[-1].child)
+            kids = self.model.children(body.name)
+            massless = body.inertia is None or body.inertia.mass <= 0
+            if not (massless and len(kids) == 1) or self.shaped(body):
+                return chain
+            nxt = kids[0]
+            if not (nxt.type in (JointType.REVOLUTE, JointType.PRISMATIC) and nxt.mimic is None):
+                return chain
+            if not (nxt.placement.is_identity() and not any(nxt.offset)):
+                return chain
+            chain.append(nxt)
 
     def body(self, body: Body, pose: np.ndarray) -> ET.Element:
         el = ET.Element("body", {"name": self.prefix + body.name})
@@ -326,7 +387,8 @@ def robot_mjcf_body(
     from exsce.model.floating import require_fixed_base
 
     require_fixed_base(model, "the MJCF robot export")
-    build = _Builder(model, check_q0(model, q0), prefix, _geoms_for(model, geoms, geometry, meshes))
+    shaped = _shaped(geoms, geometry, prefix)
+    build = _Builder(model, check_q0(model, q0), prefix, _geoms_for(model, geoms, geometry, meshes), None, shaped)
     return build.body(model.body(model.root), np.eye(4) if mount is None else np.asarray(mount, dtype=float))
 
 
@@ -401,7 +463,7 @@ def robot_mjcf_elements(
         require_fixed_base(model, "the MJCF robot export")
     m = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
     base, q = _floating_q0(model, q0) if model.is_floating else (None, check_q0(model, q0))
-    build = _Builder(model, q, "", _geoms_for(model, None, geometry, meshes), base)
+    build = _Builder(model, q, "", _geoms_for(model, None, geometry, meshes), base, _shaped(None, geometry, ""))
     root = model.body(model.root)
     if merges_root(model):
         elements = build.geoms_for(root, root.name, m) + build.children(root, m)

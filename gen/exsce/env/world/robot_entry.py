@@ -2,7 +2,7 @@
 
 The model is JSON-LD files (``"model": [...]``, ``[]`` = the embedded Gen3) or a URDF (``"urdf": file``;
 ``"model": {"urdf": file}`` is the older spelling of the same). The loader's options are the generator's
-(``exsce-gen --root/--mimic/--floating-base/--snap-angles/--allow-*/--strict``, :func:`exsce.model.api.load_model`)
+(``exsce-gen --root/--mimic/--floating-base/--planar-base/--snap-angles/--allow-*/--strict``, :func:`exsce.model.api.load_model`)
 under the world file's keys (:data:`LOADER_KEYS`); ``end_frame`` names the frame the scenario runner
 (and a Cartesian controller) treats as the end frame. Every value is type-checked: a problem names the
 world file and the key. The command line (``exsce-env world``, ``exsce-bdd run``) overrides the keys of
@@ -32,6 +32,7 @@ LOADER_KEYS: dict[str, Any] = {
     "root": None,
     "mimic": "constraint",
     "floating_base": False,
+    "planar_base": False,
     "snap_angles": None,
     "allow_reflections": False,
     "allow_nonphysical_inertia": False,
@@ -185,6 +186,7 @@ def read_robot(
         "root": e.name("root", "a body or frame of the model"),
         "mimic": e.mimic(),
         "floating_base": e.flag("floating_base"),
+        "planar_base": e.flag("planar_base"),
         "snap_angles": e.snap(urdf is not None),
         "allow_reflections": e.flag("allow_reflections"),
         "allow_nonphysical_inertia": e.flag("allow_nonphysical_inertia"),
@@ -192,6 +194,8 @@ def read_robot(
         "package_path": e.folders("package_path", urdf is not None),
     }
     end_frame = e.name("end_frame", "a frame of the robot model")
+    if options["planar_base"] and options["floating_base"]:
+        e.error("planar_base", f"a planar base and a floating base ({e.node('floating_base')}) cannot go together")
     if c.problems:
         return None
     loaded = _load(c, base, files, urdf, options)
@@ -232,6 +236,8 @@ def _load(
     }
     if options["package_path"] is not None and _package_path_accepted():
         kwargs["package_path"] = options["package_path"]
+    if options["planar_base"]:
+        kwargs["planar_base"] = True
     defaults = all(v == LOADER_KEYS.get(k if k != "snap" else "snap_angles") for k, v in kwargs.items())
     try:
         if urdf is not None:
