@@ -1,8 +1,13 @@
-"""Read a URDF file into the exsce index (revolute, continuous, prismatic, fixed, floating; trees).
+"""Read a URDF file into the exsce index (revolute, continuous, prismatic, fixed, floating, planar; trees).
 
 A ``floating`` joint (only from the root link to the base) becomes a free-flyer
 (:attr:`JointType.FLOATING`); ``<mimic joint= multiplier= offset=>`` becomes
-:attr:`Joint.mimic` (checked in :mod:`exsce.model.floating`).
+:attr:`Joint.mimic` (checked in :mod:`exsce.model.floating`). A ``planar`` joint ``J`` (its ``<axis>`` is
+the plane's normal n) becomes the x/y/yaw chain of :func:`exsce.model.planar.planar_chain` at the joint's
+origin: prismatic ``J_x`` along u, prismatic ``J_y`` along v, revolute ``J_yaw`` about n (u, v, n
+right-handed: u is the coordinate axis least aligned with n, made orthogonal to it; for n = z, u = x and
+v = y), through massless bodies ``J_x_link`` and ``J_y_link``; coordinates (x, y, θ), not Pinocchio's
+(x, y, cos θ, sin θ) with velocities in the child frame (docs/floating-base.md, "Mobile bases").
 
 Kinematics, inertias and limits go into the index; collision (else visual) geometry goes beside it,
 into :attr:`UrdfImport.geometry` (:mod:`exsce.model.link_geometry`: meshes resolved through a package
@@ -39,11 +44,13 @@ from exsce.model.index import (
     Mimic,
     Pose,
     RobotModel,
+    Vec3,
     as_mat3,
     as_vec3,
 )
 from exsce.model.jsonld_loader import DIRECTORY_MESSAGE
 from exsce.model.link_geometry import RobotGeometry, read_geometry
+from exsce.model.planar import ANGULAR_LIMITS, LINEAR_LIMITS, PlanarChain, planar_chain
 from exsce.model.tree import assemble_tree, unique_names
 from exsce.model.urdf_spec import check_vocabulary
 
@@ -53,6 +60,7 @@ _TYPES = {
     "prismatic": JointType.PRISMATIC,
     "fixed": JointType.FIXED,
     "floating": JointType.FLOATING,
+    "planar": JointType.FIXED,  # read as three joints (_planar_joint)
 }
 
 
@@ -244,9 +252,19 @@ def _read_robot(
         for link in links
     ]
     index_joints: list[Joint] = []
+    used = {*body_names.values(), *frame_names.values(), *joint_names.values()}
+    chain_joint: dict[str, str] = {}  # index joint of a planar chain -> its URDF joint
     for joint, el in joints.items():
         j = _read_joint(r, joint, el, ns, links, body_names, frame_names, joint_names)
-        if j is not None:
+        if j is not None and el.get("type") == "planar":
+            chain = _planar_joint(r, joint, el, j, ns, used)
+            bodies += chain.bodies
+            frames += chain.frames
+            index_joints += chain.joints
+            used |= {x.name for x in (*chain.bodies, *chain.joints, *chain.frames)}
+            chain_joint.update({x.name: joint for x in chain.joints})
+            chain_joint.update({b.name: joint for b in chain.bodies})
+        elif j is not None:
             index_joints.append(j)
             frames.append(
                 Frame(j.parent_frame, joint_frame_iri(ns, by_body_name[j.parent], joint), j.parent, j.placement)
@@ -257,13 +275,15 @@ def _read_robot(
     def where(item: str) -> tuple[str, str]:
         if item in by_body_name:
             return name, f"link '{by_body_name[item]}'"
+        if item in chain_joint:
+            return name, f"joint '{chain_joint[item]}'"
         for joint in joints:
             if joint_names[joint_iri(ns, joint)] == item:
                 return name, f"joint '{joint}'"
         return name, item
 
     model = assemble_tree(label_to_model_name(label), bodies, index_joints, frames, where, sources=(name,))
-    urdf_joint = {joint_names[joint_iri(ns, j)]: j for j in joints}
+    urdf_joint = {joint_names[joint_iri(ns, j)]: j for j in joints} | chain_joint
     _check_masses(r, model, by_body_name, urdf_joint)
     if r.problems:
         raise ModelError(r.problems)
@@ -297,8 +317,10 @@ def _check_masses(r: _Reader, model: RobotModel, link_of: dict[str, str], urdf_j
             else:
                 r.error(node, message + ": give its mass (--allow-nonphysical-inertia ignores the inertia)")
     for moving in model.movable_joints():
+        if moving.child not in link_of:
+            continue  # a massless body of a planar joint's chain
         group = _welded_group(model, moving.child)
-        if not any(link_of[b] in r.with_inertial for b in group):
+        if not any(link_of.get(b) in r.with_inertial for b in group):
             welded = " (nor have the links fixed to it)" if len(group) > 1 else ""
             r.warn(
                 f"link '{link_of[moving.child]}'",
@@ -430,7 +452,7 @@ def _read_joint(
         )
         limits = Limits(None, None, limits.velocity, limits.effort)
     mimic = None
-    if jtype is JointType.FIXED and el.find("mimic") is not None:
+    if jtype is JointType.FIXED and el.find("mimic") is not None and kind != "planar":
         r.warn(node, "<mimic> on a fixed joint is ignored (a fixed joint does not move)")
     elif jtype is not JointType.FLOATING:
         mimic = _read_mimic(r, node, el.find("mimic"), joint_names, ns)
@@ -448,6 +470,51 @@ def _read_joint(
         axis=axis,
         limits=limits,
         mimic=mimic,
+    )
+
+
+def _plane_axes(n: np.ndarray) -> tuple[Vec3, Vec3, Vec3]:
+    """(u, v, n): u the coordinate axis least aligned with the unit normal ``n``, made orthogonal to it;
+    v = n × u (so u × v = n)."""
+    k = int(np.argmin(np.abs(n)))
+    e = np.eye(3)[k]
+    u = e - float(e @ n) * n
+    u = u / np.linalg.norm(u)
+    v = np.cross(n, u)
+    return as_vec3(u), as_vec3(v), as_vec3(n)
+
+
+def _planar_joint(r: _Reader, joint: str, el: ET.Element, j: Joint, ns: str, used: set[str]) -> PlanarChain:
+    """The x/y/yaw chain of URDF planar joint ``joint`` (``j``: it read as one joint, ``axis`` its normal)."""
+    node = f"joint '{joint}'"
+    raw = r.numbers(node, el.find("axis"), "xyz", 3, "0 0 1")
+    norm = float(np.linalg.norm(raw))
+    if norm < 1e-9:
+        r.error(node, "its axis (the plane's normal) is the zero vector")
+        norm, raw = 1.0, np.array([0.0, 0.0, 1.0])
+    if el.find("mimic") is not None:
+        r.error(node, "a planar joint cannot have <mimic>")
+    limit_el = el.find("limit")
+    velocity = r.scalar(node, limit_el, "velocity")
+    effort = r.scalar(node, limit_el, "effort")
+    if limit_el is not None and (limit_el.get("lower") is not None or limit_el.get("upper") is not None):
+        r.warn(node, "the lower/upper <limit> of a planar joint is ignored (its plane has no position limits)")
+    linear = Limits(velocity=LINEAR_LIMITS.velocity if velocity is None else velocity,
+                    effort=LINEAR_LIMITS.effort if effort is None else effort)
+    angular = Limits(velocity=ANGULAR_LIMITS.velocity if velocity is None else velocity,
+                     effort=ANGULAR_LIMITS.effort if effort is None else effort)
+    base = j.name
+    return planar_chain(
+        parent=j.parent,
+        parent_frame=j.parent_frame,
+        placement=j.placement,
+        child=j.child,
+        child_frame=j.child_frame,
+        names=(f"{base}_x_link", f"{base}_y_link", f"{base}_x", f"{base}_y", f"{base}_yaw"),
+        ns=ns,
+        axes=_plane_axes(np.asarray(raw, dtype=float) / norm),
+        limits=(linear, linear, angular),
+        used=used,
     )
 
 

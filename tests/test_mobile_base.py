@@ -1,0 +1,407 @@
+"""Mobile bases (issue 22, item 4): a planar base made of ordinary joints (``--planar-base``: prismatic x,
+prismatic y, revolute yaw) and URDF ``planar`` joints (the same chain), through the solvers, the MJCF world
+and the scenario runner, with TIAGo from example-robot-data as the mobile manipulator.
+
+Oracles: Pinocchio built with its own joints — the URDF on a ``JointModelComposite(PX, PY, RZ)`` root joint
+for ``--planar-base``, Pinocchio's ``JointModelPlanar`` (q = x, y, cos θ, sin θ; v = (Rᵀ(θ)(ẋ, ẏ), θ̇) in the
+child frame) for a URDF planar joint, mapped through the chain's Jacobian — and MuJoCo (``mj_inverse`` of the
+exported world equals the generated RNE). The TIAGo used is a copy of ``tiago_no_hand.urdf`` without its
+COLLADA (.dae) shapes (reading them needs pycollada, not installed; the STL shapes stay) and with the two
+antennas' non-positive-definite inertias (1 mg, which MuJoCo refuses) made diagonal.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import exsce
+from exsce.bdd.cli import main as bdd_main
+from exsce.cli import main as gen_main
+from exsce.env.cli import main as env_main
+from exsce.env.world import load_world
+from exsce.errors import UsageError
+from exsce.model import load_model, with_floating_base
+from exsce.model.index import JointType
+from exsce.model.planar import with_planar_base
+
+from conftest import example_robot, reference
+
+pin = pytest.importorskip("pinocchio")
+REPO = Path(__file__).resolve().parents[1]
+KITCHEN = REPO / "examples" / "kitchen"
+G = np.array([0.0, 0.0, -9.81])
+O0 = ("-O0",)  # oracle comparisons: the fastest build
+BASE = ("base_x", "base_y", "base_yaw")
+#: TIAGo's coordinates on the planar base: base x y yaw, torso, arm 1-7, head 1-2, wheels left/right
+HOME = [0.0, 0.0, 0.0, 0.15, 0.2, -1.34, -0.2, 1.94, -1.57, 1.37, 0.0, 0.0, 0.0, 0.0, 0.0]
+READY = [0.05, 0.03, 0.1, 0.2, 0.5, -1.0, -0.2, 1.94, -1.57, 1.37, 0.0, 0.0, 0.0, 0.0, 0.0]
+LEFT = [0.0, 0.05, 0.3, 0.2, 0.7, -1.0, -0.2, 1.8, -1.57, 1.37, 0.0, 0.0, 0.0, 0.0, 0.0]
+RIGHT = [-0.05, 0.0, -0.2, 0.1, 0.4, -1.2, -0.2, 1.8, -1.57, 1.37, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
+def tiago_copy(folder: Path) -> Path:
+    """``tiago_no_hand.urdf`` without .dae shapes, the antennas' inertias diagonal (module doc), in ``folder``."""
+    tree = ET.parse(example_robot("tiago_description/robots/tiago_no_hand.urdf"))
+    for link in tree.getroot().iter("link"):
+        for el in list(link):
+            meshes = [m.get("filename", "") for m in el.iter("mesh")]
+            if el.tag in ("visual", "collision") and any(f.endswith(".dae") for f in meshes):
+                link.remove(el)
+        t = link.find("inertial/inertia")
+        if t is not None and (link.get("name") or "").startswith("base_antenna"):
+            for k in ("ixy", "ixz", "iyz"):
+                t.set(k, "0")
+    path = folder / "tiago.urdf"
+    tree.write(path)
+    return path
+
+
+def share() -> Path:
+    """The folder holding the ``example-robot-data`` package (for ``package://`` meshes)."""
+    return example_robot("tiago_description/robots/tiago_no_hand.urdf").parents[3].parent
+
+
+def pin_on_planar_base(urdf: str | Path) -> Any:
+    """Pinocchio's model of ``urdf`` on a root joint PX, PY, RZ (its own joints)."""
+    root = pin.JointModelComposite()
+    for j in (pin.JointModelPX(), pin.JointModelPY(), pin.JointModelRZ()):
+        root.addJoint(j)
+    return pin.buildModelFromUrdf(str(urdf), root)
+
+
+def pin_maps(model, pm) -> tuple[Any, np.ndarray]:
+    """(q, qd -> Pinocchio's q, v; the exsce index of each Pinocchio velocity) for ``model`` on a planar
+    base against ``pm`` (continuous joints are Pinocchio's cos/sin joints)."""
+    names = [j.name for j in model.movable_joints()]
+    joints = [pm.joints[pm.getJointId(n)] for n in names[3:]]
+
+    def to_pin(q: np.ndarray, qd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        qp, vp = np.zeros(pm.nq), np.zeros(pm.nv)
+        qp[:3], vp[:3] = q[:3], qd[:3]
+        for k, jm in enumerate(joints, start=3):
+            qp[jm.idx_q : jm.idx_q + jm.nq] = [np.cos(q[k]), np.sin(q[k])] if jm.nq == 2 else [q[k]]
+            vp[jm.idx_v] = qd[k]
+        return qp, vp
+
+    return to_pin, np.array([0, 1, 2] + [jm.idx_v for jm in joints])
+
+
+@pytest.fixture(scope="module")
+def tiago_world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path, Path]:
+    """(the loaded world, its MJCF, the TIAGo copy): TIAGo on a planar base in the kitchen, via ``exsce-env world``."""
+    folder = tmp_path_factory.mktemp("tiago-world")
+    urdf = tiago_copy(folder)
+    shutil.copy(KITCHEN / "kitchen.floorplan", folder)
+    robot = {
+        "urdf": "tiago.urdf",
+        "package_path": [str(share())],
+        "planar_base": True,
+        "frame": "kitchen",
+        "pose": {"xyz": [-0.5, -0.45, 0.05], "rpy": [0, 0, 1.5707963267948966]},
+        "q0": READY,
+    }
+    spec = {"world": "kitchen-tiago", "floorplan": "kitchen.floorplan", "objects": [], "robot": robot}
+    path = folder / "tiago.world.json"
+    path.write_text(json.dumps(spec))
+    assert env_main(["world", str(path), "-o", str(folder / "out")]) == 0
+    return load_world(path), folder / "out" / "mujoco" / "kitchen-tiago.xml", urdf
+
+
+@pytest.fixture(scope="module")
+def tiago_rne(tiago_world) -> Any:
+    world = tiago_world[0]
+    return exsce.compile(world.robot, solvers=("rne",), gravity=tuple(world.robot_mount[:3, :3].T @ G), cflags=O0)
+
+
+# -- the --planar-base transform ------------------------------------------------------------------------
+
+
+def test_the_planar_base_is_three_ordinary_joints_first_with_documented_limits() -> None:
+    gen3 = load_model().model
+    m = with_planar_base(gen3)
+    assert m.root == "world" and m.nq == m.nv == gen3.dof + 3 and not m.is_floating
+    assert [j.name for j in m.movable_joints()][:3] == list(BASE)
+    x, y, yaw = (m.joint(n) for n in BASE)
+    assert (x.type, x.axis, y.type, y.axis) == (JointType.PRISMATIC, (1.0, 0.0, 0.0), JointType.PRISMATIC, (0.0, 1.0, 0.0))
+    assert (yaw.type, yaw.axis, yaw.child) == (JointType.REVOLUTE, (0.0, 0.0, 1.0), gen3.root)
+    assert (x.child, y.parent, y.child, yaw.parent) == ("base_x_link", "base_x_link", "base_y_link", "base_y_link")
+    for j in (x, y, yaw):
+        assert (j.limits.lower, j.limits.upper, j.limits.velocity, j.limits.effort) == (None, None, 1.0, 1000.0)
+    assert m.body("base_x_link").inertia is None and m.body("base_y_link").inertia is None
+    assert with_planar_base(gen3) == m  # deterministic
+
+
+def test_taken_names_are_renamed_deterministically(tmp_path: Path) -> None:
+    inertial = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+    links = "".join(f'<link name="{n}">{inertial}</link>' for n in ("world", "base_x_link", "base_y"))
+    joint = '<joint name="base_x" type="revolute"><parent link="world"/><child link="base_x_link"/>'
+    joint += '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
+    joint += '<joint name="base_yaw_2" type="fixed"><parent link="base_x_link"/><child link="base_y"/></joint>'
+    (tmp_path / "taken.urdf").write_text(f'<robot name="taken">{links}{joint}</robot>')
+    m = load_model(urdf=tmp_path / "taken.urdf", planar_base=True).model
+    assert m.root == "world_2"
+    assert [j.name for j in m.movable_joints()] == ["base_x_2", "base_y_2", "base_yaw", "base_x"]
+    assert [b.name for b in m.bodies[:4]] == ["world_2", "base_x_link_2", "base_y_link", "world"]
+    names = [*(b.name for b in m.bodies), *(j.name for j in m.joints), *(f.name for f in m.frames)]
+    assert len(names) == len(set(names))
+
+
+def test_gen3_on_a_planar_base_is_pinocchio_with_px_py_rz(tmp_path: Path) -> None:
+    urdf = reference("kinova_gen3", "GEN3-7DOF-NOVISION_V12_revolute-variant.urdf")
+    model = load_model(urdf=urdf, planar_base=True).model
+    pm = pin_on_planar_base(urdf)
+    pd = pm.createData()
+    assert pm.nq == pm.nv == model.nv == 10
+    lib = exsce.compile(model, solvers=("rne", "crba"), cache_dir=tmp_path, cflags=O0)
+    to_pin, order = pin_maps(model, pm)
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, model.nv))
+        qp, vp = to_pin(q, qd)
+        expected = pin.rnea(pm, pd, qp, vp, to_pin(q, qdd)[1])[order]
+        np.testing.assert_allclose(lib.rne(q, qd, qdd), expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+        mass = pin.crba(pm, pd, qp)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        np.testing.assert_allclose(lib.crba(q), mass[np.ix_(order, order)], rtol=0, atol=1e-9)
+
+
+def test_tiago_on_a_planar_base_is_pinocchio_with_px_py_rz(tiago_world, tiago_rne) -> None:
+    world, _, urdf = tiago_world
+    model = world.robot
+    assert [j.name for j in model.movable_joints()][:4] == [*BASE, "torso_lift_joint"] and model.nv == 15
+    pm = pin_on_planar_base(urdf)
+    pd = pm.createData()
+    to_pin, order = pin_maps(model, pm)
+    rng = np.random.default_rng(5)
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, model.nv))
+        qp, vp = to_pin(q, qd)
+        expected = pin.rnea(pm, pd, qp, vp, to_pin(q, qdd)[1])[order]
+        got = tiago_rne.rne(q, qd, qdd)
+        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+
+
+# -- URDF planar joints -----------------------------------------------------------------------------------
+
+_INERTIAL = (
+    '<inertial><origin xyz="0.1 0.05 0.2" rpy="0.1 0.2 0.3"/><mass value="{m}"/>'
+    '<inertia ixx="0.3" iyy="0.4" izz="0.5" ixy="0.01" ixz="0.02" iyz="0.03"/></inertial>'
+)
+
+
+def planar_urdf(axis: str = "0 0 1", origin: str = 'xyz="0.3 -0.2 0.1" rpy="0.1 -0.2 0.4"', limit: str = "") -> str:
+    """A massless root ``world``, a planar joint ``drive`` to a base and a revolute ``shoulder`` to an arm."""
+    return (
+        f'<robot name="mobile"><link name="world"/><link name="base">{_INERTIAL.format(m=20)}</link>'
+        f'<link name="arm">{_INERTIAL.format(m=2)}</link>'
+        f'<joint name="drive" type="planar"><parent link="world"/><child link="base"/><origin {origin}/>'
+        f'<axis xyz="{axis}"/>{limit}</joint>'
+        '<joint name="shoulder" type="revolute"><parent link="base"/><child link="arm"/><origin xyz="0.1 0 0.5"/>'
+        '<axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="10" velocity="1"/></joint></robot>'
+    )
+
+
+@pytest.fixture(scope="module")
+def planar_built(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Any, Any]]:
+    folder = tmp_path_factory.mktemp("planar")
+    out = {}
+    for key, axis in (("z", "0 0 1"), ("tilted", "1 2 2")):
+        (folder / f"{key}.urdf").write_text(planar_urdf(axis))
+        model = load_model(urdf=folder / f"{key}.urdf").model
+        out[key] = (model, exsce.compile(model, solvers=("rne", "aba", "crba"), cache_dir=folder / "cache", cflags=O0))
+    return out
+
+
+def test_a_urdf_planar_joint_is_the_x_y_yaw_chain(planar_built) -> None:
+    model, _ = planar_built["z"]
+    assert [(j.name, j.type.value, j.axis) for j in model.movable_joints()] == [
+        ("drive_x", "prismatic", (1.0, 0.0, 0.0)),
+        ("drive_y", "prismatic", (0.0, 1.0, 0.0)),
+        ("drive_yaw", "revolute", (0.0, 0.0, 1.0)),
+        ("shoulder", "revolute", (0.0, 1.0, 0.0)),
+    ]
+    assert [b.name for b in model.bodies] == ["world", "drive_x_link", "drive_y_link", "base", "arm"]
+    x = model.joint("drive_x")
+    assert x.placement.translation == (0.3, -0.2, 0.1) and x.parent == "world"
+    assert model.joint("drive_y").placement.is_identity() and model.joint("drive_yaw").child == "base"
+    assert [(j.limits.velocity, j.limits.effort) for j in model.movable_joints()[:3]] == [(1.0, 1000.0)] * 3
+
+
+def test_a_urdf_planar_joint_is_pinocchios_planar_joint_through_the_chains_jacobian(planar_built) -> None:
+    """q_pin = (x, y, cos θ, sin θ, q_arm), v_pin = J qd with J = diag(R(θ)ᵀ, 1, 1): tau = Jᵀ tau_pin,
+    M = Jᵀ M_pin J, and qdd = J⁻¹ (aba_pin(q, J qd, J⁻ᵀ tau) − J̇ qd)."""
+    model, lib = planar_built["z"]
+    pm = pin.buildModelFromXML(planar_urdf())
+    pd = pm.createData()
+    assert pm.joints[pm.getJointId("drive")].shortname() == "JointModelPlanar" and (pm.nq, pm.nv) == (5, 4)
+    rng = np.random.default_rng(22)
+    for _ in range(20):
+        q, qd, qdd = rng.uniform(-3.0, 3.0, size=(3, 4))
+        c, s = np.cos(q[2]), np.sin(q[2])
+        jac, jdot = np.eye(4), np.zeros((4, 4))
+        jac[:2, :2] = [[c, s], [-s, c]]
+        jdot[:2, :2] = qd[2] * np.array([[-s, c], [-c, -s]])
+        qp, vp = np.array([q[0], q[1], c, s, q[3]]), jac @ qd
+        tau = jac.T @ pin.rnea(pm, pd, qp, vp, jac @ qdd + jdot @ qd)
+        np.testing.assert_allclose(lib.rne(q, qd, qdd), tau, rtol=0, atol=1e-9 * max(1.0, np.abs(tau).max()))
+        mass = pin.crba(pm, pd, qp)
+        mass = jac.T @ (np.triu(mass) + np.triu(mass, 1).T) @ jac
+        np.testing.assert_allclose(lib.crba(q), mass, rtol=0, atol=1e-9)
+        force = rng.uniform(-20.0, 20.0, size=4)
+        acc = np.linalg.solve(jac, pin.aba(pm, pd, qp, vp, np.linalg.solve(jac.T, force)) - jdot @ qd)
+        np.testing.assert_allclose(lib.aba(q, qd, force), acc, rtol=0, atol=1e-9 * max(1.0, np.abs(acc).max()))
+
+
+def test_a_tilted_planar_joint_moves_in_the_plane_orthogonal_to_its_axis(planar_built) -> None:
+    """Axis n = (1, 2, 2)/3: u = the coordinate axis least aligned with n (x) made orthogonal to n, v = n × u;
+    Pinocchio with PrismaticUnaligned(u), PrismaticUnaligned(v), RevoluteUnaligned(n) at the joint's origin."""
+    model, lib = planar_built["tilted"]
+    n = np.array([1.0, 2.0, 2.0]) / 3.0
+    u = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    for name, axis in zip(("drive_x", "drive_y", "drive_yaw"), (u, v, n), strict=True):
+        np.testing.assert_allclose(model.joint(name).axis, axis, rtol=0, atol=1e-15)
+    pm = pin.Model()
+    origin = pin.SE3(pin.rpy.rpyToMatrix(0.1, -0.2, 0.4), np.array([0.3, -0.2, 0.1]))
+    parent = pm.addJoint(0, pin.JointModelPrismaticUnaligned(u), origin, "x")
+    parent = pm.addJoint(parent, pin.JointModelPrismaticUnaligned(v), pin.SE3.Identity(), "y")
+    parent = pm.addJoint(parent, pin.JointModelRevoluteUnaligned(n), pin.SE3.Identity(), "yaw")
+    frame = pin.SE3(pin.rpy.rpyToMatrix(0.1, 0.2, 0.3), np.array([0.1, 0.05, 0.2]))
+    tensor = np.array([[0.3, 0.01, 0.02], [0.01, 0.4, 0.03], [0.02, 0.03, 0.5]])
+    rot_tensor = frame.rotation @ tensor @ frame.rotation.T
+    pm.appendBodyToJoint(parent, pin.Inertia(20.0, frame.translation, rot_tensor), pin.SE3.Identity())
+    arm = pm.addJoint(parent, pin.JointModelRY(), pin.SE3(np.eye(3), np.array([0.1, 0.0, 0.5])), "shoulder")
+    pm.appendBodyToJoint(arm, pin.Inertia(2.0, frame.translation, rot_tensor), pin.SE3.Identity())
+    pd = pm.createData()
+    rng = np.random.default_rng(3)
+    for _ in range(10):
+        q, qd, qdd = rng.uniform(-3.0, 3.0, size=(3, 4))
+        tau = pin.rnea(pm, pd, q, qd, qdd)
+        np.testing.assert_allclose(lib.rne(q, qd, qdd), tau, rtol=0, atol=1e-9 * max(1.0, np.abs(tau).max()))
+
+
+def test_planar_joint_limits_and_bad_planar_joints(tmp_path: Path) -> None:
+    path = tmp_path / "limited.urdf"
+    path.write_text(planar_urdf(limit='<limit lower="-1" upper="1" velocity="0.5" effort="200"/>'))
+    result = load_model(urdf=path)
+    assert [(j.limits.lower, j.limits.velocity, j.limits.effort) for j in result.model.movable_joints()[:3]] == [
+        (None, 0.5, 200.0)
+    ] * 3
+    assert any("lower/upper <limit> of a planar joint is ignored" in w.message for w in result.warnings)
+    path.write_text(planar_urdf(axis="0 0 0"))
+    assert gen_main(["validate", "--urdf", str(path)]) == 2
+
+
+# -- options and bad input -----------------------------------------------------------------------------
+
+
+def test_planar_and_floating_base_together_are_refused_everywhere(tmp_path: Path, capsys) -> None:
+    with pytest.raises(UsageError, match="cannot go together"):
+        load_model(planar_base=True, floating_base=True)
+    with pytest.raises(UsageError, match="has a floating base; a planar base and a floating base"):
+        with_planar_base(with_floating_base(load_model().model))
+    assert gen_main(["validate", "--planar-base", "--floating-base"]) == 2
+    assert "cannot go together" in capsys.readouterr().err
+    assert gen_main(["validate", "--planar-base"]) == 0
+    assert "10 DoF" in capsys.readouterr().out
+    plan = REPO / "tests" / "data" / "world" / "two.floorplan"
+    spec: dict[str, Any] = {"world": "w", "floorplan": str(plan), "robot": {"frame": "a", "planar_base": True}}
+    for robot, argv, message in [
+        ({"floating_base": True}, [], 'robot.planar_base: a planar base and a floating base (robot.floating_base)'),
+        ({}, ["--floating-base"], "robot.planar_base: a planar base and a floating base (robot.floating_base (--f"),
+        ({"planar_base": "yes"}, [], 'robot.planar_base: must be true or false, not "yes"'),
+        ({"planar_base": 1}, [], "robot.planar_base: must be true or false, not 1"),
+    ]:
+        path = tmp_path / "w.world.json"
+        path.write_text(json.dumps({**spec, "robot": {**spec["robot"], **robot}}))
+        assert env_main(["world", str(path), "-o", str(tmp_path / "out"), *argv]) == 2
+        assert f"{path}: {message}" in capsys.readouterr().err
+        assert not (tmp_path / "out").exists()
+    path.write_text(json.dumps({**spec, "robot": {"frame": "a", "q0": READY[:3] + [0.0] * 7}}))
+    assert env_main(["world", str(path), "-o", str(tmp_path / "out"), "--planar-base"]) == 0
+    assert env_main(["world", str(path), "-o", str(tmp_path / "out2")]) == 2  # 10 values for 7 joints
+    assert "robot.q0: gen3: 10 initial joint positions for 7 joints" in capsys.readouterr().err
+
+
+# -- TIAGo in the kitchen ------------------------------------------------------------------------------------
+
+
+def test_tiago_world_loads_in_mujoco_and_its_inverse_dynamics_is_exsce_rne(tiago_world, tiago_rne) -> None:
+    mujoco = pytest.importorskip("mujoco")
+    world, xml, _ = tiago_world
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    names = [j.name for j in world.robot.movable_joints()]
+    ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in names]
+    assert min(ids) >= 0 and ids == sorted(ids)
+    # the base's three joints share one MuJoCo body (its massless intermediate bodies cannot move alone)
+    assert len({int(m.jnt_bodyid[i]) for i in ids[:3]}) == 1
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "base_x_link") == -1
+    adr = np.array([m.jnt_qposadr[i] for i in ids])
+    d = mujoco.MjData(m)
+    mujoco.mj_resetData(m, d)
+    np.testing.assert_array_equal(d.qpos[adr], READY)
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT) | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    rng = np.random.default_rng(22)
+    for _ in range(20):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, len(names)))
+        d.qpos[adr], d.qvel[adr], d.qacc[adr] = q, qd, qdd
+        mujoco.mj_inverse(m, d)
+        expected = tiago_rne.rne(q, qd, qdd)
+        got = d.qfrc_inverse[adr]
+        assert np.max(np.abs(got - expected)) <= 1e-9 * max(1.0, float(np.max(np.abs(expected))))
+
+
+@pytest.fixture(scope="module")
+def tiago_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, list[dict[str, Any]]]:
+    """The kitchen story with TIAGo on a planar base (0.45 m back from the table, 5 cm above the floor: the
+    floor is an obstacle for every moving body), one hold and one move scenario on sim and mujoco."""
+    folder = tmp_path_factory.mktemp("tiago-run")
+    tiago_copy(folder)
+    for name in ("kitchen.bdd", "kitchen.scene", "kitchen.floorplan"):
+        shutil.copy(KITCHEN / name, folder / name)
+    world = json.loads((KITCHEN / "kitchen.world.json").read_text())
+    world["world"] = "kitchen-tiago"
+    world["robot"] = {
+        "urdf": "tiago.urdf",
+        "package_path": [str(share())],
+        "planar_base": True,
+        "frame": "kitchen",
+        "pose": {"xyz": [-0.5, -0.45, 0.05], "rpy": [0, 0, 1.5707963267948966]},
+        "q0": HOME,
+        "end_frame": "arm_tool_link_root",
+    }
+    (folder / "tiago.world.json").write_text(json.dumps(world, indent=1))
+    binding = json.loads((KITCHEN / "kitchen.run.json").read_text())
+    configurations = {"k:cfg-home": HOME, "k:cfg-ready": READY, "k:cfg-left": LEFT, "k:cfg-right": RIGHT}
+    binding.update(binding="kitchen-tiago", world="tiago.world.json", configurations=configurations)
+    binding.pop("variants", None)
+    (folder / "tiago.run.json").write_text(json.dumps(binding, indent=1))
+    out = folder / "report"
+    argv = ["run", str(folder / "kitchen.bdd"), "--binding", str(folder / "tiago.run.json"), "-o", str(out)]
+    code = bdd_main([*argv, "--target", "sim,mujoco", "-n", r"(hold|move) -- 1$", "-j", "2", "-q"])
+    return code, [json.loads(p.read_text()) for p in sorted((out / "jobs").glob("*.json"))]
+
+
+def test_tiago_holds_and_moves_its_base_torso_and_arm_on_sim_and_mujoco(tiago_sweep) -> None:
+    code, results = tiago_sweep
+    runs = {(r["job"]["scenario"].split(":")[-1], r["job"]["target"]): r for r in results}
+    assert set(runs) == {(s, t) for s in ("hold -- 1", "move -- 1") for t in ("sim", "mujoco")}
+    failed = {k: (r["status"], r["reason"]) for k, r in runs.items() if r["status"] != "passed"}
+    assert not failed and code == 0, failed
+    for (scenario, target), r in runs.items():
+        signals = r["record"]["signals"]
+        assert all(f"q_{j}" in signals for j in (*BASE, "torso_lift_joint", "arm_1_joint")), (scenario, target)
+        clauses = {c["hook"]: c for c in r["record"]["clauses"]}
+        safe = clauses["moves_safely"]
+        assert safe["status"] == "passed" and safe["measured"] <= safe["bound"], (scenario, target, safe)
+    for target in ("sim", "mujoco"):  # the move (home -> ready) moved the base, the torso and the arm
+        goal = [c for c in runs[("move -- 1", target)]["record"]["clauses"] if c["hook"] == "at_configuration"][-1]
+        assert goal["status"] == "passed" and goal["measured"] <= goal["bound"] == 0.01
