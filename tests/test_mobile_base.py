@@ -129,7 +129,12 @@ def test_the_planar_base_is_three_ordinary_joints_first_with_documented_limits()
     assert m.root == "world" and m.nq == m.nv == gen3.dof + 3 and not m.is_floating
     assert [j.name for j in m.movable_joints()][:3] == list(BASE)
     x, y, yaw = (m.joint(n) for n in BASE)
-    assert (x.type, x.axis, y.type, y.axis) == (JointType.PRISMATIC, (1.0, 0.0, 0.0), JointType.PRISMATIC, (0.0, 1.0, 0.0))
+    assert (x.type, x.axis, y.type, y.axis) == (
+        JointType.PRISMATIC,
+        (1.0, 0.0, 0.0),
+        JointType.PRISMATIC,
+        (0.0, 1.0, 0.0),
+    )
     assert (yaw.type, yaw.axis, yaw.child) == (JointType.REVOLUTE, (0.0, 0.0, 1.0), gen3.root)
     assert (x.child, y.parent, y.child, yaw.parent) == ("base_x_link", "base_x_link", "base_y_link", "base_y_link")
     for j in (x, y, yaw):
@@ -139,7 +144,9 @@ def test_the_planar_base_is_three_ordinary_joints_first_with_documented_limits()
 
 
 def test_taken_names_are_renamed_deterministically(tmp_path: Path) -> None:
-    inertial = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+    inertial = (
+        '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>'
+    )
     links = "".join(f'<link name="{n}">{inertial}</link>' for n in ("world", "base_x_link", "base_y"))
     joint = '<joint name="base_x" type="revolute"><parent link="world"/><child link="base_x_link"/>'
     joint += '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>'
@@ -237,7 +244,7 @@ def test_a_urdf_planar_joint_is_the_x_y_yaw_chain(planar_built) -> None:
 def test_a_urdf_planar_joint_is_pinocchios_planar_joint_through_the_chains_jacobian(planar_built) -> None:
     """q_pin = (x, y, cos θ, sin θ, q_arm), v_pin = J qd with J = diag(R(θ)ᵀ, 1, 1): tau = Jᵀ tau_pin,
     M = Jᵀ M_pin J, and qdd = J⁻¹ (aba_pin(q, J qd, J⁻ᵀ tau) − J̇ qd)."""
-    model, lib = planar_built["z"]
+    _, lib = planar_built["z"]
     pm = pin.buildModelFromXML(planar_urdf())
     pd = pm.createData()
     assert pm.joints[pm.getJointId("drive")].shortname() == "JointModelPlanar" and (pm.nq, pm.nv) == (5, 4)
@@ -315,7 +322,7 @@ def test_planar_and_floating_base_together_are_refused_everywhere(tmp_path: Path
     plan = REPO / "tests" / "data" / "world" / "two.floorplan"
     spec: dict[str, Any] = {"world": "w", "floorplan": str(plan), "robot": {"frame": "a", "planar_base": True}}
     for robot, argv, message in [
-        ({"floating_base": True}, [], 'robot.planar_base: a planar base and a floating base (robot.floating_base)'),
+        ({"floating_base": True}, [], "robot.planar_base: a planar base and a floating base (robot.floating_base)"),
         ({}, ["--floating-base"], "robot.planar_base: a planar base and a floating base (robot.floating_base (--f"),
         ({"planar_base": "yes"}, [], 'robot.planar_base: must be true or false, not "yes"'),
         ({"planar_base": 1}, [], "robot.planar_base: must be true or false, not 1"),

@@ -6,11 +6,18 @@ from __future__ import annotations
 import argparse
 
 #: World-file keys of the robot entry that the command line overrides, and the option that does.
-OVERRIDES = {"root": "--root", "mimic": "--mimic", "floating_base": "--floating-base", "planar_base": "--planar-base", "end_frame": "--end-frame"}
+OVERRIDES = {
+    "root": "--root",
+    "mimic": "--mimic",
+    "floating_base": "--floating-base",
+    "planar_base": "--planar-base",
+    "end_frame": "--end-frame",
+}
 
 
 def add_robot_arguments(p: argparse.ArgumentParser) -> None:
-    """``--root``, ``--mimic``, ``--[no-]floating-base``, ``--[no-]planar-base``, ``--end-frame`` (read by :func:`robot_overrides`)."""
+    """``--root``, ``--mimic``, ``--[no-]floating-base``, ``--[no-]planar-base``, ``--end-frame`` (read by
+    :func:`robot_overrides`)."""
     g = p.add_argument_group("the world's robot (each overrides the world file's robot entry, docs/worlds.md)")
     g.add_argument("--root", metavar="BODY_OR_FRAME", help="root body or frame of the model (robot.root)")
     g.add_argument(

@@ -58,11 +58,12 @@ def planar_chain(
     limits: tuple[Limits, Limits, Limits] = (LINEAR_LIMITS, LINEAR_LIMITS, ANGULAR_LIMITS),
     used: Iterable[str] = (),
 ) -> PlanarChain:
-    """Prismatic ``axes[0]``, prismatic ``axes[1]``, revolute ``axes[2]`` from ``parent`` (at ``placement``
-    of its reference frame, the joint frame ``parent_frame`` being created, ``<parent>_<joint>`` when None) to ``child`` (whose reference
-    frame ``child_frame`` the last joint ends in). ``names``: the two intermediate bodies, then the three
-    joints; each is made unique against ``used`` (and against each other). The intermediate bodies are
-    massless; their reference frames are ``<body>_root`` and the joint frames ``<parent>_<joint>``."""
+    """Prismatic ``axes[0]``, prismatic ``axes[1]``, revolute ``axes[2]`` from ``parent`` (at
+    ``placement`` of its reference frame; the joint frame ``parent_frame`` is created, named
+    ``<parent>_<joint>`` when None) to ``child`` (the last joint ends in its reference frame
+    ``child_frame``). ``names``: the two intermediate bodies, then the three joints, each made unique
+    against ``used`` and each other. The intermediate bodies are massless; their reference frames are
+    ``<body>_root``, the other joint frames ``<parent>_<joint>``."""
     taken = set(used)
     x_link, y_link, jx, jy, jz = (_unique(n, taken) for n in names)
     x_root, y_root = _unique(f"{x_link}_root", taken), _unique(f"{y_link}_root", taken)

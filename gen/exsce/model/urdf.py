@@ -261,7 +261,7 @@ def _read_robot(
             bodies += chain.bodies
             frames += chain.frames
             index_joints += chain.joints
-            used |= {x.name for x in (*chain.bodies, *chain.joints, *chain.frames)}
+            used |= {b.name for b in chain.bodies} | {x.name for x in chain.joints} | {f.name for f in chain.frames}
             chain_joint.update({x.name: joint for x in chain.joints})
             chain_joint.update({b.name: joint for b in chain.bodies})
         elif j is not None:
@@ -499,10 +499,14 @@ def _planar_joint(r: _Reader, joint: str, el: ET.Element, j: Joint, ns: str, use
     effort = r.scalar(node, limit_el, "effort")
     if limit_el is not None and (limit_el.get("lower") is not None or limit_el.get("upper") is not None):
         r.warn(node, "the lower/upper <limit> of a planar joint is ignored (its plane has no position limits)")
-    linear = Limits(velocity=LINEAR_LIMITS.velocity if velocity is None else velocity,
-                    effort=LINEAR_LIMITS.effort if effort is None else effort)
-    angular = Limits(velocity=ANGULAR_LIMITS.velocity if velocity is None else velocity,
-                     effort=ANGULAR_LIMITS.effort if effort is None else effort)
+    linear = Limits(
+        velocity=LINEAR_LIMITS.velocity if velocity is None else velocity,
+        effort=LINEAR_LIMITS.effort if effort is None else effort,
+    )
+    angular = Limits(
+        velocity=ANGULAR_LIMITS.velocity if velocity is None else velocity,
+        effort=ANGULAR_LIMITS.effort if effort is None else effort,
+    )
     base = j.name
     return planar_chain(
         parent=j.parent,

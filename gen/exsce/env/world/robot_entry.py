@@ -2,11 +2,12 @@
 
 The model is JSON-LD files (``"model": [...]``, ``[]`` = the embedded Gen3) or a URDF (``"urdf": file``;
 ``"model": {"urdf": file}`` is the older spelling of the same). The loader's options are the generator's
-(``exsce-gen --root/--mimic/--floating-base/--planar-base/--snap-angles/--allow-*/--strict``, :func:`exsce.model.api.load_model`)
-under the world file's keys (:data:`LOADER_KEYS`); ``end_frame`` names the frame the scenario runner
-(and a Cartesian controller) treats as the end frame. Every value is type-checked: a problem names the
-world file and the key. The command line (``exsce-env world``, ``exsce-bdd run``) overrides the keys of
-:data:`OVERRIDES`; a problem of an overridden value names its option too.
+(``exsce-gen --root/--mimic/--floating-base/--planar-base/--snap-angles/--allow-*/--strict``,
+:func:`exsce.model.api.load_model`) under the world file's keys (:data:`LOADER_KEYS`); ``end_frame``
+names the frame the scenario runner (and a Cartesian controller) treats as the end frame. Every value is
+type-checked: a problem names the world file and the key. The command line (``exsce-env world``,
+``exsce-bdd run``) overrides the keys of :data:`OVERRIDES`; a problem of an overridden value names its
+option too.
 """
 
 from __future__ import annotations
