@@ -107,6 +107,8 @@ BAD = [
     ({"urdf": "tiny.urdf", "package_path": [""]}, 'robot.package_path: must be a list of folder names, not [""]'),
     ({"urdf": "tiny.urdf", "package_path": ["meshes", "nowhere"]}, "robot.package_path: nowhere: not a folder"),
     ({"package_path": ["meshes"]}, 'robot.package_path: applies to a URDF robot ("urdf": file) only'),
+    ({"planar_base": "true"}, 'robot.planar_base: must be true or false, not "true"'),
+    ({"planar_base": True, "floating_base": True}, "robot.planar_base: a planar base and a floating base"),
     ({"q0": [0.0, 2.24 + 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]}, "robot.q0: joint_2 = 2.24 is outside its limits"),
     ({"q0": [0.0, -2.24 - 1e-6, 0.0, 0.0, 0.0, 0.0, 0.0]}, "robot.q0: joint_2 = -2.24 is outside its limits"),
 ]
@@ -129,6 +131,8 @@ GOOD = [
     {"urdf": "tiny.urdf", "package_path": ["meshes", "."]},
     {"q0": [0.0, 2.24 - 1e-6, 0.0, -2.57 + 1e-6, 0.0, 2.09 - 1e-6, 0.0]},
     {"floating_base": True},
+    {"planar_base": True, "floating_base": False, "q0": [0.0] * 10},
+    {"urdf": "tiny.urdf", "planar_base": False},
 ]
 
 
