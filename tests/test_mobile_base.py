@@ -93,21 +93,38 @@ def pin_maps(model, pm) -> tuple[Any, np.ndarray]:
     return to_pin, np.array([0, 1, 2] + [jm.idx_v for jm in joints])
 
 
+def tiago_entry(q0: list[float]) -> dict[str, Any]:
+    """The world file's robot entry: the TIAGo copy on a planar base in the kitchen, facing the table from
+    0.45 m back, 5 cm above the floor (the floor is an obstacle for every moving body, the base's too)."""
+    return {
+        "urdf": "tiago.urdf",
+        "package_path": [str(share())],
+        "planar_base": True,
+        "frame": "kitchen",
+        "pose": {"xyz": [-0.5, -0.45, 0.05], "rpy": [0, 0, 1.5707963267948966]},
+        "q0": q0,
+    }
+
+
+def assert_rne_is_pinocchios(model, lib, pm, seed: int, states: int = 10) -> None:
+    """``lib.rne`` equals Pinocchio's ``rnea`` of ``pm`` to 1e-9 (relative to the largest torque) at random states."""
+    pd = pm.createData()
+    to_pin, order = pin_maps(model, pm)
+    rng = np.random.default_rng(seed)
+    for _ in range(states):
+        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, model.nv))
+        qp, vp = to_pin(q, qd)
+        expected = pin.rnea(pm, pd, qp, vp, to_pin(q, qdd)[1])[order]
+        np.testing.assert_allclose(lib.rne(q, qd, qdd), expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+
+
 @pytest.fixture(scope="module")
 def tiago_world(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path, Path]:
     """(the loaded world, its MJCF, the TIAGo copy): TIAGo on a planar base in the kitchen, via ``exsce-env world``."""
     folder = tmp_path_factory.mktemp("tiago-world")
     urdf = tiago_copy(folder)
     shutil.copy(KITCHEN / "kitchen.floorplan", folder)
-    robot = {
-        "urdf": "tiago.urdf",
-        "package_path": [str(share())],
-        "planar_base": True,
-        "frame": "kitchen",
-        "pose": {"xyz": [-0.5, -0.45, 0.05], "rpy": [0, 0, 1.5707963267948966]},
-        "q0": READY,
-    }
-    spec = {"world": "kitchen-tiago", "floorplan": "kitchen.floorplan", "objects": [], "robot": robot}
+    spec = {"world": "kitchen-tiago", "floorplan": "kitchen.floorplan", "objects": [], "robot": tiago_entry(READY)}
     path = folder / "tiago.world.json"
     path.write_text(json.dumps(spec))
     assert env_main(["world", str(path), "-o", str(folder / "out")]) == 0
@@ -167,14 +184,10 @@ def test_gen3_on_a_planar_base_is_pinocchio_with_px_py_rz(tmp_path: Path) -> Non
     pd = pm.createData()
     assert pm.nq == pm.nv == model.nv == 10
     lib = exsce.compile(model, solvers=("rne", "crba"), cache_dir=tmp_path, cflags=O0)
+    assert_rne_is_pinocchios(model, lib, pm, seed=4)
     to_pin, order = pin_maps(model, pm)
-    rng = np.random.default_rng(4)
-    for _ in range(10):
-        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, model.nv))
-        qp, vp = to_pin(q, qd)
-        expected = pin.rnea(pm, pd, qp, vp, to_pin(q, qdd)[1])[order]
-        np.testing.assert_allclose(lib.rne(q, qd, qdd), expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
-        mass = pin.crba(pm, pd, qp)
+    for q in np.random.default_rng(6).uniform(-2.0, 2.0, size=(10, model.nv)):
+        mass = pin.crba(pm, pd, to_pin(q, q)[0])
         mass = np.triu(mass) + np.triu(mass, 1).T
         np.testing.assert_allclose(lib.crba(q), mass[np.ix_(order, order)], rtol=0, atol=1e-9)
 
@@ -183,16 +196,7 @@ def test_tiago_on_a_planar_base_is_pinocchio_with_px_py_rz(tiago_world, tiago_rn
     world, _, urdf = tiago_world
     model = world.robot
     assert [j.name for j in model.movable_joints()][:4] == [*BASE, "torso_lift_joint"] and model.nv == 15
-    pm = pin_on_planar_base(urdf)
-    pd = pm.createData()
-    to_pin, order = pin_maps(model, pm)
-    rng = np.random.default_rng(5)
-    for _ in range(10):
-        q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, model.nv))
-        qp, vp = to_pin(q, qd)
-        expected = pin.rnea(pm, pd, qp, vp, to_pin(q, qdd)[1])[order]
-        got = tiago_rne.rne(q, qd, qdd)
-        np.testing.assert_allclose(got, expected, rtol=0, atol=1e-9 * max(1.0, np.abs(expected).max()))
+    assert_rne_is_pinocchios(model, tiago_rne, pin_on_planar_base(urdf), seed=5)
 
 
 # -- URDF planar joints -----------------------------------------------------------------------------------
@@ -368,23 +372,15 @@ def test_tiago_world_loads_in_mujoco_and_its_inverse_dynamics_is_exsce_rne(tiago
 
 @pytest.fixture(scope="module")
 def tiago_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, list[dict[str, Any]]]:
-    """The kitchen story with TIAGo on a planar base (0.45 m back from the table, 5 cm above the floor: the
-    floor is an obstacle for every moving body), one hold and one move scenario on sim and mujoco."""
+    """The kitchen story with TIAGo on a planar base (:func:`tiago_entry`), one hold and one move scenario on
+    sim and mujoco."""
     folder = tmp_path_factory.mktemp("tiago-run")
     tiago_copy(folder)
     for name in ("kitchen.bdd", "kitchen.scene", "kitchen.floorplan"):
         shutil.copy(KITCHEN / name, folder / name)
     world = json.loads((KITCHEN / "kitchen.world.json").read_text())
     world["world"] = "kitchen-tiago"
-    world["robot"] = {
-        "urdf": "tiago.urdf",
-        "package_path": [str(share())],
-        "planar_base": True,
-        "frame": "kitchen",
-        "pose": {"xyz": [-0.5, -0.45, 0.05], "rpy": [0, 0, 1.5707963267948966]},
-        "q0": HOME,
-        "end_frame": "arm_tool_link_root",
-    }
+    world["robot"] = {**tiago_entry(HOME), "end_frame": "arm_tool_link_root"}
     (folder / "tiago.world.json").write_text(json.dumps(world, indent=1))
     binding = json.loads((KITCHEN / "kitchen.run.json").read_text())
     configurations = {"k:cfg-home": HOME, "k:cfg-ready": READY, "k:cfg-left": LEFT, "k:cfg-right": RIGHT}

@@ -14,6 +14,7 @@ from dataclasses import dataclass, replace
 
 from exsce.errors import UsageError
 from exsce.model.index import Body, Frame, Joint, JointType, Limits, Pose, RobotModel, Vec3
+from exsce.model.tree import claim_name
 
 #: The names :func:`with_planar_base` gives the new root, the two intermediate bodies and the three joints
 #: (made unique with a ``_2``, ``_3``… suffix when the model already uses one).
@@ -25,15 +26,6 @@ X_JOINT, Y_JOINT, YAW_JOINT = "base_x", "base_y", "base_yaw"
 #: 1000 N·m about z (bounds for the joint-limit stage and the *moves safely* clause).
 LINEAR_LIMITS = Limits(velocity=1.0, effort=1000.0)
 ANGULAR_LIMITS = Limits(velocity=1.0, effort=1000.0)
-
-
-def _unique(name: str, used: set[str]) -> str:
-    candidate, n = name, 1
-    while candidate in used:
-        n += 1
-        candidate = f"{name}_{n}"
-    used.add(candidate)
-    return candidate
 
 
 @dataclass(frozen=True)
@@ -65,10 +57,10 @@ def planar_chain(
     against ``used`` and each other. The intermediate bodies are massless; their reference frames are
     ``<body>_root``, the other joint frames ``<parent>_<joint>``."""
     taken = set(used)
-    x_link, y_link, jx, jy, jz = (_unique(n, taken) for n in names)
-    x_root, y_root = _unique(f"{x_link}_root", taken), _unique(f"{y_link}_root", taken)
-    fx = parent_frame if parent_frame is not None else _unique(f"{parent}_{jx}", taken)
-    fy, fz = _unique(f"{x_link}_{jy}", taken), _unique(f"{y_link}_{jz}", taken)
+    x_link, y_link, jx, jy, jz = (claim_name(n, taken) for n in names)
+    x_root, y_root = claim_name(f"{x_link}_root", taken), claim_name(f"{y_link}_root", taken)
+    fx = parent_frame if parent_frame is not None else claim_name(f"{parent}_{jx}", taken)
+    fy, fz = claim_name(f"{x_link}_{jy}", taken), claim_name(f"{y_link}_{jz}", taken)
     bodies = (Body(x_link, ns + x_link, x_root, None, jx), Body(y_link, ns + y_link, y_root, None, jy))
 
     def joint(name: str, kind: JointType, up: str, down: str, pframe: str, cframe: str, i: int, at: Pose) -> Joint:
@@ -110,8 +102,8 @@ def with_planar_base(model: RobotModel) -> RobotModel:
             "cannot go together (--planar-base with --floating-base)"
         )
     used = {b.name for b in model.bodies} | {j.name for j in model.joints} | {f.name for f in model.frames}
-    world = _unique(WORLD_BODY, used)
-    world_frame = _unique(f"{world}_root", used)
+    world = claim_name(WORLD_BODY, used)
+    world_frame = claim_name(f"{world}_root", used)
     base = model.body(model.root)
     ns = _namespace_of(base.iri)
     chain = planar_chain(

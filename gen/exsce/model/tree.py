@@ -19,6 +19,16 @@ from exsce.model.index import Body, Frame, Joint, RobotModel
 Locator = Callable[[str], tuple[str, str]]
 
 
+def claim_name(name: str, used: set[str]) -> str:
+    """``name``, or ``name_2``, ``name_3``, … : the first not in ``used``, which it is then added to."""
+    candidate, n = name, 1
+    while candidate in used:
+        n += 1
+        candidate = f"{name}_{n}"
+    used.add(candidate)
+    return candidate
+
+
 def local_name(iri: str) -> str:
     """The last segment of an IRI (after '#', '/' or ':'), percent-decoded."""
     for sep in ("#", "/", ":"):

@@ -49,6 +49,7 @@ from exsce.env.world.mjcf_meshes import VISUAL_GROUP, MeshAssets
 from exsce.errors import UsageError
 from exsce.model.index import Body, Joint, JointType, RobotModel
 from exsce.model.link_geometry import RobotGeometry
+from exsce.model.tree import claim_name
 
 #: The name of MuJoCo's world body.
 MJCF_WORLD = "world"
@@ -417,15 +418,6 @@ def _floating_q0(model: RobotModel, q0: Sequence[float] | None) -> tuple[np.ndar
     return base, [0.0, *q[7:]]
 
 
-def _unique(name: str, used: set[str]) -> str:
-    candidate, n = name, 1
-    while candidate in used:
-        n += 1
-        candidate = f"{name}_{n}"
-    used.add(candidate)
-    return candidate
-
-
 def document_names(root: ET.Element) -> dict[str, set[str]]:
     """The names an MJCF document uses, per MuJoCo name space (``freejoint`` is a joint; ``world`` a body)."""
     names: dict[str, set[str]] = {"body": {MJCF_WORLD}}
@@ -477,10 +469,10 @@ def robot_mjcf_elements(
     for e in elements:
         for b in e.iter("body"):
             if b.get("name", "") in used_bodies:
-                b.set("name", _unique(b.get("name", ""), body_names))
+                b.set("name", claim_name(b.get("name", ""), body_names))
         for g in e.iter("geom"):
             if g.get("name", "") in used_geoms:
-                g.set("name", _unique(g.get("name", ""), geom_names))
+                g.set("name", claim_name(g.get("name", ""), geom_names))
     return elements
 
 
