@@ -408,3 +408,49 @@ def test_tiago_holds_and_moves_its_base_torso_and_arm_on_sim_and_mujoco(tiago_sw
     for target in ("sim", "mujoco"):  # the move (home -> ready) moved the base, the torso and the arm
         goal = [c for c in runs[("move -- 1", target)]["record"]["clauses"] if c["hook"] == "at_configuration"][-1]
         assert goal["status"] == "passed" and goal["measured"] <= goal["bound"] == 0.01
+
+
+def test_massless_bodies_between_joints_become_joints_of_one_mujoco_body(tmp_path: Path) -> None:
+    """A revolute, a prismatic and a revolute joint (skew axes) through two massless links, at a q0 away from
+    zero: the three joints share one MJCF body (axes and the hinge's anchor moved into it) and MuJoCo's
+    ``mj_inverse`` equals the generated RNE; a massive middle link keeps its own body."""
+    mujoco = pytest.importorskip("mujoco")
+    from exsce.env.world.mjcf_robot import robot_mjcf_files
+
+    mass = '<inertial><origin xyz="0.05 0.02 0.1"/><mass value="{m}"/><inertia ixx="0.02" iyy="0.03" izz="0.04" '
+    mass += 'ixy="0.001" ixz="0" iyz="0.002"/></inertial>'
+    lim = '<limit lower="-3" upper="3" effort="100" velocity="2"/>'
+
+    def urdf(middle: str) -> str:
+        links = f'<link name="base">{mass.format(m=5)}</link><link name="m1">{middle}</link><link name="m2"/>'
+        links += f'<link name="end">{mass.format(m=2)}</link><link name="tip">{mass.format(m=1)}</link>'
+        joints = [
+            ("j1", "revolute", "base", "m1", '<origin xyz="0.1 0.2 0.3" rpy="0.3 -0.2 0.1"/>', "0.3 0.5 0.8"),
+            ("j2", "prismatic", "m1", "m2", "", "1 -1 0.5"),
+            ("j3", "revolute", "m2", "end", "", "0 1 1"),
+            ("j4", "revolute", "end", "tip", '<origin xyz="0 0 0.4"/>', "1 0 0"),
+        ]
+        for name, kind, parent, child, origin, axis in joints:
+            links += f'<joint name="{name}" type="{kind}"><parent link="{parent}"/><child link="{child}"/>{origin}'
+            links += f'<axis xyz="{axis}"/>{lim}</joint>'
+        return f'<robot name="skew">{links}</robot>'
+
+    q0 = [0.7, -0.4, 1.1, 0.3]
+    for middle, bodies in (("", 1), (mass.format(m=1), 2)):
+        (tmp_path / "skew.urdf").write_text(urdf(middle))
+        model = load_model(urdf=tmp_path / "skew.urdf").model
+        flags = {"contact": "disable", "constraint": "disable"}
+        m = mujoco.MjModel.from_xml_string(robot_mjcf_files(model, q0=q0, flags=flags).text)
+        ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n) for n in ("j1", "j2", "j3", "j4")]
+        assert len({int(m.jnt_bodyid[i]) for i in ids[:3]}) == bodies
+        lib = exsce.compile(model, solvers=("rne",), cache_dir=tmp_path / "cache", cflags=O0)
+        d = mujoco.MjData(m)
+        mujoco.mj_resetData(m, d)
+        np.testing.assert_array_equal(d.qpos[ids], q0)
+        rng = np.random.default_rng(9)
+        for _ in range(10):
+            q, qd, qdd = rng.uniform(-2.0, 2.0, size=(3, 4))
+            d.qpos[ids], d.qvel[ids], d.qacc[ids] = q, qd, qdd
+            mujoco.mj_inverse(m, d)
+            expected = lib.rne(q, qd, qdd)
+            assert np.max(np.abs(d.qfrc_inverse[ids] - expected)) <= 1e-9 * max(1.0, float(np.abs(expected).max()))
