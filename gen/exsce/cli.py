@@ -194,7 +194,8 @@ CONTROLLER_OPTIONS = (
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
 #: Who takes mimic joints and floating bases (the hint of the other targets' refusal).
 SIM_SUPPORTED_BY = (
-    "the sim target (controllers gravity, pd, zero), the print target and the library (generate_sources) support them"
+    "the sim and mujoco targets (controllers gravity, pd, zero), the print target and the library "
+    "(generate_sources) support them"
 )
 
 
@@ -255,8 +256,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         require_supported(
             m,
             f"the {args.target} target",
-            allow_mimic=args.target == "sim",
-            allow_floating=args.target == "sim",
+            allow_mimic=args.target in ("sim", "mujoco"),
+            allow_floating=args.target in ("sim", "mujoco"),
             supported_by=SIM_SUPPORTED_BY,
         )
     controller = args.controller or "gravity"

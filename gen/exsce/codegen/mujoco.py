@@ -37,7 +37,7 @@ import numpy as np
 from exsce import __version__
 from exsce.codegen.c_text import verbatim
 from exsce.codegen.plugins import PluginSet
-from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, model_prefix, project_files
+from exsce.codegen.project import SimOptions, _c_list, _env, loop_context, mimic_context, model_prefix, project_files
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
 from exsce.model.index import JointType, RobotModel
@@ -117,9 +117,14 @@ def load_world_mjcf(
             raise UsageError(f"{mjcf}: cannot read it ({exc})") from None
         return MujocoWorld(str(mjcf), text, model, None)
     from exsce.env.world.mjcf_robot import robot_mjcf_files
+    from exsce.model.floating import joints_view
 
-    q0 = [float(j.default_position or 0.0) for j in model.movable_joints()]
-    alone = robot_mjcf_files(model, q0=q0, geometry=geometry)
+    q0 = [float(j.default_position or 0.0) for j in joints_view(model).movable_joints()]
+    if model.is_floating:
+        q0 = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, *q0]
+    alone = robot_mjcf_files(
+        model, q0=q0, geometry=geometry, floating=model.is_floating, mimic=bool(model.mimic_joints())
+    )
     return MujocoWorld(f"the robot '{model.name}' alone", alone.text, model, None, alone.assets)
 
 
@@ -137,11 +142,28 @@ def check_world(world: MujocoWorld) -> CompiledWorld:
     import mujoco
 
     from exsce.env.world.mjcf_compile import compile_mjcf
+    from exsce.model.floating import joints_view
 
     m = compile_mjcf(world.mjcf, world.assets, file=world.source)
     problems = []
     ids = []
-    for j in world.model.movable_joints():
+    for j in world.model.joints:
+        if j.type is JointType.FLOATING:
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+            if jid < 0 or m.jnt_type[jid] != mujoco.mjtJoint.mjJNT_FREE:
+                problems.append(f"{world.source}: no free joint '{j.name}' of the robot '{world.model.name}'")
+            if not np.allclose(j.placement.matrix(), np.eye(4)):
+                problems.append(
+                    f"{world.source}: the floating joint '{j.name}' of the robot '{world.model.name}' has an "
+                    "origin: the mujoco target takes a free base placed at the root's origin"
+                )
+        elif j.mimic is not None:
+            jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
+            if jid < 0 or not _equality_holds(m, j.name, j.mimic.joint):
+                problems.append(
+                    f"{world.source}: no mimic joint '{j.name}' tied to '{j.mimic.joint}' by an <equality><joint>"
+                )
+    for j in joints_view(world.model).movable_joints():
         slide = j.type is JointType.PRISMATIC
         want = mujoco.mjtJoint.mjJNT_SLIDE if slide else mujoco.mjtJoint.mjJNT_HINGE
         jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, j.name)
@@ -172,6 +194,31 @@ def check_world(world: MujocoWorld) -> CompiledWorld:
     )
 
 
+def _equality_holds(m: Any, joint1: str, joint2: str) -> bool:
+    """Whether the compiled MJCF ties ``joint1`` to ``joint2`` by a joint equality."""
+    import mujoco
+
+    j1 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint1)
+    j2 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint2)
+    return any(
+        m.eq_type[e] == mujoco.mjtEq.mjEQ_JOINT and (int(m.eq_obj1id[e]), int(m.eq_obj2id[e])) == (j1, j2)
+        for e in range(m.neq)
+    )
+
+
+def robif_mimic_context(model: RobotModel) -> dict[str, Any]:
+    """Template variables of the robot interface's mimic table (``nmimic`` 0 without mimic joints)."""
+    mimic = [j for j in model.mimic_joints() if j.mimic is not None]
+    index = {j.name: k for k, j in enumerate(model.movable_joints())}
+    return {
+        "nmimic": len(mimic),
+        "mimic_names": ", ".join(f'"{j.name}"' for j in mimic),
+        "mimic_master": ", ".join(str(index[j.mimic.joint]) for j in mimic if j.mimic),
+        "mimic_k": _c_list([j.mimic.multiplier for j in mimic if j.mimic]),
+        "mimic_c": _c_list([j.mimic.offset for j in mimic if j.mimic]),
+    }
+
+
 def _cmake_tail(include: Path, library: Path, macro: str) -> str:
     return _env.get_template("mujoco/mujoco.cmake.j2").render(
         include=include.as_posix(), library=library.as_posix(), macro=macro, world=WORLD_FILE
@@ -195,14 +242,15 @@ def mujoco_project_files(
     """The files of the mujoco project (relative path -> text or bytes) and the world they hold
     (``fold_params``, ``solvers``: see :func:`exsce.codegen.project.project_files`; ``geometry``: the
     robot's URDF shapes when it stands alone, see :func:`load_world_mjcf`)."""
-    from exsce.model.floating import require_fixed_base
+    from exsce.model.floating import joints_view, require_supported
 
-    require_fixed_base(model, "the mujoco target")
+    require_supported(model, "the mujoco target", allow_mimic=True, allow_floating=True)
     opts = options or MujocoOptions()
     w = load_world_mjcf(model, world=world, mjcf=mjcf, geometry=geometry)
     model = w.model
     compiled = check_world(w)
-    joints = model.movable_joints()
+    full = model  # the simulated robot (a floating base, mimic joints); the loop sees its coordinates:
+    joints = joints_view(model).movable_joints()
     step = compiled.timestep if opts.step is None else float(opts.step)
     if not step > 0.0 or not math.isfinite(step):
         raise UsageError(f"mujoco: the step must be > 0 (the MJCF's timestep is {compiled.timestep!r})")
@@ -223,6 +271,7 @@ def mujoco_project_files(
         fold_params=fold_params,
         solvers=solvers,
     )
+    model = joints_view(full)
     files: dict[str, str | bytes] = {k: v for k, v in solver_files.items() if k.startswith(("include/", "src/", "ir/"))}
     prefix = model_prefix(model)
     hooks: list[str] = []
@@ -235,6 +284,10 @@ def mujoco_project_files(
         "header": f"{prefix}_solvers.h",
         "dof": model.dof,
         "joint_names": ", ".join(f'"{j.name}"' for j in joints),
+        "floating": full.is_floating,
+        "free_joint": next((j.name for j in full.joints if j.type is JointType.FLOATING), ""),
+        **mimic_context(full),
+        **robif_mimic_context(full),
     }
     given_q0 = opts.q0 is not None
     files["robif_mujoco.h"] = _env.get_template("mujoco/robif_mujoco.h.j2").render(**common)
@@ -262,7 +315,7 @@ def mujoco_project_files(
         mjcf_name=WORLD_FILE,
         includes=[],
         cycle_hooks=hooks,
-        fpk_fn=f"{prefix}_fpk" if f"src/{prefix}_fpk.c" in solver_files else "",
+        fpk_fn=f"{prefix}_fpk" if f"src/{prefix}_fpk.c" in solver_files and not full.is_floating else "",
         nbodies=max(1, len(model.bodies) - 1),
         **loop_context(Algorithm.loads(solver_files[f"ir/{prefix}_controller.ir.json"]), prefix, fold_params, model),
     )

@@ -153,12 +153,12 @@ def _joint(joint: Joint, name: str, q0: float) -> ET.Element:
     el.set("type", "hinge" if joint.type is JointType.REVOLUTE else "slide")
     el.set("axis", nums(joint.axis))
     lim = joint.limits
-    if lim.lower is not None and lim.upper is not None:
+    if joint.mimic is None and lim.lower is not None and lim.upper is not None:
         el.set("limited", "true")
         el.set("range", nums([lim.lower, lim.upper]))
     else:
         el.set("limited", "false")
-    if lim.effort is not None:
+    if joint.mimic is None and lim.effort is not None:
         el.set("actuatorfrclimited", "true")
         el.set("actuatorfrcrange", nums([-lim.effort, lim.effort]))
     if q0 != 0:
@@ -287,12 +287,19 @@ class _Builder:
                 child.insert(0, ET.Element("freejoint", {"name": self.prefix + j.name}))
                 out.append(child)
                 continue
-            qj = self.q[self.index[j.name]] if j.name in self.index else 0.0
+            qj = self.position(j)
             child = self.body(self.model.body(j.child), frame @ joint_motion(j, qj))
             if j.dof:
                 child.insert(0, _joint(j, self.prefix + j.name, qj))
             out.append(child)
         return out
+
+    def position(self, j: Joint) -> float:
+        """The joint's position in the pose the MJCF is written at (a mimic joint's from its master)."""
+        if j.mimic is not None:
+            master = self.q[self.index[j.mimic.joint]] if j.mimic.joint in self.index else 0.0
+            return j.mimic.multiplier * master + j.mimic.offset
+        return self.q[self.index[j.name]] if j.name in self.index else 0.0
 
     def body(self, body: Body, pose: np.ndarray) -> ET.Element:
         el = ET.Element("body", {"name": self.prefix + body.name})
@@ -383,22 +390,26 @@ def robot_mjcf_elements(
     meshes: MeshAssets | None = None,
     taken: Mapping[str, set[str]] | None = None,
     floating: bool = False,
+    mimic: bool = False,
 ) -> list[ET.Element]:
     """The robot's elements for the world body of a document that already uses the names ``taken``
     (:func:`document_names`), the naming rule applied (module doc): a massless root called ``world`` is
     merged (its geoms and child bodies, placed by ``mount``, go into the world body), and a body or geom
     whose name is taken is renamed ``<name>_2``, ``<name>_3``, ... Joint names never change.
 
-    ``floating``: accept a floating base (else refused, as mimic joints always are): its massless root is
+    ``mimic``: accept mimic joints (else refused): each is a MuJoCo joint of its own, written at its
+    master's position (``k q_m + c``), which the document ties to its master by :func:`mimic_equality`;
+    it has no range and no force range of its own (the coordinate's, its master's, are the limits).
+
+    ``floating``: accept a floating base (else refused): its massless root is
     merged and the base, then a top-level body, gets a ``<freejoint>`` of the floating joint's name, at
     ``mount · placement · base pose of q0``. MuJoCo's coordinates of a free joint differ from exsce's:
     ``qpos`` = position in the world, quaternion **w** x y z; ``qvel`` = linear velocity in the world
     frame, angular in the base frame (exsce: ``q`` quaternion x y z w, both velocities in the base frame).
     """
-    from exsce.model.floating import require_fixed_base
+    from exsce.model.floating import require_supported
 
-    if not (floating and model.is_floating and not model.mimic_joints()):
-        require_fixed_base(model, "the MJCF robot export")
+    require_supported(model, "the MJCF robot export", allow_mimic=mimic, allow_floating=floating)
     m = np.eye(4) if mount is None else np.asarray(mount, dtype=float)
     base, q = _floating_q0(model, q0) if model.is_floating else (None, check_q0(model, q0))
     build = _Builder(model, q, "", _geoms_for(model, None, geometry, meshes), base)
@@ -420,6 +431,45 @@ def robot_mjcf_elements(
             if g.get("name", "") in used_geoms:
                 g.set("name", _unique(g.get("name", ""), geom_names))
     return elements
+
+
+#: The mimic equality's solver parameters (MuJoCo's ``solref`` timeconst dampratio, ``solimp`` d0 dwidth
+#: width midpoint power): a time constant of 2 ms (twice the default 1 ms step, the least MuJoCo keeps
+#: stable) critically damped, and an impedance of 0.99-0.999 (the constraint takes 99-99.9 % of the
+#: force that would hold it exactly; MuJoCo's default is 0.9-0.95 over 20 ms): a stiff coupling.
+MIMIC_SOLREF = "0.002 1"
+MIMIC_SOLIMP = "0.99 0.999 0.001 0.5 2"
+
+
+def mimic_equality(model: RobotModel, q0: Sequence[float] | None = None) -> ET.Element | None:
+    """The ``<equality>`` of a model's mimic joints (``None`` without): per mimic joint ``j`` of master
+    ``m`` (``q_j = k q_m + c``) a ``<joint joint1="j" joint2="m">`` constraint. MuJoCo's joint equality
+    reads positions from their ``qpos0`` (the joints' ``ref``, the pose the MJCF is written at, ``q0``):
+    ``q_j - ref_j = a0 + a1 (q_m - ref_m)``, so ``polycoef`` is ``a0 = k ref_m + c - ref_j`` (0: the
+    written pose satisfies the relation) and ``a1 = k``; with refs 0 it is ``"c k 0 0 0"``."""
+    mimic = model.mimic_joints()
+    if not mimic:
+        return None
+    q = _floating_q0(model, q0)[1] if model.is_floating else check_q0(model, q0)
+    build = _Builder(model, q, "", lambda body, name, frame: [])
+    eq = ET.Element("equality")
+    for j in mimic:
+        assert j.mimic is not None
+        master = model.joint(j.mimic.joint)
+        a0 = j.mimic.multiplier * build.position(master) + j.mimic.offset - build.position(j)
+        ET.SubElement(
+            eq,
+            "joint",
+            {
+                "name": f"mimic_{j.name}",
+                "joint1": j.name,
+                "joint2": master.name,
+                "polycoef": nums([a0, j.mimic.multiplier, 0.0, 0.0, 0.0]),
+                "solref": MIMIC_SOLREF,
+                "solimp": MIMIC_SOLIMP,
+            },
+        )
+    return eq
 
 
 def indent_text(root: ET.Element) -> str:
@@ -445,13 +495,15 @@ def robot_mjcf_files(
     flags: Mapping[str, str] | None = None,
     geometry: RobotGeometry | None = None,
     floating: bool = False,
+    mimic: bool = False,
 ) -> MjcfFiles:
     """A full ``<mujoco>`` document: the robot (unprefixed names, the naming rule applied) on a ground plane,
     with its mesh files (``meshes/<model>/<name>.stl``) when ``geometry`` has meshes.
 
     ``flags``: attributes of ``<option><flag/>`` (e.g. ``{"contact": "disable", "constraint": "disable"}``).
     ``geometry``: the robot's URDF shapes; its problems (a mesh not found) are raised here.
-    ``floating``: accept a floating base (:func:`robot_mjcf_elements`).
+    ``floating``, ``mimic``: accept a floating base, mimic joints (:func:`robot_mjcf_elements`; the mimic
+    joints' ``<equality>`` is :func:`mimic_equality`).
     """
     if geometry is not None:
         geometry.require()
@@ -484,8 +536,12 @@ def robot_mjcf_files(
             meshes=meshes,
             taken=document_names(root),
             floating=floating,
+            mimic=mimic,
         )
     )
+    equality = mimic_equality(model, q0)
+    if equality is not None:
+        root.append(equality)
     asset.extend(meshes.elements())
     if not len(asset):
         root.remove(asset)
