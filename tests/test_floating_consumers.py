@@ -39,27 +39,27 @@ def run_cli(capsys: pytest.CaptureFixture[str], *args: object) -> tuple[int, str
     return code, out, err
 
 
-@pytest.mark.parametrize("target", ["kinova_gen3", "mujoco"])
+@pytest.mark.parametrize("target", ["kinova_gen3"])
 def test_targets_refuse_a_floating_base(target: str, floating: Path, tmp_path: Path, capsys) -> None:
     out_dir = tmp_path / "out"
     code, out, err = run_cli(capsys, "--target", target, "--urdf", floating, "-o", out_dir, "-q")
     assert code == 2 and out == "" and "Traceback" not in err
     assert (
         f"floating.urdf: joint 'float': the {target} target does not support a floating base: use a fixed-base "
-        "model (no floating root joint, no --floating-base); the sim target (controllers gravity, pd, zero), the "
-        "print target and the library (generate_sources) support them" in err
+        "model (no floating root joint, no --floating-base); the sim and mujoco targets (controllers gravity, pd, "
+        "zero), the print target and the library (generate_sources) support them" in err
     ), err
     assert not out_dir.exists()
 
 
-@pytest.mark.parametrize("target", ["kinova_gen3", "mujoco"])
+@pytest.mark.parametrize("target", ["kinova_gen3"])
 def test_targets_refuse_mimic_joints(target: str, mimic: Path, tmp_path: Path, capsys) -> None:
     out_dir = tmp_path / "out"
     code, out, err = run_cli(capsys, "--target", target, "--urdf", mimic, "-o", out_dir, "-q")
     assert code == 2 and out == ""
     assert f"mimic.urdf: joint 'j2': the {target} target does not support mimic joints (it mimics 'j1'): " in err
     assert "give --mimic independent" in err
-    assert "the sim target (controllers gravity, pd, zero), the print target and the library" in err
+    assert "the sim and mujoco targets (controllers gravity, pd, zero), the print target and the library" in err
     assert not out_dir.exists()
 
 
@@ -75,10 +75,19 @@ def test_sim_takes_a_floating_base(floating: Path, tmp_path: Path, capsys) -> No
     assert code == 0, err
 
 
-def test_floating_base_option_is_refused_by_mujoco(tmp_path: Path, capsys) -> None:
+@pytest.mark.parametrize("model", ["floating", "mimic"])
+def test_mujoco_takes_mimic_joints_and_a_floating_base(model: str, request, tmp_path: Path, capsys) -> None:
+    """The mujoco target runs them (tests/test_mujoco_mimic_floating.py runs them)."""
+    path = request.getfixturevalue(model)
+    code, out, err = run_cli(capsys, "--target", "mujoco", "--urdf", path, "-o", tmp_path / "out", "-q")
+    assert code == 0, err
+    assert ("2 joints on a floating base, nv 8" if model == "floating" else "(2 DoF,") in out
+
+
+def test_floating_base_option_is_refused_by_kinova_gen3(tmp_path: Path, capsys) -> None:
     """The embedded model with --floating-base: the message places the problem in the embedded model."""
-    code, _out, err = run_cli(capsys, "--target", "mujoco", "--floating-base", "-o", tmp_path / "out", "-q")
-    assert code == 2 and "kinova-gen3-7dof.json: joint 'root_joint': the mujoco target does not support" in err
+    code, _out, err = run_cli(capsys, "--target", "kinova_gen3", "--floating-base", "-o", tmp_path / "out", "-q")
+    assert code == 2 and "kinova-gen3-7dof.json: joint 'root_joint': the kinova_gen3 target does not support" in err
 
 
 def test_unrolled_synthesis_raises_a_usage_error(floating: Path, mimic: Path) -> None:
@@ -100,7 +109,6 @@ def test_unrolled_synthesis_raises_a_usage_error(floating: Path, mimic: Path) ->
 
 def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: Path) -> None:
     from exsce.codegen.kinova_gen3 import generate_kinova_gen3_project
-    from exsce.codegen.mujoco import mujoco_project_files
     from exsce.env.world.mjcf_robot import robot_mjcf_body, robot_mjcf_document
     from exsce.model.rigid_body import Dynamics
     from exsce.synth.controllers import synthesize_controller
@@ -111,7 +119,6 @@ def test_controllers_and_exports_refuse(floating: Path, mimic: Path, tmp_path: P
         for consumer, call in (
             (f"the controller '{pd}'", lambda m=model, c=pd: synthesize_controller(m, c)),
             ("the kinova_gen3 target", lambda m=model: generate_kinova_gen3_project(m, tmp_path / "gen3")),
-            ("the mujoco target", lambda m=model: mujoco_project_files(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_body(m)),
             ("the MJCF robot export", lambda m=model: robot_mjcf_document(m)),
             ("the numpy reference dynamics (default controller gains, trajectories)", lambda m=model: Dynamics(m)),

@@ -301,14 +301,14 @@ def test_cartesian_controllers_refuse_mimic(tmp_path, capsys, controller) -> Non
     assert not out.exists()
 
 
-@pytest.mark.parametrize("target", ["mujoco", "kinova_gen3"])
+@pytest.mark.parametrize("target", ["kinova_gen3"])
 def test_other_targets_still_refuse_mimic(tmp_path, capsys, target) -> None:
     (tmp_path / "g.urdf").write_text(GRIPPER_URDF)
     out = tmp_path / "out"
     assert main(["generate", "--target", target, "--urdf", str(tmp_path / "g.urdf"), "-o", str(out)]) == 2
     err = capsys.readouterr().err
     assert f"joint 'finger_b': the {target} target does not support mimic joints" in err
-    assert "the sim target (controllers gravity, pd, zero), the print target and the library" in err
+    assert "the sim and mujoco targets (controllers gravity, pd, zero), the print target and the library" in err
     assert not out.exists()
 
 

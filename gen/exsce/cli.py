@@ -351,8 +351,9 @@ def _generate_mujoco(
     )
     paths = write_tree(out, files)
     m = world.model
+    dofs = f"{m.dof - 6} joints on a floating base, nv {m.nv}" if m.is_floating else f"{m.dof} DoF"
     print(
-        f"generated {len(paths)} files for {m.name} ({m.dof} DoF, controller {controller}, target mujoco, "
+        f"generated {len(paths)} files for {m.name} ({dofs}, controller {controller}, target mujoco, "
         f"world: {world.source}) in {out}"
     )
     print("next:")
