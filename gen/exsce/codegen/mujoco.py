@@ -212,6 +212,7 @@ def robif_mimic_context(model: RobotModel) -> dict[str, Any]:
     index = {j.name: k for k, j in enumerate(model.movable_joints())}
     return {
         "nmimic": len(mimic),
+        "mimic_list": [j.name for j in mimic],
         "mimic_names": ", ".join(f'"{j.name}"' for j in mimic),
         "mimic_master": ", ".join(str(index[j.mimic.joint]) for j in mimic if j.mimic),
         "mimic_k": _c_list([j.mimic.multiplier for j in mimic if j.mimic]),
