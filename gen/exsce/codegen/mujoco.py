@@ -22,6 +22,11 @@ at generation (:func:`exsce.env.world.mjcf_compile.compile_mjcf`, MuJoCo's messa
 must load and have each of the robot's joints by name (hinge for revolute, slide for prismatic). The
 controller's gravity is the MJCF's gravity seen in the robot's base frame (the mount applied), its step
 the MJCF's timestep.
+
+Mimic joints and a floating base (the robot alone or ``mjcf``; targets/mujoco/README.md): the loop runs on
+the coordinates (:func:`exsce.model.floating.joints_view`, the masters), a mimic joint is a MuJoCo joint
+held by the MJCF's ``<equality>`` and gets no command, the free joint's state is converted to exsce's
+convention in the robot interface.
 """
 
 from __future__ import annotations
