@@ -112,6 +112,7 @@ def builds(tmp_path_factory) -> dict[str, Path]:
         "float-mujoco-zero": build(root / "float", root / "biped.urdf", "mujoco", "zero", *fl),
         "float-sim-zero": build(root / "float", root / "biped.urdf", "sim", "zero", *fl),
         "float-mujoco-gravity": build(root / "float", root / "biped.urdf", "mujoco", "gravity", *fl),
+        "float-mujoco-pd": build(root / "float", root / "biped.urdf", "mujoco", "pd", *fl),
     }
 
 
@@ -213,6 +214,18 @@ def test_floating_gravity_compensation_in_free_fall_keeps_the_joints_still(build
     assert summary["result"] == "ok" and summary["contacts"] == 0
     assert np.max(np.abs(cols(mj, LEGS, "q_") - [0.3, -0.5, 0.2, 0.4])) < 1e-9
     assert abs((20.0 - mj["base_z"][-1]) - 0.5 * 9.81 * 1.001) < 1e-6
+
+
+def test_floating_pd_reaches_a_joint_goal_in_free_fall(builds) -> None:
+    """The joint PD on the legs of the falling biped (the base unactuated): the goal is reached (within the
+    default 1e-3) and the base turns only by the legs' reaction (angular momentum conserved from rest)."""
+    goal = [0.5, -0.5, 0.3, 0.6]
+    summary, mj = run(
+        builds["float-mujoco-pd"], "--duration", "2", "--base-q0", HIGH, "--target", ",".join(map(str, goal))
+    )
+    assert summary["result"] == "ok" and summary["contacts"] == 0
+    assert np.max(np.abs(np.array(summary["q_final"]) - goal)) < 1e-3
+    assert np.max(np.abs(cols(mj, TWIST[3:]))) > 1e-3  # the legs' motion turns the base: it is not held
 
 
 def test_floating_zero_torque_lands_on_the_floor(builds) -> None:
