@@ -142,18 +142,19 @@ def _world_with(tmp_path: Path, urdf: Path) -> Path:
     return path
 
 
-def test_env_world_refuses_a_floating_robot(floating: Path, tmp_path: Path, capsys) -> None:
-    """The world loads (its robot is floating), its consumers refuse it naming the world file's key."""
+def test_env_world_exports_a_floating_robot_that_mujoco_runs_only_alone(floating: Path, tmp_path: Path, capsys) -> None:
+    """The world loads (its robot is floating) and exports it as a free body; the mujoco target refuses the
+    world (floating robots run alone or from --mjcf), naming the world file, writing nothing."""
     from exsce.env.cli import main as env_main
     from exsce.env.world import load_world
 
     world = _world_with(tmp_path, floating)
     assert load_world(world).robot.is_floating
-    refused = f"{world}: robot.model.urdf: the MJCF robot export does not support a floating base (joint 'float'"
-    assert env_main(["world", str(world), "-o", str(tmp_path / "out")]) == 2
-    assert refused in capsys.readouterr().err and not (tmp_path / "out").exists()
-    code, _out, err_text = run_cli(capsys, "--target", "mujoco", "--world", world, "-o", tmp_path / "out", "-q")
-    assert code == 2 and refused in err_text and not (tmp_path / "out").exists()
+    assert env_main(["world", str(world), "-o", str(tmp_path / "out")]) == 0
+    assert "<freejoint" in next((tmp_path / "out" / "mujoco").glob("*.xml")).read_text()
+    code, _out, err_text = run_cli(capsys, "--target", "mujoco", "--world", world, "-o", tmp_path / "gen", "-q")
+    assert code == 2 and f"{world}: the mujoco target runs a floating-base robot alone" in err_text
+    assert not (tmp_path / "gen").exists()
 
 
 def test_mimic_independent_is_accepted_by_sim(mimic: Path, tmp_path: Path, capsys) -> None:

@@ -215,34 +215,48 @@ def test_a_chosen_root_is_the_root_of_the_exported_robot(folder: Path) -> None:
     assert np.allclose(chosen.robot_mount, default.robot_mount)
 
 
-def test_a_mimic_robot_is_refused_by_the_export_naming_the_world_key(folder: Path, capsys: Any) -> None:
+def test_a_mimic_robot_exports_with_its_equality_and_runs_on_mujoco_from_the_world(folder: Path, capsys: Any) -> None:
+    """A world's mimic joint is its own MuJoCo joint tied to its master by a joint equality (MuJoCo compiles
+    it); exsce-gen's mujoco target runs the world; --mimic independent gives each its own coordinate."""
+    mujoco = pytest.importorskip("mujoco")
     path = world_file(folder, {"urdf": "mimic.urdf"})
-    exits_2(folder, path)
-    err = capsys.readouterr().err
-    assert f"{path}: robot.mimic: the MJCF robot export does not support mimic joints (robot tiny: 'j3' mimics" in err
-    assert 'set "mimic": "independent"' in err and "--mimic" not in err and "Traceback" not in err
-    from exsce.cli import main as gen_main  # exsce-gen's mujoco target on the world: the same key, no option
+    assert env_main(["world", str(path), "-o", str(folder / "out")]) == 0, capsys.readouterr().err
+    m = mujoco.MjModel.from_xml_path(str(folder / "out" / "mujoco" / "opts.xml"))
+    assert m.neq == 1 and m.eq_type[0] == mujoco.mjtEq.mjEQ_JOINT
+    ends = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(i)) for i in (m.eq_obj1id[0], m.eq_obj2id[0])}
+    assert "j3" in ends and len(ends) == 2
+    from exsce.cli import main as gen_main
 
+    assert gen_main(["--target", "mujoco", "--world", str(path), "-o", str(folder / "gen"), "-q"]) == 0
+    assert (folder / "gen" / "CMakeLists.txt").is_file()
+    assert env_main(["world", str(path), "-o", str(folder / "ind"), "--mimic", "independent"]) == 0
+    assert mujoco.MjModel.from_xml_path(str(folder / "ind" / "mujoco" / "opts.xml")).neq == 0
+
+
+def test_a_floating_base_exports_as_a_free_joint_and_mujoco_names_the_world_it_cannot_run(
+    folder: Path, capsys: Any
+) -> None:
+    """A world's floating robot is a free body in the MJCF; the mujoco target runs floating robots alone or
+    from --mjcf only: from a world file, exit 2 naming the file, nothing written."""
+    mujoco = pytest.importorskip("mujoco")
+    path = world_file(folder, {"urdf": "tiny.urdf", "floating_base": True})
+    assert env_main(["world", str(path), "-o", str(folder / "out")]) == 0, capsys.readouterr().err
+    m = mujoco.MjModel.from_xml_path(str(folder / "out" / "mujoco" / "opts.xml"))
+    assert list(m.jnt_type).count(mujoco.mjtJoint.mjJNT_FREE) == 1
+    from exsce.cli import main as gen_main
+
+    capsys.readouterr()
     assert gen_main(["--target", "mujoco", "--world", str(path), "-o", str(folder / "gen"), "-q"]) == 2
     err = capsys.readouterr().err
-    assert f"{path}: robot.mimic: the MJCF robot export does not support mimic joints" in err and "--mimic" not in err
+    assert f"{path}: the mujoco target runs a floating-base robot alone or from --mjcf" in err, err
     assert not (folder / "gen").exists()
-    assert env_main(["world", str(path), "-o", str(folder / "out"), "--mimic", "independent"]) == 0
-    pytest.importorskip("mujoco").MjModel.from_xml_path(str(folder / "out" / "mujoco" / "opts.xml"))
-
-
-def test_a_floating_base_is_refused_by_the_export_naming_the_key_or_the_option(folder: Path, capsys: Any) -> None:
-    path = world_file(folder, {"urdf": "tiny.urdf", "floating_base": True})
-    exits_2(folder, path)
-    err = capsys.readouterr().err
-    assert f"{path}: robot.floating_base: the MJCF robot export does not support a floating base" in err
-    assert 'drop "floating_base"' in err
-    assert env_main(["world", str(path), "-o", str(folder / "out"), "--no-floating-base"]) == 0
-    path = world_file(folder, {"urdf": "tiny.urdf"}, "plain.world.json")
-    assert env_main(["world", str(path), "-o", str(folder / "out2"), "--floating-base"]) == 2
-    err = capsys.readouterr().err
-    assert f"{path}: robot.floating_base (--floating-base): the MJCF robot export does not support" in err
-    assert "drop --floating-base" in err and not (folder / "out2").exists()
+    plain = world_file(folder, {"urdf": "tiny.urdf"}, "plain.world.json")
+    assert env_main(["world", str(plain), "-o", str(folder / "out2"), "--floating-base"]) == 0
+    m2 = mujoco.MjModel.from_xml_path(str(folder / "out2" / "mujoco" / "opts.xml"))
+    assert list(m2.jnt_type).count(mujoco.mjtJoint.mjJNT_FREE) == 1
+    assert env_main(["world", str(path), "-o", str(folder / "out3"), "--no-floating-base"]) == 0
+    m3 = mujoco.MjModel.from_xml_path(str(folder / "out3" / "mujoco" / "opts.xml"))
+    assert mujoco.mjtJoint.mjJNT_FREE not in list(m3.jnt_type)
 
 
 def test_the_command_line_overrides_the_entry(folder: Path, capsys: Any) -> None:

@@ -257,6 +257,11 @@ def mujoco_project_files(
     require_supported(model, "the mujoco target", allow_mimic=True, allow_floating=True)
     opts = options or MujocoOptions()
     w = load_world_mjcf(model, world=world, mjcf=mjcf, geometry=geometry)
+    if world is not None and w.model.is_floating:  # its base pose would have to come from the world's mount
+        raise UsageError(
+            f"{world}: the mujoco target runs a floating-base robot alone or from --mjcf, not yet from a world "
+            "file (exsce-env world exports it; drop \"floating_base\" to run it here)"
+        )
     model = w.model
     compiled = check_world(w)
     full = model  # the simulated robot (a floating base, mimic joints); the loop sees its coordinates:

@@ -30,6 +30,7 @@ from exsce.env.world.mjcf_robot import (
     document_names,
     indent_text,
     mesh_geoms,
+    mimic_equality,
     num,
     nums,
     quat,
@@ -140,8 +141,13 @@ def world_mjcf_files(world: World) -> MjcfFiles:
         geometry=geometry,
         meshes=meshes,
         taken=document_names(root),
+        floating=world.robot.is_floating,
+        mimic=bool(world.robot.mimic_joints()),
     )
     body.extend(robot)
+    equality = mimic_equality(world.robot, world.robot_q0)
+    if equality is not None:
+        root.append(equality)
     asset.extend(meshes.elements())
     return MjcfFiles(indent_text(root), dict(meshes.files))
 
