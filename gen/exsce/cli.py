@@ -207,7 +207,8 @@ CONTROLLER_OPTIONS = (
 SIM_ONLY = ("duration", "step", "q0", "qd0", "log")
 #: Who takes mimic joints and floating bases (the hint of the other targets' refusal).
 SIM_SUPPORTED_BY = (
-    "the sim target (controllers gravity, pd, zero), the print target and the library (generate_sources) support them"
+    "the sim and mujoco targets (controllers gravity, pd, zero), the print target and the library "
+    "(generate_sources) support them"
 )
 
 
@@ -268,8 +269,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
         require_supported(
             m,
             f"the {args.target} target",
-            allow_mimic=args.target == "sim",
-            allow_floating=args.target == "sim",
+            allow_mimic=args.target in ("sim", "mujoco"),
+            allow_floating=args.target in ("sim", "mujoco"),
             supported_by=SIM_SUPPORTED_BY,
         )
     controller = args.controller or "gravity"
@@ -363,8 +364,9 @@ def _generate_mujoco(
     )
     paths = write_tree(out, files)
     m = world.model
+    dofs = f"{m.dof - 6} joints on a floating base, nv {m.nv}" if m.is_floating else f"{m.dof} DoF"
     print(
-        f"generated {len(paths)} files for {m.name} ({m.dof} DoF, controller {controller}, target mujoco, "
+        f"generated {len(paths)} files for {m.name} ({dofs}, controller {controller}, target mujoco, "
         f"world: {world.source}) in {out}"
     )
     print("next:")
