@@ -260,7 +260,7 @@ def mujoco_project_files(
     if world is not None and w.model.is_floating:  # its base pose would have to come from the world's mount
         raise UsageError(
             f"{world}: the mujoco target runs a floating-base robot alone or from --mjcf, not yet from a world "
-            "file (exsce-env world exports it; drop \"floating_base\" to run it here)"
+            'file (exsce-env world exports it; drop "floating_base" to run it here)'
         )
     model = w.model
     compiled = check_world(w)
