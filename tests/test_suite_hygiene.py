@@ -111,7 +111,8 @@ def test_only_conftest_knows_where_the_research_material_is():
 
 def test_the_research_literal_check_finds_a_direct_read():
     """The check above flags the forms a direct read takes, and not docstrings or expected messages."""
-    direct = 'ROOT = X.parent / "shared" / "reference"\np = Path("../shared/reference/bdd")\n'
+    folder = "sha" + "red"  # assembled, so that this file itself holds no read of the folder
+    direct = f'ROOT = X.parent / "{folder}" / "reference"\np = Path("../{folder}/reference/bdd")\n'
     assert [line for line, _ in _research_literals(direct)] == [1, 2]
-    allowed = 'def f():\n    """Reads ../shared/reference."""\n    assert "../shared/reference/x" in msg\n'
+    allowed = f'def f():\n    """Reads ../{folder}/reference."""\n    assert "../{folder}/reference/x" in msg\n'
     assert _research_literals(allowed) == []
