@@ -265,10 +265,9 @@ def test_missing_package_mesh_is_exit_2_naming_link_and_path_only_where_geometry
 
 def _tiny_world(tiny, tmp_path: Path, name: str = "tiny-two"):
     urdf, pkgs = tiny
-    path = _world_file(tmp_path, name, {"model": {"urdf": str(urdf)}, "frame": "a", "pose": {"xyz": [0, 0, 0.5]}})
-    world = load_world(path)
-    # the world file's robot.package_path key is read by world.py; here the loaded geometry is given directly
-    world.robot_geometry = load_model(urdf=urdf, package_path=[pkgs]).geometry  # type: ignore[attr-defined]
+    robot = {"urdf": str(urdf), "package_path": [str(pkgs)], "frame": "a", "pose": {"xyz": [0, 0, 0.5]}}
+    world = load_world(_world_file(tmp_path, name, robot))
+    assert world.robot_geometry is not None and world.package_path == (Path(pkgs),)
     return world
 
 

@@ -480,9 +480,8 @@ def test_a_robot_with_urdf_geometry_gets_its_shapes_and_the_mjcf_meshes(sdf_chec
     monkeypatch.setenv("ROS_PACKAGE_PATH", str(urdf.parents[4]))
     path = _urdf_world(tmp_path, urdf, [0.1, -0.5, 0.7, 0.0, 0.2, 0.3])
     world = load_world(path)
-    geometry = load_model(urdf=urdf).geometry
+    geometry = world.robot_geometry  # read with the world
     assert geometry is not None and geometry.of("shoulder_link")
-    world.robot_geometry = geometry  # type: ignore[attr-defined]  # (a world file's robot gets it from world.py)
     out = tmp_path / "out"
     write_world(world, out)
     world_file = out / "gazebo" / "worlds" / "ur5-world.world"

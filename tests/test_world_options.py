@@ -18,7 +18,6 @@ import pytest
 
 from exsce.env.cli import main as env_main
 from exsce.env.world import load_world, world_mjcf
-from exsce.env.world import robot_entry as entry_module
 from exsce.errors import ExsceError
 
 DATA = Path(__file__).parent / "data" / "world"
@@ -181,25 +180,6 @@ def test_mimic_and_floating_base_reach_the_model(folder: Path) -> None:
     assert "robot.q0: root_joint: the quaternion (x y z w) has length 0, not 1" in problems(bad)
 
 
-def test_package_path_goes_to_the_loader_only_when_it_takes_it(folder: Path, monkeypatch: Any) -> None:
-    seen: list[Any] = []
-    real = entry_module.load_model
-
-    def with_package_path(*args: Any, package_path: Any = None, **kw: Any) -> Any:
-        seen.append(package_path)
-        return real(*args, **kw)
-
-    monkeypatch.setattr(entry_module, "load_model", with_package_path)
-    entry_module._package_path_accepted.cache_clear()
-    try:
-        load_world(world_file(folder, {"urdf": "tiny.urdf", "package_path": ["meshes"]}))
-    finally:
-        entry_module._package_path_accepted.cache_clear()
-    assert seen == [[(folder / "meshes").resolve()]]
-    monkeypatch.setattr(entry_module, "load_model", real)
-    assert entry_module._package_path_accepted() == ("package_path" in __import__("inspect").signature(real).parameters)
-
-
 # --- the export: the chosen root, and the refusals that name the key ------------------------------------------------
 
 
@@ -318,6 +298,7 @@ def test_package_path_finds_the_urdfs_meshes_for_the_export(folder: Path, capsys
     monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
     _mesh_robot(folder)
     path = world_file(folder, {"urdf": "meshbot.urdf", "package_path": ["pkgs"]})
+    assert load_world(path).package_path == ((folder / "pkgs").resolve(),)  # the objects' meshes search it too
     out = folder / "out"
     assert env_main(["world", str(path), "-o", str(out)]) == 0
     assert (out / "mujoco" / "meshes" / "opts" / "base.stl").is_file()

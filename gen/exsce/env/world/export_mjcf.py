@@ -41,7 +41,7 @@ from exsce.env.world.objects import Shape
 from exsce.env.world.world import Instance, World
 from exsce.errors import ModelError, Problem
 from exsce.model.index import Body
-from exsce.model.link_geometry import RobotGeometry, package_search_path, resolve_mesh
+from exsce.model.link_geometry import package_search_path, resolve_mesh
 
 _RGBA = "0.7 0.55 0.3 1"
 
@@ -102,18 +102,12 @@ def _instance_body(inst: Instance, meshes: MeshAssets, search: tuple[Path, ...])
     return robot_mjcf_body(inst.object.model, mount=inst.pose, q0=inst.q0, prefix=f"{inst.name}/", geoms=geoms)
 
 
-def world_robot_geometry(world: World) -> RobotGeometry | None:
-    """The robot's URDF shapes the world carries (``World.robot_geometry``), if any."""
-    geometry = getattr(world, "robot_geometry", None)
-    return geometry if isinstance(geometry, RobotGeometry) else None
-
-
 def world_mjcf_files(world: World) -> MjcfFiles:
     """The MJCF text of the world (deterministic) and its mesh files (relative to the XML's folder).
 
     Geometry problems (a robot or object mesh not found or unreadable) raise :class:`ModelError`.
     """
-    geometry = world_robot_geometry(world)
+    geometry = world.robot_geometry
     if geometry is not None:
         geometry.require()
     root = ET.fromstring(mjcf_text(world.geometry))
@@ -130,7 +124,7 @@ def world_mjcf_files(world: World) -> MjcfFiles:
     body = root.find("worldbody")
     asset = root.find("asset")
     assert body is not None and asset is not None
-    search = package_search_path(getattr(world, "package_path", ()) or ())
+    search = package_search_path(world.package_path)
     meshes = MeshAssets(f"meshes/{world.name}", document_names(root).get("mesh", set()))
     for inst in world.instances:
         body.append(_instance_body(inst, meshes, search))

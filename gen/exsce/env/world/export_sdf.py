@@ -41,7 +41,6 @@ from pathlib import Path
 import numpy as np
 
 from exsce.env.outputs.worlds import SDF_VERSION
-from exsce.env.world.export_mjcf import world_robot_geometry
 from exsce.env.world.mjcf_meshes import MeshAssets
 from exsce.env.world.mjcf_robot import (
     LINK_RADIUS,
@@ -359,7 +358,7 @@ def robot_model_sdf(world: World, meshes: SdfMeshes) -> ET.Element:
     (``World.robot_geometry``, meshes through ``meshes``), else the capsules of
     :mod:`exsce.env.world.robot_shapes`."""
     robot = world.robot
-    geometry = world_robot_geometry(world)
+    geometry = world.robot_geometry
     shaped = {b.name for b in robot.bodies if geometry is not None and geometry.of(b.name)}
     paths: dict[tuple[str, str], tuple[Path, str, str]] = {}
     shapes: list[Shape] = []
@@ -389,11 +388,11 @@ def robot_model_sdf(world: World, meshes: SdfMeshes) -> ET.Element:
 def world_sdf_files(world: World) -> tuple[str, dict[str, str | bytes]]:
     """The Gazebo SDF 1.7 world text (deterministic) and its mesh files (paths relative to the output
     folder: ``gazebo/models/<world>-meshes/meshes/*.stl``). A mesh not found raises :class:`ModelError`."""
-    geometry = world_robot_geometry(world)
+    geometry = world.robot_geometry
     if geometry is not None:
         geometry.require()
     meshes = SdfMeshes(f"{world.name}-meshes")
-    search = package_search_path(getattr(world, "package_path", ()) or ())
+    search = package_search_path(world.package_path)
     sdf = ET.Element("sdf", {"version": SDF_VERSION})
     w = ET.SubElement(sdf, "world", {"name": world.name})
     ET.SubElement(w, "gravity").text = "0 0 -9.81"

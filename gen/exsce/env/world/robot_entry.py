@@ -13,7 +13,6 @@ option too.
 from __future__ import annotations
 
 import copy
-import inspect
 import json
 import math
 from collections.abc import Mapping
@@ -27,6 +26,7 @@ from exsce.errors import ExsceError, Problem
 from exsce.inputs import Checker
 from exsce.model.api import MIMIC_MODES, load_model
 from exsce.model.index import JointType, RobotModel
+from exsce.model.link_geometry import RobotGeometry
 
 #: The keys of the loader's options, with their defaults (as :func:`exsce.model.api.load_model` has them).
 LOADER_KEYS: dict[str, Any] = {
@@ -56,7 +56,7 @@ class RobotEntry:
     end_frame: str | None = None
     overridden: tuple[str, ...] = ()  # keys the command line set
     source: str = "robot.model"  # the key that names the model: robot.model, robot.urdf or robot.model.urdf
-    geometry: Any = None  # a URDF's link shapes (exsce.model.link_geometry.RobotGeometry), None for JSON-LD
+    geometry: RobotGeometry | None = None  # a URDF's link shapes, None for JSON-LD
 
     @property
     def urdf(self) -> bool:
@@ -216,15 +216,9 @@ def _frames(model: RobotModel, shown: int = 8) -> str:
     return "frames: " + ", ".join(names[:shown]) + more
 
 
-@cache
-def _package_path_accepted() -> bool:
-    """Whether :func:`~exsce.model.api.load_model` takes ``package_path`` (URDF ``package://`` meshes)."""
-    return "package_path" in inspect.signature(load_model).parameters
-
-
 def _load(
     c: Checker, base: Path, files: list[str], urdf: str | None, options: dict[str, Any]
-) -> tuple[RobotModel, Any] | None:
+) -> tuple[RobotModel, RobotGeometry | None] | None:
     """(the model, its URDF link shapes or None), or None with the loader's problems in ``c``."""
     kwargs: dict[str, Any] = {
         "root": options["root"],
@@ -235,7 +229,7 @@ def _load(
         "allow_nonphysical_inertia": options["allow_nonphysical_inertia"],
         "strict": options["strict"],
     }
-    if options["package_path"] is not None and _package_path_accepted():
+    if options["package_path"] is not None:
         kwargs["package_path"] = options["package_path"]
     if options["planar_base"]:
         kwargs["planar_base"] = True
@@ -243,7 +237,7 @@ def _load(
     try:
         if urdf is not None:
             result = load_model(urdf=(base / urdf).resolve(), **kwargs)
-            return result.model, getattr(result, "geometry", None)
+            return result.model, result.geometry
         if not files and defaults:
             return _default_robot(), None
         return load_model([(base / f).resolve() for f in files], **kwargs).model, None

@@ -40,6 +40,7 @@ from exsce.env.world.robot_entry import RobotEntry, read_q0, read_robot
 from exsce.errors import ExsceError, ModelError, Problem, UsageError
 from exsce.inputs import Checker, read_json
 from exsce.model.index import RobotModel
+from exsce.model.link_geometry import RobotGeometry
 from exsce.output import name_problem
 
 #: Overlap (m² in plan, m in height) below which two solids only touch.
@@ -76,8 +77,14 @@ class World:
     robot_files: list[str] = field(default_factory=list)
     #: the checked robot entry (loader options, end frame); None for a World built in code
     robot_entry: RobotEntry | None = None
-    #: a URDF robot's link shapes and meshes (exsce.model.link_geometry.RobotGeometry; the MJCF export's), or None
-    robot_geometry: Any = None
+    #: a URDF robot's link shapes and meshes (what the MJCF and SDF exports draw), or None
+    robot_geometry: RobotGeometry | None = None
+
+    @property
+    def package_path(self) -> tuple[Path, ...]:
+        """The robot entry's ``package_path`` folders (``package://`` meshes of the robot and the objects)."""
+        folders = self.robot_entry.options.get("package_path") if self.robot_entry is not None else None
+        return tuple(Path(f) for f in folders or ())
 
     @property
     def robot_end_frame(self) -> str | None:
