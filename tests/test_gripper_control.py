@@ -381,6 +381,35 @@ def test_mujoco_closing_on_air_is_never_detected_and_reaches_zero(mj) -> None:
     assert np.all(np.abs(log["grip_force"]) <= 60.0) and result["contacts"] == 0
 
 
+def _gripper_motor(exe: Path, name: str, gear: str | None) -> Path:
+    """The project's world with its gripper motor's gear changed, or (``None``) without the motor."""
+    tree = ET.parse(exe.parents[1] / "world.xml")
+    actuator = tree.getroot().find("actuator")
+    assert actuator is not None
+    motor = actuator.find("motor[@name='exsce_gripper']")
+    assert motor is not None and motor.get("gear") == "1"
+    if gear is None:
+        tree.getroot().remove(actuator)
+    else:
+        motor.set("gear", gear)
+    path = exe.parent / name
+    tree.write(path)
+    return path
+
+
+def test_mujoco_drives_the_finger_through_the_gripper_motor_and_refuses_a_geared_one(mj) -> None:
+    """Closing on air through the motor and, the motor removed, through qfrc_applied: the same physics."""
+    base = _gripper_motor(mj, "motor.xml", "1")
+    bare = _gripper_motor(mj, "bare.xml", None)
+    _, by_motor, _ = run(mj, "--mjcf", str(base), "--gripper", "0,0.075,60", duration=0.3)
+    _, by_force, _ = run(mj, "--mjcf", str(bare), "--gripper", "0,0.075,60", duration=0.3)
+    assert by_motor["grip_q"][-1] < OPEN - 0.02
+    np.testing.assert_allclose(by_motor["grip_q"], by_force["grip_q"], rtol=0, atol=1e-12)
+    geared = _gripper_motor(mj, "geared.xml", "2")
+    _, _, err = run(mj, "--mjcf", str(geared), "--gripper", "0", duration=0.1, expect=1)
+    assert f"{geared}: actuator 'exsce_gripper' is not a gear-1 motor on a joint of the robot" in err
+
+
 def test_mujoco_logs_a_free_box_as_mujoco_moves_it(mj) -> None:
     """The pads close on a free box on a table: its objpose columns are MuJoCo's own qpos, replayed from the
     logged commands (qfrc_applied on the coordinates) with the mujoco Python API; its contacts with the

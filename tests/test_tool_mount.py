@@ -402,6 +402,23 @@ def test_the_mjcf_has_box_pads_slide_fingers_and_the_mimic_equality(mj) -> None:
     assert mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_EQUALITY, 0) == "mimic_right_finger_joint"
 
 
+def test_the_gripper_motor_applies_its_control_as_the_finger_force_up_to_the_bound(mj, gripper_world) -> None:
+    mujoco, m = mj
+    spec = gripper_world.gripper
+    a = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "exsce_gripper")
+    assert m.nu == 1 and a == 0
+    finger = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "left_finger_joint")
+    assert m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a][0] == finger
+    np.testing.assert_array_equal(m.actuator_ctrlrange[a], [-spec.max_force, spec.max_force])
+    d = mujoco.MjData(m)
+    dof = m.jnt_dofadr[finger]
+    for ctrl, force in [(-0.999 * spec.max_force, -0.999 * spec.max_force), (-1.001 * spec.max_force, -spec.max_force)]:
+        d.ctrl[a] = ctrl
+        mujoco.mj_forward(m, d)
+        assert d.qfrc_actuator[dof] == pytest.approx(force, rel=1e-12)
+        assert np.count_nonzero(d.qfrc_actuator) == 1
+
+
 def _qpos_index(mujoco, m, names: list[str]) -> list[int]:
     return [int(m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)]) for n in names]
 

@@ -72,6 +72,8 @@ PAD_FRICTION = 1.0
 #: Contact priorities: a free object's own surface decides its contacts (with pads, tables, floors); a pad's
 #: decides its contacts with everything else (a handle, a table); the rest keeps MuJoCo's rule (priority 0).
 FREE_PRIORITY, PAD_PRIORITY = 2, 1
+#: The name of the gripper's actuator (targets/mujoco and the HIL mock find it by this name).
+GRIPPER_ACTUATOR = "exsce_gripper"
 
 
 def friction_text(sliding: float) -> str:
@@ -222,8 +224,34 @@ def world_mjcf_files(world: World) -> MjcfFiles:
     equality = mimic_equality(world.robot, world.robot_q0)
     if equality is not None:
         root.append(equality)
+    actuator = gripper_actuator(world)
+    if actuator is not None:
+        root.append(actuator)
     asset.extend(meshes.elements())
     return MjcfFiles(indent_text(root), dict(meshes.files))
+
+
+def gripper_actuator(world: World) -> ET.Element | None:
+    """The ``<actuator>`` of the world robot's gripper (``None`` without one): a ``<motor>`` named
+    :data:`GRIPPER_ACTUATOR` on the gripper's master finger joint, gear 1 (its control is the finger force,
+    N), its control range the coordinate's force bound. The robot's other joints have no actuator: the
+    targets apply their torques as generalised forces (``qfrc_applied``)."""
+    spec = world.gripper
+    if spec is None:
+        return None
+    actuator = ET.Element("actuator")
+    ET.SubElement(
+        actuator,
+        "motor",
+        {
+            "name": GRIPPER_ACTUATOR,
+            "joint": spec.joint,
+            "gear": "1",
+            "ctrllimited": "true",
+            "ctrlrange": nums([-spec.max_force, spec.max_force]),
+        },
+    )
+    return actuator
 
 
 def world_mjcf(world: World) -> str:
