@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from exsce.bdd.run.grasp import grasp_plan
+from exsce.bdd.run.grasp import NoGrasp, grasp_plan
 
 STROKE = 0.085
 
@@ -66,8 +66,9 @@ def test_the_stroke_bound_just_inside_and_outside(width, ok) -> None:
         if ok:
             assert grasp_plan("o", [shape], np.eye(4), STROKE).width == pytest.approx(width)
         else:
-            with pytest.raises(ValueError, match=r"o: 0\.085 m across its"):
+            with pytest.raises(NoGrasp, match=r"o: 0\.085 m across its") as exc:
                 grasp_plan("o", [shape], np.eye(4), STROKE)
+            assert (exc.value.measured, exc.value.bound) == (pytest.approx(width), STROKE)
 
 
 def test_cylinders_and_spheres_are_grasped_across_the_diameter() -> None:
@@ -87,3 +88,18 @@ def test_the_largest_shape_is_grasped_and_a_shapeless_object_has_no_grasp() -> N
     assert grasp_plan("o", [small, big], np.eye(4), STROKE).width == pytest.approx(0.05)
     with pytest.raises(ValueError, match="o: no box, cylinder or sphere"):
         grasp_plan("o", [S("mesh", (1.0, 1.0, 1.0), np.eye(4))], np.eye(4), STROKE)
+
+
+def test_a_binding_grasp_is_taken_as_given_in_the_objects_frame() -> None:
+    """Position and closing direction in the object's frame, the approach down; no stroke check (too wide)."""
+    wide = S("box", (0.2, 0.3, 0.1), np.eye(4))
+    pose = yawed(0.5)
+    plan = grasp_plan("o", [wide], pose, STROKE, clearance=0.05, at=((0.1, 0.0, 0.05), (1.0, 0.0, 0.0)))
+    np.testing.assert_allclose(plan.grasp[:3, 3], (pose @ [0.1, 0.0, 0.05, 1.0])[:3], atol=1e-12)
+    np.testing.assert_allclose(plan.grasp[:3, 1] * np.sign(plan.grasp[0, 1]), pose[:3, 0], atol=1e-12)
+    np.testing.assert_allclose(plan.grasp[:3, 2], [0, 0, -1], atol=1e-12)
+    np.testing.assert_allclose(plan.pre_grasp[:3, 3], plan.grasp[:3, 3] + [0, 0, 0.05], atol=1e-12)
+    default = grasp_plan("o", [wide], pose, STROKE, at=((0.0, 0.0, 0.05), None))  # the planner's closing
+    np.testing.assert_allclose(abs(default.grasp[:3, 1] @ pose[:3, 0]), 1.0, atol=1e-12)  # the narrower side
+    with pytest.raises(ValueError, match="closing direction is vertical"):
+        grasp_plan("o", [wide], pose, STROKE, at=((0.0, 0.0, 0.05), (0.0, 0.0, 1.0)))

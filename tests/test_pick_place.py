@@ -6,8 +6,9 @@ Evidence is MuJoCo's own: the objects' simulated positions (the mujoco main's ``
 MuJoCo's qpos of their free joints) and the pads' contacts. Checked besides the verdicts: each object rose by
 the pre-grasp clearance while held and ends inside the tray's box (the binding's numbers, here), the
 gripper stopped on the object at the commanded force, and both pads touched it. Negative cases: a cube
-whose friction cannot carry its weight slips out during the lift (``is held by`` fails, naming when), an
-object wider than the stroke has no grasp (undefined, with the sizes), and sim, which simulates no objects,
+whose friction cannot carry its weight slips out during the lift (``is held by`` fails, naming when), a
+gripper closing on air (the binding's grasp beside the object) fails it too, an object wider than the stroke
+fails the pick (its width against the stroke, before any simulation), and sim, which simulates no objects,
 leaves the pick undefined.
 """
 
@@ -91,17 +92,24 @@ def test_sim_leaves_the_pick_undefined(shipped) -> None:
     assert r["status"] == "undefined" and "the sim target cannot run 'pick'" in r["reason"]
 
 
-def test_a_slipping_grasp_fails_is_held_and_too_wide_an_object_has_no_grasp(tmp_path: Path) -> None:
-    """The cup made heavy (0.5 kg) and slippery (friction 0.05): 2 pads × 40 N × 0.05 = 4 N < 4.9 N of weight,
-    so it slides out while the arm lifts; the bottle made 0.1 m thick: wider than the 85 mm stroke."""
-    folder = copy_example(tmp_path)
+def _edit(folder: Path, objects: dict[str, dict[str, Any]], bound: dict[str, dict[str, Any]]) -> None:
+    """Change world objects (by instance name) and binding objects (by key) of the example copy."""
     world = json.loads((folder / "kitchen_pick.world.json").read_text())
     for obj in world["objects"]:
-        if obj["name"] == "cup-1":
-            obj.update(mass=0.5, friction=0.05)
-        if obj["name"] == "bottle-1":
-            obj.update(size=[0.05, 0.2])
+        obj.update(objects.get(obj["name"], {}))
     (folder / "kitchen_pick.world.json").write_text(json.dumps(world))
+    binding = json.loads((folder / "kitchen_pick.run.json").read_text())
+    for key, extra in bound.items():
+        binding["objects"][key].update(extra)
+    (folder / "kitchen_pick.run.json").write_text(json.dumps(binding))
+
+
+def test_is_held_fails_on_a_slipping_grasp_and_on_closing_on_air(tmp_path: Path) -> None:
+    """The cup made heavy (0.5 kg) and slippery (friction 0.05): 2 pads × 40 N × 0.05 = 4 N < 4.9 N of weight,
+    so it slides out while the arm lifts; the bottle's grasp overridden by the binding to 0.15 m beside its top:
+    the gripper closes on air (nothing stops the fingers, no pad touches the bottle)."""
+    folder = copy_example(tmp_path)
+    _edit(folder, {"cup-1": {"mass": 0.5, "friction": 0.05}}, {"k:obj-bottle": {"grasp": {"position": [0.15, 0, 0.2]}}})
     runs = run(folder, r"k:pick -- [12]$")
     slip = runs[("pick -- 1", "mujoco")]
     held = _clauses(slip)["is_held"]
@@ -110,6 +118,25 @@ def test_a_slipping_grasp_fails_is_held_and_too_wide_an_object_has_no_grasp(tmp_
     assert "never touches it" in held["message"] or "not in contact" in held["message"]
     z = _z(slip, "cup-1")
     assert z[-1] < z[0] + 0.02  # it did not go up with the hand
-    wide = runs[("pick -- 2", "mujoco")]
-    assert wide["status"] == "undefined"
-    assert "no grasp: bottle-1: 0.100 m across its cylinder, wider than the gripper's 0.085 m stroke" in wide["reason"]
+    air = runs[("pick -- 2", "mujoco")]
+    held = _clauses(air)["is_held"]
+    assert air["status"] == "failed" and held["status"] == "failed", air["reason"]
+    assert "k:obj-bottle is not held after k:evt-picked" in held["message"], held["message"]
+    signals = air["record"]["signals"]
+    assert not np.any(np.array(signals["grip_detected"]) > 0.5)  # the fingers closed on nothing
+    assert np.array(signals["grip_q"])[-1] < 0.002  # fully closed
+    z = _z(air, "bottle-1")
+    assert abs(z[-1] - z[0]) < 0.002  # the bottle stayed where it stood
+
+
+def test_too_wide_an_object_fails_the_pick_with_its_width_and_the_stroke(tmp_path: Path) -> None:
+    """The bottle made 0.1 m thick: wider than the 85 mm stroke. The pick fails before any simulation."""
+    folder = copy_example(tmp_path)
+    _edit(folder, {"bottle-1": {"size": [0.05, 0.2]}}, {})
+    wide = run(folder, r"k:pick -- 2$")[("pick -- 2", "mujoco")]
+    assert wide["status"] == "failed", wide["reason"]
+    clause = _clauses(wide)["pick"]
+    assert (
+        "no grasp: bottle-1: 0.100 m across its cylinder, wider than the gripper's 0.085 m stroke" in clause["message"]
+    )
+    assert (clause["measured"], clause["bound"]) == (0.1, 0.085)

@@ -121,6 +121,29 @@ def test_every_structural_problem_is_one_line_naming_file_and_key(folder: Path) 
     )
 
 
+def test_a_grasp_override_is_checked_and_kept(folder: Path) -> None:
+    spec = json.loads(json.dumps(GOOD))
+    spec["objects"]["k:door"]["grasp"] = {"position": [0.1, 0, 0.2], "closing": [1, 0, 1e-6]}  # just non-zero
+    binding, _ = load_resolved(write(folder, spec))
+    assert binding.find("objects", "k:door").grasp == ((0.1, 0.0, 0.2), (1.0, 0.0, 1e-6))
+    spec["objects"]["k:door"]["grasp"] = {"position": [0.1, 0, 0.2]}
+    assert load_resolved(write(folder, spec))[0].find("objects", "k:door").grasp == ((0.1, 0.0, 0.2), None)
+    spec["objects"]["k:door"]["grasp"] = {"closing": [0, 0, 0], "yaw": 1}
+    spec["objects"]["k:cup"]["grasp"] = {"position": [0, 0, "up"]}
+    spec["objects"][f"{K}plate"]["grasp"] = {"position": [0, 0, 0], "closing": [0, 0, 0]}  # just zero
+    p = write(folder, spec)
+    f = str(p)
+    assert sorted(problems(p)) == sorted(
+        [
+            f"{f}: objects.k:door.grasp.yaw: unknown key (allowed: closing, position)",
+            f"{f}: objects.k:door.grasp: needs a position [x, y, z] (m, the TCP in the object's frame)",
+            f'{f}: objects.k:cup.grasp.position: position must be a list of 3 finite numbers, not [0, 0, "up"]',
+            f"{f}: objects.{K}plate.grasp.closing: must be a non-zero direction",
+            f"{f}: objects.{K}plate.grasp: needs the object's instance (a grasp is in the object's frame)",
+        ]
+    )
+
+
 def test_problems_against_the_world_name_the_entity(folder: Path) -> None:
     spec = json.loads(json.dumps(GOOD))
     spec["configurations"]["k:short"] = [0, 0.3, 0]

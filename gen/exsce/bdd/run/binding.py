@@ -78,6 +78,8 @@ class ObjectBinding:
     approach: tuple[float, float, float] = (0.0, 0.0, 0.0)
     instance: str | None = None
     world_position: np.ndarray | None = None  # set by resolve()
+    #: the pick's grasp override: (the TCP's position, the closing direction or None), in the object's frame
+    grasp: tuple[tuple[float, float, float], tuple[float, float, float] | None] | None = None
 
     def reach_point(self) -> np.ndarray | None:
         """World position the end frame goes to: the object's position plus its approach offset."""
@@ -209,7 +211,7 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
     for key, o in c.obj("objects", spec.get("objects", {})).items():
         node = f"objects.{key}"
         o = c.obj(node, o)
-        c.unknown(node, o, {"position", "frame", "approach", "instance"})
+        c.unknown(node, o, {"position", "frame", "approach", "instance", "grasp"})
         pos = c.vec(f"{node}.position", o["position"], 3, "position") if "position" in o else None
         app = c.vec(f"{node}.approach", o.get("approach", [0, 0, 0]), 3, "approach") or (0.0, 0.0, 0.0)
         inst = o.get("instance")
@@ -222,7 +224,10 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         if not isinstance(frame, str):
             c.error(f"{node}.frame", "must be a frame name")
             frame = "world"
-        objects[expand(key)] = ObjectBinding(key, pos, frame, app, inst)  # type: ignore[arg-type]
+        grasp = _grasp(c, f"{node}.grasp", o["grasp"]) if "grasp" in o else None
+        if grasp is not None and inst is None:
+            c.error(f"{node}.grasp", "needs the object's instance (a grasp is in the object's frame)")
+        objects[expand(key)] = ObjectBinding(key, pos, frame, app, inst, grasp=grasp)  # type: ignore[arg-type]
 
     workspaces: dict[str, WorkspaceBinding] = {}
     for key, w in c.obj("workspaces", spec.get("workspaces", {})).items():
@@ -284,6 +289,22 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         absent_agents,
     )
     return binding, c.problems
+
+
+def _grasp(c: Checker, node: str, value: Any) -> Any:
+    """An object's grasp override: ``{"position": [x, y, z], "closing": [x, y, z]}`` (m, the object's frame;
+    ``closing`` optional, not vertical)."""
+    g = c.obj(node, value)
+    c.unknown(node, g, {"position", "closing"})
+    if "position" not in g:
+        c.error(node, "needs a position [x, y, z] (m, the TCP in the object's frame)")
+        return None
+    pos = c.vec(f"{node}.position", g["position"], 3, "position")
+    closing = c.vec(f"{node}.closing", g["closing"], 3, "closing") if "closing" in g else None
+    if closing is not None and math.hypot(closing[0], closing[1]) < 1e-9 and abs(closing[2]) < 1e-9:
+        c.error(f"{node}.closing", "must be a non-zero direction")
+        closing = None
+    return None if pos is None else (pos, closing)
 
 
 def _variants(c: Checker, value: Any) -> dict[str, Any]:
@@ -359,7 +380,7 @@ def _resolved(binding: Binding, world: Any) -> tuple[Binding, list[Problem]]:
                 wp = (pose @ np.array([*o.position, 1.0]))[:3]
         elif o.instance in instances:
             wp = np.asarray(instances[o.instance].pose, dtype=float)[:3, 3]
-        objects[key] = ObjectBinding(o.key, o.position, o.frame, o.approach, o.instance, wp)
+        objects[key] = ObjectBinding(o.key, o.position, o.frame, o.approach, o.instance, wp, o.grasp)
     workspaces = {}
     for key, w in binding.workspaces.items():
         pose = pose_of(f"workspaces.{w.key}.frame", w.frame)

@@ -8,7 +8,7 @@ diameter (the closing direction along the object's own y axis). The grasp's heig
 centre, raised where needed so that the pads' tips (``reach`` m beyond the TCP along the approach) stay
 5 mm above the object's bottom and the palm (``gap`` m behind the TCP) 5 mm above its top; the TCP stays
 at least 5 mm below the top. The pre-grasp pose is the grasp pose raised by ``clearance`` along the
-world's z. A shape wider than the stroke, or too low for the gripper, has no grasp: :class:`ValueError`
+world's z. A shape wider than the stroke, or too low for the gripper, has no grasp: :class:`NoGrasp`
 naming the object and the sizes. :func:`gripper_reach` measures ``reach`` and ``gap`` on the tool's shapes.
 """
 
@@ -18,6 +18,15 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+
+class NoGrasp(ValueError):
+    """The gripper cannot grasp the object (wider than its stroke, too low for its pads): a limit of the
+    robot, so the behaviour fails; ``measured`` and ``bound`` in m."""
+
+    def __init__(self, message: str, measured: float, bound: float) -> None:
+        super().__init__(message)
+        self.measured, self.bound = measured, bound
 
 
 @dataclass(frozen=True)
@@ -97,10 +106,15 @@ def grasp_plan(
     clearance: float = 0.1,
     reach: float = 0.0,
     gap: float = np.inf,
+    at: tuple[Any, Any] | None = None,
 ) -> GraspPlan:
     """The top grasp of an object whose ``shapes`` (``kind``, ``size``, ``pose`` in the object's frame: box
     full sizes, cylinder radius and length along its z, sphere radius) stand at ``pose`` (4×4, world), for a
-    gripper opening at most ``stroke`` m between its pads (see the module doc)."""
+    gripper opening at most ``stroke`` m between its pads (see the module doc).
+
+    ``at``: a binding's override, (the TCP's position in the object's frame, the closing direction in the
+    object's frame or None for the planner's); the approach stays from above, no size check applies (the
+    user's grasp is tried as given)."""
     shape = principal_shape(shapes)
     if shape is None:
         raise ValueError(f"{name}: no box, cylinder or sphere to grasp")
@@ -119,10 +133,6 @@ def grasp_plan(
         width, closing = 2.0 * float(size[0]), rot[:, 1]
     if abs(float(closing[0])) + abs(float(closing[1])) < 1e-9:
         closing = np.array([0.0, 1.0, 0.0])
-    if width > stroke:
-        raise ValueError(
-            f"{name}: {width:.3f} m across its {shape.kind}, wider than the gripper's {stroke:.3f} m stroke"
-        )
     if shape.kind == "box":  # half its extent along the world's z
         half = 0.5 * float(np.abs(rot[2, :]) @ size)
     elif shape.kind == "cylinder":
@@ -130,13 +140,31 @@ def grasp_plan(
     else:
         half = float(size[0])
     bottom, top = float(centre[2]) - half, float(centre[2]) + half
+    if at is not None:
+        position = (np.asarray(pose, dtype=float) @ np.append(np.asarray(at[0], dtype=float), 1.0))[:3]
+        if at[1] is not None:
+            closing = np.asarray(pose, dtype=float)[:3, :3] @ np.asarray(at[1], dtype=float)
+            if abs(float(closing[0])) + abs(float(closing[1])) < 1e-9:
+                raise ValueError(f"{name}: the grasp's closing direction is vertical (it must have a horizontal part)")
+        grasp = _tcp(position, closing)
+        pre = grasp.copy()
+        pre[2, 3] += clearance
+        return GraspPlan(grasp, pre, width, shape.kind, bottom)
+    if width > stroke:
+        raise NoGrasp(
+            f"{name}: {width:.3f} m across its {shape.kind}, wider than the gripper's {stroke:.3f} m stroke",
+            width,
+            stroke,
+        )
     # approaching from above: the pads' tips (reach below the TCP) above the support, the palm (gap above
     # the TCP) above the top, the TCP itself below the top (the pads' middle on the object)
     height = max(float(centre[2]), bottom + reach + MARGIN, top - gap + MARGIN)
     if height > top - MARGIN:
-        raise ValueError(
+        raise NoGrasp(
             f"{name}: {top - bottom:.3f} m tall, too low for the gripper (its pads reach {reach:.3f} m beyond the "
-            f"TCP, its palm starts {gap:.3f} m behind it)"
+            f"TCP, its palm starts {gap:.3f} m behind it)",
+            top - bottom,
+            reach + 2 * MARGIN,
         )
     grasp = _tcp(np.array([centre[0], centre[1], height]), closing)
     pre = grasp.copy()

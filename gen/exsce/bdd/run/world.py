@@ -534,7 +534,7 @@ class ScenarioWorld:
         return inst
 
     def _grasp(self, obj: Any) -> Any:
-        from exsce.bdd.run.grasp import grasp_plan, gripper_reach
+        from exsce.bdd.run.grasp import NoGrasp, grasp_plan, gripper_reach
 
         g, inst = self._gripper(), self._free_instance(obj)
         mounted = self.world.robot_entry.mounted
@@ -545,8 +545,11 @@ class ScenarioWorld:
         reach, gap = gripper_reach(self.robot, self.world.robot_geometry, self.pads, tool, tcp)
         try:
             clearance = self.binding.tolerances["clearance"]
-            return grasp_plan(inst.name, inst.object.shapes, inst.pose, 2.0 * g.upper, clearance, reach, gap)
-        except ValueError as exc:
+            at = self._object(obj).grasp
+            return grasp_plan(inst.name, inst.object.shapes, inst.pose, 2.0 * g.upper, clearance, reach, gap, at)
+        except NoGrasp as exc:  # the robot cannot: the behaviour fails, with the sizes
+            raise ClauseFailed(f"no grasp: {exc}", round(exc.measured, 6), round(exc.bound, 6)) from None
+        except ValueError as exc:  # nothing to grasp by
             raise UndefinedPredicate(f"no grasp: {exc}") from None
 
     def _root_rot(self, world_pose: np.ndarray) -> np.ndarray:
