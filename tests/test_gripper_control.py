@@ -210,6 +210,30 @@ def test_gripper_values_just_outside_exit_1_writing_nothing(sims, value, message
     assert not (exe.parent / "log.csv").exists()
 
 
+WINDOW_60 = 60.0 / 8000.0 + 2e-3  # the reference's window at 60 N (kp = 8000 N/m)
+
+
+@pytest.mark.parametrize(("ref0", "first"), [(0.026, 0.026), (0.0, 0.03 - WINDOW_60), (OPEN, 0.03 + WINDOW_60)])
+def test_sim_goes_on_from_a_given_reference_within_the_window(sims, ref0, first) -> None:
+    """--gripper-ref0: the reference a run starts from (a squeeze carried over), kept within W = force / kp + 2 mm
+    of the opening (kp = 8000 N/m: at 60 N, 9.5 mm); the first force is the PD's on it (plus the reference's
+    acceleration towards the target fed forward: 0.2 kg × 7.5 m/s² = 1.5 N)."""
+    q0 = _q([*ARM_Q0, 0.03])
+    _, log, _ = run(
+        sims["gravity"], "--q0", q0, "--gripper", "0.03,0.075,60", "--gripper-ref0", repr(ref0), duration=0.2
+    )
+    assert log["grip_ref"][0] == pytest.approx(first, abs=1e-12)
+    law = 8000.0 * (first - 0.03) + 1.5 * np.sign(0.03 - first)
+    assert log["grip_force"][0] == pytest.approx(float(np.clip(law, -60, 60)), abs=1e-6)
+    assert abs(log["grip_q"][-1] - 0.03) < 1e-4  # back at the commanded opening
+
+
+@pytest.mark.parametrize("ref0", ["-1e-9", "0.04250001", "nan", "", "0.01,0.02"])
+def test_a_reference_outside_the_stroke_exits_1(sims, ref0) -> None:
+    _, _, err = run(sims["gravity"], "--gripper", "0.02", "--gripper-ref0", ref0, expect=1)
+    assert f"--gripper-ref0 {ref0}: expected an opening in [0, 0.0425] m" in err
+
+
 TRAJECTORY_HEAD = "t," + ",".join(f"q_{n}" for n in COORDINATES)
 
 
@@ -346,10 +370,12 @@ def assert_the_law(log: dict[str, np.ndarray], limit: float, h: float = 0.001) -
 
 
 def test_mujoco_closing_on_a_box_stalls_on_it(mj) -> None:
-    """A 30 mm box at the TCP: the pads stop on it, the reference runs on to 0, the PD saturates at the 60 N
-    limit (kp × 15 mm = 120 N) and the stage reports the object; the opening stays at half the box width
-    within the soft contact's penetration (measured 0.77 mm at 60 N; 1.1 mm at 100 N). At 235 N it is not
-    detected: 14 mm short of the reference the PD asks for 110 N only (the stage's documented limit)."""
+    """A 30 mm box at the TCP: the pads stop on it, the reference runs on until it leads them by the window W =
+    60 N / kp + 2 mm (anti-windup), the PD saturates at the 60 N limit and the stage reports the object; the
+    opening stays at half the box width within the soft contact's penetration (measured 0.77 mm at 60 N; 1.1 mm
+    at 100 N). At 235 N the reference stops at the target 0 (W = 31 mm is more than the 15 mm to it): the PD
+    squeezes with kp × 15 mm = 120 N < 235 N, and the stall is detected all the same (reference at the target,
+    fingers at rest short of it)."""
     width, force = 0.03, 60.0
     result, log, _ = run(mj, "--mjcf", str(with_box(mj, "box.xml", width, free=False)), "--gripper", f"0,0.075,{force}")
     q, f, detected = log["grip_q"], log["grip_force"], log["grip_detected"]
@@ -366,11 +392,17 @@ def test_mujoco_closing_on_a_box_stalls_on_it(mj) -> None:
     with (mj.parent / "mujoco_contacts.csv").open() as fh:
         pads = {row["robot_body"] for row in csv.DictReader(fh) if row["world_geom"] == "box_geom"}
     assert pads == {"left_finger", "right_finger"}
-    # at the full 235 N the PD at rest asks for kp q only (kp = m (0.2 / h)^2 = 8000 N/m): no stall
+    kp = 2 * FINGER_MASS * (0.2 / 0.001) ** 2  # 8000 N/m
+    window = force / kp + 2e-3
+    assert np.all(log["grip_ref"] >= q - window - 1e-12) and log["grip_ref"][-1] == pytest.approx(q[-1] - window)
+    # at the full 235 N the PD at rest asks for kp q only, short of the limit: a stall at the target
     result, log, _ = run(mj, "--mjcf", str(mj.parent / "box.xml"), "--gripper", "0")
     q = log["grip_q"][-1]
-    assert abs(q - width / 2) < 2e-3 and not result["gripper"]["detected"] and np.all(log["grip_detected"] == 0)
-    assert log["grip_force"][-1] == pytest.approx(-2 * FINGER_MASS * (0.2 / 0.001) ** 2 * q, rel=1e-3)
+    assert abs(q - width / 2) < 2e-3 and result["gripper"]["detected"] and log["grip_detected"][-1] == 1
+    assert log["grip_force"][-1] == pytest.approx(-kp * q, rel=1e-3) and log["grip_ref"][-1] == 0.0
+    first = int(np.argmax(log["grip_detected"] == 1))
+    assert log["grip_ref"][first] == 0.0 and np.all(log["grip_detected"][first:] == 1)
+    assert np.all(np.abs(log["qd_left_finger_joint"][first:]) <= 1e-3)
 
 
 def test_mujoco_closing_on_air_is_never_detected_and_reaches_zero(mj) -> None:

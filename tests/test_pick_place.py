@@ -14,6 +14,7 @@ leaves the pick undefined.
 
 from __future__ import annotations
 
+import csv
 import json
 import shutil
 from pathlib import Path
@@ -35,7 +36,9 @@ def run(folder: Path, pattern: str, targets: str = "mujoco") -> dict[tuple[str, 
     out = folder / "report"
     argv = ["run", str(folder / "kitchen_pick.bdd"), "--binding", str(folder / "kitchen_pick.run.json")]
     code = bdd_main([*argv, "--target", targets, "-n", pattern, "-o", str(out), "-j", "2", "-q"])
-    results = [json.loads(p.read_text()) for p in sorted((out / "jobs").glob("*.json"))]
+    results = [
+        {**json.loads(p.read_text()), "_work": out / "work" / p.stem} for p in sorted((out / "jobs").glob("*.json"))
+    ]
     assert code in (0, 1) and results, f"exsce-bdd run exited {code}"
     return {(r["job"]["scenario"].split(":")[-1], r["job"]["target"]): r for r in results}
 
@@ -140,3 +143,103 @@ def test_too_wide_an_object_fails_the_pick_with_its_width_and_the_stroke(tmp_pat
         "no grasp: bottle-1: 0.100 m across its cylinder, wider than the gripper's 0.085 m stroke" in clause["message"]
     )
     assert (clause["measured"], clause["bound"]) == (0.1, 0.085)
+
+
+# --- an independent replay ----------------------------------------------------------------------------------------
+def _segment_logs(work: Path) -> list[dict[str, np.ndarray]]:
+    out = []
+    for path in sorted(work.glob("seg*-*.csv")):
+        if path.name.endswith("-contacts.csv"):
+            continue
+        with path.open() as fh:
+            rows = list(csv.reader(fh))
+        data = np.array([[float(v) for v in row] for row in rows[1:]])
+        out.append({name: data[:, k] for k, name in enumerate(rows[0])})
+    return out
+
+
+def _replay(r: dict[str, Any], instance: str) -> tuple[float, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Replay a run's segment logs with the mujoco Python API alone (see the test); (the largest difference of
+    the replayed free-body poses from the logged ones, t, both pads touching the object, the object's position
+    relative to the pads' midpoint (N, 3), its shape's centre at the end)."""
+    import mujoco
+
+    from exsce.env.world import load_world
+    from exsce.env.world.export_mjcf import world_mjcf_files
+
+    files = world_mjcf_files(load_world(KITCHEN / "kitchen_pick.world.json"))
+    m = mujoco.MjModel.from_xml_string(files.text, files.assets)
+    d = mujoco.MjData(m)
+
+    def jid(name: str) -> int:
+        return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+
+    def bid(name: str) -> int:
+        return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)
+
+    logs = _segment_logs(r["_work"])
+    coordinates = [k[2:] for k in logs[0] if k.startswith("q_")]
+    motor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "exsce_gripper")
+    bodies = sorted({k.split(":", 1)[1].rsplit("/", 1)[0] for k in logs[0] if k.startswith("objpose:")})
+    free = {b: int(m.jnt_qposadr[m.body_jntadr[bid(b)]]) for b in bodies}
+    obj = bid(next(b for b in bodies if b.startswith(f"{instance}/")))
+    pads = [bid("left_finger"), bid("right_finger")]
+    axes = ("x", "y", "z", "qx", "qy", "qz", "qw")
+    worst, t0 = 0.0, 0.0
+    times, touching, rel = [], [], []
+    for log in logs:
+        mujoco.mj_resetData(m, d)
+        for n in coordinates:
+            d.qpos[m.jnt_qposadr[jid(n)]] = log[f"q_{n}"][0]
+            d.qvel[m.jnt_dofadr[jid(n)]] = log[f"qd_{n}"][0]
+        d.qpos[m.jnt_qposadr[jid("right_finger_joint")]] = log["mimic:right_finger_joint"][0]
+        d.qvel[m.jnt_dofadr[jid("right_finger_joint")]] = log["qd_left_finger_joint"][0]
+        for b, adr in free.items():
+            x, y, z, qx, qy, qz, qw = (log[f"objpose:{b}/{a}"][0] for a in axes)
+            d.qpos[adr : adr + 7] = [x, y, z, qw, qx, qy, qz]
+        for k in range(len(log["t"])):
+            mujoco.mj_forward(m, d)
+            for b, adr in free.items():
+                p = d.qpos[adr : adr + 7]
+                logged = [log[f"objpose:{b}/{a}"][k] for a in axes]
+                worst = max(worst, float(np.max(np.abs(np.array([*p[:3], *p[4:], p[3]]) - logged))))
+            touched = set()
+            for c in d.contact[: d.ncon]:
+                pair = {int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])}
+                if obj in pair:
+                    touched |= pair
+            times.append(t0 + log["t"][k])
+            touching.append(all(p in touched for p in pads))
+            rel.append(d.xpos[obj] - 0.5 * (d.xpos[pads[0]] + d.xpos[pads[1]]))
+            d.qfrc_applied[:] = 0.0
+            for n in coordinates:
+                if n == "left_finger_joint":
+                    d.ctrl[motor] = log[f"tau_{n}"][k]
+                else:
+                    d.qfrc_applied[m.jnt_dofadr[jid(n)]] = log[f"tau_{n}"][k]
+            mujoco.mj_step(m, d)
+        t0 += log["t"][-1]
+    centre = d.geom_xpos[m.body_geomadr[obj]].copy()  # its (one) shape's centre, as the runner's positions
+    return worst, np.array(times), np.array(touching), np.array(rel), centre
+
+
+def test_a_replay_through_plain_mujoco_gives_the_same_poses_and_verdicts(shipped) -> None:
+    """The cube's pick and its pick and place, replayed from their segment logs with the mujoco Python API
+    alone: each segment from its logged first state (robot q, qd; free bodies at rest where the log has them),
+    the logged commands applied (the arm's as qfrc_applied, the finger's through the gripper motor). The
+    replay's free-body poses equal the logged ones, and the verdicts computed from the replay's own contacts
+    and bodies — both pads touching the cube and the cube following the pads' midpoint (within the binding's
+    held, 0.01 m) after the picked event; the cube inside the tray's box at the end — are the runner's."""
+    pick = shipped[("pick -- 1", "mujoco")]
+    worst, t, touching, rel, _ = _replay(pick, "cup-1")
+    assert worst <= 1e-9, worst  # the replay is the run
+    after = t >= pick["record"]["events"]["k:evt-picked"]
+    drift = np.linalg.norm(rel[after] - rel[after][0], axis=1)
+    ours = "passed" if touching[after].all() and drift.max() <= 0.01 else "failed"
+    assert ours == _clauses(pick)["is_held"]["status"] == "passed", drift.max()
+    place = shipped[("pick-place -- 1", "mujoco")]
+    worst, _, _, _, end = _replay(place, "cup-1")
+    assert worst <= 1e-9, worst
+    lo, hi = np.array(TRAY["min"]), np.array(TRAY["max"])
+    ours = "passed" if np.all(end > lo) and np.all(end < hi) else "failed"
+    assert ours == _clauses(place)["located_at"]["status"] == "passed", end

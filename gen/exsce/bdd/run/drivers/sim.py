@@ -81,6 +81,7 @@ class SimDriver:
         self.joints = driven_joints(self.robot.model)
         self._base: tuple[list[float], list[float]] | None = None  # a floating base's pose and twist now
         self._grip: tuple[float, float, float] | None = None  # the gripper command in force (None: main's)
+        self._grip_ref: float | None = None  # the gripper's reference at the end of the last segment
         self._proc: subprocess.Popen[str] | None = None
         self._builds: dict[str, tuple[BuildInfo, Path]] = {}
         self._fpk: Any = None
@@ -214,13 +215,15 @@ class SimDriver:
             self._grip = seg.gripper
         if self._grip is None:
             return []
-        return ["--gripper", _nums(self._grip)]
+        ref0 = [] if self._grip_ref is None else ["--gripper-ref0", repr(self._grip_ref)]
+        return ["--gripper", _nums(self._grip), *ref0]
 
     def run(self, plan: RunPlan, work_dir: Path) -> Recording:
         """Run every segment in turn (see the module doc); stops at the first failing one."""
         work_dir = Path(work_dir)
         work_dir.mkdir(parents=True, exist_ok=True)
         self._grip = None
+        self._grip_ref = None
         base0 = self.robot.base0
         self._base = None if base0 is None else (list(base0), [0.0] * 6)
         n = len(self.joints)
@@ -273,6 +276,8 @@ class SimDriver:
                 )
             add(cols, offset)
             self._after_segment(cols)
+            if "grip_ref" in cols:  # the next segment's gripper goes on from this reference (a squeeze carries over)
+                self._grip_ref = float(cols["grip_ref"][-1])
             q = np.array([cols[f"q_{j}"][-1] for j in self.joints])
             qd = np.array([cols[f"qd_{j}"][-1] for j in self.joints])
             if self._base is not None:
