@@ -11,6 +11,8 @@ Format (JSON, paths relative to the file; see ``docs/scenarios.md``)::
      "configurations": {"k:home": [0, 0.3, 0, 1.2, 0, 0.8, 0]},
      "controllers": {"move": {"controller": "pd"}, "reach": {"controller": "cartesian-impedance"}},
      "tolerances": {"near": 0.02, "goal_time": 10.0, "settle": 0.5, "configuration": 0.01},
+     "configs": {"k:gen3": {"speed": "pose-speed"}},
+     "events": {"k:evt-pick-end": "picked"},
      "variants": {...}}
 
 :func:`load_binding` reads and checks the file's structure, :func:`resolve` checks it against the
@@ -31,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from exsce.bdd.run.configs import ConfigMapping, read_configs
 from exsce.errors import ExsceError, Problem, UsageError
 from exsce.inputs import Checker, read_json
 from exsce.model.base_pose import IDENTITY_POSE
@@ -59,7 +62,11 @@ DEFAULT_CONTROLLERS: dict[str, dict[str, object]] = {
     "reach": {"controller": "cartesian-impedance"},
 }
 _TOP = {"binding", "world", "prefixes", "agents", "objects", "workspaces", "configurations", "controllers"}
-_TOP |= {"tolerances", "variants", "@comment"}
+_TOP |= {"tolerances", "variants", "configs", "events", "@comment"}
+#: The milestones of the pick and place behaviours a binding's ``events`` may put a story's event at: the gripper
+#: closed on the object, the object lifted (the pick's end), lowered onto the place, released (the gripper open),
+#: the retreat done (the place's end).
+MILESTONES = ("grasped", "picked", "lowered", "released", "placed")
 
 
 @dataclass(frozen=True)
@@ -118,6 +125,8 @@ class Binding:
     variants: dict[str, Any] = field(default_factory=dict)
     names: dict[str, str] = field(default_factory=dict)  # full IRI -> the key as written in the file
     absent_agents: dict[str, str] = field(default_factory=dict)  # full IRI -> key: agents bound to null
+    configs: dict[str, dict[str, ConfigMapping]] = field(default_factory=dict)  # agent IRI -> config name -> mapping
+    events: dict[str, str] = field(default_factory=dict)  # a story's event (full IRI) -> a behaviour milestone
 
     def absent_agent(self, entity: Any) -> str | None:
         """The key of ``entity`` when the binding says it is an agent not in this world (``null``), else None."""
@@ -134,6 +143,8 @@ class Binding:
         return self._lookup(getattr(self, table), entity)
 
     def _lookup(self, entries: dict[str, Any], entity: Any) -> Any | None:
+        if isinstance(entity, tuple) and len(entity) == 1:  # a combination of length 1 (the template's sets)
+            entity = entity[0]
         found = [getattr(entity, "iri", None), getattr(entity, "curie", None)] if not isinstance(entity, str) else []
         for n in [str(n) for n in found if n] or [str(entity)]:
             for candidate in (n, self.expand(n)):
@@ -259,6 +270,14 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         controllers[key] = {k: v for k, v in ctl.items() if v is not None}
 
     variants = _variants(c, spec.get("variants"))
+    configs = read_configs(c, spec.get("configs"), expand, set(agents) | set(absent_agents))
+    events: dict[str, str] = {}
+    for key, ms in c.obj("events", spec.get("events") or {}).items():
+        if ms not in MILESTONES:
+            c.error(f"events.{key}", f"unknown milestone {ms!r} (known: {', '.join(MILESTONES)})")
+        else:
+            events[expand(key)] = ms
+            names[expand(key)] = key
     name = c.text("binding", spec.get("binding"), "") or file.stem
     tolerances = dict(DEFAULT_TOLERANCES)
     for key, v in c.obj("tolerances", spec.get("tolerances", {})).items():
@@ -282,6 +301,8 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         dict(variants),
         names,
         absent_agents,
+        configs,
+        events,
     )
     return binding, c.problems
 

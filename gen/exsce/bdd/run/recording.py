@@ -25,6 +25,8 @@ class Segment:
     ``gripper``: the gripper command from this segment on (opening m, speed m/s, force N; ``main --gripper``),
     None: the last one stays. A ``grip`` segment holds the end frame at ``pose_goal`` (the Cartesian build)
     while the gripper moves; its end event is the gripper's stop (the goal reached or an object detected).
+    ``runtime``: main's options for this segment over the binding controller's (the pose ramp, ``pose-speed``:
+    a Given ``has config`` sets them).
     """
 
     kind: SegmentKind
@@ -38,6 +40,7 @@ class Segment:
     goal_tol: float = 1e-3
     settle_s: float = 0.5
     gripper: tuple[float, float, float] | None = None
+    runtime: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

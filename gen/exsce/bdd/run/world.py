@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -26,7 +27,9 @@ from typing import Any
 import numpy as np
 
 from exsce.bdd.run import predicates as P
+from exsce.bdd.run import configs as C
 from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
+from exsce.bdd.run.configs import RAMP_DEFAULTS
 from exsce.bdd.run.drivers.project import robot_refusal
 from exsce.bdd.run.geometry import Prism, feature_prisms, object_prisms, wall_prisms
 from exsce.bdd.run.jobs import Job
@@ -49,10 +52,11 @@ GRIP_SPEED_SHARE = 0.9
 _NO_GRIPPER = "no gripper in the model: the robot cannot hold, pick or place objects"
 UNDEFINED_HOOKS = {
     "sorted_into": "sorting stories are not executable yet (no sorting behaviour)",
-    "has_config": "configuration values of agents and objects are not modelled by the scenario world",
-    "string_template": "a free-text predicate has no evaluation",
     "event": "a bare event is not a behaviour the target can run",
 }
+#: Free-text predicates the world evaluates: the published pick-and-place template's
+#: ``"{robot}" does not collide with "{ws1}" and "{ws2}"`` is *does not collide with* each workspace.
+_NO_COLLIDE_TEXT = re.compile(r'"\{(\w+)\}" does not collide with ("\{\w+\}"(?: and "\{\w+\}")*)')
 
 
 def open_world(job: Job, driver: Any = None) -> ScenarioWorld:
@@ -64,6 +68,8 @@ def open_world(job: Job, driver: Any = None) -> ScenarioWorld:
 
 
 def _name(v: Any) -> str:
+    if isinstance(v, tuple):
+        return _name(v[0]) if len(v) == 1 else "[" + ", ".join(_name(x) for x in v) + "]"
     return str(getattr(v, "curie", None) or v)
 
 
@@ -128,6 +134,8 @@ class ScenarioWorld:
         self._pushed: list[tuple[str, str, str, float]] = []  # open_door: (door, start event, end event, settle)
         self._carried: tuple[Any, Any] | None = None  # (object, its grasp) between a pick and its place
         self._grasped: set[str] = set()  # the instances a pick grasps: their contacts with the pads are intended
+        self.config_values: dict[str, float] = {}  # run-time parameter -> value (a Given has config set it)
+        self._milestones: dict[str, str] = {}  # pick/place milestone -> the event the first behaviour emits there
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -206,6 +214,11 @@ class ScenarioWorld:
     def _agent(self, agn: Any) -> None:
         if isinstance(agn, AnyOf):
             raise UndefinedPredicate("'any of' agents are not supported: bind one agent")
+        if isinstance(agn, tuple) and len(agn) != 1:
+            raise AgentNotInWorld(
+                f"a world holds one robot: {len(agn)} agents act together here ({_name(agn)}), world "
+                f"{self.world.name} holds {self.world.robot.name}"
+            )
         if self.binding.find("agents", agn) is None:
             if (key := self.binding.absent_agent(agn)) is not None:
                 raise AgentNotInWorld(
@@ -217,6 +230,8 @@ class ScenarioWorld:
     def _object(self, obj: Any) -> ObjectBinding:
         if isinstance(obj, AnyOf):
             raise UndefinedPredicate("'any of' objects are not supported: bind one object per variation")
+        if isinstance(obj, tuple) and len(obj) != 1:
+            raise UndefinedPredicate(f"a set of {len(obj)} objects ({_name(obj)}): a behaviour takes one object")
         o = self.binding.find("objects", obj)
         if o is None:
             raise UndefinedPredicate(f"object {_name(obj)} is not bound in {self.binding.file.name}")
@@ -326,12 +341,24 @@ class ScenarioWorld:
         t0 = time.monotonic()
         try:
             self.recording = self.driver.run(plan, work)
+            self._alias_events(self.recording)
         except Exception as exc:  # the target refused or broke (a build, a world it cannot load): the job's error
             self.run_error = f"{type(exc).__name__}: {exc}".strip()
             self.notes.append(f"the {self.job.target} run did not complete: {self.run_error}")
         finally:
             self.notes.append(f"run on {self.job.target}: {time.monotonic() - t0:.2f} s wall clock")
             self.close()
+
+    def _alias_events(self, rec: Recording) -> None:
+        """Put the story's events the binding's ``events`` names at the behaviours' milestones."""
+        events = dict(rec.events)
+        for iri, milestone in sorted(self.binding.events.items()):
+            src = self._milestones.get(milestone)
+            if src is not None and src in events:
+                events[iri] = events[src]
+                self.event_names.setdefault(iri, self.binding.names.get(iri, iri))
+                self.notes.append(f"event {self.event_names[iri]} at the {milestone} milestone: t = {events[src]:.3f} s")
+        rec.events = events
 
     def _ensure_run(self) -> Recording:
         if self.unrun_behaviour:
@@ -496,7 +523,10 @@ class ScenarioWorld:
         pose = tuple(float(v) for v in (*rot.ravel(order="F"), *p_root))
         tol = self.binding.tolerances
         self._plan_q = None
-        return Segment("reach", "reach", duration, a, b, pose_goal=pose, goal_tol=tol["goal"], settle_s=settle)
+        runtime = {k: v for k, v in self.config_values.items() if k in RAMP_DEFAULTS}
+        return Segment(
+            "reach", "reach", duration, a, b, pose_goal=pose, goal_tol=tol["goal"], settle_s=settle, runtime=runtime
+        )
 
     def reach(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
         def make() -> tuple[Segment, np.ndarray | None, str]:
@@ -565,8 +595,13 @@ class ScenarioWorld:
             b,
             pose_goal=pose,
             settle_s=0.2,
-            gripper=(opening, GRIP_SPEED_SHARE * g.max_speed, force),
+            gripper=(opening, self._grip_speed(), force),
+            runtime={k: v for k, v in self.config_values.items() if k in RAMP_DEFAULTS},
         )
+
+    def _grip_speed(self) -> float:
+        """The gripper's speed in pick and place: a config's ``grip-speed``, else 0.9 of its limit."""
+        return self.config_values.get("grip-speed", GRIP_SPEED_SHARE * self._gripper().max_speed)
 
     def _pick_plan(self, obj: Any, a: str, b: str, tag: str) -> tuple[list[Segment], list[Any]]:
         """Pre-grasp above the object (gripper open), descend, close until the object stops the fingers, lift."""
@@ -576,9 +611,11 @@ class ScenarioWorld:
         rot = self._root_rot(plan.grasp)
         t, s = tol["goal_time"], 0.2
         above = self._reach_segment(plan.pre_grasp[:3, 3], a, e[0], t, s, rot)
-        above = replace(above, gripper=(g.open, GRIP_SPEED_SHARE * g.max_speed, g.max_force))
+        above = replace(above, gripper=(g.open, self._grip_speed(), g.max_force))
         down = self._reach_segment(plan.grasp[:3, 3], e[0], e[1], t, s, rot)
-        close = self._grip(e[1], e[2], plan.grasp, g.closed, tol["grip_force"])
+        close = self._grip(e[1], e[2], plan.grasp, g.closed, self.config_values.get("grip-force", tol["grip_force"]))
+        self._milestones.setdefault("grasped", e[2])
+        self._milestones.setdefault("picked", b)
         lift = self._reach_segment(plan.pre_grasp[:3, 3], e[2], b, t, s, rot)
         self._carried = (obj, plan)
         self._grasped.add(self._free_instance(obj).name)
@@ -609,6 +646,8 @@ class ScenarioWorld:
         lower = self._reach_segment(target[:3, 3], e[0], e[1], t, s, rot)
         release = self._grip(e[1], e[2], target, g.open, g.max_force)
         retreat = self._reach_segment(above, e[2], b, t, s, rot)
+        for milestone, event in (("lowered", e[1]), ("released", e[2]), ("placed", b)):
+            self._milestones.setdefault(milestone, event)
         self._carried = None
         return [carry, lower, release, retreat], [above, target[:3, 3], None, above]
 
@@ -720,6 +759,7 @@ class ScenarioWorld:
                         pose_goal=seg.pose_goal,
                         goal_tol=0.01,
                         settle_s=seg.settle_s,
+                        runtime=seg.runtime,
                     )
                 )
             self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
@@ -868,20 +908,94 @@ class ScenarioWorld:
     def does_not_collide(self, suffix: str = "none", agn: Any = None, ws: Any = None, **kw: Any) -> None:
         """No contact of the robot (MuJoCo's, but a behaviour's own: the pads with a grasped object) whose point
         lies inside the workspace's box, in the window."""
+        self._clause("does_not_collide", lambda: self._no_collision(agn, [ws], suffix, kw))
 
-        def check() -> Outcome:
-            self._agent(agn)
+    def _no_collision(self, agn: Any, spaces: list[Any], suffix: str, kw: dict[str, Any]) -> Outcome:
+        """*does not collide with* each of ``spaces`` (all must pass; the first failure is the clause's)."""
+        self._agent(agn)
+        found = []
+        for ws in spaces:
             w = self.binding.find("workspaces", ws)
             if w is None:
                 raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
-            rec, given = self._data()
-            if rec.contacts is None:
-                raise UndefinedPredicate(f"the {self.job.target} target reports no contact points")
-            win = self._window(rec, suffix, kw, invariant=True, given=given)
-            contacts = [c for c in rec.contacts if not self._intended(c, rec)]
-            return P.does_not_collide(contacts, win, w.contains, _name(ws))
+            found.append((ws, w))
+        rec, given = self._data()
+        if rec.contacts is None:
+            raise UndefinedPredicate(f"the {self.job.target} target reports no contact points")
+        win = self._window(rec, suffix, kw, invariant=True, given=given)
+        contacts = [c for c in rec.contacts if not self._intended(c, rec)]
+        outs = [P.does_not_collide(contacts, win, w.contains, _name(ws)) for ws, w in found]
+        if len(outs) == 1:
+            return outs[0]
+        return Outcome("; ".join(o.message for o in outs), outs[0].measured, outs[0].bound, outs[0].signals, outs[0].window)
 
-        self._clause("does_not_collide", check)
+    def string_template(self, suffix: str = "none", template: str = "", **args: Any) -> None:
+        """A free-text predicate: the forms of ``_NO_COLLIDE_TEXT`` are evaluated, any other is undefined."""
+
+        def check() -> Outcome:
+            kw = {k: args.pop(k) for k in ("after", "before", "horizon") if k in args}
+            m = _NO_COLLIDE_TEXT.fullmatch(template.strip())
+            if m is None:
+                raise UndefinedPredicate(f"a free-text predicate has no evaluation: '{template}'")
+            roles = re.findall(r"\{(\w+)\}", m.group(2))
+            return self._no_collision(args.get(m.group(1)), [args.get(r) for r in roles], suffix, kw)
+
+        self._clause("string_template", check)
+
+    def has_config(self, suffix: str = "none", target: Any = None, name: Any = None, value: Any = None, **kw: Any) -> None:
+        """A Given sets the run-time parameter the binding's ``configs`` maps the name to (within its valid range,
+        else failed); a Then compares the value in force (docs/scenarios.md, "Configuration values")."""
+
+        def check() -> Outcome:
+            self._agent(target)
+            label = _name(name).strip()
+            m = (self.binding.find("configs", target) or {}).get(label)
+            if m is None:
+                raise UndefinedPredicate(
+                    f"config '{label}' of {_name(target)} is not mapped to a run-time parameter in "
+                    f"{self.binding.file.name} (its configs: {', '.join(C.PARAMETERS)})"
+                )
+            p = C.PARAMETERS[m.parameter]
+            v = C.number(value, p.unit, f"config '{label}'")
+            if m.parameter not in C.TARGET_PARAMETERS.get(self.job.target, frozenset()):
+                raise UndefinedPredicate(f"the {self.job.target} target does not apply {m.parameter}")
+            gripper = getattr(self.world, "gripper", None)
+            if m.parameter.startswith("grip-") and gripper is None:
+                raise UndefinedPredicate(_NO_GRIPPER)
+            if m.parameter in RAMP_DEFAULTS and self._reach_controller() != "cartesian-impedance":
+                raise UndefinedPredicate(f"the reach controller {self._reach_controller()!r} has no {m.parameter}")
+            low, inclusive, high = C.valid_range(m, gripper)
+            rng = C.range_text(low, inclusive, high, p.unit)
+            what = f"{_name(target)} config '{label}' ({m.parameter})"
+            if not self._is_given():
+                now = self._config_in_force(m.parameter)
+                if abs(now - v) > 1e-9 * max(1.0, abs(v)):
+                    raise ClauseFailed(f"{what} is {now:g} {p.unit}, not {v:g} {p.unit}", now, v)
+                return Outcome(f"{what} is {now:g} {p.unit}", now, v)
+            if self.segments or self.ran:
+                raise UndefinedPredicate("a Given 'has config' must come before every behaviour")
+            if not ((v >= low if inclusive else v > low) and v <= high):
+                raise ClauseFailed(f"{what} = {v:g} {p.unit} is outside its valid range {rng}", v, rng)
+            self.config_values[m.parameter] = v
+            return Outcome(f"{what} set to {v:g} {p.unit} for the run (valid {rng})", v, rng)
+
+        self._clause("has_config", check)
+
+    def _reach_controller(self) -> str:
+        return str(self.binding.controllers.get("reach", {}).get("controller"))
+
+    def _config_in_force(self, parameter: str) -> float:
+        """The value of a run-time parameter: a Given's, else the binding's (the reach controller's ramp option,
+        the ``grip_force`` tolerance), else the default."""
+        if parameter in self.config_values:
+            return self.config_values[parameter]
+        if parameter in RAMP_DEFAULTS:
+            entry = self.binding.controllers.get("reach", {})
+            given = entry.get(parameter, entry.get(parameter.replace("-", "_")))
+            return float(given) if isinstance(given, (int, float)) else RAMP_DEFAULTS[parameter]  # type: ignore[arg-type]
+        if parameter == "grip-force":
+            return self.binding.tolerances["grip_force"]
+        return self._grip_speed()
 
     def keeps_distance(self, suffix: str = "none", agn: Any = None, dist: Any = None, **kw: Any) -> None:
         def check() -> Outcome:

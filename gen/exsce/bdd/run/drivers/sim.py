@@ -163,7 +163,8 @@ class SimDriver:
             choice = controller_choice(self.setup, seg.controller, self.robot.q0)
             if "q_ns" not in seg.params and choice.name == "cartesian-impedance":
                 args += ["--param", f"q_ns={_nums(q)}"]
-            for opt, value in sorted(choice.runtime.items()):  # the set-point ramp (else main's defaults)
+            # the set-point ramp: the segment's (a Given has config), the binding's, else main's defaults
+            for opt, value in sorted({**choice.runtime, **seg.runtime}.items()):
                 args += [f"--{opt}", repr(value)]
             return seg.controller, args + params, seg.duration_s + seg.settle_s
         raise UsageError(f"the {self.target} target cannot run {seg.kind!r} segments")
