@@ -158,3 +158,29 @@ def test_given_speed_sets_the_ramp_of_a_mujoco_reach(example: Path, rows) -> Non
     assert 0.04 < float(np.percentile(speed, 99)) < 0.06, float(speed.max())
     assert rec.events["b"] - rec.events["a"] >= 3.0
     assert np.linalg.norm(ee[-1] - (ee0 + [0, 0, 0.15])) < 0.01
+
+
+@pytest.mark.parametrize("variant", ["pass", "fail"])
+def test_two_kinovas_carrying_a_tray_are_undefined_a_world_holds_one_robot(tmp_path: Path, variant: str) -> None:
+    """The grc-demo variations (issue 23, item 5): two kinovas carry a tray, each with ``has config speed``. The
+    world holds one robot, so the row is undefined with that reason: its config Givens name agents the binding
+    binds to null, and its When names two agents acting together. Nothing is simulated."""
+    spec = json.loads((EXAMPLE / "lab-isaac.run.json").read_text())
+    spec["world"] = str(EXAMPLE / "lab-isaac.world.json")
+    spec["objects"]["lab:obj-tray"] = {"position": [0.0, 0.5, 0.75], "frame": "world"}  # not in this world
+    binding = tmp_path / "grc.run.json"
+    binding.write_text(json.dumps(spec))
+    files = [
+        reference("bdd", "models-secorolab-bdd", "templates", "pickplace.tmpl.json"),
+        reference("bdd", "models-secorolab-bdd", "variations", f"pickplace-grc-demo-{variant}.var.json"),
+        *(EXAMPLE / d for d in ("scenes", "environments", "agents")),
+    ]
+    out = tmp_path / "report"
+    code = bdd_main(["run", *map(str, files), "--binding", str(binding), "--target", "mujoco", "-o", str(out), "-q"])
+    (result,) = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
+    assert code == 1 and result["status"] == "undefined"
+    assert "isaac-agn:kinova1 is not in world lab-isaac" in result["reason"] and "holds one robot" in result["reason"]
+    clauses = {c["hook"]: c for c in result["record"]["clauses"]}
+    assert clauses["pick_place"]["status"] == "undefined" and clauses["pick_place"]["decides"]
+    assert clauses["pick_place"]["message"].startswith("a world holds one robot: 2 agents act together here")
+    assert "artifacts" not in result["record"] or not result["record"]["artifacts"]  # nothing ran
