@@ -9,7 +9,10 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 from rdflib import XSD, Graph, Literal
+
+from exsce.bdd.run.recording import Recording, RunPlan
 
 from conftest import reference
 
@@ -80,3 +83,23 @@ def plain(g: Graph) -> Graph:
     for s, p, o in g:
         out.add((s, p, Literal(str(o)) if isinstance(o, Literal) and o.datatype == XSD.string else o))
     return out
+
+
+class PlanDriver:
+    """Records the run plan; every segment takes 0.1 s at the start configuration."""
+
+    capabilities = frozenset({"hold", "move", "reach", "grip", "pick"})
+
+    def __init__(self) -> None:
+        self.plans: list[RunPlan] = []
+
+    def run(self, plan: RunPlan, work_dir: Path) -> Recording:
+        self.plans.append(plan)
+        n = len(plan.segments) + 1
+        events = {"run-start": 0.0, **{s.end_event: 0.1 * (k + 1) for k, s in enumerate(plan.segments)}}
+        events.update({s.start_event: 0.1 * k for k, s in enumerate(plan.segments)})
+        q = np.repeat(np.array([plan.q0]), n, axis=0)
+        return Recording(np.linspace(0, 0.1 * (n - 1), n), q, 0 * q, 0 * q, tuple(f"j{i}" for i in range(q.shape[1])), events)
+
+    def close(self) -> None:
+        pass

@@ -18,10 +18,11 @@ from exsce.bdd.cli import main as bdd_main
 from exsce.bdd.run.binding import load_binding
 from exsce.bdd.run.jobs import Job
 from exsce.bdd.run.predicates import ClauseFailed
-from exsce.bdd.run.recording import Recording, RunPlan
 from exsce.bdd.run.world import AgentNotInWorld, open_world
 from exsce.bdd.steps import Iri, Quantity, UndefinedPredicate
 from exsce.errors import UsageError
+
+from bdd_support import PlanDriver
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "lab-isaac"
 LAB = "https://secorolab.github.io/models/environments/secorolab/"
@@ -37,26 +38,6 @@ def agn(name: str) -> Iri:
 
 
 PANDA = agn("panda")
-
-
-class PlanDriver:
-    """Records the run plan; every segment takes 0.1 s at the start configuration."""
-
-    capabilities = frozenset({"hold", "move", "reach", "grip", "pick"})
-
-    def __init__(self) -> None:
-        self.plans: list[RunPlan] = []
-
-    def run(self, plan: RunPlan, work_dir: Path) -> Recording:
-        self.plans.append(plan)
-        n = len(plan.segments) + 1
-        events = {"run-start": 0.0, **{s.end_event: 0.1 * (k + 1) for k, s in enumerate(plan.segments)}}
-        events.update({s.start_event: 0.1 * k for k, s in enumerate(plan.segments)})
-        q = np.repeat(np.array([plan.q0]), n, axis=0)
-        return Recording(np.linspace(0, 0.1 * (n - 1), n), q, 0 * q, 0 * q, tuple(f"j{i}" for i in range(q.shape[1])), events)
-
-    def close(self) -> None:
-        pass
 
 
 @pytest.fixture(scope="module")

@@ -184,3 +184,35 @@ def test_two_kinovas_carrying_a_tray_are_undefined_a_world_holds_one_robot(tmp_p
     assert clauses["pick_place"]["status"] == "undefined" and clauses["pick_place"]["decides"]
     assert clauses["pick_place"]["message"].startswith("a world holds one robot: 2 agents act together here")
     assert "artifacts" not in result["record"] or not result["record"]["artifacts"]  # nothing ran
+
+
+def test_sorting_row_sorts_three_cubes_into_one_bin_side_by_side(example: Path) -> None:
+    """The sorting template (its corrected copy, examples/lab-isaac/sorting) row 63: the panda (the Gen3) sorts
+    cube1..3 from the table into the bins; one kind, so one bin, three slots. Passed; by MuJoCo's poses every
+    cube ends inside bin-1 by the bin's shapes, the cubes apart (no two closer than a cube's 5 cm)."""
+    out = example.parent / "sorting-report"
+    args = ["run", *(str(example / d) for d in ("sorting", "scenes", "environments", "agents"))]
+    args += ["--binding", str(example / "lab-isaac.run.json"), "--cache-dir", str(example.parent / "cache")]
+    code = bdd_main([*args, "--target", "mujoco", "-n", r" -- 63$", "-o", str(out), "-q"])
+    (r,) = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
+    assert code == 0 and r["status"] == "passed", r["reason"]
+    hooks = {c["hook"]: c for c in r["record"]["clauses"]}
+    assert "cube1 → lab:ws-bin1, lab:obj-cube2 → lab:ws-bin1, lab:obj-cube3 → lab:ws-bin1" in hooks["pick_place"]["message"]
+    assert hooks["sorted_into"]["status"] == "passed" and hooks["moves_safely"]["status"] == "passed"
+    sig = r["record"]["signals"]
+    final = []
+    for inst in ("cube-1", "cube-2", "cube-3"):
+        key = next(k[:-2] for k in sig if k.startswith(f"objpos_{inst}") and k.endswith("_z"))
+        final.append(np.array([sig[f"{key}_{a}"][-1] for a in "xyz"]))
+        assert _bin_inside("bin-1", final[-1]), (inst, final[-1])
+    gaps = [np.linalg.norm(a[:2] - b[:2]) for i, a in enumerate(final) for b in final[i + 1 :]]
+    assert min(gaps) > 0.05, gaps
+
+
+def test_shipped_sorting_models_are_the_published_ones_with_the_one_documented_correction() -> None:
+    var = reference("bdd", "models-secorolab-bdd", "variations", "sorting-secorolab-isaac.var.json")
+    assert (EXAMPLE / "sorting" / "sorting-secorolab-isaac.var.json").read_bytes() == var.read_bytes()
+    published = reference("bdd", "models-secorolab-bdd", "templates", "sorting.tmpl.json").read_text()
+    old, new = '"variable": "var-forall-obj"', '"variable": "tmpl:var-forall-obj"'
+    assert published.count(old) == 1
+    assert (EXAMPLE / "sorting" / "sorting.tmpl.json").read_text() == published.replace(old, new)

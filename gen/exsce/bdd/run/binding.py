@@ -62,11 +62,13 @@ DEFAULT_CONTROLLERS: dict[str, dict[str, object]] = {
     "reach": {"controller": "cartesian-impedance"},
 }
 _TOP = {"binding", "world", "prefixes", "agents", "objects", "workspaces", "configurations", "controllers"}
-_TOP |= {"tolerances", "variants", "configs", "events", "@comment"}
-#: The milestones of the pick and place behaviours a binding's ``events`` may put a story's event at: the gripper
-#: closed on the object, the object lifted (the pick's end), lowered onto the place, released (the gripper open),
-#: the retreat done (the place's end).
-MILESTONES = ("grasped", "picked", "lowered", "released", "placed")
+_TOP |= {"tolerances", "variants", "configs", "events", "when_events", "@comment"}
+#: The behaviours a 2023-style bare When event may start (``when_events``).
+EVENT_BEHAVIOURS = ("pick", "reach")
+#: The milestones of the pick and place behaviours a binding's ``events`` may put a story's event at: the first
+#: pick's start, the gripper closed on its object, that object lifted (the pick's end); the last place's object
+#: lowered onto the place, released (the gripper open), the retreat done (the place's end).
+MILESTONES = ("pick-start", "grasped", "picked", "lowered", "released", "placed")
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,7 @@ class Binding:
     absent_agents: dict[str, str] = field(default_factory=dict)  # full IRI -> key: agents bound to null
     configs: dict[str, dict[str, ConfigMapping]] = field(default_factory=dict)  # agent IRI -> config name -> mapping
     events: dict[str, str] = field(default_factory=dict)  # a story's event (full IRI) -> a behaviour milestone
+    when_events: dict[str, str] = field(default_factory=dict)  # a bare When event (full IRI) -> the behaviour it starts
 
     def absent_agent(self, entity: Any) -> str | None:
         """The key of ``entity`` when the binding says it is an agent not in this world (``null``), else None."""
@@ -278,6 +281,12 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         else:
             events[expand(key)] = ms
             names[expand(key)] = key
+    when_events: dict[str, str] = {}
+    for key, bhv in c.obj("when_events", spec.get("when_events") or {}).items():
+        if bhv not in EVENT_BEHAVIOURS:
+            c.error(f"when_events.{key}", f"unknown behaviour {bhv!r} (known: {', '.join(EVENT_BEHAVIOURS)})")
+        else:
+            when_events[expand(key)] = bhv
     name = c.text("binding", spec.get("binding"), "") or file.stem
     tolerances = dict(DEFAULT_TOLERANCES)
     for key, v in c.obj("tolerances", spec.get("tolerances", {})).items():
@@ -303,6 +312,7 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
         absent_agents,
         configs,
         events,
+        when_events,
     )
     return binding, c.problems
 

@@ -56,6 +56,27 @@ def principal_shape(shapes: list[Any]) -> Any | None:
     return max(solids, key=volume) if solids else None
 
 
+def closest_on_shape(shape: Any, body: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """The point of a box, cylinder (axis z) or sphere ``shape`` closest to each of ``points`` (N, 3, world; a
+    point inside is its own), the shape's body at the world poses ``body`` (N, 4, 4)."""
+    pose = body @ np.asarray(shape.pose, dtype=float)
+    rot, org = pose[:, :3, :3], pose[:, :3, 3]
+    local = np.einsum("nji,nj->ni", rot, np.asarray(points, dtype=float) - org)
+    size = np.asarray(shape.size, dtype=float)
+    if shape.kind == "box":
+        near = np.clip(local, -size / 2, size / 2)
+    elif shape.kind == "cylinder":
+        r = np.linalg.norm(local[:, :2], axis=1, keepdims=True)
+        scale = np.minimum(1.0, size[0] / np.maximum(r, 1e-12))
+        near = np.concatenate([local[:, :2] * scale, np.clip(local[:, 2:], -size[1] / 2, size[1] / 2)], axis=1)
+    elif shape.kind == "sphere":
+        r = np.linalg.norm(local, axis=1, keepdims=True)
+        near = local * np.minimum(1.0, size[0] / np.maximum(r, 1e-12))
+    else:
+        raise ValueError(f"no closest point on a {shape.kind}")
+    return np.einsum("nij,nj->ni", rot, near) + org
+
+
 #: How far (m) the pads stay above an object's support and the palm below its top.
 MARGIN = 0.005
 

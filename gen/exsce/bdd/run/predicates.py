@@ -271,9 +271,11 @@ def at_configuration(rec: Recording, win: Window, q_goal: Sequence[float], tol: 
 
 
 def is_near(ee: np.ndarray, t: np.ndarray, win: Window, point: np.ndarray, tol: float, name: str) -> Outcome:
-    """|p_ee − p| ≤ tol (m) in the window; ``ee`` (N, 3) world positions of the end frame."""
+    """|p_ee − p| ≤ tol (m) in the window; ``ee`` (N, 3) world positions of the end frame, ``point`` one point (3,)
+    or one per sample (N, 3: a moving object's point closest to the end frame)."""
     s = win.indices()
-    d = np.linalg.norm(ee[s] - np.asarray(point)[None, :], axis=1)
+    p = np.asarray(point, dtype=float)
+    d = np.linalg.norm(ee[s] - (p[s] if p.ndim == 2 else p[None, :]), axis=1)
     return judge(f"end-frame distance to {name}", d, t[s], tol, "m", win, ["ee_dist"])
 
 

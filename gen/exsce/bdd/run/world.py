@@ -50,10 +50,7 @@ _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "s": 1.0, "ms": 0.001, "rad": 1.0, 
 #: reference with a small overshoot: at the full limit it would pass it, which moves safely reports).
 GRIP_SPEED_SHARE = 0.9
 _NO_GRIPPER = "no gripper in the model: the robot cannot hold, pick or place objects"
-UNDEFINED_HOOKS = {
-    "sorted_into": "sorting stories are not executable yet (no sorting behaviour)",
-    "event": "a bare event is not a behaviour the target can run",
-}
+UNDEFINED_HOOKS: dict[str, str] = {}
 #: Free-text predicates the world evaluates: the published pick-and-place template's
 #: ``"{robot}" does not collide with "{ws1}" and "{ws2}"`` is *does not collide with* each workspace.
 _NO_COLLIDE_TEXT = re.compile(r'"\{(\w+)\}" does not collide with ("\{\w+\}"(?: and "\{\w+\}")*)')
@@ -134,6 +131,7 @@ class ScenarioWorld:
         self._pushed: list[tuple[str, str, str, float]] = []  # open_door: (door, start event, end event, settle)
         self._carried: tuple[Any, Any] | None = None  # (object, its grasp) between a pick and its place
         self._grasped: set[str] = set()  # the instances a pick grasps: their contacts with the pads are intended
+        self._given_object: Any = None  # the object the last Given "is located at" names (a bare event's)
         self.config_values: dict[str, float] = {}  # run-time parameter -> value (a Given has config set it)
         self._milestones: dict[str, str] = {}  # pick/place milestone -> the event the first behaviour emits there
 
@@ -474,6 +472,30 @@ class ScenarioWorld:
 
         self._clause(hook, q)
 
+    def event(self, suffix: str = "none", event: Any = None, **_: Any) -> None:
+        """A 2023-style When, a bare event: the behaviour the binding's ``when_events`` says it starts, of the
+        scenario's object (the one its Givens locate) by the binding's one agent; unmapped: undefined."""
+        behaviour = self.binding.find("when_events", event)
+        if behaviour is None:
+            self._clause(
+                "event",
+                lambda: _raise(
+                    UndefinedPredicate(
+                        f"a bare event ({_name(event)}) is not a behaviour the target can run (map it in the "
+                        f"binding's when_events)"
+                    )
+                ),
+            )
+            return
+        agents = [a for a in self.binding.agents.values()]
+        obj = self._given_object
+        if len(agents) != 1 or obj is None:
+            why = "bind exactly one agent" if len(agents) != 1 else "no Given 'is located at' names its object"
+            self._clause("event", lambda: _raise(UndefinedPredicate(f"{_name(event)} starts {behaviour}: {why}")))
+            return
+        agn = self.binding.expand(agents[0].key)
+        getattr(self, behaviour)(agn=agn, obj=obj)
+
     def hold(self, suffix: str = "none", agn: Any = None, duration: Any = None, **kw: Any) -> None:
         def make() -> tuple[Segment, np.ndarray | None, str]:
             self._agent(agn)
@@ -614,6 +636,7 @@ class ScenarioWorld:
         above = replace(above, gripper=(g.open, self._grip_speed(), g.max_force))
         down = self._reach_segment(plan.grasp[:3, 3], e[0], e[1], t, s, rot)
         close = self._grip(e[1], e[2], plan.grasp, g.closed, self.config_values.get("grip-force", tol["grip_force"]))
+        self._milestones.setdefault("pick-start", a)
         self._milestones.setdefault("grasped", e[2])
         self._milestones.setdefault("picked", b)
         lift = self._reach_segment(plan.pre_grasp[:3, 3], e[2], b, t, s, rot)
@@ -621,8 +644,13 @@ class ScenarioWorld:
         self._grasped.add(self._free_instance(obj).name)
         return [above, down, close, lift], [plan.pre_grasp[:3, 3], plan.grasp[:3, 3], None, plan.pre_grasp[:3, 3]]
 
-    def _place_plan(self, obj: Any, ws: Any, a: str, b: str, tag: str) -> tuple[list[Segment], list[Any]]:
-        """Carry the object above the workspace's centre, lower it onto the workspace's floor, open, retreat."""
+    def _place_plan(
+        self, obj: Any, ws: Any, a: str, b: str, tag: str, slot: tuple[int, int] = (0, 1)
+    ) -> tuple[list[Segment], list[Any]]:
+        """Carry the object above the workspace's centre (``slot``: k of n places along the box's longer side,
+        :func:`exsce.bdd.run.sorting.slot_offset`), lower it onto the workspace's floor, open, retreat."""
+        from exsce.bdd.run.sorting import across_slots, slot_axis, slot_offset
+
         g, tol = self._gripper(), self.binding.tolerances
         w = self.binding.find("workspaces", ws)
         if w is None:
@@ -633,10 +661,13 @@ class ScenarioWorld:
         plan = carried[1]
         lo, hi = np.asarray(w.lo, dtype=float), np.asarray(w.hi, dtype=float)
         pose = np.eye(4) if w.world_pose is None else np.asarray(w.world_pose, dtype=float)
-        floor = (pose @ np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2], 1.0]))[:3]  # its floor's centre
+        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]) + slot_offset(lo, hi, slot)
+        floor = (pose @ np.append(centre, 1.0))[:3]  # its floor's centre (or the slot's)
         drop = plan.grasp[2, 3] - plan.bottom  # the grasp's height above the object's bottom
         target = plan.grasp.copy()
         target[:3, 3] = floor + np.array([0.0, 0.0, drop + 0.005])
+        if slot[1] > 1:  # several objects side by side: the fingers close across the slots' axis
+            target[:3, :3] = across_slots(target[:3, :3], pose[:3, :3][:, slot_axis(lo, hi)])
         above = target[:3, 3] + [0.0, 0.0, tol["clearance"]]
         e = [f"{tag}-{k}" for k in ("over", "down", "open")]
         self.event_names.update({x: x for x in e})
@@ -647,7 +678,7 @@ class ScenarioWorld:
         release = self._grip(e[1], e[2], target, g.open, g.max_force)
         retreat = self._reach_segment(above, e[2], b, t, s, rot)
         for milestone, event in (("lowered", e[1]), ("released", e[2]), ("placed", b)):
-            self._milestones.setdefault(milestone, event)
+            self._milestones[milestone] = event  # the last place's
         self._carried = None
         return [carry, lower, release, retreat], [above, target[:3, 3], None, above]
 
@@ -670,6 +701,10 @@ class ScenarioWorld:
         self._queue("place", "pick", make)
 
     def pick_place(self, suffix: str = "none", agn: Any = None, obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        if isinstance(obj, tuple) and len(obj) > 1:
+            self._sort(suffix, agn, obj, ws, kw)
+            return
+
         def make() -> tuple[Any, Any, str]:
             self._agent(agn)
             a, b = self._events("pick_place", suffix, kw)
@@ -681,6 +716,68 @@ class ScenarioWorld:
             return picks + places, t1 + t2, f"pick {_name(obj)} and place it at {_name(ws)}"
 
         self._queue("pick_place", "pick", make)
+
+    def _spaces(self, ws: Any) -> list[Any]:
+        return list(ws.items if isinstance(ws, AnyOf) else ws if isinstance(ws, tuple) else (ws,))
+
+    def _sort(self, suffix: str, agn: Any, objects: tuple[Any, ...], ws: Any, kw: dict[str, Any]) -> None:
+        """Pick and place each object into a workspace of ``ws`` in turn (:mod:`exsce.bdd.run.sorting`)."""
+        from exsce.bdd.run.sorting import assign, slots
+
+        def make() -> tuple[Any, Any, str]:
+            self._agent(agn)
+            spaces = self._spaces(ws)
+            kinds = [self._free_instance(o).object.name for o in objects]
+            where = assign(kinds, len(spaces))
+            a, b = self._events("pick_place", suffix, kw)
+            segs: list[Segment] = []
+            targets: list[Any] = []
+            tag = f"sort-{self.n_auto}-{len(self.segments)}"
+            for i, (o, w, slot) in enumerate(zip(objects, where, slots(where), strict=True)):
+                start = a if i == 0 else f"{tag}-{i}-start"
+                mid, end = f"{tag}-{i}-picked", b if i == len(objects) - 1 else f"{tag}-{i + 1}-start"
+                self.event_names.update({x: x for x in (start, mid, end) if x not in (a, b)})
+                picks, t1 = self._pick_plan(o, start, mid, f"{tag}-{i}")
+                places, t2 = self._place_plan(o, spaces[w], mid, end, f"{tag}-{i}", slot)
+                segs += picks + places
+                targets += t1 + t2
+            plan = ", ".join(f"{_name(o)} → {_name(spaces[w])}" for o, w in zip(objects, where, strict=True))
+            return segs, targets, f"sort {len(objects)} objects by kind: {plan}"
+
+        self._queue("pick_place", "pick", make)
+
+    def sorted_into(self, suffix: str = "none", obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        """Each object ends inside one of the workspaces (every sample of the window), objects of one kind in one
+        workspace, different kinds in different ones while there are enough (:func:`sorting.sorted_problem`)."""
+        from exsce.bdd.run.sorting import sorted_problem
+
+        def check() -> Outcome:
+            objects = list(obj) if isinstance(obj, tuple) else [obj]
+            spaces = self._spaces(ws)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, given=given)
+            found, kinds = [], []
+            for o in objects:
+                inside = [k for k, w in enumerate(spaces) if self._inside(o, w, rec, given, win)]
+                if not inside:
+                    raise ClauseFailed(f"{_name(o)} is in none of {_name(tuple(spaces))} {win.label}", _name(o), _name(ws))
+                found.append(inside[0])
+                kinds.append(self._free_instance(o).object.name)
+            why = sorted_problem(kinds, found, len(spaces))
+            text = ", ".join(f"{_name(o)} ({k}) in {_name(spaces[w])}" for o, k, w in zip(objects, kinds, found, strict=True))
+            if why:
+                raise ClauseFailed(f"not sorted: {why} ({text})", text, "one workspace per kind")
+            return Outcome(f"sorted by kind {win.label}: {text}", text, "one workspace per kind")
+
+        self._clause("sorted_into", check)
+
+    def _inside(self, obj: Any, ws: Any, rec: Recording, given: bool, win: Window) -> bool:
+        """Whether the located-at check of ``obj`` in ``ws`` passes over ``win``."""
+        try:
+            self._located(obj, ws, rec, given, win)
+        except ClauseFailed:
+            return False
+        return True
 
     def is_held(self, suffix: str = "none", obj: Any = None, agn: Any = None, **kw: Any) -> None:
         def check() -> Outcome:
@@ -797,34 +894,77 @@ class ScenarioWorld:
         self._clause("at_configuration", check)
 
     def is_near(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        """The end frame near the object's reach point (or the point); a Then on a run that simulates the (free)
+        object: near its surface, the point of its largest shape closest to the end frame at each sample."""
+
         def check() -> Outcome:
             self._agent(agn)
             p, text = self._point(obj)
             rec, given = self._data()
             win = self._window(rec, suffix, kw, given=given)
-            return P.is_near(self._ee(rec, given), rec.t, win, p, self.binding.tolerances["near"], text)
+            ee = self._ee(rec, given)
+            if not given and not isinstance(obj, Point) and (surface := self._surface(obj, rec, ee)) is not None:
+                p, text = surface, f"the surface of {text} (simulated)"
+            return P.is_near(ee, rec.t, win, p, self.binding.tolerances["near"], text)
 
         self._clause("is_near", check)
 
     def located_at(self, suffix: str = "none", obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        """Inside the workspace; a set of objects: each of them; ``any of`` workspaces: inside one of them."""
+
+        if self._is_given():
+            self._given_object = obj
+
         def check() -> Outcome:
-            w = self.binding.find("workspaces", ws)
-            if w is None:
-                raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
             rec, given = self._data()
             win = self._window(rec, suffix, kw, given=given)
-            if self.binding.find("agents", obj) is not None:
-                pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
-            elif (moving := self._object_positions(obj, rec)) is not None:
-                pts, what = moving, f"{_name(obj)} (simulated)"
-            else:
-                o = self._object(obj)
-                if o.world_position is None:
-                    raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
-                pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
-            return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+            objects = list(obj) if isinstance(obj, tuple) else [obj]
+            outs = []
+            for o in objects:
+                spaces = self._spaces(ws)
+                for k, w in enumerate(spaces):
+                    try:
+                        outs.append(self._located(o, w, rec, given, win))
+                        break
+                    except ClauseFailed:
+                        if k == len(spaces) - 1:
+                            raise
+            if len(outs) == 1:
+                return outs[0]
+            return Outcome("; ".join(x.message for x in outs), "inside", _name(ws), [], outs[0].window)
 
         self._clause("located_at", check)
+
+    def _located(self, obj: Any, ws: Any, rec: Recording, given: bool, win: Window) -> Outcome:
+        """*is located at* of one object (or agent) and one workspace over ``win``."""
+        w = self.binding.find("workspaces", ws)
+        if w is None:
+            raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
+        if self.binding.find("agents", obj) is not None:
+            pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
+        elif (moving := self._object_positions(obj, rec)) is not None:
+            pts, what = moving, f"{_name(obj)} (simulated)"
+        else:
+            o = self._object(obj)
+            if o.world_position is None:
+                raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
+            pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
+        return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+
+    def _surface(self, obj: Any, rec: Recording, ee: np.ndarray) -> np.ndarray | None:
+        """Per sample, the point of a free object's largest shape closest to the end frame (None: no such pose)."""
+        from exsce.bdd.run.grasp import closest_on_shape, principal_shape
+        from exsce.model.base_pose import pose_matrices
+
+        o = self._object(obj)
+        inst = next((i for i in self.world.instances if i.name == o.instance), None)
+        if inst is None or not getattr(inst, "free", False) or not rec.object_poses:
+            return None
+        body = next((b for b in rec.object_poses if b == inst.name or b.startswith(inst.name + "/")), None)
+        shape = principal_shape([s for s in inst.object.shapes if s.body == inst.object.model.root])
+        if body is None or shape is None:
+            return None
+        return closest_on_shape(shape, pose_matrices(rec.object_poses[body]), ee)
 
     def _object_positions(self, obj: Any, rec: Recording) -> np.ndarray | None:
         """A free object's simulated positions (N, 3: the centre of its largest shape) when the run has them
@@ -1119,6 +1259,10 @@ class ScenarioWorld:
             m = (t >= start) & (t < nxt)
             d[m] = np.linalg.norm(ee[m] - target[None, :], axis=1)
         return d
+
+
+def _raise(exc: Exception) -> Outcome:
+    raise exc
 
 
 def _floats(a: np.ndarray) -> list[float]:
