@@ -99,7 +99,9 @@ class PlanDriver:
         events = {"run-start": 0.0, **{s.end_event: 0.1 * (k + 1) for k, s in enumerate(plan.segments)}}
         events.update({s.start_event: 0.1 * k for k, s in enumerate(plan.segments)})
         q = np.repeat(np.array([plan.q0]), n, axis=0)
-        return Recording(np.linspace(0, 0.1 * (n - 1), n), q, 0 * q, 0 * q, tuple(f"j{i}" for i in range(q.shape[1])), events)
+        return Recording(
+            np.linspace(0, 0.1 * (n - 1), n), q, 0 * q, 0 * q, tuple(f"j{i}" for i in range(q.shape[1])), events
+        )
 
     def close(self) -> None:
         pass

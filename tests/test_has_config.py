@@ -11,7 +11,6 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
@@ -53,7 +52,9 @@ def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def world(folder: Path, target: str = "mujoco", binding: str = "narrow.run.json") -> Any:
-    job = Job(str(folder / "x.feature"), 1, "s", target, str(folder / binding), None, str(folder / "w"), str(folder / "c"))
+    job = Job(
+        str(folder / "x.feature"), 1, "s", target, str(folder / binding), None, str(folder / "w"), str(folder / "c")
+    )
     return open_world(job, driver=PlanDriver())
 
 

@@ -124,8 +124,9 @@ def test_ur10_rows_are_undefined_not_in_this_world(rows) -> None:
     _, jobs = rows
     r = jobs["2"]
     assert r["status"] == "undefined"
-    assert "agent isaac-agn:ur10 is not in world lab-isaac" in r["reason"] and "binds isaac-agn:ur10 to null" in (
-        r["reason"]
+    assert (
+        "agent isaac-agn:ur10 is not in world lab-isaac" in r["reason"]
+        and "binds isaac-agn:ur10 to null" in (r["reason"])
     )
 
 
@@ -146,7 +147,7 @@ def test_given_speed_sets_the_ramp_of_a_mujoco_reach(example: Path, rows) -> Non
     panda = Iri("isaac-agn:panda", "https://secorolab.github.io/models/agents/isaac-sim/panda")
     w.has_config(target=panda, name="speed", value=0.05)
     ee0 = w.kin.ee_world(np.array([w.q0]))[0]
-    goal = Point(tuple(float(v) for v in ee0 + [0.0, 0.0, 0.15]), "m", Iri("world", "world"))
+    goal = Point(tuple(float(v) for v in ee0 + np.array([0.0, 0.0, 0.15])), "m", Iri("world", "world"))
     w.reach(agn=panda, obj=goal, suffix="during", after=Iri("a", "a"), before=Iri("b", "b"))
     w.begin_step("then")
     w.has_config(target=panda, name="speed", value=0.05)
@@ -157,7 +158,7 @@ def test_given_speed_sets_the_ramp_of_a_mujoco_reach(example: Path, rows) -> Non
     speed = np.linalg.norm(np.diff(ee, axis=0), axis=1) / np.diff(rec.t)
     assert 0.04 < float(np.percentile(speed, 99)) < 0.06, float(speed.max())
     assert rec.events["b"] - rec.events["a"] >= 3.0
-    assert np.linalg.norm(ee[-1] - (ee0 + [0, 0, 0.15])) < 0.01
+    assert np.linalg.norm(ee[-1] - (ee0 + np.array([0.0, 0.0, 0.15]))) < 0.01
 
 
 @pytest.mark.parametrize("variant", ["pass", "fail"])
@@ -197,7 +198,10 @@ def test_sorting_row_sorts_three_cubes_into_one_bin_side_by_side(example: Path) 
     (r,) = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
     assert code == 0 and r["status"] == "passed", r["reason"]
     hooks = {c["hook"]: c for c in r["record"]["clauses"]}
-    assert "cube1 → lab:ws-bin1, lab:obj-cube2 → lab:ws-bin1, lab:obj-cube3 → lab:ws-bin1" in hooks["pick_place"]["message"]
+    assert (
+        "cube1 → lab:ws-bin1, lab:obj-cube2 → lab:ws-bin1, lab:obj-cube3 → lab:ws-bin1"
+        in hooks["pick_place"]["message"]
+    )
     assert hooks["sorted_into"]["status"] == "passed" and hooks["moves_safely"]["status"] == "passed"
     sig = r["record"]["signals"]
     final = []

@@ -40,7 +40,7 @@ def rows(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     shutil.copytree(EXAMPLE, folder)
     out = folder.parent / "report"
     args = ["run", str(folder / "models"), "--binding", str(folder / "pickup.run.json"), "--target", "mujoco"]
-    names = ["-n", r"pick-1-arm -- [56]$", "-n", r"single-arm.feature.*approach-1-arm -- 3$"]
+    names = ["-n", r"pick-1-arm -- [56]$", "-n", r"approach-1-arm -- 3$"]  # the last: in both stories
     code = bdd_main([*args, *names, "-o", str(out), "-j", "2", "-q"])
     jobs = [json.loads(p.read_text()) for p in sorted((out / "jobs").glob("*.json"))]
     return {"code": code, **{r["job"]["scenario"].split(":")[-1]: r for r in jobs}}
@@ -59,8 +59,7 @@ def test_kinova1_holds_the_box_after_picking(rows) -> None:
 
 
 def test_kinova1_is_near_the_bottle_it_picked(rows) -> None:
-    jobs = [v for k, v in rows.items() if k == "scenario-approach-1-arm -- 3"]
-    (r,) = jobs
+    r = rows["scenario-approach-1-arm -- 3"]
     assert r["status"] == "passed", r["reason"]
     (near,) = [c for c in r["record"]["clauses"] if c["hook"] == "is_near"]
     assert "the surface of hbrs-env:bottle (simulated)" in near["message"] and near["measured"] <= 0.02
@@ -95,11 +94,15 @@ def test_closest_point_on_a_shape_matches_mujocos_geom_distance(kind: str) -> No
     half = [v / 2 for v in size] if kind == "box" else [size[0], size[1] / 2] if kind == "cylinder" else [size[0]]
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, world[:3, :3].ravel())
-    xml = f"""<mujoco><worldbody>
-      <geom name="shape" type="{kind}" size="{" ".join(f"{v:.17g}" for v in half)}" pos="{" ".join(f"{v:.17g}" for v in world[:3, 3])}"
-            quat="{" ".join(f"{v:.17g}" for v in quat)}"/>
-      <body name="probe"><freejoint/><geom name="probe" type="sphere" size="0.0001" mass="1"/></body>
-    </worldbody></mujoco>"""
+
+    def nums(v: Any) -> str:
+        return " ".join(f"{x:.17g}" for x in v)
+
+    xml = (
+        f'<mujoco><worldbody><geom name="shape" type="{kind}" size="{nums(half)}" pos="{nums(world[:3, 3])}" '
+        f'quat="{nums(quat)}"/><body name="probe"><freejoint/>'
+        '<geom name="probe" type="sphere" size="0.0001" mass="1"/></body></worldbody></mujoco>'
+    )
     m = mujoco.MjModel.from_xml_string(xml)
     d = mujoco.MjData(m)
     pts = world[:3, 3] + rng.uniform(-0.25, 0.25, (100, 3))

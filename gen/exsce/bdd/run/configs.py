@@ -89,7 +89,9 @@ def read_configs(
                 v = m.get(end)
                 ok = v is None or (not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v))
                 if not ok or (v is not None and v <= PARAMETERS[p].low):
-                    c.error(f"{node}.{end}", f"must be a number > {PARAMETERS[p].low:g} ({PARAMETERS[p].unit}), not {v!r}")
+                    c.error(
+                        f"{node}.{end}", f"must be a number > {PARAMETERS[p].low:g} ({PARAMETERS[p].unit}), not {v!r}"
+                    )
                     v = None
                 bounds.append(None if v is None else float(v))
             lo, hi = bounds

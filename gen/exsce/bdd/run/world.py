@@ -26,8 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from exsce.bdd.run import predicates as P
 from exsce.bdd.run import configs as C
+from exsce.bdd.run import predicates as P
 from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
 from exsce.bdd.run.configs import RAMP_DEFAULTS
 from exsce.bdd.run.drivers.project import robot_refusal
@@ -355,7 +355,9 @@ class ScenarioWorld:
             if src is not None and src in events:
                 events[iri] = events[src]
                 self.event_names.setdefault(iri, self.binding.names.get(iri, iri))
-                self.notes.append(f"event {self.event_names[iri]} at the {milestone} milestone: t = {events[src]:.3f} s")
+                self.notes.append(
+                    f"event {self.event_names[iri]} at the {milestone} milestone: t = {events[src]:.3f} s"
+                )
         rec.events = events
 
     def _ensure_run(self) -> Recording:
@@ -606,7 +608,7 @@ class ScenarioWorld:
 
     def _grip(self, a: str, b: str, pose_world: np.ndarray, opening: float, force: float) -> Segment:
         """Hold the TCP at ``pose_world`` while the gripper moves to ``opening`` with at most ``force``."""
-        g, tol = self._gripper(), self.binding.tolerances
+        tol = self.binding.tolerances
         inv = np.linalg.inv(self.world.robot_mount)
         pose = tuple(float(v) for v in (*self._root_rot(pose_world).ravel(order="F"), *(inv @ pose_world[:, 3])[:3]))
         return Segment(
@@ -661,13 +663,13 @@ class ScenarioWorld:
         plan = carried[1]
         lo, hi = np.asarray(w.lo, dtype=float), np.asarray(w.hi, dtype=float)
         pose = np.eye(4) if w.world_pose is None else np.asarray(w.world_pose, dtype=float)
-        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]) + slot_offset(lo, hi, slot)
+        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]) + slot_offset(w.lo, w.hi, slot)
         floor = (pose @ np.append(centre, 1.0))[:3]  # its floor's centre (or the slot's)
         drop = plan.grasp[2, 3] - plan.bottom  # the grasp's height above the object's bottom
         target = plan.grasp.copy()
         target[:3, 3] = floor + np.array([0.0, 0.0, drop + 0.005])
         if slot[1] > 1:  # several objects side by side: the fingers close across the slots' axis
-            target[:3, :3] = across_slots(target[:3, :3], pose[:3, :3][:, slot_axis(lo, hi)])
+            target[:3, :3] = across_slots(target[:3, :3], pose[:3, :3] @ np.eye(3)[slot_axis(w.lo, w.hi)])
         above = target[:3, 3] + [0.0, 0.0, tol["clearance"]]
         e = [f"{tag}-{k}" for k in ("over", "down", "open")]
         self.event_names.update({x: x for x in e})
@@ -760,11 +762,15 @@ class ScenarioWorld:
             for o in objects:
                 inside = [k for k, w in enumerate(spaces) if self._inside(o, w, rec, given, win)]
                 if not inside:
-                    raise ClauseFailed(f"{_name(o)} is in none of {_name(tuple(spaces))} {win.label}", _name(o), _name(ws))
+                    raise ClauseFailed(
+                        f"{_name(o)} is in none of {_name(tuple(spaces))} {win.label}", _name(o), _name(ws)
+                    )
                 found.append(inside[0])
                 kinds.append(self._free_instance(o).object.name)
             why = sorted_problem(kinds, found, len(spaces))
-            text = ", ".join(f"{_name(o)} ({k}) in {_name(spaces[w])}" for o, k, w in zip(objects, kinds, found, strict=True))
+            text = ", ".join(
+                f"{_name(o)} ({k}) in {_name(spaces[w])}" for o, k, w in zip(objects, kinds, found, strict=True)
+            )
             if why:
                 raise ClauseFailed(f"not sorted: {why} ({text})", text, "one workspace per kind")
             return Outcome(f"sorted by kind {win.label}: {text}", text, "one workspace per kind")
@@ -1067,13 +1073,15 @@ class ScenarioWorld:
         outs = [P.does_not_collide(contacts, win, w.contains, _name(ws)) for ws, w in found]
         if len(outs) == 1:
             return outs[0]
-        return Outcome("; ".join(o.message for o in outs), outs[0].measured, outs[0].bound, outs[0].signals, outs[0].window)
+        return Outcome(
+            "; ".join(o.message for o in outs), outs[0].measured, outs[0].bound, outs[0].signals, outs[0].window
+        )
 
     def string_template(self, suffix: str = "none", template: str = "", **args: Any) -> None:
         """A free-text predicate: the forms of ``_NO_COLLIDE_TEXT`` are evaluated, any other is undefined."""
 
         def check() -> Outcome:
-            kw = {k: args.pop(k) for k in ("after", "before", "horizon") if k in args}
+            kw: dict[str, Any] = {k: args.pop(k) for k in ("after", "before", "horizon") if k in args}
             m = _NO_COLLIDE_TEXT.fullmatch(template.strip())
             if m is None:
                 raise UndefinedPredicate(f"a free-text predicate has no evaluation: '{template}'")
@@ -1082,7 +1090,9 @@ class ScenarioWorld:
 
         self._clause("string_template", check)
 
-    def has_config(self, suffix: str = "none", target: Any = None, name: Any = None, value: Any = None, **kw: Any) -> None:
+    def has_config(
+        self, suffix: str = "none", target: Any = None, name: Any = None, value: Any = None, **kw: Any
+    ) -> None:
         """A Given sets the run-time parameter the binding's ``configs`` maps the name to (within its valid range,
         else failed); a Then compares the value in force (docs/scenarios.md, "Configuration values")."""
 
