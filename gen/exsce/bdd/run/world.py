@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -25,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from exsce.bdd.run import configs as C
 from exsce.bdd.run import predicates as P
 from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
+from exsce.bdd.run.configs import RAMP_DEFAULTS
 from exsce.bdd.run.drivers.project import robot_refusal
 from exsce.bdd.run.geometry import Prism, feature_prisms, object_prisms, wall_prisms
 from exsce.bdd.run.jobs import Job
@@ -47,12 +50,10 @@ _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "s": 1.0, "ms": 0.001, "rad": 1.0, 
 #: reference with a small overshoot: at the full limit it would pass it, which moves safely reports).
 GRIP_SPEED_SHARE = 0.9
 _NO_GRIPPER = "no gripper in the model: the robot cannot hold, pick or place objects"
-UNDEFINED_HOOKS = {
-    "sorted_into": "sorting stories are not executable yet (no sorting behaviour)",
-    "has_config": "configuration values of agents and objects are not modelled by the scenario world",
-    "string_template": "a free-text predicate has no evaluation",
-    "event": "a bare event is not a behaviour the target can run",
-}
+UNDEFINED_HOOKS: dict[str, str] = {}
+#: Free-text predicates the world evaluates: the published pick-and-place template's
+#: ``"{robot}" does not collide with "{ws1}" and "{ws2}"`` is *does not collide with* each workspace.
+_NO_COLLIDE_TEXT = re.compile(r'"\{(\w+)\}" does not collide with ("\{\w+\}"(?: and "\{\w+\}")*)')
 
 
 def open_world(job: Job, driver: Any = None) -> ScenarioWorld:
@@ -64,6 +65,8 @@ def open_world(job: Job, driver: Any = None) -> ScenarioWorld:
 
 
 def _name(v: Any) -> str:
+    if isinstance(v, tuple):
+        return _name(v[0]) if len(v) == 1 else "[" + ", ".join(_name(x) for x in v) + "]"
     return str(getattr(v, "curie", None) or v)
 
 
@@ -128,6 +131,9 @@ class ScenarioWorld:
         self._pushed: list[tuple[str, str, str, float]] = []  # open_door: (door, start event, end event, settle)
         self._carried: tuple[Any, Any] | None = None  # (object, its grasp) between a pick and its place
         self._grasped: set[str] = set()  # the instances a pick grasps: their contacts with the pads are intended
+        self._given_object: Any = None  # the object the last Given "is located at" names (a bare event's)
+        self.config_values: dict[str, float] = {}  # run-time parameter -> value (a Given has config set it)
+        self._milestones: dict[str, str] = {}  # pick/place milestone -> the event the first behaviour emits there
 
     # --- lifecycle -------------------------------------------------------------------------------
 
@@ -206,6 +212,11 @@ class ScenarioWorld:
     def _agent(self, agn: Any) -> None:
         if isinstance(agn, AnyOf):
             raise UndefinedPredicate("'any of' agents are not supported: bind one agent")
+        if isinstance(agn, tuple) and len(agn) != 1:
+            raise AgentNotInWorld(
+                f"a world holds one robot: {len(agn)} agents act together here ({_name(agn)}), world "
+                f"{self.world.name} holds {self.world.robot.name}"
+            )
         if self.binding.find("agents", agn) is None:
             if (key := self.binding.absent_agent(agn)) is not None:
                 raise AgentNotInWorld(
@@ -217,6 +228,8 @@ class ScenarioWorld:
     def _object(self, obj: Any) -> ObjectBinding:
         if isinstance(obj, AnyOf):
             raise UndefinedPredicate("'any of' objects are not supported: bind one object per variation")
+        if isinstance(obj, tuple) and len(obj) != 1:
+            raise UndefinedPredicate(f"a set of {len(obj)} objects ({_name(obj)}): a behaviour takes one object")
         o = self.binding.find("objects", obj)
         if o is None:
             raise UndefinedPredicate(f"object {_name(obj)} is not bound in {self.binding.file.name}")
@@ -326,12 +339,26 @@ class ScenarioWorld:
         t0 = time.monotonic()
         try:
             self.recording = self.driver.run(plan, work)
+            self._alias_events(self.recording)
         except Exception as exc:  # the target refused or broke (a build, a world it cannot load): the job's error
             self.run_error = f"{type(exc).__name__}: {exc}".strip()
             self.notes.append(f"the {self.job.target} run did not complete: {self.run_error}")
         finally:
             self.notes.append(f"run on {self.job.target}: {time.monotonic() - t0:.2f} s wall clock")
             self.close()
+
+    def _alias_events(self, rec: Recording) -> None:
+        """Put the story's events the binding's ``events`` names at the behaviours' milestones."""
+        events = dict(rec.events)
+        for iri, milestone in sorted(self.binding.events.items()):
+            src = self._milestones.get(milestone)
+            if src is not None and src in events:
+                events[iri] = events[src]
+                self.event_names.setdefault(iri, self.binding.names.get(iri, iri))
+                self.notes.append(
+                    f"event {self.event_names[iri]} at the {milestone} milestone: t = {events[src]:.3f} s"
+                )
+        rec.events = events
 
     def _ensure_run(self) -> Recording:
         if self.unrun_behaviour:
@@ -447,6 +474,30 @@ class ScenarioWorld:
 
         self._clause(hook, q)
 
+    def event(self, suffix: str = "none", event: Any = None, **_: Any) -> None:
+        """A 2023-style When, a bare event: the behaviour the binding's ``when_events`` says it starts, of the
+        scenario's object (the one its Givens locate) by the binding's one agent; unmapped: undefined."""
+        behaviour = self.binding.find("when_events", event)
+        if behaviour is None:
+            self._clause(
+                "event",
+                lambda: _raise(
+                    UndefinedPredicate(
+                        f"a bare event ({_name(event)}) is not a behaviour the target can run (map it in the "
+                        f"binding's when_events)"
+                    )
+                ),
+            )
+            return
+        agents = [a for a in self.binding.agents.values()]
+        obj = self._given_object
+        if len(agents) != 1 or obj is None:
+            why = "bind exactly one agent" if len(agents) != 1 else "no Given 'is located at' names its object"
+            self._clause("event", lambda: _raise(UndefinedPredicate(f"{_name(event)} starts {behaviour}: {why}")))
+            return
+        agn = self.binding.expand(agents[0].key)
+        getattr(self, behaviour)(agn=agn, obj=obj)
+
     def hold(self, suffix: str = "none", agn: Any = None, duration: Any = None, **kw: Any) -> None:
         def make() -> tuple[Segment, np.ndarray | None, str]:
             self._agent(agn)
@@ -496,7 +547,10 @@ class ScenarioWorld:
         pose = tuple(float(v) for v in (*rot.ravel(order="F"), *p_root))
         tol = self.binding.tolerances
         self._plan_q = None
-        return Segment("reach", "reach", duration, a, b, pose_goal=pose, goal_tol=tol["goal"], settle_s=settle)
+        runtime = {k: v for k, v in self.config_values.items() if k in RAMP_DEFAULTS}
+        return Segment(
+            "reach", "reach", duration, a, b, pose_goal=pose, goal_tol=tol["goal"], settle_s=settle, runtime=runtime
+        )
 
     def reach(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
         def make() -> tuple[Segment, np.ndarray | None, str]:
@@ -557,7 +611,7 @@ class ScenarioWorld:
 
     def _grip(self, a: str, b: str, pose_world: np.ndarray, opening: float, force: float) -> Segment:
         """Hold the TCP at ``pose_world`` while the gripper moves to ``opening`` with at most ``force``."""
-        g, tol = self._gripper(), self.binding.tolerances
+        tol = self.binding.tolerances
         inv = np.linalg.inv(self.world.robot_mount)
         pose = tuple(float(v) for v in (*self._root_rot(pose_world).ravel(order="F"), *(inv @ pose_world[:, 3])[:3]))
         return Segment(
@@ -568,8 +622,13 @@ class ScenarioWorld:
             b,
             pose_goal=pose,
             settle_s=0.2,
-            gripper=(opening, GRIP_SPEED_SHARE * g.max_speed, force),
+            gripper=(opening, self._grip_speed(), force),
+            runtime={k: v for k, v in self.config_values.items() if k in RAMP_DEFAULTS},
         )
+
+    def _grip_speed(self) -> float:
+        """The gripper's speed in pick and place: a config's ``grip-speed``, else 0.9 of its limit."""
+        return self.config_values.get("grip-speed", GRIP_SPEED_SHARE * self._gripper().max_speed)
 
     def _pick_plan(self, obj: Any, a: str, b: str, tag: str) -> tuple[list[Segment], list[Any]]:
         """Pre-grasp above the object (gripper open), descend, close until the object stops the fingers, lift."""
@@ -579,16 +638,24 @@ class ScenarioWorld:
         rot = self._root_rot(plan.grasp)
         t, s = tol["goal_time"], 0.2
         above = self._reach_segment(plan.pre_grasp[:3, 3], a, e[0], t, s, rot)
-        above = replace(above, gripper=(g.open, GRIP_SPEED_SHARE * g.max_speed, g.max_force))
+        above = replace(above, gripper=(g.open, self._grip_speed(), g.max_force))
         down = self._reach_segment(plan.grasp[:3, 3], e[0], e[1], t, s, rot)
-        close = self._grip(e[1], e[2], plan.grasp, g.closed, tol["grip_force"])
+        close = self._grip(e[1], e[2], plan.grasp, g.closed, self.config_values.get("grip-force", tol["grip_force"]))
+        self._milestones.setdefault("pick-start", a)
+        self._milestones.setdefault("grasped", e[2])
+        self._milestones.setdefault("picked", b)
         lift = self._reach_segment(plan.pre_grasp[:3, 3], e[2], b, t, s, rot)
         self._carried = (obj, plan)
         self._grasped.add(self._free_instance(obj).name)
         return [above, down, close, lift], [plan.pre_grasp[:3, 3], plan.grasp[:3, 3], None, plan.pre_grasp[:3, 3]]
 
-    def _place_plan(self, obj: Any, ws: Any, a: str, b: str, tag: str) -> tuple[list[Segment], list[Any]]:
-        """Carry the object above the workspace's centre, lower it onto the workspace's floor, open, retreat."""
+    def _place_plan(
+        self, obj: Any, ws: Any, a: str, b: str, tag: str, slot: tuple[int, int] = (0, 1)
+    ) -> tuple[list[Segment], list[Any]]:
+        """Carry the object above the workspace's centre (``slot``: k of n places along the box's longer side,
+        :func:`exsce.bdd.run.sorting.slot_offset`), lower it onto the workspace's floor, open, retreat."""
+        from exsce.bdd.run.sorting import across_slots, slot_axis, slot_offset
+
         g, tol = self._gripper(), self.binding.tolerances
         w = self.binding.find("workspaces", ws)
         if w is None:
@@ -599,10 +666,13 @@ class ScenarioWorld:
         plan = carried[1]
         lo, hi = np.asarray(w.lo, dtype=float), np.asarray(w.hi, dtype=float)
         pose = np.eye(4) if w.world_pose is None else np.asarray(w.world_pose, dtype=float)
-        floor = (pose @ np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2], 1.0]))[:3]  # its floor's centre
+        centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]) + slot_offset(w.lo, w.hi, slot)
+        floor = (pose @ np.append(centre, 1.0))[:3]  # its floor's centre (or the slot's)
         drop = plan.grasp[2, 3] - plan.bottom  # the grasp's height above the object's bottom
         target = plan.grasp.copy()
         target[:3, 3] = floor + np.array([0.0, 0.0, drop + 0.005])
+        if slot[1] > 1:  # several objects side by side: the fingers close across the slots' axis
+            target[:3, :3] = across_slots(target[:3, :3], pose[:3, :3] @ np.eye(3)[slot_axis(w.lo, w.hi)])
         above = target[:3, 3] + [0.0, 0.0, tol["clearance"]]
         e = [f"{tag}-{k}" for k in ("over", "down", "open")]
         self.event_names.update({x: x for x in e})
@@ -612,6 +682,8 @@ class ScenarioWorld:
         lower = self._reach_segment(target[:3, 3], e[0], e[1], t, s, rot)
         release = self._grip(e[1], e[2], target, g.open, g.max_force)
         retreat = self._reach_segment(above, e[2], b, t, s, rot)
+        for milestone, event in (("lowered", e[1]), ("released", e[2]), ("placed", b)):
+            self._milestones[milestone] = event  # the last place's
         self._carried = None
         return [carry, lower, release, retreat], [above, target[:3, 3], None, above]
 
@@ -634,6 +706,10 @@ class ScenarioWorld:
         self._queue("place", "pick", make)
 
     def pick_place(self, suffix: str = "none", agn: Any = None, obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        if isinstance(obj, tuple) and len(obj) > 1:
+            self._sort(suffix, agn, obj, ws, kw)
+            return
+
         def make() -> tuple[Any, Any, str]:
             self._agent(agn)
             a, b = self._events("pick_place", suffix, kw)
@@ -645,6 +721,72 @@ class ScenarioWorld:
             return picks + places, t1 + t2, f"pick {_name(obj)} and place it at {_name(ws)}"
 
         self._queue("pick_place", "pick", make)
+
+    def _spaces(self, ws: Any) -> list[Any]:
+        return list(ws.items if isinstance(ws, AnyOf) else ws if isinstance(ws, tuple) else (ws,))
+
+    def _sort(self, suffix: str, agn: Any, objects: tuple[Any, ...], ws: Any, kw: dict[str, Any]) -> None:
+        """Pick and place each object into a workspace of ``ws`` in turn (:mod:`exsce.bdd.run.sorting`)."""
+        from exsce.bdd.run.sorting import assign, slots
+
+        def make() -> tuple[Any, Any, str]:
+            self._agent(agn)
+            spaces = self._spaces(ws)
+            kinds = [self._free_instance(o).object.name for o in objects]
+            where = assign(kinds, len(spaces))
+            a, b = self._events("pick_place", suffix, kw)
+            segs: list[Segment] = []
+            targets: list[Any] = []
+            tag = f"sort-{self.n_auto}-{len(self.segments)}"
+            for i, (o, w, slot) in enumerate(zip(objects, where, slots(where), strict=True)):
+                start = a if i == 0 else f"{tag}-{i}-start"
+                mid, end = f"{tag}-{i}-picked", b if i == len(objects) - 1 else f"{tag}-{i + 1}-start"
+                self.event_names.update({x: x for x in (start, mid, end) if x not in (a, b)})
+                picks, t1 = self._pick_plan(o, start, mid, f"{tag}-{i}")
+                places, t2 = self._place_plan(o, spaces[w], mid, end, f"{tag}-{i}", slot)
+                segs += picks + places
+                targets += t1 + t2
+            plan = ", ".join(f"{_name(o)} → {_name(spaces[w])}" for o, w in zip(objects, where, strict=True))
+            return segs, targets, f"sort {len(objects)} objects by kind: {plan}"
+
+        self._queue("pick_place", "pick", make)
+
+    def sorted_into(self, suffix: str = "none", obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        """Each object ends inside one of the workspaces (every sample of the window), objects of one kind in one
+        workspace, different kinds in different ones while there are enough (:func:`sorting.sorted_problem`)."""
+        from exsce.bdd.run.sorting import sorted_problem
+
+        def check() -> Outcome:
+            objects = list(obj) if isinstance(obj, tuple) else [obj]
+            spaces = self._spaces(ws)
+            rec, given = self._data()
+            win = self._window(rec, suffix, kw, given=given)
+            found, kinds = [], []
+            for o in objects:
+                inside = [k for k, w in enumerate(spaces) if self._inside(o, w, rec, given, win)]
+                if not inside:
+                    raise ClauseFailed(
+                        f"{_name(o)} is in none of {_name(tuple(spaces))} {win.label}", _name(o), _name(ws)
+                    )
+                found.append(inside[0])
+                kinds.append(self._free_instance(o).object.name)
+            why = sorted_problem(kinds, found, len(spaces))
+            text = ", ".join(
+                f"{_name(o)} ({k}) in {_name(spaces[w])}" for o, k, w in zip(objects, kinds, found, strict=True)
+            )
+            if why:
+                raise ClauseFailed(f"not sorted: {why} ({text})", text, "one workspace per kind")
+            return Outcome(f"sorted by kind {win.label}: {text}", text, "one workspace per kind")
+
+        self._clause("sorted_into", check)
+
+    def _inside(self, obj: Any, ws: Any, rec: Recording, given: bool, win: Window) -> bool:
+        """Whether the located-at check of ``obj`` in ``ws`` passes over ``win``."""
+        try:
+            self._located(obj, ws, rec, given, win)
+        except ClauseFailed:
+            return False
+        return True
 
     def is_held(self, suffix: str = "none", obj: Any = None, agn: Any = None, **kw: Any) -> None:
         def check() -> Outcome:
@@ -723,6 +865,7 @@ class ScenarioWorld:
                         pose_goal=seg.pose_goal,
                         goal_tol=0.01,
                         settle_s=seg.settle_s,
+                        runtime=seg.runtime,
                     )
                 )
             self._pushed.append((inst.name, segs[1].start_event, b, segs[-1].settle_s))
@@ -760,34 +903,77 @@ class ScenarioWorld:
         self._clause("at_configuration", check)
 
     def is_near(self, suffix: str = "none", agn: Any = None, obj: Any = None, **kw: Any) -> None:
+        """The end frame near the object's reach point (or the point); a Then on a run that simulates the (free)
+        object: near its surface, the point of its largest shape closest to the end frame at each sample."""
+
         def check() -> Outcome:
             self._agent(agn)
             p, text = self._point(obj)
             rec, given = self._data()
             win = self._window(rec, suffix, kw, given=given)
-            return P.is_near(self._ee(rec, given), rec.t, win, p, self.binding.tolerances["near"], text)
+            ee = self._ee(rec, given)
+            if not given and not isinstance(obj, Point) and (surface := self._surface(obj, rec, ee)) is not None:
+                p, text = surface, f"the surface of {text} (simulated)"
+            return P.is_near(ee, rec.t, win, p, self.binding.tolerances["near"], text)
 
         self._clause("is_near", check)
 
     def located_at(self, suffix: str = "none", obj: Any = None, ws: Any = None, **kw: Any) -> None:
+        """Inside the workspace; a set of objects: each of them; ``any of`` workspaces: inside one of them."""
+
+        if self._is_given():
+            self._given_object = obj
+
         def check() -> Outcome:
-            w = self.binding.find("workspaces", ws)
-            if w is None:
-                raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
             rec, given = self._data()
             win = self._window(rec, suffix, kw, given=given)
-            if self.binding.find("agents", obj) is not None:
-                pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
-            elif (moving := self._object_positions(obj, rec)) is not None:
-                pts, what = moving, f"{_name(obj)} (simulated)"
-            else:
-                o = self._object(obj)
-                if o.world_position is None:
-                    raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
-                pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
-            return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+            objects = list(obj) if isinstance(obj, tuple) else [obj]
+            outs = []
+            for o in objects:
+                spaces = self._spaces(ws)
+                for k, w in enumerate(spaces):
+                    try:
+                        outs.append(self._located(o, w, rec, given, win))
+                        break
+                    except ClauseFailed:
+                        if k == len(spaces) - 1:
+                            raise
+            if len(outs) == 1:
+                return outs[0]
+            return Outcome("; ".join(x.message for x in outs), "inside", _name(ws), [], outs[0].window)
 
         self._clause("located_at", check)
+
+    def _located(self, obj: Any, ws: Any, rec: Recording, given: bool, win: Window) -> Outcome:
+        """*is located at* of one object (or agent) and one workspace over ``win``."""
+        w = self.binding.find("workspaces", ws)
+        if w is None:
+            raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
+        if self.binding.find("agents", obj) is not None:
+            pts, what = self._ee(rec, given), f"the end frame of {_name(obj)}"
+        elif (moving := self._object_positions(obj, rec)) is not None:
+            pts, what = moving, f"{_name(obj)} (simulated)"
+        else:
+            o = self._object(obj)
+            if o.world_position is None:
+                raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
+            pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
+        return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+
+    def _surface(self, obj: Any, rec: Recording, ee: np.ndarray) -> np.ndarray | None:
+        """Per sample, the point of a free object's largest shape closest to the end frame (None: no such pose)."""
+        from exsce.bdd.run.grasp import closest_on_shape, principal_shape
+        from exsce.model.base_pose import pose_matrices
+
+        o = self._object(obj)
+        inst = next((i for i in self.world.instances if i.name == o.instance), None)
+        if inst is None or not getattr(inst, "free", False) or not rec.object_poses:
+            return None
+        body = next((b for b in rec.object_poses if b == inst.name or b.startswith(inst.name + "/")), None)
+        shape = principal_shape([s for s in inst.object.shapes if s.body == inst.object.model.root])
+        if body is None or shape is None:
+            return None
+        return closest_on_shape(shape, pose_matrices(rec.object_poses[body]), ee)
 
     def _object_positions(self, obj: Any, rec: Recording) -> np.ndarray | None:
         """A free object's simulated positions (N, 3: the centre of its largest shape) when the run has them
@@ -871,20 +1057,98 @@ class ScenarioWorld:
     def does_not_collide(self, suffix: str = "none", agn: Any = None, ws: Any = None, **kw: Any) -> None:
         """No contact of the robot (MuJoCo's, but a behaviour's own: the pads with a grasped object) whose point
         lies inside the workspace's box, in the window."""
+        self._clause("does_not_collide", lambda: self._no_collision(agn, [ws], suffix, kw))
 
-        def check() -> Outcome:
-            self._agent(agn)
+    def _no_collision(self, agn: Any, spaces: list[Any], suffix: str, kw: dict[str, Any]) -> Outcome:
+        """*does not collide with* each of ``spaces`` (all must pass; the first failure is the clause's)."""
+        self._agent(agn)
+        found = []
+        for ws in spaces:
             w = self.binding.find("workspaces", ws)
             if w is None:
                 raise UndefinedPredicate(f"workspace {_name(ws)} is not bound in {self.binding.file.name}")
-            rec, given = self._data()
-            if rec.contacts is None:
-                raise UndefinedPredicate(f"the {self.job.target} target reports no contact points")
-            win = self._window(rec, suffix, kw, invariant=True, given=given)
-            contacts = [c for c in rec.contacts if not self._intended(c, rec)]
-            return P.does_not_collide(contacts, win, w.contains, _name(ws))
+            found.append((ws, w))
+        rec, given = self._data()
+        if rec.contacts is None:
+            raise UndefinedPredicate(f"the {self.job.target} target reports no contact points")
+        win = self._window(rec, suffix, kw, invariant=True, given=given)
+        contacts = [c for c in rec.contacts if not self._intended(c, rec)]
+        outs = [P.does_not_collide(contacts, win, w.contains, _name(ws)) for ws, w in found]
+        if len(outs) == 1:
+            return outs[0]
+        return Outcome(
+            "; ".join(o.message for o in outs), outs[0].measured, outs[0].bound, outs[0].signals, outs[0].window
+        )
 
-        self._clause("does_not_collide", check)
+    def string_template(self, suffix: str = "none", template: str = "", **args: Any) -> None:
+        """A free-text predicate: the forms of ``_NO_COLLIDE_TEXT`` are evaluated, any other is undefined."""
+
+        def check() -> Outcome:
+            kw: dict[str, Any] = {k: args.pop(k) for k in ("after", "before", "horizon") if k in args}
+            m = _NO_COLLIDE_TEXT.fullmatch(template.strip())
+            if m is None:
+                raise UndefinedPredicate(f"a free-text predicate has no evaluation: '{template}'")
+            roles = re.findall(r"\{(\w+)\}", m.group(2))
+            return self._no_collision(args.get(m.group(1)), [args.get(r) for r in roles], suffix, kw)
+
+        self._clause("string_template", check)
+
+    def has_config(
+        self, suffix: str = "none", target: Any = None, name: Any = None, value: Any = None, **kw: Any
+    ) -> None:
+        """A Given sets the run-time parameter the binding's ``configs`` maps the name to (within its valid range,
+        else failed); a Then compares the value in force (docs/scenarios.md, "Configuration values")."""
+
+        def check() -> Outcome:
+            self._agent(target)
+            label = _name(name).strip()
+            m = (self.binding.find("configs", target) or {}).get(label)
+            if m is None:
+                raise UndefinedPredicate(
+                    f"config '{label}' of {_name(target)} is not mapped to a run-time parameter in "
+                    f"{self.binding.file.name} (its configs: {', '.join(C.PARAMETERS)})"
+                )
+            p = C.PARAMETERS[m.parameter]
+            v = C.number(value, p.unit, f"config '{label}'")
+            if m.parameter not in C.TARGET_PARAMETERS.get(self.job.target, frozenset()):
+                raise UndefinedPredicate(f"the {self.job.target} target does not apply {m.parameter}")
+            gripper = getattr(self.world, "gripper", None)
+            if m.parameter.startswith("grip-") and gripper is None:
+                raise UndefinedPredicate(_NO_GRIPPER)
+            if m.parameter in RAMP_DEFAULTS and self._reach_controller() != "cartesian-impedance":
+                raise UndefinedPredicate(f"the reach controller {self._reach_controller()!r} has no {m.parameter}")
+            low, inclusive, high = C.valid_range(m, gripper)
+            rng = C.range_text(low, inclusive, high, p.unit)
+            what = f"{_name(target)} config '{label}' ({m.parameter})"
+            if not self._is_given():
+                now = self._config_in_force(m.parameter)
+                if abs(now - v) > 1e-9 * max(1.0, abs(v)):
+                    raise ClauseFailed(f"{what} is {now:g} {p.unit}, not {v:g} {p.unit}", now, v)
+                return Outcome(f"{what} is {now:g} {p.unit}", now, v)
+            if self.segments or self.ran:
+                raise UndefinedPredicate("a Given 'has config' must come before every behaviour")
+            if not ((v >= low if inclusive else v > low) and v <= high):
+                raise ClauseFailed(f"{what} = {v:g} {p.unit} is outside its valid range {rng}", v, rng)
+            self.config_values[m.parameter] = v
+            return Outcome(f"{what} set to {v:g} {p.unit} for the run (valid {rng})", v, rng)
+
+        self._clause("has_config", check)
+
+    def _reach_controller(self) -> str:
+        return str(self.binding.controllers.get("reach", {}).get("controller"))
+
+    def _config_in_force(self, parameter: str) -> float:
+        """The value of a run-time parameter: a Given's, else the binding's (the reach controller's ramp option,
+        the ``grip_force`` tolerance), else the default."""
+        if parameter in self.config_values:
+            return self.config_values[parameter]
+        if parameter in RAMP_DEFAULTS:
+            entry = self.binding.controllers.get("reach", {})
+            given = entry.get(parameter, entry.get(parameter.replace("-", "_")))
+            return float(given) if isinstance(given, (int, float)) else RAMP_DEFAULTS[parameter]  # type: ignore[arg-type]
+        if parameter == "grip-force":
+            return self.binding.tolerances["grip_force"]
+        return self._grip_speed()
 
     def keeps_distance(self, suffix: str = "none", agn: Any = None, dist: Any = None, **kw: Any) -> None:
         def check() -> Outcome:
@@ -1008,6 +1272,10 @@ class ScenarioWorld:
             m = (t >= start) & (t < nxt)
             d[m] = np.linalg.norm(ee[m] - target[None, :], axis=1)
         return d
+
+
+def _raise(exc: Exception) -> Outcome:
+    raise exc
 
 
 def _floats(a: np.ndarray) -> list[float]:
