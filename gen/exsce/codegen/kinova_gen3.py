@@ -164,13 +164,20 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         for port in ir["ports"]
         if port["name"].startswith("params.")
     ]
+    # a controller reading a pose set-point gets the Cartesian goal (--pose) and the sim main's set-point ramp
+    read = {port["name"] for port in ir["ports"]}
+    pose_ramp = "setpoint.pose" in read and f"src/{prefix}_fpk.c" in solvers
     return _env.get_template("kinova_gen3/gen3_law.c.j2").render(
         version=__version__,
         model=_comment_safe(model.name),
         prefix=prefix,
         params=params,
-        max_values=max([GEN3_JOINTS, *(p["n"] for p in params)]),
+        max_values=max([GEN3_JOINTS, 12 if pose_ramp else 0, *(p["n"] for p in params)]),
         gravity_adapter=prefix != "gen3",
         joint_limits=f"include/{prefix}_joint_limits.h" in solvers,
         limit_step=repr(GEN3_CYCLE),
+        pose_ramp=pose_ramp,
+        ramp_twist=pose_ramp and "setpoint.twist" in read,
+        fpk_fn=f"{prefix}_fpk",
+        nbodies=max(1, len(model.bodies) - 1),
     )

@@ -8,7 +8,12 @@ previous one left (the mock keeps running between them):
 * hold: the pd controller with ``--param kp=0 --param kd=0`` and the set-point at the current q
   (``--target q``): τ = RNE(q, q̇, 0), gravity compensation and Coriolis;
 * move: ``--target q_goal --goal-tol TOL --stop-after-goal settle_s`` within ``duration_s +
-  settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``.
+  settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``;
+* reach: the Cartesian build (the binding's "reach" controller) with ``--pose=<12 numbers>`` (the
+  sim main's set-point ramp from the end frame's pose, ``--pose-speed``/``--pose-angular-speed`` from
+  the binding), the posture ``q_ns`` at the start q, ``--pose-tol TOL --stop-after-goal settle_s``;
+  the end event, as on sim and mujoco, is the first logged time the end frame (the generated FPK of
+  the logged q, :func:`exsce.compile`) is within ``goal_tol`` of the goal's position, else ``duration_s``.
 
 The logs (t = the set-point clock, robot time; tau = the command before the robot interface
 clamps it) are joined on one time base. The robot stopping itself (main's protective stop, exit
@@ -36,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from exsce.bdd.run.cache import BuildInfo
-from exsce.bdd.run.drivers.project import built_target
+from exsce.bdd.run.drivers.project import built_target, controller_choice
 from exsce.bdd.run.recording import DriverSetup, Recording, RunPlan, Segment
 from exsce.errors import UsageError
 from exsce.hil.session import HilSession, HilSessionError
@@ -103,7 +108,7 @@ class Gen3Driver:
     """Runs a :class:`RunPlan` on the mock Gen3 through the HIL bridge (see the module docstring)."""
 
     target = TARGET
-    capabilities = frozenset({"hold", "move", "protective_stop"})
+    capabilities = frozenset({"hold", "move", "reach", "protective_stop"})
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -119,6 +124,7 @@ class Gen3Driver:
         self.timings: dict[str, Any] = {}
         #: the mock simulates the job's world in MuJoCo (else the generated ABA of the arm alone)
         self.world_physics = True
+        self._fpk: Any = None
 
     # -- build -----------------------------------------------------------------------------------
     def _controller_key(self, seg: Segment) -> str:
@@ -195,6 +201,8 @@ class Gen3Driver:
                 end = seg.duration_s
                 if seg.kind == "move":
                     end = float(res["goal_time"]) if res.get("goal_reached") else seg.duration_s
+                elif seg.kind == "reach" and rows.shape[0]:
+                    end = self._reach_end(seg, rows[:, 0], rows[:, 1 : 1 + n])
                 rec.events[seg.end_event] = offset + end
                 offset += float(res.get("setpoint_clock_s", rows[-1, 0] if rows.shape[0] else 0.0))
             if t_parts:
@@ -210,6 +218,20 @@ class Gen3Driver:
             )
         )
         return rec
+
+    def _reach_end(self, seg: Segment, t: np.ndarray, q: np.ndarray) -> float:
+        """The first time (s from the segment's start) the end frame is within ``goal_tol`` of the goal's position."""
+        if self._fpk is None:
+            import exsce
+            from exsce.bdd.run.drivers.project import world_robot
+
+            model = world_robot(Path(self.setup.world_file)).model
+            self._fpk = exsce.compile(model, solvers=("fpk",), end_frame=self.setup.end_frame)
+        assert seg.pose_goal is not None
+        _, frame = self._fpk.fpk(q)
+        dist = np.linalg.norm(frame[:, :3, 3] - np.asarray(seg.pose_goal[9:12], dtype=float), axis=1)
+        inside = np.flatnonzero(dist <= seg.goal_tol)
+        return float(t[inside[0]]) if len(inside) else seg.duration_s
 
     def _fail(self, rec: Recording, i: int, code: int | None, res: dict[str, Any] | None, lost: str) -> None:
         result = str(res["result"]) if res else EXIT_RESULTS.get(code or 0, "killed")
@@ -241,6 +263,17 @@ class Gen3Driver:
         if seg.kind == "hold":
             argv += ["--param", "kp=0", "--param", "kd=0", f"--target={_vec(q_now)}"]
             robot_s = seg.duration_s
+        elif seg.kind == "reach":
+            if seg.pose_goal is None or len(seg.pose_goal) != 12:
+                raise UsageError("a reach segment needs pose_goal (12 numbers)")
+            argv += [f"--pose={_vec(seg.pose_goal)}", "--pose-tol", repr(seg.goal_tol)]
+            argv += ["--stop-after-goal", repr(seg.settle_s)]
+            choice = controller_choice(self.setup, self._controller_key(seg), list(q_now))
+            if "q_ns" not in seg.params and choice.name == "cartesian-impedance":
+                argv += ["--param", f"q_ns={_vec(q_now)}"]
+            for opt, value in sorted(choice.runtime.items()):  # the set-point ramp (else main's defaults)
+                argv += [f"--{opt}", repr(value)]
+            robot_s = seg.duration_s + seg.settle_s
         else:
             if seg.q_goal is None:
                 raise UsageError("a move segment needs q_goal")
