@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
@@ -68,3 +69,41 @@ def test_a_reach_row_passes_through_the_hil_chain(cache: Path, tmp_path: Path) -
     assert c["is_near"]["measured"] <= binding["tolerances"]["near"]
     assert any(n.startswith("kinova_gen3: chain ready") for n in r["record"]["notes"]), r["record"]["notes"]
     assert r["record"]["build"], "the job ran a build"
+
+
+def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache: Path, tmp_path: Path) -> None:
+    """The pick world's robot (Gen3 + parallel gripper) on kinova_gen3: the controller's model has the fingers
+    held (the tool's mass on the wrist), so a 1 s gravity-compensated hold stays within 2e-3 rad (measured
+    9e-4 on the wrist joints: the fingers' own PD and the mimic's soft equality in MuJoCo, 2e-5 N·m); a reach
+    above the cup (the TCP) ends within 1 cm; the mock's gripper stage held the fingers open."""
+    from exsce.bdd.run.drivers.gen3 import Gen3Driver
+    from exsce.bdd.run.drivers.project import world_robot
+    from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
+    from hil_support import free_port, wait_gone
+
+    world = KITCHEN / "kitchen_pick.world.json"
+    controllers = json.loads((KITCHEN / "kitchen_pick.run.json").read_text())["controllers"]
+    robot = world_robot(world)
+    mount = robot.mount
+    goal_world = np.array([-0.45, 0.5, 0.95, 1.0])  # 20 cm above the cup's base, TCP pointing down
+    goal = np.linalg.solve(mount, goal_world)[:3]
+    down = mount[:3, :3].T @ np.diag([1.0, -1.0, -1.0])
+    pose = (*down.T.reshape(-1), *goal)  # rotation column-major, then position (root frame)
+    plan = RunPlan(
+        tuple(robot.q0),
+        (
+            Segment("hold", "move", 1.0, "e:hold-start", "e:hold-end", settle_s=0.0),
+            Segment("reach", "reach", 6.0, "e:reach-start", "e:reach-end", pose_goal=pose, goal_tol=0.01, settle_s=0.2),
+        ),
+    )
+    driver = Gen3Driver(DriverSetup(world, controllers, cache, port=free_port()))
+    rec = driver.run(plan, tmp_path)
+    assert rec.failure == "" and not rec.protective_stop, (rec.failure, rec.notes)
+    assert rec.joints[-1] == "left_finger_joint" and rec.q.shape[1] == 8
+    hold = rec.t < rec.events["e:hold-end"]
+    assert np.abs(rec.q[hold, :7] - np.array(robot.q0[:7])).max() < 2e-3
+    assert rec.events["e:reach-end"] < rec.events["e:reach-start"] + 6.0, rec.events  # the goal was reached
+    mock = json.loads((tmp_path / "hil-up.out").read_text().split("exsce-hil mock: stopped ")[1].splitlines()[0])
+    grip = mock["world"]["gripper"]
+    assert abs(grip["opening"] - robot.q0[7]) < 1e-4 and grip["commands"] == 0 and not grip["detected"]
+    assert wait_gone(driver.pids, 10.0) == []

@@ -37,7 +37,7 @@ from hil_support import HIL, REPO, Procs, final_json, free_port, result_of, wait
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
 
 KITCHEN = REPO / "examples" / "kitchen" / "kitchen.world.json"
-GRASP = REPO / "tests" / "data" / "world" / "grasp.world.json"  # the Gen3 with a gripper: refused
+GRASP = REPO / "tests" / "data" / "world" / "grasp.world.json"  # the Gen3 with a gripper: simulated
 HOLD_TOL = 1e-9  # rad
 PENETRATION_TOL = 2e-3  # m
 CONTACT_ANGLE_TOL = 5e-3  # rad
@@ -114,15 +114,19 @@ def test_worlds_the_mock_cannot_simulate_are_refused(tmp_path):
     spec["robot"] = {"urdf": str(REPO / "tests" / "data" / "urdf" / "kinematics_only.urdf"), "frame": "kitchen"}
     spec["robot"]["pose"] = {"xyz": [-0.5, 0.02, 0.75]}
     other.write_text(json.dumps(spec))
-    for world, why in ((other, "the robot 'kinonly'"), (GRASP, "a tool mounted on it")):
+    for world, why in ((other, "the robot 'kinonly'"),):
         for argv in (["up", "--no-auth", "--pty-link", str(tmp_path / "tty")], ["mock", "--listen", "tcp/127.0.0.1:1"]):
             r = subprocess.run(
                 [*HIL, *argv, "--world", str(world)], capture_output=True, text=True, timeout=60, cwd=tmp_path
             )
             assert r.returncode == 2, r.stderr
-            assert f"{world}: robot: the mock simulates the embedded Kinova Gen3 alone" in r.stderr, r.stderr
+            assert f"{world}: robot: the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper" in r.stderr, r.stderr
             assert why in r.stderr and "Traceback" not in r.stderr and "mock pid" not in r.stdout
             assert not os.path.lexists(tmp_path / "tty")
+    from exsce.hil.world_dynamics import load_mock_world
+
+    grasp = load_mock_world(GRASP)  # the Gen3 with a gripper: the arm's 7 joints, the finger on its own channel
+    assert len(grasp.joint_names) == 7 and grasp.gripper is not None and grasp.gripper.joint == "left_finger_joint"
     r = subprocess.run(
         [*HIL, "up", "--no-auth", "--world", str(tmp_path / "none.json")], capture_output=True, text=True
     )

@@ -271,8 +271,7 @@ def test_the_mujoco_verdict_is_mujocos_own(tmp_path: Path) -> None:
 )
 def test_the_shipped_stories_pass_the_check(tmp_path: Path, story: str, binding: str) -> None:
     repo = Path(__file__).parent.parent
-    # the gripper (a mimic finger) is not yet on kinova_gen3's mock: the pick story runs on sim and mujoco
-    targets = ["sim", "mujoco"] if "pick" in story else ["sim", "mujoco", "kinova_gen3"]
+    targets = ["sim", "mujoco", "kinova_gen3"]  # kinova_gen3 takes the Gen3 + gripper of the pick story
     sweep = plan_sweep([repo / story], targets, tmp_path / "out", binding=repo / binding, variants=False)
     named = named_entities(sweep)
     assert named and {n.table for n in named} >= {"agents", "objects"}

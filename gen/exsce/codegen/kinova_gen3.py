@@ -36,6 +36,7 @@ from pathlib import Path
 from exsce import __version__
 from exsce.codegen.project import _env, model_prefix, project_files
 from exsce.errors import UsageError
+from exsce.model.gripper import GripperSpec
 from exsce.model.index import RobotModel
 from exsce.output import write_tree
 from exsce.synth.solvers import DEFAULT_GRAVITY
@@ -68,6 +69,20 @@ def model_limits(model: RobotModel) -> tuple[list[float], list[float]]:
             ok = value is not None and math.isfinite(value) and value > 0
             out.append(min(float(value), top) if ok else fallback)  # type: ignore[arg-type]
     return torque, velocity
+
+
+def controlled_model(model: RobotModel, gripper: GripperSpec | None, q0: Sequence[float]) -> RobotModel:
+    """The model whose 7 actuators the kinova_gen3 target drives: ``model`` itself, or with a gripper (the
+    Gen3 + a parallel-jaw tool) the arm with the fingers held at their opening in ``q0`` (the composed model's
+    coordinates): the tool's mass and inertia on the wrist (:func:`exsce.model.freeze.freeze_joints`); the
+    finger coordinate travels on the gripper channel, not as an actuator."""
+    if gripper is None:
+        return model
+    from exsce.model.freeze import freeze_joints
+
+    names = [j.name for j in model.movable_joints()]
+    opening = float(q0[names.index(gripper.joint)]) if len(q0) == len(names) else gripper.open
+    return freeze_joints(model, {gripper.joint: opening})
 
 
 def _limits_config(model: RobotModel) -> str:

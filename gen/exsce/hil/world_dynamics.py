@@ -1,7 +1,8 @@
 """The mock Gen3's physics in an exsce-env world: MuJoCo simulates the world's MJCF (``--world``).
 
 :func:`load_mock_world` reads a world file for the mock: its robot must be the embedded Gen3 (the
-arm the mock stands for; a tool or another robot is refused, exit 2 naming the world file), and
+arm the mock stands for, alone or with a parallel-jaw gripper; another tool or robot is refused, exit 2
+naming the world file), and
 MuJoCo must compile the world's MJCF (:func:`exsce.env.world.export_mjcf.world_mjcf_files`: the
 mount, the floor plan's walls and floors, objects, doors, free bodies).
 
@@ -19,6 +20,12 @@ world's q0 with ``ref`` = q0, so MuJoCo's qpos0 = that q0 and no offset applies)
 * gravity-compensated actuators (``gravity=False``) add MuJoCo's own gravity torques of the robot's
   dofs (``qfrc_bias`` from ``mj_rne`` at zero velocity, at the step's q), whatever the mount's
   orientation; contact and joint-limit forces are MuJoCo's, the world's other bodies move freely.
+
+With a gripper the arm's joints are the 7 the bridge drives; the master finger is driven by the generated
+gripper stage (:class:`exsce.hil.mock_gripper.MockGripper`, the mock's gripper channel): its force goes to
+the MJCF actuator ``exsce_gripper`` when the world's MJCF has it (ctrl = the finger force, N), else to
+``qfrc_applied`` of the master finger's dof; the mimic finger follows through the MJCF's equality. Without
+a command it holds the opening of the world's q0.
 
 The world advances also while every robot joint is locked (``world_steps = True``): doors swing and
 objects fall whatever the arm's modes. :meth:`WorldDynamics.world_state` is what the mock's state query
@@ -51,28 +58,41 @@ class MockWorld:
     assets: dict[str, bytes]
     joint_names: list[str]
     q0: list[float]
+    gripper: Any = None  # GripperSpec of a mounted parallel-jaw gripper, or None
+    model: Any = None  # the world's robot model (arm + tool)
+    gripper_q0: float = 0.0  # the gripper coordinate's initial opening, m
+
+#: the MJCF actuator that drives the gripper's master finger (ctrl = its force, N), when the export has it
+GRIPPER_ACTUATOR = "exsce_gripper"
 
 
 def load_mock_world(path: Path | str) -> MockWorld:
     """Read ``path`` for the mock; :class:`UsageError` (``file: robot: problem``) if the mock cannot simulate it."""
     from exsce.env.world import load_world
     from exsce.env.world.export_mjcf import world_mjcf_files
-    from exsce.env.world.robot_entry import is_embedded
+    from exsce.env.world.robot_entry import embedded_robot, is_embedded
     from exsce.env.world.world import refusal_error
 
     p = Path(path)
     if not p.is_file():
         raise UsageError([Problem(str(path), "", "no such world file")])
     world = load_world(p)
-    mounted = world.robot_entry.mounted if world.robot_entry is not None else None
-    if mounted is not None or not is_embedded(world.robot):
+    entry = world.robot_entry
+    mounted = entry.mounted if entry is not None else None
+    gripper = entry.gripper if entry is not None else None
+    arm_names = [j.name for j in embedded_robot().movable_joints()]
+    names = [j.name for j in world.robot.movable_joints()]
+    with_gripper = (
+        mounted is not None and gripper is not None and not entry.files and names == [*arm_names, gripper.joint]
+    )
+    if not with_gripper and (mounted is not None or not is_embedded(world.robot)):
         what = "a tool mounted on it" if mounted is not None else f"the robot '{world.robot.name}'"
         raise UsageError(
             [
                 Problem(
                     world.file,
                     "robot",
-                    f"the mock simulates the embedded Kinova Gen3 alone; this world has {what}"
+                    f"the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper; this world has {what}"
                     " (run it on the sim or mujoco target)",
                 )
             ]
@@ -81,9 +101,16 @@ def load_mock_world(path: Path | str) -> MockWorld:
         files = world_mjcf_files(world)
     except ExsceError as exc:
         raise refusal_error(world, exc) from None
-    names = [j.name for j in world.robot.movable_joints()]
+    q0 = list(world.robot_q0)
     return MockWorld(
-        world.file, _with_holds(files.text, names, world.robot_q0), dict(files.assets), names, list(world.robot_q0)
+        world.file,
+        _with_holds(files.text, arm_names, q0[:7]),
+        dict(files.assets),
+        arm_names,
+        q0[:7],
+        gripper if with_gripper else None,
+        world.robot,
+        float(q0[7]) if with_gripper else 0.0,
     )
 
 
@@ -141,7 +168,38 @@ class WorldDynamics:
         self.contact_steps = 0  # steps that ended with a robot-world contact
         self.max_contact_force = 0.0  # N, the largest normal force of one robot-world contact
         self.qd_zero = np.zeros(self.m.nv)
+        self.gripper: Any = None
+        if world.gripper is not None:
+            self._init_gripper(world, float(dt))
         mujoco.mj_forward(self.m, self.d)
+
+    def _init_gripper(self, world: MockWorld, dt: float) -> None:
+        from exsce.hil.mock_gripper import MockGripper
+
+        mj, m = self.mj, self.m
+        j = mj.mj_name2id(m, mj.mjtObj.mjOBJ_JOINT, world.gripper.joint)
+        if j < 0:
+            raise UsageError([Problem(world.file, "robot", f"no joint {world.gripper.joint} in the world's MJCF")])
+        self.grip_qadr, self.grip_dadr = int(m.jnt_qposadr[j]), int(m.jnt_dofadr[j])
+        self.grip_actuator = mj.mj_name2id(m, mj.mjtObj.mjOBJ_ACTUATOR, GRIPPER_ACTUATOR)
+        self.gripper = MockGripper(world.model, world.gripper, dt, float(self.d.qpos[self.grip_qadr]))
+
+    def _gripper_force(self) -> None:
+        """The gripper stage's force of this step on the master finger (actuator ctrl, else qfrc_applied)."""
+        d = self.d
+        force = self.gripper.update(float(d.qpos[self.grip_qadr]), float(d.qvel[self.grip_dadr]))
+        if self.grip_actuator >= 0:
+            d.ctrl[self.grip_actuator] = force
+        else:
+            d.qfrc_applied[self.grip_dadr] += force
+
+    def gripper_state(self) -> dict[str, object] | None:
+        """The gripper's feedback (opening m, force N, object detected) and its reference, or None."""
+        g = self.gripper
+        if g is None:
+            return None
+        return {"opening": g.opening, "force": g.force, "detected": g.detected, "reference": g.reference,
+                "commands": g.commands}  # fmt: skip
 
     def _robot_bodies(self, ids: list[int]) -> set[int]:
         """The bodies the robot's joints move and all below them, plus the base the first one hangs from."""
@@ -196,6 +254,8 @@ class WorldDynamics:
             applied = applied + np.where(held, 0.0, self._gravity())
         d.qfrc_applied[:] = 0.0
         d.qfrc_applied[self.dadr] = applied
+        if self.gripper is not None:
+            self._gripper_force()
         self.mj.mj_step(m, d)
         d.qpos[self.qadr[held]] = q[held]
         d.qvel[self.dadr[held]] = 0.0
@@ -258,4 +318,5 @@ class WorldDynamics:
             "contacts": contacts,
             "contact_steps": self.contact_steps,
             "max_contact_force": self.max_contact_force if math.isfinite(self.max_contact_force) else None,
+            **({"gripper": self.gripper_state()} if self.gripper is not None else {}),
         }

@@ -26,7 +26,9 @@ def target_problems(target: str, world: Any) -> list[Problem]:
     problems: list[Problem] = []
     if target == "kinova_gen3":
         problems = unsupported(world.file, entry, consumer, "the sim and mujoco targets")
-    if target == "kinova_gen3" and not problems and not is_embedded(world.robot):
+    if target == "kinova_gen3" and entry.gripper is not None and entry.mounted is not None:
+        problems = _gen3_tool_problems(world, entry)
+    elif target == "kinova_gen3" and not problems and not is_embedded(world.robot):
         m = world.robot
         chosen = sorted(entry.options)
         if entry.files or not chosen:
@@ -44,6 +46,26 @@ def target_problems(target: str, world: Any) -> list[Problem]:
     if target == "mujoco" and not problems:
         problems += _mujoco_problems(world)
     return problems
+
+
+def _gen3_tool_problems(world: Any, entry: Any) -> list[Problem]:
+    """kinova_gen3 takes the embedded Gen3 with a parallel-jaw gripper: the arm's 7 actuators (the fingers held in
+    its controller's model, :func:`exsce.codegen.kinova_gen3.controlled_model`) and the gripper's channel."""
+    from exsce.env.world.robot_entry import embedded_robot
+
+    arm = {j.name for j in embedded_robot().movable_joints()}
+    tool = set(entry.mounted.names["joint"].values())
+    others = [j.name for j in world.robot.movable_joints() if j.name not in arm and j.name != entry.gripper.joint]
+    if entry.files or others or not arm <= {j.name for j in world.robot.movable_joints()} - tool:
+        return [
+            Problem(
+                world.file,
+                entry.source,
+                "the kinova_gen3 target drives the embedded Kinova Gen3 7-DoF with at most a parallel-jaw gripper "
+                f"(its mock simulates that arm), not robot {world.robot.name}: run this world on sim or mujoco",
+            )
+        ]
+    return []
 
 
 def _mujoco_problems(world: Any) -> list[Problem]:

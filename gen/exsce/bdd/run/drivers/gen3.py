@@ -21,7 +21,11 @@ clamps it) are joined on one time base. The robot stopping itself (main's protec
 ``protective_stop`` and ends the run (the later segments are not run, a note says why); any
 other non-zero exit, or a chain that died, sets ``failure`` ("robot lost: watchdog (exit 3)").
 The mock simulates the job's world in MuJoCo (``exsce-hil up --world``: the mount, the floor plan,
-objects and doors, exsce.hil.world_dynamics): the world's robot must be the embedded Gen3 alone.
+objects and doors, exsce.hil.world_dynamics): the world's robot must be the embedded Gen3, alone or with a
+parallel-jaw gripper. With the gripper the controllers drive the arm's 7 joints (the fingers held in their
+model, :func:`exsce.codegen.kinova_gen3.controlled_model`) and the mock holds the fingers at the world's
+opening (the generated gripper stage); the recording's joints are the world's driven coordinates, the
+finger's column that held opening (no gripper command travels yet: grip segments are not run).
 With ``world_physics = False`` it runs the generated ABA of the arm alone, under gravity along its
 own -z (the mount not simulated).
 """
@@ -151,6 +155,8 @@ class Gen3Driver:
             rec.notes.append(f"kinova_gen3: the mock steps 1 ms per frame; step {self.setup.step} s is ignored")
         if plan.qd0 is not None and any(v != 0.0 for v in plan.qd0):
             rec.notes.append("kinova_gen3: the mock starts at rest; qd0 is ignored")
+        n_arm = 7
+        finger = tuple(plan.q0[n_arm:])  # the gripper's coordinate, held by the mock
         builds = {k: self._build(k) for k in {self._controller_key(s) for s in plan.segments}}
         first = next(iter(builds.values()), None)
         if first is not None:
@@ -161,11 +167,11 @@ class Gen3Driver:
         qd_parts: list[np.ndarray] = []
         tau_parts: list[np.ndarray] = []
         offset = 0.0
-        q_now = list(plan.q0)
+        q_now = list(plan.q0[:n_arm])
         try:
             t0 = time.monotonic()
             extra = ("--world", str(Path(self.setup.world_file).resolve())) if self.world_physics else ()
-            self.session = HilSession(port, work_dir / "gen3-tty", plan.q0, work_dir, extra=extra)
+            self.session = HilSession(port, work_dir / "gen3-tty", plan.q0[:n_arm], work_dir, extra=extra)
             try:
                 self.session.start()
             except HilSessionError as exc:
@@ -209,6 +215,15 @@ class Gen3Driver:
                 rec.t = np.concatenate(t_parts)
                 rec.q, rec.qd, rec.tau = (np.vstack(p) for p in (q_parts, qd_parts, tau_parts))
                 rec.events["run-end"] = float(rec.t[-1])
+                if finger:  # the gripper's coordinate: held at its opening by the mock
+                    from exsce.bdd.run.drivers.project import world_robot
+                    from exsce.model.floating import driven_joints
+
+                    rows = len(rec.t)
+                    rec.q = np.hstack([rec.q, np.tile(np.asarray(finger, dtype=float), (rows, 1))])
+                    rec.qd = np.hstack([rec.qd, np.zeros((rows, len(finger)))])
+                    rec.tau = np.hstack([rec.tau, np.zeros((rows, len(finger)))])
+                    rec.joints = tuple(driven_joints(world_robot(Path(self.setup.world_file)).model))
         finally:
             self.close()
         rec.notes.append(
@@ -225,7 +240,10 @@ class Gen3Driver:
             import exsce
             from exsce.bdd.run.drivers.project import world_robot
 
-            model = world_robot(Path(self.setup.world_file)).model
+            from exsce.codegen.kinova_gen3 import controlled_model
+
+            robot = world_robot(Path(self.setup.world_file))
+            model = controlled_model(robot.model, robot.world.robot_entry.gripper, robot.q0)  # the arm's 7 joints
             self._fpk = exsce.compile(model, solvers=("fpk",), end_frame=self.setup.end_frame)
         assert seg.pose_goal is not None
         _, frame = self._fpk.fpk(q)

@@ -243,7 +243,15 @@ def target_files(
         )
         return files
     if target == "kinova_gen3":
-        return kinova_gen3_files(robot.model, choice.name, choice.options)
+        from exsce.codegen.kinova_gen3 import controlled_model
+
+        gripper = getattr(getattr(robot.world, "robot_entry", None), "gripper", None)
+        model = controlled_model(robot.model, gripper, robot.q0)
+        if model is not robot.model:  # the defaults (pd's target, the posture) of the arm's coordinates
+            arm = {j.name for j in model.movable_joints()}
+            q0 = [v for j, v in zip(robot.model.movable_joints(), robot.q0, strict=True) if j.name in arm]
+            choice = controller_choice(setup, choice.key, q0)
+        return kinova_gen3_files(model, choice.name, choice.options)
     raise UsageError(f"driver: no project generator for the target {target!r} (sim, mujoco, kinova_gen3)")
 
 
