@@ -26,7 +26,11 @@ def models():
     world = load_world(WORLD)
     arm = freeze_joints(world.robot, {"left_finger_joint": OPENING})
     solvers = ("fpk", "crba", "gravity")
-    return world, exsce.compile(arm, solvers=solvers, end_frame="tcp"), exsce.compile(world.robot, solvers=solvers, end_frame="tcp")
+    return (
+        world,
+        exsce.compile(arm, solvers=solvers, end_frame="tcp"),
+        exsce.compile(world.robot, solvers=solvers, end_frame="tcp"),
+    )
 
 
 def test_the_frozen_gripper_is_mass_on_the_wrist(models) -> None:

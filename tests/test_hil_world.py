@@ -120,7 +120,10 @@ def test_worlds_the_mock_cannot_simulate_are_refused(tmp_path):
                 [*HIL, *argv, "--world", str(world)], capture_output=True, text=True, timeout=60, cwd=tmp_path
             )
             assert r.returncode == 2, r.stderr
-            assert f"{world}: robot: the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper" in r.stderr, r.stderr
+            assert (
+                f"{world}: robot: the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper"
+                in r.stderr
+            ), r.stderr
             assert why in r.stderr and "Traceback" not in r.stderr and "mock pid" not in r.stdout
             assert not os.path.lexists(tmp_path / "tty")
     from exsce.hil.world_dynamics import load_mock_world

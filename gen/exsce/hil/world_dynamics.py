@@ -62,6 +62,7 @@ class MockWorld:
     model: Any = None  # the world's robot model (arm + tool)
     gripper_q0: float = 0.0  # the gripper coordinate's initial opening, m
 
+
 #: the MJCF actuator that drives the gripper's master finger (ctrl = its force, N), when the export has it
 GRIPPER_ACTUATOR = "exsce_gripper"
 
@@ -83,7 +84,11 @@ def load_mock_world(path: Path | str) -> MockWorld:
     arm_names = [j.name for j in embedded_robot().movable_joints()]
     names = [j.name for j in world.robot.movable_joints()]
     with_gripper = (
-        mounted is not None and gripper is not None and not entry.files and names == [*arm_names, gripper.joint]
+        entry is not None
+        and mounted is not None
+        and gripper is not None
+        and not entry.files
+        and names == [*arm_names, gripper.joint]
     )
     if not with_gripper and (mounted is not None or not is_embedded(world.robot)):
         what = "a tool mounted on it" if mounted is not None else f"the robot '{world.robot.name}'"
@@ -92,8 +97,8 @@ def load_mock_world(path: Path | str) -> MockWorld:
                 Problem(
                     world.file,
                     "robot",
-                    f"the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper; this world has {what}"
-                    " (run it on the sim or mujoco target)",
+                    "the mock simulates the embedded Kinova Gen3, alone or with a parallel-jaw gripper; "
+                    f"this world has {what} (run it on the sim or mujoco target)",
                 )
             ]
         )

@@ -39,7 +39,10 @@ def freeze_joints(model: RobotModel, positions: Mapping[str, float], name: str |
     bad = [n for n in positions if n not in coords or coords[n].type not in (JointType.REVOLUTE, JointType.PRISMATIC)]
     if bad:
         raise ModelError(
-            [Problem(", ".join(model.sources), b, f"not a revolute or prismatic coordinate of {model.name}") for b in bad]
+            [
+                Problem(", ".join(model.sources), b, f"not a revolute or prismatic coordinate of {model.name}")
+                for b in bad
+            ]
         )
     held = {n: float(v) for n, v in positions.items()}
     for j in model.mimic_joints():

@@ -219,10 +219,10 @@ class Gen3Driver:
                     from exsce.bdd.run.drivers.project import world_robot
                     from exsce.model.floating import driven_joints
 
-                    rows = len(rec.t)
-                    rec.q = np.hstack([rec.q, np.tile(np.asarray(finger, dtype=float), (rows, 1))])
-                    rec.qd = np.hstack([rec.qd, np.zeros((rows, len(finger)))])
-                    rec.tau = np.hstack([rec.tau, np.zeros((rows, len(finger)))])
+                    count = len(rec.t)
+                    rec.q = np.hstack([rec.q, np.tile(np.asarray(finger, dtype=float), (count, 1))])
+                    rec.qd = np.hstack([rec.qd, np.zeros((count, len(finger)))])
+                    rec.tau = np.hstack([rec.tau, np.zeros((count, len(finger)))])
                     rec.joints = tuple(driven_joints(world_robot(Path(self.setup.world_file)).model))
         finally:
             self.close()
@@ -239,7 +239,6 @@ class Gen3Driver:
         if self._fpk is None:
             import exsce
             from exsce.bdd.run.drivers.project import world_robot
-
             from exsce.codegen.kinova_gen3 import controlled_model
 
             robot = world_robot(Path(self.setup.world_file))
