@@ -550,6 +550,9 @@ static const char *tp_error(const struct exsce_gen3 *r)
 
 static int send_cmd(struct exsce_gen3 *r)
 {
+    if (r->gripper.enabled &&
+        r->tp.send(r->tp.ctx, EXSCE_GEN3_ID_CMD_GRIPPER, r->gripper.frame, EXSCE_GEN3_GRIPPER_LEN) != EXSCE_GEN3_TP_OK)
+        return fail(r, EXSCE_GEN3_E_IO, "transport %s: send failed: %s", r->tp.name, tp_error(r));
     if (r->tp.send(r->tp.ctx, EXSCE_GEN3_ID_CMD_TORQUE, r->cmd_torque, 64) != EXSCE_GEN3_TP_OK ||
         r->tp.send(r->tp.ctx, EXSCE_GEN3_ID_CMD_AUX, r->cmd_aux, 64) != EXSCE_GEN3_TP_OK)
         return fail(r, EXSCE_GEN3_E_IO, "transport %s: send failed: %s", r->tp.name, tp_error(r));
@@ -572,6 +575,16 @@ static int issue(struct exsce_gen3 *r, uint16_t frame_id, const double tau[EXSCE
         c.flags[j] = flags;
     }
     exsce_gen3_encode_cmd_v(&c, r->cfg.wire, r->cmd_torque, r->cmd_aux);
+    if (r->gripper.enabled) {
+        struct exsce_gen3_wire_gripper g;
+        g.frame_id = frame_id;
+        g.position = r->gripper.position;
+        g.velocity = r->gripper.velocity;
+        g.force = r->gripper.force;
+        g.motor_id = 1;
+        g.flags = EXSCE_GEN3_GRIP_CMD_ENABLE;
+        exsce_gen3_encode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, &g, r->gripper.frame);
+    }
     r->frame_id = frame_id;
     r->awaiting = 1;
     r->t_sent = now_s();
@@ -658,6 +671,38 @@ static void take_setpoint_frame(struct exsce_gen3 *r, const uint8_t *d, size_t l
     r->stats.setpoints++;
 }
 
+/* a gripper feedback frame (0x213): keep the newest */
+static void take_gripper_frame(struct exsce_gen3 *r, const uint8_t *d, size_t len)
+{
+    struct exsce_gen3_wire_gripper g;
+    if (exsce_gen3_decode_gripper(EXSCE_GEN3_ID_FB_GRIPPER, d, len, &g) != EXSCE_GEN3_DEC_OK) {
+        r->stats.gripper_rejected++;
+        return;
+    }
+    r->gripper.fb = g;
+    r->gripper.have_fb = 1;
+    r->stats.gripper_feedback++;
+}
+
+int exsce_gen3_set_gripper(struct exsce_gen3 *r, double position, double velocity, double force)
+{
+    if (!(position >= 0.0 && position <= 100.0 && velocity >= 0.0 && velocity <= 100.0 && force >= 0.0 &&
+          force <= 100.0))
+        return fail(r, EXSCE_GEN3_E_CONFIG, "gripper: position, velocity and force must be in [0, 100] %%");
+    r->gripper.position = (float)position;
+    r->gripper.velocity = (float)velocity;
+    r->gripper.force = (float)force;
+    r->gripper.enabled = 1;
+    return EXSCE_GEN3_OK;
+}
+
+int exsce_gen3_gripper_feedback(const struct exsce_gen3 *r, struct exsce_gen3_wire_gripper *out)
+{
+    if (!r->gripper.have_fb) return 0;
+    *out = r->gripper.fb;
+    return 1;
+}
+
 int exsce_gen3_take_setpoint(struct exsce_gen3 *r, double q[EXSCE_GEN3_NJ], double *t_rx)
 {
     if (!r->setpoint.fresh) return 0;
@@ -703,6 +748,10 @@ static int await_fb(struct exsce_gen3 *r, double watchdog_s)
         if (rc == EXSCE_GEN3_TP_TIMEOUT) continue;
         if (id == EXSCE_GEN3_ID_SETPOINT) {
             take_setpoint_frame(r, d, len);
+            continue;
+        }
+        if (id == EXSCE_GEN3_ID_FB_GRIPPER) {
+            take_gripper_frame(r, d, len);
             continue;
         }
         if (id != EXSCE_GEN3_ID_FB_POS && id != EXSCE_GEN3_ID_FB_VT && id != EXSCE_GEN3_ID_FB_STATUS) {
@@ -781,6 +830,7 @@ static int cfg_request(struct exsce_gen3 *r, uint8_t op, uint8_t device, uint8_t
         if (rc == EXSCE_GEN3_TP_ERROR) return -2;
         if (rc == EXSCE_GEN3_TP_INTR && g_stop_signal) return -3;
         if (rc == EXSCE_GEN3_TP_OK && id == EXSCE_GEN3_ID_SETPOINT) take_setpoint_frame(r, d, len);
+        if (rc == EXSCE_GEN3_TP_OK && id == EXSCE_GEN3_ID_FB_GRIPPER) take_gripper_frame(r, d, len);
         if (rc != EXSCE_GEN3_TP_OK || id != EXSCE_GEN3_ID_CFG_REP) continue;
         if (exsce_gen3_decode_cfg(id, d, len, &rep) != EXSCE_GEN3_DEC_OK) {
             r->stats.corrupted++;
@@ -1018,9 +1068,10 @@ int exsce_gen3_stats_json(const struct exsce_gen3 *r, char *out, size_t outlen)
                     "\"stale\": %lu, \"duplicates\": %lu, \"nonfinite_feedback\": %lu, \"bad_command_id\": %lu, "
                     "\"foreign\": %lu, \"clamped\": %lu, \"clamped_cycles\": %lu, \"cfg_requests\": %lu, "
                     "\"rtt_max_us\": %.1f, \"last_frame_id\": %u, \"error\": %d, \"setpoints\": %lu, "
-                    "\"setpoints_stale\": %lu, \"setpoints_rejected\": %lu}",
+                    "\"setpoints_stale\": %lu, \"setpoints_rejected\": %lu, \"gripper_feedback\": %lu, "
+                    "\"gripper_rejected\": %lu}",
                     s->cycles, s->frames_sent, s->retransmits, s->corrupted, s->stale, s->duplicates,
                     s->nonfinite_fb, s->bad_command_id, s->foreign, s->clamped, s->clamped_cycles, s->cfg_requests,
                     s->rtt_max_s * 1e6, (unsigned)r->frame_id, r->error, s->setpoints, s->setpoints_stale,
-                    s->setpoints_rejected);
+                    s->setpoints_rejected, s->gripper_feedback, s->gripper_rejected);
 }

@@ -112,6 +112,8 @@ struct exsce_gen3_stats {
     unsigned long setpoints;          /* set-point frames accepted */
     unsigned long setpoints_stale;    /* set-point frames with a repeated or older seq */
     unsigned long setpoints_rejected; /* set-point frames with non-finite values */
+    unsigned long gripper_feedback;   /* gripper feedback frames (0x213) accepted */
+    unsigned long gripper_rejected;   /* gripper feedback frames with a bad length, version, CRC or value */
     double rtt_last_s;             /* last exchange: first send to complete feedback */
     double rtt_max_s;
 };
@@ -147,6 +149,13 @@ struct exsce_gen3 {
         double q[EXSCE_GEN3_NJ];       /* rad */
         double t_rx;                   /* arrival, CLOCK_MONOTONIC seconds */
     } setpoint;                        /* the newest set-point frame (see the file comment) */
+    struct {
+        int enabled;                   /* exsce_gen3_set_gripper was called: every command carries 0x112 */
+        float position, velocity, force; /* the command, % (exsce_gen3_wire.h) */
+        uint8_t frame[24];             /* the encoded 0x112 of the last command issued */
+        int have_fb;
+        struct exsce_gen3_wire_gripper fb; /* the newest gripper feedback (wire units) */
+    } gripper;                         /* the gripper channel (Kortex's interconnect) */
 };
 
 /* Called for options the library does not know: return 1 if consumed, 0 if unknown
@@ -209,6 +218,14 @@ void exsce_gen3_shutdown(struct exsce_gen3 *r);
 /* 1 and the target (rad) of the newest set-point frame accepted since the last call, else 0;
    t_rx (may be NULL): when it arrived, CLOCK_MONOTONIC seconds */
 int exsce_gen3_take_setpoint(struct exsce_gen3 *r, double q[EXSCE_GEN3_NJ], double *t_rx);
+
+/* The gripper channel (Kortex GripperCyclic, exsce_gen3_wire.h): from now on every command frame set
+   carries the gripper command position, velocity, force (%: 0 open .. 100 closed; % of the maximum
+   speed; % of the maximum force), sent before the torque frames with the same frame id. Returns
+   EXSCE_GEN3_OK, or EXSCE_GEN3_E_CONFIG (message in r->message) for a value outside [0, 100] */
+int exsce_gen3_set_gripper(struct exsce_gen3 *r, double position, double velocity, double force);
+/* 1 and the newest gripper feedback frame received (any time before), else 0 */
+int exsce_gen3_gripper_feedback(const struct exsce_gen3 *r, struct exsce_gen3_wire_gripper *out);
 
 /* SIGINT/SIGTERM/SIGHUP set a flag that read() and write() turn into a clean stop */
 void exsce_gen3_install_signal_handlers(void);

@@ -291,3 +291,33 @@ int exsce_gen3_decode_setpoint(uint32_t can_id, const uint8_t *d, size_t len, st
     s->epoch = exsce_gen3_get_u16(d + 60);
     return EXSCE_GEN3_DEC_OK;
 }
+
+void exsce_gen3_encode_gripper(uint32_t can_id, const struct exsce_gen3_wire_gripper *g, uint8_t out[24])
+{
+    memset(out, 0, EXSCE_GEN3_GRIPPER_LEN);
+    out[0] = (uint8_t)EXSCE_GEN3_MAGIC;
+    out[1] = (uint8_t)EXSCE_GEN3_GRIPPER_VERSION;
+    exsce_gen3_put_u16(out + 2, g->frame_id);
+    exsce_gen3_put_f32(out + 4, g->position);
+    exsce_gen3_put_f32(out + 8, g->velocity);
+    exsce_gen3_put_f32(out + 12, g->force);
+    out[16] = g->motor_id;
+    out[17] = g->flags;
+    exsce_gen3_put_u16(out + 22, exsce_gen3_crc16(can_id, out, 22));
+}
+
+int exsce_gen3_decode_gripper(uint32_t can_id, const uint8_t *d, size_t len, struct exsce_gen3_wire_gripper *g)
+{
+    if (can_id != EXSCE_GEN3_ID_CMD_GRIPPER && can_id != EXSCE_GEN3_ID_FB_GRIPPER) return EXSCE_GEN3_DEC_FOREIGN;
+    if (len != EXSCE_GEN3_GRIPPER_LEN || d[0] != EXSCE_GEN3_MAGIC || d[1] != EXSCE_GEN3_GRIPPER_VERSION)
+        return EXSCE_GEN3_DEC_CORRUPT;
+    if (exsce_gen3_get_u16(d + 22) != exsce_gen3_crc16(can_id, d, 22)) return EXSCE_GEN3_DEC_CORRUPT;
+    g->frame_id = exsce_gen3_get_u16(d + 2);
+    g->position = exsce_gen3_get_f32(d + 4);
+    g->velocity = exsce_gen3_get_f32(d + 8);
+    g->force = exsce_gen3_get_f32(d + 12);
+    g->motor_id = d[16];
+    g->flags = d[17];
+    if (!isfinite(g->position) || !isfinite(g->velocity) || !isfinite(g->force)) return EXSCE_GEN3_DEC_CORRUPT;
+    return EXSCE_GEN3_DEC_OK;
+}

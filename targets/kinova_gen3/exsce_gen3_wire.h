@@ -168,4 +168,38 @@ void exsce_gen3_encode_setpoint(const struct exsce_gen3_wire_setpoint *s, uint8_
 /* EXSCE_GEN3_DEC_OK, _FOREIGN (another identifier) or _CORRUPT (length, magic, version, CRC) */
 int exsce_gen3_decode_setpoint(uint32_t can_id, const uint8_t *data, size_t len, struct exsce_gen3_wire_setpoint *s);
 
+/* ---- gripper frames (the Gen3's interconnect: a Robotiq 2F-85 class gripper), self-contained ------
+ * As Kortex's GripperCyclic MotorCommand / MotorFeedback: position, velocity and force in percent,
+ * always sent together. Position: 0 % = fully open, 100 % = closed (Robotiq's convention); velocity:
+ * % of the gripper's maximum speed; force: % of its maximum force, positive squeezing (closing).
+ * 0x112, 24 bytes, controller -> robot, sent before the cycle's torque frames with the cycle's frame
+ * id: magic 0xE3, layout version EXSCE_GEN3_GRIPPER_VERSION, frame id (u16), position, velocity, force
+ * (binary32, %), motor id (u8, 1), flags (u8: EXSCE_GEN3_GRIP_CMD_ENABLE: apply it; without, the
+ * command in force stays), 4 bytes reserved (0), CRC as every frame.
+ * 0x213, 24 bytes, robot -> controller, the feedback of the stepped frame id: the same header, the
+ * measured position (%), velocity (% of the maximum speed per second, + opening) and force (% of the
+ * maximum, + squeezing), motor id, status (u8: EXSCE_GEN3_GRIP_ST_*), 4 bytes reserved, CRC. */
+#define EXSCE_GEN3_ID_CMD_GRIPPER 0x112u /* controller -> robot, 24 B */
+#define EXSCE_GEN3_ID_FB_GRIPPER 0x213u  /* robot -> controller, 24 B */
+#define EXSCE_GEN3_GRIPPER_LEN 24u
+#define EXSCE_GEN3_GRIPPER_VERSION 0x01u
+#define EXSCE_GEN3_GRIP_CMD_ENABLE 0x1u     /* apply the command (else the one in force stays) */
+#define EXSCE_GEN3_GRIP_ST_DETECTED 0x1u    /* closing stopped on an object at the force limit */
+#define EXSCE_GEN3_GRIP_ST_COMMANDED 0x2u   /* the robot has taken a command (else it holds) */
+
+struct exsce_gen3_wire_gripper {
+    uint16_t frame_id;
+    float position; /* %: 0 open .. 100 closed */
+    float velocity; /* %: of the maximum speed (feedback: per second, + opening) */
+    float force;    /* %: of the maximum force (+ squeezing) */
+    uint8_t motor_id;
+    uint8_t flags; /* command: EXSCE_GEN3_GRIP_CMD_*; feedback: EXSCE_GEN3_GRIP_ST_* */
+};
+
+/* encode a gripper frame with identifier can_id (EXSCE_GEN3_ID_CMD_GRIPPER or _FB_GRIPPER) */
+void exsce_gen3_encode_gripper(uint32_t can_id, const struct exsce_gen3_wire_gripper *g, uint8_t out[24]);
+/* EXSCE_GEN3_DEC_OK, _FOREIGN (another identifier) or _CORRUPT (length, magic, version, CRC, a
+   non-finite value) */
+int exsce_gen3_decode_gripper(uint32_t can_id, const uint8_t *data, size_t len, struct exsce_gen3_wire_gripper *g);
+
 #endif

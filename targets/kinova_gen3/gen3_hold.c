@@ -16,6 +16,11 @@
  * cycles x (1 / --rate-hz, or --period-ms, default 1 ms: the mock's and Kortex's cycle), but never
  * ahead of the wall clock since cycle 0 (--setpoint-clock robot: not held to the wall clock, for a
  * lock-step robot such as the mock; see clock_tick).
+ * With a gripper in the law's model (gen3_law_gripper): --gripper OPENING[,SPEED[,FORCE]] (m, m/s, N;
+ * defaults the maximum speed and force) goes out each cycle on the gripper channel (frame 0x112,
+ * Kortex's percentages, exsce_gen3_wire.h), and --log adds grip_ref (the commanded opening, else the
+ * first measured one), grip_q, grip_force (the finger coordinate's force, N) and grip_detected from
+ * the newest gripper feedback (0x213).
  * Other options: --log PATH (a CSV row per cycle: t (the set-point clock), q, qd, and tau, the
  * command the law computed, before the robif clamps it; written through a static buffer, no heap
  * per cycle), --stop-after-goal S (controller law: stop S seconds of set-point time after the goal
@@ -74,7 +79,16 @@ struct app {
     long sp_cycle;           /* the cycle that applied it */
     const char *log_path;    /* --log: CSV per cycle (g_log_path), or NULL */
     double stop_after_goal;  /* --stop-after-goal S, or < 0: run every cycle */
+    double grip[3];          /* --gripper opening (m), speed (m/s), force (N) */
+    int grip_n;              /* how many of them were given (0: no --gripper) */
 };
+
+/* the gripper of the law's model: open, closed (m), maximum speed (m/s) and force (N); g_grip_on: it has one */
+static double g_grip_spec[4];
+static int g_grip_on;
+static double g_grip_ref = NAN; /* the logged grip_ref */
+
+static struct exsce_gen3 g_robot; /* static storage: the robif state is a few kB */
 
 /* --log: one row per cycle through a static buffer (no heap per cycle; flushed when full and at exit) */
 static char g_log_buf[1 << 16];
@@ -106,8 +120,30 @@ static int log_open(const char *path, char *err, size_t errlen)
     fputs("t", g_log);
     for (k = 0; k < 3; ++k)
         for (j = 0; j < NJ; ++j) fprintf(g_log, ",%s%s", prefix[k], joint_name(j));
+    if (g_grip_on) fputs(",grip_ref,grip_q,grip_force,grip_detected", g_log);
     fputc('\n', g_log);
     return 0;
+}
+
+/* SI of a gripper feedback frame: opening (m), the coordinate's force (N, + opening) */
+static void grip_si(const struct exsce_gen3_wire_gripper *g, double *opening, double *force)
+{
+    double stroke = g_grip_spec[0] - g_grip_spec[1];
+    *opening = g_grip_spec[0] - (double)g->position / 100.0 * stroke;
+    *force = -(double)g->force / 100.0 * g_grip_spec[3] * (stroke >= 0.0 ? 1.0 : -1.0);
+}
+
+static void log_grip(const struct exsce_gen3 *r)
+{
+    struct exsce_gen3_wire_gripper g;
+    double opening = NAN, force = NAN;
+    int detected = 0;
+    if (exsce_gen3_gripper_feedback(r, &g)) {
+        grip_si(&g, &opening, &force);
+        detected = (g.flags & EXSCE_GEN3_GRIP_ST_DETECTED) != 0;
+        if (isnan(g_grip_ref)) g_grip_ref = opening;
+    }
+    fprintf(g_log, ",%.12g,%.12g,%.12g,%d", g_grip_ref, opening, force, detected);
 }
 
 static void log_row(double t, const double q[NJ], const double qd[NJ], const double tau[NJ])
@@ -117,6 +153,7 @@ static void log_row(double t, const double q[NJ], const double qd[NJ], const dou
     for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", q[j]);
     for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", qd[j]);
     for (j = 0; j < NJ; ++j) fprintf(g_log, ",%.12g", tau[j]);
+    if (g_grip_on) log_grip(&g_robot);
     fputc('\n', g_log);
     g_log_rows++;
 }
@@ -315,6 +352,24 @@ static int app_option(void *user, const char *key, const char *value, char *err,
         }
         return 1;
     }
+    if (strcmp(key, "gripper") == 0) {
+        const char *p = value;
+        int n = 0;
+        while (n < 3) {
+            a->grip[n] = exsce_gen3_strtod(p, &end);
+            if (end == p || !isfinite(a->grip[n])) break;
+            ++n;
+            p = end;
+            if (*p != ',') break;
+            ++p;
+        }
+        if (n == 0 || *p) {
+            snprintf(err, errlen, "gripper: expected OPENING[,SPEED[,FORCE]] (m, m/s, N), got '%s'", value);
+            return -1;
+        }
+        a->grip_n = n;
+        return 1;
+    }
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
     {
         int k = gen3_law_option(key, value, err, errlen);
@@ -473,8 +528,6 @@ static const char *result_name(int rc)
     }
 }
 
-static struct exsce_gen3 g_robot; /* static storage: the robif state is a few kB */
-
 int main(int argc, char **argv)
 {
     struct app a;
@@ -503,7 +556,7 @@ int main(int argc, char **argv)
                    "[--config FILE] [--period-ms MS] [--setpoint-clock bounded|robot] [--log FILE.csv]"
 #ifdef EXSCE_GEN3_WITH_CONTROLLER
                    " [--trajectory FILE.csv] [--target q1,...,q7] [--param NAME=v1,...,vn] [--goal-tol RAD]"
-                   " [--stop-after-goal S]"
+                   " [--stop-after-goal S] [--gripper OPENING[,SPEED[,FORCE]]]"
 #endif
                    "\n",
                    argv[0]);
@@ -540,6 +593,32 @@ int main(int argc, char **argv)
         return 2;
     }
 #endif
+#ifdef EXSCE_GEN3_WITH_CONTROLLER
+    g_grip_on = gen3_law_gripper(g_grip_spec);
+#endif
+    if (a.grip_n > 0) {
+        double lo = g_grip_spec[0] < g_grip_spec[1] ? g_grip_spec[0] : g_grip_spec[1];
+        double hi = g_grip_spec[0] < g_grip_spec[1] ? g_grip_spec[1] : g_grip_spec[0];
+        double speed = a.grip_n > 1 ? a.grip[1] : g_grip_spec[2], force = a.grip_n > 2 ? a.grip[2] : g_grip_spec[3];
+        if (!g_grip_on) {
+            fprintf(stderr, "gen3_hold: --gripper: the model of this build has no gripper\n");
+            return 2;
+        }
+        if (!(a.grip[0] >= lo && a.grip[0] <= hi) || !(speed > 0.0 && speed <= g_grip_spec[2]) ||
+            !(force > 0.0 && force <= g_grip_spec[3])) {
+            fprintf(stderr,
+                    "gen3_hold: --gripper: opening %.6g m must be in [%.6g, %.6g], speed %.6g m/s in (0, %.6g], force "
+                    "%.6g N in (0, %.6g]\n",
+                    a.grip[0], lo, hi, speed, g_grip_spec[2], force, g_grip_spec[3]);
+            return 2;
+        }
+        if (exsce_gen3_set_gripper(r, 100.0 * (g_grip_spec[0] - a.grip[0]) / (g_grip_spec[0] - g_grip_spec[1]),
+                                   100.0 * speed / g_grip_spec[2], 100.0 * force / g_grip_spec[3]) != EXSCE_GEN3_OK) {
+            fprintf(stderr, "gen3_hold: --gripper: %s\n", r->message);
+            return 2;
+        }
+        g_grip_ref = a.grip[0];
+    }
     if (a.rate_hz > 0.0) a.period_s = 1.0 / a.rate_hz;
     if (a.log_path && log_open(a.log_path, msg, sizeof msg) != 0) {
         fprintf(stderr, "gen3_hold: %s\n", msg);

@@ -45,6 +45,10 @@ void gen3_law_cycle(double now, const double q[GEN3_LAW_NJ], const double qd[GEN
 int gen3_law_goal_reached(double *since);
 /* the model's name of joint j (0-based), for the columns of gen3_hold's --log */
 const char *gen3_law_joint_name(int j);
+/* the parallel-jaw gripper of the law's model (its coordinate held in the controller's model, the
+   gripper channel drives it): 1 and spec = {open, closed (m), maximum speed (m/s), maximum force (N)};
+   0 without a gripper */
+int gen3_law_gripper(double spec[4]);
 /* the results as JSON members (no braces): tracking error, goal, goal_reached, ... */
 int gen3_law_report(double now, const double q[GEN3_LAW_NJ], char *out, size_t outlen);
 

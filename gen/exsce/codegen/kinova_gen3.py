@@ -129,9 +129,12 @@ def generate_kinova_gen3_project(
     trig: str = "batch",
     controller: str = "gravity",
     controller_options: dict | None = None,
+    gripper: GripperSpec | None = None,
 ) -> list[Path]:
     """Write the kinova_gen3 project for ``model`` (a 7-DoF arm) into ``out_dir``.
 
+    ``gripper``: the parallel-jaw gripper the arm carries (its coordinate held in ``model``,
+    :func:`controlled_model`): ``main --gripper`` commands it on the gripper channel.
     Generation happens in memory first; returns the written paths (sorted).
     """
     from exsce.model.floating import require_fixed_base
@@ -166,11 +169,11 @@ def generate_kinova_gen3_project(
         controller_options=controller_options,
     )
     files.update({f"solvers/{rel}": text for rel, text in solvers.items()})
-    files["src/gen3_law.c"] = _law_source(model, prefix, solvers)
+    files["src/gen3_law.c"] = _law_source(model, prefix, solvers, gripper)
     return write_tree(out_dir, files)
 
 
-def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
+def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str], gripper: GripperSpec | None = None) -> str:
     """``src/gen3_law.c``: gen3_law.h over the generated trajectory module and controller (the
     parameter members read from the controller's IR)."""
     ir = json.loads(solvers[f"ir/{prefix}_controller.ir.json"])
@@ -195,4 +198,10 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         ramp_twist=pose_ramp and "setpoint.twist" in read,
         fpk_fn=f"{prefix}_fpk",
         nbodies=max(1, len(model.bodies) - 1),
+        gripper=None
+        if gripper is None
+        else {
+            "joint": _comment_safe(gripper.joint),
+            **{k: repr(float(getattr(gripper, k))) for k in ("open", "closed", "max_speed", "max_force")},
+        },
     )

@@ -22,6 +22,11 @@ process writes into the pty with a wrong id never reach the robot. The expectati
 by the first command after start and after every configuration request (a controller
 configures the robot before its first command).
 
+Gripper channel (the Gen3's interconnect, :class:`exsce.hil.wire.GripperFrame`): a command frame
+0x112 (checked, in sequence as a cycle's command frames: the controller sends it first, with the
+cycle's frame id) is published as it is on ``…/gripper/command``; each ``…/gripper/feedback`` sample is
+written to the bus as frame 0x213. Counted in ``gripper_*``.
+
 For tests the bridge can inject faults into the traffic it relays (drop, corrupt or
 duplicate feedback, replay an older cycle's feedback; drop commands), every Nth cycle.
 """
@@ -101,6 +106,10 @@ class BridgeCounters:
     last_setpoint_seq: int | None = None  # the publisher's seq of the last forwarded set-point
     last_setpoint_error: str | None = None
     setpoint_epoch: int = 0
+    gripper_in: int = 0  # gripper command frames relayed
+    gripper_rejected: int = 0  # ... refused (bad frame, or out of the command sequence)
+    gripper_feedback_in: int = 0
+    gripper_feedback_out: int = 0
 
 
 def open_bus(kind: str, device: str | None, pty_link: str | None) -> can.BusABC:
@@ -160,6 +169,8 @@ class Bridge:
         self.counters.setpoint_epoch = secrets.randbelow(0xFFFF) + 1
         self._sp_frames = 0  # set-point frames forwarded (their seq, mod 65536)
         self._sp = session.declare_subscriber(self.keys["setpoint"], self._on_setpoint)
+        self._grip_pub = session.declare_publisher(self.keys["gripper_command"], express=True)
+        self._grip_sub = session.declare_subscriber(self.keys["gripper_feedback"], self._on_gripper_feedback)
 
     # -- robot → controller ----------------------------------------------------------------
     def _send(self, frames: list[tuple[int, bytes]]) -> None:
@@ -211,6 +222,20 @@ class Bridge:
             c.feedback_out += 1
         except can.CanError:
             pass  # the controller side is gone; the main loop notices
+
+    def _on_gripper_feedback(self, sample) -> None:
+        """A gripper feedback frame from the robot: written to the bus as 0x213 (the controller checks it)."""
+        c = self.counters
+        payload = sample.payload.to_bytes()
+        c.gripper_feedback_in += 1
+        if len(payload) != wire.GRIPPER_LEN:
+            c.feedback_bad_size += 1
+            return
+        try:
+            self._send([(wire.ID_FB_GRIPPER, payload)])
+            c.gripper_feedback_out += 1
+        except can.CanError:
+            pass  # the controller side is gone
 
     def _on_setpoint(self, sample) -> None:
         """A target from ``…/setpoint``: check it and forward it as frame 0x230 (module docstring)."""
@@ -293,6 +318,21 @@ class Bridge:
         self._pub.put(torque + aux)
         c.commands_out += 1
 
+    def _on_gripper_frame(self, data: bytes) -> None:
+        c = self.counters
+        try:
+            frame = wire.GripperFrame.decode(wire.ID_CMD_GRIPPER, data)
+        except FrameError:
+            c.corrupted_in += 1
+            c.gripper_rejected += 1
+            return
+        if not self._in_sequence(frame.frame_id):
+            c.rejected_sequence += 1
+            c.gripper_rejected += 1
+            return
+        c.gripper_in += 1
+        self._grip_pub.put(data)
+
     def _config(self, data: bytes) -> None:
         try:
             req = wire.ConfigFrame.decode(wire.ID_CFG_REQ, data)
@@ -339,6 +379,8 @@ class Bridge:
             hangup_since = None
             if can_id in (wire.ID_CMD_TORQUE, wire.ID_CMD_AUX):
                 self._on_command_frame(can_id, data)
+            elif can_id == wire.ID_CMD_GRIPPER:
+                self._on_gripper_frame(data)
             elif can_id == wire.ID_CFG_REQ:
                 self._pool.submit(self._config, data)
             else:
@@ -347,7 +389,7 @@ class Bridge:
 
     def close(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
-        for entity in (self._sp, self._sub, self._stats_q, self._pub):
+        for entity in (self._grip_sub, self._grip_pub, self._sp, self._sub, self._stats_q, self._pub):
             with contextlib.suppress(Exception):
                 entity.undeclare()
 

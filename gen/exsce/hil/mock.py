@@ -47,6 +47,7 @@ from exsce.model.index import RobotModel
 
 if TYPE_CHECKING:
     from exsce.bindings import SolverLibrary
+    from exsce.hil.mock_gripper import MockGripper
     from exsce.hil.zconf import Auth
 
 #: A pose away from singularities and from the position wrap of most joints (rad); joint 1
@@ -225,6 +226,10 @@ class MockCounters:
     watchdog_trips: int = 0
     ignored_silent: int = 0
     wire_mismatch: int = 0  # frames of the other wire format (exsce.hil.wire.WIRE_FORMATS)
+    gripper_commands: int = 0  # gripper command frames applied
+    gripper_refused: int = 0  # ... refused by the gripper stage (out of its bounds)
+    gripper_corrupted: int = 0
+    gripper_ignored: int = 0  # ... without a gripper to drive (no --world with one)
 
 
 class MockGen3:
@@ -280,6 +285,7 @@ class MockGen3:
             if name not in FAULTS:
                 raise ValueError(f"unknown mock fault {name!r}")
         self.pending_faults = sorted(faults, key=lambda f: f[1])
+        self.gripper_error = ""  # why the last refused gripper command was refused
         self.applied_faults: list[str] = []
 
     # -- robot-side watchdog -------------------------------------------------------------
@@ -418,6 +424,41 @@ class MockGen3:
             torque_mode_mask=mask,
         )
 
+    # -- gripper channel ---------------------------------------------------------------------
+    @property
+    def gripper(self) -> MockGripper | None:
+        """The world's gripper the mock drives (``--world`` with a parallel-jaw tool), or None."""
+        return getattr(self.dyn, "gripper", None)
+
+    def handle_gripper(self, payload: bytes) -> None:
+        """A gripper command frame (0x112): applied from the next step (the command in force stays when
+        it is refused or has no ``GRIP_CMD_ENABLE``)."""
+        c = self.counters
+        try:
+            frame = wire.GripperFrame.decode(wire.ID_CMD_GRIPPER, payload)
+        except FrameError:
+            c.gripper_corrupted += 1
+            return
+        g = self.gripper
+        if g is None:
+            c.gripper_ignored += 1
+            return
+        if not frame.flags & wire.GRIP_CMD_ENABLE:
+            return
+        why = g.take(frame)
+        if why:
+            c.gripper_refused += 1
+            self.gripper_error = why
+        else:
+            c.gripper_commands += 1
+
+    def gripper_feedback(self) -> bytes | None:
+        """The gripper feedback frame (0x213) of the last stepped frame id, or None without a gripper."""
+        g, fid = self.gripper, self.counters.last_frame_id
+        if g is None or fid is None:
+            return None
+        return g.feedback(fid).encode(wire.ID_FB_GRIPPER)
+
     # -- configuration ---------------------------------------------------------------------
     def handle_config(self, payload: bytes) -> bytes | None:
         """The reply frame (16 bytes) to a configuration request frame, or None if corrupt."""
@@ -489,6 +530,11 @@ class MockGen3:
             "ignored_silent": c.ignored_silent,
             "wire": wire.WIRE_NAMES[self.wire_version],
             "wire_mismatch": c.wire_mismatch,
+            "gripper_commands": c.gripper_commands,
+            "gripper_refused": c.gripper_refused,
+            "gripper_corrupted": c.gripper_corrupted,
+            "gripper_ignored": c.gripper_ignored,
+            "gripper_error": self.gripper_error,
             **({"world": world_state()} if (world_state := getattr(self.dyn, "world_state", None)) else {}),
         }
 
@@ -515,15 +561,25 @@ def serve(
     session = open_session(mode, listen, connect, auth=auth)
     try:
         pub = session.declare_publisher(k["feedback"], express=True)
+        grip_pub = session.declare_publisher(k["gripper_feedback"], express=True)
         closing = False  # set under mock.lock: no callback publishes once undeclaring began
 
         def on_command(sample) -> None:
             with mock.lock:
                 if closing:
                     return
+                stepped = mock.counters.steps
                 fb = mock.handle_command(sample.payload.to_bytes())
                 if fb is not None:
+                    grip = mock.gripper_feedback() if mock.counters.steps != stepped else None
+                    if grip is not None:  # first: the controller has it when it reads the cycle's feedback
+                        grip_pub.put(grip)
                     pub.put(fb)
+
+        def on_gripper(sample) -> None:
+            with mock.lock:
+                if not closing:
+                    mock.handle_gripper(sample.payload.to_bytes())
 
         def on_config(query) -> None:
             body = query.payload.to_bytes() if query.payload is not None else b""
@@ -538,6 +594,7 @@ def serve(
             query.reply(query.key_expr, text.encode())
 
         sub = session.declare_subscriber(k["command"], on_command)
+        grip_sub = session.declare_subscriber(k["gripper_command"], on_gripper)
         q_cfg = session.declare_queryable(k["config"], on_config)
         q_state = session.declare_queryable(k["state"], on_state)
         where = ", ".join([*(f"listen {e}" for e in listen), *(f"connect {e}" for e in connect)])
@@ -553,7 +610,7 @@ def serve(
                     )
         with mock.lock:
             closing = True
-        for entity in (sub, q_cfg, q_state, pub):
+        for entity in (grip_sub, sub, q_cfg, q_state, grip_pub, pub):
             entity.undeclare()
     finally:
         session.close()

@@ -6,6 +6,10 @@ second implementation.
 :class:`MockGripper` holds the gripper's state: ``command(opening, speed, force)``, then per step
 ``update(q, qd)`` -> the finger force (N) of the master finger's coordinate, and the feedback ``opening``,
 ``force`` and ``detected`` of the last update. Without a command it holds the opening it started at.
+
+On the wire (the gripper channel, :class:`exsce.hil.wire.GripperFrame`) the values are Kortex's percentages:
+position 0 % = open .. 100 % = closed, velocity % of the maximum speed, force % of the maximum force
+(squeezing positive); :meth:`MockGripper.take` and :meth:`MockGripper.feedback` convert.
 """
 
 from __future__ import annotations
@@ -19,6 +23,7 @@ import tempfile
 from pathlib import Path
 
 from exsce.errors import UsageError
+from exsce.hil import wire
 from exsce.model.gripper import GripperSpec
 from exsce.model.index import RobotModel
 
@@ -89,6 +94,7 @@ class MockGripper:
         self._state = ctypes.create_string_buffer(int(lib.mg_size()))
         getattr(lib, f"{p}_gripper_init")(self._state, float(q0), float(step))
         self.opening = float(q0)
+        self.rate = 0.0
         self.force = 0.0
         self.detected = False
         self.commands = 0
@@ -111,10 +117,34 @@ class MockGripper:
     def update(self, q: float, qd: float) -> float:
         """The finger force (N) of this step at the measured opening q and rate qd."""
         f = float(getattr(self._lib, f"{_PREFIX}_gripper_update")(self._state, float(q), float(qd)))
-        self.opening, self.force = float(q), f
+        self.opening, self.force, self.rate = float(q), f, float(qd)
         self.detected = bool(self._lib.mg_detected(self._state))
         return f
 
     @property
     def reference(self) -> float:
         return float(self._lib.mg_ref(self._state))
+
+    def take(self, frame: wire.GripperFrame) -> str:
+        """Apply a command frame (percent, see the module doc); "" or why it was refused."""
+        s = self.spec
+        pct = min(max(float(frame.position), 0.0), 100.0)
+        opening = s.open - pct / 100.0 * (s.open - s.closed)
+        speed = min(float(frame.velocity), 100.0) / 100.0 * s.max_speed
+        force = min(float(frame.force), 100.0) / 100.0 * s.max_force
+        return self.command(opening, speed, force)
+
+    def feedback(self, frame_id: int) -> wire.GripperFrame:
+        """The feedback frame of the last update (percent, see the module doc)."""
+        s = self.spec
+        stroke = s.open - s.closed
+        closing = 1.0 if stroke >= 0 else -1.0
+        flags = (wire.GRIP_ST_DETECTED if self.detected else 0) | (wire.GRIP_ST_COMMANDED if self.commands else 0)
+        return wire.GripperFrame(
+            frame_id & 0xFFFF,
+            100.0 * (s.open - self.opening) / stroke,
+            100.0 * self.rate / s.max_speed,
+            -100.0 * closing * self.force / s.max_force,
+            1,
+            flags,
+        )

@@ -327,3 +327,55 @@ class SetpointFrame:
             raise FrameError(f"frame 0x{ID_SETPOINT:03X}: CRC mismatch")
         v = _SP.unpack_from(data)
         return SetpointFrame(v[2], v[10], list(v[3:10]))
+
+
+# -- gripper frames (the Gen3's interconnect; self-contained: their own layout version) --------
+
+#: controller → robot, sent before the cycle's torque frames with its frame id; robot → controller
+ID_CMD_GRIPPER = 0x112
+ID_FB_GRIPPER = 0x213
+GRIPPER_LEN = 24
+GRIPPER_VERSION = 0x01
+GRIP_CMD_ENABLE = 0x1  # apply the command (else the one in force stays)
+GRIP_ST_DETECTED = 0x1  # closing stopped on an object at the force limit
+GRIP_ST_COMMANDED = 0x2  # the robot has taken a command (else it holds where it started)
+_GRIP = struct.Struct("<BBH3fBB4x")  # magic, version, frame id, position, velocity, force (%), motor id, flags
+assert _GRIP.size == GRIPPER_LEN - 2
+
+
+@dataclass
+class GripperFrame:
+    """Frame 0x112 (command) or 0x213 (feedback), as Kortex's GripperCyclic MotorCommand / MotorFeedback:
+    ``position`` 0 % open .. 100 % closed, ``velocity`` % of the maximum speed (feedback: per second, +
+    opening), ``force`` % of the maximum force (+ squeezing), binary32; ``flags``: :data:`GRIP_CMD_ENABLE`
+    (command) or ``GRIP_ST_*`` (feedback)."""
+
+    frame_id: int
+    position: float = 0.0
+    velocity: float = 0.0
+    force: float = 0.0
+    motor_id: int = 1
+    flags: int = 0
+
+    def encode(self, can_id: int) -> bytes:
+        body = _GRIP.pack(
+            MAGIC, GRIPPER_VERSION, self.frame_id, self.position, self.velocity, self.force, self.motor_id, self.flags
+        )
+        return seal(can_id, body)
+
+    @staticmethod
+    def decode(can_id: int, data: bytes) -> GripperFrame:
+        """From a 24-byte frame of ``can_id``; :class:`FrameError` for a wrong identifier, length, magic,
+        version, CRC or a non-finite value."""
+        if can_id not in (ID_CMD_GRIPPER, ID_FB_GRIPPER):
+            raise FrameError(f"frame 0x{can_id:03X}: not a gripper frame")
+        if len(data) != GRIPPER_LEN:
+            raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {GRIPPER_LEN}")
+        if data[0] != MAGIC or data[1] != GRIPPER_VERSION:
+            raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
+        if _CRC.unpack_from(data, GRIPPER_LEN - 2)[0] != crc16(can_id, data[: GRIPPER_LEN - 2]):
+            raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+        v = _GRIP.unpack_from(data)
+        if not all(math.isfinite(x) for x in v[3:6]):
+            raise FrameError(f"frame 0x{can_id:03X}: non-finite value")
+        return GripperFrame(v[2], v[3], v[4], v[5], v[6], v[7])

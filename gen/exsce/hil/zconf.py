@@ -14,6 +14,9 @@ Key expressions, with ``<prefix>`` = ``exsce/gen3/<robot-id>`` (robot id default
 ``<prefix>/setpoint``          pub/sub    operator → bridge: a joint-space target for the
                                           controller (JSON, :mod:`exsce.hil.setpoint`); the
                                           bridge forwards accepted ones as CAN frame 0x230
+``<prefix>/gripper/command``   pub/sub    bridge → robot: the gripper command frame (0x112,
+                                          24 bytes, :class:`exsce.hil.wire.GripperFrame`)
+``<prefix>/gripper/feedback``  pub/sub    robot → bridge: the gripper feedback frame (0x213)
 =============================  =========  ====================================================
 
 Sessions are configured explicitly: mode ``peer`` or ``client``, listen / connect endpoints
@@ -72,6 +75,8 @@ def keys(robot_id: str) -> dict[str, str]:
         "state": f"{p}/state",
         "bridge_stats": f"{p}/bridge/stats",
         "setpoint": f"{p}/setpoint",
+        "gripper_command": f"{p}/gripper/command",
+        "gripper_feedback": f"{p}/gripper/feedback",
     }
 
 
@@ -166,12 +171,12 @@ def robot_acl(
         return {"id": rid, "permission": "allow", "flows": [flow], "messages": messages, "key_exprs": names}
 
     bridge_rules = [
-        rule("bridge-commands", "ingress", ["put"], [k["command"]]),
-        rule("bridge-feedback-sub", "ingress", ["declare_subscriber"], [k["feedback"]]),
-        rule("bridge-feedback", "egress", ["put"], [k["feedback"]]),
+        rule("bridge-commands", "ingress", ["put"], [k["command"], k["gripper_command"]]),
+        rule("bridge-feedback-sub", "ingress", ["declare_subscriber"], [k["feedback"], k["gripper_feedback"]]),
+        rule("bridge-feedback", "egress", ["put"], [k["feedback"], k["gripper_feedback"]]),
         rule("bridge-queries", "ingress", ["query"], [k["config"], k["state"]]),
         rule("bridge-replies", "egress", ["reply"], [k["config"], k["state"]]),
-        rule("bridge-robot-decl", "egress", ["declare_subscriber"], [k["command"]]),
+        rule("bridge-robot-decl", "egress", ["declare_subscriber"], [k["command"], k["gripper_command"]]),
         rule("bridge-robot-qbl", "egress", ["declare_queryable"], [k["config"], k["state"]]),
         rule("bridge-stats-qbl", "ingress", ["declare_queryable"], [k["bridge_stats"]]),
         rule("bridge-stats-query", "egress", ["query"], [k["bridge_stats"]]),

@@ -89,6 +89,12 @@ struct fake_robot {
     double torque[EXSCE_GEN3_NJ];    /* of the last CMD_TORQUE frame */
     uint16_t stepped_fid;
     int have_step;
+    unsigned long grip_cmds;         /* gripper command frames (0x112) received */
+    unsigned long grip_early;        /* ... of which came before the torque frame of their frame id */
+    float grip_position;             /* the last gripper command's position, % */
+    uint16_t grip_fid;               /* frame id of the last gripper command */
+    long torque_fid;                 /* ... of the last torque frame (-1: none yet) */
+    int grip_detected;               /* its feedback reports an object */
     struct { uint32_t id; uint8_t d[64]; size_t len; } q[32];
     unsigned qh, qt;
 };
@@ -153,6 +159,18 @@ static void fake_step(struct fake_robot *f, uint16_t fid)
     fb.servoing_mode = f->servoing;
     fb.torque_mode_mask = f->mask;
     exsce_gen3_encode_fb_v(&fb, fake_wire(f), p, v, st);
+    if (f->grip_cmds) { /* the gripper's feedback first: the controller has it when the cycle's feedback is read */
+        struct exsce_gen3_wire_gripper g;
+        uint8_t gb[24];
+        memset(&g, 0, sizeof g);
+        g.frame_id = fid;
+        g.position = f->grip_position;
+        g.force = 12.5f;
+        g.motor_id = 1;
+        g.flags = (uint8_t)(EXSCE_GEN3_GRIP_ST_COMMANDED | (f->grip_detected ? EXSCE_GEN3_GRIP_ST_DETECTED : 0u));
+        exsce_gen3_encode_gripper(EXSCE_GEN3_ID_FB_GRIPPER, &g, gb);
+        fake_push(f, EXSCE_GEN3_ID_FB_GRIPPER, gb, 24);
+    }
     fake_push(f, EXSCE_GEN3_ID_FB_POS, p, 64);
     fake_push(f, EXSCE_GEN3_ID_FB_VT, v, 64);
     fake_push(f, EXSCE_GEN3_ID_FB_STATUS, st, 64);
@@ -199,11 +217,21 @@ static int fake_send(void *ctx, uint32_t id, const uint8_t *data, size_t len)
         c.result = EXSCE_GEN3_RES_OK;
         exsce_gen3_encode_cfg_v(EXSCE_GEN3_ID_CFG_REP, &c, fake_wire(f), out);
         fake_push(f, EXSCE_GEN3_ID_CFG_REP, out, 16);
+    } else if (id == EXSCE_GEN3_ID_CMD_GRIPPER) {
+        struct exsce_gen3_wire_gripper g;
+        if (exsce_gen3_decode_gripper(id, data, len, &g) != EXSCE_GEN3_DEC_OK) return EXSCE_GEN3_TP_OK;
+        f->grip_cmds++;
+        if ((long)g.frame_id != f->torque_fid) f->grip_early++;
+        f->grip_fid = g.frame_id;
+        f->grip_position = g.position;
     } else if (id == EXSCE_GEN3_ID_CMD_TORQUE || id == EXSCE_GEN3_ID_CMD_AUX) {
         int rc = exsce_gen3_check_cyclic_v(id, data, len, fake_wire(f), &fid);
         if (rc == EXSCE_GEN3_DEC_MISMATCH) f->wire_mismatch++;
         if (rc != EXSCE_GEN3_DEC_OK) return EXSCE_GEN3_TP_OK;
-        if (id == EXSCE_GEN3_ID_CMD_TORQUE) exsce_gen3_decode_cmd_torque(data, f->torque);
+        if (id == EXSCE_GEN3_ID_CMD_TORQUE) {
+            exsce_gen3_decode_cmd_torque(data, f->torque);
+            f->torque_fid = fid;
+        }
         else fake_step(f, fid);
     }
     return EXSCE_GEN3_TP_OK;
@@ -472,6 +500,86 @@ static void test_lifecycle_against_a_scripted_robot(void)
         fprintf(stderr, "(expected above: the closed-transport stop)\n");
     }
     exsce_gen3_shutdown(&r);
+}
+
+/* the gripper frames (0x112, 0x213): encode/decode, the checks, and the channel against the scripted robot */
+static void test_gripper_channel(void)
+{
+    static struct exsce_gen3 r;
+    static struct fake_robot f;
+    struct exsce_gen3_wire_gripper g, h;
+    uint8_t b[24];
+    int rc, done;
+
+    memset(&g, 0, sizeof g);
+    g.frame_id = 513;
+    g.position = 37.5f;
+    g.velocity = 100.0f;
+    g.force = 17.0f;
+    g.motor_id = 1;
+    g.flags = EXSCE_GEN3_GRIP_CMD_ENABLE;
+    exsce_gen3_encode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, &g, b);
+    CHECK(b[0] == EXSCE_GEN3_MAGIC && b[1] == EXSCE_GEN3_GRIPPER_VERSION && b[18] == 0 && b[21] == 0);
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, b, 24, &h) == EXSCE_GEN3_DEC_OK);
+    CHECK(h.frame_id == 513 && h.position == 37.5f && h.velocity == 100.0f && h.force == 17.0f && h.flags == 1);
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_FB_GRIPPER, b, 24, &h) == EXSCE_GEN3_DEC_CORRUPT); /* CRC has the id */
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_TORQUE, b, 24, &h) == EXSCE_GEN3_DEC_FOREIGN);
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, b, 23, &h) == EXSCE_GEN3_DEC_CORRUPT);
+    b[5] ^= 0x10;
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, b, 24, &h) == EXSCE_GEN3_DEC_CORRUPT);
+    g.force = (float)NAN; /* a well-formed frame with a NaN is refused too */
+    exsce_gen3_encode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, &g, b);
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, b, 24, &h) == EXSCE_GEN3_DEC_CORRUPT);
+    g.force = 17.0f;
+    exsce_gen3_encode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, &g, b);
+    b[1] = 2; /* another layout version */
+    CHECK(exsce_gen3_decode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, b, 24, &h) == EXSCE_GEN3_DEC_CORRUPT);
+
+    /* bounds: just inside and just outside [0, 100] %, NaN */
+    memset(&r, 0, sizeof r);
+    CHECK(exsce_gen3_set_gripper(&r, 0.0, 100.0, 100.0) == EXSCE_GEN3_OK);
+    CHECK(exsce_gen3_set_gripper(&r, 100.0 + 1e-9, 50.0, 50.0) == EXSCE_GEN3_E_CONFIG);
+    CHECK(exsce_gen3_set_gripper(&r, 50.0, -1e-9, 50.0) == EXSCE_GEN3_E_CONFIG);
+    CHECK(exsce_gen3_set_gripper(&r, 50.0, 50.0, NAN) == EXSCE_GEN3_E_CONFIG);
+    CHECK(strstr(r.message, "[0, 100]") != NULL);
+
+    /* without the channel no gripper frame goes out and none comes back */
+    memset(&f, 0, sizeof f);
+    rc = run_fake(&r, &f, 5, &done);
+    CHECK(rc == EXSCE_GEN3_OK && f.grip_cmds == 0 && !exsce_gen3_gripper_feedback(&r, &h));
+    exsce_gen3_stop(&r);
+    exsce_gen3_shutdown(&r);
+
+    /* with it: every command set carries 0x112 first, with the cycle's frame id; the feedback is kept */
+    memset(&f, 0, sizeof f);
+    memset(&r, 0, sizeof r);
+    {
+        char *args[] = {"x", "--device", "fake", "--watchdog-ms", "200", NULL};
+        struct exsce_gen3_transport tp;
+        double q[EXSCE_GEN3_NJ], qd[EXSCE_GEN3_NJ], tau[EXSCE_GEN3_NJ];
+        static const double zero[EXSCE_GEN3_NJ] = {0, 0, 0, 0, 0, 0, 0};
+        int c;
+        f.servoing = EXSCE_GEN3_SERVOING_SINGLE_LEVEL;
+        f.grip_detected = 1;
+        f.torque_fid = -1;
+        fake_transport(&tp, &f);
+        CHECK(exsce_gen3_configure(&r, 5, args, NULL, NULL) == EXSCE_GEN3_OK);
+        exsce_gen3_set_transport(&r, &tp);
+        CHECK(exsce_gen3_set_gripper(&r, 62.5, 40.0, 10.0) == EXSCE_GEN3_OK);
+        CHECK(exsce_gen3_connect(&r) == EXSCE_GEN3_OK && exsce_gen3_start(&r) == EXSCE_GEN3_OK);
+        for (c = 0; c < 10; ++c) {
+            CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_OK);
+            CHECK(exsce_gen3_write(&r, zero) == EXSCE_GEN3_OK);
+        }
+        CHECK(exsce_gen3_read(&r, q, qd, tau) == EXSCE_GEN3_OK);
+        CHECK(f.grip_cmds >= 10 && f.grip_early == f.grip_cmds && f.grip_fid == r.frame_id);
+        CHECK(f.grip_position == 62.5f);
+        CHECK(exsce_gen3_gripper_feedback(&r, &h) == 1 && h.frame_id == r.frame_id && h.position == 62.5f);
+        CHECK((h.flags & EXSCE_GEN3_GRIP_ST_DETECTED) && h.force == 12.5f && r.stats.gripper_feedback >= 10);
+        CHECK(r.stats.gripper_rejected == 0 && r.stats.foreign == 0);
+        exsce_gen3_stop(&r);
+        exsce_gen3_shutdown(&r);
+    }
 }
 
 /* the SLCAN transport on a pty slave (device mode, as with `exsce-hil up`) whose master closes */
@@ -772,6 +880,15 @@ int main(int argc, char **argv)
         hex("fb_vt", v, 64);
         hex("fb_status", s, 64);
         hex("cfg_req", k, 16);
+        {
+            struct exsce_gen3_wire_gripper gc = {513, 37.5f, 100.0f, 17.0f, 1, EXSCE_GEN3_GRIP_CMD_ENABLE};
+            struct exsce_gen3_wire_gripper gf = {514, 99.25f, -3.5f, 42.0f, 1, EXSCE_GEN3_GRIP_ST_DETECTED};
+            uint8_t gb[24];
+            exsce_gen3_encode_gripper(EXSCE_GEN3_ID_CMD_GRIPPER, &gc, gb);
+            hex("cmd_gripper", gb, 24);
+            exsce_gen3_encode_gripper(EXSCE_GEN3_ID_FB_GRIPPER, &gf, gb);
+            hex("fb_gripper", gb, 24);
+        }
         /* the same in the float32 wire format (version 2), with a torque that is no binary32 number */
         c.torque[2] = 0.1;
         exsce_gen3_encode_cmd_v(&c, EXSCE_GEN3_VERSION_F32, t, a);
@@ -866,6 +983,7 @@ int main(int argc, char **argv)
     }
 
     test_lifecycle_against_a_scripted_robot();
+    test_gripper_channel();
     test_safety_stops_against_a_scripted_robot();
     test_api_misuse_is_e_state();
     test_slcan_peer_closed();
