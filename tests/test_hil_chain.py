@@ -181,6 +181,10 @@ def test_c_and_python_frames_agree(gen3_bin):
     assert [c["fb_pos"], c["fb_vt"], c["fb_status"]] == [x.hex() for x in fb.encode()]
     cfg = wire.ConfigFrame(7, wire.OP_SET_CONTROL_MODE, 3, wire.CONTROL_TORQUE)
     assert c["cfg_req"] == cfg.encode(wire.ID_CFG_REQ).hex()
+    grip = wire.GripperFrame(513, 37.5, 100.0, 17.0, 1, wire.GRIP_CMD_ENABLE)
+    assert c["cmd_gripper"] == grip.encode(wire.ID_CMD_GRIPPER).hex()
+    grip = wire.GripperFrame(514, 99.25, -3.5, 42.0, 1, wire.GRIP_ST_DETECTED)
+    assert c["fb_gripper"] == grip.encode(wire.ID_FB_GRIPPER).hex()
 
 
 def test_generated_gravity_matches_pinocchio(gen3_bin):

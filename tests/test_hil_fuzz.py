@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import contextlib
+
 import os
 import select
 import shutil
@@ -197,6 +199,47 @@ def test_wire_decoders_survive_any_frame(harness, can_id, data):
         assert len(data) == 64 and data[:2] == bytes([wire.MAGIC, wire.VERSION])
     if cfg == 0:  # configuration frames decode in either wire version
         assert len(data) == 16 and data[0] == wire.MAGIC and data[1] in (wire.VERSION, wire.VERSION_F32)
+
+
+@SETTINGS
+@given(st.sampled_from([wire.ID_CMD_GRIPPER, wire.ID_FB_GRIPPER]), st.binary(max_size=40))
+def test_gripper_decoder_survives_any_frame(harness, can_id, data):
+    words = harness.ask(b"W", struct.pack("<H", can_id) + data).split()
+    grip = int(next(w for w in words if w.startswith("grip="))[5:])
+    if grip == 0:  # only by chance through the CRC, with the length, magic and layout version
+        assert len(data) == wire.GRIPPER_LEN and data[:2] == bytes([wire.MAGIC, wire.GRIPPER_VERSION])
+    with contextlib.suppress(wire.FrameError):  # Python refuses what C refuses
+        wire.GripperFrame.decode(can_id, data)
+        assert grip == 0
+
+
+gripper_frames = st.builds(
+    wire.GripperFrame,
+    frame_id=st.integers(0, 0xFFFF),
+    position=st.floats(0, 100, width=32),
+    velocity=st.floats(-1000, 1000, width=32),
+    force=st.floats(-100, 100, width=32),
+    motor_id=st.integers(0, 255),
+    flags=st.integers(0, 255),
+)
+
+
+@SETTINGS
+@given(st.sampled_from([wire.ID_CMD_GRIPPER, wire.ID_FB_GRIPPER]), gripper_frames, st.integers(0, 24 * 8 - 1))
+def test_gripper_python_encoded_c_decoded_and_any_bit_flip_rejected(harness, can_id, g, bit):
+    frame = g.encode(can_id)
+    words = harness.ask(b"W", struct.pack("<H", can_id) + frame).split()
+    i = next(k for k, w in enumerate(words) if w.startswith("grip="))
+    assert words[i] == "grip=0", words
+    fid, pos, vel, force, motor, flags = words[i + 1 : i + 7]
+    assert (int(fid), int(motor), int(flags)) == (g.frame_id, g.motor_id, g.flags)
+    assert (f32(pos), f32(vel), f32(force)) == (g.position, g.velocity, g.force)
+    bad = bytearray(frame)
+    bad[bit // 8] ^= 1 << (bit % 8)
+    words = harness.ask(b"W", struct.pack("<H", can_id) + bytes(bad)).split()
+    assert "grip=2" in words, words  # CRC-16 catches any one bit
+    with pytest.raises(wire.FrameError):
+        wire.GripperFrame.decode(can_id, bytes(bad))
 
 
 def f32(text: str) -> float:

@@ -8,7 +8,8 @@
  *   'S' payload: bytes as the serial line delivers them, then end of file
  *       -> "S <id>:<len>:<hex>,... bad=<n> end=<error|timeout|ok>"
  *   'W' payload: CAN id (uint16 LE) + frame bytes (any length)
- *       -> "W cyc=<r> fid=<f> cfg=<r> [fb <fields>] [cfg <seq> <op> <dev> <val> <res>]"
+ *       -> "W cyc=<r> fid=<f> cfg=<r> [fb <fields>] [cfg <seq> <op> <dev> <val> <res>]
+ *           [grip=<r> [<fid> <position> <velocity> <force> <motor> <flags>]]" (grip: gripper identifiers only)
  *   'C' payload: a config file's bytes, read by exsce_gen3_configure (--config FILE --device d)
  *       -> "C rc=<r> <message, its file path as FILE, bytes outside printable ASCII as ?>"
  * Every payload is copied into a heap block of exactly its size, so that AddressSanitizer sees
@@ -111,6 +112,14 @@ static void run_wire(const uint8_t *data, size_t n)
     if (cfg == EXSCE_GEN3_DEC_OK && g_out)
         fprintf(g_out, " cfg %u %u %u %u %u", (unsigned)c.seq, (unsigned)c.op, (unsigned)c.device, (unsigned)c.value,
                 (unsigned)c.result);
+    if (id == EXSCE_GEN3_ID_CMD_GRIPPER || id == EXSCE_GEN3_ID_FB_GRIPPER) {
+        struct exsce_gen3_wire_gripper g;
+        int grip = exsce_gen3_decode_gripper(id, data, n, &g);
+        if (g_out) fprintf(g_out, " grip=%d", grip);
+        if (grip == EXSCE_GEN3_DEC_OK && g_out)
+            fprintf(g_out, " %u %.9g %.9g %.9g %u %u", (unsigned)g.frame_id, (double)g.position, (double)g.velocity,
+                    (double)g.force, (unsigned)g.motor_id, (unsigned)g.flags);
+    }
     if (g_out) fputc('\n', g_out);
 }
 
