@@ -130,11 +130,13 @@ def generate_kinova_gen3_project(
     controller: str = "gravity",
     controller_options: dict | None = None,
     gripper: GripperSpec | None = None,
+    end_frame: str | None = None,
 ) -> list[Path]:
     """Write the kinova_gen3 project for ``model`` (a 7-DoF arm) into ``out_dir``.
 
     ``gripper``: the parallel-jaw gripper the arm carries (its coordinate held in ``model``,
-    :func:`controlled_model`): ``main --gripper`` commands it on the gripper channel.
+    :func:`controlled_model`): ``main --gripper`` commands it on the gripper channel. ``end_frame``: the
+    frame of the forward kinematics (the Cartesian goal of ``--pose``; default the model's last body).
     Generation happens in memory first; returns the written paths (sorted).
     """
     from exsce.model.floating import require_fixed_base
@@ -167,6 +169,7 @@ def generate_kinova_gen3_project(
         trig=trig,
         controller=controller,
         controller_options=controller_options,
+        end_frame=end_frame,
     )
     files.update({f"solvers/{rel}": text for rel, text in solvers.items()})
     files["src/gen3_law.c"] = _law_source(model, prefix, solvers, gripper)

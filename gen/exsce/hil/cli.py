@@ -181,6 +181,10 @@ _WORLD_HELP = (
     " objects, doors; timestep = --dt) instead of the generated dynamics, starts at its robot's q0 unless --q0, and"
     " its state query adds the world's state (exsce.hil.world_dynamics)"
 )
+_WORLD_LOG_HELP = (
+    "with --world: a CSV row per stepped command frame (frame id, MuJoCo time, the gripper, the free bodies' poses)"
+    " at PATH and the robot-world contacts of each step at PATH with .contacts.csv (exsce.hil.world_dynamics)"
+)
 _WIRE_HELP = (
     "wire format of the Gen3 frames: float64 (wire version 1, default) or float32 (version 2, Kortex's float32 "
     "position/torque); the controller must use the same (main --wire), a mismatch fails its connect"
@@ -208,6 +212,7 @@ def _parser() -> argparse.ArgumentParser:
     m.add_argument("--following-error-deg", type=float, default=5.0, help="fault threshold, 0 = off (default 5)")
     m.add_argument("--model", action="append", default=None, metavar="FILE", help="JSON-LD model files (default: Gen3)")
     m.add_argument("--world", metavar="FILE", help=_WORLD_HELP)
+    m.add_argument("--world-log", metavar="PATH", help=_WORLD_LOG_HELP)
     m.add_argument(
         "--watchdog-ms",
         type=_nonnegative_ms,
@@ -287,6 +292,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     u.add_argument("--q0", type=_floats7, default=None, help="initial joint positions, 7 comma-separated values in rad")
     u.add_argument("--world", metavar="FILE", help="the mock's " + _WORLD_HELP)
+    u.add_argument("--world-log", metavar="PATH", help="the mock's " + _WORLD_LOG_HELP)
     u.add_argument(
         "--ready-timeout", type=_positive, default=30.0, help="seconds to wait for mock and bridge (default 30)"
     )
@@ -413,6 +419,13 @@ def _cmd_mock(args: argparse.Namespace) -> int:
         world = load_mock_world(args.world)
         dynamics = WorldDynamics(world, args.dt)
         q0 = q0 if q0 is not None else world.q0
+        if args.world_log:
+            try:
+                dynamics.open_log(args.world_log)
+            except OSError as exc:
+                raise UsageError(f"--world-log {args.world_log}: {exc.strerror}") from None
+    elif args.world_log:
+        raise UsageError("--world-log: needs --world")
     mock = MockGen3(
         model,
         dt=args.dt,
@@ -552,6 +565,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
     # run's private credentials folder removed; the handlers are in place before that folder exists
     for signum in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
         signal.signal(signum, on_signal)
+    if args.world_log and not args.world:
+        raise UsageError("--world-log: needs --world")
     if args.world:  # refused before anything starts (exit 2 naming the world file)
         from exsce.hil.world_dynamics import load_mock_world
 
@@ -570,6 +585,8 @@ def _cmd_up(args: argparse.Namespace) -> int:
         mock_cmd += ["--q0", ",".join(map(repr, args.q0))]
     if args.world:
         mock_cmd += ["--world", os.path.abspath(args.world)]
+    if args.world_log:
+        mock_cmd += ["--world-log", os.path.abspath(args.world_log)]
     bridge_cmd = [*py, "bridge", "--pty-link", args.pty_link, "--connect", endpoint, "--robot-id", args.robot_id]
     bridge_cmd += [*auth_args, "--exit-on-stdin-eof"]
     children: list[subprocess.Popen] = []

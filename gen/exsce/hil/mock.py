@@ -359,6 +359,9 @@ class MockGen3:
         out = b"".join(fb.encode(self.wire_version))
         self._cache = (cmd.frame_id, out)
         c.steps += 1
+        log_step = getattr(self.dyn, "log_step", None)
+        if log_step is not None:
+            log_step(c.steps, cmd.frame_id)
         return out
 
     def _active(self, j: int, flags: int) -> bool:
@@ -470,6 +473,9 @@ class MockGen3:
         self.last_activity = self.clock()
         self._apply_faults()
         self.counters.config_requests += 1
+        flush = getattr(self.dyn, "flush_log", None)
+        if flush is not None:  # a controller starts or stops: its reader finds every row stepped so far
+            flush()
         res = wire.RES_OK
         if req.version != self.wire_version:
             self.counters.wire_mismatch += 1
@@ -615,5 +621,8 @@ def serve(
     finally:
         session.close()
     with mock.lock:
+        close = getattr(mock.dyn, "close_log", None)
+        if close is not None:
+            close()
         say(out, "exsce-hil mock: stopped " + json.dumps(mock.state()))
     return 0

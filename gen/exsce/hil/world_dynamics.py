@@ -15,7 +15,7 @@ world's q0 with ``ref`` = q0, so MuJoCo's qpos0 = that q0 and no offset applies)
   = the mock's dt (one control period per command frame, lock-step as before);
 * locked joints (actuator not in torque mode, faulted or told to ignore the command) are held by a
   joint equality (``<equality><joint joint1=…>`` at the position where the lock began, toggled with
-  ``eq_active``), which gives the other joints the constrained dynamics; after the step their qpos
+  ``eq_active``; MuJoCo's joint equality is relative to ``qpos0``, so its ``polycoef[0]`` is q - qpos0), which gives the other joints the constrained dynamics; after the step their qpos
   is restored and their qvel zeroed, so a locked joint does not creep through the soft constraint;
 * gravity-compensated actuators (``gravity=False``) add MuJoCo's own gravity torques of the robot's
   dofs (``qfrc_bias`` from ``mj_rne`` at zero velocity, at the step's q), whatever the mount's
@@ -26,6 +26,13 @@ gripper stage (:class:`exsce.hil.mock_gripper.MockGripper`, the mock's gripper c
 the MJCF actuator ``exsce_gripper`` when the world's MJCF has it (ctrl = the finger force, N), else to
 ``qfrc_applied`` of the master finger's dof; the mimic finger follows through the MJCF's equality. Without
 a command it holds the opening of the world's q0.
+
+:meth:`WorldDynamics.open_log` (``exsce-hil mock --world-log PATH``) writes one CSV row per stepped command
+frame (``step``, ``frame_id``, MuJoCo's ``time``, the gripper's ``grip_q``, ``grip_qd``, ``grip_force``,
+``grip_detected``, then each free body's pose ``objpose:<body>/<x|y|z|qx|qy|qz|qw>``, quaternion x y z w)
+and, in ``PATH`` with ``.contacts.csv`` for ``.csv``, one row per robot-world contact of that step (``step``,
+``frame_id``, ``robot_body``, ``world_body``, ``world_geom``, ``normal_force``, ``penetration``, ``x``, ``y``,
+``z``): what the scenario runner's gen3 driver joins with main's log by frame id.
 
 The world advances also while every robot joint is locked (``world_steps = True``): doors swing and
 objects fall whatever the arm's modes. :meth:`WorldDynamics.world_state` is what the mock's state query
@@ -109,7 +116,7 @@ def load_mock_world(path: Path | str) -> MockWorld:
     q0 = list(world.robot_q0)
     return MockWorld(
         world.file,
-        _with_holds(files.text, arm_names, q0[:7]),
+        _with_holds(files.text, arm_names),
         dict(files.assets),
         arm_names,
         q0[:7],
@@ -119,15 +126,15 @@ def load_mock_world(path: Path | str) -> MockWorld:
     )
 
 
-def _with_holds(text: str, joints: Sequence[str], q0: Sequence[float]) -> str:
+def _with_holds(text: str, joints: Sequence[str]) -> str:
     """The MJCF with one inactive joint equality per robot joint (the lock of :class:`WorldDynamics`)."""
     root = ET.fromstring(text)
     eq = root.find("equality")
     if eq is None:
         eq = ET.SubElement(root, "equality")
-    for name, q in zip(joints, q0, strict=True):
-        ET.SubElement(
-            eq, "joint", {"name": HOLD_PREFIX + name, "joint1": name, "polycoef": f"{q!r} 0 0 0 0", "active": "false"}
+    for name in joints:
+        ET.SubElement(  # relative to qpos0 = the world's q0 (the MJCF's ref): 0 holds the joint at q0
+            eq, "joint", {"name": HOLD_PREFIX + name, "joint1": name, "polycoef": "0 0 0 0 0", "active": "false"}
         )
     return ET.tostring(root, encoding="unicode")
 
@@ -174,6 +181,9 @@ class WorldDynamics:
         self.max_contact_force = 0.0  # N, the largest normal force of one robot-world contact
         self.qd_zero = np.zeros(self.m.nv)
         self.gripper: Any = None
+        self._log: Any = None
+        self._contact_log: Any = None
+        self._log_rows = 0
         if world.gripper is not None:
             self._init_gripper(world, float(dt))
         mujoco.mj_forward(self.m, self.d)
@@ -251,7 +261,8 @@ class WorldDynamics:
         d.qpos[self.qadr] = q
         d.qvel[self.dadr] = np.where(held, 0.0, np.asarray(qd, dtype=float))
         for k in np.flatnonzero(held & ~self._held):  # a lock begins: hold the joint where it is
-            m.eq_data[self.eq[k], 0] = q[k]
+            # MuJoCo's joint equality holds q - qpos0 = polycoef[0] (positions relative to the reference)
+            m.eq_data[self.eq[k], 0] = q[k] - m.qpos0[self.qadr[k]]
         d.eq_active[self.eq] = held
         self._held = held.copy()
         applied = np.where(held, 0.0, np.asarray(tau, dtype=float))
@@ -269,6 +280,68 @@ class WorldDynamics:
             raise FloatingPointError(f"{self.world.file}: MuJoCo's state is no longer finite")
         self._count_contacts()
         return q_new, qd_new
+
+    def open_log(self, path: str | Path) -> None:
+        """Start the per-step world log at ``path`` and its contact log (module docstring)."""
+        mj, m = self.mj, self.m
+        p = Path(path)
+        contacts = p.with_name(p.name.removesuffix(".csv") + ".contacts.csv")
+        self._log = open(p, "w", buffering=1 << 16)  # noqa: SIM115 - closed by close_log
+        self._contact_log = open(contacts, "w", buffering=1 << 16)  # noqa: SIM115
+        bodies = [self._name(mj.mjtObj.mjOBJ_BODY, int(m.jnt_bodyid[j])) for j in self.free]
+        cols = ["step", "frame_id", "time", "grip_q", "grip_qd", "grip_force", "grip_detected"]
+        cols += [f"objpose:{b}/{a}" for b in bodies for a in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+        self._log.write(",".join(cols) + "\n")
+        self._contact_log.write("step,frame_id,robot_body,world_body,world_geom,normal_force,penetration,x,y,z\n")
+
+    def log_step(self, step: int, frame_id: int) -> None:
+        """One row of the world log for the step just taken (no-op without a log)."""
+        if self._log is None:
+            return
+        mj, m, d = self.mj, self.m, self.d
+        g = self.gripper
+        vals = [str(step), str(frame_id), repr(float(d.time))]
+        if g is not None:
+            vals += [repr(g.opening), repr(g.rate), repr(g.force), "1" if g.detected else "0"]
+        else:
+            vals += ["nan", "nan", "nan", "0"]
+        for j in self.free:
+            a = int(m.jnt_qposadr[j])
+            w, x, y, z = (float(v) for v in d.qpos[a + 3 : a + 7])
+            vals += [repr(float(v)) for v in d.qpos[a : a + 3]] + [repr(x), repr(y), repr(z), repr(w)]
+        self._log.write(",".join(vals) + "\n")
+        f = np.zeros(6)
+        for i in range(d.ncon):
+            c = d.contact[i]
+            g1, g2 = int(c.geom1), int(c.geom2)
+            r1, r2 = self.robot_body[m.geom_bodyid[g1]], self.robot_body[m.geom_bodyid[g2]]
+            if r1 == r2:
+                continue
+            mj.mj_contactForce(m, d, i, f)
+            rg, wg = (g1, g2) if r1 else (g2, g1)
+            row = [
+                str(step),
+                str(frame_id),
+                self._name(mj.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[rg])),
+                self._name(mj.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[wg])),
+                self._name(mj.mjtObj.mjOBJ_GEOM, wg),
+                repr(float(f[0])),
+                repr(float(-c.dist)),
+                *(repr(float(v)) for v in c.pos),
+            ]
+            self._contact_log.write(",".join(row) + "\n")
+        self._log_rows += 1
+
+    def flush_log(self) -> None:
+        if self._log is not None:
+            self._log.flush()
+            self._contact_log.flush()
+
+    def close_log(self) -> None:
+        if self._log is not None:
+            self._log.close()
+            self._contact_log.close()
+            self._log = self._contact_log = None
 
     def _robot_contacts(self) -> list[tuple[int, int, float]]:
         """(robot geom, world geom, normal force N) of every current robot-world contact."""

@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from exsce.bdd.run.cache import BuildInfo
+from exsce.bdd.run.drivers.gen3_world import SegmentWorld, WorldLog
 from exsce.bdd.run.drivers.project import built_target, controller_choice
 from exsce.bdd.run.recording import DriverSetup, Recording, RunPlan, Segment
 from exsce.errors import UsageError
@@ -74,25 +75,28 @@ def build_gen3(setup: DriverSetup, controller_key: str) -> BuildInfo:
     return built_target(setup, TARGET, controller_key)[0]
 
 
-def _read_log(path: Path) -> tuple[list[str], np.ndarray]:
-    """(joint names, rows (N, 1 + 3n)) of a --log CSV; a partial last line is dropped."""
+def _read_log(path: Path) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
+    """(joint names, rows (N, 1 + 3n): t, q, qd, tau, the other columns by name: grip_*) of a --log CSV; a
+    partial last line is dropped."""
     try:
         text = path.read_text()
     except OSError:
-        return [], np.zeros((0, 0))
+        return [], np.zeros((0, 0)), {}
     lines = text.split("\n")
     if not lines or not lines[0].startswith("t,"):
-        return [], np.zeros((0, 0))
+        return [], np.zeros((0, 0)), {}
     header = lines[0].split(",")
-    n = (len(header) - 1) // 3
-    joints = [h[2:] for h in header[1 : 1 + n]]
+    joints = [h[2:] for h in header if h.startswith("q_")]
+    n = len(joints)
     rows = []
     for line in lines[1:]:
         parts = line.split(",")
         if len(parts) != len(header):
             break  # the last line of a killed main
         rows.append([float(v) for v in parts])
-    return joints, np.asarray(rows, dtype=float).reshape(len(rows), len(header))
+    table = np.asarray(rows, dtype=float).reshape(len(rows), len(header))
+    extra = {h: table[:, i] for i, h in enumerate(header) if i > 3 * n}
+    return joints, table[:, : 1 + 3 * n], extra
 
 
 def _result(path: Path) -> dict[str, Any] | None:
@@ -112,7 +116,7 @@ class Gen3Driver:
     """Runs a :class:`RunPlan` on the mock Gen3 through the HIL bridge (see the module docstring)."""
 
     target = TARGET
-    capabilities = frozenset({"hold", "move", "reach", "protective_stop"})
+    capabilities = frozenset({"hold", "move", "reach", "grip", "pick", "contacts", "protective_stop"})
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -129,6 +133,7 @@ class Gen3Driver:
         #: the mock simulates the job's world in MuJoCo (else the generated ABA of the arm alone)
         self.world_physics = True
         self._fpk: Any = None
+        self._grip: tuple[float, float, float] | None = None  # the gripper command in force
 
     # -- build -----------------------------------------------------------------------------------
     def _controller_key(self, seg: Segment) -> str:
@@ -168,9 +173,15 @@ class Gen3Driver:
         tau_parts: list[np.ndarray] = []
         offset = 0.0
         q_now = list(plan.q0[:n_arm])
+        self._grip = None
+        world_log = WorldLog(work_dir / "world-log.csv") if self.world_physics else None
+        worlds: list[SegmentWorld] = []
+        grip_parts: list[dict[str, np.ndarray]] = []
         try:
             t0 = time.monotonic()
-            extra = ("--world", str(Path(self.setup.world_file).resolve())) if self.world_physics else ()
+            extra: tuple[str, ...] = ()
+            if world_log is not None:
+                extra = ("--world", str(Path(self.setup.world_file).resolve()), "--world-log", str(world_log.path))
             self.session = HilSession(port, work_dir / "gen3-tty", plan.q0[:n_arm], work_dir, extra=extra)
             try:
                 self.session.start()
@@ -188,7 +199,7 @@ class Gen3Driver:
                 w0 = time.monotonic()
                 code, res, lost = self._run_segment(build, seg, q_now, log, work_dir / f"segment-{i}")
                 self.timings["segments_s"].append(time.monotonic() - w0)
-                joints, rows = _read_log(log)
+                joints, rows, cols = _read_log(log)
                 rec.events[seg.start_event] = offset
                 n = len(joints)
                 if rows.shape[0]:
@@ -197,6 +208,10 @@ class Gen3Driver:
                     q_parts.append(rows[:, 1 : 1 + n])
                     qd_parts.append(rows[:, 1 + n : 1 + 2 * n])
                     tau_parts.append(rows[:, 1 + 2 * n : 1 + 3 * n])
+                    grip_parts.append({k: v for k, v in cols.items() if k.startswith("grip_")})
+                    if world_log is not None:
+                        first_fid = int(res["first_frame_id"]) if res and "first_frame_id" in res else -1
+                        worlds.append(world_log.segment(first_fid, rows[:, 0], offset))
                 if res is not None:
                     rec.clamped += int(res.get("stats", {}).get("clamped_cycles", 0))
                 if code != 0 or lost or self._timed_out:
@@ -209,21 +224,24 @@ class Gen3Driver:
                     end = float(res["goal_time"]) if res.get("goal_reached") else seg.duration_s
                 elif seg.kind == "reach" and rows.shape[0]:
                     end = self._reach_end(seg, rows[:, 0], rows[:, 1 : 1 + n])
+                elif seg.kind == "grip" and seg.gripper is not None and "grip_q" in cols:
+                    # the gripper stopped: at its goal (within 1 mm) or on an object it detected
+                    done = (np.abs(cols["grip_q"] - seg.gripper[0]) <= 1e-3) | (cols.get("grip_detected", 0.0) > 0.5)
+                    inside = np.flatnonzero(done)
+                    end = float(rows[inside[0], 0]) if len(inside) else seg.duration_s
                 rec.events[seg.end_event] = offset + end
                 offset += float(res.get("setpoint_clock_s", rows[-1, 0] if rows.shape[0] else 0.0))
             if t_parts:
                 rec.t = np.concatenate(t_parts)
                 rec.q, rec.qd, rec.tau = (np.vstack(p) for p in (q_parts, qd_parts, tau_parts))
                 rec.events["run-end"] = float(rec.t[-1])
-                if finger:  # the gripper's coordinate: held at its opening by the mock
-                    from exsce.bdd.run.drivers.project import world_robot
-                    from exsce.model.floating import driven_joints
-
-                    count = len(rec.t)
-                    rec.q = np.hstack([rec.q, np.tile(np.asarray(finger, dtype=float), (count, 1))])
-                    rec.qd = np.hstack([rec.qd, np.zeros((count, len(finger)))])
-                    rec.tau = np.hstack([rec.tau, np.zeros((count, len(finger)))])
-                    rec.joints = tuple(driven_joints(world_robot(Path(self.setup.world_file)).model))
+                if finger:
+                    self._add_gripper(rec, finger, grip_parts)
+                if worlds:
+                    bodies = list(worlds[0].poses)
+                    rec.object_poses = {b: np.vstack([w.poses[b] for w in worlds]) for b in bodies}
+                    rec.contacts = [c for w in worlds for c in w.contacts]
+                    rec.artifacts["world-log"] = world_log.path.name if world_log is not None else ""
         finally:
             self.close()
         rec.notes.append(
@@ -233,6 +251,28 @@ class Gen3Driver:
             )
         )
         return rec
+
+    def _add_gripper(self, rec: Recording, finger: tuple[float, ...], parts: list[dict[str, np.ndarray]]) -> None:
+        """The gripper's coordinate as the recording's last joint (main's grip_q: the gripper channel's feedback;
+        the world's opening before any came) and main's grip_* columns as ``rec.gripper``."""
+        from exsce.bdd.run.drivers.project import world_robot
+        from exsce.model.floating import driven_joints
+
+        count = len(rec.t)
+        names = ("grip_ref", "grip_q", "grip_force", "grip_detected")
+        if parts and all(len(p) for p in parts) and sum(len(p.get("grip_q", ())) for p in parts) == count:
+            rec.gripper = {k: np.concatenate([p[k] for p in parts]) for k in names if all(k in p for p in parts)}
+        opening = np.full(count, float(finger[0]))
+        if rec.gripper and "grip_q" in rec.gripper:
+            q = rec.gripper["grip_q"]
+            last = float(finger[0])
+            for i in range(count):  # before the first feedback: the opening the mock started at, held
+                last = float(q[i]) if np.isfinite(q[i]) else last
+                opening[i] = last
+        rec.q = np.hstack([rec.q, opening[:, None]])
+        rec.qd = np.hstack([rec.qd, np.zeros((count, 1))])
+        rec.tau = np.hstack([rec.tau, (rec.gripper or {}).get("grip_force", np.zeros(count))[:, None]])
+        rec.joints = tuple(driven_joints(world_robot(Path(self.setup.world_file)).model))
 
     def _reach_end(self, seg: Segment, t: np.ndarray, q: np.ndarray) -> float:
         """The first time (s from the segment's start) the end frame is within ``goal_tol`` of the goal's position."""
@@ -280,11 +320,12 @@ class Gen3Driver:
         if seg.kind == "hold":
             argv += ["--param", "kp=0", "--param", "kd=0", f"--target={_vec(q_now)}"]
             robot_s = seg.duration_s
-        elif seg.kind == "reach":
+        elif seg.kind in ("reach", "grip"):
             if seg.pose_goal is None or len(seg.pose_goal) != 12:
-                raise UsageError("a reach segment needs pose_goal (12 numbers)")
-            argv += [f"--pose={_vec(seg.pose_goal)}", "--pose-tol", repr(seg.goal_tol)]
-            argv += ["--stop-after-goal", repr(seg.settle_s)]
+                raise UsageError(f"a {seg.kind} segment needs pose_goal (12 numbers)")
+            argv += [f"--pose={_vec(seg.pose_goal)}"]
+            if seg.kind == "reach":  # a grip holds the pose for its whole time while the gripper moves
+                argv += ["--pose-tol", repr(seg.goal_tol), "--stop-after-goal", repr(seg.settle_s)]
             choice = controller_choice(self.setup, self._controller_key(seg), list(q_now))
             if "q_ns" not in seg.params and choice.name == "cartesian-impedance":
                 argv += ["--param", f"q_ns={_vec(q_now)}"]
@@ -297,6 +338,10 @@ class Gen3Driver:
             argv += [f"--target={_vec(seg.q_goal)}", "--goal-tol", repr(seg.goal_tol)]
             argv += ["--stop-after-goal", repr(seg.settle_s)]
             robot_s = seg.duration_s + seg.settle_s
+        if seg.gripper is not None:
+            self._grip = seg.gripper
+        if self._grip is not None:  # the command in force, from the segment that gave it on
+            argv += ["--gripper", _vec(self._grip)]
         argv += ["--cycles", str(max(1, round(robot_s / step)))]
         out_path, err_path = stem.with_suffix(".out"), stem.with_suffix(".err")
         with open(out_path, "w") as out, open(err_path, "w") as err:

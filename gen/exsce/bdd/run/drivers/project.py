@@ -251,12 +251,13 @@ def target_files(
             arm = {j.name for j in model.movable_joints()}
             q0 = [v for j, v in zip(robot.model.movable_joints(), robot.q0, strict=True) if j.name in arm]
             choice = controller_choice(setup, choice.key, q0)
-        return kinova_gen3_files(model, choice.name, choice.options, gripper if model is not robot.model else None)
+        grip = gripper if model is not robot.model else None
+        return kinova_gen3_files(model, choice.name, choice.options, grip, setup.end_frame)
     raise UsageError(f"driver: no project generator for the target {target!r} (sim, mujoco, kinova_gen3)")
 
 
 def kinova_gen3_files(
-    model: Any, controller: str, options: dict[str, Any], gripper: Any = None
+    model: Any, controller: str, options: dict[str, Any], gripper: Any = None, end_frame: str | None = None
 ) -> dict[str, str | bytes]:
     """The kinova_gen3 project of ``model`` and ``controller`` in memory (its generator writes a
     folder: written to a temporary one and read back, the manifest left out)."""
@@ -266,7 +267,9 @@ def kinova_gen3_files(
     from exsce.output import MANIFEST
 
     with tempfile.TemporaryDirectory(prefix="exsce-gen3-") as tmp:
-        generate_kinova_gen3_project(model, tmp, controller=controller, controller_options=options, gripper=gripper)
+        generate_kinova_gen3_project(
+            model, tmp, controller=controller, controller_options=options, gripper=gripper, end_frame=end_frame
+        )
         root = Path(tmp)
         paths = [p for p in sorted(root.rglob("*")) if p.is_file() and p.name != MANIFEST]
         return {p.relative_to(root).as_posix(): p.read_bytes() for p in paths}
