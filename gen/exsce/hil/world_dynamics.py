@@ -16,7 +16,8 @@ world's q0 with ``ref`` = q0, so MuJoCo's qpos0 = that q0 and no offset applies)
 * locked joints (actuator not in torque mode, faulted or told to ignore the command) are held by a
   joint equality (``<equality><joint joint1=…>`` at the position where the lock began, toggled with
   ``eq_active``; MuJoCo's joint equality is relative to ``qpos0``, so its ``polycoef[0]`` is q - qpos0),
-  which gives the other joints the constrained dynamics; after the step their qpos is restored and their qvel zeroed, so a locked joint does not creep through the soft constraint;
+  which gives the other joints the constrained dynamics; after the step their qpos is restored and their
+  qvel zeroed, so a locked joint does not creep through the soft constraint;
 * gravity-compensated actuators (``gravity=False``) add MuJoCo's own gravity torques of the robot's
   dofs (``qfrc_bias`` from ``mj_rne`` at zero velocity, at the step's q), whatever the mount's
   orientation; contact and joint-limit forces are MuJoCo's, the world's other bodies move freely.
