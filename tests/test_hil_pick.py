@@ -107,3 +107,80 @@ def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache
     grip = mock["world"]["gripper"]
     assert abs(grip["opening"] - robot.q0[7]) < 1e-4 and grip["commands"] == 0 and not grip["detected"]
     assert wait_gone(driver.pids, 10.0) == []
+
+
+@pytest.fixture(scope="module")
+def pick(cache: Path, tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """The cube row of the shipped pick story on kinova_gen3 (run once)."""
+    folder = copy_story(tmp_path_factory.mktemp("hil-pick"), "kitchen_pick")
+    return run(folder, "kitchen_pick", r"pick -- 1$", cache)["pick -- 1"]
+
+
+def test_the_cube_pick_passes_through_the_hil_chain(pick: dict[str, Any]) -> None:
+    """Picked, held and lifted by friction through the real chain: the gripper channel closed the fingers (the
+    mock's gripper stage stopped on the cube), both pads touched it (MuJoCo's contacts from the mock's world
+    log), it rose with the TCP by the pre-grasp clearance."""
+    binding = json.loads((KITCHEN / "kitchen_pick.run.json").read_text())
+    c = clauses(pick)
+    assert pick["status"] == "passed", (pick.get("reason"), pick["record"]["notes"])
+    assert c["is_held"]["status"] == "passed" and c["moves_safely"]["status"] == "passed"
+    held = binding.get("tolerances", {}).get("held", 0.01)
+    assert 0.0 <= c["is_held"]["measured"] <= held
+    signals = pick["record"]["signals"]
+    z = np.array(next(v for k, v in signals.items() if k.startswith("objpos_cup-1/") and k.endswith("_z")))
+    assert z.max() - z[0] > 0.08, (z[0], z.max())  # lifted by (about) the 0.1 m clearance
+    print(f"HIL cube pick: {pick['duration_s']:.1f} s wall; {pick['record']['notes']}")
+
+
+def _processes_naming(text: str) -> list[int]:
+    """Live processes whose command line contains ``text``."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            state = (entry / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if text in cmd and state not in ("Z", "X"):
+            out.append(int(entry.name))
+    return out
+
+
+def test_killing_the_mock_mid_grasp_fails_the_pick_with_robot_lost(cache: Path, tmp_path: Path) -> None:
+    """SIGKILL to the mock while the gripper closes on the cube: the pick fails with "robot lost" and no process
+    of the job (up, mock, bridge, main: any naming the job's folder) is left."""
+    import os
+    import signal
+    import subprocess
+    import time
+
+    folder = copy_story(tmp_path, "kitchen_pick")
+    out = folder / "report"
+    argv = [sys.executable, "-m", "exsce.bdd.cli", "run", str(folder / "kitchen_pick.bdd")]
+    argv += ["--binding", str(folder / "kitchen_pick.run.json"), "--target", "kinova_gen3", "-n", r"pick -- 1$"]
+    argv += ["-o", str(out), "-j", "1", "-q", "--cache-dir", str(cache)]
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 300
+        grip = None
+        while grip is None or grip.stat().st_size < 20_000:  # the grip segment's main runs
+            assert proc.poll() is None and time.monotonic() < deadline, "the grip segment never ran"
+            grip = next(iter(out.glob("work/*/segment-2.csv")), None)
+            time.sleep(0.05)
+        work = grip.parent
+        line = (work / "hil-up.out").read_text().split("mock pid ", 1)[1]
+        mock = int(line.split(",", 1)[0])
+        os.kill(mock, signal.SIGKILL)
+        text, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    results = [json.loads(p.read_text()) for p in (out / "jobs").glob("*.json")]
+    assert len(results) == 1, text
+    r = results[0]
+    assert r["status"] in ("failed", "error") and "robot lost" in json.dumps(r), (r.get("reason"), text[-2000:])
+    time.sleep(0.5)
+    assert _processes_naming(str(work)) == [], "processes of the job left"
