@@ -293,6 +293,17 @@ COMMAND_PAYLOAD = 2 * CYCLIC_LEN
 FEEDBACK_PAYLOAD = 3 * CYCLIC_LEN
 
 
+def check_own_layout(can_id: int, data: bytes, length: int, layout: int) -> None:
+    """:class:`FrameError` unless ``data`` is a ``length``-byte frame with the magic, the layout version
+    ``layout`` (a self-contained frame: the set-point, the gripper's) and the CRC of ``can_id``."""
+    if len(data) != length:
+        raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {length}")
+    if data[0] != MAGIC or data[1] != layout:
+        raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
+    if _CRC.unpack_from(data, length - 2)[0] != crc16(can_id, data[: length - 2]):
+        raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+
+
 # -- set-point frame (bridge → controller; self-contained: its own layout version) -------------
 
 #: a joint-space target the bridge forwards from ``…/setpoint`` (exsce.hil.setpoint)
@@ -319,12 +330,7 @@ class SetpointFrame:
     @staticmethod
     def decode(data: bytes) -> SetpointFrame:
         """From a 64-byte frame; :class:`FrameError` for a wrong length, magic, version or CRC."""
-        if len(data) != SETPOINT_LEN:
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: {len(data)} bytes, expected {SETPOINT_LEN}")
-        if data[0] != MAGIC or data[1] != SETPOINT_VERSION:
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
-        if _CRC.unpack_from(data, SETPOINT_LEN - 2)[0] != crc16(ID_SETPOINT, data[: SETPOINT_LEN - 2]):
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: CRC mismatch")
+        check_own_layout(ID_SETPOINT, data, SETPOINT_LEN, SETPOINT_VERSION)
         v = _SP.unpack_from(data)
         return SetpointFrame(v[2], v[10], list(v[3:10]))
 
@@ -369,12 +375,7 @@ class GripperFrame:
         version, CRC or a non-finite value."""
         if can_id not in (ID_CMD_GRIPPER, ID_FB_GRIPPER):
             raise FrameError(f"frame 0x{can_id:03X}: not a gripper frame")
-        if len(data) != GRIPPER_LEN:
-            raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {GRIPPER_LEN}")
-        if data[0] != MAGIC or data[1] != GRIPPER_VERSION:
-            raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
-        if _CRC.unpack_from(data, GRIPPER_LEN - 2)[0] != crc16(can_id, data[: GRIPPER_LEN - 2]):
-            raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+        check_own_layout(can_id, data, GRIPPER_LEN, GRIPPER_VERSION)
         v = _GRIP.unpack_from(data)
         if not all(math.isfinite(x) for x in v[3:6]):
             raise FrameError(f"frame 0x{can_id:03X}: non-finite value")

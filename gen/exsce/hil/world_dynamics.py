@@ -311,22 +311,15 @@ class WorldDynamics:
             w, x, y, z = (float(v) for v in d.qpos[a + 3 : a + 7])
             vals += [repr(float(v)) for v in d.qpos[a : a + 3]] + [repr(x), repr(y), repr(z), repr(w)]
         self._log.write(",".join(vals) + "\n")
-        f = np.zeros(6)
-        for i in range(d.ncon):
+        for rg, wg, force, i in self._robot_contacts():
             c = d.contact[i]
-            g1, g2 = int(c.geom1), int(c.geom2)
-            r1, r2 = self.robot_body[m.geom_bodyid[g1]], self.robot_body[m.geom_bodyid[g2]]
-            if r1 == r2:
-                continue
-            mj.mj_contactForce(m, d, i, f)
-            rg, wg = (g1, g2) if r1 else (g2, g1)
             row = [
                 str(step),
                 str(frame_id),
                 self._name(mj.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[rg])),
                 self._name(mj.mjtObj.mjOBJ_BODY, int(m.geom_bodyid[wg])),
                 self._name(mj.mjtObj.mjOBJ_GEOM, wg),
-                repr(float(f[0])),
+                repr(force),
                 repr(float(-c.dist)),
                 *(repr(float(v)) for v in c.pos),
             ]
@@ -344,8 +337,8 @@ class WorldDynamics:
             self._contact_log.close()
             self._log = self._contact_log = None
 
-    def _robot_contacts(self) -> list[tuple[int, int, float]]:
-        """(robot geom, world geom, normal force N) of every current robot-world contact."""
+    def _robot_contacts(self) -> list[tuple[int, int, float, int]]:
+        """(robot geom, world geom, normal force N, contact index) of every current robot-world contact."""
         m, d = self.m, self.d
         out = []
         f = np.zeros(6)
@@ -356,7 +349,7 @@ class WorldDynamics:
             if r1 == r2:
                 continue
             self.mj.mj_contactForce(m, d, i, f)
-            out.append((g1, g2, float(f[0])) if r1 else (g2, g1, float(f[0])))
+            out.append((g1, g2, float(f[0]), i) if r1 else (g2, g1, float(f[0]), i))
         return out
 
     def _count_contacts(self) -> None:
@@ -387,7 +380,7 @@ class WorldDynamics:
                 "world_geom": self._name(mj.mjtObj.mjOBJ_GEOM, w),
                 "normal_force": f,
             }
-            for g, w, f in self._robot_contacts()
+            for g, w, f, _ in self._robot_contacts()
         ]
         return {
             "file": self.world.file,
