@@ -1,6 +1,8 @@
-"""Wall time per pick-and-place scenario on the mujoco target: the shipped kitchen pick story.
+"""Wall time per pick-and-place scenario on the mujoco target (or through the HIL chain): the shipped kitchen
+pick story.
 
     python benchmarks/pick_bench.py          # the 4 scenarios of examples/kitchen/kitchen_pick.bdd, -j 2
+    python benchmarks/pick_bench.py --target kinova_gen3    # the same through the HIL bridge and the mock
 
 Runs ``exsce-bdd run`` on the story twice into temporary report folders: *cold* with an empty build cache
 (the target is generated and compiled), *warm* with that cache (nothing compiled). Prints the CPU, the
@@ -36,10 +38,10 @@ def cpu() -> str:
     return platform.processor() or "unknown CPU"
 
 
-def run(out: Path, cache: Path) -> tuple[float, list[dict]]:
+def run(out: Path, cache: Path, target: str) -> tuple[float, list[dict]]:
     cmd = [
         sys.executable, "-m", "exsce.bdd.cli", "run", str(KITCHEN / "kitchen_pick.bdd"),
-        "--binding", str(KITCHEN / "kitchen_pick.run.json"), "--target", "mujoco",
+        "--binding", str(KITCHEN / "kitchen_pick.run.json"), "--target", target,
         "-o", str(out), "--cache-dir", str(cache), "-j", str(JOBS), "-q",
     ]  # fmt: skip
     t0 = time.perf_counter()
@@ -48,14 +50,19 @@ def run(out: Path, cache: Path) -> tuple[float, list[dict]]:
     return wall, [json.loads(p.read_text()) for p in sorted((out / "jobs").glob("*.json"))]
 
 
-def main() -> int:
-    print(f"CPU: {cpu()} ({os.cpu_count()} cores), Python {platform.python_version()}")
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(description="wall time per pick-and-place scenario")
+    parser.add_argument("--target", choices=("mujoco", "kinova_gen3"), default="mujoco")
+    target = parser.parse_args(argv).target
+    print(f"CPU: {cpu()} ({os.cpu_count()} cores), Python {platform.python_version()}; target {target}")
     with tempfile.TemporaryDirectory(prefix="exsce-pick-bench-") as tmp:
         cache = Path(tmp) / "cache"
         print("| cache | wall time | scenarios | per scenario (wall × jobs / n) | median job | verdicts |")
         print("|---|---|---|---|---|---|")
         for label in ("cold", "warm"):
-            wall, results = run(Path(tmp) / label, cache)
+            wall, results = run(Path(tmp) / label, cache, target)
             n = len(results)
             verdicts = {s: sum(r["status"] == s for r in results) for s in ("passed", "failed", "undefined", "error")}
             median = statistics.median(float(r.get("duration_s", 0.0)) for r in results) if results else float("nan")

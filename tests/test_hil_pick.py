@@ -96,12 +96,14 @@ def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache
             Segment("reach", "reach", 6.0, "e:reach-start", "e:reach-end", pose_goal=pose, goal_tol=0.01, settle_s=0.2),
         ),
     )
-    driver = Gen3Driver(DriverSetup(world, controllers, cache, port=free_port()))
+    driver = Gen3Driver(DriverSetup(world, controllers, cache, port=free_port(), end_frame="tcp"))
     rec = driver.run(plan, tmp_path)
     assert rec.failure == "" and not rec.protective_stop, (rec.failure, rec.notes)
     assert rec.joints[-1] == "left_finger_joint" and rec.q.shape[1] == 8
     hold = rec.t < rec.events["e:hold-end"]
-    assert np.abs(rec.q[hold, :7] - np.array(robot.q0[:7])).max() < 2e-3
+    drift = np.abs(rec.q[hold, :7] - np.array(robot.q0[:7])).max()
+    print(f"hold with the gripper: drift {drift:.3g} rad; reach end {rec.events['e:reach-end']:.3f} s")
+    assert drift < 2e-3
     assert rec.events["e:reach-end"] < rec.events["e:reach-start"] + 6.0, rec.events  # the goal was reached
     mock = json.loads((tmp_path / "hil-up.out").read_text().split("exsce-hil mock: stopped ")[1].splitlines()[0])
     grip = mock["world"]["gripper"]
