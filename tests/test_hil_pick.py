@@ -73,8 +73,8 @@ def test_a_reach_row_passes_through_the_hil_chain(cache: Path, tmp_path: Path) -
 
 def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache: Path, tmp_path: Path) -> None:
     """The pick world's robot (Gen3 + parallel gripper) on kinova_gen3: the controller's model has the fingers
-    held (the tool's mass on the wrist), so a 1 s gravity-compensated hold stays within 2e-3 rad (measured
-    9e-4 on the wrist joints: the fingers' own PD and the mimic's soft equality in MuJoCo, 2e-5 N·m); a reach
+    held (the tool's mass on the wrist), so a 1 s gravity-compensated hold stays within 1e-4 rad (measured
+    1.6e-6; without the tool's mass in the model the wrist torques are 0.5 N·m off); a reach
     above the cup (the TCP) ends within 1 cm; the mock's gripper stage held the fingers open."""
     from exsce.bdd.run.drivers.gen3 import Gen3Driver
     from exsce.bdd.run.drivers.project import world_robot
@@ -103,7 +103,7 @@ def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache
     hold = rec.t < rec.events["e:hold-end"]
     drift = np.abs(rec.q[hold, :7] - np.array(robot.q0[:7])).max()
     print(f"hold with the gripper: drift {drift:.3g} rad; reach end {rec.events['e:reach-end']:.3f} s")
-    assert drift < 2e-3
+    assert drift < 1e-4
     assert rec.events["e:reach-end"] < rec.events["e:reach-start"] + 6.0, rec.events  # the goal was reached
     mock = json.loads((tmp_path / "hil-up.out").read_text().split("exsce-hil mock: stopped ")[1].splitlines()[0])
     grip = mock["world"]["gripper"]
