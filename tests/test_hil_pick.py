@@ -186,3 +186,36 @@ def test_killing_the_mock_mid_grasp_fails_the_pick_with_robot_lost(cache: Path, 
     assert r["status"] in ("failed", "error") and "robot lost" in json.dumps(r), (r.get("reason"), text[-2000:])
     time.sleep(0.5)
     assert _processes_naming(str(work)) == [], "processes of the job left"
+
+
+def test_gripper_options_are_checked_before_the_robot(cache: Path, tmp_path: Path) -> None:
+    """main --gripper of the pick world's build: just inside its bounds it goes on (to the device, absent
+    here: exit 2 at connect, no gripper message), just outside or malformed it is refused naming the bounds
+    (exit 2, before the device is touched); --world-log needs --world (exit 2, nothing started)."""
+    import subprocess
+
+    from exsce.bdd.run.drivers.gen3 import build_gen3
+    from exsce.bdd.run.recording import DriverSetup
+
+    controllers = json.loads((KITCHEN / "kitchen_pick.run.json").read_text())["controllers"]
+    setup = DriverSetup(KITCHEN / "kitchen_pick.world.json", controllers, cache, end_frame="tcp")
+    info = build_gen3(setup, "move")
+    main = [str(info.path / "build" / "main"), "--config", str(info.path / "robot.conf")]
+    main += ["--device", "none", "--law", "controller", "--connect-timeout-ms", "100"]  # relative: cwd
+    for value, ok in (
+        ("0.0425", True), ("0,0.075,235", True), ("0.0,1e-6,1e-6", True),
+        ("0.04251", False), ("-1e-6", False), ("0.02,0.07501", False), ("0.02,0.05,235.01", False),
+        ("0.02,0", False), ("0.02,", False), ("nan", False), ("0.02,0.05,40,1", False),
+    ):  # fmt: skip
+        r = subprocess.run([*main, f"--gripper={value}"], capture_output=True, text=True, timeout=30, cwd=tmp_path)
+        assert r.returncode == 2, (value, r.stderr)
+        assert ("gripper" in r.stderr) != ok, (value, r.stderr)
+        if not ok and "expected" not in r.stderr:
+            assert "in [0, 0.0425]" in r.stderr and "(0, 0.075]" in r.stderr and "(0, 235]" in r.stderr, r.stderr
+    for cmd in (["mock"], ["up", "--no-auth"]):
+        r = subprocess.run(
+            [sys.executable, "-m", "exsce.hil.cli", *cmd, "--world-log", str(tmp_path / "w.csv")],
+            capture_output=True, text=True, timeout=60, cwd=tmp_path,
+        )  # fmt: skip
+        assert r.returncode == 2 and "--world-log: needs --world" in r.stderr, r.stderr
+        assert "Traceback" not in r.stderr and not (tmp_path / "w.csv").exists()

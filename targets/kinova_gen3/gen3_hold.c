@@ -354,16 +354,19 @@ static int app_option(void *user, const char *key, const char *value, char *err,
     }
     if (strcmp(key, "gripper") == 0) {
         const char *p = value;
-        int n = 0;
-        while (n < 3) {
+        int n = 0, bad = 0;
+        for (;;) { /* 1 to 3 numbers, a comma between two, nothing else */
             a->grip[n] = exsce_gen3_strtod(p, &end);
-            if (end == p || !isfinite(a->grip[n])) break;
+            if (end == p || !isfinite(a->grip[n])) {
+                bad = 1;
+                break;
+            }
             ++n;
             p = end;
-            if (*p != ',') break;
+            if (*p != ',' || n == 3) break;
             ++p;
         }
-        if (n == 0 || *p) {
+        if (bad || *p) {
             snprintf(err, errlen, "gripper: expected OPENING[,SPEED[,FORCE]] (m, m/s, N), got '%s'", value);
             return -1;
         }
