@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("mujoco")
-from exsce.hil.world_dynamics import WorldDynamics, load_mock_world
+from exsce.hil.world_dynamics import GRIPPER_ACTUATOR, WorldDynamics, load_mock_world
 
 WORLD = Path(__file__).resolve().parents[1] / "examples" / "kitchen" / "kitchen_pick.world.json"
 
@@ -24,9 +24,27 @@ def steps(dyn: WorldDynamics, q: np.ndarray, n: int) -> np.ndarray:
     return q
 
 
-def test_the_mock_gripper_holds_closes_and_refuses() -> None:
+def _without_actuator(world):
+    """The world's MJCF without the gripper's <motor> (the export before it had one)."""
+    import xml.etree.ElementTree as ET
+    from dataclasses import replace
+
+    root = ET.fromstring(world.mjcf)
+    for parent in root.iter():
+        for child in list(parent):
+            if child.get("name") == GRIPPER_ACTUATOR:
+                parent.remove(child)
+    return replace(world, mjcf=ET.tostring(root, encoding="unicode"))
+
+
+@pytest.mark.parametrize("drive", ["actuator", "qfrc_applied"])
+def test_the_mock_gripper_holds_closes_and_refuses(drive: str) -> None:
+    """Both ways the mock drives the finger: the MJCF's actuator, else qfrc_applied on its dof."""
     world = load_mock_world(WORLD)
+    if drive == "qfrc_applied":
+        world = _without_actuator(world)
     dyn = WorldDynamics(world, 0.001)
+    assert (dyn.grip_actuator >= 0) == (drive == "actuator")
     q0 = np.array(world.q0)
     q = steps(dyn, q0, 300)
     state = dyn.gripper_state()
