@@ -1,10 +1,12 @@
 """The shipped kitchen stories through the real HIL chain (issue 23): ``exsce-bdd run --target kinova_gen3``
 with the mock Gen3 simulating the job's world in MuJoCo (``exsce-hil up --world``).
 
-Checked: a reach row of examples/kitchen/kitchen.bdd passes on kinova_gen3 (it was undefined there: the
-gen3 ``main`` runs the Cartesian build with the sim main's pose ramp, ``--pose``), with the end frame within
-the binding's ``near`` of the cup by the generated FPK of the logged joints. One job each, one build cache
-per module (CI budget).
+Checked: a reach row of examples/kitchen/kitchen.bdd and the open-door story pass on kinova_gen3 (both were
+undefined there: the gen3 ``main`` runs the Cartesian build with the sim main's pose ramp, ``--pose``; the
+door's hinge comes from the mock's world log), the Gen3 + gripper holds and reaches (its controller's model
+with the fingers held), the cube pick of the pick story passes (the gripper channel, pad contacts and the
+cube's pose from the mock), killing the mock mid-grasp fails it with "robot lost" and leaves no process,
+``--gripper`` is checked at its bounds. One job each, one build cache per module (CI budget).
 """
 
 from __future__ import annotations
@@ -42,7 +44,9 @@ def copy_story(folder: Path, story: str) -> Path:
     """The example ``story`` (bdd, scene, world, floor plan) in ``folder``, its binding without the floor-plan
     variants (one job per row)."""
     for suffix in (".bdd", ".scene", ".world.json"):
-        shutil.copy(KITCHEN / f"{story}{suffix}", folder / f"{story}{suffix}")
+        if (KITCHEN / f"{story}{suffix}").is_file():
+            shutil.copy(KITCHEN / f"{story}{suffix}", folder / f"{story}{suffix}")
+    shutil.copy(KITCHEN / "kitchen.scene", folder / "kitchen.scene")
     shutil.copy(KITCHEN / "kitchen.floorplan", folder / "kitchen.floorplan")
     binding = json.loads((KITCHEN / f"{story}.run.json").read_text())
     binding.pop("variants", None)
@@ -69,6 +73,16 @@ def test_a_reach_row_passes_through_the_hil_chain(cache: Path, tmp_path: Path) -
     assert c["is_near"]["measured"] <= binding["tolerances"]["near"]
     assert any(n.startswith("kinova_gen3: chain ready") for n in r["record"]["notes"]), r["record"]["notes"]
     assert r["record"]["build"], "the job ran a build"
+
+
+def test_the_door_opens_through_the_hil_chain(cache: Path, tmp_path: Path) -> None:
+    """The open-door story on kinova_gen3: the arm pushes the door of the mock's world fully open (its hinge
+    angle per step from the mock's world log, joined with main's rows)."""
+    r = run(copy_story(tmp_path, "kitchen_door"), "kitchen_door", r"open-door", cache)["open-door -- 1"]
+    c = [x for x in r["record"]["clauses"] if x["hook"] == "in_state"]
+    assert r["status"] == "passed", (r.get("reason"), r["record"]["notes"])
+    assert len(c) == 2 and all(x["status"] == "passed" for x in c) and c[-1]["measured"] <= 0.05, c
+    print(f"HIL open door: {r['duration_s']:.1f} s wall")
 
 
 def test_the_gen3_with_the_gripper_holds_and_reaches_through_the_hil_chain(cache: Path, tmp_path: Path) -> None:

@@ -30,7 +30,8 @@ a command it holds the opening of the world's q0.
 
 :meth:`WorldDynamics.open_log` (``exsce-hil mock --world-log PATH``) writes one CSV row per stepped command
 frame (``step``, ``frame_id``, MuJoCo's ``time``, the gripper's ``grip_q``, ``grip_qd``, ``grip_force``,
-``grip_detected``, then each free body's pose ``objpose:<body>/<x|y|z|qx|qy|qz|qw>``, quaternion x y z w)
+``grip_detected``, then each free body's pose ``objpose:<body>/<x|y|z|qx|qy|qz|qw>``, quaternion x y z w,
+then each object joint's position ``obj:<instance>/<joint>``, doors and drawers)
 and, in ``PATH`` with ``.contacts.csv`` for ``.csv``, one row per robot-world contact of that step (``step``,
 ``frame_id``, ``robot_body``, ``world_body``, ``world_geom``, ``normal_force``, ``penetration``, ``x``, ``y``,
 ``z``): what the scenario runner's gen3 driver joins with main's log by frame id.
@@ -292,6 +293,7 @@ class WorldDynamics:
         bodies = [self._name(mj.mjtObj.mjOBJ_BODY, int(m.jnt_bodyid[j])) for j in self.free]
         cols = ["step", "frame_id", "time", "grip_q", "grip_qd", "grip_force", "grip_detected"]
         cols += [f"objpose:{b}/{a}" for b in bodies for a in ("x", "y", "z", "qx", "qy", "qz", "qw")]
+        cols += [f"obj:{self._name(mj.mjtObj.mjOBJ_JOINT, j)}" for j in self.objects]
         self._log.write(",".join(cols) + "\n")
         self._contact_log.write("step,frame_id,robot_body,world_body,world_geom,normal_force,penetration,x,y,z\n")
 
@@ -310,6 +312,7 @@ class WorldDynamics:
             a = int(m.jnt_qposadr[j])
             w, x, y, z = (float(v) for v in d.qpos[a + 3 : a + 7])
             vals += [repr(float(v)) for v in d.qpos[a : a + 3]] + [repr(x), repr(y), repr(z), repr(w)]
+        vals += [repr(float(d.qpos[m.jnt_qposadr[j]])) for j in self.objects]
         self._log.write(",".join(vals) + "\n")
         for rg, wg, force, i in self._robot_contacts():
             c = d.contact[i]

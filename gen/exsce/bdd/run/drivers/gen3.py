@@ -9,9 +9,10 @@ previous one left (the mock keeps running between them):
   (``--target q``): τ = RNE(q, q̇, 0), gravity compensation and Coriolis;
 * move: ``--target q_goal --goal-tol TOL --stop-after-goal settle_s`` within ``duration_s +
   settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``;
-* reach: the Cartesian build (the binding's "reach" controller) with ``--pose=<12 numbers>`` (the
-  sim main's set-point ramp from the end frame's pose, ``--pose-speed``/``--pose-angular-speed`` from
-  the binding), the posture ``q_ns`` at the start q, ``--pose-tol TOL --stop-after-goal settle_s``;
+* reach (and open_door: a reach towards the point the world chose beyond the door, as on mujoco): the
+  Cartesian build (the binding's "reach" controller) with ``--pose=<12 numbers>`` (the sim main's set-point
+  ramp from the end frame's pose, ``--pose-speed``/``--pose-angular-speed`` from the binding), the posture
+  ``q_ns`` at the start q, ``--pose-tol TOL --stop-after-goal settle_s``;
   the end event, as on sim and mujoco, is the first logged time the end frame (the generated FPK of
   the logged q, :func:`exsce.compile`) is within ``goal_tol`` of the goal's position, else ``duration_s``.
 
@@ -116,7 +117,9 @@ class Gen3Driver:
     """Runs a :class:`RunPlan` on the mock Gen3 through the HIL bridge (see the module docstring)."""
 
     target = TARGET
-    capabilities = frozenset({"hold", "move", "reach", "grip", "pick", "contacts", "protective_stop"})
+    capabilities = frozenset(
+        {"hold", "move", "reach", "open_door", "grip", "pick", "contacts", "objects", "protective_stop"}
+    )
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -222,7 +225,7 @@ class Gen3Driver:
                 end = seg.duration_s
                 if seg.kind == "move":
                     end = float(res["goal_time"]) if res.get("goal_reached") else seg.duration_s
-                elif seg.kind == "reach" and rows.shape[0]:
+                elif seg.kind in ("reach", "open_door") and rows.shape[0]:
                     end = self._reach_end(seg, rows[:, 0], rows[:, 1 : 1 + n])
                 elif seg.kind == "grip" and seg.gripper is not None and "grip_q" in cols:
                     # the gripper stopped: at its goal (within 1 mm) or on an object it detected
@@ -241,6 +244,7 @@ class Gen3Driver:
                     bodies = list(worlds[0].poses)
                     rec.object_poses = {b: np.vstack([w.poses[b] for w in worlds]) for b in bodies}
                     rec.contacts = [c for w in worlds for c in w.contacts]
+                    rec.objects = {k: np.concatenate([w.objects[k] for w in worlds]) for k in worlds[0].objects}
                     rec.artifacts["world-log"] = world_log.path.name if world_log is not None else ""
         finally:
             self.close()
@@ -320,11 +324,11 @@ class Gen3Driver:
         if seg.kind == "hold":
             argv += ["--param", "kp=0", "--param", "kd=0", f"--target={_vec(q_now)}"]
             robot_s = seg.duration_s
-        elif seg.kind in ("reach", "grip"):
+        elif seg.kind in ("reach", "open_door", "grip"):
             if seg.pose_goal is None or len(seg.pose_goal) != 12:
                 raise UsageError(f"a {seg.kind} segment needs pose_goal (12 numbers)")
             argv += [f"--pose={_vec(seg.pose_goal)}"]
-            if seg.kind == "reach":  # a grip holds the pose for its whole time while the gripper moves
+            if seg.kind != "grip":  # a grip holds the pose for its whole time while the gripper moves
                 argv += ["--pose-tol", repr(seg.goal_tol), "--stop-after-goal", repr(seg.settle_s)]
             choice = controller_choice(self.setup, self._controller_key(seg), list(q_now))
             if "q_ns" not in seg.params and choice.name == "cartesian-impedance":

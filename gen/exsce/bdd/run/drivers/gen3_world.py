@@ -1,4 +1,5 @@
-"""The mock's world log joined with main's log: free-body poses and pad contacts on the recording's time base.
+"""The mock's world log joined with main's log: free-body poses, object joints and contacts on the recording's
+time base.
 
 The mock writes a row per stepped command frame (``exsce-hil mock --world-log``, :mod:`exsce.hil.world_dynamics`)
 and a row per robot-world contact of each step; main's ``--log`` row ``c`` of a segment holds the state read at
@@ -19,6 +20,8 @@ from exsce.bdd.run.recording import Contact
 #: a free body's pose columns: ``objpose:<body>/<x|y|z|qx|qy|qz|qw>`` (the mujoco driver's names)
 POSE_PREFIX = "objpose:"
 POSE_AXES = ("x", "y", "z", "qx", "qy", "qz", "qw")
+#: an object joint's position column: ``obj:<instance>/<joint>``
+OBJECT_PREFIX = "obj:"
 
 
 @dataclass
@@ -52,6 +55,7 @@ class SegmentWorld:
     poses: dict[str, np.ndarray]
     grip: dict[str, np.ndarray]
     contacts: list[Contact]
+    objects: dict[str, np.ndarray] = field(default_factory=dict)  # object joint ``<instance>/<joint>`` -> rows
 
 
 class WorldLog:
@@ -108,4 +112,5 @@ class WorldLog:
                     point=(float(row[ccol["x"]]), float(row[ccol["y"]]), float(row[ccol["z"]])),
                 )
             )
-        return SegmentWorld(poses, grip, contacts)
+        objects = {h.removeprefix(OBJECT_PREFIX): picked[:, col[h]] for h in header if h.startswith(OBJECT_PREFIX)}
+        return SegmentWorld(poses, grip, contacts, objects)
