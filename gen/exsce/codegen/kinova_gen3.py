@@ -36,6 +36,7 @@ from pathlib import Path
 from exsce import __version__
 from exsce.codegen.project import _env, model_prefix, project_files
 from exsce.errors import UsageError
+from exsce.model.gripper import GripperSpec
 from exsce.model.index import RobotModel
 from exsce.output import write_tree
 from exsce.synth.solvers import DEFAULT_GRAVITY
@@ -68,6 +69,20 @@ def model_limits(model: RobotModel) -> tuple[list[float], list[float]]:
             ok = value is not None and math.isfinite(value) and value > 0
             out.append(min(float(value), top) if ok else fallback)  # type: ignore[arg-type]
     return torque, velocity
+
+
+def controlled_model(model: RobotModel, gripper: GripperSpec | None, q0: Sequence[float]) -> RobotModel:
+    """The model whose 7 actuators the kinova_gen3 target drives: ``model`` itself, or with a gripper (the
+    Gen3 + a parallel-jaw tool) the arm with the fingers held at their opening in ``q0`` (the composed model's
+    coordinates): the tool's mass and inertia on the wrist (:func:`exsce.model.freeze.freeze_joints`); the
+    finger coordinate travels on the gripper channel, not as an actuator."""
+    if gripper is None:
+        return model
+    from exsce.model.freeze import freeze_joints
+
+    names = [j.name for j in model.movable_joints()]
+    opening = float(q0[names.index(gripper.joint)]) if len(q0) == len(names) else gripper.open
+    return freeze_joints(model, {gripper.joint: opening})
 
 
 def _limits_config(model: RobotModel) -> str:
@@ -114,9 +129,14 @@ def generate_kinova_gen3_project(
     trig: str = "batch",
     controller: str = "gravity",
     controller_options: dict | None = None,
+    gripper: GripperSpec | None = None,
+    end_frame: str | None = None,
 ) -> list[Path]:
     """Write the kinova_gen3 project for ``model`` (a 7-DoF arm) into ``out_dir``.
 
+    ``gripper``: the parallel-jaw gripper the arm carries (its coordinate held in ``model``,
+    :func:`controlled_model`): ``main --gripper`` commands it on the gripper channel. ``end_frame``: the
+    frame of the forward kinematics (the Cartesian goal of ``--pose``; default the model's last body).
     Generation happens in memory first; returns the written paths (sorted).
     """
     from exsce.model.floating import require_fixed_base
@@ -149,13 +169,14 @@ def generate_kinova_gen3_project(
         trig=trig,
         controller=controller,
         controller_options=controller_options,
+        end_frame=end_frame,
     )
     files.update({f"solvers/{rel}": text for rel, text in solvers.items()})
-    files["src/gen3_law.c"] = _law_source(model, prefix, solvers)
+    files["src/gen3_law.c"] = _law_source(model, prefix, solvers, gripper)
     return write_tree(out_dir, files)
 
 
-def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
+def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str], gripper: GripperSpec | None = None) -> str:
     """``src/gen3_law.c``: gen3_law.h over the generated trajectory module and controller (the
     parameter members read from the controller's IR)."""
     ir = json.loads(solvers[f"ir/{prefix}_controller.ir.json"])
@@ -164,13 +185,26 @@ def _law_source(model: RobotModel, prefix: str, solvers: dict[str, str]) -> str:
         for port in ir["ports"]
         if port["name"].startswith("params.")
     ]
+    # a controller reading a pose set-point gets the Cartesian goal (--pose) and the sim main's set-point ramp
+    read = {port["name"] for port in ir["ports"]}
+    pose_ramp = "setpoint.pose" in read and f"src/{prefix}_fpk.c" in solvers
     return _env.get_template("kinova_gen3/gen3_law.c.j2").render(
         version=__version__,
         model=_comment_safe(model.name),
         prefix=prefix,
         params=params,
-        max_values=max([GEN3_JOINTS, *(p["n"] for p in params)]),
+        max_values=max([GEN3_JOINTS, 12 if pose_ramp else 0, *(p["n"] for p in params)]),
         gravity_adapter=prefix != "gen3",
         joint_limits=f"include/{prefix}_joint_limits.h" in solvers,
         limit_step=repr(GEN3_CYCLE),
+        pose_ramp=pose_ramp,
+        ramp_twist=pose_ramp and "setpoint.twist" in read,
+        fpk_fn=f"{prefix}_fpk",
+        nbodies=max(1, len(model.bodies) - 1),
+        gripper=None
+        if gripper is None
+        else {
+            "joint": _comment_safe(gripper.joint),
+            **{k: repr(float(getattr(gripper, k))) for k in ("open", "closed", "max_speed", "max_force")},
+        },
     )

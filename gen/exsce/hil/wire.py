@@ -293,6 +293,17 @@ COMMAND_PAYLOAD = 2 * CYCLIC_LEN
 FEEDBACK_PAYLOAD = 3 * CYCLIC_LEN
 
 
+def check_own_layout(can_id: int, data: bytes, length: int, layout: int) -> None:
+    """:class:`FrameError` unless ``data`` is a ``length``-byte frame with the magic, the layout version
+    ``layout`` (a self-contained frame: the set-point, the gripper's) and the CRC of ``can_id``."""
+    if len(data) != length:
+        raise FrameError(f"frame 0x{can_id:03X}: {len(data)} bytes, expected {length}")
+    if data[0] != MAGIC or data[1] != layout:
+        raise FrameError(f"frame 0x{can_id:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
+    if _CRC.unpack_from(data, length - 2)[0] != crc16(can_id, data[: length - 2]):
+        raise FrameError(f"frame 0x{can_id:03X}: CRC mismatch")
+
+
 # -- set-point frame (bridge → controller; self-contained: its own layout version) -------------
 
 #: a joint-space target the bridge forwards from ``…/setpoint`` (exsce.hil.setpoint)
@@ -319,11 +330,53 @@ class SetpointFrame:
     @staticmethod
     def decode(data: bytes) -> SetpointFrame:
         """From a 64-byte frame; :class:`FrameError` for a wrong length, magic, version or CRC."""
-        if len(data) != SETPOINT_LEN:
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: {len(data)} bytes, expected {SETPOINT_LEN}")
-        if data[0] != MAGIC or data[1] != SETPOINT_VERSION:
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: bad magic/version {data[0]:#x}/{data[1]:#x}")
-        if _CRC.unpack_from(data, SETPOINT_LEN - 2)[0] != crc16(ID_SETPOINT, data[: SETPOINT_LEN - 2]):
-            raise FrameError(f"frame 0x{ID_SETPOINT:03X}: CRC mismatch")
+        check_own_layout(ID_SETPOINT, data, SETPOINT_LEN, SETPOINT_VERSION)
         v = _SP.unpack_from(data)
         return SetpointFrame(v[2], v[10], list(v[3:10]))
+
+
+# -- gripper frames (the Gen3's interconnect; self-contained: their own layout version) --------
+
+#: controller → robot, sent before the cycle's torque frames with its frame id; robot → controller
+ID_CMD_GRIPPER = 0x112
+ID_FB_GRIPPER = 0x213
+GRIPPER_LEN = 24
+GRIPPER_VERSION = 0x01
+GRIP_CMD_ENABLE = 0x1  # apply the command (else the one in force stays)
+GRIP_ST_DETECTED = 0x1  # closing stopped on an object at the force limit
+GRIP_ST_COMMANDED = 0x2  # the robot has taken a command (else it holds where it started)
+_GRIP = struct.Struct("<BBH3fBB4x")  # magic, version, frame id, position, velocity, force (%), motor id, flags
+assert _GRIP.size == GRIPPER_LEN - 2
+
+
+@dataclass
+class GripperFrame:
+    """Frame 0x112 (command) or 0x213 (feedback), as Kortex's GripperCyclic MotorCommand / MotorFeedback:
+    ``position`` 0 % open .. 100 % closed, ``velocity`` % of the maximum speed (feedback: per second, +
+    opening), ``force`` % of the maximum force (+ squeezing), binary32; ``flags``: :data:`GRIP_CMD_ENABLE`
+    (command) or ``GRIP_ST_*`` (feedback)."""
+
+    frame_id: int
+    position: float = 0.0
+    velocity: float = 0.0
+    force: float = 0.0
+    motor_id: int = 1
+    flags: int = 0
+
+    def encode(self, can_id: int) -> bytes:
+        body = _GRIP.pack(
+            MAGIC, GRIPPER_VERSION, self.frame_id, self.position, self.velocity, self.force, self.motor_id, self.flags
+        )
+        return seal(can_id, body)
+
+    @staticmethod
+    def decode(can_id: int, data: bytes) -> GripperFrame:
+        """From a 24-byte frame of ``can_id``; :class:`FrameError` for a wrong identifier, length, magic,
+        version, CRC or a non-finite value."""
+        if can_id not in (ID_CMD_GRIPPER, ID_FB_GRIPPER):
+            raise FrameError(f"frame 0x{can_id:03X}: not a gripper frame")
+        check_own_layout(can_id, data, GRIPPER_LEN, GRIPPER_VERSION)
+        v = _GRIP.unpack_from(data)
+        if not all(math.isfinite(x) for x in v[3:6]):
+            raise FrameError(f"frame 0x{can_id:03X}: non-finite value")
+        return GripperFrame(v[2], v[3], v[4], v[5], v[6], v[7])

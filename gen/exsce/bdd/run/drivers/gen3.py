@@ -8,7 +8,13 @@ previous one left (the mock keeps running between them):
 * hold: the pd controller with ``--param kp=0 --param kd=0`` and the set-point at the current q
   (``--target q``): τ = RNE(q, q̇, 0), gravity compensation and Coriolis;
 * move: ``--target q_goal --goal-tol TOL --stop-after-goal settle_s`` within ``duration_s +
-  settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``.
+  settle_s`` of robot time; the end event is the goal time of main's JSON line, else ``duration_s``;
+* reach (and open_door: a reach towards the point the world chose beyond the door, as on mujoco): the
+  Cartesian build (the binding's "reach" controller) with ``--pose=<12 numbers>`` (the sim main's set-point
+  ramp from the end frame's pose, ``--pose-speed``/``--pose-angular-speed`` from the binding), the posture
+  ``q_ns`` at the start q, ``--pose-tol TOL --stop-after-goal settle_s``;
+  the end event, as on sim and mujoco, is the first logged time the end frame (the generated FPK of
+  the logged q, :func:`exsce.compile`) is within ``goal_tol`` of the goal's position, else ``duration_s``.
 
 The logs (t = the set-point clock, robot time; tau = the command before the robot interface
 clamps it) are joined on one time base. The robot stopping itself (main's protective stop, exit
@@ -16,7 +22,11 @@ clamps it) are joined on one time base. The robot stopping itself (main's protec
 ``protective_stop`` and ends the run (the later segments are not run, a note says why); any
 other non-zero exit, or a chain that died, sets ``failure`` ("robot lost: watchdog (exit 3)").
 The mock simulates the job's world in MuJoCo (``exsce-hil up --world``: the mount, the floor plan,
-objects and doors, exsce.hil.world_dynamics): the world's robot must be the embedded Gen3 alone.
+objects and doors, exsce.hil.world_dynamics): the world's robot must be the embedded Gen3, alone or with a
+parallel-jaw gripper. With the gripper the controllers drive the arm's 7 joints (the fingers held in their
+model, :func:`exsce.codegen.kinova_gen3.controlled_model`) and the mock holds the fingers at the world's
+opening (the generated gripper stage); the recording's joints are the world's driven coordinates, the
+finger's column that held opening (no gripper command travels yet: grip segments are not run).
 With ``world_physics = False`` it runs the generated ABA of the arm alone, under gravity along its
 own -z (the mount not simulated).
 """
@@ -36,7 +46,8 @@ from typing import Any
 import numpy as np
 
 from exsce.bdd.run.cache import BuildInfo
-from exsce.bdd.run.drivers.project import built_target
+from exsce.bdd.run.drivers.gen3_world import SegmentWorld, WorldLog
+from exsce.bdd.run.drivers.project import built_target, controller_choice
 from exsce.bdd.run.recording import DriverSetup, Recording, RunPlan, Segment
 from exsce.errors import UsageError
 from exsce.hil.session import HilSession, HilSessionError
@@ -65,25 +76,28 @@ def build_gen3(setup: DriverSetup, controller_key: str) -> BuildInfo:
     return built_target(setup, TARGET, controller_key)[0]
 
 
-def _read_log(path: Path) -> tuple[list[str], np.ndarray]:
-    """(joint names, rows (N, 1 + 3n)) of a --log CSV; a partial last line is dropped."""
+def _read_log(path: Path) -> tuple[list[str], np.ndarray, dict[str, np.ndarray]]:
+    """(joint names, rows (N, 1 + 3n): t, q, qd, tau, the other columns by name: grip_*) of a --log CSV; a
+    partial last line is dropped."""
     try:
         text = path.read_text()
     except OSError:
-        return [], np.zeros((0, 0))
+        return [], np.zeros((0, 0)), {}
     lines = text.split("\n")
     if not lines or not lines[0].startswith("t,"):
-        return [], np.zeros((0, 0))
+        return [], np.zeros((0, 0)), {}
     header = lines[0].split(",")
-    n = (len(header) - 1) // 3
-    joints = [h[2:] for h in header[1 : 1 + n]]
+    joints = [h[2:] for h in header if h.startswith("q_")]
+    n = len(joints)
     rows = []
     for line in lines[1:]:
         parts = line.split(",")
         if len(parts) != len(header):
             break  # the last line of a killed main
         rows.append([float(v) for v in parts])
-    return joints, np.asarray(rows, dtype=float).reshape(len(rows), len(header))
+    table = np.asarray(rows, dtype=float).reshape(len(rows), len(header))
+    extra = {h: table[:, i] for i, h in enumerate(header) if i > 3 * n}
+    return joints, table[:, : 1 + 3 * n], extra
 
 
 def _result(path: Path) -> dict[str, Any] | None:
@@ -103,7 +117,9 @@ class Gen3Driver:
     """Runs a :class:`RunPlan` on the mock Gen3 through the HIL bridge (see the module docstring)."""
 
     target = TARGET
-    capabilities = frozenset({"hold", "move", "protective_stop"})
+    capabilities = frozenset(
+        {"hold", "move", "reach", "open_door", "grip", "pick", "contacts", "objects", "protective_stop"}
+    )
 
     def __init__(self, setup: DriverSetup) -> None:
         self.setup = setup
@@ -119,6 +135,8 @@ class Gen3Driver:
         self.timings: dict[str, Any] = {}
         #: the mock simulates the job's world in MuJoCo (else the generated ABA of the arm alone)
         self.world_physics = True
+        self._fpk: Any = None
+        self._grip: tuple[float, float, float] | None = None  # the gripper command in force
 
     # -- build -----------------------------------------------------------------------------------
     def _controller_key(self, seg: Segment) -> str:
@@ -145,6 +163,8 @@ class Gen3Driver:
             rec.notes.append(f"kinova_gen3: the mock steps 1 ms per frame; step {self.setup.step} s is ignored")
         if plan.qd0 is not None and any(v != 0.0 for v in plan.qd0):
             rec.notes.append("kinova_gen3: the mock starts at rest; qd0 is ignored")
+        n_arm = 7
+        finger = tuple(plan.q0[n_arm:])  # the gripper's coordinate, held by the mock
         builds = {k: self._build(k) for k in {self._controller_key(s) for s in plan.segments}}
         first = next(iter(builds.values()), None)
         if first is not None:
@@ -155,11 +175,17 @@ class Gen3Driver:
         qd_parts: list[np.ndarray] = []
         tau_parts: list[np.ndarray] = []
         offset = 0.0
-        q_now = list(plan.q0)
+        q_now = list(plan.q0[:n_arm])
+        self._grip = None
+        world_log = WorldLog(work_dir / "world-log.csv") if self.world_physics else None
+        worlds: list[SegmentWorld] = []
+        grip_parts: list[dict[str, np.ndarray]] = []
         try:
             t0 = time.monotonic()
-            extra = ("--world", str(Path(self.setup.world_file).resolve())) if self.world_physics else ()
-            self.session = HilSession(port, work_dir / "gen3-tty", plan.q0, work_dir, extra=extra)
+            extra: tuple[str, ...] = ()
+            if world_log is not None:
+                extra = ("--world", str(Path(self.setup.world_file).resolve()), "--world-log", str(world_log.path))
+            self.session = HilSession(port, work_dir / "gen3-tty", plan.q0[:n_arm], work_dir, extra=extra)
             try:
                 self.session.start()
             except HilSessionError as exc:
@@ -176,7 +202,7 @@ class Gen3Driver:
                 w0 = time.monotonic()
                 code, res, lost = self._run_segment(build, seg, q_now, log, work_dir / f"segment-{i}")
                 self.timings["segments_s"].append(time.monotonic() - w0)
-                joints, rows = _read_log(log)
+                joints, rows, cols = _read_log(log)
                 rec.events[seg.start_event] = offset
                 n = len(joints)
                 if rows.shape[0]:
@@ -185,6 +211,10 @@ class Gen3Driver:
                     q_parts.append(rows[:, 1 : 1 + n])
                     qd_parts.append(rows[:, 1 + n : 1 + 2 * n])
                     tau_parts.append(rows[:, 1 + 2 * n : 1 + 3 * n])
+                    grip_parts.append({k: v for k, v in cols.items() if k.startswith("grip_")})
+                    if world_log is not None:
+                        first_fid = int(res["first_frame_id"]) if res and "first_frame_id" in res else -1
+                        worlds.append(world_log.segment(first_fid, rows[:, 0], offset))
                 if res is not None:
                     rec.clamped += int(res.get("stats", {}).get("clamped_cycles", 0))
                 if code != 0 or lost or self._timed_out:
@@ -195,12 +225,27 @@ class Gen3Driver:
                 end = seg.duration_s
                 if seg.kind == "move":
                     end = float(res["goal_time"]) if res.get("goal_reached") else seg.duration_s
+                elif seg.kind in ("reach", "open_door") and rows.shape[0]:
+                    end = self._reach_end(seg, rows[:, 0], rows[:, 1 : 1 + n])
+                elif seg.kind == "grip" and seg.gripper is not None and "grip_q" in cols:
+                    # the gripper stopped: at its goal (within 1 mm) or on an object it detected
+                    done = (np.abs(cols["grip_q"] - seg.gripper[0]) <= 1e-3) | (cols.get("grip_detected", 0.0) > 0.5)
+                    inside = np.flatnonzero(done)
+                    end = float(rows[inside[0], 0]) if len(inside) else seg.duration_s
                 rec.events[seg.end_event] = offset + end
                 offset += float(res.get("setpoint_clock_s", rows[-1, 0] if rows.shape[0] else 0.0))
             if t_parts:
                 rec.t = np.concatenate(t_parts)
                 rec.q, rec.qd, rec.tau = (np.vstack(p) for p in (q_parts, qd_parts, tau_parts))
                 rec.events["run-end"] = float(rec.t[-1])
+                if finger:
+                    self._add_gripper(rec, finger, grip_parts)
+                if worlds:
+                    bodies = list(worlds[0].poses)
+                    rec.object_poses = {b: np.vstack([w.poses[b] for w in worlds]) for b in bodies}
+                    rec.contacts = [c for w in worlds for c in w.contacts]
+                    rec.objects = {k: np.concatenate([w.objects[k] for w in worlds]) for k in worlds[0].objects}
+                    rec.artifacts["world-log"] = world_log.path.name if world_log is not None else ""
         finally:
             self.close()
         rec.notes.append(
@@ -210,6 +255,44 @@ class Gen3Driver:
             )
         )
         return rec
+
+    def _add_gripper(self, rec: Recording, finger: tuple[float, ...], parts: list[dict[str, np.ndarray]]) -> None:
+        """The gripper's coordinate as the recording's last joint (main's grip_q: the gripper channel's feedback;
+        the world's opening before any came) and main's grip_* columns as ``rec.gripper``."""
+        from exsce.bdd.run.drivers.project import world_robot
+        from exsce.model.floating import driven_joints
+
+        count = len(rec.t)
+        names = ("grip_ref", "grip_q", "grip_force", "grip_detected")
+        if parts and all(len(p) for p in parts) and sum(len(p.get("grip_q", ())) for p in parts) == count:
+            rec.gripper = {k: np.concatenate([p[k] for p in parts]) for k in names if all(k in p for p in parts)}
+        opening = np.full(count, float(finger[0]))
+        if rec.gripper and "grip_q" in rec.gripper:
+            q = rec.gripper["grip_q"]
+            last = float(finger[0])
+            for i in range(count):  # before the first feedback: the opening the mock started at, held
+                last = float(q[i]) if np.isfinite(q[i]) else last
+                opening[i] = last
+        rec.q = np.hstack([rec.q, opening[:, None]])
+        rec.qd = np.hstack([rec.qd, np.zeros((count, 1))])
+        rec.tau = np.hstack([rec.tau, (rec.gripper or {}).get("grip_force", np.zeros(count))[:, None]])
+        rec.joints = tuple(driven_joints(world_robot(Path(self.setup.world_file)).model))
+
+    def _reach_end(self, seg: Segment, t: np.ndarray, q: np.ndarray) -> float:
+        """The first time (s from the segment's start) the end frame is within ``goal_tol`` of the goal's position."""
+        if self._fpk is None:
+            import exsce
+            from exsce.bdd.run.drivers.project import world_robot
+            from exsce.codegen.kinova_gen3 import controlled_model
+
+            robot = world_robot(Path(self.setup.world_file))
+            model = controlled_model(robot.model, robot.world.robot_entry.gripper, robot.q0)  # the arm's 7 joints
+            self._fpk = exsce.compile(model, solvers=("fpk",), end_frame=self.setup.end_frame)
+        assert seg.pose_goal is not None
+        _, frame = self._fpk.fpk(q)
+        dist = np.linalg.norm(frame[:, :3, 3] - np.asarray(seg.pose_goal[9:12], dtype=float), axis=1)
+        inside = np.flatnonzero(dist <= seg.goal_tol)
+        return float(t[inside[0]]) if len(inside) else seg.duration_s
 
     def _fail(self, rec: Recording, i: int, code: int | None, res: dict[str, Any] | None, lost: str) -> None:
         result = str(res["result"]) if res else EXIT_RESULTS.get(code or 0, "killed")
@@ -241,12 +324,28 @@ class Gen3Driver:
         if seg.kind == "hold":
             argv += ["--param", "kp=0", "--param", "kd=0", f"--target={_vec(q_now)}"]
             robot_s = seg.duration_s
+        elif seg.kind in ("reach", "open_door", "grip"):
+            if seg.pose_goal is None or len(seg.pose_goal) != 12:
+                raise UsageError(f"a {seg.kind} segment needs pose_goal (12 numbers)")
+            argv += [f"--pose={_vec(seg.pose_goal)}"]
+            if seg.kind != "grip":  # a grip holds the pose for its whole time while the gripper moves
+                argv += ["--pose-tol", repr(seg.goal_tol), "--stop-after-goal", repr(seg.settle_s)]
+            choice = controller_choice(self.setup, self._controller_key(seg), list(q_now))
+            if "q_ns" not in seg.params and choice.name == "cartesian-impedance":
+                argv += ["--param", f"q_ns={_vec(q_now)}"]
+            for opt, value in sorted(choice.runtime.items()):  # the set-point ramp (else main's defaults)
+                argv += [f"--{opt}", repr(value)]
+            robot_s = seg.duration_s + seg.settle_s
         else:
             if seg.q_goal is None:
                 raise UsageError("a move segment needs q_goal")
             argv += [f"--target={_vec(seg.q_goal)}", "--goal-tol", repr(seg.goal_tol)]
             argv += ["--stop-after-goal", repr(seg.settle_s)]
             robot_s = seg.duration_s + seg.settle_s
+        if seg.gripper is not None:
+            self._grip = seg.gripper
+        if self._grip is not None:  # the command in force, from the segment that gave it on
+            argv += ["--gripper", _vec(self._grip)]
         argv += ["--cycles", str(max(1, round(robot_s / step)))]
         out_path, err_path = stem.with_suffix(".out"), stem.with_suffix(".err")
         with open(out_path, "w") as out, open(err_path, "w") as err:
