@@ -37,6 +37,7 @@ def test_the_shared_templates_hold_no_target():
         "gripper.h.j2",
         "joint_limits.c.j2",  # the joint-limit stage of the controllers (sim, mujoco, kinova_gen3)
         "joint_limits.h.j2",
+        "pose_ramp.c.j2",  # the Cartesian set-point ramp of the sim/mujoco mains and the kinova_gen3 law
         "sincos.c.j2",
         "solver.c.j2",
         "solvers.h.j2",
