@@ -94,6 +94,13 @@ def _aba_projection(lw: Lowerer, op: Operator) -> None:
     u = g.sub(tau, g.dot(s, p))
     ud = [g.mul(x, dinv) for x in u_vec]
     ia = _symmetric(g, lambda i, j: g.sub(m[i][j], g.mul(ud[i], u_vec[j])))
+    axis = [k for k, x in enumerate(s) if g.value(x) != 0.0]
+    if len(axis) == 1 and abs(g.value(s[axis[0]]) or 0.0) == 1.0:
+        # S = ±e_k: Ia S = M S - U (Sᵀ U) / D = U - U = 0, so row and column k of Ia are zero (exactly, not
+        # just to rounding): written as such, they cost nothing here nor in the transform to the parent
+        k = axis[0]
+        for j in range(6):
+            ia[k][j] = ia[j][k] = g.zero
     ia_c = mat6_vec(g, ia, c)
     udu = g.mul(u, dinv)
     pa = [g.add(g.add(p[i], ia_c[i]), g.mul(u_vec[i], udu)) for i in range(6)]
