@@ -585,12 +585,13 @@ def _version(cmd: Sequence[str]) -> str:
         return "?"
 
 
-def pinocchio_harness(cache: Path, eigen: Path | None) -> tuple[Path, float]:
-    """The compiled Pinocchio harness (from the cache when its key matches) and its compile time (0 if cached)."""
+def pinocchio_harness(cache: Path, eigen: Path | None, flags: Sequence[str] = SPEED_FLAGS) -> tuple[Path, float]:
+    """The compiled Pinocchio harness (from the cache when its key matches) and its compile time (0 if
+    cached); ``flags``: the optimisation flags (part of the key)."""
     import pinocchio
 
     pin, eig = pinocchio_paths(eigen)
-    cmd = ["g++", "-std=c++17", *SPEED_FLAGS, *PIN_DEFS, "-I", str(pin / "include"), "-I", str(eig)]
+    cmd = ["g++", "-std=c++17", *flags, *PIN_DEFS, "-I", str(pin / "include"), "-I", str(eig)]
     key = hashlib.sha256(
         "\n".join([PIN_HARNESS, *cmd, _version(["g++", "--version"]), pinocchio.__version__]).encode()
     ).hexdigest()[:16]
@@ -683,7 +684,9 @@ def build_library(src: Path, out: Path, flags: Sequence[str], jobs: int, timeout
     }
 
 
-def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str]) -> Path:
+def exsce_harness(
+    gen: Any, model: RobotModel, work: Path, objects: Sequence[str], flags: Sequence[str] = SPEED_FLAGS
+) -> Path:
     """Compile the timing/check harness of the generated library (-O3 objects) for ``model``."""
     calls = "\n".join(f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(SOLVERS))
     checks = "\n".join(
@@ -710,7 +713,7 @@ def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str
         [
             cc,
             "-std=c99",
-            *SPEED_FLAGS,
+            *flags,
             "-I",
             str(work / "include"),
             str(work / "scale_exsce.c"),
@@ -760,9 +763,17 @@ def compare(ours: dict[str, list[list[float]]], ref: dict[str, list[list[float]]
 
 # -- one case ------------------------------------------------------------------------------------
 def run_case(
-    name: str, model: RobotModel, shape: str, args: argparse.Namespace, pin_exe: Path, work: Path
+    name: str,
+    model: RobotModel,
+    shape: str,
+    args: argparse.Namespace,
+    pin_exe: Path,
+    work: Path,
+    speed_flags: Sequence[str] = SPEED_FLAGS,
+    build_o2: bool = True,
 ) -> dict[str, Any]:
-    """Generation, builds, timing and checks of one model in one shape."""
+    """Generation, builds, timing and checks of one model in one shape; ``speed_flags``: those of the
+    timed library (``build_O3``), ``build_o2``: also time an ``-O2`` build."""
     joints = sum(1 for j in model.movable_joints() if j.type is not JointType.FLOATING)
     res: dict[str, Any] = {"model": name, "shape": shape, "joints": joints, "nq": model.nq, "nv": model.nv}
     res["floating"] = model.is_floating
@@ -783,9 +794,10 @@ def run_case(
             (d / rel).parent.mkdir(parents=True, exist_ok=True)
             (d / rel).write_text(text)
     try:
-        res["build_O2"] = build_library(d, d / "O2", BUILD_FLAGS, args.jobs, args.build_timeout)
-        res["build_O3"] = build_library(d, d / "O3", SPEED_FLAGS, args.jobs, args.build_timeout)
-        exe = exsce_harness(gen, model, d, res["build_O3"]["objects"])
+        if build_o2:
+            res["build_O2"] = build_library(d, d / "O2", BUILD_FLAGS, args.jobs, args.build_timeout)
+        res["build_O3"] = build_library(d, d / "O3", speed_flags, args.jobs, args.build_timeout)
+        exe = exsce_harness(gen, model, d, res["build_O3"]["objects"], speed_flags)
     except subprocess.TimeoutExpired as e:
         res["error"] = f"build timed out after {e.timeout:.0f} s ({Path(str(e.cmd[-1])).name})"
         return res
