@@ -40,6 +40,7 @@ import json
 import os
 import random
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -316,6 +317,26 @@ def gen3_table(gen3: Sequence[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def cpu_details() -> dict[str, Any]:
+    """The CPU's family/model numbers, its vector extensions and what gcc's -march=native resolves to."""
+    out: dict[str, Any] = {}
+    try:
+        lines = Path("/proc/cpuinfo").read_text().splitlines()
+    except OSError:
+        lines = []
+    fields = {k.strip(): v.strip() for k, _, v in (ln.partition(":") for ln in lines[:40]) if k.strip()}
+    out["cpu_family_model"] = (
+        f"{fields.get('vendor_id', '?')} family {fields.get('cpu family', '?')} model {fields.get('model', '?')}"
+    )
+    flags = set(fields.get("flags", "").split())
+    out["isa"] = [f for f in ("sse4_2", "avx", "avx2", "fma", "avx512f") if f in flags]
+    native = subprocess.run(
+        ["gcc", "-march=native", "-Q", "--help=target"], capture_output=True, text=True, check=False
+    ).stdout
+    out["march_native"] = next((ln.split()[-1] for ln in native.splitlines() if ln.strip().startswith("-march=")), "?")
+    return out
+
+
 # -- the run --------------------------------------------------------------------------------------
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -441,6 +462,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     info["pinocchio"] = pinocchio.__version__
     info["gxx"] = sb._version(["g++", "--version"])
+    info.update(cpu_details())
     loads = [r["load_average_before"][0] for r in [*results, *gen3] if "load_average_before" in r]
     rows = summary(results)
     worst = worst_cases(results)
@@ -474,6 +496,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"machine: {info['cpu']}, {info['cores']} cores, {info['system']}; {info['gcc']}; Pinocchio {info['pinocchio']} "
         f"(C++, {info['gxx']}); 1-min load average before the cases {min(loads):.2f}-{max(loads):.2f}"
     )
+    print(f"cpu: {info['cpu_family_model']}, {' '.join(info['isa'])}; gcc -march=native = {info['march_native']}")
     print(
         f"flags: exsce {' '.join(report['protocol']['exsce_flags'])}; Pinocchio {' '.join(report['protocol']['pinocchio_flags'])}"
     )
