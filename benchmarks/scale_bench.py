@@ -928,6 +928,27 @@ def machine() -> dict[str, Any]:
     }
 
 
+def add_measurement_args(ap: argparse.ArgumentParser, defaults: tuple[str, str, str], unrolled_up_to: int) -> None:
+    """The options of :func:`run_case` and of the harnesses; ``defaults``: how the help names the
+    defaults of --rounds, --round-ms and --reps (each script fills them in after parsing)."""
+    rounds, round_ms, reps = defaults
+    ap.add_argument("--rounds", type=int, help=f"timed rounds per solver and process (default {rounds})")
+    ap.add_argument("--round-ms", type=float, help=f"minimum duration of a round in ms (default {round_ms})")
+    ap.add_argument("--reps", type=int, help=f"interleaved repetitions of the two processes (default {reps})")
+    ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
+    ap.add_argument(
+        "--unrolled-up-to",
+        type=int,
+        default=unrolled_up_to,
+        help="skip the explicit unrolled shape above this many joints",
+    )
+    ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
+    ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
+    ap.add_argument("--work", type=Path, help="build folder (default: a new temporary one, kept)")
+    ap.add_argument("--cache", type=Path, help="folder of the compiled Pinocchio harness")
+    ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
+
+
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument(
@@ -935,19 +956,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument("--quick", action="store_true", help="fewer, shorter rounds (3 x 2 ms, 2 repetitions)")
-    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 15)")
-    ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 2)")
-    ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 5)")
-    ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
-    ap.add_argument(
-        "--unrolled-up-to", type=int, default=30, help="skip the explicit unrolled shape above this many joints"
-    )
-    ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
-    ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
+    add_measurement_args(ap, ("15", "2", "5"), 30)
     ap.add_argument("--json", type=Path, help="raw numbers (default: <work>/scale_bench.json)")
-    ap.add_argument("--work", type=Path, help="build folder (default: a new temporary one, kept)")
-    ap.add_argument("--cache", type=Path, help="folder of the compiled Pinocchio harness")
-    ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     args = ap.parse_args(argv)
     quick = {"rounds": 3, "round_ms": 2.0, "reps": 2}
     full = {"rounds": 15, "round_ms": 2.0, "reps": 5}

@@ -350,15 +350,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument(
         "--quick", action="store_true", help="small sizes, one model per family, short rounds (a smoke test)"
     )
-    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 10; --quick 3)")
-    ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 2; --quick 0.3)")
-    ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 3; --quick 1)")
-    ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
-    ap.add_argument(
-        "--unrolled-up-to", type=int, default=45, help="skip the explicit unrolled shape above this many joints"
-    )
-    ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
-    ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
+    sb.add_measurement_args(ap, ("10; --quick 3", "2; --quick 0.3", "3; --quick 1"), 45)
     ap.add_argument("--no-gen3", action="store_true", help="do not measure the embedded Gen3")
     ap.add_argument(
         "--native-pinocchio",
@@ -367,9 +359,6 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         help="Gen3 -march=native row: Pinocchio's harness also -march=native (default: yes; --quick: no)",
     )
     ap.add_argument("--json", type=Path, help="every measurement (default: <work>/worst_bench.json)")
-    ap.add_argument("--work", type=Path, help="build folder (default: a new temporary one, kept)")
-    ap.add_argument("--cache", type=Path, help="folder of the compiled Pinocchio harnesses")
-    ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     args = ap.parse_args(argv)
     defaults = (
         {"rounds": 3, "round_ms": 0.3, "reps": 1, "per_size": len(FAMILIES), "native_pinocchio": False}
