@@ -85,7 +85,7 @@ def quick_run(wb: ModuleType, tmp_path_factory: pytest.TempPathFactory) -> tuple
     except SystemExit as e:  # headers missing: Pinocchio's or Eigen's (pip install cmeel-eigen)
         pytest.skip(str(e))
     d = tmp_path_factory.mktemp("worst")
-    cmd = [sys.executable, str(SCRIPT), "--quick", "--inputs", "8", "--json", str(d / "out.json")]
+    cmd = [sys.executable, str(SCRIPT), "--quick", "--sizes", "5", "--inputs", "8", "--json", str(d / "out.json")]
     cmd += ["--work", str(d / "work"), "--cache", str(CACHE)]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1200, check=False)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
