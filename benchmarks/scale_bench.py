@@ -585,12 +585,13 @@ def _version(cmd: Sequence[str]) -> str:
         return "?"
 
 
-def pinocchio_harness(cache: Path, eigen: Path | None) -> tuple[Path, float]:
-    """The compiled Pinocchio harness (from the cache when its key matches) and its compile time (0 if cached)."""
+def pinocchio_harness(cache: Path, eigen: Path | None, flags: Sequence[str] = SPEED_FLAGS) -> tuple[Path, float]:
+    """The compiled Pinocchio harness (from the cache when its key matches) and its compile time (0 if
+    cached); ``flags``: the optimisation flags (part of the key)."""
     import pinocchio
 
     pin, eig = pinocchio_paths(eigen)
-    cmd = ["g++", "-std=c++17", *SPEED_FLAGS, *PIN_DEFS, "-I", str(pin / "include"), "-I", str(eig)]
+    cmd = ["g++", "-std=c++17", *flags, *PIN_DEFS, "-I", str(pin / "include"), "-I", str(eig)]
     key = hashlib.sha256(
         "\n".join([PIN_HARNESS, *cmd, _version(["g++", "--version"]), pinocchio.__version__]).encode()
     ).hexdigest()[:16]
@@ -683,7 +684,9 @@ def build_library(src: Path, out: Path, flags: Sequence[str], jobs: int, timeout
     }
 
 
-def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str]) -> Path:
+def exsce_harness(
+    gen: Any, model: RobotModel, work: Path, objects: Sequence[str], flags: Sequence[str] = SPEED_FLAGS
+) -> Path:
     """Compile the timing/check harness of the generated library (-O3 objects) for ``model``."""
     calls = "\n".join(f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(SOLVERS))
     checks = "\n".join(
@@ -710,7 +713,7 @@ def exsce_harness(gen: Any, model: RobotModel, work: Path, objects: Sequence[str
         [
             cc,
             "-std=c99",
-            *SPEED_FLAGS,
+            *flags,
             "-I",
             str(work / "include"),
             str(work / "scale_exsce.c"),
@@ -760,9 +763,17 @@ def compare(ours: dict[str, list[list[float]]], ref: dict[str, list[list[float]]
 
 # -- one case ------------------------------------------------------------------------------------
 def run_case(
-    name: str, model: RobotModel, shape: str, args: argparse.Namespace, pin_exe: Path, work: Path
+    name: str,
+    model: RobotModel,
+    shape: str,
+    args: argparse.Namespace,
+    pin_exe: Path,
+    work: Path,
+    speed_flags: Sequence[str] = SPEED_FLAGS,
+    build_o2: bool = True,
 ) -> dict[str, Any]:
-    """Generation, builds, timing and checks of one model in one shape."""
+    """Generation, builds, timing and checks of one model in one shape; ``speed_flags``: those of the
+    timed library (``build_O3``), ``build_o2``: also time an ``-O2`` build."""
     joints = sum(1 for j in model.movable_joints() if j.type is not JointType.FLOATING)
     res: dict[str, Any] = {"model": name, "shape": shape, "joints": joints, "nq": model.nq, "nv": model.nv}
     res["floating"] = model.is_floating
@@ -783,9 +794,10 @@ def run_case(
             (d / rel).parent.mkdir(parents=True, exist_ok=True)
             (d / rel).write_text(text)
     try:
-        res["build_O2"] = build_library(d, d / "O2", BUILD_FLAGS, args.jobs, args.build_timeout)
-        res["build_O3"] = build_library(d, d / "O3", SPEED_FLAGS, args.jobs, args.build_timeout)
-        exe = exsce_harness(gen, model, d, res["build_O3"]["objects"])
+        if build_o2:
+            res["build_O2"] = build_library(d, d / "O2", BUILD_FLAGS, args.jobs, args.build_timeout)
+        res["build_O3"] = build_library(d, d / "O3", speed_flags, args.jobs, args.build_timeout)
+        exe = exsce_harness(gen, model, d, res["build_O3"]["objects"], speed_flags)
     except subprocess.TimeoutExpired as e:
         res["error"] = f"build timed out after {e.timeout:.0f} s ({Path(str(e.cmd[-1])).name})"
         return res
@@ -916,6 +928,27 @@ def machine() -> dict[str, Any]:
     }
 
 
+def add_measurement_args(ap: argparse.ArgumentParser, defaults: tuple[str, str, str], unrolled_up_to: int) -> None:
+    """The options of :func:`run_case` and of the harnesses; ``defaults``: how the help names the
+    defaults of --rounds, --round-ms and --reps (each script fills them in after parsing)."""
+    rounds, round_ms, reps = defaults
+    ap.add_argument("--rounds", type=int, help=f"timed rounds per solver and process (default {rounds})")
+    ap.add_argument("--round-ms", type=float, help=f"minimum duration of a round in ms (default {round_ms})")
+    ap.add_argument("--reps", type=int, help=f"interleaved repetitions of the two processes (default {reps})")
+    ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
+    ap.add_argument(
+        "--unrolled-up-to",
+        type=int,
+        default=unrolled_up_to,
+        help="skip the explicit unrolled shape above this many joints",
+    )
+    ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
+    ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
+    ap.add_argument("--work", type=Path, help="build folder (default: a new temporary one, kept)")
+    ap.add_argument("--cache", type=Path, help="folder of the compiled Pinocchio harness")
+    ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
+
+
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument(
@@ -923,19 +956,8 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument("--quick", action="store_true", help="fewer, shorter rounds (3 x 2 ms, 2 repetitions)")
-    ap.add_argument("--rounds", type=int, help="timed rounds per solver and process (default 15)")
-    ap.add_argument("--round-ms", type=float, help="minimum duration of a round in ms (default 2)")
-    ap.add_argument("--reps", type=int, help="interleaved repetitions of the two processes (default 5)")
-    ap.add_argument("--inputs", type=int, default=64, help="random inputs the harnesses cycle over (a power of two)")
-    ap.add_argument(
-        "--unrolled-up-to", type=int, default=30, help="skip the explicit unrolled shape above this many joints"
-    )
-    ap.add_argument("--jobs", type=int, default=2, help="parallel compiles of the library build")
-    ap.add_argument("--build-timeout", type=float, default=1800.0, help="seconds per compile before giving up")
+    add_measurement_args(ap, ("15", "2", "5"), 30)
     ap.add_argument("--json", type=Path, help="raw numbers (default: <work>/scale_bench.json)")
-    ap.add_argument("--work", type=Path, help="build folder (default: a new temporary one, kept)")
-    ap.add_argument("--cache", type=Path, help="folder of the compiled Pinocchio harness")
-    ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     args = ap.parse_args(argv)
     quick = {"rounds": 3, "round_ms": 2.0, "reps": 2}
     full = {"rounds": 15, "round_ms": 2.0, "reps": 5}
