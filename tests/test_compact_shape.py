@@ -15,7 +15,7 @@ from pycparser import c_parser
 from exsce.cli import main
 from exsce.codegen import generate_sources
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
+from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape, support_joints
 from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.model.index import Mimic
@@ -54,6 +54,27 @@ def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
     assert choose_shape(_chain(30), "crba") == "compact"
     assert choose_shape(_chain(UNROLLED_UP_TO["crba"]), "crba") == "unrolled"
     assert choose_shape(_chain(UNROLLED_UP_TO["crba"] + 1), "crba") == "compact"
+
+
+def test_auto_jacobian_counts_the_joints_that_move_its_end_frame():
+    """The unrolled Jacobian visits only the end frame's support: a 60-joint chain's Jacobian is unrolled for a
+    frame 45 joints out and compact for one 46 out; a 100-joint tree whose end frame hangs off a short branch
+    keeps it unrolled (its gravity, 100 joints, is compact)."""
+    chain = _chain(60)
+    frames = [b.reference_frame for b in chain.bodies]  # bodies[k] is moved by k joints
+    assert (
+        support_joints(chain, frames[45]) == 45 and choose_shape(chain, "jacobian", end_frame=frames[45]) == "unrolled"
+    )
+    assert (
+        support_joints(chain, frames[46]) == 46 and choose_shape(chain, "jacobian", end_frame=frames[46]) == "compact"
+    )
+    assert choose_shape(chain, "jacobian") == "compact"  # the default end frame: 60 joints out
+    tree = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 95 else {})} for k in range(100)])
+    assert support_joints(tree) == 5 and choose_shape(tree, "jacobian") == "unrolled"
+    assert (
+        choose_shape(tree, "gravity") == "compact"
+        and choose_shape(_chain(UNROLLED_UP_TO["gravity"]), "gravity") == "unrolled"
+    )
 
 
 def test_floating_and_mimic_force_compact():

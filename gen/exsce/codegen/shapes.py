@@ -5,9 +5,12 @@
 * ``compact``: loops over ``static const`` model tables (:mod:`exsce.codegen.compact`); size linear in
   the number of joints, builds in about a second whatever the model.
 
-``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
-degrees of freedom in :data:`UNROLLED_UP_TO` and the compact shape above it (floating bases and mimic
-joints: always compact). The thresholds come from the measurements in ``docs/code-shapes.md``.
+``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to a size of the model
+and the compact shape above it (floating bases and mimic joints: always compact). The size is what the
+unrolled code's length grows with: the degrees of freedom (:data:`UNROLLED_UP_TO`), for the CRBA the
+structurally non-zero entries of M (:func:`mass_matrix_entries`), for the Jacobian the joints that move
+its end frame (:func:`support_joints`: the unrolled Jacobian visits only them, however big the tree). The
+thresholds come from the measurements in ``docs/code-shapes.md`` and ``benchmarks/worst_bench.py``.
 """
 
 from __future__ import annotations
@@ -28,11 +31,14 @@ UNROLLED_UP_TO: dict[str, int] = {
     "fak": 32,
     "rne": 30,
     "rne_fext": 30,
-    "gravity": 32,
+    "gravity": 45,
     "aba": 24,
-    "crba": 24,
-    "jacobian": 32,
+    "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
+    "jacobian": 45,  # joints moving the end frame, not the model's (JACOBIAN_UNROLLED_SUPPORT)
 }
+#: "auto" for the Jacobian: unrolled up to this many joints moving its end frame (worst_bench.py, 18 random trees
+#: of 20-45 joints: unrolled 0.16-0.54x Pinocchio on every one, compact 0.31-0.91x).
+JACOBIAN_UNROLLED_SUPPORT = UNROLLED_UP_TO["jacobian"]
 
 
 def parse_shape(text: str) -> str | dict[str, str]:
@@ -62,9 +68,12 @@ def parse_shape(text: str) -> str | dict[str, str]:
     return out
 
 
-def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto") -> str:
+def choose_shape(
+    model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto", end_frame: str | None = None
+) -> str:
     """The code shape of ``solver`` for ``model``: ``requested`` (a shape for all solvers, or a
-    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO`."""
+    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by the size of the model the unrolled code
+    grows with (see the module doc; ``end_frame``: the Jacobian's, default the model's)."""
     want = requested.get(solver, "auto") if isinstance(requested, Mapping) else requested
     if want not in REQUESTS:
         raise UsageError(f"unknown code shape {want!r} (choose from {', '.join(REQUESTS)})")
@@ -83,6 +92,8 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
         # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
         # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
         return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
+    if solver == "jacobian":
+        return "unrolled" if support_joints(model, end_frame) <= JACOBIAN_UNROLLED_SUPPORT else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
 
 
@@ -101,3 +112,23 @@ def mass_matrix_entries(model: RobotModel) -> int:
         depth[j.child] = d
         entries += d if j.dof else 0
     return entries
+
+
+def support_joints(model: RobotModel, end_frame: str | None = None) -> int:
+    """The joints with a degree of freedom between the root and ``end_frame`` (default: the model's end frame,
+    :func:`exsce.synth.solvers.default_end_frame`); an unknown frame counts every joint (its error is the
+    solver's to report)."""
+    from exsce.synth.solvers import default_end_frame
+
+    name = end_frame or default_end_frame(model)
+    try:
+        body = model.frame(name).body
+    except (KeyError, ValueError):
+        return sum(1 for j in model.joints if j.dof)
+    parent_joint = {j.child: j for j in model.joints}
+    count = 0
+    while body in parent_joint:
+        j = parent_joint[body]
+        count += 1 if j.dof else 0
+        body = j.parent
+    return count
