@@ -57,24 +57,20 @@ def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
 
 
 def test_auto_jacobian_counts_the_joints_that_move_its_end_frame():
-    """The unrolled Jacobian visits only the end frame's support: a 60-joint chain's Jacobian is unrolled for a
-    frame 45 joints out and compact for one 46 out; a 100-joint tree whose end frame hangs off a short branch
-    keeps it unrolled (its gravity, 100 joints, is compact)."""
-    chain = _chain(60)
+    """The unrolled Jacobian visits only the end frame's support: in a 45-joint chain it is unrolled for a frame
+    45 joints out (and 44), and a 45-joint tree whose end frame hangs 5 joints off the root keeps it unrolled,
+    but a model of more than 45 joints keeps the compact one whatever the support (the unrolled code clears J's
+    6 x nv entries one by one); its gravity: unrolled at 45 joints, compact at 46."""
+    chain = _chain(45)
     frames = [b.reference_frame for b in chain.bodies]  # bodies[k] is moved by k joints
-    assert (
-        support_joints(chain, frames[45]) == 45 and choose_shape(chain, "jacobian", end_frame=frames[45]) == "unrolled"
-    )
-    assert (
-        support_joints(chain, frames[46]) == 46 and choose_shape(chain, "jacobian", end_frame=frames[46]) == "compact"
-    )
-    assert choose_shape(chain, "jacobian") == "compact"  # the default end frame: 60 joints out
-    tree = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 95 else {})} for k in range(100)])
+    assert support_joints(chain, frames[45]) == 45 and support_joints(chain, frames[44]) == 44
+    assert {choose_shape(chain, "jacobian", end_frame=f) for f in (frames[44], frames[45])} == {"unrolled"}
+    assert choose_shape(_chain(46), "jacobian", end_frame=frames[3]) == "compact"
+    tree = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 40 else {})} for k in range(45)])
     assert support_joints(tree) == 5 and choose_shape(tree, "jacobian") == "unrolled"
-    assert (
-        choose_shape(tree, "gravity") == "compact"
-        and choose_shape(_chain(UNROLLED_UP_TO["gravity"]), "gravity") == "unrolled"
-    )
+    big = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 95 else {})} for k in range(100)])
+    assert support_joints(big) == 5 and choose_shape(big, "jacobian") == "compact"
+    assert choose_shape(chain, "gravity") == "unrolled" and choose_shape(_chain(46), "gravity") == "compact"
 
 
 def test_floating_and_mimic_force_compact():

@@ -36,8 +36,8 @@ UNROLLED_UP_TO: dict[str, int] = {
     "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
     "jacobian": 45,  # joints moving the end frame, not the model's (JACOBIAN_UNROLLED_SUPPORT)
 }
-#: "auto" for the Jacobian: unrolled up to this many joints moving its end frame (worst_bench.py, 18 random trees
-#: of 20-45 joints: unrolled 0.16-0.54x Pinocchio on every one, compact 0.31-0.91x).
+#: "auto" for the Jacobian: unrolled up to this many joints moving its end frame, in a model of at most as many
+#: (worst_bench.py, 18 random trees of 20-45 joints: unrolled 0.16-0.54x Pinocchio on every one, compact 0.31-0.91x).
 JACOBIAN_UNROLLED_SUPPORT = UNROLLED_UP_TO["jacobian"]
 
 
@@ -93,7 +93,10 @@ def choose_shape(
         # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
         return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
     if solver == "jacobian":
-        return "unrolled" if support_joints(model, end_frame) <= JACOBIAN_UNROLLED_SUPPORT else "compact"
+        # both sizes: the unrolled code visits the support, but clears all 6 x nv entries of J statement by
+        # statement (100-joint trees with a short support: unrolled 0.89-1.23x Pinocchio, compact 0.99x)
+        small = model.dof <= JACOBIAN_UNROLLED_SUPPORT
+        return "unrolled" if small and support_joints(model, end_frame) <= JACOBIAN_UNROLLED_SUPPORT else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
 
 
