@@ -36,6 +36,9 @@ from typing import Any
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from pick_bench import cpu  # noqa: E402
+
 KITCHEN = ROOT / "examples" / "kitchen"
 FILES = ("kitchen_pick.bdd", "kitchen_pick.scene", "kitchen_pick.run.json", "kitchen_pick.world.json")
 FILES += ("kitchen.floorplan",)
@@ -45,16 +48,6 @@ KINDS = {"cube": ("cup-1", "cube", "1"), "ball": ("cup-1", "ball", "1"), "bottle
 ASIDE = [-0.1, 0.78, 0.75]
 OFFSET = 0.05  # m: the largest offset along x and along y
 JOBS = 2
-
-
-def cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def variant(world: dict[str, Any], kind: str, seed: int) -> tuple[dict[str, Any], tuple[float, float, float]]:
