@@ -5,12 +5,11 @@
 * ``compact``: loops over ``static const`` model tables (:mod:`exsce.codegen.compact`); size linear in
   the number of joints, builds in about a second whatever the model.
 
-``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to a size of the model
-and the compact shape above it (floating bases and mimic joints: always compact). The size is what the
-unrolled code's length grows with: the degrees of freedom (:data:`UNROLLED_UP_TO`), for the CRBA the
-structurally non-zero entries of M (:func:`mass_matrix_entries`), for the Jacobian the joints that move
-its end frame (:func:`support_joints`: the unrolled Jacobian visits only them, however big the tree). The
-thresholds come from the measurements in ``docs/code-shapes.md`` and ``benchmarks/worst_bench.py``.
+``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
+degrees of freedom in :data:`UNROLLED_UP_TO` (the CRBA: up to a number of structurally non-zero entries of
+M, :func:`mass_matrix_entries`) and the compact shape above it (floating bases and mimic joints: always
+compact). The thresholds come from the measurements in ``docs/code-shapes.md`` and
+``benchmarks/worst_bench.py``.
 """
 
 from __future__ import annotations
@@ -34,11 +33,8 @@ UNROLLED_UP_TO: dict[str, int] = {
     "gravity": 45,
     "aba": 24,
     "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
-    "jacobian": 45,  # joints moving the end frame, not the model's (JACOBIAN_UNROLLED_SUPPORT)
+    "jacobian": 45,
 }
-#: "auto" for the Jacobian: unrolled up to this many joints moving its end frame, in a model of at most as many
-#: (worst_bench.py, 18 random trees of 20-45 joints: unrolled 0.16-0.54x Pinocchio on every one, compact 0.31-0.91x).
-JACOBIAN_UNROLLED_SUPPORT = UNROLLED_UP_TO["jacobian"]
 
 
 def parse_shape(text: str) -> str | dict[str, str]:
@@ -68,12 +64,9 @@ def parse_shape(text: str) -> str | dict[str, str]:
     return out
 
 
-def choose_shape(
-    model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto", end_frame: str | None = None
-) -> str:
+def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto") -> str:
     """The code shape of ``solver`` for ``model``: ``requested`` (a shape for all solvers, or a
-    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by the size of the model the unrolled code
-    grows with (see the module doc; ``end_frame``: the Jacobian's, default the model's)."""
+    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO`."""
     want = requested.get(solver, "auto") if isinstance(requested, Mapping) else requested
     if want not in REQUESTS:
         raise UsageError(f"unknown code shape {want!r} (choose from {', '.join(REQUESTS)})")
@@ -92,11 +85,6 @@ def choose_shape(
         # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
         # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
         return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
-    if solver == "jacobian":
-        # both sizes: the unrolled code visits the support, but clears all 6 x nv entries of J statement by
-        # statement (100-joint trees with a short support: unrolled 0.89-1.23x Pinocchio, compact 0.99x)
-        small = model.dof <= JACOBIAN_UNROLLED_SUPPORT
-        return "unrolled" if small and support_joints(model, end_frame) <= JACOBIAN_UNROLLED_SUPPORT else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
 
 
@@ -115,23 +103,3 @@ def mass_matrix_entries(model: RobotModel) -> int:
         depth[j.child] = d
         entries += d if j.dof else 0
     return entries
-
-
-def support_joints(model: RobotModel, end_frame: str | None = None) -> int:
-    """The joints with a degree of freedom between the root and ``end_frame`` (default: the model's end frame,
-    :func:`exsce.synth.solvers.default_end_frame`); an unknown frame counts every joint (its error is the
-    solver's to report)."""
-    from exsce.synth.solvers import default_end_frame
-
-    name = end_frame or default_end_frame(model)
-    try:
-        body = model.frame(name).body
-    except (KeyError, ValueError):
-        return sum(1 for j in model.joints if j.dof)
-    parent_joint = {j.child: j for j in model.joints}
-    count = 0
-    while body in parent_joint:
-        j = parent_joint[body]
-        count += 1 if j.dof else 0
-        body = j.parent
-    return count
