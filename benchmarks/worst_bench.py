@@ -36,6 +36,7 @@ Pinocchio's harness too; that second harness is compiled once and cached like th
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import random
@@ -55,8 +56,9 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 import scale_bench as sb  # noqa: E402
 from bench import random_chain  # noqa: E402
 
+from exsce.codegen import shape_cost  # noqa: E402
 from exsce.model.index import JointType, Pose, RobotModel  # noqa: E402
-from exsce.synth.solvers import SOLVERS, default_end_frame  # noqa: E402
+from exsce.synth.solvers import SOLVERS  # noqa: E402
 
 SIZES = (10, 20, 30, 45, 60, 100)
 QUICK_SIZES = (4, 8)
@@ -159,24 +161,8 @@ FAMILIES: dict[str, Callable[[int, int], RobotModel]] = {
 
 
 def structure(model: RobotModel) -> dict[str, int]:
-    """What a cost model could read off the tree: dof, depth (in dof) of the deepest body and of the
-    end frame's body, structural non-zeros of M's lower triangle, branch points, leaves."""
-    from exsce.codegen.shapes import mass_matrix_entries
-
-    depth: dict[str, int] = {model.root: 0}
-    children: dict[str, int] = {}
-    for j in model.joints:  # parents first
-        depth[j.child] = depth.get(j.parent, 0) + j.dof
-        children[j.parent] = children.get(j.parent, 0) + 1
-    end = model.frame(default_end_frame(model)).body
-    return {
-        "dof": model.dof,
-        "max_depth": max(depth.values()),
-        "end_depth": depth[end],
-        "mass_entries": mass_matrix_entries(model),
-        "branch_points": sum(1 for c in children.values() if c > 1),
-        "leaves": sum(1 for b in model.bodies if b.name not in children),
-    }
+    """What the cost model of ``auto`` reads off the tree (``exsce.codegen.shape_cost.structure``)."""
+    return dataclasses.asdict(shape_cost.structure(model))
 
 
 def draw(sizes: Sequence[int], per_size: int, families: Sequence[str]) -> list[tuple[str, int, str, int, RobotModel]]:

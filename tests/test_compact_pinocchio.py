@@ -1,5 +1,5 @@
 """The compact code shape against Pinocchio: hand-written trees, the Gen3, random trees up to 40 joints;
-and the unrolled shape on random trees up to 40 joints (both shapes are checked at every size)."""
+and the unrolled shape on random trees up to 45 joints (both shapes are checked at every size)."""
 
 from __future__ import annotations
 
@@ -48,9 +48,10 @@ def test_compact_random_trees_match_pinocchio(model, seed):
 
 
 @settings(max_examples=2, deadline=None, suppress_health_check=list(HealthCheck))
-@given(model=robot_models(min_joints=30, max_joints=40, offsets=True), seed=st.integers(0, 2**32 - 1))
-def test_unrolled_random_trees_up_to_40_joints_match_pinocchio(model, seed):
-    """The unrolled shape at the large end of the range (compiled at -O0: its build is the long part)."""
+@given(model=robot_models(min_joints=30, max_joints=45, offsets=True), seed=st.integers(0, 2**32 - 1))
+def test_unrolled_random_trees_up_to_45_joints_match_pinocchio(model, seed):
+    """The unrolled shape at the large end of the range auto may pick it in (45 joints,
+    exsce.codegen.shape_cost.UNROLLED_MAX_DOF; compiled at -O0: its build is the long part)."""
     assume(model.dof > 0)
     with tempfile.TemporaryDirectory() as d:
         start = time.monotonic()

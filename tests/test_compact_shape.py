@@ -5,20 +5,25 @@ the same header as the unrolled shape, size linear in the number of joints."""
 from __future__ import annotations
 
 import dataclasses
+import importlib
+import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from pycparser import c_parser
 
 from exsce.cli import main
-from exsce.codegen import generate_sources
+from exsce.codegen import generate_sources, shape_cost
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
+from exsce.codegen.shape_cost import UNROLLED_MAX_DOF, structure
+from exsce.codegen.shapes import choose_shape, parse_shape
 from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.model.index import Mimic
+from exsce.synth.solvers import SOLVERS
 from test_codegen_c import _Checks, _preprocessed
 
 from codegen_support import CFLAGS, HAND_MODELS, chain_model, compilers, write_generated
@@ -29,41 +34,76 @@ def gen3():
     return load_default_model()
 
 
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _bench_module(name: str):
+    sys.path.insert(0, str(REPO / "benchmarks"))
+    try:
+        return importlib.import_module(name)
+    finally:
+        sys.path.remove(str(REPO / "benchmarks"))
+
+
 def _chain(n: int):
     return chain_model([{"axis": (0, 0, 1) if k % 2 else (0, 1, 0)} for k in range(n)])
 
 
 def test_auto_picks_per_solver_and_size():
-    small, big = _chain(7), _chain(max(UNROLLED_UP_TO.values()) + 1)
-    assert {choose_shape(small, s) for s in UNROLLED_UP_TO} == {"unrolled"}
-    assert {choose_shape(big, s) for s in UNROLLED_UP_TO} == {"compact"}
-    mid = _chain(UNROLLED_UP_TO["crba"] + 1)
-    assert choose_shape(mid, "crba") == "compact"
-    assert choose_shape(mid, "crba", "unrolled") == "unrolled"
+    """Unrolled everywhere below the calibration's 10 joints, compact everywhere above 45; requests win."""
+    small, big = _chain(9), _chain(UNROLLED_MAX_DOF + 1)
+    assert {choose_shape(small, s) for s in SOLVERS} == {"unrolled"}
+    assert {choose_shape(big, s) for s in SOLVERS} == {"compact"}
+    assert choose_shape(big, "crba", "unrolled") == "unrolled"
     assert choose_shape(small, "rne", {"rne": "compact"}) == "compact"
     assert choose_shape(small, "fpk", {"rne": "compact"}) == "unrolled"
 
 
-def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
+def test_auto_crba_goes_by_the_mass_matrix_entries_not_the_joints():
     """A 30-joint tree of three 10-joint branches has 3 * 55 = 165 structurally non-zero entries in M's
-    lower triangle (a 30-joint chain: 465): its CRBA stays unrolled, the chain's and the 25-joint chain's not."""
+    lower triangle, a 30-joint chain 465: the tree's CRBA is unrolled, the chain's compact."""
     branches = [{"axis": (0, 0, 1), **({"parent": 0} if k % 10 == 0 else {})} for k in range(30)]
     tree = chain_model(branches)
-    assert tree.dof == 30 and choose_shape(tree, "crba") == "unrolled"
-    assert choose_shape(tree, "aba") == "compact"
+    assert tree.dof == 30 and structure(tree).mass_entries == 165 and structure(_chain(30)).mass_entries == 465
+    assert choose_shape(tree, "crba") == "unrolled"
     assert choose_shape(_chain(30), "crba") == "compact"
-    assert choose_shape(_chain(UNROLLED_UP_TO["crba"]), "crba") == "unrolled"
-    assert choose_shape(_chain(UNROLLED_UP_TO["crba"] + 1), "crba") == "compact"
 
 
-def test_auto_jacobian_and_gravity_unrolled_up_to_45_joints():
-    """Unrolled at 45 joints, compact at 46, whatever the end frame's support (above 45 both shapes clear J's
-    6 x nv entries and the unrolled statements were slower: 100-joint trees with a 1-5-joint support measured
-    unrolled 0.89-1.23x Pinocchio, compact 0.99x)."""
-    for solver in ("jacobian", "gravity"):
-        assert choose_shape(_chain(45), solver) == "unrolled" and choose_shape(_chain(46), solver) == "compact"
-    short = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 95 else {})} for k in range(100)])
-    assert choose_shape(short, "jacobian") == "compact"
+def test_auto_jacobian_goes_by_the_end_frames_support():
+    """The Jacobian's cost grows with the joints that move the end frame, which the default end frame and
+    one given to the generator differ in; 45 joints is the cap whatever the support."""
+    tree = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 40 else {})} for k in range(45)])
+    assert structure(tree).end_depth == 5 and structure(tree, "link40_root").end_depth == 40
+    assert choose_shape(tree, "jacobian") == "unrolled"
+    assert choose_shape(_chain(UNROLLED_MAX_DOF + 1), "jacobian") == "compact"
+
+
+def test_auto_keeps_the_unrolled_build_within_its_budget():
+    """The unrolled ABA is predicted faster on a 25-joint chain but to build for longer than the budget
+    (the calibration's chains of 20 and 30 joints: 4.6 and 6.9 s at -O3): compact; a budget just above its
+    prediction: unrolled."""
+    s = structure(_chain(25))
+    assert shape_cost.predicted_ns(s, "aba", "unrolled") < shape_cost.predicted_ns(s, "aba", "compact")
+    build = shape_cost.predicted_build_s(s, "aba")
+    assert build > shape_cost.BUILD_BUDGET_S and not shape_cost.unrolled_pays(s, "aba")
+
+    def shifted(by: float) -> shape_cost.Tables:  # the ABA's predicted build moved to the budget + by
+        c = shape_cost.BUILD_S["aba"]
+        return shape_cost.RUN_NS, {**shape_cost.BUILD_S, "aba": (c[0] - build + shape_cost.BUILD_BUDGET_S + by, *c[1:])}
+
+    assert shape_cost.unrolled_pays(s, "aba", shifted(-1e-9))
+    assert not shape_cost.unrolled_pays(s, "aba", shifted(1e-9))
+
+
+def test_the_cost_model_is_the_fit_of_the_committed_calibration():
+    """shape_cost's tables are what benchmarks/fit_shape_cost.py fits from benchmarks/data (so that the
+    model can be refitted from a new calibration run and nobody tunes a coefficient by hand), and on those
+    models auto (judged by fits that leave the model out) never lands more than 1.8x slower than the faster
+    shape."""
+    fit = _bench_module("fit_shape_cost")
+    assert fit.main(["--check"]) == 0
+    scores = fit.evaluate(json.loads(fit.DATA.read_text())["rows"], dict.fromkeys(SOLVERS, 30))
+    assert max(v["worst_slowdown"] for v in scores.values()) < 1.8, scores
 
 
 def test_floating_and_mimic_force_compact():

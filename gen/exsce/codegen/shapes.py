@@ -5,36 +5,23 @@
 * ``compact``: loops over ``static const`` model tables (:mod:`exsce.codegen.compact`); size linear in
   the number of joints, builds in about a second whatever the model.
 
-``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
-degrees of freedom in :data:`UNROLLED_UP_TO` (the CRBA: up to a number of structurally non-zero entries of
-M, :func:`mass_matrix_entries`) and the compact shape above it (floating bases and mimic joints: always
-compact). The thresholds come from the measurements in ``docs/code-shapes.md`` and
-``benchmarks/worst_bench.py``.
+``choose_shape(model, solver, "auto")`` picks, per solver, the shape the cost model of
+:mod:`exsce.codegen.shape_cost` predicts faster from the model's structure (degrees of freedom, non-zeros
+of M, the end frame's support), the unrolled one only within a build-time budget and up to 45 degrees of
+freedom (floating bases and mimic joints: always compact). The model is calibrated by
+``benchmarks/worst_bench.py`` runs (``benchmarks/fit_shape_cost.py``, ``docs/code-shapes.md``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Mapping
 
+from exsce.codegen.shape_cost import structure, unrolled_pays
 from exsce.errors import UsageError
 from exsce.model.index import RobotModel
 
 SHAPES = ("unrolled", "compact")
 REQUESTS = ("auto", *SHAPES)
-
-#: "auto": the largest number of degrees of freedom for which the unrolled shape is chosen
-#: (measured crossovers, docs/code-shapes.md).
-UNROLLED_UP_TO: dict[str, int] = {
-    "fpk": 32,
-    "fvk": 32,
-    "fak": 32,
-    "rne": 30,
-    "rne_fext": 30,
-    "gravity": 45,
-    "aba": 24,
-    "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
-    "jacobian": 45,
-}
 
 
 def parse_shape(text: str) -> str | dict[str, str]:
@@ -64,9 +51,12 @@ def parse_shape(text: str) -> str | dict[str, str]:
     return out
 
 
-def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto") -> str:
+def choose_shape(
+    model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto", end_frame: str | None = None
+) -> str:
     """The code shape of ``solver`` for ``model``: ``requested`` (a shape for all solvers, or a
-    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO`."""
+    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by the cost model
+    (:func:`exsce.codegen.shape_cost.unrolled_pays`; ``end_frame``: the Jacobian's, default the solvers')."""
     want = requested.get(solver, "auto") if isinstance(requested, Mapping) else requested
     if want not in REQUESTS:
         raise UsageError(f"unknown code shape {want!r} (choose from {', '.join(REQUESTS)})")
@@ -81,25 +71,4 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
         return want
     if special:
         return "compact"
-    if solver == "crba":
-        # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
-        # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
-        return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
-    return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
-
-
-#: "auto" for crba: unrolled up to as many structurally non-zero lower-triangle entries of M as a
-#: chain of UNROLLED_UP_TO["crba"] joints has (tree30 of benchmarks/scale_bench.py: compact CRBA
-#: 0.66x Pinocchio, unrolled 0.31x).
-CRBA_UNROLLED_ENTRIES = UNROLLED_UP_TO["crba"] * (UNROLLED_UP_TO["crba"] + 1) // 2
-
-
-def mass_matrix_entries(model: RobotModel) -> int:
-    """Structurally non-zero entries of the lower triangle of M: each joint with itself and its ancestors."""
-    depth: dict[str, int] = {model.root: 0}
-    entries = 0
-    for j in model.joints:  # parents come first
-        d = depth.get(j.parent, 0) + (1 if j.dof else 0)
-        depth[j.child] = d
-        entries += d if j.dof else 0
-    return entries
+    return "unrolled" if unrolled_pays(structure(model, end_frame), solver) else "compact"

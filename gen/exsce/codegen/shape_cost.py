@@ -1,0 +1,133 @@
+"""The cost model behind code shape ``auto``: predicted run and build time from a model's structure.
+
+Per solver and code shape, the run time in ns is a linear function of the model's structure
+(:func:`features`: degrees of freedom, structurally non-zero entries of M — the sum of every joint's
+depth — and, for the Jacobian, the end frame's support); so is the build time of the unrolled file in
+seconds. ``auto`` takes the unrolled shape where it is predicted faster, builds within
+:data:`BUILD_BUDGET_S` and the model has at most :data:`UNROLLED_MAX_DOF` degrees of freedom (below
+:data:`CALIBRATED_FROM_DOF`, always).
+
+The tables are fitted by ``benchmarks/fit_shape_cost.py`` (least squares on the relative error) from
+``benchmarks/data/shape_calibration.json``: random trees of 10-45 joints in six families, each measured
+in both shapes by ``benchmarks/worst_bench.py`` (2-core AMD EPYC Zen 3, gcc 12 -O3). The absolute
+figures are that machine's; only their comparison decides. ``fit_shape_cost.py --check`` (run by the
+tests) fails when these tables are not the fit of the committed data.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from exsce.model.index import RobotModel
+
+#: Above this many degrees of freedom ``auto`` never unrolls: the calibration stops there, and the
+#: unrolled files of the heavier solvers already build for 10-25 s each at 45 joints.
+UNROLLED_MAX_DOF = 45
+
+#: The smallest models of the calibration: below them the linear fits are not extrapolated and ``auto``
+#: unrolls every solver (models of that size are where the unrolled shape is strongest, the Gen3's 7
+#: joints 0.1-0.3x Pinocchio against the compact shape's 0.3-0.8x).
+CALIBRATED_FROM_DOF = 10
+
+#: The longest build (``-O3``, one core, seconds on the calibration machine) ``auto`` accepts for one
+#: unrolled solver file; a slower one is compact even where unrolled would run faster.
+BUILD_BUDGET_S = 6.0
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What the cost model reads off a tree (depths counted in degrees of freedom)."""
+
+    dof: int
+    max_depth: int
+    end_depth: int
+    mass_entries: int
+    branch_points: int
+    leaves: int
+
+
+def structure(model: RobotModel, end_frame: str | None = None) -> Structure:
+    """The structure of ``model``; ``end_depth`` of ``end_frame``'s body (default: the solvers' end frame)."""
+    from exsce.synth.solvers import default_end_frame
+
+    depth: dict[str, int] = {model.root: 0}
+    children: dict[str, int] = {}
+    entries = 0
+    for j in model.joints:  # parents come first
+        d = depth.get(j.parent, 0) + j.dof
+        depth[j.child] = d
+        entries += d if j.dof else 0
+        children[j.parent] = children.get(j.parent, 0) + 1
+    end = model.frame(end_frame or default_end_frame(model)).body
+    return Structure(
+        dof=model.dof,
+        max_depth=max(depth.values()),
+        end_depth=depth[end],
+        mass_entries=entries,
+        branch_points=sum(1 for c in children.values() if c > 1),
+        leaves=sum(1 for b in model.bodies if b.name not in children),
+    )
+
+
+def features(s: Structure, solver: str) -> tuple[float, ...]:
+    """The terms the costs of ``solver`` are linear in: 1, dof, and the end frame's support (Jacobian)
+    or the non-zeros of M (every other solver: the work along the supports)."""
+    return (1.0, float(s.dof), float(s.end_depth if solver == "jacobian" else s.mass_entries))
+
+
+# fitted by benchmarks/fit_shape_cost.py from benchmarks/data/shape_calibration.json (do not edit by hand)
+RUN_NS: dict[str, dict[str, tuple[float, ...]]] = {
+    "fpk": {"unrolled": (-24.9, 12.45, 0.36), "compact": (-60.07, 25.51, -0.16)},
+    "fvk": {"unrolled": (-0.81, 6.02, 0.41), "compact": (-43.96, 20.69, -0.01)},
+    "fak": {"unrolled": (-16.92, 7.47, 0.81), "compact": (-70.22, 31.68, -0.28)},
+    "rne": {"unrolled": (-147.03, 25.2, 2.36), "compact": (-67.11, 60.76, 0.11)},
+    "rne_fext": {"unrolled": (-116.58, 23.96, 1.97), "compact": (-107.34, 67.7, 0.08)},
+    "gravity": {"unrolled": (-39.51, 11.27, 0.18), "compact": (-56.47, 38.22, 0.28)},
+    "aba": {"unrolled": (-304.89, 51.35, 5.36), "compact": (-300.09, 148.4, -0.97)},
+    "crba": {"unrolled": (-162.79, 12.4, 5.23), "compact": (-150.2, 50.33, 1.15)},
+    "jacobian": {"unrolled": (-12.82, 1.22, 10.5), "compact": (-19.77, 1.83, 25.6)},
+}
+BUILD_S: dict[str, tuple[float, ...]] = {
+    "fpk": (0.021, 0.023, 0.0),
+    "fvk": (0.091, 0.009, 0.0),
+    "fak": (-0.001, 0.018, 0.0),
+    "rne": (0.158, 0.017, 0.003),
+    "rne_fext": (0.015, 0.026, 0.003),
+    "gravity": (0.15, 0.001, 0.0),
+    "aba": (-0.583, 0.062, 0.018),
+    "crba": (-0.729, 0.081, 0.005),
+    "jacobian": (0.06, 0.002, 0.014),
+}
+
+
+Tables = tuple[dict[str, dict[str, tuple[float, ...]]], dict[str, tuple[float, ...]]]
+
+
+def _dot(coef: tuple[float, ...], terms: tuple[float, ...]) -> float:
+    return sum(c * f for c, f in zip(coef, terms, strict=True))
+
+
+def predicted_ns(s: Structure, solver: str, shape: str, tables: Tables | None = None) -> float:
+    """The predicted run time of ``solver`` in ``shape`` (ns on the calibration machine)."""
+    run = (tables or (RUN_NS, BUILD_S))[0]
+    return _dot(run[solver][shape], features(s, solver))
+
+
+def predicted_build_s(s: Structure, solver: str, tables: Tables | None = None) -> float:
+    """The predicted ``-O3`` build time of the unrolled ``solver`` file (s on the calibration machine)."""
+    build = (tables or (RUN_NS, BUILD_S))[1]
+    return _dot(build[solver], features(s, solver))
+
+
+def unrolled_pays(s: Structure, solver: str, tables: Tables | None = None) -> bool:
+    """Whether ``auto`` unrolls ``solver``: predicted faster, within the build budget and the size cap
+    (``tables``: other (RUN_NS, BUILD_S) tables, e.g. a fit that left a model out)."""
+    run = (tables or (RUN_NS, BUILD_S))[0]
+    if s.dof > UNROLLED_MAX_DOF or solver not in run:
+        return False
+    if s.dof < CALIBRATED_FROM_DOF:
+        return True
+    return (
+        predicted_ns(s, solver, "unrolled", tables) < predicted_ns(s, solver, "compact", tables)
+        and predicted_build_s(s, solver, tables) <= BUILD_BUDGET_S
+    )
