@@ -35,11 +35,14 @@ DATA = HERE / "data" / "shape_calibration.json"
 SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
 
 
-def collect(paths: list[Path]) -> dict:
-    """The calibration rows of worst_bench ``--json`` files (models measured in both shapes)."""
+def collect(sources: list[str]) -> dict:
+    """The calibration rows of worst_bench ``--json`` files (models measured in both shapes); a source
+    ``FILE=SOLVER,...`` contributes those solvers only (a run made to calibrate them)."""
     rows, machines = [], []
-    for path in paths:
-        run = json.loads(path.read_text())
+    for source in sources:
+        path, _, only = source.partition("=")
+        keep = set(only.split(",")) if only else set(SOLVERS)
+        run = json.loads(Path(path).read_text())
         machines.append({**run["machine"], "protocol": run["protocol"]})
         by_model: dict[str, dict] = {}
         for r in run["results"]:
@@ -55,20 +58,25 @@ def collect(paths: list[Path]) -> dict:
                     "structure": u["structure"],
                     **{
                         shape: {
-                            "exsce_ns": {k: round(v["min"], 1) for k, v in shapes[shape]["exsce_ns"].items()},
-                            "pinocchio_ns": {k: round(v["min"], 1) for k, v in shapes[shape]["pinocchio_ns"].items()},
+                            key: {k: round(v["min"], 1) for k, v in shapes[shape][key].items() if k in keep}
+                            for key in ("exsce_ns", "pinocchio_ns")
                         }
                         for shape in ("unrolled", "compact")
                     },
                     "unrolled_build_s": {
                         solver: round(v, 2)
                         for k, v in u["build_O3"]["files_s"].items()
-                        for solver in SOLVERS
+                        for solver in keep
                         if k.endswith(f"_{solver}")
                     },
                 }
             )
     return {"machines": machines, "rows": rows}
+
+
+def measured(rows: list[dict], solver: str) -> list[dict]:
+    """The rows that measured ``solver``."""
+    return [r for r in rows if solver in r["unrolled"]["exsce_ns"]]
 
 
 def _features(rows: list[dict], solver: str) -> np.ndarray:
@@ -84,10 +92,10 @@ def _fit(x: np.ndarray, t: np.ndarray) -> np.ndarray:
 def fit(rows: list[dict], keep: np.ndarray | None = None) -> dict[str, dict[str, tuple[float, ...]]]:
     """Per solver: the run-time coefficients of each shape and the unrolled build-time coefficients
     (``keep``: a mask of the rows to fit)."""
-    if keep is not None:
-        rows = [r for r, k in zip(rows, keep, strict=True) if k]
+    every = rows if keep is None else [r for r, k in zip(rows, keep, strict=True) if k]
     out: dict[str, dict[str, tuple[float, ...]]] = {}
     for s in SOLVERS:
+        rows = measured(every, s)
         x = _features(rows, s)
         out[s] = {
             shape: tuple(round(float(c), 2) for c in _fit(x, np.array([r[shape]["exsce_ns"][s] for r in rows])))
@@ -113,34 +121,43 @@ def _judge(choice: np.ndarray, t: dict[str, np.ndarray], ratio: dict[str, np.nda
     return float(np.max(chosen / np.minimum(t["unrolled"], t["compact"]))), float(np.max(chosen_ratio))
 
 
-def evaluate(rows: list[dict], old_rule: dict[str, int]) -> dict[str, dict[str, float]]:
-    """Per solver, how auto (each model judged by a fit without it) and the old joint-count rule fare."""
+def evaluate(rows: list[dict], old_rule: dict[str, int]) -> dict[str, dict]:
+    """Per solver, how auto (each model judged by a fit without it) and the old joint-count rule fare;
+    ``by_size``: the worst ratio vs Pinocchio of auto's choices per number of joints."""
     loo = [_tables(fit(rows, np.arange(len(rows)) != i)) for i in range(len(rows))]
     out = {}
     for s in SOLVERS:
-        t = {shape: np.array([r[shape]["exsce_ns"][s] for r in rows]) for shape in ("unrolled", "compact")}
+        which = [i for i, r in enumerate(rows) if s in r["unrolled"]["exsce_ns"]]
+        mine = [rows[i] for i in which]
+        t = {shape: np.array([r[shape]["exsce_ns"][s] for r in mine]) for shape in ("unrolled", "compact")}
         ratio = {
-            shape: t[shape] / np.array([r[shape]["pinocchio_ns"][s] for r in rows]) for shape in ("unrolled", "compact")
+            shape: t[shape] / np.array([r[shape]["pinocchio_ns"][s] for r in mine]) for shape in ("unrolled", "compact")
         }
         pick = np.array(
-            [shape_cost.unrolled_pays(shape_cost.Structure(**r["structure"]), s, loo[i]) for i, r in enumerate(rows)]
+            [shape_cost.unrolled_pays(shape_cost.Structure(**rows[i]["structure"]), s, loo[i]) for i in which]
         )
         # the old rule: unrolled up to a number of joints; the CRBA up to a chain's non-zeros of M
         n = old_rule[s]
         old = np.array(
             [
                 r["structure"]["mass_entries"] <= n * (n + 1) // 2 if s == "crba" else r["structure"]["dof"] <= n
-                for r in rows
+                for r in mine
             ]
         )
         slow, worst = _judge(pick, t, ratio)
         old_slow, old_worst = _judge(old, t, ratio)
+        chosen = np.where(pick, ratio["unrolled"], ratio["compact"])
+        by_size: dict[int, float] = {}
+        for r, c in zip(mine, chosen, strict=True):
+            by_size[r["structure"]["dof"]] = max(by_size.get(r["structure"]["dof"], 0.0), float(c))
         out[s] = {
+            "models": len(mine),
             "picks_faster": float(np.mean(pick == (t["unrolled"] < t["compact"]))),
             "worst_slowdown": slow,
             "worst_ratio": worst,
             "old_worst_slowdown": old_slow,
             "old_worst_ratio": old_worst,
+            "by_size": dict(sorted(by_size.items())),
         }
     return out
 
@@ -157,6 +174,16 @@ def evaluation_lines(scores: dict[str, dict[str, float]]) -> list[str]:
             f"| {s} | {v['picks_faster']:.2f} | {v['worst_slowdown']:.2f} | {v['worst_ratio']:.2f} "
             f"| {v['old_worst_slowdown']:.2f}, {v['old_worst_ratio']:.2f} |"
         )
+    sizes = sorted({n for v in scores.values() for n in v["by_size"]})
+    lines += [
+        "",
+        "worst ratio vs Pinocchio of auto's choices, per number of joints:",
+        "| solver | " + " | ".join(f"{n} j" for n in sizes) + " |",
+        "|---|" + "---|" * len(sizes),
+    ]
+    for s, v in scores.items():
+        cells = (f"{v['by_size'][n]:.2f}" if n in v["by_size"] else "–" for n in sizes)
+        lines.append(f"| {s} | " + " | ".join(cells) + " |")
     return lines
 
 
@@ -185,7 +212,12 @@ def render(coef: dict[str, dict[str, tuple[float, ...]]]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--collect", nargs="+", type=Path, metavar="JSON", help="worst_bench --json files to collect")
+    ap.add_argument(
+        "--collect",
+        nargs="+",
+        metavar="JSON[=SOLVER,...]",
+        help="worst_bench --json files to collect (=: those solvers only)",
+    )
     ap.add_argument("--data", type=Path, default=DATA)
     ap.add_argument("--check", action="store_true", help="exit 1 unless shape_cost.py holds this fit")
     ap.add_argument(
