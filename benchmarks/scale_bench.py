@@ -68,6 +68,9 @@ NCHECK = 4  # inputs compared against Pinocchio
 RATIO_TARGET, RNE_TARGET, RNE_TARGET_JOINTS = 0.5, 0.3, 30
 BUILD_TARGET_S, TEXT_TARGET_BYTES, GEN_TARGET_S, TARGET_JOINTS = 30.0, 1_000_000, 2.0, 100
 CHECK_TOLERANCE = 1e-9  # relative, like the hypothesis tests
+#: what is timed: every solver, and the Jacobian's support entry point (J zeroed once outside the loop, as
+#: Pinocchio's computeFrameJacobian is timed for it; "jacobian" writes every element, Pinocchio's J.setZero() first)
+TIMED = (*SOLVERS, "jacobian_support")
 
 PIN_DEFS = (
     "-DBOOST_MPL_LIMIT_LIST_SIZE=30",
@@ -186,10 +189,10 @@ int main(int argc, char **argv)
     }
     if (!inf) fail("the input file is too short");
     Data::Matrix6x J = Data::Matrix6x::Zero(6, nv);
-    const char *names[] = {"fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian"};
+    const char *names[] = {"fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian", "jacobian_support"};
     const JointIndex last = (JointIndex)(model.njoints - 1);
     const long mask = nin - 1;  // nin is a power of two
-    for (int s = 0; s < 9; s++) {
+    for (int s = 0; s < 10; s++) {
         if (only != "all" && only != names[s]) continue;
         long calls = 1;
         std::printf("time %s", names[s]);
@@ -211,7 +214,8 @@ int main(int argc, char **argv)
                         crba(model, data, Q[i]);
                         data.M.triangularView<Eigen::StrictlyLower>() = data.M.transpose().triangularView<Eigen::StrictlyLower>();
                         sink += data.M(nv - 1, 0); break;
-                    default: computeFrameJacobian(model, data, Q[i], fid, LOCAL_WORLD_ALIGNED, J); sink += J(0, 0); break;
+                    case 8: J.setZero(); computeFrameJacobian(model, data, Q[i], fid, LOCAL_WORLD_ALIGNED, J); sink += J(0, 0); break;
+                    default: computeFrameJacobian(model, data, Q[i], fid, LOCAL_WORLD_ALIGNED, J); sink += J(0, 0); break;  // J zeroed once
                     }
                 }
                 ns = std::chrono::duration<double, std::nano>(std::chrono::steady_clock::now() - t0).count();
@@ -254,8 +258,10 @@ int main(int argc, char **argv)
         for (int r = 0; r < nv; r++) for (int c = 0; c < nv; c++) std::fprintf(out, " %.17g", data.M(r, c));
         J.setZero();
         computeFrameJacobian(model, data, Q[i], fid, LOCAL_WORLD_ALIGNED, J);
-        std::fprintf(out, "\njacobian %d", i);  // exsce's rows: [angular; linear]
-        for (int r = 0; r < 6; r++) for (int c = 0; c < nv; c++) std::fprintf(out, " %.17g", J((r + 3) % 6, c));
+        for (int e = 0; e < 2; e++) {  // exsce's rows: [angular; linear]
+            std::fprintf(out, e ? "\njacobian_support %d" : "\njacobian %d", i);
+            for (int r = 0; r < 6; r++) for (int c = 0; c < nv; c++) std::fprintf(out, " %.17g", J((r + 3) % 6, c));
+        }
         std::fprintf(out, "\n");
     }
     std::fclose(out);
@@ -354,7 +360,15 @@ C_CALLS = {
     "aba": ("@P@_aba(Q[i], V[i], T[i], qdd); sink += qdd[0];", "put(out, qdd, NV);"),
     "crba": ("@P@_crba(Q[i], M); sink += M[NV - 1][0];", "put(out, &M[0][0], NV * NV);"),
     "jacobian": ("@P@_jacobian(Q[i], J); sink += J[0][0];", "put(out, &J[0][0], 6 * NV);"),
+    "jacobian_support": ("@P@_jacobian_support(Q[i], J); sink += J[0][0];", "put(out, &J[0][0], 6 * NV);"),
 }
+#: before a solver's checked call: the support entry point writes only its columns (J zeroed, as the caller must)
+C_CHECK_BEFORE = {"jacobian_support": "memset(J, 0, sizeof J); "}
+
+
+def timed_solvers(gen: Any) -> list[str]:
+    """:data:`TIMED` without the Jacobian's support entry point where the generated header has none (older code)."""
+    return [s for s in TIMED if s in SOLVERS or f"{gen.prefix}_{s}(" in gen.header]
 
 
 # -- models ---------------------------------------------------------------------------------------
@@ -688,17 +702,18 @@ def exsce_harness(
     gen: Any, model: RobotModel, work: Path, objects: Sequence[str], flags: Sequence[str] = SPEED_FLAGS
 ) -> Path:
     """Compile the timing/check harness of the generated library (-O3 objects) for ``model``."""
-    calls = "\n".join(f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(SOLVERS))
+    timed = timed_solvers(gen)
+    calls = "\n".join(f"    case {k}: {C_CALLS[s][0].replace('@P@', gen.prefix)} break;" for k, s in enumerate(timed))
     checks = "\n".join(
-        f'        call({k}, i); fprintf(out, "{s} %d", i); {C_CALLS[s][1]} fprintf(out, "\\n");'
-        for k, s in enumerate(SOLVERS)
+        f'        {C_CHECK_BEFORE.get(s, "")}call({k}, i); fprintf(out, "{s} %d", i); {C_CALLS[s][1]} fprintf(out, "\\n");'
+        for k, s in enumerate(timed)
     )
     subst = {
         "@HEADER@": gen.header_name,
         "@NQ@": str(model.nq),
         "@NV@": str(model.nv),
         "@NB@": str(len(model.bodies) - 1),
-        "@NAMES@": ", ".join(f'"{s}"' for s in SOLVERS),
+        "@NAMES@": ", ".join(f'"{s}"' for s in timed),
         "@CALLS@": calls,
         "@CHECKS@": checks,
         "@NCHECK@": str(NCHECK),
@@ -747,10 +762,12 @@ def parse_checks(path: Path) -> dict[str, list[list[float]]]:
     return out
 
 
-def compare(ours: dict[str, list[list[float]]], ref: dict[str, list[list[float]]]) -> dict[str, dict[str, float]]:
+def compare(
+    ours: dict[str, list[list[float]]], ref: dict[str, list[list[float]]], solvers: Sequence[str] = SOLVERS
+) -> dict[str, dict[str, float]]:
     """Per solver: max absolute difference and the same relative to max(1, max |reference|)."""
     out = {}
-    for s in SOLVERS:
+    for s in solvers:
         a, b = ours.get(s), ref.get(s)
         if not a or not b or len(a) != len(b) or any(len(x) != len(y) for x, y in zip(a, b, strict=True)):
             out[s] = {"max_abs": math.inf, "relative": math.inf}
@@ -789,6 +806,9 @@ def run_case(
         res["error"] = f"generation failed: {type(e).__name__}: {e}"
         return res
     res["generation_s"], res["note"], res["solver_shapes"] = gen_s, note, chosen_shapes(model, shape)
+    timed = timed_solvers(gen)
+    if "jacobian_support" in timed:
+        res["solver_shapes"]["jacobian_support"] = res["solver_shapes"]["jacobian"]
     for rel, text in gen.files().items():
         if rel.startswith(("src/", "include/")):
             (d / rel).parent.mkdir(parents=True, exist_ok=True)
@@ -806,8 +826,8 @@ def run_case(
         return res
     (d / "model.txt").write_text(pinocchio_table(model))
     (d / "inputs.txt").write_text(inputs_text(model, args.inputs))
-    ours: dict[str, list[float]] = {s: [] for s in SOLVERS}
-    theirs: dict[str, list[float]] = {s: [] for s in SOLVERS}
+    ours: dict[str, list[float]] = {s: [] for s in timed}
+    theirs: dict[str, list[float]] = {s: [] for s in timed}
     runs = [
         ([str(exe), str(d / "inputs.txt")], d / "check-exsce.txt", ours),
         ([str(pin_exe), str(d / "model.txt"), str(d / "inputs.txt")], d / "check-pin.txt", theirs),
@@ -816,14 +836,14 @@ def run_case(
         _run([*cmd, str(check), "0", "0", "none"])
     # interleaved: per repetition and solver, one exsce and one Pinocchio process, alternating order
     for rep in range(args.reps):
-        for k, solver in enumerate(SOLVERS):
+        for k, solver in enumerate(timed):
             for cmd, _, sink in runs if (rep + k) % 2 == 0 else runs[::-1]:
                 out = _run([*cmd, "-", str(args.rounds), str(args.round_ms * 1e6), solver])
                 sink[solver] += parse_times(out)[solver]
     res["exsce_ns"] = {s: {"min": min(v), "median": statistics.median(v)} for s, v in ours.items() if v}
     res["pinocchio_ns"] = {s: {"min": min(v), "median": statistics.median(v)} for s, v in theirs.items() if v}
-    res["ratio"] = {s: res["exsce_ns"][s]["min"] / res["pinocchio_ns"][s]["min"] for s in SOLVERS}
-    res["check"] = compare(parse_checks(d / "check-exsce.txt"), parse_checks(d / "check-pin.txt"))
+    res["ratio"] = {s: res["exsce_ns"][s]["min"] / res["pinocchio_ns"][s]["min"] for s in timed}
+    res["check"] = compare(parse_checks(d / "check-exsce.txt"), parse_checks(d / "check-pin.txt"), timed)
     return res
 
 

@@ -158,10 +158,11 @@ class CompiledSolvers:
         self._fn("crba")(self._ptr(self._vec(q, self._nq)), self._ptr(m))
         return m[: self.dof, : self.dof]
 
-    def jacobian(self, q):
-        """The end-frame Jacobian, 6×n, rows [angular; linear] (LOCAL_WORLD_ALIGNED)."""
-        j = np.zeros((6, max(1, self.dof)))
-        self._fn("jacobian")(self._ptr(self._vec(q, self._nq)), self._ptr(j))
+    def jacobian(self, q, fill: float = 0.0, entry: str = "jacobian"):
+        """The end-frame Jacobian, 6×n, rows [angular; linear] (LOCAL_WORLD_ALIGNED), written into an
+        array filled with ``fill`` first; ``entry="jacobian_support"``: the support entry point."""
+        j = np.full((6, max(1, self.dof)), fill)
+        self._fn(entry)(self._ptr(self._vec(q, self._nq)), self._ptr(j))
         return j[:, : self.dof]
 
 
@@ -375,6 +376,19 @@ class PinOracle:
         j = np.vstack([j[3:], j[:3]])
         return j if self.G is None else j @ self.G
 
+    def support_columns(self, body: str) -> list[int]:
+        """The columns of the Jacobian of a frame on ``body`` that Pinocchio writes: the velocity
+        coordinates of the joints in ``model.supports`` of its joint (with mimic joints, the coordinates
+        they follow)."""
+        rows = np.zeros(self.model.nv, dtype=bool)
+        for jid in self.model.supports[self.attach[body][0]]:
+            if jid > 0:
+                jm = self.model.joints[jid]
+                rows[jm.idx_v : jm.idx_v + jm.nv] = True
+        if self.G is None:
+            return [int(c) for c in np.flatnonzero(rows)]
+        return [int(c) for c in np.flatnonzero(np.any(self.G[rows] != 0.0, axis=0))]
+
     def twists(self, q, qd, qdd=None):
         """Body twists and spatial accelerations [angular; linear] in the body frames."""
         import pinocchio as pin
@@ -504,7 +518,16 @@ def check_all(
         m = cs.crba(q)
         assert_close(m, po.crba(q), what="crba")
         assert np.array_equal(m, m.T)
-        assert_close(cs.jacobian(q), po.frame_jacobian(q, frame.body, frame.placement), what="jacobian")
+        jac = po.frame_jacobian(q, frame.body, frame.placement)
+        full = cs.jacobian(q, fill=np.nan)  # every element written
+        assert not np.isnan(full).any(), "jacobian left elements of J unwritten"
+        assert_close(full, jac, what="jacobian")
+        # the support entry point: Pinocchio's support columns written, every other element untouched
+        support = cs.jacobian(q, fill=np.nan, entry="jacobian_support")
+        cols = po.support_columns(frame.body)
+        assert np.isnan(np.delete(support, cols, axis=1)).all(), "jacobian_support wrote a non-support column"
+        assert not np.isnan(support[:, cols]).any(), "jacobian_support left a support element unwritten"
+        assert_close(support[:, cols], jac[:, cols], what="jacobian_support")
 
 
 def assert_close(actual, expected, rtol=1e-9, what=""):

@@ -145,7 +145,8 @@ class SolverLibrary:
             if not b:
                 a = np.broadcast_to(a, (n, *shape)) if n != 1 else a[None]
             args.append(np.ascontiguousarray(a))
-        # zeroed: the generated CRBA writes only the entries that are not structurally zero
+        # zeroed: the batch wrapper of the Jacobian calls its support entry point, which writes only the
+        # columns of the end frame's support (exsce.bindings.wrappers)
         outs = [np.zeros((n, *shape)) for shape in out_shapes]
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
@@ -153,8 +154,8 @@ class SolverLibrary:
         return tuple(outs)
 
     def _call_one(self, solver: str, arrays: list[np.ndarray], out_shapes: tuple[tuple[int, ...], ...]) -> tuple:
-        """One state: inputs and (zeroed) outputs packed in one buffer, so that a single data
-        pointer is taken from numpy (that lookup costs more than the C call)."""
+        """One state: inputs and (zeroed: see :meth:`call`) outputs packed in one buffer, so that a single
+        data pointer is taken from numpy (that lookup costs more than the C call)."""
         sizes = [math.prod(s) for s in out_shapes]
         buf = np.concatenate([*(a.reshape(-1) for a in arrays), np.zeros(sum(sizes))])
         base = buf.ctypes.data

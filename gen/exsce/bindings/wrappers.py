@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 
 from exsce.codegen import GeneratedSources
+from exsce.codegen.jacobian_entry import support_name
 from exsce.ir import Port
 
 
@@ -46,13 +47,16 @@ def batch_source(gen: GeneratedSources) -> str:
         ports = fn.algorithm.ports
         params = ", ".join(f"{'const ' if p.direction == 'in' else ''}double *restrict {p.name}" for p in ports)
         args = ", ".join(_argument(p, "i") for p in ports)
+        # the Jacobian's support entry point: the bindings pass zeroed outputs (SolverLibrary.call), so
+        # writing the support's columns only gives the same J without clearing it a second time
+        callee = support_name(fn.name) if fn.algorithm.solver == "jacobian" and fn.entries else fn.name
         lines += [
             f"void {batch_name(fn.name)}(size_t n, {params});",
             f"void {batch_name(fn.name)}(size_t n, {params})",
             "{",
             "    size_t i;",
             "    for (i = 0; i < n; ++i) {",
-            f"        {fn.name}({args});",
+            f"        {callee}({args});",
             "    }",
             "}",
             "",

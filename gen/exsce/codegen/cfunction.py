@@ -38,6 +38,9 @@ class CFunction:
     sincos: int
     port_docs: list[str] = field(default_factory=list)
     structs: list[str] = field(default_factory=list)  # typedefs of its struct parameters (for the header)
+    #: further entry points of the file with the same parameters, (description, signature) for the header
+    #: (the Jacobian's support entry point, exsce.codegen.jacobian_entry)
+    entries: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def name(self) -> str:

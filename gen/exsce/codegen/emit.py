@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import re
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from exsce.codegen.expr import ADD, CONST, COS, DIV, FMAX, FMIN, INPUT, MUL, NEG, SIN, SQRT, SUB, ExprGraph
@@ -167,8 +168,17 @@ class Body:
 _PREC = {ADD: 1, SUB: 1, MUL: 2, DIV: 2, NEG: 3}
 
 
-def emit_body(program: Program, ports: list[Port], trig: str = "batch", precision: Precision = DOUBLE) -> Body:
+def emit_body(
+    program: Program,
+    ports: list[Port],
+    trig: str = "batch",
+    precision: Precision = DOUBLE,
+    writes: Callable[[str, tuple[int, ...]], bool] | None = None,
+) -> Body:
     """The statements of the function, in the scalar type of ``precision``.
+
+    ``writes(port, index)``: the output elements the function writes (default: every element of every
+    output port; the others are left untouched, e.g. the Jacobian's non-support columns).
 
     ``trig="batch"``: the sines and cosines of all input angles are computed by one call
     of ``exsce_sincos_n`` (``templates/sincos.c.j2``, vectorizable, ~2x faster than libm);
@@ -177,7 +187,8 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
     real = precision.c_type
     g: ExprGraph = program.graph
     nodes = g.nodes
-    roots = [h for _, _, h in program.outputs]
+    outputs = [o for o in program.outputs if writes is None or writes(o[0], tuple(o[1]))]
+    roots = [h for _, _, h in outputs]
     live = g.live(roots)
     uses = [0] * len(nodes)
     for h in range(len(nodes)):
@@ -297,9 +308,9 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
         for p in ports
         if p.direction == "out" and not p.group
         for index in itertools.product(*(range(max(1, d)) for d in p.shape))
-        if (p.name, index) not in written
+        if (p.name, index) not in written and (writes is None or writes(p.name, index))
     ]
-    assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in program.outputs]
+    assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in outputs]
     for port, index, value in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
         if value is None:
             e = precision.literal(0.0)

@@ -22,6 +22,13 @@ from exsce.codegen.emit import (
     struct_defaults,
     struct_definitions,
 )
+from exsce.codegen.jacobian_entry import (
+    full_function,
+    ir_support_columns,
+    jacobian_notes,
+    support_description,
+    support_signature,
+)
 from exsce.codegen.gripper import GRIPPER_COLUMNS, GRIPPER_COLUMNS_DOC, gripper_context, gripper_files
 from exsce.codegen.jinja_env import env as _env
 from exsce.codegen.joint_limits import has_joint_limits, joint_limit_files
@@ -88,17 +95,24 @@ def generate_function(
         raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
     real = precision_of(precision)
     program = lower(algorithm, fold_params)
-    body = emit_body(program, algorithm.ports, trig, real)
     sig = signature(algorithm, real)
+    entry, full, entries = sig, [], []
+    if algorithm.solver == "jacobian":  # the support entry point, and the full one calling it
+        columns = set(ir_support_columns(algorithm))
+        body = emit_body(program, algorithm.ports, trig, real, lambda port, index: port != "J" or index[1] in columns)
+        if not columns:
+            body.lines.insert(0, "(void)J; /* the end frame does not move: no column to write */")
+        entry = support_signature(sig, algorithm.name)
+        full = full_function(algorithm.name, sig, algorithm.ports, sorted(columns), real.literal(0.0))
+        entries = [(support_description(algorithm.name, sorted(columns), algorithm.port("q").elements), entry)]
+    else:
+        body = emit_body(program, algorithm.ports, trig, real)
     docs = port_docs(algorithm, real)
     notes = [f"gravity (root frame): {algorithm.parameters['gravity']}"] if "gravity" in algorithm.parameters else []
     if "end-frame" in algorithm.parameters:
         notes.append(f"end frame: {algorithm.parameters['end-frame']}")
     if algorithm.solver == "jacobian":
-        notes.append(
-            "reference frame: LOCAL_WORLD_ALIGNED (as Pinocchio's); J[r][k], rows [wx wy wz vx vy vz] "
-            "(angular first; Pinocchio puts linear first)"
-        )
+        notes += jacobian_notes(algorithm.name)
     if algorithm.solver == "controller":
         shown = {k: v for k, v in algorithm.parameters.items() if k != "gravity"}
         notes.append(f"controller: {json.dumps(shown, sort_keys=True)}")
@@ -115,14 +129,17 @@ def generate_function(
         solver=algorithm.solver,
         notes=notes,
         header=header,
-        signature=sig,
+        signature=entry,
+        after=full,
         inputs=[p.name for p in algorithm.ports if p.direction == "in" and not p.group] + groups(algorithm),
         sincos=body.batched_trig,
         definitions=struct_defaults(algorithm, real),
         precision=real.name,
         body=body.lines,
     )
-    return CFunction(algorithm, sig, source, body.statements, body.sincos, docs, struct_definitions(algorithm, real))
+    return CFunction(
+        algorithm, sig, source, body.statements, body.sincos, docs, struct_definitions(algorithm, real), entries
+    )
 
 
 @dataclass
@@ -209,14 +226,21 @@ def generate_sources(
         real=real.c_type,
         precision_note=FLOAT_ERROR_NOTE.format(**FLOAT_ERROR) if real.name == "float" else "",
         functions=[
-            {
-                "description": DESCRIPTIONS.get(s, s),
-                "ports": f.port_docs,
-                "signature": f.signature,
-                "structs": f.structs,
-                "defaults": [group_type(f.algorithm, g) for g in groups(f.algorithm)],
-            }
+            entry
             for s, f in functions.items()
+            for entry in [
+                {
+                    "description": DESCRIPTIONS.get(s, s) + ("; writes every element of J" if f.entries else ""),
+                    "ports": f.port_docs,
+                    "signature": f.signature,
+                    "structs": f.structs,
+                    "defaults": [group_type(f.algorithm, g) for g in groups(f.algorithm)],
+                },
+                *(
+                    {"description": d, "ports": [], "signature": sig, "structs": [], "defaults": []}
+                    for d, sig in f.entries
+                ),
+            ]
         ],
     )
     return GeneratedSources(prefix, hname, header, functions)

@@ -16,10 +16,11 @@ from exsce.codegen.compact import solvers
 from exsce.codegen.compact.emitter import Emitter, ind
 from exsce.codegen.compact.tables import _mul, _rt, build_tables
 from exsce.codegen.emit import signature
+from exsce.codegen.jacobian_entry import full_function, jacobian_notes, support_description, support_signature
 from exsce.codegen.jinja_env import env
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
-from exsce.model.index import RobotModel
+from exsce.model.index import JointType, RobotModel
 
 #: The built-in solvers the compact shape implements.
 COMPACT_SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
@@ -64,10 +65,11 @@ def compact_function(
     e = Emitter(tables, real, trig, gravity)
     end_name = algorithm.parameters.get("end-frame", "")
     helpers: list[str] = []
+    columns: list[int] | None = None  # the Jacobian's support (its second entry point)
     if solver == "fpk":
         tab, body = solvers.fpk(e, _end(model, tables, end_name), end_name)
     elif solver == "jacobian":
-        tab, body = solvers.jacobian(e, _end(model, tables, end_name), end_name)
+        tab, body, columns = solvers.jacobian(e, _end(model, tables, end_name), end_name)
     elif solver in ("rne", "rne_fext", "gravity"):
         tab, body = solvers.rne(e, solver)
     elif solver == "aba" and tables.mimic:
@@ -84,10 +86,7 @@ def compact_function(
     if "end-frame" in alg.parameters:
         notes.append(f"end frame: {alg.parameters['end-frame']}")
     if solver == "jacobian":
-        notes.append(
-            "reference frame: LOCAL_WORLD_ALIGNED (as Pinocchio's); J[r][k], rows [wx wy wz vx vy vz] "
-            "(angular first; Pinocchio puts linear first)"
-        )
+        notes += jacobian_notes(alg.name)
     if real.name != "double":
         notes.append(f"precision: {real.name} (exsce-gen --precision {real.name})")
     notes.append(
@@ -108,10 +107,26 @@ def compact_function(
     lines += ["#include <math.h>", "", f'#include "{header}"', ""]
     if batched:
         lines += [env.get_template("sincos.c.j2").render(precision=real.name).rstrip("\n"), ""]
-    lines += [*tab, "", sig, "{", *ind(body), "}", ""]
+    if columns is None:
+        lines += [*tab, "", sig, "{", *ind(body), "}", ""]
+        entries = []
+    else:
+        entry = support_signature(sig, alg.name)
+        full = full_function(alg.name, sig, alg.ports, columns, real.literal(0.0))
+        lines += [*tab, "", entry, "{", *ind(body), "}", "", *full, ""]
+        entries = [(support_description(alg.name, columns, _coordinates(model)), entry)]
     source = "\n".join(lines)
     loops = sum(1 for line in body if line.lstrip().startswith("for ("))
-    return CFunction(alg, sig, source, loops, int(batched), port_docs, [])
+    return CFunction(alg, sig, source, loops, int(batched), port_docs, [], entries)
+
+
+def _coordinates(model: RobotModel) -> list[str]:
+    """The names of the velocity coordinates (the Jacobian's columns): a floating base's six first."""
+    out: list[str] = []
+    for j in model.movable_joints():
+        floating = j.type is JointType.FLOATING
+        out += [f"{j.name}.{c}" for c in ("vx", "vy", "vz", "wx", "wy", "wz")] if floating else [j.name]
+    return out
 
 
 _TABLE = re.compile(r"static const \w+ (\w+)[\[ ]")

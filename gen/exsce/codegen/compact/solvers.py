@@ -538,13 +538,15 @@ def crba(e: Emitter) -> tuple[Lines, Lines]:
     return tables, body
 
 
-def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
-    n, z, nv = e.n, e.lit(0.0), e.nv
+def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines, list[int]]:
+    """The Jacobian's support entry point (exsce.codegen.jacobian_entry): the tables, the body that
+    writes only the columns of the end frame's support, and those columns."""
+    n, z = e.n, e.lit(0.0)
     slot = end[0]
     chain = e.t.ancestors(slot - 1)
-    zero_j = f"for (k = 0; k < 6; k++) for (i = 0; i < {nv}; i++) J[k][i] = {z};"
+    columns = sorted({e.t.segments[s].v for s in chain} | (set(range(6)) if e.floating else set()))
     if not chain and not e.floating:  # the end frame is welded to the root
-        return [], ["int i, k;", "(void)q;", zero_j]
+        return [], ["(void)q;", "(void)J; /* the end frame does not move: no column to write */"], columns
     tables = (e.segment_tables(False) if chain else e.base_tables(False)) + _end_table(e, end, end_name)
     if chain:
         tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
@@ -553,8 +555,10 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
         *((e.trig_lines() if len(chain) == n else e.chain_trig_lines(len(chain))) if chain else []),
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         *e.world_root(),
-        zero_j,
     ]
+    if e.mimic and chain:  # the chain's columns add up (J = J_full G): cleared first
+        clear = " ".join(f"J[{r}][seg_v[chain[k]]] = {z};" for r in range(6))
+        body.append(f"for (k = 0; k < {len(chain)}; k++) {{ {clear} }}")
     loop = [
         "const int s = chain[k] + 1, ps = seg_parent[chain[k]];",
         "i = chain[k];",
@@ -579,7 +583,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
         put(4, "W[s][8] * d0 - W[s][2] * d2"),
         put(5, "W[s][2] * d1 - W[s][5] * d0"),
     ]
-    col_pri = [put(3, "W[s][2]"), put(4, "W[s][5]"), put(5, "W[s][8]")]
+    col_pri = [put(0, z), put(1, z), put(2, z), put(3, "W[s][2]"), put(4, "W[s][5]"), put(5, "W[s][8]")]
     inner = [
         "/* the end frame's origin; then one column per joint of the chain */",
         "const {T} *restrict c = end_c[0], *restrict R = W[end_slot], *restrict o = Wp[end_slot];",
@@ -607,7 +611,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
             "}",
         ]
     body += ["{", *ind(inner), "}"]
-    return tables, body
+    return tables, body, columns
 
 
 def aba(e: Emitter) -> tuple[Lines, Lines]:
