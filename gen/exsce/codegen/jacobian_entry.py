@@ -77,7 +77,7 @@ def ir_support_columns(algorithm: Algorithm) -> list[int]:
     operators fill from a computed column (the others copy the constant zero column)."""
     out = set()
     for op in algorithm.operators.values():
-        if op.operator == "output-column" and op.params.get("port") == "J":
-            if algorithm.data[op.args["from"]].role != "constant":
-                out.add(int(op.params["column"]))
+        computed = op.operator == "output-column" and algorithm.data[op.args["from"]].role != "constant"
+        if computed and op.params.get("port") == "J":
+            out.add(int(op.params["column"]))
     return sorted(out)

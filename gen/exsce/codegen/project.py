@@ -22,6 +22,7 @@ from exsce.codegen.emit import (
     struct_defaults,
     struct_definitions,
 )
+from exsce.codegen.gripper import GRIPPER_COLUMNS, GRIPPER_COLUMNS_DOC, gripper_context, gripper_files
 from exsce.codegen.jacobian_entry import (
     full_function,
     ir_support_columns,
@@ -29,7 +30,6 @@ from exsce.codegen.jacobian_entry import (
     support_description,
     support_signature,
 )
-from exsce.codegen.gripper import GRIPPER_COLUMNS, GRIPPER_COLUMNS_DOC, gripper_context, gripper_files
 from exsce.codegen.jinja_env import env as _env
 from exsce.codegen.joint_limits import has_joint_limits, joint_limit_files
 from exsce.codegen.lower import lower
