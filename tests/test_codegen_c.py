@@ -74,7 +74,8 @@ def test_pycparser_parses_and_no_heap_recursion_vla(gen3, tmp_path):
         checks = _Checks()
         checks.visit(ast)
         called = {name for _, name in checks.calls}
-        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n"}, called
+        # the Jacobian calls its support entry point (exsce.codegen.jacobian_entry)
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", "gen3_jacobian_support"}, called
         assert not any(fn == name for fn, name in checks.calls), "recursion"
         assert all(isinstance(d, c_ast.Constant) for d in checks.array_dims), "VLA or unsized array"
         text = src.read_text()
@@ -236,7 +237,8 @@ def test_header_is_usable_from_cxx(gen3, tmp_path):
     compiled = compile_model(gen3, tmp_path)  # the C library, gcc -std=c99 (restrict static kept)
     header = (tmp_path / "include" / "gen3_solvers.h").read_text()
     prototypes = [line for line in header.splitlines() if line.startswith("void ")]
-    assert len(prototypes) == 9 and not any("restrict" in p for p in prototypes)  # they use the macros
+    # nine solvers and the Jacobian's support entry point; they use the macros
+    assert len(prototypes) == 10 and not any("restrict" in p for p in prototypes)
     src = tmp_path / "use.cpp"
     src.write_text(CXX_MAIN)
     exe = tmp_path / "use"

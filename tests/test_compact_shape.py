@@ -13,7 +13,7 @@ import pytest
 from pycparser import c_parser
 
 from exsce.cli import main
-from exsce.codegen import generate_sources
+from exsce.codegen import generate_sources, model_prefix
 from exsce.codegen.compact.tables import principal_form
 from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
 from exsce.errors import UsageError
@@ -178,8 +178,10 @@ def test_compact_pycparser_no_heap_recursion_vla(which, gen3, tmp_path):
         checks = _Checks()
         checks.visit(ast)
         called = {name for _, name in checks.calls}
-        # the ABA of a mimic model calls the file's own static mass_matrix and bias_forces
-        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", "mass_matrix", "bias_forces"}, called
+        # the ABA of a mimic model calls the file's own static mass_matrix and bias_forces, the Jacobian
+        # its support entry point (exsce.codegen.jacobian_entry)
+        own = {"mass_matrix", "bias_forces", f"{model_prefix(model)}_jacobian_support"}
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", *own}, called
         assert not any(fn == name for fn, name in checks.calls), "recursion"
         assert all(type(d).__name__ == "Constant" for d in checks.array_dims), "VLA or unsized array"
         for word in ("malloc", "calloc", "realloc", "free(", "alloca"):
