@@ -14,7 +14,9 @@ seed ``k``), and measures each in each code shape asked exactly as ``scale_bench
 the processes of the two interleaved, the figure per solver the minimum over all rounds; every solver's
 outputs on the first inputs cross-checked against Pinocchio, relative 1e-9). Pinocchio's Jacobian
 is ``computeFrameJacobian(LOCAL_WORLD_ALIGNED)`` on the end frame (the last body's frame; Pinocchio
-visits only that frame's support). It prints, per solver and size, the median and the worst ratio
+visits only that frame's support), timed twice with exsce's two entry points: ``jacobian`` (every element
+of J written) against ``J.setZero(); computeFrameJacobian(...)``, ``jacobian_support`` (the support's
+columns only) against ``computeFrameJacobian`` on a J zeroed once outside the loop. It prints, per solver and size, the median and the worst ratio
 exsce / Pinocchio (and which model, family and shape), the shapes ``auto`` chose, the five worst cases,
 the worst per family, and the CPU, compiler and flags; ``--json`` has every measurement and each
 model's structure (support depth of the end frame, non-zeros of M, branch points, leaves).
@@ -56,7 +58,10 @@ import scale_bench as sb  # noqa: E402
 from bench import random_chain  # noqa: E402
 
 from exsce.model.index import JointType, Pose, RobotModel  # noqa: E402
-from exsce.synth.solvers import SOLVERS, default_end_frame  # noqa: E402
+from exsce.synth.solvers import default_end_frame  # noqa: E402
+
+#: the rows of the report: every solver and the Jacobian's support entry point (scale_bench.TIMED)
+SOLVERS = sb.TIMED
 
 SIZES = (10, 20, 30, 45, 60, 100)
 QUICK_SIZES = (4, 8)

@@ -21,7 +21,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SCRIPT = REPO / "benchmarks" / "worst_bench.py"
 CACHE = Path.home() / ".cache" / "exsce" / "scale-bench"
-SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
+SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian", "jacobian_support")
 FAMILIES = ("branches", "bushy", "star", "pchain", "floating", "tree")
 
 

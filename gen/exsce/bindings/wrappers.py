@@ -1,7 +1,9 @@
 """The generated C batch wrappers: ``<prefix>_<solver>_batch(n, ...)`` loops over n states.
 
 Every port of a solver becomes one pointer to ``n`` contiguous row-major copies of the
-port's array (``n × shape``); the wrapper calls the solver once per state. The file is
+port's array (``n × shape``); the wrapper calls the solver once per state (the Jacobian: its support
+entry point ``<prefix>_jacobian_support``, as :class:`~exsce.bindings.library.SolverLibrary` passes zeroed
+outputs). The file is
 C99 and compiles with ``-Wall -Wextra -Werror -pedantic`` like the solvers.
 """
 
@@ -38,7 +40,8 @@ def batch_source(gen: GeneratedSources) -> str:
     lines = [
         f"/* Batch wrappers of the {gen.prefix} solvers for the exsce Python bindings (exsce.compile).",
         " * <solver>_batch(n, ...) calls <solver> on n states; each pointer holds n contiguous",
-        " * row-major copies of the solver's array parameter. */",
+        " * row-major copies of the solver's array parameter. The outputs are zeroed by the caller, so the",
+        " * Jacobian's wrapper calls its support entry point (which writes the end frame's support columns only). */",
         "#include <stddef.h>",
         f'#include "{gen.header_name}"',
         "",
