@@ -546,7 +546,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
     chain = e.t.ancestors(slot - 1)
     columns = sorted({e.t.segments[s].v for s in chain} | (set(range(6)) if e.floating else set()))
     if not chain and not e.floating:  # the end frame is welded to the root
-        return [], ["(void)q;", "(void)J; /* the end frame does not move: no column to write */"], columns
+        return [], ["(void)J; /* the end frame does not move: no column to write */"], columns
     tables = (e.segment_tables(False) if chain else e.base_tables(False)) + _end_table(e, end, end_name)
     if chain:
         tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
