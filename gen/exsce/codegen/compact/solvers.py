@@ -551,7 +551,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
     if chain:
         tables += e._int_table("chain", chain, "the segments that move the end frame, root first")
     body = [
-        "int i, k;",
+        "int i, k;" if chain else "int k;",
         *((e.trig_lines() if len(chain) == n else e.chain_trig_lines(len(chain))) if chain else []),
         f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
         *e.world_root(),
@@ -605,7 +605,7 @@ def jacobian(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[L
             "for (k = 0; k < 3; k++) {",
             "    const {T} ax = W[0][k], ay = W[0][3 + k], az = W[0][6 + k];",
             "    const {T} d0 = pe0 - Wp[0][0], d1 = pe1 - Wp[0][1], d2 = pe2 - Wp[0][2];",
-            "    J[3][k] = ax; J[4][k] = ay; J[5][k] = az;",
+            f"    J[0][k] = {z}; J[1][k] = {z}; J[2][k] = {z}; J[3][k] = ax; J[4][k] = ay; J[5][k] = az;",
             "    J[0][3 + k] = ax; J[1][3 + k] = ay; J[2][3 + k] = az;",
             "    J[3][3 + k] = ay * d2 - az * d1; J[4][3 + k] = az * d0 - ax * d2; J[5][3 + k] = ax * d1 - ay * d0;",
             "}",
