@@ -15,7 +15,7 @@ from pycparser import c_parser
 from exsce.cli import main
 from exsce.codegen import generate_sources, model_prefix
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
+from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape, support_joints
 from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.model.index import Mimic
@@ -56,14 +56,18 @@ def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
     assert choose_shape(_chain(UNROLLED_UP_TO["crba"] + 1), "crba") == "compact"
 
 
-def test_auto_jacobian_and_gravity_unrolled_up_to_45_joints():
-    """Unrolled at 45 joints, compact at 46, whatever the end frame's support (above 45 both shapes clear J's
-    6 x nv entries and the unrolled statements were slower: 100-joint trees with a 1-5-joint support measured
-    unrolled 0.89-1.23x Pinocchio, compact 0.99x)."""
-    for solver in ("jacobian", "gravity"):
-        assert choose_shape(_chain(45), solver) == "unrolled" and choose_shape(_chain(46), solver) == "compact"
-    short = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 95 else {})} for k in range(100)])
-    assert choose_shape(short, "jacobian") == "compact"
+def test_auto_jacobian_counts_the_joints_that_move_its_end_frame():
+    """The unrolled Jacobian visits only the end frame's support (and J's other columns are cleared by one loop):
+    unrolled up to 100 joints moving the end frame whatever the model's size, compact above; gravity by the
+    model's joints, unrolled at 45, compact at 46."""
+    chain = _chain(101)
+    frames = [b.reference_frame for b in chain.bodies]  # bodies[k] is moved by k joints
+    assert support_joints(chain, frames[101]) == 101 and support_joints(chain, frames[100]) == 100
+    assert choose_shape(chain, "jacobian", end_frame=frames[100]) == "unrolled"
+    assert choose_shape(chain, "jacobian") == "compact" == choose_shape(chain, "jacobian", end_frame=frames[101])
+    big = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 195 else {})} for k in range(200)])
+    assert support_joints(big) == 5 and choose_shape(big, "jacobian") == "unrolled"
+    assert choose_shape(_chain(45), "gravity") == "unrolled" and choose_shape(_chain(46), "gravity") == "compact"
 
 
 def test_floating_and_mimic_force_compact():

@@ -193,7 +193,7 @@ def generate_sources(
         raise UsageError(f"unknown trig implementation {trig!r} (choose from {', '.join(TRIG)})")
     functions = {}
     for s in solvers:
-        if choose_shape(model, s, shape) == "compact":
+        if choose_shape(model, s, shape, end_frame) == "compact":
             # imported here, not above, to keep the start-up of the unrolled path light (not for a cycle:
             # exsce.codegen.compact imports nothing of this module; tests/test_import_cycles.py)
             from exsce.codegen.compact import compact_function

@@ -7,8 +7,9 @@
 
 ``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
 degrees of freedom in :data:`UNROLLED_UP_TO` (the CRBA: up to a number of structurally non-zero entries of
-M, :func:`mass_matrix_entries`) and the compact shape above it (floating bases and mimic joints: always
-compact). The thresholds come from the measurements in ``docs/code-shapes.md`` and
+M, :func:`mass_matrix_entries`; the Jacobian: up to a number of joints moving its end frame,
+:func:`support_joints`, whatever the model's size) and the compact shape above it (floating bases and mimic
+joints: always compact). The thresholds come from the measurements in ``docs/code-shapes.md`` and
 ``benchmarks/worst_bench.py``.
 """
 
@@ -33,8 +34,13 @@ UNROLLED_UP_TO: dict[str, int] = {
     "gravity": 45,
     "aba": 24,
     "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
-    "jacobian": 45,
+    "jacobian": 100,  # joints moving the end frame, not the model's (JACOBIAN_UNROLLED_SUPPORT)
 }
+#: "auto" for the Jacobian: unrolled up to this many joints moving its end frame, in a model of any size (it visits
+#: only them, and J's other columns are cleared by one loop since 2026-12-25; worst_bench models of 60 and 100 joints,
+#: supports of 1-100 joints: unrolled 0.20-0.44x Pinocchio on every one, compact 0.28-0.57x; a 100-joint chain's
+#: unrolled Jacobian: 58 KB of text, 3 s of -O2 build).
+JACOBIAN_UNROLLED_SUPPORT = UNROLLED_UP_TO["jacobian"]
 
 
 def parse_shape(text: str) -> str | dict[str, str]:
@@ -64,9 +70,12 @@ def parse_shape(text: str) -> str | dict[str, str]:
     return out
 
 
-def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto") -> str:
+def choose_shape(
+    model: RobotModel, solver: str, requested: str | Mapping[str, str] = "auto", end_frame: str | None = None
+) -> str:
     """The code shape of ``solver`` for ``model``: ``requested`` (a shape for all solvers, or a
-    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO`."""
+    mapping solver -> shape, unlisted ones "auto"), "auto" resolved by :data:`UNROLLED_UP_TO` (the
+    Jacobian: by the joints moving ``end_frame``, default the model's)."""
     want = requested.get(solver, "auto") if isinstance(requested, Mapping) else requested
     if want not in REQUESTS:
         raise UsageError(f"unknown code shape {want!r} (choose from {', '.join(REQUESTS)})")
@@ -85,6 +94,8 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
         # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
         # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
         return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
+    if solver == "jacobian":
+        return "unrolled" if support_joints(model, end_frame) <= JACOBIAN_UNROLLED_SUPPORT else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
 
 
@@ -103,3 +114,23 @@ def mass_matrix_entries(model: RobotModel) -> int:
         depth[j.child] = d
         entries += d if j.dof else 0
     return entries
+
+
+def support_joints(model: RobotModel, end_frame: str | None = None) -> int:
+    """The joints with a degree of freedom between the root and ``end_frame`` (default: the model's end frame,
+    :func:`exsce.synth.solvers.default_end_frame`); an unknown frame counts every joint (its error is the
+    solver's to report)."""
+    from exsce.synth.solvers import default_end_frame
+
+    name = end_frame or default_end_frame(model)
+    try:
+        body = model.frame(name).body
+    except (KeyError, ValueError):
+        return sum(1 for j in model.joints if j.dof)
+    parent_joint = {j.child: j for j in model.joints}
+    count = 0
+    while body in parent_joint:
+        j = parent_joint[body]
+        count += 1 if j.dof else 0
+        body = j.parent
+    return count
