@@ -65,7 +65,7 @@ def _call(lib, function: str, q: np.ndarray, nv: int, fill: float) -> np.ndarray
 
 @pytest.mark.parametrize("case", range(len(CASES)))
 def test_support_columns_only_and_full_overwrite(library, case):
-    shape, gens, lib = library
+    shape, _, lib = library
     name, model, end = CASES[case]
     po = pin_oracle(model)
     frame = model.frame(end or default_end_frame(model))
@@ -89,7 +89,7 @@ def test_support_columns_only_and_full_overwrite(library, case):
 def test_header_documents_the_support_contract(library, case):
     """The header declares both entry points; the support's comment states the contract and lists
     exactly Pinocchio's support columns."""
-    shape, gens, _ = library
+    _, gens, _ = library
     name, model, end = CASES[case]
     header = gens[name].header
     assert f"void c_{name}_jacobian(" in header and f"void c_{name}_jacobian_support(" in header
