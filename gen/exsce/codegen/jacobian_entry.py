@@ -72,6 +72,17 @@ def full_function(function: str, signature: str, ports: Sequence[Port], columns:
     return lines
 
 
+def entry_points(
+    function: str, signature: str, ports: Sequence[Port], columns: Sequence[int], zero: str, names: Sequence[str]
+) -> tuple[str, list[str], list[tuple[str, str]]]:
+    """What a code shape needs to emit both entry points, given the support ``columns`` (``names``: every
+    column's coordinate): the support function's signature (its body is the shape's), the C lines of the full
+    ``function`` and the header's entry of the support function (description, signature)."""
+    entry = support_signature(signature, function)
+    full = full_function(function, signature, ports, columns, zero)
+    return entry, full, [(support_description(function, columns, names), entry)]
+
+
 def ir_support_columns(algorithm: Algorithm) -> list[int]:
     """The support of a synthesized (unrolled) Jacobian: the columns of ``J`` its ``output-column``
     operators fill from a computed column (the others copy the constant zero column)."""

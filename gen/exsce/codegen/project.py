@@ -23,13 +23,7 @@ from exsce.codegen.emit import (
     struct_definitions,
 )
 from exsce.codegen.gripper import GRIPPER_COLUMNS, GRIPPER_COLUMNS_DOC, gripper_context, gripper_files
-from exsce.codegen.jacobian_entry import (
-    full_function,
-    ir_support_columns,
-    jacobian_notes,
-    support_description,
-    support_signature,
-)
+from exsce.codegen.jacobian_entry import entry_points, ir_support_columns, jacobian_notes
 from exsce.codegen.jinja_env import env as _env
 from exsce.codegen.joint_limits import has_joint_limits, joint_limit_files
 from exsce.codegen.lower import lower
@@ -96,15 +90,14 @@ def generate_function(
     real = precision_of(precision)
     program = lower(algorithm, fold_params)
     sig = signature(algorithm, real)
-    entry, full, entries = sig, [], []
+    entry, full, entries = sig, list[str](), list[tuple[str, str]]()
     if algorithm.solver == "jacobian":  # the support entry point, and the full one calling it
-        columns = set(ir_support_columns(algorithm))
+        columns = ir_support_columns(algorithm)
         body = emit_body(program, algorithm.ports, trig, real, lambda port, index: port != "J" or index[1] in columns)
         if not columns:
             body.lines.insert(0, "(void)J; /* the end frame does not move: no column to write */")
-        entry = support_signature(sig, algorithm.name)
-        full = full_function(algorithm.name, sig, algorithm.ports, sorted(columns), real.literal(0.0))
-        entries = [(support_description(algorithm.name, sorted(columns), algorithm.port("q").elements), entry)]
+        names = algorithm.port("q").elements
+        entry, full, entries = entry_points(algorithm.name, sig, algorithm.ports, columns, real.literal(0.0), names)
     else:
         body = emit_body(program, algorithm.ports, trig, real)
     docs = port_docs(algorithm, real)

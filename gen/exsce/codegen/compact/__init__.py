@@ -16,7 +16,7 @@ from exsce.codegen.compact import solvers
 from exsce.codegen.compact.emitter import Emitter, ind
 from exsce.codegen.compact.tables import _mul, _rt, build_tables
 from exsce.codegen.emit import signature
-from exsce.codegen.jacobian_entry import full_function, jacobian_notes, support_description, support_signature
+from exsce.codegen.jacobian_entry import entry_points, jacobian_notes
 from exsce.codegen.jinja_env import env
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
@@ -109,12 +109,10 @@ def compact_function(
         lines += [env.get_template("sincos.c.j2").render(precision=real.name).rstrip("\n"), ""]
     if columns is None:
         lines += [*tab, "", sig, "{", *ind(body), "}", ""]
-        entries = []
+        entries: list[tuple[str, str]] = []
     else:
-        entry = support_signature(sig, alg.name)
-        full = full_function(alg.name, sig, alg.ports, columns, real.literal(0.0))
+        entry, full, entries = entry_points(alg.name, sig, alg.ports, columns, real.literal(0.0), _coordinates(model))
         lines += [*tab, "", entry, "{", *ind(body), "}", "", *full, ""]
-        entries = [(support_description(alg.name, columns, _coordinates(model)), entry)]
     source = "\n".join(lines)
     loops = sum(1 for line in body if line.lstrip().startswith("for ("))
     return CFunction(alg, sig, source, loops, int(batched), port_docs, [], entries)
