@@ -16,9 +16,9 @@ import pytest
 from pycparser import c_parser
 
 from exsce.cli import main
-from exsce.codegen import generate_sources, shape_cost
+from exsce.codegen import generate_sources, model_prefix, shape_cost
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shape_cost import UNROLLED_MAX_DOF, structure
+from exsce.codegen.shape_cost import UNROLLED_MAX_DOF, UNROLLED_MAX_SUPPORT, structure
 from exsce.codegen.shapes import choose_shape, parse_shape
 from exsce.errors import UsageError
 from exsce.model import load_default_model
@@ -50,10 +50,12 @@ def _chain(n: int):
 
 
 def test_auto_picks_per_solver_and_size():
-    """Unrolled everywhere below the calibration's 10 joints, compact everywhere above 45; requests win."""
+    """Unrolled everywhere below the calibration's 10 joints, compact above 45 (but the Jacobian, capped by
+    its support); requests win."""
     small, big = _chain(9), _chain(UNROLLED_MAX_DOF + 1)
     assert {choose_shape(small, s) for s in SOLVERS} == {"unrolled"}
-    assert {choose_shape(big, s) for s in SOLVERS} == {"compact"}
+    assert {choose_shape(big, s) for s in SOLVERS if s != "jacobian"} == {"compact"}
+    assert choose_shape(big, "jacobian") == "unrolled"
     assert choose_shape(big, "crba", "unrolled") == "unrolled"
     assert choose_shape(small, "rne", {"rne": "compact"}) == "compact"
     assert choose_shape(small, "fpk", {"rne": "compact"}) == "unrolled"
@@ -69,13 +71,19 @@ def test_auto_crba_goes_by_the_mass_matrix_entries_not_the_joints():
     assert choose_shape(_chain(30), "crba") == "compact"
 
 
-def test_auto_jacobian_goes_by_the_end_frames_support():
-    """The Jacobian's cost grows with the joints that move the end frame, which the default end frame and
-    one given to the generator differ in; 45 joints is the cap whatever the support."""
-    tree = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 40 else {})} for k in range(45)])
-    assert structure(tree).end_depth == 5 and structure(tree, "link40_root").end_depth == 40
-    assert choose_shape(tree, "jacobian") == "unrolled"
-    assert choose_shape(_chain(UNROLLED_MAX_DOF + 1), "jacobian") == "compact"
+def test_auto_jacobian_goes_by_the_joints_that_move_its_end_frame():
+    """The unrolled Jacobian visits only the end frame's support (J's other columns are cleared by one loop):
+    unrolled up to 100 joints moving the end frame whatever the model's size, compact above; the support is
+    the end frame's the generator is given; gravity by the model's joints, unrolled at 45, compact at 46."""
+    chain = _chain(UNROLLED_MAX_SUPPORT + 1)
+    frames = [b.reference_frame for b in chain.bodies]  # bodies[k] is moved by k joints
+    assert structure(chain, frames[101]).end_depth == 101 and structure(chain, frames[100]).end_depth == 100
+    assert choose_shape(chain, "jacobian", end_frame=frames[100]) == "unrolled"
+    assert choose_shape(chain, "jacobian") == "compact" == choose_shape(chain, "jacobian", end_frame=frames[101])
+    big = chain_model([{"axis": (0, 0, 1), **({"parent": 0} if k == 195 else {})} for k in range(200)])
+    assert structure(big).end_depth == 5 and choose_shape(big, "jacobian") == "unrolled"
+    assert choose_shape(_chain(45), "gravity") == "unrolled" and choose_shape(_chain(46), "gravity") == "compact"
+    assert structure(chain, "no-such-frame").end_depth == chain.dof  # the solver reports the frame
 
 
 def test_auto_keeps_the_unrolled_build_within_its_budget():
@@ -218,8 +226,10 @@ def test_compact_pycparser_no_heap_recursion_vla(which, gen3, tmp_path):
         checks = _Checks()
         checks.visit(ast)
         called = {name for _, name in checks.calls}
-        # the ABA of a mimic model calls the file's own static mass_matrix and bias_forces
-        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", "mass_matrix", "bias_forces"}, called
+        # the ABA of a mimic model calls the file's own static mass_matrix and bias_forces, the Jacobian
+        # its support entry point (exsce.codegen.jacobian_entry)
+        own = {"mass_matrix", "bias_forces", f"{model_prefix(model)}_jacobian_support"}
+        assert called <= {"sin", "cos", "fabs", "exsce_sincos_n", *own}, called
         assert not any(fn == name for fn, name in checks.calls), "recursion"
         assert all(type(d).__name__ == "Constant" for d in checks.array_dims), "VLA or unsized array"
         for word in ("malloc", "calloc", "realloc", "free(", "alloca"):

@@ -1,7 +1,9 @@
 """The generated C batch wrappers: ``<prefix>_<solver>_batch(n, ...)`` loops over n states.
 
 Every port of a solver becomes one pointer to ``n`` contiguous row-major copies of the
-port's array (``n × shape``); the wrapper calls the solver once per state. The file is
+port's array (``n × shape``); the wrapper calls the solver once per state (the Jacobian: its support
+entry point ``<prefix>_jacobian_support``, as :class:`~exsce.bindings.library.SolverLibrary` passes zeroed
+outputs). The file is
 C99 and compiles with ``-Wall -Wextra -Werror -pedantic`` like the solvers.
 """
 
@@ -10,6 +12,7 @@ from __future__ import annotations
 import math
 
 from exsce.codegen import GeneratedSources
+from exsce.codegen.jacobian_entry import support_name
 from exsce.ir import Port
 
 
@@ -37,7 +40,8 @@ def batch_source(gen: GeneratedSources) -> str:
     lines = [
         f"/* Batch wrappers of the {gen.prefix} solvers for the exsce Python bindings (exsce.compile).",
         " * <solver>_batch(n, ...) calls <solver> on n states; each pointer holds n contiguous",
-        " * row-major copies of the solver's array parameter. */",
+        " * row-major copies of the solver's array parameter. The outputs are zeroed by the caller, so the",
+        " * Jacobian's wrapper calls its support entry point (which writes the end frame's support columns only). */",
         "#include <stddef.h>",
         f'#include "{gen.header_name}"',
         "",
@@ -46,13 +50,16 @@ def batch_source(gen: GeneratedSources) -> str:
         ports = fn.algorithm.ports
         params = ", ".join(f"{'const ' if p.direction == 'in' else ''}double *restrict {p.name}" for p in ports)
         args = ", ".join(_argument(p, "i") for p in ports)
+        # the Jacobian's support entry point: the bindings pass zeroed outputs (SolverLibrary.call), so
+        # writing the support's columns only gives the same J without clearing it a second time
+        callee = support_name(fn.name) if fn.algorithm.solver == "jacobian" and fn.entries else fn.name
         lines += [
             f"void {batch_name(fn.name)}(size_t n, {params});",
             f"void {batch_name(fn.name)}(size_t n, {params})",
             "{",
             "    size_t i;",
             "    for (i = 0; i < n; ++i) {",
-            f"        {fn.name}({args});",
+            f"        {callee}({args});",
             "    }",
             "}",
             "",

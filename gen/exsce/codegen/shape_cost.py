@@ -4,8 +4,8 @@ Per solver and code shape, the run time in ns is a linear function of the model'
 (:func:`features`: degrees of freedom, structurally non-zero entries of M — the sum of every joint's
 depth — and, for the Jacobian, the end frame's support); so is the build time of the unrolled file in
 seconds. ``auto`` takes the unrolled shape where it is predicted faster, builds within
-:data:`BUILD_BUDGET_S` and the model has at most :data:`UNROLLED_MAX_DOF` degrees of freedom (below
-:data:`CALIBRATED_FROM_DOF`, always).
+:data:`BUILD_BUDGET_S` and the model has at most :data:`UNROLLED_MAX_DOF` degrees of freedom (the
+Jacobian: :data:`UNROLLED_MAX_SUPPORT` joints moving its end frame; below :data:`CALIBRATED_FROM_DOF`, always).
 
 The tables are fitted by ``benchmarks/fit_shape_cost.py`` (least squares on the relative error) from
 ``benchmarks/data/shape_calibration.json``: random trees of 10-45 joints in six families, each measured
@@ -23,6 +23,12 @@ from exsce.model.index import RobotModel
 #: Above this many degrees of freedom ``auto`` never unrolls: the calibration stops there, and the
 #: unrolled files of the heavier solvers already build for 10-25 s each at 45 joints.
 UNROLLED_MAX_DOF = 45
+
+#: ... except the Jacobian, which is capped by the joints moving its end frame, in a model of any size:
+#: the unrolled code visits only them and clears J's other columns by one loop (worst_bench models of 60 and
+#: 100 joints with supports of 1-100 joints: unrolled 0.20-0.44x Pinocchio on every one, compact 0.28-0.57x;
+#: a 100-joint chain's unrolled Jacobian is 58 KB of text and builds in 3 s).
+UNROLLED_MAX_SUPPORT = 100
 
 #: The smallest models of the calibration: below them the linear fits are not extrapolated and ``auto``
 #: unrolls every solver (models of that size are where the unrolled shape is strongest, the Gen3's 7
@@ -58,11 +64,14 @@ def structure(model: RobotModel, end_frame: str | None = None) -> Structure:
         depth[j.child] = d
         entries += d if j.dof else 0
         children[j.parent] = children.get(j.parent, 0) + 1
-    end = model.frame(end_frame or default_end_frame(model)).body
+    try:
+        end_depth = depth[model.frame(end_frame or default_end_frame(model)).body]
+    except (KeyError, ValueError):  # an unknown end frame: the solver reports it; count every joint here
+        end_depth = model.dof
     return Structure(
         dof=model.dof,
         max_depth=max(depth.values()),
-        end_depth=depth[end],
+        end_depth=end_depth,
         mass_entries=entries,
         branch_points=sum(1 for c in children.values() if c > 1),
         leaves=sum(1 for b in model.bodies if b.name not in children),
@@ -123,7 +132,8 @@ def unrolled_pays(s: Structure, solver: str, tables: Tables | None = None) -> bo
     """Whether ``auto`` unrolls ``solver``: predicted faster, within the build budget and the size cap
     (``tables``: other (RUN_NS, BUILD_S) tables, e.g. a fit that left a model out)."""
     run = (tables or (RUN_NS, BUILD_S))[0]
-    if s.dof > UNROLLED_MAX_DOF or solver not in run:
+    too_big = s.end_depth > UNROLLED_MAX_SUPPORT if solver == "jacobian" else s.dof > UNROLLED_MAX_DOF
+    if too_big or solver not in run:
         return False
     if s.dof < CALIBRATED_FROM_DOF:
         return True
