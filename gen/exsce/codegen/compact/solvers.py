@@ -30,27 +30,12 @@ def _zero(dst: str, n: int, z: str) -> str:
     return " ".join(f"{dst}[{k}] = {z};" for k in range(n))
 
 
-def _pose_out(out: str, rw: str, pw: str, c: str) -> Lines:
-    """out[12] (rotation column-major, then position) = (rw, pw) · c (c: rotation rows, position)."""
-    lines = []
-    for col in range(3):
-        for row in range(3):
-            lines.append(
-                f"{out}[{3 * col + row}] = {rw}[{3 * row}] * {c}[{col}] + {rw}[{3 * row + 1}] * {c}[{3 + col}]"
-                f" + {rw}[{3 * row + 2}] * {c}[{6 + col}];"
-            )
-    for a in range(3):
-        lines.append(
-            f"{out}[{9 + a}] = {pw}[{a}] + {rw}[{3 * a}] * {c}[9] + {rw}[{3 * a + 1}] * {c}[10] + {rw}[{3 * a + 2}] * {c}[11];"
-        )
-    return lines
-
-
 def _end_table(e: Emitter, end: tuple[int, list[float]], name: str) -> Lines:
     slot, c = end
     return [
         *e._table("end_c", [c], [name], "pose of the end frame in its segment's aligned frame"),
-        f"static const int end_slot = {slot}; /* slot of the end frame's segment (0: the root) */",
+        "/* slot of the end frame's segment (0: the root) */",
+        f"static const int end_slot = {slot};",
     ]
 
 
@@ -110,42 +95,130 @@ def _root_motion(e: Emitter, dst: str, src: str | None) -> Lines:
     return [_zero(dst, 6, e.lit(0.0))]
 
 
-def _bodies_pose(e: Emitter) -> Lines:
-    """body_pose[k] of every body from its segment's world pose (times its constant frame unless every
-    body frame is its segment's frame)."""
-    nb = len(e.t.bodies)
-    if not all(b.identity for b in e.t.bodies):
-        return [
-            "/* every body: its segment's pose times its constant frame */",
-            f"for (k = 0; k < {nb}; k++) {{",
-            *ind(_pose_out("body_pose[k]", "W[body_slot[k]]", "Wp[body_slot[k]]", "body_c[k]")),
+# -- the solvers ----------------------------------------------------------------------------------
+def _compose_cm(out: str, x: str, r: str, p: str) -> Lines:
+    """out[12] = x · (r, p): x and out column-major rotation then position (as body_pose), r row-major."""
+    lines = [
+        f"{out}[{3 * c + a}] = {x}[{a}] * {r}[{c}] + {x}[{3 + a}] * {r}[{3 + c}] + {x}[{6 + a}] * {r}[{6 + c}];"
+        for c in range(3)
+        for a in range(3)
+    ]
+    lines += [
+        f"{out}[{9 + a}] = {x}[{9 + a}] + {x}[{a}] * {p}[0] + {x}[{3 + a}] * {p}[1] + {x}[{6 + a}] * {p}[2];"
+        for a in range(3)
+    ]
+    return lines
+
+
+def _fpk_homes(e: Emitter) -> tuple[list[int], list[int]]:
+    """Where fpk keeps each segment's pose: the entry of body_pose of its first body whose frame is the
+    segment's frame (k >= 0), else row ``-1 - k`` of a scratch array; and the bodies computed afterwards
+    from their segment's pose (the others: welded to the root, or with a frame of their own)."""
+    homes: list[int] = []
+    taken: set[int] = set()
+    scratch = 0
+    for i in range(e.n):
+        k = next((k for k, b in enumerate(e.t.bodies) if b.segment == i and b.identity), None)
+        if k is None:
+            homes.append(-1 - scratch)
+            scratch += 1
+        else:
+            homes.append(k)
+            taken.add(k)
+    return homes, [k for k in range(len(e.t.bodies)) if k not in taken]
+
+
+def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
+    """Each segment's world pose computed straight into body_pose (column-major) where a body's frame is
+    the segment's frame (no copy), else into a scratch row; the other bodies and the end frame from those."""
+    n = e.n
+    homes, rest = _fpk_homes(e)
+    scratch = sum(1 for k in homes if k < 0)
+    tables = e.segment_tables(False) + e.body_tables(any(not e.t.bodies[k].identity for k in rest))
+    tables += _end_table(e, end, end_name)
+    if scratch < n or n == 0:
+        tables += e._int_table(
+            "seg_home",
+            homes,
+            "where each segment's pose is computed: the body whose frame is the segment's (k >= 0), "
+            "else row -1 - k of X",
+        )
+    if rest:
+        tables += e._int_table("body_rest", rest, "the bodies computed from their segment's pose afterwards")
+    one, zero = e.lit(1.0), e.lit(0.0)
+    body = [
+        "int i, k;" if rest else "int i;",
+        *e.trig_lines(),
+        "/* pose of each slot's aligned frame wrt the root (rotation column-major, then position, as body_pose):",
+        " * the root's X0, then each segment's in its body's entry of body_pose or in X */",
+        f"{{T}} X0[12], *pose[{n + 1}];",
+    ]
+    if scratch:
+        body.append(f"{{T}} X[{scratch}][12]; /* the segments without a body in their frame */")
+    if e.floating:
+        body += [
+            "{",
+            *ind(
+                [
+                    "{T} rb[9], pb[3];",
+                    *e.base_pose("rb", "pb"),
+                    *(f"X0[{3 * c + a}] = rb[{3 * a + c}];" for c in range(3) for a in range(3)),
+                    "X0[9] = pb[0]; X0[10] = pb[1]; X0[11] = pb[2];",
+                ]
+            ),
             "}",
         ]
-    copy = [f"body_pose[k][{3 * c + r}] = w[{3 * r + c}];" for c in range(3) for r in range(3)]
-    copy += [f"body_pose[k][{9 + a}] = o[{a}];" for a in range(3)]
-    return [
-        "/* every body: its segment's pose (each body frame is its segment's frame) */",
-        f"for (k = 0; k < {nb}; k++) {{",
-        "    const {T} *restrict w = W[body_slot[k]], *restrict o = Wp[body_slot[k]];",
-        *ind(copy),
+    else:
+        body.append(" ".join(f"X0[{k}] = {one if k in (0, 4, 8) else zero};" for k in range(12)))
+    if scratch == 0:
+        home = "body_pose[seg_home[i]]"
+    elif scratch == n:
+        home = "X[i]"
+    else:
+        home = "seg_home[i] >= 0 ? body_pose[seg_home[i]] : X[-1 - seg_home[i]]"
+    loop = [
+        "{T} r[9], p[3];",
+        *e.local_pose("r", "p", False),
+        "{",
+        *ind([f"{{T}} *restrict o = {home};", "const {T} *restrict x = pose[ps];", *_compose_cm("o", "x", "r", "p")]),
+        "    pose[s] = o;",
         "}",
     ]
-
-
-# -- the solvers ----------------------------------------------------------------------------------
-def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
-    n = e.n
-    tables = e.segment_tables(False) + e.body_tables(not all(b.identity for b in e.t.bodies))
-    tables += _end_table(e, end, end_name)
-    body = [
-        "int i, k;",
-        *e.trig_lines(),
-        f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
-        *e.world_root(),
-        "/* outward: each joint's transform, composed with its parent's world pose */",
-        *_outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False)[0:], *e.world_pose("ps", "s")]),
-        *_bodies_pose(e),
-        *_pose_out("frame_pose", "W[end_slot]", "Wp[end_slot]", "end_c[0]"),
+    body += [
+        "pose[0] = X0;",
+        "/* outward: each joint's transform, composed with its parent's pose */",
+        *_outward(e, loop),
+    ]
+    if rest:
+        body += [
+            "/* the other bodies: their segment's pose times their constant frame */",
+            f"for (k = 0; k < {len(rest)}; k++) {{",
+            *ind(
+                [
+                    "const int b = body_rest[k];",
+                    "const {T} *restrict x = pose[body_slot[b]];",
+                    *(
+                        ["for (i = 0; i < 12; i++) body_pose[b][i] = x[i];"]
+                        if all(e.t.bodies[k].identity for k in rest)
+                        else ["const {T} *restrict c = body_c[b];", *_compose_cm("body_pose[b]", "x", "c", "(c + 9)")]
+                    ),
+                ]
+            ),
+            "}",
+        ]
+    end_identity = end[1] == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    body += [
+        "/* the end frame */",
+        "{",
+        *ind(
+            ["const {T} *restrict x = pose[end_slot];"]
+            + (
+                ["for (i = 0; i < 12; i++) frame_pose[i] = x[i];"]
+                if end_identity
+                else ["const {T} *restrict c = end_c[0];", *_compose_cm("frame_pose", "x", "c", "(c + 9)")]
+            )
+        ),
+        "}",
     ]
     return tables, body
 
