@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from exsce.model import load_default_model
+from exsce.model.index import JointType
 
 from codegen_support import HAND_MODELS, chain_model, check_all, compile_model
 from strategies import floating_models, robot_models
@@ -66,3 +67,29 @@ def test_compact_large_floating_trees_match_pinocchio(model, seed):
     """The floating-base compact solvers (Pinocchio's free-flyer) on trees of 20 to 40 joints."""
     with tempfile.TemporaryDirectory() as d:
         check_all(model, compile_model(model, Path(d), **COMPACT), np.random.default_rng(seed), states=3)
+
+
+def _mostly_mixed(model) -> bool:
+    """Revolute and prismatic joints both, at least one in five prismatic (the compact code then takes the
+    sines and cosines of the revolute coordinates only: ``rev_joint``, ``seg_trig``)."""
+    kinds = [j.type for j in model.movable_joints()]
+    rev, pri = kinds.count(JointType.REVOLUTE), kinds.count(JointType.PRISMATIC)
+    return rev > 0 and pri > 0 and 4 * pri >= rev
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    model=st.one_of(
+        robot_models(min_joints=6, max_joints=30, offsets=True), floating_models(min_joints=6, max_joints=30)
+    ),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_compact_mixed_revolute_prismatic_trees_match_pinocchio(model, seed):
+    """Trees (fixed or floating base) mixing revolute and prismatic joints: the gathered sines and cosines,
+    the kind branches and fpk's poses computed in place in body_pose, every solver against Pinocchio."""
+    assume(_mostly_mixed(model))
+    with tempfile.TemporaryDirectory() as d:
+        cs = compile_model(model, Path(d), **COMPACT)
+        fpk = next(Path(d).rglob("*_fpk.c")).read_text()
+        assert "exsce_sincos_n(" in fpk and "seg_trig[i]" in fpk  # the gathered path is the one tested
+        check_all(model, cs, np.random.default_rng(seed), states=3)

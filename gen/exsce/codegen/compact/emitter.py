@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from exsce.codegen.compact.tables import IDENTITY, Tables
+from exsce.codegen.compact.tables import IDENTITY, PRISMATIC, Tables
 from exsce.codegen.emit import Precision
 
 
@@ -34,6 +34,24 @@ class Emitter:
         self.n = len(tables.segments)
         self.floating = tables.base is not None
         self.mimic = tables.mimic
+
+    @property
+    def revolute(self) -> list[int]:
+        """The revolute segments."""
+        return [k for k, s in enumerate(self.t.segments) if s.kind != PRISMATIC]
+
+    @property
+    def trig_index(self) -> str:
+        """The entry of segment i's sine and cosine in ``sn``, ``cs``."""
+        return "seg_trig[i]" if self.dense_trig else "i"
+
+    @property
+    def dense_trig(self) -> bool:
+        """Sines and cosines of the revolute coordinates only, gathered (``rev_joint``, ``seg_trig``):
+        when at least one joint in five is prismatic (measured: the gather of the revolute coordinates
+        costs about an eighth of a sine-cosine pair)."""
+        nr = len(self.revolute)
+        return not self.mimic and 4 * (self.n - nr) >= nr and nr < self.n
 
     # -- coordinates of segment i ---------------------------------------------------------------
     def qexpr(self) -> str:
@@ -171,6 +189,14 @@ class Emitter:
             out += self._vector("seg_o", [s.o for s in segs], "mimic offset of each joint")
         if self.t.has_prismatic:
             out += self._int_table("seg_kind", [s.kind for s in segs], "0 revolute, 1 prismatic (about/along +z)")
+        if self.dense_trig:
+            rev = self.revolute
+            out += self._int_table("rev_joint", rev, "the revolute joints, in the order of sn, cs")
+            out += self._int_table(
+                "seg_trig",
+                [rev.index(k) if k in rev else len(rev) for k in range(len(segs))],
+                f"entry of each joint's sine and cosine in sn, cs ({len(rev)}: a prismatic joint, sin 0 and cos 1)",
+            )
         out += self._table(
             "seg_x0",
             [[*s.x0[0], *s.x0[1]] for s in segs],
@@ -210,6 +236,18 @@ class Emitter:
             return [f"const {T} sn[1] = {{0}}, cs[1] = {{1}}; /* no joint */", "(void)sn; (void)cs;"]
         out = [f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the joint coordinates, all at once */"]
         angles = "(q + 7)" if self.floating else "q"
+        if self.dense_trig:
+            nr = len(self.revolute)
+            if nr == 0:
+                return [f"const {T} sn[1] = {{0}}, cs[1] = {{1}}; /* no revolute joint */", "(void)sn; (void)cs;"]
+            out = [
+                f"{T} sn[{nr + 1}], cs[{nr + 1}], ang[{nr}]; /* sines and cosines of the revolute joints' coordinates"
+                f" (joint i's: entry seg_trig[i]; {nr}: none) */",
+                f"for (i = 0; i < {nr}; i++) ang[i] = q[rev_joint[i]{' + 7' if self.floating else ''}];",
+                f"sn[{nr}] = {self.lit(0.0)}; cs[{nr}] = {self.lit(1.0)};",
+            ]
+            angles = "ang"
+            n = nr
         if self.mimic:
             out.append(f"{T} ang[{n}];")
             out.append(f"for (i = 0; i < {n}; i++) ang[i] = {self.qexpr()};")
@@ -226,7 +264,7 @@ class Emitter:
         are set for those ``i``): a Jacobian of a tree needs the end frame's ancestors only."""
         T, n = self.T, self.n
         out = [
-            f"{T} sn[{n}], cs[{n}]; /* sines and cosines of the chain's joint coordinates */",
+            f"{T} sn[{n + 1}], cs[{n + 1}]; /* sines and cosines of the chain's joint coordinates */",
             f"{T} ang[{length}], sk[{length}], ck[{length}];",
             f"for (k = 0; k < {length}; k++) {{ i = chain[k]; ang[k] = {self.qexpr()}; }}",
         ]
@@ -235,7 +273,8 @@ class Emitter:
         else:
             sin, cos = self.real.fn("sin"), self.real.fn("cos")
             out.append(f"for (k = 0; k < {length}; k++) {{ sk[k] = {sin}(ang[k]); ck[k] = {cos}(ang[k]); }}")
-        out.append(f"for (k = 0; k < {length}; k++) {{ sn[chain[k]] = sk[k]; cs[chain[k]] = ck[k]; }}")
+        at = "seg_trig[chain[k]]" if self.dense_trig else "chain[k]"  # local_pose reads sn[trig_index]
+        out.append(f"for (k = 0; k < {length}; k++) {{ sn[{at}] = sk[k]; cs[{at}] = ck[k]; }}")
         return out
 
     def local_pose(self, r: str, p: str, decl: bool) -> list[str]:
@@ -245,7 +284,7 @@ class Emitter:
         if decl:
             out.append(f"{T} {r}[9], {p}[3];")
         rev = [
-            "const " + T + " sq = sn[i], cq = cs[i];",
+            f"const {T} sq = sn[{self.trig_index}], cq = cs[{self.trig_index}];",
             *(
                 f"{r}[{3 * a}] = cq * x0[{3 * a}] + sq * x0[{3 * a + 1}]; "
                 f"{r}[{3 * a + 1}] = cq * x0[{3 * a + 1}] - sq * x0[{3 * a}]; {r}[{3 * a + 2}] = x0[{3 * a + 2}];"
