@@ -287,6 +287,24 @@ def _wrench(e: Emitter, inertia: str, slot: str, velocity: bool) -> Lines:
     return ["{", *ind(lines), "}"]
 
 
+def _gravity_acc(e: Emitter) -> Lines:
+    """G[s] = Rᵀ G[ps]: the acceleration -g in segment s's frame (qd = qdd = 0: no angular part, so the
+    parent's origin offset does not enter)."""
+    return [f"G[s][{k}] = r[{k}] * G[ps][0] + r[{3 + k}] * G[ps][1] + r[{6 + k}] * G[ps][2];" for k in range(3)]
+
+
+def _gravity_wrench(inertia: str, slot: str) -> Lines:
+    """F[slot] = I [0; a] = [h x a; m a] for the 10-number inertia ``inertia`` and a = G[slot]."""
+    lines = [
+        f"const {{T}} *restrict in = {inertia}, *restrict a = G[{slot}];",
+        f"F[{slot}][0] = in[2] * a[2] - in[3] * a[1];",
+        f"F[{slot}][1] = in[3] * a[0] - in[1] * a[2];",
+        f"F[{slot}][2] = in[1] * a[1] - in[2] * a[0];",
+        f"F[{slot}][3] = in[0] * a[0]; F[{slot}][4] = in[0] * a[1]; F[{slot}][5] = in[0] * a[2];",
+    ]
+    return ["{", *ind(lines), "}"]
+
+
 def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
     """RNE (``kind`` "rne", "rne_fext" or "gravity"), aligned local frames."""
     n, z = e.n, e.lit(0.0)
@@ -297,8 +315,8 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
         "{T} *restrict r = R[i], *restrict p = P[i];",
         *e.local_pose("r", "p", False),
         *(["{", *ind(_velocity(e)), "}"] if velocity else []),
-        *_acceleration(e, velocity, velocity),
-        *_wrench(e, "seg_inertia[i]", "s", velocity),
+        *(_acceleration(e, velocity, velocity) if velocity else _gravity_acc(e)),
+        *(_wrench(e, "seg_inertia[i]", "s", velocity) if velocity else _gravity_wrench("seg_inertia[i]", "s")),
     ]
     arrays = (
         f"{{T}} R[{max(1, n)}][9], P[{max(1, n)}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
@@ -306,7 +324,8 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
     state = (
         f"{{T}} V[{n + 1}][6], A[{n + 1}][6], F[{n + 1}][6]; /* twist, acceleration (with -g), wrench; aligned frames */"
         if velocity
-        else f"{{T}} A[{n + 1}][6], F[{n + 1}][6]; /* acceleration (-g), wrench; aligned frames */"
+        else f"{{T}} G[{n + 1}][3], F[{n + 1}][6]; /* acceleration -g (no angular part when qd = qdd = 0),"
+        " wrench; aligned frames */"
     )
     body = [
         "int i;" if kind != "rne_fext" else "int i, k;",
@@ -324,20 +343,24 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
                     *e.base_pose("rb", "pb"),
                     "(void)pb;",
                     *(_base_twist(e, "V[0]", "qd") if velocity else []),
-                    *(_base_twist(e, "A[0]", "qdd") if velocity else [_zero("A[0]", 6, z)]),
+                    *(_base_twist(e, "A[0]", "qdd") if velocity else []),
                     *(
                         f"A[0][{3 + k}] += rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};"
+                        if velocity
+                        else f"G[0][{k}] = rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};"
                         for k in range(3)
                     ),
                 ]
             ),
             "}",
-            *_wrench(e, "base_inertia[0]", "0", velocity),
+            *(_wrench(e, "base_inertia[0]", "0", velocity) if velocity else _gravity_wrench("base_inertia[0]", "0")),
         ]
     else:
         body += [
             *([_zero("V[0]", 6, z)] if velocity else []),
-            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};"
+            if velocity
+            else f"G[0][0] = {g[0]}; G[0][1] = {g[1]}; G[0][2] = {g[2]};",
             _zero("F[0]", 6, z) + " /* the root: a sink */",
         ]
     body += [
@@ -350,6 +373,12 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
             f"for (k = 0; k < {len(e.t.bodies)}; k++) {{",
             *ind(
                 [
+                    "const {T} *restrict x = f_ext[k];",
+                    "{T} *restrict y = F[body_slot[k]];",
+                    "for (i = 0; i < 6; i++) y[i] -= x[i]; /* every body frame is its segment's frame */",
+                ]
+                if all(b.identity for b in e.t.bodies)
+                else [
                     "const {T} *restrict c = body_c[k], *restrict x = f_ext[k];",
                     "{T} *restrict y = F[body_slot[k]];",
                     *[line.replace("+=", "-=") for line in e.add_to_proximal("c", "(c + 9)", "x", "y")],
