@@ -30,27 +30,12 @@ def _zero(dst: str, n: int, z: str) -> str:
     return " ".join(f"{dst}[{k}] = {z};" for k in range(n))
 
 
-def _pose_out(out: str, rw: str, pw: str, c: str) -> Lines:
-    """out[12] (rotation column-major, then position) = (rw, pw) · c (c: rotation rows, position)."""
-    lines = []
-    for col in range(3):
-        for row in range(3):
-            lines.append(
-                f"{out}[{3 * col + row}] = {rw}[{3 * row}] * {c}[{col}] + {rw}[{3 * row + 1}] * {c}[{3 + col}]"
-                f" + {rw}[{3 * row + 2}] * {c}[{6 + col}];"
-            )
-    for a in range(3):
-        lines.append(
-            f"{out}[{9 + a}] = {pw}[{a}] + {rw}[{3 * a}] * {c}[9] + {rw}[{3 * a + 1}] * {c}[10] + {rw}[{3 * a + 2}] * {c}[11];"
-        )
-    return lines
-
-
 def _end_table(e: Emitter, end: tuple[int, list[float]], name: str) -> Lines:
     slot, c = end
     return [
         *e._table("end_c", [c], [name], "pose of the end frame in its segment's aligned frame"),
-        f"static const int end_slot = {slot}; /* slot of the end frame's segment (0: the root) */",
+        "/* slot of the end frame's segment (0: the root) */",
+        f"static const int end_slot = {slot};",
     ]
 
 
@@ -110,42 +95,130 @@ def _root_motion(e: Emitter, dst: str, src: str | None) -> Lines:
     return [_zero(dst, 6, e.lit(0.0))]
 
 
-def _bodies_pose(e: Emitter) -> Lines:
-    """body_pose[k] of every body from its segment's world pose (times its constant frame unless every
-    body frame is its segment's frame)."""
-    nb = len(e.t.bodies)
-    if not all(b.identity for b in e.t.bodies):
-        return [
-            "/* every body: its segment's pose times its constant frame */",
-            f"for (k = 0; k < {nb}; k++) {{",
-            *ind(_pose_out("body_pose[k]", "W[body_slot[k]]", "Wp[body_slot[k]]", "body_c[k]")),
+# -- the solvers ----------------------------------------------------------------------------------
+def _compose_cm(out: str, x: str, r: str, p: str) -> Lines:
+    """out[12] = x · (r, p): x and out column-major rotation then position (as body_pose), r row-major."""
+    lines = [
+        f"{out}[{3 * c + a}] = {x}[{a}] * {r}[{c}] + {x}[{3 + a}] * {r}[{3 + c}] + {x}[{6 + a}] * {r}[{6 + c}];"
+        for c in range(3)
+        for a in range(3)
+    ]
+    lines += [
+        f"{out}[{9 + a}] = {x}[{9 + a}] + {x}[{a}] * {p}[0] + {x}[{3 + a}] * {p}[1] + {x}[{6 + a}] * {p}[2];"
+        for a in range(3)
+    ]
+    return lines
+
+
+def _fpk_homes(e: Emitter) -> tuple[list[int], list[int]]:
+    """Where fpk keeps each segment's pose: the entry of body_pose of its first body whose frame is the
+    segment's frame (k >= 0), else row ``-1 - k`` of a scratch array; and the bodies computed afterwards
+    from their segment's pose (the others: welded to the root, or with a frame of their own)."""
+    homes: list[int] = []
+    taken: set[int] = set()
+    scratch = 0
+    for i in range(e.n):
+        k = next((k for k, b in enumerate(e.t.bodies) if b.segment == i and b.identity), None)
+        if k is None:
+            homes.append(-1 - scratch)
+            scratch += 1
+        else:
+            homes.append(k)
+            taken.add(k)
+    return homes, [k for k in range(len(e.t.bodies)) if k not in taken]
+
+
+def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
+    """Each segment's world pose computed straight into body_pose (column-major) where a body's frame is
+    the segment's frame (no copy), else into a scratch row; the other bodies and the end frame from those."""
+    n = e.n
+    homes, rest = _fpk_homes(e)
+    scratch = sum(1 for k in homes if k < 0)
+    tables = e.segment_tables(False) + e.body_tables(any(not e.t.bodies[k].identity for k in rest))
+    tables += _end_table(e, end, end_name)
+    if scratch < n or n == 0:
+        tables += e._int_table(
+            "seg_home",
+            homes,
+            "where each segment's pose is computed: the body whose frame is the segment's (k >= 0), "
+            "else row -1 - k of X",
+        )
+    if rest:
+        tables += e._int_table("body_rest", rest, "the bodies computed from their segment's pose afterwards")
+    one, zero = e.lit(1.0), e.lit(0.0)
+    body = [
+        "int i, k;" if rest else "int i;",
+        *e.trig_lines(),
+        "/* pose of each slot's aligned frame wrt the root (rotation column-major, then position, as body_pose):",
+        " * the root's X0, then each segment's in its body's entry of body_pose or in X */",
+        f"{{T}} X0[12], *pose[{n + 1}];",
+    ]
+    if scratch:
+        body.append(f"{{T}} X[{scratch}][12]; /* the segments without a body in their frame */")
+    if e.floating:
+        body += [
+            "{",
+            *ind(
+                [
+                    "{T} rb[9], pb[3];",
+                    *e.base_pose("rb", "pb"),
+                    *(f"X0[{3 * c + a}] = rb[{3 * a + c}];" for c in range(3) for a in range(3)),
+                    "X0[9] = pb[0]; X0[10] = pb[1]; X0[11] = pb[2];",
+                ]
+            ),
             "}",
         ]
-    copy = [f"body_pose[k][{3 * c + r}] = w[{3 * r + c}];" for c in range(3) for r in range(3)]
-    copy += [f"body_pose[k][{9 + a}] = o[{a}];" for a in range(3)]
-    return [
-        "/* every body: its segment's pose (each body frame is its segment's frame) */",
-        f"for (k = 0; k < {nb}; k++) {{",
-        "    const {T} *restrict w = W[body_slot[k]], *restrict o = Wp[body_slot[k]];",
-        *ind(copy),
+    else:
+        body.append(" ".join(f"X0[{k}] = {one if k in (0, 4, 8) else zero};" for k in range(12)))
+    if scratch == 0:
+        home = "body_pose[seg_home[i]]"
+    elif scratch == n:
+        home = "X[i]"
+    else:
+        home = "seg_home[i] >= 0 ? body_pose[seg_home[i]] : X[-1 - seg_home[i]]"
+    loop = [
+        "{T} r[9], p[3];",
+        *e.local_pose("r", "p", False),
+        "{",
+        *ind([f"{{T}} *restrict o = {home};", "const {T} *restrict x = pose[ps];", *_compose_cm("o", "x", "r", "p")]),
+        "    pose[s] = o;",
         "}",
     ]
-
-
-# -- the solvers ----------------------------------------------------------------------------------
-def fpk(e: Emitter, end: tuple[int, list[float]], end_name: str) -> tuple[Lines, Lines]:
-    n = e.n
-    tables = e.segment_tables(False) + e.body_tables(not all(b.identity for b in e.t.bodies))
-    tables += _end_table(e, end, end_name)
-    body = [
-        "int i, k;",
-        *e.trig_lines(),
-        f"{{T}} W[{n + 1}][9], Wp[{n + 1}][3]; /* pose of each segment's aligned frame wrt the root */",
-        *e.world_root(),
-        "/* outward: each joint's transform, composed with its parent's world pose */",
-        *_outward(e, ["{T} r[9], p[3];", *e.local_pose("r", "p", False)[0:], *e.world_pose("ps", "s")]),
-        *_bodies_pose(e),
-        *_pose_out("frame_pose", "W[end_slot]", "Wp[end_slot]", "end_c[0]"),
+    body += [
+        "pose[0] = X0;",
+        "/* outward: each joint's transform, composed with its parent's pose */",
+        *_outward(e, loop),
+    ]
+    if rest:
+        body += [
+            "/* the other bodies: their segment's pose times their constant frame */",
+            f"for (k = 0; k < {len(rest)}; k++) {{",
+            *ind(
+                [
+                    "const int b = body_rest[k];",
+                    "const {T} *restrict x = pose[body_slot[b]];",
+                    *(
+                        ["for (i = 0; i < 12; i++) body_pose[b][i] = x[i];"]
+                        if all(e.t.bodies[k].identity for k in rest)
+                        else ["const {T} *restrict c = body_c[b];", *_compose_cm("body_pose[b]", "x", "c", "(c + 9)")]
+                    ),
+                ]
+            ),
+            "}",
+        ]
+    end_identity = end[1] == [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0]
+    body += [
+        "/* the end frame */",
+        "{",
+        *ind(
+            ["const {T} *restrict x = pose[end_slot];"]
+            + (
+                ["for (i = 0; i < 12; i++) frame_pose[i] = x[i];"]
+                if end_identity
+                else ["const {T} *restrict c = end_c[0];", *_compose_cm("frame_pose", "x", "c", "(c + 9)")]
+            )
+        ),
+        "}",
     ]
     return tables, body
 
@@ -214,6 +287,24 @@ def _wrench(e: Emitter, inertia: str, slot: str, velocity: bool) -> Lines:
     return ["{", *ind(lines), "}"]
 
 
+def _gravity_acc(e: Emitter) -> Lines:
+    """G[s] = Rᵀ G[ps]: the acceleration -g in segment s's frame (qd = qdd = 0: no angular part, so the
+    parent's origin offset does not enter)."""
+    return [f"G[s][{k}] = r[{k}] * G[ps][0] + r[{3 + k}] * G[ps][1] + r[{6 + k}] * G[ps][2];" for k in range(3)]
+
+
+def _gravity_wrench(inertia: str, slot: str) -> Lines:
+    """F[slot] = I [0; a] = [h x a; m a] for the 10-number inertia ``inertia`` and a = G[slot]."""
+    lines = [
+        f"const {{T}} *restrict in = {inertia}, *restrict a = G[{slot}];",
+        f"F[{slot}][0] = in[2] * a[2] - in[3] * a[1];",
+        f"F[{slot}][1] = in[3] * a[0] - in[1] * a[2];",
+        f"F[{slot}][2] = in[1] * a[1] - in[2] * a[0];",
+        f"F[{slot}][3] = in[0] * a[0]; F[{slot}][4] = in[0] * a[1]; F[{slot}][5] = in[0] * a[2];",
+    ]
+    return ["{", *ind(lines), "}"]
+
+
 def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
     """RNE (``kind`` "rne", "rne_fext" or "gravity"), aligned local frames."""
     n, z = e.n, e.lit(0.0)
@@ -224,8 +315,8 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
         "{T} *restrict r = R[i], *restrict p = P[i];",
         *e.local_pose("r", "p", False),
         *(["{", *ind(_velocity(e)), "}"] if velocity else []),
-        *_acceleration(e, velocity, velocity),
-        *_wrench(e, "seg_inertia[i]", "s", velocity),
+        *(_acceleration(e, velocity, velocity) if velocity else _gravity_acc(e)),
+        *(_wrench(e, "seg_inertia[i]", "s", velocity) if velocity else _gravity_wrench("seg_inertia[i]", "s")),
     ]
     arrays = (
         f"{{T}} R[{max(1, n)}][9], P[{max(1, n)}][3]; /* each joint's transform: its aligned frame wrt its parent's */"
@@ -233,7 +324,8 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
     state = (
         f"{{T}} V[{n + 1}][6], A[{n + 1}][6], F[{n + 1}][6]; /* twist, acceleration (with -g), wrench; aligned frames */"
         if velocity
-        else f"{{T}} A[{n + 1}][6], F[{n + 1}][6]; /* acceleration (-g), wrench; aligned frames */"
+        else f"{{T}} G[{n + 1}][3], F[{n + 1}][6]; /* acceleration -g (no angular part when qd = qdd = 0),"
+        " wrench; aligned frames */"
     )
     body = [
         "int i;" if kind != "rne_fext" else "int i, k;",
@@ -251,20 +343,24 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
                     *e.base_pose("rb", "pb"),
                     "(void)pb;",
                     *(_base_twist(e, "V[0]", "qd") if velocity else []),
-                    *(_base_twist(e, "A[0]", "qdd") if velocity else [_zero("A[0]", 6, z)]),
+                    *(_base_twist(e, "A[0]", "qdd") if velocity else []),
                     *(
                         f"A[0][{3 + k}] += rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};"
+                        if velocity
+                        else f"G[0][{k}] = rb[{k}] * {g[0]} + rb[{3 + k}] * {g[1]} + rb[{6 + k}] * {g[2]};"
                         for k in range(3)
                     ),
                 ]
             ),
             "}",
-            *_wrench(e, "base_inertia[0]", "0", velocity),
+            *(_wrench(e, "base_inertia[0]", "0", velocity) if velocity else _gravity_wrench("base_inertia[0]", "0")),
         ]
     else:
         body += [
             *([_zero("V[0]", 6, z)] if velocity else []),
-            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};",
+            f"A[0][0] = {z}; A[0][1] = {z}; A[0][2] = {z}; A[0][3] = {g[0]}; A[0][4] = {g[1]}; A[0][5] = {g[2]};"
+            if velocity
+            else f"G[0][0] = {g[0]}; G[0][1] = {g[1]}; G[0][2] = {g[2]};",
             _zero("F[0]", 6, z) + " /* the root: a sink */",
         ]
     body += [
@@ -277,6 +373,12 @@ def rne(e: Emitter, kind: str, name: str = "") -> tuple[Lines, Lines]:
             f"for (k = 0; k < {len(e.t.bodies)}; k++) {{",
             *ind(
                 [
+                    "const {T} *restrict x = f_ext[k];",
+                    "{T} *restrict y = F[body_slot[k]];",
+                    "for (i = 0; i < 6; i++) y[i] -= x[i]; /* every body frame is its segment's frame */",
+                ]
+                if all(b.identity for b in e.t.bodies)
+                else [
                     "const {T} *restrict c = body_c[k], *restrict x = f_ext[k];",
                     "{T} *restrict y = F[body_slot[k]];",
                     *[line.replace("+=", "-=") for line in e.add_to_proximal("c", "(c + 9)", "x", "y")],
