@@ -162,6 +162,7 @@ class Body:
     statements: int
     sincos: int
     batched_trig: bool = False
+    memset: bool = False  # the body calls memset (string.h)
 
 
 _PREC = {ADD: 1, SUB: 1, MUL: 2, DIV: 2, NEG: 3}
@@ -300,6 +301,11 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
         if (p.name, index) not in written
     ]
     assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in program.outputs]
+    cleared = _cleared_ports(ports, zeros)
+    for p in ports:
+        if p.name in cleared:
+            lines.append(f"memset({p.name}, 0, sizeof({real}[{']['.join(str(d) for d in p.shape)}]));")
+    zeros = [z for z in zeros if z[0] not in cleared]
     for port, index, value in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
         if value is None:
             e = precision.literal(0.0)
@@ -308,4 +314,18 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
         else:
             e, _ = ref(value)
         lines.append(f"{port}{''.join(f'[{i}]' for i in index)} = {e};")
-    return Body(lines, statements, sincos, batched)
+    return Body(lines, statements, sincos, batched, bool(cleared))
+
+
+#: an output port of the mass matrix (quantity "joint-space-inertia") with at least this many structural
+#: zeros is cleared by one memset before its non-zero entries are written, instead of one statement per
+#: zero (measured in docs/code-shapes.md: a 100-joint star's unrolled CRBA 3.9 -> 1.7 us)
+MEMSET_ZEROS = 400
+
+
+def _cleared_ports(ports: list[Port], zeros: list[tuple[str, tuple[int, ...], int | None]]) -> set[str]:
+    """The output ports cleared by memset: mass matrices with at least :data:`MEMSET_ZEROS` structural zeros."""
+    count: dict[str, int] = {}
+    for name, _, _ in zeros:
+        count[name] = count.get(name, 0) + 1
+    return {p.name for p in ports if p.quantity == "joint-space-inertia" and count.get(p.name, 0) >= MEMSET_ZEROS}

@@ -118,6 +118,7 @@ def generate_function(
         signature=sig,
         inputs=[p.name for p in algorithm.ports if p.direction == "in" and not p.group] + groups(algorithm),
         sincos=body.batched_trig,
+        memset=body.memset,
         definitions=struct_defaults(algorithm, real),
         precision=real.name,
         body=body.lines,
