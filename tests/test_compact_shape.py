@@ -15,7 +15,15 @@ from pycparser import c_parser
 from exsce.cli import main
 from exsce.codegen import generate_sources
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shapes import UNROLLED_UP_TO, choose_shape, parse_shape
+from exsce.codegen.shapes import (
+    CRBA_ALWAYS_UNROLLED,
+    CRBA_MAX_ENTRIES,
+    CRBA_MEAN_DEPTH,
+    UNROLLED_UP_TO,
+    choose_shape,
+    crba_unrolled,
+    parse_shape,
+)
 from exsce.errors import UsageError
 from exsce.model import load_default_model
 from exsce.model.index import Mimic
@@ -46,7 +54,8 @@ def test_auto_picks_per_solver_and_size():
 
 def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
     """A 30-joint tree of three 10-joint branches has 3 * 55 = 165 structurally non-zero entries in M's
-    lower triangle (a 30-joint chain: 465): its CRBA stays unrolled, the chain's and the 25-joint chain's not."""
+    lower triangle (mean depth 5.5; a 30-joint chain: 465): its CRBA stays unrolled, the chain's and a
+    17-joint chain's (153 entries, mean depth 9) not."""
     branches = [{"axis": (0, 0, 1), **({"parent": 0} if k % 10 == 0 else {})} for k in range(30)]
     tree = chain_model(branches)
     assert tree.dof == 30 and choose_shape(tree, "crba") == "unrolled"
@@ -54,6 +63,22 @@ def test_auto_crba_counts_the_mass_matrix_entries_not_the_joints():
     assert choose_shape(_chain(30), "crba") == "compact"
     assert choose_shape(_chain(UNROLLED_UP_TO["crba"]), "crba") == "unrolled"
     assert choose_shape(_chain(UNROLLED_UP_TO["crba"] + 1), "crba") == "compact"
+
+
+@pytest.mark.parametrize(
+    ("entries", "dof", "unrolled"),
+    [
+        (CRBA_ALWAYS_UNROLLED, 10, True),  # small: always unrolled, even a chain (mean depth 15)
+        (CRBA_ALWAYS_UNROLLED + 1, 27, False),  # 151 > 5.5 * 27
+        (165, 30, True),  # mean depth 5.5: just inside
+        (166, 30, False),
+        (CRBA_MAX_ENTRIES, 100, True),
+        (CRBA_MAX_ENTRIES + 1, 100, False),  # mean depth 4.8, but too much code
+    ],
+)
+def test_auto_crba_bounds(entries, dof, unrolled):
+    assert crba_unrolled(entries, dof) is unrolled
+    assert CRBA_MEAN_DEPTH == 5.5
 
 
 def test_auto_jacobian_and_gravity_unrolled_up_to_45_joints():

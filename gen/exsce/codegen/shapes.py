@@ -6,8 +6,8 @@
   the number of joints, builds in about a second whatever the model.
 
 ``choose_shape(model, solver, "auto")`` picks, per solver, the unrolled shape up to the number of
-degrees of freedom in :data:`UNROLLED_UP_TO` (the CRBA: up to a number of structurally non-zero entries of
-M, :func:`mass_matrix_entries`) and the compact shape above it (floating bases and mimic joints: always
+degrees of freedom in :data:`UNROLLED_UP_TO` (the CRBA: by the structurally non-zero entries of M and
+their mean depth, :func:`crba_unrolled`) and the compact shape above it (floating bases and mimic joints: always
 compact). The thresholds come from the measurements in ``docs/code-shapes.md`` and
 ``benchmarks/worst_bench.py``.
 """
@@ -32,7 +32,7 @@ UNROLLED_UP_TO: dict[str, int] = {
     "rne_fext": 30,
     "gravity": 45,
     "aba": 24,
-    "crba": 24,  # a chain's; the CRBA counts the entries of M (CRBA_UNROLLED_ENTRIES)
+    "crba": 16,  # a chain's; the CRBA goes by the entries of M and their mean depth (crba_unrolled)
     "jacobian": 45,
 }
 
@@ -82,16 +82,26 @@ def choose_shape(model: RobotModel, solver: str, requested: str | Mapping[str, s
     if special:
         return "compact"
     if solver == "crba":
-        # the unrolled CRBA has one block per non-zero entry of M (a joint and each of its
-        # ancestors): a branched tree of 30 joints has fewer of them than a 24-joint chain
-        return "unrolled" if mass_matrix_entries(model) <= CRBA_UNROLLED_ENTRIES else "compact"
+        return "unrolled" if crba_unrolled(mass_matrix_entries(model), model.dof) else "compact"
     return "unrolled" if model.dof <= UNROLLED_UP_TO.get(solver, 30) else "compact"
 
 
-#: "auto" for crba: unrolled up to as many structurally non-zero lower-triangle entries of M as a
-#: chain of UNROLLED_UP_TO["crba"] joints has (tree30 of benchmarks/scale_bench.py: compact CRBA
-#: 0.66x Pinocchio, unrolled 0.31x).
-CRBA_UNROLLED_ENTRIES = UNROLLED_UP_TO["crba"] * (UNROLLED_UP_TO["crba"] + 1) // 2
+#: "auto" for crba, in structurally non-zero entries ``E`` of M's lower triangle (each joint with itself and
+#: its ancestors): the unrolled CRBA carries each joint's F = IC S up to the root, one wrench transform per
+#: entry, the compact one computes each entry as one 6-vector dot product, so the choice goes by the mean
+#: depth E / dof. Unrolled when E <= CRBA_ALWAYS_UNROLLED (small models, where folding the model's
+#: constants wins even on a chain: 16 joints 0.30x Pinocchio vs compact 0.37x), or when
+#: E <= CRBA_MEAN_DEPTH * dof and E <= CRBA_MAX_ENTRIES (the code size: 469 entries, a 100-joint bushy tree,
+#: are 145 KB of text built in 7 s of CPU at -O3). Measured in docs/code-shapes.md (2026-12-25).
+CRBA_ALWAYS_UNROLLED = 150
+CRBA_MEAN_DEPTH = 5.5
+CRBA_MAX_ENTRIES = 480
+
+
+def crba_unrolled(entries: int, dof: int) -> bool:
+    """Whether "auto" gives the CRBA of a model with ``entries`` structurally non-zero entries in the lower
+    triangle of M and ``dof`` degrees of freedom the unrolled shape."""
+    return entries <= CRBA_ALWAYS_UNROLLED or (entries <= CRBA_MEAN_DEPTH * dof and entries <= CRBA_MAX_ENTRIES)
 
 
 def mass_matrix_entries(model: RobotModel) -> int:
