@@ -6,17 +6,29 @@ offsets, on a small tree and on a floating base."""
 from __future__ import annotations
 
 import ctypes
+import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from exsce.codegen import generate_sources
 from exsce.codegen.emit import MEMSET_ZEROS, _cleared_ports
 from exsce.ir import Port
 from exsce.model.floating import with_floating_base
 from exsce.model.tree import assemble_tree
 
-from codegen_support import HAND_MODELS, assert_close, chain_model, compile_model, pin_oracle, random_state
+from codegen_support import (
+    CFLAGS,
+    HAND_MODELS,
+    assert_close,
+    chain_model,
+    compile_model,
+    compilers,
+    pin_oracle,
+    random_state,
+    write_generated,
+)
 
 _QUARTER = (np.eye(3), np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]]), np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]]))
 
@@ -114,3 +126,17 @@ def test_memset_threshold_just_inside_and_outside():
     zeros = [("M", (0, k), None) for k in range(MEMSET_ZEROS)] + [("J", (0, k), None) for k in range(600)]
     assert _cleared_ports([m, j], zeros) == {"M"}  # never the Jacobian, whatever its zeros
     assert _cleared_ports([m, j], zeros[1:]) == set()
+
+
+@pytest.mark.parametrize("compiler", compilers())
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_memset_path_compiles_warning_free(compiler, precision, tmp_path):
+    """The unrolled CRBA with its memset, in double and float, with -Werror -pedantic and the stricter
+    warnings of the compact tests (C99: string.h is included)."""
+    gen = generate_sources(_bushy(26, 3), ["crba"], shape="unrolled", precision=precision)
+    (src,) = write_generated(gen, tmp_path)
+    assert f"memset(M, 0, sizeof({precision}[26][26]));" in src.read_text()
+    flags = [*CFLAGS, "-O0", "-Wdouble-promotion", "-Wshadow", "-I", str(tmp_path / "include")]
+    cmd = [compiler, *flags, "-c", str(src), "-o", str(tmp_path / "crba.o")]
+    r = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
