@@ -302,9 +302,10 @@ def emit_body(program: Program, ports: list[Port], trig: str = "batch", precisio
     ]
     assigned: list[tuple[str, tuple[int, ...], int | None]] = [(p, tuple(i), h) for p, i, h in program.outputs]
     cleared = _cleared_ports(ports, zeros)
-    for p in ports:
-        if p.name in cleared:
-            lines.append(f"memset({p.name}, 0, sizeof({real}[{']['.join(str(d) for d in p.shape)}]));")
+    for port_ in ports:
+        if port_.name in cleared:
+            dims = "][".join(str(d) for d in port_.shape)
+            lines.append(f"memset({port_.name}, 0, sizeof({real}[{dims}]));")
     zeros = [z for z in zeros if z[0] not in cleared]
     for port, index, value in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
         if value is None:
