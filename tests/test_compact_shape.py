@@ -18,7 +18,15 @@ from pycparser import c_parser
 from exsce.cli import main
 from exsce.codegen import generate_sources, model_prefix, shape_cost
 from exsce.codegen.compact.tables import principal_form
-from exsce.codegen.shape_cost import UNROLLED_MAX_DOF, UNROLLED_MAX_SUPPORT, structure
+from exsce.codegen.shape_cost import (
+    CRBA_ALWAYS_UNROLLED,
+    CRBA_MAX_ENTRIES,
+    CRBA_MEAN_DEPTH,
+    UNROLLED_MAX_DOF,
+    UNROLLED_MAX_SUPPORT,
+    crba_unrolled,
+    structure,
+)
 from exsce.codegen.shapes import choose_shape, parse_shape
 from exsce.errors import UsageError
 from exsce.model import load_default_model
@@ -63,12 +71,14 @@ def test_auto_picks_per_solver_and_size():
 
 def test_auto_crba_goes_by_the_mass_matrix_entries_not_the_joints():
     """A 30-joint tree of three 10-joint branches has 3 * 55 = 165 structurally non-zero entries in M's
-    lower triangle, a 30-joint chain 465: the tree's CRBA is unrolled, the chain's compact."""
+    lower triangle (mean depth 5.5; a 30-joint chain: 465): its CRBA stays unrolled, the chain's and a
+    17-joint chain's (153 entries, mean depth 9) not."""
     branches = [{"axis": (0, 0, 1), **({"parent": 0} if k % 10 == 0 else {})} for k in range(30)]
     tree = chain_model(branches)
     assert tree.dof == 30 and structure(tree).mass_entries == 165 and structure(_chain(30)).mass_entries == 465
     assert choose_shape(tree, "crba") == "unrolled"
     assert choose_shape(_chain(30), "crba") == "compact"
+    assert choose_shape(_chain(16), "crba") == "unrolled" and choose_shape(_chain(17), "crba") == "compact"
 
 
 def test_auto_jacobian_goes_by_the_joints_that_move_its_end_frame():
@@ -112,6 +122,22 @@ def test_the_cost_model_is_the_fit_of_the_committed_calibration():
     assert fit.main(["--check"]) == 0
     scores = fit.evaluate(json.loads(fit.DATA.read_text())["rows"], dict.fromkeys(SOLVERS, 30))
     assert max(v["worst_slowdown"] for v in scores.values()) < 1.8, scores
+
+
+@pytest.mark.parametrize(
+    ("entries", "dof", "unrolled"),
+    [
+        (CRBA_ALWAYS_UNROLLED, 10, True),  # small: always unrolled, even a chain (mean depth 15)
+        (CRBA_ALWAYS_UNROLLED + 1, 27, False),  # 151 > 5.5 * 27
+        (165, 30, True),  # mean depth 5.5: just inside
+        (166, 30, False),
+        (CRBA_MAX_ENTRIES, 100, True),
+        (CRBA_MAX_ENTRIES + 1, 100, False),  # mean depth 4.8, but too much code
+    ],
+)
+def test_auto_crba_bounds(entries, dof, unrolled):
+    assert crba_unrolled(entries, dof) is unrolled
+    assert CRBA_MEAN_DEPTH == 5.5
 
 
 def test_floating_and_mimic_force_compact():

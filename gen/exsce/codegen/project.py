@@ -126,6 +126,7 @@ def generate_function(
         after=full,
         inputs=[p.name for p in algorithm.ports if p.direction == "in" and not p.group] + groups(algorithm),
         sincos=body.batched_trig,
+        memset=body.memset,
         definitions=struct_defaults(algorithm, real),
         precision=real.name,
         body=body.lines,

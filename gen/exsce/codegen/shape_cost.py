@@ -6,6 +6,7 @@ depth — and, for the Jacobian, the end frame's support); so is the build time 
 seconds. ``auto`` takes the unrolled shape where it is predicted faster, builds within
 :data:`BUILD_BUDGET_S` and the model has at most :data:`UNROLLED_MAX_DOF` degrees of freedom (the
 Jacobian: :data:`UNROLLED_MAX_SUPPORT` joints moving its end frame; below :data:`CALIBRATED_FROM_DOF`, always).
+The CRBA goes by a measured boundary in the same terms instead (:func:`crba_unrolled`).
 
 The tables are fitted by ``benchmarks/fit_shape_cost.py`` (least squares on the relative error) from
 ``benchmarks/data/shape_calibration.json``: random trees of 10-45 joints in six families, each measured
@@ -38,6 +39,27 @@ CALIBRATED_FROM_DOF = 10
 #: The longest build (``-O3``, one core, seconds on the calibration machine) ``auto`` accepts for one
 #: unrolled solver file; a slower one is compact even where unrolled would run faster.
 BUILD_BUDGET_S = 6.0
+
+
+#: The CRBA's boundary, in structurally non-zero entries ``E`` of M's lower triangle: the unrolled CRBA
+#: carries each joint's F = IC S up to the root, one wrench transform per entry, the compact one computes
+#: each entry as one 6-vector dot product, so the choice goes by the mean depth E / dof. Unrolled when
+#: E <= CRBA_ALWAYS_UNROLLED (small models, where folding the model's constants wins even on a chain: 16
+#: joints 0.30x Pinocchio vs compact 0.37x), or when E <= CRBA_MEAN_DEPTH * dof and E <= CRBA_MAX_ENTRIES
+#: (the code size: 469 entries, a 100-joint bushy tree, are 145 KB of text built in 7 s of CPU at -O3), in a
+#: model of any size. Measured on 23 random trees of 10-100 joints in both shapes after the unrolled CRBA
+#: began clearing M by one memset (docs/code-shapes.md); a union of two half-planes in (dof, E), which the
+#: linear fit below cannot draw, so it decides the CRBA until a calibration run covers 60-100 joints
+#: (the fitted CRBA tables are kept for comparison: ``fit_shape_cost.py`` prints both).
+CRBA_ALWAYS_UNROLLED = 150
+CRBA_MEAN_DEPTH = 5.5
+CRBA_MAX_ENTRIES = 480
+
+
+def crba_unrolled(entries: int, dof: int) -> bool:
+    """Whether ``auto`` unrolls the CRBA of a model with ``entries`` structurally non-zero entries in the
+    lower triangle of M and ``dof`` degrees of freedom."""
+    return entries <= CRBA_ALWAYS_UNROLLED or (entries <= CRBA_MEAN_DEPTH * dof and entries <= CRBA_MAX_ENTRIES)
 
 
 @dataclass(frozen=True)
@@ -132,6 +154,8 @@ def unrolled_pays(s: Structure, solver: str, tables: Tables | None = None) -> bo
     """Whether ``auto`` unrolls ``solver``: predicted faster, within the build budget and the size cap
     (``tables``: other (RUN_NS, BUILD_S) tables, e.g. a fit that left a model out)."""
     run = (tables or (RUN_NS, BUILD_S))[0]
+    if solver == "crba":
+        return crba_unrolled(s.mass_entries, s.dof)
     too_big = s.end_depth > UNROLLED_MAX_SUPPORT if solver == "jacobian" else s.dof > UNROLLED_MAX_DOF
     if too_big or solver not in run:
         return False
