@@ -325,6 +325,16 @@ def _live_pids() -> set[int]:
     return {int(p.name) for p in Path("/proc").iterdir() if p.name.isdigit() and alive(int(p.name))}
 
 
+def _carries(pid: int, marker: str) -> bool:
+    """True when ``pid`` was started with ``marker`` in its environment (inherited from the process it
+    descends from, even once orphaned): the processes of one sweep, not those of a test running beside it
+    (pytest-xdist's other worker may run exsce-hil at the same time)."""
+    try:
+        return marker.encode() in (Path("/proc") / str(pid) / "environ").read_bytes().split(b"\0")
+    except OSError:
+        return False
+
+
 def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_path: Path) -> None:
     """A 30 s hold on kinova_gen3; SIGKILL to the mock while the controller runs: the job fails naming the
     lost robot, the runner exits 1 within a bound, and no process of the sweep is left."""
@@ -337,7 +347,10 @@ def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_pa
     out = tmp_path / "report"
     cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(feature), "--binding", str(BINDING)]
     cmd += ["--target", "kinova_gen3", "-n", r"hold -- 1$", "--no-variants", "-o", str(out), "--timeout", "120"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    tag = f"{os.getpid()}-{time.monotonic_ns()}"
+    marker = f"EXSCE_TEST_SWEEP={tag}"  # in the environment of every process of this sweep (inherited)
+    env = {**os.environ, "EXSCE_TEST_SWEEP": tag}
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     mock = None
     try:
         deadline = time.monotonic() + 150  # the gen3 build may be cold
@@ -349,7 +362,7 @@ def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_pa
                 mocks = [p for p in _descendants(proc.pid) if _is_mock(_argv(p))]
                 mock = mocks[0] if mocks else None
             time.sleep(0.05)
-        port = json.loads(next((out / "work").glob("*/job.json")).read_text())["port"]
+        assert _carries(mock, marker), _cmdline(mock)  # the check below sees the processes of the sweep
         t_kill = time.monotonic()
         os.kill(mock, signal.SIGKILL)
         code = proc.wait(timeout=60)
@@ -362,9 +375,9 @@ def test_killing_the_mock_mid_scenario_fails_the_job_and_stops_everything(tmp_pa
     print(f"mock {mock} killed: exsce-bdd run exited {code} {took:.1f} s later")
     assert code == 1, err
     assert took < 30.0  # the 30 s hold did not run out: the loss ended the job
-    # nothing of the sweep is left: no new process mentioning the report, the port or exsce-hil
-    needles = (str(out), str(port), "exsce-hil", "exsce.hil")
-    left = [p for p in _live_pids() - before if any(n in _cmdline(p) for n in needles)]
+    # nothing of the sweep is left: no new process carrying its marker (the runner's children, the mock, the
+    # bridge, main, any orphan of them), whatever it mentions (the report, the port, exsce-hil)
+    left = [p for p in _live_pids() - before if _carries(p, marker)]
     left = wait_gone(left, 10.0)
     if left:
         kill_pids(left)
