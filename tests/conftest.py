@@ -81,10 +81,23 @@ def _session_temp_folder(tmp_path_factory: pytest.TempPathFactory) -> Iterator[N
 @pytest.fixture(autouse=True, scope="session")
 def _parallel_cmake_builds() -> Iterator[None]:
     """``cmake --build`` without ``-j`` (the README's documented commands that tests run verbatim)
-    compiles one file per core in the tests: the same build, in less time on a multi-core machine."""
+    compiles one file per core in the tests: the same build, in less time on a multi-core machine.
+    Under pytest-xdist the cores are shared by the workers (one each on 2 cores), so that a build
+    does not take the core of a real-time HIL test running on the other worker."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("CMAKE_BUILD_PARALLEL_LEVEL", str(os.cpu_count() or 1))
+        mp.setenv("CMAKE_BUILD_PARALLEL_LEVEL", str(max(1, (os.cpu_count() or 1) // max(1, workers))))
         yield
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The units pytest-xdist hands out (``--dist loadgroup``, pyproject's addopts): a test file, whole,
+    so that its module-scoped fixtures (a sweep, a build, a world) are built once; the files marked
+    ``xdist_group("hil-real-time")`` (the HIL chain on the wall clock: mock, bridge and ``main`` at
+    1 kHz) together, one after another on one worker, never two of them at once."""
+    for item in items:
+        if item.get_closest_marker("xdist_group") is None:
+            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::", 1)[0]))
 
 
 @pytest.fixture

@@ -32,7 +32,10 @@ from hil_support import gen3_build
 PY = sys.executable
 HIL = [PY, "-m", "exsce.hil.cli"]
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 
 @pytest.fixture(scope="module")

@@ -36,7 +36,10 @@ from hil_support import (
     sample_feedback,
 )
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 
 def start_mock(procs: Procs, port: int, *extra: str, name: str = "mock") -> subprocess.Popen:

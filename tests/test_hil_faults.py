@@ -27,7 +27,10 @@ from exsce.hil.slcan import encode_line
 from exsce.hil.zconf import Auth, client_auth, keys, open_session, write_credentials
 from hil_support import HIL, Procs, alive, final_json, free_port, result_of, wait_gone
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 ROBOT_WATCHDOG_S = 0.1  # the mock's default
 MAIN_WATCHDOG_MS = 400

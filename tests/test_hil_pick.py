@@ -24,7 +24,10 @@ from exsce.bdd.cli import main as bdd_main
 
 pytest.importorskip("mujoco")
 pytest.importorskip("zenoh")
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 REPO = Path(__file__).resolve().parents[1]
 KITCHEN = REPO / "examples" / "kitchen"
 

@@ -40,7 +40,10 @@ from hil_support import (
     result_of,
 )
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 TRACK_TOL = 5e-3  # rad, every cycle, every joint
 GOAL_TOL = 1e-3  # rad (main's --goal-tol default)

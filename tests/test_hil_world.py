@@ -34,7 +34,10 @@ from exsce.hil.world_dynamics import WorldDynamics, load_mock_world
 from exsce.hil.zconf import client_auth, keys, open_session
 from hil_support import HIL, REPO, Procs, final_json, free_port, result_of, wait_gone
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 KITCHEN = REPO / "examples" / "kitchen" / "kitchen.world.json"
 GRASP = REPO / "tests" / "data" / "world" / "grasp.world.json"  # the Gen3 with a gripper: simulated

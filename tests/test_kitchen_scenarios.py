@@ -27,7 +27,10 @@ import pytest
 from exsce.bdd.cli import main
 from hil_support import REPO, alive, kill_pids, wait_gone
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals and /proc"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 KITCHEN = REPO / "examples" / "kitchen"
 STORY = KITCHEN / "kitchen.bdd"

@@ -25,6 +25,10 @@ from exsce.synth.controllers import PD_ERROR_REF, PD_LIMIT_SHARE, default_pd_gai
 
 from codegen_support import build_project, pin_oracle
 
+pytestmark = pytest.mark.xdist_group(
+    "hil-real-time"
+)  # runs the HIL chain: the real-time HIL files one after another (conftest)
+
 Q0 = np.array([0.0, 0.3, 0.0, 1.0, 0.0, 0.5, 0.0])
 TARGET = Q0 + PD_ERROR_REF  # an error of e_ref on every joint
 OLD_KP, OLD_KD = 50.0, 10.0  # the former defaults (unstable on the Gen3 at 1 ms)

@@ -29,7 +29,10 @@ from exsce.bdd.run.recording import DriverSetup, RunPlan, Segment
 from exsce.hil.session import HilSession
 from hil_support import REPO, alive, free_port, kill_pids, wait_gone
 
-pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals")
+pytestmark = [
+    pytest.mark.skipif(not sys.platform.startswith("linux"), reason="needs Linux pseudo-terminals"),
+    pytest.mark.xdist_group("hil-real-time"),  # the real-time HIL files run one after another (conftest)
+]
 
 WORLD = REPO / "tests" / "data" / "world" / "two.world.json"  # the default Gen3, q0 below
 Q0 = (0.0, 0.3, 0.0, 1.2, 0.0, 0.8, 0.0)
