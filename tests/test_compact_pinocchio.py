@@ -1,5 +1,6 @@
 """The compact code shape against Pinocchio: hand-written trees, the Gen3, random trees up to 40 joints;
-and the unrolled shape on random trees up to 45 joints (both shapes are checked at every size)."""
+and the unrolled shape on random trees up to 45 joints and, above, in the solvers auto unrolls there
+(both shapes are checked at every size)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from exsce.model import load_default_model
@@ -93,3 +94,50 @@ def test_compact_mixed_revolute_prismatic_trees_match_pinocchio(model, seed):
         fpk = next(Path(d).rglob("*_fpk.c")).read_text()
         assert "exsce_sincos_n(" in fpk and "seg_trig[i]" in fpk  # the gathered path is the one tested
         check_all(model, cs, np.random.default_rng(seed), states=3)
+
+
+def _worst_bench():
+    import sys
+
+    bench = str(Path(__file__).resolve().parents[1] / "benchmarks")
+    sys.path.insert(0, bench)
+    try:
+        import worst_bench
+    finally:
+        sys.path.remove(bench)
+    return worst_bench
+
+
+@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))
+@given(
+    family=st.sampled_from(["star", "bushy_tree", "prismatic_chain"]),
+    joints=st.integers(46, 100),
+    seed=st.integers(0, 2**16),
+)
+@example(family="prismatic_chain", joints=100, seed=0)  # the Jacobian's bound: 100 joints move the end frame
+@example(family="bushy_tree", joints=100, seed=1)  # an unrolled CRBA of 458 entries (the bound: 480)
+def test_unrolled_shapes_auto_picks_above_45_joints_match_pinocchio(family, joints, seed):
+    """Above 45 joints ``auto`` still unrolls the CRBA of shallow trees (few entries of M) and the Jacobian of
+    an end frame moved by up to 100 joints (exsce.codegen.shape_cost): those solvers, in the shape ``auto``
+    gives them, against Pinocchio on worst_bench's stars, bushy trees and long prismatic chains."""
+    from exsce.codegen.shapes import choose_shape
+    from exsce.synth.solvers import default_end_frame
+
+    from codegen_support import assert_close, pin_oracle, random_state
+
+    model = getattr(_worst_bench(), family)(joints, seed)
+    unrolled = [s for s in ("crba", "jacobian") if choose_shape(model, s) == "unrolled"]
+    assume(unrolled)
+    po = pin_oracle(model)
+    frame = model.frame(default_end_frame(model))
+    with tempfile.TemporaryDirectory() as d:
+        cs = compile_model(model, Path(d), solvers=unrolled, shape="unrolled")
+        rng = np.random.default_rng(seed)
+        for _ in range(3):
+            q, _, _ = random_state(model, rng)
+            if "crba" in unrolled:
+                assert_close(cs.crba(q), po.crba(q), what="unrolled crba")
+            if "jacobian" in unrolled:
+                full = cs.jacobian(q, fill=np.nan)
+                assert not np.isnan(full).any(), "jacobian left elements of J unwritten"
+                assert_close(full, po.frame_jacobian(q, frame.body, frame.placement), what="unrolled jacobian")
