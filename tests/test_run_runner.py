@@ -55,6 +55,32 @@ def _project(tmp: Path, variants: bool = False) -> Path:
     return d
 
 
+def test_build_cache_defaults_to_the_users_cache_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The jobs' build cache: --cache-dir, else $EXSCE_CACHE_DIR, else $XDG_CACHE_HOME/exsce/run, else
+    ~/.cache/exsce/run (an empty XDG_CACHE_HOME counts as unset); never beside the report folder."""
+    d = _project(tmp_path)
+    home = tmp_path / "home"
+
+    def cache_of_jobs(**kw: Any) -> set[str]:
+        sweep = plan_sweep([d / "tiny.feature"], ["sim"], tmp_path / "out", **kw)
+        return {j.cache_dir for j in sweep.jobs()}
+
+    monkeypatch.delenv("EXSCE_CACHE_DIR", raising=False)
+    monkeypatch.setenv("HOME", str(home))
+    for xdg in (None, ""):
+        if xdg is None:
+            monkeypatch.delenv("XDG_CACHE_HOME", raising=False)
+        else:
+            monkeypatch.setenv("XDG_CACHE_HOME", xdg)
+        assert cache_of_jobs() == {str((home / ".cache" / "exsce" / "run").resolve())}
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert cache_of_jobs() == {str((tmp_path / "xdg" / "exsce" / "run").resolve())}
+    monkeypatch.setenv("EXSCE_CACHE_DIR", str(tmp_path / "env-cache"))
+    assert cache_of_jobs() == {str((tmp_path / "env-cache").resolve())}
+    assert cache_of_jobs(cache_dir=tmp_path / "given") == {str(tmp_path / "given")}
+    assert not (tmp_path / ".exsce-cache").exists()
+
+
 def test_expansion_one_job_per_scenario_target_world(tmp_path: Path) -> None:
     d = _project(tmp_path)
     w2 = d / "other.world.json"

@@ -203,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--cache-dir",
         type=Path,
         metavar="DIR",
-        help="build cache (default: $EXSCE_CACHE_DIR, $XDG_CACHE_HOME/exsce/run or REPORT_DIR/../.exsce-cache)",
+        help="build cache (default: $EXSCE_CACHE_DIR, $XDG_CACHE_HOME/exsce/run, else ~/.cache/exsce/run)",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
     plugin(p)

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from exsce.errors import ExsceError
+from exsce.user_cache import user_cache_dir
 
 #: flags of every build (the optimisation level comes from ``cflags``)
 BASE_FLAGS = ("-std=c99", "-fPIC", "-shared")
@@ -77,8 +78,7 @@ def find_compiler(compiler: str | None = None) -> Compiler:
 
 def default_cache_dir() -> Path:
     """``$XDG_CACHE_HOME/exsce/bindings``, else ``~/.cache/exsce/bindings``."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "exsce" / "bindings"
+    return user_cache_dir("bindings")
 
 
 def cache_key(files: Mapping[str, str], compiler: Compiler, flags: Sequence[str]) -> str:

@@ -21,6 +21,7 @@ from exsce.bdd.model import MAX_SCENARIOS
 from exsce.env.robot_options import is_tool_file
 from exsce.errors import ExsceError, Problem, UsageError
 from exsce.output import name_problem
+from exsce.user_cache import user_cache_dir
 
 #: The scenario targets (same order as :data:`exsce.bdd.run.drivers.TARGETS`).
 TARGETS = ("sim", "mujoco", "kinova_gen3")
@@ -131,7 +132,7 @@ class Sweep:
 
     def jobs(self) -> list[Job]:
         """One job per scenario × target × world (work_dir: ``<key>`` in the report folder's ``work`` folder)."""
-        cache = str(self.cache_dir or default_cache_dir(self.report_dir))
+        cache = str(self.cache_dir or default_cache_dir())
         out: list[Job] = []
         seen: set[str] = set()
         for ref in self.scenarios:
@@ -156,15 +157,11 @@ class Sweep:
         return out
 
 
-def default_cache_dir(report_dir: Path) -> Path:
-    """``$EXSCE_CACHE_DIR``, else ``$XDG_CACHE_HOME/exsce/run``, else ``REPORT_DIR/../.exsce-cache``."""
+def default_cache_dir() -> Path:
+    """``$EXSCE_CACHE_DIR``, else the user's cache folder: ``$XDG_CACHE_HOME/exsce/run``, else
+    ``~/.cache/exsce/run`` — never beside the report (a sweep's builds are shared by every report folder)."""
     env = os.environ.get("EXSCE_CACHE_DIR")
-    if env:
-        return Path(env).resolve()
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    if xdg:
-        return (Path(xdg) / "exsce" / "run").resolve()
-    return (report_dir.resolve().parent / ".exsce-cache").resolve()
+    return Path(env).resolve() if env else user_cache_dir("run").resolve()
 
 
 def parse_targets(values: Sequence[str]) -> tuple[list[str], list[str]]:
