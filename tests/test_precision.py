@@ -322,7 +322,7 @@ def test_print_target_in_float_builds_and_runs(tmp_path) -> None:
 def test_float_sources_have_no_double_constant_type_or_call(float_sources) -> None:
     """pycparser over every float solver: each floating constant has type float (suffix f), no
     declaration uses double, and the calls are float libm functions (a test independent of gcc's
-    warnings)."""
+    warnings) or the file's own functions (the full Jacobian calls its support entry point)."""
     from pycparser import c_ast, c_parser
 
     from test_codegen_c import _preprocessed
@@ -332,6 +332,11 @@ def test_float_sources_have_no_double_constant_type_or_call(float_sources) -> No
             self.constants: set[str] = set()
             self.types: set[str] = set()
             self.calls: set[str] = set()
+            self.defined: set[str] = set()
+
+        def visit_FuncDef(self, node) -> None:
+            self.defined.add(node.decl.name)
+            self.generic_visit(node)
 
         def visit_Constant(self, node) -> None:
             self.constants.add(node.type)
@@ -349,7 +354,7 @@ def test_float_sources_have_no_double_constant_type_or_call(float_sources) -> No
         v.visit(c_parser.CParser().parse(_preprocessed(src, base / "include"), filename=str(src)))
         assert "double" not in v.constants and "double" not in v.types, src.name
         assert "float" in v.types and "float" in v.constants, src.name
-        assert v.calls <= {"sinf", "cosf", "fabsf", "exsce_sincos_n"}, (src.name, v.calls)
+        assert v.calls - v.defined <= {"sinf", "cosf", "fabsf", "exsce_sincos_n"}, (src.name, v.calls)
 
 
 def test_float_output_is_deterministic_and_the_ir_is_precision_independent() -> None:
