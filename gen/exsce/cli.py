@@ -84,7 +84,9 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
 
 
-def _load(args: argparse.Namespace) -> LoadResult:
+def _load(args: argparse.Namespace, graph: bool = False) -> LoadResult:
+    """The model the arguments name. ``graph``: a URDF goes through its JSON-LD graph and the SHACL shapes
+    (what ``validate`` runs); otherwise it reaches the index directly (the same model, faster)."""
     if args.snap_angles is not None and args.urdf is None:
         raise UsageError("--snap-angles applies to --urdf input only")
     result = load_model(
@@ -99,6 +101,8 @@ def _load(args: argparse.Namespace) -> LoadResult:
         mimic=args.mimic,
         package_path=args.package_path or (),
         planar_base=args.planar_base,
+        shapes=True if graph and args.urdf is not None else None,
+        via_graph=graph,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -114,8 +118,8 @@ def _write_file(path: Path, data: str | bytes) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Load and validate; print a one-line verdict."""
-    result = _load(args)
+    """Load and validate (a URDF through its JSON-LD graph and the SHACL shapes); print a one-line verdict."""
+    result = _load(args, graph=True)
     m = result.model
     warnings = sum(1 for w in result.warnings if w.severity is Severity.WARNING)
     special = (["floating base, nq " + str(m.nq)] if m.is_floating else []) + (

@@ -17,6 +17,8 @@ from typing import Any
 
 from exsce.errors import ExsceError, ModelError, Problem
 
+#: The one message for a directory given where a model file is expected (JSON-LD or URDF).
+DIRECTORY_MESSAGE = "is a directory, not a model file"
 #: Deepest nesting of JSON arrays and objects accepted in an input file (models use fewer than 10).
 MAX_JSON_DEPTH = 64
 #: Tokens that change the nesting: whole strings (skipped; an unterminated one runs to the end) and brackets.

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +34,7 @@ def load_model(
     mimic: str = "constraint",
     package_path: Sequence[Path | str] = (),
     planar_base: bool = False,
+    via_graph: bool = False,
 ) -> LoadResult:
     """Load, validate and index a robot model.
 
@@ -45,6 +47,12 @@ def load_model(
     triangle inequality, with a warning. ``shapes`` runs the SHACL shapes; by default
     it does for JSON-LD files, not for the embedded robot (it ships validated) nor for
     URDF input (exsce writes that graph itself); the test suite checks both.
+    A URDF reaches the index directly from the URDF reader (no JSON-LD graph: the model-level
+    checks are the reader's and :func:`~exsce.model.tree.assemble_tree`'s) unless ``shapes``,
+    ``root`` or ``via_graph`` asks for the graph: then its JSON-LD translation goes through
+    rdflib and the graph index as a JSON-LD model does (``exsce-gen validate --urdf``). Both
+    routes give the same model, warnings and errors (``tests/test_urdf_direct.py``); on the
+    direct route :attr:`LoadResult.graph` is built when first asked for.
     ``floating_base`` puts the model on a free-flyer (:func:`exsce.model.floating.with_floating_base`);
     ``mimic="independent"`` gives every mimic joint its own coordinate, with a warning
     (:func:`exsce.model.floating.with_independent_mimic`); the default ``"constraint"`` keeps them.
@@ -60,7 +68,17 @@ def load_model(
     if package_path and urdf is None:
         raise UsageError("package_path (--package-path) applies to URDF input only")
     result = _load_model(
-        files, urdf, root, name, strict, snap, allow_reflections, shapes, allow_nonphysical_inertia, package_path
+        files,
+        urdf,
+        root,
+        name,
+        strict,
+        snap,
+        allow_reflections,
+        shapes,
+        allow_nonphysical_inertia,
+        package_path,
+        via_graph,
     )
     return _closed_world(result, floating_base, mimic, strict, planar_base)
 
@@ -106,33 +124,12 @@ def _load_model(
     shapes: bool | None,
     allow_nonphysical_inertia: bool,
     package_path: Sequence[Path | str] = (),
+    via_graph: bool = False,
 ) -> LoadResult:
     if urdf is not None and files:
         raise ModelError("give either JSON-LD model files or one URDF file, not both")
     if urdf is not None:
-        from exsce.model.jsonld_export import model_to_jsonld
-        from exsce.model.urdf import read_urdf
-
-        imported = read_urdf(
-            urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia, package_path=package_path
-        )
-        if strict and imported.warnings:
-            raise ModelError([Problem(p.file, p.node, p.message) for p in imported.warnings])
-        document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
-        # The graph is exsce's own export of values the URDF reader checked; the test
-        # suite proves such exports pass the shapes, so they are not run again here.
-        result = load_documents(
-            [(str(urdf), document)],
-            root=root,
-            name=name or imported.model.name,
-            strict=strict,
-            shapes=bool(shapes),
-            allow_nonphysical_inertia=allow_nonphysical_inertia,
-            _urdf_namespace=imported.namespace,
-        )
-        result.warnings[:0] = imported.warnings
-        result.geometry = imported.geometry
-        return result
+        return _load_urdf(urdf, root, name, strict, snap, shapes, allow_nonphysical_inertia, package_path, via_graph)
     if not files and not shapes and root is None and name is None:
         fast = _load_embedded(strict or allow_reflections or allow_nonphysical_inertia)
         if fast is not None:
@@ -143,6 +140,57 @@ def _load_model(
     loaded = load_jsonld_files(paths, strict=strict)
     run_shapes = bool(files) if shapes is None else shapes
     return validate_graph(loaded, root, name, strict, allow_reflections, run_shapes, allow_nonphysical_inertia)
+
+
+def _load_urdf(
+    urdf: Path,
+    root: str | None,
+    name: str | None,
+    strict: bool,
+    snap: float | None,
+    shapes: bool | None,
+    allow_nonphysical_inertia: bool,
+    package_path: Sequence[Path | str],
+    via_graph: bool,
+) -> LoadResult:
+    """A URDF file, directly (the reader's model) or through its JSON-LD graph (see :func:`load_model`)."""
+    from exsce.model.urdf import read_urdf
+
+    imported = read_urdf(
+        urdf, snap=snap, allow_nonphysical_inertia=allow_nonphysical_inertia, package_path=package_path
+    )
+    if strict and imported.warnings:
+        raise ModelError([Problem(p.file, p.node, p.message) for p in imported.warnings])
+    model = replace(imported.model, name=name) if name else imported.model
+
+    def graph_route() -> LoadResult:
+        from exsce.model.jsonld_export import model_to_jsonld
+
+        document = model_to_jsonld(imported.model, imported.namespace, label=imported.label)
+        # The graph is exsce's own export of values the URDF reader checked; the test
+        # suite proves such exports pass the shapes, so they are not run again here.
+        return load_documents(
+            [(str(urdf), document)],
+            root=root,
+            name=model.name,
+            strict=strict,
+            shapes=bool(shapes),
+            allow_nonphysical_inertia=allow_nonphysical_inertia,
+            _urdf_namespace=imported.namespace,
+        )
+
+    if via_graph or shapes or root is not None:
+        result = graph_route()
+        result.warnings[:0] = imported.warnings
+    else:
+        from exsce.model.validation import urdf_forward_dynamics_warnings
+
+        warnings = urdf_forward_dynamics_warnings(model, str(urdf), imported.namespace)
+        if strict and warnings:
+            raise ModelError([Problem(p.file, p.node, p.message) for p in warnings])
+        result = LoadResult(model, lambda: graph_route().graph, imported.warnings + warnings)
+    result.geometry = imported.geometry
+    return result
 
 
 def _load_embedded(options: bool) -> LoadResult | None:

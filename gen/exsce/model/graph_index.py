@@ -78,10 +78,17 @@ class _Edge:
 
 
 class _Reader:
-    def __init__(self, loaded: LoadedGraph, allow_reflections: bool = False, allow_nonphysical: bool = False) -> None:
+    def __init__(
+        self,
+        loaded: LoadedGraph,
+        allow_reflections: bool = False,
+        allow_nonphysical: bool = False,
+        inertia_warnings: bool = True,
+    ) -> None:
         self.loaded = loaded
         self.allow_reflections = allow_reflections
         self.allow_nonphysical = allow_nonphysical
+        self.inertia_warnings = inertia_warnings
         self.g = loaded.graph
         self.problems: list[Problem] = []
         self.warnings: list[Problem] = []
@@ -170,6 +177,7 @@ def build_index(
     name: str | None = None,
     allow_reflections: bool = False,
     allow_nonphysical_inertia: bool = False,
+    inertia_warnings: bool = True,
 ) -> tuple[RobotModel, list[Problem]]:
     """The closed-world index of ``loaded``, and the warnings met on the way.
 
@@ -178,9 +186,11 @@ def build_index(
     a warning instead of an error; kinematics then reproduce the model literally.
     ``allow_nonphysical_inertia`` likewise accepts principal moments that break the
     triangle inequality or are slightly negative (found in some public URDFs).
+    ``inertia_warnings=False`` leaves out the warnings about inertias that are accepted (errors stay):
+    for a graph exported from a URDF, whose reader has reported them already in the URDF's terms.
     Raises :class:`ModelError` listing every problem found.
     """
-    r = _Reader(loaded, allow_reflections, allow_nonphysical_inertia)
+    r = _Reader(loaded, allow_reflections, allow_nonphysical_inertia, inertia_warnings)
     frames = set(r.g.subjects(RDF.type, GEOM.Frame))
     body_of = _bodies_of_frames(r, frames)
     static = _static_poses(r)
@@ -757,11 +767,12 @@ def _checked_inertia(
     if not np.array_equal(rot, np.eye(3)):
         tensor = rot @ tensor @ rot.T
         tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
+    warn = r.warn if r.inertia_warnings else lambda node, message: None
     if mass == 0.0 and np.any(tensor):
         if body in r.static_bodies:
-            r.warn(node, "mass 0 with a rotational inertia: the inertia is ignored (its body never moves)")
+            warn(node, "mass 0 with a rotational inertia: the inertia is ignored (its body never moves)")
         elif r.allow_nonphysical:
-            r.warn(node, "a body of mass 0 cannot have a rotational inertia; it is ignored (the body is massless)")
+            warn(node, "a body of mass 0 cannot have a rotational inertia; it is ignored (the body is massless)")
         else:
             r.error(
                 node,
@@ -775,7 +786,7 @@ def _checked_inertia(
         if not (usable and r.allow_nonphysical):
             r.error(node, message + (" (--allow-nonphysical-inertia accepts it)" if usable else ""))
             return None
-        r.warn(node, message + "; accepted because non-physical inertias are allowed")
+        warn(node, message + "; accepted because non-physical inertias are allowed")
     if mass == 0.0:
         return None
     return Inertia(mass, as_vec3(com), as_mat3(tensor))

@@ -27,6 +27,7 @@ import rdflib
 from rdflib.plugins.shared.jsonld.context import Context
 
 from exsce.errors import ModelError, Problem, Severity
+from exsce.inputs import DIRECTORY_MESSAGE as DIRECTORY_MESSAGE  # re-exported: part of this module's API
 from exsce.inputs import loads, read_text
 from exsce.model import contexts
 from exsce.model.vocab import KC
@@ -108,10 +109,6 @@ class _FileCheck:
     problems: list[Problem] = field(default_factory=list)
     patch: dict[str, Any] = field(default_factory=dict)
     attachments: dict[rdflib.URIRef, tuple[rdflib.URIRef, ...]] = field(default_factory=dict)
-
-
-#: The one message for a directory given where a model file is expected (JSON-LD or URDF).
-DIRECTORY_MESSAGE = "is a directory, not a model file"
 
 
 def read_json_file(path: Path) -> Any:

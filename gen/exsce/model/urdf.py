@@ -32,7 +32,7 @@ from urllib.parse import quote
 import numpy as np
 
 from exsce.errors import ModelError, Problem, Severity
-from exsce.inputs import read_text
+from exsce.inputs import DIRECTORY_MESSAGE, read_text
 from exsce.model.geometry import c_identifier, inertia_problem, rpy_to_matrix, snap_angle
 from exsce.model.index import (
     Body,
@@ -48,7 +48,6 @@ from exsce.model.index import (
     as_mat3,
     as_vec3,
 )
-from exsce.model.jsonld_loader import DIRECTORY_MESSAGE
 from exsce.model.link_geometry import RobotGeometry, read_geometry
 from exsce.model.planar import ANGULAR_LIMITS, LINEAR_LIMITS, PlanarChain, planar_chain
 from exsce.model.tree import assemble_tree, unique_names
@@ -142,7 +141,7 @@ class _Reader:
         if not math.isfinite(value):
             self.error(node, f"'{attr}=\"{text}\"' is not finite")
             return None
-        return value
+        return value + 0.0  # -0.0 read as 0.0, as the JSON-LD export writes it
 
     def origin(self, node: str, element: ET.Element | None) -> Pose:
         origin = None if element is None else element.find("origin")
@@ -371,9 +370,15 @@ def _read_body(
         )
         origin = r.origin(node, inertial)
         rot = np.asarray(origin.rotation)
-        tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
-        tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
-        problem = inertia_problem(mass, tensor) if mass is not None else ("<inertial> has no <mass value=...>", False)
+        with np.errstate(over="ignore", invalid="ignore"):
+            tensor = local if origin.rotation == Pose().rotation else rot @ local @ rot.T
+            tensor = 0.5 * (tensor + tensor.T)  # exactly symmetric despite rounding
+        if mass is None:
+            problem: tuple[str, bool] | None = ("<inertial> has no <mass value=...>", False)
+        elif not np.all(np.isfinite(tensor)):
+            problem = ("<inertia>: its components are too large: they overflow a float", False)
+        else:
+            problem = inertia_problem(mass, tensor)
         if mass == 0.0 and np.any(tensor):
             r.massless_tensor.append(link)  # decided once the tree is known (_check_masses)
         elif problem and not (problem[1] and r.allow_nonphysical):
@@ -429,13 +434,13 @@ def _read_joint(
         axis = (0.0, 0.0, 1.0)
     elif jtype is not JointType.FIXED:
         raw = r.numbers(node, el.find("axis"), "xyz", 3, "1 0 0")
-        norm = float(np.linalg.norm(raw))
+        norm = _length(raw)
         if norm < 1e-9:
             r.error(node, "its axis is the zero vector")
             return None
         if abs(norm - 1.0) > 1e-6:
             r.warnings.append(Problem(r.path, node, f"axis length {norm:g} normalized to 1", Severity.WARNING))
-        axis = as_vec3(raw / norm) if norm != 1.0 else as_vec3(raw)
+        axis = as_vec3(_unit(raw, norm)) if norm != 1.0 else as_vec3(raw)
     moving = jtype in (JointType.REVOLUTE, JointType.PRISMATIC)
     limit_el = el.find("limit")
     limits = Limits(
@@ -444,6 +449,7 @@ def _read_joint(
         velocity=r.scalar(node, limit_el, "velocity") if moving else None,
         effort=r.scalar(node, limit_el, "effort") if moving else None,
     )
+    _check_rates(r, node, limits.velocity, limits.effort)
     if limits.lower is not None and limits.upper is not None and limits.lower > limits.upper:
         r.warn(
             node,
@@ -473,6 +479,28 @@ def _read_joint(
     )
 
 
+def _length(v: np.ndarray) -> float:
+    """The Euclidean length of ``v`` (inf when it exceeds the largest float, never a spurious overflow warning)."""
+    with np.errstate(over="ignore"):
+        return float(np.linalg.norm(v))
+
+
+def _unit(v: np.ndarray, norm: float) -> np.ndarray:
+    """``v / norm`` (``norm`` its length); scaled first when the length overflowed, so that a huge axis
+    such as ``1e200 1e200 0`` gives its direction, not the zero vector."""
+    if math.isfinite(norm):
+        return v / norm
+    scaled = v / float(np.max(np.abs(v)))
+    return scaled / float(np.linalg.norm(scaled))
+
+
+def _check_rates(r: _Reader, node: str, velocity: float | None, effort: float | None) -> None:
+    """A velocity or effort limit is a magnitude: negative is an error (the JSON-LD graph refuses it too)."""
+    for key, value in (("velocity", velocity), ("effort", effort)):
+        if value is not None and value < 0:
+            r.error(node, f'<limit {key}="{value:g}">: the maximum {key} must not be negative')
+
+
 def _plane_axes(n: np.ndarray) -> tuple[Vec3, Vec3, Vec3]:
     """(u, v, n): u the coordinate axis least aligned with the unit normal ``n``, made orthogonal to it;
     v = n × u (so u × v = n)."""
@@ -488,7 +516,7 @@ def _planar_joint(r: _Reader, joint: str, el: ET.Element, j: Joint, ns: str, use
     """The x/y/yaw chain of URDF planar joint ``joint`` (``j``: it read as one joint, ``axis`` its normal)."""
     node = f"joint '{joint}'"
     raw = r.numbers(node, el.find("axis"), "xyz", 3, "0 0 1")
-    norm = float(np.linalg.norm(raw))
+    norm = _length(raw)
     if norm < 1e-9:
         r.error(node, "its axis (the plane's normal) is the zero vector")
         norm, raw = 1.0, np.array([0.0, 0.0, 1.0])
@@ -497,6 +525,7 @@ def _planar_joint(r: _Reader, joint: str, el: ET.Element, j: Joint, ns: str, use
     limit_el = el.find("limit")
     velocity = r.scalar(node, limit_el, "velocity")
     effort = r.scalar(node, limit_el, "effort")
+    _check_rates(r, node, velocity, effort)
     if limit_el is not None and (limit_el.get("lower") is not None or limit_el.get("upper") is not None):
         r.warn(node, "the lower/upper <limit> of a planar joint is ignored (its plane has no position limits)")
     linear = Limits(
@@ -516,7 +545,7 @@ def _planar_joint(r: _Reader, joint: str, el: ET.Element, j: Joint, ns: str, use
         child_frame=j.child_frame,
         names=(f"{base}_x_link", f"{base}_y_link", f"{base}_x", f"{base}_y", f"{base}_yaw"),
         ns=ns,
-        axes=_plane_axes(np.asarray(raw, dtype=float) / norm),
+        axes=_plane_axes(_unit(np.asarray(raw, dtype=float), norm)),
         limits=(linear, linear, angular),
         used=used,
     )

@@ -85,6 +85,7 @@ def validate_graph(
             name=name,
             allow_reflections=allow_reflections,
             allow_nonphysical_inertia=allow_nonphysical_inertia,
+            inertia_warnings=urdf_namespace is None,  # a URDF's reader has reported them (exsce.model.urdf)
         )
     except ModelError as exc:
         raise ModelError(_compacted(loaded, exc.problems)) from None
@@ -101,22 +102,30 @@ def _forward_dynamics_warnings(loaded: LoadedGraph, model: RobotModel, urdf_ns: 
     ``urdf_ns``: the graph was imported from a URDF with this namespace; name its joints
     and links as the URDF does (``joint 'j2'``, ``l2``).
     """
+    if urdf_ns is not None:
+        return urdf_forward_dynamics_warnings(model, ", ".join(loaded.files), urdf_ns)
     from rdflib.term import URIRef
 
     from exsce.model.dynamics_check import forward_dynamics_problems
 
     iri_of = {b.name: b.iri for b in model.bodies}
-    if urdf_ns is not None:
-        ns = urdf_ns
-        return forward_dynamics_problems(
-            model,
-            lambda j: (", ".join(loaded.files), f"joint '{unquote(j.iri[len(ns) :])}'"),
-            lambda b: unquote(iri_of[b][len(ns) :]),
-        )
     return forward_dynamics_problems(
         model,
         lambda j: (loaded.files_of(URIRef(j.iri)), j.iri),
         lambda b: loaded.compact(iri_of[b]),
+    )
+
+
+def urdf_forward_dynamics_warnings(model: RobotModel, file: str, ns: str) -> list[Problem]:
+    """:func:`_forward_dynamics_warnings` of a model read from URDF file ``file`` (IRIs under ``ns``): joints
+    and links named as the URDF names them (``joint 'j2'``, ``l2``). Needs no graph (the direct URDF route)."""
+    from exsce.model.dynamics_check import forward_dynamics_problems
+
+    iri_of = {b.name: b.iri for b in model.bodies}
+    return forward_dynamics_problems(
+        model,
+        lambda j: (file, f"joint '{unquote(j.iri[len(ns) :])}'"),
+        lambda b: unquote(iri_of[b][len(ns) :]),
     )
 
 
