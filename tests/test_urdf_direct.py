@@ -241,7 +241,8 @@ def test_generate_from_urdf_skips_rdflib_and_validate_runs_the_shapes(tmp_path: 
 def test_bad_urdfs_fail_alike_in_generate_and_validate(path: Path, tmp_path: Path) -> None:
     """Exit 2 with the same message (file, node, problem) whichever command reads the URDF."""
     runs = []
-    for argv in (["validate", "--urdf", str(path)], ["--target", "print", "--urdf", str(path), "-o", "out"]):
+    out = tmp_path / "out"
+    for argv in (["validate", "--urdf", str(path)], ["--target", "print", "--urdf", str(path), "-o", str(out)]):
         err = io.StringIO()
         with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
             code = exsce.cli.main(argv)
@@ -250,4 +251,4 @@ def test_bad_urdfs_fail_alike_in_generate_and_validate(path: Path, tmp_path: Pat
         assert runs[1][0] == 0 and runs[0][1] == runs[1][1]
         return
     assert runs[0] == runs[1] and runs[0][0] == 2 and str(path) in runs[0][1]
-    assert not (tmp_path / "out").exists()
+    assert not out.exists()

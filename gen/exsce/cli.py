@@ -20,7 +20,6 @@ from exsce.cli_support import run_command
 from exsce.errors import Severity, UsageError
 from exsce.model import LoadResult, load_model
 from exsce.model.api import load_documents
-from exsce.model.describe import model_summary, model_to_dot, model_to_json
 
 if TYPE_CHECKING:
     from exsce.codegen.plugins import PluginSet
@@ -134,6 +133,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Summarize the model as text or JSON; optionally draw the tree."""
+    from exsce.model.describe import model_summary, model_to_dot, model_to_json  # here: generate does not need it
+
     result = _load(args)
     if args.dot:
         _write_file(args.dot, model_to_dot(result.model))
