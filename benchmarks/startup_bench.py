@@ -172,7 +172,8 @@ def main() -> None:
                     urdf_runs[route][1].append(c)
                 if i == 0:
                     a, b = (Path(tmp) / f"{r}0" for r in ("direct", "rdflib"))
-                    if any((a / f.name).read_bytes() != f.read_bytes() for f in b.rglob("*") if f.is_file()):
+                    files = [f.relative_to(b) for f in sorted(b.rglob("*")) if f.is_file()]
+                    if any((a / f).read_bytes() != (b / f).read_bytes() for f in files):
                         raise SystemExit("the two URDF routes generated different files")
             w, c, _ = _run([*cmd, "--target", "print", "-o", f"{tmp}/out{i}"], env)
             walls.append(w)
