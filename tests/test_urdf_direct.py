@@ -120,7 +120,9 @@ SHIPPED = sorted((DATA / "broken").glob("*.urdf")) + sorted((DATA / "urdf").glob
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.name)
-@pytest.mark.parametrize("options", [{}, {"allow_nonphysical_inertia": True}, {"strict": True}], ids=str)
+@pytest.mark.parametrize(
+    "options", [{}, {"allow_nonphysical_inertia": True}, {"strict": True}, {"name": "renamed"}], ids=str
+)
 def test_shipped_urdfs_give_the_same_outcome_both_ways(path: Path, options: dict) -> None:
     assert_same_routes(path, **options)
 
