@@ -190,11 +190,14 @@ def _forced_route(via_graph: bool) -> Callable[..., LoadResult]:
     return load
 
 
-def _generate(argv: list[str], out: Path, via_graph: bool) -> dict[str, bytes]:
+def _generate(argv: list[str], out: Path, via_graph: bool) -> tuple[int, str, dict[str, bytes]]:
+    """Exit status, standard error (``out`` written as OUT) and the files of ``exsce-gen ARGV -o OUT``."""
     patched = mock.patch.object(exsce.cli, "load_model", _forced_route(via_graph))
-    with patched, contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
-        assert exsce.cli.main([*argv, "-o", str(out)]) == 0
-    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    err = io.StringIO()
+    with patched, contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+        code = exsce.cli.main([*argv, "-o", str(out)])
+    files = {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    return code, err.getvalue().replace(str(out), "OUT"), files
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -208,7 +211,8 @@ def test_generated_projects_are_byte_identical_both_ways(tmp_path_factory, model
     argv = ["--target", target, "--urdf", str(urdf), "-q"]
     direct = _generate(argv, tmp / "direct", False)
     graph = _generate(argv, tmp / "graph", True)
-    assert len(direct) > 10 and direct == graph
+    assert direct == graph
+    assert (direct[0] == 0 and len(direct[2]) > 10) or (direct[0] == 2 and not model.dof)  # print wants a DoF
 
 
 def test_gen3_urdf_projects_are_byte_identical_both_ways(tmp_path: Path) -> None:
@@ -217,7 +221,7 @@ def test_gen3_urdf_projects_are_byte_identical_both_ways(tmp_path: Path) -> None
         argv = ["--target", target, "--urdf", str(urdf), "--snap-angles", "1e-4"]
         direct = _generate(argv, tmp_path / f"d-{target}", False)
         graph = _generate(argv, tmp_path / f"g-{target}", True)
-        assert len(direct) > 10 and direct == graph, target
+        assert direct[0] == 0 and len(direct[2]) > 10 and direct == graph, target
 
 
 def _modules_after(args: list[str], cwd: Path) -> tuple[int, set[str], str]:
