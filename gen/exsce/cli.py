@@ -20,7 +20,6 @@ from exsce.cli_support import run_command
 from exsce.errors import Severity, UsageError
 from exsce.model import LoadResult, load_model
 from exsce.model.api import load_documents
-from exsce.model.describe import model_summary, model_to_dot, model_to_json
 
 if TYPE_CHECKING:
     from exsce.codegen.plugins import PluginSet
@@ -84,7 +83,9 @@ def _add_model_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="do not print warnings")
 
 
-def _load(args: argparse.Namespace) -> LoadResult:
+def _load(args: argparse.Namespace, graph: bool = False) -> LoadResult:
+    """The model the arguments name. ``graph``: a URDF goes through its JSON-LD graph and the SHACL shapes
+    (what ``validate`` runs); otherwise it reaches the index directly (the same model, faster)."""
     if args.snap_angles is not None and args.urdf is None:
         raise UsageError("--snap-angles applies to --urdf input only")
     result = load_model(
@@ -99,6 +100,8 @@ def _load(args: argparse.Namespace) -> LoadResult:
         mimic=args.mimic,
         package_path=args.package_path or (),
         planar_base=args.planar_base,
+        shapes=True if graph and args.urdf is not None else None,
+        via_graph=graph,
     )
     if not args.quiet:
         for w in result.warnings:
@@ -114,8 +117,8 @@ def _write_file(path: Path, data: str | bytes) -> None:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    """Load and validate; print a one-line verdict."""
-    result = _load(args)
+    """Load and validate (a URDF through its JSON-LD graph and the SHACL shapes); print a one-line verdict."""
+    result = _load(args, graph=True)
     m = result.model
     warnings = sum(1 for w in result.warnings if w.severity is Severity.WARNING)
     special = (["floating base, nq " + str(m.nq)] if m.is_floating else []) + (
@@ -130,6 +133,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_inspect(args: argparse.Namespace) -> int:
     """Summarize the model as text or JSON; optionally draw the tree."""
+    from exsce.model.describe import model_summary, model_to_dot, model_to_json  # here: generate does not need it
+
     result = _load(args)
     if args.dot:
         _write_file(args.dot, model_to_dot(result.model))
