@@ -24,7 +24,7 @@ from exsce.bindings.build import (
     find_compiler,
 )
 from exsce.bindings.library import SolverInfo, SolverLibrary
-from exsce.bindings.wrappers import batch_source
+from exsce.bindings.wrappers import batch_source, lane_sources
 
 __all__ = ["DEFAULT_SOLVERS", "BuildError", "SolverLibrary", "compile", "default_cache_dir"]
 
@@ -126,6 +126,7 @@ def compile(
         files = {f"include/{gen.header_name}": gen.header}
         files.update({f"src/{fn.name}.c": fn.source for fn in gen.functions.values()})
         files["src/exsce_batch.c"] = batch_source(gen)
+        files.update({f"src/{name}": text for name, text in lane_sources(gen).items()})
         try:
             built = build_library(files, gen.prefix, cc, cflags, where)
         except CacheFolderError:

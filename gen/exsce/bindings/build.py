@@ -1,7 +1,9 @@
 """Build the generated solvers as a shared library, cached by content hash.
 
-The cache key is the SHA-256 of the generated sources (header, solvers, batch wrappers),
-the compiler (its resolved path and ``--version`` text) and the flags: the same model,
+The cache key is the SHA-256 of the generated sources (header, solvers, lane functions, batch
+wrappers), the compiler (its resolved path and ``--version`` text) and the flags (with a ``native``
+flag such as ``-march=native``, also what the compiler makes of it on this machine, so that a cache
+shared between machines never hands one a library built for another's CPU): the same model,
 solvers and compiler give the same library, in any process. A library lives in
 ``<cache>/<prefix>-<key[:20]>/lib<prefix>.so``; it is built in a temporary folder of the
 cache and renamed into place in one step, so a folder that exists is complete, and two
@@ -81,10 +83,34 @@ def default_cache_dir() -> Path:
     return user_cache_dir("bindings")
 
 
+@functools.lru_cache(maxsize=8)
+def native_target(path: str, flags: tuple[str, ...]) -> str:
+    """What the compiler at ``path`` expands the ``native`` ones of ``flags`` to on this machine (the
+    target options its driver passes on, ``-###``; gcc and clang), "" when no flag names ``native``."""
+    native = [f for f in flags if f.endswith("=native")]
+    if not native:
+        return ""
+    try:
+        r = subprocess.run(
+            [path, *native, "-###", "-E", "-x", "c", "-"],
+            input="",
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+    except (OSError, subprocess.SubprocessError) as e:
+        raise BuildError(f"the C compiler {path} does not run: {e}") from None
+    return r.stderr.strip()
+
+
 def cache_key(files: Mapping[str, str], compiler: Compiler, flags: Sequence[str]) -> str:
-    """SHA-256 over the format tag, the sources (by relative path), the compiler and the flags."""
+    """SHA-256 over the format tag, the sources (by relative path), the compiler and the flags (with
+    :func:`native_target` when a flag is ``...=native``)."""
     h = hashlib.sha256()
     meta = {"format": CACHE_FORMAT, "compiler": [compiler.path, compiler.version], "flags": list(flags)}
+    target = native_target(compiler.path, tuple(flags))
+    if target:
+        meta["native"] = target
     h.update(json.dumps(meta, sort_keys=True).encode())
     for rel in sorted(files):
         h.update(b"\0file\0" + rel.encode() + b"\0" + files[rel].encode())

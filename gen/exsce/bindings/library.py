@@ -7,12 +7,20 @@ a single state is repeated for every state of the batch. Inputs are converted to
 C-contiguous float64 (a copy only when needed); a wrong shape is a ValueError naming the
 argument and the expected shape. The C calls go through :class:`ctypes.CDLL`, which
 releases the GIL for the duration of each call.
+
+A batch of at least :data:`MIN_STATES_PER_THREAD` states per thread is split over ``threads``
+threads (default: the cores this process may run on), each running the C batch wrapper on its
+contiguous part of the states (multiples of the lane width, :data:`exsce.codegen.lanes.LANES`):
+the results do not depend on the split.
 """
 
 from __future__ import annotations
 
 import ctypes
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,7 +28,58 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from exsce.bindings.wrappers import batch_name, port_shape
+from exsce.codegen.lanes import LANES
 from exsce.ir import Port
+
+#: a batch is split over threads only where each thread gets at least this many states (below it, handing
+#: the work to a thread costs about as much as the states; measured in docs/python.md)
+MIN_STATES_PER_THREAD = 512
+
+
+def default_threads() -> int:
+    """The threads of a batch call when ``threads=None``: the cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def check_threads(threads: object) -> None:
+    """A ValueError unless ``threads`` is None or a positive int."""
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, int) or threads < 1):
+        raise ValueError(f"threads must be None (every core) or a positive integer, not {threads!r}")
+
+
+_pool: ThreadPoolExecutor | None = None
+_pool_size = 0
+_pool_lock = threading.Lock()
+
+
+def _workers(count: int) -> ThreadPoolExecutor:
+    """The process's pool of batch threads, with at least ``count`` workers (started on first use)."""
+    global _pool, _pool_size
+    with _pool_lock:
+        if _pool is None or _pool_size < count:
+            old = _pool
+            _pool, _pool_size = ThreadPoolExecutor(count, thread_name_prefix="exsce-batch"), count
+            if old is not None:
+                old.shutdown(wait=False)
+        return _pool
+
+
+def split(n: int, threads: int) -> list[tuple[int, int]]:
+    """``n`` states as (start, count) parts for up to ``threads`` threads: at least
+    :data:`MIN_STATES_PER_THREAD` states each, every part but the last a multiple of the lane width."""
+    parts = max(1, min(threads, n // max(1, MIN_STATES_PER_THREAD)))
+    if parts == 1:
+        return [(0, n)]
+    step = -(-n // parts)
+    step += -step % LANES
+    out, start = [], 0
+    while start < n:
+        out.append((start, min(step, n - start)))
+        start += step
+    return out
 
 
 @dataclass(frozen=True)
@@ -109,8 +168,12 @@ class SolverLibrary:
         return f"<SolverLibrary {self.prefix} nq={self.nq} nv={self.nv} solvers={','.join(self._infos)} at {self.path}>"
 
     # -- calling -----------------------------------------------------------------------------
-    def call(self, solver: str, *inputs: ArrayLike) -> tuple[np.ndarray, ...]:
-        """Run ``solver`` on its inputs (in port order); returns its outputs (in port order)."""
+    def call(self, solver: str, *inputs: ArrayLike, threads: int | None = None) -> tuple[np.ndarray, ...]:
+        """Run ``solver`` on its inputs (in port order); returns its outputs (in port order).
+
+        ``threads``: a batch is split over up to this many threads (None: :func:`default_threads`;
+        1: computed in the calling thread), each with at least :data:`MIN_STATES_PER_THREAD` states."""
+        check_threads(threads)
         info = self.info(solver)
         if len(inputs) != len(info.inputs):
             names = ", ".join(p.name for p in info.inputs)
@@ -145,17 +208,30 @@ class SolverLibrary:
             if not b:
                 a = np.broadcast_to(a, (n, *shape)) if n != 1 else a[None]
             args.append(np.ascontiguousarray(a))
-        # zeroed: the batch wrapper of the Jacobian calls its support entry point, which writes only the
-        # columns of the end frame's support (exsce.bindings.wrappers)
-        outs = [np.zeros((n, *shape)) for shape in out_shapes]
+        # not zeroed: the batch wrappers write every element (np.zeros of a large batch costs a page fault
+        # per 4 KiB when the C code first writes it: more than the RNE of the Gen3)
+        outs = [np.empty((n, *shape)) for shape in out_shapes]
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
-            self._fns[solver](n, *ptrs)
+            parts = split(n, default_threads() if threads is None else threads)
+            fn = self._fns[solver]
+            if len(parts) == 1:
+                fn(n, *ptrs)
+            else:
+                rows = [8 * math.prod(shape) for shape in (*in_shapes, *out_shapes)]  # bytes per state
+                pool = _workers(len(parts) - 1)
+                futures = [
+                    pool.submit(fn, count, *(p + start * r for p, r in zip(ptrs, rows, strict=True)))
+                    for start, count in parts[1:]
+                ]
+                fn(parts[0][1], *ptrs)  # the first part in this thread
+                for f in futures:
+                    f.result()
         return tuple(outs)
 
     def _call_one(self, solver: str, arrays: list[np.ndarray], out_shapes: tuple[tuple[int, ...], ...]) -> tuple:
-        """One state: inputs and (zeroed: see :meth:`call`) outputs packed in one buffer, so that a single
-        data pointer is taken from numpy (that lookup costs more than the C call)."""
+        """One state: inputs and outputs packed in one buffer, so that a single data pointer is taken from
+        numpy (that lookup costs more than the C call)."""
         sizes = [math.prod(s) for s in out_shapes]
         buf = np.concatenate([*(a.reshape(-1) for a in arrays), np.zeros(sum(sizes))])
         base = buf.ctypes.data
@@ -171,54 +247,57 @@ class SolverLibrary:
         self._fns[solver](1, *ptrs)
         return tuple(o.copy() for o in outs)  # arrays of their own, not views of the shared buffer
 
-    def _one(self, solver: str, *inputs: ArrayLike) -> np.ndarray:
-        (out,) = self.call(solver, *inputs)
+    def _one(self, solver: str, *inputs: ArrayLike, threads: int | None = None) -> np.ndarray:
+        (out,) = self.call(solver, *inputs, threads=threads)
         return out
 
     # -- the built-in solvers ------------------------------------------------------------------
-    def rne(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
+    def rne(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """Inverse dynamics with gravity: ``tau`` (n,) or (N, n)."""
-        return self._one("rne", q, qd, qdd)
+        return self._one("rne", q, qd, qdd, threads=threads)
 
-    def rne_fext(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, f_ext: ArrayLike) -> np.ndarray:
+    def rne_fext(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, f_ext: ArrayLike, *, threads: int | None = None
+    ) -> np.ndarray:
         """Inverse dynamics with a wrench ``f_ext`` (nb, 6) [torque; force] on every body, in its frame."""
-        return self._one("rne_fext", q, qd, qdd, f_ext)
+        return self._one("rne_fext", q, qd, qdd, f_ext, threads=threads)
 
-    def gravity(self, q: ArrayLike) -> np.ndarray:
+    def gravity(self, q: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """The torques that hold the robot still at ``q``: (n,) or (N, n)."""
-        return self._one("gravity", q)
+        return self._one("gravity", q, threads=threads)
 
-    def aba(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike) -> np.ndarray:
+    def aba(self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """Forward dynamics with gravity: ``qdd`` (n,) or (N, n)."""
-        return self._one("aba", q, qd, tau)
+        return self._one("aba", q, qd, tau, threads=threads)
 
-    def crba(self, q: ArrayLike) -> np.ndarray:
+    def crba(self, q: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """The joint-space mass matrix (full, symmetric): (n, n) or (N, n, n)."""
-        return self._one("crba", q)
+        return self._one("crba", q, threads=threads)
 
-    def jacobian(self, q: ArrayLike) -> np.ndarray:
+    def jacobian(self, q: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """The end frame's geometric Jacobian, LOCAL_WORLD_ALIGNED, rows [angular; linear]: (6, n) or (N, 6, n)."""
-        return self._one("jacobian", q)
+        return self._one("jacobian", q, threads=threads)
 
-    def fpk(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    def fpk(self, q: ArrayLike, *, threads: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Poses wrt the root as 4×4 homogeneous matrices: of every body ((nb, 4, 4) or (N, nb, 4, 4))
         and of the end frame ((4, 4) or (N, 4, 4))."""
-        body, frame = self.call("fpk", q)
+        body, frame = self.call("fpk", q, threads=threads)
         return pose12_to_homogeneous(body), pose12_to_homogeneous(frame)
 
-    def fvk(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
+    def fvk(self, q: ArrayLike, qd: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """Twist [angular; linear] of every body in its own frame: (nb, 6) or (N, nb, 6)."""
-        return self._one("fvk", q, qd)
+        return self._one("fvk", q, qd, threads=threads)
 
-    def fak(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> np.ndarray:
+    def fak(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, *, threads: int | None = None) -> np.ndarray:
         """Spatial acceleration (without gravity) of every body in its own frame: (nb, 6) or (N, nb, 6)."""
-        return self._one("fak", q, qd, qdd)
+        return self._one("fak", q, qd, qdd, threads=threads)
 
 
 def pose12_to_homogeneous(p: np.ndarray) -> np.ndarray:
     """Poses of 12 numbers (rotation column-major, then position), shape (..., 12) -> (..., 4, 4)."""
-    out = np.zeros((*p.shape[:-1], 4, 4))
+    out = np.empty((*p.shape[:-1], 4, 4))
     out[..., :3, :3] = np.swapaxes(p[..., :9].reshape(*p.shape[:-1], 3, 3), -1, -2)
     out[..., :3, 3] = p[..., 9:]
+    out[..., 3, :3] = 0.0
     out[..., 3, 3] = 1.0
     return out

@@ -4,10 +4,14 @@ description of each built-in solver and the scalar precisions."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from exsce.codegen.emit import PRECISIONS, Precision
 from exsce.errors import UsageError
 from exsce.ir import Algorithm
+
+if TYPE_CHECKING:
+    from exsce.codegen.lower import Program
 
 DESCRIPTIONS = {
     "fpk": "forward position kinematics (pose of every body and of the end frame wrt the root)",
@@ -41,6 +45,11 @@ class CFunction:
     #: further entry points of the file with the same parameters, (description, signature) for the header
     #: (the Jacobian's support entry point, exsce.codegen.jacobian_entry)
     entries: list[tuple[str, str]] = field(default_factory=list)
+    #: the unrolled shape's lowered program and the options it was emitted with (None for the compact
+    #: shape), from which :mod:`exsce.codegen.lanes` emits the same statements over several states
+    program: Program | None = field(default=None, repr=False, compare=False)
+    trig: str = "batch"
+    precision: str = "double"
 
     @property
     def name(self) -> str:

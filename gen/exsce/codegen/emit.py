@@ -175,17 +175,30 @@ def emit_body(
     trig: str = "batch",
     precision: Precision = DOUBLE,
     writes: Callable[[str, tuple[int, ...]], bool] | None = None,
+    lanes: int = 0,
 ) -> Body:
     """The statements of the function, in the scalar type of ``precision``.
 
     ``writes(port, index)``: the output elements the function writes (default: every element of every
     output port; the others are left untouched, e.g. the Jacobian's non-support columns).
 
+    ``lanes=W`` (> 0): the body of a *lane function* that runs the same statements on W states at
+    once, every port in structure-of-arrays form (``q[k][l]``: element k of state l, one more
+    dimension of W): the statements sit in one loop over the lane index ``l`` which compilers
+    vectorize (each lane does the arithmetic of the one-state body, in the same order, so the
+    results are the same bit for bit); the body returns 1, or 0 without writing anything when a
+    state's angle is outside the polynomial range of ``exsce_sincos_n`` (the file must then define
+    ``exsce_sincos_fast``; the caller runs those states through the one-state function). No struct
+    parameters.
+
     ``trig="batch"``: the sines and cosines of all input angles are computed by one call
     of ``exsce_sincos_n`` (``templates/sincos.c.j2``, vectorizable, ~2x faster than libm);
     ``"libm"``: ``sin``/``cos`` calls (gcc merges each pair into one ``sincos``).
     """
     real = precision.c_type
+    if lanes and any(p.group for p in ports):
+        raise ValueError("a lane function has no struct parameters")
+    lane = "[l]" if lanes else ""
     g: ExprGraph = program.graph
     nodes = g.nodes
     outputs = [o for o in program.outputs if writes is None or writes(o[0], tuple(o[1]))]
@@ -220,7 +233,7 @@ def emit_body(
             lit = precision.literal(v)
             return (lit, 9) if v >= 0 else (f"({lit})", 9)
         if kind == INPUT:  # "setpoint.q" is the member q of the struct parameter setpoint
-            return n[1].replace(".", "->") + "".join(f"[{i}]" for i in n[2]), 9
+            return n[1].replace(".", "->") + "".join(f"[{i}]" for i in n[2]) + lane, 9
         if kind in (SIN, COS):
             a, _ = ref(n[1])
             return f"{precision.fn(kind)}({a})", 9
@@ -243,6 +256,7 @@ def emit_body(
         return f"{a} {kind} {b}", p
 
     lines: list[str] = []
+    prelude: list[str] = []  # lanes: the lines before the loop over the lanes
     last_tag = None
     statements = 0
     sincos = 0
@@ -252,7 +266,29 @@ def emit_body(
         for h, n in enumerate(nodes):
             if live[h] and n[0] in (SIN, COS) and nodes[n[1]][0] in (INPUT, CONST):
                 angles.setdefault(n[1], len(angles))
-        if angles:
+        if angles and lanes:
+            batched = True
+            k = len(angles)
+            prelude.append(f"/* sines and cosines of the joint angles of the {lanes} states, all at once */")
+            prelude.append(f"{real} trig_angle[{k}][{lanes}], trig_sin[{k}][{lanes}], trig_cos[{k}][{lanes}];")
+            prelude.append(f"for (l = 0; l < {lanes}; ++l) {{")
+            prelude += [f"    trig_angle[{j}][l] = {expression(a)[0]};" for a, j in angles.items()]
+            prelude.append("}")
+            prelude.append("/* the one-state function's polynomial path for every state, or that function */")
+            prelude.append(f"if (!exsce_sincos_fast({k * lanes}, &trig_angle[0][0])) return 0;")
+            prelude.append(f"exsce_sincos_n({k * lanes}, &trig_angle[0][0], &trig_sin[0][0], &trig_cos[0][0]);")
+            statements += 1
+            sincos += 1
+            for h, n in enumerate(nodes):
+                if live[h] and n[0] in (SIN, COS) and n[1] in angles:
+                    base = program.names.get(h) or f"{n[0]}_{angles[n[1]]}"
+                    name, j = base, 2
+                    while name in taken:
+                        name, j = f"{base}_{j}", j + 1
+                    taken.add(name)
+                    var[h] = name
+                    lines.append(f"const {real} {name} = trig_{n[0]}[{angles[n[1]]}][l];")
+        elif angles:
             batched = True
             k = len(angles)
             lines.append("/* sines and cosines of the joint angles, all at once */")
@@ -315,8 +351,8 @@ def emit_body(
     cleared = _cleared_ports(ports, zeros)
     for port_ in ports:
         if port_.name in cleared:
-            dims = "][".join(str(d) for d in port_.shape)
-            lines.append(f"memset({port_.name}, 0, sizeof({real}[{dims}]));")
+            dims = "][".join(str(d) for d in (*port_.shape, *([lanes] if lanes else [])))
+            (prelude if lanes else lines).append(f"memset({port_.name}, 0, sizeof({real}[{dims}]));")
     zeros = [z for z in zeros if z[0] not in cleared]
     for port, index, value in sorted([*assigned, *zeros], key=lambda o: (order.get(o[0], len(order)), o[1])):
         if value is None:
@@ -325,7 +361,10 @@ def emit_body(
             e, _ = expression(value)
         else:
             e, _ = ref(value)
-        lines.append(f"{port}{''.join(f'[{i}]' for i in index)} = {e};")
+        lines.append(f"{port}{''.join(f'[{i}]' for i in index)}{lane} = {e};")
+    if lanes:
+        loop = [f"for (l = 0; l < {lanes}; ++l) {{", *(f"    {x}" if x else "" for x in lines), "}"]
+        lines = ["int l;", *prelude, *loop, "return 1;"]
     return Body(lines, statements, sincos, batched, bool(cleared))
 
 

@@ -132,7 +132,17 @@ def generate_function(
         body=body.lines,
     )
     return CFunction(
-        algorithm, sig, source, body.statements, body.sincos, docs, struct_definitions(algorithm, real), entries
+        algorithm,
+        sig,
+        source,
+        body.statements,
+        body.sincos,
+        docs,
+        struct_definitions(algorithm, real),
+        entries,
+        program,
+        trig,
+        real.name,
     )
 
 
