@@ -75,7 +75,7 @@ def test_large_batches_on_the_default_threads(gen3_lib):
     """Above MIN_STATES_PER_THREAD per thread a batch is split (threads=None: every core), with the
     bits of one thread, which are those of one state at a time."""
     n = 2 * library.MIN_STATES_PER_THREAD + W + 3
-    assert len(library.split(n, 2)) == 2 and len(library.split(n - W - 4, 2)) == 1
+    assert library.split(n, 2)[0] == 2 and library.split(n - W - 4, 2)[0] == 1
     rng = np.random.default_rng(5)
     for solver in ("rne", "aba", "crba", "jacobian"):
         inputs = random_inputs(gen3_lib, solver, n, rng)
@@ -103,18 +103,19 @@ def test_angles_outside_the_sine_polynomial_go_through_the_one_state_function(ge
         assert_rows_are_single_states(gen3_lib, solver, inputs, 1)
 
 
-def test_split_parts_are_whole_blocks(monkeypatch):
+def test_split_chunks_are_whole_blocks(monkeypatch):
     monkeypatch.setattr(library, "MIN_STATES_PER_THREAD", 1)
     for n in range(0, 5 * W + 2):
         for threads in (1, 2, 3, 4, 7):
-            parts = library.split(n, threads)
-            assert sum(c for _, c in parts) == n and len(parts) <= max(1, threads)
-            assert [s for s, _ in parts] == [sum(c for _, c in parts[:k]) for k in range(len(parts))]
-            assert all(c % W == 0 and c > 0 for _, c in parts[:-1]), (n, threads, parts)
+            used, chunks = library.split(n, threads)
+            assert 1 <= used <= max(1, min(threads, len(chunks)))
+            assert sum(c for _, c in chunks) == n
+            assert [s for s, _ in chunks] == [sum(c for _, c in chunks[:k]) for k in range(len(chunks))]
+            assert all(c % W == 0 and c > 0 for _, c in chunks[:-1]), (n, threads, chunks)
     monkeypatch.setattr(library, "MIN_STATES_PER_THREAD", 512)
-    assert library.split(1023, 8) == [(0, 1023)]
-    assert library.split(10_000, 2) == [(0, 5000), (5000, 5000)]
-    assert library.split(10_000, 3) == [(0, 3336), (3336, 3336), (6672, 3328)]
+    assert library.split(1023, 8) == (1, [(0, 1023)])
+    used, chunks = library.split(10_000, 2)
+    assert used == 2 and len(chunks) == 2 * library.CHUNKS_PER_THREAD and chunks[1] == (1256, 1256)
 
 
 def test_bad_threads_are_clear_errors(gen3_lib):

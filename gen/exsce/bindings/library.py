@@ -9,14 +9,15 @@ argument and the expected shape. The C calls go through :class:`ctypes.CDLL`, wh
 releases the GIL for the duration of each call.
 
 A batch of at least :data:`MIN_STATES_PER_THREAD` states per thread is split over ``threads``
-threads (default: the cores this process may run on), each running the C batch wrapper on its
-contiguous part of the states (multiples of the lane width, :data:`exsce.codegen.lanes.LANES`):
+threads (default: the cores this process may run on), which claim chunks of contiguous states
+(multiples of the lane width, :data:`exsce.codegen.lanes.LANES`) and run the C batch wrapper on each:
 the results do not depend on the split.
 """
 
 from __future__ import annotations
 
 import ctypes
+import itertools
 import math
 import os
 import threading
@@ -67,19 +68,46 @@ def _workers(count: int) -> ThreadPoolExecutor:
         return _pool
 
 
-def split(n: int, threads: int) -> list[tuple[int, int]]:
-    """``n`` states as (start, count) parts for up to ``threads`` threads: at least
-    :data:`MIN_STATES_PER_THREAD` states each, every part but the last a multiple of the lane width."""
-    parts = max(1, min(threads, n // max(1, MIN_STATES_PER_THREAD)))
-    if parts == 1:
-        return [(0, n)]
-    step = -(-n // parts)
+#: chunks per thread of a split batch: the threads claim chunks one after another, so that a thread the
+#: OS does not run at once (a busy machine) leaves its share to the others instead of holding up the call
+CHUNKS_PER_THREAD = 4
+
+
+def split(n: int, threads: int) -> tuple[int, list[tuple[int, int]]]:
+    """The threads for ``n`` states (at most ``threads``, each with at least :data:`MIN_STATES_PER_THREAD`
+    states) and the (start, count) chunks they claim: :data:`CHUNKS_PER_THREAD` per thread, every chunk but
+    the last a multiple of the lane width."""
+    used = max(1, min(threads, n // max(1, MIN_STATES_PER_THREAD)))
+    if used == 1:
+        return 1, [(0, n)]
+    step = -(-n // (used * CHUNKS_PER_THREAD))
     step += -step % LANES
-    out, start = [], 0
-    while start < n:
-        out.append((start, min(step, n - start)))
-        start += step
-    return out
+    chunks = [(start, min(step, n - start)) for start in range(0, n, step)]
+    return min(used, len(chunks)), chunks
+
+
+class _Split:
+    """One batch call split into chunks: every thread (the caller's and the pool's) claims the next chunk
+    until none is left; the caller returns when every chunk is computed, without waiting for a pool thread
+    that never got to claim one (it finds none left when it runs, and touches no array)."""
+
+    def __init__(self, fn, ptrs: list[int], rows: list[int], chunks: list[tuple[int, int]]) -> None:
+        self.fn, self.ptrs, self.rows, self.chunks = fn, ptrs, rows, chunks
+        self.claim = itertools.count()  # next() is atomic under the GIL
+        self.left = len(chunks)
+        self.lock = threading.Lock()
+        self.done = threading.Event()
+
+    def work(self) -> None:
+        while (k := next(self.claim)) < len(self.chunks):
+            start, count = self.chunks[k]
+            try:
+                self.fn(count, *(p + start * r for p, r in zip(self.ptrs, self.rows, strict=True)))
+            finally:
+                with self.lock:
+                    self.left -= 1
+                    if self.left == 0:
+                        self.done.set()
 
 
 @dataclass(frozen=True)
@@ -213,20 +241,17 @@ class SolverLibrary:
         outs = [np.empty((n, *shape)) for shape in out_shapes]
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
-            parts = split(n, default_threads() if threads is None else threads)
-            fn = self._fns[solver]
-            if len(parts) == 1:
-                fn(n, *ptrs)
+            used, chunks = split(n, default_threads() if threads is None else threads)
+            if used == 1:
+                self._fns[solver](n, *ptrs)
             else:
                 rows = [8 * math.prod(shape) for shape in (*in_shapes, *out_shapes)]  # bytes per state
-                pool = _workers(len(parts) - 1)
-                futures = [
-                    pool.submit(fn, count, *(p + start * r for p, r in zip(ptrs, rows, strict=True)))
-                    for start, count in parts[1:]
-                ]
-                fn(parts[0][1], *ptrs)  # the first part in this thread
-                for f in futures:
-                    f.result()
+                job = _Split(self._fns[solver], ptrs, rows, chunks)
+                pool = _workers(used - 1)
+                for _ in range(used - 1):
+                    pool.submit(job.work)
+                job.work()  # this thread too
+                job.done.wait()
         return tuple(outs)
 
     def _call_one(self, solver: str, arrays: list[np.ndarray], out_shapes: tuple[tuple[int, ...], ...]) -> tuple:
