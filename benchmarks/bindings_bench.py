@@ -41,6 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bench  # noqa: E402  (the Pinocchio C++ harness)
 import numpy as np  # noqa: E402
+from pick_bench import cpu as cpu_name  # noqa: E402  (the CPU's model name)
 
 import exsce  # noqa: E402
 from exsce import bindings  # noqa: E402
@@ -143,16 +144,6 @@ def uptime() -> str:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
     except OSError:
         return "?"
-
-
-def cpu_name() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def main() -> int:

@@ -266,17 +266,25 @@ def emit_body(
         for h, n in enumerate(nodes):
             if live[h] and n[0] in (SIN, COS) and nodes[n[1]][0] in (INPUT, CONST):
                 angles.setdefault(n[1], len(angles))
-        if angles and lanes:
+        if angles:
             batched = True
             k = len(angles)
-            prelude.append(f"/* sines and cosines of the joint angles of the {lanes} states, all at once */")
-            prelude.append(f"{real} trig_angle[{k}][{lanes}], trig_sin[{k}][{lanes}], trig_cos[{k}][{lanes}];")
-            prelude.append(f"for (l = 0; l < {lanes}; ++l) {{")
-            prelude += [f"    trig_angle[{j}][l] = {expression(a)[0]};" for a, j in angles.items()]
-            prelude.append("}")
-            prelude.append("/* the one-state function's polynomial path for every state, or that function */")
-            prelude.append(f"if (!exsce_sincos_fast({k * lanes}, &trig_angle[0][0])) return 0;")
-            prelude.append(f"exsce_sincos_n({k * lanes}, &trig_angle[0][0], &trig_sin[0][0], &trig_cos[0][0]);")
+            if lanes:  # in the prelude, for every lane at once
+                prelude += [
+                    f"/* sines and cosines of the joint angles of the {lanes} states, all at once */",
+                    f"{real} trig_angle[{k}][{lanes}], trig_sin[{k}][{lanes}], trig_cos[{k}][{lanes}];",
+                    f"for (l = 0; l < {lanes}; ++l) {{",
+                    *(f"    trig_angle[{j}][l] = {expression(a)[0]};" for a, j in angles.items()),
+                    "}",
+                    "/* the one-state function's polynomial path for every state, or that function */",
+                    f"if (!exsce_sincos_fast({k * lanes}, &trig_angle[0][0])) return 0;",
+                    f"exsce_sincos_n({k * lanes}, &trig_angle[0][0], &trig_sin[0][0], &trig_cos[0][0]);",
+                ]
+            else:
+                lines.append("/* sines and cosines of the joint angles, all at once */")
+                lines.append(f"const {real} trig_angle[{k}] = {{{', '.join(expression(a)[0] for a in angles)}}};")
+                lines.append(f"{real} trig_sin[{k}], trig_cos[{k}];")
+                lines.append(f"exsce_sincos_n({k}, trig_angle, trig_sin, trig_cos);")
             statements += 1
             sincos += 1
             for h, n in enumerate(nodes):
@@ -287,25 +295,7 @@ def emit_body(
                         name, j = f"{base}_{j}", j + 1
                     taken.add(name)
                     var[h] = name
-                    lines.append(f"const {real} {name} = trig_{n[0]}[{angles[n[1]]}][l];")
-        elif angles:
-            batched = True
-            k = len(angles)
-            lines.append("/* sines and cosines of the joint angles, all at once */")
-            lines.append(f"const {real} trig_angle[{k}] = {{{', '.join(expression(a)[0] for a in angles)}}};")
-            lines.append(f"{real} trig_sin[{k}], trig_cos[{k}];")
-            lines.append(f"exsce_sincos_n({k}, trig_angle, trig_sin, trig_cos);")
-            statements += 1
-            sincos += 1
-            for h, n in enumerate(nodes):
-                if live[h] and n[0] in (SIN, COS) and n[1] in angles:
-                    base = program.names.get(h) or f"{n[0]}_{angles[n[1]]}"
-                    name, j = base, 2
-                    while name in taken:
-                        name, j = f"{base}_{j}", j + 1
-                    taken.add(name)
-                    var[h] = name
-                    lines.append(f"const {real} {name} = trig_{n[0]}[{angles[n[1]]}];")
+                    lines.append(f"const {real} {name} = trig_{n[0]}[{angles[n[1]]}]{lane};")
     for h, n in enumerate(nodes):
         if not live[h] or n[0] in (CONST, INPUT) or h in var:
             continue
