@@ -72,7 +72,7 @@ def test_gen3_batches_equal_single_states_bit_for_bit(gen3_lib, threads, split_s
 
 
 def test_large_batches_on_the_default_threads(gen3_lib):
-    """Above MIN_STATES_PER_THREAD per thread a batch is split (threads=None: every core), with the
+    """Above MIN_STATES_PER_THREAD per thread a batch is split (threads=None: the free cores), with the
     bits of one thread, which are those of one state at a time."""
     n = 2 * library.MIN_STATES_PER_THREAD + W + 3
     assert library.split(n, 2)[0] == 2 and library.split(n - W - 4, 2)[0] == 1
@@ -116,6 +116,15 @@ def test_split_chunks_are_whole_blocks(monkeypatch):
     assert library.split(1023, 8) == (1, [(0, 1023)])
     used, chunks = library.split(10_000, 2)
     assert used == 2 and len(chunks) == 2 * library.CHUNKS_PER_THREAD and chunks[1] == (1256, 1256)
+
+
+def test_default_threads_are_the_free_cores(monkeypatch):
+    monkeypatch.setattr(library, "cores", lambda: 4)
+    for load, threads in ((0.0, 4), (0.9, 4), (1.2, 3), (2.5, 2), (3.99, 1), (12.0, 1)):
+        monkeypatch.setattr(library.os, "getloadavg", lambda load=load: (load, load, load))
+        assert library.default_threads() == threads, load
+    monkeypatch.delattr(library.os, "getloadavg")
+    assert library.default_threads() == 4
 
 
 def test_bad_threads_are_clear_errors(gen3_lib):

@@ -9,9 +9,9 @@ argument and the expected shape. The C calls go through :class:`ctypes.CDLL`, wh
 releases the GIL for the duration of each call.
 
 A batch of at least :data:`MIN_STATES_PER_THREAD` states per thread is split over ``threads``
-threads (default: the cores this process may run on), which claim chunks of contiguous states
-(multiples of the lane width, :data:`exsce.codegen.lanes.LANES`) and run the C batch wrapper on each:
-the results do not depend on the split.
+threads (default: the cores this process may run on that the load average leaves free), which
+claim chunks of contiguous states (multiples of the lane width, :data:`exsce.codegen.lanes.LANES`)
+and run the C batch wrapper on each: the results do not depend on the split.
 """
 
 from __future__ import annotations
@@ -37,12 +37,26 @@ from exsce.ir import Port
 MIN_STATES_PER_THREAD = 512
 
 
-def default_threads() -> int:
-    """The threads of a batch call when ``threads=None``: the cores this process may run on."""
+def cores() -> int:
+    """The cores this process may run on (its CPU affinity, else ``os.cpu_count()``)."""
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except (AttributeError, OSError):  # not Linux
         return max(1, os.cpu_count() or 1)
+
+
+def default_threads() -> int:
+    """The threads of a batch call when ``threads=None``: the :func:`cores` that other work leaves free by
+    the 1-minute load average (this thread counted as one of them), at least 1. A thread on a core that is
+    busy with other processes only adds waiting: on the 2-core machine of benchmarks/README.md at load 5,
+    2 threads were never faster than 1 and their median up to 4x slower (Python threads and C pthreads
+    alike)."""
+    n = cores()
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # no load average (Windows)
+        return n
+    return max(1, min(n, int(n + 1 - load)))
 
 
 def check_threads(threads: object) -> None:
@@ -199,8 +213,8 @@ class SolverLibrary:
     def call(self, solver: str, *inputs: ArrayLike, threads: int | None = None) -> tuple[np.ndarray, ...]:
         """Run ``solver`` on its inputs (in port order); returns its outputs (in port order).
 
-        ``threads``: a batch is split over up to this many threads (None: :func:`default_threads`;
-        1: computed in the calling thread), each with at least :data:`MIN_STATES_PER_THREAD` states."""
+        ``threads``: a batch is split over up to this many threads (None: :func:`default_threads`, the free
+        cores; 1: computed in the calling thread), each with at least :data:`MIN_STATES_PER_THREAD` states."""
         check_threads(threads)
         info = self.info(solver)
         if len(inputs) != len(info.inputs):
