@@ -32,8 +32,9 @@ from exsce.bindings.wrappers import batch_name, port_shape
 from exsce.codegen.lanes import LANES
 from exsce.ir import Port
 
-#: a batch is split over threads only where each thread gets at least this many states (below it, handing
-#: the work to a thread costs about as much as the states; measured in docs/python.md)
+#: a batch is split over threads only where each thread gets at least this many states: 512 Gen3 states are
+#: >= 15 us of work at the fastest (AVX-512 RNE), several times what waking a pool thread and the GIL
+#: round trips of its chunks cost on an idle core (an estimate: this machine had no idle core to measure on)
 MIN_STATES_PER_THREAD = 512
 
 

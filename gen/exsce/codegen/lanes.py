@@ -27,8 +27,8 @@ from exsce.codegen.emit import emit_body
 from exsce.codegen.jinja_env import env as _env
 from exsce.ir import Port
 
-#: states per lane block: a multiple of every vector width of doubles up to AVX-512's 8
-#: (measured in docs/python.md: 4 vs 8 vs 16 lanes on the Gen3)
+#: states per lane block: a multiple of every vector width of doubles up to AVX-512's 8 (measured on the
+#: Gen3, docs/python.md: 4 lanes were slower with AVX-512, 16 no faster than 8)
 LANES = 8
 #: no lane function when one block's structure-of-arrays copies of the ports (held on the stack of
 #: the batch wrapper) would exceed this many bytes
