@@ -187,6 +187,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--resume", action="store_true", help="skip the jobs that already have a result in REPORT_DIR/jobs")
     p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
+    p.add_argument(
+        "--workers",
+        metavar="MODE",
+        help="fork: jobs forked by a warm fork server (default on Linux; Ray: actors holding one); "
+        "process: a fresh interpreter per job (the reference)",
+    )
     p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local Ray instance)")
     p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall-clock limit per job (default 600 s)")
     p.add_argument(

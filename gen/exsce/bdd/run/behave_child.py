@@ -242,7 +242,11 @@ def run_job(job: Job) -> dict[str, Any]:
     """Run behave on the job's scenario in this process; returns the JobResult."""
     global _STATE
     from behave.configuration import Configuration
+    from behave.step_registry import registry
 
+    # behave's step definitions are module state: a process that ran a job before (the fork server's
+    # warm-up) must not keep them, so every job registers its own steps as a fresh interpreter would
+    registry.clear()
     st = _STATE = _State(job)
     start = time.monotonic()
     out = io.StringIO()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
@@ -16,15 +17,35 @@ EXIT_PASSED, EXIT_FAILED, EXIT_INTERRUPTED = 0, 1, 130
 
 def run_sweep(args: argparse.Namespace) -> int:
     """The ``run`` sub-command; returns the exit status."""
-    from exsce.bdd.run.jobs import plan_sweep, write_sweep
-    from exsce.bdd.run.report import write_reports
-    from exsce.env.robot_options import robot_overrides
+    from exsce.bdd.run.forkserver import WORKER_MODES, default_workers
 
     problems: list[str] = []
+    workers = args.workers or default_workers()
+    if workers not in WORKER_MODES:
+        problems.append(f"--workers {workers}: must be one of {', '.join(WORKER_MODES)}")
+    elif workers == "fork" and not hasattr(os, "fork"):
+        problems.append("--workers fork: this platform has no os.fork; use --workers process")
     if args.jobs < 0:
         problems.append(f"--jobs {args.jobs}: must be 0 (every core) or more")
     if args.address and args.executor != "ray":
         problems.append("--address: only with --executor ray")
+    server = None
+    if workers == "fork" and args.executor == "local" and not problems:
+        from exsce.bdd.run.forkserver import ForkServer
+
+        server = ForkServer()  # it imports what the jobs need while the sweep is planned and checked
+    try:
+        return _run(args, problems, workers, server)
+    finally:
+        if server is not None:
+            server.close()
+
+
+def _run(args: argparse.Namespace, problems: list[str], workers: str, server: Any) -> int:
+    from exsce.bdd.run.jobs import plan_sweep, write_sweep
+    from exsce.bdd.run.report import write_reports
+    from exsce.env.robot_options import robot_overrides
+
     report_dir: Path = args.output
     try:
         check_folder(report_dir)
@@ -57,30 +78,23 @@ def run_sweep(args: argparse.Namespace) -> int:
     keys = [j.key() for j in jobs]
     write_tree(sweep.report_dir, {"sweep.json": json.dumps({"jobs": keys}, indent=1) + "\n"}, prune=())
     total = len(jobs)
-    done = [0]
+    from exsce.bdd.run.progress import Progress
 
-    def progress(result: dict[str, Any]) -> None:
-        done[0] += 1
-        if args.quiet:
-            return
-        from exsce.bdd.run.jobs import Job
+    progress = Progress(total, quiet=args.quiet)
+    try:
+        if args.executor == "ray":
+            from exsce.bdd.run.ray_executor import run_ray
 
-        job = Job.from_json(result["job"])
-        extra = " (resumed)" if result.get("resumed") else f" ({float(result.get('duration_s') or 0):.1f} s)"
-        line = f"[{done[0]}/{total}] {result.get('status', '?'):9s} {job.label()}{extra}"
-        if result.get("status") != "passed" and result.get("reason"):
-            line += f"\n    {str(result['reason']).splitlines()[0]}"
-        print(line, flush=True)
+            # a local instance gets --jobs CPUs (default all); a cluster's size is its own
+            outcome = run_ray(
+                jobs, sweep.report_dir, args.address, args.resume, progress, num_cpus=args.jobs or None, mode=workers
+            )
+        else:
+            from exsce.bdd.run.executor import run_local
 
-    if args.executor == "ray":
-        from exsce.bdd.run.ray_executor import run_ray
-
-        # a local instance gets --jobs CPUs (default all); a cluster's size is its own
-        outcome = run_ray(jobs, sweep.report_dir, args.address, args.resume, progress, num_cpus=args.jobs or None)
-    else:
-        from exsce.bdd.run.executor import run_local
-
-        outcome = run_local(jobs, sweep.report_dir, args.jobs, args.resume, progress)
+            outcome = run_local(jobs, sweep.report_dir, args.jobs, args.resume, progress, workers, server)
+    finally:
+        progress.close()
     from exsce.bdd.run.executor import read_result, result_path
 
     results = [r for r in (read_result(result_path(sweep.report_dir, k)) for k in keys) if r is not None]

@@ -1,6 +1,9 @@
 """The local executor: every job is one child process (its own process group) on a pool of ``--jobs`` slots.
 
-Each child runs :mod:`exsce.bdd.run.behave_child` with the job's JSON and writes its JobResult to
+With ``workers="fork"`` (the default on Linux) the children are forked by a warm fork server
+(:mod:`exsce.bdd.run.forkserver`: exsce, behave and the sweep's worlds loaded once); with
+``"process"`` each is a fresh interpreter (the reference). Either way each child runs
+:mod:`exsce.bdd.run.behave_child` with the job's JSON and writes its JobResult to
 ``REPORT_DIR/jobs/<key>.json``; a child that times out, crashes or writes nothing gets an "error"
 result written here. SIGINT/SIGTERM stop the sweep: every running child's process group is sent
 SIGTERM, then SIGKILL after a grace period; the results finished so far stay, the interrupted jobs
@@ -115,7 +118,7 @@ class Interrupted(Exception):
 class _Running:
     job: Job
     key: str
-    proc: subprocess.Popen[bytes]
+    proc: Any  # subprocess.Popen, or a forkserver.ForkedChild (pid, poll(), wait())
     started: float
     log: Path
     killed_at: float | None = None
@@ -172,8 +175,14 @@ def run_local(
     workers: int = 0,
     resume: bool = False,
     progress: Progress | None = None,
+    mode: str = "process",
+    server: Any = None,
 ) -> SweepOutcome:
-    """Run ``jobs`` with at most ``workers`` children at a time (0: every core)."""
+    """Run ``jobs`` with at most ``workers`` children at a time (0: every core).
+
+    ``mode``: ``"process"`` (a fresh interpreter per job) or ``"fork"`` (forked by a warm fork server:
+    ``server``, a :class:`~exsce.bdd.run.forkserver.ForkServer` started early, else one started here;
+    it is closed at the end)."""
     workers = workers or os.cpu_count() or 1
     todo, done = pending_jobs(jobs, report_dir, resume)
     outcome = SweepOutcome(dict(done))
@@ -183,15 +192,16 @@ def run_local(
     ports: set[int] = set()
     running: list[_Running] = []
     queue = list(todo)
+    pool = _Pool(mode, [j for _, j in todo], report_dir, server)
     with _SignalGuard() as guard:
         try:
             while queue or running:
                 if guard.signum:
                     outcome.interrupted = True
                     break
-                while queue and len(running) < workers and not guard.signum:
+                while queue and len(running) < workers and not guard.signum and pool.ready():
                     key, job = queue.pop(0)
-                    running.append(_start(key, job, report_dir, ports))
+                    running.append(_start(key, job, report_dir, ports, pool))
                 still: list[_Running] = []
                 for run in running:
                     result = _poll(run, report_dir)
@@ -205,15 +215,81 @@ def run_local(
                 time.sleep(0.02)
         finally:
             _stop_all(running)
+            pool.close()
     return outcome
 
 
-def _start(key: str, job: Job, report_dir: Path, ports: set[int]) -> _Running:
+class _Pool:
+    """Where run_local's children come from: a fork server (``fork``), else fresh interpreters.
+
+    A fork server that does not warm up within the longest job timeout, has threads left by its warm-up
+    (forking it would not be safe) or died more than ``MAX_RESTARTS`` times is given up: the rest of the
+    sweep runs one process per job, with a note on stderr."""
+
+    def __init__(self, mode: str, jobs: list[Job], report_dir: Path, server: Any = None) -> None:
+        from exsce.bdd.run import forkserver
+
+        self.server: forkserver.ForkServer | None = None
+        self.timeout = max((j.timeout_s for j in jobs), default=0.0)
+        if mode == "fork" and jobs:
+            self.server = server or forkserver.ForkServer()
+            self.server.log_dest = report_dir / "work" / "forkserver.log"
+            self.server.warm_up(forkserver.warm_jobs(jobs), child_env(jobs[0]))
+        elif server is not None:
+            server.close()
+
+    def ready(self) -> bool:
+        """True when a child can start now (False while the fork server warms up)."""
+        from exsce.bdd.run.forkserver import MAX_RESTARTS
+
+        server = self.server
+        if server is None:
+            return True
+        server.pump()
+        if server.state == "dead":
+            if server.restarts >= MAX_RESTARTS:
+                return self._give_up(f"it died {server.restarts + 1} times")
+            server.start()
+            return False
+        if server.state == "warming":
+            if time.monotonic() - server.started > self.timeout:
+                return self._give_up(f"it did not warm up within {self.timeout:g} s")
+            return False
+        if server.threads > 0:
+            return self._give_up(f"warming up left {server.threads} threads running (forking it is not safe)")
+        return True
+
+    def _give_up(self, why: str) -> bool:
+        assert self.server is not None
+        print(
+            f"exsce-bdd run: the fork server is not used ({why}; its log: {self.server.log_dest}): one process per job",
+            file=sys.stderr,
+        )
+        self.server.close()
+        self.server = None
+        return True
+
+    def start(self, job: Job, job_json: Path, result_json: Path, log: Path) -> Any:
+        from exsce.bdd.run.forkserver import ForkServerError
+
+        if self.server is not None:
+            try:
+                return self.server.spawn(job_json, result_json, log, job.work_dir)
+            except ForkServerError:
+                pass  # it died just now: this job runs as a process, the server restarts on the next ready()
+        return start_child(job, job_json, result_json, log)
+
+    def close(self) -> None:
+        if self.server is not None:
+            self.server.close()
+
+
+def _start(key: str, job: Job, report_dir: Path, ports: set[int], pool: _Pool) -> _Running:
     job, path = prepare(job, ports)
     log = Path(job.work_dir) / "child.log"
     out = result_path(report_dir, key)
     out.unlink(missing_ok=True)  # a rerun without --resume replaces the old result
-    return _Running(job, key, start_child(job, path, out, log), time.monotonic(), log)
+    return _Running(job, key, pool.start(job, path, out, log), time.monotonic(), log)
 
 
 def start_child(job: Job, job_json: Path, result_json: Path, log: Path) -> subprocess.Popen[bytes]:
@@ -252,11 +328,19 @@ def _poll(r: _Running, report_dir: Path) -> dict[str, Any] | None:
     found = read_result(out)
     if found is not None:
         return found
-    why = f"the job process ended with status {code} without a result"
+    why = f"the job process ended with {_status(code)} without a result"
     last = tail(r.log)
     result = error_result(r.job, why + (f":\n{last}" if last else ""), duration)
     write_json_atomic(out, result)
     return result
+
+
+def _status(code: int | None) -> str:
+    """``status N``, or ``signal SIGSEGV`` for a process a signal ended (a negative return code)."""
+    if code is not None and code < 0:
+        with contextlib.suppress(ValueError):
+            return f"signal {signal.Signals(-code).name}"
+    return f"status {code}"
 
 
 def _stop_all(running: list[_Running]) -> None:

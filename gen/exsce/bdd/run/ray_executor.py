@@ -1,10 +1,13 @@
-"""``--executor ray``: the same child command per job, as Ray tasks (``num_cpus=1`` each).
+"""``--executor ray``: the same child per job, on Ray actors holding a warm fork server (``--workers fork``,
+the default on Linux; :class:`WarmWorker`, one per CPU) or as Ray tasks each starting a fresh interpreter
+(``--workers process``; ``num_cpus=1`` each).
 
 ``ray.init(address)`` joins a cluster (``--address``), or starts a local instance without one. The
 feature, binding, world and cache paths must be visible to every node (a shared file system); the
 result comes back through Ray and is written to ``REPORT_DIR/jobs/<key>.json`` here. Ctrl-C cancels
 the pending and running tasks (a task's child is in its own process group, which the task kills on
-cancellation; the child also gets SIGTERM when its worker dies).
+cancellation; the child also gets SIGTERM when its worker dies); the actors are killed at the end (their fork
+servers die with them, and a job still running with its fork server).
 """
 
 from __future__ import annotations
@@ -45,8 +48,10 @@ def import_ray() -> Any:
     return ray
 
 
-def run_job_task(job_json: dict[str, Any]) -> dict[str, Any]:
-    """Run one job's child on this node (own process group, the job's timeout); returns its JobResult."""
+def run_job_task(job_json: dict[str, Any], server: Any = None) -> dict[str, Any]:
+    """Run one job's child on this node (own process group, the job's timeout); returns its JobResult.
+
+    ``server``: a ready :class:`~exsce.bdd.run.forkserver.ForkServer` forks the child (else a fresh process)."""
     job = Job.from_json(job_json)
     work = Path(job.work_dir)
     work.mkdir(parents=True, exist_ok=True)
@@ -55,7 +60,10 @@ def run_job_task(job_json: dict[str, Any]) -> dict[str, Any]:
         jpath, rpath = Path(tmp) / "job.json", Path(tmp) / "result.json"
         write_json_atomic(jpath, job_json)
         log = work / "child.log"
-        proc = start_child(job, jpath, rpath, log)
+        if server is not None:
+            proc = server.spawn(jpath, rpath, log, job.work_dir)
+        else:
+            proc = start_child(job, jpath, rpath, log)
         try:
             code = proc.wait(timeout=job.timeout_s)
         except subprocess.TimeoutExpired:
@@ -75,7 +83,53 @@ def run_job_task(job_json: dict[str, Any]) -> dict[str, Any]:
     return result
 
 
-def _stop(proc: subprocess.Popen[bytes]) -> None:
+class WarmWorker:
+    """A Ray actor holding a warm fork server (:mod:`exsce.bdd.run.forkserver`): each job it is given is a
+    child forked from it, as on the local executor (own process group, the job's timeout). A fork server
+    that died is started again (warming up again) for the next job; one that cannot be used (it does not
+    warm up, or has threads) leaves the actor running one process per job."""
+
+    def __init__(self, warm: list[dict[str, Any]], log: str, warm_timeout_s: float) -> None:
+        from exsce.bdd.run.forkserver import ForkServer
+
+        self.server: Any = ForkServer(warm)
+        self.server.log_dest = Path(log)
+        self.warm_timeout_s = warm_timeout_s
+        self.note = ""
+
+    def _ready(self) -> Any:
+        """The fork server once it is ready, or None (this job runs as a process)."""
+        server = self.server
+        if server is None:
+            return None
+        if server.state == "dead":
+            server.start()
+        while server.state == "warming" and time.monotonic() - server.started < self.warm_timeout_s:
+            server.pump()
+            time.sleep(0.02)
+        if server.state != "ready" or server.threads > 0:
+            self.note = f"fork server {server.state}, {server.threads} threads left by its warm-up: one process per job"
+            server.close()
+            self.server = None
+            return None
+        return server
+
+    def run(self, job_json: dict[str, Any]) -> dict[str, Any]:
+        from exsce.bdd.run.forkserver import ForkServerError
+
+        server = self._ready()
+        try:
+            return run_job_task(job_json, server)
+        except ForkServerError:  # it died as the job was forked: the job runs as a process
+            return run_job_task(job_json)
+
+    def close(self) -> str:
+        if self.server is not None:
+            self.server.close()
+        return self.note
+
+
+def _stop(proc: Any) -> None:
     kill_group(proc.pid, signal.SIGTERM)
     with contextlib.suppress(subprocess.TimeoutExpired):
         proc.wait(timeout=GRACE_S)
@@ -91,8 +145,12 @@ def run_ray(
     resume: bool = False,
     progress: Progress | None = None,
     num_cpus: int | None = None,
+    mode: str = "process",
 ) -> SweepOutcome:
-    """Run ``jobs`` as Ray tasks; ``address`` None starts a local instance (``num_cpus`` CPUs, default all)."""
+    """Run ``jobs`` as Ray tasks; ``address`` None starts a local instance (``num_cpus`` CPUs, default all).
+
+    ``mode`` ``"fork"``: on actors (one per CPU of the cluster, at most one per job), each holding a warm
+    fork server, instead of tasks that each start a fresh interpreter."""
     ray = import_ray()
     todo, done = pending_jobs(jobs, report_dir, resume)
     outcome = SweepOutcome(dict(done))
@@ -108,19 +166,50 @@ def run_ray(
             ray.init(address=address, **kwargs)
         else:
             ray.init(num_cpus=num_cpus, **kwargs)
-    task = ray.remote(num_cpus=1, max_retries=0)(run_job_task)
     ports: set[int] = set()
     refs: dict[Any, tuple[str, Job]] = {}
+    prepared: list[tuple[str, Job]] = []
+    for key, job in todo:
+        job, _ = prepare(job, ports)
+        result_path(report_dir, key).unlink(missing_ok=True)
+        prepared.append((key, job))
+    actors: list[Any] = []
+    idle: list[Any] = []
+    busy: dict[Any, Any] = {}  # ref -> the actor running it
+    queue = list(prepared)
+    if mode == "fork":
+        from exsce.bdd.run.forkserver import warm_jobs
+
+        worker = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(WarmWorker)
+        n = max(1, min(len(prepared), int(ray.cluster_resources().get("CPU", 1))))
+        warm = [j.to_json() for j in warm_jobs([j for _, j in prepared])]
+        timeout = max(j.timeout_s for _, j in prepared)
+        log = str(report_dir / "work" / "forkserver-ray-{}.log")
+        actors = [worker.remote(warm, log.format(i), timeout) for i in range(n)]
+        idle = list(actors)
+    task = ray.remote(num_cpus=1, max_retries=0)(run_job_task)
+
+    def submit() -> None:
+        while queue and (idle or not actors):
+            key, job = queue.pop(0)
+            if actors:
+                actor = idle.pop(0)
+                ref = actor.run.remote(job.to_json())
+                busy[ref] = actor
+            else:
+                ref = task.remote(job.to_json())
+            refs[ref] = (key, job)
+
     try:
         with _SignalGuard() as guard:
-            for key, job in todo:
-                job, _ = prepare(job, ports)
-                result_path(report_dir, key).unlink(missing_ok=True)
-                refs[task.remote(job.to_json())] = (key, job)
+            submit()
             while refs and not guard.signum:
                 ready, _ = ray.wait(list(refs), num_returns=1, timeout=0.2)
                 for ref in ready:
                     key, job = refs.pop(ref)
+                    actor = busy.pop(ref, None)
+                    if actor is not None:
+                        idle.append(actor)
                     try:
                         result = ray.get(ref)
                     except Exception as exc:  # a task that raised or whose worker died
@@ -129,16 +218,23 @@ def run_ray(
                     outcome.results[key] = result
                     if progress:
                         progress(result)
-            if refs:
+                submit()
+            if refs or queue:
                 outcome.interrupted = True
                 for ref in refs:
-                    ray.cancel(ref, force=False)
+                    with contextlib.suppress(Exception):
+                        ray.cancel(ref, force=False)
                 deadline = time.monotonic() + GRACE_S * 2
                 pending = list(refs)
                 while pending and time.monotonic() < deadline:
                     _, pending = ray.wait(pending, num_returns=len(pending), timeout=0.5)
                 for ref in pending:
-                    ray.cancel(ref, force=True)
+                    with contextlib.suppress(Exception):  # an actor's task cannot be forced: its actor is killed
+                        ray.cancel(ref, force=ref not in busy)
+        for actor in actors:  # the fork servers end; a job still running dies with its actor
+            with contextlib.suppress(Exception):
+                ray.get(actor.close.remote(), timeout=GRACE_S)
+            ray.kill(actor)
     finally:
         if started_here:
             ray.shutdown()
