@@ -222,21 +222,24 @@ def run_local(
 class _Pool:
     """Where run_local's children come from: a fork server (``fork``), else fresh interpreters.
 
-    A fork server that does not warm up within the longest job timeout, has threads left by its warm-up
-    (forking it would not be safe) or died more than ``MAX_RESTARTS`` times is given up: the rest of the
-    sweep runs one process per job, with a note on stderr."""
+    A fork server whose warm-up dies or takes longer than the longest job timeout is started again, warming
+    up lighter (the worlds opened, no job run). One that has threads left by its warm-up (forking it would
+    not be safe) or died more than ``MAX_RESTARTS`` times is given up: the rest of the sweep runs one
+    process per job, with a note on stderr."""
 
     def __init__(self, mode: str, jobs: list[Job], report_dir: Path, server: Any = None) -> None:
         from exsce.bdd.run import forkserver
 
         self.server: forkserver.ForkServer | None = None
+        self.own = server is None  # a server given is the caller's to close
         self.timeout = max((j.timeout_s for j in jobs), default=0.0)
         if mode == "fork" and jobs:
             self.server = server or forkserver.ForkServer()
-            self.server.log_dest = report_dir / "work" / "forkserver.log"
-            self.server.warm_up(forkserver.warm_jobs(jobs), child_env(jobs[0]))
-        elif server is not None:
-            server.close()
+            if self.server.log_dest is None:
+                self.server.log_dest = report_dir / "work" / "forkserver.log"
+            if self.server.warm is None:
+                with contextlib.suppress(forkserver.ForkServerError):  # it died already: ready() restarts it
+                    self.server.warm_up(forkserver.warm_jobs(jobs), child_env(jobs[0]))
 
     def ready(self) -> bool:
         """True when a child can start now (False while the fork server warms up)."""
@@ -252,8 +255,8 @@ class _Pool:
             server.start()
             return False
         if server.state == "warming":
-            if time.monotonic() - server.started > self.timeout:
-                return self._give_up(f"it did not warm up within {self.timeout:g} s")
+            if time.monotonic() - server.started > self.timeout:  # a warm-up job hangs: start lighter
+                server.abandon_warm_up()
             return False
         if server.threads > 0:
             return self._give_up(f"warming up left {server.threads} threads running (forking it is not safe)")
@@ -265,7 +268,8 @@ class _Pool:
             f"exsce-bdd run: the fork server is not used ({why}; its log: {self.server.log_dest}): one process per job",
             file=sys.stderr,
         )
-        self.server.close()
+        if self.own:
+            self.server.close()
         self.server = None
         return True
 
@@ -280,7 +284,7 @@ class _Pool:
         return start_child(job, job_json, result_json, log)
 
     def close(self) -> None:
-        if self.server is not None:
+        if self.server is not None and self.own:
             self.server.close()
 
 

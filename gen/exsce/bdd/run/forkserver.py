@@ -86,8 +86,9 @@ def _threads() -> int:
         return threading.active_count()
 
 
-def _warm(jobs: list[dict[str, Any]]) -> None:
-    """Import what a job imports and run each warm-up job in a scratch folder (results thrown away)."""
+def _warm(jobs: list[dict[str, Any]], run: bool = True) -> None:
+    """Import what a job imports and run each warm-up job in a scratch folder (results thrown away);
+    ``run`` False (a zygote whose warm-up died or hung before): only open each job's world."""
     import io
 
     import behave.configuration
@@ -106,7 +107,7 @@ def _warm(jobs: list[dict[str, Any]]) -> None:
             os.chdir(scratch)
             before = set(sys.modules)
             with contextlib.redirect_stdout(io.StringIO()):
-                if job.target == "kinova_gen3":  # its run starts zenoh and the HIL chain: only its world
+                if job.target == "kinova_gen3" or not run:  # its run starts zenoh and the HIL chain: only its world
                     open_world(job).close()
                 else:
                     behave_child.run_job(job)
@@ -203,7 +204,7 @@ def serve() -> int:
                 if req.get("env") is not None:  # the environment of a spawned job's child (child_env)
                     os.environ.clear()
                     os.environ.update(req["env"])
-                _warm(req["jobs"])
+                _warm(req["jobs"], bool(req.get("run", True)))
                 reply({"ready": True, "threads": _threads() - baseline})
             elif req["op"] == "run":
                 sys.stdout.flush()
@@ -264,8 +265,9 @@ class ForkServer:
 
     ``state``: ``started`` (importing; no warm-up asked yet), ``warming`` until the zygote has warmed up,
     then ``ready``; ``dead`` when it exited (its running jobs end with ``SIGKILL``'s return code and their
-    groups are killed); :meth:`start` starts it again (warming up again). Its output goes to a temporary
-    log, moved to ``log_dest`` (when set and not empty) by :meth:`close`.
+    groups are killed); :meth:`start` starts it again (warming up again: only opening the worlds when the
+    last warm-up died or was abandoned, since a warm-up job that segfaults or hangs would do it again).
+    Its output goes to a temporary log, moved to ``log_dest`` (when set and not empty) by :meth:`close`.
     """
 
     def __init__(self, warm: list[Any] | None = None, env: dict[str, str] | None = None) -> None:
@@ -274,6 +276,7 @@ class ForkServer:
         self.log = Path(name)
         self.log_dest: Path | None = None
         self.warm: list[dict[str, Any]] | None = None
+        self.light = False  # a warm-up died or hung: warm up again by opening the worlds only
         self.env = env
         self.state = "dead"
         self.threads = 0
@@ -317,7 +320,12 @@ class ForkServer:
     def _warm_request(self) -> None:
         self.state = "warming"
         self.started = time.monotonic()
-        self._send({"op": "warm", "jobs": self.warm, "env": self.env})
+        self._send({"op": "warm", "jobs": self.warm, "env": self.env, "run": not self.light})
+
+    def abandon_warm_up(self) -> None:
+        """The warm-up takes too long (a warm-up job hangs): end this zygote; the next starts lighter."""
+        self.light = True
+        self._died()
 
     def _send(self, msg: dict[str, Any]) -> None:
         proc = self._proc
@@ -370,6 +378,8 @@ class ForkServer:
         """The zygote ended: its running jobs cannot be reaped any more; kill their groups, end them."""
         from exsce.bdd.run.executor import kill_group
 
+        if self.state == "warming":  # a warm-up job killed it (a segfault): warm up without running jobs
+            self.light = True
         self.state = "dead"
         for pid, child in list(self._children.items()):
             kill_group(pid, signal.SIGKILL)
@@ -379,6 +389,7 @@ class ForkServer:
             with contextlib.suppress(Exception):
                 self._proc.kill()
                 self._proc.wait(timeout=5)
+            kill_group(self._proc.pid, signal.SIGKILL)  # what a warm-up job left running
             for f in (self._proc.stdin, self._proc.stdout):
                 with contextlib.suppress(Exception):
                     if f is not None:
@@ -426,6 +437,9 @@ class ForkServer:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=5)
+        from exsce.bdd.run.executor import kill_group
+
+        kill_group(proc.pid, signal.SIGKILL)  # what a warm-up job left running (the jobs have their own groups)
         with contextlib.suppress(Exception):
             if proc.stdout is not None:
                 proc.stdout.close()
