@@ -1,7 +1,14 @@
 """Scenarios per minute of ``exsce-bdd run``: an N-scenario sweep on the sim and mujoco targets, cold and warm cache.
 
-    python benchmarks/scenario_bench.py                    # 100 scenarios, sim and mujoco, 2 jobs
+    python benchmarks/scenario_bench.py                    # 100 scenarios, sim and mujoco, 2 jobs, both runners
     python benchmarks/scenario_bench.py -n 20 --target sim # a quick look
+    python benchmarks/scenario_bench.py --workers fork --no-kitchen
+
+Each sweep runs with ``--workers process`` (a fresh interpreter per job: the reference) and ``--workers
+fork`` (jobs forked by a warm fork server), in the same run, so their ratio is measured under the same
+load. Then the kitchen sweep (``examples/kitchen/kitchen.bdd`` on sim and mujoco in its two floor-plan
+variants: 44 jobs), warm, with each runner; its rows (status, reason, steps, clauses with measured values)
+are compared between the two and any difference is printed.
 
 The sweep is written into a temporary folder: the two-room world of ``tests/data/world``, a feature
 of N scenarios alternating "holds its position for 0.5 s, then holds still within 0.01 rad" and
@@ -68,11 +75,13 @@ def write_project(folder: Path, n: int) -> Path:
     return folder
 
 
-def sweep(project: Path, target: str, report: Path, cache: Path, jobs: int) -> tuple[float, dict[str, int]]:
+def sweep(
+    project: Path, target: str, report: Path, cache: Path, jobs: int, workers: str, extra: tuple[str, ...] = ()
+) -> tuple[float, dict[str, int]]:
     """Wall-clock seconds of one ``exsce-bdd run`` and its counts."""
     env = {**os.environ, "EXSCE_CACHE_DIR": str(cache)}
-    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(project), "--target", target]
-    cmd += ["-o", str(report), "-j", str(jobs), "-q"]
+    cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(project), "--target", target, *extra]
+    cmd += ["-o", str(report), "-j", str(jobs), "-q", "--workers", workers]
     t0 = time.monotonic()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=7200)
     dt = time.monotonic() - t0
@@ -81,28 +90,70 @@ def sweep(project: Path, target: str, report: Path, cache: Path, jobs: int) -> t
     return dt, json.loads((report / "summary.json").read_text())["counts"]
 
 
+def rows(report: Path) -> dict[str, dict[str, object]]:
+    """key -> what must not depend on the runner: status, reason, steps, clauses (measured values)."""
+    out: dict[str, dict[str, object]] = {}
+    for path in sorted((report / "jobs").glob("*.json")):
+        r = json.loads(path.read_text())
+        clauses = [
+            {k: c.get(k) for k in ("hook", "status", "message", "measured", "bound", "margin")}
+            for c in (r.get("record") or {}).get("clauses") or []
+        ]
+        out[r["key"]] = {"status": r["status"], "reason": r["reason"], "steps": r["steps"], "clauses": clauses}
+    return out
+
+
+def kitchen(root: Path, jobs: int, modes: list[str]) -> None:
+    """The kitchen sweep (44 jobs), warm, with each runner; its rows compared."""
+    story = ROOT / "examples" / "kitchen" / "kitchen.bdd"
+    extra = ("--binding", str(ROOT / "examples" / "kitchen" / "kitchen.run.json"), "--target", "mujoco")
+    cache = root / "cache-kitchen"
+    print("\nkitchen sweep (kitchen.bdd, sim + mujoco, 2 floor-plan variants)")
+    print("| runner | cache | wall time | jobs | passed |")
+    print("|---|---|---|---|---|")
+    sweep(story, "sim", root / "kitchen-fill", cache, jobs, modes[-1], extra)  # fills the build cache
+    found: dict[str, dict[str, dict[str, object]]] = {}
+    for mode in modes:
+        report = root / f"kitchen-{mode}"
+        dt, c = sweep(story, "sim", report, cache, jobs, mode, extra)
+        found[mode] = rows(report)
+        print(f"| {mode} | warm | {dt:.1f} s | {c['total']} | {c['passed']} |", flush=True)
+    if len(found) == 2:
+        a, b = found.values()
+        diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
+        same = len(a) - len(diff)
+        print(f"rows equal between the runners: {same} of {len(a)}" + (f"; differ: {diff}" if diff else ""))
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("-n", type=int, default=100, help="scenarios (default 100)")
     ap.add_argument("--target", action="append", help="sim and/or mujoco (default both)")
     ap.add_argument("-j", "--jobs", type=int, default=2, help="parallel jobs (default 2)")
+    ap.add_argument("--workers", action="append", help="process and/or fork (default both, in that order)")
+    ap.add_argument("--no-kitchen", action="store_true", help="leave out the kitchen sweep")
     args = ap.parse_args()
     targets = args.target or ["sim", "mujoco"]
+    modes = args.workers or ["process", "fork"]
     with tempfile.TemporaryDirectory(prefix="exsce-scenario-bench-") as tmp:
         root = Path(tmp)
         project = write_project(root / "project", args.n)
         print(f"{args.n} scenarios, {args.jobs} jobs, {os.cpu_count()} cores")
-        print("| target | cache | wall time | scenarios/min | passed | failed | undefined | error |")
-        print("|---|---|---|---|---|---|---|---|")
+        print("| target | runner | cache | wall time | scenarios/min | passed | failed | undefined | error |")
+        print("|---|---|---|---|---|---|---|---|---|")
         for target in targets:
-            cache = root / f"cache-{target}"
-            for phase in ("cold", "warm"):
-                dt, c = sweep(project, target, root / f"report-{target}-{phase}", cache, args.jobs)
-                print(
-                    f"| {target} | {phase} | {dt:.1f} s | {args.n / dt * 60:.1f} | {c['passed']} | {c['failed']} "
-                    f"| {c['undefined']} | {c['error']} |",
-                    flush=True,
-                )
+            for mode in modes:
+                cache = root / f"cache-{target}-{mode}"
+                for phase in ("cold", "warm"):
+                    report = root / f"report-{target}-{mode}-{phase}"
+                    dt, c = sweep(project, target, report, cache, args.jobs, mode)
+                    print(
+                        f"| {target} | {mode} | {phase} | {dt:.1f} s | {args.n / dt * 60:.1f} | {c['passed']} "
+                        f"| {c['failed']} | {c['undefined']} | {c['error']} |",
+                        flush=True,
+                    )
+        if not args.no_kitchen:
+            kitchen(root, args.jobs, modes)
     return 0
 
 

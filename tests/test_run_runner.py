@@ -360,12 +360,14 @@ def test_timeout_stops_the_job_and_reports_an_error(tmp_path: Path) -> None:
     assert _procs_under(out) == []
 
 
-def test_ray_executor_runs_a_small_sweep(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", ["fork", "process"])
+def test_ray_executor_runs_a_small_sweep(tmp_path: Path, workers: str) -> None:
+    """On actors holding a fork server (--workers fork), or as tasks each starting an interpreter (process)."""
     pytest.importorskip("ray", reason='Ray is not installed (pip install "exsce[ray]")')
     d = _e2e_project(tmp_path, SLOW_FEATURE.split("\n\n")[0] + "\n\n" + E2E_FEATURE.split("\n\n")[1])
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--executor", "ray"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    r = subprocess.run([*cmd, "--workers", workers], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stderr  # one passes, one fails
     s = json.loads((out / "summary.json").read_text())
     assert sorted(j["status"] for j in s["jobs"]) == ["failed", "passed"]
