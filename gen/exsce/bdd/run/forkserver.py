@@ -56,6 +56,8 @@ PRELOAD = (
     "exsce.env.world",
     "exsce.codegen.project",
 )
+#: At most this many distinct (binding, world) pairs of a sweep are held loaded by the zygote.
+MAX_WORLDS = 8
 #: How often a zygote that died is started again before the sweep falls back to one process per job.
 MAX_RESTARTS = 3
 
@@ -66,11 +68,57 @@ def default_workers() -> str:
 
 
 def warm_jobs(jobs: list[Any]) -> list[Any]:
-    """The warm-up jobs of a sweep: the first job of each target, in the sweep's order."""
+    """The warm-up jobs of a sweep: the first job of each target, in the sweep's order, then the first job of
+    each further (binding, world) pair (up to :data:`MAX_WORLDS` pairs in all), whose world is only loaded."""
     seen: dict[str, Any] = {}
     for job in jobs:
         seen.setdefault(job.target, job)
-    return list(seen.values())
+    pairs = {(j.binding, j.world) for j in seen.values()}
+    more = []
+    for job in jobs:
+        if len(pairs) >= MAX_WORLDS:
+            break
+        if (job.binding, job.world) not in pairs:
+            pairs.add((job.binding, job.world))
+            more.append(job)
+    return [*seen.values(), *more]
+
+
+def _world_key(path: Any, override: Any = None) -> tuple[str, ...] | None:
+    """What a loaded (binding, world) depends on, as the job key sees it: the paths and the contents of the
+    binding, the world file and its floor plan (None when a file cannot be read: no caching)."""
+    from exsce.bdd.run.jobs import file_digest, world_digest
+
+    try:
+        world = override or Path(path).parent / json.loads(Path(path).read_text(encoding="utf-8"))["world"]
+        return (str(path), str(override), file_digest(str(path)), world_digest(str(world)))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _hold_worlds(jobs: list[Any]) -> None:
+    """Load each job's (binding, world) once more — untouched by any run — and let ``open_world`` take it from
+    memory when the contents are unchanged: each forked child gets its own copy-on-write copy of it, so what
+    one job does to its world never reaches another."""
+    import exsce.bdd.run.world as world_module
+
+    load = getattr(world_module.load_resolved, "__wrapped__", world_module.load_resolved)
+    held: dict[tuple[str, ...], Any] = {}
+    for job in jobs:
+        key = _world_key(job.binding, job.world)
+        if key is not None and key not in held:
+            try:
+                held[key] = load(job.binding, job.world)
+            except Exception:  # the job reports it
+                traceback.print_exc()
+
+    def load_resolved(path: Any, world_override: Any = None) -> Any:
+        key = _world_key(path, world_override)
+        found = held.get(key) if key is not None else None
+        return found if found is not None else load(path, world_override)
+
+    load_resolved.__wrapped__ = load  # type: ignore[attr-defined]
+    world_module.load_resolved = load_resolved  # type: ignore[assignment]
 
 
 # --- the zygote --------------------------------------------------------------------------------
@@ -100,7 +148,11 @@ def _warm(jobs: list[dict[str, Any]], run: bool = True) -> None:
     from exsce.bdd.run.world import open_world
 
     home = os.getcwd()
+    targets: set[str] = set()
     for data in jobs:
+        if data["target"] in targets:
+            continue  # a further world: loaded by _hold_worlds below
+        targets.add(data["target"])
         scratch = tempfile.mkdtemp(prefix="exsce-warm-")
         try:
             job = replace(Job.from_json(data), work_dir=scratch, port=0)
@@ -117,6 +169,7 @@ def _warm(jobs: list[dict[str, Any]], run: bool = True) -> None:
         finally:
             os.chdir(home)
             shutil.rmtree(scratch, ignore_errors=True)
+    _hold_worlds([Job.from_json(d) for d in jobs])
     import gc
 
     gc.collect()
