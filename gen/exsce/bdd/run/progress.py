@@ -3,8 +3,9 @@
 On a terminal the status line — ``[done/total] P passed, F failed, U undefined, E error · R jobs/min ·
 ETA m:ss`` — is rewritten in place after every job; a job that did not pass is printed above it with
 its reason. Elsewhere (a log, CI) every finished job is one line, followed by its reason when it did not
-pass, as before. The rate counts the jobs run in this sweep (not the resumed ones) over the time since
-the sweep started.
+pass, as before. The rate counts the jobs run in this sweep (not the resumed ones): from the first one's end
+on (so that start-up — planning, a fork server warming up, a cold build — does not drag the ETA), over the
+time since the sweep started while only one has ended.
 """
 
 from __future__ import annotations
@@ -57,6 +58,7 @@ class Progress:
         self.ran = 0
         self.counts = dict.fromkeys(STATUSES, 0)
         self.start = time.monotonic()
+        self.first: float | None = None  # when the first job run in this sweep ended
         self._shown = False
 
     def __call__(self, result: dict[str, Any]) -> None:
@@ -65,6 +67,8 @@ class Progress:
         self.done += 1
         if not result.get("resumed"):
             self.ran += 1
+            if self.first is None:
+                self.first = time.monotonic()
         status = str(result.get("status", "error"))
         self.counts[status if status in self.counts else "error"] += 1
         if self.quiet:
@@ -75,8 +79,12 @@ class Progress:
             return
         if status != "passed":  # above the status line, kept on the screen
             self.out.write("\r\x1b[K" + line + "\n")
-        elapsed = time.monotonic() - self.start
-        self.out.write("\r\x1b[K" + status_line(self.done, self.total, self.counts, self.ran, elapsed))
+        now = time.monotonic()
+        if self.ran >= 2 and self.first is not None and now > self.first:
+            ran, elapsed = self.ran - 1, now - self.first
+        else:
+            ran, elapsed = self.ran, now - self.start
+        self.out.write("\r\x1b[K" + status_line(self.done, self.total, self.counts, ran, elapsed))
         self.out.flush()
         self._shown = True
 
