@@ -105,3 +105,41 @@ class PlanDriver:
 
     def close(self) -> None:
         pass
+
+
+#: the exsce steps of the runner's end-to-end projects (hold, holds still, at configuration, open a door)
+E2E_PATTERNS = (
+    ('"{agn:Value}" holds its position for "{duration:Value}"', "hold"),
+    ('"{agn:Value}" holds still within "{tol:Value}"', "holds_still"),
+    ('"{agn:Value}" is at configuration "{cfg:Value}"', "at_configuration"),
+    ('"{agn:Value}" opens "{obj:Value}"', "open_door"),
+)
+
+
+def e2e_project(d: Path, feature_name: str, feature: str, user_steps: dict[str, str], name: str) -> Path:
+    """A scenario project in ``d``: the feature, the exsce steps (:data:`E2E_PATTERNS`) and ``user_steps``
+    (file name -> source) in ``steps/``, the two-room world of ``tests/data/world`` and a binding ``name``
+    (the Gen3 ``k:gen3``, the door ``k:door``, a far configuration ``k:cfg-far``) beside them."""
+    import shutil
+
+    from exsce.bdd.steps import StepPattern, render_step_module
+
+    (d / "steps").mkdir(parents=True)
+    (d / feature_name).write_text(feature)
+    patterns = [StepPattern(text, hook, "none") for text, hook in E2E_PATTERNS]
+    (d / "steps" / "exsce_steps.py").write_text(render_step_module(patterns, {"k": "https://example.org/k#"}, []))
+    for file, source in user_steps.items():
+        (d / "steps" / file).write_text(source)
+    world = Path(__file__).resolve().parent / "data" / "world"
+    shutil.copy(world / "two.world.json", d)
+    shutil.copy(world / "two.floorplan", d)
+    binding = {
+        "binding": name,
+        "world": "two.world.json",
+        "prefixes": {"k": "https://example.org/k#"},
+        "agents": {"k:gen3": {"end_frame": None}},
+        "objects": {"k:door": {"instance": "door-1"}},
+        "configurations": {"k:cfg-far": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]},
+    }
+    (d / f"{name}.run.json").write_text(json.dumps(binding))
+    return d

@@ -236,31 +236,9 @@ def wait(context):
 
 
 def _e2e_project(root: Path, feature: str) -> Path:
-    from exsce.bdd.steps import StepPattern, render_step_module
+    from bdd_support import e2e_project
 
-    d = root / "e2e"
-    (d / "steps").mkdir(parents=True)
-    (d / "hold.feature").write_text(feature)
-    patterns = [
-        StepPattern('"{agn:Value}" holds its position for "{duration:Value}"', "hold", "none"),
-        StepPattern('"{agn:Value}" holds still within "{tol:Value}"', "holds_still", "none"),
-        StepPattern('"{agn:Value}" is at configuration "{cfg:Value}"', "at_configuration", "none"),
-        StepPattern('"{agn:Value}" opens "{obj:Value}"', "open_door", "none"),
-    ]
-    (d / "steps" / "exsce_steps.py").write_text(render_step_module(patterns, {"k": "https://example.org/k#"}, []))
-    (d / "steps" / "wait.py").write_text(WAIT_STEP)
-    shutil.copy(DATA / "world" / "two.world.json", d)
-    shutil.copy(DATA / "world" / "two.floorplan", d)
-    binding = {
-        "binding": "hold",
-        "world": "two.world.json",
-        "prefixes": {"k": "https://example.org/k#"},
-        "agents": {"k:gen3": {"end_frame": None}},
-        "objects": {"k:door": {"instance": "door-1"}},
-        "configurations": {"k:cfg-far": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]},
-    }
-    (d / "hold.run.json").write_text(json.dumps(binding))
-    return d
+    return e2e_project(root / "e2e", "hold.feature", feature, {"wait.py": WAIT_STEP}, "hold")
 
 
 def _procs_under(folder: Path) -> list[int]:

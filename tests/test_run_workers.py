@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import io
 import json
-import shutil
 import signal
 import time
 from dataclasses import replace
@@ -28,7 +27,6 @@ from exsce.bdd.run.progress import Progress, job_line, status_line
 
 pytestmark = pytest.mark.skipif(not hasattr(__import__("os"), "fork"), reason="the fork server needs os.fork")
 
-DATA = Path(__file__).parent / "data"
 LEFTOVER = "300.25"  # the argument of the `sleep` a scenario leaves behind (to find it in /proc)
 
 FEATURE = """Feature: workers
@@ -77,31 +75,9 @@ def leave(context):
 
 
 def _project(root: Path) -> Path:
-    from exsce.bdd.steps import StepPattern, render_step_module
+    from bdd_support import e2e_project
 
-    d = root / "proj"
-    (d / "steps").mkdir(parents=True)
-    (d / "workers.feature").write_text(FEATURE)
-    patterns = [
-        StepPattern('"{agn:Value}" holds its position for "{duration:Value}"', "hold", "none"),
-        StepPattern('"{agn:Value}" holds still within "{tol:Value}"', "holds_still", "none"),
-        StepPattern('"{agn:Value}" is at configuration "{cfg:Value}"', "at_configuration", "none"),
-        StepPattern('"{agn:Value}" opens "{obj:Value}"', "open_door", "none"),
-    ]
-    (d / "steps" / "exsce_steps.py").write_text(render_step_module(patterns, {"k": "https://example.org/k#"}, []))
-    (d / "steps" / "bad.py").write_text(BAD_STEPS)
-    shutil.copy(DATA / "world" / "two.world.json", d)
-    shutil.copy(DATA / "world" / "two.floorplan", d)
-    binding = {
-        "binding": "workers",
-        "world": "two.world.json",
-        "prefixes": {"k": "https://example.org/k#"},
-        "agents": {"k:gen3": {"end_frame": None}},
-        "objects": {"k:door": {"instance": "door-1"}},
-        "configurations": {"k:cfg-far": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]},
-    }
-    (d / "workers.run.json").write_text(json.dumps(binding))
-    return d
+    return e2e_project(root / "proj", "workers.feature", FEATURE, {"bad.py": BAD_STEPS}, "workers")
 
 
 def _jobs(project: Path, out: Path, names: list[str]) -> list[Job]:
