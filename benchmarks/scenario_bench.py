@@ -8,7 +8,9 @@ Each sweep runs with ``--workers process`` (a fresh interpreter per job: the ref
 fork`` (jobs forked by a warm fork server), in the same run, so their ratio is measured under the same
 load. Then the kitchen sweep (``examples/kitchen/kitchen.bdd`` on sim and mujoco in its two floor-plan
 variants: 44 jobs), warm, with each runner; its rows (status, reason, steps, clauses with measured values)
-are compared between the two and any difference is printed.
+are compared between the two and any difference is printed. Besides the wall time, the CPU time of the
+sweep (the command and all its descendants): on a machine shared with others it varies much less than the
+wall time, and ``cores × 60 / CPU s per scenario`` bounds what the cores could do alone.
 
 The sweep is written into a temporary folder: the two-room world of ``tests/data/world``, a feature
 of N scenarios alternating "holds its position for 0.5 s, then holds still within 0.01 rad" and
@@ -23,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -77,17 +80,21 @@ def write_project(folder: Path, n: int) -> Path:
 
 def sweep(
     project: Path, target: str, report: Path, cache: Path, jobs: int, workers: str, extra: tuple[str, ...] = ()
-) -> tuple[float, dict[str, int]]:
-    """Wall-clock seconds of one ``exsce-bdd run`` and its counts."""
+) -> tuple[float, dict[str, int], float]:
+    """Wall-clock seconds of one ``exsce-bdd run``, its counts and the CPU seconds of it and all its descendants
+    (user + system, ``RUSAGE_CHILDREN``: every process of the sweep is waited for by its parent)."""
     env = {**os.environ, "EXSCE_CACHE_DIR": str(cache)}
     cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(project), "--target", target, *extra]
     cmd += ["-o", str(report), "-j", str(jobs), "-q", "--workers", workers]
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.monotonic()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=7200)
     dt = time.monotonic() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
     if proc.returncode not in (0, 1):
         raise SystemExit(f"exsce-bdd run failed ({proc.returncode}):\n{proc.stderr}")
-    return dt, json.loads((report / "summary.json").read_text())["counts"]
+    return dt, json.loads((report / "summary.json").read_text())["counts"], cpu
 
 
 def rows(report: Path) -> dict[str, dict[str, object]]:
@@ -109,15 +116,15 @@ def kitchen(root: Path, jobs: int, modes: list[str]) -> None:
     extra = ("--binding", str(ROOT / "examples" / "kitchen" / "kitchen.run.json"), "--target", "mujoco")
     cache = root / "cache-kitchen"
     print("\nkitchen sweep (kitchen.bdd, sim + mujoco, 2 floor-plan variants)")
-    print("| runner | cache | wall time | jobs | passed |")
-    print("|---|---|---|---|---|")
+    print("| runner | cache | wall time | CPU time | jobs | passed |")
+    print("|---|---|---|---|---|---|")
     sweep(story, "sim", root / "kitchen-fill", cache, jobs, modes[-1], extra)  # fills the build cache
     found: dict[str, dict[str, dict[str, object]]] = {}
     for mode in modes:
         report = root / f"kitchen-{mode}"
-        dt, c = sweep(story, "sim", report, cache, jobs, mode, extra)
+        dt, c, cpu = sweep(story, "sim", report, cache, jobs, mode, extra)
         found[mode] = rows(report)
-        print(f"| {mode} | warm | {dt:.1f} s | {c['total']} | {c['passed']} |", flush=True)
+        print(f"| {mode} | warm | {dt:.1f} s | {cpu:.1f} s | {c['total']} | {c['passed']} |", flush=True)
     if len(found) == 2:
         a, b = found.values()
         diff = [k for k in sorted(set(a) | set(b)) if a.get(k) != b.get(k)]
@@ -139,16 +146,18 @@ def main() -> int:
         root = Path(tmp)
         project = write_project(root / "project", args.n)
         print(f"{args.n} scenarios, {args.jobs} jobs, {os.cpu_count()} cores")
-        print("| target | runner | cache | wall time | scenarios/min | passed | failed | undefined | error |")
-        print("|---|---|---|---|---|---|---|---|---|")
+        head = "| target | runner | cache | wall time | scenarios/min | CPU s/scenario "
+        print(head + "| passed | failed | undefined | error |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
         for target in targets:
             for mode in modes:
                 cache = root / f"cache-{target}-{mode}"
                 for phase in ("cold", "warm"):
                     report = root / f"report-{target}-{mode}-{phase}"
-                    dt, c = sweep(project, target, report, cache, args.jobs, mode)
+                    dt, c, cpu = sweep(project, target, report, cache, args.jobs, mode)
                     print(
-                        f"| {target} | {mode} | {phase} | {dt:.1f} s | {args.n / dt * 60:.1f} | {c['passed']} "
+                        f"| {target} | {mode} | {phase} | {dt:.1f} s | {args.n / dt * 60:.1f} | {cpu / args.n:.2f} "
+                        f"| {c['passed']} "
                         f"| {c['failed']} | {c['undefined']} | {c['error']} |",
                         flush=True,
                     )
