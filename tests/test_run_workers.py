@@ -215,6 +215,20 @@ def test_a_warm_up_job_that_segfaults_costs_one_restart_not_the_sweep(
     assert _row(normal) == _row(ref)
 
 
+def test_the_warm_up_builds_nothing_the_first_job_does(tmp_path: Path) -> None:
+    """On an empty build cache the target is built by the first job that needs it (within its timeout, in its
+    record: ``cached`` false), never by the fork server's warm-up, as with a fresh interpreter per job."""
+    project = _project(tmp_path)
+    out = tmp_path / "out"
+    sweep = plan_sweep([project], ["sim"], out, timeout_s=300.0, cache_dir=tmp_path / "cache")
+    jobs = {j.line: j for j in write_sweep(sweep)}
+    first, second = jobs[LINES["normal"]], jobs[LINES["misses the configuration"]]
+    outcome = run_local([first, second], out, workers=1, mode="fork")
+    builds = [outcome.results[j.key()]["record"]["build"] for j in (first, second)]
+    assert [b["cached"] for b in builds] == [False, True], builds
+    assert builds[0]["key"] == builds[1]["key"]
+
+
 def test_cli_runs_either_workers_mode(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     project = _project(tmp_path)
     for workers in ("fork", "process"):

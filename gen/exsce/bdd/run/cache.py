@@ -10,12 +10,13 @@ wipes and rebuilds it.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import hashlib
 import json
 import shutil
 import subprocess
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,6 +46,29 @@ def content_key(target: str, files: Mapping[str, str | bytes], settings: Mapping
     return h.hexdigest()[:24]
 
 
+#: Set while a fork server warms up (:func:`no_builds`): a project not in the cache is not built then.
+_NO_BUILDS = False
+
+
+class BuildDeferred(ExsceError):
+    """A project was not in the cache while builds were off (a fork server's warm-up): the job builds it."""
+
+
+@contextlib.contextmanager
+def no_builds() -> Iterator[None]:
+    """Within: :func:`cached_project` only finds built projects and raises :class:`BuildDeferred` for the others.
+
+    A fork server's warm-up runs a job only to fill its process's caches: a build there would happen outside
+    any job (beyond its timeout, missing from its record: the job would then find it "cached"), so the build is
+    left to the job, as in the per-process runner."""
+    global _NO_BUILDS
+    old, _NO_BUILDS = _NO_BUILDS, True
+    try:
+        yield
+    finally:
+        _NO_BUILDS = old
+
+
 def cached_project(
     cache_dir: Path | str,
     target: str,
@@ -61,6 +85,10 @@ def cached_project(
     root = Path(cache_dir) / target
     root.mkdir(parents=True, exist_ok=True)
     folder = root / key
+    if _NO_BUILDS:
+        if (folder / BUILD_MARKER).is_file():
+            return BuildInfo(folder, key, True)
+        raise BuildDeferred(f"{target} project {key} is not built yet")
     with open(root / f"{key}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if (folder / BUILD_MARKER).is_file():

@@ -4,10 +4,11 @@ Every job of the per-process runner is a fresh interpreter importing exsce, beha
 then loading the world with its object files and computing the target project's key: about 2.5 s of
 CPU before milliseconds of physics. The fork server (the "zygote", ``python -m
 exsce.bdd.run.forkserver``) pays that once: it imports everything and runs one *warm-up* job per
-target in a scratch folder (its result thrown away; kinova_gen3's world is only opened, since its run
-starts zenoh and a HIL chain, which must not exist before a fork), so its in-process caches — the
-loaded object files, worlds, generated libraries, the target projects' keys — hold what the jobs
-need. Then, for each job, it forks a child that is the job exactly as
+target in a scratch folder (its result thrown away; it builds nothing — a project not yet in the build
+cache is built by the first job that needs it, within its timeout and in its record, as without a fork
+server —; kinova_gen3's world is only opened, since its run starts zenoh and a HIL chain, which must not
+exist before a fork), so its in-process caches — the loaded object files, worlds, generated libraries,
+the target projects' keys — hold what the jobs need. Then, for each job, it forks a child that is the job exactly as
 ``python -m exsce.bdd.run.behave_child JOB_JSON RESULT_JSON`` would be: its own session and process
 group (``os.setsid``), its work folder as cwd, its output in ``child.log``, SIGTERM when its parent
 dies, behave run anew. The executor enforces the timeout and kills the child's group as it does for a
@@ -144,6 +145,7 @@ def _warm(jobs: list[dict[str, Any]], run: bool = True) -> None:
     import numpy  # noqa: F401
 
     from exsce.bdd.run import behave_child
+    from exsce.bdd.run.cache import no_builds
     from exsce.bdd.run.jobs import Job
     from exsce.bdd.run.world import open_world
 
@@ -162,7 +164,8 @@ def _warm(jobs: list[dict[str, Any]], run: bool = True) -> None:
                 if job.target == "kinova_gen3" or not run:  # its run starts zenoh and the HIL chain: only its world
                     open_world(job).close()
                 else:
-                    behave_child.run_job(job)
+                    with no_builds():  # a project not in the cache is built by its first job, as without us
+                        behave_child.run_job(job)
             _forget_step_modules(before, Path(job.feature).parent)
         except Exception:  # a broken warm-up only costs time: the job itself reports the problem
             traceback.print_exc()
