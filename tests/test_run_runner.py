@@ -236,31 +236,9 @@ def wait(context):
 
 
 def _e2e_project(root: Path, feature: str) -> Path:
-    from exsce.bdd.steps import StepPattern, render_step_module
+    from bdd_support import e2e_project
 
-    d = root / "e2e"
-    (d / "steps").mkdir(parents=True)
-    (d / "hold.feature").write_text(feature)
-    patterns = [
-        StepPattern('"{agn:Value}" holds its position for "{duration:Value}"', "hold", "none"),
-        StepPattern('"{agn:Value}" holds still within "{tol:Value}"', "holds_still", "none"),
-        StepPattern('"{agn:Value}" is at configuration "{cfg:Value}"', "at_configuration", "none"),
-        StepPattern('"{agn:Value}" opens "{obj:Value}"', "open_door", "none"),
-    ]
-    (d / "steps" / "exsce_steps.py").write_text(render_step_module(patterns, {"k": "https://example.org/k#"}, []))
-    (d / "steps" / "wait.py").write_text(WAIT_STEP)
-    shutil.copy(DATA / "world" / "two.world.json", d)
-    shutil.copy(DATA / "world" / "two.floorplan", d)
-    binding = {
-        "binding": "hold",
-        "world": "two.world.json",
-        "prefixes": {"k": "https://example.org/k#"},
-        "agents": {"k:gen3": {"end_frame": None}},
-        "objects": {"k:door": {"instance": "door-1"}},
-        "configurations": {"k:cfg-far": [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]},
-    }
-    (d / "hold.run.json").write_text(json.dumps(binding))
-    return d
+    return e2e_project(root / "e2e", "hold.feature", feature, {"wait.py": WAIT_STEP}, "hold")
 
 
 def _procs_under(folder: Path) -> list[int]:
@@ -360,12 +338,14 @@ def test_timeout_stops_the_job_and_reports_an_error(tmp_path: Path) -> None:
     assert _procs_under(out) == []
 
 
-def test_ray_executor_runs_a_small_sweep(tmp_path: Path) -> None:
+@pytest.mark.parametrize("workers", ["fork", "process"])
+def test_ray_executor_runs_a_small_sweep(tmp_path: Path, workers: str) -> None:
+    """On actors holding a fork server (--workers fork), or as tasks each starting an interpreter (process)."""
     pytest.importorskip("ray", reason='Ray is not installed (pip install "exsce[ray]")')
     d = _e2e_project(tmp_path, SLOW_FEATURE.split("\n\n")[0] + "\n\n" + E2E_FEATURE.split("\n\n")[1])
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "exsce.bdd.cli", "run", str(d), "--target", "sim", "-o", str(out), "--executor", "ray"]
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    r = subprocess.run([*cmd, "--workers", workers], capture_output=True, text=True, timeout=300)
     assert r.returncode == 1, r.stderr  # one passes, one fails
     s = json.loads((out / "summary.json").read_text())
     assert sorted(j["status"] for j in s["jobs"]) == ["failed", "passed"]
