@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 
 pytest.importorskip("mujoco")
 pytest.importorskip("zenoh")
@@ -145,7 +146,7 @@ def test_the_cube_pick_passes_through_the_hil_chain(pick: dict[str, Any]) -> Non
     assert c["is_held"]["status"] == "passed" and c["moves_safely"]["status"] == "passed"
     held = binding.get("tolerances", {}).get("held", 0.01)
     assert 0.0 <= c["is_held"]["measured"] <= held
-    signals = pick["record"]["signals"]
+    signals = load_signals(pick)
     z = np.array(next(v for k, v in signals.items() if k.startswith("objpos_cup-1/") and k.endswith("_z")))
     assert z.max() - z[0] > 0.08, (z[0], z.max())  # lifted by (about) the 0.1 m clearance
     print(f"HIL cube pick: {pick['duration_s']:.1f} s wall; {pick['record']['notes']}")

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 
 ROOT = Path(__file__).resolve().parents[1]
 KITCHEN = ROOT / "examples" / "kitchen"
@@ -52,9 +53,10 @@ def test_the_door_opens_fully_in_mujoco(results: dict[str, dict]) -> None:
     # the Then clause: the door's joint came within the state tolerance of fully opened (1.6 rad)
     assert door_state[-1]["measured"] <= door_state[-1]["bound"] == 0.05
     # the door's hinge as MuJoCo simulated it, in the plotted signals: from closed to about 1.6 rad
-    hinge = [k for k in r["record"]["signals"] if "door-1" in k]
-    assert hinge, sorted(r["record"]["signals"])
-    angle = r["record"]["signals"][hinge[0]]
+    signals = load_signals(r)
+    hinge = [k for k in signals if "door-1" in k]
+    assert hinge, sorted(signals)
+    angle = signals[hinge[0]]
     assert abs(angle[0]) < 1e-6 and max(angle) > 1.55
 
 

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 from exsce.env.world.objects import example_path, examples, load_object
 from exsce.model.jsonld_export import dumps
 
@@ -124,7 +125,7 @@ def test_kinova_row_places_the_bottle_in_the_bin_by_mujocos_poses(lab):
     assert (
         collide["status"] == "passed" and "no contact of the robot inside lab-env:container_2_ws" in collide["message"]
     )
-    sig = r["record"]["signals"]
+    sig = load_signals(r)
     pos = np.array([[v for v in sig[f"objpos_bottle-1/bottle_{a}"]] for a in "xyz"], dtype=float).T
     assert not _in_bin(pos[0], "bin-2") and _in_bin(pos[-1], "bin-2") and not _in_bin(pos[-1], "bin-1")
     assert pos[:, 2].max() > 0.75 + 0.08  # lifted off the table (by the 0.1 m clearance, less the sag)

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 from exsce.bdd.run.jobs import Job
 from exsce.bdd.run.world import open_world
 from exsce.bdd.steps import Iri, Point
@@ -112,7 +113,7 @@ def test_panda_rows_pick_and_place_into_the_bin_by_mujocos_poses(rows, row: str,
     ev = r["record"]["events"]
     # the binding's events: the template's pick end at the lift's end, its place end when the object is set down
     assert 0 < ev["tmpl:evt-pick-end"] < ev["tmpl:evt-place-end"] < ev["run-end"]
-    sig = r["record"]["signals"]
+    sig = load_signals(r)
     key = next(k[:-2] for k in sig if k.startswith(f"objpos_{INSTANCE[obj]}") and k.endswith("_z"))
     xyz = np.array([sig[f"{key}_{a}"] for a in "xyz"]).T
     assert xyz[:, 2].max() - xyz[0, 2] > 0.1  # lifted off the table
@@ -203,7 +204,7 @@ def test_sorting_row_sorts_three_cubes_into_one_bin_side_by_side(example: Path) 
         in hooks["pick_place"]["message"]
     )
     assert hooks["sorted_into"]["status"] == "passed" and hooks["moves_safely"]["status"] == "passed"
-    sig = r["record"]["signals"]
+    sig = load_signals(r)
     final = []
     for inst in ("cube-1", "cube-2", "cube-3"):
         key = next(k[:-2] for k in sig if k.startswith(f"objpos_{inst}") and k.endswith("_z"))

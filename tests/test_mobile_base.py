@@ -25,6 +25,7 @@ import pytest
 
 import exsce
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 from exsce.cli import main as gen_main
 from exsce.env.cli import main as env_main
 from exsce.env.world import load_world
@@ -516,7 +517,7 @@ def test_tiago_holds_and_moves_its_base_torso_and_arm_on_sim_and_mujoco(tiago_sw
     failed = {k: (r["status"], r["reason"]) for k, r in runs.items() if r["status"] != "passed"}
     assert not failed, failed
     for (scenario, target), r in runs.items():
-        signals = r["record"]["signals"]
+        signals = load_signals(r)
         assert all(f"q_{j}" in signals for j in (*BASE, "torso_lift_joint", "arm_1_joint")), (scenario, target)
         safe = clauses(r)["moves_safely"]
         assert safe["status"] == "passed" and safe["measured"] <= safe["bound"], (scenario, target, safe)
@@ -535,7 +536,7 @@ def test_tiago_reaches_above_the_cup_driving_its_base_on_sim_and_mujoco(tiago_sw
     near, safe = clauses(r)["is_near"], clauses(r)["moves_safely"]
     assert near["status"] == "passed" and near["measured"] <= near["bound"] == 0.02, near
     assert safe["status"] == "passed" and safe["measured"] <= safe["bound"] == 1.0, safe
-    signals = r["record"]["signals"]
+    signals = load_signals(r)
     assert max(signals["q_base_x"]) >= 0.2, max(signals["q_base_x"])
     model = load_world(Path(r["job"]["binding"]).parent / "tiago.world.json").robot
     q = np.array([signals[f"q_{j.name}"] for j in model.movable_joints()]).T[::10]

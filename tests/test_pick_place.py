@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 
 pytest.importorskip("mujoco")
 REPO = Path(__file__).resolve().parents[1]
@@ -60,7 +61,7 @@ def _clauses(r: dict[str, Any]) -> dict[str, dict[str, Any]]:
 
 
 def _z(r: dict[str, Any], instance: str) -> np.ndarray:
-    signals = r["record"]["signals"]
+    signals = load_signals(r)
     key = next(k for k in signals if k.startswith(f"objpos_{instance}/") and k.endswith("_z"))
     return np.array(signals[key], dtype=float)
 
@@ -73,7 +74,7 @@ def test_the_gen3_picks_the_object_and_holds_it_by_friction(shipped, row, instan
     assert held["status"] == "passed" and held["measured"] < 0.005  # it moved with the TCP (m)
     z = _z(r, instance)
     assert z[-1] - z[0] == pytest.approx(CLEARANCE, abs=0.01)  # lifted by the pre-grasp clearance
-    signals = r["record"]["signals"]
+    signals = load_signals(r)
     detected = np.array(signals["grip_detected"]) > 0.5
     assert detected[-1] and np.allclose(np.array(signals["grip_force"])[detected], -GRIP_FORCE, atol=1.0)
 
@@ -82,7 +83,7 @@ def test_the_gen3_picks_the_object_and_holds_it_by_friction(shipped, row, instan
 def test_the_gen3_places_the_object_on_the_tray(shipped, row, instance) -> None:
     r = shipped[(f"pick-place -- {row}", "mujoco")]
     assert r["status"] == "passed", r["reason"]
-    signals = r["record"]["signals"]
+    signals = load_signals(r)
     end = np.array([signals[k][-1] for k in sorted(signals) if k.startswith(f"objpos_{instance}/")])
     lo, hi = np.array(TRAY["min"]), np.array(TRAY["max"])
     assert np.all(end[:2] > lo[:2]) and np.all(end[:2] < hi[:2])  # on the tray (x, y; MuJoCo's own pose)
@@ -125,7 +126,7 @@ def test_is_held_fails_on_a_slipping_grasp_and_on_closing_on_air(tmp_path: Path)
     held = _clauses(air)["is_held"]
     assert air["status"] == "failed" and held["status"] == "failed", air["reason"]
     assert "k:obj-bottle is not held after k:evt-picked" in held["message"], held["message"]
-    signals = air["record"]["signals"]
+    signals = load_signals(air)
     assert not np.any(np.array(signals["grip_detected"]) > 0.5)  # the fingers closed on nothing
     assert np.array(signals["grip_q"])[-1] < 0.002  # fully closed
     z = _z(air, "bottle-1")

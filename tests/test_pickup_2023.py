@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 from exsce.bdd.run.grasp import closest_on_shape
 
 from conftest import reference
@@ -52,7 +53,7 @@ def test_kinova1_holds_the_box_after_picking(rows) -> None:
     clauses = {c["hook"]: c for c in r["record"]["clauses"]}
     assert clauses["pick"]["message"] == "queued: pick hbrs-env:box"  # started by the bare event
     assert clauses["is_held"]["status"] == "passed"
-    sig = r["record"]["signals"]
+    sig = load_signals(r)
     z = np.array(next(v for k, v in sig.items() if k.startswith("objpos_box-1") and k.endswith("_z")))
     assert z.max() - z[0] > 0.09 and z[-1] - z[0] > 0.09  # lifted, still up at the end
     assert sig["grip_detected"][-1] == 1  # the gripper's own "object detected" at the end

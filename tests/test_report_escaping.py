@@ -90,9 +90,9 @@ class _Page(HTMLParser):
         self.starts.append(("!--", [("text", data)]))
 
 
-def _page(report: Path) -> _Page:
+def _page(report: Path, name: str = "index.html") -> _Page:
     page = _Page()
-    page.feed((report / "index.html").read_text(encoding="utf-8"))
+    page.feed((report / name).read_text(encoding="utf-8"))
     page.close()
     return page
 
@@ -101,32 +101,64 @@ def _render(report: Path, text: str, name: str) -> None:
     write_reports(report, _results(report, text, name))
 
 
+def _in_order(got: _Page, expected: list[tuple[str, str]]) -> None:
+    texts = iter(got.texts)
+    for item in expected:  # in this order, each exactly
+        assert item in texts, item
+
+
 def test_html_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Path) -> None:
     plain, hostile = tmp_path / "plain", tmp_path / "hostile"
     _render(plain, "x", "p")
     _render(hostile, HOSTILE, PATH)
-    want, got = _page(plain), _page(hostile)
-    assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]
-    assert ("li", [("class", SHOWN)]) in got.starts
     feature = f"features/{PATH_SHOWN}.feature"
     clause = f"{SHOWN}: {SHOWN} (measured {SHOWN}, bound {SHOWN})"
-    expected = [
-        ("td", f"{feature}:6"),
-        ("td", SHOWN),  # scenario
-        ("li", f"{SHOWN} {SHOWN} — {SHOWN}: {SHOWN}"),  # step keyword, text, status, message
-        ("td", SHOWN),  # target
-        ("td", f"{PATH_SHOWN}.json"),  # world
-        ("td", clause),
-        ("title", SHOWN),  # the signal's line
-        ("text", SHOWN),  # its legend
-        ("title", f"{SHOWN} at 0.500 s"),  # the event
-        ("text", SHOWN.rsplit("/", 1)[-1]),  # its label: the name after the last '/'
-        ("td", f"{feature}:9"),
-        ("td", SHOWN),  # the error row's reason
-    ]
-    texts = iter(got.texts)
-    for item in expected:  # in this order, each exactly
-        assert item in texts, item
+    # the index: the same elements as with plain text, every field shown exactly
+    want, got = _page(plain), _page(hostile)
+    assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]
+    assert ("tr", [("class", "failed"), ("data-f", "0"), ("data-t", SHOWN)]) in got.starts
+    assert ("option", [("value", SHOWN)]) in got.starts  # the target filter
+    assert sum(t == "script" for t, _ in got.starts) == 1  # the page's own filter script only
+    _in_order(
+        got,
+        [
+            ("option", feature),  # the feature filter
+            ("option", SHOWN),  # the target filter
+            ("td", "failed"),
+            ("td", f"{feature}:6"),
+            ("a", SHOWN),  # scenario, linking to its page
+            ("td", SHOWN),  # target
+            ("td", f"{PATH_SHOWN}.json"),  # world
+            ("td", clause),
+            ("td", f"{feature}:9"),
+            ("td", SHOWN),  # the error row's reason
+        ],
+    )
+    # the failed scenario's page: its steps, clauses, plot and events
+    want, got = _page(plain, "scenarios/k6.html"), _page(hostile, "scenarios/k6.html")
+    assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]
+    assert ("li", [("class", SHOWN)]) in got.starts
+    assert not any(t == "script" for t, _ in got.starts)
+    _in_order(
+        got,
+        [
+            ("title", f"{SHOWN} [{SHOWN}]"),
+            ("h1", SHOWN),  # scenario
+            ("td", f"{feature}:6"),
+            ("td", SHOWN),  # target
+            ("td", f"{PATH_SHOWN}.json"),  # world
+            ("td", clause),  # decisive
+            ("title", SHOWN),  # the signal's line
+            ("text", SHOWN),  # its legend
+            ("title", f"{SHOWN} at 0.500 s"),  # the event
+            ("text", SHOWN.rsplit("/", 1)[-1]),  # its label: the name after the last '/'
+            ("td", SHOWN),  # the clause's hook, status, message, measured, bound
+            ("li", f"{SHOWN} {SHOWN} — {SHOWN}: {SHOWN}"),  # step keyword, text, status, message
+            ("td", SHOWN),  # the event's name
+        ],
+    )
+    error = _page(hostile, "scenarios/k9.html")
+    _in_order(error, [("h1", SHOWN), ("td", SHOWN), ("pre", SHOWN)])  # the reason, in full
 
 
 def test_junit_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Path) -> None:

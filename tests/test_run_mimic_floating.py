@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 
 from conftest import example_robot
 
@@ -109,9 +110,9 @@ def test_the_panda_with_its_mimic_fingers_holds_moves_and_reaches_on_sim_and_muj
         for scenario in ("k:hold", "k:move", "k:reach"):
             run = panda[(scenario, target)]
             assert run["status"] == "passed", (scenario, target, run["reason"])
-            signals = run["record"]["signals"]
+            signals = load_signals(run)
             assert "q_panda_finger_joint1" in signals and "q_panda_finger_joint2" not in signals  # a coordinate each
-        moved = panda[("k:move", target)]["record"]["signals"]
+        moved = load_signals(panda[("k:move", target)])
         assert moved["q_panda_finger_joint1"][-1] == pytest.approx(0.02, abs=5e-3)  # cfg-ready's finger opening
         assert moved["q_panda_joint2"][-1] == pytest.approx(0.2, abs=5e-3)
         near = _clauses(panda[("k:reach", target)])["is_near"]
@@ -128,7 +129,7 @@ def test_a_reach_the_cartesian_controller_cannot_drive_is_undefined_with_the_rea
 
 def test_solo_in_free_fall_on_sim_holds_its_joints_while_its_base_falls(solo) -> None:
     run = solo[("k:hold", "sim")]
-    signals = run["record"]["signals"]
+    signals = load_signals(run)
     t, z = np.array(signals["t"]), np.array(signals["base_z"])
     # free fall, as the sim's semi-implicit Euler step (velocity first, h = 1 ms) integrates it exactly:
     # z_k = z0 - g h² k(k+1)/2 = z0 - g t (t + h)/2 (the signals are rounded to 1e-6)
@@ -147,8 +148,8 @@ def test_solo_in_the_mujoco_world_lands_on_the_floor_and_folds(solo) -> None:
     safe = clauses["moves_safely"]
     assert safe["status"] == "failed" and "with kitchen-floor" in safe["message"], safe["message"]
     t_land = float(safe["message"].split(" at t = ")[1].split(" s")[0])
-    z = np.array(run["record"]["signals"]["base_z"])
-    t = np.array(run["record"]["signals"]["t"])
+    z = np.array(load_signals(run)["base_z"])
+    t = np.array(load_signals(run)["t"])
     drop = SOLO_Z0 - np.interp(t_land, t, z)  # fell freely until the first foot touched
     assert drop == pytest.approx(0.5 * G * t_land**2, rel=0.05)
     assert 0.0 < z[-1] < SOLO_Z0 - 0.2  # resting on the floor, legs folded under the weight

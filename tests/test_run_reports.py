@@ -8,10 +8,22 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from exsce.bdd.cli import main
-from exsce.bdd.run.report import write_reports
+from exsce.bdd.run.evidence import (
+    MAX_SAMPLES,
+    SIGNALS_FILE,
+    decimation,
+    decode,
+    encode,
+    load_signals,
+    read_signals,
+    signals_bytes,
+    write_signals,
+)
+from exsce.bdd.run.report import ReportStream, write_reports
 
 
 def _result(
@@ -122,14 +134,33 @@ def test_summary_counts_and_jobs(tmp_path: Path) -> None:
     assert s["jobs"][3]["reason"].startswith("timed out")
 
 
-def test_html_rows_plots_and_event_lines(tmp_path: Path) -> None:
-    write_reports(tmp_path, _results(tmp_path))
+def test_index_has_one_small_row_per_scenario_and_no_plot(tmp_path: Path) -> None:
+    results = _results(tmp_path)
+    write_reports(tmp_path, results)
     page = (tmp_path / "index.html").read_text()
-    assert "<script" not in page and "http" not in page.replace('xmlns="http://www.w3.org/2000/svg"', "")
-    rows = re.findall(r'<tr class="(\w+)">(.*?)</tr>', page, re.S)
-    assert [r[0] for r in rows] == ["passed", "undefined", "failed", "error"]
-    failed = rows[2][1]
+    assert "<svg" not in page and "http" not in page  # nothing fetched, no plot: self-contained and small
+    assert page.count("<script>") == 1  # the filters
+    rows = re.findall(r'<tr class="(\w+)" data-f="(\d+)" data-t="(\w+)">(.*?)</tr>', page, re.S)
+    assert [(r[0], r[2]) for r in rows] == [
+        ("passed", "sim"),
+        ("undefined", "mujoco"),
+        ("failed", "mujoco"),
+        ("error", "sim"),
+    ]
+    assert {r[1] for r in rows} == {"0"}  # one feature
+    failed = rows[2][3]
     assert "is_near: the end frame is not near k:cup (measured 0.12, bound 0.02)" in failed
+    assert '<a href="scenarios/0020mujoco.html">k:variant -- 20</a>' in failed
+    assert "timed out after 60 s" in rows[3][3]
+    for r in results:  # every row's page exists
+        assert (tmp_path / "scenarios" / f"{r['key']}.html").is_file()
+
+
+def test_scenario_page_plots_the_decisive_clause_with_event_lines(tmp_path: Path) -> None:
+    write_reports(tmp_path, _results(tmp_path))
+    failed = (tmp_path / "scenarios" / "0020mujoco.html").read_text()
+    assert "<script" not in failed and "http" not in failed.replace('xmlns="http://www.w3.org/2000/svg"', "")
+    assert '<a href="../index.html">' in failed
     svg = re.search(r"<svg.*?</svg>", failed, re.S)
     assert svg is not None
     ET.fromstring(svg.group(0))  # well-formed
@@ -138,10 +169,112 @@ def test_html_rows_plots_and_event_lines(tmp_path: Path) -> None:
     # the plot spans t in [0, 2] over x in [52, 410]: evt-start 0.25 s and evt-end 1.5 s
     assert [float(x) for x in lines] == pytest.approx([52 + 0.25 / 2 * 358, 52 + 1.5 / 2 * 358], abs=0.051)
     # the failed clause names ee_dist: that signal is plotted, q_j1 is not
-    assert "<title>ee_dist</title>" in failed and "q_j1" not in failed
+    assert "<title>ee_dist</title>" in svg.group(0) and "q_j1" not in svg.group(0)
     assert 'class="bound"' in failed and 'class="window"' in failed
-    assert "<svg" not in rows[3][1]  # no signals recorded: no plot
-    assert "timed out after 60 s" in rows[3][1]
+    assert "is_near: the end frame is not near k:cup (measured 0.12, bound 0.02)" in failed
+    error = (tmp_path / "scenarios" / "0030sim.html").read_text()
+    assert "<svg" not in error and "timed out after 60 s" in error  # no signals recorded: no plot
+
+
+def _with_npz(report: Path, r: dict[str, Any]) -> dict[str, Any]:
+    """The result with its signals moved to its work folder's signals.npz (as the world writes them)."""
+    sig = {k: np.array(v, dtype=float) for k, v in r["record"]["signals"].items()}
+    t = sig.pop("t")
+    write_signals(Path(r["job"]["work_dir"]) / SIGNALS_FILE, t, np.arange(len(t)), sig, {"ee_dist": sig["ee_dist"]})
+    record = {k: v for k, v in r["record"].items() if k != "signals"}
+    return {**r, "record": {**record, "signals_file": SIGNALS_FILE}}
+
+
+def test_scenario_page_plots_from_the_npz_as_from_inline_signals(tmp_path: Path) -> None:
+    inline = _results(tmp_path / "a")
+    write_reports(tmp_path / "a", inline)
+    npz = [_with_npz(tmp_path / "b", r) if r["record"] else r for r in _results(tmp_path / "b")]
+    write_reports(tmp_path / "b", npz)
+    for r in inline:
+        a = (tmp_path / "a" / "scenarios" / f"{r['key']}.html").read_text()
+        b = (tmp_path / "b" / "scenarios" / f"{r['key']}.html").read_text()
+        assert re.findall(r"<svg.*?</svg>", a, re.S) == re.findall(r"<svg.*?</svg>", b, re.S)
+    got = load_signals(npz[0])
+    assert sorted(got) == ["ee_dist", "q_j1", "t"] and got["ee_dist"].dtype == np.float32
+    assert load_signals(npz[0], full=True)["ee_dist"].tolist() == pytest.approx([0.4, 0.3, 0.2, 0.15, 0.12])
+
+
+def test_signals_npz_is_compressed_deterministic_and_decimated(tmp_path: Path) -> None:
+    n = 20001  # 20 s at 1 kHz
+    t = np.arange(n) * 1e-3
+    idx = decimation(n)
+    assert len(idx) <= MAX_SAMPLES + 1 and idx[0] == 0 and idx[-1] == n - 1
+    wave = {f"q_j{k}": np.sin(t * (k + 1)) for k in range(7)}
+    full = {"ee_dist": np.exp(-t)}
+    a = signals_bytes(t, idx, {k: v[idx] for k, v in wave.items()}, full)
+    assert a == signals_bytes(t, idx, {k: v[idx] for k, v in wave.items()}, full)  # same signals, same bytes
+    path = tmp_path / SIGNALS_FILE
+    path.write_bytes(a)
+    with np.load(path) as z:  # a plain .npz
+        assert sorted(z.files)[:3] == ["full", "idx", "names"]
+    s = read_signals(path)
+    assert s.full()["ee_dist"] == pytest.approx(np.exp(-t), rel=1e-6)  # float32: 7 digits, every sample
+    assert s.full()["t"].tolist() == t.tolist()  # float64 time
+    assert s.decimated()["q_j3"] == pytest.approx(np.sin(t[idx] * 4), abs=1e-6)
+    assert s.decimated()["ee_dist"] == pytest.approx(np.exp(-t[idx]), rel=1e-6)
+    # 20 001 samples of one signal and 8 decimated ones: well inside the 100 KB a scenario may take
+    assert len(a) < 100_000, len(a)
+
+
+def test_stream_writes_summary_junit_and_pages_as_jobs_finish(tmp_path: Path) -> None:
+    results = _results(tmp_path)
+    stream = ReportStream(tmp_path, interval_s=0.0)
+    for k, r in enumerate(results, 1):
+        stream.add(r)
+        s = json.loads((tmp_path / "summary.json").read_text())
+        assert s["counts"]["total"] == k
+        assert len(ET.parse(tmp_path / "junit.xml").getroot().findall("testsuite/testcase")) == k
+        assert (tmp_path / "scenarios" / f"{r['key']}.html").is_file()
+    streamed = (tmp_path / "summary.json").read_bytes(), (tmp_path / "junit.xml").read_bytes()
+    write_reports(tmp_path, results)  # the final rendering: the same files
+    assert ((tmp_path / "summary.json").read_bytes(), (tmp_path / "junit.xml").read_bytes()) == streamed
+    assert not list(tmp_path.glob("**/*.tmp*"))
+    slow = ReportStream(tmp_path / "slow", interval_s=3600.0)
+    (tmp_path / "slow").mkdir()
+    slow.add(results[0])
+    slow.add(results[1])  # within the interval: not written again until flush
+    assert json.loads((tmp_path / "slow" / "summary.json").read_text())["counts"]["total"] == 1
+    slow.flush()
+    assert json.loads((tmp_path / "slow" / "summary.json").read_text())["counts"]["total"] == 2
+
+
+def _shard(report: Path, results: list[dict[str, Any]]) -> None:
+    (report / "jobs").mkdir(parents=True)
+    for r in results:
+        (report / "jobs" / f"{r['key']}.json").write_text(json.dumps(r))
+    write_reports(report, results)
+
+
+def test_report_merges_shards_and_reports_conflicting_keys(tmp_path: Path, capsys: Any) -> None:
+    keys = {"0006sim": "a" * 16, "0006mujoco": "b" * 16, "0020mujoco": "c" * 16, "0030sim": "d" * 16}
+    by_key = {keys[r["key"]]: {**r, "key": keys[r["key"]]} for r in _results(tmp_path / "run")}
+    rs = [by_key[k] for k in sorted(by_key)]  # passed, undefined, failed, error
+    one, two = tmp_path / "one", tmp_path / "two"
+    _shard(one, [_with_npz(one, rs[0]), rs[2]])
+    flipped = {**rs[0], "status": "failed", "reason": "other machine"}  # the same job, another verdict
+    _shard(two, [rs[1], rs[2], flipped, rs[3]])
+    out = tmp_path / "merged"
+    assert main(["report", str(one), str(two), "-o", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert f"job {'a' * 16}: kept {one}: passed; differs in {two}: failed" in cap.err
+    assert cap.err.count("conflict") == 1  # rs[2], in both with one verdict, is a duplicate, not a conflict
+    s = json.loads((out / "summary.json").read_text())
+    assert s["counts"] == {"total": 4, "passed": 1, "failed": 1, "undefined": 1, "error": 1}
+    assert json.loads((out / "sweep.json").read_text())["jobs"] == sorted(keys.values())
+    assert (out / "work" / ("a" * 16) / SIGNALS_FILE).is_file()  # the evidence came along
+    assert "<svg" in (out / "scenarios" / f"{'a' * 16}.html").read_text()
+    first = {p.relative_to(out): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    again = tmp_path / "again"
+    assert main(["report", str(one), str(two), "-o", str(again)]) == 0
+    assert {p.relative_to(again): p.read_bytes() for p in sorted(again.rglob("*")) if p.is_file()} == first
+    assert main(["report", str(out)]) == 0  # the merged folder is a report folder
+    assert main(["report", str(one), str(two)]) == 2
+    assert "merge them with -o OUT" in capsys.readouterr().err
 
 
 def test_reports_are_deterministic_and_rerendered(tmp_path: Path) -> None:
@@ -150,7 +283,9 @@ def test_reports_are_deterministic_and_rerendered(tmp_path: Path) -> None:
     for r in results:
         (tmp_path / "jobs" / f"{r['key']}.json").write_text(json.dumps(r))
     write_reports(tmp_path, list(reversed(results)))
-    first = {n: (tmp_path / n).read_bytes() for n in ("junit.xml", "summary.json", "index.html")}
+    first = {
+        n: (tmp_path / n).read_bytes() for n in ("junit.xml", "summary.json", "index.html", "scenarios/0020mujoco.html")
+    }
     for n in first:
         (tmp_path / n).unlink()
     assert main(["report", str(tmp_path)]) == 0
@@ -161,3 +296,12 @@ def test_report_of_a_folder_without_jobs_is_a_user_error(tmp_path: Path, capsys:
     assert main(["report", str(tmp_path)]) == 2
     assert "not a report folder" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_signal_codec_is_lossless_bit_for_bit(dtype: type) -> None:
+    rng = np.random.default_rng(7)
+    special: np.ndarray = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e-40, -3e38, 1.0], dtype=dtype)
+    for a in (special, rng.normal(size=1001).astype(dtype), np.zeros(0, dtype=dtype)):
+        back = decode(encode(a), dtype)
+        assert back.dtype == dtype and back.tobytes() == a.tobytes()

@@ -18,6 +18,7 @@ from typing import Any
 import pytest
 
 from exsce.bdd.cli import main as bdd_main
+from exsce.bdd.run.evidence import load_signals
 
 from conftest import example_robot
 
@@ -74,7 +75,7 @@ def test_the_kitchen_story_holds_moves_and_reaches_with_a_ur5_on_sim_and_mujoco(
     failed = {k: (r["status"], r["reason"]) for k, r in runs.items() if r["status"] != "passed"}
     assert not failed and code == 0, failed
     for (scenario, target), r in runs.items():
-        signals = r["record"]["signals"]
+        signals = load_signals(r)
         assert all(f"q_{j}" in signals for j in UR5_JOINTS), (scenario, target, sorted(signals))
         assert not any(k.startswith("q_joint_") for k in signals)  # no Gen3 joint anywhere
         clauses = {c["hook"]: c for c in r["record"]["clauses"]}

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from exsce.bdd.run.evidence import read_signals
 from exsce.bdd.run.jobs import Job
 from exsce.bdd.run.predicates import ClauseFailed
 from exsce.bdd.run.recording import Contact, Recording, RunPlan
@@ -153,10 +154,20 @@ def test_givens_set_q0_whens_queue_and_the_first_then_runs_once(folder: Path) ->
         ("holds_still", "passed"),
         ("hold", "undefined"),
     ]
-    sig = record["signals"]
+    assert "signals" not in record and record["signals_file"] == "signals.npz"  # the arrays are in the npz
+    saved = read_signals(folder / "work" / record["signals_file"])
+    sig = saved.decimated()
     assert len(sig["t"]) == 301 and {"q_joint_1", "qd_joint_7", "tau_joint_3", "ee_x", "ee_dist", "wall_dist"} <= set(
         sig
     )
+    named = {s for c in record["clauses"] for s in c.get("signals") or []}
+    full = saved.full()
+    assert set(full) - {"t"} == named - {"wall_dist"}  # every signal a clause names, at full rate (301 samples)
+    rec = w.recording
+    assert rec is not None and full["t"].tolist() == rec.t.tolist()
+    for j, name in enumerate(rec.joints):
+        if f"q_{name}" in full:
+            assert full[f"q_{name}"] == pytest.approx(rec.q[:, j], rel=1e-7, abs=1e-7)  # float32
     json.dumps(record)  # JSON-able
 
 
@@ -298,7 +309,19 @@ def test_kitchen_hold_move_reach_on_sim(tmp_path_factory: pytest.TempPathFactory
     assert ev["k:h0"] == 0.0 and ev["k:h1"] == pytest.approx(1.0) and ev["k:m1"] > ev["k:m0"] == ev["k:h1"]
     near = [c for c in record["clauses"] if c["hook"] == "is_near"]
     assert near[1]["measured"] < 0.02 and near[2]["measured"] == pytest.approx(0.275, abs=0.02)
-    assert record["build"] and max(record["signals"]["ee_dist"][-5:]) < 0.02
+    saved = read_signals(root / "work" / record["signals_file"])
+    assert record["build"] and max(saved.decimated()["ee_dist"][-5:]) < 0.02
+    # the evidence: every clause's signals at full rate, the verdicts' measured values found again in them
+    full = saved.full()
+    rec = w.recording
+    assert rec is not None and len(full["t"]) == len(rec.t) > 1000
+    assert {"ee_dist", "q_joint_1", "qd_joint_7"} <= set(full) and "tau_joint_1" not in full
+    assert float(full["ee_dist"][-1]) == pytest.approx(near[1]["measured"], rel=1e-6)  # at the end of the run
+    # compact: the driver's CSV logs are gone; the work folder (signals.npz, job.json, logs) is well under 100 KB
+    files = {p.name: p.stat().st_size for p in (root / "work").iterdir() if p.is_file()}
+    assert not [n for n in files if n.endswith(".csv")], files
+    assert record["artifacts"] == {} and any("driver logs removed" in n for n in record["notes"])
+    assert 1000 < sum(files.values()) <= 100_000, files
 
 
 def test_a_move_into_a_wall_is_a_geometric_contact_on_sim(tmp_path: Path) -> None:
@@ -316,7 +339,8 @@ def test_a_move_into_a_wall_is_a_geometric_contact_on_sim(tmp_path: Path) -> Non
         w.moves_safely(agn=k("gen3"), suffix="during", after=k("m0"), before=k("m1"))
     with pytest.raises(ClauseFailed, match=r"distance to the walls -0.0\d+ m"):
         w.keeps_distance(agn=k("gen3"), dist=Quantity(5, "cm"))
-    assert w.finish()["signals"]["wall_dist"][-1] < 0
+    record = w.finish()
+    assert read_signals(tmp_path / "work" / record["signals_file"]).decimated()["wall_dist"][-1] < 0
 
 
 DOOR_WORLD = {

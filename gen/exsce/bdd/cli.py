@@ -80,11 +80,23 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from exsce.bdd.run.report import load_results, write_reports
+    from exsce.bdd.run.report import load_results, merge_reports, write_reports
+    from exsce.errors import UsageError
 
-    results = load_results(Path(args.report_dir))
-    for p in write_reports(Path(args.report_dir), results):
-        print(p)
+    dirs: list[Path] = list(args.report_dir)
+    if args.output is None:
+        if len(dirs) > 1:
+            raise UsageError("several report folders: merge them with -o OUT (a new folder)")
+        for p in write_reports(dirs[0], load_results(dirs[0])):
+            print(p)
+        return 0
+    from exsce.output import check_folder
+
+    check_folder(args.output)
+    results, conflicts = merge_reports(dirs, args.output)
+    for line in conflicts:
+        print(f"exsce-bdd report: conflict: {line}", file=sys.stderr)
+    print(f"{args.output}: {len(results)} jobs from {len(dirs)} report folders, {len(conflicts)} conflicts")
     return 0
 
 
@@ -210,8 +222,18 @@ def build_parser() -> argparse.ArgumentParser:
     max_scenarios(p)
     add_robot_arguments(p)
     p.set_defaults(func=cmd_run)
-    p = sub.add_parser("report", help="render junit.xml, summary.json and index.html again from REPORT_DIR/jobs")
-    p.add_argument("report_dir", type=Path, metavar="REPORT_DIR")
+    p = sub.add_parser(
+        "report",
+        help="render the reports again from REPORT_DIR/jobs; with -o OUT, merge report folders (shards) into OUT",
+    )
+    p.add_argument("report_dir", type=Path, nargs="+", metavar="REPORT_DIR")
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="OUT",
+        help="merge the REPORT_DIRs into this new folder (a job key in several: the first folder's result)",
+    )
     p.set_defaults(func=cmd_report)
     return parser
 

@@ -58,8 +58,12 @@ def run_sweep(args: argparse.Namespace) -> int:
     write_tree(sweep.report_dir, {"sweep.json": json.dumps({"jobs": keys}, indent=1) + "\n"}, prune=())
     total = len(jobs)
     done = [0]
+    from exsce.bdd.run.report import ReportStream
+
+    stream = ReportStream(sweep.report_dir)  # summary.json, junit.xml and the scenario pages as jobs finish
 
     def progress(result: dict[str, Any]) -> None:
+        stream.add(result)
         done[0] += 1
         if args.quiet:
             return

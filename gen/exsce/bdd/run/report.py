@@ -1,21 +1,27 @@
-"""The reports of a sweep, from its JobResults: ``junit.xml``, ``summary.json`` and ``index.html``.
+"""The reports of a sweep, from its JobResults: ``junit.xml``, ``summary.json``, ``index.html`` and a page per
+scenario (``scenarios/<key>.html``).
 
 Rows are sorted by feature, line, target and world, paths are written relative to the report
 folder, and nothing depends on the clock, so the same results render the same files.
 ``exsce-bdd report REPORT_DIR`` renders them again from ``REPORT_DIR/jobs/*.json`` (the jobs of
-the last sweep, listed in ``sweep.json``, when it exists).
+the last sweep, listed in ``sweep.json``, when it exists); ``exsce-bdd report DIR1 DIR2 … -o OUT``
+merges the shards of a sweep (:func:`merge_reports`). While a sweep runs, :class:`ReportStream` keeps
+``summary.json`` and ``junit.xml`` up to date as jobs finish, and writes each finished scenario's page.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import re
+import sys
+import time
 import xml.etree.ElementTree as ET
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-from exsce.bdd.run.html import render_html
+from exsce.bdd.run.html import PAGES, page_name, render_html, render_scenario
 from exsce.bdd.run.report_text import printable
 from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
 from exsce.errors import UsageError
@@ -145,15 +151,123 @@ def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, An
     return {"counts": counts(results), "jobs": jobs}
 
 
+def _summary_text(rs: Sequence[dict[str, Any]], report_dir: Path) -> str:
+    return json.dumps(summary(rs, report_dir), indent=1, sort_keys=True) + "\n"
+
+
 def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[Path]:
-    """Write junit.xml, summary.json and index.html into ``report_dir``; returns their paths."""
+    """Write junit.xml, summary.json, index.html and every scenario page into ``report_dir``; returns the paths
+    of the first three (scenario pages of an earlier rendering that no result has any more are removed)."""
     from exsce.output import write_tree
 
     rs = sorted(results, key=sort_key)
     files = {
         "junit.xml": junit_xml(rs, report_dir),
-        "summary.json": json.dumps(summary(rs, report_dir), indent=1, sort_keys=True) + "\n",
+        "summary.json": _summary_text(rs, report_dir),
         "index.html": render_html(rs, report_dir),
     }
-    write_tree(report_dir, files, prune=())
+    pages = {page_name(r): render_scenario(r, report_dir) for r in rs}
+    write_tree(report_dir, {**files, **pages}, prune=(PAGES,))
     return [report_dir / rel for rel in files]
+
+
+class ReportStream:
+    """The reports of a running sweep, kept up to date as its jobs finish (:meth:`add`, the executor's per-result
+    callback): the job's scenario page at once; ``summary.json`` and ``junit.xml`` of the results so far, each
+    replaced atomically (temporary file and rename), at most every ``interval_s`` seconds (and at :meth:`flush`),
+    so a sweep of 10 000 jobs does not rewrite them 10 000 times. ``index.html`` is written at the end
+    (:func:`write_reports`, which renders everything again from the result files)."""
+
+    def __init__(self, report_dir: Path, interval_s: float = 2.0) -> None:
+        self.report_dir = report_dir
+        self.interval_s = interval_s
+        self.results: dict[str, dict[str, Any]] = {}
+        self._last = -math.inf
+        self._dirty = False
+        self.warned = False
+
+    def add(self, result: dict[str, Any]) -> None:
+        """Take a finished job's result; a report that cannot be written is a warning, never the sweep's end."""
+        from exsce.output import replace_file
+
+        key = str(result.get("key") or page_name(result))
+        self.results[key] = result
+        self._dirty = True
+        try:
+            page = self.report_dir / page_name(result)
+            page.parent.mkdir(parents=True, exist_ok=True)
+            replace_file(page, render_scenario(result, self.report_dir))
+            if time.monotonic() - self._last >= self.interval_s:
+                self.flush()
+        except Exception as exc:  # the evidence of a running sweep: the final reports are written again
+            if not self.warned:
+                print(f"exsce-bdd run: cannot update the reports: {type(exc).__name__}: {exc}", file=sys.stderr)
+                self.warned = True
+
+    def flush(self) -> None:
+        """Write summary.json and junit.xml of the results so far (when any arrived since the last write)."""
+        from exsce.output import replace_file
+
+        if not self._dirty:
+            return
+        rs = sorted(self.results.values(), key=sort_key)
+        replace_file(self.report_dir / "summary.json", _summary_text(rs, self.report_dir))
+        replace_file(self.report_dir / "junit.xml", junit_xml(rs, self.report_dir))
+        self._last = time.monotonic()
+        self._dirty = False
+
+
+def _verdict(r: dict[str, Any]) -> str:
+    """What two results of one job key must agree on: status, reason and every clause's outcome."""
+    clauses = [
+        {k: c.get(k) for k in ("hook", "status", "message", "measured", "bound")}
+        for c in (r.get("record") or {}).get("clauses") or []
+        if isinstance(c, dict)
+    ]
+    return json.dumps([r.get("status"), r.get("reason"), clauses], sort_keys=True, default=str)
+
+
+def merge_reports(dirs: Sequence[Path], out: Path) -> tuple[list[dict[str, Any]], list[str]]:
+    """Merge the report folders of a sweep's shards (e.g. one per machine) into ``out``.
+
+    Every folder's results (those of its ``sweep.json``, else all) are read; a job key found in several is kept
+    once: the first folder's result, in the order given. When the others disagree on the verdict (status, reason,
+    a clause's outcome), that is a conflict: returned as one line per key, naming the folders and statuses (the
+    first folder's result is still the one kept). ``out`` gets ``jobs/<key>.json``, ``work/<key>/signals.npz``,
+    ``sweep.json`` (every key) and the reports; returns the merged results (sorted) and the conflicts.
+    """
+    from exsce.bdd.run.evidence import SIGNALS_FILE, signals_path
+    from exsce.output import write_tree
+
+    out_r = out.resolve()
+    if any(d.resolve() == out_r for d in dirs):
+        raise UsageError(f"-o {out}: is one of the folders to merge (write the merged report to a new folder)")
+    kept: dict[str, tuple[Path, dict[str, Any]]] = {}
+    others: dict[str, list[tuple[Path, dict[str, Any]]]] = {}
+    for d in dirs:
+        for r in load_results(d):
+            key = str(r.get("key") or "")
+            if not JOB_KEY.fullmatch(key):
+                raise UsageError(f"{d}: a result without a job key (16 hex digits): {key!r}")
+            if key in kept:
+                others.setdefault(key, []).append((d, r))
+            else:
+                kept[key] = (d, r)
+    conflicts = []
+    for key in sorted(others):
+        d0, r0 = kept[key]
+        bad = [(d, r) for d, r in others[key] if _verdict(r) != _verdict(r0)]
+        if bad:
+            got = "; ".join(f"{d}: {r.get('status')}" for d, r in bad)
+            conflicts.append(f"job {key}: kept {d0}: {r0.get('status')}; differs in {got}")
+    files: dict[str, str | bytes] = {}
+    for key, (d, r) in kept.items():
+        files[f"jobs/{key}.json"] = json.dumps(r, indent=1, sort_keys=True) + "\n"
+        src = signals_path(r, d)
+        if src is not None and src.is_file():
+            files[f"work/{key}/{SIGNALS_FILE}"] = src.read_bytes()
+    files["sweep.json"] = json.dumps({"jobs": sorted(kept)}, indent=1) + "\n"
+    write_tree(out, files, prune=("jobs", "work"))
+    results = sorted((r for _, r in kept.values()), key=sort_key)
+    write_reports(out, results)
+    return results, conflicts

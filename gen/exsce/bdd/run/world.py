@@ -17,6 +17,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import os
 import re
 import time
 from collections.abc import Callable
@@ -31,6 +32,7 @@ from exsce.bdd.run import predicates as P
 from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
 from exsce.bdd.run.configs import RAMP_DEFAULTS
 from exsce.bdd.run.drivers.project import robot_refusal
+from exsce.bdd.run.evidence import MAX_SAMPLES, SIGNALS_FILE, decimation, full_rate_names, write_signals
 from exsce.bdd.run.geometry import Prism, feature_prisms, object_prisms, wall_prisms
 from exsce.bdd.run.jobs import Job
 from exsce.bdd.run.predicates import ClauseFailed, Outcome, Window
@@ -41,8 +43,8 @@ from exsce.model.floating import driven_joints
 
 __all__ = ["ClauseFailed", "ScenarioWorld", "open_world"]
 
-#: Signals in the record are decimated to at most this many samples.
-MAX_SIGNAL_SAMPLES = 2000
+#: The signals no clause names are decimated to at most this many samples (:mod:`exsce.bdd.run.evidence`).
+MAX_SIGNAL_SAMPLES = MAX_SAMPLES
 #: The wall-distance signal is computed on at most this many samples (then interpolated).
 MAX_WALL_SAMPLES = 400
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "s": 1.0, "ms": 0.001, "rad": 1.0, "deg": math.pi / 180}
@@ -1206,7 +1208,7 @@ class ScenarioWorld:
     def _record(self) -> dict[str, Any]:
         rec = self.recording
         events: dict[str, float] = {}
-        signals: dict[str, list[float]] = {}
+        signals_file: dict[str, str] = {}
         artifacts: dict[str, str] = {}
         build: dict[str, object] = {}
         notes = list(self.notes)
@@ -1217,49 +1219,95 @@ class ScenarioWorld:
             if rec.failure:
                 notes.append(f"run failure: {rec.failure}")
             try:
-                signals = self._signals(rec)
+                idx, dec, full = self._signals(rec, full_rate_names(self.clauses))
+                write_signals(Path(self.job.work_dir) / SIGNALS_FILE, rec.t, idx, dec, full)
+                signals_file = {"signals_file": SIGNALS_FILE}
             except Exception as exc:  # the signals are evidence, not a verdict
                 notes.append(f"signals not computed: {type(exc).__name__}: {exc}")
+            else:
+                artifacts = self._drop_logs(artifacts, notes)
         return {
             "target": self.job.target,
             **({"error": f"the {self.job.target} run did not complete: {self.run_error}"} if self.run_error else {}),
             "events": events,
             "clauses": list(self.clauses),
-            "signals": signals,
+            **signals_file,
             "artifacts": artifacts,
             "build": build,
             "notes": notes,
         }
 
-    def _signals(self, rec: Recording) -> dict[str, list[float]]:
+    def _drop_logs(self, artifacts: dict[str, str], notes: list[str]) -> dict[str, str]:
+        """Remove the driver's logs (``artifacts``, megabytes of CSV a run) once ``signals.npz`` holds their signals,
+        unless ``$EXSCE_BDD_KEEP_LOGS`` is set (non-empty, not 0); returns the artifacts still there."""
+        if os.environ.get("EXSCE_BDD_KEEP_LOGS", "") not in ("", "0"):
+            return artifacts
+        work = Path(self.job.work_dir).resolve()
+        kept, dropped = {}, []
+        for name, rel in sorted(artifacts.items()):
+            path = (work / rel).resolve()
+            if path.parent == work and path.is_file() and path.name != SIGNALS_FILE:
+                path.unlink()
+                dropped.append(rel)
+            else:
+                kept[name] = rel
+        if dropped:
+            notes.append(
+                f"driver logs removed ({len(dropped)} files; their signals are in {SIGNALS_FILE}, "
+                "EXSCE_BDD_KEEP_LOGS=1 keeps them)"
+            )
+        return kept
+
+    def _signals(
+        self, rec: Recording, wanted: list[str]
+    ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """(decimated indices, every signal on them, the ``wanted`` ones at full rate where the recording has them
+        at full rate: joints, end frame, its target distance, base, objects, gripper; the wall distance is computed
+        on at most :data:`MAX_WALL_SAMPLES` samples and stays decimated)."""
         n = len(rec.t)
-        idx = np.unique(np.append(np.arange(0, n, max(1, math.ceil(n / MAX_SIGNAL_SAMPLES))), n - 1))
+        idx = decimation(n, MAX_SIGNAL_SAMPLES)
+        full_set = set(wanted)
+        every = np.arange(n)
         t = rec.t[idx]
-        out: dict[str, list[float]] = {"t": _floats(t)}
+        dec: dict[str, np.ndarray] = {}
+        full: dict[str, np.ndarray] = {}
+
+        def put(name: str, values: np.ndarray) -> None:  # values at full rate
+            a = np.asarray(values, dtype=float)
+            dec[name] = a[idx]
+            if name in full_set:
+                full[name] = a
+
         for k, j in enumerate(rec.joints):
-            out[f"q_{j}"] = _floats(rec.q[idx, k])
-            out[f"qd_{j}"] = _floats(rec.qd[idx, k])
-            out[f"tau_{j}"] = _floats(rec.tau[idx, k])
-        base = None if rec.base is None else rec.base[idx]
-        ee = self.kin.ee_world(rec.q[idx], base)
-        for k, axis in enumerate("xyz"):
-            out[f"ee_{axis}"] = _floats(ee[:, k])
-            if base is not None:
-                out[f"base_{axis}"] = _floats(base[:, k])
-        out["ee_dist"] = _floats(self._target_distance(rec, t, ee))
+            put(f"q_{j}", rec.q[:, k])
+            put(f"qd_{j}", rec.qd[:, k])
+            put(f"tau_{j}", rec.tau[:, k])
+        ee_full = bool(full_set & {"ee_x", "ee_y", "ee_z", "ee_dist"})
+        rows = every if ee_full else idx
+        base = None if rec.base is None else rec.base[rows]
+        ee = self.kin.ee_world(rec.q[rows], base)
+        dist = self._target_distance(rec, rec.t[rows], ee)
+        for name, values in (*((f"ee_{a}", ee[:, k]) for k, a in enumerate("xyz")), ("ee_dist", dist)):
+            if ee_full:
+                put(name, values)
+            else:
+                dec[name] = np.asarray(values, dtype=float)
+        if rec.base is not None:
+            for k, axis in enumerate("xyz"):
+                put(f"base_{axis}", rec.base[:, k])
         if self.walls:
-            widx = np.unique(np.append(np.arange(0, n, max(1, math.ceil(n / MAX_WALL_SAMPLES))), n - 1))
+            widx = decimation(n, MAX_WALL_SAMPLES)
             wbase = None if rec.base is None else rec.base[widx]
             d = self.kin.geometry.distances(self.kin.poses_world(rec.q[widx], wbase), self.walls).distance
-            out["wall_dist"] = _floats(np.interp(t, rec.t[widx], d))
+            dec["wall_dist"] = np.interp(t, rec.t[widx], d)
         for key, v in (rec.objects or {}).items():
-            out[f"obj_{key}"] = _floats(np.asarray(v)[idx])
+            put(f"obj_{key}", np.asarray(v))
         for body, pose in (rec.object_poses or {}).items():
             for k, axis in enumerate("xyz"):
-                out[f"objpos_{body}_{axis}"] = _floats(pose[idx, k])
+                put(f"objpos_{body}_{axis}", pose[:, k])
         for key, v in (rec.gripper or {}).items():
-            out[key] = _floats(np.asarray(v)[idx])
-        return out
+            put(key, np.asarray(v))
+        return idx, dec, full
 
     def _target_distance(self, rec: Recording, t: np.ndarray, ee: np.ndarray) -> np.ndarray:
         """Distance of the end frame to the target of the segment running at each time (NaN: none)."""
@@ -1276,7 +1324,3 @@ class ScenarioWorld:
 
 def _raise(exc: Exception) -> Outcome:
     raise exc
-
-
-def _floats(a: np.ndarray) -> list[float]:
-    return [None if not math.isfinite(v) else round(float(v), 6) for v in np.asarray(a, dtype=float)]  # type: ignore[misc]
