@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from itertools import combinations
 from typing import Any
 
 import pytest
 
-from exsce.bdd.run.plot import MAX_LABEL_ROWS, PANEL_H, W, svg_plot
+from exsce.bdd.run.plot import MAX_LABEL_ROWS, PANEL_H, TOL_PX, W, simplify, svg_plot
 
 NS = {"s": "http://www.w3.org/2000/svg"}
 T = [0.0, 0.5, 1.0, 1.5, 2.0]
@@ -40,7 +41,7 @@ def test_distances_and_velocities_are_on_separate_axes() -> None:
         {
             "qd_j1": [0, 1.0, 1.2, 0.4, 0],
             "qd_j2": [0, -0.5, -1.1, -0.2, 0],
-            "wall_dist": [0.3, 0.2, 0.1, 0.2, 0.3],
+            "wall_dist": [0.3, 0.2, 0.15, 0.2, 0.3],
             "ee_dist": [None, 0.4, 0.2, 0.05, None],  # only while a reach runs
         },
         [_clause(["qd_j1", "qd_j2"]), _clause(["wall_dist"]), _clause(["ee_dist"])],
@@ -111,3 +112,20 @@ def test_event_labels_do_not_overlap(n: int) -> None:
         assert ya != yb or a1 <= b0 or b1 <= a0, (ta, tb)
     ((top, _),) = (_y_range(g) for g in _panels(ET.tostring(root, encoding="unicode")).values())
     assert max(y for y, *_ in spans) <= top  # above the axes
+
+
+def test_simplify_keeps_the_drawing_within_a_quarter_pixel() -> None:
+    """A polyline's points are left out only where the drawn line stays within TOL_PX of them."""
+    xs = [52 + 358 * k / 499 for k in range(500)]
+    smooth = [(x, 50 + 40 * math.sin(x / 40)) for x in xs]
+    kept = simplify(smooth)
+    assert kept[0] == smooth[0] and kept[-1] == smooth[-1] and len(kept) < 100  # a smooth signal: few points
+    for x, y in smooth:  # every sample is within the tolerance of the drawn segment over it
+        k = max(i for i, p in enumerate(kept) if p[0] <= x)
+        (xa, ya), (xb, yb) = kept[k], kept[min(k + 1, len(kept) - 1)]
+        norm = math.hypot(xb - xa, yb - ya)
+        off = abs((yb - ya) * (x - xa) - (xb - xa) * (y - ya)) / norm if norm else math.hypot(x - xa, y - ya)
+        assert off <= TOL_PX + 1e-9
+    step = [(float(x), 10.0 if x < 250 else 90.0) for x in range(100, 400)]
+    assert simplify(step) == [(100.0, 10.0), (249.0, 10.0), (250.0, 90.0), (399.0, 90.0)]  # the edge stays sharp
+    assert simplify([(0.0, 0.0), (1.0, 1.0)]) == [(0.0, 0.0), (1.0, 1.0)]

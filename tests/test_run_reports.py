@@ -223,7 +223,7 @@ def test_signals_npz_is_compressed_deterministic_and_decimated(tmp_path: Path) -
 
 def test_stream_writes_summary_junit_and_pages_as_jobs_finish(tmp_path: Path) -> None:
     results = _results(tmp_path)
-    stream = ReportStream(tmp_path, interval_s=0.0)
+    stream = ReportStream(tmp_path, interval_s=0.0, slowdown=0.0)
     for k, r in enumerate(results, 1):
         stream.add(r)
         s = json.loads((tmp_path / "summary.json").read_text())
@@ -275,6 +275,8 @@ def test_report_merges_shards_and_reports_conflicting_keys(tmp_path: Path, capsy
     assert main(["report", str(out)]) == 0  # the merged folder is a report folder
     assert main(["report", str(one), str(two)]) == 2
     assert "merge them with -o OUT" in capsys.readouterr().err
+    assert main(["report", str(one), str(two), "-o", str(two)]) == 2
+    assert "is one of the folders to merge" in capsys.readouterr().err
 
 
 def test_reports_are_deterministic_and_rerendered(tmp_path: Path) -> None:

@@ -28,6 +28,8 @@ CHAR_W, WIDE_W = 6.5, 10.0
 COLOURS = ("#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf")
 #: signals plotted per panel at most (its legend's height)
 MAX_LINES = 7
+#: a polyline's points closer than this (px) to the line through their neighbours are left out (:func:`simplify`)
+TOL_PX = 0.25
 #: signal name prefix -> the unit of its axis (signals of one unit share an axis)
 UNITS: tuple[tuple[str, str], ...] = (
     ("qd_", "rad/s"),
@@ -119,6 +121,32 @@ def place_labels(items: Sequence[tuple[float, str]], right: float) -> list[tuple
         else:
             out.append(None)
     return out
+
+
+def simplify(points: Sequence[tuple[float, float]], tol: float = TOL_PX) -> list[tuple[float, float]]:
+    """The polyline with the points it can do without: Ramer–Douglas–Peucker in pixels, every dropped point within
+    ``tol`` of the line kept (so the drawing does not change visibly; a smooth signal keeps a few dozen points)."""
+    n = len(points)
+    if n <= 2:
+        return list(points)
+    keep = [False] * n
+    keep[0] = keep[-1] = True
+    stack = [(0, n - 1)]
+    while stack:
+        a, b = stack.pop()
+        (xa, ya), (xb, yb) = points[a], points[b]
+        dx, dy = xb - xa, yb - ya
+        norm = math.hypot(dx, dy)
+        far, at = -1.0, -1
+        for i in range(a + 1, b):
+            x, y = points[i]
+            d = abs(dy * (x - xa) - dx * (y - ya)) / norm if norm > 0 else math.hypot(x - xa, y - ya)
+            if d > far:
+                far, at = d, i
+        if far > tol:
+            keep[at] = True
+            stack += [(a, at), (at, b)]
+    return [p for p, k in zip(points, keep, strict=True) if k]
 
 
 def _short(event: str) -> str:
@@ -218,9 +246,9 @@ def _panel(
     def sy(y: float) -> float:
         return y_top + (y1 - y) / (y1 - y0) * PANEL_H
 
-    out = [
+    out = [  # the frame is not filled: the clause's window, drawn before it, shows through
         f'<g class="panel" data-unit="{escape(unit)}">',
-        f'<rect x="{PAD_L}" y="{y_top}" width="{pw}" height="{PANEL_H}" fill="#fff" stroke="#999"/>',
+        f'<rect x="{PAD_L}" y="{y_top}" width="{pw}" height="{PANEL_H}" fill="none" stroke="#999"/>',
     ]
     for level in levels:
         y = _f(sy(level))
@@ -231,7 +259,7 @@ def _panel(
     for k, name in enumerate(names):
         colour = COLOURS[k % len(COLOURS)]
         for run in _runs(ts, signals[name]):
-            pts = " ".join(f"{_f(sx(x))},{_f(sy(y))}" for x, y in run)
+            pts = " ".join(f"{_f(x)},{_f(y)}" for x, y in simplify([(sx(x), sy(y)) for x, y in run]))
             out.append(f'<polyline class="signal" fill="none" stroke="{colour}" stroke-width="1.2" points="{pts}">')
             out.append(f"<title>{escape(name)}</title></polyline>")
         out.append(f'<text x="{PAD_L + pw + 6}" y="{y_top + 10 + 12 * k}" fill="{colour}">{escape(name)}</text>')

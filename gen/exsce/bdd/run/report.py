@@ -121,7 +121,7 @@ def junit_xml(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
 
 
 def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, Any]:
-    """Counts and, per job, its key, place, status, reason and duration."""
+    """Counts and, per job, its key, place, status, reason, duration and page (``scenarios/<key>.html``)."""
     from exsce.bdd.run.jobs import Job
 
     jobs = []
@@ -146,6 +146,7 @@ def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, An
                 "reason": r.get("reason", ""),
                 "clause": clause,
                 "duration_s": r.get("duration_s"),
+                "page": page_name(r),
             }
         )
     return {"counts": counts(results), "jobs": jobs}
@@ -174,13 +175,15 @@ def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[P
 class ReportStream:
     """The reports of a running sweep, kept up to date as its jobs finish (:meth:`add`, the executor's per-result
     callback): the job's scenario page at once; ``summary.json`` and ``junit.xml`` of the results so far, each
-    replaced atomically (temporary file and rename), at most every ``interval_s`` seconds (and at :meth:`flush`),
-    so a sweep of 10 000 jobs does not rewrite them 10 000 times. ``index.html`` is written at the end
-    (:func:`write_reports`, which renders everything again from the result files)."""
+    replaced atomically (temporary file and rename), at most every ``interval_s`` seconds, or ``slowdown`` times as
+    long as the last write took (and at :meth:`flush`), so a sweep of 10 000 jobs does not rewrite them 10 000
+    times. ``index.html`` is written at the end (:func:`write_reports`, which renders everything again from the
+    result files)."""
 
-    def __init__(self, report_dir: Path, interval_s: float = 2.0) -> None:
+    def __init__(self, report_dir: Path, interval_s: float = 2.0, slowdown: float = 10.0) -> None:
         self.report_dir = report_dir
         self.interval_s = interval_s
+        self.slowdown = slowdown
         self.results: dict[str, dict[str, Any]] = {}
         self._last = -math.inf
         self._dirty = False
@@ -210,10 +213,14 @@ class ReportStream:
 
         if not self._dirty:
             return
+        t0 = time.monotonic()
         rs = sorted(self.results.values(), key=sort_key)
         replace_file(self.report_dir / "summary.json", _summary_text(rs, self.report_dir))
         replace_file(self.report_dir / "junit.xml", junit_xml(rs, self.report_dir))
-        self._last = time.monotonic()
+        now = time.monotonic()
+        # the next write waits the interval, or ``slowdown`` times this one's duration (large sweeps: the executor's
+        # loop spends at most 1 / slowdown of its time on these files)
+        self._last = now + max(0.0, self.slowdown * (now - t0) - self.interval_s)
         self._dirty = False
 
 
