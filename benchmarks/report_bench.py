@@ -4,7 +4,8 @@ Writes the reports of N synthetic JobResults (5 features, the three targets, two
 decisive clause with measured vs bound, four steps; ``--signals K``: K of them with a signals.npz of a 10 s,
 1 kHz run) with :func:`exsce.bdd.run.report.write_reports`, then prints index.html's size, the report
 folder's size per scenario, the time to write the reports and, with Chromium installed, the wall time of a
-headless screenshot of index.html (start-up included; the start-up alone is measured on an empty page).
+headless screenshot of index.html, wall and CPU time (start-up included; the start-up alone is measured on an
+empty page), and the time the page itself reports from navigation to laid out (``performance.now()``).
 
 ```sh
 python benchmarks/report_bench.py -n 1000 -n 10000 --signals 20
@@ -15,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
+import resource
 import shutil
 import subprocess
 import sys
@@ -114,16 +117,43 @@ def browser_command(exe: str, profile: Path, *args: str) -> list[str]:
     ]
 
 
-def screenshot(exe: str, page: str, png: Path, profile: Path, size: str = "1280,1600") -> float:
-    """Screenshot ``page`` (a URL) into ``png``; returns the wall time (s)."""
+def screenshot(exe: str, page: str, png: Path, profile: Path, size: str = "1280,1600") -> tuple[float, float]:
+    """Screenshot ``page`` (a URL) into ``png``; returns the wall time and the CPU time (user + system, the
+    browser's processes) in seconds: on a loaded machine the CPU time is the steadier figure."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(
         browser_command(exe, profile, f"--screenshot={png}", f"--window-size={size}", page),
         check=True,
         capture_output=True,
-        timeout=300,
+        timeout=600,
     )
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
+
+
+_PROBE = (
+    "<script>window.addEventListener('load',function(){document.body.offsetHeight;"
+    "document.title='probe '+performance.now().toFixed(0);});</script>"
+)
+
+
+def in_page_ms(exe: str, index: Path, profile: Path) -> float:
+    """Milliseconds from navigation to the loaded page laid out (its own script run), measured in the page: a copy of
+    ``index`` with a probe script at its end, read back with ``--dump-dom``."""
+    probe = index.with_name("probe.html")
+    probe.write_text(index.read_text(encoding="utf-8").replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+    dom = subprocess.run(
+        browser_command(exe, profile, "--dump-dom", probe.as_uri()),
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    ).stdout
+    probe.unlink()
+    found = re.search(r"<title>probe (\d+)</title>", dom)
+    return float(found.group(1)) if found else float("nan")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,10 +169,9 @@ def main(argv: list[str] | None = None) -> int:
         startup = None
         if exe:
             (root / "empty.html").write_text("<!DOCTYPE html><title>x</title>")
-            startup = min(
-                screenshot(exe, (root / "empty.html").as_uri(), root / "e.png", root / "profile") for _ in range(3)
-            )
-            print(f"chromium start-up (empty page screenshot): {startup:.2f} s")
+            runs = [screenshot(exe, (root / "empty.html").as_uri(), root / "e.png", root / "profile") for _ in range(3)]
+            startup = min(runs)
+            print(f"chromium start-up (empty page screenshot): {startup[0]:.2f} s wall, {startup[1]:.2f} s CPU")
         for n in args.n or [1000, 10000]:
             report = root / f"r{n}"
             results = synthetic_results(report, n, min(args.signals, n))
@@ -161,9 +190,11 @@ def main(argv: list[str] | None = None) -> int:
                 "page_plus_npz_bytes_max": max(per) if per else None,
             }
             if exe:
-                shot = screenshot(exe, (report / "index.html").as_uri(), root / f"s{n}.png", root / "profile")
-                row["screenshot_s"] = round(shot, 2)
-                row["render_s_minus_startup"] = round(shot - (startup or 0.0), 2)
+                wall, cpu = screenshot(exe, (report / "index.html").as_uri(), root / f"s{n}.png", root / "profile")
+                row["screenshot_wall_s"] = round(wall, 2)
+                row["screenshot_cpu_s"] = round(cpu, 2)
+                row["cpu_s_minus_startup"] = round(cpu - (startup[1] if startup else 0.0), 2)
+                row["in_page_load_ms"] = in_page_ms(exe, report / "index.html", root / "profile")
             print(json.dumps(row))
     return 0
 

@@ -177,10 +177,11 @@ def test_scenario_page_plots_the_decisive_clause_with_event_lines(tmp_path: Path
 
 
 def _with_npz(report: Path, r: dict[str, Any]) -> dict[str, Any]:
-    """The result with its signals moved to its work folder's signals.npz (as the world writes them)."""
+    """The result with its signals moved to ``report/work/<key>/signals.npz`` (as the world writes them)."""
     sig = {k: np.array(v, dtype=float) for k, v in r["record"]["signals"].items()}
     t = sig.pop("t")
-    write_signals(Path(r["job"]["work_dir"]) / SIGNALS_FILE, t, np.arange(len(t)), sig, {"ee_dist": sig["ee_dist"]})
+    path = report / "work" / r["key"] / SIGNALS_FILE
+    write_signals(path, t, np.arange(len(t)), sig, {"ee_dist": sig["ee_dist"]})
     record = {k: v for k, v in r["record"].items() if k != "signals"}
     return {**r, "record": {**record, "signals_file": SIGNALS_FILE}}
 
@@ -194,9 +195,11 @@ def test_scenario_page_plots_from_the_npz_as_from_inline_signals(tmp_path: Path)
         a = (tmp_path / "a" / "scenarios" / f"{r['key']}.html").read_text()
         b = (tmp_path / "b" / "scenarios" / f"{r['key']}.html").read_text()
         assert re.findall(r"<svg.*?</svg>", a, re.S) == re.findall(r"<svg.*?</svg>", b, re.S)
-    got = load_signals(npz[0])
+    got = load_signals(npz[0], tmp_path / "b")
     assert sorted(got) == ["ee_dist", "q_j1", "t"] and got["ee_dist"].dtype == np.float32
-    assert load_signals(npz[0], full=True)["ee_dist"].tolist() == pytest.approx([0.4, 0.3, 0.2, 0.15, 0.12])
+    full = load_signals(npz[0], tmp_path / "b", full=True)
+    assert full["ee_dist"].tolist() == pytest.approx([0.4, 0.3, 0.2, 0.15, 0.12])
+    assert load_signals(npz[0]) == {}  # without the report folder: the job's own work folder, which has none
 
 
 def test_signals_npz_is_compressed_deterministic_and_decimated(tmp_path: Path) -> None:

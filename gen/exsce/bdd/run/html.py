@@ -49,7 +49,7 @@ function apply(){
 var s=sel.status.value,f=sel.feature.value,t=sel.target.value,n=0;
 for(var i=0;i<rows.length;i++){var r=rows[i];
 var ok=(!s||r.className==s)&&(!f||r.getAttribute('data-f')==f)&&(!t||r.getAttribute('data-t')==t);
-r.hidden=!ok;if(ok)n++;}
+if(r.hidden==ok)r.hidden=!ok;if(ok)n++;}
 shown.textContent=n+' shown';
 var h=[];for(var k in sel)if(sel[k].value)h.push(k+'='+encodeURIComponent(sel[k].value));
 try{history.replaceState(null,'','#'+h.join('&'));}catch(e){}}

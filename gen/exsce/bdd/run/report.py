@@ -191,14 +191,14 @@ class ReportStream:
 
     def add(self, result: dict[str, Any]) -> None:
         """Take a finished job's result; a report that cannot be written is a warning, never the sweep's end."""
-        from exsce.output import replace_file
+        from exsce.output import inside, replace_file
 
         key = str(result.get("key") or page_name(result))
         self.results[key] = result
         self._dirty = True
         try:
-            page = self.report_dir / page_name(result)
-            page.parent.mkdir(parents=True, exist_ok=True)
+            (self.report_dir / PAGES).mkdir(exist_ok=True)
+            page = inside(self.report_dir, page_name(result))  # never through a link out of the report folder
             replace_file(page, render_scenario(result, self.report_dir))
             if time.monotonic() - self._last >= self.interval_s:
                 self.flush()
@@ -209,14 +209,14 @@ class ReportStream:
 
     def flush(self) -> None:
         """Write summary.json and junit.xml of the results so far (when any arrived since the last write)."""
-        from exsce.output import replace_file
+        from exsce.output import inside, replace_file
 
         if not self._dirty:
             return
         t0 = time.monotonic()
         rs = sorted(self.results.values(), key=sort_key)
-        replace_file(self.report_dir / "summary.json", _summary_text(rs, self.report_dir))
-        replace_file(self.report_dir / "junit.xml", junit_xml(rs, self.report_dir))
+        replace_file(inside(self.report_dir, "summary.json"), _summary_text(rs, self.report_dir))
+        replace_file(inside(self.report_dir, "junit.xml"), junit_xml(rs, self.report_dir))
         now = time.monotonic()
         # the next write waits the interval, or ``slowdown`` times this one's duration (large sweeps: the executor's
         # loop spends at most 1 / slowdown of its time on these files)
@@ -270,8 +270,8 @@ def merge_reports(dirs: Sequence[Path], out: Path) -> tuple[list[dict[str, Any]]
     files: dict[str, str | bytes] = {}
     for key, (d, r) in kept.items():
         files[f"jobs/{key}.json"] = json.dumps(r, indent=1, sort_keys=True) + "\n"
-        src = signals_path(r, d)
-        if src is not None and src.is_file():
+        src = signals_path(r, d)  # only the shard's own work/<key>/ (never a path the result names elsewhere)
+        if src is not None and src.parent == d / "work" / key and src.is_file():
             files[f"work/{key}/{SIGNALS_FILE}"] = src.read_bytes()
     files["sweep.json"] = json.dumps({"jobs": sorted(kept)}, indent=1) + "\n"
     write_tree(out, files, prune=("jobs", "work"))
