@@ -177,7 +177,7 @@ def test_scenario_page_plots_the_decisive_clause_with_event_lines(tmp_path: Path
 
 
 def _with_npz(report: Path, r: dict[str, Any]) -> dict[str, Any]:
-    """The result with its signals moved to ``report/work/<key>/signals.npz`` (as the world writes them)."""
+    """The result with its signals moved to ``work/<key>/signals.npz`` in ``report`` (as the world writes them)."""
     sig = {k: np.array(v, dtype=float) for k, v in r["record"]["signals"].items()}
     t = sig.pop("t")
     path = report / "work" / r["key"] / SIGNALS_FILE

@@ -294,7 +294,8 @@ def test_sim_sweep_passed_failed_undefined(tmp_path: Path, capsys: Any) -> None:
     result = json.loads((out / "jobs" / f"{by_line[10]['key']}.json").read_text())
     # behave said failed: mapped; the Then after the undefined behaviour is undefined too (every step runs)
     assert [st["status"] for st in result["steps"]] == ["undefined", "undefined"]
-    assert "q_joint_1" in (out / "index.html").read_text()
+    assert "<svg" not in (out / "index.html").read_text()  # one small row a scenario; the plots are on its page
+    assert "q_joint_1" in (out / by_line[6]["page"]).read_text()  # the failed clause's joint positions, plotted
     assert _procs_under(out) == []
 
 

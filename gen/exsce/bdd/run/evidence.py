@@ -158,8 +158,8 @@ def read_signals(path: Path) -> Signals:
 
 
 def signals_path(result: Mapping[str, Any], report_dir: Path | None = None) -> Path | None:
-    """Where a JobResult's signals are: ``<report>/work/<key>/<file>`` when it exists (a merged or moved report),
-    else in the job's own work folder; None when the result names no file."""
+    """Where a JobResult's signals are: ``work/<key>/<file>`` in ``report_dir`` when it exists (a merged or moved
+    report), else in the job's own work folder; None when the result names no file."""
     record = result.get("record") or {}
     name = record.get("signals_file") if isinstance(record, Mapping) else None
     if not isinstance(name, str) or not name or "/" in name or "\\" in name or name in (".", ".."):
