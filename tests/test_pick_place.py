@@ -36,7 +36,10 @@ CLEARANCE, GRIP_FORCE = 0.1, 40.0  # the binding's defaults (docs/scenarios.md)
 def run(folder: Path, pattern: str, targets: str = "mujoco") -> dict[tuple[str, str], Any]:
     out = folder / "report"
     argv = ["run", str(folder / "kitchen_pick.bdd"), "--binding", str(folder / "kitchen_pick.run.json")]
-    code = bdd_main([*argv, "--target", targets, "-n", pattern, "-o", str(out), "-j", "2", "-q"])
+    # the replay test reads the drivers' segment logs: kept (by default they go once signals.npz is written)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("EXSCE_BDD_KEEP_LOGS", "1")
+        code = bdd_main([*argv, "--target", targets, "-n", pattern, "-o", str(out), "-j", "2", "-q"])
     results = [
         {**json.loads(p.read_text()), "_work": out / "work" / p.stem} for p in sorted((out / "jobs").glob("*.json"))
     ]
