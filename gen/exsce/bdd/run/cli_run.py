@@ -79,20 +79,27 @@ def _run(args: argparse.Namespace, problems: list[str], workers: str, server: An
     write_tree(sweep.report_dir, {"sweep.json": json.dumps({"jobs": keys}, indent=1) + "\n"}, prune=())
     total = len(jobs)
     from exsce.bdd.run.progress import Progress
+    from exsce.bdd.run.report import ReportStream
 
     progress = Progress(total, quiet=args.quiet)
+    stream = ReportStream(sweep.report_dir)  # summary.json, junit.xml and the scenario pages as jobs finish
+
+    def on_result(result: dict[str, Any]) -> None:
+        stream.add(result)
+        progress(result)
+
     try:
         if args.executor == "ray":
             from exsce.bdd.run.ray_executor import run_ray
 
             # a local instance gets --jobs CPUs (default all); a cluster's size is its own
             outcome = run_ray(
-                jobs, sweep.report_dir, args.address, args.resume, progress, num_cpus=args.jobs or None, mode=workers
+                jobs, sweep.report_dir, args.address, args.resume, on_result, num_cpus=args.jobs or None, mode=workers
             )
         else:
             from exsce.bdd.run.executor import run_local
 
-            outcome = run_local(jobs, sweep.report_dir, args.jobs, args.resume, progress, workers, server)
+            outcome = run_local(jobs, sweep.report_dir, args.jobs, args.resume, on_result, workers, server)
     finally:
         progress.close()
     from exsce.bdd.run.executor import read_result, result_path
