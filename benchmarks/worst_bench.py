@@ -42,6 +42,7 @@ import dataclasses
 import json
 import os
 import random
+import re
 import statistics
 import subprocess
 import sys
@@ -176,6 +177,21 @@ def draw(sizes: Sequence[int], per_size: int, families: Sequence[str]) -> list[t
         for k in range(per_size):
             fam = families[k % len(families)]
             out.append((f"{fam}{n}s{k}", n, fam, k, FAMILIES[fam](n, k)))
+    return out
+
+
+def parse_models(text: str) -> list[tuple[str, int, int]]:
+    """(family, size, seed) of each case name ``<family><size>s<seed>`` of a comma-separated list."""
+    out = []
+    for name in (x.strip() for x in text.split(",") if x.strip()):
+        m = re.fullmatch(r"([a-z]+)(\d+)s(\d+)", name)
+        if not m or m.group(1) not in FAMILIES:
+            raise ValueError(f"{name!r} is not <family><size>s<seed> with a family of {', '.join(FAMILIES)}")
+        if int(m.group(2)) < 2:
+            raise ValueError(f"{name!r}: a model has at least 2 joints")
+        out.append((m.group(1), int(m.group(2)), int(m.group(3))))
+    if not out:
+        raise ValueError("no case name given")
     return out
 
 
@@ -336,6 +352,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--per-size", type=int, help="random models per size (default 20; --quick 6)")
     ap.add_argument("--families", default=",".join(FAMILIES), help="comma-separated shape families")
+    ap.add_argument(
+        "--models",
+        help="comma-separated case names <family><size>s<seed> (e.g. tree20s11,star100s14: a run's worst cases "
+        "again, the same models); replaces --sizes/--per-size/--families",
+    )
     ap.add_argument("--shapes", "--shape", default="auto", help="comma-separated: auto, unrolled, compact")
     ap.add_argument(
         "--quick", action="store_true", help="small sizes, one model per family, short rounds (a smoke test)"
@@ -376,6 +397,10 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         ap.error("--shapes: choose from auto, unrolled, compact")
     if args.inputs < 1 or args.inputs & (args.inputs - 1):
         ap.error("--inputs must be a power of two")
+    try:
+        args.model_list = parse_models(args.models) if args.models else None
+    except ValueError as exc:
+        ap.error(f"--models: {exc}")
     if args.cache is None:
         args.cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "exsce" / "scale-bench"
     return args
@@ -383,7 +408,11 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def run_models(args: argparse.Namespace, pin_exe: Path, work: Path) -> list[dict[str, Any]]:
     """Every drawn model in every requested shape, in order (size, model, shape)."""
-    models = draw(args.size_list, args.per_size, args.family_list)
+    models = (
+        [(f"{fam}{n}s{seed}", n, fam, seed, FAMILIES[fam](n, seed)) for fam, n, seed in args.model_list]
+        if args.model_list
+        else draw(args.size_list, args.per_size, args.family_list)
+    )
     results = []
     for i, (name, n, fam, seed, model) in enumerate(models):
         for shape in args.shape_list:
