@@ -72,13 +72,13 @@ def test_auto_picks_per_solver_and_size():
 def test_auto_crba_goes_by_the_mass_matrix_entries_not_the_joints():
     """A 30-joint tree of three 10-joint branches has 3 * 55 = 165 structurally non-zero entries in M's
     lower triangle (mean depth 5.5; a 30-joint chain: 465): its CRBA stays unrolled, the chain's and a
-    17-joint chain's (153 entries, mean depth 9) not."""
+    14-joint chain's (105 entries, mean depth 7.5) not; a 13-joint chain's (91) is."""
     branches = [{"axis": (0, 0, 1), **({"parent": 0} if k % 10 == 0 else {})} for k in range(30)]
     tree = chain_model(branches)
     assert tree.dof == 30 and structure(tree).mass_entries == 165 and structure(_chain(30)).mass_entries == 465
     assert choose_shape(tree, "crba") == "unrolled"
     assert choose_shape(_chain(30), "crba") == "compact"
-    assert choose_shape(_chain(16), "crba") == "unrolled" and choose_shape(_chain(17), "crba") == "compact"
+    assert choose_shape(_chain(13), "crba") == "unrolled" and choose_shape(_chain(14), "crba") == "compact"
 
 
 def test_auto_jacobian_goes_by_the_joints_that_move_its_end_frame():
@@ -127,8 +127,8 @@ def test_the_cost_model_is_the_fit_of_the_committed_calibration():
 @pytest.mark.parametrize(
     ("entries", "dof", "unrolled"),
     [
-        (CRBA_ALWAYS_UNROLLED, 10, True),  # small: always unrolled, even a chain (mean depth 15)
-        (CRBA_ALWAYS_UNROLLED + 1, 27, False),  # 151 > 5.5 * 27
+        (CRBA_ALWAYS_UNROLLED, 15, True),  # small: always unrolled, even deep (mean depth 6.7)
+        (CRBA_ALWAYS_UNROLLED + 1, 15, False),  # 101 > 5.5 * 15
         (165, 30, True),  # mean depth 5.5: just inside
         (166, 30, False),
         (CRBA_MAX_ENTRIES, 100, True),

@@ -44,14 +44,16 @@ BUILD_BUDGET_S = 6.0
 #: The CRBA's boundary, in structurally non-zero entries ``E`` of M's lower triangle: the unrolled CRBA
 #: carries each joint's F = IC S up to the root, one wrench transform per entry, the compact one computes
 #: each entry as one 6-vector dot product, so the choice goes by the mean depth E / dof. Unrolled when
-#: E <= CRBA_ALWAYS_UNROLLED (small models, where folding the model's constants wins even on a chain: 16
-#: joints 0.30x Pinocchio vs compact 0.37x), or when E <= CRBA_MEAN_DEPTH * dof and E <= CRBA_MAX_ENTRIES
+#: E <= CRBA_ALWAYS_UNROLLED (small models, where folding the model's constants wins even on a chain: 15
+#: joints, 120 entries, 0.25x Pinocchio vs compact 0.45x; lowered from 150 after a quiet rerun of the worst
+#: cases: 20-joint branched trees of 113-146 entries, mean depth 5.7-7.3, were 0.54-0.58x unrolled and
+#: 0.44-0.45x compact), or when E <= CRBA_MEAN_DEPTH * dof and E <= CRBA_MAX_ENTRIES
 #: (the code size: 469 entries, a 100-joint bushy tree, are 145 KB of text built in 7 s of CPU at -O3), in a
 #: model of any size. Measured on 23 random trees of 10-100 joints in both shapes after the unrolled CRBA
 #: began clearing M by one memset (docs/code-shapes.md); a union of two half-planes in (dof, E), which the
 #: linear fit below cannot draw, so it decides the CRBA until a calibration run covers 60-100 joints
 #: (the fitted CRBA tables are kept for comparison: ``fit_shape_cost.py`` prints both).
-CRBA_ALWAYS_UNROLLED = 150
+CRBA_ALWAYS_UNROLLED = 100
 CRBA_MEAN_DEPTH = 5.5
 CRBA_MAX_ENTRIES = 480
 
