@@ -142,3 +142,18 @@ def test_quick_run_gen3(quick_run: tuple[dict[str, Any], str]) -> None:
     assert base["nv"] == native["nv"] == 7 and not native["pinocchio_native"]
     assert set(base["solver_shapes"].values()) == {"unrolled"}
     assert "| -O3 | " in stdout and "| -O3 -march=native (exsce only; Pinocchio -O3) | " in stdout
+
+
+def test_models_option_names_the_same_seeded_models(wb: ModuleType) -> None:
+    """``--models`` takes case names as a run prints them and measures exactly those models again."""
+    assert wb.parse_models("tree20s11, star100s14") == [("tree", 20, 11), ("star", 100, 14)]
+    args = wb.parse_args(["--models", "bushy45s7", "--no-gen3"])
+    assert args.model_list == [("bushy", 45, 7)]
+    drawn = {name: model for name, _, _, _, model in wb.draw([45], 8, list(wb.FAMILIES))}
+    assert repr(wb.FAMILIES["bushy"](45, 7)) == repr(drawn["bushy45s7"])
+    for bad in ("", "tree", "nosuch20s1", "tree1s0", "tree20", "tree20s1x"):
+        with pytest.raises(ValueError):
+            wb.parse_models(bad)
+    with pytest.raises(SystemExit) as exc:
+        wb.parse_args(["--models", "nosuch20s1"])
+    assert exc.value.code == 2
