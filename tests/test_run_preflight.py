@@ -334,3 +334,18 @@ def test_a_urdf_mesh_not_found_is_refused_before_any_job_where_it_is_needed(
     (d / "pf.world.json").write_text(json.dumps(world))
     sweep = plan_sweep([d / "p.feature"], ["sim", "mujoco"], tmp_path / "out")
     preflight(sweep)
+
+
+@pytest.mark.parametrize("length", [200, 300])  # just inside / outside the file system's 255-byte name limit
+def test_a_world_name_too_long_for_the_file_system_is_a_named_problem(tmp_path: Path, length: int) -> None:
+    """The binding's ``world`` names a file the OS cannot even look up (ENAMETOOLONG): a problem naming the key,
+    not an OSError traceback (found by tests/test_fuzz_inputs.py)."""
+    from exsce.bdd.run.binding import read_binding
+
+    b = tmp_path / "b.run.json"
+    b.write_text(json.dumps({"binding": "b", "world": "w" * (length - len(".world.json")) + ".world.json"}))
+    _, problems = read_binding(b)
+    world = [p for p in problems if p.node == "world"]
+    assert len(world) == 1
+    expected = "cannot be read (File name too long)" if length > 255 else "not found"
+    assert world[0].message.endswith(expected), world[0].message

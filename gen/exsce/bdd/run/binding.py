@@ -204,8 +204,13 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
     else:
         c.error("world", "missing: the world file (relative to the binding file)")
         world_file = file
-    if not world_file.is_file() and world_file != file:
-        c.error("world", f"world file {world_file} not found")
+    if world_file != file:
+        try:
+            found, reason = world_file.is_file(), "not found"
+        except OSError as exc:  # e.g. a name longer than the file system allows
+            found, reason = False, f"cannot be read ({exc.strerror or exc})"
+        if not found:
+            c.error("world", f"world file {world_file} {reason}")
 
     agents: dict[str, AgentBinding] = {}
     absent_agents: dict[str, str] = {}

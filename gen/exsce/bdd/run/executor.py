@@ -27,6 +27,7 @@ from typing import Any
 
 from exsce.bdd.run.behave_child import write_json_atomic
 from exsce.bdd.run.jobs import Job
+from exsce.bdd.run.process_group import kill_group
 
 GRACE_S = 5.0
 Progress = Callable[[dict[str, Any]], None]
@@ -95,11 +96,6 @@ def prepare(job: Job, taken_ports: set[int]) -> tuple[Job, Path]:
     path = work / "job.json"
     write_json_atomic(path, job.to_json())
     return job, path
-
-
-def kill_group(pgid: int, sig: int) -> None:
-    with contextlib.suppress(ProcessLookupError, PermissionError):
-        os.killpg(pgid, sig)
 
 
 def tail(path: Path, lines: int = 8) -> str:

@@ -432,7 +432,7 @@ class ForkServer:
 
     def _died(self) -> None:
         """The zygote ended: its running jobs cannot be reaped any more; kill their groups, end them."""
-        from exsce.bdd.run.executor import kill_group
+        from exsce.bdd.run.process_group import kill_group
 
         if self.state == "warming":  # a warm-up job killed it (a segfault): warm up without running jobs
             self.light = True
@@ -493,7 +493,7 @@ class ForkServer:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait(timeout=5)
-        from exsce.bdd.run.executor import kill_group
+        from exsce.bdd.run.process_group import kill_group
 
         kill_group(proc.pid, signal.SIGKILL)  # what a warm-up job left running (the jobs have their own groups)
         with contextlib.suppress(Exception):

@@ -27,7 +27,6 @@ from exsce.bdd.run.executor import (
     SweepOutcome,
     _SignalGuard,
     error_result,
-    kill_group,
     pending_jobs,
     prepare,
     read_result,
@@ -36,6 +35,7 @@ from exsce.bdd.run.executor import (
     tail,
 )
 from exsce.bdd.run.jobs import Job
+from exsce.bdd.run.process_group import kill_group
 from exsce.errors import UsageError
 
 
