@@ -25,6 +25,15 @@ MAX_JSON_DEPTH = 64
 _NESTING = re.compile(r'"[^"\\]*(?:\\.[^"\\]*)*"?|[\[\]{}]')
 
 
+def file_problem(path: Path, absent: str = "not found") -> str | None:
+    """None if ``path`` is a regular file; else ``absent``, or why the OS could not even look it up (a name from an
+    untrusted file may be longer than the file system allows: ``Path.is_file`` raises there instead of saying no)."""
+    try:
+        return None if path.is_file() else absent
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+
+
 def position(text: str, offset: int) -> tuple[int, int]:
     """(line, column), both from 1, of character ``offset`` of ``text``."""
     line = text.count("\n", 0, offset) + 1

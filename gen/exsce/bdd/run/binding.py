@@ -35,7 +35,7 @@ import numpy as np
 
 from exsce.bdd.run.configs import ConfigMapping, read_configs
 from exsce.errors import ExsceError, Problem, UsageError
-from exsce.inputs import Checker, read_json
+from exsce.inputs import Checker, file_problem, read_json
 from exsce.model.base_pose import IDENTITY_POSE
 from exsce.model.floating import driven_joints
 
@@ -204,13 +204,9 @@ def read_binding(path: Path | str, world: Path | str | None = None) -> tuple[Bin
     else:
         c.error("world", "missing: the world file (relative to the binding file)")
         world_file = file
-    if world_file != file:
-        try:
-            found, reason = world_file.is_file(), "not found"
-        except OSError as exc:  # e.g. a name longer than the file system allows
-            found, reason = False, f"cannot be read ({exc.strerror or exc})"
-        if not found:
-            c.error("world", f"world file {world_file} {reason}")
+    problem = file_problem(world_file) if world_file != file else None
+    if problem:
+        c.error("world", f"world file {world_file} {problem}")
 
     agents: dict[str, AgentBinding] = {}
     absent_agents: dict[str, str] = {}

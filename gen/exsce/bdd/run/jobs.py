@@ -20,6 +20,7 @@ from typing import Any
 from exsce.bdd.model import MAX_SCENARIOS
 from exsce.env.robot_options import is_tool_file
 from exsce.errors import ExsceError, Problem, UsageError
+from exsce.inputs import file_problem
 from exsce.output import name_problem
 from exsce.user_cache import user_cache_dir
 
@@ -321,8 +322,9 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
     if not isinstance(world, dict) or not isinstance(world.get("floorplan"), str):
         return {}, [], [f"{world_path}: floorplan: the world names no floor plan file"]
     var_path = (binding.parent / spec["variation"]).resolve()
-    if not var_path.is_file():
-        return {}, [], [f"{where}.variation: {var_path}: no such file"]
+    problem = file_problem(var_path, "no such file")
+    if problem:
+        return {}, [], [f"{where}.variation: {var_path}: {problem}"]
     from exsce.env.variation import load_variation, variant_text
 
     try:

@@ -33,6 +33,7 @@ from typing import Any
 from exsce.bdd.run.binding import Binding, read_binding, world_problems
 from exsce.bdd.run.jobs import Sweep, steps_dir
 from exsce.errors import ExsceError, Problem, UsageError
+from exsce.inputs import file_problem
 
 
 def preflight(sweep: Sweep) -> None:
@@ -75,7 +76,7 @@ def _worlds(sweep: Sweep) -> list[Path | None]:
 def _load_world(path: Path | None, robot: dict[str, Any], add: Any) -> Any:
     from exsce.env.world import load_world
 
-    if path is None or not path.is_file():
+    if path is None or file_problem(path):
         return None  # load_binding names the missing world
     try:
         return load_world(path, robot)
