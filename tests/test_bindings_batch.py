@@ -202,7 +202,8 @@ def test_gcc_vectorizes_the_lane_loops(gen3_lib, tmp_path):
     for solver in ("rne", "aba", "crba", "jacobian", "fpk"):
         path = src / f"{lane_name(gen3_lib.info(solver).function)}.c"
         text = path.read_text().splitlines()
-        loop = next(k for k, line in enumerate(text, 1) if line.strip() == f"for (l = 0; l < {W}; ++l) {{" and k > 80)
+        # the statements' loop is the body's last lane loop (the prelude's fill the sines before it)
+        loop = max(k for k, line in enumerate(text, 1) if line.strip() == f"for (l = 0; l < {W}; ++l) {{")
         r = subprocess.run(
             [cc, "-std=c99", "-O2", "-c", str(path), "-o", str(tmp_path / "x.o"), "-fopt-info-vec-optimized"],
             capture_output=True,

@@ -101,7 +101,6 @@ def _load(args: argparse.Namespace, graph: bool = False) -> LoadResult:
         package_path=args.package_path or (),
         planar_base=args.planar_base,
         shapes=True if graph and args.urdf is not None else None,
-        via_graph=graph,
     )
     if not args.quiet:
         for w in result.warnings:

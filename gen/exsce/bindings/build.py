@@ -97,6 +97,7 @@ def native_target(path: str, flags: tuple[str, ...]) -> str:
             capture_output=True,
             text=True,
             timeout=30,
+            cwd="/",  # clang's -### names the working directory (-fdebug-compilation-dir): not part of the key
         )
     except (OSError, subprocess.SubprocessError) as e:
         raise BuildError(f"the C compiler {path} does not run: {e}") from None

@@ -67,19 +67,16 @@ def check_threads(threads: object) -> None:
 
 
 _pool: ThreadPoolExecutor | None = None
-_pool_size = 0
 _pool_lock = threading.Lock()
 
 
-def _workers(count: int) -> ThreadPoolExecutor:
-    """The process's pool of batch threads, with at least ``count`` workers (started on first use)."""
-    global _pool, _pool_size
+def _workers() -> ThreadPoolExecutor:
+    """The process's one pool of batch threads: as many as :func:`cores` less the caller's thread, started
+    lazily as calls need them; never replaced, so concurrent calls with other thread counts share it."""
+    global _pool
     with _pool_lock:
-        if _pool is None or _pool_size < count:
-            old = _pool
-            _pool, _pool_size = ThreadPoolExecutor(count, thread_name_prefix="exsce-batch"), count
-            if old is not None:
-                old.shutdown(wait=False)
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max(1, cores() - 1), thread_name_prefix="exsce-batch")
         return _pool
 
 
@@ -256,13 +253,14 @@ class SolverLibrary:
         outs = [np.empty((n, *shape)) for shape in out_shapes]
         if n > 0:
             ptrs = [a.__array_interface__["data"][0] for a in (*args, *outs)]
-            used, chunks = split(n, default_threads() if threads is None else threads)
+            wanted = 1 if n < 2 * MIN_STATES_PER_THREAD else default_threads() if threads is None else threads
+            used, chunks = split(n, wanted)
             if used == 1:
                 self._fns[solver](n, *ptrs)
             else:
                 rows = [8 * math.prod(shape) for shape in (*in_shapes, *out_shapes)]  # bytes per state
                 job = _Split(self._fns[solver], ptrs, rows, chunks)
-                pool = _workers(used - 1)
+                pool = _workers()  # at most cores() - 1 of the submitted claims run at once
                 for _ in range(used - 1):
                     pool.submit(job.work)
                 job.work()  # this thread too
