@@ -71,7 +71,7 @@ def test_chromium_renders_the_1000_row_index(report: Path, tmp_path: Path) -> No
 
 def test_chromium_filters_rows_by_the_url_fragment(report: Path, tmp_path: Path) -> None:
     exe = _browser()
-    url = (report / "index.html").as_uri() + "#status=failed&target=sim"
+    url = (report / "index.html").as_uri() + "#status=passed&target=mujoco"
     dom = subprocess.run(
         browser_command(exe, tmp_path / "profile", "--dump-dom", url),
         check=True,
@@ -82,7 +82,8 @@ def test_chromium_filters_rows_by_the_url_fragment(report: Path, tmp_path: Path)
     rows = re.findall(r"<tr ([^>]*)>", dom.split('<tbody id="rows">', 1)[1])
     assert len(rows) == N
     shown = [r for r in rows if "hidden" not in r]
-    # failed is every 6th row (i % 6 == 3), sim every 3rd (i % 3 == 0): i % 6 == 3 and i % 3 == 0 -> i = 3, 9, ...
-    expected = sum(1 for i in range(N) if i % 6 == 3 and i % 3 == 0)
-    assert len(shown) == expected and all('class="failed"' in r and 'data-t="sim"' in r for r in shown)
+    # passed: i % 6 in (0, 1, 2); mujoco: i % 3 == 1 (i % 6 in (1, 4), 4 undefined): each filter removes rows the
+    # other keeps, so both must work for exactly the rows i % 6 == 1 to stay
+    expected = sum(1 for i in range(N) if i % 6 == 1)
+    assert len(shown) == expected and all('class="passed"' in r and 'data-t="mujoco"' in r for r in shown)
     assert re.search(rf'<output id="shown">{expected} shown</output>', dom)
