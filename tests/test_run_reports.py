@@ -234,8 +234,18 @@ def test_stream_writes_summary_junit_and_pages_as_jobs_finish(tmp_path: Path) ->
         assert len(ET.parse(tmp_path / "junit.xml").getroot().findall("testsuite/testcase")) == k
         assert (tmp_path / "scenarios" / f"{r['key']}.html").is_file()
     streamed = (tmp_path / "summary.json").read_bytes(), (tmp_path / "junit.xml").read_bytes()
+    pages = {p.name: p.read_bytes() for p in (tmp_path / "scenarios").iterdir()}
+    assert stream.pages == {f"scenarios/{name}" for name in pages}
     write_reports(tmp_path, results)  # the final rendering: the same files
     assert ((tmp_path / "summary.json").read_bytes(), (tmp_path / "junit.xml").read_bytes()) == streamed
+    assert {p.name: p.read_bytes() for p in (tmp_path / "scenarios").iterdir()} == pages
+    # given the stream's pages, the final rendering takes them as written (not rendered again from the signals)
+    first = tmp_path / next(iter(sorted(stream.pages)))
+    first.write_text("<p>as streamed</p>")
+    write_reports(tmp_path, results, rendered=stream.pages)
+    assert first.read_text() == "<p>as streamed</p>"
+    write_reports(tmp_path, results)
+    assert first.read_bytes() == pages[first.name]
     assert not list(tmp_path.glob("**/*.tmp*"))
     slow = ReportStream(tmp_path / "slow", interval_s=3600.0)
     (tmp_path / "slow").mkdir()

@@ -105,7 +105,7 @@ def _run(args: argparse.Namespace, problems: list[str], workers: str, server: An
     from exsce.bdd.run.executor import read_result, result_path
 
     results = [r for r in (read_result(result_path(sweep.report_dir, k)) for k in keys) if r is not None]
-    for p in write_reports(sweep.report_dir, results):
+    for p in write_reports(sweep.report_dir, results, rendered=stream.pages):  # pages the stream wrote: as they are
         if not args.quiet:
             print(p)
     from exsce.bdd.run.report import counts

@@ -11,13 +11,14 @@ merges the shards of a sweep (:func:`merge_reports`). While a sweep runs, :class
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import re
 import sys
 import time
 import xml.etree.ElementTree as ET
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -156,10 +157,19 @@ def _summary_text(rs: Sequence[dict[str, Any]], report_dir: Path) -> str:
     return json.dumps(summary(rs, report_dir), indent=1, sort_keys=True) + "\n"
 
 
-def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[Path]:
+def write_reports(report_dir: Path, results: Iterable[dict[str, Any]], rendered: Collection[str] = ()) -> list[Path]:
     """Write junit.xml, summary.json, index.html and every scenario page into ``report_dir``; returns the paths
-    of the first three (scenario pages of an earlier rendering that no result has any more are removed)."""
+    of the first three (scenario pages of an earlier rendering that no result has any more are removed).
+    ``rendered``: page names already written for these very results (:class:`ReportStream`), taken as they are
+    instead of rendered again from their signals."""
     from exsce.output import write_tree
+
+    def page(r: dict[str, Any]) -> str:
+        name = page_name(r)
+        if name in rendered:
+            with contextlib.suppress(OSError):
+                return (report_dir / name).read_text(encoding="utf-8")
+        return render_scenario(r, report_dir)
 
     rs = sorted(results, key=sort_key)
     files = {
@@ -167,7 +177,7 @@ def write_reports(report_dir: Path, results: Iterable[dict[str, Any]]) -> list[P
         "summary.json": _summary_text(rs, report_dir),
         "index.html": render_html(rs, report_dir),
     }
-    pages = {page_name(r): render_scenario(r, report_dir) for r in rs}
+    pages = {page_name(r): page(r) for r in rs}
     write_tree(report_dir, {**files, **pages}, prune=(PAGES,))
     return [report_dir / rel for rel in files]
 
@@ -177,14 +187,16 @@ class ReportStream:
     callback): the job's scenario page at once; ``summary.json`` and ``junit.xml`` of the results so far, each
     replaced atomically (temporary file and rename), at most every ``interval_s`` seconds, or ``slowdown`` times as
     long as the last write took (and at :meth:`flush`), so a sweep of 10 000 jobs does not rewrite them 10 000
-    times. ``index.html`` is written at the end (:func:`write_reports`, which renders everything again from the
-    result files)."""
+    times. ``index.html`` is written at the end (:func:`write_reports`, given :attr:`pages` so that it reuses the
+    pages written here)."""
 
     def __init__(self, report_dir: Path, interval_s: float = 2.0, slowdown: float = 10.0) -> None:
         self.report_dir = report_dir
         self.interval_s = interval_s
         self.slowdown = slowdown
         self.results: dict[str, dict[str, Any]] = {}
+        #: the scenario pages written so far (for write_reports: not rendered twice)
+        self.pages: set[str] = set()
         self._last = -math.inf
         self._dirty = False
         self.warned = False
@@ -199,7 +211,9 @@ class ReportStream:
         try:
             (self.report_dir / PAGES).mkdir(exist_ok=True)
             page = inside(self.report_dir, page_name(result))  # never through a link out of the report folder
+            self.pages.discard(page_name(result))
             replace_file(page, render_scenario(result, self.report_dir))
+            self.pages.add(page_name(result))
             if time.monotonic() - self._last >= self.interval_s:
                 self.flush()
         except Exception as exc:  # the evidence of a running sweep: the final reports are written again
