@@ -218,7 +218,7 @@ def test_located_at_box_faces_are_inclusive_and_exact(mode: str, face: str) -> N
     for factor, holds in ((1.0, True), (PAST, face == "lower"), (SHORT, face == "upper")):
         x = profile(win, k, bound * factor, centre, far)
         pts = np.column_stack([x, 0 * x, 0 * x])
-        ok = verdict(lambda pts=pts: P.located_at(pts, T, win, box.contains, "the end frame", "k:ws"))
+        ok = verdict(lambda pts=pts: P.located_at(pts, T, win, box, "the end frame", "k:ws"))
         assert ok is holds, (face, mode, factor)
 
 

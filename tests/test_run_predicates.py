@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from exsce.bdd.run import predicates as P
+from exsce.bdd.run.binding import WorkspaceBinding
 from exsce.bdd.run.geometry import Prism, segment_prism_distance, wall_prisms
 from exsce.bdd.run.recording import Contact, Recording
 from exsce.bdd.steps import Iri, UndefinedPredicate
@@ -221,7 +222,7 @@ def test_geometric_contact_of_a_moving_capsule_with_a_wall(tmp_path: Path) -> No
 
 
 def test_located_at_and_in_state() -> None:
-    inside = lambda p: bool(np.all(p >= 0) and np.all(p <= 1))  # noqa: E731
+    inside = WorkspaceBinding("k:ws", (0.0, 0.0, 0.0), (1.0, 1.0, 1.0))
     pts = np.column_stack([T, np.full_like(T, 0.5), np.full_like(T, 0.5)])  # leaves the box at t = 1 s
     before = P.select_window(T, EVENTS, "before", before=START)
     assert P.located_at(pts, T, before, inside, "the end frame", "k:ws").measured == "inside"

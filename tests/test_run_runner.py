@@ -266,9 +266,18 @@ def test_sim_sweep_passed_failed_undefined(tmp_path: Path, capsys: Any) -> None:
     assert by_line[6]["clause"]["hook"] == "at_configuration"
     assert isinstance(by_line[6]["clause"]["measured"], float) and by_line[6]["clause"]["measured"] > 0.5
     assert by_line[10]["reason"].startswith("open_door: ")  # the world's reason
+    # margins: the failed clause's is its bound minus what it measured; passed ≥ 0 > failed; undefined: none
+    far = by_line[6]["clause"]
+    assert by_line[6]["margin"] == pytest.approx(far["bound"] - far["measured"]) and by_line[6]["margin_norm"] < 0
+    assert by_line[6]["margin_unit"] == "rad" and by_line[6]["margin_norm"] == pytest.approx(far["margin_norm"])
+    assert by_line[2]["margin_norm"] >= 0 and by_line[2]["margin_unit"] in ("rad", "rad/s")
+    assert by_line[10]["margin_norm"] is None
     root = ET.parse(out / "junit.xml").getroot()
     types = {c.get("line"): [f.get("type") for f in c.findall("failure")] for c in root.iter("testcase")}
     assert types == {"2": [], "6": ["failed"], "10": ["undefined"]}
+    props = {c.get("line"): {p.get("name"): p.get("value") for p in c.iter("property")} for c in root.iter("testcase")}
+    assert props["6"]["margin_clause"] == "at_configuration" and float(props["6"]["margin_norm"]) < 0
+    assert float(props["2"]["margin_norm"]) >= 0 and "margin" not in props["10"]
     result = json.loads((out / "jobs" / f"{by_line[10]['key']}.json").read_text())
     # behave said failed: mapped; the Then after the undefined behaviour is undefined too (every step runs)
     assert [st["status"] for st in result["steps"]] == ["undefined", "undefined"]

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from exsce.bdd.run.jobs import Job
+from exsce.bdd.run.margins import scenario_margin
 
 STEP_STATUS = ("passed", "failed", "undefined", "skipped", "error")
 
@@ -279,13 +280,14 @@ def run_job(job: Job) -> dict[str, Any]:
     if not st.ran and not st.errors:
         st.errors.append(f"behave found no scenario at {Path(job.feature).name}:{job.line}")
     status, reason = scenario_status(st.steps, st.record, st.errors)
+    margin = scenario_margin(list(st.record.get("clauses") or []), status)
     return {
         "job": job.to_json(),
         "key": job.key(),
         "status": status,
         "reason": reason,
         "steps": st.steps,
-        "record": _clean(st.record),
+        "record": _clean({**st.record, **margin}),
         "duration_s": round(time.monotonic() - start, 3),
     }
 

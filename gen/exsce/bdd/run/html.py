@@ -147,6 +147,18 @@ def _cell(v: Any) -> str:
     return escape(str(v))
 
 
+def margin_text(fields: Mapping[str, Any]) -> str:
+    """``+0.25 (0.005 m)``: a clause's or a scenario's normalised margin and its margin in its unit ("" for none;
+    a discrete clause: the sign only)."""
+    norm = fields.get("margin_norm")
+    if not isinstance(norm, (int, float)) or isinstance(norm, bool):
+        return ""
+    unit = fields.get("margin_unit")
+    value = fields.get("margin")
+    extra = f" ({value:.4g} {unit})" if unit and isinstance(value, (int, float)) else ""
+    return f"{norm:+.3g}{extra}"
+
+
 def render_scenario(r: Mapping[str, Any], report_dir: Path) -> str:
     """The page of one result: what ran, its verdict, clauses, steps, events, notes and its signals' plot."""
     job = r.get("job") or {}
@@ -163,6 +175,7 @@ def render_scenario(r: Mapping[str, Any], report_dir: Path) -> str:
         ("target", str(job.get("target", ""))),
         ("world", world),
         ("decisive", decisive_text(r)),
+        ("margin", margin_text(record)),
         ("time", f"{float(r.get('duration_s') or 0):.1f} s"),
         ("key", str(r.get("key") or "")),
     ]
@@ -178,12 +191,12 @@ def render_scenario(r: Mapping[str, Any], report_dir: Path) -> str:
     if clauses:
         out.append(
             "<h2>Clauses</h2><table><tr><th>hook</th><th>status</th><th>message</th><th>measured</th>"
-            "<th>bound</th><th>window (s)</th></tr>"
+            "<th>bound</th><th>margin</th><th>window (s)</th></tr>"
             + "".join(
                 f'<tr class="{escape(str(c.get("status", "")))}"><td>{_cell(c.get("hook"))}</td>'
                 f"<td>{_cell(c.get('status'))}</td><td>{_cell(c.get('message'))}</td>"
                 f"<td>{_cell(c.get('measured'))}</td><td>{_cell(c.get('bound'))}</td>"
-                f"<td>{_cell(_window(c.get('window')))}</td></tr>"
+                f"<td>{escape(margin_text(c))}</td><td>{_cell(_window(c.get('window')))}</td></tr>"
                 for c in clauses
             )
             + "</table>"

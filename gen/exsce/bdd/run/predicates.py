@@ -21,6 +21,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from exsce.bdd.run import margins as M
 from exsce.bdd.run.geometry import Prism, RobotGeometry
 from exsce.bdd.run.recording import Contact, Recording
 from exsce.bdd.steps import UndefinedPredicate
@@ -32,7 +33,8 @@ GEOMETRY_PERIOD = 0.01
 
 
 class ClauseFailed(AssertionError):
-    """A clause does not hold: the message says measured vs bound (with units) and when."""
+    """A clause does not hold: the message says measured vs bound (with units) and when; ``margin`` how far it
+    is violated (:mod:`exsce.bdd.run.margins`; negative; default: discrete −1)."""
 
     def __init__(
         self,
@@ -41,6 +43,7 @@ class ClauseFailed(AssertionError):
         bound: float | str | None = None,
         signals: Sequence[str] = (),
         window: tuple[float, float] | None = None,
+        margin: M.Margin | None = None,
     ) -> None:
         super().__init__(message)
         self.message = message
@@ -48,6 +51,7 @@ class ClauseFailed(AssertionError):
         self.bound = bound
         self.signals = list(signals)
         self.window = window
+        self.margin = M.discrete(False) if margin is None else margin
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,8 @@ class Outcome:
     bound: float | str | None = None
     signals: list[str] = field(default_factory=list)
     window: tuple[float, float] | None = None
+    #: how far from violated (:mod:`exsce.bdd.run.margins`); None: not a check (a behaviour, a Given that sets)
+    margin: M.Margin | None = None
 
 
 def _name(e: Any) -> str:
@@ -154,6 +160,7 @@ def judge(
     ok = values <= bound if at_most else values >= bound
     rel = "≤" if at_most else "≥"
     span = (win.t0, win.t1)
+    margin = M.bound_margin(values, bound, win.mode, unit, at_most=at_most)
     if win.mode == "some":
         if ok.any():
             k = int(np.argmax(ok))
@@ -163,6 +170,7 @@ def judge(
                 bound,
                 list(signals),
                 span,
+                margin,
             )
         k = int(np.argmin(values) if at_most else np.argmax(values))
         raise ClauseFailed(
@@ -171,6 +179,7 @@ def judge(
             bound,
             signals,
             span,
+            margin,
         )
     k = int(np.argmax(values) if at_most else np.argmin(values))
     if ok.all():
@@ -180,6 +189,7 @@ def judge(
             bound,
             list(signals),
             span,
+            margin,
         )
     raise ClauseFailed(
         f"{what} {values[k]:.4g} {unit} at t = {t[k]:.3f} s, bound {rel} {bound:g} {unit} ({win.label})",
@@ -187,6 +197,7 @@ def judge(
         bound,
         signals,
         span,
+        margin,
     )
 
 
@@ -280,12 +291,17 @@ def is_near(ee: np.ndarray, t: np.ndarray, win: Window, point: np.ndarray, tol: 
 
 
 def holds_still(rec: Recording, win: Window, tol: float) -> Outcome:
-    """max |q − q(t0)| ≤ tol (rad) and max |q̇| ≤ tol (rad/s) over every sample of the window."""
+    """max |q − q(t0)| ≤ tol (rad) and max |q̇| ≤ tol (rad/s) over every sample of the window (a NaN sample
+    violates it); margin: ``tol`` minus the larger of the two maxima, in the larger one's unit."""
     s = win.indices()
     q, qd, t = rec.q[s], rec.qd[s], rec.t[s]
-    dq = np.abs(q - q[0][None, :])
+    dq = np.nan_to_num(np.abs(q - q[0][None, :]), nan=np.inf)
+    v = np.nan_to_num(np.abs(qd), nan=np.inf)
     sig = [f"q_{j}" for j in rec.joints]
     i, j = (int(x) for x in np.unravel_index(int(np.argmax(dq)), dq.shape))
+    i2, j2 = (int(x) for x in np.unravel_index(int(np.argmax(v)), v.shape))
+    worst = float(max(dq[i, j], v[i2, j2]))
+    margin = M.Margin(tol - worst, M.scale_of(tol), "rad" if dq[i, j] >= v[i2, j2] else "rad/s")
     if dq[i, j] > tol:
         raise ClauseFailed(
             f"{rec.joints[j]} moved {dq[i, j]:.4g} rad from its position at t = {t[0]:.3f} s "
@@ -294,9 +310,8 @@ def holds_still(rec: Recording, win: Window, tol: float) -> Outcome:
             tol,
             sig,
             (win.t0, win.t1),
+            margin,
         )
-    v = np.abs(qd)
-    i2, j2 = (int(x) for x in np.unravel_index(int(np.argmax(v)), v.shape))
     if v[i2, j2] > tol:
         raise ClauseFailed(
             f"{rec.joints[j2]} velocity {v[i2, j2]:.4g} rad/s at t = {t[i2]:.3f} s, "
@@ -305,13 +320,15 @@ def holds_still(rec: Recording, win: Window, tol: float) -> Outcome:
             tol,
             [f"qd_{x}" for x in rec.joints],
             (win.t0, win.t1),
+            margin,
         )
     return Outcome(
         f"max |q − q(t0)| {dq[i, j]:.4g} rad, max |q̇| {v[i2, j2]:.4g} rad/s ≤ {tol:g} ({win.label})",
-        float(max(dq[i, j], v[i2, j2])),
+        worst,
         tol,
         sig,
         (win.t0, win.t1),
+        margin,
     )
 
 
@@ -327,11 +344,21 @@ def _limit_check(
     hi: np.ndarray,
     unit: str,
     win: Window,
-) -> None:
+) -> M.Margin | None:
+    """Raise ClauseFailed for a sample outside ``lo..hi`` (beyond 1e-9; NaN samples count as inside); return the
+    margin: the smallest ``1e-9 +`` distance inside a limit, normalised by the half range (position) or the limit
+    (velocity, effort) of its joint; None for joints without finite limits."""
     over = np.maximum(values - hi[None, :], lo[None, :] - values)  # > 0: outside
     over = np.where(np.isnan(over), -np.inf, over)
+    width = np.where(np.isfinite(hi) & np.isfinite(lo), (hi - lo) / 2 if kind == "position" else hi, np.inf)
+    scale = np.where(np.isfinite(width) & (width > 0), width, 1.0)
+    norm = np.where(np.isfinite(width)[None, :], (1e-9 - over) / scale[None, :], np.inf)
+    margin = None
+    if norm.size and np.isfinite(norm).any():
+        i, j = (int(x) for x in np.unravel_index(int(np.argmin(norm)), norm.shape))
+        margin = M.Margin(float(1e-9 - over[i, j]), float(scale[j]), unit)
     if over.size == 0 or not np.any(over > 1e-9):
-        return
+        return margin
     i, j = (int(x) for x in np.unravel_index(int(np.argmax(over)), over.shape))
     v = float(values[i, j])
     bound = f"[{lo[j]:g}, {hi[j]:g}]"
@@ -341,6 +368,7 @@ def _limit_check(
         bound,
         [f"{_SIGNAL[kind]}_{joints[j]}"],
         (win.t0, win.t1),
+        margin,
     )
 
 
@@ -370,8 +398,14 @@ def moves_safely(
     limits: Mapping[str, tuple[np.ndarray, np.ndarray]],
     contacts: list[Contact],
     contact_source: str,
+    clearance: float | None = None,
 ) -> Outcome:
-    """No failure, no protective stop, no robot–environment contact, joint position/velocity/effort in limits."""
+    """No failure, no protective stop, no robot–environment contact, joint position/velocity/effort in limits.
+
+    Margin: the weakest of the joints' limit margins and, without a contact, the robot's ``clearance`` (m: its
+    smallest distance to the solids over the window, if the caller measured it; at least 0, as the contacts
+    decide), normalised by :data:`~exsce.bdd.run.margins.CLEARANCE_SCALE`; with one, minus the deepest
+    penetration (discrete −1 where the contacts give none); a failed run or a protective stop: −1."""
     span = (win.t0, win.t1)
     if rec.failure:
         raise ClauseFailed(f"the run failed: {rec.failure}", rec.failure, "a complete run", [], span)
@@ -381,6 +415,8 @@ def moves_safely(
     if inside:
         c = inside[0]
         extra = f", penetration {c.penetration:.3g} m" if math.isfinite(c.penetration) else ""
+        deepest = max((x.penetration for x in inside if math.isfinite(x.penetration)), default=0.0)
+        hit = M.Margin(-deepest, M.CLEARANCE_SCALE, "m") if deepest > 0 else M.discrete(False)
         raise ClauseFailed(
             f"contact of {c.robot_body} with {c.touched()} at t = {c.t:.3f} s{extra} "
             f"({len(inside)} contact samples, {contact_source}; {win.label})",
@@ -388,21 +424,28 @@ def moves_safely(
             "no contact",
             ["wall_dist"],
             span,
+            hit,
         )
     s = win.indices()
     t = rec.t[s]
-    _limit_check("position", rec.q[s], t, rec.joints, *limits["position"], "rad", win)
-    _limit_check("velocity", rec.qd[s], t, rec.joints, *limits["velocity"], "rad/s", win)
-    _limit_check("effort", rec.tau[s], t, rec.joints, *limits["effort"], "N·m", win)
+    found = [
+        _limit_check("position", rec.q[s], t, rec.joints, *limits["position"], "rad", win),
+        _limit_check("velocity", rec.qd[s], t, rec.joints, *limits["velocity"], "rad/s", win),
+        _limit_check("effort", rec.tau[s], t, rec.joints, *limits["effort"], "N·m", win),
+    ]
+    if clearance is not None:
+        found.append(M.Margin(max(float(clearance), 0.0), M.CLEARANCE_SCALE, "m"))
     vmax = np.max(np.abs(rec.qd[s]) / limits["velocity"][1][None, :]) if rec.qd[s].size else 0.0
     emax = np.nanmax(np.abs(rec.tau[s]) / limits["effort"][1][None, :]) if rec.tau[s].size else 0.0
+    gap = "" if clearance is None else f", clearance {clearance:.3g} m"
     return Outcome(
-        f"no contact ({contact_source}), joints within limits: peak velocity {100 * vmax:.0f} %, "
+        f"no contact ({contact_source}{gap}), joints within limits: peak velocity {100 * vmax:.0f} %, "
         f"peak effort {100 * emax:.0f} % of the limit ({win.label})",
         float(max(vmax, emax)),
         1.0,
         [f"qd_{j}" for j in rec.joints],
         span,
+        M.weakest(found) or M.discrete(True),
     )
 
 
@@ -463,6 +506,7 @@ def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Win
     k = int(np.argmin(d))
     span = (win.t0, win.t1)
     where = f"{cap[k].split('/')[0]} to {wall[k]} at t = {rec.t[idx[k]]:.3f} s"
+    margin = M.Margin(float(d[k]) - dist, M.scale_of(dist, M.CLEARANCE_SCALE), "m")
     if d[k] < dist:
         raise ClauseFailed(
             f"distance to the walls {d[k]:.4g} m ({where}), bound ≥ {dist:g} m ({win.label})",
@@ -470,27 +514,55 @@ def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Win
             dist,
             ["wall_dist"],
             span,
+            margin,
         )
     return Outcome(
-        f"min distance to the walls {d[k]:.4g} m ({where}) ≥ {dist:g} m", float(d[k]), dist, ["wall_dist"], span
+        f"min distance to the walls {d[k]:.4g} m ({where}) ≥ {dist:g} m",
+        float(d[k]),
+        dist,
+        ["wall_dist"],
+        span,
+        margin,
     )
 
 
-def located_at(points: np.ndarray, t: np.ndarray, win: Window, contains: Any, what: str, ws: str) -> Outcome:
-    """Every/some/the last point (N, 3, world) of the window inside the workspace (``contains(p) -> bool``)."""
+def clearance(rec: Recording, kin: Kinematics, solids: list[Prism], win: Window) -> float | None:
+    """The smallest distance (m) of the robot's moving capsules to ``solids`` over the window, sampled every
+    :data:`GEOMETRY_PERIOD` s (None without solids; negative: penetration)."""
+    if not solids:
+        return None
+    idx = subsample(rec.t, win, GEOMETRY_PERIOD)
+    base = None if rec.base is None else rec.base[idx]
+    d = kin.geometry.distances(kin.poses_world(rec.q[idx], base), solids, moving_only=True, per_sample=False)
+    best = float(np.min(d.distance)) if len(d.distance) else math.inf
+    return best if math.isfinite(best) else None
+
+
+def located_at(points: np.ndarray, t: np.ndarray, win: Window, box: Any, what: str, ws: str) -> Outcome:
+    """Every/some/the last point (N, 3, world) of the window inside the workspace ``box`` (a
+    :class:`~exsce.bdd.run.binding.WorkspaceBinding`); margin: how far inside (m, the Chebyshev signed distance
+    to its faces, :func:`~exsce.bdd.run.margins.box_margin`), normalised by half the box's smallest side."""
     s = win.indices()
     pts, ts = points[s], t[s]
-    inside = np.array([bool(contains(p)) for p in pts])
+    inside = np.array([bool(box.contains(p)) for p in pts])
     bad = np.flatnonzero(~inside)
     good = np.flatnonzero(inside)
     span = (win.t0, win.t1)
+    value, _ = M.over_window(M.box_margin(pts, box.world_pose, box.lo, box.hi, 1e-9), win.mode)
+    half = min(float(h) - float(lo) for h, lo in zip(box.hi, box.lo, strict=True)) / 2
+    margin = M.Margin(value, M.scale_of(half, M.CLEARANCE_SCALE), "m")
     if win.mode == "some":
         if len(good):
             k = int(good[0])
-            return Outcome(f"{what} inside {ws} at t = {ts[k]:.3f} s", "inside", ws, [], span)
+            return Outcome(f"{what} inside {ws} at t = {ts[k]:.3f} s", "inside", ws, [], span, margin)
         p = pts[0]
         raise ClauseFailed(
-            f"{what} never inside {ws} {win.label} (at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m)", "outside", ws, [], span
+            f"{what} never inside {ws} {win.label} (at ({p[0]:.3f}, {p[1]:.3f}, {p[2]:.3f}) m)",
+            "outside",
+            ws,
+            [],
+            span,
+            margin,
         )
     if len(bad):
         k = int(bad[0])
@@ -501,8 +573,9 @@ def located_at(points: np.ndarray, t: np.ndarray, win: Window, contains: Any, wh
             ws,
             ["ee_x", "ee_y", "ee_z"],
             span,
+            margin,
         )
-    return Outcome(f"{what} inside {ws} ({win.label})", "inside", ws, [], span)
+    return Outcome(f"{what} inside {ws} ({win.label})", "inside", ws, [], span, margin)
 
 
 def in_state(rec: Recording, win: Window, values: Mapping[str, float], tol: float, obj: str, state: str) -> Outcome:
@@ -608,4 +681,4 @@ def does_not_collide(contacts: Sequence[Contact], win: Window, contains: Any, ws
             [],
             span,
         )
-    return Outcome(f"no contact of the robot inside {ws} {win.label}", 0, 0, [], span)
+    return Outcome(f"no contact of the robot inside {ws} {win.label}", 0, 0, [], span, M.discrete(True))

@@ -100,6 +100,7 @@ def junit_xml(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
                 line=str(job.get("line", 0)),
                 time=f"{float(r.get('duration_s') or 0):.3f}",
             )
+            margin_properties(case, r)
             status = r.get("status", "error")
             if status == "passed":
                 continue
@@ -119,6 +120,34 @@ def junit_xml(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
         el.text = printable(el.text) if el.text else el.text
     ET.indent(root)
     return '<?xml version="1.0" encoding="utf-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+#: the scenario margin's fields in a JobResult's record (:func:`exsce.bdd.run.margins.scenario_margin`)
+MARGIN_FIELDS = ("margin", "margin_norm", "margin_unit", "margin_clause")
+
+
+def _number(v: Any) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+def margin_properties(case: ET.Element, result: dict[str, Any]) -> None:
+    """A testcase's ``<properties>``: the scenario's margin (``margin``, ``margin_norm``, ``margin_unit``, the
+    deciding clause's hook as ``margin_clause``) and each clause's normalised margin (``margin.<k>.<hook>``)."""
+    record = result.get("record") or {}
+    clauses = [c for c in record.get("clauses") or [] if isinstance(c, dict)]
+    props: list[tuple[str, str]] = []
+    if record.get("margin_norm") is not None:
+        k = record.get("margin_clause")
+        hook = clauses[k].get("hook") if isinstance(k, int) and 0 <= k < len(clauses) else None
+        props += [("margin", _number(record.get("margin"))), ("margin_norm", _number(record["margin_norm"]))]
+        props += [("margin_unit", str(record.get("margin_unit") or "")), ("margin_clause", str(hook or ""))]
+    for k, c in enumerate(clauses):
+        if c.get("margin_norm") is not None:
+            props.append((f"margin.{k}.{c.get('hook', '?')}", _number(c["margin_norm"])))
+    if props:
+        el = ET.SubElement(case, "properties")
+        for name, value in props:
+            ET.SubElement(el, "property", name=name, value=value)
 
 
 def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, Any]:
@@ -146,6 +175,7 @@ def summary(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, An
                 "status": r.get("status"),
                 "reason": r.get("reason", ""),
                 "clause": clause,
+                **{f: (r.get("record") or {}).get(f) for f in MARGIN_FIELDS},
                 "duration_s": r.get("duration_s"),
                 "page": page_name(r),
             }

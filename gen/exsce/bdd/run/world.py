@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from exsce.bdd.run import configs as C
+from exsce.bdd.run import margins as M
 from exsce.bdd.run import predicates as P
 from exsce.bdd.run.binding import Binding, ObjectBinding, load_resolved
 from exsce.bdd.run.configs import RAMP_DEFAULTS
@@ -281,6 +282,7 @@ class ScenarioWorld:
                     "bound": exc.bound,
                     "signals": exc.signals,
                     "window": list(exc.window) if exc.window else None,
+                    **exc.margin.fields(),
                 }
             )
             raise
@@ -308,6 +310,7 @@ class ScenarioWorld:
                 "bound": o.bound,
                 "signals": o.signals,
                 "window": list(o.window) if o.window else None,
+                **(o.margin.fields() if o.margin is not None else {}),
             }
         )
 
@@ -778,7 +781,9 @@ class ScenarioWorld:
             )
             if why:
                 raise ClauseFailed(f"not sorted: {why} ({text})", text, "one workspace per kind")
-            return Outcome(f"sorted by kind {win.label}: {text}", text, "one workspace per kind")
+            return Outcome(
+                f"sorted by kind {win.label}: {text}", text, "one workspace per kind", margin=M.discrete(True)
+            )
 
         self._clause("sorted_into", check)
 
@@ -930,19 +935,25 @@ class ScenarioWorld:
             rec, given = self._data()
             win = self._window(rec, suffix, kw, given=given)
             objects = list(obj) if isinstance(obj, tuple) else [obj]
-            outs = []
-            for o in objects:
-                spaces = self._spaces(ws)
-                for k, w in enumerate(spaces):
+            outs, margins = [], []
+            for o in objects:  # every object (the weakest margin) in one of the workspaces (the strongest)
+                passed, failed = [], []
+                for w in self._spaces(ws):
                     try:
-                        outs.append(self._located(o, w, rec, given, win))
-                        break
-                    except ClauseFailed:
-                        if k == len(spaces) - 1:
-                            raise
+                        passed.append(self._located(o, w, rec, given, win))
+                    except ClauseFailed as exc:
+                        failed.append(exc)
+                margin = M.strongest(x.margin for x in [*passed, *failed])
+                if not passed:
+                    last = failed[-1]
+                    raise ClauseFailed(last.message, last.measured, last.bound, last.signals, last.window, margin)
+                outs.append(passed[0])
+                margins.append(margin)
             if len(outs) == 1:
-                return outs[0]
-            return Outcome("; ".join(x.message for x in outs), "inside", _name(ws), [], outs[0].window)
+                return replace(outs[0], margin=margins[0])
+            return Outcome(
+                "; ".join(x.message for x in outs), "inside", _name(ws), [], outs[0].window, M.weakest(margins)
+            )
 
         self._clause("located_at", check)
 
@@ -960,7 +971,7 @@ class ScenarioWorld:
             if o.world_position is None:
                 raise UndefinedPredicate(f"object {_name(obj)} has no position in {self.binding.file.name}")
             pts, what = np.repeat(o.world_position[None, :], len(rec.t), axis=0), f"{_name(obj)}"
-        return P.located_at(pts, rec.t, win, w.contains, what, _name(ws))
+        return P.located_at(pts, rec.t, win, w, what, _name(ws))
 
     def _surface(self, obj: Any, rec: Recording, ee: np.ndarray) -> np.ndarray | None:
         """Per sample, the point of a free object's largest shape closest to the end frame (None: no such pose)."""
@@ -1007,11 +1018,16 @@ class ScenarioWorld:
             reach = float(sum(np.linalg.norm(b - a) for a, b in itertools.pairwise(chain)))
             shoulder = (self.kin.root_world(1)[0] @ np.append(chain[0], 1.0))[:3]
             d = float(np.linalg.norm(p - shoulder))
+            margin = M.Margin(reach - d, M.scale_of(reach), "m")
             if d > reach:
                 raise ClauseFailed(
-                    f"{text} is {d:.3f} m from the first joint, beyond the arm's reach {reach:.3f} m", d, reach
+                    f"{text} is {d:.3f} m from the first joint, beyond the arm's reach {reach:.3f} m",
+                    d,
+                    reach,
+                    margin=margin,
                 )
-            return Outcome(f"{text} is {d:.3f} m from the first joint, within the arm's reach {reach:.3f} m", d, reach)
+            within = f"{text} is {d:.3f} m from the first joint, within the arm's reach {reach:.3f} m"
+            return Outcome(within, d, reach, margin=margin)
 
         self._clause("can_reach", check)
 
@@ -1052,9 +1068,16 @@ class ScenarioWorld:
                 lo, hi = (v.copy() for v in limits["position"])
                 lo[k], hi[k] = -math.inf, math.inf
                 limits["position"] = (lo, hi)
-            return P.moves_safely(rec, win, limits, contacts, source)
+            gap = P.clearance(rec, self.kin, self._clear_of(), win)
+            return P.moves_safely(rec, win, limits, contacts, source, gap)
 
         self._clause("moves_safely", check)
+
+    def _clear_of(self) -> list[Prism]:
+        """The solids a run's clearance is measured to: every solid but the objects a behaviour touches on purpose
+        (what the robot picks, the doors it pushes)."""
+        own = {*self._grasped, *(inst for inst, *_ in self._pushed)}
+        return [p for p in self.solids if p.name.split("/")[0] not in own]
 
     def does_not_collide(self, suffix: str = "none", agn: Any = None, ws: Any = None, **kw: Any) -> None:
         """No contact of the robot (MuJoCo's, but a behaviour's own: the pads with a grasped object) whose point
@@ -1126,13 +1149,13 @@ class ScenarioWorld:
                 now = self._config_in_force(m.parameter)
                 if abs(now - v) > 1e-9 * max(1.0, abs(v)):
                     raise ClauseFailed(f"{what} is {now:g} {p.unit}, not {v:g} {p.unit}", now, v)
-                return Outcome(f"{what} is {now:g} {p.unit}", now, v)
+                return Outcome(f"{what} is {now:g} {p.unit}", now, v, margin=M.discrete(True))
             if self.segments or self.ran:
                 raise UndefinedPredicate("a Given 'has config' must come before every behaviour")
             if not ((v >= low if inclusive else v > low) and v <= high):
                 raise ClauseFailed(f"{what} = {v:g} {p.unit} is outside its valid range {rng}", v, rng)
             self.config_values[m.parameter] = v
-            return Outcome(f"{what} set to {v:g} {p.unit} for the run (valid {rng})", v, rng)
+            return Outcome(f"{what} set to {v:g} {p.unit} for the run (valid {rng})", v, rng, margin=M.discrete(True))
 
         self._clause("has_config", check)
 
