@@ -350,7 +350,7 @@ def test_the_command_line_mounts_a_tool_and_names_its_option(folder: Path, capsy
 
 def test_exsce_bdd_run_parses_the_tool_options_and_relocates_a_tool_file(folder: Path) -> None:
     from exsce.bdd.cli import build_parser
-    from exsce.bdd.run.jobs import _relocate, with_robot_options
+    from exsce.bdd.run.jobs import relocate_world, with_robot_options
     from exsce.env.robot_options import robot_overrides
 
     args = build_parser().parse_args(
@@ -361,7 +361,7 @@ def test_exsce_bdd_run_parses_the_tool_options_and_relocates_a_tool_file(folder:
     assert robot_overrides(args) == {"tool": "parallel-gripper"}
     world = world_file(folder, {"tool": "sub/g.json"})
     report = folder / "report"
-    doc = _relocate(json.loads(world.read_text()), world, report / "worlds")
+    doc = relocate_world(json.loads(world.read_text()), world, report / "worlds")
     assert (report / "worlds" / doc["robot"]["tool"]).resolve() == (folder / "sub" / "g.json").resolve()
     files: dict[str, str] = {}
     copies, bad = with_robot_options({"tool": "parallel-gripper"}, folder / "b.json", [world], files, report)

@@ -79,6 +79,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     return run_sweep(args)
 
 
+def cmd_search(args: argparse.Namespace) -> int:
+    from exsce.bdd.search.run import run_search
+
+    return run_search(args)
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from exsce.bdd.run.report import load_results, merge_reports, write_reports
     from exsce.errors import UsageError
@@ -158,28 +164,73 @@ def build_parser() -> argparse.ArgumentParser:
     plugin(p)
     p.add_argument("--steps", action="store_true", help="list the step patterns instead")
     p.set_defaults(func=cmd_list)
+    def sweep_options(p: argparse.ArgumentParser, default_out: str) -> None:
+        """The options ``run`` and ``search`` share: inputs, targets, binding, the executor, the jobs' limits."""
+        p.add_argument(
+            "inputs",
+            nargs="+",
+            type=Path,
+            help=".feature files or folders (with their steps/), or BDD models (.bdd, .json, a folder of them)",
+        )
+        p.add_argument(
+            "--target",
+            action="append",
+            required=True,
+            metavar="T",
+            help="sim, mujoco or kinova_gen3 (repeatable, or a comma-separated list)",
+        )
+        p.add_argument(
+            "--binding", type=Path, metavar="FILE", help="binding file (default: the one *.run.json next to the inputs)"
+        )
+        p.add_argument("-j", "--jobs", type=int, default=0, metavar="N", help="parallel jobs (default: every core)")
+        p.add_argument(
+            "-o",
+            "--output",
+            type=Path,
+            default=Path(default_out),
+            metavar="REPORT_DIR",
+            help=f"report folder (default: {default_out})",
+        )
+        p.add_argument(
+            "--resume", action="store_true", help="skip the jobs that already have a result in REPORT_DIR/jobs"
+        )
+        p.add_argument(
+            "--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray"
+        )
+        p.add_argument(
+            "--workers",
+            metavar="MODE",
+            help="fork: jobs forked by a warm fork server (default on Linux; Ray: actors holding one); "
+            "process: a fresh interpreter per job (the reference)",
+        )
+        p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local Ray instance)")
+        p.add_argument(
+            "--timeout", type=float, default=600.0, metavar="S", help="wall-clock limit per job (default 600 s)"
+        )
+        p.add_argument(
+            "-n",
+            "--name",
+            action="append",
+            metavar="REGEX",
+            help="only the scenarios whose name matches (repeatable; Python regular expression, searched)",
+        )
+        p.add_argument(
+            "--cache-dir",
+            type=Path,
+            metavar="DIR",
+            help="build cache (default: $EXSCE_CACHE_DIR, $XDG_CACHE_HOME/exsce/run, else ~/.cache/exsce/run)",
+        )
+        p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
+        plugin(p)
+        max_scenarios(p)
+
     p = sub.add_parser(
         "run",
         help="execute every scenario on targets (sim, mujoco, kinova_gen3); write junit.xml, summary.json, index.html",
         description="Run scenarios × targets × worlds in parallel; exit 0 when all pass, 1 when any does not, "
         "2 on bad input, 130 when interrupted (docs/scenarios-runner.md).",
     )
-    p.add_argument(
-        "inputs",
-        nargs="+",
-        type=Path,
-        help=".feature files or folders (with their steps/), or BDD models (.bdd, .json, a folder of them)",
-    )
-    p.add_argument(
-        "--target",
-        action="append",
-        required=True,
-        metavar="T",
-        help="sim, mujoco or kinova_gen3 (repeatable, or a comma-separated list)",
-    )
-    p.add_argument(
-        "--binding", type=Path, metavar="FILE", help="binding file (default: the one *.run.json next to the inputs)"
-    )
+    sweep_options(p, "exsce-report")
     p.add_argument(
         "--world",
         action="append",
@@ -188,46 +239,36 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="W",
         help="world file replacing the binding's (repeatable: one job per world)",
     )
-    p.add_argument("-j", "--jobs", type=int, default=0, metavar="N", help="parallel jobs (default: every core)")
-    p.add_argument(
-        "-o",
-        "--output",
-        type=Path,
-        default=Path("exsce-report"),
-        metavar="REPORT_DIR",
-        help="report folder (default: exsce-report)",
-    )
-    p.add_argument("--resume", action="store_true", help="skip the jobs that already have a result in REPORT_DIR/jobs")
-    p.add_argument("--executor", choices=("local", "ray"), default="local", help="local process pool (default) or Ray")
-    p.add_argument(
-        "--workers",
-        metavar="MODE",
-        help="fork: jobs forked by a warm fork server (default on Linux; Ray: actors holding one); "
-        "process: a fresh interpreter per job (the reference)",
-    )
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster address (default: start a local Ray instance)")
-    p.add_argument("--timeout", type=float, default=600.0, metavar="S", help="wall-clock limit per job (default 600 s)")
-    p.add_argument(
-        "-n",
-        "--name",
-        action="append",
-        metavar="REGEX",
-        help="run only the scenarios whose name matches (repeatable; Python regular expression, searched)",
-    )
     p.add_argument(
         "--no-variants", action="store_true", help="leave out the binding's floor-plan variants (its world, or --world)"
     )
-    p.add_argument(
-        "--cache-dir",
-        type=Path,
-        metavar="DIR",
-        help="build cache (default: $EXSCE_CACHE_DIR, $XDG_CACHE_HOME/exsce/run, else ~/.cache/exsce/run)",
-    )
-    p.add_argument("-q", "--quiet", action="store_true", help="no line per finished job")
-    plugin(p)
-    max_scenarios(p)
     add_robot_arguments(p)
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser(
+        "search",
+        help="search the space of a scenario's binding, world and floor plan for the points where it fails",
+        description="Evaluate one scenario at points an optimiser chooses to minimise its robustness margin; write "
+        "search.json, the failures as rerunnable bindings, plots; exit 0 when no failure was found, 1 when one "
+        "was, 2 on bad input, 130 when interrupted (docs/search.md).",
+    )
+    sweep_options(p, "exsce-search")
+    from exsce.bdd.search.optimiser import METHODS
+
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="PLACE=DIST",
+        help="a searched parameter, e.g. '/objects/k:cup/position/0=uniform(-0.6, -0.3)', "
+        "'world:/robot/pose/xyz/1=normal(0, 0.02)', 'variation:kitchen.shape.width' (repeatable; adds to and "
+        'overrides the binding\'s "search" object)',
+    )
+    p.add_argument("--method", default="tpe", help=f"{', '.join(METHODS)} (default tpe)")
+    p.add_argument("--budget", type=int, default=60, metavar="N", help="evaluations at most (default 60)")
+    p.add_argument("--time-budget", type=float, metavar="S", help="start no new round after S seconds")
+    p.add_argument("--seed", type=int, default=0, help="the optimiser's seed (default 0)")
+    p.add_argument("--batch", type=int, metavar="N", help="points per round, evaluated in parallel (default 4)")
+    p.add_argument("--keep", type=int, default=5, metavar="N", help="closest passes written out (default 5)")
+    p.set_defaults(func=cmd_search)
     p = sub.add_parser(
         "report",
         help="render the reports again from REPORT_DIR/jobs; with -o OUT, merge report folders (shards) into OUT",

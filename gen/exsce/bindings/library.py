@@ -80,6 +80,16 @@ def _workers() -> ThreadPoolExecutor:
         return _pool
 
 
+def release_threads() -> None:
+    """Stop the pool of batch threads (a later split batch starts a new one): a process about to fork children
+    (the scenario runner's fork server, after its warm-up) must hold no thread but its own."""
+    global _pool
+    with _pool_lock:
+        pool, _pool = _pool, None
+    if pool is not None:
+        pool.shutdown(wait=True)
+
+
 #: chunks per thread of a split batch: the threads claim chunks one after another, so that a thread the
 #: OS does not run at once (a busy machine) leaves its share to the others instead of holding up the call
 CHUNKS_PER_THREAD = 4

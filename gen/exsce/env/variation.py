@@ -212,6 +212,42 @@ def variant_text(
     )
 
 
+def variation_draws(var_path: Path) -> dict[str, Draw]:
+    """The attributes ``var_path`` varies, by node (``kitchen.shape.width``), resolved against its plan."""
+    plan_path, model = load_variation(var_path)
+    return {d.node: d for d in draws(load_plan(plan_path), model, str(var_path))}
+
+
+def draw_bounds(d: Draw) -> tuple[str, tuple[float, ...]]:
+    """A draw's distribution as (kind, SI numbers): ("uniform", (low, high)), ("choice", values),
+    ("normal", (mean, std, low, high): ±inf where unbounded)."""
+    dist, cls = d.dist, d.dist.__class__.__name__
+    num = lambda n: _number(n, d.kind, d.node, d.where)  # noqa: E731
+    if cls == "Choice":
+        return "choice", tuple(num(v) for v in dist.values)
+    if cls == "Uniform":
+        return "uniform", (num(dist.low), num(dist.high))
+    if cls == "Discrete":
+        return "choice", tuple(num(p.value) for p in dist.pairs)
+    lo = num(dist.low) if dist.low else -math.inf
+    hi = num(dist.high) if dist.high else math.inf
+    return "normal", (num(dist.mean), num(dist.std), lo, hi)
+
+
+def variant_with(var_path: Path, values: dict[str, float], name: str, clip: bool = False) -> tuple[str, str]:
+    """(file name, text) of the plan of ``var_path`` with the attributes ``values`` (node -> SI value) set and every
+    other attribute as the plan has it, named ``name``; ModelError when that geometry is invalid."""
+    plan_path, model = load_variation(var_path)
+    plan = load_plan(plan_path)
+    for d in draws(plan, model, str(var_path)):
+        if d.node in values:
+            d.setter(float(values[d.node]))
+    plan.name = name
+    text = write(plan, f"// Variant of {plan_path.name} by {var_path.name}: {', '.join(sorted(values))} set")
+    build(read_plan(text, plan.name, plan.syntax), clip_openings=clip)
+    return plan.name + SUFFIX[plan.syntax], text
+
+
 Task = tuple[Path, Path, int, bool, bool, int]
 Files = dict[str, str | bytes]
 

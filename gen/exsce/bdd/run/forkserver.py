@@ -68,6 +68,12 @@ def default_workers() -> str:
     return "fork" if sys.platform.startswith("linux") and hasattr(os, "fork") else "process"
 
 
+def _release_threads() -> None:
+    """Stop what warming up started and can start again on demand (the bindings' batch threads)."""
+    if "exsce.bindings.library" in sys.modules:
+        sys.modules["exsce.bindings.library"].release_threads()
+
+
 def warm_jobs(jobs: list[Any]) -> list[Any]:
     """The warm-up jobs of a sweep: the first job of each target, in the sweep's order, then the first job of
     each further (binding, world) pair (up to :data:`MAX_WORLDS` pairs in all), whose world is only loaded."""
@@ -233,6 +239,9 @@ def serve() -> int:
     keep = [proto.fileno()]
     import numpy  # noqa: F401  its OpenBLAS starts worker threads, which it stops around a fork (pthread_atfork)
 
+    with contextlib.suppress(ImportError):  # scipy's own OpenBLAS too (trimesh imports scipy when it is there)
+        import scipy.linalg  # noqa: F401
+
     baseline = _threads()  # what warming up adds (a zenoh session's runtime, ...) would not survive a fork
     for name in PRELOAD:  # while the executor plans the sweep
         try:
@@ -261,6 +270,7 @@ def serve() -> int:
                     os.environ.clear()
                     os.environ.update(req["env"])
                 _warm(req["jobs"], bool(req.get("run", True)))
+                _release_threads()
                 reply({"ready": True, "threads": _threads() - baseline})
             elif req["op"] == "run":
                 sys.stdout.flush()

@@ -257,7 +257,7 @@ def _read_json(path: Path) -> tuple[Any, str | None]:
         return None, exc.render()
 
 
-def _relocate(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any]:
+def relocate_world(world: dict[str, Any], src: Path, dest_dir: Path) -> dict[str, Any]:
     """A copy of a world document whose file paths (relative to ``src``'s folder) work from ``dest_dir``."""
 
     def rel(p: Any) -> Any:
@@ -347,7 +347,7 @@ def floorplan_variants(binding: Path, report_dir: Path) -> tuple[dict[str, str],
         except ExsceError as exc:
             return {}, [], [exc.render()]
         files[f"worlds/{name}"] = text
-        doc_w = _relocate(world, world_path, out_dir)
+        doc_w = relocate_world(world, world_path, out_dir)
         doc_w["world"] = f"{stem}_{seed}"
         doc_w["floorplan"] = name
         wname = f"{stem}_{seed}.world.json"
@@ -381,7 +381,7 @@ def with_robot_options(
                 if f"worlds/{n}.world.json" not in files
             )
             if isinstance(doc, dict):
-                doc = _relocate(doc, src, out_dir)
+                doc = relocate_world(doc, src, out_dir)
         if err or not isinstance(doc, dict):
             problems.append(err or f"{w}: a world file is a JSON object")
             continue
