@@ -164,6 +164,7 @@ def build_parser() -> argparse.ArgumentParser:
     plugin(p)
     p.add_argument("--steps", action="store_true", help="list the step patterns instead")
     p.set_defaults(func=cmd_list)
+
     def sweep_options(p: argparse.ArgumentParser, default_out: str) -> None:
         """The options ``run`` and ``search`` share: inputs, targets, binding, the executor, the jobs' limits."""
         p.add_argument(

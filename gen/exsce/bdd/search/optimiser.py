@@ -67,7 +67,12 @@ def _sampler(method: str, seed: int, dims: int, budget: int) -> Any:
         # a population of at least 8, restarted with a larger one when it converges (IPOP)
         pop = max(8, 4 + int(3 * math.log(max(dims, 2))))
         return optuna.samplers.CmaEsSampler(
-            seed=seed, n_startup_trials=0, popsize=pop, sigma0=0.25, restart_strategy="ipop", warn_independent_sampling=False
+            seed=seed,
+            n_startup_trials=0,
+            popsize=pop,
+            sigma0=0.25,
+            restart_strategy="ipop",
+            warn_independent_sampling=False,
         )
     if method == "tpe":
         startup = max(4, min(10, budget // 5))

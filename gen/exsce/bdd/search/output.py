@@ -258,7 +258,7 @@ def _html(
         f"<h1>Search: {escape(s['name'])}</h1>\n"
         f"<p>{escape(s['feature'])}:{int(s['line'])} on {escape(', '.join(doc['targets']))}; {escape(doc['method'])}, "
         f"seed {int(doc['seed'])}, {len(doc['evaluations'])} of {int(doc['budget'])} evaluations; "
-        f"{len(failed)} failed. <a href=\"index.html\">every evaluation</a></p>\n"
+        f'{len(failed)} failed. <a href="index.html">every evaluation</a></p>\n'
         f"<h2>Space</h2><ul>{space}</ul>\n"
         f'<h2>Margin</h2><img src="margin.svg" alt="margin per evaluation">\n'
         f"<h2>Failures</h2>{_table(failed, params, 'failures', pages)}\n"

@@ -116,7 +116,8 @@ def resolve(params: Sequence[Parameter], base: Base) -> list[Parameter]:
             d = draws.get(p.path[0])
             if d is None:
                 known = ", ".join(sorted(draws)) or "none"
-                problems.append(Problem(str(base.variation), p.name, f"the variation varies no such attribute ({known})"))
+                why = f"the variation varies no such attribute ({known})"
+                problems.append(Problem(str(base.variation), p.name, why))
                 continue
             out.append(p if p.dist is not None else replace(p, dist=_variation_dist(d)))
             continue

@@ -235,7 +235,8 @@ def _loop(
         for u in proposer.ask(n):
             index = len(evaluations) + len(round_)
             values = [p.value(x) for p, x in zip(params, u, strict=False)]
-            ev = Evaluation(index, u[: len(params)], values, point_name(index), f"{POINTS}/{point_name(index)}.run.json")
+            name = point_name(index)
+            ev = Evaluation(index, u[: len(params)], values, name, f"{POINTS}/{name}.run.json")
             try:
                 mine = point_files(base, params, values, ev.name, folder)
             except ExsceError as exc:  # e.g. a floor plan these values make invalid: not evaluable

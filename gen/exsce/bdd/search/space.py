@@ -152,7 +152,7 @@ def binding_parameters(doc: Mapping[str, Any], where: str) -> list[Parameter]:
     out, problems = [], []
     for place, dist in block.items():
         if dist is not None and not isinstance(dist, str):
-            problems.append(Problem(where, f"search.{place}", "a distribution as text, e.g. \"uniform(0, 1)\""))
+            problems.append(Problem(where, f"search.{place}", 'a distribution as text, e.g. "uniform(0, 1)"'))
             continue
         try:
             out.append(parse_parameter(str(place), f"{where}: search", dist or ""))
