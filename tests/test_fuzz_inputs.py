@@ -4,9 +4,10 @@ Hypothesis mutates the shipped examples and test data (bytes, tokens and, for JS
 each file kind and feeds them to the command that reads them, called in-process (fast): floor plans
 v1/v2 (``exsce-env validate`` and, when valid, ``build`` of the mesh and map), variations (``exsce-env
 vary``), worlds (``exsce-env world``), bindings (what ``exsce-bdd run`` and each of its jobs read:
-``floorplan_variants`` and ``load_resolved``), ``.bdd``/``.scene`` text and BDD JSON-LD (``exsce-bdd
-validate``), JSON-LD robot models and URDF (``exsce-gen validate``). No exception other than
-``SystemExit`` may escape, stderr never holds "Traceback", and a failed command leaves no output folder.
+``floorplan_variants`` and ``load_resolved``), search spaces (what ``exsce-bdd search`` reads first),
+``.bdd``/``.scene`` text and BDD JSON-LD (``exsce-bdd validate``), JSON-LD robot models and URDF
+(``exsce-gen validate``). No exception other than ``SystemExit`` may escape, stderr never holds
+"Traceback", and a failed command leaves no output folder.
 A failure prints hypothesis' falsifying example and its reproduce blob (``print_blob``).
 ``EXSCE_FUZZ_SCALE=20`` multiplies every kind's number of examples (a longer hunt; the suite runs 1).
 """
@@ -91,6 +92,19 @@ def run_binding(folder: Path, name: str) -> None:
         load_resolved(folder / name)  # what every job reads
 
 
+def run_search_space(folder: Path, name: str) -> None:
+    """What ``exsce-bdd search`` reads before any job: the binding's "search" space, checked against the binding,
+    its world and variation, and the files of the space's centre."""
+    from exsce.bdd.search.points import load_base, point_files, resolve
+    from exsce.bdd.search.space import binding_parameters, merge
+
+    with contextlib.suppress(ExsceError):
+        base = load_base(folder / name)
+        params = resolve(merge(binding_parameters(base.doc, name), []), base)
+        files = point_files(base, params, [p.value(0.5) for p in params], "p00000", folder / "points")
+        assert all("/" not in f and f.startswith("p00000") for f in files), sorted(files)
+
+
 def run_bdd(folder: Path, name: str) -> None:
     target = "kitchen.bdd" if name.endswith(".scene") else name  # a scene is read through the story importing it
     code, err = call(bdd_main, ["validate", str(folder / target)])
@@ -143,6 +157,15 @@ KINDS = {
         ),
         ("kitchen.run.json",),
         run_binding,
+        12,
+        True,
+    ),
+    "search-space": Kind(
+        tuple(
+            KITCHEN / n for n in ("kitchen.floorplan", "kitchen.variation", "kitchen.world.json", "kitchen.run.json")
+        ),
+        ("kitchen.run.json",),
+        run_search_space,
         12,
         True,
     ),

@@ -62,7 +62,7 @@ DEFAULT_CONTROLLERS: dict[str, dict[str, object]] = {
     "reach": {"controller": "cartesian-impedance"},
 }
 _TOP = {"binding", "world", "prefixes", "agents", "objects", "workspaces", "configurations", "controllers"}
-_TOP |= {"tolerances", "variants", "configs", "events", "when_events", "@comment"}
+_TOP |= {"tolerances", "variants", "configs", "events", "when_events", "search", "@comment"}
 #: The behaviours a 2023-style bare When event may start (``when_events``).
 EVENT_BEHAVIOURS = ("pick", "reach")
 #: The milestones of the pick and place behaviours a binding's ``events`` may put a story's event at: the first

@@ -937,13 +937,14 @@ class ScenarioWorld:
             objects = list(obj) if isinstance(obj, tuple) else [obj]
             outs, margins = [], []
             for o in objects:  # every object (the weakest margin) in one of the workspaces (the strongest)
-                passed, failed = [], []
+                passed: list[Outcome] = []
+                failed: list[ClauseFailed] = []
                 for w in self._spaces(ws):
                     try:
                         passed.append(self._located(o, w, rec, given, win))
                     except ClauseFailed as exc:
                         failed.append(exc)
-                margin = M.strongest(x.margin for x in [*passed, *failed])
+                margin = M.strongest([*(x.margin for x in passed), *(x.margin for x in failed)])
                 if not passed:
                     last = failed[-1]
                     raise ClauseFailed(last.message, last.measured, last.bound, last.signals, last.window, margin)

@@ -24,14 +24,14 @@ class Proposer:
 
     def __init__(self, method: str, dims: int, seed: int, budget: int) -> None:
         import optuna
-        from optuna.distributions import FloatDistribution
+        from optuna.distributions import BaseDistribution, FloatDistribution
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
         logging.getLogger("optuna").setLevel(logging.WARNING)
         self.dims = dims
         # Optuna's CMA-ES needs two dimensions at least: a one-parameter search gets a second, unused one
         searched = max(dims, 2) if method == "cmaes" else dims
-        self.space = {f"u{k}": FloatDistribution(0.0, 1.0) for k in range(searched)}
+        self.space: dict[str, BaseDistribution] = {f"u{k}": FloatDistribution(0.0, 1.0) for k in range(searched)}
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # experimental-feature warnings of some samplers
             self.study = optuna.create_study(direction="minimize", sampler=_sampler(method, seed, dims, budget))

@@ -51,6 +51,8 @@ class Distribution:
             mean, std, lo, hi = a
             if std == 0.0:
                 return mean
+            if u in (0.0, 1.0):
+                return lo if u == 0.0 else hi
             c0, c1 = norm.cdf((lo - mean) / std), norm.cdf((hi - mean) / std)  # truncated to [lo, hi]
             return float(min(max(mean + std * norm.ppf(c0 + u * (c1 - c0)), lo), hi))
         if self.kind == "int":
