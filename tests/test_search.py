@@ -145,7 +145,7 @@ def test_places_are_checked_against_the_binding_world_and_variation() -> None:
         parse_parameter("/objects/k:obj-cup/position/0=uniform(-1, 0)", "--param"),
         parse_parameter("world:/objects/table-1/pose/rpy/2=uniform(-0.2, 0.2)", "--param"),
         parse_parameter("/tolerances/near=uniform(0.01, 0.03)", "--param"),  # an existing key of an object
-        parse_parameter("/controllers/reach/ramp_speed=uniform(0.1, 0.3)", "--param"),  # a new key of an object
+        parse_parameter("/controllers/reach/pose_speed=uniform(0.1, 0.3)", "--param"),  # a new key (the ramp speed)
         parse_parameter("variation:kitchen.shape.width", "--param"),
     ]
     params = resolve(good, base)
