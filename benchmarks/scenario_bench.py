@@ -98,15 +98,13 @@ def sweep(
 
 
 def rows(report: Path) -> dict[str, dict[str, object]]:
-    """key -> what must not depend on the runner: status, reason, steps, clauses (measured values)."""
+    """key -> what must not depend on the runner (:func:`exsce.bdd.run.results.verdict`)."""
+    from exsce.bdd.run.results import verdict
+
     out: dict[str, dict[str, object]] = {}
     for path in sorted((report / "jobs").glob("*.json")):
         r = json.loads(path.read_text())
-        clauses = [
-            {k: c.get(k) for k in ("hook", "status", "message", "measured", "bound", "margin")}
-            for c in (r.get("record") or {}).get("clauses") or []
-        ]
-        out[r["key"]] = {"status": r["status"], "reason": r["reason"], "steps": r["steps"], "clauses": clauses}
+        out[r["key"]] = verdict(r)
     return out
 
 

@@ -89,12 +89,9 @@ def _jobs(project: Path, out: Path, names: list[str]) -> list[Job]:
 
 def _row(result: dict[str, Any]) -> dict[str, Any]:
     """What must not depend on how the job was run: verdict, reason, steps, clauses with measured values."""
-    record = result.get("record") or {}
-    clauses = [
-        {k: c.get(k) for k in ("hook", "status", "message", "measured", "bound", "margin")}
-        for c in record.get("clauses") or []
-    ]
-    return {"status": result["status"], "reason": result["reason"], "steps": result["steps"], "clauses": clauses}
+    from exsce.bdd.run.results import verdict
+
+    return verdict(result)
 
 
 def _live_with(arg: str) -> list[int]:

@@ -24,7 +24,7 @@ from typing import Any
 
 from exsce.bdd.run.html import PAGES, page_name, render_html, render_scenario
 from exsce.bdd.run.report_text import printable
-from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key
+from exsce.bdd.run.results import clause_text, counts, failed_clause, rel, sort_key, verdict
 from exsce.errors import UsageError
 
 #: A job's key (:meth:`exsce.bdd.run.jobs.Job.key`), the name of its result file and work folder.
@@ -269,13 +269,7 @@ class ReportStream:
 
 
 def _verdict(r: dict[str, Any]) -> str:
-    """What two results of one job key must agree on: status, reason and every clause's outcome."""
-    clauses = [
-        {k: c.get(k) for k in ("hook", "status", "message", "measured", "bound")}
-        for c in (r.get("record") or {}).get("clauses") or []
-        if isinstance(c, dict)
-    ]
-    return json.dumps([r.get("status"), r.get("reason"), clauses], sort_keys=True, default=str)
+    return json.dumps(verdict(r), sort_keys=True, default=str)
 
 
 def merge_reports(dirs: Sequence[Path], out: Path) -> tuple[list[dict[str, Any]], list[str]]:

@@ -52,6 +52,26 @@ def failed_clause(result: dict[str, Any]) -> dict[str, Any] | None:
     return None
 
 
+#: the fields of a clause that two runs of one job must agree on
+VERDICT_FIELDS = ("hook", "status", "message", "measured", "bound", "margin", "margin_norm")
+
+
+def verdict(result: dict[str, Any]) -> dict[str, Any]:
+    """What must not depend on how or where a job ran: its status, reason, steps, and every clause's outcome
+    (measured value, bound, margin). Shards of one sweep are compared by it, and runners against each other."""
+    clauses = [
+        {k: c.get(k) for k in VERDICT_FIELDS}
+        for c in (result.get("record") or {}).get("clauses") or []
+        if isinstance(c, dict)
+    ]
+    return {
+        "status": result.get("status"),
+        "reason": result.get("reason"),
+        "steps": result.get("steps"),
+        "clauses": clauses,
+    }
+
+
 def clause_text(c: dict[str, Any]) -> str:
     """``hook: message (measured M, bound B)``."""
     from exsce.bdd.run.behave_child import clause_reason
