@@ -313,3 +313,30 @@ def test_search_finds_a_failure_that_reruns_and_resumes_identically(tmp_path: Pa
     assert (part / "marginals.svg").read_bytes() == (whole / "marginals.svg").read_bytes()
     shutil.rmtree(cache, ignore_errors=True)
     assert np.isfinite([e["margin_norm"] for e in evals]).all()
+
+
+def test_a_point_is_judged_by_its_clauses_after_the_givens() -> None:
+    from exsce.bdd.search.run import Evaluation, _judge
+
+    def result(status: str, *clauses: dict) -> dict:
+        return {"status": status, "reason": "r", "record": {"clauses": list(clauses)}}
+
+    given = {"hook": "located_at", "status": "passed", "margin_norm": 0.01, "margin": 0.001, "given": True}
+    near = {"hook": "is_near", "status": "passed", "margin_norm": 0.4, "margin": 0.008, "margin_unit": "m"}
+    ev = Evaluation(0, [0.5], [0.1], "p00000", "points/p00000.run.json")
+    _judge(ev, [result("passed", given, near)])
+    assert (ev.status, ev.margin_norm, ev.clause) == ("passed", 0.4, "is_near")  # the Given's 0.01 is not it
+    outside = {**given, "status": "failed", "margin_norm": -0.2}
+    ev = Evaluation(1, [0.5], [0.1], "p00001", "points/p00001.run.json")
+    _judge(ev, [result("failed", outside, near)])
+    assert (ev.status, ev.margin_norm) == ("infeasible", None)
+    far = {**near, "status": "failed", "margin_norm": -3.0}
+    ev = Evaluation(2, [0.5], [0.1], "p00002", "points/p00002.run.json")
+    _judge(ev, [result("passed", given, near), result("failed", given, far)])  # two targets: the worse decides
+    assert (ev.status, ev.margin_norm) == ("failed", -3.0)
+    ev = Evaluation(3, [0.5], [0.1], "p00003", "points/p00003.run.json")
+    _judge(ev, [result("failed", given)])  # a step failed, no clause measured it
+    assert (ev.status, ev.margin_norm) == ("failed", -1.0)
+    ev = Evaluation(4, [0.5], [0.1], "p00004", "points/p00004.run.json")
+    _judge(ev, [result("undefined", given), None])
+    assert (ev.status, ev.margin_norm) == ("error", None)

@@ -269,7 +269,9 @@ class ScenarioWorld:
         return tuple(q)
 
     def _clause(self, hook: str, fn: Callable[[], Outcome | None]) -> None:
-        """Run a check, append its ClauseResult, re-raise failures and undefined outcomes."""
+        """Run a check, append its ClauseResult (``"given": true`` for a Given's), re-raise failures and undefined
+        outcomes."""
+        given = {"given": True} if self._is_given() else {}
         try:
             out = fn()
         except ClauseFailed as exc:
@@ -283,6 +285,7 @@ class ScenarioWorld:
                     "signals": exc.signals,
                     "window": list(exc.window) if exc.window else None,
                     **exc.margin.fields(),
+                    **given,
                 }
             )
             raise
@@ -297,6 +300,7 @@ class ScenarioWorld:
                     "signals": [],
                     "window": None,
                     **({"decides": True} if isinstance(exc, AgentNotInWorld) else {}),
+                    **given,
                 }
             )
             raise
@@ -311,6 +315,7 @@ class ScenarioWorld:
                 "signals": o.signals,
                 "window": list(o.window) if o.window else None,
                 **(o.margin.fields() if o.margin is not None else {}),
+                **given,
             }
         )
 

@@ -84,20 +84,39 @@ def _point_jobs(base_jobs: list[Job], binding: Path, report_dir: Path) -> list[J
     return out
 
 
+def _status(result: dict[str, Any] | None) -> str:
+    """A job's status for the search: ``infeasible`` for a failure decided by a Given (the point lies outside the
+    scenario's domain, e.g. an object placed outside the workspace a Given names), else the job's."""
+    from exsce.bdd.run.results import failed_clause
+
+    if result is None:
+        return "error"
+    status = str(result.get("status", "error"))
+    if status == "failed":
+        clause = failed_clause(result)
+        if clause is not None and clause.get("given"):
+            return "infeasible"
+    return status
+
+
 def _judge(ev: Evaluation, results: list[dict[str, Any] | None]) -> None:
-    """The point's status (the worst of its jobs: error > undefined > failed > passed) and margin (the smallest)."""
-    order = ("passed", "failed", "undefined", "error")
-    statuses = [str((r or {}).get("status", "error")) for r in results]
-    ev.status = max(statuses, key=lambda s: order.index(s) if s in order else 3) if statuses else "error"
+    """The point's status (the worst of its jobs: error > undefined > infeasible > failed > passed) and margin: the
+    smallest margin of its jobs' clauses but their Givens'."""
+    order = ("passed", "failed", "infeasible", "undefined", "error")
+    statuses = [_status(r) for r in results]
+    ev.status = max(statuses, key=lambda s: order.index(s) if s in order else len(order)) if statuses else "error"
+    if ev.status in ("infeasible", "undefined", "error"):  # not a verdict on the system: no margin to tell
+        bad = next(r for r, s in zip(results, statuses, strict=True) if s == ev.status)
+        ev.reason = str((bad or {}).get("reason", ""))
+        return
     best = None
-    for r in results:
-        rec = (r or {}).get("record") or {}
-        m = rec.get("margin_norm")
-        if isinstance(m, (int, float)) and (best is None or m < best[0]):
-            clauses = rec.get("clauses") or []
-            k = rec.get("margin_clause")
-            hook = clauses[k].get("hook") if isinstance(k, int) and 0 <= k < len(clauses) else None
-            best = (float(m), rec.get("margin"), rec.get("margin_unit"), hook)
+    for r in results:  # the smallest margin of a clause after the Givens (theirs say where the domain ends)
+        for c in ((r or {}).get("record") or {}).get("clauses") or []:
+            m = c.get("margin_norm") if isinstance(c, dict) and not c.get("given") else None
+            if isinstance(m, (int, float)) and not isinstance(m, bool) and (best is None or m < best[0]):
+                best = (float(m), c.get("margin"), c.get("margin_unit"), c.get("hook"))
+    if best is None and ev.status == "failed":  # a step failed that no clause measured
+        best = (-1.0, -1.0, None, None)
     if best is not None:
         ev.margin_norm, ev.margin, ev.margin_unit, ev.clause = best
     bad = next((r for r in results if (r or {}).get("status") not in ("passed", None)), None)
