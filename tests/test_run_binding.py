@@ -108,7 +108,7 @@ def test_every_structural_problem_is_one_line_naming_file_and_key(folder: Path) 
         [
             f"{f}: variants.floorplan.seeds: must be a non-empty list of integers >= 0 (random seeds), not [0, -1]",
             f"{f}: colour: unknown key (allowed: @comment, agents, binding, configs, configurations, controllers, "
-            "events, objects, prefixes, tolerances, variants, when_events, workspaces, world)",
+            "events, objects, prefixes, search, tolerances, variants, when_events, workspaces, world)",
             f"{f}: world: world file {(folder / 'missing.world.json').resolve()} not found",
             f"{f}: objects.k:cup.position: position must be a list of 3 finite numbers, not [0.5, 0.0]",
             f"{f}: objects.k:bowl: needs a position [x, y, z] (m) or an instance of the world",
