@@ -10,6 +10,7 @@ the same report with plain text: nothing was injected.
 
 from __future__ import annotations
 
+import json
 import xml.etree.ElementTree as ET
 from html.parser import HTMLParser
 from pathlib import Path
@@ -116,24 +117,21 @@ def test_html_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Pa
     # the index: the same elements as with plain text, every field shown exactly
     want, got = _page(plain), _page(hostile)
     assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]
-    assert ("tr", [("class", "failed"), ("data-f", "0"), ("data-t", SHOWN)]) in got.starts
     assert ("option", [("value", SHOWN)]) in got.starts  # the target filter
-    assert sum(t == "script" for t, _ in got.starts) == 1  # the page's own filter script only
-    _in_order(
-        got,
-        [
-            ("option", feature),  # the feature filter
-            ("option", SHOWN),  # the target filter
-            ("td", "failed"),
-            ("td", f"{feature}:6"),
-            ("a", SHOWN),  # scenario, linking to its page
-            ("td", SHOWN),  # target
-            ("td", f"{PATH_SHOWN}.json"),  # world
-            ("td", clause),
-            ("td", f"{feature}:9"),
-            ("td", SHOWN),  # the error row's reason
-        ],
-    )
+    scripts = [a for t, a in got.starts if t == "script"]
+    assert scripts == [[("type", "application/json"), ("id", "data")], []]  # the rows, the page's own script
+    _in_order(got, [("option", feature), ("option", SHOWN)])  # the feature filter, the target filter
+    # the rows' JSON: one text run of the data element (nothing in it ended it), no markup at all in it
+    (data,) = [text for tag, text in got.texts if tag == "script" and text.startswith("{")]
+    assert not set("<>&") & set(data)
+    index = json.loads(data)
+    assert (index["features"], index["targets"], index["worlds"]) == ([feature], [SHOWN], [f"{PATH_SHOWN}.json"])
+    assert [r[:2] + r[3:] for r in index["rows"]] == [
+        # status (failed, error), feature, scenario, page, target, world, decisive, margins, duration
+        [1, 0, SHOWN, "k6", 0, 0, clause, None, None, 1.0],
+        [3, 0, SHOWN, "k9", 0, 0, SHOWN, None, None, 1.0],  # the error row's reason
+    ]
+    assert [r[2] for r in index["rows"]] == [6, 9]  # the lines
     # the failed scenario's page: its steps, clauses, plot and events
     want, got = _page(plain, "scenarios/k6.html"), _page(hostile, "scenarios/k6.html")
     assert [(t, [k for k, _ in a]) for t, a in got.starts] == [(t, [k for k, _ in a]) for t, a in want.starts]

@@ -134,26 +134,61 @@ def test_summary_counts_and_jobs(tmp_path: Path) -> None:
     assert s["jobs"][3]["reason"].startswith("timed out")
 
 
+def _index_rows(page: str) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """index.html's JSON block, and its rows as named fields (status, feature, target, world as text)."""
+    found = re.findall(r'<script type="application/json" id="data">(.*?)</script>', page, re.S)
+    assert len(found) == 1
+    data = json.loads(found[0])
+    fields = ("status", "feature", "line", "scenario", "page", "target", "world", "decisive", "margin_norm", "margin")
+    rows = []
+    for r in data["rows"]:
+        row = dict(zip((*fields, "duration"), r, strict=True))
+        for name, table in (
+            ("status", "statuses"),
+            ("feature", "features"),
+            ("target", "targets"),
+            ("world", "worlds"),
+        ):
+            row[name] = data[table][row[name]]
+        row["page"] = f"scenarios/{row['page']}.html"
+        rows.append(row)
+    return data, rows
+
+
 def test_index_has_one_small_row_per_scenario_and_no_plot(tmp_path: Path) -> None:
     results = _results(tmp_path)
+    results[1]["record"].update(margin=0.0123456, margin_norm=0.617284)  # the passed one: what the engine adds
+    results[0]["record"].update(margin=-0.1, margin_norm=-5.0)
     write_reports(tmp_path, results)
     page = (tmp_path / "index.html").read_text()
     assert "<svg" not in page and "http" not in page  # nothing fetched, no plot: self-contained and small
-    assert page.count("<script>") == 1  # the filters
-    rows = re.findall(r'<tr class="(\w+)" data-f="(\d+)" data-t="(\w+)">(.*?)</tr>', page, re.S)
-    assert [(r[0], r[2]) for r in rows] == [
-        ("passed", "sim"),
-        ("undefined", "mujoco"),
-        ("failed", "mujoco"),
-        ("error", "sim"),
+    assert page.count("<script>") == 1  # the filters, the sort and the drawing of the rows
+    assert page.count('<script type="application/json"') == 1  # the rows
+    assert '<tbody id="rows"></tbody>' in page  # drawn by the script, a screenful at a time
+    for k in ("status", "feature", "scenario", "target", "world", "clause", "margin", "time"):
+        assert f'<th data-k="{k}" tabindex="0">' in page  # each column sorts
+    data, rows = _index_rows(page)
+    assert data["page"] == 200
+    assert [(r["status"], r["target"], r["line"]) for r in rows] == [
+        ("passed", "sim", 6),
+        ("undefined", "mujoco", 6),
+        ("failed", "mujoco", 20),
+        ("error", "sim", 30),
     ]
-    assert {r[1] for r in rows} == {"0"}  # one feature
-    failed = rows[2][3]
-    assert "is_near: the end frame is not near k:cup (measured 0.12, bound 0.02)" in failed
-    assert '<a href="scenarios/0020mujoco.html">k:variant -- 20</a>' in failed
-    assert "timed out after 60 s" in rows[3][3]
-    for r in results:  # every row's page exists
-        assert (tmp_path / "scenarios" / f"{r['key']}.html").is_file()
+    assert {r["feature"] for r in rows} == {"features/k_us.feature"}  # one feature
+    assert '<option value="0">features/k_us.feature</option>' in page
+    assert {r["world"] for r in rows} == {"(binding's)"}
+    failed = rows[2]
+    assert failed["decisive"] == "is_near: the end frame is not near k:cup (measured 0.12, bound 0.02)"
+    assert (failed["page"], failed["scenario"]) == ("scenarios/0020mujoco.html", "k:variant -- 20")
+    assert rows[3]["decisive"].startswith("timed out after 60 s")
+    assert rows[0]["decisive"] == "" and rows[0]["duration"] == 1.2  # 1.25 s, to 0.1 s
+    # margin_norm and margin with 3 significant digits; none recorded: blank
+    margins = [(r["margin_norm"], r["margin"]) for r in rows]
+    assert margins == [("0.617", "0.0123"), (None, None), ("-5", "-0.1"), (None, None)]
+    for r in rows:  # every row links its page, and it exists
+        assert (tmp_path / r["page"]).is_file()
+    assert sorted(r["page"] for r in rows) == sorted(f"scenarios/{r['key']}.html" for r in results)
 
 
 def test_scenario_page_plots_the_decisive_clause_with_event_lines(tmp_path: Path) -> None:

@@ -1,11 +1,14 @@
 """The HTML pages of a sweep: ``index.html`` (one small row per scenario, filters) and ``scenarios/<key>.html``.
 
 ``index.html`` is a summary table — status, feature:line, scenario (a link to its page), target, world, the
-decisive clause with measured vs bound, the duration — with filters by status, feature and target (a few lines
-of inline script; the URL's fragment, e.g. ``#status=failed&target=sim``, sets them). No plots: it stays small
-for 10 000 rows. Each scenario's page holds the steps, every clause with its measured value and bound, the
-events, the notes and the SVG plot (:mod:`exsce.bdd.run.plot`) of the signals its decisive clause names (else
-those every clause names, else the first joint positions), drawn from its ``signals.npz``
+decisive clause with measured vs bound, the margin (``margin_norm``), the duration — with filters by status,
+feature, target and text, and a sort by any column (its header). The rows are one compact JSON block
+(:func:`index_data`, escaped by :func:`script_json`), drawn by a few lines of inline script a screenful at a time
+(:data:`PAGE_ROWS`, then "show more" / "show all"), filtered, counted and sorted on the data; the URL's fragment,
+e.g. ``#status=failed&target=sim&sort=margin``, sets the filters and the sort and follows them. No plots: it
+stays small and quick for 10 000 rows. Each scenario's page holds the steps, every clause with its measured value
+and bound, the events, the notes and the SVG plot (:mod:`exsce.bdd.run.plot`) of the signals its decisive clause
+names (else those every clause names, else the first joint positions), drawn from its ``signals.npz``
 (:mod:`exsce.bdd.run.evidence`). Self-contained (inline CSS, SVG and script, nothing fetched) and deterministic
 (rows in a fixed order, no clock).
 """
@@ -13,6 +16,8 @@ those every clause names, else the first joint positions), drawn from its ``sign
 from __future__ import annotations
 
 import hashlib
+import json
+import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -20,7 +25,7 @@ from typing import Any
 
 from exsce.bdd.run.evidence import load_signals, plot_lists
 from exsce.bdd.run.plot import svg_plot
-from exsce.bdd.run.report_text import escape
+from exsce.bdd.run.report_text import escape, printable
 from exsce.bdd.run.results import clause_text, counts, failed_clause, rel
 
 #: the folder of the scenario pages, in the report folder
@@ -34,31 +39,101 @@ th,td{border:1px solid #ccc;padding:3px 6px;vertical-align:top;text-align:left;f
 th{background:#f0f0f0}
 .passed{background:#e3f4e3}.failed{background:#fbe3e3}.undefined{background:#fff3cd}.error{background:#eadcf5}
 .st{font-weight:bold;text-transform:uppercase}
-form{margin:.5em 0}select{margin-right:1em}
+form{margin:.5em 0}select,input{margin-right:1em}
 svg text{font-size:10px;font-family:sans-serif}
 pre{white-space:pre-wrap}
+#index{table-layout:fixed}#index td{overflow-wrap:anywhere}
+#index th[data-k]{cursor:pointer;user-select:none}
+#index .num{text-align:right;white-space:nowrap}
 """
 
-# the filters: each select's value against the rows' class (status) / data-f (feature) / data-t (target);
-# the fragment (#status=..&feature=..&target=..) sets them and follows them
+# the index's rows, drawn from the page's JSON (DATA_ID): the matching rows, in the chosen order, PAGE_ROWS at a
+# time ("show more", "show all"); the filters (status, feature, target, a text search) and the sort (a column's
+# header: ascending, descending, the report's order) are set by the URL's fragment
+# (#status=..&feature=..&target=..&q=..&sort=[-]column) and written back to it. A row of the data:
+# [status, feature, line, scenario, page key, target, world, decisive text, margin_norm, margin, duration]
+# (status, feature, target and world as indices into their lists; the margins as text, or null).
 _JS = """
 (function(){
-var q=function(i){return document.getElementById(i)},sel={status:q('fs'),feature:q('ff'),target:q('ft')};
-var rows=q('rows').rows,shown=q('shown');
+var q=function(i){return document.getElementById(i)};
+var D=JSON.parse(q('data').textContent),R=D.rows,S=D.statuses,F=D.features,T=D.targets,W=D.worlds,PAGE=D.page;
+var sel={status:q('fs'),feature:q('ff'),target:q('ft')},find=q('fq'),body=q('rows'),shown=q('shown');
+var more=q('more'),all=q('all'),heads=document.querySelectorAll('#index th[data-k]');
+var sort='',desc=false,order=null,match=[],drawn=0,hay=null;
+function num(s){return s===null?NaN:s==='inf'?Infinity:s==='-inf'?-Infinity:Number(s);}
+var M=R.map(function(r){return num(r[8]);});
+function cv(a,b){return a<b?-1:a>b?1:0;}
+var by={status:function(a,b){return cv(S[R[a][0]],S[R[b][0]]);},
+feature:function(a,b){return cv(F[R[a][1]],F[R[b][1]])||R[a][2]-R[b][2];},
+scenario:function(a,b){return cv(R[a][3],R[b][3]);},target:function(a,b){return cv(T[R[a][5]],T[R[b][5]]);},
+world:function(a,b){return cv(W[R[a][6]],W[R[b][6]]);},clause:function(a,b){return cv(R[a][7],R[b][7]);},
+time:function(a,b){return (R[a][10]||0)-(R[b][10]||0);}};
+function sorted(){
+if(order)return order;
+order=R.map(function(r,i){return i;});
+if(sort==='margin'){order.sort(function(a,b){var x=M[a],y=M[b],u=x!==x,v=y!==y;
+return u||v?(u-v)||a-b:(desc?y-x:x-y)||a-b;});}
+else if(by[sort]){var c=by[sort];order.sort(function(a,b){return (desc?c(b,a):c(a,b))||a-b;});}
+return order;}
+function text(i){if(!hay)hay=R.map(function(r){
+return [S[r[0]],F[r[1]]+':'+r[2],r[3],T[r[5]],W[r[6]],r[7]].join('\\n').toLowerCase();});return hay[i];}
+function td(tr,t,c){var e=document.createElement('td');e.textContent=t;if(c)e.className=c;tr.appendChild(e);return e;}
+function row(i){var r=R[i],tr=document.createElement('tr');tr.className=S[r[0]];tr.setAttribute('data-i',i);
+td(tr,S[r[0]],'st');td(tr,F[r[1]]+':'+r[2]);
+var a=document.createElement('a');a.setAttribute('href','scenarios/'+r[4]+'.html');a.textContent=r[3];
+td(tr,'').appendChild(a);td(tr,T[r[5]]);td(tr,W[r[6]]);td(tr,r[7]);
+var m=td(tr,r[8]===null?'':r[8],'num');if(r[9]!==null)m.title='margin '+r[9]+' (the bound\\'s unit)';
+td(tr,r[10]===null?'':r[10].toFixed(1)+' s','num');return tr;}
+function draw(n){n=Math.min(n,match.length);var f=document.createDocumentFragment();
+for(var k=drawn;k<n;k++)f.appendChild(row(match[k]));body.appendChild(f);drawn=n;
+var left=match.length-drawn;more.hidden=all.hidden=!left;
+more.textContent='show '+Math.min(PAGE,left)+' more';all.textContent='show all '+match.length;}
 function apply(){
-var s=sel.status.value,f=sel.feature.value,t=sel.target.value,n=0;
-for(var i=0;i<rows.length;i++){var r=rows[i];
-var ok=(!s||r.className==s)&&(!f||r.getAttribute('data-f')==f)&&(!t||r.getAttribute('data-t')==t);
-if(r.hidden==ok)r.hidden=!ok;if(ok)n++;}
-shown.textContent=n+' shown';
-var h=[];for(var k in sel)if(sel[k].value)h.push(k+'='+encodeURIComponent(sel[k].value));
-try{history.replaceState(null,'','#'+h.join('&'));}catch(e){}}
-var p=new URLSearchParams(location.hash.slice(1));
-for(var k in sel){var v=p.get(k);if(v!==null){sel[k].value=v;}
-sel[k].addEventListener('change',apply);}
-apply();
+var s=sel.status.value,f=sel.feature.value,t=sel.target.value,w=find.value.toLowerCase(),o=sorted(),c={};
+match=[];for(var k=0;k<o.length;k++){var i=o[k],r=R[i];
+if((!s||S[r[0]]===s)&&(!f||String(r[1])===f)&&(!t||T[r[5]]===t)&&(!w||text(i).indexOf(w)>=0)){
+match.push(i);c[r[0]]=(c[r[0]]||0)+1;}}
+shown.textContent=match.length+' of '+R.length+' shown ('+S.map(function(x,j){return (c[j]||0)+' '+x;}).join(', ')+')';
+for(var h=0;h<heads.length;h++){var e=heads[h],k2=e.getAttribute('data-k');
+e.setAttribute('aria-sort',k2===sort?(desc?'descending':'ascending'):'none');
+e.lastChild.textContent=k2===sort?(desc?' \\u25bc':' \\u25b2'):'';}
+body.textContent='';drawn=0;draw(PAGE);
+var p=[];for(var n in sel)if(sel[n].value)p.push(n+'='+encodeURIComponent(sel[n].value));
+if(find.value)p.push('q='+encodeURIComponent(find.value));if(sort)p.push('sort='+(desc?'-':'')+sort);
+try{history.replaceState(null,'',p.length?'#'+p.join('&'):location.pathname+location.search);}catch(e){}}
+function fromHash(){var p=new URLSearchParams(location.hash.slice(1));
+for(var n in sel){sel[n].value=p.get(n)||'';if(sel[n].selectedIndex<0)sel[n].value='';}
+find.value=p.get('q')||'';var o=p.get('sort')||'',d=o.charAt(0)==='-',k=d?o.slice(1):o;
+k=k==='margin'||by[k]?k:'';if(k!==sort||d!==desc){sort=k;desc=d&&!!k;order=null;}apply();}
+for(var n in sel)sel[n].addEventListener('change',apply);
+find.addEventListener('input',apply);find.form.addEventListener('submit',function(e){e.preventDefault();});
+function sortBy(){var k=this.getAttribute('data-k');
+if(k!==sort){sort=k;desc=false;}else if(!desc){desc=true;}else{sort='';desc=false;}order=null;apply();}
+for(var h=0;h<heads.length;h++){heads[h].addEventListener('click',sortBy);
+heads[h].addEventListener('keydown',function(e){
+if(e.key==='Enter'||e.key===' '){e.preventDefault();sortBy.call(this);}});}
+more.addEventListener('click',function(){draw(drawn+PAGE);});
+all.addEventListener('click',function(){draw(match.length);});
+window.addEventListener('hashchange',fromHash);
+fromHash();
 })();
 """
+
+#: the id of index.html's JSON block (the rows), and how many rows it draws at a time
+DATA_ID = "data"
+PAGE_ROWS = 200
+
+# the index's columns: header, sort key, width
+_COLUMNS = (
+    ("status", "status", "7em"),
+    ("feature", "feature", "14%"),
+    ("scenario", "scenario", "18%"),
+    ("target", "target", "7em"),
+    ("world", "world", "14%"),
+    ("clause (measured vs bound)", "clause", ""),
+    ("margin", "margin", "5.5em"),
+    ("time", "time", "5em"),
+)
 
 
 def page_name(result: Mapping[str, Any]) -> str:
@@ -66,8 +141,6 @@ def page_name(result: Mapping[str, Any]) -> str:
     a plain name, or none, is replaced by a hash of it, or of the job)."""
     key = str(result.get("key") or "")
     if not _SAFE_KEY.fullmatch(key):
-        import json
-
         seed = key or json.dumps(result.get("job") or {}, sort_keys=True, default=str)
         key = "x" + hashlib.sha256(seed.encode("utf-8", "surrogatepass")).hexdigest()[:16]
     return f"{PAGES}/{key}.html"
@@ -96,46 +169,87 @@ def _options(label: str, ident: str, values: Sequence[tuple[str, str]]) -> str:
     return f'<label>{label} <select id="{ident}"><option value="">all</option>{opts}</select></label>'
 
 
-def render_html(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
-    """``index.html``: the summary table (one row per result, in the given order) with its filters."""
-    c = counts(results)
-    head = ", ".join(f"{c[s]} {s}" for s in ("passed", "failed", "undefined", "error"))
-    features: dict[str, int] = {}
-    targets: list[str] = []
+def script_json(value: Any) -> str:
+    """``value`` as compact JSON to sit inside a ``<script>`` element: no ``<``, ``>`` or ``&`` (written as JSON
+    escapes), so neither ``</script>`` nor ``<!--`` in a name can end or change the element; strings are
+    :func:`~exsce.bdd.run.report_text.printable` already (no lone surrogates), non-finite numbers are refused."""
+    text = json.dumps(value, ensure_ascii=False, separators=(",", ":"), allow_nan=False)
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
+
+
+def _sig3(v: Any) -> str | None:
+    """A margin with 3 significant digits (``inf``, ``-inf``, ``nan`` as such), or None when it is not a number."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return None
+    return f"{float(v):.3g}"
+
+
+def index_data(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, Any]:
+    """The rows of ``index.html`` (one per result, in the given order), as its script reads them: ``rows`` of
+    ``[status, feature, line, scenario, page key, target, world, decisive text, margin_norm, margin, duration]``,
+    status, feature, target and world as indices into ``statuses``, ``features``, ``targets``, ``worlds``; the
+    margins (the record's ``margin_norm`` and ``margin``) with 3 significant digits, or None; the duration in
+    seconds to 0.1 s, or None."""
+    statuses = ["passed", "failed", "undefined", "error"]
+    tables: dict[str, dict[str, int]] = {"statuses": {s: i for i, s in enumerate(statuses)}}
+    for name in ("features", "targets", "worlds"):
+        tables[name] = {}
+
+    def index(table: str, value: str) -> int:
+        return tables[table].setdefault(printable(value), len(tables[table]))
+
     rows = []
     for r in results:
         job = r.get("job") or {}
-        status = str(r.get("status", "error"))
-        feature = rel(job.get("feature"), report_dir) or ""
-        fi = features.setdefault(feature, len(features))
-        target = str(job.get("target", ""))
-        if target not in targets:
-            targets.append(target)
-        world = rel(job.get("world"), report_dir) or "(binding's)"
+        record = r.get("record")
+        record = record if isinstance(record, dict) else {}
+        name = page_name(r)
+        duration = float(r.get("duration_s") or 0)
         rows.append(
-            f'<tr class="{escape(status)}" data-f="{fi}" data-t="{escape(target)}">'
-            f'<td class="st">{escape(status)}</td>'
-            f"<td>{escape(feature)}:{int(job.get('line', 0))}</td>"
-            f'<td><a href="{escape(page_name(r))}">{escape(str(job.get("scenario", "")))}</a></td>'
-            f"<td>{escape(target)}</td><td>{escape(world)}</td>"
-            f"<td>{escape(decisive_text(r))}</td>"
-            f"<td>{float(r.get('duration_s') or 0):.1f} s</td></tr>"
+            [
+                index("statuses", str(r.get("status", "error"))),
+                index("features", rel(job.get("feature"), report_dir) or ""),
+                int(job.get("line", 0)),
+                printable(str(job.get("scenario", ""))),
+                name[len(PAGES) + 1 : -len(".html")],
+                index("targets", str(job.get("target", ""))),
+                index("worlds", rel(job.get("world"), report_dir) or "(binding's)"),
+                printable(decisive_text(r)),
+                _sig3(record.get("margin_norm")),
+                _sig3(record.get("margin")),
+                round(duration, 1) if math.isfinite(duration) else None,
+            ]
         )
+    return {"page": PAGE_ROWS, **{k: list(v) for k, v in tables.items()}, "rows": rows}
+
+
+def render_html(results: Sequence[dict[str, Any]], report_dir: Path) -> str:
+    """``index.html``: the filters, the table's header and its rows as JSON (:func:`index_data`), drawn by the
+    page's script a screenful at a time."""
+    c = counts(results)
+    head = ", ".join(f"{c[s]} {s}" for s in ("passed", "failed", "undefined", "error"))
+    data = index_data(results, report_dir)
     filters = (
         "<form>"
         + _options("status", "fs", [(s, s) for s in ("passed", "failed", "undefined", "error")])
-        + _options("feature", "ff", [(str(i), f) for f, i in features.items()])
-        + _options("target", "ft", [(t, t) for t in targets])
+        + _options("feature", "ff", [(str(i), f) for i, f in enumerate(data["features"])])
+        + _options("target", "ft", [(t, t) for t in data["targets"]])
+        + '<label>find <input id="fq" type="search" size="16"></label>'
         + '<output id="shown"></output></form>\n'
     )
+    cols = "".join(f'<col style="width:{w}">' if w else "<col>" for _, _, w in _COLUMNS)
+    heads = "".join(f'<th data-k="{k}" tabindex="0">{label}<span></span></th>' for label, k, _ in _COLUMNS)
     return (
         _head("exsce-bdd run")
         + f"<h1>Scenarios</h1><p>{c['total']} jobs: {escape(head)}</p>\n"
         + filters
-        + "<table><thead><tr><th>status</th><th>feature</th><th>scenario</th><th>target</th><th>world</th>"
-        '<th>clause (measured vs bound)</th><th>time</th></tr></thead><tbody id="rows">\n'
-        + "\n".join(rows)
-        + f"\n</tbody></table>\n<script>{_JS}</script></body></html>\n"
+        + "<noscript><p>The rows are drawn by the page's script; summary.json and junit.xml list the same "
+        "results.</p></noscript>\n"
+        + f'<table id="index"><colgroup>{cols}</colgroup><thead><tr>{heads}</tr></thead><tbody id="rows"></tbody>'
+        '</table>\n<p><button type="button" id="more" hidden></button> '
+        '<button type="button" id="all" hidden></button></p>\n'
+        + f'<script type="application/json" id="{DATA_ID}">{script_json(data)}</script>\n'
+        + f"<script>{_JS}</script></body></html>\n"
     )
 
 
