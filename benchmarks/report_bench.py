@@ -1,11 +1,13 @@
 """Size and render time of a sweep's report (issue 25 item 2): a synthetic sweep of N scenarios.
 
 Writes the reports of N synthetic JobResults (5 features, the three targets, two worlds, every status, a
-decisive clause with measured vs bound, four steps; ``--signals K``: K of them with a signals.npz of a 10 s,
-1 kHz run) with :func:`exsce.bdd.run.report.write_reports`, then prints index.html's size, the report
+decisive clause with measured vs bound and its margin, four steps; ``--signals K``: K of them with a signals.npz
+of a 10 s, 1 kHz run) with :func:`exsce.bdd.run.report.write_reports`, then prints index.html's size, the report
 folder's size per scenario, the time to write the reports and, with Chromium installed, the wall time of a
 headless screenshot of index.html, wall and CPU time (start-up included; the start-up alone is measured on an
-empty page), and the time the page itself reports from navigation to laid out (``performance.now()``).
+empty page), the wall time of ``--dump-dom`` (start-up included: until the page is loaded and its first rows
+drawn), the time the page itself reports from navigation to laid out (``performance.now()``) and the time it
+takes to draw every row ("show all").
 
 ```sh
 python benchmarks/report_bench.py -n 1000 -n 10000 --signals 20
@@ -58,6 +60,9 @@ def synthetic_results(report: Path, n: int, with_signals: int = 0) -> list[dict[
             "build": {},
             "notes": [],
         }
+        if status in ("passed", "failed"):  # the decisive clause's margin: positive holds, negative is violated
+            margin = (1 + i % 89) * (1e-3 if status == "passed" else -1e-3)
+            record.update(margin=margin, margin_norm=margin / clause["bound"])
         work = report / "work" / key
         if i < with_signals:
             t = np.arange(10001) * 1e-3
@@ -133,27 +138,49 @@ def screenshot(exe: str, page: str, png: Path, profile: Path, size: str = "1280,
     return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
-_PROBE = (
-    "<script>window.addEventListener('load',function(){document.body.offsetHeight;"
-    "document.title='probe '+performance.now().toFixed(0);});</script>"
-)
-
-
-def in_page_ms(exe: str, index: Path, profile: Path) -> float:
-    """Milliseconds from navigation to the loaded page laid out (its own script run), measured in the page: a copy of
-    ``index`` with a probe script at its end, read back with ``--dump-dom``."""
-    probe = index.with_name("probe.html")
-    probe.write_text(index.read_text(encoding="utf-8").replace("</body>", _PROBE + "</body>"), encoding="utf-8")
+def dump_dom(exe: str, url: str, profile: Path) -> tuple[str, float]:
+    """The DOM of ``url`` once loaded and its scripts run (``--dump-dom``), and the wall time that took (the
+    browser's start-up included)."""
+    t0 = time.perf_counter()
     dom = subprocess.run(
-        browser_command(exe, profile, "--dump-dom", probe.as_uri()),
+        browser_command(exe, profile, "--dump-dom", url),
         check=True,
         capture_output=True,
         text=True,
         timeout=300,
     ).stdout
-    probe.unlink()
+    return dom, time.perf_counter() - t0
+
+
+_PROBE = (
+    "<script>window.addEventListener('load',function(){document.body.offsetHeight;"
+    "document.title='probe '+performance.now().toFixed(0);});</script>"
+)
+# after the load: "show all" clicked, every row drawn and laid out, the milliseconds that took
+SHOW_ALL = (
+    "<script>window.addEventListener('load',function(){var t=performance.now();"
+    "document.getElementById('all').click();document.body.offsetHeight;"
+    "document.title='probe '+(performance.now()-t).toFixed(0);});</script>"
+)
+
+
+def probe_dom(exe: str, index: Path, profile: Path, probe: str = _PROBE, fragment: str = "") -> tuple[str, float]:
+    """The DOM of a copy of ``index`` with ``probe`` (a script) at its end, read back with ``--dump-dom``, and the
+    milliseconds the probe wrote in the page's title (NaN when it did not)."""
+    copy = index.with_name("probe.html")
+    copy.write_text(index.read_text(encoding="utf-8").replace("</body>", probe + "</body>"), encoding="utf-8")
+    try:
+        dom, _ = dump_dom(exe, copy.as_uri() + fragment, profile)
+    finally:
+        copy.unlink()
     found = re.search(r"<title>probe (\d+)</title>", dom)
-    return float(found.group(1)) if found else float("nan")
+    return dom, float(found.group(1)) if found else float("nan")
+
+
+def in_page_ms(exe: str, index: Path, profile: Path) -> float:
+    """Milliseconds from navigation to the loaded page laid out (its own script run, the first rows drawn),
+    measured in the page (a probe script at its end)."""
+    return probe_dom(exe, index, profile)[1]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -194,7 +221,9 @@ def main(argv: list[str] | None = None) -> int:
                 row["screenshot_wall_s"] = round(wall, 2)
                 row["screenshot_cpu_s"] = round(cpu, 2)
                 row["cpu_s_minus_startup"] = round(cpu - (startup[1] if startup else 0.0), 2)
+                row["dump_dom_wall_s"] = round(dump_dom(exe, (report / "index.html").as_uri(), root / "profile")[1], 2)
                 row["in_page_load_ms"] = in_page_ms(exe, report / "index.html", root / "profile")
+                row["in_page_show_all_ms"] = probe_dom(exe, report / "index.html", root / "profile", SHOW_ALL)[1]
             print(json.dumps(row))
     return 0
 
