@@ -42,7 +42,7 @@ th{background:#f0f0f0}
 form{margin:.5em 0}select,input{margin-right:1em}
 svg text{font-size:10px;font-family:sans-serif}
 pre{white-space:pre-wrap}
-#index{table-layout:fixed}#index td{overflow-wrap:anywhere}
+#index{table-layout:fixed;min-width:760px}#index td{overflow-wrap:anywhere}
 #index th[data-k]{cursor:pointer;user-select:none}
 #index .num{text-align:right;white-space:nowrap}
 """
@@ -123,16 +123,17 @@ fromHash();
 DATA_ID = "data"
 PAGE_ROWS = 200
 
-# the index's columns: header, sort key, width
+# the index's columns: header, sort key, width (fixed: the clause takes what is left, at least ~250 px of a
+# 900 px window; the columns keep their widths as rows are drawn, filtered or sorted)
 _COLUMNS = (
-    ("status", "status", "7em"),
-    ("feature", "feature", "14%"),
-    ("scenario", "scenario", "18%"),
-    ("target", "target", "7em"),
-    ("world", "world", "14%"),
+    ("status", "status", "88px"),
+    ("feature", "feature", "12%"),
+    ("scenario", "scenario", "14%"),
+    ("target", "target", "90px"),
+    ("world", "world", "10%"),
     ("clause (measured vs bound)", "clause", ""),
-    ("margin", "margin", "5.5em"),
-    ("time", "time", "5em"),
+    ("margin", "margin", "64px"),
+    ("time", "time", "56px"),
 )
 
 
