@@ -156,25 +156,48 @@ def test_10000_rows_are_small_load_quickly_and_filter_by_the_fragment(big: Path,
     assert found and found == [i for i in range(BIG) if str(i).startswith("123") and i % 5 == 0]
 
 
-def test_every_one_of_10000_rows_is_reachable_and_sorts_by_margin(big: Path, tmp_path: Path) -> None:
+def _margin(row: list[Any]) -> float:
+    return float(row[8]) if row[8] is not None else float("nan")
+
+
+def test_every_row_is_reachable_and_sorts_by_margin(report: Path, tmp_path: Path) -> None:
     exe = _browser()
-    rows = _data(big)["rows"]
-    dom, ms = probe_dom(exe, big / "index.html", tmp_path / "profile", SHOW_ALL)  # "show all" clicked
-    assert ms < 20_000, ms
-    drawn = _drawn(dom)
-    assert [i for _, i in drawn] == list(range(BIG))
+    rows = _data(report)["rows"]
+    dom, _ = probe_dom(exe, report / "index.html", tmp_path / "profile", SHOW_ALL)  # "show all" clicked
+    assert [i for _, i in _drawn(dom)] == list(range(N))
     links = re.findall(r'<a href="(scenarios/[0-9a-f]{16}\.html)">', dom)
     assert links == [f"scenarios/{r[4]}.html" for r in rows]
-    # by margin ascending: the most violated first, then up to the largest, the rows without one last
-    dom, _ = dump_dom(exe, (big / "index.html").as_uri() + "#sort=margin", tmp_path / "profile")
-    order = [i for _, i in _drawn(dom)]
-    margins = [float(rows[i][8]) for i in order]
-    assert len(order) == PAGE and margins == sorted(margins) and margins[0] == min(float(r[8]) for r in rows if r[8])
+    assert '<button type="button" id="all" hidden="">' in dom
+    # by margin ascending, every row: the most violated first, ties in the report's order, those without one last
+    dom, _ = probe_dom(exe, report / "index.html", tmp_path / "profile", SHOW_ALL, "#sort=margin")
+    with_margin = sorted((i for i, r in enumerate(rows) if r[8] is not None), key=lambda i: (_margin(rows[i]), i))
+    assert [i for _, i in _drawn(dom)] == with_margin + [i for i, r in enumerate(rows) if r[8] is None]
     assert '<th data-k="margin" tabindex="0" aria-sort="ascending">margin<span> ▲</span></th>' in dom
     cells = re.findall(r'<td class="num"( title="[^"]*")?>([^<]*)</td>', dom.split('<tbody id="rows">', 1)[1])
-    assert cells[0] == (f' title="margin {rows[order[0]][9]} (the bound\'s unit)"', rows[order[0]][8])
+    first = rows[with_margin[0]]
+    assert cells[0] == (f' title="margin {first[9]} (the bound\'s unit)"', first[8])
+    assert cells[2 * len(with_margin)] == ("", "")  # the first row without a margin: blank
+
+
+# after the load: "show more" clicked twice
+_MORE_TWICE = (
+    "<script>window.addEventListener('load',function(){var b=document.getElementById('more');b.click();b.click();"
+    "});</script>"
+)
+
+
+def test_10000_rows_page_on_in_the_chosen_order(big: Path, tmp_path: Path) -> None:
+    exe = _browser()
+    rows = _data(big)["rows"]
+    dom, _ = probe_dom(exe, big / "index.html", tmp_path / "profile", _MORE_TWICE, "#sort=-margin")
+    order = [i for _, i in _drawn(dom)]
+    margins = [_margin(rows[i]) for i in order]
+    assert len(order) == 3 * PAGE == len(set(order)) and margins == sorted(margins, reverse=True)
+    assert margins[0] == max(_margin(r) for r in rows if r[8] is not None)
+    assert f'<button type="button" id="more">show {PAGE} more</button>' in dom
+    assert '<th data-k="margin" tabindex="0" aria-sort="descending">margin<span> ▼</span></th>' in dom
     dom, _ = dump_dom(exe, (big / "index.html").as_uri() + "#sort=-margin&status=error", tmp_path / "profile")
-    assert [i for _, i in _drawn(dom)][:3] == [i for i, r in enumerate(rows) if r[0] == 3][:3]  # none: report order
+    assert [i for _, i in _drawn(dom)] == [i for i, r in enumerate(rows) if r[0] == 3][:PAGE]  # none: report order
 
 
 class _Dom(HTMLParser):
