@@ -62,7 +62,7 @@ def synthetic_results(report: Path, n: int, with_signals: int = 0) -> list[dict[
         }
         if status in ("passed", "failed"):  # the decisive clause's margin: positive holds, negative is violated
             margin = (1 + i % 89) * (1e-3 if status == "passed" else -1e-3)
-            record.update(margin=margin, margin_norm=margin / clause["bound"])
+            record.update(margin=margin, margin_norm=margin / clause["bound"], margin_unit="m", margin_clause=0)
         work = report / "work" / key
         if i < with_signals:
             t = np.arange(10001) * 1e-3

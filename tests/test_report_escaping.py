@@ -59,7 +59,9 @@ def _results(report: Path, text: str, name: str) -> list[dict[str, Any]]:
             "duration_s": 1.0,
         }
 
-    return [job(6, "failed", [clause], text), job(9, "error", [], text)]
+    failed = job(6, "failed", [clause], text)
+    failed["record"].update(margin=-0.5, margin_norm=-0.25, margin_unit=text)  # the unit: a name too
+    return [failed, job(9, "error", [], text)]
 
 
 class _Page(HTMLParser):
@@ -128,7 +130,7 @@ def test_html_report_shows_hostile_text_exactly_and_injects_nothing(tmp_path: Pa
     assert (index["features"], index["targets"], index["worlds"]) == ([feature], [SHOWN], [f"{PATH_SHOWN}.json"])
     assert [r[:2] + r[3:] for r in index["rows"]] == [
         # status (failed, error), feature, scenario, page, target, world, decisive, margins, duration
-        [1, 0, SHOWN, "k6", 0, 0, clause, None, None, 1.0],
+        [1, 0, SHOWN, "k6", 0, 0, clause, "-0.25", f"-0.5 {SHOWN}", 1.0],
         [3, 0, SHOWN, "k9", 0, 0, SHOWN, None, None, 1.0],  # the error row's reason
     ]
     assert [r[2] for r in index["rows"]] == [6, 9]  # the lines

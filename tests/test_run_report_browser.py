@@ -175,7 +175,7 @@ def test_every_row_is_reachable_and_sorts_by_margin(report: Path, tmp_path: Path
     assert '<th data-k="margin" tabindex="0" aria-sort="ascending">margin<span> ▲</span></th>' in dom
     cells = re.findall(r'<td class="num"( title="[^"]*")?>([^<]*)</td>', dom.split('<tbody id="rows">', 1)[1])
     first = rows[with_margin[0]]
-    assert cells[0] == (f' title="margin {first[9]} (the bound\'s unit)"', first[8])
+    assert cells[0] == (f' title="margin {first[9]}"', first[8]) and first[9].endswith(" m")
     assert cells[2 * len(with_margin)] == ("", "")  # the first row without a margin: blank
 
 
@@ -207,6 +207,7 @@ class _Dom(HTMLParser):
         super().__init__(convert_charrefs=True)
         self.tags: list[str] = []
         self.cells: list[str] = []
+        self.titles: list[str | None] = []  # each cell's tooltip
         self._in: list[str] = []
 
     def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
@@ -215,6 +216,7 @@ class _Dom(HTMLParser):
             self._in.append(tag)
             if tag == "td":
                 self.cells.append("")
+                self.titles.append(dict(attrs).get("title"))
 
     def handle_endtag(self, tag: str) -> None:
         if self._in and self._in[-1] == tag:
@@ -237,5 +239,6 @@ def test_chromium_draws_hostile_names_as_text(tmp_path: Path) -> None:
     assert got.tags.count("tr") == 3 and got.tags.count("td") == 16  # the header, two rows of eight cells
     feature, world = f"features/{PATH_SHOWN}.feature", f"{PATH_SHOWN}.json"
     clause = f"{SHOWN}: {SHOWN} (measured {SHOWN}, bound {SHOWN})"
-    assert got.cells[:8] == ["failed", f"{feature}:6", SHOWN, SHOWN, world, clause, "", "1.0 s"]
+    assert got.cells[:8] == ["failed", f"{feature}:6", SHOWN, SHOWN, world, clause, "-0.25", "1.0 s"]
+    assert got.titles[6] == f"margin -0.5 {SHOWN}" and got.titles.count(None) == 15
     assert got.cells[8:] == ["error", f"{feature}:9", SHOWN, SHOWN, world, SHOWN, "", "1.0 s"]

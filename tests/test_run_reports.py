@@ -157,7 +157,8 @@ def _index_rows(page: str) -> tuple[dict[str, Any], list[dict[str, Any]]]:
 
 def test_index_has_one_small_row_per_scenario_and_no_plot(tmp_path: Path) -> None:
     results = _results(tmp_path)
-    results[1]["record"].update(margin=0.0123456, margin_norm=0.617284)  # the passed one: what the engine adds
+    # the passed one: what the engine adds (the failed one without a unit)
+    results[1]["record"].update(margin=0.0123456, margin_norm=0.617284, margin_unit="m", margin_clause=0)
     results[0]["record"].update(margin=-0.1, margin_norm=-5.0)
     write_reports(tmp_path, results)
     page = (tmp_path / "index.html").read_text()
@@ -183,9 +184,9 @@ def test_index_has_one_small_row_per_scenario_and_no_plot(tmp_path: Path) -> Non
     assert (failed["page"], failed["scenario"]) == ("scenarios/0020mujoco.html", "k:variant -- 20")
     assert rows[3]["decisive"].startswith("timed out after 60 s")
     assert rows[0]["decisive"] == "" and rows[0]["duration"] == 1.2  # 1.25 s, to 0.1 s
-    # margin_norm and margin with 3 significant digits; none recorded: blank
+    # margin_norm signed with 3 significant digits, the margin with 4 and its unit; none recorded: blank
     margins = [(r["margin_norm"], r["margin"]) for r in rows]
-    assert margins == [("0.617", "0.0123"), (None, None), ("-5", "-0.1"), (None, None)]
+    assert margins == [("+0.617", "0.01235 m"), (None, None), ("-5", "-0.1"), (None, None)]
     for r in rows:  # every row links its page, and it exists
         assert (tmp_path / r["page"]).is_file()
     assert sorted(r["page"] for r in rows) == sorted(f"scenarios/{r['key']}.html" for r in results)

@@ -52,7 +52,8 @@ pre{white-space:pre-wrap}
 # header: ascending, descending, the report's order) are set by the URL's fragment
 # (#status=..&feature=..&target=..&q=..&sort=[-]column) and written back to it. A row of the data:
 # [status, feature, line, scenario, page key, target, world, decisive text, margin_norm, margin, duration]
-# (status, feature, target and world as indices into their lists; the margins as text, or null).
+# (status, feature, target and world as indices into their lists; the margins as text, or null: margin_norm
+# signed, e.g. "+0.25", the margin with its unit, "0.005 m", shown as the margin cell's tooltip).
 _JS = """
 (function(){
 var q=function(i){return document.getElementById(i)};
@@ -60,7 +61,7 @@ var D=JSON.parse(q('data').textContent),R=D.rows,S=D.statuses,F=D.features,T=D.t
 var sel={status:q('fs'),feature:q('ff'),target:q('ft')},find=q('fq'),body=q('rows'),shown=q('shown');
 var more=q('more'),all=q('all'),heads=document.querySelectorAll('#index th[data-k]');
 var sort='',desc=false,order=null,match=[],drawn=0,hay=null;
-function num(s){return s===null?NaN:s==='inf'?Infinity:s==='-inf'?-Infinity:Number(s);}
+function num(s){var x=s===null?NaN:Number(s);return x===x?x:s==='+inf'?Infinity:s==='-inf'?-Infinity:NaN;}
 var M=R.map(function(r){return num(r[8]);});
 function cv(a,b){return a<b?-1:a>b?1:0;}
 var by={status:function(a,b){return cv(S[R[a][0]],S[R[b][0]]);},
@@ -82,7 +83,7 @@ function row(i){var r=R[i],tr=document.createElement('tr');tr.className=S[r[0]];
 td(tr,S[r[0]],'st');td(tr,F[r[1]]+':'+r[2]);
 var a=document.createElement('a');a.setAttribute('href','scenarios/'+r[4]+'.html');a.textContent=r[3];
 td(tr,'').appendChild(a);td(tr,T[r[5]]);td(tr,W[r[6]]);td(tr,r[7]);
-var m=td(tr,r[8]===null?'':r[8],'num');if(r[9]!==null)m.title='margin '+r[9]+' (the bound\\'s unit)';
+var m=td(tr,r[8]===null?'':r[8],'num');if(r[9]!==null)m.title='margin '+r[9];
 td(tr,r[10]===null?'':r[10].toFixed(1)+' s','num');return tr;}
 function draw(n){n=Math.min(n,match.length);var f=document.createDocumentFragment();
 for(var k=drawn;k<n;k++)f.appendChild(row(match[k]));body.appendChild(f);drawn=n;
@@ -178,19 +179,24 @@ def script_json(value: Any) -> str:
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
-def _sig3(v: Any) -> str | None:
-    """A margin with 3 significant digits (``inf``, ``-inf``, ``nan`` as such), or None when it is not a number."""
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        return None
-    return f"{float(v):.3g}"
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _margins(record: Mapping[str, Any]) -> tuple[str | None, str | None]:
+    """The record's ``margin_norm`` signed with 3 significant digits (``+0.25``; ``+inf``, ``-inf``, ``nan`` as
+    such) and its ``margin`` with 4 and its ``margin_unit`` (``0.005 m``, as the scenario page shows them); None
+    for one that is not a number."""
+    norm, value, unit = record.get("margin_norm"), record.get("margin"), record.get("margin_unit")
+    shown = f"{float(value):.4g}" + (f" {printable(str(unit))}" if unit else "") if _is_number(value) else None
+    return (f"{float(norm):+.3g}" if _is_number(norm) else None), shown
 
 
 def index_data(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str, Any]:
     """The rows of ``index.html`` (one per result, in the given order), as its script reads them: ``rows`` of
     ``[status, feature, line, scenario, page key, target, world, decisive text, margin_norm, margin, duration]``,
     status, feature, target and world as indices into ``statuses``, ``features``, ``targets``, ``worlds``; the
-    margins (the record's ``margin_norm`` and ``margin``) with 3 significant digits, or None; the duration in
-    seconds to 0.1 s, or None."""
+    margins as text (:func:`_margins`), or None; the duration in seconds to 0.1 s, or None."""
     statuses = ["passed", "failed", "undefined", "error"]
     tables: dict[str, dict[str, int]] = {"statuses": {s: i for i, s in enumerate(statuses)}}
     for name in ("features", "targets", "worlds"):
@@ -216,8 +222,7 @@ def index_data(results: Sequence[dict[str, Any]], report_dir: Path) -> dict[str,
                 index("targets", str(job.get("target", ""))),
                 index("worlds", rel(job.get("world"), report_dir) or "(binding's)"),
                 printable(decisive_text(r)),
-                _sig3(record.get("margin_norm")),
-                _sig3(record.get("margin")),
+                *_margins(record),
                 round(duration, 1) if math.isfinite(duration) else None,
             ]
         )
