@@ -239,24 +239,14 @@ class _Pool:
 
     def ready(self) -> bool:
         """True when a child can start now (False while the fork server warms up)."""
-        from exsce.bdd.run.forkserver import MAX_RESTARTS
+        from exsce.bdd.run.forkserver import readiness
 
-        server = self.server
-        if server is None:
+        if self.server is None:
             return True
-        server.pump()
-        if server.state == "dead":
-            if server.restarts >= MAX_RESTARTS:
-                return self._give_up(f"it died {server.restarts + 1} times")
-            server.start()
-            return False
-        if server.state == "warming":
-            if time.monotonic() - server.started > self.timeout:  # a warm-up job hangs: start lighter
-                server.abandon_warm_up()
-            return False
-        if server.threads > 0:
-            return self._give_up(f"warming up left {server.threads} threads running (forking it is not safe)")
-        return True
+        state = readiness(self.server, self.timeout)
+        if state in ("ready", "wait"):
+            return state == "ready"
+        return self._give_up(state)
 
     def _give_up(self, why: str) -> bool:
         assert self.server is not None

@@ -68,6 +68,27 @@ def default_workers() -> str:
     return "fork" if sys.platform.startswith("linux") and hasattr(os, "fork") else "process"
 
 
+def readiness(server: ForkServer, warm_timeout_s: float) -> str:
+    """One step of the policy every executor follows with its fork server: ``"ready"`` (a child can be forked
+    now), ``"wait"`` (it warms up, or was started again), or why to give it up and run one process per job.
+    A dead server is started again (at most :data:`MAX_RESTARTS` times); a warm-up that takes longer than
+    ``warm_timeout_s`` (a warm-up job hangs) is abandoned, the next one only opens the worlds; one that left
+    threads running cannot be forked safely."""
+    server.pump()
+    if server.state == "dead":
+        if server.restarts >= MAX_RESTARTS:
+            return f"it died {server.restarts + 1} times"
+        server.start()
+        return "wait"
+    if server.state == "warming":
+        if time.monotonic() - server.started > warm_timeout_s:
+            server.abandon_warm_up()
+        return "wait"
+    if server.threads > 0:
+        return f"warming up left {server.threads} threads running (forking it is not safe)"
+    return "ready"
+
+
 def _release_threads() -> None:
     """Stop what warming up started and can start again on demand (the bindings' batch threads)."""
     if "exsce.bindings.library" in sys.modules:

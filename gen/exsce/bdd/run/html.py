@@ -21,7 +21,7 @@ import math
 import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 from exsce.bdd.run.evidence import load_signals, plot_lists
 from exsce.bdd.run.plot import svg_plot
@@ -179,7 +179,7 @@ def script_json(value: Any) -> str:
     return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
-def _is_number(v: Any) -> bool:
+def _is_number(v: Any) -> TypeGuard[float]:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
@@ -270,13 +270,10 @@ def _cell(v: Any) -> str:
 def margin_text(fields: Mapping[str, Any]) -> str:
     """``+0.25 (0.005 m)``: a clause's or a scenario's normalised margin and its margin in its unit ("" for none;
     a discrete clause: the sign only)."""
-    norm = fields.get("margin_norm")
-    if not isinstance(norm, (int, float)) or isinstance(norm, bool):
+    norm, shown = _margins(fields)
+    if norm is None:
         return ""
-    unit = fields.get("margin_unit")
-    value = fields.get("margin")
-    extra = f" ({value:.4g} {unit})" if unit and isinstance(value, (int, float)) else ""
-    return f"{norm:+.3g}{extra}"
+    return f"{norm} ({shown})" if shown and fields.get("margin_unit") else norm
 
 
 def render_scenario(r: Mapping[str, Any], report_dir: Path) -> str:

@@ -98,17 +98,17 @@ class WarmWorker:
         self.note = ""
 
     def _ready(self) -> Any:
-        """The fork server once it is ready, or None (this job runs as a process)."""
+        """The fork server once it is ready, or None (this job runs as a process): the local executor's policy
+        (:func:`~exsce.bdd.run.forkserver.readiness`), waited for."""
+        from exsce.bdd.run.forkserver import readiness
+
         server = self.server
         if server is None:
             return None
-        if server.state == "dead":
-            server.start()
-        while server.state == "warming" and time.monotonic() - server.started < self.warm_timeout_s:
-            server.pump()
+        while (state := readiness(server, self.warm_timeout_s)) == "wait":
             time.sleep(0.02)
-        if server.state != "ready" or server.threads > 0:
-            self.note = f"fork server {server.state}, {server.threads} threads left by its warm-up: one process per job"
+        if state != "ready":
+            self.note = f"fork server not used ({state}): one process per job"
             server.close()
             self.server = None
             return None
