@@ -282,7 +282,7 @@ def merge_reports(dirs: Sequence[Path], out: Path) -> tuple[list[dict[str, Any]]
     ``sweep.json`` (every key) and the reports; returns the merged results (sorted) and the conflicts.
     """
     from exsce.bdd.run.evidence import SIGNALS_FILE, signals_path
-    from exsce.output import write_tree
+    from exsce.output import OutputTree
 
     out_r = out.resolve()
     if any(d.resolve() == out_r for d in dirs):
@@ -305,14 +305,13 @@ def merge_reports(dirs: Sequence[Path], out: Path) -> tuple[list[dict[str, Any]]
         if bad:
             got = "; ".join(f"{d}: {r.get('status')}" for d, r in bad)
             conflicts.append(f"job {key}: kept {d0}: {r0.get('status')}; differs in {got}")
-    files: dict[str, str | bytes] = {}
-    for key, (d, r) in kept.items():
-        files[f"jobs/{key}.json"] = json.dumps(r, indent=1, sort_keys=True) + "\n"
-        src = signals_path(r, d)  # only the shard's own work/<key>/ (never a path the result names elsewhere)
-        if src is not None and src.parent == d / "work" / key and src.is_file():
-            files[f"work/{key}/{SIGNALS_FILE}"] = src.read_bytes()
-    files["sweep.json"] = json.dumps({"jobs": sorted(kept)}, indent=1) + "\n"
-    write_tree(out, files, prune=("jobs", "work"))
+    with OutputTree(out, prune=("jobs", "work")) as tree:  # staged file by file: one signals file in memory
+        for key, (d, r) in kept.items():
+            tree.add(f"jobs/{key}.json", json.dumps(r, indent=1, sort_keys=True) + "\n")
+            src = signals_path(r, d)  # only the shard's own work/<key>/ (never a path the result names elsewhere)
+            if src is not None and src.parent == d / "work" / key and src.is_file():
+                tree.add(f"work/{key}/{SIGNALS_FILE}", src.read_bytes())
+        tree.add("sweep.json", json.dumps({"jobs": sorted(kept)}, indent=1) + "\n")
     results = sorted((r for _, r in kept.values()), key=sort_key)
     write_reports(out, results)
     return results, conflicts
