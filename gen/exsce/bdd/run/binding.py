@@ -438,7 +438,17 @@ def _resolved(binding: Binding, world: Any) -> tuple[Binding, list[Problem]]:
 
 
 def load_resolved(path: Path | str, world_override: Path | str | None = None) -> tuple[Binding, Any]:
-    """The binding and its loaded world (both checked); world problems become UsageErrors of the binding."""
+    """The binding and its loaded world (both checked); world problems become UsageErrors of the binding.
+
+    A pair :func:`hold_resolved` loaded before, whose files are unchanged, is returned from memory."""
+    if _held:
+        key = _resolved_key(path, world_override)
+        if key is not None and key in _held:
+            return _held[key]
+    return _load_resolved(path, world_override)
+
+
+def _load_resolved(path: Path | str, world_override: Path | str | None) -> tuple[Binding, Any]:
     from exsce.env.world import load_world
 
     binding = load_binding(path, world_override)
@@ -447,3 +457,30 @@ def load_resolved(path: Path | str, world_override: Path | str | None = None) ->
     except ExsceError as exc:
         raise UsageError(exc.problems) from None
     return resolve(binding, world), world
+
+
+#: the (binding, world) pairs held in memory (:func:`hold_resolved`), by :func:`_resolved_key`
+_held: dict[tuple[str, ...], tuple[Binding, Any]] = {}
+
+
+def _resolved_key(path: Path | str, world_override: Path | str | None) -> tuple[str, ...] | None:
+    """What a loaded pair depends on, as a job's key sees it: the paths and the contents of the binding, the world
+    file and its floor plan (None when a file cannot be read: not held)."""
+    import json
+
+    from exsce.bdd.run.jobs import file_digest, world_digest
+
+    try:
+        world = world_override or Path(path).parent / json.loads(Path(path).read_text(encoding="utf-8"))["world"]
+        return (str(path), str(world_override), file_digest(str(path)), world_digest(str(world)))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def hold_resolved(path: Path | str, world_override: Path | str | None = None) -> None:
+    """Load the pair once and keep it: :func:`load_resolved` returns it while its files are unchanged (the
+    scenario runner's fork server, before forking its jobs: each child gets its own copy-on-write copy, so what
+    one job does to its world never reaches another). A pair that does not load is not held (its job says why)."""
+    key = _resolved_key(path, world_override)
+    if key is not None and key not in _held:
+        _held[key] = _load_resolved(path, world_override)

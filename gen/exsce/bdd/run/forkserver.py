@@ -112,41 +112,16 @@ def warm_jobs(jobs: list[Any]) -> list[Any]:
     return [*seen.values(), *more]
 
 
-def _world_key(path: Any, override: Any = None) -> tuple[str, ...] | None:
-    """What a loaded (binding, world) depends on, as the job key sees it: the paths and the contents of the
-    binding, the world file and its floor plan (None when a file cannot be read: no caching)."""
-    from exsce.bdd.run.jobs import file_digest, world_digest
-
-    try:
-        world = override or Path(path).parent / json.loads(Path(path).read_text(encoding="utf-8"))["world"]
-        return (str(path), str(override), file_digest(str(path)), world_digest(str(world)))
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
 def _hold_worlds(jobs: list[Any]) -> None:
-    """Load each job's (binding, world) once more — untouched by any run — and let ``open_world`` take it from
-    memory when the contents are unchanged: each forked child gets its own copy-on-write copy of it, so what
-    one job does to its world never reaches another."""
-    import exsce.bdd.run.world as world_module
+    """Load each job's (binding, world) once more — untouched by any run — for ``open_world`` to take from memory
+    (:func:`exsce.bdd.run.binding.hold_resolved`)."""
+    from exsce.bdd.run.binding import hold_resolved
 
-    load = getattr(world_module.load_resolved, "__wrapped__", world_module.load_resolved)
-    held: dict[tuple[str, ...], Any] = {}
     for job in jobs:
-        key = _world_key(job.binding, job.world)
-        if key is not None and key not in held:
-            try:
-                held[key] = load(job.binding, job.world)
-            except Exception:  # the job reports it
-                traceback.print_exc()
-
-    def load_resolved(path: Any, world_override: Any = None) -> Any:
-        key = _world_key(path, world_override)
-        found = held.get(key) if key is not None else None
-        return found if found is not None else load(path, world_override)
-
-    load_resolved.__wrapped__ = load  # type: ignore[attr-defined]
-    world_module.load_resolved = load_resolved  # type: ignore[assignment]
+        try:
+            hold_resolved(job.binding, job.world)
+        except Exception:  # the job reports it
+            traceback.print_exc()
 
 
 # --- the zygote --------------------------------------------------------------------------------
