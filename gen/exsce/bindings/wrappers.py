@@ -55,6 +55,21 @@ def _one_state(fn_name: str, ports: list[Port], index: str) -> str:
     return f"{fn_name}({', '.join(_argument(p, index) for p in ports)});"
 
 
+def _copy_out(name: str, size: int) -> list[str]:
+    """The copy of output ``name`` (``size`` elements per state) from the block's lanes back to the batch:
+    element by element, the block's states inner. Compilers vectorize this order across the elements with
+    shuffles (gcc -O3; AVX2 or wider also at -O2), where the state-by-state order (the elements inner, a
+    stride-8 read) stayed one load and store per element: with -O3 -march=native (AVX-512) the 10 000-state
+    Gen3 CRBA batch (49 outputs per state) took 0.29 ms instead of 0.42 (best of 150 rounds), the same at
+    -O2 (0.88 ms both); RNE and ABA (7 outputs) within the noise."""
+    w = LANES
+    return [
+        f"            for (e = 0; e < {size}; ++e) {{",
+        f"                for (l = 0; l < {w}; ++l) {name}[(i + l) * {size} + e] = {name}_l[e * {w} + l];",
+        "            }",
+    ]
+
+
 def _lane_block(fn_name: str, ports: list[Port]) -> list[str]:
     """The wrapper's loop over the blocks of :data:`LANES` states: copy in, lane call, copy out (a block
     the lane function declines: one state at a time)."""
@@ -78,13 +93,7 @@ def _lane_block(fn_name: str, ports: list[Port]) -> list[str]:
         ),
         "        }",
         f"        if ({lane_name(fn_name)}({', '.join(cast(p) for p in (*ins, *outs))})) {{",
-        f"            for (l = 0; l < {w}; ++l) {{",
-        *(
-            f"                for (e = 0; e < {size[p.name]}; ++e) {p.name}[(i + l) * {size[p.name]} + e] = "
-            f"{p.name}_l[e * {w} + l];"
-            for p in outs
-        ),
-        "            }",
+        *(line for p in outs for line in _copy_out(p.name, size[p.name])),
         "        } else {",
         f"            for (l = i; l < i + {w}; ++l) {{",
         f"                {_one_state(fn_name, ports, 'l')}",
