@@ -38,13 +38,13 @@ RESEARCH = _research_root()
 
 #: environment variables of the developer's shell that the robif, the HIL tools or the CLI read:
 #: removed for the whole session, so that they cannot change a test's outcome
-SCRUBBED_PREFIXES = ("EXSCE_GEN3_", "EXSCE_HIL_", "ROS_PACKAGE_PATH")
+SCRUBBED_PREFIXES = ("EXSCE_GEN3_", "EXSCE_HIL_", "EXSCE_BINDINGS_", "ROS_PACKAGE_PATH")
 
 
 @pytest.fixture(autouse=True, scope="session")
 def _no_developer_environment() -> Iterator[None]:
-    """Remove EXSCE_GEN3_* / EXSCE_HIL_* / ROS_PACKAGE_PATH for the session (children inherit the clean environment);
-    tests that need one set it on their own subprocess's environment."""
+    """Remove EXSCE_GEN3_* / EXSCE_HIL_* / EXSCE_BINDINGS_* / ROS_PACKAGE_PATH for the session (children
+    inherit the clean environment); tests that need one set it on their own subprocess's environment."""
     with pytest.MonkeyPatch.context() as mp:
         for key in [k for k in os.environ if k.startswith(SCRUBBED_PREFIXES)]:
             mp.delenv(key)

@@ -16,7 +16,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 import exsce
-from exsce.bindings import BuildError, default_cache_dir
+from exsce.bindings import NATIVE_CFLAGS, PORTABLE_CFLAGS, BuildError, default_cache_dir
+from exsce.bindings.build import default_cflags, find_compiler
 from exsce.errors import ModelError, UsageError
 from exsce.model import default_model_path, load_default_model
 from exsce.model.dynamics_check import singular_joints
@@ -201,7 +202,7 @@ def test_cache_hit_does_not_recompile(gen3, tmp_path):
     assert again.path.stat().st_mtime_ns == mtime
     assert [p.name for p in tmp_path.iterdir()] == [first.path.parent.name]  # no temporary folder left
     meta = json.loads((first.path.parent / "build.json").read_text())
-    assert meta["key"] == first.key and "-O2" in meta["flags"]
+    assert meta["key"] == first.key and set(default_cflags(find_compiler())) <= set(meta["flags"])
     # other solvers, gravity or flags are other libraries
     keys = {
         first.key,
@@ -210,6 +211,55 @@ def test_cache_hit_does_not_recompile(gen3, tmp_path):
         exsce.compile(model, ["rne", "crba"], cflags=["-O1"], cache_dir=tmp_path).key,
     }
     assert len(keys) == 4
+
+
+def test_the_default_build_is_native_and_gives_the_portable_bits(gen3, tmp_path, monkeypatch):
+    """The default flags build for this machine where the compiler takes -march=native (gcc and clang on
+    x86-64 and aarch64); EXSCE_BINDINGS_NATIVE=0 (and cflags=PORTABLE_CFLAGS) gives the portable -O2 build,
+    another library with the same results bit for bit, batches and single states (no FMA contraction where
+    the CPU has FMA)."""
+    cc = find_compiler()
+    probe = subprocess.run([cc.path, "-march=native", "-###", "-E", "-x", "c", "-"], input="", capture_output=True)
+    if probe.returncode != 0:
+        pytest.skip(f"{cc.command} does not take -march=native here")
+    native = exsce.compile(gen3, SOLVERS, cache_dir=tmp_path)
+    flags = json.loads((native.path.parent / "build.json").read_text())["flags"]
+    assert flags[-len(NATIVE_CFLAGS) :] == list(NATIVE_CFLAGS)
+    monkeypatch.setenv("EXSCE_BINDINGS_NATIVE", "0")
+    portable = exsce.compile(gen3, SOLVERS, cache_dir=tmp_path)
+    assert json.loads((portable.path.parent / "build.json").read_text())["flags"][-1:] == list(PORTABLE_CFLAGS)
+    assert portable.key != native.key
+    assert exsce.compile(gen3, SOLVERS, cache_dir=tmp_path, cflags=PORTABLE_CFLAGS).key == portable.key
+    monkeypatch.setenv("EXSCE_BINDINGS_NATIVE", "1")
+    assert exsce.compile(gen3, SOLVERS, cache_dir=tmp_path).key == native.key
+    rng = np.random.default_rng(7)
+    n = gen3.dof
+    q = rng.uniform(-np.pi, np.pi, size=(203, n))
+    qd, qdd = rng.uniform(-2.0, 2.0, size=(2, 203, n))
+    args = {"rne": (q, qd, qdd), "aba": (q, qd, qdd), "crba": (q,), "jacobian": (q,), "gravity": (q,), "fpk": (q,)}
+    for solver, x in args.items():
+        for a, b in zip(native.call(solver, *x), portable.call(solver, *x), strict=True):
+            assert np.array_equal(a, b), solver
+        for a, b in zip(
+            native.call(solver, *(v[5] for v in x)), portable.call(solver, *(v[5] for v in x)), strict=True
+        ):
+            assert np.array_equal(a, b), solver
+
+
+def test_default_native_flags_the_compiler_refuses_build_portable(tmp_path, monkeypatch):
+    """Default flags that the compiler refuses even on an empty file: the portable build, not an error; the
+    same flags given as cflags=...: the build's error."""
+    from exsce import bindings
+
+    refused = ("-O2", "-fno-such-flag-exsce")
+    monkeypatch.setattr(bindings, "NATIVE_CFLAGS", refused)
+    monkeypatch.setattr(bindings, "default_cflags", lambda cc: refused)
+    model = chain_model(HAND_MODELS["rrp"])
+    lib = exsce.compile(model, ["rne"], cache_dir=tmp_path)
+    assert json.loads((lib.path.parent / "build.json").read_text())["flags"][-1:] == list(PORTABLE_CFLAGS)
+    _forget_loaded()
+    with pytest.raises(BuildError, match="failed"):
+        exsce.compile(model, ["rne"], cache_dir=tmp_path, cflags=refused)
 
 
 def test_an_incomplete_cache_entry_is_rebuilt(tmp_path):

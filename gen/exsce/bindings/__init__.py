@@ -16,17 +16,28 @@ from pathlib import Path
 from typing import Any
 
 from exsce.bindings.build import (
-    DEFAULT_CFLAGS,
+    NATIVE_CFLAGS,
+    PORTABLE_CFLAGS,
     BuildError,
     CacheFolderError,
     build_library,
+    compiles_with,
     default_cache_dir,
+    default_cflags,
     find_compiler,
 )
 from exsce.bindings.library import SolverInfo, SolverLibrary
 from exsce.bindings.wrappers import batch_source, lane_sources
 
-__all__ = ["DEFAULT_SOLVERS", "BuildError", "SolverLibrary", "compile", "default_cache_dir"]
+__all__ = [
+    "DEFAULT_SOLVERS",
+    "NATIVE_CFLAGS",
+    "PORTABLE_CFLAGS",
+    "BuildError",
+    "SolverLibrary",
+    "compile",
+    "default_cache_dir",
+]
 
 #: the solvers compiled when none are named (ABA is left out for a model whose mass matrix is singular)
 DEFAULT_SOLVERS = ("fpk", "fvk", "fak", "rne", "rne_fext", "gravity", "aba", "crba", "jacobian")
@@ -68,6 +79,20 @@ def _private_temp_cache() -> Path:
     return path
 
 
+def _build(files: dict[str, str], prefix: str, cc, flags: tuple[str, ...], default: bool, where: Path):
+    """:func:`build_library`; when the default native flags fail and the compiler also refuses them on an
+    empty file (a driver that takes ``-march=native`` whose compiler proper does not): with the portable
+    ones. Any other failure is the build's error."""
+    try:
+        return build_library(files, prefix, cc, flags, where)
+    except CacheFolderError:
+        raise
+    except BuildError:
+        if not default or flags != NATIVE_CFLAGS or compiles_with(cc, flags):
+            raise
+        return build_library(files, prefix, cc, PORTABLE_CFLAGS, where)
+
+
 def compile(
     model: Any = None,
     solvers: Sequence[str] | None = None,
@@ -77,7 +102,7 @@ def compile(
     gravity: Sequence[float] | None = None,
     end_frame: str | None = None,
     compiler: str | None = None,
-    cflags: Sequence[str] = DEFAULT_CFLAGS,
+    cflags: Sequence[str] | None = None,
 ) -> SolverLibrary:
     """Generate ``solvers`` of ``model``, build them as a shared library (cached) and load it.
 
@@ -87,7 +112,10 @@ def compile(
     ``(0, 0, -9.81)``) and ``end_frame`` (default: the model's) are baked into the code.
     ``cache_dir``: default :func:`default_cache_dir` (a temporary folder when that cannot be
     created). ``compiler``: default ``$CC``, else cc, gcc or clang; ``cflags``: optimisation
-    and other flags (``-std=c99 -fPIC -shared`` are always used).
+    and other flags (``-std=c99 -fPIC -shared`` are always used). The default (None) builds for
+    this machine, :data:`NATIVE_CFLAGS` (``-O3 -march=native``, no FMA contraction), where the compiler
+    takes ``-march=native``, else and with ``EXSCE_BINDINGS_NATIVE=0`` :data:`PORTABLE_CFLAGS` (``-O2``);
+    both give the same results bit for bit. A default native build that fails is built portable.
 
     The library is keyed by the SHA-256 of the generated sources, the compiler and the flags:
     a second call (in any process) with the same inputs loads it without compiling. Raises
@@ -116,7 +144,8 @@ def compile(
     cc = find_compiler(compiler)
     explicit = cache_dir is not None
     where = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    memo = (robot, tuple(chosen), prefix, g, end_frame, cc, tuple(cflags), str(where))
+    flags = tuple(default_cflags(cc) if cflags is None else cflags)
+    memo = (robot, tuple(chosen), prefix, g, end_frame, cc, flags, str(where))
     with _lock:
         hit = _loaded.get(memo)
         if hit is not None and hit.path.is_file():
@@ -128,12 +157,12 @@ def compile(
         files["src/exsce_batch.c"] = batch_source(gen)
         files.update({f"src/{name}": text for name, text in lane_sources(gen).items()})
         try:
-            built = build_library(files, gen.prefix, cc, cflags, where)
+            built = _build(files, gen.prefix, cc, flags, cflags is None, where)
         except CacheFolderError:
             if explicit or os.name != "posix":
                 raise
             # the default cache cannot be written (read-only home): a private temporary one
-            built = build_library(files, gen.prefix, cc, cflags, _private_temp_cache())
+            built = _build(files, gen.prefix, cc, flags, cflags is None, _private_temp_cache())
         infos = {
             kind: SolverInfo(
                 kind,

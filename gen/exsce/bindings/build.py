@@ -29,7 +29,18 @@ from exsce.user_cache import user_cache_dir
 
 #: flags of every build (the optimisation level comes from ``cflags``)
 BASE_FLAGS = ("-std=c99", "-fPIC", "-shared")
-DEFAULT_CFLAGS = ("-O2",)
+#: the portable flags (on x86-64: SSE2, two states per vector instruction in a batch)
+PORTABLE_CFLAGS = ("-O2",)
+#: the default flags where the compiler takes them: the library is built on and for the machine that loads it
+#: (its vector width: AVX2 four states per instruction, AVX-512 eight). With FMA available, no ``a * b + c``
+#: may become one rounding, or a batch (vector code) would no longer equal its one-state calls (scalar code)
+#: bit for bit: ``-ffp-contract=off``, the default of gcc's ISO C mode but not of clang (``on``), and
+#: ``-fno-tree-slp-vectorize``: gcc 12's straight-line vectorizer fuses a pair ``x*a - y*b``, ``x*c + y*d``
+#: into one vfmaddsub even with -ffp-contract=off (a one-joint FPK, tests/test_bindings_batch.py). The lane
+#: functions are loop-vectorized, which this flag leaves on; the one-state functions lost nothing measurable.
+NATIVE_CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fno-tree-slp-vectorize")
+#: ``EXSCE_BINDINGS_NATIVE=0`` (or no, false, off): the default flags are :data:`PORTABLE_CFLAGS`
+NATIVE_ENV = "EXSCE_BINDINGS_NATIVE"
 #: bump when the layout of the cache or of the wrappers changes
 CACHE_FORMAT = "exsce-bindings-1"
 _COMPILERS = ("cc", "gcc", "clang")
@@ -84,14 +95,9 @@ def default_cache_dir() -> Path:
 
 
 @functools.lru_cache(maxsize=8)
-def native_target(path: str, flags: tuple[str, ...]) -> str:
-    """What the compiler at ``path`` expands the ``native`` ones of ``flags`` to on this machine (the
-    target options its driver passes on, ``-###``; gcc and clang), "" when no flag names ``native``."""
-    native = [f for f in flags if f.endswith("=native")]
-    if not native:
-        return ""
+def _native_probe(path: str, native: tuple[str, ...]) -> subprocess.CompletedProcess[str]:
     try:
-        r = subprocess.run(
+        return subprocess.run(
             [path, *native, "-###", "-E", "-x", "c", "-"],
             input="",
             capture_output=True,
@@ -101,7 +107,43 @@ def native_target(path: str, flags: tuple[str, ...]) -> str:
         )
     except (OSError, subprocess.SubprocessError) as e:
         raise BuildError(f"the C compiler {path} does not run: {e}") from None
-    return r.stderr.strip()
+
+
+def native_target(path: str, flags: tuple[str, ...]) -> str:
+    """What the compiler at ``path`` expands the ``native`` ones of ``flags`` to on this machine (the
+    target options its driver passes on, ``-###``; gcc and clang), "" when no flag names ``native``."""
+    native = tuple(f for f in flags if f.endswith("=native"))
+    if not native:
+        return ""
+    return _native_probe(path, native).stderr.strip()
+
+
+def native_wanted() -> bool:
+    """False when ``$EXSCE_BINDINGS_NATIVE`` is 0, no, false or off (any case), else True."""
+    return os.environ.get(NATIVE_ENV, "").strip().lower() not in ("0", "no", "false", "off")
+
+
+def default_cflags(compiler: Compiler) -> tuple[str, ...]:
+    """The flags of a build that names none: :data:`NATIVE_CFLAGS` when the compiler's driver takes
+    ``-march=native`` (gcc and clang on x86-64 and aarch64) and :func:`native_wanted`, else
+    :data:`PORTABLE_CFLAGS`."""
+    if not native_wanted():
+        return PORTABLE_CFLAGS
+    native = tuple(f for f in NATIVE_CFLAGS if f.endswith("=native"))
+    probe = _native_probe(compiler.path, native)
+    return NATIVE_CFLAGS if probe.returncode == 0 and probe.stderr.strip() else PORTABLE_CFLAGS
+
+
+def compiles_with(compiler: Compiler, flags: Sequence[str]) -> bool:
+    """Whether the compiler builds a one-line C99 file with ``flags`` (and :data:`BASE_FLAGS`)."""
+    with tempfile.TemporaryDirectory(prefix="exsce-probe-") as tmp:
+        (Path(tmp) / "probe.c").write_text("int exsce_probe(int x);\nint exsce_probe(int x) { return x + 1; }\n")
+        try:
+            flags_all = [*BASE_FLAGS, *flags]
+            r, _ = compile_and_link(compiler.path, flags_all, ["probe.c"], "probe.so", Path(tmp), timeout=60)
+        except subprocess.TimeoutExpired:
+            return False
+    return r.returncode == 0
 
 
 def cache_key(files: Mapping[str, str], compiler: Compiler, flags: Sequence[str]) -> str:
