@@ -115,7 +115,10 @@ def test_split_chunks_are_whole_blocks(monkeypatch):
     monkeypatch.setattr(library, "MIN_STATES_PER_THREAD", 512)
     assert library.split(1023, 8) == (1, [(0, 1023)])
     used, chunks = library.split(10_000, 2)
-    assert used == 2 and len(chunks) == 2 * library.CHUNKS_PER_THREAD and chunks[1] == (1256, 1256)
+    share = -(-10_000 // (2 * library.CHUNKS_PER_THREAD))  # states per chunk, rounded up to whole blocks
+    step = -(-share // W) * W
+    assert used == 2 and len(chunks) == 2 * library.CHUNKS_PER_THREAD and chunks[1] == (step, step)
+    assert library.CHUNKS_PER_THREAD != 2 or step == 2504
 
 
 def test_default_threads_are_the_free_cores(monkeypatch):

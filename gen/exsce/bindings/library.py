@@ -81,8 +81,12 @@ def _workers() -> ThreadPoolExecutor:
 
 
 #: chunks per thread of a split batch: the threads claim chunks one after another, so that a thread the
-#: OS does not run at once (a busy machine) leaves its share to the others instead of holding up the call
-CHUNKS_PER_THREAD = 4
+#: OS does not run at once (a busy machine) leaves its share to the others instead of holding up the call.
+#: Each chunk is one more GIL hand-off between the threads, which a busy machine makes slow: 10 000 Gen3
+#: states on 2 threads at load 10 (benchmarks/README.md), median of 150 rounds, 4 chunks per thread: RNE
+#: 0.62 ms, ABA 1.11, CRBA 1.21; 2 chunks: 0.55, 0.88, 0.76; 1 chunk: 0.50, 0.90, 0.70 (1 thread: 0.41,
+#: 0.74, 0.64). Two keep half of a straggler's share claimable.
+CHUNKS_PER_THREAD = 2
 
 
 def split(n: int, threads: int) -> tuple[int, list[tuple[int, int]]]:
