@@ -56,17 +56,24 @@ def _one_state(fn_name: str, ports: list[Port], index: str) -> str:
 
 
 def _copy_out(name: str, size: int) -> list[str]:
-    """The copy of output ``name`` (``size`` elements per state) from the block's lanes back to the batch:
-    element by element, the block's states inner. Compilers vectorize this order across the elements with
-    shuffles (gcc -O3; AVX2 or wider also at -O2), where the state-by-state order (the elements inner, a
-    stride-8 read) stayed one load and store per element: with -O3 -march=native (AVX-512) the 10 000-state
-    Gen3 CRBA batch (49 outputs per state) took 0.29 ms instead of 0.42 (best of 150 rounds), the same at
-    -O2 (0.88 ms both); RNE and ABA (7 outputs) within the noise."""
+    """The copy of output ``name`` (``size`` elements per state) from the block's lanes back to the batch.
+    With AVX (a native build on x86-64): element by element, the block's states inner, an order that
+    compilers vectorize with shuffles, where state by state (the elements inner: a stride-8 read) stays one
+    load and store per element: with -O3 -march=native (AVX-512) the 10 000-state Gen3 CRBA batch (49
+    outputs per state) took 0.29 ms instead of 0.42 (best of 150 rounds). Without AVX (SSE2 at -O2, other
+    CPUs) state by state, 10 % faster there (the same CRBA: 0.92 against 1.02 ms CPU, best of 3 runs)."""
     w = LANES
+    by_element = f"{name}[(i + l) * {size} + e] = {name}_l[e * {w} + l];"
     return [
+        "#if defined(__AVX__)",
         f"            for (e = 0; e < {size}; ++e) {{",
-        f"                for (l = 0; l < {w}; ++l) {name}[(i + l) * {size} + e] = {name}_l[e * {w} + l];",
+        f"                for (l = 0; l < {w}; ++l) {by_element}",
         "            }",
+        "#else",
+        f"            for (l = 0; l < {w}; ++l) {{",
+        f"                for (e = 0; e < {size}; ++e) {by_element}",
+        "            }",
+        "#endif",
     ]
 
 
@@ -93,6 +100,7 @@ def _lane_block(fn_name: str, ports: list[Port]) -> list[str]:
         ),
         "        }",
         f"        if ({lane_name(fn_name)}({', '.join(cast(p) for p in (*ins, *outs))})) {{",
+        "            /* the outputs back (with AVX element by element: vectorized with shuffles) */",
         *(line for p in outs for line in _copy_out(p.name, size[p.name])),
         "        } else {",
         f"            for (l = i; l < i + {w}; ++l) {{",
