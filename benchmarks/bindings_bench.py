@@ -8,10 +8,11 @@ Usage (from the repository root)::
     python benchmarks/bindings_bench.py [--states 10000] [--rounds 15] [--no-pinocchio-cpp] [--no-native]
                                         [--eigen DIR] [--keep DIR]
 
-The model is the embedded Gen3 (JSON-LD). The bindings are built with their default flags
-(``-O2``, portable: SSE2 on x86-64) into a fresh cache (the build time and a cache hit are reported
-too), and with ``cflags=["-O3", "-march=native"]`` (opt-in: this CPU's vector width) unless
-``--no-native``; each batch is timed on 1 and 2 threads (``threads=``). The loop of one-state calls is
+The model is the embedded Gen3 (JSON-LD). The bindings are built with their portable flags
+(``cflags=PORTABLE_CFLAGS``, ``-O2``: SSE2 on x86-64, what ``EXSCE_BINDINGS_NATIVE=0`` gives) into a fresh
+cache (the build time and a cache hit are reported too), and with the default flags (``-O3 -march=native
+-ffp-contract=off`` where the compiler takes them: this CPU's vector width) unless ``--no-native``; each
+batch is timed on 1 and 2 threads (``threads=``). The loop of one-state calls is
 the library with its lane functions left out (``-O2``, one thread): the batch wrappers as they were
 before issue 25 item 3, with the outputs as new ``np.empty`` arrays as now. The cases are timed
 interleaved, round by round, so that the ratios come from the same moments of a shared machine. The
@@ -25,6 +26,7 @@ Python loops).
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
 import statistics
@@ -45,7 +47,8 @@ from pick_bench import cpu as cpu_name  # noqa: E402  (the CPU's model name)
 
 import exsce  # noqa: E402
 from exsce import bindings  # noqa: E402
-from exsce.bindings import wrappers  # noqa: E402
+from exsce.bindings import build, wrappers  # noqa: E402
+from exsce.bindings.build import find_compiler  # noqa: E402
 from exsce.model import load_default_model  # noqa: E402
 
 SOLVERS = ("rne", "aba", "crba")
@@ -139,6 +142,18 @@ def loop_library(model, cache: Path):
         bindings._loaded.clear()
 
 
+def march_native(cc) -> str:
+    """What the compiler makes of ``-march=native`` on this machine (gcc: ``-march=<cpu>``; clang:
+    ``-target-cpu <cpu>``), from its driver's ``-###``."""
+    words = build.native_target(cc.path, ("-march=native",)).replace('"', " ").split()
+    for k, w in enumerate(words):
+        if w.startswith("-march=") and w != "-march=native":
+            return w
+        if w == "-target-cpu" and k + 1 < len(words):
+            return f"-target-cpu {words[k + 1]}"
+    return "?"
+
+
 def uptime() -> str:
     try:
         return " ".join(Path("/proc/loadavg").read_text().split()[:3])
@@ -151,7 +166,7 @@ def main() -> int:
     ap.add_argument("--states", type=int, default=10_000)
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--no-pinocchio-cpp", action="store_true")
-    ap.add_argument("--no-native", action="store_true", help="do not build and time -O3 -march=native")
+    ap.add_argument("--no-native", action="store_true", help="do not build and time the default (native) flags")
     ap.add_argument("--eigen", type=Path, help="folder containing Eigen/ (default: from the cmeel-eigen wheel)")
     ap.add_argument("--keep", type=Path, help="keep (and reuse) the build folder here")
     args = ap.parse_args()
@@ -162,20 +177,25 @@ def main() -> int:
     load_before = uptime()
 
     cache = Path(tempfile.mkdtemp(prefix="cache-", dir=work))
+    portable = bindings.PORTABLE_CFLAGS
     t0 = time.perf_counter()
-    lib = exsce.compile(model, SOLVERS, cache_dir=cache)
+    lib = exsce.compile(model, SOLVERS, cache_dir=cache, cflags=portable)
     t_build = time.perf_counter() - t0
     bindings._loaded.clear()  # forget the loaded library: the next call goes to the disk cache
     t0 = time.perf_counter()
-    again = exsce.compile(model, SOLVERS, cache_dir=cache)
+    again = exsce.compile(model, SOLVERS, cache_dir=cache, cflags=portable)
     t_hit = time.perf_counter() - t0
     assert lib.compiled and not again.compiled
     loop = loop_library(model, cache)
-    libs = {"-O2": lib}
+    libs = {" ".join(portable): lib}
+    native_flags = "-"
     if not args.no_native:
         t0 = time.perf_counter()
-        libs["-O3 -march=native"] = exsce.compile(model, SOLVERS, cache_dir=cache, cflags=["-O3", "-march=native"])
+        native = exsce.compile(model, SOLVERS, cache_dir=cache)  # the default flags
         t_native = time.perf_counter() - t0
+        flags = json.loads((native.path.parent / "build.json").read_text())["flags"]
+        native_flags = " ".join(f for f in flags if f not in build.BASE_FLAGS)
+        libs["default (native)"] = native
 
     rng = np.random.default_rng(0)
     q = rng.uniform(-np.pi, np.pi, size=(states, n))
@@ -221,14 +241,16 @@ def main() -> int:
     # checks: the lanes give the bits of the one-state loop (same flags), and Pinocchio's values
     checks = []
     for s in SOLVERS:
-        a, b = lib.call(s, *inputs[s], threads=2)[0], loop.call(s, *inputs[s], threads=1)[0]
+        b = loop.call(s, *inputs[s], threads=1)[0]
         ref = np.array([pin_fns[s](k) for k in range(states)])
         if s == "crba":  # Pinocchio fills the upper triangle
             ref = np.triu(ref) + np.swapaxes(np.triu(ref, 1), -1, -2)
-        checks.append(
-            f"{s}: lanes == one-state loop bit for bit: {np.array_equal(a, b)}; "
-            f"max |lanes - Pinocchio| {float(np.max(np.abs(a - ref))):.1e}"
-        )
+        for flags, one in libs.items():
+            a = one.call(s, *inputs[s], threads=2)[0]
+            checks.append(
+                f"{s} ({flags}): lanes == one-state loop (-O2) bit for bit: {np.array_equal(a, b)}; "
+                f"max |lanes - Pinocchio| {float(np.max(np.abs(a - ref))):.1e}"
+            )
 
     cpp = None if args.no_pinocchio_cpp else pinocchio_cpp(model, states, args.rounds, work, args.eigen)
 
@@ -237,11 +259,12 @@ def main() -> int:
         f"machine: {cpu_name()}, {os.cpu_count()} cores, {platform.system()} {platform.release()}, "
         f"python {platform.python_version()}, numpy {np.__version__}, pin {pin.__version__}"
     )
+    print(f"-march=native here: {march_native(find_compiler())}; default (native) flags: {native_flags}")
     print(f"load average (1, 5, 15 min): before {load_before}, after {uptime()}")
     print(f"model: {model.name} ({n} dof, embedded), {states} states, median (min) of {args.rounds} rounds;")
     print("ratios from the medians; CPU: this process's CPU time of the call (both threads), min of the rounds")
     print(f"bindings build (rne, aba, crba; -O2): {t_build:.2f} s; cache hit: {t_hit * 1e3:.0f} ms", end="")
-    print(f"; -O3 -march=native: {t_native:.2f} s" if not args.no_native else "")
+    print(f"; default (native): {t_native:.2f} s" if not args.no_native else "")
     for line in checks:
         print(f"check: {line}")
     for s in SOLVERS:
