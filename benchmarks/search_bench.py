@@ -52,99 +52,9 @@ from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
 
-NS = "https://w3id.org/exsce/examples/search#"
-
-SCENE = f"""// The corner scene: a Gen3 and the one object it reaches.
-ns c = '{NS}'
-
-obj set corner-objects {{ object obj-cup }}
-agn set corner-agents {{ agent gen3 }}
-cfg set corner-configs {{ configuration cfg-home }}
-
-scene corner-scene {{
-    obj set <corner-objects>
-    agn set <corner-agents>
-    cfg set <corner-configs>
-}}
-"""
-
-STORY = f"""// Reach a cup on a shelf next to a corner of the wall that juts into the room: the arm must keep
-// 5 cm from the walls wherever the cup stands.
-import "corner.scene"
-
-ns c = '{NS}'
-
-Event evt-start
-Event evt-end
-
-Scenario Template tmpl-reach {{
-    var robot
-    var start
-    var obj
-    Given: fc-initial: holds(<robot> is at configuration <start>)
-    When:
-        Behaviour bhv-reach {{
-            duration: from <evt-start> until <evt-end>
-            <robot> reaches <obj>
-        }}
-    Then: fc-walls: holds(<robot> keeps 0.05 m from the walls, from <evt-start> until <evt-end>)
-}}
-
-User Story us-corner {{
-    As A "robot integrator"
-    I Want "the Gen3 to reach the cup anywhere on its shelf"
-    So That "it never comes within 5 cm of the wall"
-    Scenarios:
-        Scenario reach {{
-            template: <tmpl-reach>
-            scene: <corner-scene>
-            variation:
-                var <tmpl-reach.robot>: {{ <corner-agents.gen3> }}
-                var <tmpl-reach.start>: {{ <corner-configs.cfg-home> }}
-                var <tmpl-reach.obj>: {{ <corner-objects.obj-cup> }}
-        }}
-}}
-"""
-
-#: the room: 4 m × 3 m, its (+x, +y) quarter cut off by a wall corner at (0.35 m, 0.75 m)
-FLOORPLAN = """Floor plan: corner
-    Space room:
-        shape: Polygon points:[(-2.0 m, -1.0 m), (-2.0 m, 2.0 m), (0.35 m, 2.0 m), (0.35 m, 0.75 m), (2.0 m, 0.75 m), (2.0 m, -1.0 m)]
-        location:
-            from: world
-            to: this
-            pose:
-                translation: x: 0.0 m, y: 0.0 m
-                rotation: 0.0 deg
-    Default values:
-        Wall thickness: 150 mm
-        Wall height: 2.5 m
-"""
-
-HOME = [0.0, 0.26, 0.0, 2.27, 0.0, 0.6, 0.0]
-
-WORLD = {
-    "world": "corner",
-    "floorplan": "corner.floorplan",
-    "objects": [],
-    "robot": {
-        "model": [],
-        "frame": "world",
-        "pose": {"xyz": [0.0, 0.0, 0.75], "rpy": [0, 0, math.pi / 2]},
-        "q0": HOME,
-    },
-}
-
-BINDING = {
-    "binding": "corner",
-    "world": "corner.world.json",
-    "prefixes": {"c": NS},
-    "agents": {"c:gen3": {"end_frame": None}},
-    "objects": {"c:obj-cup": {"position": [0.0, 0.55, 0.78], "frame": "world", "approach": [0, 0, 0.12]}},
-    "configurations": {"c:cfg-home": HOME},
-    "controllers": {"move": {"controller": "pd"}, "reach": {"controller": "cartesian-impedance"}},
-    "tolerances": {"near": 0.02, "goal_time": 10.0, "settle": 0.5},
-}
+#: the shipped project the cases start from (copied into the benchmark's folder)
+EXAMPLE = REPO / "examples" / "search"
+CORNER_FILES = ("corner.bdd", "corner.scene", "corner.run.json", "corner.world.json", "corner.floorplan")
 
 
 @dataclass(frozen=True)
@@ -158,18 +68,8 @@ class Case:
     params: tuple[str, ...]
 
 
-def _json(doc: Any) -> str:
-    return json.dumps(doc, indent=2) + "\n"
-
-
 def _corner_files() -> dict[str, str]:
-    return {
-        "corner.scene": SCENE,
-        "corner.bdd": STORY,
-        "corner.floorplan": FLOORPLAN,
-        "corner.world.json": _json(WORLD),
-        "corner.run.json": _json(BINDING),
-    }
+    return {f: (EXAMPLE / f).read_text(encoding="utf-8") for f in CORNER_FILES}
 
 
 CASES: dict[str, Case] = {
