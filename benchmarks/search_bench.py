@@ -8,8 +8,9 @@ Usage (from the repository root)::
                                                 [--work DIR] [--json FILE]
 
 Each case is a small scenario project (a story, a scene, a binding, a world and a floor plan, modelled on
-``examples/kitchen``) written into a temporary folder (``--work`` keeps it), with a search space of a few
-parameters in which the scenario fails only in a small region, while its margin leads towards that region.
+``examples/kitchen``; shipped as ``examples/search``) copied into a temporary folder (``--work`` keeps it),
+with a search space of a few parameters in which the scenario fails only in a small region, while its
+margin leads towards that region.
 For each case the benchmark
 
 1. measures the true failing fraction of the space: a dense scrambled-Sobol scan of ``--scan`` points
@@ -27,11 +28,11 @@ The cases (``CASES``):
 * ``corner``: the Gen3 reaches a cup on a shelf (its position x ∈ [−0.35, 0.35] m, y ∈ [0.35, 0.75] m in
   front of the robot) in a room whose wall juts in with a corner at exactly the shelf's far right corner
   (0.35, 0.75); the Then is *keeps 0.05 m from the walls*, which the arm breaks only when the cup is within
-  about 9 cm of that corner: a quarter disc, a few % of the shelf. The margin (the clearance to the
-  walls, normalised by 0.1 m) falls steadily towards the corner from anywhere on the shelf.
-* ``corner3``: the same with a third parameter, the cup's height z ∈ [0.78, 0.98] m, and the robot's mount
-  moved along x by ``world:/robot/pose/xyz/0`` ∈ [−0.05, 0.05] m: four parameters, the failing region a
-  smaller share of the volume.
+  about 8 cm of that corner: a quarter disc, about 2 % of the shelf. The margin (the clearance to the
+  walls less 0.05 m, normalised by 0.05 m) falls steadily towards the corner from anywhere on the shelf.
+* ``corner3``: the same with two more parameters, the cup's height z ∈ [0.78, 0.98] m and the robot's mount
+  moved along x (``world:/robot/pose/xyz/0`` ∈ [−0.05, 0.05] m): four parameters, a pointer into the world
+  file among them.
 """
 
 from __future__ import annotations
