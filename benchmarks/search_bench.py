@@ -41,7 +41,6 @@ import argparse
 import json
 import math
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -52,6 +51,8 @@ from pathlib import Path
 from typing import Any
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO / "benchmarks"))
+from pick_bench import cpu  # noqa: E402  (the CPU's name, as every benchmark prints it)
 
 #: the shipped project the cases start from (copied into the benchmark's folder)
 EXAMPLE = REPO / "examples" / "search"
@@ -175,16 +176,6 @@ def summary(doc: dict[str, Any]) -> dict[str, Any]:
         "smallest_margin": min((e["margin_norm"] for e in evs if e.get("margin_norm") is not None), default=None),
         "wall_s": round(doc["wall_s"], 2),
     }
-
-
-def cpu() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or "unknown CPU"
 
 
 def load() -> str:
