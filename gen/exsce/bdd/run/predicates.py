@@ -30,6 +30,9 @@ from exsce.model.index import RobotModel
 Mode = Literal["all", "some", "last"]
 #: Subsampling period (s) of the geometric checks (keeps distance, geometric contacts).
 GEOMETRY_PERIOD = 0.01
+#: Subsampling period (s) of moves safely's clearance, a margin only (the contacts decide the verdict): at the
+#: reach ramp's 0.15 m/s the arm moves 7.5 mm between samples; a fifth of the cost of :data:`GEOMETRY_PERIOD`
+CLEARANCE_PERIOD = 0.05
 
 
 class ClauseFailed(AssertionError):
@@ -526,12 +529,14 @@ def keeps_distance(rec: Recording, kin: Kinematics, walls: list[Prism], win: Win
     )
 
 
-def clearance(rec: Recording, kin: Kinematics, solids: list[Prism], win: Window) -> float | None:
+def clearance(
+    rec: Recording, kin: Kinematics, solids: list[Prism], win: Window, period: float = CLEARANCE_PERIOD
+) -> float | None:
     """The smallest distance (m) of the robot's moving capsules to ``solids`` over the window, sampled every
-    :data:`GEOMETRY_PERIOD` s (None without solids; negative: penetration)."""
+    ``period`` s (None without solids; negative: penetration)."""
     if not solids:
         return None
-    idx = subsample(rec.t, win, GEOMETRY_PERIOD)
+    idx = subsample(rec.t, win, period)
     base = None if rec.base is None else rec.base[idx]
     d = kin.geometry.distances(kin.poses_world(rec.q[idx], base), solids, moving_only=True, per_sample=False)
     best = float(np.min(d.distance)) if len(d.distance) else math.inf
