@@ -357,19 +357,23 @@ def test_import_exsce_does_not_load_the_bindings():
 
 # -- the GIL -----------------------------------------------------------------------------------
 def test_batch_calls_release_the_gil(gen3_lib):
-    """While one thread runs a long batch call (~0.15 s), another Python thread keeps running:
-    the longest pause between its loop iterations stays well below the call's duration (with
-    the GIL held through the call, that pause would be the whole call)."""
+    """While one thread runs long batch calls (at least 0.15 s in all), another Python thread keeps running:
+    the longest pause between its loop iterations stays well below a call's duration (with the GIL held
+    through a call, that pause would be the whole call)."""
     n = gen3_lib.dof
-    q = np.random.default_rng(3).uniform(-2, 2, size=(150_000, n))
+    q = np.random.default_rng(3).uniform(-2, 2, size=(450_000, n))  # ~50 ms a call native, ~150 ms at -O2
     window: dict[str, float] = {}
     started = threading.Event()
 
     def work() -> None:
         started.set()
         window["start"] = time.perf_counter()
-        gen3_lib.aba(q, q, q)
+        calls = 0
+        while calls == 0 or time.perf_counter() - window["start"] < 0.15:
+            gen3_lib.aba(q, q, q)
+            calls += 1
         window["end"] = time.perf_counter()
+        window["call"] = (window["end"] - window["start"]) / calls
 
     worker = threading.Thread(target=work)
     ticks = []
@@ -381,8 +385,8 @@ def test_batch_calls_release_the_gil(gen3_lib):
     during = np.array([t for t in ticks if window["start"] <= t <= window["end"]])
     duration = window["end"] - window["start"]
     pauses = np.diff(np.r_[window["start"], during, window["end"]])
-    assert duration > 0.02, "the batch call is too short to tell"
-    assert pauses.max() < 0.5 * duration, (pauses.max(), duration)
+    assert duration >= 0.15 and window["call"] > 0.02, "the batch calls are too short to tell"
+    assert pauses.max() < 0.5 * window["call"], (pauses.max(), window["call"])
 
 
 def test_threads_share_a_library(gen3_lib):
