@@ -6,6 +6,7 @@ fails with the same clause and margin, a resumed search equals an uninterrupted 
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import shutil
@@ -304,6 +305,10 @@ def test_search_finds_a_failure_that_reruns_and_resumes_identically(tmp_path: Pa
 
     # interrupted after 4 evaluations (a budget of 4), resumed to 8: the same points, the same files
     assert _search(part, cache, 4) in (0, 1)
+    if importlib.util.find_spec("ray") is not None:  # the same 4 on Ray (the test extra has it): the same file
+        on_ray = tmp_path / "ray"
+        assert _search(on_ray, cache, 4, "--executor", "ray") in (0, 1)
+        assert (on_ray / "search.json").read_bytes() == (part / "search.json").read_bytes()
     done = sorted((part / "jobs").glob("*.json"))
     stamps = {p.name: p.stat().st_mtime_ns for p in done}
     assert _search(part, cache, 8, "--resume") == 1

@@ -48,6 +48,20 @@ def import_ray() -> Any:
     return ray
 
 
+def init_ray(address: str | None = None, num_cpus: int | None = None) -> bool:
+    """Join the cluster at ``address``, or start a local instance (``num_cpus``), unless Ray is running already;
+    True when this call started it (its caller shuts it down)."""
+    ray = import_ray()
+    if ray.is_initialized():
+        return False
+    kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "WARNING"}
+    if address:
+        ray.init(address=address, **kwargs)
+    else:
+        ray.init(num_cpus=num_cpus, **kwargs)
+    return True
+
+
 def run_job_task(job_json: dict[str, Any], server: Any = None) -> dict[str, Any]:
     """Run one job's child on this node (own process group, the job's timeout); returns its JobResult.
 
@@ -159,13 +173,7 @@ def run_ray(
             progress({**r, "resumed": True})
     if not todo:
         return outcome
-    started_here = not ray.is_initialized()
-    if started_here:
-        kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "logging_level": "WARNING"}
-        if address:
-            ray.init(address=address, **kwargs)
-        else:
-            ray.init(num_cpus=num_cpus, **kwargs)
+    started_here = init_ray(address, num_cpus)
     ports: set[int] = set()
     refs: dict[Any, tuple[str, Job]] = {}
     prepared: list[tuple[str, Job]] = []

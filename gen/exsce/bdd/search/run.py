@@ -203,15 +203,24 @@ def _search(args: argparse.Namespace, base: Base, params: list[Parameter], worke
         import_ray()
     base_jobs = write_sweep(sweep)
     server = None
+    ray_here = False
     if workers == "fork" and args.executor == "local":
         from exsce.bdd.run.forkserver import ForkServer
 
         server = ForkServer()
+    if args.executor == "ray":  # one Ray instance for every round (run_ray would start and stop one a round)
+        from exsce.bdd.run.ray_executor import init_ray
+
+        ray_here = init_ray(args.address, args.jobs or None)
     try:
         evaluations, interrupted = _loop(args, base, params, base_jobs, report_dir, workers, server, Proposer)
     finally:
         if server is not None:
             server.close()
+        if ray_here:
+            import ray
+
+            ray.shutdown()
     failures = write_search(report_dir, args, base, params, evaluations, sweep.scenarios[0])
     if not args.quiet:
         print(report_dir / "search.json")
