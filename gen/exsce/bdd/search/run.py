@@ -1,8 +1,8 @@
 """``exsce-bdd search``: evaluate one scenario at the points an optimiser proposes, minimising its margin.
 
 Each point (:mod:`exsce.bdd.search.points`) is a binding file in ``OUT/points/``, run as an ordinary job of
-``exsce-bdd run`` (its result in ``OUT/jobs/<key>.json``, its work folder in ``OUT/work/<key>``): a batch of
-points runs in parallel on the local pool (the fork server warm across batches) or on Ray, then their margins
+``exsce-bdd run`` (its result in ``OUT/jobs/<key>.json``, its work folder ``<key>`` in OUT's ``work`` folder):
+a batch of points runs in parallel on the local pool (the fork server warm across batches) or on Ray, then their margins
 are told to the optimiser in the order it proposed them (:mod:`exsce.bdd.search.optimiser`). ``--resume`` reads
 the results already in OUT back instead of running them again, so an interrupted search goes on where it
 stopped and asks the same points. The outputs: :mod:`exsce.bdd.search.output`.
