@@ -46,7 +46,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -87,21 +87,17 @@ CASES: dict[str, Case] = {
             "/objects/c:obj-cup/position/1=uniform(0.35, 0.75)",
         ),
     ),
-    "corner3": Case(
-        "corner3",
-        "as corner, with the cup's height and the mount's x position searched too (4 parameters)",
-        _corner_files(),
-        "corner.bdd",
-        "corner.run.json",
-        "reach -- 1$",
-        (
-            "/objects/c:obj-cup/position/0=uniform(-0.35, 0.35)",
-            "/objects/c:obj-cup/position/1=uniform(0.35, 0.75)",
-            "/objects/c:obj-cup/position/2=uniform(0.78, 0.98)",
-            "world:/robot/pose/xyz/0=uniform(-0.05, 0.05)",
-        ),
-    ),
 }
+CASES["corner3"] = replace(
+    CASES["corner"],
+    name="corner3",
+    weakness="as corner, with the cup's height and the mount's x position searched too (4 parameters)",
+    params=(
+        *CASES["corner"].params,
+        "/objects/c:obj-cup/position/2=uniform(0.78, 0.98)",
+        "world:/robot/pose/xyz/0=uniform(-0.05, 0.05)",
+    ),
+)
 
 
 def setup_case(case: Case, folder: Path) -> Path:

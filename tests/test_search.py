@@ -9,7 +9,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -283,7 +282,8 @@ def test_search_finds_a_failure_that_reruns_and_resumes_identically(tmp_path: Pa
     evals = doc["evaluations"]
     assert len(evals) == 8 and doc["failures"] and doc["method"] == "tpe"
     for e in evals:  # the sign of every margin agrees with the verdict
-        assert e["status"] in ("passed", "failed") and (e["margin_norm"] >= 0) == (e["status"] == "passed"), e
+        assert e["status"] in ("passed", "failed") and np.isfinite(e["margin_norm"]), e
+        assert (e["margin_norm"] >= 0) == (e["status"] == "passed"), e
     worst = doc["failures"][0]
     row = next(e for e in evals if e["name"] == worst)
     assert row["margin_norm"] == min(e["margin_norm"] for e in evals)
@@ -316,8 +316,6 @@ def test_search_finds_a_failure_that_reruns_and_resumes_identically(tmp_path: Pa
     assert (part / "search.json").read_bytes() == (whole / "search.json").read_bytes()
     assert (part / "failures.csv").read_bytes() == (whole / "failures.csv").read_bytes()
     assert (part / "marginals.svg").read_bytes() == (whole / "marginals.svg").read_bytes()
-    shutil.rmtree(cache, ignore_errors=True)
-    assert np.isfinite([e["margin_norm"] for e in evals]).all()
 
 
 def test_a_point_is_judged_by_its_clauses_after_the_givens() -> None:

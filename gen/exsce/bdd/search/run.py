@@ -11,7 +11,6 @@ stopped and asks the same points. The outputs: :mod:`exsce.bdd.search.output`.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 import time
@@ -47,9 +46,6 @@ class Evaluation:
     margin_unit: str | None = None
     clause: str | None = None  # the hook of the clause that decides the margin
     reason: str = ""
-
-    def objective(self) -> float | None:
-        return self.margin_norm
 
 
 def point_name(index: int) -> str:
@@ -286,7 +282,7 @@ def _loop(
             evaluations.append(ev)
         if interrupted:
             return evaluations, True
-        proposer.tell([ev.objective() for ev, _ in round_])
+        proposer.tell([ev.margin_norm for ev, _ in round_])
     return evaluations, False
 
 
@@ -311,8 +307,3 @@ def _progress(ev: Evaluation, done: int, budget: int, before: list[Evaluation]) 
     m = f"margin {ev.margin_norm:+.4g} ({ev.clause})" if ev.margin_norm is not None else ev.reason[:80]
     values = ", ".join(f"{v:.6g}" for v in ev.values)
     print(f"[{done}/{budget}] {ev.name} {ev.status}: {m}{best}  ({values})", flush=True)
-
-
-def load_evaluations(report_dir: Path) -> list[dict[str, Any]]:
-    """The evaluations of ``REPORT_DIR/search.json`` (for tests and tools)."""
-    return list(json.loads((report_dir / "search.json").read_text(encoding="utf-8"))["evaluations"])
